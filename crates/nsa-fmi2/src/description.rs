@@ -1,0 +1,330 @@
+//! The in-memory FMI 2.0 model description (`modelDescription.xml`), shared by both sides:
+//! the export side builds one from an FMU's variable table and writes it as XML, the import
+//! side parses any FMU's XML into it. Field names follow the XSD attributes in
+//! `shared/schemas/fmi2/` (snake case); optional XSD attributes are `Option`s so that a parsed
+//! description says exactly what the file said.
+
+/// `causality` of a ScalarVariable (fmi2ScalarVariable.xsd).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Causality {
+    Parameter,
+    CalculatedParameter,
+    Input,
+    Output,
+    #[default]
+    Local,
+    Independent,
+}
+
+impl Causality {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Parameter => "parameter",
+            Self::CalculatedParameter => "calculatedParameter",
+            Self::Input => "input",
+            Self::Output => "output",
+            Self::Local => "local",
+            Self::Independent => "independent",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "parameter" => Self::Parameter,
+            "calculatedParameter" => Self::CalculatedParameter,
+            "input" => Self::Input,
+            "output" => Self::Output,
+            "local" => Self::Local,
+            "independent" => Self::Independent,
+            _ => return None,
+        })
+    }
+}
+
+/// `variability` of a ScalarVariable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Variability {
+    Constant,
+    Fixed,
+    Tunable,
+    Discrete,
+    #[default]
+    Continuous,
+}
+
+impl Variability {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Constant => "constant",
+            Self::Fixed => "fixed",
+            Self::Tunable => "tunable",
+            Self::Discrete => "discrete",
+            Self::Continuous => "continuous",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "constant" => Self::Constant,
+            "fixed" => Self::Fixed,
+            "tunable" => Self::Tunable,
+            "discrete" => Self::Discrete,
+            "continuous" => Self::Continuous,
+            _ => return None,
+        })
+    }
+}
+
+/// `initial` of a ScalarVariable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Initial {
+    Exact,
+    Approx,
+    Calculated,
+}
+
+impl Initial {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Exact => "exact",
+            Self::Approx => "approx",
+            Self::Calculated => "calculated",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "exact" => Self::Exact,
+            "approx" => Self::Approx,
+            "calculated" => Self::Calculated,
+            _ => return None,
+        })
+    }
+}
+
+/// The base type of a variable, as the four FMI 2.0 C types see it (Enumeration is an
+/// Integer on the C side).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum BaseType {
+    Real,
+    Integer,
+    Boolean,
+    String,
+    Enumeration,
+}
+
+impl BaseType {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Real => "Real",
+            Self::Integer => "Integer",
+            Self::Boolean => "Boolean",
+            Self::String => "String",
+            Self::Enumeration => "Enumeration",
+        }
+    }
+}
+
+/// The type element of a ScalarVariable with its attributes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum VariableType {
+    Real {
+        declared_type: Option<String>,
+        quantity: Option<String>,
+        unit: Option<String>,
+        display_unit: Option<String>,
+        relative_quantity: Option<bool>,
+        min: Option<f64>,
+        max: Option<f64>,
+        nominal: Option<f64>,
+        unbounded: Option<bool>,
+        start: Option<f64>,
+        /// 1-based index of the state this variable is the derivative of.
+        derivative: Option<u32>,
+        reinit: Option<bool>,
+    },
+    Integer {
+        declared_type: Option<String>,
+        quantity: Option<String>,
+        min: Option<i32>,
+        max: Option<i32>,
+        start: Option<i32>,
+    },
+    Boolean {
+        declared_type: Option<String>,
+        start: Option<bool>,
+    },
+    String {
+        declared_type: Option<String>,
+        start: Option<String>,
+    },
+    Enumeration {
+        declared_type: String,
+        quantity: Option<String>,
+        min: Option<i32>,
+        max: Option<i32>,
+        start: Option<i32>,
+    },
+}
+
+impl VariableType {
+    pub fn base_type(&self) -> BaseType {
+        match self {
+            Self::Real { .. } => BaseType::Real,
+            Self::Integer { .. } => BaseType::Integer,
+            Self::Boolean { .. } => BaseType::Boolean,
+            Self::String { .. } => BaseType::String,
+            Self::Enumeration { .. } => BaseType::Enumeration,
+        }
+    }
+
+    /// The unit of a Real (its own, not the declared type's).
+    pub fn unit(&self) -> Option<&str> {
+        match self {
+            Self::Real { unit, .. } => unit.as_deref(),
+            _ => None,
+        }
+    }
+}
+
+/// One `<ScalarVariable>`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScalarVariable {
+    pub name: String,
+    pub value_reference: u32,
+    pub description: Option<String>,
+    pub causality: Causality,
+    pub variability: Variability,
+    pub initial: Option<Initial>,
+    pub can_handle_multiple_set_per_time_instant: Option<bool>,
+    pub kind: VariableType,
+}
+
+/// One `<Unknown>` of the ModelStructure: `index` is 1-based into ModelVariables.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Unknown {
+    pub index: usize,
+    /// `None`: the attribute is absent (depends on everything); `Some(vec![])`: on nothing.
+    pub dependencies: Option<Vec<usize>>,
+    pub dependencies_kind: Option<Vec<String>>,
+}
+
+/// `<ModelStructure>`.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct ModelStructure {
+    pub outputs: Vec<Unknown>,
+    pub derivatives: Vec<Unknown>,
+    pub initial_unknowns: Vec<Unknown>,
+}
+
+/// `<CoSimulation>` capability flags (fmi2ModelDescription.xsd). Absent booleans are false.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CoSimulation {
+    pub model_identifier: String,
+    pub needs_execution_tool: bool,
+    pub can_handle_variable_communication_step_size: bool,
+    pub can_interpolate_inputs: bool,
+    pub max_output_derivative_order: u32,
+    pub can_run_asynchronuously: bool,
+    pub can_be_instantiated_only_once_per_process: bool,
+    pub can_not_use_memory_management_functions: bool,
+    pub can_get_and_set_fmu_state: bool,
+    pub can_serialize_fmu_state: bool,
+    pub provides_directional_derivative: bool,
+}
+
+/// `<ModelExchange>`: the importer only needs to know it is there.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ModelExchange {
+    pub model_identifier: String,
+}
+
+/// `<BaseUnit>`: exponents of the SI base units, factor and offset.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BaseUnit {
+    pub kg: i32,
+    pub m: i32,
+    pub s: i32,
+    pub a: i32,
+    pub k: i32,
+    pub mol: i32,
+    pub cd: i32,
+    pub rad: i32,
+    pub factor: f64,
+    pub offset: f64,
+}
+
+/// `<Unit>` of `<UnitDefinitions>`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Unit {
+    pub name: String,
+    pub base_unit: Option<BaseUnit>,
+}
+
+/// `<SimpleType>` of `<TypeDefinitions>` (only what an importer needs: name, base type, unit).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimpleType {
+    pub name: String,
+    pub base_type: BaseType,
+    pub unit: Option<String>,
+}
+
+/// `<DefaultExperiment>`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DefaultExperiment {
+    pub start_time: Option<f64>,
+    pub stop_time: Option<f64>,
+    pub tolerance: Option<f64>,
+    pub step_size: Option<f64>,
+}
+
+/// `<fmiModelDescription>`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ModelDescription {
+    pub fmi_version: String,
+    pub model_name: String,
+    pub guid: String,
+    pub description: Option<String>,
+    pub author: Option<String>,
+    pub version: Option<String>,
+    pub copyright: Option<String>,
+    pub license: Option<String>,
+    pub generation_tool: Option<String>,
+    pub generation_date_and_time: Option<String>,
+    pub variable_naming_convention: Option<String>,
+    pub number_of_event_indicators: Option<u32>,
+    pub co_simulation: Option<CoSimulation>,
+    pub model_exchange: Option<ModelExchange>,
+    pub unit_definitions: Vec<Unit>,
+    pub type_definitions: Vec<SimpleType>,
+    pub default_experiment: Option<DefaultExperiment>,
+    pub model_variables: Vec<ScalarVariable>,
+    pub model_structure: ModelStructure,
+}
+
+impl ModelDescription {
+    /// The variable with this name, if any.
+    pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
+        self.model_variables.iter().find(|v| v.name == name)
+    }
+
+    /// The 1-based ModelVariables index of the variable with this name.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.model_variables
+            .iter()
+            .position(|v| v.name == name)
+            .map(|i| i + 1)
+    }
+
+    /// The unit of a Real variable: its own `unit`, else that of its declared type.
+    pub fn unit_of(&self, var: &ScalarVariable) -> Option<String> {
+        if let Some(u) = var.kind.unit() {
+            return Some(u.to_string());
+        }
+        let declared = match &var.kind {
+            VariableType::Real { declared_type, .. } => declared_type.as_deref()?,
+            _ => return None,
+        };
+        self.type_definitions
+            .iter()
+            .find(|t| t.name == declared)
+            .and_then(|t| t.unit.clone())
+    }
+}

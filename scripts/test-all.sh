@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The whole test suite: formatting, lints, every Rust test of the workspace, and the Python
+# interop tests (FMPy, XSD, pythonfmu, mcap) in the project's own venv.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+export CARGO_TERM_COLOR=never
+
+echo "== cargo fmt --check"
+cargo fmt --all --check
+echo "== cargo clippy"
+cargo clippy --workspace --all-targets --release -- -D warnings
+echo "== build (release): CLI and both FMU libraries"
+cargo build --workspace --release
+echo "== cargo test"
+cargo test --workspace --release
+if [ -d tests/python ] && ls tests/python/test_*.py >/dev/null 2>&1; then
+  echo "== python venv"
+  bash scripts/setup-venv.sh
+  echo "== pytest"
+  "$root/.venv/bin/python" -m pytest -q tests/python
+fi

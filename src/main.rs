@@ -1,0 +1,3 @@
+fn main() {
+    println!("nsa-cosim: under construction");
+}
