@@ -1,3 +1,52 @@
-fn main() {
-    println!("nsa-cosim: under construction");
+//! `nsa-cosim`: the command line of the workspace.
+//!
+//! Each subcommand lives in its own module under `src/cmd/` with a clap `Args` struct and a
+//! `run` function; this file only dispatches. With no subcommand it runs `reproduce`.
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+#[derive(Parser)]
+#[command(
+    name = "nsa-cosim",
+    version,
+    about = "TSM/PD control of a compliant NSA robot as FMI 2.0 co-simulation"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a monolithic experiment (controller and plant in one process) from models/<file>.toml.
+    Experiment(cmd::experiment::Args),
+    /// Build and package both FMUs into DIR/<Name>.fmu.
+    Fmu(cmd::fmu::Args),
+    /// Run a co-simulation of FMI 2.0 CS FMUs from a system file (.toml or .ssp).
+    Cosim(cmd::cosim::Args),
+    /// Check the closed loop against the Lyapunov predictions and write the claims table.
+    Verify(cmd::verify::Args),
+    /// Reproduce the paper end to end through the FMUs and write a report (the default).
+    Reproduce(cmd::reproduce::Args),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Experiment(a)) => cmd::experiment::run(a),
+        Some(Command::Fmu(a)) => cmd::fmu::run(a),
+        Some(Command::Cosim(a)) => cmd::cosim::run(a),
+        Some(Command::Verify(a)) => cmd::verify::run(a),
+        Some(Command::Reproduce(a)) => cmd::reproduce::run(a),
+        None => cmd::reproduce::run(cmd::reproduce::Args::default()),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
 }

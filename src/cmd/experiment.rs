@@ -1,0 +1,10 @@
+//! `nsa-cosim experiment`.
+
+use std::process::ExitCode;
+
+#[derive(clap::Args, Debug, Default)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("'experiment' is not implemented yet")
+}
