@@ -1,0 +1,496 @@
+//! Closed-form predictions of the paper's Lyapunov analysis (§4, Eq. (17)–(34)), derived again
+//! here, with the conditions each one needs checked before it is used.
+//!
+//! Notation: `a` = α̃, `b` = β̃, `rho` = ρ of the reaching law Eq. (14),
+//! ṡ = −α̃ s − β̃ sig(s)^ρ with sig(s)^ρ = |s|^ρ sgn(s).
+//!
+//! # Where the paper is wrong, and what we use instead
+//! * Eq. (14) reaches s = 0 in finite time only for 0 < ρ < 1 (the paper only asks ρ > 0; for
+//!   ρ ≥ 1 the solution decays exponentially and never reaches 0).
+//! * Eq. (21): sig(s)^ρ·s = |s|^(1+ρ) = (2V)^((1+ρ)/2), so the constant on V^((1+ρ)/2) is
+//!   2^((1+ρ)/2) β̃, not 2β̃. With the correct constant the lemma (Eq. (17)–(18)) gives exactly
+//!   the reaching time of [`reaching_time`].
+//! * Eq. (23) swaps α̃ and β̃ (the lemma's α1 multiplies V, α2 multiplies V^((1+ρ)/2)).
+//!   [`paper_eq23_time`] evaluates the formula as printed so the verification can show, on
+//!   simulation, that it is violated.
+//! * On s = 0 (Eq. (13) with s = 0) the error obeys αe + βė + χ sig(ė)^γ = 0; for 1 < γ < 2
+//!   the χ term is of higher order near ė = 0, so ė ≈ −(α/β) e: exponential convergence with
+//!   rate α/β, not finite time. The finite-time claim covers only the reaching phase.
+
+use thiserror::Error;
+
+/// A prediction asked for outside the conditions under which it holds.
+#[derive(Debug, Error, PartialEq)]
+pub enum PredictionError {
+    #[error("{name} must be > 0 (got {value})")]
+    NotPositive { name: &'static str, value: f64 },
+    #[error("rho must lie in (0, 1) for finite-time reaching (got {0})")]
+    RhoOutOfRange(f64),
+    #[error("gamma must lie in (1, 2) (got {0})")]
+    GammaOutOfRange(f64),
+    #[error("{name} must be finite (got {value})")]
+    NotFinite { name: &'static str, value: f64 },
+    #[error("target band {target} must exceed the ultimate bound {bound}")]
+    TargetBelowBound { target: f64, bound: f64 },
+}
+
+fn positive(name: &'static str, value: f64) -> Result<f64, PredictionError> {
+    if !value.is_finite() {
+        return Err(PredictionError::NotFinite { name, value });
+    }
+    if value <= 0.0 {
+        return Err(PredictionError::NotPositive { name, value });
+    }
+    Ok(value)
+}
+
+fn finite(name: &'static str, value: f64) -> Result<f64, PredictionError> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(PredictionError::NotFinite { name, value })
+    }
+}
+
+/// The parameters of the reaching law Eq. (14), checked: α̃ > 0, β̃ > 0, 0 < ρ < 1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReachingLaw {
+    pub a: f64,
+    pub b: f64,
+    pub rho: f64,
+}
+
+impl ReachingLaw {
+    pub fn new(alpha_t: f64, beta_t: f64, rho: f64) -> Result<Self, PredictionError> {
+        let a = positive("alpha_tilde", alpha_t)?;
+        let b = positive("beta_tilde", beta_t)?;
+        if !(rho > 0.0 && rho < 1.0) {
+            return Err(PredictionError::RhoOutOfRange(rho));
+        }
+        Ok(Self { a, b, rho })
+    }
+
+    /// The right side of Eq. (14) at `s`.
+    pub fn rate(&self, s: f64) -> f64 {
+        -self.a * s - self.b * s.abs().powf(self.rho) * s.signum()
+    }
+
+    /// Exact reaching time from s(0) = s0 of Eq. (14).
+    ///
+    /// Derivation: for s > 0 let z = s^(1−ρ); then ż = (1−ρ)(−α̃ z − β̃), a linear ODE, so
+    /// z(t) = (z0 + β̃/α̃) e^(−α̃(1−ρ)t) − β̃/α̃, which is 0 at
+    /// t_r = ln(1 + α̃|s0|^(1−ρ)/β̃) / (α̃(1−ρ)). By symmetry the same holds for s0 < 0.
+    pub fn reaching_time(&self, s0: f64) -> Result<f64, PredictionError> {
+        let s0 = finite("s0", s0)?;
+        let Self { a, b, rho } = *self;
+        Ok((a * s0.abs().powf(1.0 - rho) / b).ln_1p() / (a * (1.0 - rho)))
+    }
+
+    /// The exact solution s(t) of Eq. (14) from s0 (0 after the reaching time).
+    pub fn solution(&self, s0: f64, t: f64) -> f64 {
+        let Self { a, b, rho } = *self;
+        let z0 = s0.abs().powf(1.0 - rho);
+        let z = (z0 + b / a) * (-a * (1.0 - rho) * t).exp() - b / a;
+        if z <= 0.0 {
+            0.0
+        } else {
+            s0.signum() * z.powf(1.0 / (1.0 - rho))
+        }
+    }
+
+    /// The bound of Lemma 1, Eq. (18), applied to V = s²/2 with the corrected constants:
+    /// V̇ = −2α̃ V − 2^((1+ρ)/2) β̃ V^((1+ρ)/2), so α1 = 2α̃, α2 = 2^((1+ρ)/2) β̃,
+    /// exponent η = (1+ρ)/2, and
+    /// T ≤ ln((α1 V0^(1−η) + α2)/α2) / (α1 (1−η)).
+    /// Substituting V0 = s0²/2 shows T equals [`Self::reaching_time`]: the lemma is tight here.
+    pub fn lemma_time(&self, s0: f64) -> Result<f64, PredictionError> {
+        let s0 = finite("s0", s0)?;
+        let Self { a, b, rho } = *self;
+        let v0 = 0.5 * s0 * s0;
+        let eta = 0.5 * (1.0 + rho);
+        let a1 = 2.0 * a;
+        let a2 = 2f64.powf(eta) * b;
+        Ok(((a1 * v0.powf(1.0 - eta) + a2) / a2).ln() / (a1 * (1.0 - eta)))
+    }
+
+    /// Eq. (23) exactly as printed (α̃ and β̃ swapped, constant 2β̃):
+    /// T = ln((2β̃ V0^(1−(1+ρ)/2) + 2α̃)/(2α̃)) / (2β̃ (1 − (1+ρ)/2)).
+    pub fn paper_eq23_time(&self, s0: f64) -> Result<f64, PredictionError> {
+        let s0 = finite("s0", s0)?;
+        let Self { a, b, rho } = *self;
+        let v0 = 0.5 * s0 * s0;
+        let e = 1.0 - 0.5 * (1.0 + rho);
+        Ok(((2.0 * b * v0.powf(e) + 2.0 * a) / (2.0 * a)).ln() / (2.0 * b * e))
+    }
+
+    /// Ultimate bound under a bounded perturbation, Eq. (24)–(34) done right:
+    /// for ṡ = −α̃ s − β̃ sig(s)^ρ + d with |d| ≤ d_max, V̇ = sṡ ≤ −|s|(α̃|s| + β̃|s|^ρ − d_max),
+    /// negative whenever |s| > s*, the positive root of α̃ x + β̃ x^ρ = d_max. Every solution
+    /// enters |s| ≤ s* asymptotically (and any band larger than s* in finite time) and stays.
+    /// (The paper's Eq. (30)–(31) instead divide D by s and call the result a "parameter",
+    /// which is unbounded as s → 0; no finite-time convergence to 0 follows.)
+    pub fn ultimate_bound(&self, d_max: f64) -> Result<f64, PredictionError> {
+        let d_max = finite("d_max", d_max)?;
+        if d_max <= 0.0 {
+            return Ok(0.0);
+        }
+        let f = |x: f64| self.a * x + self.b * x.powf(self.rho) - d_max;
+        Ok(bisect_increasing(f, d_max / self.a))
+    }
+
+    /// Time to enter the band |s| ≤ target (> s*) from s0 under the worst perturbation:
+    /// t ≤ ∫_target^|s0| dx / (α̃ x + β̃ x^ρ − d_max), by comparison with the worst case
+    /// d = d_max·sgn(s). Zero if |s0| ≤ target. Evaluated by composite Gauss–Legendre
+    /// quadrature on a log-spaced grid (the integrand is smooth on [target, |s0|]).
+    pub fn time_to_band(&self, s0: f64, d_max: f64, target: f64) -> Result<f64, PredictionError> {
+        let s0 = finite("s0", s0)?.abs();
+        let d_max = finite("d_max", d_max)?.max(0.0);
+        let target = positive("target", target)?;
+        let bound = self.ultimate_bound(d_max)?;
+        if target <= bound {
+            return Err(PredictionError::TargetBelowBound { target, bound });
+        }
+        if s0 <= target {
+            return Ok(0.0);
+        }
+        let g = |x: f64| 1.0 / (self.a * x + self.b * x.powf(self.rho) - d_max);
+        Ok(integrate_log(g, target, s0))
+    }
+
+    /// The invariant quasi-sliding band of the law sampled with period `ts` and held (ZOH),
+    /// with a perturbation |d| ≤ d_max acting over the sample.
+    ///
+    /// Derivation: the explicit map s⁺ = (1 − α̃T)s − β̃T sig(s)^ρ + T d. For 0 ≤ s ≤ S (and
+    /// α̃T < 1) the largest |s⁺| on the far side is β̃T s^ρ + T d_max ≤ β̃T S^ρ + T d_max, and on
+    /// the near side (1−α̃T)s − β̃T s^ρ + T d_max ≤ S as soon as S ≥ s*. So |s| ≤ S is invariant
+    /// for S = max(s*, S_q), S_q the positive root of S = β̃T S^ρ + T d_max. Without
+    /// perturbation S_q = (β̃T)^(1/(1−ρ)). The sampled loop therefore cannot slide on s = 0:
+    /// it chatters inside this band, whose width is of order T^(1/(1−ρ)) + T d_max.
+    pub fn quasi_sliding_band(&self, ts: f64, d_max: f64) -> Result<f64, PredictionError> {
+        let ts = positive("sample period", ts)?;
+        let d_max = finite("d_max", d_max)?.max(0.0);
+        let bt = self.b * ts;
+        let f = |x: f64| x - bt * x.powf(self.rho) - ts * d_max;
+        // f(0) ≤ 0 and f grows like x for large x: the root lies below (bt)^(1/(1-rho)) + 2 T d.
+        let hi = bt.powf(1.0 / (1.0 - self.rho)) * 2.0 + 2.0 * ts * d_max + f64::MIN_POSITIVE;
+        let sq = bisect_increasing_from(f, 0.0, hi);
+        Ok(sq.max(self.ultimate_bound(d_max)?))
+    }
+}
+
+/// The saturated reaching law of Eq. (16) as we implement it: ṡ = −α̃ s − β̃ sat(s/δ).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SaturatedLaw {
+    pub a: f64,
+    pub b: f64,
+    pub delta: f64,
+}
+
+impl SaturatedLaw {
+    pub fn new(alpha_t: f64, beta_t: f64, delta: f64) -> Result<Self, PredictionError> {
+        Ok(Self {
+            a: positive("alpha_tilde", alpha_t)?,
+            b: positive("beta_tilde", beta_t)?,
+            delta: positive("delta", delta)?,
+        })
+    }
+
+    /// Time to enter the boundary layer |s| ≤ δ from s0: outside it ṡ = −α̃s − β̃ sgn(s), so
+    /// |s|(t) = (|s0| + β̃/α̃) e^(−α̃t) − β̃/α̃ and t_δ = ln((α̃|s0| + β̃)/(α̃δ + β̃)) / α̃.
+    pub fn time_to_layer(&self, s0: f64) -> Result<f64, PredictionError> {
+        let s0 = finite("s0", s0)?.abs();
+        if s0 <= self.delta {
+            return Ok(0.0);
+        }
+        Ok(((self.a * s0 + self.b) / (self.a * self.delta + self.b)).ln() / self.a)
+    }
+
+    /// Inside the layer ṡ = −(α̃ + β̃/δ) s: exponential decay with this rate, no finite time.
+    pub fn layer_decay_rate(&self) -> f64 {
+        self.a + self.b / self.delta
+    }
+
+    /// Ultimate bound with a perturbation |d| ≤ d_max: the root of α̃x + β̃ sat(x/δ) = d_max.
+    pub fn ultimate_bound(&self, d_max: f64) -> Result<f64, PredictionError> {
+        let d = finite("d_max", d_max)?;
+        if d <= 0.0 {
+            return Ok(0.0);
+        }
+        let inside = d / (self.a + self.b / self.delta);
+        if inside <= self.delta {
+            Ok(inside)
+        } else {
+            Ok(((d - self.b) / self.a).max(self.delta))
+        }
+    }
+}
+
+/// The sliding surface Eq. (13), s = αe + βė + χ sig(ė)^γ, with α, β, χ > 0 and 1 < γ < 2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Surface {
+    pub alpha: f64,
+    pub beta: f64,
+    pub chi: f64,
+    pub gamma: f64,
+}
+
+impl Surface {
+    pub fn new(alpha: f64, beta: f64, chi: f64, gamma: f64) -> Result<Self, PredictionError> {
+        let alpha = positive("alpha", alpha)?;
+        let beta = positive("beta", beta)?;
+        let chi = positive("chi", chi)?;
+        if !(gamma > 1.0 && gamma < 2.0) {
+            return Err(PredictionError::GammaOutOfRange(gamma));
+        }
+        Ok(Self {
+            alpha,
+            beta,
+            chi,
+            gamma,
+        })
+    }
+
+    /// Eq. (13).
+    pub fn s(&self, e: f64, de: f64) -> f64 {
+        self.alpha * e + self.beta * de + self.chi * de.abs().powf(self.gamma) * de.signum()
+    }
+
+    /// Local exponential rate of e on s = 0: α/β (the χ term is o(ė) since γ > 1).
+    pub fn sliding_rate(&self) -> f64 {
+        self.alpha / self.beta
+    }
+
+    /// On s = 0, |ė|(β + χ|ė|^(γ−1)) = α|e| gives |ė| ≤ (α/β)|e|, so
+    /// |e(t)| ≥ |e(0)| e^(−(α/β)t): e never reaches 0 in finite time.
+    pub fn sliding_lower_envelope(&self, e0: f64, t: f64) -> f64 {
+        e0.abs() * (-self.sliding_rate() * t).exp()
+    }
+
+    /// The error velocity on the surface for a given e: the root ė of
+    /// βė + χ sig(ė)^γ = σ − αe (monotone in ė, so unique), for |s| = |σ|.
+    pub fn de_on_level(&self, e: f64, sigma: f64) -> f64 {
+        let rhs = sigma - self.alpha * e;
+        let mag = rhs.abs();
+        let f = |x: f64| self.beta * x + self.chi * x.powf(self.gamma) - mag;
+        rhs.signum() * bisect_increasing(f, mag / self.beta)
+    }
+
+    /// Tracking-error bound that follows from |s| ≤ s_bound: when |e| > s_bound/α the sign of
+    /// ė is opposite to e, so |e| decreases; asymptotically |e| ≤ s_bound/α.
+    pub fn error_bound(&self, s_bound: f64) -> f64 {
+        s_bound / self.alpha
+    }
+}
+
+/// Root of an increasing function on [0, hi] with f(0) ≤ 0 ≤ f(hi).
+fn bisect_increasing(f: impl Fn(f64) -> f64, hi: f64) -> f64 {
+    bisect_increasing_from(f, 0.0, hi)
+}
+
+fn bisect_increasing_from(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+    // Widen hi until it brackets the root (it does for every caller; this is a guard).
+    let mut guard = 0;
+    while f(hi) < 0.0 && guard < 200 {
+        hi *= 2.0;
+        guard += 1;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if f(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    hi
+}
+
+/// ∫_lo^hi g(x) dx by 5-point Gauss–Legendre on 400 log-spaced panels.
+fn integrate_log(g: impl Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
+    const X: [f64; 5] = [
+        0.0,
+        -0.538_469_310_105_683_1,
+        0.538_469_310_105_683_1,
+        -0.906_179_845_938_664,
+        0.906_179_845_938_664,
+    ];
+    const W: [f64; 5] = [
+        0.568_888_888_888_888_9,
+        0.478_628_670_499_366_5,
+        0.478_628_670_499_366_5,
+        0.236_926_885_056_189_1,
+        0.236_926_885_056_189_1,
+    ];
+    let n = 400;
+    let (l0, l1) = (lo.ln(), hi.ln());
+    let mut total = 0.0;
+    for i in 0..n {
+        let a = (l0 + (l1 - l0) * i as f64 / n as f64).exp();
+        let b = (l0 + (l1 - l0) * (i + 1) as f64 / n as f64).exp();
+        let (c, h) = (0.5 * (a + b), 0.5 * (b - a));
+        total += h * X.iter().zip(W).map(|(x, w)| w * g(c + h * x)).sum::<f64>();
+    }
+    total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn law() -> ReachingLaw {
+        ReachingLaw::new(5.0, 2.0, 0.5).unwrap()
+    }
+
+    /// Integrates ṡ = f(s) with small RK4 steps until |s| ≤ tol; returns the time.
+    fn simulate_reaching(f: impl Fn(f64) -> f64, s0: f64, tol: f64) -> f64 {
+        let (mut s, mut t, h) = (s0, 0.0, 1e-6);
+        while s.abs() > tol && t < 100.0 {
+            let k1 = f(s);
+            let k2 = f(s + 0.5 * h * k1);
+            let k3 = f(s + 0.5 * h * k2);
+            let k4 = f(s + h * k3);
+            s += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+            t += h;
+        }
+        t
+    }
+
+    #[test]
+    fn conditions_are_checked() {
+        assert_eq!(
+            ReachingLaw::new(1.0, 1.0, 1.0),
+            Err(PredictionError::RhoOutOfRange(1.0))
+        );
+        assert!(matches!(
+            ReachingLaw::new(0.0, 1.0, 0.5),
+            Err(PredictionError::NotPositive { .. })
+        ));
+        assert!(matches!(
+            ReachingLaw::new(1.0, f64::NAN, 0.5),
+            Err(PredictionError::NotFinite { .. })
+        ));
+        assert_eq!(
+            Surface::new(1.0, 1.0, 1.0, 2.0),
+            Err(PredictionError::GammaOutOfRange(2.0))
+        );
+    }
+
+    #[test]
+    fn reaching_time_matches_integration() {
+        let l = law();
+        for s0 in [0.01, 0.3, 1.0, -2.0, 10.0] {
+            let predicted = l.reaching_time(s0).unwrap();
+            let simulated = simulate_reaching(|s| l.rate(s), s0, 1e-12);
+            assert!(
+                (predicted - simulated).abs() < 1e-4,
+                "s0={s0}: predicted {predicted}, simulated {simulated}"
+            );
+        }
+    }
+
+    #[test]
+    fn lemma_with_corrected_constant_is_the_exact_time() {
+        let l = law();
+        for s0 in [0.1, 1.0, 7.0] {
+            let exact = l.reaching_time(s0).unwrap();
+            let lemma = l.lemma_time(s0).unwrap();
+            assert!((exact - lemma).abs() < 1e-12 * exact.max(1.0));
+        }
+    }
+
+    #[test]
+    fn paper_eq23_differs_from_the_exact_time_when_gains_differ() {
+        let l = ReachingLaw::new(20.0, 2.0, 0.5).unwrap();
+        let exact = l.reaching_time(1.0).unwrap();
+        let printed = l.paper_eq23_time(1.0).unwrap();
+        assert!(printed < 0.5 * exact, "printed {printed} exact {exact}");
+    }
+
+    #[test]
+    fn solution_is_continuous_and_reaches_zero_at_reaching_time() {
+        let l = law();
+        let tr = l.reaching_time(1.5).unwrap();
+        assert!(l.solution(1.5, tr * 0.999).abs() > 0.0);
+        assert_eq!(l.solution(1.5, tr * 1.001), 0.0);
+        assert!((l.solution(1.5, 0.0) - 1.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ultimate_bound_is_the_equilibrium_of_the_worst_perturbation() {
+        let l = law();
+        let d = 3.0;
+        let sb = l.ultimate_bound(d).unwrap();
+        assert!((l.a * sb + l.b * sb.powf(l.rho) - d).abs() < 1e-10);
+        // ṡ = rate(s) + d settles at s* from above and from below.
+        let settle = |s0: f64| {
+            let (mut s, h) = (s0, 1e-4);
+            for _ in 0..200_000 {
+                s += h * (l.rate(s) + d);
+            }
+            s
+        };
+        assert!((settle(5.0) - sb).abs() < 1e-6);
+        assert!((settle(0.0) - sb).abs() < 1e-6);
+    }
+
+    #[test]
+    fn time_to_band_reduces_to_reaching_time_without_perturbation() {
+        let l = law();
+        let t = l.time_to_band(2.0, 0.0, 1e-9).unwrap();
+        let tr = l.reaching_time(2.0).unwrap();
+        assert!((t - tr).abs() < 1e-3 * tr, "{t} vs {tr}");
+    }
+
+    #[test]
+    fn quasi_sliding_band_is_invariant_for_the_sampled_map() {
+        let l = ReachingLaw::new(20.0, 30.0, 0.6).unwrap();
+        let (ts, d) = (1e-3, 5.0);
+        let band = l.quasi_sliding_band(ts, d).unwrap();
+        let mut s: f64 = 0.8;
+        let mut worst_after: f64 = 0.0;
+        for k in 0..20_000 {
+            // A bounded perturbation that switches sign to excite the band.
+            let dk = if (k / 7) % 2 == 0 { d } else { -d };
+            s = s + ts * (l.rate(s) + dk);
+            if k > 5_000 {
+                worst_after = worst_after.max(s.abs());
+            }
+        }
+        assert!(worst_after <= band * (1.0 + 1e-9), "{worst_after} > {band}");
+        // And the band is not vacuous: the chattering actually comes within a factor of it.
+        assert!(worst_after > 0.05 * band);
+    }
+
+    #[test]
+    fn saturated_law_layer_time_matches_integration() {
+        let l = SaturatedLaw::new(4.0, 3.0, 0.05).unwrap();
+        let f = |s: f64| -l.a * s - l.b * (s / l.delta).clamp(-1.0, 1.0);
+        let t = simulate_reaching(f, 2.0, l.delta);
+        assert!((t - l.time_to_layer(2.0).unwrap()).abs() < 1e-4);
+        let sb = l.ultimate_bound(1.0).unwrap();
+        assert!((l.a * sb + l.b * (sb / l.delta).min(1.0) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sliding_phase_is_exponential_not_finite_time() {
+        let surf = Surface::new(10.0, 1.0, 0.5, 1.5).unwrap();
+        // Integrate e on s = 0: ė = de_on_level(e, 0).
+        let (mut e, h) = (0.2, 1e-5);
+        let mut t = 0.0;
+        while t < 2.0 {
+            e += h * surf.de_on_level(e, 0.0);
+            t += h;
+        }
+        assert!(
+            e > 0.0,
+            "e reached zero: finite time would be claimed (e = {e})"
+        );
+        assert!(e >= surf.sliding_lower_envelope(0.2, t) * (1.0 - 1e-3));
+        // Late local rate ≈ α/β.
+        let rate = -surf.de_on_level(e, 0.0) / e;
+        assert!((rate - surf.sliding_rate()).abs() < 1e-3 * surf.sliding_rate());
+    }
+}
