@@ -3,4 +3,6 @@
 //! side that the master uses.
 
 pub mod description;
+pub mod import;
 pub mod types;
+pub mod xml_read;

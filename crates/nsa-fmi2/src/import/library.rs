@@ -1,0 +1,183 @@
+//! The loaded shared library of an FMU and its table of FMI 2.0 functions, resolved all at once
+//! at load time (a missing symbol is an [`ImportError::MissingSymbol`], never a later panic).
+
+#![allow(non_snake_case)]
+
+use super::ImportError;
+use crate::types::*;
+use std::os::raw::c_void;
+use std::path::{Path, PathBuf};
+
+macro_rules! function_table {
+    ($($field:ident : $ty:ident),* $(,)?) => {
+        /// Every FMI 2.0 co-simulation function of one FMU binary.
+        #[derive(Clone, Copy)]
+        pub struct Functions {
+            $(pub $field: $ty,)*
+        }
+
+        impl Functions {
+            /// # Safety
+            /// `lib` must be an FMI 2.0 binary whose symbols have the standard's signatures.
+            unsafe fn resolve(
+                lib: &libloading::Library,
+                fmu: &Path,
+                binary: &str,
+            ) -> Result<Self, ImportError> {
+                Ok(Self {
+                    $($field: {
+                        let name = stringify!($field);
+                        let sym: libloading::Symbol<'_, *mut c_void> =
+                            lib.get(name.as_bytes()).map_err(|_| ImportError::MissingSymbol {
+                                path: fmu.to_path_buf(),
+                                binary: binary.to_string(),
+                                symbol: name.to_string(),
+                            })?;
+                        let ptr: *mut c_void = *sym;
+                        if ptr.is_null() {
+                            return Err(ImportError::MissingSymbol {
+                                path: fmu.to_path_buf(),
+                                binary: binary.to_string(),
+                                symbol: name.to_string(),
+                            });
+                        }
+                        std::mem::transmute::<*mut c_void, $ty>(ptr)
+                    },)*
+                })
+            }
+
+            /// The names in the order of the table (checked against `CS_FUNCTION_NAMES`).
+            pub const NAMES: &'static [&'static str] = &[$(stringify!($field)),*];
+        }
+    };
+}
+
+function_table! {
+    fmi2GetTypesPlatform: fmi2GetTypesPlatformTYPE,
+    fmi2GetVersion: fmi2GetVersionTYPE,
+    fmi2SetDebugLogging: fmi2SetDebugLoggingTYPE,
+    fmi2Instantiate: fmi2InstantiateTYPE,
+    fmi2FreeInstance: fmi2FreeInstanceTYPE,
+    fmi2SetupExperiment: fmi2SetupExperimentTYPE,
+    fmi2EnterInitializationMode: fmi2EnterInitializationModeTYPE,
+    fmi2ExitInitializationMode: fmi2ExitInitializationModeTYPE,
+    fmi2Terminate: fmi2TerminateTYPE,
+    fmi2Reset: fmi2ResetTYPE,
+    fmi2GetReal: fmi2GetRealTYPE,
+    fmi2GetInteger: fmi2GetIntegerTYPE,
+    fmi2GetBoolean: fmi2GetBooleanTYPE,
+    fmi2GetString: fmi2GetStringTYPE,
+    fmi2SetReal: fmi2SetRealTYPE,
+    fmi2SetInteger: fmi2SetIntegerTYPE,
+    fmi2SetBoolean: fmi2SetBooleanTYPE,
+    fmi2SetString: fmi2SetStringTYPE,
+    fmi2GetFMUstate: fmi2GetFMUstateTYPE,
+    fmi2SetFMUstate: fmi2SetFMUstateTYPE,
+    fmi2FreeFMUstate: fmi2FreeFMUstateTYPE,
+    fmi2SerializedFMUstateSize: fmi2SerializedFMUstateSizeTYPE,
+    fmi2SerializeFMUstate: fmi2SerializeFMUstateTYPE,
+    fmi2DeSerializeFMUstate: fmi2DeSerializeFMUstateTYPE,
+    fmi2GetDirectionalDerivative: fmi2GetDirectionalDerivativeTYPE,
+    fmi2SetRealInputDerivatives: fmi2SetRealInputDerivativesTYPE,
+    fmi2GetRealOutputDerivatives: fmi2GetRealOutputDerivativesTYPE,
+    fmi2DoStep: fmi2DoStepTYPE,
+    fmi2CancelStep: fmi2CancelStepTYPE,
+    fmi2GetStatus: fmi2GetStatusTYPE,
+    fmi2GetRealStatus: fmi2GetRealStatusTYPE,
+    fmi2GetIntegerStatus: fmi2GetIntegerStatusTYPE,
+    fmi2GetBooleanStatus: fmi2GetBooleanStatusTYPE,
+    fmi2GetStringStatus: fmi2GetStringStatusTYPE,
+}
+
+/// A loaded FMU binary with its function table and the unpacked FMU directory.
+///
+/// Field order matters: the library is unloaded before the unpacked directory is removed.
+pub struct Library {
+    pub(crate) fns: Functions,
+    _lib: libloading::Library,
+    pub(crate) unpacked: tempfile::TempDir,
+    pub(crate) binary_path: PathBuf,
+}
+
+// SAFETY: `Functions` holds plain C function pointers; the FMI 2.0 standard lets different
+// instances of an FMU be used from different threads (one thread per instance at a time),
+// which `Instance` enforces by being `Send` but not `Sync`.
+unsafe impl Send for Library {}
+unsafe impl Sync for Library {}
+
+impl Library {
+    /// Loads `binaries/linux64/<model_identifier>.so` from the unpacked directory.
+    pub(crate) fn load(
+        fmu: &Path,
+        unpacked: tempfile::TempDir,
+        model_identifier: &str,
+    ) -> Result<Self, ImportError> {
+        let rel = format!("binaries/{}/{model_identifier}.so", platform_dir());
+        let binary_path = unpacked.path().join(&rel);
+        if !binary_path.is_file() {
+            return Err(ImportError::MissingBinary {
+                path: fmu.to_path_buf(),
+                binary: rel,
+            });
+        }
+        // SAFETY: loading an FMU binary runs its initialisers; that is what importing an FMU
+        // means. RTLD_LOCAL (libloading's default) keeps its symbols out of the global scope so
+        // that two FMUs exporting the same fmi2* names cannot clash.
+        let lib = unsafe { libloading::Library::new(&binary_path) }.map_err(|e| {
+            ImportError::LoadLibrary {
+                path: fmu.to_path_buf(),
+                binary: rel.clone(),
+                reason: e.to_string(),
+            }
+        })?;
+        // SAFETY: the symbols are those of the FMI 2.0 standard, with its signatures.
+        let fns = unsafe { Functions::resolve(&lib, fmu, &rel)? };
+        Ok(Self {
+            fns,
+            _lib: lib,
+            unpacked,
+            binary_path,
+        })
+    }
+
+    /// The function table.
+    pub fn functions(&self) -> &Functions {
+        &self.fns
+    }
+
+    /// Where the binary was loaded from (inside the temporary unpack directory).
+    pub fn binary_path(&self) -> &Path {
+        &self.binary_path
+    }
+
+    /// The temporary directory the FMU was unpacked into (removed when the last user drops).
+    pub fn unpacked_dir(&self) -> &Path {
+        self.unpacked.path()
+    }
+}
+
+/// The FMI 2.0 platform folder of this build.
+pub fn platform_dir() -> &'static str {
+    if cfg!(all(target_os = "linux", target_pointer_width = "64")) {
+        "linux64"
+    } else if cfg!(all(target_os = "linux", target_pointer_width = "32")) {
+        "linux32"
+    } else if cfg!(all(target_os = "macos", target_pointer_width = "64")) {
+        "darwin64"
+    } else if cfg!(all(windows, target_pointer_width = "64")) {
+        "win64"
+    } else {
+        "unknown"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn table_matches_the_standard_list() {
+        assert_eq!(
+            super::Functions::NAMES,
+            &crate::types::CS_FUNCTION_NAMES[..]
+        );
+    }
+}

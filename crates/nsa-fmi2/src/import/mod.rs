@@ -1,0 +1,286 @@
+//! The FMI 2.0 co-simulation importer: open any `.fmu`, load its binary, run instances.
+//!
+//! [`Fmu::open`] unzips the archive into a temporary directory (removed when the FMU and all
+//! its instances are gone, and on every error path, since it is a `tempfile::TempDir` from the
+//! first moment), parses `modelDescription.xml` with [`crate::xml_read`], loads
+//! `binaries/linux64/<modelIdentifier>.so` and resolves every function of
+//! [`crate::types::CS_FUNCTION_NAMES`] up front. [`Fmu::instantiate`] returns an [`Instance`],
+//! a safe wrapper whose calls return typed results and whose messages go to its own
+//! [`LogSink`].
+
+mod fixture_impl;
+mod instance;
+mod library;
+mod logger;
+
+pub use instance::{FmuState, Instance, InstanceOptions, StepStatus};
+pub use library::{platform_dir, Functions, Library};
+pub use logger::{LogRecord, LogSink};
+
+/// Builders of small C FMUs for tests and benchmarks (needs `cc` on `PATH`).
+pub mod fixture {
+    pub use super::fixture_impl::*;
+}
+
+use crate::description::ModelDescription;
+use crate::types::fmi2Status;
+use crate::xml_read::XmlError;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Everything that can go wrong while importing or running an FMU.
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    #[error("{path}: cannot read the FMU: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: not a zip archive (an FMU is one): {reason}")]
+    NotZip { path: PathBuf, reason: String },
+    #[error("{path}: the archive has no modelDescription.xml at its root")]
+    MissingModelDescription { path: PathBuf },
+    #[error("{path}: {source}")]
+    Xml {
+        path: PathBuf,
+        #[source]
+        source: Box<XmlError>,
+    },
+    #[error("{path}: the FMU does not implement FMI 2.0 co-simulation (no <CoSimulation>)")]
+    NotCoSimulation { path: PathBuf },
+    #[error("{path}: cannot unpack: {reason}")]
+    Unpack { path: PathBuf, reason: String },
+    #[error("{path}: the FMU has no binary {binary} for this platform")]
+    MissingBinary { path: PathBuf, binary: String },
+    #[error("{path}: cannot load {binary}: {reason}")]
+    LoadLibrary {
+        path: PathBuf,
+        binary: String,
+        reason: String,
+    },
+    #[error("{path}: {binary} does not export the FMI 2.0 function {symbol}")]
+    MissingSymbol {
+        path: PathBuf,
+        binary: String,
+        symbol: String,
+    },
+    #[error("{path}: fmi2GetVersion returned '{found}', expected 2.0")]
+    WrongVersion { path: PathBuf, found: String },
+    #[error("{path}: the FMU may be instantiated only once per process (canBeInstantiatedOnlyOncePerProcess) and already is")]
+    OnlyOncePerProcess { path: PathBuf },
+    #[error("instance '{instance}' of {path}: fmi2Instantiate failed (returned NULL){}", fmt_log(.log))]
+    Instantiate {
+        instance: String,
+        path: PathBuf,
+        log: Vec<LogRecord>,
+    },
+    #[error("instance '{instance}': {function} returned {}{}", .status.name(), fmt_log(.log))]
+    Call {
+        instance: String,
+        function: &'static str,
+        status: fmi2Status,
+        log: Vec<LogRecord>,
+    },
+    #[error("instance '{instance}': {function} returned the invalid status value {value}")]
+    InvalidStatus {
+        instance: String,
+        function: &'static str,
+        value: i32,
+    },
+    #[error("instance '{instance}': {message}")]
+    Usage { instance: String, message: String },
+}
+
+fn fmt_log(log: &[LogRecord]) -> String {
+    if log.is_empty() {
+        String::new()
+    } else {
+        let lines: Vec<String> = log.iter().map(|r| format!("\n  {r}")).collect();
+        format!("; FMU log:{}", lines.concat())
+    }
+}
+
+/// Where and how an FMU is unpacked.
+#[derive(Debug, Clone, Default)]
+pub struct OpenOptions {
+    /// Parent directory of the temporary unpack directory (default: the system temp dir).
+    /// Tests inject their own to check that nothing is left behind.
+    pub unpack_in: Option<PathBuf>,
+}
+
+/// An opened FMU: its model description and its loaded binary.
+pub struct Fmu {
+    path: PathBuf,
+    description: Arc<ModelDescription>,
+    library: Arc<Library>,
+    instantiated: Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl std::fmt::Debug for Fmu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Fmu")
+            .field("path", &self.path)
+            .field("model", &self.description.model_name)
+            .finish()
+    }
+}
+
+/// Reads only `modelDescription.xml` of an FMU, without unpacking or loading anything.
+pub fn read_model_description(path: &Path) -> Result<ModelDescription, ImportError> {
+    let file = std::fs::File::open(path).map_err(|source| ImportError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut archive = zip::ZipArchive::new(file).map_err(|e| ImportError::NotZip {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let mut xml = Vec::new();
+    {
+        let mut entry = archive.by_name("modelDescription.xml").map_err(|_| {
+            ImportError::MissingModelDescription {
+                path: path.to_path_buf(),
+            }
+        })?;
+        entry
+            .read_to_end(&mut xml)
+            .map_err(|e| ImportError::Unpack {
+                path: path.to_path_buf(),
+                reason: format!("modelDescription.xml: {e}"),
+            })?;
+    }
+    crate::xml_read::parse_model_description_bytes(&xml).map_err(|source| ImportError::Xml {
+        path: path.to_path_buf(),
+        source: Box::new(source),
+    })
+}
+
+impl Fmu {
+    /// Opens an FMU with default options.
+    pub fn open(path: impl AsRef<Path>) -> Result<Self, ImportError> {
+        Self::open_with(path, &OpenOptions::default())
+    }
+
+    /// Opens an FMU: unpack, parse, load, resolve every function.
+    pub fn open_with(path: impl AsRef<Path>, opts: &OpenOptions) -> Result<Self, ImportError> {
+        let path = path.as_ref().to_path_buf();
+        let description = read_model_description(&path)?;
+        let cs = description
+            .co_simulation
+            .as_ref()
+            .ok_or_else(|| ImportError::NotCoSimulation { path: path.clone() })?;
+        let mut builder = tempfile::Builder::new();
+        builder.prefix("nsa-fmu-");
+        let dir = match &opts.unpack_in {
+            Some(parent) => builder.tempdir_in(parent),
+            None => builder.tempdir(),
+        }
+        .map_err(|e| ImportError::Unpack {
+            path: path.clone(),
+            reason: format!("cannot create a temporary directory: {e}"),
+        })?;
+        // From here on `dir` is removed by its Drop on every return path.
+        let file = std::fs::File::open(&path).map_err(|source| ImportError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        let mut archive = zip::ZipArchive::new(file).map_err(|e| ImportError::NotZip {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
+        archive
+            .extract(dir.path())
+            .map_err(|e| ImportError::Unpack {
+                path: path.clone(),
+                reason: e.to_string(),
+            })?;
+        let library = Library::load(&path, dir, &cs.model_identifier)?;
+        // SAFETY: a resolved FMI 2.0 function without arguments returning a static string.
+        let version = unsafe { (library.fns.fmi2GetVersion)() };
+        let version = if version.is_null() {
+            String::new()
+        } else {
+            unsafe { std::ffi::CStr::from_ptr(version) }
+                .to_string_lossy()
+                .into_owned()
+        };
+        if !version.starts_with("2.") {
+            return Err(ImportError::WrongVersion {
+                path,
+                found: version,
+            });
+        }
+        Ok(Self {
+            path,
+            description: Arc::new(description),
+            library: Arc::new(library),
+            instantiated: Arc::new(std::sync::atomic::AtomicBool::new(false)),
+        })
+    }
+
+    /// The parsed model description.
+    pub fn description(&self) -> &ModelDescription {
+        &self.description
+    }
+
+    /// The shared description (cheap to clone).
+    pub fn description_arc(&self) -> Arc<ModelDescription> {
+        self.description.clone()
+    }
+
+    /// The path the FMU was opened from.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The loaded library (function table, unpack directory).
+    pub fn library(&self) -> &Arc<Library> {
+        &self.library
+    }
+
+    /// `file://` URI of the unpacked `resources/` directory (FMI 2.0 §2.1.7).
+    pub fn resource_uri(&self) -> String {
+        file_uri(&self.library.unpacked_dir().join("resources"))
+    }
+
+    /// Creates a co-simulation instance named `name`.
+    pub fn instantiate(&self, name: &str, opts: &InstanceOptions) -> Result<Instance, ImportError> {
+        let once = self
+            .description
+            .co_simulation
+            .as_ref()
+            .is_some_and(|c| c.can_be_instantiated_only_once_per_process);
+        if once
+            && self
+                .instantiated
+                .swap(true, std::sync::atomic::Ordering::SeqCst)
+        {
+            return Err(ImportError::OnlyOncePerProcess {
+                path: self.path.clone(),
+            });
+        }
+        let r = Instance::new(self, name, opts);
+        if r.is_err() && once {
+            self.instantiated
+                .store(false, std::sync::atomic::Ordering::SeqCst);
+        }
+        r
+    }
+}
+
+/// A percent-encoded `file://` URI of an absolute path.
+pub fn file_uri(path: &Path) -> String {
+    let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut out = String::from("file://");
+    for b in abs.to_string_lossy().bytes() {
+        match b {
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'/' | b'-' | b'_' | b'.' | b'~' => {
+                out.push(b as char)
+            }
+            _ => out.push_str(&format!("%{b:02X}")),
+        }
+    }
+    out
+}

@@ -1,0 +1,701 @@
+//! Parses an FMI 2.0 `modelDescription.xml` into [`crate::description::ModelDescription`].
+//!
+//! Our own small reader on `quick-xml` rather than `fmi-schema` 0.8 (see the crate README for
+//! why): the document is first read into a tiny element tree that remembers the line of every
+//! element, then walked. Elements and attributes that the data model does not keep (vendor
+//! annotations, `<Annotations>` of a variable, `<LogCategories>`, `<SourceFiles>`, display
+//! units, ...) are accepted and skipped, as the standard allows arbitrary XML in annotations.
+//! Every error names the element and the line it is on.
+
+use crate::description::{
+    BaseType, BaseUnit, Causality, CoSimulation, DefaultExperiment, Initial, ModelDescription,
+    ModelExchange, ModelStructure, ScalarVariable, SimpleType, Unit, Unknown, Variability,
+    VariableType,
+};
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::reader::Reader;
+use std::str::FromStr;
+
+/// What went wrong while reading a model description; `line` is 1-based.
+#[derive(Debug, thiserror::Error)]
+pub enum XmlError {
+    #[error("modelDescription.xml is not UTF-8: {0}")]
+    NotUtf8(String),
+    #[error("modelDescription.xml: malformed XML at line {line}: {message}")]
+    Malformed { line: usize, message: String },
+    #[error("modelDescription.xml: root element is <{found}>, expected <fmiModelDescription>")]
+    WrongRoot { found: String },
+    #[error(
+        "modelDescription.xml line {line}: <{element}> lacks the required attribute '{attribute}'"
+    )]
+    MissingAttribute {
+        line: usize,
+        element: String,
+        attribute: String,
+    },
+    #[error("modelDescription.xml line {line}: <{element}> attribute {attribute}=\"{value}\" is invalid: {reason}")]
+    InvalidAttribute {
+        line: usize,
+        element: String,
+        attribute: String,
+        value: String,
+        reason: String,
+    },
+    #[error("modelDescription.xml line {line}: <{element}>: {message}")]
+    Invalid {
+        line: usize,
+        element: String,
+        message: String,
+    },
+}
+
+/// One element of the parsed tree.
+#[derive(Debug)]
+struct Elem {
+    name: String,
+    line: usize,
+    attrs: Vec<(String, String)>,
+    children: Vec<Elem>,
+}
+
+impl Elem {
+    fn attr(&self, key: &str) -> Option<&str> {
+        self.attrs
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+
+    fn required(&self, key: &str) -> Result<&str, XmlError> {
+        self.attr(key).ok_or_else(|| XmlError::MissingAttribute {
+            line: self.line,
+            element: self.name.clone(),
+            attribute: key.to_string(),
+        })
+    }
+
+    fn invalid(&self, key: &str, value: &str, reason: impl Into<String>) -> XmlError {
+        XmlError::InvalidAttribute {
+            line: self.line,
+            element: self.name.clone(),
+            attribute: key.to_string(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+
+    fn parsed<T: FromStr>(&self, key: &str, what: &str) -> Result<Option<T>, XmlError> {
+        match self.attr(key) {
+            None => Ok(None),
+            Some(v) => v
+                .trim()
+                .parse::<T>()
+                .map(Some)
+                .map_err(|_| self.invalid(key, v, format!("expected {what}"))),
+        }
+    }
+
+    fn real(&self, key: &str) -> Result<Option<f64>, XmlError> {
+        match self.attr(key) {
+            None => Ok(None),
+            Some(v) => parse_real(v)
+                .map(Some)
+                .ok_or_else(|| self.invalid(key, v, "expected a real number")),
+        }
+    }
+
+    fn boolean(&self, key: &str) -> Result<Option<bool>, XmlError> {
+        match self.attr(key) {
+            None => Ok(None),
+            Some(v) => match v.trim() {
+                "true" | "1" => Ok(Some(true)),
+                "false" | "0" => Ok(Some(false)),
+                _ => Err(self.invalid(key, v, "expected true or false")),
+            },
+        }
+    }
+
+    fn child(&self, name: &str) -> Option<&Elem> {
+        self.children.iter().find(|c| c.name == name)
+    }
+
+    fn children_named<'a>(&'a self, name: &'a str) -> impl Iterator<Item = &'a Elem> + 'a {
+        self.children.iter().filter(move |c| c.name == name)
+    }
+}
+
+/// xs:double as written by tools: also `INF`, `-INF`, `NaN`.
+fn parse_real(v: &str) -> Option<f64> {
+    match v.trim() {
+        "INF" => Some(f64::INFINITY),
+        "-INF" => Some(f64::NEG_INFINITY),
+        "NaN" => Some(f64::NAN),
+        t => t.parse().ok(),
+    }
+}
+
+fn line_of(text: &str, pos: usize) -> usize {
+    let end = pos.min(text.len());
+    text.as_bytes()[..end]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+fn local<N: AsRef<[u8]> + ?Sized>(name: &N) -> String {
+    let s = String::from_utf8_lossy(name.as_ref());
+    match s.rsplit_once(':') {
+        Some((_, l)) => l.to_string(),
+        None => s.into_owned(),
+    }
+}
+
+fn open(e: &BytesStart, line: usize, text: &str) -> Result<Elem, XmlError> {
+    let name = local(e.name().as_ref());
+    let mut attrs = Vec::new();
+    for a in e.attributes() {
+        let a = a.map_err(|err| XmlError::Malformed {
+            line,
+            message: format!("in <{name}>: {err}"),
+        })?;
+        let value = a
+            .normalized_value(quick_xml::XmlVersion::Implicit1_0)
+            .map_err(|err| XmlError::Malformed {
+                line,
+                message: format!("in <{name}>: {err}"),
+            })?;
+        attrs.push((local(a.key.as_ref()), value.into_owned()));
+    }
+    let _ = text;
+    Ok(Elem {
+        name,
+        line,
+        attrs,
+        children: Vec::new(),
+    })
+}
+
+fn read_tree(text: &str) -> Result<Elem, XmlError> {
+    let mut reader = Reader::from_str(text);
+    let mut stack: Vec<Elem> = Vec::new();
+    let mut root: Option<Elem> = None;
+    loop {
+        let before = reader.buffer_position() as usize;
+        let ev = reader.read_event().map_err(|e| XmlError::Malformed {
+            line: line_of(text, reader.error_position() as usize),
+            message: e.to_string(),
+        })?;
+        // `before` may sit on whitespace preceding the tag; the tag's own line is what matters.
+        let tag_pos = text[before.min(text.len())..]
+            .find('<')
+            .map_or(before, |i| before + i);
+        let line = line_of(text, tag_pos);
+        match ev {
+            Event::Start(e) => stack.push(open(&e, line, text)?),
+            Event::Empty(e) => {
+                let el = open(&e, line, text)?;
+                match stack.last_mut() {
+                    Some(parent) => parent.children.push(el),
+                    None if root.is_none() => root = Some(el),
+                    None => {
+                        return Err(XmlError::Malformed {
+                            line,
+                            message: "more than one root element".into(),
+                        })
+                    }
+                }
+            }
+            Event::End(_) => {
+                let el = stack.pop().ok_or_else(|| XmlError::Malformed {
+                    line,
+                    message: "closing tag without opening tag".into(),
+                })?;
+                match stack.last_mut() {
+                    Some(parent) => parent.children.push(el),
+                    None if root.is_none() => root = Some(el),
+                    None => {
+                        return Err(XmlError::Malformed {
+                            line,
+                            message: "more than one root element".into(),
+                        })
+                    }
+                }
+            }
+            Event::Text(t)
+                if stack.is_empty()
+                    && !AsRef::<[u8]>::as_ref(&*t)
+                        .iter()
+                        .all(u8::is_ascii_whitespace) =>
+            {
+                return Err(XmlError::Malformed {
+                    line,
+                    message: "text outside the root element".into(),
+                });
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    if let Some(open) = stack.last() {
+        return Err(XmlError::Malformed {
+            line: line_of(text, text.len()),
+            message: format!(
+                "unexpected end of file: <{}> opened at line {} is not closed",
+                open.name, open.line
+            ),
+        });
+    }
+    root.ok_or_else(|| XmlError::Malformed {
+        line: 1,
+        message: "no root element".into(),
+    })
+}
+
+/// Parses the bytes of a `modelDescription.xml`.
+pub fn parse_model_description_bytes(bytes: &[u8]) -> Result<ModelDescription, XmlError> {
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    let text = std::str::from_utf8(bytes).map_err(|e| XmlError::NotUtf8(e.to_string()))?;
+    parse_model_description(text)
+}
+
+/// Parses the text of a `modelDescription.xml`.
+pub fn parse_model_description(text: &str) -> Result<ModelDescription, XmlError> {
+    let root = read_tree(text)?;
+    if root.name != "fmiModelDescription" {
+        return Err(XmlError::WrongRoot { found: root.name });
+    }
+    let fmi_version = root.required("fmiVersion")?.to_string();
+    if !fmi_version.starts_with("2.") {
+        return Err(root.invalid(
+            "fmiVersion",
+            &fmi_version,
+            "this importer reads FMI 2.0 model descriptions",
+        ));
+    }
+    let mut md = ModelDescription {
+        fmi_version,
+        model_name: root.required("modelName")?.to_string(),
+        guid: root.required("guid")?.to_string(),
+        description: root.attr("description").map(str::to_string),
+        author: root.attr("author").map(str::to_string),
+        version: root.attr("version").map(str::to_string),
+        copyright: root.attr("copyright").map(str::to_string),
+        license: root.attr("license").map(str::to_string),
+        generation_tool: root.attr("generationTool").map(str::to_string),
+        generation_date_and_time: root.attr("generationDateAndTime").map(str::to_string),
+        variable_naming_convention: root.attr("variableNamingConvention").map(str::to_string),
+        number_of_event_indicators: root.parsed("numberOfEventIndicators", "an unsigned int")?,
+        ..Default::default()
+    };
+    if let Some(cs) = root.child("CoSimulation") {
+        md.co_simulation = Some(read_co_simulation(cs)?);
+    }
+    if let Some(me) = root.child("ModelExchange") {
+        md.model_exchange = Some(ModelExchange {
+            model_identifier: me.required("modelIdentifier")?.to_string(),
+        });
+    }
+    if md.co_simulation.is_none() && md.model_exchange.is_none() {
+        return Err(XmlError::Invalid {
+            line: root.line,
+            element: root.name.clone(),
+            message: "neither <CoSimulation> nor <ModelExchange> is present".into(),
+        });
+    }
+    if let Some(units) = root.child("UnitDefinitions") {
+        for u in units.children_named("Unit") {
+            md.unit_definitions.push(read_unit(u)?);
+        }
+    }
+    if let Some(types) = root.child("TypeDefinitions") {
+        for t in types.children_named("SimpleType") {
+            md.type_definitions.push(read_simple_type(t)?);
+        }
+    }
+    if let Some(de) = root.child("DefaultExperiment") {
+        md.default_experiment = Some(DefaultExperiment {
+            start_time: de.real("startTime")?,
+            stop_time: de.real("stopTime")?,
+            tolerance: de.real("tolerance")?,
+            step_size: de.real("stepSize")?,
+        });
+    }
+    let vars = root
+        .child("ModelVariables")
+        .ok_or_else(|| XmlError::Invalid {
+            line: root.line,
+            element: root.name.clone(),
+            message: "required element <ModelVariables> is missing".into(),
+        })?;
+    for v in vars.children_named("ScalarVariable") {
+        md.model_variables.push(read_variable(v)?);
+    }
+    let ms = root
+        .child("ModelStructure")
+        .ok_or_else(|| XmlError::Invalid {
+            line: root.line,
+            element: root.name.clone(),
+            message: "required element <ModelStructure> is missing".into(),
+        })?;
+    let n = md.model_variables.len();
+    md.model_structure = ModelStructure {
+        outputs: read_unknowns(ms, "Outputs", n)?,
+        derivatives: read_unknowns(ms, "Derivatives", n)?,
+        initial_unknowns: read_unknowns(ms, "InitialUnknowns", n)?,
+    };
+    Ok(md)
+}
+
+fn read_co_simulation(cs: &Elem) -> Result<CoSimulation, XmlError> {
+    let b = |k: &str| cs.boolean(k).map(|v| v.unwrap_or(false));
+    Ok(CoSimulation {
+        model_identifier: cs.required("modelIdentifier")?.to_string(),
+        needs_execution_tool: b("needsExecutionTool")?,
+        can_handle_variable_communication_step_size: b("canHandleVariableCommunicationStepSize")?,
+        can_interpolate_inputs: b("canInterpolateInputs")?,
+        max_output_derivative_order: cs
+            .parsed("maxOutputDerivativeOrder", "an unsigned int")?
+            .unwrap_or(0),
+        can_run_asynchronuously: b("canRunAsynchronuously")?,
+        can_be_instantiated_only_once_per_process: b("canBeInstantiatedOnlyOncePerProcess")?,
+        can_not_use_memory_management_functions: b("canNotUseMemoryManagementFunctions")?,
+        can_get_and_set_fmu_state: b("canGetAndSetFMUstate")?,
+        can_serialize_fmu_state: b("canSerializeFMUstate")?,
+        provides_directional_derivative: b("providesDirectionalDerivative")?,
+    })
+}
+
+fn read_unit(u: &Elem) -> Result<Unit, XmlError> {
+    let base_unit = match u.child("BaseUnit") {
+        None => None,
+        Some(b) => {
+            let i = |k: &str| b.parsed::<i32>(k, "an int").map(|v| v.unwrap_or(0));
+            Some(BaseUnit {
+                kg: i("kg")?,
+                m: i("m")?,
+                s: i("s")?,
+                a: i("A")?,
+                k: i("K")?,
+                mol: i("mol")?,
+                cd: i("cd")?,
+                rad: i("rad")?,
+                factor: b.real("factor")?.unwrap_or(1.0),
+                offset: b.real("offset")?.unwrap_or(0.0),
+            })
+        }
+    };
+    Ok(Unit {
+        name: u.required("name")?.to_string(),
+        base_unit,
+    })
+}
+
+const TYPE_ELEMENTS: [(&str, BaseType); 5] = [
+    ("Real", BaseType::Real),
+    ("Integer", BaseType::Integer),
+    ("Boolean", BaseType::Boolean),
+    ("String", BaseType::String),
+    ("Enumeration", BaseType::Enumeration),
+];
+
+fn type_element(parent: &Elem) -> Result<(&Elem, BaseType), XmlError> {
+    parent
+        .children
+        .iter()
+        .find_map(|c| {
+            TYPE_ELEMENTS
+                .iter()
+                .find(|(n, _)| *n == c.name)
+                .map(|(_, t)| (c, *t))
+        })
+        .ok_or_else(|| XmlError::Invalid {
+            line: parent.line,
+            element: parent.name.clone(),
+            message: format!(
+                "no type element (Real, Integer, Boolean, String or Enumeration){}",
+                parent
+                    .attr("name")
+                    .map(|n| format!(" in '{n}'"))
+                    .unwrap_or_default()
+            ),
+        })
+}
+
+fn read_simple_type(t: &Elem) -> Result<SimpleType, XmlError> {
+    let (el, base_type) = type_element(t)?;
+    Ok(SimpleType {
+        name: t.required("name")?.to_string(),
+        base_type,
+        unit: el.attr("unit").map(str::to_string),
+    })
+}
+
+fn read_variable(v: &Elem) -> Result<ScalarVariable, XmlError> {
+    let name = v.required("name")?.to_string();
+    let vr_text = v.required("valueReference")?;
+    let value_reference = vr_text
+        .trim()
+        .parse::<u32>()
+        .map_err(|_| v.invalid("valueReference", vr_text, "expected an unsigned int"))?;
+    let causality = match v.attr("causality") {
+        None => Causality::Local,
+        Some(c) => Causality::parse(c).ok_or_else(|| v.invalid("causality", c, "unknown"))?,
+    };
+    let variability = match v.attr("variability") {
+        None => Variability::Continuous,
+        Some(c) => Variability::parse(c).ok_or_else(|| v.invalid("variability", c, "unknown"))?,
+    };
+    let initial = match v.attr("initial") {
+        None => None,
+        Some(c) => Some(Initial::parse(c).ok_or_else(|| v.invalid("initial", c, "unknown"))?),
+    };
+    let (el, base) = type_element(v)?;
+    let declared_type = el.attr("declaredType").map(str::to_string);
+    let kind = match base {
+        BaseType::Real => VariableType::Real {
+            declared_type,
+            quantity: el.attr("quantity").map(str::to_string),
+            unit: el.attr("unit").map(str::to_string),
+            display_unit: el.attr("displayUnit").map(str::to_string),
+            relative_quantity: el.boolean("relativeQuantity")?,
+            min: el.real("min")?,
+            max: el.real("max")?,
+            nominal: el.real("nominal")?,
+            unbounded: el.boolean("unbounded")?,
+            start: el.real("start")?,
+            derivative: el.parsed("derivative", "an unsigned int")?,
+            reinit: el.boolean("reinit")?,
+        },
+        BaseType::Integer => VariableType::Integer {
+            declared_type,
+            quantity: el.attr("quantity").map(str::to_string),
+            min: el.parsed("min", "an int")?,
+            max: el.parsed("max", "an int")?,
+            start: el.parsed("start", "an int")?,
+        },
+        BaseType::Boolean => VariableType::Boolean {
+            declared_type,
+            start: el.boolean("start")?,
+        },
+        BaseType::String => VariableType::String {
+            declared_type,
+            start: el.attr("start").map(str::to_string),
+        },
+        BaseType::Enumeration => VariableType::Enumeration {
+            declared_type: el.required("declaredType")?.to_string(),
+            quantity: el.attr("quantity").map(str::to_string),
+            min: el.parsed("min", "an int")?,
+            max: el.parsed("max", "an int")?,
+            start: el.parsed("start", "an int")?,
+        },
+    };
+    Ok(ScalarVariable {
+        name,
+        value_reference,
+        description: v.attr("description").map(str::to_string),
+        causality,
+        variability,
+        initial,
+        can_handle_multiple_set_per_time_instant: v
+            .boolean("canHandleMultipleSetPerTimeInstant")?,
+        kind,
+    })
+}
+
+fn index_list(el: &Elem, key: &str, n: usize) -> Result<Option<Vec<usize>>, XmlError> {
+    let Some(text) = el.attr(key) else {
+        return Ok(None);
+    };
+    let mut out = Vec::new();
+    for tok in text.split_whitespace() {
+        let i: usize = tok
+            .parse()
+            .map_err(|_| el.invalid(key, text, format!("'{tok}' is not an index")))?;
+        if i == 0 || i > n {
+            return Err(el.invalid(
+                key,
+                text,
+                format!("index {i} is outside 1..={n} (ModelVariables)"),
+            ));
+        }
+        out.push(i);
+    }
+    Ok(Some(out))
+}
+
+fn read_unknowns(ms: &Elem, section: &str, n: usize) -> Result<Vec<Unknown>, XmlError> {
+    let Some(sec) = ms.child(section) else {
+        return Ok(Vec::new());
+    };
+    let mut out = Vec::new();
+    for u in sec.children_named("Unknown") {
+        let text = u.required("index")?;
+        let index: usize = text
+            .trim()
+            .parse()
+            .map_err(|_| u.invalid("index", text, "expected an unsigned int"))?;
+        if index == 0 || index > n {
+            return Err(u.invalid("index", text, format!("outside 1..={n} (ModelVariables)")));
+        }
+        let dependencies = index_list(u, "dependencies", n)?;
+        let dependencies_kind = u
+            .attr("dependenciesKind")
+            .map(|k| k.split_whitespace().map(str::to_string).collect::<Vec<_>>());
+        if let (Some(d), Some(k)) = (&dependencies, &dependencies_kind) {
+            if d.len() != k.len() {
+                return Err(XmlError::Invalid {
+                    line: u.line,
+                    element: u.name.clone(),
+                    message: format!(
+                        "dependencies has {} entries but dependenciesKind has {}",
+                        d.len(),
+                        k.len()
+                    ),
+                });
+            }
+        }
+        out.push(Unknown {
+            index,
+            dependencies,
+            dependencies_kind,
+        });
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FULL: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="M" guid="{abc}" numberOfEventIndicators="0">
+  <ModelExchange modelIdentifier="M"/>
+  <CoSimulation modelIdentifier="M" canGetAndSetFMUstate="true" canHandleVariableCommunicationStepSize="true">
+    <SourceFiles><File name="m.c"/></SourceFiles>
+  </CoSimulation>
+  <UnitDefinitions>
+    <Unit name="rad"><BaseUnit rad="1"/><DisplayUnit name="deg" factor="57.29577951308232"/></Unit>
+    <Unit name="N.m"><BaseUnit kg="1" m="2" s="-2"/></Unit>
+  </UnitDefinitions>
+  <TypeDefinitions>
+    <SimpleType name="Angle"><Real quantity="Angle" unit="rad"/></SimpleType>
+    <SimpleType name="Mode"><Enumeration><Item name="a" value="1"/><Item name="b" value="2"/></Enumeration></SimpleType>
+  </TypeDefinitions>
+  <LogCategories><Category name="logAll"/></LogCategories>
+  <DefaultExperiment startTime="0" stopTime="10" stepSize="1e-3"/>
+  <VendorAnnotations>
+    <Tool name="X"><anything deep="1"><inner>text &amp; more</inner></anything></Tool>
+  </VendorAnnotations>
+  <ModelVariables>
+    <ScalarVariable name="q" valueReference="0" causality="output" canHandleMultipleSetPerTimeInstant="false">
+      <Real declaredType="Angle" start="0.5"/>
+      <Annotations><Tool name="Y"><z/></Tool></Annotations>
+    </ScalarVariable>
+    <ScalarVariable name="tau" valueReference="1" causality="input"><Real unit="N.m" start="0"/></ScalarVariable>
+    <ScalarVariable name="mode" valueReference="2" causality="parameter" variability="fixed"><Enumeration declaredType="Mode" start="1"/></ScalarVariable>
+    <ScalarVariable name="on" valueReference="3" causality="parameter" variability="tunable"><Boolean start="true"/></ScalarVariable>
+    <ScalarVariable name="label" valueReference="4" causality="parameter" variability="fixed"><String start="x&lt;y"/></ScalarVariable>
+    <ScalarVariable name="big" valueReference="5"><Real max="INF"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="1" dependencies="" /></Outputs>
+    <Derivatives/>
+    <InitialUnknowns/>
+  </ModelStructure>
+</fmiModelDescription>
+"#;
+
+    #[test]
+    fn accepts_annotations_optional_attributes_and_empty_sections() {
+        let md = parse_model_description(FULL).expect("valid FMI 2.0 description");
+        assert_eq!(md.guid, "{abc}");
+        assert!(md.model_exchange.is_some());
+        let cs = md.co_simulation.as_ref().expect("CS");
+        assert!(cs.can_get_and_set_fmu_state && cs.can_handle_variable_communication_step_size);
+        assert!(!cs.can_serialize_fmu_state);
+        assert_eq!(md.model_variables.len(), 6);
+        let q = md.variable("q").expect("q");
+        assert_eq!(q.can_handle_multiple_set_per_time_instant, Some(false));
+        assert_eq!(md.unit_of(q).as_deref(), Some("rad"));
+        assert_eq!(md.model_structure.outputs[0].dependencies, Some(vec![]));
+        assert!(md.model_structure.derivatives.is_empty());
+        assert_eq!(md.unit_definitions[1].base_unit.map(|b| b.s), Some(-2));
+        assert_eq!(md.type_definitions[1].base_type, BaseType::Enumeration);
+        match &md.variable("label").expect("label").kind {
+            VariableType::String { start, .. } => assert_eq!(start.as_deref(), Some("x<y")),
+            k => panic!("wrong kind {k:?}"),
+        }
+        match &md.variable("big").expect("big").kind {
+            VariableType::Real { max, .. } => assert_eq!(*max, Some(f64::INFINITY)),
+            k => panic!("wrong kind {k:?}"),
+        }
+        assert_eq!(md.default_experiment.and_then(|d| d.step_size), Some(1e-3));
+    }
+
+    #[test]
+    fn model_exchange_only_is_accepted() {
+        let text = r#"<fmiModelDescription fmiVersion="2.0" modelName="M" guid="g">
+<ModelExchange modelIdentifier="M"/><ModelVariables/><ModelStructure/></fmiModelDescription>"#;
+        let md = parse_model_description(text).expect("ME only");
+        assert!(md.co_simulation.is_none());
+    }
+
+    #[test]
+    fn missing_required_attribute_names_element_and_line() {
+        let text = FULL.replace(r#"name="tau" valueReference="1""#, r#"name="tau""#);
+        let err = parse_model_description(&text).expect_err("must fail");
+        match &err {
+            XmlError::MissingAttribute {
+                line,
+                element,
+                attribute,
+            } => {
+                assert_eq!(element, "ScalarVariable");
+                assert_eq!(attribute, "valueReference");
+                let expected = FULL
+                    .lines()
+                    .position(|l| l.contains(r#"name="tau""#))
+                    .expect("line")
+                    + 1;
+                assert_eq!(*line, expected);
+            }
+            e => panic!("wrong error {e}"),
+        }
+        assert!(err.to_string().contains("valueReference"));
+    }
+
+    #[test]
+    fn malformed_xml_is_a_typed_error_with_line() {
+        let text = FULL.replace("</ModelVariables>", "</ModelVariable>");
+        match parse_model_description(&text) {
+            Err(XmlError::Malformed { line, .. }) => assert!(line > 20),
+            other => panic!("expected Malformed, got {other:?}"),
+        }
+        let truncated = &FULL[..FULL.len() / 2];
+        assert!(matches!(
+            parse_model_description(truncated),
+            Err(XmlError::Malformed { .. })
+        ));
+        assert!(matches!(
+            parse_model_description("not xml at all"),
+            Err(XmlError::Malformed { .. })
+        ));
+    }
+
+    #[test]
+    fn bad_values_and_indices_are_rejected() {
+        let t = FULL.replace(r#"start="0.5""#, r#"start="half""#);
+        assert!(matches!(
+            parse_model_description(&t),
+            Err(XmlError::InvalidAttribute { ref attribute, .. }) if attribute == "start"
+        ));
+        let t = FULL.replace(r#"<Unknown index="1""#, r#"<Unknown index="9""#);
+        assert!(matches!(
+            parse_model_description(&t),
+            Err(XmlError::InvalidAttribute { ref attribute, .. }) if attribute == "index"
+        ));
+        let t = FULL.replace(r#"causality="input""#, r#"causality="sideways""#);
+        assert!(parse_model_description(&t).is_err());
+    }
+}

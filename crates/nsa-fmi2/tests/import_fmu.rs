@@ -1,0 +1,367 @@
+//! The importer against a real FMU binary: the C fixture `csrc/test_fmu.c`, compiled with the
+//! system C compiler and zipped in a temporary directory by each test.
+
+use nsa_fmi2::import::fixture::{write_fmu, LinearFmu};
+use nsa_fmi2::import::{Fmu, ImportError, InstanceOptions, OpenOptions, StepStatus};
+use std::path::{Path, PathBuf};
+
+struct Env {
+    work: tempfile::TempDir,
+    unpack: tempfile::TempDir,
+}
+
+impl Env {
+    fn new() -> Self {
+        Self {
+            work: tempfile::tempdir().expect("tempdir"),
+            unpack: tempfile::tempdir().expect("tempdir"),
+        }
+    }
+    fn build(&self, spec: &LinearFmu) -> PathBuf {
+        let out = self
+            .work
+            .path()
+            .join(format!("{}.fmu", spec.model_identifier));
+        spec.build(self.work.path(), &out)
+            .expect("build fixture FMU");
+        out
+    }
+    fn opts(&self) -> OpenOptions {
+        OpenOptions {
+            unpack_in: Some(self.unpack.path().to_path_buf()),
+        }
+    }
+    fn open(&self, p: &Path) -> Result<Fmu, ImportError> {
+        Fmu::open_with(p, &self.opts())
+    }
+    fn leftovers(&self) -> usize {
+        std::fs::read_dir(self.unpack.path())
+            .expect("read unpack dir")
+            .count()
+    }
+}
+
+fn run_integrator(fmu: &Fmu, name: &str, u: f64, h: f64, n: usize) -> f64 {
+    let inst = fmu
+        .instantiate(name, &InstanceOptions::default())
+        .expect("instantiate");
+    inst.setup_experiment(None, 0.0, None).expect("setup");
+    inst.enter_initialization_mode().expect("enter");
+    inst.set_real(&[0], &[u]).expect("set u");
+    inst.exit_initialization_mode().expect("exit");
+    for k in 0..n {
+        let st = inst.do_step(k as f64 * h, h, true).expect("step");
+        assert_eq!(st, StepStatus::Ok);
+    }
+    let mut y = [0.0];
+    inst.get_real(&[1], &mut y).expect("get y");
+    inst.terminate().expect("terminate");
+    y[0]
+}
+
+#[test]
+fn runs_an_fmu_and_exchanges_all_types() {
+    let env = Env::new();
+    let path = env.build(&LinearFmu::integrator("Integ"));
+    let fmu = env.open(&path).expect("open");
+    assert_eq!(fmu.description().model_name, "Integ");
+    assert_eq!(env.leftovers(), 1, "one unpack directory while open");
+    // dx/dt = u = 2 over 100 steps of 0.01: x = 2.
+    let y = run_integrator(&fmu, "a", 2.0, 0.01, 100);
+    assert!((y - 2.0).abs() < 1e-12, "y = {y}");
+
+    let inst = fmu
+        .instantiate("b", &InstanceOptions::default())
+        .expect("instantiate");
+    inst.setup_experiment(Some(1e-6), 0.0, Some(1.0))
+        .expect("setup");
+    inst.enter_initialization_mode().expect("enter");
+    inst.exit_initialization_mode().expect("exit");
+    inst.set_boolean(&[0], &[1]).expect("set flag");
+    let mut b = [0];
+    inst.get_boolean(&[0], &mut b).expect("get flag");
+    assert_eq!(b, [1]);
+    inst.set_string(&[0], &["hello %s world"])
+        .expect("set label");
+    assert_eq!(
+        inst.get_string(&[0]).expect("get label"),
+        ["hello %s world"]
+    );
+    inst.do_step(0.0, 0.5, true).expect("step");
+    let mut steps = [0];
+    inst.get_integer(&[0], &mut steps).expect("steps");
+    assert_eq!(steps, [1]);
+    // A bad value reference is an error naming the function, with the FMU's own message.
+    let err = inst.get_real(&[99], &mut [0.0]).expect_err("unknown vr");
+    let text = err.to_string();
+    assert!(
+        text.contains("fmi2GetReal") && text.contains("99"),
+        "{text}"
+    );
+    // Mismatched lengths are caught before the FMU is called.
+    assert!(inst.set_real(&[0, 2], &[1.0]).is_err());
+    drop(inst);
+    drop(fmu);
+    assert_eq!(env.leftovers(), 0, "unpack directory removed");
+}
+
+#[test]
+fn logger_formats_messages_per_instance() {
+    let env = Env::new();
+    let fmu = env
+        .open(&env.build(&LinearFmu::integrator("Logs")))
+        .expect("open");
+    let opts = InstanceOptions {
+        logging_on: true,
+        ..Default::default()
+    };
+    let i1 = fmu.instantiate("first", &opts).expect("i1");
+    let i2 = fmu.instantiate("second", &opts).expect("i2");
+    let l1 = i1.log();
+    assert_eq!(l1.len(), 1);
+    assert_eq!(l1[0].instance, "first");
+    assert_eq!(l1[0].message, "instantiated 'first' (GUID {Logs-0001})");
+    assert_eq!(i2.log()[0].instance, "second");
+    assert_eq!(i1.take_log().len(), 1);
+    assert!(i1.log().is_empty());
+}
+
+#[test]
+fn fmu_state_roundtrip_and_serialization() {
+    let env = Env::new();
+    let fmu = env
+        .open(&env.build(&LinearFmu::integrator("State")))
+        .expect("open");
+    let inst = fmu
+        .instantiate("s", &InstanceOptions::default())
+        .expect("instantiate");
+    inst.setup_experiment(None, 0.0, None).expect("setup");
+    inst.enter_initialization_mode().expect("enter");
+    inst.set_real(&[0], &[1.0]).expect("u");
+    inst.exit_initialization_mode().expect("exit");
+    inst.do_step(0.0, 0.25, true).expect("step");
+    let saved = inst.get_state().expect("get state");
+    let bytes = inst.serialize_state(&saved).expect("serialize");
+    inst.do_step(0.25, 0.25, false).expect("step");
+    let mut y = [0.0];
+    inst.get_real(&[1], &mut y).expect("y");
+    assert!((y[0] - 0.5).abs() < 1e-15);
+    inst.set_state(&saved).expect("rollback");
+    inst.get_real(&[1], &mut y).expect("y");
+    assert!(
+        (y[0] - 0.25).abs() < 1e-15,
+        "rolled back to 0.25, got {}",
+        y[0]
+    );
+    inst.do_step(0.25, 0.5, false).expect("step");
+    inst.get_real(&[1], &mut y).expect("y");
+    assert!((y[0] - 0.75).abs() < 1e-15);
+    let restored = inst.deserialize_state(&bytes).expect("deserialize");
+    inst.set_state(&restored).expect("set deserialized");
+    inst.get_real(&[1], &mut y).expect("y");
+    assert!((y[0] - 0.25).abs() < 1e-15);
+    assert!(inst.deserialize_state(&bytes[..3]).is_err());
+    drop(saved);
+    drop(restored);
+
+    let no_state = LinearFmu {
+        can_get_and_set_state: false,
+        ..LinearFmu::integrator("NoState")
+    };
+    let fmu2 = env.open(&env.build(&no_state)).expect("open");
+    let i2 = fmu2
+        .instantiate("n", &InstanceOptions::default())
+        .expect("instantiate");
+    let err = i2.get_state().expect_err("undeclared capability");
+    assert!(err.to_string().contains("canGetAndSetFMUstate"));
+}
+
+#[test]
+fn discard_is_reported_with_last_successful_time() {
+    let env = Env::new();
+    let fmu = env
+        .open(&env.build(&LinearFmu::integrator("Disc")))
+        .expect("open");
+    let inst = fmu
+        .instantiate("d", &InstanceOptions::default())
+        .expect("instantiate");
+    inst.setup_experiment(None, 0.0, None).expect("setup");
+    inst.enter_initialization_mode().expect("enter");
+    inst.set_real(&[7], &[0.3]).expect("discard_after");
+    inst.exit_initialization_mode().expect("exit");
+    assert_eq!(inst.do_step(0.0, 0.25, true).expect("step"), StepStatus::Ok);
+    assert_eq!(
+        inst.do_step(0.25, 0.25, true).expect("step"),
+        StepStatus::Discard
+    );
+    assert!((inst.last_successful_time().expect("status") - 0.3).abs() < 1e-15);
+    // A drifting communication point is an fmi2Error, reported with the FMU's message.
+    let err = inst.do_step(0.31, 0.1, true).expect_err("drift");
+    match err {
+        ImportError::Call {
+            function,
+            status,
+            log,
+            ..
+        } => {
+            assert_eq!(function, "fmi2DoStep");
+            assert_eq!(status, nsa_fmi2::types::fmi2Status::fmi2Error);
+            assert!(log
+                .iter()
+                .any(|r| r.message.contains("currentCommunicationPoint")));
+        }
+        e => panic!("wrong error {e}"),
+    }
+}
+
+#[test]
+fn instances_move_to_other_threads() {
+    let env = Env::new();
+    let fmu = env
+        .open(&env.build(&LinearFmu::integrator("Threads")))
+        .expect("open");
+    let handles: Vec<_> = (0..2)
+        .map(|i| {
+            let inst = fmu
+                .instantiate(&format!("t{i}"), &InstanceOptions::default())
+                .expect("instantiate");
+            std::thread::spawn(move || {
+                inst.setup_experiment(None, 0.0, None).expect("setup");
+                inst.enter_initialization_mode().expect("enter");
+                inst.set_real(&[0], &[i as f64 + 1.0]).expect("u");
+                inst.exit_initialization_mode().expect("exit");
+                for k in 0..10 {
+                    inst.do_step(k as f64 * 0.1, 0.1, true).expect("step");
+                }
+                let mut y = [0.0];
+                inst.get_real(&[1], &mut y).expect("y");
+                y[0]
+            })
+        })
+        .collect();
+    let ys: Vec<f64> = handles
+        .into_iter()
+        .map(|h| h.join().expect("join"))
+        .collect();
+    assert!(
+        (ys[0] - 1.0).abs() < 1e-12 && (ys[1] - 2.0).abs() < 1e-12,
+        "{ys:?}"
+    );
+    // The library outlives the Fmu handle while an instance lives.
+    let inst = fmu
+        .instantiate("late", &InstanceOptions::default())
+        .expect("instantiate");
+    drop(fmu);
+    inst.setup_experiment(None, 0.0, None)
+        .expect("setup after the Fmu is dropped");
+    assert_eq!(env.leftovers(), 1);
+    drop(inst);
+    assert_eq!(env.leftovers(), 0);
+}
+
+fn fixture_parts(env: &Env, spec: &LinearFmu) -> (String, Vec<u8>) {
+    let so = env
+        .work
+        .path()
+        .join(format!("{}.so", spec.model_identifier));
+    nsa_fmi2::import::fixture::compile(env.work.path(), &spec.guid, spec.omit_cancel_step, &so)
+        .expect("compile");
+    (
+        spec.model_description(),
+        std::fs::read(so).expect("read so"),
+    )
+}
+
+#[test]
+fn bad_fmus_are_typed_errors_and_leave_nothing_behind() {
+    let env = Env::new();
+    let spec = LinearFmu::integrator("Bad");
+    let (xml, so) = fixture_parts(&env, &spec);
+    let w = env.work.path();
+    let bin = "binaries/linux64/Bad.so";
+
+    let missing = w.join("nope.fmu");
+    assert!(matches!(env.open(&missing), Err(ImportError::Io { .. })));
+
+    let not_zip = w.join("notzip.fmu");
+    std::fs::write(&not_zip, b"this is not a zip").expect("write");
+    assert!(matches!(
+        env.open(&not_zip),
+        Err(ImportError::NotZip { .. })
+    ));
+
+    let no_md = w.join("nomd.fmu");
+    write_fmu(&no_md, &[(bin, so.clone())]).expect("zip");
+    assert!(matches!(
+        env.open(&no_md),
+        Err(ImportError::MissingModelDescription { .. })
+    ));
+
+    let malformed = w.join("malformed.fmu");
+    let broken = xml.replace("</ModelVariables>", "");
+    write_fmu(
+        &malformed,
+        &[
+            ("modelDescription.xml", broken.into_bytes()),
+            (bin, so.clone()),
+        ],
+    )
+    .expect("zip");
+    let err = env.open(&malformed).expect_err("malformed");
+    assert!(matches!(err, ImportError::Xml { .. }), "{err}");
+    assert!(err.to_string().contains("line"), "{err}");
+
+    let no_bin = w.join("nobin.fmu");
+    write_fmu(
+        &no_bin,
+        &[("modelDescription.xml", xml.clone().into_bytes())],
+    )
+    .expect("zip");
+    match env.open(&no_bin) {
+        Err(ImportError::MissingBinary { binary, .. }) => assert_eq!(binary, bin),
+        other => panic!("expected MissingBinary, got {other:?}"),
+    }
+
+    let spec_ms = LinearFmu {
+        omit_cancel_step: true,
+        ..LinearFmu::integrator("Bad")
+    };
+    let (_, so_ms) = fixture_parts(&env, &spec_ms);
+    let no_sym = w.join("nosym.fmu");
+    write_fmu(
+        &no_sym,
+        &[
+            ("modelDescription.xml", xml.clone().into_bytes()),
+            (bin, so_ms),
+        ],
+    )
+    .expect("zip");
+    match env.open(&no_sym) {
+        Err(e @ ImportError::MissingSymbol { .. }) => {
+            let t = e.to_string();
+            assert!(t.contains("fmi2CancelStep") && t.contains("Bad.so"), "{t}");
+        }
+        other => panic!("expected MissingSymbol, got {other:?}"),
+    }
+
+    let guid = w.join("guid.fmu");
+    let other_guid = xml.replace("{Bad-0001}", "{someone-else}");
+    write_fmu(
+        &guid,
+        &[("modelDescription.xml", other_guid.into_bytes()), (bin, so)],
+    )
+    .expect("zip");
+    let fmu = env
+        .open(&guid)
+        .expect("opens: the GUID is checked by the FMU");
+    match fmu.instantiate("g", &InstanceOptions::default()) {
+        Err(e @ ImportError::Instantiate { .. }) => {
+            let t = e.to_string();
+            assert!(t.contains("wrong GUID {someone-else}"), "{t}");
+        }
+        other => panic!("expected Instantiate error, got {other:?}"),
+    }
+    drop(fmu);
+
+    assert_eq!(env.leftovers(), 0, "no unpack directory left behind");
+}
