@@ -1,0 +1,109 @@
+//! Encoders: quantised motor and link positions, optional deterministic noise.
+//!
+//! The controller sees only these readings (no velocity sensor), as on the paper's DSP that
+//! "read[s] and process[es] the signal from the maxon motor encoder" (§5.1).
+//!
+//! A reading is q̃ = Δ · ⌊q/Δ + w⌋ with Δ = 2π/counts_per_rev (rad), or
+//! Δ = 2π r_e / counts_per_rev (m) for the prismatic joint, whose link encoder reads an idler
+//! pulley of radius r_e on the slider cable. w is optional Gaussian noise in counts (σ =
+//! `noise_counts`, electrical jitter of the interpolation). The noise is a pure function
+//! (SplitMix64 hash, then Box–Muller) of (seed, channel, bits of the plant time), so it carries no
+//! state of its own: saving and restoring the plant state restores the noise stream bitwise.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{non_negative, positive, PlantError};
+
+/// Encoder parameters of one joint.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Encoder {
+    /// Motor encoder counts per motor revolution (after quadrature).
+    pub motor_counts_per_rev: f64,
+    /// Link encoder counts per revolution.
+    pub link_counts_per_rev: f64,
+    /// Radius of the link encoder's idler pulley [m] (prismatic joint only; 0 for revolute).
+    #[serde(default)]
+    pub link_pulley_radius: f64,
+    /// Standard deviation of the reading noise, in counts (0: no noise).
+    #[serde(default)]
+    pub noise_counts: f64,
+    /// Seed of the noise.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+#[inline]
+fn splitmix64(mut x: u64) -> u64 {
+    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = x;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Standard normal sample, a pure function of (seed, channel, time bits).
+pub fn gaussian(seed: u64, channel: u64, t: f64) -> f64 {
+    let h1 = splitmix64(seed ^ splitmix64(channel ^ splitmix64(t.to_bits())));
+    let h2 = splitmix64(h1);
+    // Uniforms in (0, 1].
+    let u1 = ((h1 >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
+    let u2 = (h2 >> 11) as f64 / (1u64 << 53) as f64;
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+impl Encoder {
+    /// Validate the parameters.
+    pub fn validate(&self, path: &str, prismatic: bool) -> Result<(), PlantError> {
+        positive(
+            &format!("{path}.motor_counts_per_rev"),
+            self.motor_counts_per_rev,
+        )?;
+        positive(
+            &format!("{path}.link_counts_per_rev"),
+            self.link_counts_per_rev,
+        )?;
+        if prismatic {
+            positive(
+                &format!("{path}.link_pulley_radius"),
+                self.link_pulley_radius,
+            )?;
+        }
+        non_negative(&format!("{path}.noise_counts"), self.noise_counts)
+    }
+
+    /// Motor resolution Δ_m [rad].
+    pub fn motor_resolution(&self) -> f64 {
+        std::f64::consts::TAU / self.motor_counts_per_rev
+    }
+
+    /// Link resolution Δ_l [rad] or [m].
+    pub fn link_resolution(&self, prismatic: bool) -> f64 {
+        let per_rev = std::f64::consts::TAU / self.link_counts_per_rev;
+        if prismatic {
+            per_rev * self.link_pulley_radius
+        } else {
+            per_rev
+        }
+    }
+
+    #[inline]
+    fn quantise(&self, x: f64, res: f64, channel: u64, t: f64) -> f64 {
+        let w = if self.noise_counts > 0.0 {
+            self.noise_counts * gaussian(self.seed, channel, t)
+        } else {
+            0.0
+        };
+        res * (x / res + w).floor()
+    }
+
+    /// Motor reading at time t (channel distinguishes joints/encoders in the noise hash).
+    pub fn read_motor(&self, theta_r: f64, t: f64, joint: usize) -> f64 {
+        self.quantise(theta_r, self.motor_resolution(), 2 * joint as u64, t)
+    }
+
+    /// Link reading at time t.
+    pub fn read_link(&self, q: f64, prismatic: bool, t: f64, joint: usize) -> f64 {
+        self.quantise(q, self.link_resolution(prismatic), 2 * joint as u64 + 1, t)
+    }
+}

@@ -1,0 +1,406 @@
+//! Property tests of the plant physics.
+
+use std::path::PathBuf;
+
+use nalgebra::Matrix3;
+use nsa_plant::cable::Cable;
+use nsa_plant::dynamics::MassProperties;
+use nsa_plant::friction::Friction;
+use nsa_plant::hysteresis::BoucWen;
+use nsa_plant::integrate::{dopri5, rk4, Integrator};
+use nsa_plant::spring::NonlinearSpring;
+use nsa_plant::{Plant, PlantInputs, PlantParams};
+use quickcheck::{quickcheck, TestResult};
+
+fn model(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../models")
+        .join(name)
+}
+
+fn robot_params() -> PlantParams {
+    PlantParams::load(&model("robot-3dof.toml")).expect("robot model parses")
+}
+
+fn masses() -> MassProperties {
+    match robot_params() {
+        PlantParams::Robot3dof(r) => r.masses,
+        _ => panic!("robot file is not a robot"),
+    }
+}
+
+/// Deterministic pseudo-random configurations.
+fn configs(n: usize) -> Vec<([f64; 3], [f64; 3])> {
+    let mut s = 12345u64;
+    let mut next = || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    (0..n)
+        .map(|_| {
+            (
+                [3.0 * next(), 1.4 * next(), 0.12 + 0.12 * next()],
+                [2.0 * next(), 2.0 * next(), 0.5 * next()],
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn mass_matrix_is_symmetric_positive_definite() {
+    let m = masses();
+    for (q, _) in configs(200) {
+        let mm = m.mass_matrix(&q);
+        assert!((mm - mm.transpose()).abs().max() < 1e-15);
+        let eig = mm.symmetric_eigen().eigenvalues;
+        assert!(eig.min() > 0.0, "M not PD at {q:?}: {eig:?}");
+    }
+}
+
+#[test]
+fn mdot_minus_two_c_is_skew_symmetric() {
+    let m = masses();
+    for (q, qd) in configs(100) {
+        let h = 1e-6;
+        let qp: Vec<f64> = (0..3).map(|i| q[i] + h * qd[i]).collect();
+        let qm: Vec<f64> = (0..3).map(|i| q[i] - h * qd[i]).collect();
+        let mdot = (m.mass_matrix(&[qp[0], qp[1], qp[2]]) - m.mass_matrix(&[qm[0], qm[1], qm[2]]))
+            / (2.0 * h);
+        let n: Matrix3<f64> = mdot - 2.0 * m.coriolis(&q, &qd);
+        let sym = n + n.transpose();
+        assert!(sym.abs().max() < 1e-7, "N + N^T = {sym} at q = {q:?}");
+        // C q̇ is not trivially zero for a moving configuration (the test has teeth).
+    }
+    let c = m.coriolis(&[0.1, 0.4, 0.1], &[1.0, 1.0, 0.2]);
+    assert!(c.abs().max() > 1e-3);
+}
+
+#[test]
+fn gravity_is_gradient_of_potential() {
+    let m = masses();
+    for (q, _) in configs(50) {
+        let g = m.gravity_vector(&q);
+        for i in 0..3 {
+            let h = 1e-6;
+            let mut qp = q;
+            let mut qm = q;
+            qp[i] += h;
+            qm[i] -= h;
+            let fd = (m.potential_energy(&qp) - m.potential_energy(&qm)) / (2.0 * h);
+            assert!((fd - g[i]).abs() < 1e-6, "dV/dq{i} = {fd} vs g = {}", g[i]);
+        }
+    }
+}
+
+#[test]
+fn fk_of_ik_is_identity_and_jacobian_matches_fd() {
+    let kin = match robot_params() {
+        PlantParams::Robot3dof(r) => r.kinematics,
+        _ => unreachable!(),
+    };
+    for (q, qd) in configs(200) {
+        let p = kin.forward(&q);
+        let q2 = kin.inverse(&p).expect("reachable");
+        let p2 = kin.forward(&q2);
+        for i in 0..3 {
+            assert!((p[i] - p2[i]).abs() < 1e-12, "FK(IK(p)) != p: {p:?} {p2:?}");
+        }
+        let j = kin.jacobian(&q);
+        let jd = kin.jacobian_dot(&q, &qd);
+        let h = 1e-6;
+        for c in 0..3 {
+            let mut qp = q;
+            let mut qm = q;
+            qp[c] += h;
+            qm[c] -= h;
+            let (a, b) = (kin.forward(&qp), kin.forward(&qm));
+            for r in 0..3 {
+                assert!(((a[r] - b[r]) / (2.0 * h) - j[(r, c)]).abs() < 1e-7);
+            }
+        }
+        let qp: [f64; 3] = std::array::from_fn(|i| q[i] + h * qd[i]);
+        let qm: [f64; 3] = std::array::from_fn(|i| q[i] - h * qd[i]);
+        let fd = (kin.jacobian(&qp) - kin.jacobian(&qm)) / (2.0 * h);
+        assert!((fd - jd).abs().max() < 1e-6);
+    }
+    assert!(kin.inverse(&[0.0, 0.0, 0.7]).is_err());
+    assert!(kin.inverse(&[2.0, 0.0, 0.3]).is_err());
+}
+
+#[test]
+fn rk4_is_fourth_order() {
+    // ẋ = −t x, x(0) = 1: x(t) = exp(−t²/2).
+    let f = |t: f64, x: &[f64; 1], d: &mut [f64; 1]| d[0] = -t * x[0];
+    let exact = (-0.5f64 * 4.0).exp();
+    let err = |n: usize| {
+        let mut x = [1.0];
+        rk4(f, 0.0, &mut x, 2.0, n);
+        (x[0] - exact).abs()
+    };
+    for n in [20, 40, 80] {
+        let ratio = err(n) / err(2 * n);
+        assert!((ratio - 16.0).abs() < 1.5, "error ratio {ratio} at n = {n}");
+    }
+}
+
+#[test]
+fn dopri5_meets_its_tolerance() {
+    // Harmonic oscillator over several periods.
+    let f = |_t: f64, x: &[f64; 2], d: &mut [f64; 2]| {
+        d[0] = x[1];
+        d[1] = -25.0 * x[0];
+    };
+    for tol in [1e-6, 1e-9] {
+        let mut x = [1.0, 0.0];
+        let stats = dopri5(f, 0.0, &mut x, 3.0, tol, tol, 1.0, None).expect("integrates");
+        let e = (x[0] - (15.0f64).cos()).abs() + (x[1] + 5.0 * (15.0f64).sin()).abs();
+        assert!(e < 200.0 * tol, "tol {tol}: error {e}");
+        assert!(stats.accepted > 3);
+    }
+}
+
+#[test]
+fn spring_stiffness_rises_and_inverse_is_inverse() {
+    let s = NonlinearSpring {
+        k1: 30.0,
+        k3: 5481.0,
+        damping: 0.0,
+    };
+    assert!((s.stiffness(0.0) - 30.0).abs() < 1e-12);
+    assert!((s.stiffness(0.15) - 400.0).abs() < 0.1);
+    let mut prev = 0.0;
+    for i in 0..100 {
+        let phi = i as f64 * 0.002;
+        let k = s.stiffness(phi);
+        assert!(k > prev || i == 0);
+        prev = k;
+    }
+    quickcheck(prop_spring_inverse as fn(f64) -> TestResult);
+    quickcheck(prop_cable_inverse as fn(f64) -> TestResult);
+}
+
+fn prop_spring_inverse(tau: f64) -> TestResult {
+    if !tau.is_finite() || tau.abs() > 1e4 {
+        return TestResult::discard();
+    }
+    let s = NonlinearSpring {
+        k1: 30.0,
+        k3: 5481.0,
+        damping: 0.0,
+    };
+    let phi = s.deflection_for_torque(tau);
+    TestResult::from_bool((s.torque(phi) - tau).abs() <= 1e-9 * (1.0 + tau.abs()))
+}
+
+fn prop_cable_inverse(f: f64) -> TestResult {
+    if !f.is_finite() || f.abs() > 1e4 {
+        return TestResult::discard();
+    }
+    let c = cable();
+    let d = c.stretch_for_force(f);
+    TestResult::from_bool((c.force(d) - f).abs() <= 1e-9 * (1.0 + f.abs()))
+}
+
+fn cable() -> Cable {
+    Cable {
+        pulley_radius: 0.015,
+        stiffness: 8000.0,
+        pretension: 4.0,
+        damping: 0.0,
+        slack_smoothing: 0.05,
+    }
+}
+
+#[test]
+fn cable_goes_slack_and_energy_is_force_potential() {
+    let c = cable();
+    let (t1, t2) = c.tensions(0.01); // kδ = 80 N >> T0: strand 2 slack
+    assert!((0.0..1e-3).contains(&t2), "slack strand tension {t2}");
+    assert!(t1 > 80.0);
+    // Stiffness halves once one strand is slack.
+    assert!((c.stiffness_at(0.0) - 16000.0).abs() < 1.0);
+    assert!((c.stiffness_at(0.01) - 8000.0).abs() < 1.0);
+    for d in [-0.01, -0.0004, 0.0, 0.0003, 0.002] {
+        let h = 1e-8;
+        let fd = (c.energy(d + h) - c.energy(d - h)) / (2.0 * h);
+        assert!((fd - c.force(d)).abs() < 1e-4 * (1.0 + c.force(d).abs()));
+    }
+}
+
+fn conservative(mut p: PlantParams) -> PlantParams {
+    let strip = |j: &mut nsa_plant::joint::NsaJointParams| {
+        j.motor.friction = Friction::NONE;
+        j.motor.rotor_damping = 0.0;
+        j.motor.reducer_damping = 0.0;
+        j.motor.drum_damping = 0.0;
+        j.spring.damping = 0.0;
+        j.hysteresis = BoucWen::NONE;
+        j.link_damping = 0.0;
+        j.link_friction = Friction::NONE;
+    };
+    match &mut p {
+        PlantParams::SingleJoint(s) => strip(&mut s.joint),
+        PlantParams::Robot3dof(r) => {
+            strip(&mut r.joint1);
+            strip(&mut r.joint2);
+            r.joint3.motor.friction = Friction::NONE;
+            r.joint3.motor.rotor_damping = 0.0;
+            r.joint3.motor.reducer_damping = 0.0;
+            r.joint3.motor.drum_damping = 0.0;
+            r.joint3.cable.damping = 0.0;
+            r.joint3.link_damping = 0.0;
+            r.joint3.link_friction = Friction::NONE;
+            // A wider slack transition: the default 0.05 N corner is resolved only to first
+            // order by any fixed step, which would hide a modelling error in the noise.
+            r.joint3.cable.slack_smoothing = 2.0;
+        }
+    }
+    p.set_integrator(Integrator::Rk4 { max_substep: 1e-4 });
+    p
+}
+
+#[test]
+fn energy_is_conserved_without_dissipation_or_input() {
+    for (file, q0) in [
+        ("nsa-joint.toml", vec![0.0]),
+        ("robot-3dof.toml", vec![0.2, 0.3, 0.1]),
+    ] {
+        let params = conservative(PlantParams::load(&model(file)).expect("model"));
+        let mut plant = Plant::new(&params).expect("plant");
+        plant.set_rest_configuration(0.0, &q0).expect("rest");
+        // Kick it: perturb the motor angles and velocities.
+        let mut s = plant.state().to_vec();
+        for j in 0..plant.n_joints() {
+            s[1 + 5 * j] += 20.0;
+            s[1 + 5 * j + 1] += 50.0;
+            s[1 + 5 * j + 3] += 0.3;
+        }
+        plant.set_state(&s).expect("state");
+        let e0 = plant.energy();
+        let mut lo = e0;
+        let mut hi = e0;
+        for _ in 0..2000 {
+            plant.advance(1e-3, &PlantInputs::default()).expect("step");
+            let e = plant.energy();
+            lo = lo.min(e);
+            hi = hi.max(e);
+        }
+        let drift = (hi - lo) / e0.abs().max(1e-9);
+        assert!(drift < 1e-5, "{file}: relative energy excursion {drift}");
+        // And with dissipation the energy must decrease (the test can fail).
+        let mut damped = Plant::new(&PlantParams::load(&model(file)).expect("model")).expect("p");
+        damped.set_state(&s).expect("state");
+        let e0 = damped.energy();
+        for _ in 0..2000 {
+            damped.advance(1e-3, &PlantInputs::default()).expect("step");
+        }
+        assert!(damped.energy() < e0);
+    }
+}
+
+#[test]
+fn state_round_trip_is_bitwise_exact_and_bad_inputs_are_errors() {
+    let mut a = Plant::new(&robot_params()).expect("plant");
+    a.set_rest_configuration(0.0, &[0.1, 0.2, 0.1])
+        .expect("rest");
+    let u = PlantInputs {
+        motor_torque: [0.01, -0.02, 0.005],
+        external: [0.0; 3],
+    };
+    for _ in 0..50 {
+        a.advance(1e-3, &u).expect("step");
+    }
+    let saved = a.state().to_vec();
+    let mut b = Plant::new(&robot_params()).expect("plant");
+    b.set_state(&saved).expect("restore");
+    for _ in 0..100 {
+        a.advance(1e-3, &u).expect("step");
+        b.advance(1e-3, &u).expect("step");
+    }
+    assert_eq!(
+        a.state().iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        b.state().iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
+    assert_eq!(a.encoders(), b.encoders());
+    let bad = PlantInputs {
+        motor_torque: [f64::NAN, 0.0, 0.0],
+        external: [0.0; 3],
+    };
+    assert!(a.advance(1e-3, &bad).is_err());
+    assert!(a.advance(0.0, &u).is_err());
+    assert!(a.advance(f64::INFINITY, &u).is_err());
+    assert!(a.set_state(&[0.0; 3]).is_err());
+}
+
+#[test]
+fn any_step_size_and_dopri_agree_with_rk4() {
+    let mut p = robot_params();
+    let mut a = Plant::new(&p).expect("plant");
+    a.set_rest_configuration(0.0, &[0.1, 0.2, 0.1])
+        .expect("rest");
+    let mut b = a.clone();
+    p.set_integrator(Integrator::Dopri5 {
+        rtol: 1e-10,
+        atol: 1e-12,
+        max_step: 1e-3,
+    });
+    let mut c = Plant::new(&p).expect("plant");
+    c.set_state(a.state()).expect("state");
+    let u = PlantInputs {
+        motor_torque: [0.01, 0.02, 0.005],
+        external: [0.0; 3],
+    };
+    for _ in 0..200 {
+        a.advance(1e-3, &u).expect("step");
+        c.advance(1e-3, &u).expect("step");
+    }
+    // Irregular steps adding up to the same 0.2 s.
+    for _ in 0..100 {
+        b.advance(0.7e-3, &u).expect("step");
+        b.advance(1.3e-3, &u).expect("step");
+    }
+    for i in 1..a.state().len() {
+        let scale = 1.0 + a.state()[i].abs();
+        assert!(
+            (a.state()[i] - c.state()[i]).abs() < 1e-6 * scale,
+            "rk4 vs dopri at {i}"
+        );
+        assert!(
+            (a.state()[i] - b.state()[i]).abs() < 1e-6 * scale,
+            "h-independence at {i}"
+        );
+    }
+}
+
+#[test]
+fn encoders_quantise_to_their_resolution() {
+    let mut p = PlantParams::load(&model("nsa-joint.toml")).expect("model");
+    if let PlantParams::SingleJoint(s) = &mut p {
+        s.joint.encoder.noise_counts = 0.0;
+    }
+    let mut plant = Plant::new(&p).expect("plant");
+    plant
+        .set_rest_configuration(0.0, &[0.123456])
+        .expect("rest");
+    let r = plant.encoders();
+    let res = std::f64::consts::TAU / 131072.0;
+    assert!((r.link[0] - 0.123456).abs() <= res);
+    assert!((r.link[0] / res - (r.link[0] / res).round()).abs() < 1e-6);
+}
+
+#[test]
+fn friction_opposes_motion() {
+    let f = Friction {
+        coulomb: 1.0,
+        static_level: 1.5,
+        stribeck_velocity: 0.1,
+        viscous: 0.2,
+        smoothing_velocity: 0.01,
+    };
+    for v in [-3.0, -0.1, -0.01, 0.01, 0.05, 2.0] {
+        assert!(f.force(v) * v > 0.0);
+    }
+    assert!(f.force(0.03) > f.force(0.5) - 0.2 * 0.5);
+}
