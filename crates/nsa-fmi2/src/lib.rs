@@ -3,6 +3,8 @@
 //! side that the master uses.
 
 pub mod description;
+pub mod export;
 pub mod import;
 pub mod types;
+pub mod xml_write;
 pub mod xml_read;

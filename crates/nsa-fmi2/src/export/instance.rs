@@ -1,0 +1,1223 @@
+//! The FMI bookkeeping shared by every exported model: one [`Instance`] per `fmi2Component`,
+//! and one generic function per FMI function that [`crate::export_fmu!`] wraps in the
+//! `extern "C"` symbol of the same name.
+//!
+//! Every function checks, in this order: the component pointer, the state mask (logging
+//! "fmi2DoStep: not allowed in state X"), the pointer arguments, then the values; and runs the
+//! body inside `catch_unwind`, so no panic crosses the C boundary (a panic logs, moves the
+//! instance to `fatal` and returns `fmi2Fatal`).
+//!
+//! Error policy: a call rejected for its arguments or the call sequence returns `fmi2Error`
+//! and leaves the instance unchanged (it was rejected before any effect), so the importer may
+//! go on; a failure of the model itself moves the instance to `error` (or `stepFailed` for
+//! `fmi2Discard`), as the state chart says.
+
+use std::ffi::{CStr, CString};
+use std::os::raw::c_char;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use crate::description::BaseType;
+use crate::export::log::{emit, LogCategory, LogSettings};
+use crate::export::model::{CoSimModel, ModelError};
+use crate::export::serialize::{
+    frame, unframe, InstancePart, StateError, StateReader, StateWriter,
+};
+use crate::export::state::*;
+use crate::export::table::{Accessor, TableBuilder, TableError, Variable, VariableTable};
+use crate::types::*;
+
+/// Implemented by [`crate::export_fmu!`]: gives the generic glue the model's one table.
+pub trait Exported: CoSimModel {
+    fn table() -> Result<&'static VariableTable<Self>, &'static TableError>;
+}
+
+/// Builds the table of `M` (what the macro caches in a `OnceLock`).
+pub fn build_table<M: CoSimModel>() -> Result<VariableTable<M>, TableError> {
+    let mut b = TableBuilder::new(M::info());
+    M::variables(&mut b);
+    b.finish(&M::default())
+}
+
+/// Relative tolerance on `currentCommunicationPoint`: a step is accepted when
+/// `|tc - t| <= COMMUNICATION_POINT_RTOL * max(|t|, h)`, where `t` is the FMU's own time.
+pub const COMMUNICATION_POINT_RTOL: f64 = 1e-9;
+
+const INSTANCE_MAGIC: u64 = 0x4e53_415f_494e_5354;
+const STATE_MAGIC: u64 = 0x4e53_415f_5354_4154;
+
+/// A saved FMU state (`fmi2FMUstate` points to one of these).
+struct SavedState<M> {
+    magic: u64,
+    model: M,
+    part: InstancePart,
+}
+
+/// One instance of a model.
+pub struct Instance<M: Exported> {
+    magic: u64,
+    name: CString,
+    logger: fmi2CallbackLogger,
+    env: fmi2ComponentEnvironment,
+    log: LogSettings,
+    table: &'static VariableTable<M>,
+    state: FmiState,
+    time: f64,
+    start_time: f64,
+    stop_time: Option<f64>,
+    model: M,
+    dirty: bool,
+    last_step_status: fmi2Status,
+    saved: Vec<*mut SavedState<M>>,
+}
+
+impl<M: Exported> Drop for Instance<M> {
+    fn drop(&mut self) {
+        for p in self.saved.drain(..) {
+            // SAFETY: every pointer in `saved` came from Box::into_raw and is removed from the
+            // list when freed, so each is dropped exactly once.
+            drop(unsafe { Box::from_raw(p) });
+        }
+    }
+}
+
+/// Why a call failed: the status to return, the message, and the state to enter (if any).
+pub struct Failure {
+    status: fmi2Status,
+    message: String,
+    enter: Option<FmiState>,
+}
+
+impl Failure {
+    fn error(message: impl Into<String>) -> Self {
+        Self {
+            status: fmi2Status::fmi2Error,
+            message: message.into(),
+            enter: None,
+        }
+    }
+    fn model(e: ModelError, on_error: FmiState) -> Self {
+        match e {
+            ModelError::Discard(m) => Self {
+                status: fmi2Status::fmi2Discard,
+                message: m,
+                enter: Some(FmiState::StepFailed),
+            },
+            ModelError::Error(m) => Self {
+                status: fmi2Status::fmi2Error,
+                message: m,
+                enter: Some(on_error),
+            },
+        }
+    }
+}
+
+impl From<StateError> for Failure {
+    fn from(e: StateError) -> Self {
+        Failure::error(format!("rejected state bytes: {e}"))
+    }
+}
+
+type Outcome = Result<fmi2Status, Failure>;
+const OK: Outcome = Ok(fmi2Status::fmi2OK);
+
+fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "a panic without message".to_string()
+    }
+}
+
+/// A slice from a C pointer and length; NULL with `n > 0` is an error naming the argument.
+///
+/// # Safety
+/// If non-NULL, `p` must point to `n` valid elements.
+unsafe fn in_slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Failure> {
+    if n == 0 {
+        return Ok(&[]);
+    }
+    if p.is_null() {
+        return Err(Failure::error(format!("{what} is NULL but nvr = {n}")));
+    }
+    // SAFETY: the caller promises `n` elements at a non-NULL `p`.
+    Ok(unsafe { std::slice::from_raw_parts(p, n) })
+}
+
+/// # Safety
+/// If non-NULL, `p` must point to `n` writable elements.
+unsafe fn out_slice<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T], Failure> {
+    if n == 0 {
+        return Ok(&mut []);
+    }
+    if p.is_null() {
+        return Err(Failure::error(format!("{what} is NULL but nvr = {n}")));
+    }
+    // SAFETY: as above.
+    Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
+}
+
+fn non_null<T>(p: *const T, what: &str) -> Result<(), Failure> {
+    if p.is_null() {
+        Err(Failure::error(format!("{what} is NULL")))
+    } else {
+        Ok(())
+    }
+}
+
+/// The instance behind a component pointer, if it is one (NULL and foreign pointers whose
+/// first word is not our magic are refused).
+///
+/// # Safety
+/// `c` must be NULL or a pointer returned by `fmi2Instantiate` of this model and not freed.
+unsafe fn instance<'a, M: Exported>(c: fmi2Component) -> Option<&'a mut Instance<M>> {
+    if c.is_null() {
+        return None;
+    }
+    let p = c as *mut Instance<M>;
+    // SAFETY: per the contract above.
+    let inst = unsafe { &mut *p };
+    (inst.magic == INSTANCE_MAGIC).then_some(inst)
+}
+
+/// Runs `f` on the instance behind `c` after the state check, catching panics.
+///
+/// # Safety
+/// As [`instance`].
+pub unsafe fn call<M: Exported>(
+    c: fmi2Component,
+    fname: &str,
+    mask: Mask,
+    f: impl FnOnce(&mut Instance<M>) -> Outcome,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    match unsafe { instance::<M>(c) } {
+        Some(inst) => inst.call(fname, mask, f),
+        None => fmi2Status::fmi2Error,
+    }
+}
+
+impl<M: Exported> Instance<M> {
+    fn log(&self, status: fmi2Status, category: LogCategory, message: &str) {
+        if self.log.is_enabled(category) {
+            emit(self.logger, self.env, &self.name, status, category, message);
+        }
+    }
+
+    fn call(
+        &mut self,
+        fname: &str,
+        mask: Mask,
+        f: impl FnOnce(&mut Self) -> Outcome,
+    ) -> fmi2Status {
+        self.log(fmi2Status::fmi2OK, LogCategory::Calls, fname);
+        if mask & self.state.bit() == 0 {
+            self.log(
+                fmi2Status::fmi2Error,
+                LogCategory::StatusError,
+                &format!("{fname}: not allowed in state {}", self.state.name()),
+            );
+            return fmi2Status::fmi2Error;
+        }
+        match catch_unwind(AssertUnwindSafe(|| f(self))) {
+            Ok(Ok(s)) => s,
+            Ok(Err(fail)) => {
+                if let Some(s) = fail.enter {
+                    self.state = s;
+                }
+                self.log(
+                    fail.status,
+                    LogCategory::for_status(fail.status),
+                    &format!("{fname}: {}", fail.message),
+                );
+                fail.status
+            }
+            Err(p) => {
+                self.state = FmiState::Fatal;
+                self.log(
+                    fmi2Status::fmi2Fatal,
+                    LogCategory::StatusFatal,
+                    &format!("{fname}: panic in the model: {}", panic_message(&*p)),
+                );
+                fmi2Status::fmi2Fatal
+            }
+        }
+    }
+
+    /// The variable with value reference `vr`, which must be of type `want`.
+    fn var(&self, vr: fmi2ValueReference, want: BaseType) -> Result<&'static Variable<M>, Failure> {
+        let table = self.table;
+        let v = table.by_vr(vr).ok_or_else(|| {
+            Failure::error(format!(
+                "unknown value reference {vr} (this FMU has {} variables, vr 0..{})",
+                table.variables().len(),
+                table.variables().len().saturating_sub(1)
+            ))
+        })?;
+        let have = v.accessor.base_type();
+        if have != want {
+            return Err(Failure::error(format!(
+                "value reference {vr} is the {} variable '{}', not a {}",
+                have.as_str(),
+                v.name,
+                want.as_str()
+            )));
+        }
+        Ok(v)
+    }
+
+    /// Brings the outputs up to date before a get.
+    fn refresh(&mut self) -> Result<(), Failure> {
+        if self.dirty {
+            self.model
+                .calculate_values()
+                .map_err(|e| Failure::model(e, FmiState::Error))?;
+            self.dirty = false;
+        }
+        Ok(())
+    }
+
+    fn part(&self) -> InstancePart {
+        InstancePart {
+            fmi_state: self.state.to_byte(),
+            time: self.time,
+            start_time: self.start_time,
+            stop_time: self.stop_time,
+            last_step_status: self.last_step_status as u8,
+        }
+    }
+
+    fn restore_part(&mut self, p: &InstancePart) -> Result<(), Failure> {
+        self.state = FmiState::from_byte(p.fmi_state)
+            .ok_or_else(|| Failure::error(format!("invalid FMI state byte {}", p.fmi_state)))?;
+        self.time = p.time;
+        self.start_time = p.start_time;
+        self.stop_time = p.stop_time;
+        self.last_step_status = fmi2Status::from_raw(i32::from(p.last_step_status))
+            .ok_or_else(|| Failure::error("invalid status byte"))?;
+        self.dirty = true;
+        Ok(())
+    }
+
+    fn owns(&self, s: fmi2FMUstate) -> Option<usize> {
+        self.saved.iter().position(|&p| p as fmi2FMUstate == s)
+    }
+
+    fn saved(&self, s: fmi2FMUstate) -> Result<&SavedState<M>, Failure> {
+        match self.owns(s) {
+            // SAFETY: owned, live pointers only.
+            Some(i) => Ok(unsafe { &*self.saved[i] }),
+            None => Err(Failure::error(format!(
+                "{s:p} is not an FMU state of this instance (freed already, or from another instance)"
+            ))),
+        }
+    }
+
+    fn store(&mut self, target: *mut fmi2FMUstate, model: M, part: InstancePart) {
+        // SAFETY: `target` was checked non-NULL by the caller.
+        let current = unsafe { *target };
+        if let Some(i) = self.owns(current) {
+            // SAFETY: owned, live pointer.
+            let s = unsafe { &mut *self.saved[i] };
+            s.model = model;
+            s.part = part;
+        } else {
+            let p = Box::into_raw(Box::new(SavedState {
+                magic: STATE_MAGIC,
+                model,
+                part,
+            }));
+            self.saved.push(p);
+            // SAFETY: checked non-NULL.
+            unsafe { *target = p as fmi2FMUstate };
+        }
+    }
+
+    fn serialize(&self, s: &SavedState<M>) -> Vec<u8> {
+        debug_assert_eq!(s.magic, STATE_MAGIC);
+        let mut w = StateWriter::new();
+        s.model.write_state(&mut w);
+        frame(self.table.guid(), &s.part, &w.into_bytes())
+    }
+}
+
+/// The value of one scalar, as read from or written to the model.
+#[derive(Clone, Copy)]
+enum Val {
+    R(f64),
+    I(i32),
+    B(bool),
+}
+
+fn read<M>(v: &Variable<M>, m: &M) -> Val {
+    match &v.accessor {
+        Accessor::Real { get, .. } => Val::R(get(m)),
+        Accessor::Integer { get, .. } => Val::I(get(m)),
+        Accessor::Boolean { get, .. } => Val::B(get(m)),
+    }
+}
+
+fn write<M>(v: &Variable<M>, m: &mut M, x: Val) -> Result<(), String> {
+    match (&v.accessor, x) {
+        (Accessor::Real { set: Some(s), .. }, Val::R(x)) => s(m, x),
+        (Accessor::Integer { set: Some(s), .. }, Val::I(x)) => s(m, x),
+        (Accessor::Boolean { set: Some(s), .. }, Val::B(x)) => s(m, x),
+        _ => Err(format!("variable '{}' has no setter of this type", v.name)),
+    }
+}
+
+fn check_value<M>(v: &Variable<M>, x: Val) -> Result<(), Failure> {
+    let f = match x {
+        Val::R(x) => x,
+        Val::I(i) => f64::from(i),
+        Val::B(_) => return Ok(()),
+    };
+    if !f.is_finite() {
+        return Err(Failure::error(format!(
+            "value {f} for '{}' (vr {}) is not finite",
+            v.name, v.value_reference
+        )));
+    }
+    if v.min.is_some_and(|m| f < m) || v.max.is_some_and(|m| f > m) {
+        return Err(Failure::error(format!(
+            "value {f} for '{}' (vr {}) is outside [{}, {}]",
+            v.name,
+            v.value_reference,
+            v.min.map_or("-inf".into(), |m| m.to_string()),
+            v.max.map_or("inf".into(), |m| m.to_string())
+        )));
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// The FMI functions. Each is `unsafe`: the caller (the C importer) must pass pointers that are
+// NULL or valid for the sizes it gives, as the FMI standard requires.
+// ---------------------------------------------------------------------------------------------
+
+pub fn get_types_platform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+pub fn get_version() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+/// `nsa_fmu_model_description`: the XML (NULL if the table is invalid).
+pub fn model_description<M: Exported>() -> *const c_char {
+    match M::table() {
+        Ok(t) => t.xml_c().as_ptr(),
+        Err(_) => std::ptr::null(),
+    }
+}
+
+/// `nsa_fmu_documentation_html`: the documentation page (NULL if the table is invalid).
+pub fn documentation_html<M: Exported>() -> *const c_char {
+    match M::table() {
+        Ok(t) => t.html_c().as_ptr(),
+        Err(_) => std::ptr::null(),
+    }
+}
+
+/// `nsa_fmu_table_error`: why the table is invalid (NULL if it is valid).
+pub fn table_error<M: Exported>() -> *const c_char {
+    match M::table() {
+        Ok(_) => std::ptr::null(),
+        Err(e) => {
+            // Leaked once per call on an invalid table only (a build-time diagnostic).
+            let s = CString::new(e.to_string()).unwrap_or_default();
+            s.into_raw()
+        }
+    }
+}
+
+/// # Safety
+/// Pointers must be NULL or valid C strings / a valid callback struct.
+pub unsafe fn instantiate<M: Exported>(
+    instance_name: fmi2String,
+    fmu_type: fmi2Type,
+    guid: fmi2String,
+    _resource_location: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    logging_on: fmi2Boolean,
+) -> fmi2Component {
+    let r = catch_unwind(|| {
+        if functions.is_null() {
+            // No logger to report through: say it on stderr, the only channel left.
+            eprintln!("fmi2Instantiate: the callback functions pointer is NULL");
+            return std::ptr::null_mut();
+        }
+        // SAFETY: non-NULL, and the importer promises a valid struct.
+        let cb = unsafe { *functions };
+        let anon = CString::new("?").unwrap_or_default();
+        let fail = |name: &CString, msg: String| {
+            emit(
+                cb.logger,
+                cb.componentEnvironment,
+                name,
+                fmi2Status::fmi2Error,
+                LogCategory::StatusError,
+                &format!("fmi2Instantiate: {msg}"),
+            );
+            std::ptr::null_mut()
+        };
+        if instance_name.is_null() {
+            return fail(&anon, "instanceName is NULL".into());
+        }
+        // SAFETY: non-NULL C string from the importer.
+        let name = unsafe { CStr::from_ptr(instance_name) }.to_owned();
+        let table = match M::table() {
+            Ok(t) => t,
+            Err(e) => return fail(&name, format!("the variable table is invalid: {e}")),
+        };
+        if fmu_type != fmi2Type::fmi2CoSimulation {
+            return fail(
+                &name,
+                "fmuType is fmi2ModelExchange, but this FMU implements Co-Simulation only".into(),
+            );
+        }
+        if guid.is_null() {
+            return fail(&name, "fmuGUID is NULL".into());
+        }
+        // SAFETY: non-NULL C string.
+        let given = unsafe { CStr::from_ptr(guid) }.to_string_lossy();
+        if given != table.guid() {
+            return fail(
+                &name,
+                format!(
+                    "fmuGUID {given} does not match this FMU's GUID {} (modelDescription.xml of another version?)",
+                    table.guid()
+                ),
+            );
+        }
+        let inst = Box::new(Instance::<M> {
+            magic: INSTANCE_MAGIC,
+            name,
+            logger: cb.logger,
+            env: cb.componentEnvironment,
+            log: LogSettings::new(logging_on != FMI2_FALSE),
+            table,
+            state: FmiState::Instantiated,
+            time: 0.0,
+            start_time: 0.0,
+            stop_time: None,
+            model: M::default(),
+            dirty: true,
+            last_step_status: fmi2Status::fmi2OK,
+            saved: Vec::new(),
+        });
+        inst.log(fmi2Status::fmi2OK, LogCategory::Calls, "fmi2Instantiate");
+        Box::into_raw(inst) as fmi2Component
+    });
+    r.unwrap_or(std::ptr::null_mut())
+}
+
+/// # Safety
+/// `c` must be NULL or a live component of this model; it is invalid afterwards.
+pub unsafe fn free_instance<M: Exported>(c: fmi2Component) {
+    // SAFETY: forwarded contract.
+    let Some(inst) = (unsafe { instance::<M>(c) }) else {
+        return;
+    };
+    if inst.call("fmi2FreeInstance", MASK_FREE_INSTANCE, |_| OK) != fmi2Status::fmi2OK {
+        return;
+    }
+    inst.magic = 0;
+    let p = c as *mut Instance<M>;
+    // SAFETY: created by Box::into_raw in instantiate; the magic is cleared so a second free
+    // of the same pointer is refused (as far as the memory is still readable).
+    let _ = catch_unwind(AssertUnwindSafe(|| drop(unsafe { Box::from_raw(p) })));
+}
+
+/// # Safety
+/// `categories` must be NULL or point to `n` C strings.
+pub unsafe fn set_debug_logging<M: Exported>(
+    c: fmi2Component,
+    logging_on: fmi2Boolean,
+    n: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2SetDebugLogging", MASK_SET_DEBUG_LOGGING, |inst| {
+            let names = in_slice(categories, n, "categories")?;
+            let mut parsed = Vec::with_capacity(n);
+            for (i, &p) in names.iter().enumerate() {
+                non_null(p, &format!("categories[{i}]"))?;
+                let s = CStr::from_ptr(p).to_string_lossy();
+                let cat = LogCategory::parse(&s).map_err(|e| {
+                    let valid: Vec<&str> = LogCategory::ALL.iter().map(|c| c.name()).collect();
+                    Failure::error(format!("{e} (valid: {}, logAll)", valid.join(", ")))
+                })?;
+                parsed.push(cat);
+            }
+            inst.log.apply(logging_on != FMI2_FALSE, &parsed);
+            OK
+        })
+    }
+}
+
+/// # Safety
+/// As [`call`].
+pub unsafe fn setup_experiment<M: Exported>(
+    c: fmi2Component,
+    _tolerance_defined: fmi2Boolean,
+    _tolerance: fmi2Real,
+    start_time: fmi2Real,
+    stop_time_defined: fmi2Boolean,
+    stop_time: fmi2Real,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2SetupExperiment", MASK_SETUP_EXPERIMENT, |inst| {
+            if !start_time.is_finite() {
+                return Err(Failure::error(format!(
+                    "startTime {start_time} is not finite"
+                )));
+            }
+            let stop = if stop_time_defined != FMI2_FALSE {
+                if !stop_time.is_finite() || stop_time < start_time {
+                    return Err(Failure::error(format!(
+                        "stopTime {stop_time} is not a finite time >= startTime {start_time}"
+                    )));
+                }
+                Some(stop_time)
+            } else {
+                None
+            };
+            inst.start_time = start_time;
+            inst.time = start_time;
+            inst.stop_time = stop;
+            OK
+        })
+    }
+}
+
+/// # Safety
+/// As [`call`].
+pub unsafe fn enter_initialization_mode<M: Exported>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(
+            c,
+            "fmi2EnterInitializationMode",
+            MASK_ENTER_INITIALIZATION_MODE,
+            |inst| {
+                let t0 = inst.start_time;
+                inst.model
+                    .enter_initialization(t0)
+                    .map_err(|e| Failure::model(e, FmiState::Error))?;
+                inst.state = FmiState::InitializationMode;
+                inst.dirty = true;
+                OK
+            },
+        )
+    }
+}
+
+/// # Safety
+/// As [`call`].
+pub unsafe fn exit_initialization_mode<M: Exported>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(
+            c,
+            "fmi2ExitInitializationMode",
+            MASK_EXIT_INITIALIZATION_MODE,
+            |inst| {
+                inst.model
+                    .exit_initialization()
+                    .map_err(|e| Failure::model(e, FmiState::Error))?;
+                inst.state = FmiState::StepComplete;
+                inst.dirty = true;
+                OK
+            },
+        )
+    }
+}
+
+/// # Safety
+/// As [`call`].
+pub unsafe fn terminate<M: Exported>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2Terminate", MASK_TERMINATE, |inst| {
+            inst.state = FmiState::Terminated;
+            OK
+        })
+    }
+}
+
+/// # Safety
+/// As [`call`].
+pub unsafe fn reset<M: Exported>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2Reset", MASK_RESET, |inst| {
+            inst.model = M::default();
+            inst.state = FmiState::Instantiated;
+            inst.time = 0.0;
+            inst.start_time = 0.0;
+            inst.stop_time = None;
+            inst.dirty = true;
+            inst.last_step_status = fmi2Status::fmi2OK;
+            OK
+        })
+    }
+}
+
+macro_rules! getter {
+    ($fn:ident, $cname:literal, $cty:ty, $base:expr, $conv:expr) => {
+        /// # Safety
+        /// `vr` and `value` must be NULL or valid for `nvr` elements.
+        pub unsafe fn $fn<M: Exported>(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            nvr: usize,
+            value: *mut $cty,
+        ) -> fmi2Status {
+            // SAFETY: forwarded contract.
+            unsafe {
+                call::<M>(c, $cname, MASK_GET, |inst| {
+                    let vrs = in_slice(vr, nvr, "vr")?;
+                    let out = out_slice(value, nvr, "value")?;
+                    let vars = vrs
+                        .iter()
+                        .map(|&r| inst.var(r, $base))
+                        .collect::<Result<Vec<_>, _>>()?;
+                    inst.refresh()?;
+                    for (o, v) in out.iter_mut().zip(vars) {
+                        *o = $conv(read(v, &inst.model));
+                    }
+                    OK
+                })
+            }
+        }
+    };
+}
+
+getter!(
+    get_real,
+    "fmi2GetReal",
+    fmi2Real,
+    BaseType::Real,
+    |v| match v {
+        Val::R(x) => x,
+        _ => f64::NAN,
+    }
+);
+getter!(
+    get_integer,
+    "fmi2GetInteger",
+    fmi2Integer,
+    BaseType::Integer,
+    |v| match v {
+        Val::I(x) => x,
+        _ => 0,
+    }
+);
+getter!(
+    get_boolean,
+    "fmi2GetBoolean",
+    fmi2Boolean,
+    BaseType::Boolean,
+    |v| match v {
+        Val::B(true) => FMI2_TRUE,
+        _ => FMI2_FALSE,
+    }
+);
+
+macro_rules! setter {
+    ($fn:ident, $cname:literal, $cty:ty, $base:expr, $conv:expr) => {
+        /// # Safety
+        /// `vr` and `value` must be NULL or valid for `nvr` elements.
+        pub unsafe fn $fn<M: Exported>(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            nvr: usize,
+            value: *const $cty,
+        ) -> fmi2Status {
+            // SAFETY: forwarded contract.
+            unsafe {
+                call::<M>(c, $cname, MASK_SET, |inst| {
+                    let vrs = in_slice(vr, nvr, "vr")?;
+                    let vals = in_slice(value, nvr, "value")?;
+                    // Validate everything first, so a rejected call changes nothing.
+                    let mut todo = Vec::with_capacity(nvr);
+                    for (&r, &x) in vrs.iter().zip(vals) {
+                        let v = inst.var(r, $base)?;
+                        v.settable_in(inst.state).map_err(Failure::error)?;
+                        let x: Val = $conv(x).map_err(|m: String| {
+                            Failure::error(format!("'{}' (vr {r}): {m}", v.name))
+                        })?;
+                        check_value(v, x)?;
+                        todo.push((v, x));
+                    }
+                    for (v, x) in todo {
+                        write(v, &mut inst.model, x).map_err(|m| {
+                            Failure::error(format!(
+                                "'{}' (vr {}) rejected the value: {m}",
+                                v.name, v.value_reference
+                            ))
+                        })?;
+                        inst.dirty = true;
+                    }
+                    OK
+                })
+            }
+        }
+    };
+}
+
+setter!(set_real, "fmi2SetReal", fmi2Real, BaseType::Real, |x| Ok(
+    Val::R(x)
+));
+setter!(
+    set_integer,
+    "fmi2SetInteger",
+    fmi2Integer,
+    BaseType::Integer,
+    |x| Ok(Val::I(x))
+);
+setter!(
+    set_boolean,
+    "fmi2SetBoolean",
+    fmi2Boolean,
+    BaseType::Boolean,
+    |x| match x {
+        FMI2_TRUE => Ok(Val::B(true)),
+        FMI2_FALSE => Ok(Val::B(false)),
+        other => Err(format!("{other} is neither fmi2True (1) nor fmi2False (0)")),
+    }
+);
+
+/// `fmi2GetString`: these FMUs have no String variables, so any value reference is refused
+/// (with the reason: unknown, or of another type).
+///
+/// # Safety
+/// `vr` and `value` must be NULL or valid for `nvr` elements.
+pub unsafe fn get_string<M: Exported>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2GetString", MASK_GET, |inst| {
+            let vrs = in_slice(vr, nvr, "vr")?;
+            out_slice(value, nvr, "value")?;
+            for &r in vrs {
+                inst.var(r, BaseType::String)?;
+            }
+            OK
+        })
+    }
+}
+
+/// `fmi2SetString`: see [`get_string`].
+///
+/// # Safety
+/// `vr` and `value` must be NULL or valid for `nvr` elements.
+pub unsafe fn set_string<M: Exported>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2String,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2SetString", MASK_SET, |inst| {
+            let vrs = in_slice(vr, nvr, "vr")?;
+            in_slice(value, nvr, "value")?;
+            for &r in vrs {
+                inst.var(r, BaseType::String)?;
+            }
+            OK
+        })
+    }
+}
+
+/// # Safety
+/// `state` must be NULL or a valid pointer to an `fmi2FMUstate`.
+pub unsafe fn get_fmu_state<M: Exported>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2GetFMUstate", MASK_FMU_STATE, |inst| {
+            non_null(state, "FMUstate")?;
+            let cur = *state;
+            if !cur.is_null() && inst.owns(cur).is_none() {
+                return Err(Failure::error(format!(
+                    "*FMUstate = {cur:p} is neither NULL nor a state of this instance"
+                )));
+            }
+            let model = inst.model.clone();
+            let part = inst.part();
+            inst.store(state, model, part);
+            OK
+        })
+    }
+}
+
+/// # Safety
+/// As [`call`]; `state` is checked against this instance's states.
+pub unsafe fn set_fmu_state<M: Exported>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2SetFMUstate", MASK_FMU_STATE, |inst| {
+            non_null(state, "FMUstate")?;
+            let s = inst.saved(state)?;
+            let (model, part) = (s.model.clone(), s.part);
+            inst.restore_part(&part)?;
+            inst.model = model;
+            OK
+        })
+    }
+}
+
+/// # Safety
+/// `state` must be NULL or a valid pointer to an `fmi2FMUstate`.
+pub unsafe fn free_fmu_state<M: Exported>(
+    c: fmi2Component,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2FreeFMUstate", MASK_FMU_STATE, |inst| {
+            non_null(state, "FMUstate")?;
+            let cur = *state;
+            if cur.is_null() {
+                return OK;
+            }
+            let i = inst.owns(cur).ok_or_else(|| {
+                Failure::error(format!(
+                    "*FMUstate = {cur:p} is not a state of this instance (freed twice?)"
+                ))
+            })?;
+            let p = inst.saved.swap_remove(i);
+            drop(Box::from_raw(p));
+            *state = std::ptr::null_mut();
+            OK
+        })
+    }
+}
+
+/// # Safety
+/// `size` must be NULL or valid.
+pub unsafe fn serialized_fmu_state_size<M: Exported>(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2SerializedFMUstateSize", MASK_FMU_STATE, |inst| {
+            non_null(size, "size")?;
+            let s = inst.saved(state)?;
+            *size = inst.serialize(s).len();
+            OK
+        })
+    }
+}
+
+/// # Safety
+/// `bytes` must be NULL or valid for `size` bytes.
+pub unsafe fn serialize_fmu_state<M: Exported>(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    bytes: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2SerializeFMUstate", MASK_FMU_STATE, |inst| {
+            non_null(bytes, "serializedState")?;
+            let s = inst.saved(state)?;
+            let data = inst.serialize(s);
+            if size < data.len() {
+                return Err(Failure::error(format!(
+                    "size {size} is smaller than the serialized state ({} bytes, see fmi2SerializedFMUstateSize)",
+                    data.len()
+                )));
+            }
+            std::ptr::copy_nonoverlapping(data.as_ptr(), bytes as *mut u8, data.len());
+            OK
+        })
+    }
+}
+
+/// # Safety
+/// `bytes` must be NULL or valid for `size` bytes; `state` NULL or valid.
+pub unsafe fn de_serialize_fmu_state<M: Exported>(
+    c: fmi2Component,
+    bytes: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2DeSerializeFMUstate", MASK_FMU_STATE, |inst| {
+            non_null(state, "FMUstate")?;
+            non_null(bytes, "serializedState")?;
+            let data = std::slice::from_raw_parts(bytes as *const u8, size);
+            let (part, payload) = unframe(inst.table.guid(), data)?;
+            if FmiState::from_byte(part.fmi_state).is_none()
+                || fmi2Status::from_raw(i32::from(part.last_step_status)).is_none()
+            {
+                return Err(Failure::error(
+                    "rejected state bytes: invalid instance part",
+                ));
+            }
+            let mut model = M::default();
+            let mut r = StateReader::new(payload);
+            model.read_state(&mut r)?;
+            r.finish()?;
+            // A non-NULL *FMUstate that is ours is overwritten; anything else gets a new state.
+            if inst.owns(*state).is_none() {
+                *state = std::ptr::null_mut();
+            }
+            inst.store(state, model, part);
+            OK
+        })
+    }
+}
+
+/// # Safety
+/// As [`call`].
+pub unsafe fn get_directional_derivative<M: Exported>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(
+            c,
+            "fmi2GetDirectionalDerivative",
+            MASK_GET_DIRECTIONAL_DERIVATIVE,
+            |_| {
+                Err(Failure::error(
+                    "not supported by this FMU (providesDirectionalDerivative=\"false\")",
+                ))
+            },
+        )
+    }
+}
+
+/// # Safety
+/// As [`call`].
+pub unsafe fn set_real_input_derivatives<M: Exported>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(
+            c,
+            "fmi2SetRealInputDerivatives",
+            MASK_SET_REAL_INPUT_DERIVATIVES,
+            |_| {
+                Err(Failure::error(
+                    "not supported by this FMU (canInterpolateInputs=\"false\")",
+                ))
+            },
+        )
+    }
+}
+
+/// # Safety
+/// As [`call`].
+pub unsafe fn get_real_output_derivatives<M: Exported>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(
+            c,
+            "fmi2GetRealOutputDerivatives",
+            MASK_GET_REAL_OUTPUT_DERIVATIVES,
+            |_| {
+                Err(Failure::error(
+                    "not supported by this FMU (maxOutputDerivativeOrder=\"0\")",
+                ))
+            },
+        )
+    }
+}
+
+/// # Safety
+/// As [`call`].
+pub unsafe fn do_step<M: Exported>(
+    c: fmi2Component,
+    tc: fmi2Real,
+    h: fmi2Real,
+    _no_set_prior: fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2DoStep", MASK_DO_STEP, |inst| {
+            if !tc.is_finite() || !h.is_finite() {
+                return Err(Failure::error(format!(
+                    "currentCommunicationPoint {tc} and communicationStepSize {h} must be finite"
+                )));
+            }
+            if h <= 0.0 {
+                return Err(Failure::error(format!(
+                    "communicationStepSize {h} must be > 0"
+                )));
+            }
+            let tol = COMMUNICATION_POINT_RTOL * inst.time.abs().max(h);
+            if (tc - inst.time).abs() > tol {
+                return Err(Failure::error(format!(
+                    "currentCommunicationPoint {tc:?} is not the FMU time {:?} (difference {:e}, allowed 1e-9 * max(|t|, h) = {tol:e})",
+                    inst.time,
+                    tc - inst.time
+                )));
+            }
+            if let Some(stop) = inst.stop_time {
+                if tc + h > stop + tol {
+                    return Err(Failure::error(format!(
+                        "the step to {:?} passes stopTime {stop:?}",
+                        tc + h
+                    )));
+                }
+            }
+            match inst.model.do_step(tc, h) {
+                Ok(()) => {
+                    inst.time = tc + h;
+                    inst.dirty = true;
+                    inst.last_step_status = fmi2Status::fmi2OK;
+                    OK
+                }
+                Err(e) => {
+                    let fail = Failure::model(e, FmiState::Error);
+                    inst.last_step_status = fail.status;
+                    inst.dirty = true;
+                    Err(fail)
+                }
+            }
+        })
+    }
+}
+
+/// # Safety
+/// As [`call`].
+pub unsafe fn cancel_step<M: Exported>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2CancelStep", !0, |inst| {
+            Err(Failure::error(format!(
+                "not allowed in state {}: fmi2DoStep runs synchronously (canRunAsynchronuously=\"false\"), so no step is ever in progress",
+                inst.state.name()
+            )))
+        })
+    }
+}
+
+fn kind_name(k: fmi2StatusKind) -> &'static str {
+    match k {
+        fmi2StatusKind::fmi2DoStepStatus => "fmi2DoStepStatus",
+        fmi2StatusKind::fmi2PendingStatus => "fmi2PendingStatus",
+        fmi2StatusKind::fmi2LastSuccessfulTime => "fmi2LastSuccessfulTime",
+        fmi2StatusKind::fmi2Terminated => "fmi2Terminated",
+    }
+}
+
+fn no_kind(fname: &str, k: fmi2StatusKind) -> Failure {
+    Failure::error(format!(
+        "status kind {} is not available through {fname} (no asynchronous steps here)",
+        kind_name(k)
+    ))
+}
+
+/// # Safety
+/// `value` must be NULL or valid.
+pub unsafe fn get_status<M: Exported>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Status,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2GetStatus", MASK_GET_STATUS, |inst| {
+            non_null(value, "value")?;
+            match kind {
+                fmi2StatusKind::fmi2DoStepStatus => {
+                    *value = inst.last_step_status;
+                    OK
+                }
+                k => Err(no_kind("fmi2GetStatus", k)),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// `value` must be NULL or valid.
+pub unsafe fn get_real_status<M: Exported>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2GetRealStatus", MASK_GET_STATUS, |inst| {
+            non_null(value, "value")?;
+            match kind {
+                fmi2StatusKind::fmi2LastSuccessfulTime => {
+                    *value = inst.time;
+                    OK
+                }
+                k => Err(no_kind("fmi2GetRealStatus", k)),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// `value` must be NULL or valid.
+pub unsafe fn get_integer_status<M: Exported>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2GetIntegerStatus", MASK_GET_STATUS, |_| {
+            non_null(value, "value")?;
+            Err(no_kind("fmi2GetIntegerStatus", kind))
+        })
+    }
+}
+
+/// # Safety
+/// `value` must be NULL or valid.
+pub unsafe fn get_boolean_status<M: Exported>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2GetBooleanStatus", MASK_GET_STATUS, |_| {
+            non_null(value, "value")?;
+            match kind {
+                // The model never asks the master to end the simulation.
+                fmi2StatusKind::fmi2Terminated => {
+                    *value = FMI2_FALSE;
+                    OK
+                }
+                k => Err(no_kind("fmi2GetBooleanStatus", k)),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// `value` must be NULL or valid.
+pub unsafe fn get_string_status<M: Exported>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        call::<M>(c, "fmi2GetStringStatus", MASK_GET_STATUS, |_| {
+            non_null(value, "value")?;
+            Err(no_kind("fmi2GetStringStatus", kind))
+        })
+    }
+}

@@ -1,0 +1,28 @@
+//! The export side: what an FMU crate needs to become a real FMI 2.0 Co-Simulation FMU.
+//!
+//! Layers, from the user's side down:
+//! - [`CoSimModel`]: a plain Rust model (physics only: `do_step`, `exit_initialization`,
+//!   state save/restore) that declares its variables in a [`TableBuilder`];
+//! - [`VariableTable`]: built once from that declaration; it yields both the
+//!   `modelDescription.xml` (via [`crate::description`] and [`crate::xml_write`]) and the
+//!   value-reference dispatch, so the two cannot disagree; the GUID hashes the interface;
+//! - [`instance`]: the FMI bookkeeping (state machine, argument checks, logging, FMU states,
+//!   panics caught at the boundary), generic over the model;
+//! - [`crate::export_fmu!`]: emits every `extern "C"` function of the FMI 2.0 CS API.
+
+pub mod doc;
+pub mod instance;
+pub mod log;
+mod macros;
+pub mod model;
+pub mod serialize;
+pub mod state;
+pub mod table;
+pub mod units;
+
+pub use instance::{build_table, Exported, COMMUNICATION_POINT_RTOL};
+pub use log::LogCategory;
+pub use model::{CoSimModel, ModelError};
+pub use serialize::{StateError, StateReader, StateWriter};
+pub use state::FmiState;
+pub use table::{ModelInfo, SetResult, TableBuilder, TableError, VariableTable};

@@ -1,0 +1,54 @@
+//! The safe trait a co-simulation model implements. The model never sees the FMI C API: it
+//! holds its parameters, inputs, states and outputs as plain fields, the variable table maps
+//! them to value references, and the export layer does all FMI bookkeeping.
+
+use crate::export::serialize::{StateError, StateReader, StateWriter};
+use crate::export::table::{ModelInfo, TableBuilder};
+
+/// A failure reported by the model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// The step could not be completed but the instance is intact (`fmi2Discard`, state
+    /// `stepFailed`; the importer may restore a state and retry).
+    #[error("{0}")]
+    Discard(String),
+    /// The instance cannot continue (`fmi2Error`, state `error`).
+    #[error("{0}")]
+    Error(String),
+}
+
+/// A co-simulation model. `Default` gives the start values (the XML start values are read
+/// from it), `Clone` gives `fmi2GetFMUstate`/`fmi2SetFMUstate`.
+pub trait CoSimModel: Default + Clone + Send + 'static {
+    /// Model name, identifier, description, default experiment.
+    fn info() -> ModelInfo;
+
+    /// Declares every variable with its accessors (see [`TableBuilder`]).
+    fn variables(table: &mut TableBuilder<Self>);
+
+    /// Called by `fmi2EnterInitializationMode`, after `fmi2SetupExperiment`.
+    fn enter_initialization(&mut self, _start_time: f64) -> Result<(), ModelError> {
+        Ok(())
+    }
+
+    /// Called by `fmi2ExitInitializationMode`: derive what depends on parameters, check them.
+    fn exit_initialization(&mut self) -> Result<(), ModelError> {
+        Ok(())
+    }
+
+    /// Recomputes the outputs from the current state and inputs without committing anything.
+    /// The layer calls it before a `fmi2GetXXX` whenever something was set or stepped since
+    /// the last call.
+    fn calculate_values(&mut self) -> Result<(), ModelError> {
+        Ok(())
+    }
+
+    /// Advances the model from `t` to `t + h` (h > 0, checked by the layer).
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError>;
+
+    /// Writes everything needed to continue bitwise identically (parameters included).
+    fn write_state(&self, w: &mut StateWriter);
+
+    /// Reads what [`CoSimModel::write_state`] wrote, into `self` (a default instance).
+    fn read_state(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError>;
+}

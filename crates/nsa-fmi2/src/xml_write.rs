@@ -1,0 +1,371 @@
+//! [`ModelDescription`] -> `modelDescription.xml` (FMI 2.0, `fmi2ModelDescription.xsd`).
+//!
+//! Attribute values are escaped by quick-xml; `None` attributes are omitted; reals are written
+//! with Rust's shortest round-trip formatting (`{:?}`), so parsing the XML gives back the
+//! same `f64` bit for bit (infinities as the XSD's `INF`/`-INF`).
+
+use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
+use quick_xml::Writer;
+
+use crate::description::{ModelDescription, Unknown, VariableType};
+
+/// Writing failed (only possible for a description the XSD cannot express).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum XmlWriteError {
+    #[error("XML writer: {0}")]
+    Io(String),
+    #[error("{what}: {reason}")]
+    Invalid { what: String, reason: String },
+}
+
+/// An `f64` as `xs:double`, round-trip exact.
+pub fn xml_f64(x: f64) -> String {
+    if x.is_nan() {
+        "NaN".into()
+    } else if x == f64::INFINITY {
+        "INF".into()
+    } else if x == f64::NEG_INFINITY {
+        "-INF".into()
+    } else {
+        format!("{x:?}")
+    }
+}
+
+fn b(x: bool) -> &'static str {
+    if x {
+        "true"
+    } else {
+        "false"
+    }
+}
+
+struct W {
+    w: Writer<Vec<u8>>,
+}
+
+impl W {
+    fn ev(&mut self, e: Event<'_>) -> Result<(), XmlWriteError> {
+        self.w
+            .write_event(e)
+            .map_err(|e| XmlWriteError::Io(e.to_string()))
+    }
+    fn start(&mut self, e: BytesStart<'_>) -> Result<(), XmlWriteError> {
+        self.ev(Event::Start(e))
+    }
+    fn empty(&mut self, e: BytesStart<'_>) -> Result<(), XmlWriteError> {
+        self.ev(Event::Empty(e))
+    }
+    fn end(&mut self, name: &str) -> Result<(), XmlWriteError> {
+        self.ev(Event::End(BytesEnd::new(name)))
+    }
+}
+
+fn opt(e: &mut BytesStart<'_>, k: &str, v: &Option<String>) {
+    if let Some(v) = v {
+        e.push_attribute((k, v.as_str()));
+    }
+}
+fn optf(e: &mut BytesStart<'_>, k: &str, v: Option<f64>) {
+    if let Some(v) = v {
+        e.push_attribute((k, xml_f64(v).as_str()));
+    }
+}
+fn opti(e: &mut BytesStart<'_>, k: &str, v: Option<i32>) {
+    if let Some(v) = v {
+        e.push_attribute((k, v.to_string().as_str()));
+    }
+}
+fn optb(e: &mut BytesStart<'_>, k: &str, v: Option<bool>) {
+    if let Some(v) = v {
+        e.push_attribute((k, b(v)));
+    }
+}
+
+fn unknowns(w: &mut W, tag: &str, list: &[Unknown]) -> Result<(), XmlWriteError> {
+    if list.is_empty() {
+        return Ok(());
+    }
+    w.start(BytesStart::new(tag))?;
+    for u in list {
+        let mut e = BytesStart::new("Unknown");
+        e.push_attribute(("index", u.index.to_string().as_str()));
+        if let Some(d) = &u.dependencies {
+            let s: Vec<String> = d.iter().map(|i| i.to_string()).collect();
+            e.push_attribute(("dependencies", s.join(" ").as_str()));
+        }
+        if let Some(k) = &u.dependencies_kind {
+            e.push_attribute(("dependenciesKind", k.join(" ").as_str()));
+        }
+        w.empty(e)?;
+    }
+    w.end(tag)
+}
+
+/// Writes `md` as `modelDescription.xml`. `log_categories` are the `(name, description)` pairs
+/// of `<LogCategories>` (not part of [`ModelDescription`], which only the export side needs).
+pub fn write_model_description(
+    md: &ModelDescription,
+    log_categories: &[(String, String)],
+) -> Result<String, XmlWriteError> {
+    let mut w = W {
+        w: Writer::new_with_indent(Vec::new(), b' ', 2),
+    };
+    w.ev(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
+    let mut root = BytesStart::new("fmiModelDescription");
+    root.push_attribute(("fmiVersion", md.fmi_version.as_str()));
+    root.push_attribute(("modelName", md.model_name.as_str()));
+    root.push_attribute(("guid", md.guid.as_str()));
+    opt(&mut root, "description", &md.description);
+    opt(&mut root, "author", &md.author);
+    opt(&mut root, "version", &md.version);
+    opt(&mut root, "copyright", &md.copyright);
+    opt(&mut root, "license", &md.license);
+    opt(&mut root, "generationTool", &md.generation_tool);
+    opt(
+        &mut root,
+        "generationDateAndTime",
+        &md.generation_date_and_time,
+    );
+    opt(
+        &mut root,
+        "variableNamingConvention",
+        &md.variable_naming_convention,
+    );
+    if let Some(n) = md.number_of_event_indicators {
+        root.push_attribute(("numberOfEventIndicators", n.to_string().as_str()));
+    }
+    w.start(root)?;
+
+    if let Some(me) = &md.model_exchange {
+        let mut e = BytesStart::new("ModelExchange");
+        e.push_attribute(("modelIdentifier", me.model_identifier.as_str()));
+        w.empty(e)?;
+    }
+    if let Some(cs) = &md.co_simulation {
+        let mut e = BytesStart::new("CoSimulation");
+        e.push_attribute(("modelIdentifier", cs.model_identifier.as_str()));
+        e.push_attribute(("needsExecutionTool", b(cs.needs_execution_tool)));
+        e.push_attribute((
+            "canHandleVariableCommunicationStepSize",
+            b(cs.can_handle_variable_communication_step_size),
+        ));
+        e.push_attribute(("canInterpolateInputs", b(cs.can_interpolate_inputs)));
+        e.push_attribute((
+            "maxOutputDerivativeOrder",
+            cs.max_output_derivative_order.to_string().as_str(),
+        ));
+        e.push_attribute(("canRunAsynchronuously", b(cs.can_run_asynchronuously)));
+        e.push_attribute((
+            "canBeInstantiatedOnlyOncePerProcess",
+            b(cs.can_be_instantiated_only_once_per_process),
+        ));
+        e.push_attribute((
+            "canNotUseMemoryManagementFunctions",
+            b(cs.can_not_use_memory_management_functions),
+        ));
+        e.push_attribute(("canGetAndSetFMUstate", b(cs.can_get_and_set_fmu_state)));
+        e.push_attribute(("canSerializeFMUstate", b(cs.can_serialize_fmu_state)));
+        e.push_attribute((
+            "providesDirectionalDerivative",
+            b(cs.provides_directional_derivative),
+        ));
+        w.empty(e)?;
+    }
+    if !md.unit_definitions.is_empty() {
+        w.start(BytesStart::new("UnitDefinitions"))?;
+        for u in &md.unit_definitions {
+            let mut e = BytesStart::new("Unit");
+            e.push_attribute(("name", u.name.as_str()));
+            match &u.base_unit {
+                None => w.empty(e)?,
+                Some(bu) => {
+                    w.start(e)?;
+                    let mut be = BytesStart::new("BaseUnit");
+                    for (k, v) in [
+                        ("kg", bu.kg),
+                        ("m", bu.m),
+                        ("s", bu.s),
+                        ("A", bu.a),
+                        ("K", bu.k),
+                        ("mol", bu.mol),
+                        ("cd", bu.cd),
+                        ("rad", bu.rad),
+                    ] {
+                        if v != 0 {
+                            be.push_attribute((k, v.to_string().as_str()));
+                        }
+                    }
+                    if bu.factor != 1.0 {
+                        be.push_attribute(("factor", xml_f64(bu.factor).as_str()));
+                    }
+                    if bu.offset != 0.0 {
+                        be.push_attribute(("offset", xml_f64(bu.offset).as_str()));
+                    }
+                    w.empty(be)?;
+                    w.end("Unit")?;
+                }
+            }
+        }
+        w.end("UnitDefinitions")?;
+    }
+    if !md.type_definitions.is_empty() {
+        w.start(BytesStart::new("TypeDefinitions"))?;
+        for t in &md.type_definitions {
+            let mut e = BytesStart::new("SimpleType");
+            e.push_attribute(("name", t.name.as_str()));
+            w.start(e)?;
+            let mut te = BytesStart::new(t.base_type.as_str());
+            opt(&mut te, "unit", &t.unit);
+            if t.base_type == crate::description::BaseType::Enumeration {
+                return Err(XmlWriteError::Invalid {
+                    what: format!("SimpleType '{}'", t.name),
+                    reason: "Enumeration types need items, which the data model does not hold"
+                        .into(),
+                });
+            }
+            w.empty(te)?;
+            w.end("SimpleType")?;
+        }
+        w.end("TypeDefinitions")?;
+    }
+    if !log_categories.is_empty() {
+        w.start(BytesStart::new("LogCategories"))?;
+        for (name, desc) in log_categories {
+            let mut e = BytesStart::new("Category");
+            e.push_attribute(("name", name.as_str()));
+            e.push_attribute(("description", desc.as_str()));
+            w.empty(e)?;
+        }
+        w.end("LogCategories")?;
+    }
+    if let Some(de) = &md.default_experiment {
+        let mut e = BytesStart::new("DefaultExperiment");
+        optf(&mut e, "startTime", de.start_time);
+        optf(&mut e, "stopTime", de.stop_time);
+        optf(&mut e, "tolerance", de.tolerance);
+        optf(&mut e, "stepSize", de.step_size);
+        w.empty(e)?;
+    }
+
+    w.start(BytesStart::new("ModelVariables"))?;
+    for (i, v) in md.model_variables.iter().enumerate() {
+        w.ev(Event::Comment(quick_xml::events::BytesText::new(&format!(
+            " index {} ",
+            i + 1
+        ))))?;
+        let mut e = BytesStart::new("ScalarVariable");
+        e.push_attribute(("name", v.name.as_str()));
+        e.push_attribute(("valueReference", v.value_reference.to_string().as_str()));
+        opt(&mut e, "description", &v.description);
+        e.push_attribute(("causality", v.causality.as_str()));
+        e.push_attribute(("variability", v.variability.as_str()));
+        if let Some(init) = v.initial {
+            e.push_attribute(("initial", init.as_str()));
+        }
+        optb(
+            &mut e,
+            "canHandleMultipleSetPerTimeInstant",
+            v.can_handle_multiple_set_per_time_instant,
+        );
+        w.start(e)?;
+        let te = match &v.kind {
+            VariableType::Real {
+                declared_type,
+                quantity,
+                unit,
+                display_unit,
+                relative_quantity,
+                min,
+                max,
+                nominal,
+                unbounded,
+                start,
+                derivative,
+                reinit,
+            } => {
+                let mut te = BytesStart::new("Real");
+                opt(&mut te, "declaredType", declared_type);
+                opt(&mut te, "quantity", quantity);
+                opt(&mut te, "unit", unit);
+                opt(&mut te, "displayUnit", display_unit);
+                optb(&mut te, "relativeQuantity", *relative_quantity);
+                optf(&mut te, "min", *min);
+                optf(&mut te, "max", *max);
+                optf(&mut te, "nominal", *nominal);
+                optb(&mut te, "unbounded", *unbounded);
+                optf(&mut te, "start", *start);
+                if let Some(d) = derivative {
+                    te.push_attribute(("derivative", d.to_string().as_str()));
+                }
+                optb(&mut te, "reinit", *reinit);
+                te
+            }
+            VariableType::Integer {
+                declared_type,
+                quantity,
+                min,
+                max,
+                start,
+            } => {
+                let mut te = BytesStart::new("Integer");
+                opt(&mut te, "declaredType", declared_type);
+                opt(&mut te, "quantity", quantity);
+                opti(&mut te, "min", *min);
+                opti(&mut te, "max", *max);
+                opti(&mut te, "start", *start);
+                te
+            }
+            VariableType::Boolean {
+                declared_type,
+                start,
+            } => {
+                let mut te = BytesStart::new("Boolean");
+                opt(&mut te, "declaredType", declared_type);
+                optb(&mut te, "start", *start);
+                te
+            }
+            VariableType::String {
+                declared_type,
+                start,
+            } => {
+                let mut te = BytesStart::new("String");
+                opt(&mut te, "declaredType", declared_type);
+                opt(&mut te, "start", start);
+                te
+            }
+            VariableType::Enumeration {
+                declared_type,
+                quantity,
+                min,
+                max,
+                start,
+            } => {
+                let mut te = BytesStart::new("Enumeration");
+                te.push_attribute(("declaredType", declared_type.as_str()));
+                opt(&mut te, "quantity", quantity);
+                opti(&mut te, "min", *min);
+                opti(&mut te, "max", *max);
+                opti(&mut te, "start", *start);
+                te
+            }
+        };
+        w.empty(te)?;
+        w.end("ScalarVariable")?;
+    }
+    w.end("ModelVariables")?;
+
+    w.start(BytesStart::new("ModelStructure"))?;
+    unknowns(&mut w, "Outputs", &md.model_structure.outputs)?;
+    unknowns(&mut w, "Derivatives", &md.model_structure.derivatives)?;
+    unknowns(
+        &mut w,
+        "InitialUnknowns",
+        &md.model_structure.initial_unknowns,
+    )?;
+    w.end("ModelStructure")?;
+    w.end("fmiModelDescription")?;
+    let mut out =
+        String::from_utf8(w.w.into_inner()).map_err(|e| XmlWriteError::Io(e.to_string()))?;
+    out.push('\n');
+    Ok(out)
+}
