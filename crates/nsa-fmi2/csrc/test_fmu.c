@@ -10,7 +10,8 @@
  * Integer vr 0: steps (output, number of completed DoSteps)
  * Boolean vr 0: flag (parameter)     String vr 0: label (parameter)
  *
- * Compile-time options: FMU_GUID (string, required), OMIT_CANCEL_STEP (drop fmi2CancelStep). */
+ * Compile-time options: FMU_GUID (string, required), OMIT_CANCEL_STEP (drop fmi2CancelStep),
+ * P_A, P_B, P_C, P_D, P_X0 (start values). */
 #include <math.h>
 #include <stdarg.h>
 #include <stdlib.h>
@@ -18,6 +19,23 @@
 
 #ifndef FMU_GUID
 #error "FMU_GUID must be defined"
+#endif
+
+/* Start values of a, b, c, d, x0 (must match the modelDescription.xml the builder writes). */
+#ifndef P_A
+#define P_A 0.0
+#endif
+#ifndef P_B
+#define P_B 1.0
+#endif
+#ifndef P_C
+#define P_C 1.0
+#endif
+#ifndef P_D
+#define P_D 0.0
+#endif
+#ifndef P_X0
+#define P_X0 0.0
 #endif
 
 #define EXPORT __attribute__((visibility("default")))
@@ -65,6 +83,13 @@ EXPORT int fmi2SetDebugLogging(void *c, int on, size_t n, const char *const *cat
     return OK;
 }
 
+static void set_defaults(data_t *d) {
+    memset(d, 0, sizeof *d);
+    d->r[2] = P_A; d->r[3] = P_B; d->r[4] = P_C; d->r[5] = P_D; d->r[6] = P_X0;
+    d->r[7] = 1e300;
+    strcpy(d->label, "none");
+}
+
 EXPORT void *fmi2Instantiate(const char *name, int type, const char *guid, const char *res,
                              const callbacks_t *cb, int visible, int logging) {
     (void)res; (void)visible;
@@ -84,9 +109,7 @@ EXPORT void *fmi2Instantiate(const char *name, int type, const char *guid, const
     c->cb = *cb;
     strncpy(c->name, name, sizeof c->name - 1);
     c->logging = logging;
-    c->d.r[2] = 0.0; c->d.r[3] = 1.0; c->d.r[4] = 1.0; c->d.r[5] = 0.0;
-    c->d.r[7] = 1e300;
-    strcpy(c->d.label, "none");
+    set_defaults(&c->d);
     LOG(c, OK, "instantiated '%s' (GUID %s)", name, guid);
     return c;
 }
@@ -112,9 +135,7 @@ EXPORT int fmi2ExitInitializationMode(void *cv) {
 EXPORT int fmi2Terminate(void *c) { (void)c; return OK; }
 EXPORT int fmi2Reset(void *cv) {
     comp_t *c = (comp_t *)cv;
-    memset(&c->d, 0, sizeof c->d);
-    c->d.r[3] = 1.0; c->d.r[4] = 1.0; c->d.r[7] = 1e300;
-    strcpy(c->d.label, "none");
+    set_defaults(&c->d);
     return OK;
 }
 

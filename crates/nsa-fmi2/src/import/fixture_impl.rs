@@ -116,7 +116,13 @@ impl LinearFmu {
     /// Compiles the binary into `work` and writes the FMU to `out`.
     pub fn build(&self, work: &Path, out: &Path) -> Result<(), String> {
         let so = work.join(format!("{}.so", self.model_identifier));
-        compile(work, &self.guid, self.omit_cancel_step, &so)?;
+        compile_with(
+            work,
+            &self.guid,
+            self.omit_cancel_step,
+            &[self.a, self.b, self.c, self.d, self.x0],
+            &so,
+        )?;
         let binary = std::fs::read(&so).map_err(|e| format!("{}: {e}", so.display()))?;
         write_fmu(
             out,
@@ -138,8 +144,19 @@ impl LinearFmu {
     }
 }
 
-/// Compiles `test_fmu.c` into the shared library `so`.
+/// Compiles `test_fmu.c` into the shared library `so` with the default start values.
 pub fn compile(work: &Path, guid: &str, omit_cancel_step: bool, so: &Path) -> Result<(), String> {
+    compile_with(work, guid, omit_cancel_step, &[0.0, 1.0, 1.0, 0.0, 0.0], so)
+}
+
+/// Compiles `test_fmu.c` with the start values `[a, b, c, d, x0]`.
+pub fn compile_with(
+    work: &Path,
+    guid: &str,
+    omit_cancel_step: bool,
+    starts: &[f64; 5],
+    so: &Path,
+) -> Result<(), String> {
     let src = work.join("test_fmu.c");
     std::fs::write(&src, TEST_FMU_C).map_err(|e| format!("{}: {e}", src.display()))?;
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".to_string());
@@ -148,6 +165,9 @@ pub fn compile(work: &Path, guid: &str, omit_cancel_step: bool, so: &Path) -> Re
         .arg(so)
         .arg(&src)
         .arg(format!("-DFMU_GUID=\"{guid}\""));
+    for (name, v) in ["P_A", "P_B", "P_C", "P_D", "P_X0"].iter().zip(starts) {
+        cmd.arg(format!("-D{name}=({v:?})"));
+    }
     if omit_cancel_step {
         cmd.arg("-DOMIT_CANCEL_STEP");
     }

@@ -1,0 +1,469 @@
+//! Checks a system against the FMUs' model descriptions before anything runs, and resolves
+//! every name to a value reference. Only `modelDescription.xml` is read here (no binary is
+//! loaded). Every error names the system file, the instance and the variable.
+
+// The errors carry the names a user needs (file, instance, variable); they are on the cold path.
+#![allow(clippy::result_large_err)]
+
+use crate::system::{split_connection, split_ref, Algorithm, Settings, StartValue, SystemSpec};
+use nsa_fmi2::description::{BaseType, Causality, ModelDescription, Variability};
+use nsa_fmi2::import::ImportError;
+use std::path::PathBuf;
+
+/// A resolved `instance.variable`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VarRef {
+    /// Index into [`CheckedSystem::instances`].
+    pub instance: usize,
+    /// 0-based index into the instance's ModelVariables.
+    pub var_index: usize,
+    pub vr: u32,
+    pub base: BaseType,
+    /// `instance.variable`.
+    pub name: String,
+}
+
+/// A checked connection `from -> to` (output to input).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Connection {
+    pub from: VarRef,
+    pub to: VarRef,
+}
+
+/// A start value converted to its variable's type.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TypedValue {
+    Real(f64),
+    Integer(i32),
+    Boolean(bool),
+    String(String),
+}
+
+/// One instance with its description and typed start values.
+#[derive(Debug, Clone)]
+pub struct CheckedInstance {
+    pub name: String,
+    pub fmu: PathBuf,
+    pub description: ModelDescription,
+    /// (var index, value).
+    pub starts: Vec<(usize, TypedValue)>,
+}
+
+/// A system ready to run.
+#[derive(Debug, Clone)]
+pub struct CheckedSystem {
+    pub file: PathBuf,
+    pub instances: Vec<CheckedInstance>,
+    pub connections: Vec<Connection>,
+    pub settings: Settings,
+    pub recorded: Vec<VarRef>,
+    /// Non-fatal findings (unit mismatches, unconnected inputs, ...), each naming file,
+    /// instance and variable.
+    pub warnings: Vec<String>,
+}
+
+/// Why a system cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckError {
+    #[error("{file}: instance '{instance}': {source}")]
+    Fmu {
+        file: PathBuf,
+        instance: String,
+        #[source]
+        source: Box<ImportError>,
+    },
+    #[error("{file}: instance '{instance}' ({fmu}) does not support FMI 2.0 co-simulation")]
+    NotCoSimulation {
+        file: PathBuf,
+        instance: String,
+        fmu: PathBuf,
+    },
+    #[error("{file}: {context}: '{text}' is not of the form {expected}")]
+    Syntax {
+        file: PathBuf,
+        context: String,
+        text: String,
+        expected: &'static str,
+    },
+    #[error("{file}: {context}: no instance named '{instance}'")]
+    UnknownInstance {
+        file: PathBuf,
+        instance: String,
+        context: String,
+    },
+    #[error("{file}: {context}: instance '{instance}' has no variable '{variable}'")]
+    UnknownVariable {
+        file: PathBuf,
+        instance: String,
+        variable: String,
+        context: String,
+    },
+    #[error(
+        "{file}: {context}: {instance}.{variable} has causality '{found}', expected {expected}"
+    )]
+    Causality {
+        file: PathBuf,
+        instance: String,
+        variable: String,
+        found: &'static str,
+        expected: &'static str,
+        context: String,
+    },
+    #[error("{file}: connection {from} -> {to}: type mismatch ({from_type} -> {to_type})")]
+    TypeMismatch {
+        file: PathBuf,
+        from: String,
+        to: String,
+        from_type: &'static str,
+        to_type: &'static str,
+    },
+    #[error("{file}: input {instance}.{variable} has two sources: {first} and {second}")]
+    MultipleSources {
+        file: PathBuf,
+        instance: String,
+        variable: String,
+        first: String,
+        second: String,
+    },
+    #[error("{file}: start value {instance}.{variable} = {value}: {message}")]
+    StartValue {
+        file: PathBuf,
+        instance: String,
+        variable: String,
+        value: String,
+        message: String,
+    },
+    #[error("{file}: [simulation]: {message}")]
+    Settings { file: PathBuf, message: String },
+    #[error("{file}: instance name '{instance}' must be non-empty and contain no '.'")]
+    InstanceName { file: PathBuf, instance: String },
+}
+
+struct Ctx<'a> {
+    file: PathBuf,
+    names: Vec<String>,
+    descs: Vec<&'a ModelDescription>,
+}
+
+impl Ctx<'_> {
+    fn resolve(&self, text: &str, context: &str) -> Result<VarRef, CheckError> {
+        let (inst, var) = split_ref(text).ok_or_else(|| CheckError::Syntax {
+            file: self.file.clone(),
+            context: context.to_string(),
+            text: text.to_string(),
+            expected: "instance.variable",
+        })?;
+        let i = self.names.iter().position(|n| n == inst).ok_or_else(|| {
+            CheckError::UnknownInstance {
+                file: self.file.clone(),
+                instance: inst.to_string(),
+                context: context.to_string(),
+            }
+        })?;
+        let md = self.descs[i];
+        let idx = md
+            .model_variables
+            .iter()
+            .position(|v| v.name == var)
+            .ok_or_else(|| CheckError::UnknownVariable {
+                file: self.file.clone(),
+                instance: inst.to_string(),
+                variable: var.to_string(),
+                context: context.to_string(),
+            })?;
+        let v = &md.model_variables[idx];
+        Ok(VarRef {
+            instance: i,
+            var_index: idx,
+            vr: v.value_reference,
+            base: v.kind.base_type(),
+            name: format!("{inst}.{var}"),
+        })
+    }
+
+    fn var(&self, r: &VarRef) -> &nsa_fmi2::description::ScalarVariable {
+        &self.descs[r.instance].model_variables[r.var_index]
+    }
+
+    fn causality_error(&self, r: &VarRef, expected: &'static str, context: &str) -> CheckError {
+        CheckError::Causality {
+            file: self.file.clone(),
+            instance: self.names[r.instance].clone(),
+            variable: self.var(r).name.clone(),
+            found: self.var(r).causality.as_str(),
+            expected,
+            context: context.to_string(),
+        }
+    }
+}
+
+/// The C-level type: Enumeration travels as Integer.
+fn c_type(b: BaseType) -> BaseType {
+    match b {
+        BaseType::Enumeration => BaseType::Integer,
+        t => t,
+    }
+}
+
+fn typed(base: BaseType, v: &StartValue) -> Result<TypedValue, String> {
+    Ok(match (c_type(base), v) {
+        (BaseType::Real, StartValue::Float(x)) => TypedValue::Real(*x),
+        (BaseType::Real, StartValue::Int(i)) => TypedValue::Real(*i as f64),
+        (BaseType::Integer, StartValue::Int(i)) => TypedValue::Integer(
+            i32::try_from(*i).map_err(|_| format!("{i} does not fit a 32-bit Integer"))?,
+        ),
+        (BaseType::Boolean, StartValue::Bool(b)) => TypedValue::Boolean(*b),
+        (BaseType::Boolean, StartValue::Int(i)) if *i == 0 || *i == 1 => {
+            TypedValue::Boolean(*i == 1)
+        }
+        (BaseType::String, StartValue::Str(s)) => TypedValue::String(s.clone()),
+        (t, v) => {
+            return Err(format!(
+                "a {} variable cannot take the value {v}",
+                t.as_str()
+            ))
+        }
+    })
+}
+
+/// Reads every FMU's model description and checks the system. `overrides` are
+/// `instance.variable = value` settings from the command line (they win over the file).
+pub fn check(
+    spec: &SystemSpec,
+    overrides: &[(String, StartValue)],
+) -> Result<CheckedSystem, CheckError> {
+    let file = spec.source.clone();
+    let mut descs_owned = Vec::new();
+    let mut names = Vec::new();
+    for (name, inst) in &spec.instances {
+        if name.is_empty() || name.contains('.') {
+            return Err(CheckError::InstanceName {
+                file,
+                instance: name.clone(),
+            });
+        }
+        let fmu = spec.fmu_path(inst);
+        let md = nsa_fmi2::import::read_model_description(&fmu).map_err(|e| CheckError::Fmu {
+            file: file.clone(),
+            instance: name.clone(),
+            source: Box::new(e),
+        })?;
+        if md.co_simulation.is_none() {
+            return Err(CheckError::NotCoSimulation {
+                file,
+                instance: name.clone(),
+                fmu,
+            });
+        }
+        names.push(name.clone());
+        descs_owned.push((fmu, md));
+    }
+    let ctx = Ctx {
+        file: file.clone(),
+        names: names.clone(),
+        descs: descs_owned.iter().map(|(_, d)| d).collect(),
+    };
+    let mut warnings = Vec::new();
+    let fname = file.display().to_string();
+
+    let s = &spec.simulation;
+    let settings_err = |m: String| CheckError::Settings {
+        file: file.clone(),
+        message: m,
+    };
+    if !(s.step > 0.0 && s.step.is_finite()) {
+        return Err(settings_err(format!("step = {} must be > 0", s.step)));
+    }
+    if s.stop.partial_cmp(&s.start) != Some(std::cmp::Ordering::Greater)
+        || !s.start.is_finite()
+        || !s.stop.is_finite()
+    {
+        return Err(settings_err(format!(
+            "stop = {} must be greater than start = {}",
+            s.stop, s.start
+        )));
+    }
+    if let Some(oi) = s.output_interval {
+        if oi.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return Err(settings_err(format!("output_interval = {oi} must be > 0")));
+        }
+        if s.algorithm != Algorithm::Adaptive {
+            let m = oi / s.step;
+            if m < 1.0 - 1e-9 || (m - m.round()).abs() > 1e-9 * m.max(1.0) {
+                return Err(settings_err(format!(
+                    "output_interval = {oi} must be a whole multiple of step = {}",
+                    s.step
+                )));
+            }
+        }
+    }
+    if !(s.rtol > 0.0 && s.atol > 0.0) {
+        return Err(settings_err("rtol and atol must be > 0".into()));
+    }
+
+    // Connections.
+    let mut connections: Vec<Connection> = Vec::new();
+    for text in &spec.connections {
+        let context = format!("connection '{text}'");
+        let (a, b) = split_connection(text).ok_or_else(|| CheckError::Syntax {
+            file: file.clone(),
+            context: "connections".into(),
+            text: text.clone(),
+            expected: "instance.output -> instance.input",
+        })?;
+        let from = ctx.resolve(a, &context)?;
+        let to = ctx.resolve(b, &context)?;
+        if ctx.var(&from).causality != Causality::Output {
+            return Err(ctx.causality_error(&from, "'output' (a connection's source)", &context));
+        }
+        if ctx.var(&to).causality != Causality::Input {
+            return Err(ctx.causality_error(&to, "'input' (a connection's target)", &context));
+        }
+        if c_type(from.base) != c_type(to.base) {
+            return Err(CheckError::TypeMismatch {
+                file,
+                from: from.name.clone(),
+                to: to.name.clone(),
+                from_type: from.base.as_str(),
+                to_type: to.base.as_str(),
+            });
+        }
+        if let Some(prev) = connections.iter().find(|c| c.to == to) {
+            return Err(CheckError::MultipleSources {
+                file,
+                instance: names[to.instance].clone(),
+                variable: ctx.var(&to).name.clone(),
+                first: prev.from.name.clone(),
+                second: from.name.clone(),
+            });
+        }
+        let (fu, tu) = (
+            ctx.descs[from.instance].unit_of(ctx.var(&from)),
+            ctx.descs[to.instance].unit_of(ctx.var(&to)),
+        );
+        if let (Some(fu), Some(tu)) = (&fu, &tu) {
+            if fu != tu {
+                warnings.push(format!(
+                    "{fname}: connection {} -> {}: unit '{fu}' feeds unit '{tu}' (no conversion is applied)",
+                    from.name, to.name
+                ));
+            }
+        }
+        connections.push(Connection { from, to });
+    }
+
+    // Start values (file, then command-line overrides).
+    let mut instances: Vec<CheckedInstance> = Vec::new();
+    let mut all_starts: Vec<Vec<(usize, TypedValue)>> = vec![Vec::new(); names.len()];
+    let mut given: Vec<(String, StartValue, String)> = Vec::new();
+    for (name, inst) in &spec.instances {
+        for (var, v) in &inst.start {
+            given.push((
+                format!("{name}.{var}"),
+                v.clone(),
+                format!("[instances.{name}.start]"),
+            ));
+        }
+    }
+    for (r, v) in overrides {
+        given.push((r.clone(), v.clone(), format!("--set {r}")));
+    }
+    for (text, value, context) in &given {
+        let r = ctx.resolve(text, context)?;
+        let var = ctx.var(&r);
+        let start_err = |m: String| CheckError::StartValue {
+            file: file.clone(),
+            instance: names[r.instance].clone(),
+            variable: var.name.clone(),
+            value: value.to_string(),
+            message: m,
+        };
+        let settable = matches!(var.causality, Causality::Parameter | Causality::Input)
+            && var.variability != Variability::Constant;
+        if !settable {
+            return Err(start_err(format!(
+                "only parameters and inputs can be given a value, this is '{}' ({})",
+                var.causality.as_str(),
+                var.variability.as_str()
+            )));
+        }
+        let tv = typed(r.base, value).map_err(start_err)?;
+        let list = &mut all_starts[r.instance];
+        list.retain(|(i, _)| *i != r.var_index);
+        list.push((r.var_index, tv));
+    }
+
+    // Unconnected inputs.
+    for (i, md) in ctx.descs.iter().enumerate() {
+        for (vi, v) in md.model_variables.iter().enumerate() {
+            if v.causality != Causality::Input {
+                continue;
+            }
+            let connected = connections
+                .iter()
+                .any(|c| c.to.instance == i && c.to.var_index == vi);
+            let started = all_starts[i].iter().any(|(x, _)| *x == vi);
+            if !connected && !started {
+                warnings.push(format!(
+                    "{fname}: input {}.{} is not connected and has no start value in the system; the FMU's own start value is used",
+                    names[i], v.name
+                ));
+            }
+        }
+    }
+
+    // Recorded variables.
+    let recorded = match &s.record {
+        Some(list) => {
+            let mut out = Vec::new();
+            for text in list {
+                let r = ctx.resolve(text, "[simulation] record")?;
+                if r.base == BaseType::String {
+                    return Err(CheckError::Settings {
+                        file,
+                        message: format!("record: {text} is a String (only numbers are recorded)"),
+                    });
+                }
+                out.push(r);
+            }
+            out
+        }
+        None => {
+            let mut out = Vec::new();
+            for (i, md) in ctx.descs.iter().enumerate() {
+                for (vi, v) in md.model_variables.iter().enumerate() {
+                    if v.causality == Causality::Output && v.kind.base_type() != BaseType::String {
+                        out.push(VarRef {
+                            instance: i,
+                            var_index: vi,
+                            vr: v.value_reference,
+                            base: v.kind.base_type(),
+                            name: format!("{}.{}", names[i], v.name),
+                        });
+                    }
+                }
+            }
+            out
+        }
+    };
+
+    for ((fmu, description), (name, starts)) in descs_owned
+        .into_iter()
+        .zip(names.iter().cloned().zip(all_starts))
+    {
+        instances.push(CheckedInstance {
+            name,
+            fmu,
+            description,
+            starts,
+        });
+    }
+    Ok(CheckedSystem {
+        file,
+        instances,
+        connections,
+        settings: spec.simulation.clone(),
+        recorded,
+        warnings,
+    })
+}

@@ -1,0 +1,290 @@
+//! Recording: CSV (`time,instance.variable,...`), MCAP (one channel per instance, JSON-schema
+//! messages stamped with simulation time in ns) and in-memory traces.
+//!
+//! Every writer is buffered and finished explicitly by the runner, also when the simulation
+//! fails: the samples written up to the failure are on disk and the file is well-formed (the
+//! MCAP summary and footer are written, the CSV buffer is flushed).
+
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Errors while writing a recording.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{file}: {message}")]
+    Write { file: PathBuf, message: String },
+    #[error("{file}: unknown output format (expected .csv or .mcap)")]
+    Format { file: PathBuf },
+}
+
+/// The recorded columns: `names[i]` = `instance.variable`, `instance_of[i]` its instance.
+#[derive(Debug, Clone, Default)]
+pub struct Columns {
+    pub names: Vec<String>,
+    pub instance_of: Vec<usize>,
+    pub instance_names: Vec<String>,
+}
+
+/// Recorded samples in memory (row-major: `values[k * width + j]`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Traces {
+    pub names: Vec<String>,
+    pub time: Vec<f64>,
+    pub values: Vec<f64>,
+}
+
+impl Traces {
+    /// Number of recorded variables per sample.
+    pub fn width(&self) -> usize {
+        self.names.len()
+    }
+    /// The samples of one column by name.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let j = self.names.iter().position(|n| n == name)?;
+        let w = self.width();
+        Some(
+            (0..self.time.len())
+                .map(|k| self.values[k * w + j])
+                .collect(),
+        )
+    }
+    /// The last sample of one column.
+    pub fn last(&self, name: &str) -> Option<f64> {
+        let j = self.names.iter().position(|n| n == name)?;
+        let k = self.time.len().checked_sub(1)?;
+        Some(self.values[k * self.width() + j])
+    }
+}
+
+/// A destination of samples.
+pub trait Recorder {
+    fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError>;
+    fn finish(&mut self) -> Result<(), RecordError>;
+}
+
+/// Keeps everything in memory.
+#[derive(Debug, Default)]
+pub struct MemoryRecorder {
+    pub traces: Traces,
+}
+
+impl MemoryRecorder {
+    pub fn new(cols: &Columns) -> Self {
+        Self {
+            traces: Traces {
+                names: cols.names.clone(),
+                ..Default::default()
+            },
+        }
+    }
+}
+
+impl Recorder for MemoryRecorder {
+    fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError> {
+        self.traces.time.push(t);
+        self.traces.values.extend_from_slice(values);
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<(), RecordError> {
+        Ok(())
+    }
+}
+
+/// CSV with a header `time,instance.variable,...`; numbers in shortest round-trip form.
+pub struct CsvRecorder {
+    file: PathBuf,
+    out: Option<BufWriter<File>>,
+    line: String,
+}
+
+fn werr(file: &Path, e: impl std::fmt::Display) -> RecordError {
+    RecordError::Write {
+        file: file.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+impl CsvRecorder {
+    pub fn create(file: &Path, cols: &Columns) -> Result<Self, RecordError> {
+        let f = File::create(file).map_err(|e| werr(file, e))?;
+        let mut out = BufWriter::new(f);
+        let mut header = String::from("time");
+        for n in &cols.names {
+            header.push(',');
+            header.push_str(n);
+        }
+        header.push('\n');
+        out.write_all(header.as_bytes())
+            .map_err(|e| werr(file, e))?;
+        Ok(Self {
+            file: file.to_path_buf(),
+            out: Some(out),
+            line: String::new(),
+        })
+    }
+}
+
+impl Recorder for CsvRecorder {
+    fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError> {
+        let Some(out) = self.out.as_mut() else {
+            return Err(werr(&self.file, "already finished"));
+        };
+        self.line.clear();
+        let _ = write!(self.line, "{t:?}");
+        for v in values {
+            let _ = write!(self.line, ",{v:?}");
+        }
+        self.line.push('\n');
+        out.write_all(self.line.as_bytes())
+            .map_err(|e| werr(&self.file, e))
+    }
+    fn finish(&mut self) -> Result<(), RecordError> {
+        if let Some(mut out) = self.out.take() {
+            out.flush().map_err(|e| werr(&self.file, e))?;
+            out.get_ref().sync_all().map_err(|e| werr(&self.file, e))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for CsvRecorder {
+    fn drop(&mut self) {
+        let _ = self.finish();
+    }
+}
+
+/// MCAP: one channel per instance (topic = instance name), JSON messages
+/// `{"time": t, "<variable>": value, ...}` with a JSON schema, log and publish time = simulation
+/// time in nanoseconds.
+pub struct McapRecorder {
+    file: PathBuf,
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    /// Per channel: (channel id, columns of that instance, variable names).
+    channels: Vec<(u16, Vec<usize>, Vec<String>)>,
+    sequence: u32,
+    buf: String,
+}
+
+fn json_number(out: &mut String, v: f64) {
+    if v.is_finite() {
+        let _ = write!(out, "{v:?}");
+    } else {
+        out.push_str("null");
+    }
+}
+
+impl McapRecorder {
+    pub fn create(file: &Path, cols: &Columns) -> Result<Self, RecordError> {
+        let f = File::create(file).map_err(|e| werr(file, e))?;
+        let mut writer = mcap::WriteOptions::new()
+            .compression(None)
+            .profile("")
+            .create(BufWriter::new(f))
+            .map_err(|e| werr(file, e))?;
+        let mut channels = Vec::new();
+        for (i, inst) in cols.instance_names.iter().enumerate() {
+            let col_idx: Vec<usize> = (0..cols.names.len())
+                .filter(|&j| cols.instance_of[j] == i)
+                .collect();
+            if col_idx.is_empty() {
+                continue;
+            }
+            let vars: Vec<String> = col_idx
+                .iter()
+                .map(|&j| {
+                    let n = &cols.names[j];
+                    n.strip_prefix(&format!("{inst}.")).unwrap_or(n).to_string()
+                })
+                .collect();
+            let mut props = serde_json::Map::new();
+            props.insert(
+                "time".into(),
+                serde_json::json!({"type": "number", "description": "simulation time [s]"}),
+            );
+            for v in &vars {
+                props.insert(v.clone(), serde_json::json!({"type": ["number", "null"]}));
+            }
+            let schema = serde_json::json!({
+                "$schema": "https://json-schema.org/draft/2020-12/schema",
+                "title": inst,
+                "type": "object",
+                "properties": props,
+            });
+            let schema_bytes = serde_json::to_vec(&schema).map_err(|e| werr(file, e))?;
+            let sid = writer
+                .add_schema(inst, "jsonschema", &schema_bytes)
+                .map_err(|e| werr(file, e))?;
+            let cid = writer
+                .add_channel(sid, inst, "json", &Default::default())
+                .map_err(|e| werr(file, e))?;
+            channels.push((cid, col_idx, vars));
+        }
+        Ok(Self {
+            file: file.to_path_buf(),
+            writer: Some(writer),
+            channels,
+            sequence: 0,
+            buf: String::new(),
+        })
+    }
+}
+
+impl Recorder for McapRecorder {
+    fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError> {
+        let Some(w) = self.writer.as_mut() else {
+            return Err(werr(&self.file, "already finished"));
+        };
+        let ns = (t * 1e9).round().max(0.0) as u64;
+        for (cid, cols, vars) in &self.channels {
+            self.buf.clear();
+            self.buf.push_str("{\"time\":");
+            json_number(&mut self.buf, t);
+            for (j, v) in cols.iter().zip(vars) {
+                self.buf.push(',');
+                // Variable names are JSON-escaped through serde_json.
+                self.buf
+                    .push_str(&serde_json::to_string(v).unwrap_or_else(|_| "\"?\"".into()));
+                self.buf.push(':');
+                json_number(&mut self.buf, values[*j]);
+            }
+            self.buf.push('}');
+            w.write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: *cid,
+                    sequence: self.sequence,
+                    log_time: ns,
+                    publish_time: ns,
+                },
+                self.buf.as_bytes(),
+            )
+            .map_err(|e| werr(&self.file, e))?;
+        }
+        self.sequence = self.sequence.wrapping_add(1);
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<(), RecordError> {
+        if let Some(mut w) = self.writer.take() {
+            w.finish().map_err(|e| werr(&self.file, e))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for McapRecorder {
+    fn drop(&mut self) {
+        let _ = self.finish();
+    }
+}
+
+/// Opens a recorder by file extension (`.csv` or `.mcap`).
+pub fn open(file: &Path, cols: &Columns) -> Result<Box<dyn Recorder>, RecordError> {
+    match file.extension().and_then(|e| e.to_str()) {
+        Some("csv") => Ok(Box::new(CsvRecorder::create(file, cols)?)),
+        Some("mcap") => Ok(Box::new(McapRecorder::create(file, cols)?)),
+        _ => Err(RecordError::Format {
+            file: file.to_path_buf(),
+        }),
+    }
+}

@@ -1,0 +1,342 @@
+//! The runner: system file → checked system → loaded instances → stepping loop → recordings.
+//! The library entry points for the CLI and for other crates ([`run_file`], [`run_checked`]).
+
+use crate::algorithm::{Bus, Probe, RunError, Stats, Stepper};
+use crate::check::{check, CheckError, CheckedSystem, TypedValue};
+use crate::graph::{gauss_seidel_order, propagation_order, AlgebraicLoop};
+use crate::record::{self, Columns, MemoryRecorder, RecordError, Recorder, Traces};
+use crate::system::{Algorithm, StartValue, SystemError, SystemSpec};
+use nsa_fmi2::import::{Fmu, ImportError, Instance, InstanceOptions, OpenOptions};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Any failure of a co-simulation run.
+#[derive(Debug, thiserror::Error)]
+pub enum MasterError {
+    #[error(transparent)]
+    System(#[from] SystemError),
+    #[error(transparent)]
+    Check(Box<CheckError>),
+    #[error(transparent)]
+    Loop(#[from] AlgebraicLoop),
+    #[error("instance '{instance}': {source}")]
+    Load {
+        instance: String,
+        #[source]
+        source: Box<ImportError>,
+    },
+    #[error("instance '{instance}': {phase}: {source}")]
+    Init {
+        instance: String,
+        phase: String,
+        #[source]
+        source: Box<ImportError>,
+    },
+    #[error(transparent)]
+    Run(Box<RunError>),
+    #[error(transparent)]
+    Record(#[from] RecordError),
+}
+
+impl From<CheckError> for MasterError {
+    fn from(e: CheckError) -> Self {
+        Self::Check(Box::new(e))
+    }
+}
+
+impl From<RunError> for MasterError {
+    fn from(e: RunError) -> Self {
+        Self::Run(Box::new(e))
+    }
+}
+
+/// Command-line style overrides and outputs of a run.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    pub stop: Option<f64>,
+    pub step: Option<f64>,
+    pub algorithm: Option<Algorithm>,
+    /// `instance.variable = value`, applied after the file's start values.
+    pub overrides: Vec<(String, StartValue)>,
+    /// `.csv` or `.mcap` file to write.
+    pub out: Option<PathBuf>,
+    /// Keep every sample in memory ([`RunResult::traces`]).
+    pub keep_traces: bool,
+    /// Parent of the FMUs' temporary unpack directories.
+    pub unpack_in: Option<PathBuf>,
+    /// Echo FMU log messages to stderr.
+    pub log_to_stderr: bool,
+}
+
+/// What a run produced.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// All samples (empty unless `keep_traces`).
+    pub traces: Traces,
+    pub stats: Stats,
+    /// Wall time of the stepping loop (instantiation and initialisation excluded).
+    pub wall_s: f64,
+    /// The last recorded value of every recorded variable.
+    pub final_values: BTreeMap<String, f64>,
+    /// The algorithm that actually ran.
+    pub algorithm: Algorithm,
+    /// Notes about the run (e.g. adaptive fell back to fixed step).
+    pub notes: Vec<String>,
+    /// Findings of the check (unit mismatches, unconnected inputs).
+    pub warnings: Vec<String>,
+}
+
+/// Recorder fan-out that also keeps the last sample.
+struct Tee {
+    sinks: Vec<Box<dyn Recorder>>,
+    memory: Option<MemoryRecorder>,
+    last: Vec<f64>,
+}
+
+impl Recorder for Tee {
+    fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError> {
+        self.last.clear();
+        self.last.extend_from_slice(values);
+        if let Some(m) = self.memory.as_mut() {
+            m.sample(t, values)?;
+        }
+        for s in &mut self.sinks {
+            s.sample(t, values)?;
+        }
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<(), RecordError> {
+        let mut first = Ok(());
+        for s in &mut self.sinks {
+            if let Err(e) = s.finish() {
+                if first.is_ok() {
+                    first = Err(e);
+                }
+            }
+        }
+        first
+    }
+}
+
+/// Reads, checks and runs a `.toml` or `.ssp` system file.
+pub fn run_file(
+    path: &Path,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunResult, MasterError> {
+    let spec = SystemSpec::load(path)?;
+    run_spec(spec, opts, progress)
+}
+
+/// Checks and runs a parsed system.
+pub fn run_spec(
+    mut spec: SystemSpec,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunResult, MasterError> {
+    if let Some(s) = opts.stop {
+        spec.simulation.stop = s;
+    }
+    if let Some(h) = opts.step {
+        spec.simulation.step = h;
+    }
+    if let Some(a) = opts.algorithm {
+        spec.simulation.algorithm = a;
+    }
+    let sys = check(&spec, &opts.overrides)?;
+    run_checked(&sys, opts, progress)
+}
+
+/// Loaded FMUs and initialised instances of a checked system.
+pub struct Loaded {
+    pub fmus: Vec<Fmu>,
+    pub instances: Vec<Instance>,
+}
+
+fn set_start(inst: &Instance, vr: u32, v: &TypedValue) -> Result<(), ImportError> {
+    match v {
+        TypedValue::Real(x) => inst.set_real(&[vr], &[*x]),
+        TypedValue::Integer(i) => inst.set_integer(&[vr], &[*i]),
+        TypedValue::Boolean(b) => inst.set_boolean(&[vr], &[*b as i32]),
+        TypedValue::String(s) => inst.set_string(&[vr], &[s.as_str()]),
+    }
+}
+
+/// Opens every FMU, instantiates, applies start values and initialises (up to
+/// `fmi2ExitInitializationMode`).
+pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loaded, MasterError> {
+    let open = OpenOptions {
+        unpack_in: opts.unpack_in.clone(),
+    };
+    let iopts = InstanceOptions {
+        log_to_stderr: opts.log_to_stderr,
+        logging_on: opts.log_to_stderr,
+        ..Default::default()
+    };
+    let mut fmus = Vec::new();
+    let mut instances = Vec::new();
+    let s = &sys.settings;
+    for ci in &sys.instances {
+        let load = |e: ImportError| MasterError::Load {
+            instance: ci.name.clone(),
+            source: Box::new(e),
+        };
+        let fmu = Fmu::open_with(&ci.fmu, &open).map_err(load)?;
+        if fmu.description().guid != ci.description.guid {
+            // The file changed between the check and the load.
+            return Err(MasterError::Init {
+                instance: ci.name.clone(),
+                phase: "load".into(),
+                source: Box::new(ImportError::Usage {
+                    instance: ci.name.clone(),
+                    message: format!("{} changed while the system was checked", ci.fmu.display()),
+                }),
+            });
+        }
+        let inst = fmu.instantiate(&ci.name, &iopts).map_err(load)?;
+        let init = |phase: &str| {
+            let phase = phase.to_string();
+            let name = ci.name.clone();
+            move |e: ImportError| MasterError::Init {
+                instance: name,
+                phase,
+                source: Box::new(e),
+            }
+        };
+        inst.setup_experiment(None, s.start, Some(s.stop))
+            .map_err(init("fmi2SetupExperiment"))?;
+        for (vi, v) in &ci.starts {
+            let var = &ci.description.model_variables[*vi];
+            set_start(&inst, var.value_reference, v)
+                .map_err(init(&format!("setting start value of '{}'", var.name)))?;
+        }
+        inst.enter_initialization_mode()
+            .map_err(init("fmi2EnterInitializationMode"))?;
+        inst.exit_initialization_mode()
+            .map_err(init("fmi2ExitInitializationMode"))?;
+        fmus.push(fmu);
+        instances.push(inst);
+    }
+    Ok(Loaded { fmus, instances })
+}
+
+/// Runs a checked system.
+pub fn run_checked(
+    sys: &CheckedSystem,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunResult, MasterError> {
+    let order = propagation_order(sys)?;
+    let bus = Bus::new(sys, &order);
+    let gs_order = gauss_seidel_order(sys);
+    let (probe, cols): (Probe, Columns) = Probe::new(sys);
+
+    let mut notes = Vec::new();
+    let s = &sys.settings;
+    let mut algorithm = s.algorithm;
+    if algorithm == Algorithm::Adaptive {
+        let unable: Vec<String> = sys
+            .instances
+            .iter()
+            .filter(|i| {
+                i.description.co_simulation.as_ref().is_none_or(|c| {
+                    !(c.can_get_and_set_fmu_state && c.can_handle_variable_communication_step_size)
+                })
+            })
+            .map(|i| i.name.clone())
+            .collect();
+        if !unable.is_empty() {
+            notes.push(format!(
+                "adaptive step needs canGetAndSetFMUstate and canHandleVariableCommunicationStepSize, which {} lack(s): running fixed-step Gauss-Seidel with step {} instead",
+                unable.join(", "),
+                s.step
+            ));
+            algorithm = Algorithm::GaussSeidel;
+        }
+    }
+
+    // Open the file recorder before loading so a bad --out fails fast.
+    let mut sinks: Vec<Box<dyn Recorder>> = Vec::new();
+    if let Some(out) = &opts.out {
+        sinks.push(record::open(out, &cols)?);
+    }
+    let mut tee = Tee {
+        sinks,
+        memory: opts.keep_traces.then(|| MemoryRecorder::new(&cols)),
+        last: Vec::new(),
+    };
+
+    let loaded = match load_and_initialize(sys, opts) {
+        Ok(l) => l,
+        Err(e) => {
+            let _ = tee.finish();
+            return Err(e);
+        }
+    };
+    let mut stepper = Stepper {
+        sys,
+        instances: &loaded.instances,
+        bus,
+        gs_order,
+        probe,
+    };
+    let output_interval = s.output_interval.unwrap_or(s.step);
+    let started = Instant::now();
+    let result = match algorithm {
+        Algorithm::Adaptive => stepper.run_adaptive(
+            s.start,
+            s.stop,
+            s.step,
+            s.step.max(output_interval),
+            s.min_step.unwrap_or(s.step * 1e-6),
+            output_interval,
+            s.rtol,
+            s.atol,
+            &mut tee,
+            progress,
+        ),
+        alg => {
+            let every = (output_interval / s.step).round().max(1.0) as u64;
+            stepper.run_fixed(alg, s.start, s.stop, s.step, every, &mut tee, progress)
+        }
+    };
+    let wall_s = started.elapsed().as_secs_f64();
+    // Terminate every instance, then finish the recordings, also after a failure.
+    let mut term_err = None;
+    if result.is_ok() {
+        for inst in &loaded.instances {
+            if let Err(e) = inst.terminate() {
+                term_err.get_or_insert(MasterError::Init {
+                    instance: inst.name().to_string(),
+                    phase: "fmi2Terminate".into(),
+                    source: Box::new(e),
+                });
+            }
+        }
+    }
+    let fin = tee.finish();
+    let stats = result?;
+    fin?;
+    if let Some(e) = term_err {
+        return Err(e);
+    }
+    drop(stepper);
+    drop(loaded);
+    let final_values = cols
+        .names
+        .iter()
+        .cloned()
+        .zip(tee.last.iter().copied())
+        .collect();
+    progress(1.0);
+    Ok(RunResult {
+        traces: tee.memory.map(|m| m.traces).unwrap_or_default(),
+        stats,
+        wall_s,
+        final_values,
+        algorithm,
+        notes,
+        warnings: sys.warnings.clone(),
+    })
+}

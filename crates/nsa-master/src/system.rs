@@ -1,0 +1,271 @@
+//! The system file: which FMUs, their start values, how they are connected, how to simulate.
+//!
+//! ```toml
+//! [instances.controller]
+//! fmu = "../target/fmu/NsaController.fmu"   # relative to this file
+//! start = { kp = 2.0, mode = "tsm" }
+//!
+//! [instances.plant]
+//! fmu = "../target/fmu/NsaPlant.fmu"
+//!
+//! connections = [                            # (top level, before the tables in a real file)
+//!   "controller.tau_1 -> plant.tau_1",
+//!   "plant.q_1 -> controller.q_1",
+//! ]
+//!
+//! [simulation]
+//! start = 0.0
+//! stop = 10.0
+//! step = 1e-3
+//! algorithm = "gauss-seidel"   # jacobi | gauss-seidel | adaptive
+//! output_interval = 1e-2       # default: every step
+//! record = ["plant.q_1"]        # default: every output of every instance
+//! ```
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A start value as written in the file; converted to the variable's type by `check`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum StartValue {
+    Bool(bool),
+    Int(i64),
+    Float(f64),
+    Str(String),
+}
+
+impl std::fmt::Display for StartValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Bool(b) => write!(f, "{b}"),
+            Self::Int(i) => write!(f, "{i}"),
+            Self::Float(x) => write!(f, "{x}"),
+            Self::Str(s) => write!(f, "{s:?}"),
+        }
+    }
+}
+
+impl StartValue {
+    /// Parses a command-line value: `true`/`false`, an integer, a real, else a string.
+    pub fn parse_cli(text: &str) -> Self {
+        let t = text.trim();
+        if t == "true" {
+            Self::Bool(true)
+        } else if t == "false" {
+            Self::Bool(false)
+        } else if let Ok(i) = t.parse::<i64>() {
+            Self::Int(i)
+        } else if let Ok(x) = t.parse::<f64>() {
+            Self::Float(x)
+        } else {
+            Self::Str(t.to_string())
+        }
+    }
+}
+
+/// One FMU instance of the system.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InstanceSpec {
+    /// Path of the `.fmu`, relative to the system file.
+    pub fmu: PathBuf,
+    /// Start values by variable name.
+    #[serde(default)]
+    pub start: BTreeMap<String, StartValue>,
+}
+
+/// The co-simulation algorithm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algorithm {
+    Jacobi,
+    #[default]
+    GaussSeidel,
+    Adaptive,
+}
+
+impl Algorithm {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Jacobi => "jacobi",
+            Self::GaussSeidel => "gauss-seidel",
+            Self::Adaptive => "adaptive",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "jacobi" => Self::Jacobi,
+            "gauss-seidel" | "gauss_seidel" | "gs" => Self::GaussSeidel,
+            "adaptive" => Self::Adaptive,
+            _ => return None,
+        })
+    }
+}
+
+/// `[simulation]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Settings {
+    #[serde(default)]
+    pub start: f64,
+    pub stop: f64,
+    /// Macro (communication) step; for `adaptive`, the initial and maximum step.
+    pub step: f64,
+    #[serde(default)]
+    pub algorithm: Algorithm,
+    /// Recording interval (a multiple of `step` for fixed-step runs); default: every step.
+    #[serde(default)]
+    pub output_interval: Option<f64>,
+    /// Recorded variables `instance.variable`; default: every output of every instance.
+    #[serde(default)]
+    pub record: Option<Vec<String>>,
+    /// Adaptive: relative tolerance on the coupling signals.
+    #[serde(default = "default_rtol")]
+    pub rtol: f64,
+    /// Adaptive: absolute tolerance on the coupling signals.
+    #[serde(default = "default_atol")]
+    pub atol: f64,
+    /// Adaptive: smallest step.
+    #[serde(default)]
+    pub min_step: Option<f64>,
+}
+
+fn default_rtol() -> f64 {
+    1e-3
+}
+fn default_atol() -> f64 {
+    1e-6
+}
+
+/// A parsed system file, names unresolved (see `check` for the resolved form).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SystemSpec {
+    pub instances: BTreeMap<String, InstanceSpec>,
+    #[serde(default)]
+    pub connections: Vec<String>,
+    pub simulation: Settings,
+    /// The file it was read from (set by the loader; FMU paths are relative to its folder).
+    #[serde(skip)]
+    pub source: PathBuf,
+}
+
+/// Errors reading a system file.
+#[derive(Debug, thiserror::Error)]
+pub enum SystemError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}: invalid system file: {message}")]
+    Toml { file: PathBuf, message: String },
+    #[error("{file}: {message}")]
+    Ssp { file: PathBuf, message: String },
+    #[error("{file}: unsupported system file extension (expected .toml or .ssp)")]
+    Extension { file: PathBuf },
+}
+
+impl SystemSpec {
+    /// Reads a `.toml` or `.ssp` system file.
+    pub fn load(path: &Path) -> Result<Self, SystemError> {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("toml") => Self::load_toml(path),
+            Some("ssp") => crate::ssp::import_ssp(path),
+            _ => Err(SystemError::Extension {
+                file: path.to_path_buf(),
+            }),
+        }
+    }
+
+    /// Reads a TOML system file.
+    pub fn load_toml(path: &Path) -> Result<Self, SystemError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SystemError::Io {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Parses TOML text; `source` is the path FMU paths are relative to.
+    pub fn from_toml(text: &str, source: &Path) -> Result<Self, SystemError> {
+        let mut spec: SystemSpec = toml::from_str(text).map_err(|e| SystemError::Toml {
+            file: source.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        spec.source = source.to_path_buf();
+        Ok(spec)
+    }
+
+    /// The FMU path of an instance, resolved against the system file's folder.
+    pub fn fmu_path(&self, inst: &InstanceSpec) -> PathBuf {
+        if inst.fmu.is_absolute() {
+            inst.fmu.clone()
+        } else {
+            self.source
+                .parent()
+                .unwrap_or_else(|| Path::new("."))
+                .join(&inst.fmu)
+        }
+    }
+}
+
+/// `instance.variable` split at the first dot (variable names may contain dots).
+pub fn split_ref(text: &str) -> Option<(&str, &str)> {
+    let (i, v) = text.trim().split_once('.')?;
+    if i.is_empty() || v.is_empty() {
+        None
+    } else {
+        Some((i, v))
+    }
+}
+
+/// A connection `a.x -> b.y` split into its two ends.
+pub fn split_connection(text: &str) -> Option<(&str, &str)> {
+    let (from, to) = text.split_once("->")?;
+    Some((from.trim(), to.trim()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_a_system_file() {
+        let text = r#"
+connections = ["a.y -> b.u"]
+[instances.a]
+fmu = "a.fmu"
+start = { k = 2, on = true, x = 0.5, s = "hi" }
+[instances.b]
+fmu = "/abs/b.fmu"
+[simulation]
+stop = 1.0
+step = 0.01
+algorithm = "jacobi"
+"#;
+        let s = SystemSpec::from_toml(text, Path::new("/sys/x.toml")).expect("parse");
+        assert_eq!(s.simulation.algorithm, Algorithm::Jacobi);
+        let a = &s.instances["a"];
+        assert_eq!(a.start["k"], StartValue::Int(2));
+        assert_eq!(a.start["x"], StartValue::Float(0.5));
+        assert_eq!(s.fmu_path(a), PathBuf::from("/sys/a.fmu"));
+        assert_eq!(s.fmu_path(&s.instances["b"]), PathBuf::from("/abs/b.fmu"));
+        assert_eq!(split_connection(&s.connections[0]), Some(("a.y", "b.u")));
+        assert_eq!(split_ref("plant.arm.q_1"), Some(("plant", "arm.q_1")));
+    }
+
+    #[test]
+    fn unknown_keys_and_missing_settings_are_errors() {
+        let e = SystemSpec::from_toml(
+            "[simulation]\nstop=1\nstep=0.1\nfoo=1\n[instances]\n",
+            Path::new("s.toml"),
+        )
+        .expect_err("unknown key");
+        assert!(e.to_string().contains("foo"), "{e}");
+        assert!(SystemSpec::from_toml("[instances]\n", Path::new("s.toml")).is_err());
+    }
+}
