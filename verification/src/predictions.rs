@@ -32,6 +32,11 @@ pub enum PredictionError {
     NotFinite { name: &'static str, value: f64 },
     #[error("target band {target} must exceed the ultimate bound {bound}")]
     TargetBelowBound { target: f64, bound: f64 },
+    #[error(
+        "sampled map s -> s + T k psi(s) is not monotone: T * rate = {product} > 1 \
+         (sample period {ts}, Lipschitz rate {rate})"
+    )]
+    SampledMapNotMonotone { ts: f64, rate: f64, product: f64 },
 }
 
 fn positive(name: &'static str, value: f64) -> Result<f64, PredictionError> {
@@ -178,6 +183,26 @@ impl ReachingLaw {
     }
 }
 
+impl ReachingLaw {
+    /// The law with both gains multiplied by `k` > 0 (a relative inertia error multiplies the
+    /// whole commanded reaching law, see `crate::perturbation`).
+    pub fn scaled(&self, k: f64) -> Result<Self, PredictionError> {
+        Self::new(self.a * positive("scale k", k)?, self.b * k, self.rho)
+    }
+
+    /// Below this |s| the explicit sampled map x ↦ x − T(α̃x + β̃x^ρ) stops being monotone
+    /// (its slope 1 − T(α̃ + ρβ̃x^(ρ−1)) turns negative): x_m = (ρβ̃T/(1 − α̃T))^(1/(1−ρ)).
+    /// The sampled reaching-time comparison (see `crate::reduced`) holds for bands above x_m.
+    /// Infinite if α̃T ≥ 1 (never monotone).
+    pub fn monotone_threshold(&self, ts: f64) -> Result<f64, PredictionError> {
+        let ts = positive("sample period", ts)?;
+        if self.a * ts >= 1.0 {
+            return Ok(f64::INFINITY);
+        }
+        Ok((self.rho * self.b * ts / (1.0 - self.a * ts)).powf(1.0 / (1.0 - self.rho)))
+    }
+}
+
 /// The saturated reaching law of Eq. (16) as we implement it: ṡ = −α̃ s − β̃ sat(s/δ).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SaturatedLaw {
@@ -208,6 +233,74 @@ impl SaturatedLaw {
     /// Inside the layer ṡ = −(α̃ + β̃/δ) s: exponential decay with this rate, no finite time.
     pub fn layer_decay_rate(&self) -> f64 {
         self.a + self.b / self.delta
+    }
+
+    /// The law with both gains multiplied by `k` > 0 (δ unchanged).
+    pub fn scaled(&self, k: f64) -> Result<Self, PredictionError> {
+        Self::new(self.a * positive("scale k", k)?, self.b * k, self.delta)
+    }
+
+    /// Time to enter |s| ≤ target (> s*) from s0 under a perturbation |d| ≤ d_max, by
+    /// comparison with the worst case ṡ = −α̃s − β̃ sat(s/δ) + d_max sgn(s):
+    /// t ≤ ∫_target^|s0| dx / (α̃x + β̃ sat(x/δ) − d_max), in closed form piecewise:
+    /// above the layer (x ≥ δ) the integrand is 1/(α̃x + β̃ − d), giving
+    /// ln((α̃x₁ + β̃ − d)/(α̃x₀ + β̃ − d))/α̃; inside (x < δ) it is 1/(λx − d) with
+    /// λ = α̃ + β̃/δ, giving ln((λx₁ − d)/(λx₀ − d))/λ. Both denominators are positive on the
+    /// range because target > s*. With d_max = 0 and target = δ this is [`Self::time_to_layer`].
+    pub fn time_to_band(&self, s0: f64, d_max: f64, target: f64) -> Result<f64, PredictionError> {
+        let s0 = finite("s0", s0)?.abs();
+        let d = finite("d_max", d_max)?.max(0.0);
+        let target = positive("target", target)?;
+        let bound = self.ultimate_bound(d)?;
+        if target <= bound {
+            return Err(PredictionError::TargetBelowBound { target, bound });
+        }
+        if s0 <= target {
+            return Ok(0.0);
+        }
+        let (a, b, delta) = (self.a, self.b, self.delta);
+        let lambda = self.layer_decay_rate();
+        let mut t = 0.0;
+        if s0 > delta {
+            let lo = target.max(delta);
+            t += ((a * s0 + b - d) / (a * lo + b - d)).ln() / a;
+        }
+        if target < delta {
+            let hi = s0.min(delta);
+            t += ((lambda * hi - d) / (lambda * target - d)).ln() / lambda;
+        }
+        Ok(t)
+    }
+
+    /// Invariant band of the sampled (period `ts`, ZOH) law with gain factor k ∈ [k_min, k_max]
+    /// and a perturbation |d| ≤ d_max over each sample: s⁺ = s − T k (α̃s + β̃ sat(s/δ)) + T d.
+    ///
+    /// Derivation: let ψ̃(s) = α̃s + β̃ sat(s/δ) and g_k(s) = s − T k ψ̃(s); its slope is
+    /// ≥ 1 − T k_max λ, λ = α̃ + β̃/δ. If T k_max λ ≤ 1, g_k
+    /// is nondecreasing and odd, so for |s| ≤ S: |s⁺| ≤ g_k(S) + T d_max ≤ S exactly when
+    /// k ψ̃(S) ≥ d_max, i.e. S ≥ s*(d_max / k_min). So the band is the continuous ultimate bound
+    /// of the law scaled by k_min: the sampling adds nothing beyond what enters d (the
+    /// intersample terms, see `crate::perturbation`). If T k_max λ > 1 the map overshoots
+    /// through 0 and this derivation fails: an error, not a guess.
+    pub fn sampled_band(
+        &self,
+        ts: f64,
+        k_min: f64,
+        k_max: f64,
+        d_max: f64,
+    ) -> Result<f64, PredictionError> {
+        let ts = positive("sample period", ts)?;
+        let k_min = positive("k_min", k_min)?;
+        let k_max = positive("k_max", k_max)?.max(k_min);
+        let rate = k_max * self.layer_decay_rate();
+        if ts * rate > 1.0 {
+            return Err(PredictionError::SampledMapNotMonotone {
+                ts,
+                rate,
+                product: ts * rate,
+            });
+        }
+        self.scaled(k_min)?.ultimate_bound(d_max)
     }
 
     /// Ultimate bound with a perturbation |d| ≤ d_max: the root of α̃x + β̃ sat(x/δ) = d_max.
@@ -492,5 +585,67 @@ mod tests {
         // Late local rate ≈ α/β.
         let rate = -surf.de_on_level(e, 0.0) / e;
         assert!((rate - surf.sliding_rate()).abs() < 1e-3 * surf.sliding_rate());
+    }
+
+    #[test]
+    fn saturated_time_to_band_matches_worst_case_integration() {
+        let l = SaturatedLaw::new(4.0, 3.0, 0.05).unwrap();
+        for (s0, d, target) in [
+            (2.0, 1.0, 0.1),
+            (2.0, 1.0, 0.02),
+            (0.04, 0.1, 0.01),
+            (-3.0, 2.5, 0.2),
+        ] {
+            let bound = l.ultimate_bound(d).unwrap();
+            assert!(target > bound, "test setup: {target} <= {bound}");
+            let worst = |s: f64| -l.a * s - l.b * (s / l.delta).clamp(-1.0, 1.0) + d * s.signum();
+            let simulated = simulate_reaching(worst, s0, target);
+            let predicted = l.time_to_band(s0, d, target).unwrap();
+            assert!(
+                (predicted - simulated).abs() < 1e-4,
+                "s0={s0} d={d} target={target}: predicted {predicted}, simulated {simulated}"
+            );
+        }
+        // Without perturbation and target δ: the layer time.
+        let t = l.time_to_band(2.0, 0.0, l.delta).unwrap();
+        assert!((t - l.time_to_layer(2.0).unwrap()).abs() < 1e-12);
+        assert!(matches!(
+            l.time_to_band(2.0, 1.0, l.ultimate_bound(1.0).unwrap() * 0.5),
+            Err(PredictionError::TargetBelowBound { .. })
+        ));
+    }
+
+    #[test]
+    fn saturated_sampled_band_is_invariant_and_refuses_overshooting_maps() {
+        let l = SaturatedLaw::new(10.0, 2.0, 0.01).unwrap(); // λ = 210 1/s
+        let (ts, d) = (1e-3, 0.8);
+        let (k_min, k_max) = (0.8, 1.25);
+        let band = l.sampled_band(ts, k_min, k_max, d).unwrap();
+        for k in [k_min, 1.0, k_max] {
+            let mut s: f64 = band;
+            let mut worst: f64 = 0.0;
+            for j in 0..5_000 {
+                let dj = if (j / 3) % 2 == 0 { d } else { -d };
+                s = s - ts * k * (l.a * s + l.b * (s / l.delta).clamp(-1.0, 1.0)) + ts * dj;
+                worst = worst.max(s.abs());
+            }
+            assert!(worst <= band * (1.0 + 1e-12), "k={k}: {worst} > {band}");
+        }
+        // T k_max λ = 1e-3 · 1.25 · 2010 > 1: refused.
+        let fast = SaturatedLaw::new(10.0, 20.0, 0.01).unwrap();
+        assert!(matches!(
+            fast.sampled_band(ts, k_min, k_max, d),
+            Err(PredictionError::SampledMapNotMonotone { .. })
+        ));
+    }
+
+    #[test]
+    fn monotone_threshold_is_where_the_sampled_power_map_folds() {
+        let l = ReachingLaw::new(20.0, 30.0, 0.6).unwrap();
+        let ts = 1e-3;
+        let xm = l.monotone_threshold(ts).unwrap();
+        let slope = |x: f64| 1.0 - ts * (l.a + l.rho * l.b * x.powf(l.rho - 1.0));
+        assert!(slope(xm * 1.01) > 0.0 && slope(xm * 0.99) < 0.0);
+        assert!(l.scaled(2.0).unwrap().monotone_threshold(ts).unwrap() > xm);
     }
 }
