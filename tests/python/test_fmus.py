@@ -1,0 +1,160 @@
+"""The two FMUs (NsaController, NsaRobot) and the export-layer fixture through FMPy and the
+FMI 2.0 XSD.
+
+The FMUs are built by the test itself: `cargo run --release -- fmu --out <tmp>` once per
+session (a no-op build when target/ is up to date). Set NSA_FMU_DIR to a directory that already
+holds NsaController.fmu and NsaRobot.fmu to skip that step.
+"""
+
+import ctypes
+import os
+import pathlib
+import subprocess
+import tomllib
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+from fmpy.validation import validate_fmu
+from lxml import etree
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+XSD = ROOT.parent / "shared" / "schemas" / "fmi2" / "fmi2ModelDescription.xsd"
+NAMES = ["NsaController", "NsaRobot"]
+CARGO = os.environ.get("CARGO", "cargo")
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    given = os.environ.get("NSA_FMU_DIR")
+    if given:
+        d = pathlib.Path(given)
+    else:
+        d = tmp_path_factory.mktemp("fmus")
+        subprocess.run(
+            [CARGO, "run", "--release", "--", "fmu", "--out", str(d)],
+            cwd=ROOT,
+            check=True,
+        )
+    for n in NAMES:
+        assert (d / f"{n}.fmu").is_file(), f"{n}.fmu missing in {d}"
+    return d
+
+
+@pytest.fixture(scope="session")
+def schema():
+    return etree.XMLSchema(etree.parse(str(XSD)))
+
+
+def fixture_xml():
+    subprocess.run(
+        [CARGO, "build", "--release", "-p", "nsa-fmi2-fixture-oscillator"],
+        cwd=ROOT,
+        check=True,
+    )
+    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+    if not target.is_absolute():
+        target = ROOT / target
+    lib = ctypes.CDLL(str(target / "release" / "libnsa_fmi2_fixture_oscillator.so"))
+    lib.nsa_fmu_model_description.restype = ctypes.c_char_p
+    return lib.nsa_fmu_model_description()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_validate_reports_no_problem(fmu_dir, name):
+    assert validate_fmu(str(fmu_dir / f"{name}.fmu")) == []
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_model_description_validates_against_the_xsd(fmu_dir, schema, name):
+    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as z:
+        names = z.namelist()
+        assert f"binaries/linux64/{name}.so" in names
+        assert "documentation/index.html" in names
+        xml = z.read("modelDescription.xml")
+    doc = etree.fromstring(xml)
+    assert schema.validate(doc), schema.error_log
+    assert doc.find("CoSimulation").get("modelIdentifier") == name
+
+
+def test_fixture_model_description_validates_against_the_xsd(schema):
+    doc = etree.fromstring(fixture_xml())
+    assert schema.validate(doc), schema.error_log
+
+
+def _const_input(names, values, stop, dt=1e-3):
+    t = np.arange(0.0, stop + dt / 2, dt)
+    dtype = [("time", np.float64)] + [(n, np.float64) for n in names]
+    sig = np.zeros(len(t), dtype=dtype)
+    sig["time"] = t
+    for n, v in zip(names, values):
+        sig[n] = v
+    return sig
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_plant_rig_constant_torque_moves_link_and_deflects_spring_with_its_sign(fmu_dir, sign):
+    r = simulate_fmu(
+        str(fmu_dir / "NsaRobot.fmu"),
+        fmi_type="CoSimulation",
+        stop_time=0.3,
+        step_size=1e-3,
+        output_interval=1e-3,
+        start_values={"configuration": 0},
+        input=_const_input(["tau_m[1]"], [sign * 0.05], 0.3),
+        output=["q_l[1]", "qd_l[1]", "phi[1]", "tau_k[1]"],
+    )
+    end = r[-1]
+    assert sign * end["q_l[1]"] > 1e-3, end
+    assert sign * end["qd_l[1]"] > 0.0, end
+    assert sign * end["phi[1]"] > 0.0, end
+    assert sign * end["tau_k[1]"] > 0.0, end
+    # Starts at rest.
+    assert r[0]["q_l[1]"] == 0.0
+
+
+def test_plant_robot_yaw_torque_turns_the_yaw_joint(fmu_dir):
+    r = simulate_fmu(
+        str(fmu_dir / "NsaRobot.fmu"),
+        fmi_type="CoSimulation",
+        stop_time=0.3,
+        step_size=1e-3,
+        output_interval=1e-3,
+        input=_const_input(["tau_m[1]"], [0.05], 0.3),
+        output=["q_l[1]", "phi[1]", "p_ee[2]"],
+    )
+    end = r[-1]
+    assert end["q_l[1]"] > 1e-3 and end["phi[1]"] > 0.0
+    assert abs(end["p_ee[2]"]) > 0.0  # the end effector swings out of its start plane
+
+
+def _rig_drive_ratio():
+    p = tomllib.loads((ROOT / "models" / "nsa-joint.toml").read_text())
+    return p["joint"]["motor"]["r1"] * p["joint"]["motor"]["r2"]
+
+
+@pytest.mark.parametrize("law", [0, 1])  # TSM, PD
+@pytest.mark.parametrize("offset", [0.1, -0.1])
+def test_controller_position_error_gives_a_restoring_torque(fmu_dir, law, offset):
+    # Reference held at 0; link measured at `offset`, motor consistent with zero deflection.
+    ratio = _rig_drive_ratio()
+    r = simulate_fmu(
+        str(fmu_dir / "NsaController.fmu"),
+        fmi_type="CoSimulation",
+        stop_time=0.02,
+        step_size=1e-3,
+        output_interval=1e-3,
+        start_values={
+            "configuration": 0,
+            "law": law,
+            "ref_amplitude[1]": 0.0,
+            "ref_offset[1]": 0.0,
+        },
+        input=_const_input(["enc_l[1]", "enc_m[1]"], [offset, offset * ratio], 0.02),
+        output=["tau_m[1]", "e[1]", "tau_k_star[1]"],
+    )
+    for row in r:
+        assert row["e[1]"] == pytest.approx(-offset)
+        assert np.sign(row["tau_k_star[1]"]) == -np.sign(offset), row
+        assert np.sign(row["tau_m[1]"]) == -np.sign(offset), row
