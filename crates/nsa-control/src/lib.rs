@@ -1,1 +1,35 @@
-//! nsa-control
+//! nsa-control: the controllers of the NSA robot, sampled at T_s with zero-order hold.
+//!
+//! * [`tsm`]: the terminal sliding mode law of Eq. (13)–(16), re-derived (the printed
+//!   Eq. (15)/(28) is kept as `TsmMode::PaperLiteral`);
+//! * [`pd`]: the PD baseline; [`tuner`]: its "optimised parameters";
+//! * [`inner`]: the spring-torque loop both outer laws share;
+//! * [`estimator`]: velocities from quantised encoder positions;
+//! * [`reference`]: joint sine and Cartesian circle references;
+//! * [`model`]: the controller's nominal model of the plant;
+//! * [`controller`]: the sampled controller with an explicit compute/commit split.
+
+// Per-joint loops index several parallel arrays by joint number.
+#![allow(clippy::needless_range_loop)]
+
+pub mod controller;
+pub mod error;
+pub mod estimator;
+pub mod inner;
+pub mod model;
+pub mod pd;
+pub mod reference;
+pub mod tsm;
+pub mod tuner;
+
+pub use controller::{
+    ControlOutput, Controller, ControllerConfig, ControllerState, Diagnostics, OuterLaw,
+    OuterLawSpec, CONTROLLER_STATE_LEN,
+};
+pub use error::ControlError;
+pub use estimator::EstimatorParams;
+pub use inner::InnerGains;
+pub use model::ControlModel;
+pub use pd::PdGains;
+pub use reference::{RefSample, Reference, ReferenceSpec};
+pub use tsm::{ReachingLaw, TsmMode, TsmParams};

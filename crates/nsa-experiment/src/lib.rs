@@ -1,1 +1,422 @@
-//! nsa-experiment
+//! nsa-experiment: the monolithic closed-loop experiments of the paper (§5.2 single joint,
+//! §5.3 robot circle), controller and plant in one process. This is the reference that the
+//! FMI co-simulation must reproduce (to 1e-9), so the loop is exactly
+//!
+//! ```text
+//! for k in 0..N {
+//!     t_k = t0 + k·T_s                       (never accumulated by summing)
+//!     y   = plant encoder readings at t_k
+//!     u   = controller.sample(t_k, y)         (compute + commit)
+//!     plant.advance(T_s, u)                   (zero-order hold)
+//! }
+//! ```
+//!
+//! with N = round(duration/T_s), metrics (see [`metrics`]) over the steady-state window.
+
+// Per-joint loops index several parallel arrays by joint number.
+#![allow(clippy::needless_range_loop)]
+
+pub mod config;
+pub mod error;
+pub mod metrics;
+pub mod tune;
+
+use std::path::{Path, PathBuf};
+
+use nsa_control::{ControlModel, Controller, ControllerConfig, OuterLaw, Reference};
+use nsa_plant::{Plant, PlantInputs, PlantParams};
+
+pub use config::{ControllerEntry, Disturbance, ExperimentFile, Mismatch, TuningSpec};
+pub use error::ExperimentError;
+pub use metrics::RunMetrics;
+
+/// A loaded, validated experiment.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    /// The file's contents.
+    pub file: ExperimentFile,
+    /// Where it was loaded from.
+    pub path: PathBuf,
+    /// Nominal plant parameters (the controller's model).
+    pub nominal: PlantParams,
+    /// Real plant parameters (nominal with the mismatch applied).
+    pub actual: PlantParams,
+    /// Validated reference.
+    pub reference: Reference,
+}
+
+/// Full time histories of a run (sample times t_k, values at t_k before the step).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Traces {
+    /// t_k.
+    pub t: Vec<f64>,
+    /// Reference joint positions.
+    pub q_ref: Vec<[f64; 3]>,
+    /// True link positions.
+    pub q: Vec<[f64; 3]>,
+    /// Controller's e (from encoder readings).
+    pub e: Vec<[f64; 3]>,
+    /// Controller's ė.
+    pub e_dot: Vec<[f64; 3]>,
+    /// Sliding variable s.
+    pub s: Vec<[f64; 3]>,
+    /// Commanded spring torque τ_k*.
+    pub tau_k_star: Vec<[f64; 3]>,
+    /// Actual spring torque τ_k.
+    pub tau_k: Vec<[f64; 3]>,
+    /// Applied motor torque.
+    pub tau_m: Vec<[f64; 3]>,
+    /// Reference end-effector position (robot).
+    pub p_ref: Vec<[f64; 3]>,
+    /// True end-effector position (robot).
+    pub p: Vec<[f64; 3]>,
+}
+
+/// Result of one run.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// Metrics.
+    pub metrics: RunMetrics,
+    /// Traces, if requested.
+    pub traces: Option<Traces>,
+}
+
+/// Apply a mismatch to nominal parameters (real = nominal × factor).
+pub fn apply_mismatch(nominal: &PlantParams, m: &Mismatch) -> PlantParams {
+    let mut p = *nominal;
+    let motor = |mo: &mut nsa_plant::joint::MotorDrive| {
+        mo.rotor_inertia *= m.motor_inertia;
+        mo.reducer_inertia *= m.motor_inertia;
+        mo.drum_inertia *= m.motor_inertia;
+    };
+    let nsa = |j: &mut nsa_plant::joint::NsaJointParams| {
+        j.spring.k1 *= m.stiffness;
+        j.spring.k3 *= m.stiffness;
+        j.link_damping *= m.link_damping;
+        motor(&mut j.motor);
+    };
+    match &mut p {
+        PlantParams::SingleJoint(s) => {
+            s.link_inertia *= m.link_inertia;
+            nsa(&mut s.joint);
+        }
+        PlantParams::Robot3dof(r) => {
+            nsa(&mut r.joint1);
+            nsa(&mut r.joint2);
+            r.joint3.cable.stiffness *= m.stiffness;
+            r.joint3.link_damping *= m.link_damping;
+            motor(&mut r.joint3.motor);
+            let ms = &mut r.masses;
+            ms.turret_inertia *= m.link_inertia;
+            ms.arm_mass *= m.link_inertia;
+            ms.arm_inertia_axial *= m.link_inertia;
+            ms.arm_inertia_perp *= m.link_inertia;
+            ms.slider_mass *= m.link_inertia;
+            ms.slider_inertia_axial *= m.link_inertia;
+            ms.slider_inertia_perp *= m.link_inertia;
+        }
+    }
+    p
+}
+
+impl Experiment {
+    /// Load an experiment file and its plant file.
+    pub fn load(path: &Path) -> Result<Self, ExperimentError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ExperimentError::Load {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        let file: ExperimentFile = toml::from_str(&text).map_err(|e| ExperimentError::Load {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        let plant_path = path.parent().unwrap_or(Path::new(".")).join(&file.plant);
+        let nominal = PlantParams::load(&plant_path)?;
+        Self::from_parts(file, path.to_path_buf(), nominal)
+    }
+
+    /// Build from already parsed parts.
+    pub fn from_parts(
+        file: ExperimentFile,
+        path: PathBuf,
+        nominal: PlantParams,
+    ) -> Result<Self, ExperimentError> {
+        let bad = |name: &str, reason: &str| ExperimentError::Invalid {
+            path: path.display().to_string(),
+            name: name.to_string(),
+            reason: reason.to_string(),
+        };
+        if !(file.ts.is_finite() && file.ts > 0.0) {
+            return Err(bad("ts", "must be finite and > 0"));
+        }
+        if !(file.duration.is_finite() && file.duration >= file.ts) {
+            return Err(bad("duration", "must be finite and >= ts"));
+        }
+        if !file.t0.is_finite() {
+            return Err(bad("t0", "must be finite"));
+        }
+        let [a, b] = file.steady_state_window;
+        if !(a.is_finite()
+            && b.is_finite()
+            && a >= file.t0
+            && a < b
+            && b <= file.t0 + file.duration + 1e-9)
+        {
+            return Err(bad(
+                "steady_state_window",
+                "needs t0 <= a < b <= t0 + duration",
+            ));
+        }
+        if !(file.abort_error.is_finite() && file.abort_error > 0.0) {
+            return Err(bad("abort_error", "must be finite and > 0"));
+        }
+        for (name, v) in [
+            ("mismatch.link_inertia", file.mismatch.link_inertia),
+            ("mismatch.link_damping", file.mismatch.link_damping),
+            ("mismatch.stiffness", file.mismatch.stiffness),
+            ("mismatch.motor_inertia", file.mismatch.motor_inertia),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(name, "factor must be finite and > 0"));
+            }
+        }
+        if file.controllers.is_empty() {
+            return Err(bad("controllers", "at least one controller is needed"));
+        }
+        let n = nominal.n_joints();
+        if let Some(d) = &file.disturbance {
+            for (name, v) in [
+                ("bias", &d.bias),
+                ("amplitude", &d.amplitude),
+                ("frequency_hz", &d.frequency_hz),
+            ] {
+                if !(v.is_empty() || v.len() == n) || v.iter().any(|x| !x.is_finite()) {
+                    return Err(bad(
+                        &format!("disturbance.{name}"),
+                        "needs n_joints finite entries or none",
+                    ));
+                }
+            }
+        }
+        let actual = apply_mismatch(&nominal, &file.mismatch);
+        // Validate both plants and every controller now, not mid-run.
+        Plant::new(&actual)?;
+        let model = ControlModel::from_params(&nominal)?;
+        let reference = Reference::new(&file.reference, n, model.kinematics())?;
+        for c in &file.controllers {
+            OuterLaw::from_spec(&c.law, n)?;
+        }
+        file.inner.validate()?;
+        file.estimator.validate()?;
+        Ok(Experiment {
+            file,
+            path,
+            nominal,
+            actual,
+            reference,
+        })
+    }
+
+    /// Number of joints.
+    pub fn n_joints(&self) -> usize {
+        self.nominal.n_joints()
+    }
+
+    /// Number of samples N = round(duration / T_s).
+    pub fn n_samples(&self) -> usize {
+        (self.file.duration / self.file.ts).round() as usize
+    }
+
+    /// The validated outer law of the named controller.
+    pub fn law(&self, name: &str) -> Result<OuterLaw, ExperimentError> {
+        let entry = self
+            .file
+            .controllers
+            .iter()
+            .find(|c| c.name == name)
+            .ok_or_else(|| ExperimentError::NoController(name.to_string()))?;
+        Ok(OuterLaw::from_spec(&entry.law, self.n_joints())?)
+    }
+
+    /// A controller for `law`, in its initial state.
+    pub fn controller(&self, law: OuterLaw) -> Result<Controller, ExperimentError> {
+        let model = ControlModel::from_params(&self.nominal)?;
+        let cfg = ControllerConfig {
+            ts: self.file.ts,
+            law,
+            inner: self.file.inner,
+            estimator: self.file.estimator,
+        };
+        Ok(Controller::new(cfg, model, self.reference)?)
+    }
+
+    /// The real plant at its initial state: at rest at the reference's initial configuration
+    /// q_ref(t0), springs in static equilibrium with gravity.
+    pub fn plant(&self) -> Result<Plant, ExperimentError> {
+        let mut plant = Plant::new(&self.actual)?;
+        let r0 = self.reference.sample(self.file.t0)?;
+        let n = self.n_joints();
+        plant.set_rest_configuration(self.file.t0, &r0.q[..n])?;
+        Ok(plant)
+    }
+
+    /// External disturbance at time t.
+    pub fn disturbance(&self, t: f64) -> [f64; 3] {
+        let mut d = [0.0; 3];
+        if let Some(dist) = &self.file.disturbance {
+            for i in 0..self.n_joints() {
+                let b = dist.bias.get(i).copied().unwrap_or(0.0);
+                let a = dist.amplitude.get(i).copied().unwrap_or(0.0);
+                let f = dist.frequency_hz.get(i).copied().unwrap_or(0.0);
+                d[i] = b + a * (std::f64::consts::TAU * f * t).sin();
+            }
+        }
+        d
+    }
+
+    /// Error units per joint.
+    pub fn error_units(&self) -> Vec<&'static str> {
+        match self.nominal {
+            PlantParams::SingleJoint(_) => vec!["rad"],
+            PlantParams::Robot3dof(_) => vec!["rad", "rad", "m"],
+        }
+    }
+
+    /// Run one controller. A diverging run (|e| > abort_error, plant or controller error)
+    /// ends early with `metrics.failure` set, never with a panic.
+    pub fn run(
+        &self,
+        label: &str,
+        law: OuterLaw,
+        record: bool,
+    ) -> Result<RunResult, ExperimentError> {
+        let mut ctrl = self.controller(law)?;
+        let mut plant = self.plant()?;
+        let n = self.n_joints();
+        let ts = self.file.ts;
+        let t0 = self.file.t0;
+        let robot = matches!(self.nominal, PlantParams::Robot3dof(_));
+        let mut acc = metrics::MetricsAccumulator::new(n, self.file.steady_state_window, robot);
+        let mut traces = record.then(Traces::default);
+        let mut failure = None;
+        let big = self.file.abort_error;
+        for k in 0..self.n_samples() {
+            let t = t0 + k as f64 * ts;
+            let y = plant.encoders();
+            let out = match ctrl.sample(t, &y) {
+                Ok(o) => o,
+                Err(e) => {
+                    failure = Some(format!("controller error at t = {t}: {e}"));
+                    break;
+                }
+            };
+            let po = plant.outputs();
+            let r = &out.diagnostics.reference;
+            let mut e = [0.0; 3];
+            for i in 0..n {
+                e[i] = r.q[i] - po.joints[i].link_position;
+            }
+            let mut cart2 = 0.0;
+            if let Some(p) = r.p {
+                for j in 0..3 {
+                    cart2 += (po.end_effector[j] - p[j]).powi(2);
+                }
+            }
+            acc.add(t, &e, cart2, &out.motor_torque, &out.diagnostics.saturated);
+            if let Some(tr) = traces.as_mut() {
+                let d = &out.diagnostics;
+                tr.t.push(t);
+                tr.q_ref.push(r.q);
+                tr.q.push(std::array::from_fn(|i| po.joints[i].link_position));
+                tr.e.push(d.e);
+                tr.e_dot.push(d.e_dot);
+                tr.s.push(d.s);
+                tr.tau_k_star.push(d.tau_k_star);
+                tr.tau_k
+                    .push(std::array::from_fn(|i| po.joints[i].spring_torque));
+                tr.tau_m.push(out.motor_torque);
+                if let Some(p) = r.p {
+                    tr.p_ref.push(p);
+                    tr.p.push(po.end_effector);
+                }
+            }
+            if let Some(i) = (0..n).find(|&i| e[i].is_nan() || e[i].abs() > big) {
+                failure = Some(format!(
+                    "diverged: |e[{i}]| = {:.3e} exceeds abort_error = {big} at t = {t}",
+                    e[i].abs()
+                ));
+                break;
+            }
+            let inputs = PlantInputs {
+                motor_torque: out.motor_torque,
+                external: self.disturbance(t),
+            };
+            if let Err(err) = plant.advance(ts, &inputs) {
+                failure = Some(format!("plant error at t = {t}: {err}"));
+                break;
+            }
+        }
+        Ok(RunResult {
+            metrics: acc.finish(label, self.error_units(), failure),
+            traces,
+        })
+    }
+
+    /// Run every controller of the file.
+    pub fn run_all(&self) -> Result<Vec<RunMetrics>, ExperimentError> {
+        self.file
+            .controllers
+            .iter()
+            .map(|c| {
+                let law = OuterLaw::from_spec(&c.law, self.n_joints())?;
+                Ok(self.run(&c.name, law, false)?.metrics)
+            })
+            .collect()
+    }
+}
+
+/// The JSON object printed by `experiment --json`.
+pub fn report_json(exp: &Experiment, runs: &[RunMetrics]) -> serde_json::Value {
+    serde_json::json!({
+        "experiment": exp.file.name,
+        "runs": runs,
+    })
+}
+
+/// The readable table printed by `experiment` without `--json`.
+pub fn format_table(name: &str, runs: &[RunMetrics]) -> String {
+    use std::fmt::Write;
+    let mut o = String::new();
+    let _ = writeln!(o, "experiment: {name}");
+    for r in runs {
+        let _ = writeln!(
+            o,
+            "\n  controller {:<20} window [{}, {}] s",
+            r.controller, r.steady_state_window_s[0], r.steady_state_window_s[1]
+        );
+        if let Some(f) = &r.failure {
+            let _ = writeln!(o, "    FAILED: {f}");
+        }
+        let _ = writeln!(
+            o,
+            "    {:<8}{:>14}{:>14}{:>6}{:>16}{:>10}",
+            "joint", "max|e|", "rms e", "unit", "max|tau_m| Nm", "sat %"
+        );
+        for i in 0..r.rms_error.len() {
+            let _ = writeln!(
+                o,
+                "    {:<8}{:>14.4e}{:>14.4e}{:>6}{:>16.4e}{:>10.2}",
+                i + 1,
+                r.max_abs_error[i],
+                r.rms_error[i],
+                r.error_units[i],
+                r.max_abs_actuation[i],
+                100.0 * r.saturation_fraction[i]
+            );
+        }
+        if let Some(c) = r.cartesian_rmse_mm {
+            let _ = writeln!(o, "    Cartesian RMSE: {c:.4} mm");
+        }
+    }
+    o
+}

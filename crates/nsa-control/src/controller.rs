@@ -1,0 +1,461 @@
+//! The sampled controller: reference → estimator → outer law → inner loop → saturation.
+//!
+//! Runs at T_s (1 kHz in the experiments, as on the paper's DSP, §5.1) with zero-order hold:
+//! the caller samples the encoders at t_k, calls [`Controller::sample`] (or [`Controller::compute`]
+//! then [`Controller::commit`]) and holds the returned motor torques over [t_k, t_k + T_s).
+//!
+//! The split compute/commit exists for the FMU adapter: `compute(t_k, y)` is a pure function of
+//! (committed state, t_k, y) returning the outputs *and* the next state; `commit(next)` stores it
+//! once per sample. The state ([`ControllerState`]) is plain `Copy` data, so saving/restoring it
+//! is exact; [`ControllerState::to_vec`]/[`ControllerState::from_slice`] give a flat form.
+
+use nsa_plant::{EncoderReadings, MAX_JOINTS};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{check, ControlError};
+use crate::estimator::{smoothing, EstimatorParams, VelocityEstimator};
+use crate::inner::{desired_deflection, motor_torque, InnerGains, JointSignals};
+use crate::model::ControlModel;
+use crate::pd::PdGains;
+use crate::reference::{RefSample, Reference};
+use crate::tsm::{ReachingLaw, TsmMode, TsmParams};
+
+/// Outer law as written in an experiment file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "law", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum OuterLawSpec {
+    /// TSM with one parameter set per joint.
+    Tsm {
+        /// Per joint.
+        joints: Vec<TsmParams>,
+        /// Corrected (default) or paper-literal.
+        #[serde(default)]
+        mode: TsmMode,
+        /// Reaching law ψ (default: saturated, Eq. (16)).
+        #[serde(default)]
+        reaching: ReachingLaw,
+    },
+    /// PD with one gain pair per joint.
+    Pd {
+        /// Per joint.
+        joints: Vec<PdGains>,
+    },
+}
+
+/// Validated outer law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum OuterLaw {
+    /// TSM.
+    Tsm {
+        /// Per joint.
+        params: [TsmParams; MAX_JOINTS],
+        /// Mode.
+        mode: TsmMode,
+        /// Reaching law.
+        reaching: ReachingLaw,
+    },
+    /// PD.
+    Pd {
+        /// Per joint.
+        gains: [PdGains; MAX_JOINTS],
+    },
+}
+
+impl OuterLaw {
+    /// Validate a spec for `n` joints.
+    pub fn from_spec(spec: &OuterLawSpec, n: usize) -> Result<Self, ControlError> {
+        match spec {
+            OuterLawSpec::Tsm {
+                joints,
+                mode,
+                reaching,
+            } => {
+                if joints.len() != n {
+                    return Err(ControlError::JointCount {
+                        what: "tsm.joints",
+                        got: joints.len(),
+                        expected: n,
+                    });
+                }
+                for (i, p) in joints.iter().enumerate() {
+                    p.validate(&format!("tsm.joints[{i}]"))?;
+                }
+                Ok(OuterLaw::Tsm {
+                    params: std::array::from_fn(|i| joints[i.min(n - 1)]),
+                    mode: *mode,
+                    reaching: *reaching,
+                })
+            }
+            OuterLawSpec::Pd { joints } => {
+                if joints.len() != n {
+                    return Err(ControlError::JointCount {
+                        what: "pd.joints",
+                        got: joints.len(),
+                        expected: n,
+                    });
+                }
+                for (i, g) in joints.iter().enumerate() {
+                    g.validate(&format!("pd.joints[{i}]"))?;
+                }
+                Ok(OuterLaw::Pd {
+                    gains: std::array::from_fn(|i| joints[i.min(n - 1)]),
+                })
+            }
+        }
+    }
+
+    /// "tsm", "tsm-paper-literal" or "pd".
+    pub fn name(&self) -> &'static str {
+        match self {
+            OuterLaw::Tsm {
+                mode: TsmMode::Corrected,
+                ..
+            } => "tsm",
+            OuterLaw::Tsm {
+                mode: TsmMode::PaperLiteral,
+                ..
+            } => "tsm-paper-literal",
+            OuterLaw::Pd { .. } => "pd",
+        }
+    }
+}
+
+/// Full controller configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerConfig {
+    /// Sampling period T_s > 0 [s].
+    pub ts: f64,
+    /// Outer law.
+    pub law: OuterLaw,
+    /// Inner loop.
+    pub inner: InnerGains,
+    /// Velocity estimation.
+    pub estimator: EstimatorParams,
+}
+
+/// Everything the controller remembers between samples (plain data, exact save/restore).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ControllerState {
+    /// Number of committed samples.
+    pub samples: u64,
+    /// Link velocity estimators.
+    pub link: [VelocityEstimator; MAX_JOINTS],
+    /// Motor velocity estimators.
+    pub motor: [VelocityEstimator; MAX_JOINTS],
+    /// Previous desired deflection φ*_{k−1}.
+    pub phi_star_prev: [f64; MAX_JOINTS],
+    /// Filtered rate of φ*.
+    pub phi_star_rate: [f64; MAX_JOINTS],
+}
+
+/// Length of [`ControllerState::to_vec`].
+pub const CONTROLLER_STATE_LEN: usize = 1 + MAX_JOINTS * 10;
+
+impl ControllerState {
+    /// Flat form: [samples, per joint (link: init, prev, vel, acc; motor: init, prev, vel, acc;
+    /// φ*_prev; φ̇*)]. Exact (u64 sample counts below 2^53).
+    pub fn to_vec(&self) -> Vec<f64> {
+        let mut v = Vec::with_capacity(CONTROLLER_STATE_LEN);
+        v.push(self.samples as f64);
+        for i in 0..MAX_JOINTS {
+            for e in [&self.link[i], &self.motor[i]] {
+                v.extend_from_slice(&[f64::from(u8::from(e.initialised)), e.prev, e.vel, e.acc]);
+            }
+            v.push(self.phi_star_prev[i]);
+            v.push(self.phi_star_rate[i]);
+        }
+        v
+    }
+
+    /// Inverse of [`ControllerState::to_vec`].
+    pub fn from_slice(v: &[f64]) -> Result<Self, ControlError> {
+        if v.len() != CONTROLLER_STATE_LEN {
+            return Err(ControlError::JointCount {
+                what: "controller state vector (entries)",
+                got: v.len(),
+                expected: CONTROLLER_STATE_LEN,
+            });
+        }
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(ControlError::NonFiniteInput {
+                name: "controller state",
+                index: i,
+                value: v[i],
+            });
+        }
+        let mut s = ControllerState {
+            samples: v[0] as u64,
+            ..Default::default()
+        };
+        for i in 0..MAX_JOINTS {
+            let b = 1 + 10 * i;
+            let est = |o: usize| VelocityEstimator {
+                initialised: v[b + o] != 0.0,
+                prev: v[b + o + 1],
+                vel: v[b + o + 2],
+                acc: v[b + o + 3],
+            };
+            s.link[i] = est(0);
+            s.motor[i] = est(4);
+            s.phi_star_prev[i] = v[b + 8];
+            s.phi_star_rate[i] = v[b + 9];
+        }
+        Ok(s)
+    }
+}
+
+/// Per-joint diagnostics of one sample.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Diagnostics {
+    /// Reference sample.
+    pub reference: RefSample,
+    /// e = θ_exp − θ̃_l.
+    pub e: [f64; MAX_JOINTS],
+    /// ė = θ̇_exp − θ̂̇_l.
+    pub e_dot: [f64; MAX_JOINTS],
+    /// Sliding variable s (Eq. (13)); 0 for PD.
+    pub s: [f64; MAX_JOINTS],
+    /// Desired link acceleration a (TSM) or θ̈_exp (PD).
+    pub a: [f64; MAX_JOINTS],
+    /// Commanded spring torque τ_k* (NaN-free; 0 in paper-literal mode).
+    pub tau_k_star: [f64; MAX_JOINTS],
+    /// Desired deflection φ*.
+    pub phi_star: [f64; MAX_JOINTS],
+    /// Motor torque before saturation.
+    pub tau_m_unsaturated: [f64; MAX_JOINTS],
+    /// Whether the torque limit clipped the command.
+    pub saturated: [bool; MAX_JOINTS],
+}
+
+/// Output of one sample.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ControlOutput {
+    /// Number of joints.
+    pub n_joints: usize,
+    /// Motor torque commands (saturated at ±τ_max) to hold over the next period.
+    pub motor_torque: [f64; MAX_JOINTS],
+    /// Diagnostics.
+    pub diagnostics: Diagnostics,
+}
+
+/// The controller.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Controller {
+    config: ControllerConfig,
+    model: ControlModel,
+    reference: Reference,
+    state: ControllerState,
+}
+
+impl Controller {
+    /// Build and validate (T_s > 0 and every sub-parameter).
+    pub fn new(
+        config: ControllerConfig,
+        model: ControlModel,
+        reference: Reference,
+    ) -> Result<Self, ControlError> {
+        check(
+            "ts".into(),
+            config.ts,
+            config.ts > 0.0,
+            "sampling period must be > 0",
+        )?;
+        config.inner.validate()?;
+        config.estimator.validate()?;
+        Ok(Controller {
+            config,
+            model,
+            reference,
+            state: ControllerState::default(),
+        })
+    }
+
+    /// Number of joints.
+    pub fn n_joints(&self) -> usize {
+        self.model.n
+    }
+
+    /// Configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// Model.
+    pub fn model(&self) -> &ControlModel {
+        &self.model
+    }
+
+    /// Reference.
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// Committed state.
+    pub fn state(&self) -> &ControllerState {
+        &self.state
+    }
+
+    /// Restore a state.
+    pub fn set_state(&mut self, s: ControllerState) {
+        self.state = s;
+    }
+
+    /// Commit the state returned by [`Controller::compute`].
+    pub fn commit(&mut self, next: ControllerState) {
+        self.state = next;
+    }
+
+    /// Compute and commit in one go (the monolithic loop).
+    pub fn sample(&mut self, t: f64, y: &EncoderReadings) -> Result<ControlOutput, ControlError> {
+        let (out, next) = self.compute(t, y)?;
+        self.commit(next);
+        Ok(out)
+    }
+
+    /// Outputs for sample (t, y) from the committed state, and the state to commit; pure.
+    pub fn compute(
+        &self,
+        t: f64,
+        y: &EncoderReadings,
+    ) -> Result<(ControlOutput, ControllerState), ControlError> {
+        let n = self.model.n;
+        if !t.is_finite() {
+            return Err(ControlError::NonFiniteInput {
+                name: "t",
+                index: 0,
+                value: t,
+            });
+        }
+        if y.n_joints != n {
+            return Err(ControlError::JointCount {
+                what: "encoder readings",
+                got: y.n_joints,
+                expected: n,
+            });
+        }
+        for i in 0..n {
+            for (name, v) in [("link encoder", y.link[i]), ("motor encoder", y.motor[i])] {
+                if !v.is_finite() {
+                    return Err(ControlError::NonFiniteInput {
+                        name,
+                        index: i,
+                        value: v,
+                    });
+                }
+            }
+        }
+        let ts = self.config.ts;
+        let lam_l = smoothing(self.config.estimator.link_cutoff_hz, ts);
+        let lam_m = smoothing(self.config.estimator.motor_cutoff_hz, ts);
+        let lam_phi = smoothing(self.config.inner.deflection_rate_cutoff_hz, ts);
+        let r = self.reference.sample(t)?;
+        let mut next = self.state;
+        next.samples += 1;
+        let mut sig = [JointSignals::default(); MAX_JOINTS];
+        let mut q = [0.0; 3];
+        let mut qd = [0.0; 3];
+        for i in 0..n {
+            next.link[i] = self.state.link[i].update(y.link[i], ts, lam_l);
+            next.motor[i] = self.state.motor[i].update(y.motor[i], ts, lam_m);
+            sig[i] = JointSignals {
+                q: y.link[i],
+                qd: next.link[i].vel,
+                theta_r: y.motor[i],
+                omega_r: next.motor[i].vel,
+                alpha_r: next.motor[i].acc,
+            };
+            q[i] = y.link[i];
+            qd[i] = next.link[i].vel;
+        }
+        let mut d = Diagnostics {
+            reference: r,
+            ..Default::default()
+        };
+        for i in 0..n {
+            d.e[i] = r.q[i] - q[i];
+            d.e_dot[i] = r.qd[i] - qd[i];
+        }
+        let mut out = ControlOutput {
+            n_joints: n,
+            ..Default::default()
+        };
+        let literal = match self.config.law {
+            OuterLaw::Tsm {
+                params,
+                mode,
+                reaching,
+            } => {
+                for i in 0..n {
+                    let p = &params[i];
+                    d.s[i] = p.surface(d.e[i], d.e_dot[i]);
+                    d.a[i] = match mode {
+                        TsmMode::Corrected => {
+                            r.qdd[i] - p.required_error_acceleration(d.e[i], d.e_dot[i], reaching)
+                        }
+                        TsmMode::PaperLiteral => {
+                            p.paper_literal_acceleration(d.e[i], d.e_dot[i], r.qdd[i])
+                        }
+                    };
+                }
+                match mode {
+                    TsmMode::Corrected => {
+                        d.tau_k_star = self.model.inverse_dynamics(&q, &qd, &d.a);
+                        false
+                    }
+                    TsmMode::PaperLiteral => {
+                        // Eq. (15) as printed: τ_m = (1/R1R2)(J_e a + b_e θ̇_e) + J_eq θ̈_r + b_eq θ̇_r.
+                        let tl = self.model.inertia_and_damping(&q, &qd, &d.a);
+                        for i in 0..n {
+                            let dr = &self.model.drives[i];
+                            d.tau_m_unsaturated[i] = dr.drive_factor * tl[i]
+                                + dr.j_eq * sig[i].alpha_r
+                                + dr.b_eq * sig[i].omega_r;
+                        }
+                        true
+                    }
+                }
+            }
+            OuterLaw::Pd { gains } => {
+                let g = self.model.gravity(&q);
+                for i in 0..n {
+                    d.a[i] = r.qdd[i];
+                    d.tau_k_star[i] = gains[i].spring_torque(d.e[i], d.e_dot[i], g[i]);
+                }
+                false
+            }
+        };
+        for i in 0..n {
+            let dr = &self.model.drives[i];
+            if !literal {
+                let phi_star = desired_deflection(dr, d.tau_k_star[i]);
+                if self.state.samples == 0 {
+                    next.phi_star_rate[i] = 0.0;
+                } else {
+                    let raw = (phi_star - self.state.phi_star_prev[i]) / ts;
+                    next.phi_star_rate[i] =
+                        self.state.phi_star_rate[i] + lam_phi * (raw - self.state.phi_star_rate[i]);
+                }
+                next.phi_star_prev[i] = phi_star;
+                let io = motor_torque(
+                    dr,
+                    &self.config.inner,
+                    &sig[i],
+                    d.tau_k_star[i],
+                    phi_star,
+                    next.phi_star_rate[i],
+                    r.qdd[i],
+                );
+                d.phi_star[i] = phi_star;
+                d.tau_m_unsaturated[i] = io.tau_m;
+            }
+            let u = d.tau_m_unsaturated[i];
+            if !u.is_finite() {
+                return Err(ControlError::Diverged { joint: i, t });
+            }
+            out.motor_torque[i] = u.clamp(-dr.torque_limit, dr.torque_limit);
+            d.saturated[i] = u.abs() > dr.torque_limit;
+        }
+        out.diagnostics = d;
+        Ok((out, next))
+    }
+}

@@ -1,0 +1,117 @@
+//! Inner spring-torque loop: makes the elastic element deliver the commanded τ_k*.
+//!
+//! Eq. (7) says R1R2(τ_m − J_eq θ̈_r − b_eq θ̇_r) = τ_k: the motor torque reaches the link only
+//! through the spring. So the outer laws (TSM, PD) command a spring torque τ_k*, and this loop
+//! turns it into a motor torque:
+//!
+//! 1. desired deflection φ* = τ_s⁻¹(τ_k*) by the inverse of the nominal static curve
+//!    (hysteresis, spring damping and curve errors are left to the outer loop);
+//! 2. desired motor angle θ_r* = (θ̃_l + φ*)/f with f = ℓ/(R1R2) (θ̃_l: link encoder reading),
+//!    desired motor speed θ̇_r* = (θ̂̇_l + φ̂̇*)/f (φ̂̇*: filtered backward difference of φ*);
+//! 3. τ_m = f τ_k* + J_eq θ̈_ff/f + b_eq θ̇_r* + K_p (θ_r* − θ̃_r) + K_d (θ̇_r* − θ̂̇_r), saturated at
+//!    ±τ_max; the feed-forward is Eq. (7) solved for τ_m with θ̈_r ≈ θ̈_ff/f (θ̈_ff = reference link
+//!    acceleration, the same for both outer laws).
+//!
+//! Gains from a bandwidth ω_m and damping ζ on the motor inertia: K_p = J_eq ω_m², K_d = 2ζω_m J_eq.
+//! At T_s = 1 ms, ω_m = 150–250 rad/s keeps ω_m T_s ≤ 0.25 (ZOH and filter phase lag tolerable).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{check, ControlError};
+use crate::model::DriveModel;
+
+/// Inner-loop settings (common to all joints; the gains scale with each J_eq).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InnerGains {
+    /// Motor position loop bandwidth ω_m [rad/s].
+    pub bandwidth: f64,
+    /// Damping ratio ζ.
+    pub damping_ratio: f64,
+    /// Cut-off of the φ* rate filter [Hz].
+    pub deflection_rate_cutoff_hz: f64,
+}
+
+impl InnerGains {
+    /// Validate.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        check(
+            "inner.bandwidth".into(),
+            self.bandwidth,
+            self.bandwidth > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "inner.damping_ratio".into(),
+            self.damping_ratio,
+            self.damping_ratio > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "inner.deflection_rate_cutoff_hz".into(),
+            self.deflection_rate_cutoff_hz,
+            self.deflection_rate_cutoff_hz > 0.0,
+            "must be > 0",
+        )
+    }
+}
+
+/// Measured and estimated quantities of one joint at a sample.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct JointSignals {
+    /// Link encoder reading θ̃_l.
+    pub q: f64,
+    /// Estimated link velocity θ̂̇_l.
+    pub qd: f64,
+    /// Motor encoder reading θ̃_r.
+    pub theta_r: f64,
+    /// Estimated motor velocity θ̂̇_r.
+    pub omega_r: f64,
+    /// Estimated motor acceleration θ̂̈_r.
+    pub alpha_r: f64,
+}
+
+/// Result of the inner loop.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct InnerOutput {
+    /// Motor torque before saturation.
+    pub tau_m: f64,
+    /// Desired deflection φ*.
+    pub phi_star: f64,
+    /// Desired motor angle θ_r*.
+    pub theta_r_star: f64,
+}
+
+/// Desired deflection φ* = τ_s⁻¹(τ_k*).
+#[inline]
+pub fn desired_deflection(drive: &DriveModel, tau_k_star: f64) -> f64 {
+    drive.coupling.deflection_for_torque(tau_k_star)
+}
+
+/// The motor torque of step 3 (see the module docs).
+#[inline]
+pub fn motor_torque(
+    drive: &DriveModel,
+    gains: &InnerGains,
+    y: &JointSignals,
+    tau_k_star: f64,
+    phi_star: f64,
+    phi_star_rate: f64,
+    qdd_ff: f64,
+) -> InnerOutput {
+    let f = drive.drive_factor;
+    let kp = drive.j_eq * gains.bandwidth * gains.bandwidth;
+    let kd = 2.0 * gains.damping_ratio * gains.bandwidth * drive.j_eq;
+    let theta_r_star = (y.q + phi_star) / f;
+    let omega_r_star = (y.qd + phi_star_rate) / f;
+    let tau_m = f * tau_k_star
+        + drive.j_eq * qdd_ff / f
+        + drive.b_eq * omega_r_star
+        + kp * (theta_r_star - y.theta_r)
+        + kd * (omega_r_star - y.omega_r);
+    InnerOutput {
+        tau_m,
+        phi_star,
+        theta_r_star,
+    }
+}

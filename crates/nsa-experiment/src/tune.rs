@@ -1,0 +1,155 @@
+//! PD "optimised parameters" (paper §5.2/§5.3): grid + Nelder–Mead on the closed loop.
+//!
+//! Cost of a gain set: the RMS tracking error of the PD run over the steady-state window (rad
+//! for the single joint; the Cartesian RMSE in m for the robot, the paper's metric), multiplied
+//! by 1 + 20·(f_sat − f_allowed) when the motor spends more than the allowed fraction f_allowed
+//! of the window saturated (same torque limit as the TSM), and replaced by 10³ when the loop goes
+//! unstable (run aborted). Search: a coarse grid over a natural frequency ω and damping ratio ζ
+//! (K_p,i = m_i ω², K_d,i = 2ζω m_i, m_i the nominal link inertia at the start configuration),
+//! then Nelder–Mead in log-gain space over all 2·n gains from the best grid point.
+
+use nsa_control::tuner::nelder_mead;
+use nsa_control::{OuterLaw, PdGains};
+use nsa_plant::PlantParams;
+
+use crate::{Experiment, ExperimentError, RunMetrics, TuningSpec};
+
+/// Result of [`tune_pd`].
+#[derive(Debug, Clone)]
+pub struct PdTuning {
+    /// Tuned gains per joint.
+    pub gains: Vec<PdGains>,
+    /// Cost at the optimum.
+    pub cost: f64,
+    /// Closed-loop evaluations used.
+    pub evaluations: usize,
+    /// Metrics of the tuned PD run.
+    pub metrics: RunMetrics,
+    /// Best grid point (ω, ζ).
+    pub grid_best: (f64, f64),
+}
+
+fn default_spec() -> TuningSpec {
+    TuningSpec {
+        omega: vec![10.0, 20.0, 40.0, 80.0, 160.0],
+        zeta: vec![0.5, 0.8, 1.2],
+        max_evaluations: 200,
+        allowed_saturation: 0.02,
+    }
+}
+
+/// Cost of one PD gain set (see the module docs).
+pub fn pd_cost(
+    exp: &Experiment,
+    gains: &[PdGains],
+    allowed_saturation: f64,
+) -> Result<(f64, RunMetrics), ExperimentError> {
+    if gains
+        .iter()
+        .any(|g| !(g.kp.is_finite() && g.kp > 0.0 && g.kd.is_finite() && g.kd >= 0.0))
+    {
+        return Err(ExperimentError::Invalid {
+            path: exp.path.display().to_string(),
+            name: "pd gains".into(),
+            reason: "non-positive or non-finite gain".into(),
+        });
+    }
+    let law = OuterLaw::from_spec(
+        &nsa_control::OuterLawSpec::Pd {
+            joints: gains.to_vec(),
+        },
+        exp.n_joints(),
+    )?;
+    let m = exp.run("pd", law, false)?.metrics;
+    if m.failure.is_some() {
+        return Ok((1e3, m));
+    }
+    let base = match m.cartesian_rmse_mm {
+        Some(mm) => mm * 1e-3,
+        None => m.rms_error[0],
+    };
+    let sat = m.saturation_fraction.iter().cloned().fold(0.0, f64::max);
+    let penalty = if sat > allowed_saturation {
+        1.0 + 20.0 * (sat - allowed_saturation)
+    } else {
+        1.0
+    };
+    Ok((base * penalty, m))
+}
+
+/// Nominal link inertias at the start configuration.
+fn nominal_inertias(exp: &Experiment) -> Result<Vec<f64>, ExperimentError> {
+    Ok(match &exp.nominal {
+        PlantParams::SingleJoint(s) => vec![s.link_inertia],
+        PlantParams::Robot3dof(r) => {
+            let q0 = exp.reference.sample(exp.file.t0)?.q;
+            let m = r.masses.mass_matrix(&q0);
+            vec![m[(0, 0)], m[(1, 1)], m[(2, 2)]]
+        }
+    })
+}
+
+/// Tune the PD gains of an experiment.
+pub fn tune_pd(exp: &Experiment) -> Result<PdTuning, ExperimentError> {
+    let spec = exp.file.tuning.clone().unwrap_or_else(default_spec);
+    let inertia = nominal_inertias(exp)?;
+    let n = exp.n_joints();
+    let to_gains = |x: &[f64]| -> Vec<PdGains> {
+        (0..n)
+            .map(|i| PdGains {
+                kp: x[2 * i],
+                kd: x[2 * i + 1],
+            })
+            .collect()
+    };
+    let mut evals = 0usize;
+    let mut best: Option<(Vec<f64>, f64, (f64, f64))> = None;
+    for &w in &spec.omega {
+        for &z in &spec.zeta {
+            let x: Vec<f64> = (0..n)
+                .flat_map(|i| [inertia[i] * w * w, 2.0 * z * w * inertia[i]])
+                .collect();
+            let (c, _) = pd_cost(exp, &to_gains(&x), spec.allowed_saturation)?;
+            evals += 1;
+            if best.as_ref().is_none_or(|b| c < b.1) {
+                best = Some((x, c, (w, z)));
+            }
+        }
+    }
+    let (x0, _, grid_best) = best.ok_or_else(|| ExperimentError::Invalid {
+        path: exp.path.display().to_string(),
+        name: "tuning".into(),
+        reason: "empty grid".into(),
+    })?;
+    let log0: Vec<f64> = x0.iter().map(|v| v.ln()).collect();
+    let mut first_error: Option<ExperimentError> = None;
+    let res = nelder_mead(
+        |lx| {
+            let x: Vec<f64> = lx.iter().map(|v| v.exp()).collect();
+            match pd_cost(exp, &to_gains(&x), spec.allowed_saturation) {
+                Ok((c, _)) => c,
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                    f64::INFINITY
+                }
+            }
+        },
+        &log0,
+        &vec![0.4; 2 * n],
+        spec.max_evaluations,
+        1e-4,
+    );
+    if let Some(e) = first_error {
+        return Err(e);
+    }
+    let x: Vec<f64> = res.best.iter().map(|v| v.exp()).collect();
+    let gains = to_gains(&x);
+    let (cost, metrics) = pd_cost(exp, &gains, spec.allowed_saturation)?;
+    Ok(PdTuning {
+        gains,
+        cost,
+        evaluations: evals + res.evaluations + 1,
+        metrics,
+        grid_best,
+    })
+}
