@@ -1,10 +1,154 @@
-//! `nsa-cosim cosim`.
+//! `nsa-cosim cosim SYSTEM.toml|SYSTEM.ssp`: runs a co-simulation of FMI 2.0 CS FMUs with the
+//! nsa-master crate (see its docs for the system file and the algorithms).
 
+use anyhow::{bail, Context};
+use nsa_master::{run_file, Algorithm, RunOptions, StartValue};
+use std::io::IsTerminal;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::{Duration, Instant};
 
 #[derive(clap::Args, Debug, Default)]
-pub struct Args {}
+pub struct Args {
+    /// The system file (.toml or .ssp).
+    pub system: PathBuf,
+    /// Stop time [s] (overrides the file).
+    #[arg(long)]
+    pub stop: Option<f64>,
+    /// Communication step [s] (overrides the file; initial step for adaptive).
+    #[arg(long)]
+    pub step: Option<f64>,
+    /// jacobi | gauss-seidel | adaptive (overrides the file).
+    #[arg(long)]
+    pub algorithm: Option<String>,
+    /// Start value `instance.variable=value` (repeatable; wins over the file).
+    #[arg(long = "set", value_name = "INSTANCE.VAR=VALUE")]
+    pub set: Vec<String>,
+    /// Record to FILE.csv or FILE.mcap.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print {"steps", "wall_s", "steps_per_s", "outputs"} as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Echo the FMUs' log messages to stderr (and turn their logging on).
+    #[arg(long)]
+    pub fmu_log: bool,
+    /// Export the system (after --set overrides are checked) as an .ssp and exit.
+    #[arg(long, value_name = "FILE.ssp")]
+    pub export_ssp: Option<PathBuf>,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("'cosim' is not implemented yet")
+fn parse_set(s: &str) -> anyhow::Result<(String, StartValue)> {
+    let Some((k, v)) = s.split_once('=') else {
+        bail!("--set '{s}': expected instance.variable=value");
+    };
+    if nsa_master::system::split_ref(k).is_none() {
+        bail!("--set '{s}': '{k}' is not of the form instance.variable");
+    }
+    Ok((k.trim().to_string(), StartValue::parse_cli(v)))
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let algorithm = match &args.algorithm {
+        None => None,
+        Some(a) => Some(Algorithm::parse(a).with_context(|| {
+            format!("--algorithm '{a}': expected jacobi, gauss-seidel or adaptive")
+        })?),
+    };
+    let overrides = args
+        .set
+        .iter()
+        .map(|s| parse_set(s))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    if let Some(ssp) = &args.export_ssp {
+        let mut spec = nsa_master::SystemSpec::load(&args.system)?;
+        nsa_master::ssp::apply_overrides(&mut spec, &overrides)?;
+        nsa_master::check::check(&spec, &[])?;
+        nsa_master::ssp::export_ssp(&spec, ssp)?;
+        println!("{}", ssp.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    let opts = RunOptions {
+        stop: args.stop,
+        step: args.step,
+        algorithm,
+        overrides,
+        out: args.out.clone(),
+        keep_traces: false,
+        unpack_in: None,
+        log_to_stderr: args.fmu_log,
+    };
+
+    // Progress bar: only on a terminal, and only once the run has taken about a second.
+    let bar = indicatif::ProgressBar::hidden();
+    bar.set_length(1000);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed} (eta {eta})")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let terminal = std::io::stderr().is_terminal();
+    let started = Instant::now();
+    let mut shown = false;
+    let mut progress = |f: f64| {
+        if terminal && !shown && started.elapsed() > Duration::from_secs(1) && f < 1.0 {
+            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+            shown = true;
+        }
+        if shown {
+            bar.set_position((f.clamp(0.0, 1.0) * 1000.0) as u64);
+        }
+    };
+    let result = run_file(&args.system, &opts, &mut progress);
+    bar.finish_and_clear();
+    let r = result.with_context(|| format!("co-simulation of {}", args.system.display()))?;
+    for w in &r.warnings {
+        eprintln!("warning: {w}");
+    }
+    for n in &r.notes {
+        eprintln!("note: {n}");
+    }
+    let steps_per_s = if r.wall_s > 0.0 {
+        r.stats.steps as f64 / r.wall_s
+    } else {
+        0.0
+    };
+    if args.json {
+        let outputs: serde_json::Map<String, serde_json::Value> = r
+            .final_values
+            .iter()
+            .map(|(k, v)| {
+                (
+                    k.clone(),
+                    serde_json::Number::from_f64(*v)
+                        .map(serde_json::Value::Number)
+                        .unwrap_or(serde_json::Value::Null),
+                )
+            })
+            .collect();
+        let j = serde_json::json!({
+            "steps": r.stats.steps,
+            "rejected_steps": r.stats.rejected,
+            "algorithm": r.algorithm.as_str(),
+            "end_time": r.stats.end_time,
+            "wall_s": r.wall_s,
+            "steps_per_s": steps_per_s,
+            "outputs": outputs,
+        });
+        println!("{j}");
+    } else {
+        eprintln!(
+            "{}: {} steps ({}) to t = {} in {:.3} s ({:.0} steps/s){}",
+            args.system.display(),
+            r.stats.steps,
+            r.algorithm.as_str(),
+            r.stats.end_time,
+            r.wall_s,
+            steps_per_s,
+            args.out
+                .as_ref()
+                .map(|o| format!(", recorded to {}", o.display()))
+                .unwrap_or_default()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }

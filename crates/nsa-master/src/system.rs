@@ -150,6 +150,9 @@ pub struct SystemSpec {
     /// The file it was read from (set by the loader; FMU paths are relative to its folder).
     #[serde(skip)]
     pub source: PathBuf,
+    /// For a spec read from an `.ssp`: the unpacked archive its FMU paths point into.
+    #[serde(skip)]
+    pub unpacked: crate::ssp::Unpacked,
 }
 
 /// Errors reading a system file.

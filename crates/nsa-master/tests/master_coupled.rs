@@ -420,3 +420,25 @@ fn bad_systems_are_rejected_before_running() {
     );
     assert_eq!(env.leftovers(), 0, "no unpack directory left behind");
 }
+
+#[test]
+fn ssp_export_import_roundtrip_runs_the_same() {
+    let env = Env::new();
+    let sys = pi_loop(&env, "gauss-seidel", 0.01, 0.3);
+    let mut spec = nsa_master::SystemSpec::load(&sys).expect("load");
+    spec.instances
+        .get_mut("plant")
+        .expect("plant")
+        .start
+        .insert("x0".into(), StartValue::Float(2.0));
+    let ssp = env.dir.path().join("pi.ssp");
+    nsa_master::ssp::export_ssp(&spec, &ssp).expect("export");
+    let back = nsa_master::SystemSpec::load(&ssp).expect("import");
+    assert_eq!(back.connections, spec.connections);
+    assert_eq!(back.simulation, spec.simulation);
+    assert_eq!(back.instances["plant"].start["x0"], StartValue::Float(2.0));
+    let a = nsa_master::run_spec(spec, &env.opts(), &mut |_| {}).expect("toml run");
+    let b = run_file(&ssp, &env.opts(), &mut |_| {}).expect("ssp run");
+    assert_eq!(a.traces, b.traces);
+    assert_eq!(a.traces.column("plant.y").expect("y")[0], 2.0);
+}
