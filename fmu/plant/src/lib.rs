@@ -16,9 +16,11 @@
 //! (zero-order hold) and the plant integrates that interval with its own integrator
 //! (`Plant::advance`), for any h > 0. No output depends directly on an input.
 
+use nsa_experiment::{apply_mismatch, Mismatch};
 use nsa_fmi2::description::DefaultExperiment;
+use nsa_fmi2::export::table::Accessor;
 use nsa_fmi2::export::{
-    CoSimModel, ModelError, ModelInfo, SetResult, StateError, StateReader, StateWriter,
+    CoSimModel, Exported, ModelError, ModelInfo, SetResult, StateError, StateReader, StateWriter,
     TableBuilder,
 };
 use nsa_plant::integrate::Integrator;
@@ -56,6 +58,7 @@ pub struct RobotFmu {
     robot: RobotParams,
     q0: [f64; 3],
     max_substep: f64,
+    mismatch: Mismatch,
     t0: f64,
     inputs: PlantInputs,
     plant: Option<Plant>,
@@ -76,6 +79,7 @@ impl Default for RobotFmu {
             robot,
             q0: [0.0; 3],
             max_substep,
+            mismatch: Mismatch::default(),
             t0: 0.0,
             inputs: PlantInputs::default(),
             plant: None,
@@ -86,8 +90,15 @@ impl Default for RobotFmu {
 }
 
 impl RobotFmu {
-    /// The plant parameters of the selected configuration, with the FMU parameters applied.
+    /// The plant parameters of the selected configuration, with the FMU parameters applied
+    /// and then the mismatch factors (`nsa_experiment::apply_mismatch`, the same function the
+    /// monolithic experiment uses for its "real" plant).
     pub fn plant_params(&self) -> PlantParams {
+        apply_mismatch(&self.nominal_params(), &self.mismatch)
+    }
+
+    /// The plant parameters before the mismatch factors.
+    pub fn nominal_params(&self) -> PlantParams {
         let integrator = Integrator::Rk4 {
             max_substep: self.max_substep,
         };
@@ -358,6 +369,52 @@ impl CoSimModel for RobotFmu {
                     m.touch()
                 },
             );
+        type Factor = (&'static str, &'static str, Get, Set);
+        let factors: [Factor; 4] = [
+            (
+                "mismatch_link_inertia",
+                "Real/nominal factor on the link inertia (robot: all link masses and inertias)",
+                |m| m.mismatch.link_inertia,
+                |m, v| {
+                    finite_positive("mismatch_link_inertia", v)?;
+                    m.mismatch.link_inertia = v;
+                    m.touch()
+                },
+            ),
+            (
+                "mismatch_link_damping",
+                "Real/nominal factor on the link viscous damping",
+                |m| m.mismatch.link_damping,
+                |m, v| {
+                    finite_positive("mismatch_link_damping", v)?;
+                    m.mismatch.link_damping = v;
+                    m.touch()
+                },
+            ),
+            (
+                "mismatch_stiffness",
+                "Real/nominal factor on the spring curves (k1, k3) and the cable stiffness",
+                |m| m.mismatch.stiffness,
+                |m, v| {
+                    finite_positive("mismatch_stiffness", v)?;
+                    m.mismatch.stiffness = v;
+                    m.touch()
+                },
+            ),
+            (
+                "mismatch_motor_inertia",
+                "Real/nominal factor on the motor-side inertias of Eq. (6)",
+                |m| m.mismatch.motor_inertia,
+                |m, v| {
+                    finite_positive("mismatch_motor_inertia", v)?;
+                    m.mismatch.motor_inertia = v;
+                    m.touch()
+                },
+            ),
+        ];
+        for (name, desc, g, s) in factors {
+            t.real(name, desc).parameter().min(1e-9).access(g, s);
+        }
         let lims: [(Get, Set); 3] = [
             (torque_limit::<0>, set_torque_limit::<0>),
             (torque_limit::<1>, set_torque_limit::<1>),
@@ -529,32 +586,18 @@ impl CoSimModel for RobotFmu {
     }
 
     fn write_state(&self, w: &mut StateWriter) {
-        w.i32(self.configuration);
-        w.f64s(&self.q0);
-        w.f64(self.max_substep);
-        w.f64(self.rig.link_inertia);
-        for j in 0..2 {
-            w.f64(if j == 0 {
-                self.robot.joint1.spring.k1
-            } else {
-                self.robot.joint2.spring.k1
-            });
-            w.f64(if j == 0 {
-                self.robot.joint1.spring.k3
-            } else {
-                self.robot.joint2.spring.k3
-            });
+        // Every parameter and input, through the same table that drives fmi2Get/Set.
+        if let Ok(table) = <Self as Exported>::table() {
+            for v in table.variables() {
+                match &v.accessor {
+                    Accessor::Real { get, set: Some(_) } => w.f64(get(self)),
+                    Accessor::Integer { get, set: Some(_) } => w.i32(get(self)),
+                    Accessor::Boolean { get, set: Some(_) } => w.bool(get(self)),
+                    _ => {}
+                }
+            }
         }
-        w.f64(self.rig.joint.spring.k1);
-        w.f64(self.rig.joint.spring.k3);
-        w.f64(self.robot.joint3.cable.stiffness);
-        w.f64(self.rig.joint.motor.torque_limit);
-        w.f64(self.robot.joint1.motor.torque_limit);
-        w.f64(self.robot.joint2.motor.torque_limit);
-        w.f64(self.robot.joint3.motor.torque_limit);
         w.f64(self.t0);
-        w.f64s(&self.inputs.motor_torque);
-        w.f64s(&self.inputs.external);
         match &self.plant {
             None => w.u32(0),
             Some(p) => {
@@ -565,35 +608,34 @@ impl CoSimModel for RobotFmu {
     }
 
     fn read_state(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
-        let at = r.position();
-        self.configuration = r.i32()?;
-        if !(0..=1).contains(&self.configuration) {
-            return Err(StateError::Invalid {
+        let table = <Self as Exported>::table().map_err(|e| StateError::Invalid {
+            offset: 0,
+            what: e.to_string(),
+        })?;
+        for v in table.variables() {
+            let at = r.position();
+            let bad = |m: String| StateError::Invalid {
                 offset: at,
-                what: format!("configuration {}", self.configuration),
-            });
+                what: format!("{}: {m}", v.name),
+            };
+            match &v.accessor {
+                Accessor::Real { set: Some(s), .. } => s(self, r.f64()?).map_err(bad)?,
+                Accessor::Integer { set: Some(s), .. } => s(self, r.i32()?).map_err(bad)?,
+                Accessor::Boolean { set: Some(s), .. } => s(self, r.bool()?).map_err(bad)?,
+                _ => {}
+            }
         }
-        self.q0 = r.f64s::<3>()?;
-        self.max_substep = r.f64()?;
-        self.rig.link_inertia = r.f64()?;
-        self.robot.joint1.spring.k1 = r.f64()?;
-        self.robot.joint1.spring.k3 = r.f64()?;
-        self.robot.joint2.spring.k1 = r.f64()?;
-        self.robot.joint2.spring.k3 = r.f64()?;
-        self.rig.joint.spring.k1 = r.f64()?;
-        self.rig.joint.spring.k3 = r.f64()?;
-        self.robot.joint3.cable.stiffness = r.f64()?;
-        self.rig.joint.motor.torque_limit = r.f64()?;
-        self.robot.joint1.motor.torque_limit = r.f64()?;
-        self.robot.joint2.motor.torque_limit = r.f64()?;
-        self.robot.joint3.motor.torque_limit = r.f64()?;
         self.t0 = r.f64()?;
-        self.inputs.motor_torque = r.f64s::<3>()?;
-        self.inputs.external = r.f64s::<3>()?;
         let at = r.position();
         let n = r.u32()? as usize;
         self.plant = None;
         if n > 0 {
+            if n > 1 + nsa_plant::STATE_PER_JOINT * nsa_plant::MAX_JOINTS {
+                return Err(StateError::Invalid {
+                    offset: at,
+                    what: format!("plant state length {n}"),
+                });
+            }
             let mut s = Vec::with_capacity(n);
             for _ in 0..n {
                 s.push(r.f64()?);
