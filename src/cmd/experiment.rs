@@ -39,7 +39,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             );
         } else {
             println!("# tuned PD gains for {} ({} closed-loop runs, cost {:.6e}, grid best omega = {}, zeta = {})", exp.file.name, t.evaluations, t.cost, t.grid_best.0, t.grid_best.1);
-            let items: Vec<String> = t.gains.iter().map(|g| format!("{{ kp = {:.6}, kd = {:.6} }}", g.kp, g.kd)).collect();
+            let items: Vec<String> = t.gains.iter().map(|g| format!("{{ kp = {}, kd = {} }}", g.kp, g.kd)).collect();
             println!("joints = [ {} ]", items.join(", "));
             print!("{}", format_table(&exp.file.name, &[t.metrics]));
         }

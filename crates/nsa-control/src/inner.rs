@@ -104,10 +104,14 @@ pub fn motor_torque(
     let kd = 2.0 * gains.damping_ratio * gains.bandwidth * drive.j_eq;
     let theta_r_star = (y.q + phi_star) / f;
     let omega_r_star = (y.qd + phi_star_rate) / f;
+    // Clamp the position error so the proportional term alone cannot exceed the torque limit:
+    // under saturation the loop then keeps matching speed (damping) instead of winding up.
+    let e_max = drive.torque_limit / kp;
+    let pos_err = (theta_r_star - y.theta_r).clamp(-e_max, e_max);
     let tau_m = f * tau_k_star
         + drive.j_eq * qdd_ff / f
         + drive.b_eq * omega_r_star
-        + kp * (theta_r_star - y.theta_r)
+        + kp * pos_err
         + kd * (omega_r_star - y.omega_r);
     InnerOutput {
         tau_m,

@@ -30,7 +30,7 @@ fn main() -> ExitCode {
                 let items: Vec<String> = t
                     .gains
                     .iter()
-                    .map(|g| format!("{{ kp = {:.6}, kd = {:.6} }}", g.kp, g.kd))
+                    .map(|g| format!("{{ kp = {}, kd = {} }}", g.kp, g.kd))
                     .collect();
                 println!("joints = [ {} ]", items.join(", "));
                 print!("{}", format_table(&exp.file.name, &[t.metrics]));

@@ -28,23 +28,43 @@ pub struct RunMetrics {
     pub max_abs_actuation: Vec<f64>,
     /// Per joint fraction of window samples with a saturated motor command.
     pub saturation_fraction: Vec<f64>,
-    /// Number of samples in the window.
+    /// Number of samples the metrics are computed over (window, or the whole run if failed).
     pub window_samples: usize,
     /// Why the run stopped early (diverged, plant/controller error), or null.
     pub failure: Option<String>,
 }
 
-/// Streaming accumulator for [`RunMetrics`].
-#[derive(Debug, Clone)]
-pub struct MetricsAccumulator {
-    n: usize,
-    window: [f64; 2],
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
     count: usize,
     max_e: [f64; 3],
     sum_e2: [f64; 3],
     sum_c2: f64,
     max_u: [f64; 3],
     sat: [usize; 3],
+}
+
+impl Sums {
+    fn add(&mut self, n: usize, e: &[f64; 3], cart_err2: f64, u: &[f64; 3], saturated: &[bool; 3]) {
+        self.count += 1;
+        for i in 0..n {
+            self.max_e[i] = self.max_e[i].max(e[i].abs());
+            self.sum_e2[i] += e[i] * e[i];
+            self.max_u[i] = self.max_u[i].max(u[i].abs());
+            self.sat[i] += usize::from(saturated[i]);
+        }
+        self.sum_c2 += cart_err2;
+    }
+}
+
+/// Streaming accumulator for [`RunMetrics`]. A failed run (diverged) reports its metrics over
+/// all samples it ran (so max |e| shows the divergence), not over the window.
+#[derive(Debug, Clone)]
+pub struct MetricsAccumulator {
+    n: usize,
+    window: [f64; 2],
+    in_window: Sums,
+    all: Sums,
     cartesian: bool,
 }
 
@@ -54,17 +74,13 @@ impl MetricsAccumulator {
         MetricsAccumulator {
             n,
             window,
-            count: 0,
-            max_e: [0.0; 3],
-            sum_e2: [0.0; 3],
-            sum_c2: 0.0,
-            max_u: [0.0; 3],
-            sat: [0; 3],
+            in_window: Sums::default(),
+            all: Sums::default(),
             cartesian,
         }
     }
 
-    /// Add sample k if its time lies in the window.
+    /// Add sample k (counted in the window sums if t_k lies in the window).
     pub fn add(
         &mut self,
         t: f64,
@@ -73,17 +89,10 @@ impl MetricsAccumulator {
         u: &[f64; 3],
         saturated: &[bool; 3],
     ) {
-        if t < self.window[0] - 1e-12 || t > self.window[1] + 1e-12 {
-            return;
+        self.all.add(self.n, e, cart_err2, u, saturated);
+        if t >= self.window[0] - 1e-12 && t <= self.window[1] + 1e-12 {
+            self.in_window.add(self.n, e, cart_err2, u, saturated);
         }
-        self.count += 1;
-        for i in 0..self.n {
-            self.max_e[i] = self.max_e[i].max(e[i].abs());
-            self.sum_e2[i] += e[i] * e[i];
-            self.max_u[i] = self.max_u[i].max(u[i].abs());
-            self.sat[i] += usize::from(saturated[i]);
-        }
-        self.sum_c2 += cart_err2;
     }
 
     /// Finish.
@@ -93,18 +102,23 @@ impl MetricsAccumulator {
         units: Vec<&'static str>,
         failure: Option<String>,
     ) -> RunMetrics {
-        let c = self.count.max(1) as f64;
+        let w = if failure.is_some() {
+            &self.all
+        } else {
+            &self.in_window
+        };
+        let c = w.count.max(1) as f64;
         let n = self.n;
         RunMetrics {
             controller: controller.to_string(),
             steady_state_window_s: self.window,
-            max_abs_error: self.max_e[..n].to_vec(),
-            rms_error: (0..n).map(|i| (self.sum_e2[i] / c).sqrt()).collect(),
+            max_abs_error: w.max_e[..n].to_vec(),
+            rms_error: (0..n).map(|i| (w.sum_e2[i] / c).sqrt()).collect(),
             error_units: units,
-            cartesian_rmse_mm: self.cartesian.then(|| 1e3 * (self.sum_c2 / c).sqrt()),
-            max_abs_actuation: self.max_u[..n].to_vec(),
-            saturation_fraction: (0..n).map(|i| self.sat[i] as f64 / c).collect(),
-            window_samples: self.count,
+            cartesian_rmse_mm: self.cartesian.then(|| 1e3 * (w.sum_c2 / c).sqrt()),
+            max_abs_actuation: w.max_u[..n].to_vec(),
+            saturation_fraction: (0..n).map(|i| w.sat[i] as f64 / c).collect(),
+            window_samples: w.count,
             failure,
         }
     }

@@ -6,7 +6,8 @@
 //! of the window saturated (same torque limit as the TSM), and replaced by 10³ when the loop goes
 //! unstable (run aborted). Search: a coarse grid over a natural frequency ω and damping ratio ζ
 //! (K_p,i = m_i ω², K_d,i = 2ζω m_i, m_i the nominal link inertia at the start configuration),
-//! then Nelder–Mead in log-gain space over all 2·n gains from the best grid point.
+//! then Nelder–Mead in log-gain space over all 2·n gains from the best grid point. The cost is
+//! evaluated robustly: the worse of the gains and the gains ×1.2 ([`GAIN_MARGIN`]).
 
 use nsa_control::tuner::nelder_mead;
 use nsa_control::{OuterLaw, PdGains};
@@ -37,6 +38,34 @@ fn default_spec() -> TuningSpec {
         allowed_saturation: 0.02,
     }
 }
+
+/// Robust cost: the worse of [`pd_cost`] at the gains and at all gains scaled by
+/// `1 + margin` (the optimum must keep working with 20 % more gain; without this the optimiser
+/// parks the gains on the edge of the saturation limit cycle, where a rounding of the printed
+/// gains can tip the loop over).
+pub fn robust_pd_cost(
+    exp: &Experiment,
+    gains: &[PdGains],
+    allowed_saturation: f64,
+    margin: f64,
+) -> Result<(f64, RunMetrics), ExperimentError> {
+    let (c0, m0) = pd_cost(exp, gains, allowed_saturation)?;
+    if c0 >= 1e3 {
+        return Ok((c0, m0));
+    }
+    let scaled: Vec<PdGains> = gains
+        .iter()
+        .map(|g| PdGains {
+            kp: g.kp * (1.0 + margin),
+            kd: g.kd * (1.0 + margin),
+        })
+        .collect();
+    let (c1, _) = pd_cost(exp, &scaled, allowed_saturation)?;
+    Ok((c0.max(c1), m0))
+}
+
+/// Gain margin required by the tuner.
+pub const GAIN_MARGIN: f64 = 0.2;
 
 /// Cost of one PD gain set (see the module docs).
 pub fn pd_cost(
@@ -109,7 +138,7 @@ pub fn tune_pd(exp: &Experiment) -> Result<PdTuning, ExperimentError> {
             let x: Vec<f64> = (0..n)
                 .flat_map(|i| [inertia[i] * w * w, 2.0 * z * w * inertia[i]])
                 .collect();
-            let (c, _) = pd_cost(exp, &to_gains(&x), spec.allowed_saturation)?;
+            let (c, _) = robust_pd_cost(exp, &to_gains(&x), spec.allowed_saturation, GAIN_MARGIN)?;
             evals += 1;
             if best.as_ref().is_none_or(|b| c < b.1) {
                 best = Some((x, c, (w, z)));
@@ -126,7 +155,7 @@ pub fn tune_pd(exp: &Experiment) -> Result<PdTuning, ExperimentError> {
     let res = nelder_mead(
         |lx| {
             let x: Vec<f64> = lx.iter().map(|v| v.exp()).collect();
-            match pd_cost(exp, &to_gains(&x), spec.allowed_saturation) {
+            match robust_pd_cost(exp, &to_gains(&x), spec.allowed_saturation, GAIN_MARGIN) {
                 Ok((c, _)) => c,
                 Err(e) => {
                     first_error.get_or_insert(e);
@@ -144,7 +173,7 @@ pub fn tune_pd(exp: &Experiment) -> Result<PdTuning, ExperimentError> {
     }
     let x: Vec<f64> = res.best.iter().map(|v| v.exp()).collect();
     let gains = to_gains(&x);
-    let (cost, metrics) = pd_cost(exp, &gains, spec.allowed_saturation)?;
+    let (cost, metrics) = robust_pd_cost(exp, &gains, spec.allowed_saturation, GAIN_MARGIN)?;
     Ok(PdTuning {
         gains,
         cost,
