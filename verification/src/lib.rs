@@ -3,5 +3,16 @@
 //! * [`predictions`]: the closed forms (reaching time, lemma bound, the printed Eq. (23),
 //!   boundary layer, ultimate bound, sliding-phase rate, quasi-sliding band), each with the
 //!   conditions under which it holds.
+//! * [`perturbation`]: the mapping of Eq. (24)–(34) from model errors to the bound d'_max.
+//! * [`reduced`]: the reduced sampled closed loop the theorem speaks of, driven by the real
+//!   outer TSM law of `nsa_control`, and the five checks of one case.
+//! * [`property`]: generated cases (quickcheck `Arbitrary` with shrinking) and the parallel
+//!   runner that reports a minimal counterexample.
 
+pub mod error;
+pub mod perturbation;
 pub mod predictions;
+pub mod property;
+pub mod reduced;
+
+pub use error::VerifyError;

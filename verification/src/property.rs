@@ -1,0 +1,354 @@
+//! Generated cases for the reduced loop: quickcheck [`Arbitrary`] with shrinking, and a
+//! parallel runner (all cores, `std::thread::scope`) that shrinks every failure to a minimal
+//! counterexample.
+//!
+//! # Ranges (all within the conditions of the theorem)
+//! α ∈ [2, 20], β ∈ [0.5, 2], χ ∈ [0.005, 0.2], γ ∈ (1.1, 1.9); α̃ ∈ [1, 20], β̃ ∈ [0.1, 5],
+//! ρ ∈ [0.2, 0.8]; ψ = sat(s/δ) in 3 of 4 cases (the controller's default), sig(s)^ρ otherwise.
+//! For the saturated law δ follows from a drawn layer rate λ = α̃ + β̃/δ with
+//! λT ∈ [0.02, 0.75] (δ ≤ 0.5): the derived sampled band needs T k_max λ ≤ 1, and with
+//! k_max ≤ 1/(1 − 0.2) this keeps T k_max λ ≤ 0.94. Larger λT is outside the theorem for the
+//! sampled loop (the map overshoots through 0) and is not generated.
+//! e(0) ∈ [−0.5, 0.5] rad, ė(0) ∈ [−1, 1] rad/s; reference A sin(ωt) with A ∈ [0, 0.5] rad
+//! (0 in half the cases), ω ∈ [0.5, 3] rad/s; disturbance A_d sin(2πf_d t + φ) with
+//! A_d ∈ [0, 0.03] Nm (the link friction level of the rig), f_d ∈ [0.1, 20] Hz; J/Ĵ and b/b̂ ∈ [0.8, 1.2] (±20 %); spring-torque lag
+//! 0 in half the cases, else in [0.1, 1] ms.
+
+use quickcheck::{Arbitrary, Gen};
+use serde::Serialize;
+
+use crate::error::VerifyError;
+use crate::reduced::{CaseReport, CheckKind, ReducedCase, ReducedLoop, TS};
+use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+
+fn unit(g: &mut Gen) -> f64 {
+    (u64::arbitrary(g) >> 11) as f64 / (1u64 << 53) as f64
+}
+
+fn uni(g: &mut Gen, lo: f64, hi: f64) -> f64 {
+    lo + (hi - lo) * unit(g)
+}
+
+/// All fields within 1e-3 relative of each other (so shrinking by halving terminates).
+fn approx_eq(a: &ReducedCase, b: &ReducedCase) -> bool {
+    let f = |x: f64, y: f64| (x - y).abs() <= 1e-3 * x.abs().max(y.abs()).max(1e-3);
+    let (p, q) = (a.tsm, b.tsm);
+    a.reaching == b.reaching
+        && [
+            (p.alpha, q.alpha),
+            (p.beta, q.beta),
+            (p.chi, q.chi),
+            (p.gamma, q.gamma),
+            (p.alpha_t, q.alpha_t),
+            (p.beta_t, q.beta_t),
+            (p.rho, q.rho),
+            (p.delta, q.delta),
+            (a.e0, b.e0),
+            (a.e_dot0, b.e_dot0),
+            (a.ref_amplitude, b.ref_amplitude),
+            (a.ref_omega, b.ref_omega),
+            (a.dist_amplitude, b.dist_amplitude),
+            (a.dist_freq_hz, b.dist_freq_hz),
+            (a.dist_phase, b.dist_phase),
+            (a.inertia_factor, b.inertia_factor),
+            (a.damping_factor, b.damping_factor),
+            (a.lag, b.lag),
+        ]
+        .iter()
+        .all(|&(x, y)| f(x, y))
+}
+
+/// Inside the generated ranges and the conditions of the derivations.
+pub fn is_valid(c: &ReducedCase) -> bool {
+    if c.tsm.validate("case").is_err() {
+        return false;
+    }
+    let mu = (c.inertia_factor - 1.0).abs();
+    if !(mu < 1.0 && c.damping_factor > 0.0 && c.lag >= 0.0) {
+        return false;
+    }
+    match c.reaching {
+        Psi::Saturated => {
+            let lambda = c.tsm.alpha_t + c.tsm.beta_t / c.tsm.delta;
+            TS * lambda / (1.0 - mu) <= 1.0
+        }
+        Psi::Power => TS * c.tsm.alpha_t / (1.0 - mu) < 1.0,
+    }
+}
+
+impl Arbitrary for ReducedCase {
+    fn arbitrary(g: &mut Gen) -> Self {
+        let alpha = uni(g, 2.0, 20.0);
+        let beta = uni(g, 0.5, 2.0);
+        let chi = uni(g, 0.005, 0.2);
+        let gamma = uni(g, 1.1, 1.9);
+        let alpha_t = uni(g, 1.0, 20.0);
+        let beta_t = uni(g, 0.1, 5.0);
+        let rho = uni(g, 0.2, 0.8);
+        let lambda = (uni(g, 0.02, 0.75) / TS).max(1.01 * (alpha_t + 2.0 * beta_t));
+        let delta = beta_t / (lambda - alpha_t);
+        let reaching = if unit(g) < 0.75 {
+            Psi::Saturated
+        } else {
+            Psi::Power
+        };
+        let ref_amplitude = if bool::arbitrary(g) {
+            0.0
+        } else {
+            uni(g, 0.0, 0.5)
+        };
+        let lag = if bool::arbitrary(g) {
+            0.0
+        } else {
+            uni(g, 1e-4, 1e-3)
+        };
+        ReducedCase {
+            tsm: TsmParams {
+                alpha,
+                beta,
+                chi,
+                gamma,
+                alpha_t,
+                beta_t,
+                rho,
+                delta,
+            },
+            reaching,
+            e0: uni(g, -0.5, 0.5),
+            e_dot0: uni(g, -1.0, 1.0),
+            ref_amplitude,
+            ref_omega: uni(g, 0.5, 3.0),
+            dist_amplitude: uni(g, 0.0, 0.03),
+            dist_freq_hz: uni(g, 0.1, 20.0),
+            dist_phase: uni(g, 0.0, std::f64::consts::TAU),
+            inertia_factor: uni(g, 0.8, 1.2),
+            damping_factor: uni(g, 0.8, 1.2),
+            lag,
+        }
+    }
+
+    /// Toward [`ReducedCase::nominal`]: each field alone jumps to its nominal value, then halves
+    /// its distance to it; δ is re-derived with its gains. Only valid candidates are offered.
+    fn shrink(&self) -> Box<dyn Iterator<Item = Self>> {
+        let c = *self;
+        let n = ReducedCase::nominal();
+        let mut out: Vec<ReducedCase> = Vec::new();
+        let mut push = |f: &dyn Fn(&mut ReducedCase, f64)| {
+            for w in [1.0, 0.5] {
+                let mut x = c;
+                f(&mut x, w);
+                // Halving stops once a field is within 1e-3 (relative) of its target.
+                if w < 1.0 && approx_eq(&x, &c) {
+                    continue;
+                }
+                if x != c && is_valid(&x) {
+                    out.push(x);
+                }
+            }
+        };
+        let mv = |a: f64, b: f64, w: f64| a + (b - a) * w;
+        push(&|x, _| x.reaching = Psi::Saturated);
+        push(&|x, w| x.dist_amplitude = mv(c.dist_amplitude, 0.0, w));
+        push(&|x, w| x.inertia_factor = mv(c.inertia_factor, 1.0, w));
+        push(&|x, w| x.damping_factor = mv(c.damping_factor, 1.0, w));
+        push(&|x, w| x.lag = mv(c.lag, 0.0, w));
+        push(&|x, w| x.ref_amplitude = mv(c.ref_amplitude, 0.0, w));
+        push(&|x, w| x.e_dot0 = mv(c.e_dot0, 0.0, w));
+        push(&|x, w| x.e0 = mv(c.e0, n.e0 * c.e0.signum(), w));
+        push(&|x, w| x.dist_freq_hz = mv(c.dist_freq_hz, n.dist_freq_hz, w));
+        push(&|x, w| x.dist_phase = mv(c.dist_phase, 0.0, w));
+        push(&|x, w| x.ref_omega = mv(c.ref_omega, n.ref_omega, w));
+        let (p, q) = (c.tsm, n.tsm);
+        push(&|x, w| x.tsm.alpha = mv(p.alpha, q.alpha, w));
+        push(&|x, w| x.tsm.beta = mv(p.beta, q.beta, w));
+        push(&|x, w| x.tsm.chi = mv(p.chi, q.chi, w));
+        push(&|x, w| x.tsm.gamma = mv(p.gamma, q.gamma, w));
+        push(&|x, w| x.tsm.rho = mv(p.rho, q.rho, w));
+        push(&|x, w| x.tsm.alpha_t = mv(p.alpha_t, q.alpha_t, w));
+        push(&|x, w| x.tsm.beta_t = mv(p.beta_t, q.beta_t, w));
+        push(&|x, w| x.tsm.delta = mv(p.delta, q.delta, w));
+        Box::new(out.into_iter())
+    }
+}
+
+/// Counts and worst ratios over a batch of cases.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct PropertySummary {
+    /// Cases run.
+    pub cases: usize,
+    /// Cases with at least one violation (or an error).
+    pub violations: usize,
+    /// Violations per check.
+    pub by_check: Vec<(CheckKind, usize)>,
+    /// Cases whose run ended in an error (counted as violations).
+    pub errors: usize,
+    /// Cases where the reaching check was decided (reached, or predicted within the run).
+    pub reaching_conclusive: usize,
+    /// Cases that started outside the target band (non-trivial reaching).
+    pub reaching_nontrivial: usize,
+    /// Cases with a sliding-rate window.
+    pub rate_windows: usize,
+    /// max over cases of measured reaching time / (predicted + T).
+    pub worst_reach_ratio: f64,
+    /// max of max|s| after reaching / target.
+    pub worst_band_ratio: f64,
+    /// max of measured |d̄| / d'_max.
+    pub worst_d_ratio: f64,
+    /// Range of measured sliding rate / (α/β).
+    pub rate_ratio_range: [f64; 2],
+    /// The first failing case, shrunk, with its report (None if all hold).
+    pub counterexample: Option<Counterexample>,
+}
+
+/// A minimal failing case.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Counterexample {
+    /// Seed index of the original case.
+    pub index: u64,
+    /// The shrunk case.
+    pub case: ReducedCase,
+    /// What failed on it.
+    pub failure: String,
+    /// Shrink steps taken.
+    pub shrink_steps: usize,
+}
+
+/// The generated case number `index` of a run with `seed` (reproducible).
+pub fn case_at(seed: u64, index: u64) -> ReducedCase {
+    let mut g = Gen::from_size_and_seed(100, seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    ReducedCase::arbitrary(&mut g)
+}
+
+/// Does `case` satisfy every check? Err carries the failure text.
+pub fn check_case(lp: &ReducedLoop, case: &ReducedCase) -> Result<CaseReport, String> {
+    match lp.check(case) {
+        Ok(r) if r.violations.is_empty() => Ok(r),
+        Ok(r) => Err(r
+            .violations
+            .iter()
+            .map(|v| format!("{:?}: {}", v.check, v.detail))
+            .collect::<Vec<_>>()
+            .join("; ")),
+        Err(e) => Err(format!("error: {e}")),
+    }
+}
+
+/// Greedy shrinking with `prop` (true = holds): repeatedly take the first shrink candidate that
+/// still fails. Returns the minimal case, its failure and the number of steps.
+pub fn shrink_failure<F>(start: ReducedCase, prop: F) -> (ReducedCase, usize)
+where
+    F: Fn(&ReducedCase) -> bool,
+{
+    let mut cur = start;
+    let mut steps = 0;
+    'outer: while steps < 500 {
+        for cand in cur.shrink() {
+            if !prop(&cand) {
+                cur = cand;
+                steps += 1;
+                continue 'outer;
+            }
+        }
+        break;
+    }
+    (cur, steps)
+}
+
+/// Run `n` generated cases (seed `seed`) on `threads` threads (0: all cores), shrinking the
+/// first failure.
+pub fn run_cases(n: usize, seed: u64, threads: usize) -> Result<PropertySummary, VerifyError> {
+    let lp = ReducedLoop::nominal()?;
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |x| x.get())
+    } else {
+        threads
+    };
+    let results: Vec<(u64, Result<CaseReport, String>)> = std::thread::scope(|sc| {
+        let handles: Vec<_> = (0..threads)
+            .map(|tid| {
+                let lp = &lp;
+                sc.spawn(move || {
+                    (tid..n)
+                        .step_by(threads)
+                        .map(|i| {
+                            let c = case_at(seed, i as u64);
+                            (i as u64, check_case(lp, &c))
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_default())
+            .collect()
+    });
+    let mut sum = PropertySummary {
+        cases: results.len(),
+        rate_ratio_range: [f64::INFINITY, f64::NEG_INFINITY],
+        ..Default::default()
+    };
+    let mut first_fail: Option<u64> = None;
+    let mut by: Vec<(CheckKind, usize)> = Vec::new();
+    for (i, r) in &results {
+        let rep = match r {
+            Ok(rep) => Some(rep.clone()),
+            Err(_) => {
+                sum.violations += 1;
+                first_fail = Some(first_fail.map_or(*i, |f| f.min(*i)));
+                lp.check(&case_at(seed, *i)).ok()
+            }
+        };
+        let Some(rep) = rep else {
+            sum.errors += 1;
+            continue;
+        };
+        for v in &rep.violations {
+            match by.iter_mut().find(|(k, _)| *k == v.check) {
+                Some((_, c)) => *c += 1,
+                None => by.push((v.check, 1)),
+            }
+        }
+        if rep.reaching_conclusive() {
+            sum.reaching_conclusive += 1;
+        }
+        if rep.s0.abs() > rep.band.target {
+            sum.reaching_nontrivial += 1;
+        }
+        if let Some(t) = rep.reach_measured {
+            sum.worst_reach_ratio = sum
+                .worst_reach_ratio
+                .max(t / (rep.reach_predicted + rep.allowance));
+        }
+        if let Some(sm) = rep.s_max_after {
+            sum.worst_band_ratio = sum.worst_band_ratio.max(sm / rep.band.target);
+        }
+        if rep.bound.d_max > 0.0 {
+            sum.worst_d_ratio = sum.worst_d_ratio.max(rep.d_measured_max / rep.bound.d_max);
+        }
+        if let Some(f) = rep.rate {
+            sum.rate_windows += 1;
+            let q = f.rate / f.predicted;
+            sum.rate_ratio_range = [
+                sum.rate_ratio_range[0].min(q),
+                sum.rate_ratio_range[1].max(q),
+            ];
+        }
+    }
+    if sum.rate_windows == 0 {
+        sum.rate_ratio_range = [f64::NAN, f64::NAN];
+    }
+    sum.by_check = by;
+    if let Some(i) = first_fail {
+        let start = case_at(seed, i);
+        let (case, steps) = shrink_failure(start, |c| check_case(&lp, c).is_ok());
+        let failure = check_case(&lp, &case).err().unwrap_or_default();
+        sum.counterexample = Some(Counterexample {
+            index: i,
+            case,
+            failure,
+            shrink_steps: steps,
+        });
+    }
+    Ok(sum)
+}
