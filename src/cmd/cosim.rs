@@ -33,6 +33,10 @@ pub struct Args {
     /// Echo the FMUs' log messages to stderr (and turn their logging on).
     #[arg(long)]
     pub fmu_log: bool,
+    /// Load this shared library globally before the FMUs (repeatable), e.g. libpython3.x.so
+    /// for pythonfmu FMUs, whose binaries expect the host to provide Python's symbols.
+    #[arg(long, value_name = "LIB.so")]
+    pub preload: Vec<PathBuf>,
     /// Export the system (after --set overrides are checked) as an .ssp and exit.
     #[arg(long, value_name = "FILE.ssp")]
     pub export_ssp: Option<PathBuf>,
@@ -77,6 +81,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         keep_traces: false,
         unpack_in: None,
         log_to_stderr: args.fmu_log,
+        preload: args.preload.clone(),
     };
 
     // Progress bar: only on a terminal, and only once the run has taken about a second.

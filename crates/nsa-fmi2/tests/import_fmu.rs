@@ -29,6 +29,7 @@ impl Env {
     fn opts(&self) -> OpenOptions {
         OpenOptions {
             unpack_in: Some(self.unpack.path().to_path_buf()),
+            ..Default::default()
         }
     }
     fn open(&self, p: &Path) -> Result<Fmu, ImportError> {

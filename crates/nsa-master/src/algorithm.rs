@@ -39,13 +39,12 @@ use nsa_fmi2::import::{ImportError, Instance, StepStatus};
 /// Errors while running.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    #[error("instance '{instance}' at t = {time}: {phase}: {source}")]
+    #[error("instance '{instance}' at t = {time}: {phase}: {cause}")]
     Fmu {
         instance: String,
         time: f64,
         phase: &'static str,
-        #[source]
-        source: Box<ImportError>,
+        cause: Box<ImportError>,
     },
     #[error("instance '{instance}': fmi2DoStep from t = {time} with h = {step} returned fmi2Discard (last successful time {last_successful}); fixed-step algorithms cannot retry")]
     Discard {
@@ -316,7 +315,7 @@ fn fmu_err<'s>(
         instance: sys.instances[i].name.clone(),
         time,
         phase,
-        source: Box::new(e),
+        cause: Box::new(e),
     }
 }
 
@@ -339,7 +338,7 @@ impl Stepper<'_> {
                 instance: self.name(i),
                 time: t,
                 phase: "fmi2DoStep",
-                source: Box::new(e),
+                cause: Box::new(e),
             }),
         }
     }

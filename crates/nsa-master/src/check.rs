@@ -65,12 +65,11 @@ pub struct CheckedSystem {
 /// Why a system cannot run.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckError {
-    #[error("{file}: instance '{instance}': {source}")]
+    #[error("{file}: instance '{instance}': {cause}")]
     Fmu {
         file: PathBuf,
         instance: String,
-        #[source]
-        source: Box<ImportError>,
+        cause: Box<ImportError>,
     },
     #[error("{file}: instance '{instance}' ({fmu}) does not support FMI 2.0 co-simulation")]
     NotCoSimulation {
@@ -246,7 +245,7 @@ pub fn check(
         let md = nsa_fmi2::import::read_model_description(&fmu).map_err(|e| CheckError::Fmu {
             file: file.clone(),
             instance: name.clone(),
-            source: Box::new(e),
+            cause: Box::new(e),
         })?;
         if md.co_simulation.is_none() {
             return Err(CheckError::NotCoSimulation {

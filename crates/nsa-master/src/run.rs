@@ -20,18 +20,16 @@ pub enum MasterError {
     Check(Box<CheckError>),
     #[error(transparent)]
     Loop(#[from] AlgebraicLoop),
-    #[error("instance '{instance}': {source}")]
+    #[error("instance '{instance}': {cause}")]
     Load {
         instance: String,
-        #[source]
-        source: Box<ImportError>,
+        cause: Box<ImportError>,
     },
-    #[error("instance '{instance}': {phase}: {source}")]
+    #[error("instance '{instance}': {phase}: {cause}")]
     Init {
         instance: String,
         phase: String,
-        #[source]
-        source: Box<ImportError>,
+        cause: Box<ImportError>,
     },
     #[error(transparent)]
     Run(Box<RunError>),
@@ -67,6 +65,8 @@ pub struct RunOptions {
     pub unpack_in: Option<PathBuf>,
     /// Echo FMU log messages to stderr.
     pub log_to_stderr: bool,
+    /// Libraries to load globally before the FMUs (see `nsa_fmi2::import::OpenOptions`).
+    pub preload: Vec<PathBuf>,
 }
 
 /// What a run produced.
@@ -168,6 +168,7 @@ fn set_start(inst: &Instance, vr: u32, v: &TypedValue) -> Result<(), ImportError
 pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loaded, MasterError> {
     let open = OpenOptions {
         unpack_in: opts.unpack_in.clone(),
+        preload: opts.preload.clone(),
     };
     let iopts = InstanceOptions {
         log_to_stderr: opts.log_to_stderr,
@@ -180,7 +181,7 @@ pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loa
     for ci in &sys.instances {
         let load = |e: ImportError| MasterError::Load {
             instance: ci.name.clone(),
-            source: Box::new(e),
+            cause: Box::new(e),
         };
         let fmu = Fmu::open_with(&ci.fmu, &open).map_err(load)?;
         if fmu.description().guid != ci.description.guid {
@@ -188,7 +189,7 @@ pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loa
             return Err(MasterError::Init {
                 instance: ci.name.clone(),
                 phase: "load".into(),
-                source: Box::new(ImportError::Usage {
+                cause: Box::new(ImportError::Usage {
                     instance: ci.name.clone(),
                     message: format!("{} changed while the system was checked", ci.fmu.display()),
                 }),
@@ -201,7 +202,7 @@ pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loa
             move |e: ImportError| MasterError::Init {
                 instance: name,
                 phase,
-                source: Box::new(e),
+                cause: Box::new(e),
             }
         };
         inst.setup_experiment(None, s.start, Some(s.stop))
@@ -310,7 +311,7 @@ pub fn run_checked(
                 term_err.get_or_insert(MasterError::Init {
                     instance: inst.name().to_string(),
                     phase: "fmi2Terminate".into(),
-                    source: Box::new(e),
+                    cause: Box::new(e),
                 });
             }
         }

@@ -491,16 +491,17 @@ pub fn parse_ssd(text: &str, base: &Path, file: &Path) -> Result<SystemSpec, Sys
             "ssd:DefaultExperiment with a stopTime is required to run the system",
         )
     })?;
-    let step =
-        match num(&sim, "step")? {
-            Some(h) => h,
-            None => return Err(ssp_err(
+    let step = match num(&sim, "step")? {
+        Some(h) => h,
+        None => {
+            return Err(ssp_err(
                 file,
                 format!(
                     "no communication step: add the {ANNOTATION_TYPE} annotation or pass --step"
                 ),
-            )),
-        };
+            ))
+        }
+    };
     let algorithm = match sim.get("algorithm") {
         None => Algorithm::default(),
         Some(a) => Algorithm::parse(a)
@@ -529,9 +530,9 @@ pub fn parse_ssd(text: &str, base: &Path, file: &Path) -> Result<SystemSpec, Sys
 
 /// Reads an `.ssp` archive (unpacked into a temporary directory kept alive by the spec).
 pub fn import_ssp(path: &Path) -> Result<SystemSpec, SystemError> {
-    let f = std::fs::File::open(path).map_err(|source| SystemError::Io {
+    let f = std::fs::File::open(path).map_err(|cause| SystemError::Io {
         file: path.to_path_buf(),
-        source,
+        cause,
     })?;
     let mut z = zip::ZipArchive::new(f)
         .map_err(|e| ssp_err(path, format!("not a zip archive (an .ssp is one): {e}")))?;

@@ -158,11 +158,10 @@ pub struct SystemSpec {
 /// Errors reading a system file.
 #[derive(Debug, thiserror::Error)]
 pub enum SystemError {
-    #[error("{file}: cannot read: {source}")]
+    #[error("{file}: cannot read: {cause}")]
     Io {
         file: PathBuf,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{file}: invalid system file: {message}")]
     Toml { file: PathBuf, message: String },
@@ -186,9 +185,9 @@ impl SystemSpec {
 
     /// Reads a TOML system file.
     pub fn load_toml(path: &Path) -> Result<Self, SystemError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SystemError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| SystemError::Io {
             file: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Self::from_toml(&text, path)
     }

@@ -127,7 +127,7 @@ impl Library {
             ImportError::LoadLibrary {
                 path: fmu.to_path_buf(),
                 binary: rel.clone(),
-                reason: e.to_string(),
+                reason: error_chain(&e),
             }
         })?;
         // SAFETY: the symbols are those of the FMI 2.0 standard, with its signatures.
@@ -154,6 +154,18 @@ impl Library {
     pub fn unpacked_dir(&self) -> &Path {
         self.unpacked.path()
     }
+}
+
+/// An error and its sources on one line (libloading puts dlerror() text in the source).
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cur = e.source();
+    while let Some(c) = cur {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        cur = c.source();
+    }
+    s
 }
 
 /// The FMI 2.0 platform folder of this build.

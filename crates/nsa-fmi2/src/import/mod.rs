@@ -32,22 +32,17 @@ use std::sync::Arc;
 /// Everything that can go wrong while importing or running an FMU.
 #[derive(Debug, thiserror::Error)]
 pub enum ImportError {
-    #[error("{path}: cannot read the FMU: {source}")]
+    #[error("{path}: cannot read the FMU: {cause}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{path}: not a zip archive (an FMU is one): {reason}")]
     NotZip { path: PathBuf, reason: String },
     #[error("{path}: the archive has no modelDescription.xml at its root")]
     MissingModelDescription { path: PathBuf },
-    #[error("{path}: {source}")]
-    Xml {
-        path: PathBuf,
-        #[source]
-        source: Box<XmlError>,
-    },
+    #[error("{path}: {cause}")]
+    Xml { path: PathBuf, cause: Box<XmlError> },
     #[error("{path}: the FMU does not implement FMI 2.0 co-simulation (no <CoSimulation>)")]
     NotCoSimulation { path: PathBuf },
     #[error("{path}: cannot unpack: {reason}")]
@@ -108,6 +103,44 @@ pub struct OpenOptions {
     /// Parent directory of the temporary unpack directory (default: the system temp dir).
     /// Tests inject their own to check that nothing is left behind.
     pub unpack_in: Option<PathBuf>,
+    /// Shared libraries to load with `RTLD_GLOBAL` before the FMU binary, for FMUs that expect
+    /// their host process to provide symbols (pythonfmu's binaries expect `libpython3.x.so`).
+    /// Also read from the environment variable `NSA_FMI2_PRELOAD` (paths separated by `:`).
+    /// Preloaded libraries stay loaded for the life of the process.
+    pub preload: Vec<PathBuf>,
+}
+
+/// Loads the libraries of [`OpenOptions::preload`] and `NSA_FMI2_PRELOAD` globally, once each.
+fn preload(fmu: &Path, libs: &[PathBuf]) -> Result<(), ImportError> {
+    use std::sync::Mutex;
+    static LOADED: Mutex<Vec<(PathBuf, libloading::os::unix::Library)>> = Mutex::new(Vec::new());
+    let mut all: Vec<PathBuf> = libs.to_vec();
+    if let Some(env) = std::env::var_os("NSA_FMI2_PRELOAD") {
+        all.extend(std::env::split_paths(&env).filter(|p| !p.as_os_str().is_empty()));
+    }
+    if all.is_empty() {
+        return Ok(());
+    }
+    let mut loaded = LOADED.lock().unwrap_or_else(|p| p.into_inner());
+    for lib in all {
+        if loaded.iter().any(|(p, _)| *p == lib) {
+            continue;
+        }
+        // SAFETY: loading a library the user named explicitly for this purpose.
+        let handle = unsafe {
+            libloading::os::unix::Library::open(
+                Some(&lib),
+                libloading::os::unix::RTLD_NOW | libloading::os::unix::RTLD_GLOBAL,
+            )
+        }
+        .map_err(|e| ImportError::LoadLibrary {
+            path: fmu.to_path_buf(),
+            binary: format!("preload {}", lib.display()),
+            reason: e.to_string(),
+        })?;
+        loaded.push((lib, handle));
+    }
+    Ok(())
 }
 
 /// An opened FMU: its model description and its loaded binary.
@@ -129,9 +162,9 @@ impl std::fmt::Debug for Fmu {
 
 /// Reads only `modelDescription.xml` of an FMU, without unpacking or loading anything.
 pub fn read_model_description(path: &Path) -> Result<ModelDescription, ImportError> {
-    let file = std::fs::File::open(path).map_err(|source| ImportError::Io {
+    let file = std::fs::File::open(path).map_err(|cause| ImportError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
     let mut archive = zip::ZipArchive::new(file).map_err(|e| ImportError::NotZip {
         path: path.to_path_buf(),
@@ -153,7 +186,7 @@ pub fn read_model_description(path: &Path) -> Result<ModelDescription, ImportErr
     }
     crate::xml_read::parse_model_description_bytes(&xml).map_err(|source| ImportError::Xml {
         path: path.to_path_buf(),
-        source: Box::new(source),
+        cause: Box::new(source),
     })
 }
 
@@ -182,9 +215,9 @@ impl Fmu {
             reason: format!("cannot create a temporary directory: {e}"),
         })?;
         // From here on `dir` is removed by its Drop on every return path.
-        let file = std::fs::File::open(&path).map_err(|source| ImportError::Io {
+        let file = std::fs::File::open(&path).map_err(|cause| ImportError::Io {
             path: path.clone(),
-            source,
+            cause,
         })?;
         let mut archive = zip::ZipArchive::new(file).map_err(|e| ImportError::NotZip {
             path: path.clone(),
@@ -196,6 +229,7 @@ impl Fmu {
                 path: path.clone(),
                 reason: e.to_string(),
             })?;
+        preload(&path, &opts.preload)?;
         let library = Library::load(&path, dir, &cs.model_identifier)?;
         // SAFETY: a resolved FMI 2.0 function without arguments returning a static string.
         let version = unsafe { (library.fns.fmi2GetVersion)() };
