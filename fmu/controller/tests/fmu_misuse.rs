@@ -1,0 +1,159 @@
+//! Misuse of the real FMUs through their C functions, and the controller's sampling
+//! semantics (compute at get, commit at step, hold between samples).
+
+mod fmu_support;
+
+use std::ffi::CString;
+
+use fmu_support::*;
+use nsa_fmi2::types::fmi2Status::*;
+use nsa_fmi2::types::*;
+
+#[test]
+fn both_libraries_export_every_cs_function() {
+    for stem in ["nsa_controller_fmu", "nsa_plant_fmu"] {
+        let lib = unsafe { libloading::Library::new(release_dir().join(format!("lib{stem}.so"))) }
+            .unwrap();
+        for name in CS_FUNCTION_NAMES {
+            let sym = format!("{name}\0");
+            assert!(
+                unsafe { lib.get::<unsafe extern "C" fn()>(sym.as_bytes()) }.is_ok(),
+                "{stem} lacks {name}"
+            );
+        }
+    }
+}
+
+#[test]
+fn wrong_guid_is_refused() {
+    for lib in [controller(), plant()] {
+        let log = Box::new(Log::default());
+        let cb = fmi2CallbackFunctions {
+            logger: logger(),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: &*log as *const Log as *mut _,
+        };
+        let n = CString::new("x").unwrap();
+        let g = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
+        let c = unsafe {
+            (lib.api.fmi2Instantiate)(
+                n.as_ptr(),
+                fmi2Type::fmi2CoSimulation,
+                g.as_ptr(),
+                std::ptr::null(),
+                &cb,
+                0,
+                0,
+            )
+        };
+        assert!(c.is_null());
+        log.expect("does not match this FMU's GUID");
+    }
+}
+
+#[test]
+fn plant_rejects_bad_calls_with_reasons() {
+    let p = Inst::new(plant(), "p");
+    assert_eq!(p.step(0.0, 1e-3), fmi2Error);
+    p.log
+        .expect("fmi2DoStep: not allowed in state instantiated");
+    p.setup(0.0);
+    p.enter();
+    p.exit();
+    let tau = [plant().vr("tau_m[1]")];
+    assert_eq!(p.set_reals(&tau, &[f64::NAN]), fmi2Error);
+    p.log.expect("is not finite");
+    assert_eq!(p.set_reals(&[99_999], &[0.0]), fmi2Error);
+    p.log.expect("unknown value reference 99999");
+    let cfg = [plant().vr("configuration")];
+    let s = unsafe { (plant().api.fmi2SetInteger)(p.c, cfg.as_ptr(), 1, [0].as_ptr()) };
+    assert_eq!(s, fmi2Error);
+    p.log.expect("cannot be set in state stepComplete");
+    assert_eq!(p.step(0.0, 0.0), fmi2Error);
+    assert_eq!(p.step(0.5, 1e-3), fmi2Error);
+    p.log.expect("is not the FMU time");
+    // Any positive step size is accepted (variable communication steps).
+    for (t, h) in [(0.0, 3.7e-4), (3.7e-4, 1.3e-3), (1.67e-3, 1e-5)] {
+        assert_eq!(p.step(t, h), fmi2OK);
+    }
+    let mut last = 0.0;
+    p.ok(
+        unsafe {
+            (plant().api.fmi2GetRealStatus)(p.c, fmi2StatusKind::fmi2LastSuccessfulTime, &mut last)
+        },
+        "last time",
+    );
+    assert!((last - 1.68e-3).abs() < 1e-15);
+}
+
+#[test]
+fn controller_rejects_bad_parameters_at_initialization() {
+    let c = Inst::new(controller(), "c");
+    let law = [controller().vr("law")];
+    let s = unsafe { (controller().api.fmi2SetInteger)(c.c, law.as_ptr(), 1, [7].as_ptr()) };
+    assert_eq!(s, fmi2Error);
+    c.log.expect("outside [0, 2]");
+    c.set("gamma[1]", 2.5); // violates 1 < gamma < 2 (Eq. (13)): found when the law is built
+    c.setup(0.0);
+    c.enter();
+    let s = unsafe { (controller().api.fmi2ExitInitializationMode)(c.c) };
+    assert_eq!(s, fmi2Error);
+    c.log.expect("gamma");
+    assert_eq!(c.step(0.0, 1e-3), fmi2Error);
+    c.log.expect("not allowed in state error");
+    assert_eq!(unsafe { (controller().api.fmi2Reset)(c.c) }, fmi2OK);
+    c.setup(0.0);
+    c.enter();
+    c.exit();
+    let enc = [controller().vr("enc_l[1]")];
+    assert_eq!(c.set_reals(&enc, &[f64::INFINITY]), fmi2Error);
+    c.log.expect("is not finite");
+}
+
+#[test]
+fn controller_computes_at_get_commits_at_step_and_holds_between_samples() {
+    let c = Inst::new(controller(), "c");
+    c.set_int("configuration", 0);
+    c.set_int("law", 1);
+    c.set("ref_amplitude[1]", 0.0); // reference at rest at 0
+    c.setup(0.0);
+    c.enter();
+    c.exit();
+    let (enc_l, tau) = ([controller().vr("enc_l[1]")], [controller().vr("tau_m[1]")]);
+    let enc_m = [controller().vr("enc_m[1]")];
+    // Encoder readings of a joint at rest with an undeflected spring: motor = link x R1 R2.
+    let y = |q: f64| {
+        c.ok(c.set_reals(&enc_l, &[q]), "enc_l");
+        c.ok(c.set_reals(&enc_m, &[q * 200.0]), "enc_m");
+    };
+    // Direct feedthrough at the sample instant, nothing committed by a get.
+    y(0.001);
+    let u1 = c.get_reals(&tau)[0];
+    y(-0.001);
+    let u2 = c.get_reals(&tau)[0];
+    assert!(u1 < 0.0 && u2 > 0.0, "restoring torques: {u1}, {u2}");
+    y(0.001);
+    assert_eq!(
+        c.get_reals(&tau)[0].to_bits(),
+        u1.to_bits(),
+        "a get commits nothing"
+    );
+    // Half-period steps: the sample at t = 0 is committed by the first step, and its output
+    // is held until t = 1 ms whatever the inputs do.
+    assert_eq!(c.step(0.0, 5e-4), fmi2OK);
+    c.ok(c.set_reals(&enc_l, &[0.2]), "y between samples");
+    assert_eq!(
+        c.get_reals(&tau)[0].to_bits(),
+        u1.to_bits(),
+        "held between samples"
+    );
+    assert_eq!(c.step(5e-4, 5e-4), fmi2OK);
+    let u_next = c.get_reals(&tau)[0];
+    assert_ne!(
+        u_next.to_bits(),
+        u1.to_bits(),
+        "the next sample sees the new input"
+    );
+}
