@@ -322,3 +322,27 @@ fn xml_escapes_and_guid_tracks_the_interface() {
     );
     assert_eq!(md.model_structure.outputs[0].dependencies, Some(vec![1]));
 }
+
+#[test]
+fn the_fixture_description_passes_the_structural_check_after_a_round_trip_through_xml() {
+    let md = nsa_fmi2::xml_read::parse_model_description(&export_support::xml()).unwrap();
+    assert_eq!(
+        nsa_fmi2::export::check_model_description(&md),
+        Vec::<String>::new()
+    );
+    // And the check does catch violations.
+    let mut bad = md.clone();
+    bad.model_variables[1].name = bad.model_variables[0].name.clone();
+    bad.model_structure.outputs.pop();
+    bad.guid = "not-a-guid".into();
+    let errs = nsa_fmi2::export::check_model_description(&bad);
+    assert!(
+        errs.iter().any(|e| e.contains("name used twice")),
+        "{errs:?}"
+    );
+    assert!(
+        errs.iter().any(|e| e.contains("<Outputs> lists")),
+        "{errs:?}"
+    );
+    assert!(errs.iter().any(|e| e.contains("guid")), "{errs:?}");
+}

@@ -157,3 +157,15 @@ fn controller_computes_at_get_commits_at_step_and_holds_between_samples() {
         "the next sample sees the new input"
     );
 }
+
+#[test]
+fn both_model_descriptions_pass_the_structural_check() {
+    for lib in [controller(), plant()] {
+        let md = nsa_fmi2::xml_read::parse_model_description(&lib.xml).unwrap();
+        assert_eq!(
+            nsa_fmi2::export::check_model_description(&md),
+            Vec::<String>::new()
+        );
+        assert!(md.model_variables.len() > 40);
+    }
+}

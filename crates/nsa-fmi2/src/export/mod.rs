@@ -10,6 +10,7 @@
 //!   panics caught at the boundary), generic over the model;
 //! - [`crate::export_fmu!`]: emits every `extern "C"` function of the FMI 2.0 CS API.
 
+pub mod check;
 pub mod doc;
 pub mod instance;
 pub mod log;
@@ -20,6 +21,7 @@ pub mod state;
 pub mod table;
 pub mod units;
 
+pub use check::check_model_description;
 pub use instance::{build_table, Exported, COMMUNICATION_POINT_RTOL};
 pub use log::LogCategory;
 pub use model::{CoSimModel, ModelError};

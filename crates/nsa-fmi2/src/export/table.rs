@@ -295,6 +295,13 @@ impl<M> TableBuilder<M> {
         }
         let guid = interface_guid(&self.info.model_identifier, &self.vars);
         let description = describe(&self.info, &self.vars, &by_name, &guid, reference)?;
+        let problems = crate::export::check::check_model_description(&description);
+        if !problems.is_empty() {
+            return Err(TableError::Invalid {
+                name: "<model description>".into(),
+                reason: problems.join("; "),
+            });
+        }
         let xml = write_model_description(&description, &declared_categories())?;
         let xml_c = CString::new(xml.clone()).map_err(|_| TableError::Invalid {
             name: "<model description>".into(),
