@@ -1,0 +1,195 @@
+//! Closed-loop tests of the monolithic experiments (release mode: each run is ~40 ms).
+
+use std::path::PathBuf;
+
+use nsa_control::OuterLaw;
+use nsa_experiment::{Experiment, ExperimentError};
+use nsa_plant::PlantInputs;
+
+fn model(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../models")
+        .join(name)
+}
+
+#[test]
+fn single_joint_tsm_tracks_the_sine() {
+    let exp = Experiment::load(&model("single-joint-sine.toml")).expect("load");
+    let m = exp
+        .run("tsm", exp.law("tsm").expect("law"), false)
+        .expect("run")
+        .metrics;
+    assert!(m.failure.is_none(), "{:?}", m.failure);
+    // A broken controller (wrong sign, no feedback, open loop) leaves errors of ~0.1-0.5 rad.
+    assert!(
+        m.max_abs_error[0] < 3e-3,
+        "max |e| = {}",
+        m.max_abs_error[0]
+    );
+    assert!(m.rms_error[0] < 1.5e-3, "rms e = {}", m.rms_error[0]);
+    // Samples t_k = k Ts, k = 0..12000: the window [2, 12] holds k = 2000..11999.
+    assert_eq!(m.window_samples, 10_000);
+    let pd = exp
+        .run("pd", exp.law("pd").expect("law"), false)
+        .expect("run")
+        .metrics;
+    assert!(pd.failure.is_none());
+    assert!(pd.max_abs_error[0] < 5e-3);
+}
+
+#[test]
+fn paper_literal_law_fails_cleanly() {
+    for file in ["single-joint-sine.toml", "robot-circle.toml"] {
+        let exp = Experiment::load(&model(file)).expect("load");
+        let law = exp.law("tsm-paper-literal").expect("law");
+        assert_eq!(law.name(), "tsm-paper-literal");
+        let m = exp
+            .run("tsm-paper-literal", law, false)
+            .expect("run returns metrics")
+            .metrics;
+        assert!(
+            m.failure.is_some(),
+            "{file}: the printed Eq. (15) unexpectedly worked"
+        );
+        assert!(m.max_abs_error.iter().any(|e| *e > 0.1));
+    }
+}
+
+#[test]
+fn robot_circle_tsm_tracks_and_metrics_are_consistent() {
+    let exp = Experiment::load(&model("robot-circle.toml")).expect("load");
+    let r = exp
+        .run("tsm", exp.law("tsm").expect("law"), true)
+        .expect("run");
+    let m = &r.metrics;
+    assert!(m.failure.is_none(), "{:?}", m.failure);
+    let rmse = m.cartesian_rmse_mm.expect("robot has Cartesian RMSE");
+    assert!(rmse < 3.0, "Cartesian RMSE {rmse} mm");
+    assert_eq!(m.error_units, vec!["rad", "rad", "m"]);
+    // Recompute the RMSE from the traces: Eq. (35) with the square.
+    let tr = r.traces.expect("traces");
+    let (a, b) = (m.steady_state_window_s[0], m.steady_state_window_s[1]);
+    let mut sum = 0.0;
+    let mut n = 0usize;
+    for k in 0..tr.t.len() {
+        if tr.t[k] >= a - 1e-12 && tr.t[k] <= b + 1e-12 {
+            sum += (0..3)
+                .map(|j| (tr.p[k][j] - tr.p_ref[k][j]).powi(2))
+                .sum::<f64>();
+            n += 1;
+        }
+    }
+    assert!(((sum / n as f64).sqrt() * 1e3 - rmse).abs() < 1e-9);
+    // Sample times are t0 + k Ts exactly.
+    assert!(tr.t.iter().enumerate().all(|(k, t)| *t == k as f64 * 1e-3));
+}
+
+#[test]
+fn runs_are_deterministic_and_mid_run_restore_is_bitwise_exact() {
+    let exp = Experiment::load(&model("robot-circle.toml")).expect("load");
+    let law: OuterLaw = exp.law("tsm").expect("law");
+    let a = exp
+        .run("tsm", law, true)
+        .expect("run")
+        .traces
+        .expect("traces");
+    let b = exp
+        .run("tsm", law, true)
+        .expect("run")
+        .traces
+        .expect("traces");
+    assert_eq!(a, b);
+    // Manual loop with a snapshot at k = 3000, restored into fresh objects.
+    let ts = exp.file.ts;
+    let mut plant = exp.plant().expect("plant");
+    let mut ctrl = exp.controller(law).expect("controller");
+    let step = |plant: &mut nsa_plant::Plant, ctrl: &mut nsa_control::Controller, k: usize| {
+        let t = k as f64 * ts;
+        let u = ctrl.sample(t, &plant.encoders()).expect("sample");
+        plant
+            .advance(
+                ts,
+                &PlantInputs {
+                    motor_torque: u.motor_torque,
+                    external: exp.disturbance(t),
+                },
+            )
+            .expect("advance");
+    };
+    for k in 0..3000 {
+        step(&mut plant, &mut ctrl, k);
+    }
+    let ps = plant.state().to_vec();
+    let cs = ctrl.state().to_vec();
+    for k in 3000..4000 {
+        step(&mut plant, &mut ctrl, k);
+    }
+    let mut plant2 = exp.plant().expect("plant");
+    let mut ctrl2 = exp.controller(law).expect("controller");
+    plant2.set_state(&ps).expect("restore plant");
+    ctrl2.set_state(nsa_control::ControllerState::from_slice(&cs).expect("restore controller"));
+    for k in 3000..4000 {
+        step(&mut plant2, &mut ctrl2, k);
+    }
+    assert_eq!(
+        plant
+            .state()
+            .iter()
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>(),
+        plant2
+            .state()
+            .iter()
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>()
+    );
+    assert_eq!(ctrl.state(), ctrl2.state());
+    // The manual loop is the library loop: same link positions at k = 4000.
+    for j in 0..3 {
+        assert_eq!(plant.outputs().joints[j].link_position, a.q[4000][j]);
+    }
+}
+
+#[test]
+fn invalid_experiments_are_typed_errors() {
+    let text = std::fs::read_to_string(model("single-joint-sine.toml")).expect("read");
+    let bad = text.replace(
+        "steady_state_window = [2.0, 12.0]",
+        "steady_state_window = [2.0, 20.0]",
+    );
+    let file: nsa_experiment::ExperimentFile = toml::from_str(&bad).expect("parses");
+    let nominal = nsa_plant::PlantParams::load(&model("nsa-joint.toml")).expect("plant");
+    match Experiment::from_parts(file, model("x.toml"), nominal) {
+        Err(ExperimentError::Invalid { name, .. }) => assert_eq!(name, "steady_state_window"),
+        other => panic!("expected Invalid, got {other:?}"),
+    }
+    let bad_gamma = text.replacen("gamma = 1.5", "gamma = 2.5", 1);
+    let file: nsa_experiment::ExperimentFile = toml::from_str(&bad_gamma).expect("parses");
+    let nominal = nsa_plant::PlantParams::load(&model("nsa-joint.toml")).expect("plant");
+    assert!(matches!(
+        Experiment::from_parts(file, model("x.toml"), nominal),
+        Err(ExperimentError::Control(_))
+    ));
+    assert!(Experiment::load(&model("does-not-exist.toml")).is_err());
+}
+
+#[test]
+fn json_report_has_the_documented_shape() {
+    let exp = Experiment::load(&model("single-joint-sine.toml")).expect("load");
+    let runs = exp.run_all().expect("runs");
+    let v = nsa_experiment::report_json(&exp, &runs);
+    assert_eq!(v["experiment"], "single-joint-sine");
+    let r0 = &v["runs"][0];
+    for key in [
+        "controller",
+        "steady_state_window_s",
+        "max_abs_error",
+        "rms_error",
+        "error_units",
+        "cartesian_rmse_mm",
+        "max_abs_actuation",
+    ] {
+        assert!(r0.get(key).is_some(), "missing {key}");
+    }
+    assert!(r0["cartesian_rmse_mm"].is_null());
+}
