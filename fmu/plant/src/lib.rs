@@ -16,13 +16,15 @@
 //! (zero-order hold) and the plant integrates that interval with its own integrator
 //! (`Plant::advance`), for any h > 0. No output depends directly on an input.
 
-use nsa_experiment::{apply_mismatch, Mismatch};
 use nsa_fmi2::description::DefaultExperiment;
 use nsa_fmi2::export::table::Accessor;
 use nsa_fmi2::export::{
     CoSimModel, Exported, ModelError, ModelInfo, SetResult, StateError, StateReader, StateWriter,
     TableBuilder,
 };
+pub mod mismatch;
+
+use mismatch::{apply_mismatch, Mismatch};
 use nsa_plant::integrate::Integrator;
 use nsa_plant::{Plant, PlantInputs, PlantOutputs, PlantParams, RobotParams, SingleJointParams};
 
@@ -91,8 +93,8 @@ impl Default for RobotFmu {
 
 impl RobotFmu {
     /// The plant parameters of the selected configuration, with the FMU parameters applied
-    /// and then the mismatch factors (`nsa_experiment::apply_mismatch`, the same function the
-    /// monolithic experiment uses for its "real" plant).
+    /// and then the mismatch factors ([`mismatch::apply_mismatch`], as the monolithic
+    /// experiment builds its "real" plant).
     pub fn plant_params(&self) -> PlantParams {
         apply_mismatch(&self.nominal_params(), &self.mismatch)
     }
