@@ -89,6 +89,9 @@ struct Batch {
 #[derive(Debug)]
 pub struct Bus {
     batches: Vec<Batch>,
+    /// Gauss–Seidel: per instance, the batches to run right after it stepped (those whose
+    /// target steps later in the same macro step); see [`Bus::plan_gauss_seidel`].
+    after_step: Vec<Vec<usize>>,
 }
 
 impl Bus {
@@ -121,7 +124,29 @@ impl Bus {
                 }
             }
         }
-        Self { batches }
+        let after_step = vec![Vec::new(); sys.instances.len()];
+        let mut bus = Self {
+            batches,
+            after_step,
+        };
+        let all: Vec<usize> = (0..sys.instances.len()).collect();
+        bus.plan_gauss_seidel(&all);
+        bus
+    }
+
+    /// Precomputes, for the stepping order `order`, which batches to run after each step:
+    /// those from the instance just stepped to one that steps later. Batches into instances
+    /// that already stepped are left to the propagation at the next communication point.
+    pub fn plan_gauss_seidel(&mut self, order: &[usize]) {
+        let pos = |i: usize| order.iter().position(|&x| x == i).unwrap_or(usize::MAX);
+        for list in &mut self.after_step {
+            list.clear();
+        }
+        for (bi, b) in self.batches.iter().enumerate() {
+            if pos(b.dst) > pos(b.src) && b.src < self.after_step.len() {
+                self.after_step[b.src].push(bi);
+            }
+        }
     }
 
     /// Number of get/set batches.
@@ -163,14 +188,16 @@ impl Bus {
         Ok(())
     }
 
-    /// Propagates the connections whose source is instance `src`.
+    /// Gauss–Seidel: propagates what instance `src` feeds to instances stepping after it.
+    #[inline]
     pub fn propagate_from(
         &mut self,
         inst: &[Instance],
         src: usize,
     ) -> Result<(), (usize, ImportError)> {
-        for b in self.batches.iter_mut().filter(|b| b.src == src) {
-            Self::run_batch(b, inst)?;
+        for k in 0..self.after_step[src].len() {
+            let bi = self.after_step[src][k];
+            Self::run_batch(&mut self.batches[bi], inst)?;
         }
         Ok(())
     }

@@ -229,8 +229,9 @@ pub fn run_checked(
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunResult, MasterError> {
     let order = propagation_order(sys)?;
-    let bus = Bus::new(sys, &order);
+    let mut bus = Bus::new(sys, &order);
     let gs_order = gauss_seidel_order(sys);
+    bus.plan_gauss_seidel(&gs_order);
     let (probe, cols): (Probe, Columns) = Probe::new(sys);
 
     let mut notes = Vec::new();

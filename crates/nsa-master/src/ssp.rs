@@ -270,7 +270,7 @@ pub fn system_structure(
     );
     let _ = writeln!(
         x,
-        r#"    <ssc:Annotations><ssc:Annotation type="{ANNOTATION_TYPE}"><nsa:Simulation xmlns:nsa="{NS_NSA}" {attrs}/></ssc:Annotation></ssc:Annotations>"#
+        r#"    <ssd:Annotations><ssc:Annotation type="{ANNOTATION_TYPE}"><nsa:Simulation xmlns:nsa="{NS_NSA}" {attrs}/></ssc:Annotation></ssd:Annotations>"#
     );
     let _ = writeln!(x, "  </ssd:DefaultExperiment>");
     let _ = writeln!(x, "</ssd:SystemStructureDescription>");
