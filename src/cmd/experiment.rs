@@ -16,13 +16,34 @@ pub struct Args {
     /// Tune the PD gains (grid + Nelder-Mead) and print them instead of running.
     #[arg(long)]
     pub tune_pd: bool,
+    /// Tune the TSM's (alpha, alpha_t) per joint with the same cost and budget as --tune-pd.
+    #[arg(long)]
+    pub tune_tsm: bool,
     /// Run only this controller (by name).
     #[arg(long)]
     pub controller: Option<String>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let exp = Experiment::load(&args.file).with_context(|| format!("loading {}", args.file.display()))?;
+    let exp =
+        Experiment::load(&args.file).with_context(|| format!("loading {}", args.file.display()))?;
+    if args.tune_tsm {
+        let t = tune::tune_tsm(&exp)?;
+        println!(
+            "# tuned TSM (alpha, alpha_t) for {} ({} closed-loop runs, robust cost {:.6e})",
+            exp.file.name, t.evaluations, t.cost
+        );
+        println!("joints = [");
+        for p in &t.params {
+            println!(
+                "  {{ alpha = {:?}, beta = {:?}, chi = {:?}, gamma = {:?}, alpha_t = {:?}, beta_t = {:?}, rho = {:?}, delta = {:?} }},",
+                p.alpha, p.beta, p.chi, p.gamma, p.alpha_t, p.beta_t, p.rho, p.delta
+            );
+        }
+        println!("]");
+        print!("{}", format_table(&exp.file.name, &[t.metrics]));
+        return Ok(ExitCode::SUCCESS);
+    }
     if args.tune_pd {
         let t = tune::tune_pd(&exp)?;
         if args.json {
@@ -39,7 +60,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             );
         } else {
             println!("# tuned PD gains for {} ({} closed-loop runs, cost {:.6e}, grid best omega = {}, zeta = {})", exp.file.name, t.evaluations, t.cost, t.grid_best.0, t.grid_best.1);
-            let items: Vec<String> = t.gains.iter().map(|g| format!("{{ kp = {}, kd = {} }}", g.kp, g.kd)).collect();
+            let items: Vec<String> = t
+                .gains
+                .iter()
+                .map(|g| format!("{{ kp = {:?}, kd = {:?} }}", g.kp, g.kd))
+                .collect();
             println!("joints = [ {} ]", items.join(", "));
             print!("{}", format_table(&exp.file.name, &[t.metrics]));
         }
@@ -50,7 +75,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         None => exp.run_all()?,
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report_json(&exp, &runs))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report_json(&exp, &runs))?
+        );
     } else {
         print!("{}", format_table(&exp.file.name, &runs));
     }

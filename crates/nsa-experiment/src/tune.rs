@@ -10,7 +10,7 @@
 //! evaluated robustly: the worse of the gains and the gains ×1.2 ([`GAIN_MARGIN`]).
 
 use nsa_control::tuner::nelder_mead;
-use nsa_control::{OuterLaw, PdGains};
+use nsa_control::{OuterLaw, OuterLawSpec, PdGains, TsmMode, TsmParams};
 use nsa_plant::PlantParams;
 
 use crate::{Experiment, ExperimentError, RunMetrics, TuningSpec};
@@ -83,13 +83,25 @@ pub fn pd_cost(
             reason: "non-positive or non-finite gain".into(),
         });
     }
-    let law = OuterLaw::from_spec(
-        &nsa_control::OuterLawSpec::Pd {
+    law_cost(
+        exp,
+        "pd",
+        &OuterLawSpec::Pd {
             joints: gains.to_vec(),
         },
-        exp.n_joints(),
-    )?;
-    let m = exp.run("pd", law, false)?.metrics;
+        allowed_saturation,
+    )
+}
+
+/// Cost of any outer law (the same definition for PD and TSM, see the module docs).
+pub fn law_cost(
+    exp: &Experiment,
+    label: &str,
+    spec: &OuterLawSpec,
+    allowed_saturation: f64,
+) -> Result<(f64, RunMetrics), ExperimentError> {
+    let law = OuterLaw::from_spec(spec, exp.n_joints())?;
+    let m = exp.run(label, law, false)?.metrics;
     if m.failure.is_some() {
         return Ok((1e3, m));
     }
@@ -180,5 +192,133 @@ pub fn tune_pd(exp: &Experiment) -> Result<PdTuning, ExperimentError> {
         evaluations: evals + res.evaluations + 1,
         metrics,
         grid_best,
+    })
+}
+
+/// Result of [`tune_tsm`].
+#[derive(Debug, Clone)]
+pub struct TsmTuning {
+    /// Tuned parameters per joint.
+    pub params: Vec<TsmParams>,
+    /// Robust cost at the optimum.
+    pub cost: f64,
+    /// Closed-loop evaluations used.
+    pub evaluations: usize,
+    /// Metrics of the tuned TSM run.
+    pub metrics: RunMetrics,
+}
+
+fn scaled_tsm(base: &[TsmParams], x: &[f64]) -> Vec<TsmParams> {
+    base.iter()
+        .enumerate()
+        .map(|(i, p)| TsmParams {
+            alpha: x[2 * i],
+            alpha_t: x[2 * i + 1],
+            ..*p
+        })
+        .collect()
+}
+
+/// Robust TSM cost: the worse of the parameters and α, α̃, β̃ all scaled by `1 + margin`.
+pub fn robust_tsm_cost(
+    exp: &Experiment,
+    params: &[TsmParams],
+    allowed_saturation: f64,
+    margin: f64,
+) -> Result<(f64, RunMetrics), ExperimentError> {
+    let spec = |joints: Vec<TsmParams>| OuterLawSpec::Tsm {
+        joints,
+        mode: TsmMode::Corrected,
+        reaching: Default::default(),
+    };
+    let (c0, m0) = law_cost(exp, "tsm", &spec(params.to_vec()), allowed_saturation)?;
+    if c0 >= 1e3 {
+        return Ok((c0, m0));
+    }
+    let hi: Vec<TsmParams> = params
+        .iter()
+        .map(|p| TsmParams {
+            alpha: p.alpha * (1.0 + margin),
+            alpha_t: p.alpha_t * (1.0 + margin),
+            beta_t: p.beta_t * (1.0 + margin),
+            ..*p
+        })
+        .collect();
+    let (c1, _) = law_cost(exp, "tsm", &spec(hi), allowed_saturation)?;
+    Ok((c0.max(c1), m0))
+}
+
+/// Tune the TSM exactly like the PD (same cost, same 20 % margin, same budget): starting from
+/// the experiment's `tsm` entry, a grid of common multipliers on (α, α̃), then Nelder–Mead in log
+/// space on (α_i, α̃_i) of every joint; β, χ, γ, β̃, ρ, δ stay as in the file. The paper
+/// optimised only the PD; this gives the comparison with equal tuning effort.
+pub fn tune_tsm(exp: &Experiment) -> Result<TsmTuning, ExperimentError> {
+    let spec = exp.file.tuning.clone().unwrap_or_else(default_spec);
+    let base = match exp.law("tsm")? {
+        OuterLaw::Tsm { params, .. } => params[..exp.n_joints()].to_vec(),
+        OuterLaw::Pd { .. } => {
+            return Err(ExperimentError::Invalid {
+                path: exp.path.display().to_string(),
+                name: "controllers.tsm".into(),
+                reason: "the controller named tsm is not a TSM law".into(),
+            })
+        }
+    };
+    let n = exp.n_joints();
+    let x_file: Vec<f64> = base.iter().flat_map(|p| [p.alpha, p.alpha_t]).collect();
+    let mut evals = 0usize;
+    let mut best: Option<(Vec<f64>, f64)> = None;
+    for ma in [0.5, 0.75, 1.0, 1.5, 2.0] {
+        for mt in [0.5, 0.75, 1.0, 1.5, 2.0] {
+            let x: Vec<f64> = (0..n)
+                .flat_map(|i| [x_file[2 * i] * ma, x_file[2 * i + 1] * mt])
+                .collect();
+            let (c, _) = robust_tsm_cost(
+                exp,
+                &scaled_tsm(&base, &x),
+                spec.allowed_saturation,
+                GAIN_MARGIN,
+            )?;
+            evals += 1;
+            if best.as_ref().is_none_or(|b| c < b.1) {
+                best = Some((x, c));
+            }
+        }
+    }
+    let (x0, _) = best.unwrap_or((x_file, f64::MAX));
+    let log0: Vec<f64> = x0.iter().map(|v| v.ln()).collect();
+    let mut first_error: Option<ExperimentError> = None;
+    let res = nelder_mead(
+        |lx| {
+            let x: Vec<f64> = lx.iter().map(|v| v.exp()).collect();
+            match robust_tsm_cost(
+                exp,
+                &scaled_tsm(&base, &x),
+                spec.allowed_saturation,
+                GAIN_MARGIN,
+            ) {
+                Ok((c, _)) => c,
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                    f64::INFINITY
+                }
+            }
+        },
+        &log0,
+        &vec![0.4; 2 * n],
+        spec.max_evaluations,
+        1e-4,
+    );
+    if let Some(e) = first_error {
+        return Err(e);
+    }
+    let x: Vec<f64> = res.best.iter().map(|v| v.exp()).collect();
+    let params = scaled_tsm(&base, &x);
+    let (cost, metrics) = robust_tsm_cost(exp, &params, spec.allowed_saturation, GAIN_MARGIN)?;
+    Ok(TsmTuning {
+        params,
+        cost,
+        evaluations: evals + res.evaluations + 1,
+        metrics,
     })
 }
