@@ -313,11 +313,32 @@ impl Controller {
     }
 
     /// Outputs for sample (t, y) from the committed state, and the state to commit; pure.
+    /// The reference is the controller's own, evaluated at t.
     pub fn compute(
         &self,
         t: f64,
         y: &EncoderReadings,
     ) -> Result<(ControlOutput, ControllerState), ControlError> {
+        if !t.is_finite() {
+            return Err(ControlError::NonFiniteInput {
+                name: "t",
+                index: 0,
+                value: t,
+            });
+        }
+        let r = self.reference.sample(t)?;
+        self.compute_with_reference(t, y, &r)
+    }
+
+    /// As [`Controller::compute`] but with an externally supplied reference sample (q, q̇, q̈
+    /// per joint; `p` only used for diagnostics), e.g. a reference coming from another FMU.
+    pub fn compute_with_reference(
+        &self,
+        t: f64,
+        y: &EncoderReadings,
+        r: &RefSample,
+    ) -> Result<(ControlOutput, ControllerState), ControlError> {
+        let r = *r;
         let n = self.model.n;
         if !t.is_finite() {
             return Err(ControlError::NonFiniteInput {
@@ -348,7 +369,21 @@ impl Controller {
         let lam_l = smoothing(self.config.estimator.link_cutoff_hz, ts);
         let lam_m = smoothing(self.config.estimator.motor_cutoff_hz, ts);
         let lam_phi = smoothing(self.config.inner.deflection_rate_cutoff_hz, ts);
-        let r = self.reference.sample(t)?;
+        for i in 0..n {
+            for (name, v) in [
+                ("reference q", r.q[i]),
+                ("reference qd", r.qd[i]),
+                ("reference qdd", r.qdd[i]),
+            ] {
+                if !v.is_finite() {
+                    return Err(ControlError::NonFiniteInput {
+                        name,
+                        index: i,
+                        value: v,
+                    });
+                }
+            }
+        }
         let mut next = self.state;
         next.samples += 1;
         let mut sig = [JointSignals::default(); MAX_JOINTS];

@@ -12,6 +12,11 @@
 //!    ±τ_max; the feed-forward is Eq. (7) solved for τ_m with θ̈_r ≈ θ̈_ff/f (θ̈_ff = reference link
 //!    acceleration, the same for both outer laws).
 //!
+//! The position error θ_r* − θ̃_r is clamped to ±τ_max/K_p (anti-windup): when the motor
+//! saturates, the loop keeps matching speed instead of winding up. Without this, the soft,
+//! heavily geared NSA (reflected rotor inertia J_eq (R1R2)² ≈ 10 J_l) falls into a large
+//! saturated limit cycle after a transient.
+//!
 //! Gains from a bandwidth ω_m and damping ζ on the motor inertia: K_p = J_eq ω_m², K_d = 2ζω_m J_eq.
 //! At T_s = 1 ms, ω_m = 150–250 rad/s keeps ω_m T_s ≤ 0.25 (ZOH and filter phase lag tolerable).
 
