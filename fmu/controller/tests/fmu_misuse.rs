@@ -124,9 +124,14 @@ fn controller_computes_at_get_commits_at_step_and_holds_between_samples() {
     let (enc_l, tau) = ([controller().vr("enc_l[1]")], [controller().vr("tau_m[1]")]);
     let enc_m = [controller().vr("enc_m[1]")];
     // Encoder readings of a joint at rest with an undeflected spring: motor = link x R1 R2.
+    let rig = workspace_root().join("models/nsa-joint.toml");
+    let ratio = match nsa_plant::PlantParams::load(&rig) {
+        Ok(nsa_plant::PlantParams::SingleJoint(p)) => p.joint.motor.r1 * p.joint.motor.r2,
+        other => panic!("{}: {other:?}", rig.display()),
+    };
     let y = |q: f64| {
         c.ok(c.set_reals(&enc_l, &[q]), "enc_l");
-        c.ok(c.set_reals(&enc_m, &[q * 200.0]), "enc_m");
+        c.ok(c.set_reals(&enc_m, &[q * ratio]), "enc_m");
     };
     // Direct feedthrough at the sample instant, nothing committed by a get.
     y(0.001);

@@ -404,9 +404,22 @@ pub fn get_version() -> *const c_char {
     c"2.0".as_ptr()
 }
 
+/// The table, or why there is none; a panic while building it (in the model's `Default` or
+/// `variables`) is caught and reported as text, never unwound into C.
+fn table_or_reason<M: Exported>() -> Result<&'static VariableTable<M>, String> {
+    match catch_unwind(M::table) {
+        Ok(Ok(t)) => Ok(t),
+        Ok(Err(e)) => Err(e.to_string()),
+        Err(p) => Err(format!(
+            "panic while building the table: {}",
+            panic_message(&*p)
+        )),
+    }
+}
+
 /// `nsa_fmu_model_description`: the XML (NULL if the table is invalid).
 pub fn model_description<M: Exported>() -> *const c_char {
-    match M::table() {
+    match table_or_reason::<M>() {
         Ok(t) => t.xml_c().as_ptr(),
         Err(_) => std::ptr::null(),
     }
@@ -414,7 +427,7 @@ pub fn model_description<M: Exported>() -> *const c_char {
 
 /// `nsa_fmu_documentation_html`: the documentation page (NULL if the table is invalid).
 pub fn documentation_html<M: Exported>() -> *const c_char {
-    match M::table() {
+    match table_or_reason::<M>() {
         Ok(t) => t.html_c().as_ptr(),
         Err(_) => std::ptr::null(),
     }
@@ -422,13 +435,10 @@ pub fn documentation_html<M: Exported>() -> *const c_char {
 
 /// `nsa_fmu_table_error`: why the table is invalid (NULL if it is valid).
 pub fn table_error<M: Exported>() -> *const c_char {
-    match M::table() {
+    match table_or_reason::<M>() {
         Ok(_) => std::ptr::null(),
-        Err(e) => {
-            // Leaked once per call on an invalid table only (a build-time diagnostic).
-            let s = CString::new(e.to_string()).unwrap_or_default();
-            s.into_raw()
-        }
+        // Leaked once per call on an invalid table only (a packaging-time diagnostic).
+        Err(e) => CString::new(e).unwrap_or_default().into_raw(),
     }
 }
 
@@ -468,7 +478,7 @@ pub unsafe fn instantiate<M: Exported>(
         }
         // SAFETY: non-NULL C string from the importer.
         let name = unsafe { CStr::from_ptr(instance_name) }.to_owned();
-        let table = match M::table() {
+        let table = match table_or_reason::<M>() {
             Ok(t) => t,
             Err(e) => return fail(&name, format!("the variable table is invalid: {e}")),
         };
