@@ -6,6 +6,7 @@
 use clap::{Parser, Subcommand};
 
 mod cmd;
+mod report;
 
 #[derive(Parser)]
 #[command(

@@ -1,0 +1,448 @@
+//! The figures of the report, built from [`RunData`] and drawn with [`plots`].
+//!
+//! * `single_joint_tracking.png`: §5.2, Figures 5–6: θ_exp = 0.5 sin(2t) and the link angle for
+//!   TSM and PD, the tracking error over the whole run and zoomed into the steady-state window
+//!   with the paper's error levels marked.
+//! * `sliding_surface.png`: s(t) of Eq. (13) for the single-joint TSM run, with the predicted
+//!   reaching time and the predicted ultimate bound of the verification marked.
+//! * `circle_cartesian.png`: §5.3, Figures 7–9: the circle in its plane, desired vs achieved
+//!   for TSM and PD, the Cartesian error norm ‖ξ_e − ξ_exp‖ and the error along the three axes.
+//! * `circle_joint_errors.png`: §5.3, Figure 10: per-joint tracking errors, three panels.
+
+use super::plots::{self, palette, Figure, LegendPos, Marker, Panel, PlotError, Series};
+use super::{paper, RunData};
+use nsa_control::Reference;
+use std::path::{Path, PathBuf};
+
+/// What the sliding-surface figure needs besides the run: the predictions of the verification.
+#[derive(Debug, Clone)]
+pub struct SlidingMarks {
+    /// Time at which s(t) starts (the trace is plotted from its first sample).
+    pub t: Vec<f64>,
+    /// s(t).
+    pub s: Vec<f64>,
+    /// Predicted reaching time (absolute time) and what it is (label).
+    pub reaching_time: Option<(f64, String)>,
+    /// Predicted ultimate bound on |s| and its label.
+    pub bound: Option<(f64, String)>,
+    /// Where the trace comes from (goes into the title).
+    pub source: String,
+}
+
+fn scaled(v: &[f64], k: f64) -> Vec<f64> {
+    v.iter().map(|x| x * k).collect()
+}
+
+/// Largest |y| of the samples with t in [a, b].
+fn max_abs_in(t: &[f64], y: &[f64], a: f64, b: f64) -> f64 {
+    t.iter()
+        .zip(y)
+        .filter(|(t, _)| **t >= a && **t <= b)
+        .map(|(_, y)| y.abs())
+        .filter(|y| y.is_finite())
+        .fold(0.0, f64::max)
+}
+
+/// Points of a series restricted to t in [a, b].
+fn window(t: &[f64], y: &[f64], a: f64, b: f64) -> Vec<(f64, f64)> {
+    t.iter()
+        .zip(y)
+        .filter(|(t, _)| **t >= a && **t <= b)
+        .map(|(t, y)| (*t, *y))
+        .collect()
+}
+
+/// Single joint: tracking and error, TSM vs PD.
+pub fn single_joint_tracking(
+    tsm: &RunData,
+    pd: &RunData,
+    out: &Path,
+) -> Result<PathBuf, PlotError> {
+    let path = out.join("single_joint_tracking.png");
+    let [a, b] = tsm.metrics.steady_state_window_s;
+    let zoom = 1.25
+        * max_abs_in(&tsm.t, &tsm.e[0], a, b)
+            .max(max_abs_in(&pd.t, &pd.e[0], a, b))
+            .max(paper::SINGLE_JOINT_PD_MAX_RAD);
+    let fig = Figure {
+        title: format!(
+            "Single NSA joint, θ_exp = 0.5 sin(2t): TSM vs PD (co-simulation, {} s)",
+            tsm.t.last().copied().unwrap_or(0.0).round()
+        ),
+        width: 1400,
+        height: 1300,
+        rows: 3,
+        cols: 1,
+        panels: vec![
+            Panel {
+                title: "Joint angle (paper Figures 5a, 6a)".into(),
+                x_label: "time t [s]".into(),
+                y_label: "link angle θ [rad]".into(),
+                series: vec![
+                    Series::dashed(
+                        "reference θ_exp",
+                        palette::REFERENCE,
+                        Series::xy(&tsm.t, &tsm.q_ref[0]),
+                    ),
+                    Series::line("TSM", palette::TSM, Series::xy(&tsm.t, &tsm.q[0])),
+                    Series::line("PD", palette::PD, Series::xy(&pd.t, &pd.q[0])),
+                ],
+                legend: LegendPos::UpperRight,
+                ..Default::default()
+            },
+            Panel {
+                title: "Tracking error e = θ_exp − θ, whole run (start transient included)".into(),
+                x_label: "time t [s]".into(),
+                y_label: "error e [rad]".into(),
+                series: vec![
+                    Series::line("PD", palette::PD, Series::xy(&pd.t, &pd.e[0])),
+                    Series::line("TSM", palette::TSM, Series::xy(&tsm.t, &tsm.e[0])),
+                ],
+                markers: vec![Marker::VLine {
+                    x: a,
+                    label: format!("start of the metrics window ({a} s)"),
+                    color: palette::GREY,
+                }],
+                ..Default::default()
+            },
+            Panel {
+                title: format!(
+                    "Tracking error in the steady-state window [{a}, {b}] s (paper Figures 5b, 6b)"
+                ),
+                x_label: "time t [s]".into(),
+                y_label: "error e [rad]".into(),
+                series: vec![
+                    Series::line("PD", palette::PD, window(&pd.t, &pd.e[0], a, b)),
+                    Series::line("TSM", palette::TSM, window(&tsm.t, &tsm.e[0], a, b)),
+                ],
+                markers: vec![
+                    Marker::HLine {
+                        y: paper::SINGLE_JOINT_PD_MAX_RAD,
+                        label: "paper: PD < 0.002 rad".into(),
+                        color: palette::PD,
+                    },
+                    Marker::HLine {
+                        y: -paper::SINGLE_JOINT_PD_MAX_RAD,
+                        label: String::new(),
+                        color: palette::PD,
+                    },
+                    Marker::HLine {
+                        y: paper::SINGLE_JOINT_TSM_MAX_RAD,
+                        label: "paper: TSM ≈ 0.001 rad".into(),
+                        color: palette::TSM,
+                    },
+                    Marker::HLine {
+                        y: -paper::SINGLE_JOINT_TSM_MAX_RAD,
+                        label: String::new(),
+                        color: palette::TSM,
+                    },
+                ],
+                x_range: Some((a, b)),
+                y_range: Some((-zoom, zoom)),
+                ..Default::default()
+            },
+        ],
+    };
+    plots::render(&fig, &path)?;
+    Ok(path)
+}
+
+/// s(t) with the predicted reaching time and ultimate bound.
+pub fn sliding_surface(marks: &SlidingMarks, out: &Path) -> Result<PathBuf, PlotError> {
+    let path = out.join("sliding_surface.png");
+    let t0 = marks.t.first().copied().unwrap_or(0.0);
+    let t_end = marks.t.last().copied().unwrap_or(1.0);
+    let t_reach = marks.reaching_time.as_ref().map(|(t, _)| *t);
+    // Panel 1: the reaching phase, up to a few reaching times.
+    let horizon = t_reach
+        .map(|tr| t0 + 4.0 * (tr - t0).max(1e-3))
+        .unwrap_or(t0 + 0.2 * (t_end - t0))
+        .min(t_end);
+    let mut m1 = Vec::new();
+    let mut m2 = Vec::new();
+    if let Some((tr, label)) = &marks.reaching_time {
+        m1.push(Marker::VLine {
+            x: *tr,
+            label: label.clone(),
+            color: palette::BOUND,
+        });
+        m2.push(Marker::VLine {
+            x: *tr,
+            label: String::new(),
+            color: palette::BOUND,
+        });
+    }
+    let after = t_reach.unwrap_or(t0);
+    let measured = max_abs_in(&marks.t, &marks.s, after, t_end);
+    if let Some((bound, label)) = &marks.bound {
+        for (i, sign) in [1.0, -1.0].into_iter().enumerate() {
+            let mk = Marker::HLine {
+                y: sign * bound,
+                label: if i == 0 { label.clone() } else { String::new() },
+                color: palette::PAPER,
+            };
+            m1.push(mk.clone());
+            m2.push(mk);
+        }
+    }
+    let zoom = 1.3
+        * marks
+            .bound
+            .as_ref()
+            .map_or(measured, |(b, _)| b.max(measured));
+    let fig = Figure {
+        title: format!("Sliding variable s(t), Eq. (13): {}", marks.source),
+        width: 1400,
+        height: 1000,
+        rows: 2,
+        cols: 1,
+        panels: vec![
+            Panel {
+                title: "Reaching phase".into(),
+                x_label: "time t [s]".into(),
+                y_label: "sliding variable s [rad]".into(),
+                series: vec![Series::line(
+                    "s(t), TSM",
+                    palette::TSM,
+                    window(&marks.t, &marks.s, t0, horizon),
+                )],
+                markers: m1,
+                x_range: Some((t0, horizon)),
+                ..Default::default()
+            },
+            Panel {
+                title: "Whole run, zoomed to the ultimate bound".into(),
+                x_label: "time t [s]".into(),
+                y_label: "sliding variable s [rad]".into(),
+                series: vec![Series::line(
+                    "s(t), TSM",
+                    palette::TSM,
+                    Series::xy(&marks.t, &marks.s),
+                )],
+                markers: m2,
+                y_range: Some((-zoom.max(1e-9), zoom.max(1e-9))),
+                ..Default::default()
+            },
+        ],
+    };
+    plots::render(&fig, &path)?;
+    Ok(path)
+}
+
+/// Projects the end-effector positions on the circle's plane: (u·(p − c), v·(p − c)) in mm.
+fn in_plane(reference: &Reference, p: &[Vec<f64>; 3]) -> Vec<(f64, f64)> {
+    let (c, u, v) = match reference {
+        Reference::Circle { centre, u, v, .. } => (*centre, *u, *v),
+        // Not a circle: plot x-y.
+        _ => ([0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+    };
+    (0..p[0].len())
+        .map(|k| {
+            let d = [p[0][k] - c[0], p[1][k] - c[1], p[2][k] - c[2]];
+            let dot = |w: [f64; 3]| d[0] * w[0] + d[1] * w[1] + d[2] * w[2];
+            (1e3 * dot(u), 1e3 * dot(v))
+        })
+        .collect()
+}
+
+fn cart_error(run: &RunData) -> Option<Vec<[f64; 3]>> {
+    let c = run.cartesian.as_ref()?;
+    Some(
+        (0..run.t.len())
+            .map(|k| std::array::from_fn(|j| 1e3 * (c.p[j][k] - c.p_ref[j][k])))
+            .collect(),
+    )
+}
+
+/// Robot circle: path, error norm, per-axis errors.
+pub fn circle_cartesian(
+    tsm: &RunData,
+    pd: &RunData,
+    reference: &Reference,
+    out: &Path,
+) -> Result<PathBuf, PlotError> {
+    let path = out.join("circle_cartesian.png");
+    let no_data = |run: &RunData| PlotError::NoData {
+        file: path.clone(),
+        panel: format!("Cartesian trace of {}/{}", run.experiment, run.controller),
+    };
+    let (ct, cp) = (
+        tsm.cartesian.as_ref().ok_or_else(|| no_data(tsm))?,
+        pd.cartesian.as_ref().ok_or_else(|| no_data(pd))?,
+    );
+    let (et, ep) = (
+        cart_error(tsm).ok_or_else(|| no_data(tsm))?,
+        cart_error(pd).ok_or_else(|| no_data(pd))?,
+    );
+    let [a, b] = tsm.metrics.steady_state_window_s;
+    let norm = |e: &[[f64; 3]]| -> Vec<f64> {
+        e.iter()
+            .map(|x| (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt())
+            .collect()
+    };
+    let axis_panel = |run: &RunData, e: &[[f64; 3]], name: &str| {
+        let colors = [
+            plotters::style::RGBColor(200, 40, 40),
+            plotters::style::RGBColor(40, 140, 60),
+            plotters::style::RGBColor(60, 60, 200),
+        ];
+        Panel {
+            title: format!("{name}: error along the three axes (paper Figure 9)"),
+            x_label: "time t [s]".into(),
+            y_label: "ξ_e − ξ_exp [mm]".into(),
+            series: ["x", "y", "z"]
+                .iter()
+                .enumerate()
+                .map(|(j, ax)| {
+                    let y: Vec<f64> = e.iter().map(|v| v[j]).collect();
+                    Series::line(*ax, colors[j], Series::xy(&run.t, &y))
+                })
+                .collect(),
+            markers: vec![Marker::VLine {
+                x: a,
+                label: format!("metrics window starts ({a} s)"),
+                color: palette::GREY,
+            }],
+            ..Default::default()
+        }
+    };
+    let rmse = |r: &RunData| r.metrics.cartesian_rmse_mm.unwrap_or(f64::NAN);
+    let fig = Figure {
+        title: "3-DOF robot, Cartesian circle: TSM vs PD (co-simulation)".into(),
+        width: 1500,
+        height: 1200,
+        rows: 2,
+        cols: 2,
+        panels: vec![
+            Panel {
+                title: "End-effector path in the circle's plane (paper Figures 7–8)".into(),
+                x_label: "along u [mm]".into(),
+                y_label: "along v [mm]".into(),
+                series: vec![
+                    Series::dashed(
+                        "desired ξ_exp",
+                        palette::REFERENCE,
+                        in_plane(reference, &ct.p_ref),
+                    ),
+                    Series::line("TSM", palette::TSM, in_plane(reference, &ct.p)),
+                    Series::line("PD", palette::PD, in_plane(reference, &cp.p)),
+                ],
+                equal_aspect: true,
+                ..Default::default()
+            },
+            Panel {
+                title: "Cartesian error norm ‖ξ_e − ξ_exp‖".into(),
+                x_label: "time t [s]".into(),
+                y_label: "error norm [mm]".into(),
+                series: vec![
+                    Series::line(
+                        format!("PD (RMSE {:.2} mm in [{a}, {b}] s)", rmse(pd)),
+                        palette::PD,
+                        Series::xy(&pd.t, &norm(&ep)),
+                    ),
+                    Series::line(
+                        format!("TSM (RMSE {:.2} mm)", rmse(tsm)),
+                        palette::TSM,
+                        Series::xy(&tsm.t, &norm(&et)),
+                    ),
+                ],
+                markers: vec![
+                    Marker::HLine {
+                        y: paper::CIRCLE_PD_RMSE_MM,
+                        label: "paper RMSE PD 2.37 mm".into(),
+                        color: palette::PD,
+                    },
+                    Marker::HLine {
+                        y: paper::CIRCLE_TSM_RMSE_MM,
+                        label: "paper RMSE TSM 1.23 mm".into(),
+                        color: palette::TSM,
+                    },
+                ],
+                legend: LegendPos::UpperRight,
+                ..Default::default()
+            },
+            axis_panel(tsm, &et, "TSM"),
+            axis_panel(pd, &ep, "PD"),
+        ],
+    };
+    plots::render(&fig, &path)?;
+    Ok(path)
+}
+
+/// Robot circle: per-joint errors (Figure 10), joint 3 in mm.
+pub fn circle_joint_errors(tsm: &RunData, pd: &RunData, out: &Path) -> Result<PathBuf, PlotError> {
+    let path = out.join("circle_joint_errors.png");
+    let [a, b] = tsm.metrics.steady_state_window_s;
+    let names = [
+        ("(a) joint 1 (yaw, revolute)", "error e₁ [rad]", 1.0),
+        ("(b) joint 2 (pitch, revolute)", "error e₂ [rad]", 1.0),
+        (
+            "(c) joint 3 (prismatic, cable-pulley)",
+            "error e₃ [mm]",
+            1e3,
+        ),
+    ];
+    let n = tsm.n_joints().min(pd.n_joints()).min(3);
+    let panels = (0..n)
+        .map(|i| {
+            let (title, ylab, k) = names[i];
+            let mut lim = 1.25
+                * k
+                * max_abs_in(&tsm.t, &tsm.e[i], a, b).max(max_abs_in(&pd.t, &pd.e[i], a, b));
+            let mut markers = Vec::new();
+            // The paper's level is drawn when it is within a factor 3 of our errors (else it
+            // would squash the curves into a flat line); the table gives the numbers anyway.
+            if i < 2 && paper::CIRCLE_ROTARY_MEAN_RAD <= 3.0 * lim {
+                lim = lim.max(1.1 * paper::CIRCLE_ROTARY_MEAN_RAD);
+                markers.push(Marker::HLine {
+                    y: paper::CIRCLE_ROTARY_MEAN_RAD,
+                    label: "paper: mean error < 0.002 rad".into(),
+                    color: palette::PAPER,
+                });
+                markers.push(Marker::HLine {
+                    y: -paper::CIRCLE_ROTARY_MEAN_RAD,
+                    label: String::new(),
+                    color: palette::PAPER,
+                });
+            }
+            let fmt = |r: &RunData| {
+                let u = if i == 2 { "mm" } else { "rad" };
+                format!(
+                    "RMS {:.3e} {u}",
+                    k * r.metrics.rms_error.get(i).copied().unwrap_or(f64::NAN)
+                )
+            };
+            Panel {
+                title: format!("{title}, window [{a}, {b}] s (paper Figure 10)"),
+                x_label: "time t [s]".into(),
+                y_label: ylab.into(),
+                series: vec![
+                    Series::line(
+                        format!("PD, {}", fmt(pd)),
+                        palette::PD,
+                        window(&pd.t, &scaled(&pd.e[i], k), a, b),
+                    ),
+                    Series::line(
+                        format!("TSM, {}", fmt(tsm)),
+                        palette::TSM,
+                        window(&tsm.t, &scaled(&tsm.e[i], k), a, b),
+                    ),
+                ],
+                markers,
+                x_range: Some((a, b)),
+                y_range: (lim > 0.0 && lim.is_finite()).then_some((-lim, lim)),
+                ..Default::default()
+            }
+        })
+        .collect();
+    let fig = Figure {
+        title: "3-DOF robot, circle: joint tracking errors, TSM vs PD (co-simulation)".into(),
+        width: 1400,
+        height: 1300,
+        rows: n,
+        cols: 1,
+        panels,
+    };
+    plots::render(&fig, &path)?;
+    Ok(path)
+}

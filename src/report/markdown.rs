@@ -1,0 +1,583 @@
+//! `report.md`: results side by side with the paper, the claims table, the notes on where and
+//! why we differ, and links to every file.
+//!
+//! Every number in the report is computed from the runs of this invocation; the explanatory
+//! notes are either computed comparisons ("TSM is below PD: yes/no") or quote the comments of
+//! the experiment files in `models/`, where each assumed value is justified.
+
+use super::summary::{Deviation, VerificationSummary};
+use super::{paper, RunData};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The claims table of the verification, as the report shows it.
+#[derive(Debug, Clone)]
+pub struct ClaimRow {
+    pub id: String,
+    pub claim: String,
+    pub paper: String,
+    pub predicted: String,
+    pub measured: String,
+    pub verdict: String,
+}
+
+/// Everything the report is written from.
+pub struct ReportInputs<'a> {
+    pub quick: bool,
+    pub single: (&'a RunData, &'a RunData),
+    pub circle: (&'a RunData, &'a RunData),
+    pub monolithic: Vec<&'a RunData>,
+    pub deviations: &'a [Deviation],
+    pub claims: &'a [ClaimRow],
+    pub verification: &'a VerificationSummary,
+    /// Free-form lines from the verification (what was measured how, a priori vs measured).
+    pub verification_notes: &'a [String],
+    /// Plot files (relative to the output directory).
+    pub plots: &'a [PathBuf],
+    /// FMUs, system files, SSP exports (relative).
+    pub fmus: &'a [PathBuf],
+    pub systems: &'a [PathBuf],
+    pub ssps: &'a [PathBuf],
+    /// Experiment files used.
+    pub experiment_files: &'a [PathBuf],
+    /// Master settings line, e.g. "Gauss–Seidel, h = 1 ms".
+    pub master: String,
+    pub timings_s: &'a [(String, f64)],
+    /// Sliding-surface numbers (predicted reaching time, measured, bound) for the text.
+    pub sliding_text: Vec<String>,
+}
+
+fn fmt_num(x: f64) -> String {
+    if !x.is_finite() {
+        return "n/a".into();
+    }
+    let a = x.abs();
+    if a != 0.0 && !(1e-3..1e4).contains(&a) {
+        format!("{x:.3e}")
+    } else {
+        format!("{x:.4}")
+    }
+}
+
+fn link(p: &Path) -> String {
+    let s = p.display().to_string();
+    format!("[`{s}`]({s})")
+}
+
+fn cell(s: &str) -> String {
+    s.replace('|', "\\|").replace('\n', " ")
+}
+
+/// Comments of a TOML file: the leading block, and the block right above `[section]`.
+fn comment_block(text: &str, section: Option<&str>) -> Vec<String> {
+    let lines: Vec<&str> = text.lines().collect();
+    let grab = |end: usize| -> Vec<String> {
+        let mut out = Vec::new();
+        let mut i = end;
+        while i > 0 && lines[i - 1].trim_start().starts_with('#') {
+            i -= 1;
+        }
+        for l in &lines[i..end] {
+            out.push(l.trim_start().trim_start_matches('#').trim().to_string());
+        }
+        out
+    };
+    match section {
+        None => {
+            let end = lines
+                .iter()
+                .position(|l| !l.trim_start().starts_with('#'))
+                .unwrap_or(lines.len());
+            grab(end)
+        }
+        Some(s) => {
+            let head = format!("[{s}]");
+            match lines.iter().position(|l| l.trim() == head) {
+                Some(i) => grab(i),
+                None => Vec::new(),
+            }
+        }
+    }
+}
+
+/// Inline comments (`key = value  # why`) of a TOML file, as "key = value: why".
+fn inline_comments(text: &str, keys: &[&str]) -> Vec<String> {
+    text.lines()
+        .filter_map(|l| {
+            let (code, why) = l.split_once('#')?;
+            let key = code.split('=').next()?.trim();
+            (keys.contains(&key) && !why.trim().is_empty())
+                .then(|| format!("`{}`: {}", code.trim(), why.trim()))
+        })
+        .collect()
+}
+
+fn yes_no(b: bool) -> &'static str {
+    if b {
+        "yes"
+    } else {
+        "no"
+    }
+}
+
+/// The report text.
+pub fn render(inp: &ReportInputs<'_>) -> String {
+    let mut o = String::new();
+    let (st, sp) = inp.single;
+    let (ct, cp) = inp.circle;
+    let w = |r: &RunData| r.metrics.steady_state_window_s;
+
+    let _ = writeln!(
+        o,
+        "# Reproduction report: TSM control of a compliant robot with nonlinear stiffness actuators\n"
+    );
+    let _ = writeln!(
+        o,
+        "Paper: *Micromachines* 2022, 13, 409. Everything below was computed by `nsa-cosim \
+         reproduce{}` in this run, through the two FMI 2.0 Co-Simulation FMUs coupled by the \
+         `nsa-master` co-simulation master ({}). All stages completed.\n",
+        if inp.quick { " --quick" } else { "" },
+        inp.master
+    );
+    if inp.quick {
+        let _ = writeln!(
+            o,
+            "> `--quick`: the property-based verification ran only {} generated cases \
+             (the full run uses more); the experiments are the full ones.\n",
+            inp.verification.cases
+        );
+    }
+
+    // ---------------------------------------------------------------- summary
+    let _ = writeln!(o, "## Results at a glance\n");
+    let _ = writeln!(
+        o,
+        "| experiment | quantity | paper TSM | ours TSM | paper PD | ours PD | TSM better than PD |"
+    );
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|");
+    let (jt, jp) = (st.metrics.max_abs_error[0], sp.metrics.max_abs_error[0]);
+    let _ = writeln!(
+        o,
+        "| single joint, θ_exp = 0.5 sin(2t) | steady-state max abs(e) [rad] | ≈ {} | {} | < {} | {} | {} (paper: yes) |",
+        paper::SINGLE_JOINT_TSM_MAX_RAD,
+        fmt_num(jt),
+        paper::SINGLE_JOINT_PD_MAX_RAD,
+        fmt_num(jp),
+        yes_no(jt < jp)
+    );
+    let (rt, rp) = (
+        ct.metrics.cartesian_rmse_mm.unwrap_or(f64::NAN),
+        cp.metrics.cartesian_rmse_mm.unwrap_or(f64::NAN),
+    );
+    let _ = writeln!(
+        o,
+        "| 3-DOF robot, Cartesian circle | RMSE, Eq. (35) [mm] | {} | {} | {} | {} | {} (paper: yes) |\n",
+        paper::CIRCLE_TSM_RMSE_MM,
+        fmt_num(rt),
+        paper::CIRCLE_PD_RMSE_MM,
+        fmt_num(rp),
+        yes_no(rt < rp)
+    );
+    let _ = writeln!(
+        o,
+        "Verification: {} checks, {} expected to hold failed{}; property cases: {}, violations: {}.\n",
+        inp.verification.checks,
+        inp.verification.unexpected_failures.len(),
+        if inp.verification.unexpected_failures.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", inp.verification.unexpected_failures.join(", "))
+        },
+        inp.verification.cases,
+        inp.verification.violations
+    );
+
+    // ---------------------------------------------------------------- single joint
+    let _ = writeln!(
+        o,
+        "## Single joint: sine tracking (paper §5.2, Figures 5–6)\n"
+    );
+    let [a, b] = w(st);
+    let _ = writeln!(
+        o,
+        "One NSA joint drives a link inertia (no gravity), θ_exp = 0.5 sin(2t) rad, \
+         T_s = 1 ms. Errors are e = θ_exp − θ of the true link angle over the steady-state \
+         window [{a}, {b}] s (the run starts with the joint at rest while the reference moves \
+         at 1 rad/s; that start transient is outside the window).\n"
+    );
+    let _ = writeln!(
+        o,
+        "| controller | max abs(e) [rad] | RMS e [rad] | max abs(τ_m) [N·m] | saturated [% of window] | paper |"
+    );
+    let _ = writeln!(o, "|---|---|---|---|---|---|");
+    for (r, p) in [
+        (st, format!("≈ {} rad", paper::SINGLE_JOINT_TSM_MAX_RAD)),
+        (sp, format!("< {} rad", paper::SINGLE_JOINT_PD_MAX_RAD)),
+    ] {
+        let m = &r.metrics;
+        let _ = writeln!(
+            o,
+            "| {} | {} | {} | {} | {:.2} | {} |",
+            r.controller.to_uppercase(),
+            fmt_num(m.max_abs_error[0]),
+            fmt_num(m.rms_error[0]),
+            fmt_num(m.max_abs_actuation[0]),
+            100.0 * m.saturation_fraction.first().copied().unwrap_or(0.0),
+            p
+        );
+    }
+    let _ = writeln!(o, "\n![single joint](plots/single_joint_tracking.png)\n");
+    let _ = writeln!(
+        o,
+        "Within the paper's levels: TSM max abs(e) ≤ 0.001 rad: {}; PD max abs(e) < 0.002 rad: {}.\n",
+        yes_no(jt <= paper::SINGLE_JOINT_TSM_MAX_RAD),
+        yes_no(jp < paper::SINGLE_JOINT_PD_MAX_RAD)
+    );
+
+    // ---------------------------------------------------------------- circle
+    let _ = writeln!(
+        o,
+        "## 3-DOF robot: Cartesian circle (paper §5.3, Figures 7–10)\n"
+    );
+    let [a, b] = w(ct);
+    let _ = writeln!(
+        o,
+        "Yaw–pitch–prismatic arm with two NSA revolute joints and a cable-pulley prismatic \
+         joint; the end effector follows a circle (mapped to joint references by closed-form \
+         IK). RMSE = sqrt((1/N) Σ ‖ξ_e − ξ_exp‖²) over [{a}, {b}] s (Eq. (35) with its missing \
+         square restored).\n"
+    );
+    let _ = writeln!(
+        o,
+        "| controller | Cartesian RMSE [mm] | paper [mm] | joint 1 max / RMS [rad] | joint 2 max / RMS [rad] | joint 3 max / RMS [mm] | max abs(τ_m) [N·m] |"
+    );
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|");
+    for (r, p) in [
+        (ct, paper::CIRCLE_TSM_RMSE_MM),
+        (cp, paper::CIRCLE_PD_RMSE_MM),
+    ] {
+        let m = &r.metrics;
+        let j = |i: usize, k: f64| {
+            format!(
+                "{} / {}",
+                fmt_num(k * m.max_abs_error.get(i).copied().unwrap_or(f64::NAN)),
+                fmt_num(k * m.rms_error.get(i).copied().unwrap_or(f64::NAN))
+            )
+        };
+        let _ = writeln!(
+            o,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            r.controller.to_uppercase(),
+            fmt_num(m.cartesian_rmse_mm.unwrap_or(f64::NAN)),
+            p,
+            j(0, 1.0),
+            j(1, 1.0),
+            j(2, 1e3),
+            m.max_abs_actuation
+                .iter()
+                .map(|x| fmt_num(*x))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    let _ = writeln!(o, "\n![circle](plots/circle_cartesian.png)\n");
+    let _ = writeln!(o, "![joint errors](plots/circle_joint_errors.png)\n");
+    let rot_ok = |r: &RunData| {
+        r.metrics
+            .rms_error
+            .iter()
+            .take(2)
+            .all(|e| *e < paper::CIRCLE_ROTARY_MEAN_RAD)
+    };
+    let _ = writeln!(
+        o,
+        "Figure 10 of the paper: joints 1–2 mean error < 0.002 rad for both controllers \
+         (ours, RMS: TSM {}, PD {}); TSM below PD on every joint (RMS): {}.\n",
+        yes_no(rot_ok(ct)),
+        yes_no(rot_ok(cp)),
+        yes_no(
+            ct.metrics
+                .rms_error
+                .iter()
+                .zip(&cp.metrics.rms_error)
+                .all(|(t, p)| t < p)
+        )
+    );
+
+    // ---------------------------------------------------------------- sliding variable
+    let _ = writeln!(
+        o,
+        "## Sliding variable and the Lyapunov predictions (§4, Eq. (13)–(34))\n"
+    );
+    let _ = writeln!(o, "![sliding variable](plots/sliding_surface.png)\n");
+    for l in &inp.sliding_text {
+        let _ = writeln!(o, "- {l}");
+    }
+    let _ = writeln!(o);
+
+    // ---------------------------------------------------------------- claims
+    let _ = writeln!(o, "## Claims table (verification)\n");
+    let _ = writeln!(
+        o,
+        "| id | claim | paper | predicted | measured | verdict |\n|---|---|---|---|---|---|"
+    );
+    for c in inp.claims {
+        let _ = writeln!(
+            o,
+            "| {} | {} | {} | {} | {} | {} |",
+            cell(&c.id),
+            cell(&c.claim),
+            cell(&c.paper),
+            cell(&c.predicted),
+            cell(&c.measured),
+            cell(&c.verdict)
+        );
+    }
+    let _ = writeln!(o);
+    for l in inp.verification_notes {
+        let _ = writeln!(o, "- {l}");
+    }
+    let _ = writeln!(o);
+
+    // ---------------------------------------------------------------- cosim vs monolithic
+    let _ = writeln!(o, "## Co-simulation vs the monolithic loop\n");
+    let _ = writeln!(
+        o,
+        "The same experiment files were also run in one process (`nsa-experiment`, controller \
+         and plant called directly). The FMU co-simulation must reproduce that loop; the \
+         largest difference of the link positions over all shared samples:\n"
+    );
+    let _ = writeln!(
+        o,
+        "| run | samples | max abs(q_cosim − q_monolithic) per joint |\n|---|---|---|"
+    );
+    for d in inp.deviations {
+        let _ = writeln!(
+            o,
+            "| {} | {} | {} |",
+            d.run,
+            d.samples,
+            d.max_abs_dq
+                .iter()
+                .map(|x| format!("{x:.2e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    let _ = writeln!(o);
+    for m in &inp.monolithic {
+        let _ = writeln!(
+            o,
+            "- monolithic {}/{}: max abs(e) {} , RMS {}{}",
+            m.experiment,
+            m.controller,
+            m.metrics
+                .max_abs_error
+                .iter()
+                .map(|x| fmt_num(*x))
+                .collect::<Vec<_>>()
+                .join(", "),
+            m.metrics
+                .rms_error
+                .iter()
+                .map(|x| fmt_num(*x))
+                .collect::<Vec<_>>()
+                .join(", "),
+            m.metrics
+                .cartesian_rmse_mm
+                .map(|c| format!(", Cartesian RMSE {} mm", fmt_num(c)))
+                .unwrap_or_default()
+        );
+    }
+    let _ = writeln!(o);
+
+    // ---------------------------------------------------------------- differences
+    let _ = writeln!(o, "## Where we differ from the paper, and why\n");
+    notes(&mut o, inp);
+
+    // ---------------------------------------------------------------- files
+    let _ = writeln!(o, "## Files\n");
+    let list = |o: &mut String, title: &str, v: &[PathBuf]| {
+        let _ = writeln!(
+            o,
+            "- {title}: {}",
+            v.iter().map(|p| link(p)).collect::<Vec<_>>().join(", ")
+        );
+    };
+    list(&mut o, "FMUs (FMI 2.0 Co-Simulation)", inp.fmus);
+    list(
+        &mut o,
+        "system files (run with `nsa-cosim cosim FILE`)",
+        inp.systems,
+    );
+    list(
+        &mut o,
+        "SSP exports (for OMSimulator or any SSP tool)",
+        inp.ssps,
+    );
+    for r in [st, sp, ct, cp] {
+        list(
+            &mut o,
+            &format!(
+                "recordings {}/{} (CSV and MCAP, every sample)",
+                r.experiment, r.controller
+            ),
+            &r.recordings,
+        );
+    }
+    list(&mut o, "plots", inp.plots);
+    let _ = writeln!(
+        o,
+        "- machine-readable headline numbers: [`summary.json`](summary.json)"
+    );
+    let _ = writeln!(
+        o,
+        "- experiment files: {}",
+        inp.experiment_files
+            .iter()
+            .map(|p| format!("`{}`", p.display()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let _ = writeln!(o);
+    let _ = writeln!(o, "## Timings\n");
+    let _ = writeln!(o, "| stage | wall time [s] |\n|---|---|");
+    for (k, v) in inp.timings_s {
+        let _ = writeln!(o, "| {k} | {v:.2} |");
+    }
+    o
+}
+
+fn notes(o: &mut String, inp: &ReportInputs<'_>) {
+    let (st, sp) = inp.single;
+    let (ct, cp) = inp.circle;
+    let _ = writeln!(
+        o,
+        "Equations of the paper we do not use as printed (the derivations are in the doc \
+         comments of `crates/nsa-control/src/tsm.rs` and `verification/src/predictions.rs`):\n"
+    );
+    for l in [
+        "**Eq. (15)/(28)**: with Eq. (7), R1R2(τ_m − J_eq θ̈_r − b_eq θ̇_r) = τ_k, so the motor \
+         torque cancels out of the printed control law. We keep the sliding surface Eq. (13) and \
+         the reaching law Eq. (14)/(16), solve ṡ = reaching law for the link acceleration, \
+         command the *spring torque* τ_k* and let an inner loop on the motor track it. The \
+         printed law is kept as the `tsm-paper-literal` controller and fails (see the claims \
+         table).",
+        "**Eq. (16)**: the reaching law used is the saturated form ṡ = −α̃s − β̃ sat(s/δ) (no \
+         chattering); the predictions of the verification are for exactly this law.",
+        "**Eq. (21)–(23)**: sig(s)^ρ·s = (2V)^((1+ρ)/2), so the lemma's constant is \
+         2^((1+ρ)/2)β̃, not 2β̃, and Eq. (23) swaps α̃ and β̃. The corrected reaching time equals \
+         the exact solution; the printed one underestimates it when α̃ > β̃.",
+        "**Sliding phase**: on s = 0 the error decays exponentially with rate α/β (the χ term \
+         is of higher order near ė = 0): finite time holds for the reaching phase only.",
+        "**Eq. (35)**: the RMSE as printed averages the norm without squaring it; we use \
+         sqrt((1/N) Σ ‖ξ_e − ξ_exp‖²).",
+    ] {
+        let _ = writeln!(o, "- {l}");
+    }
+    let _ = writeln!(o);
+
+    let _ = writeln!(
+        o,
+        "What the paper does not publish, and what we assumed instead (quoted from the \
+         experiment files):\n"
+    );
+    for path in inp.experiment_files {
+        let Ok(text) = std::fs::read_to_string(path) else {
+            let _ = writeln!(o, "- `{}`: could not be read for this note", path.display());
+            continue;
+        };
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let head = comment_block(&text, None);
+        let mism = comment_block(&text, Some("mismatch"));
+        let inl = inline_comments(
+            &text,
+            &[
+                "duration",
+                "steady_state_window",
+                "centre",
+                "radius",
+                "period",
+                "ramp_time",
+                "ts",
+            ],
+        );
+        let _ = writeln!(o, "- `{name}`:");
+        for l in head.iter().chain(&mism).filter(|l| !l.is_empty()) {
+            let _ = writeln!(o, "  - {l}");
+        }
+        for l in inl {
+            let _ = writeln!(o, "  - {l}");
+        }
+    }
+    let _ = writeln!(o);
+
+    let _ = writeln!(o, "How our numbers compare, computed from this run:\n");
+    let (jt, jp) = (st.metrics.max_abs_error[0], sp.metrics.max_abs_error[0]);
+    let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
+    let _ = writeln!(
+        o,
+        "- Single joint: TSM/PD ratio of max abs(e) = {:.2} (paper: about 0.5). TSM {} the \
+         paper's 0.001 rad by a factor {:.2}; PD {} the paper's 0.002 rad by a factor {:.2}.",
+        ratio(jt, jp),
+        if jt <= paper::SINGLE_JOINT_TSM_MAX_RAD {
+            "is within"
+        } else {
+            "exceeds"
+        },
+        ratio(jt, paper::SINGLE_JOINT_TSM_MAX_RAD),
+        if jp < paper::SINGLE_JOINT_PD_MAX_RAD {
+            "is within"
+        } else {
+            "exceeds"
+        },
+        ratio(jp, paper::SINGLE_JOINT_PD_MAX_RAD),
+    );
+    let (rt, rp) = (
+        ct.metrics.cartesian_rmse_mm.unwrap_or(f64::NAN),
+        cp.metrics.cartesian_rmse_mm.unwrap_or(f64::NAN),
+    );
+    let _ = writeln!(
+        o,
+        "- Circle: TSM/PD ratio of the Cartesian RMSE = {:.2} (paper: 1.23/2.37 = {:.2}); ours \
+         vs paper: TSM {:.2}×, PD {:.2}×. The circle's size, period and the robot's link \
+         lengths and masses are assumptions (above), so absolute millimetres are not expected \
+         to match; the ranking and the ratio are the comparable quantities.",
+        ratio(rt, rp),
+        paper::CIRCLE_TSM_RMSE_MM / paper::CIRCLE_PD_RMSE_MM,
+        ratio(rt, paper::CIRCLE_TSM_RMSE_MM),
+        ratio(rp, paper::CIRCLE_PD_RMSE_MM),
+    );
+    let _ = writeln!(
+        o,
+        "- The real plant differs from the controller's model by the mismatch factors above and \
+         contains Coulomb/Stribeck friction and hysteresis that the controller's model lacks; \
+         the controller sees only quantised encoder readings (no velocity sensor). The PD gains \
+         are the stored tuned ones (see the experiment files for how they were obtained)."
+    );
+    let _ = writeln!(o);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn comment_blocks() {
+        let text = "# a\n# b\nname = 1\n\n# why\n# more\n[mismatch]\nx = 2  # because\n";
+        assert_eq!(comment_block(text, None), vec!["a", "b"]);
+        assert_eq!(comment_block(text, Some("mismatch")), vec!["why", "more"]);
+        assert!(comment_block(text, Some("none")).is_empty());
+        assert_eq!(inline_comments(text, &["x"]), vec!["`x = 2`: because"]);
+    }
+
+    #[test]
+    fn numbers_are_formatted_readably() {
+        assert_eq!(fmt_num(0.00123), "0.0012");
+        assert_eq!(fmt_num(1.2e-5), "1.200e-5");
+        assert_eq!(fmt_num(f64::NAN), "n/a");
+    }
+}
