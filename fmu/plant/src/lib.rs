@@ -79,7 +79,7 @@ impl Default for RobotFmu {
             configuration: CONFIG_ROBOT,
             rig,
             robot,
-            q0: [0.0; 3],
+            q0: [0.0, 0.0, 0.1],
             max_substep,
             mismatch: Mismatch::default(),
             t0: 0.0,
