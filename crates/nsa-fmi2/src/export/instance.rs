@@ -184,7 +184,7 @@ unsafe fn instance<'a, M: Exported>(c: fmi2Component) -> Option<&'a mut Instance
 /// Runs `f` on the instance behind `c` after the state check, catching panics.
 ///
 /// # Safety
-/// As [`instance`].
+/// `c` must be NULL or a pointer returned by `fmi2Instantiate` of this model and not freed.
 pub unsafe fn call<M: Exported>(
     c: fmi2Component,
     fname: &str,
@@ -570,7 +570,7 @@ pub unsafe fn set_debug_logging<M: Exported>(
 }
 
 /// # Safety
-/// As [`call`].
+/// `c` must be NULL or a live component of this model.
 pub unsafe fn setup_experiment<M: Exported>(
     c: fmi2Component,
     _tolerance_defined: fmi2Boolean,
@@ -606,7 +606,7 @@ pub unsafe fn setup_experiment<M: Exported>(
 }
 
 /// # Safety
-/// As [`call`].
+/// `c` must be NULL or a live component of this model.
 pub unsafe fn enter_initialization_mode<M: Exported>(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
@@ -628,7 +628,7 @@ pub unsafe fn enter_initialization_mode<M: Exported>(c: fmi2Component) -> fmi2St
 }
 
 /// # Safety
-/// As [`call`].
+/// `c` must be NULL or a live component of this model.
 pub unsafe fn exit_initialization_mode<M: Exported>(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
@@ -649,7 +649,7 @@ pub unsafe fn exit_initialization_mode<M: Exported>(c: fmi2Component) -> fmi2Sta
 }
 
 /// # Safety
-/// As [`call`].
+/// `c` must be NULL or a live component of this model.
 pub unsafe fn terminate<M: Exported>(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
@@ -661,7 +661,7 @@ pub unsafe fn terminate<M: Exported>(c: fmi2Component) -> fmi2Status {
 }
 
 /// # Safety
-/// As [`call`].
+/// `c` must be NULL or a live component of this model.
 pub unsafe fn reset<M: Exported>(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
@@ -995,7 +995,7 @@ pub unsafe fn de_serialize_fmu_state<M: Exported>(
 }
 
 /// # Safety
-/// As [`call`].
+/// `c` must be NULL or a live component of this model.
 pub unsafe fn get_directional_derivative<M: Exported>(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
@@ -1013,7 +1013,7 @@ pub unsafe fn get_directional_derivative<M: Exported>(c: fmi2Component) -> fmi2S
 }
 
 /// # Safety
-/// As [`call`].
+/// `c` must be NULL or a live component of this model.
 pub unsafe fn set_real_input_derivatives<M: Exported>(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
@@ -1031,7 +1031,7 @@ pub unsafe fn set_real_input_derivatives<M: Exported>(c: fmi2Component) -> fmi2S
 }
 
 /// # Safety
-/// As [`call`].
+/// `c` must be NULL or a live component of this model.
 pub unsafe fn get_real_output_derivatives<M: Exported>(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
@@ -1049,7 +1049,7 @@ pub unsafe fn get_real_output_derivatives<M: Exported>(c: fmi2Component) -> fmi2
 }
 
 /// # Safety
-/// As [`call`].
+/// `c` must be NULL or a live component of this model.
 pub unsafe fn do_step<M: Exported>(
     c: fmi2Component,
     tc: fmi2Real,
@@ -1104,7 +1104,7 @@ pub unsafe fn do_step<M: Exported>(
 }
 
 /// # Safety
-/// As [`call`].
+/// `c` must be NULL or a live component of this model.
 pub unsafe fn cancel_step<M: Exported>(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
