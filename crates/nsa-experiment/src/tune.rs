@@ -7,7 +7,9 @@
 //! unstable (run aborted). Search: a coarse grid over a natural frequency ω and damping ratio ζ
 //! (K_p,i = m_i ω², K_d,i = 2ζω m_i, m_i the nominal link inertia at the start configuration),
 //! then Nelder–Mead in log-gain space over all 2·n gains from the best grid point. The cost is
-//! evaluated robustly: the worse of the gains and the gains ×1.2 ([`GAIN_MARGIN`]).
+//! evaluated robustly: the worst of (the gains on the mismatched plant, the gains ×1.2
+//! ([`GAIN_MARGIN`]) on the mismatched plant, the gains on the plant without mismatch), so the
+//! optimum keeps a margin against the saturation limit cycle instead of sitting on its edge.
 
 use nsa_control::tuner::nelder_mead;
 use nsa_control::{OuterLaw, OuterLawSpec, PdGains, TsmMode, TsmParams};
@@ -39,10 +41,10 @@ fn default_spec() -> TuningSpec {
     }
 }
 
-/// Robust cost: the worse of [`pd_cost`] at the gains and at all gains scaled by
-/// `1 + margin` (the optimum must keep working with 20 % more gain; without this the optimiser
-/// parks the gains on the edge of the saturation limit cycle, where a rounding of the printed
-/// gains can tip the loop over).
+/// Robust cost: the worst of [`pd_cost`] at the gains, at all gains scaled by `1 + margin`,
+/// and at the gains on the plant without mismatch (without this the optimiser parks the gains
+/// on the edge of the saturation limit cycle, where a rounding of the printed gains or a lighter
+/// payload tips the loop over).
 pub fn robust_pd_cost(
     exp: &Experiment,
     gains: &[PdGains],
@@ -61,7 +63,15 @@ pub fn robust_pd_cost(
         })
         .collect();
     let (c1, _) = pd_cost(exp, &scaled, allowed_saturation)?;
-    Ok((c0.max(c1), m0))
+    let (c2, _) = pd_cost(&without_mismatch(exp), gains, allowed_saturation)?;
+    Ok((c0.max(c1).max(c2), m0))
+}
+
+/// The same experiment with the real plant equal to the controller's model (no mismatch).
+pub fn without_mismatch(exp: &Experiment) -> Experiment {
+    let mut e = exp.clone();
+    e.actual = e.nominal;
+    e
 }
 
 /// Gain margin required by the tuner.
@@ -219,7 +229,8 @@ fn scaled_tsm(base: &[TsmParams], x: &[f64]) -> Vec<TsmParams> {
         .collect()
 }
 
-/// Robust TSM cost: the worse of the parameters and α, α̃, β̃ all scaled by `1 + margin`.
+/// Robust TSM cost: the worst of the parameters, α, α̃, β̃ all scaled by `1 + margin`, and the
+/// parameters on the plant without mismatch (same scenarios as [`robust_pd_cost`]).
 pub fn robust_tsm_cost(
     exp: &Experiment,
     params: &[TsmParams],
@@ -245,7 +256,13 @@ pub fn robust_tsm_cost(
         })
         .collect();
     let (c1, _) = law_cost(exp, "tsm", &spec(hi), allowed_saturation)?;
-    Ok((c0.max(c1), m0))
+    let (c2, _) = law_cost(
+        &without_mismatch(exp),
+        "tsm",
+        &spec(params.to_vec()),
+        allowed_saturation,
+    )?;
+    Ok((c0.max(c1).max(c2), m0))
 }
 
 /// Tune the TSM exactly like the PD (same cost, same 20 % margin, same budget): starting from
