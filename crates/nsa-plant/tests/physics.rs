@@ -404,3 +404,60 @@ fn friction_opposes_motion() {
     }
     assert!(f.force(0.03) > f.force(0.5) - 0.2 * 0.5);
 }
+
+#[test]
+fn bouc_wen_loop_is_bounded_and_dissipative() {
+    let bw = BoucWen {
+        k_h: 10.0,
+        a: 1.0,
+        beta: 60.0,
+        gamma: 40.0,
+    };
+    // Drive φ = 0.05 sin(t) for a few cycles; integrate z with small Euler steps.
+    let (mut z, h) = (0.0f64, 1e-4);
+    let mut work = 0.0;
+    let mut zmax: f64 = 0.0;
+    let n = (4.0 * std::f64::consts::TAU / h) as usize;
+    for k in 0..n {
+        let t = k as f64 * h;
+        let phid = 0.05 * t.cos();
+        z += h * bw.rate(z, phid);
+        zmax = zmax.max(z.abs());
+        if t > std::f64::consts::TAU {
+            work += bw.torque(z) * phid * h;
+        }
+    }
+    assert!(zmax <= bw.a / (bw.beta + bw.gamma) + 1e-6, "|z| = {zmax}");
+    assert!(zmax > 0.5 * bw.a / (bw.beta + bw.gamma));
+    assert!(
+        work > 0.0,
+        "hysteresis must absorb energy over a cycle: {work}"
+    );
+}
+
+#[test]
+fn encoder_noise_is_deterministic_and_present() {
+    let mut p = PlantParams::load(&model("nsa-joint.toml")).expect("model");
+    if let PlantParams::SingleJoint(s) = &mut p {
+        s.joint.encoder.noise_counts = 3.0;
+    }
+    let mut a = Plant::new(&p).expect("plant");
+    a.set_rest_configuration(0.0, &[0.3]).expect("rest");
+    let mut readings = Vec::new();
+    for _ in 0..50 {
+        readings.push(a.encoders());
+        a.advance(1e-3, &PlantInputs::default()).expect("step");
+    }
+    let distinct: std::collections::BTreeSet<u64> =
+        readings.iter().map(|r| r.link[0].to_bits()).collect();
+    assert!(
+        distinct.len() > 3,
+        "noise should move the reading between counts"
+    );
+    let mut b = Plant::new(&p).expect("plant");
+    b.set_rest_configuration(0.0, &[0.3]).expect("rest");
+    for r in &readings {
+        assert_eq!(*r, b.encoders());
+        b.advance(1e-3, &PlantInputs::default()).expect("step");
+    }
+}
