@@ -12,8 +12,6 @@
 //! documentation/index.html
 //! ```
 
-use std::ffi::{c_char, CStr};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
@@ -93,67 +91,8 @@ fn target_dir(cargo: &str, root: &Path) -> anyhow::Result<PathBuf> {
     Ok(PathBuf::from(dir))
 }
 
-/// Reads a NUL-terminated static string that `symbol` of `lib` returns.
-fn ask(lib: &libloading::Library, so: &Path, symbol: &str) -> anyhow::Result<Option<String>> {
-    let name = format!("{symbol}\0");
-    // SAFETY: the FMU crates export these symbols as `extern "C" fn() -> *const c_char`
-    // returning NULL or a static NUL-terminated string (nsa_fmi2::export_fmu!).
-    unsafe {
-        let f = lib
-            .get::<unsafe extern "C" fn() -> *const c_char>(name.as_bytes())
-            .with_context(|| format!("{} does not export {symbol}", so.display()))?;
-        let p = f();
-        if p.is_null() {
-            return Ok(None);
-        }
-        Ok(Some(CStr::from_ptr(p).to_string_lossy().into_owned()))
-    }
-}
-
-/// Packages one built FMU library as `out/<modelIdentifier>.fmu`.
+/// Packages one built FMU library as `out/<modelIdentifier>.fmu`
+/// (see [`nsa_fmi2::export::package`]).
 pub fn package_library(so: &Path, out: &Path) -> anyhow::Result<PathBuf> {
-    if !so.exists() {
-        bail!("{} does not exist (was the FMU crate built?)", so.display());
-    }
-    // SAFETY: loading our own FMU library; its initialisers are Rust statics only.
-    let lib = unsafe { libloading::Library::new(so) }
-        .with_context(|| format!("loading {}", so.display()))?;
-    let xml = match ask(&lib, so, "nsa_fmu_model_description")? {
-        Some(x) => x,
-        None => {
-            let why = ask(&lib, so, "nsa_fmu_table_error")?.unwrap_or_default();
-            bail!("{}: the FMU's variable table is invalid: {why}", so.display());
-        }
-    };
-    let html = ask(&lib, so, "nsa_fmu_documentation_html")?.unwrap_or_default();
-    drop(lib);
-    let md = nsa_fmi2::xml_read::parse_model_description(&xml)
-        .with_context(|| format!("{}: its own modelDescription.xml", so.display()))?;
-    let id = md
-        .co_simulation
-        .as_ref()
-        .map(|c| c.model_identifier.clone())
-        .with_context(|| format!("{}: no <CoSimulation> element", so.display()))?;
-    let binary = std::fs::read(so).with_context(|| format!("reading {}", so.display()))?;
-    let path = out.join(format!("{id}.fmu"));
-    let file =
-        std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-    let mut zip = zip::ZipWriter::new(file);
-    let opts = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated)
-        .unix_permissions(0o644);
-    let entries: [(String, &[u8], u32); 3] = [
-        ("modelDescription.xml".into(), xml.as_bytes(), 0o644),
-        (format!("binaries/linux64/{id}.so"), &binary, 0o755),
-        ("documentation/index.html".into(), html.as_bytes(), 0o644),
-    ];
-    for (name, bytes, mode) in entries {
-        zip.start_file(name.as_str(), opts.unix_permissions(mode))
-            .with_context(|| format!("{}: adding {name}", path.display()))?;
-        zip.write_all(bytes)
-            .with_context(|| format!("{}: writing {name}", path.display()))?;
-    }
-    zip.finish()
-        .with_context(|| format!("finishing {}", path.display()))?;
-    Ok(path)
+    Ok(nsa_fmi2::export::package::package_library(so, out)?)
 }

@@ -1,0 +1,117 @@
+//! Packaging a built FMU library as an `.fmu` (zip): the library is asked for its
+//! `modelDescription.xml` and documentation page (both generated from its variable table by
+//! [`crate::export_fmu!`]), so nothing in the archive is written by hand.
+//!
+//! ```text
+//! modelDescription.xml
+//! binaries/linux64/<modelIdentifier>.so
+//! documentation/index.html
+//! ```
+
+use std::ffi::{c_char, CStr};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// What went wrong while packaging, naming the file.
+#[derive(Debug, thiserror::Error)]
+pub enum PackageError {
+    #[error("{0}: does not exist (was the FMU crate built?)")]
+    Missing(PathBuf),
+    #[error("{path}: cannot load: {reason}")]
+    Load { path: PathBuf, reason: String },
+    #[error("{path}: does not export {symbol} (not built with nsa_fmi2::export_fmu!?)")]
+    Symbol { path: PathBuf, symbol: String },
+    #[error("{path}: the FMU's variable table is invalid: {reason}")]
+    InvalidTable { path: PathBuf, reason: String },
+    #[error("{path}: its own modelDescription.xml does not parse: {reason}")]
+    Xml { path: PathBuf, reason: String },
+    #[error("{0}: the model description has no <CoSimulation> element")]
+    NoCoSimulation(PathBuf),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: writing the zip archive: {reason}")]
+    Zip { path: PathBuf, reason: String },
+}
+
+/// Calls `symbol` (`extern "C" fn() -> *const c_char`) of `lib`; NULL gives `None`.
+fn ask(lib: &libloading::Library, so: &Path, symbol: &str) -> Result<Option<String>, PackageError> {
+    let name = format!("{symbol}\0");
+    // SAFETY: export_fmu! defines these symbols with exactly this signature; they return NULL
+    // or a NUL-terminated string that lives as long as the library (or is leaked).
+    unsafe {
+        let f = lib
+            .get::<unsafe extern "C" fn() -> *const c_char>(name.as_bytes())
+            .map_err(|_| PackageError::Symbol {
+                path: so.to_path_buf(),
+                symbol: symbol.to_string(),
+            })?;
+        let p = f();
+        if p.is_null() {
+            return Ok(None);
+        }
+        Ok(Some(CStr::from_ptr(p).to_string_lossy().into_owned()))
+    }
+}
+
+/// Writes `out_dir/<modelIdentifier>.fmu` from the built library `so`; returns its path.
+pub fn package_library(so: &Path, out_dir: &Path) -> Result<PathBuf, PackageError> {
+    if !so.exists() {
+        return Err(PackageError::Missing(so.to_path_buf()));
+    }
+    // SAFETY: loading an FMU library built by this workspace; its initialisers are Rust
+    // statics only.
+    let lib = unsafe { libloading::Library::new(so) }.map_err(|e| PackageError::Load {
+        path: so.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let xml = match ask(&lib, so, "nsa_fmu_model_description")? {
+        Some(x) => x,
+        None => {
+            return Err(PackageError::InvalidTable {
+                path: so.to_path_buf(),
+                reason: ask(&lib, so, "nsa_fmu_table_error")?.unwrap_or_default(),
+            })
+        }
+    };
+    let html = ask(&lib, so, "nsa_fmu_documentation_html")?.unwrap_or_default();
+    drop(lib);
+    let md = crate::xml_read::parse_model_description(&xml).map_err(|e| PackageError::Xml {
+        path: so.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let id = md
+        .co_simulation
+        .as_ref()
+        .map(|c| c.model_identifier.clone())
+        .ok_or_else(|| PackageError::NoCoSimulation(so.to_path_buf()))?;
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| PackageError::Io { path, source }
+    };
+    let binary = std::fs::read(so).map_err(io(so))?;
+    std::fs::create_dir_all(out_dir).map_err(io(out_dir))?;
+    let path = out_dir.join(format!("{id}.fmu"));
+    let file = std::fs::File::create(&path).map_err(io(&path))?;
+    let zip_err = |e: &dyn std::fmt::Display| PackageError::Zip {
+        path: path.clone(),
+        reason: e.to_string(),
+    };
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated);
+    let entries: [(String, &[u8], u32); 3] = [
+        ("modelDescription.xml".into(), xml.as_bytes(), 0o644),
+        (format!("binaries/linux64/{id}.so"), &binary, 0o755),
+        ("documentation/index.html".into(), html.as_bytes(), 0o644),
+    ];
+    for (name, bytes, mode) in entries {
+        zip.start_file(name.as_str(), opts.unix_permissions(mode))
+            .map_err(|e| zip_err(&e))?;
+        zip.write_all(bytes).map_err(|e| zip_err(&e))?;
+    }
+    zip.finish().map_err(|e| zip_err(&e))?;
+    Ok(path)
+}
