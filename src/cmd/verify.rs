@@ -1,10 +1,149 @@
-//! `nsa-cosim verify`.
+//! `nsa-cosim verify [--cases N] [--json] [--out DIR]`: checks the closed loop against the
+//! Lyapunov predictions and writes the claims table.
+//!
+//! 1. packages both FMUs into `DIR/fmu/` (`cmd::fmu::package_all`); if that fails (or with
+//!    `--monolithic`) the trace checks use nsa-experiment's monolithic loop instead, and the
+//!    report says so;
+//! 2. runs `nsa_verification::claims::verify`: N generated reduced-loop cases in parallel on
+//!    all cores, the single-joint traces (co-simulation of the two FMUs through nsa-master),
+//!    the experiment comparisons;
+//! 3. writes `DIR/claims.md`, `DIR/claims.json` and `DIR/traces.json` (s(t) with the predicted
+//!    reaching time and bound, for plots); `--json` also prints the JSON on stdout.
+//!
+//! Exit status 1 if any check whose expected verdict is "holds" / "holds after correction"
+//! fails (or a claim we expect to refute is not refuted).
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-#[derive(clap::Args, Debug, Default)]
-pub struct Args {}
+use anyhow::Context;
+use nsa_verification::claims::{self, VerifyOptions};
+use nsa_verification::traces::FmuPaths;
 
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("'verify' is not implemented yet")
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Number of generated reduced-loop cases (10 000 for the full check).
+    #[arg(long, default_value_t = 300)]
+    pub cases: usize,
+    /// Seed of the generated cases.
+    #[arg(long, default_value_t = 2022)]
+    pub seed: u64,
+    /// Threads for the cases (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Print the JSON document on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Output directory.
+    #[arg(long, default_value = "out/verify")]
+    pub out: PathBuf,
+    /// Use the monolithic loop for the traces instead of the FMU co-simulation.
+    #[arg(long)]
+    pub monolithic: bool,
+    /// Skip the 3-DOF experiment comparison.
+    #[arg(long)]
+    pub no_robot: bool,
+}
+
+impl Default for Args {
+    fn default() -> Self {
+        Args {
+            cases: 300,
+            seed: 2022,
+            threads: 0,
+            json: false,
+            out: PathBuf::from("out/verify"),
+            monolithic: false,
+            no_robot: false,
+        }
+    }
+}
+
+fn models_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models")
+}
+
+/// Package the FMUs into `dir`; the controller is the one whose name contains "Controller".
+fn fmus(dir: &std::path::Path) -> anyhow::Result<FmuPaths> {
+    let paths = super::fmu::package_all(dir)?;
+    let find = |want: bool| {
+        paths
+            .iter()
+            .find(|p| {
+                p.file_stem()
+                    .and_then(|s| s.to_str())
+                    .is_some_and(|s| s.contains("Controller") == want)
+            })
+            .cloned()
+    };
+    Ok(FmuPaths {
+        controller: find(true).context("no controller FMU was packaged")?,
+        plant: find(false).context("no plant FMU was packaged")?,
+    })
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let mut fallback = None;
+    let fmu_paths = if args.monolithic {
+        None
+    } else {
+        match fmus(&args.out.join("fmu")) {
+            Ok(f) => Some(f),
+            Err(e) => {
+                eprintln!(
+                    "warning: packaging the FMUs failed ({e:#}); traces from the monolithic loop"
+                );
+                fallback = Some(format!(
+                    "FMU packaging failed ({e:#}): traces from the monolithic loop."
+                ));
+                None
+            }
+        }
+    };
+    let opts = VerifyOptions {
+        cases: args.cases,
+        seed: args.seed,
+        threads: args.threads,
+        models: models_dir(),
+        fmus: fmu_paths,
+        scratch: args.out.join("scratch"),
+        robot: !args.no_robot,
+    };
+    eprintln!(
+        "verify: {} reduced-loop cases, traces from {}",
+        opts.cases,
+        if opts.fmus.is_some() {
+            "the FMU co-simulation"
+        } else {
+            "the monolithic loop"
+        }
+    );
+    let mut report = claims::verify(&opts).context("verification")?;
+    if let Some(n) = fallback {
+        report.notes.push(n);
+    }
+    let written = claims::write(&report, &args.out)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&claims::json(&report))?);
+    } else {
+        print!("{}", claims::markdown(&report));
+    }
+    for p in &written {
+        eprintln!("wrote {}", p.display());
+    }
+    if report.failed_checks > 0 {
+        let ids: Vec<&str> = report
+            .checks
+            .iter()
+            .filter(|c| c.failed)
+            .map(|c| c.id.as_str())
+            .collect();
+        eprintln!(
+            "verify: {} check(s) failed their expectation: {}",
+            ids.len(),
+            ids.join(", ")
+        );
+        return Ok(ExitCode::FAILURE);
+    }
+    Ok(ExitCode::SUCCESS)
 }

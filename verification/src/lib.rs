@@ -1,5 +1,6 @@
 //! Verification of the closed loop against the Lyapunov predictions of the paper (§4).
 //!
+//! * [`claims`]: the claims table (`nsa-cosim verify`), [`claims::verify`] is the library entry.
 //! * [`predictions`]: the closed forms (reaching time, lemma bound, the printed Eq. (23),
 //!   boundary layer, ultimate bound, sliding-phase rate, quasi-sliding band), each with the
 //!   conditions under which it holds.
@@ -8,11 +9,15 @@
 //!   outer TSM law of `nsa_control`, and the five checks of one case.
 //! * [`property`]: generated cases (quickcheck `Arbitrary` with shrinking) and the parallel
 //!   runner that reports a minimal counterexample.
+//! * [`traces`]: the same checks on traces of the full NSA joint (FMU co-simulation through
+//!   nsa-master, or the monolithic loop).
 
+pub mod claims;
 pub mod error;
 pub mod perturbation;
 pub mod predictions;
 pub mod property;
 pub mod reduced;
+pub mod traces;
 
 pub use error::VerifyError;

@@ -222,8 +222,9 @@ pub fn case_at(seed: u64, index: u64) -> ReducedCase {
 /// Does `case` satisfy every check? Err carries the failure text.
 pub fn check_case(lp: &ReducedLoop, case: &ReducedCase) -> Result<CaseReport, String> {
     match lp.check(case) {
-        Ok(r) if r.violations.is_empty() => Ok(r),
+        Ok(r) if r.checks.violations.is_empty() => Ok(r),
         Ok(r) => Err(r
+            .checks
             .violations
             .iter()
             .map(|v| format!("{:?}: {}", v.check, v.detail))
@@ -299,7 +300,7 @@ pub fn run_cases(n: usize, seed: u64, threads: usize) -> Result<PropertySummary,
                 lp.check(&case_at(seed, *i)).ok()
             }
         };
-        let Some(rep) = rep else {
+        let Some(rep) = rep.map(|r| r.checks) else {
             sum.errors += 1;
             continue;
         };

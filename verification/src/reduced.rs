@@ -456,17 +456,20 @@ pub struct RateFit {
     pub window: [f64; 2],
 }
 
-/// Outcome of one case.
+/// The outcome of the five checks on one trace (reduced loop or co-simulation).
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CaseReport {
-    pub case: ReducedCase,
+pub struct Checks {
+    /// Run length [s].
     pub duration: f64,
+    /// s at the first sample.
     pub s0: f64,
+    /// The derived perturbation bound.
     pub bound: PerturbationBound,
     /// max_k |d̄_k| (measured).
     pub d_measured_max: f64,
+    /// Band and target.
     pub band: SampledBand,
-    /// Predicted time to the target (None: prediction inapplicable).
+    /// Predicted time to the target (infinite: prediction inapplicable).
     pub reach_predicted: f64,
     /// Sampling allowance (one period).
     pub allowance: f64,
@@ -474,19 +477,29 @@ pub struct CaseReport {
     pub reach_measured: Option<f64>,
     /// max |s_k| after reaching.
     pub s_max_after: Option<f64>,
-    /// |e| at the end of the run and the asymptotic bound S_c/α.
+    /// |e| at the end of the run.
     pub e_end: f64,
+    /// The asymptotic bound S_c/α.
     pub e_bound: f64,
     /// Sliding-phase fit, if a window exists.
     pub rate: Option<RateFit>,
+    /// Failed checks.
     pub violations: Vec<Violation>,
 }
 
-impl CaseReport {
+impl Checks {
     /// True if the reaching check could be decided (reached, or predicted within the run).
     pub fn reaching_conclusive(&self) -> bool {
         self.reach_measured.is_some() || self.reach_predicted + self.allowance <= self.duration
     }
+}
+
+/// Outcome of one generated case.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CaseReport {
+    pub case: ReducedCase,
+    #[serde(flatten)]
+    pub checks: Checks,
 }
 
 fn evaluate(
@@ -497,6 +510,35 @@ fn evaluate(
     tr: &ReducedTrace,
     duration: f64,
 ) -> CaseReport {
+    CaseReport {
+        case: *case,
+        checks: evaluate_trace(p, bound, band, tr, duration, EXACT_STATE_FLOOR, None),
+    }
+}
+
+/// The true error signals of a trace whose controller acts on estimates (full plant): checks
+/// 4 and 5 need ė = de/dt, which an estimated ė is not. `w_max` = max |s_true − s_ctrl| is
+/// added to the band the true s is known to stay in.
+#[derive(Debug, Clone, Copy)]
+pub struct Truth<'a> {
+    pub e: &'a [f64],
+    pub e_dot: &'a [f64],
+    pub s: &'a [f64],
+    pub w_max: f64,
+}
+
+/// Checks 1–5 of the module docs on a recorded trace (`tr.d_bar` must be the measured
+/// d̄_k = (s_{k+1} − s_k)/T − k R(s_k) with the plant's true k). With `truth`, checks 4–5
+/// use the true e, ė, s (and widen the band of the true s by `w_max`).
+pub fn evaluate_trace(
+    p: &TsmParams,
+    bound: &PerturbationBound,
+    band: &SampledBand,
+    tr: &ReducedTrace,
+    duration: f64,
+    e_floor: f64,
+    truth: Option<Truth<'_>>,
+) -> Checks {
     let mut v = Vec::new();
     let d = bound.d_max;
     let tol = |x: f64| x * (1.0 + 1e-9) + 1e-12;
@@ -512,7 +554,7 @@ fn evaluate(
     let s0 = tr.s.first().copied().unwrap_or(0.0);
     let reach_pred = band.time_to_target(s0, d).unwrap_or(f64::INFINITY);
     let k_reach = tr.s.iter().position(|s| s.abs() <= band.target);
-    let reach_meas = k_reach.map(|k| tr.t[k]);
+    let reach_meas = k_reach.map(|k| tr.t[k] - tr.t[0]);
     match reach_meas {
         Some(t) if t > reach_pred + TS + 1e-12 => v.push(Violation {
             check: CheckKind::ReachingTime,
@@ -541,21 +583,31 @@ fn evaluate(
         }
     }
     // 4. tracking-error envelope.
-    let s_c = band.target + TS * (band.fastest_rate(band.target) + d);
+    let truth = truth.unwrap_or(Truth {
+        e: &tr.e,
+        e_dot: &tr.e_dot,
+        s: &tr.s,
+        w_max: 0.0,
+    });
+    let te = truth.e;
+    let s_c = band.target + TS * (band.fastest_rate(band.target) + d) + truth.w_max;
     let e_bound = s_c / p.alpha;
-    let g_prime = p.beta + p.chi * tr.maxima.e_dot.powf(p.gamma - 1.0);
-    if let Some(k) = k_reach {
-        let (tr0, er) = (tr.t[k], tr.e[k].abs());
+    let e_dot_max = truth
+        .e_dot
+        .iter()
+        .fold(tr.maxima.e_dot, |m, x| m.max(x.abs()));
+    let g_prime = p.beta + p.chi * e_dot_max.powf(p.gamma - 1.0);
+    if let Some(k) = k_reach.filter(|k| *k < te.len()) {
+        let (tr0, er) = (tr.t[k], te[k].abs());
         let excess = (er - e_bound).max(0.0);
-        for i in k..tr.t.len() {
-            let env = e_bound + excess * (-(p.alpha / g_prime) * (tr.t[i] - tr0)).exp();
-            if tr.e[i].abs() > tol(env) {
+        for (t, e) in tr.t.iter().zip(te).skip(k) {
+            let env = e_bound + excess * (-(p.alpha / g_prime) * (t - tr0)).exp();
+            if e.abs() > tol(env) {
                 v.push(Violation {
                     check: CheckKind::ErrorEnvelope,
                     detail: format!(
-                        "|e({:.4})| = {:.4e} > envelope {env:.4e} (S_c/alpha = {e_bound:.4e})",
-                        tr.t[i],
-                        tr.e[i].abs()
+                        "|e({t:.4})| = {:.4e} > envelope {env:.4e} (S_c/alpha = {e_bound:.4e})",
+                        e.abs()
                     ),
                 });
                 break;
@@ -563,7 +615,7 @@ fn evaluate(
         }
     }
     // 5. sliding-phase rate.
-    let rate = fit_sliding_rate(p, tr, EXACT_STATE_FLOOR);
+    let rate = fit_rate_on(p, &tr.t, truth.s, truth.e, truth.e_dot, e_floor);
     if let Some(r) = rate {
         if !(r.rate >= r.lo * (1.0 - 1e-6) && r.rate <= r.hi * (1.0 + 1e-6)) {
             v.push(Violation {
@@ -575,8 +627,7 @@ fn evaluate(
             });
         }
     }
-    CaseReport {
-        case: *case,
+    Checks {
         duration,
         s0,
         bound: bound.clone(),
@@ -586,7 +637,7 @@ fn evaluate(
         allowance: TS,
         reach_measured: reach_meas,
         s_max_after,
-        e_end: tr.e.last().map_or(0.0, |e| e.abs()),
+        e_end: te.last().map_or(0.0, |e| e.abs()),
         e_bound,
         rate,
         violations: v,

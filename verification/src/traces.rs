@@ -1,0 +1,601 @@
+//! Checks against traces of the full NSA single joint: the two FMUs (NsaController, NsaRobot)
+//! co-simulated through the master's library runner (`nsa_master::run_spec`), or, when no
+//! packaged FMUs are given, the monolithic loop of `nsa_experiment` (the FMU tests show the two
+//! agree to 1e-9; the report says which source was used).
+//!
+//! The run starts with an initial error: the link rests at q0 = q_exp(0) − offset while the
+//! reference moves. The checks are those of [`crate::reduced`] on the controller's own s, e, ė
+//! (what the sampled law acts on), with the perturbation bound of [`crate::perturbation`] fed:
+//! a priori with the experiment's mismatch (J, b), its disturbance and the link-friction level
+//! of the plant file (friction is not in the controller's model); measured from the trace with
+//! the state maxima and the inner loop's spring-torque error max |τ_k − τ*_k|. Velocity
+//! estimation and encoder quantisation are *not* in the formula: if the measured d̄ exceeds the
+//! formula, the check says so (it is the omitted part of D).
+
+use std::path::{Path, PathBuf};
+
+use nsa_control::tsm::{ReachingLaw as Psi, TsmMode, TsmParams};
+use nsa_control::{OuterLaw, OuterLawSpec, ReferenceSpec};
+use nsa_experiment::Experiment;
+use nsa_plant::{PlantInputs, PlantParams};
+use serde::Serialize;
+
+use crate::error::VerifyError;
+use crate::perturbation::{self, AprioriBounds, MeasuredMaxima, SurfaceGains};
+use crate::reduced::{evaluate_trace, Checks, ReducedTrace, SampledBand, Truth};
+
+/// Where a trace came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TraceSource {
+    /// NsaController.fmu + NsaRobot.fmu through nsa-master.
+    Cosimulation,
+    /// nsa-experiment's monolithic loop (same code, one process).
+    Monolithic,
+}
+
+/// The packaged FMUs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FmuPaths {
+    pub controller: PathBuf,
+    pub plant: PathBuf,
+}
+
+/// One joint's time histories at the samples t_k.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct JointTrace {
+    pub t: Vec<f64>,
+    /// Controller's s (Eq. (13)).
+    pub s: Vec<f64>,
+    /// Controller's e (encoder) and ė (estimated).
+    pub e: Vec<f64>,
+    pub e_dot: Vec<f64>,
+    /// True link position and velocity.
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    /// Actual and commanded spring torque.
+    pub tau_k: Vec<f64>,
+    pub tau_k_star: Vec<f64>,
+    /// True tracking error q_exp − q.
+    pub e_true: Vec<f64>,
+    /// Why the run stopped early, if it did.
+    pub failure: Option<String>,
+}
+
+/// A single-joint run with an initial error.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSpec {
+    /// Controller label in the experiment file.
+    pub law: String,
+    /// Replace the outer law's reaching function (None: as in the file).
+    pub reaching: Option<Psi>,
+    /// Initial error: q0 = q_exp(t0) − offset [rad].
+    pub offset: f64,
+    /// Run length [s].
+    pub duration: f64,
+    /// Replace the TSM gains of the file (None: as in the file).
+    pub tsm: Option<TsmParams>,
+}
+
+fn law_of(exp: &Experiment, spec: &RunSpec) -> Result<(OuterLaw, OuterLawSpec), VerifyError> {
+    let entry = exp
+        .file
+        .controllers
+        .iter()
+        .find(|c| c.name == spec.law)
+        .ok_or_else(|| VerifyError::Setup(format!("no controller '{}'", spec.law)))?;
+    let mut ls = entry.law.clone();
+    if let OuterLawSpec::Tsm {
+        reaching, joints, ..
+    } = &mut ls
+    {
+        if let Some(psi) = spec.reaching {
+            *reaching = psi;
+        }
+        if let (Some(p), Some(j)) = (spec.tsm, joints.first_mut()) {
+            *j = p;
+        }
+    }
+    let law = OuterLaw::from_spec(&ls, exp.n_joints())
+        .map_err(|e| VerifyError::Setup(format!("controller '{}': {e}", spec.law)))?;
+    Ok((law, ls))
+}
+
+fn ref_q0(exp: &Experiment) -> Result<[f64; 3], VerifyError> {
+    Ok(exp
+        .reference
+        .sample(exp.file.t0)
+        .map_err(|e| VerifyError::Setup(format!("reference: {e}")))?
+        .q)
+}
+
+/// The monolithic run (nsa-experiment's controller and plant, this crate's loop so that the
+/// initial link angle can be offset; otherwise identical to `Experiment::run`).
+pub fn monolithic(exp: &Experiment, spec: &RunSpec) -> Result<JointTrace, VerifyError> {
+    if exp.n_joints() != 1 {
+        return Err(VerifyError::Setup(
+            "trace checks need the single joint".into(),
+        ));
+    }
+    let run = |d: String| VerifyError::Run {
+        run: spec.law.clone(),
+        detail: d,
+    };
+    let (law, _) = law_of(exp, spec)?;
+    let mut ctrl = exp.controller(law).map_err(|e| run(e.to_string()))?;
+    let mut plant = exp.plant().map_err(|e| run(e.to_string()))?;
+    let q0 = ref_q0(exp)?[0] - spec.offset;
+    plant
+        .set_rest_configuration(exp.file.t0, &[q0])
+        .map_err(|e| run(e.to_string()))?;
+    let (ts, t0) = (exp.file.ts, exp.file.t0);
+    let n = (spec.duration / ts).round() as usize;
+    let mut tr = JointTrace::default();
+    for k in 0..n {
+        let t = t0 + k as f64 * ts;
+        let y = plant.encoders();
+        let out = match ctrl.sample(t, &y) {
+            Ok(o) => o,
+            Err(e) => {
+                tr.failure = Some(format!("controller error at t = {t}: {e}"));
+                break;
+            }
+        };
+        let po = plant.outputs();
+        let d = &out.diagnostics;
+        let j = &po.joints[0];
+        tr.t.push(t);
+        tr.s.push(d.s[0]);
+        tr.e.push(d.e[0]);
+        tr.e_dot.push(d.e_dot[0]);
+        tr.q.push(j.link_position);
+        tr.qd.push(j.link_velocity);
+        tr.tau_k.push(j.spring_torque);
+        tr.tau_k_star.push(d.tau_k_star[0]);
+        let et = d.reference.q[0] - j.link_position;
+        tr.e_true.push(et);
+        if !et.is_finite() || et.abs() > exp.file.abort_error {
+            tr.failure = Some(format!(
+                "diverged: |e| = {:.3e} exceeds abort_error = {} at t = {t}",
+                et.abs(),
+                exp.file.abort_error
+            ));
+            break;
+        }
+        let u = PlantInputs {
+            motor_torque: out.motor_torque,
+            external: exp.disturbance(t),
+        };
+        if let Err(e) = plant.advance(ts, &u) {
+            tr.failure = Some(format!("plant error at t = {t}: {e}"));
+            break;
+        }
+    }
+    Ok(tr)
+}
+
+/// The system file (TOML) for the two FMUs: start values from the experiment exactly as the
+/// FMU tests configure them, encoders → controller, motor torque → plant, every step recorded.
+pub fn system_toml(
+    exp: &Experiment,
+    spec: &RunSpec,
+    fmus: &FmuPaths,
+) -> Result<String, VerifyError> {
+    let (_, ls) = law_of(exp, spec)?;
+    let mut c: Vec<(String, String)> = vec![
+        ("configuration".into(), "0".into()),
+        ("Ts".into(), format!("{:e}", exp.file.ts)),
+    ];
+    let f = |x: f64| format!("{x:e}");
+    match &ls {
+        OuterLawSpec::Tsm {
+            joints,
+            mode,
+            reaching,
+        } => {
+            c.push((
+                "law".into(),
+                if *mode == TsmMode::PaperLiteral {
+                    "2"
+                } else {
+                    "0"
+                }
+                .into(),
+            ));
+            c.push((
+                "reaching".into(),
+                if *reaching == Psi::Power { "1" } else { "0" }.into(),
+            ));
+            let p = joints
+                .first()
+                .ok_or_else(|| VerifyError::Setup("TSM law without joints".into()))?;
+            for (name, v) in [
+                ("alpha", p.alpha),
+                ("beta", p.beta),
+                ("chi", p.chi),
+                ("gamma", p.gamma),
+                ("alpha_t", p.alpha_t),
+                ("beta_t", p.beta_t),
+                ("rho", p.rho),
+                ("delta", p.delta),
+            ] {
+                c.push((format!("{name}[1]"), f(v)));
+            }
+        }
+        OuterLawSpec::Pd { joints } => {
+            c.push(("law".into(), "1".into()));
+            let g = joints
+                .first()
+                .ok_or_else(|| VerifyError::Setup("PD law without joints".into()))?;
+            c.push(("kp[1]".into(), f(g.kp)));
+            c.push(("kd[1]".into(), f(g.kd)));
+        }
+    }
+    let fl = &exp.file;
+    for (name, v) in [
+        ("inner_bandwidth", fl.inner.bandwidth),
+        ("inner_damping_ratio", fl.inner.damping_ratio),
+        ("deflection_rate_cutoff", fl.inner.deflection_rate_cutoff_hz),
+        ("link_velocity_cutoff", fl.estimator.link_cutoff_hz),
+        ("motor_velocity_cutoff", fl.estimator.motor_cutoff_hz),
+    ] {
+        c.push((name.into(), f(v)));
+    }
+    match &fl.reference {
+        ReferenceSpec::JointSine {
+            amplitude,
+            omega,
+            phase,
+            offset,
+        } => {
+            c.push(("reference".into(), "0".into()));
+            let first = |v: &Vec<f64>| v.first().copied().unwrap_or(0.0);
+            c.push(("ref_amplitude[1]".into(), f(first(amplitude))));
+            c.push(("ref_omega[1]".into(), f(first(omega))));
+            c.push(("ref_phase[1]".into(), f(first(phase))));
+            c.push(("ref_offset[1]".into(), f(first(offset))));
+        }
+        ReferenceSpec::CartesianCircle { .. } => {
+            return Err(VerifyError::Setup(
+                "trace checks need a joint-sine reference".into(),
+            ))
+        }
+    }
+    let m = fl.mismatch;
+    let q0 = ref_q0(exp)?[0] - spec.offset;
+    let p: Vec<(String, String)> = vec![
+        ("configuration".into(), "0".into()),
+        ("\"q0[1]\"".into(), f(q0)),
+        ("mismatch_link_inertia".into(), f(m.link_inertia)),
+        ("mismatch_link_damping".into(), f(m.link_damping)),
+        ("mismatch_stiffness".into(), f(m.stiffness)),
+        ("mismatch_motor_inertia".into(), f(m.motor_inertia)),
+    ];
+    let table = |kv: &[(String, String)]| {
+        kv.iter()
+            .map(|(k, v)| {
+                let k = if k.starts_with('"') {
+                    k.clone()
+                } else {
+                    format!("\"{k}\"")
+                };
+                format!("{k} = {v}")
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let quote = |p: &Path| format!("{:?}", p.display().to_string());
+    Ok(format!(
+        r#"connections = [
+  "plant.enc_l[1] -> controller.enc_l[1]",
+  "plant.enc_m[1] -> controller.enc_m[1]",
+  "controller.tau_m[1] -> plant.tau_m[1]",
+]
+
+[instances.controller]
+fmu = {cfmu}
+start = {{ {ctab} }}
+
+[instances.plant]
+fmu = {pfmu}
+start = {{ {ptab} }}
+
+[simulation]
+start = {t0:e}
+stop = {stop:e}
+step = {ts:e}
+algorithm = "gauss-seidel"
+record = ["controller.s[1]", "controller.e[1]", "controller.e_dot[1]", "controller.tau_k_star[1]", "controller.q_exp[1]", "plant.q_l[1]", "plant.qd_l[1]", "plant.tau_k[1]"]
+"#,
+        cfmu = quote(&fmus.controller),
+        pfmu = quote(&fmus.plant),
+        ctab = table(&c),
+        ptab = table(&p),
+        t0 = fl.t0,
+        stop = fl.t0 + spec.duration,
+        ts = fl.ts,
+    ))
+}
+
+/// The co-simulation run through the master's library runner. A run the master stops with an
+/// error (e.g. the controller FMU reporting a non-finite command) is returned as a trace with
+/// `failure` set, not as an error: divergence is a result here.
+pub fn cosimulation(
+    exp: &Experiment,
+    spec: &RunSpec,
+    fmus: &FmuPaths,
+    scratch: &Path,
+) -> Result<JointTrace, VerifyError> {
+    let text = system_toml(exp, spec, fmus)?;
+    let src = scratch.join(format!("verify-{}.system.toml", spec.law));
+    std::fs::create_dir_all(scratch).map_err(|e| VerifyError::Io {
+        path: scratch.display().to_string(),
+        source: e,
+    })?;
+    std::fs::write(&src, &text).map_err(|e| VerifyError::Io {
+        path: src.display().to_string(),
+        source: e,
+    })?;
+    let sys = nsa_master::SystemSpec::from_toml(&text, &src).map_err(|e| VerifyError::Run {
+        run: spec.law.clone(),
+        detail: format!("system file: {e}"),
+    })?;
+    let opts = nsa_master::RunOptions {
+        keep_traces: true,
+        unpack_in: Some(scratch.to_path_buf()),
+        ..Default::default()
+    };
+    let res = match nsa_master::run_spec(sys, &opts, &mut |_| {}) {
+        Ok(r) => r,
+        Err(e) => {
+            return Ok(JointTrace {
+                failure: Some(format!("co-simulation stopped: {e}")),
+                ..Default::default()
+            })
+        }
+    };
+    let tr = &res.traces;
+    let col = |name: &str| {
+        tr.column(name).ok_or_else(|| VerifyError::Run {
+            run: spec.law.clone(),
+            detail: format!("no recorded column '{name}'"),
+        })
+    };
+    let q_exp = col("controller.q_exp[1]")?;
+    let q = col("plant.q_l[1]")?;
+    let e_true: Vec<f64> = q_exp.iter().zip(&q).map(|(r, q)| r - q).collect();
+    let failure = e_true
+        .iter()
+        .position(|e| !e.is_finite() || e.abs() > exp.file.abort_error)
+        .map(|k| {
+            format!(
+                "diverged: |e| = {:.3e} exceeds abort_error = {} at t = {}",
+                e_true[k].abs(),
+                exp.file.abort_error,
+                tr.time[k]
+            )
+        });
+    Ok(JointTrace {
+        t: tr.time.clone(),
+        s: col("controller.s[1]")?,
+        e: col("controller.e[1]")?,
+        e_dot: col("controller.e_dot[1]")?,
+        q,
+        qd: col("plant.qd_l[1]")?,
+        tau_k: col("plant.tau_k[1]")?,
+        tau_k_star: col("controller.tau_k_star[1]")?,
+        e_true,
+        failure,
+    })
+}
+
+/// The checks of [`crate::reduced`] on a single-joint TSM trace, with the bound of
+/// [`crate::perturbation`] (see the module docs for what is a priori and what is measured).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TraceReport {
+    pub source: TraceSource,
+    pub law: String,
+    pub reaching: Psi,
+    pub tsm: TsmParams,
+    /// The a priori bounds used.
+    pub apriori: AprioriBounds,
+    /// The maxima measured from the trace.
+    pub measured: MeasuredMaxima,
+    /// The bound of the formula alone (before any measured excess is added).
+    pub formula_d_max: f64,
+    /// max |s_true − s_ctrl| (velocity estimation).
+    pub w_max: f64,
+    pub checks: Checks,
+    /// Start of the checked window [s] (relative to t0).
+    pub window_start: f64,
+    /// Largest |true e| over the last quarter of the run.
+    pub e_true_tail_max: f64,
+}
+
+/// The start of the checked window: the end of the actuator transient, i.e. the first sample
+/// after which the spring-torque error |τ_k − τ*_k| never again exceeds 10 % of its largest
+/// value. The theorem assumes the commanded torque is delivered up to a bounded error; at the
+/// start the reaching law asks for a torque step the soft, geared NSA cannot deliver at once
+/// (torque limit, motor inertia), so the error there is of the order of the command itself.
+/// Every bound is then measured and applied on [t_w, end] only: the comparison arguments start
+/// at any t_w with bounds valid from then on, so this choice changes what is tested, not the
+/// validity of the test. Returned relative to the first sample.
+pub fn actuator_settle_time(tr: &JointTrace) -> f64 {
+    let err: Vec<f64> = tr
+        .tau_k
+        .iter()
+        .zip(&tr.tau_k_star)
+        .map(|(a, b)| (a - b).abs())
+        .collect();
+    let peak = err.iter().fold(0.0f64, |m, x| m.max(*x));
+    match err.iter().rposition(|x| *x > 0.1 * peak) {
+        Some(k) if k + 1 < tr.t.len() => tr.t[k + 1] - tr.t[0],
+        _ => 0.0,
+    }
+}
+
+/// Evaluate a TSM trace of `exp` run with `spec` on [t0 + `from`, end].
+pub fn check_trace(
+    exp: &Experiment,
+    spec: &RunSpec,
+    full: &JointTrace,
+    source: TraceSource,
+    from: f64,
+) -> Result<TraceReport, VerifyError> {
+    let k0 = ((from / exp.file.ts).round().max(0.0) as usize).min(full.t.len());
+    let cut = |v: &Vec<f64>| v.get(k0..).map(<[f64]>::to_vec).unwrap_or_default();
+    let tr = &JointTrace {
+        t: cut(&full.t),
+        s: cut(&full.s),
+        e: cut(&full.e),
+        e_dot: cut(&full.e_dot),
+        q: cut(&full.q),
+        qd: cut(&full.qd),
+        tau_k: cut(&full.tau_k),
+        tau_k_star: cut(&full.tau_k_star),
+        e_true: cut(&full.e_true),
+        failure: full.failure.clone(),
+    };
+    let (law, _) = law_of(exp, spec)?;
+    let OuterLaw::Tsm {
+        params, reaching, ..
+    } = law
+    else {
+        return Err(VerifyError::Setup(format!(
+            "'{}' is not a TSM law",
+            spec.law
+        )));
+    };
+    let p = params[0];
+    let PlantParams::SingleJoint(nom) = exp.nominal else {
+        return Err(VerifyError::Setup(
+            "trace checks need the single joint".into(),
+        ));
+    };
+    if tr.t.len() < 3 {
+        return Err(VerifyError::Run {
+            run: spec.law.clone(),
+            detail: format!("trace too short ({} samples)", tr.t.len()),
+        });
+    }
+    let ts = exp.file.ts;
+    let m = exp.file.mismatch;
+    let (amp, om) = match &exp.file.reference {
+        ReferenceSpec::JointSine {
+            amplitude, omega, ..
+        } => (
+            amplitude.first().copied().unwrap_or(0.0).abs(),
+            omega.first().copied().unwrap_or(0.0).abs(),
+        ),
+        ReferenceSpec::CartesianCircle { .. } => (0.0, 0.0),
+    };
+    let dist = exp.file.disturbance.as_ref().map_or(0.0, |d| {
+        d.bias.first().copied().unwrap_or(0.0).abs()
+            + d.amplitude.first().copied().unwrap_or(0.0).abs()
+    });
+    let b_nom = nom.joint.link_damping;
+    let ap = AprioriBounds {
+        ts,
+        inertia_nominal: nom.link_inertia,
+        inertia_rel_error: (m.link_inertia - 1.0).abs(),
+        damping_abs_error: b_nom * (m.link_damping - 1.0).abs(),
+        damping_max: b_nom * m.link_damping.max(1.0),
+        // Disturbance plus the link's Coulomb/Stribeck friction (not in the model).
+        disturbance_max: dist + nom.joint.link_friction.static_level.abs(),
+        ref_acc_max: amp * om * om,
+        ref_jerk_max: amp * om * om * om,
+    };
+    let n = tr.t.len();
+    let maxabs = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let diffmax = |v: &[f64]| {
+        v.windows(2)
+            .fold(0.0f64, |a, w| a.max(((w[1] - w[0]) / ts).abs()))
+    };
+    let measured = MeasuredMaxima {
+        e_dot: maxabs(&tr.e_dot),
+        e_ddot: diffmax(&tr.e_dot),
+        link_velocity: maxabs(&tr.qd),
+        link_acceleration: diffmax(&tr.qd),
+        required_error_acc: tr.e.iter().zip(&tr.e_dot).fold(0.0f64, |a, (e, ed)| {
+            a.max(p.required_error_acceleration(*e, *ed, reaching).abs())
+        }),
+        torque_error: tr
+            .tau_k
+            .iter()
+            .zip(&tr.tau_k_star)
+            .fold(0.0f64, |a, (x, y)| a.max((x - y).abs())),
+    };
+    let gains = SurfaceGains {
+        alpha: p.alpha,
+        beta: p.beta,
+        chi: p.chi,
+        gamma: p.gamma,
+    };
+    let formula = perturbation::bound(&gains, &ap, &measured)?;
+    let k_true = 1.0 / m.link_inertia;
+    let d_bar: Vec<f64> =
+        tr.s.windows(2)
+            .map(|w| (w[1] - w[0]) / ts - k_true * p.reaching_rate(w[0], reaching))
+            .collect();
+    let d_meas = d_bar.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    // Where the measured d̄ exceeds the formula (which has no estimation/quantisation term),
+    // the predictions use the measured value: named, a posteriori.
+    let mut bound = formula.clone();
+    if d_meas > formula.d_max {
+        let excess = d_meas * (1.0 + 1e-9) - formula.d_max;
+        bound.terms.push((
+            "not in the formula: velocity estimation and quantisation (measured excess)",
+            excess,
+        ));
+        bound.d_max += excess;
+    }
+    let band = SampledBand::new(&p, reaching, &bound)?;
+    // True e, ė, s (from the plant's link state and the analytic reference).
+    let mut e_dot_true = Vec::with_capacity(n);
+    let mut s_true = Vec::with_capacity(n);
+    for k in 0..n {
+        let r = exp
+            .reference
+            .sample(tr.t[k])
+            .map_err(|e| VerifyError::Setup(format!("reference: {e}")))?;
+        let ed = r.qd[0] - tr.qd[k];
+        e_dot_true.push(ed);
+        s_true.push(p.surface(tr.e_true[k], ed));
+    }
+    let w_max = s_true
+        .iter()
+        .zip(&tr.s)
+        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+    let rt = ReducedTrace {
+        t: tr.t.clone(),
+        s: tr.s.clone(),
+        e: tr.e.clone(),
+        e_dot: tr.e_dot.clone(),
+        d_bar,
+        maxima: measured,
+    };
+    // Rate fit only well above the link encoder's quantum (30 counts).
+    let floor = 30.0 * nom.joint.encoder.link_resolution(false);
+    let duration = tr.t[n - 1] - tr.t[0] + ts;
+    let truth = Truth {
+        e: &tr.e_true,
+        e_dot: &e_dot_true,
+        s: &s_true,
+        w_max,
+    };
+    let checks = evaluate_trace(&p, &bound, &band, &rt, duration, floor, Some(truth));
+    let tail = &tr.e_true[(3 * n) / 4..];
+    Ok(TraceReport {
+        source,
+        law: spec.law.clone(),
+        reaching,
+        tsm: p,
+        apriori: ap,
+        measured,
+        formula_d_max: formula.d_max,
+        w_max,
+        checks,
+        window_start: from,
+        e_true_tail_max: maxabs(tail),
+    })
+}
