@@ -117,14 +117,15 @@ struct Pair {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let out = args.out.clone();
     let mut pg = Progress::new();
-    for d in ["fmu", "systems", "runs", "plots"] {
-        std::fs::create_dir_all(out.join(d))
-            .with_context(|| format!("creating {}", out.join(d).display()))?;
-    }
+    // A stale report must not survive a run that fails later.
     let report_path = out.join("report.md");
     let summary_path = out.join("summary.json");
     remove_if_exists(&report_path)?;
     remove_if_exists(&summary_path)?;
+    for d in ["fmu", "systems", "runs", "plots"] {
+        std::fs::create_dir_all(out.join(d))
+            .with_context(|| format!("creating {}", out.join(d).display()))?;
+    }
 
     // 1. FMUs.
     pg.stage("building and packaging the FMUs");
@@ -263,7 +264,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     pg.stage("drawing the plots");
     let plot_dir = out.join("plots");
     let mut plots = vec![
-        figures::single_joint_tracking(&s_tsm.cosim, &s_pd.cosim, &plot_dir)?,
+        figures::single_joint_tracking(
+            &s_tsm.cosim,
+            &s_pd.cosim,
+            Some(report::torque_limits(&exps[0])[0]),
+            &plot_dir,
+        )?,
         figures::sliding_surface(&ver.sliding, &plot_dir)?,
         figures::circle_cartesian(&c_tsm.cosim, &c_pd.cosim, &exps[1].reference, &plot_dir)?,
         figures::circle_joint_errors(&c_tsm.cosim, &c_pd.cosim, &plot_dir)?,

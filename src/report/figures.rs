@@ -2,7 +2,7 @@
 //!
 //! * `single_joint_tracking.png`: §5.2, Figures 5–6: θ_exp = 0.5 sin(2t) and the link angle for
 //!   TSM and PD, the tracking error over the whole run and zoomed into the steady-state window
-//!   with the paper's error levels marked.
+//!   with the paper's error levels marked, and the motor torque against its limit.
 //! * `sliding_surface.png`: s(t) of Eq. (13) for the single-joint TSM run, with the predicted
 //!   reaching time and the predicted ultimate bound of the verification marked.
 //! * `circle_cartesian.png`: §5.3, Figures 7–9: the circle in its plane, desired vs achieved
@@ -56,6 +56,7 @@ fn window(t: &[f64], y: &[f64], a: f64, b: f64) -> Vec<(f64, f64)> {
 pub fn single_joint_tracking(
     tsm: &RunData,
     pd: &RunData,
+    limit: Option<f64>,
     out: &Path,
 ) -> Result<PathBuf, PlotError> {
     let path = out.join("single_joint_tracking.png");
@@ -70,8 +71,8 @@ pub fn single_joint_tracking(
             tsm.t.last().copied().unwrap_or(0.0).round()
         ),
         width: 1400,
-        height: 1300,
-        rows: 3,
+        height: 1650,
+        rows: 4,
         cols: 1,
         panels: vec![
             Panel {
@@ -138,7 +139,47 @@ pub fn single_joint_tracking(
                     },
                 ],
                 x_range: Some((a, b)),
-                y_range: Some((-zoom, zoom)),
+                // Headroom above for the legend.
+                y_range: Some((-zoom, 1.6 * zoom)),
+                ..Default::default()
+            },
+            Panel {
+                title: "Motor torque command, first 0.5 s of the window (sampled at 1 kHz, \
+                        saturated at the driver limit)"
+                    .into(),
+                x_label: "time t [s]".into(),
+                y_label: "motor torque τ_m [N·m]".into(),
+                // Width 1: the command switches sign sample to sample, and plotters' thick
+                // polylines draw long miter spikes at such reversals.
+                series: vec![
+                    Series {
+                        width: 1,
+                        ..Series::line("PD", palette::PD, window(&pd.t, &pd.tau_m[0], a, a + 0.5))
+                    },
+                    Series {
+                        width: 1,
+                        ..Series::line(
+                            "TSM",
+                            palette::TSM,
+                            window(&tsm.t, &tsm.tau_m[0], a, a + 0.5),
+                        )
+                    },
+                ],
+                x_range: Some((a, a + 0.5)),
+                markers: limit.map_or_else(Vec::new, |l| {
+                    vec![
+                        Marker::HLine {
+                            y: l,
+                            label: format!("torque limit ±{l} N·m"),
+                            color: palette::GREY,
+                        },
+                        Marker::HLine {
+                            y: -l,
+                            label: String::new(),
+                            color: palette::GREY,
+                        },
+                    ]
+                }),
                 ..Default::default()
             },
         ],
@@ -172,8 +213,16 @@ pub fn sliding_surface(marks: &SlidingMarks, out: &Path) -> Result<PathBuf, Plot
             color: palette::BOUND,
         });
     }
-    let after = t_reach.unwrap_or(t0);
-    let measured = max_abs_in(&marks.t, &marks.s, after, t_end);
+    // Zoom of panel 2: |s| after it first entered the marked bound (else after the predicted
+    // reaching time), so the sliding phase is readable.
+    let entry = marks
+        .bound
+        .as_ref()
+        .and_then(|(b, _)| marks.t.iter().zip(&marks.s).find(|(_, s)| s.abs() <= *b))
+        .map(|(t, _)| *t)
+        .or(t_reach)
+        .unwrap_or(t0);
+    let measured = max_abs_in(&marks.t, &marks.s, entry, t_end);
     if let Some((bound, label)) = &marks.bound {
         for (i, sign) in [1.0, -1.0].into_iter().enumerate() {
             let mk = Marker::HLine {
@@ -211,7 +260,9 @@ pub fn sliding_surface(marks: &SlidingMarks, out: &Path) -> Result<PathBuf, Plot
                 ..Default::default()
             },
             Panel {
-                title: "Whole run, zoomed to the ultimate bound".into(),
+                title: format!(
+                    "Whole run, zoomed to abs(s) after it entered the band (t = {entry:.3} s)"
+                ),
                 x_label: "time t [s]".into(),
                 y_label: "sliding variable s [rad]".into(),
                 series: vec![Series::line(
@@ -220,13 +271,28 @@ pub fn sliding_surface(marks: &SlidingMarks, out: &Path) -> Result<PathBuf, Plot
                     Series::xy(&marks.t, &marks.s),
                 )],
                 markers: m2,
-                y_range: Some((-zoom.max(1e-9), zoom.max(1e-9))),
+                y_range: Some((-zoom.max(1e-9), 1.5 * zoom.max(1e-9))),
                 ..Default::default()
             },
         ],
     };
     plots::render(&fig, &path)?;
     Ok(path)
+}
+
+/// Magnification of the tracking error in the path plot (errors of ~1 mm on a circle of
+/// tens of mm are invisible at true scale).
+pub const PATH_ERROR_GAIN: f64 = 10.0;
+
+/// p_ref + k (p − p_ref), per axis.
+fn magnified(c: &super::Cartesian, k: f64) -> [Vec<f64>; 3] {
+    std::array::from_fn(|j| {
+        c.p_ref[j]
+            .iter()
+            .zip(&c.p[j])
+            .map(|(r, p)| r + k * (p - r))
+            .collect()
+    })
 }
 
 /// Projects the end-effector positions on the circle's plane: (u·(p − c), v·(p − c)) in mm.
@@ -324,8 +390,16 @@ pub fn circle_cartesian(
                         palette::REFERENCE,
                         in_plane(reference, &ct.p_ref),
                     ),
-                    Series::line("TSM", palette::TSM, in_plane(reference, &ct.p)),
-                    Series::line("PD", palette::PD, in_plane(reference, &cp.p)),
+                    Series::line(
+                        format!("TSM, error magnified ×{PATH_ERROR_GAIN}"),
+                        palette::TSM,
+                        in_plane(reference, &magnified(ct, PATH_ERROR_GAIN)),
+                    ),
+                    Series::line(
+                        format!("PD, error magnified ×{PATH_ERROR_GAIN}"),
+                        palette::PD,
+                        in_plane(reference, &magnified(cp, PATH_ERROR_GAIN)),
+                    ),
                 ],
                 equal_aspect: true,
                 ..Default::default()
@@ -430,7 +504,7 @@ pub fn circle_joint_errors(tsm: &RunData, pd: &RunData, out: &Path) -> Result<Pa
                 ],
                 markers,
                 x_range: Some((a, b)),
-                y_range: (lim > 0.0 && lim.is_finite()).then_some((-lim, lim)),
+                y_range: (lim > 0.0 && lim.is_finite()).then_some((-lim, 1.5 * lim)),
                 ..Default::default()
             }
         })

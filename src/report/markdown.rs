@@ -52,8 +52,12 @@ fn fmt_num(x: f64) -> String {
         return "n/a".into();
     }
     let a = x.abs();
-    if a != 0.0 && !(1e-3..1e4).contains(&a) {
+    if a == 0.0 {
+        "0".into()
+    } else if !(1e-2..1e4).contains(&a) {
         format!("{x:.3e}")
+    } else if a >= 1.0 {
+        format!("{x:.3}")
     } else {
         format!("{x:.4}")
     }
@@ -98,6 +102,16 @@ fn comment_block(text: &str, section: Option<&str>) -> Vec<String> {
             }
         }
     }
+}
+
+/// The lines of a comment block joined into one paragraph, without the "Run: ..." usage lines.
+fn paragraph(lines: &[String]) -> String {
+    lines
+        .iter()
+        .map(|l| l.trim())
+        .filter(|l| !l.is_empty() && !l.starts_with("Run:"))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// Inline comments (`key = value  # why`) of a TOML file, as "key = value: why".
@@ -229,9 +243,11 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     let _ = writeln!(o, "\n![single joint](plots/single_joint_tracking.png)\n");
     let _ = writeln!(
         o,
-        "Within the paper's levels: TSM max abs(e) ≤ 0.001 rad: {}; PD max abs(e) < 0.002 rad: {}.\n",
-        yes_no(jt <= paper::SINGLE_JOINT_TSM_MAX_RAD),
-        yes_no(jp < paper::SINGLE_JOINT_PD_MAX_RAD)
+        "The paper's levels: TSM \"about 0.001 rad\": ours is {:.2}× that; PD \"lower than \
+         0.002 rad\": {} (ours is {:.2}× that).\n",
+        jt / paper::SINGLE_JOINT_TSM_MAX_RAD,
+        yes_no(jp < paper::SINGLE_JOINT_PD_MAX_RAD),
+        jp / paper::SINGLE_JOINT_PD_MAX_RAD
     );
 
     // ---------------------------------------------------------------- circle
@@ -343,53 +359,63 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     let _ = writeln!(o, "## Co-simulation vs the monolithic loop\n");
     let _ = writeln!(
         o,
-        "The same experiment files were also run in one process (`nsa-experiment`, controller \
-         and plant called directly). The FMU co-simulation must reproduce that loop; the \
-         largest difference of the link positions over all shared samples:\n"
+        "The same experiment files were also run in one process (`nsa-experiment`: controller \
+         and plant called directly, the reference the co-simulation is built to reproduce). \
+         Largest difference of the link positions over all shared samples, and the metrics of \
+         both:\n"
     );
     let _ = writeln!(
         o,
-        "| run | samples | max abs(q_cosim − q_monolithic) per joint |\n|---|---|---|"
+        "| run | samples | max abs(q_cosim − q_mono) per joint | RMS e co-sim | RMS e monolithic | Cartesian RMSE co-sim / monolithic [mm] |\n|---|---|---|---|---|---|"
     );
+    let join = |v: &[f64]| v.iter().map(|x| fmt_num(*x)).collect::<Vec<_>>().join(", ");
     for d in inp.deviations {
+        let cos = [st, sp, ct, cp]
+            .into_iter()
+            .find(|r| format!("{}/{}", r.experiment, r.controller) == d.run);
+        let mono = inp
+            .monolithic
+            .iter()
+            .find(|r| format!("{}/{}", r.experiment, r.controller) == d.run);
+        let rms = |r: Option<&RunData>| r.map_or("n/a".into(), |r| join(&r.metrics.rms_error));
+        let cart = |r: Option<&RunData>| {
+            r.and_then(|r| r.metrics.cartesian_rmse_mm)
+                .map_or("–".to_string(), fmt_num)
+        };
         let _ = writeln!(
             o,
-            "| {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} / {} |",
             d.run,
             d.samples,
             d.max_abs_dq
                 .iter()
                 .map(|x| format!("{x:.2e}"))
                 .collect::<Vec<_>>()
-                .join(", ")
+                .join(", "),
+            rms(cos),
+            rms(mono.copied()),
+            cart(cos),
+            cart(mono.copied())
         );
     }
     let _ = writeln!(o);
-    for m in &inp.monolithic {
-        let _ = writeln!(
-            o,
-            "- monolithic {}/{}: max abs(e) {} , RMS {}{}",
-            m.experiment,
-            m.controller,
-            m.metrics
-                .max_abs_error
-                .iter()
-                .map(|x| fmt_num(*x))
-                .collect::<Vec<_>>()
-                .join(", "),
-            m.metrics
-                .rms_error
-                .iter()
-                .map(|x| fmt_num(*x))
-                .collect::<Vec<_>>()
-                .join(", "),
-            m.metrics
-                .cartesian_rmse_mm
-                .map(|c| format!(", Cartesian RMSE {} mm", fmt_num(c)))
-                .unwrap_or_default()
-        );
-    }
-    let _ = writeln!(o);
+    let worst = inp
+        .deviations
+        .iter()
+        .flat_map(|d| d.max_abs_dq.iter().copied())
+        .fold(0.0f64, f64::max);
+    let _ = writeln!(
+        o,
+        "The two agree bit for bit until the first sample where a quantised encoder reading \
+         differs by one count; from then on they are two equally valid noisy runs (largest \
+         position difference here {worst:.1e}, of the order of the encoder resolution and the \
+         tracking error itself). The seed of that first difference: the master passes the \
+         communication step as h_k = t_(k+1) − t_k with t_k = t0 + k·T_s, which differs from \
+         T_s by a rounding error (0.009 − 0.008 = 0.0010000000000000009), and the joints start \
+         at rest exactly on an encoder count boundary, where a last-bit difference changes the \
+         count. (The RK4 substep count, which the same rounding would change from 4 to 5, is \
+         pinned by the system files: `max_substep` carries a relative 1e-9 of slack.)\n"
+    );
 
     // ---------------------------------------------------------------- differences
     let _ = writeln!(o, "## Where we differ from the paper, and why\n");
@@ -435,7 +461,10 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         "- experiment files: {}",
         inp.experiment_files
             .iter()
-            .map(|p| format!("`{}`", p.display()))
+            .map(|p| {
+                let short = p.strip_prefix(env!("CARGO_MANIFEST_DIR")).unwrap_or(p);
+                format!("`{}`", short.display())
+            })
             .collect::<Vec<_>>()
             .join(", ")
     );
@@ -506,8 +535,11 @@ fn notes(o: &mut String, inp: &ReportInputs<'_>) {
             ],
         );
         let _ = writeln!(o, "- `{name}`:");
-        for l in head.iter().chain(&mism).filter(|l| !l.is_empty()) {
-            let _ = writeln!(o, "  - {l}");
+        for block in [&head, &mism] {
+            let para = paragraph(block);
+            if !para.is_empty() {
+                let _ = writeln!(o, "  - {para}");
+            }
         }
         for l in inl {
             let _ = writeln!(o, "  - {l}");
@@ -576,8 +608,9 @@ mod tests {
 
     #[test]
     fn numbers_are_formatted_readably() {
-        assert_eq!(fmt_num(0.00123), "0.0012");
-        assert_eq!(fmt_num(1.2e-5), "1.200e-5");
+        assert_eq!(fmt_num(0.00123), "1.230e-3");
+        assert_eq!(fmt_num(0.0123), "0.0123");
+        assert_eq!(fmt_num(1.2345), "1.234");
         assert_eq!(fmt_num(f64::NAN), "n/a");
     }
 }

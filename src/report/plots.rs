@@ -127,7 +127,8 @@ pub struct Panel {
     pub legend: LegendPos,
 }
 
-/// Legend placement.
+/// Legend placement (all four corners are part of the plotting API, not all are used yet).
+#[allow(dead_code)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum LegendPos {
     #[default]
@@ -234,18 +235,28 @@ fn equalize(x: (f64, f64), y: (f64, f64), w_px: f64, h_px: f64) -> ((f64, f64), 
     }
 }
 
-/// Tick label formatter: few significant digits, no "0.30000000000000004".
-fn tick(v: f64) -> String {
-    if v == 0.0 {
+/// Tick label formatter for an axis spanning `span`: as many decimals as the tick spacing
+/// (about span/10) needs, so no "0.30000000000000004" and no "-2.2e-16" for a tick at zero;
+/// scientific notation only for very small or very large axes.
+fn tick(v: f64, span: f64) -> String {
+    let step = (span / 10.0).abs();
+    if !(step.is_finite() && step > 0.0) {
+        return format!("{v}");
+    }
+    if v.abs() < 1e-6 * step {
         return "0".into();
     }
-    let a = v.abs();
-    if !(1e-3..1e4).contains(&a) {
-        return format!("{v:.1e}");
+    let big = v.abs().max(span.abs());
+    if step < 1e-5 || big >= 1e5 {
+        return format!("{v:.2e}");
     }
-    let s = format!("{v:.4}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    s.to_string()
+    let decimals = (-step.log10().floor()).clamp(0.0, 8.0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }
 
 /// Draws the figure to `path` (PNG).
@@ -262,7 +273,16 @@ pub fn render(fig: &Figure, path: &Path) -> Result<(), PlotError> {
         let data = data_ranges(p);
         let (x, y) = match (p.x_range, p.y_range, data) {
             (Some(x), Some(y), _) => (x, y),
-            (xo, yo, Some((dx, dy))) => (xo.unwrap_or(dx), yo.unwrap_or(dy)),
+            (xo, yo, Some((dx, dy))) => {
+                // Room for the legend inside the chart, on the side it is drawn.
+                let has_legend = p.series.iter().any(|s| !s.label.is_empty());
+                let room = if has_legend { 0.3 * (dy.1 - dy.0) } else { 0.0 };
+                let dy = match p.legend {
+                    LegendPos::UpperRight | LegendPos::UpperLeft => (dy.0, dy.1 + room),
+                    LegendPos::LowerRight | LegendPos::LowerLeft => (dy.0 - room, dy.1),
+                };
+                (xo.unwrap_or(dx), yo.unwrap_or(dy))
+            }
             _ => {
                 return Err(PlotError::NoData {
                     file: path.to_path_buf(),
@@ -308,8 +328,8 @@ pub fn render(fig: &Figure, path: &Path) -> Result<(), PlotError> {
             .x_desc(&panel.x_label)
             .axis_desc_style(("sans-serif", 18))
             .label_style(("sans-serif", 15))
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
+            .x_label_formatter(&|v| tick(*v, xr.1 - xr.0))
+            .y_label_formatter(&|v| tick(*v, yr.1 - yr.0))
             .light_line_style(RGBColor(235, 235, 235))
             .bold_line_style(RGBColor(205, 205, 205))
             .draw()
@@ -424,6 +444,15 @@ mod tests {
         let sy = (y.1 - y.0) / 200.0;
         assert!((sx - sy).abs() < 1e-12);
         assert!(x.1 - x.0 >= 1.0 && y.1 - y.0 >= 0.1);
+    }
+
+    #[test]
+    fn ticks_are_short_and_exact_at_zero() {
+        assert_eq!(tick(-2.2e-16, 1.0), "0");
+        assert_eq!(tick(0.30000000000000004, 1.0), "0.3");
+        assert_eq!(tick(0.0005, 0.005), "0.0005");
+        assert_eq!(tick(12.0, 12.0), "12");
+        assert_eq!(tick(-0.0015, 0.005), "-0.0015");
     }
 
     #[test]
