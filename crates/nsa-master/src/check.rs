@@ -356,7 +356,7 @@ pub fn check(
     let mut all_starts: Vec<Vec<(usize, TypedValue)>> = vec![Vec::new(); names.len()];
     let mut given: Vec<(String, StartValue, String)> = Vec::new();
     for (name, inst) in &spec.instances {
-        for (var, v) in &inst.start {
+        for (var, v) in inst.start.iter() {
             given.push((
                 format!("{name}.{var}"),
                 v.clone(),
@@ -392,22 +392,29 @@ pub fn check(
         list.push((r.var_index, tv));
     }
 
-    // Unconnected inputs.
+    // Unconnected inputs (one warning per instance).
     for (i, md) in ctx.descs.iter().enumerate() {
-        for (vi, v) in md.model_variables.iter().enumerate() {
-            if v.causality != Causality::Input {
-                continue;
-            }
-            let connected = connections
-                .iter()
-                .any(|c| c.to.instance == i && c.to.var_index == vi);
-            let started = all_starts[i].iter().any(|(x, _)| *x == vi);
-            if !connected && !started {
-                warnings.push(format!(
-                    "{fname}: input {}.{} is not connected and has no start value in the system; the FMU's own start value is used",
-                    names[i], v.name
-                ));
-            }
+        let loose: Vec<&str> = md
+            .model_variables
+            .iter()
+            .enumerate()
+            .filter(|(vi, v)| {
+                v.causality == Causality::Input
+                    && !connections
+                        .iter()
+                        .any(|c| c.to.instance == i && c.to.var_index == *vi)
+                    && !all_starts[i].iter().any(|(x, _)| x == vi)
+            })
+            .map(|(_, v)| v.name.as_str())
+            .collect();
+        if !loose.is_empty() {
+            warnings.push(format!(
+                "{fname}: instance '{}': input{} {} not connected and without a start value in the system; the FMU's own start value{} used",
+                names[i],
+                if loose.len() > 1 { "s" } else { "" },
+                loose.join(", "),
+                if loose.len() > 1 { "s are" } else { " is" }
+            ));
         }
     }
 

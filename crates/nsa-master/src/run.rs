@@ -207,6 +207,7 @@ pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loa
         };
         inst.setup_experiment(None, s.start, Some(s.stop))
             .map_err(init("fmi2SetupExperiment"))?;
+        // In file order (structural parameters such as a configuration switch come first).
         for (vi, v) in &ci.starts {
             let var = &ci.description.model_variables[*vi];
             set_start(&inst, var.value_reference, v)

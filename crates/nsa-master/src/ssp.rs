@@ -171,7 +171,7 @@ pub fn system_structure(
                 esc(iname)
             );
             let _ = writeln!(x, "                <ssv:Parameters>");
-            for (var, value) in &inst.start {
+            for (var, value) in inst.start.iter() {
                 let base = md
                     .variable(var)
                     .map(|v| v.kind.base_type())
@@ -410,7 +410,7 @@ pub fn parse_ssd(text: &str, base: &Path, file: &Path) -> Result<SystemSpec, Sys
                     cname.clone(),
                     InstanceSpec {
                         fmu: base.join(src),
-                        start: BTreeMap::new(),
+                        start: Default::default(),
                     },
                 );
                 if !empty {

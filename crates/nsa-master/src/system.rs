@@ -65,15 +65,79 @@ impl StartValue {
     }
 }
 
+/// Start values in the order they are written: they are applied to the FMU in that order,
+/// which matters for FMUs with structural parameters (e.g. a `configuration` switch that
+/// loads a different default parameter set must come before the parameters it affects).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StartValues(pub Vec<(String, StartValue)>);
+
+impl StartValues {
+    /// Sets (or replaces, keeping its position) a value.
+    pub fn insert(&mut self, name: String, v: StartValue) {
+        match self.0.iter_mut().find(|(n, _)| *n == name) {
+            Some(e) => e.1 = v,
+            None => self.0.push((name, v)),
+        }
+    }
+    /// The value of a variable, if given.
+    pub fn get(&self, name: &str) -> Option<&StartValue> {
+        self.0.iter().find(|(n, _)| n == name).map(|(_, v)| v)
+    }
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+    pub fn iter(&self) -> impl Iterator<Item = (&String, &StartValue)> {
+        self.0.iter().map(|(n, v)| (n, v))
+    }
+}
+
+impl std::ops::Index<&str> for StartValues {
+    type Output = StartValue;
+    fn index(&self, name: &str) -> &StartValue {
+        match self.get(name) {
+            Some(v) => v,
+            None => panic!("no start value for '{name}'"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for StartValues {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = StartValues;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a table of start values")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut m: A,
+            ) -> Result<StartValues, A::Error> {
+                // The toml deserializer hands out keys sorted; their spans give the file order.
+                let mut entries: Vec<(usize, String, StartValue)> = Vec::new();
+                while let Some((k, v)) = m.next_entry::<toml::Spanned<String>, StartValue>()? {
+                    let pos = k.span().start;
+                    entries.push((pos, k.into_inner(), v));
+                }
+                entries.sort_by_key(|e| e.0);
+                Ok(StartValues(
+                    entries.into_iter().map(|(_, k, v)| (k, v)).collect(),
+                ))
+            }
+        }
+        d.deserialize_map(V)
+    }
+}
+
 /// One FMU instance of the system.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InstanceSpec {
     /// Path of the `.fmu`, relative to the system file.
     pub fmu: PathBuf,
-    /// Start values by variable name.
+    /// Start values by variable name, applied in file order.
     #[serde(default)]
-    pub start: BTreeMap<String, StartValue>,
+    pub start: StartValues,
 }
 
 /// The co-simulation algorithm.
@@ -241,7 +305,7 @@ mod tests {
 connections = ["a.y -> b.u"]
 [instances.a]
 fmu = "a.fmu"
-start = { k = 2, on = true, x = 0.5, s = "hi" }
+start = { x = 0.5, k = 2, on = true, s = "hi" }
 [instances.b]
 fmu = "/abs/b.fmu"
 [simulation]
@@ -254,6 +318,8 @@ algorithm = "jacobi"
         let a = &s.instances["a"];
         assert_eq!(a.start["k"], StartValue::Int(2));
         assert_eq!(a.start["x"], StartValue::Float(0.5));
+        let order: Vec<&str> = a.start.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(order, ["x", "k", "on", "s"], "file order is kept");
         assert_eq!(s.fmu_path(a), PathBuf::from("/sys/a.fmu"));
         assert_eq!(s.fmu_path(&s.instances["b"]), PathBuf::from("/abs/b.fmu"));
         assert_eq!(split_connection(&s.connections[0]), Some(("a.y", "b.u")));

@@ -414,7 +414,7 @@ fn bad_systems_are_rejected_before_running() {
     assert!(
         r.warnings
             .iter()
-            .any(|w| w.contains("a.u") && w.contains("not connected")),
+            .any(|w| w.contains("instance 'a': input u") && w.contains("not connected")),
         "{:?}",
         r.warnings
     );

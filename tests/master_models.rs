@@ -1,0 +1,183 @@
+//! The system files in models/ (*.system.toml), run by nsa-master on the packaged FMUs
+//! (`nsa-cosim fmu`), reproduce the monolithic experiments of nsa-experiment sample by sample
+//! to 1e-9 relative (2 s horizon), and the CLI reports bad systems with a non-zero exit.
+
+use nsa_experiment::Experiment;
+use nsa_fmi2::import::fixture::LinearFmu;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn cli() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_nsa-cosim"))
+}
+
+/// Packages both FMUs into a fresh directory with the CLI.
+fn package(dir: &Path) {
+    let out = cli()
+        .args(["fmu", "--out"])
+        .arg(dir)
+        .output()
+        .expect("run nsa-cosim fmu");
+    assert!(
+        out.status.success(),
+        "nsa-cosim fmu failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-6)
+}
+
+#[test]
+fn system_files_reproduce_the_monolithic_experiments() {
+    let fmus = tempfile::tempdir().expect("tempdir");
+    package(fmus.path());
+    let cases = [
+        ("single-joint-tsm", "single-joint-sine", "tsm", 1),
+        ("single-joint-pd", "single-joint-sine", "pd", 1),
+        ("robot-circle-tsm", "robot-circle", "tsm", 3),
+        ("robot-circle-pd", "robot-circle", "pd", 3),
+    ];
+    for (system, experiment, label, n) in cases {
+        let path = root().join("models").join(format!("{system}.system.toml"));
+        let mut spec = nsa_master::SystemSpec::load(&path).expect("system file");
+        for (name, inst) in spec.instances.iter_mut() {
+            let file = inst.fmu.file_name().expect("fmu file name").to_owned();
+            assert!(
+                file == "NsaController.fmu" || file == "NsaRobot.fmu",
+                "{system}: {name}"
+            );
+            inst.fmu = fmus.path().join(file);
+        }
+        spec.simulation.stop = 2.0;
+        spec.simulation.output_interval = None; // every step
+        let opts = nsa_master::RunOptions {
+            keep_traces: true,
+            ..Default::default()
+        };
+        let r = nsa_master::run_spec(spec, &opts, &mut |_| {}).expect("co-simulation");
+
+        let exp = Experiment::load(&root().join("models").join(format!("{experiment}.toml")))
+            .expect("experiment");
+        let law = exp.law(label).expect("law");
+        let mono = exp.run(label, law, true).expect("monolithic run");
+        let tr = mono.traces.expect("traces");
+        let k_max = r.traces.time.len();
+        assert_eq!(k_max, 2001, "{system}");
+        let mut worst = 0.0f64;
+        for j in 0..n {
+            let col = |v: &str| {
+                r.traces
+                    .column(&format!("{v}[{}]", j + 1))
+                    .unwrap_or_else(|| panic!("{system}: {v}[{}] not recorded", j + 1))
+            };
+            let (tau, q, e, s) = (
+                col("controller.tau_m"),
+                col("plant.q_l"),
+                col("controller.e"),
+                col("controller.s"),
+            );
+            for k in 0..k_max {
+                assert_eq!(r.traces.time[k], tr.t[k], "{system}: time {k}");
+                for (what, a, b) in [
+                    ("q", q[k], tr.q[k][j]),
+                    ("e", e[k], tr.e[k][j]),
+                    ("s", s[k], tr.s[k][j]),
+                    ("tau_m", tau[k], tr.tau_m[k][j]),
+                ] {
+                    assert!(
+                        close(a, b),
+                        "{system}: {what}[{}] at t = {}: co-simulation {a:e}, monolithic {b:e}",
+                        j + 1,
+                        tr.t[k]
+                    );
+                    worst = worst.max((a - b).abs());
+                }
+            }
+        }
+        // The run is not trivially at rest.
+        let q1 = r.traces.column("plant.q_l[1]").expect("q");
+        assert!(q1.iter().any(|q| q.abs() > 0.05), "{system}: no motion");
+        eprintln!("{system}: 2000 steps, largest |co-sim - monolithic| = {worst:e}");
+    }
+}
+
+fn run_cosim(args: &[&str], tmp: &Path) -> std::process::Output {
+    cli()
+        .arg("cosim")
+        .args(args)
+        .env("TMPDIR", tmp)
+        .output()
+        .expect("run nsa-cosim cosim")
+}
+
+#[test]
+fn cli_reports_guid_mismatch_and_leaves_no_temp_dir() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec = LinearFmu::integrator("Guid");
+    let so = dir.path().join("Guid.so");
+    nsa_fmi2::import::fixture::compile(dir.path(), &spec.guid, false, &so).expect("compile");
+    let xml = spec
+        .model_description()
+        .replace("{Guid-0001}", "{another-guid}");
+    let fmu = dir.path().join("guid.fmu");
+    nsa_fmi2::import::fixture::write_fmu(
+        &fmu,
+        &[
+            ("modelDescription.xml", xml.into_bytes()),
+            (
+                "binaries/linux64/Guid.so",
+                std::fs::read(&so).expect("read so"),
+            ),
+        ],
+    )
+    .expect("zip");
+    let sys = dir.path().join("s.toml");
+    std::fs::write(
+        &sys,
+        "[instances.g]\nfmu = \"guid.fmu\"\n[simulation]\nstop = 1.0\nstep = 0.1\n",
+    )
+    .expect("write");
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let out = run_cosim(&[sys.to_str().expect("utf8")], tmp.path());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("wrong GUID {another-guid}"), "{err}");
+    assert!(err.contains("instance 'g'"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(
+        std::fs::read_dir(tmp.path()).expect("tmp").count(),
+        0,
+        "temporary unpack directory left behind"
+    );
+
+    // --json on a good run prints the summary.
+    let good = tempfile::tempdir().expect("tempdir");
+    spec.build(good.path(), &good.path().join("i.fmu"))
+        .expect("build");
+    let sys = good.path().join("s.toml");
+    std::fs::write(
+        &sys,
+        "[instances.i]\nfmu = \"i.fmu\"\nstart = { u = 2.0 }\n[simulation]\nstop = 1.0\nstep = 0.01\n",
+    )
+    .expect("write");
+    let out = run_cosim(
+        &[sys.to_str().expect("utf8"), "--json", "--set", "i.u=3"],
+        tmp.path(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(j["steps"], 100);
+    assert!(j["steps_per_s"].as_f64().expect("number") > 0.0);
+    let y = j["outputs"]["i.y"].as_f64().expect("i.y");
+    assert!((y - 3.0).abs() < 1e-12, "{y}");
+}
