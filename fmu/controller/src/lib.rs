@@ -23,9 +23,10 @@
 //! `q_ref[j]`, `qd_ref[j]`, `qdd_ref[j]` at the sample instant).
 //!
 //! # Parameters
-//! Every gain, the sample period, the reference parameters and the plant-model parameters the
-//! law uses (spring constants, torque limits, link inertia; the rest of the nominal model comes
-//! from the compiled-in `models/*.toml`, the same files as the plant FMU). The gain defaults
+//! Every gain, the sample period, the reference parameters and the nominal plant-model
+//! parameters the law uses (drive inertias, damping and ratios, torque limits, springs, link
+//! damping, masses, geometry, cable: `plant_params`, the same declaration as the plant FMU),
+//! with defaults from the compiled-in `models/*.toml`. The gain defaults
 //! are this adapter's choice (no experiment file held them when it was written); experiments
 //! set their own values through the parameters.
 
@@ -41,6 +42,10 @@ use nsa_fmi2::export::{
     TableBuilder,
 };
 use nsa_plant::{EncoderReadings, PlantParams, RobotParams, SingleJointParams, MAX_JOINTS};
+
+/// The plant-model parameters shared with the plant FMU (one file, compiled into both).
+#[path = "../../plant/src/plant_params.rs"]
+mod plant_params;
 
 /// `models/nsa-joint.toml`, compiled in.
 pub const SINGLE_JOINT_TOML: &str = include_str!("../../../models/nsa-joint.toml");
@@ -426,56 +431,25 @@ fn unit3(j: usize, revolute: &'static str, prismatic: &'static str) -> &'static 
     }
 }
 
-fn k1<const J: usize>(m: &ControllerFmu) -> f64 {
-    match (m.configuration, J) {
-        (0, _) => m.rig.joint.spring.k1,
-        (_, 0) => m.robot.joint1.spring.k1,
-        _ => m.robot.joint2.spring.k1,
+impl plant_params::HasPlantParams for ControllerFmu {
+    fn configuration(&self) -> i32 {
+        self.configuration
     }
-}
-fn set_k1<const J: usize>(m: &mut ControllerFmu, v: f64) -> SetResult {
-    if J == 0 {
-        m.rig.joint.spring.k1 = v;
-        m.robot.joint1.spring.k1 = v;
-    } else {
-        m.robot.joint2.spring.k1 = v;
+    fn rig(&self) -> &SingleJointParams {
+        &self.rig
     }
-    m.touch()
-}
-fn k3<const J: usize>(m: &ControllerFmu) -> f64 {
-    match (m.configuration, J) {
-        (0, _) => m.rig.joint.spring.k3,
-        (_, 0) => m.robot.joint1.spring.k3,
-        _ => m.robot.joint2.spring.k3,
+    fn rig_mut(&mut self) -> &mut SingleJointParams {
+        &mut self.rig
     }
-}
-fn set_k3<const J: usize>(m: &mut ControllerFmu, v: f64) -> SetResult {
-    if J == 0 {
-        m.rig.joint.spring.k3 = v;
-        m.robot.joint1.spring.k3 = v;
-    } else {
-        m.robot.joint2.spring.k3 = v;
+    fn robot(&self) -> &RobotParams {
+        &self.robot
     }
-    m.touch()
-}
-fn torque_limit<const J: usize>(m: &ControllerFmu) -> f64 {
-    match (m.configuration, J) {
-        (0, _) => m.rig.joint.motor.torque_limit,
-        (_, 0) => m.robot.joint1.motor.torque_limit,
-        (_, 1) => m.robot.joint2.motor.torque_limit,
-        _ => m.robot.joint3.motor.torque_limit,
+    fn robot_mut(&mut self) -> &mut RobotParams {
+        &mut self.robot
     }
-}
-fn set_torque_limit<const J: usize>(m: &mut ControllerFmu, v: f64) -> SetResult {
-    match J {
-        0 => {
-            m.rig.joint.motor.torque_limit = v;
-            m.robot.joint1.motor.torque_limit = v;
-        }
-        1 => m.robot.joint2.motor.torque_limit = v,
-        _ => m.robot.joint3.motor.torque_limit = v,
+    fn touch(&mut self) -> SetResult {
+        ControllerFmu::touch(self)
     }
-    m.touch()
 }
 
 const INPUTS: [&str; 15] = [
@@ -680,60 +654,8 @@ impl CoSimModel for ControllerFmu {
                 m.touch()
             },
         );
-        // Nominal model parameters the law uses.
-        for (j, (g, s)) in [(k1::<0> as Get, set_k1::<0> as Set), (k1::<1>, set_k1::<1>)]
-            .into_iter()
-            .enumerate()
-        {
-            t.real(
-                &format!("k1[{}]", j + 1),
-                "Nominal linear NSA spring stiffness (model of the law)",
-            )
-            .parameter()
-            .unit("N.m/rad")
-            .min(0.0)
-            .access(g, s);
-        }
-        for (j, (g, s)) in [(k3::<0> as Get, set_k3::<0> as Set), (k3::<1>, set_k3::<1>)]
-            .into_iter()
-            .enumerate()
-        {
-            t.real(
-                &format!("k3[{}]", j + 1),
-                "Nominal cubic NSA spring stiffness (model of the law)",
-            )
-            .parameter()
-            .unit("N.m/rad3")
-            .min(0.0)
-            .access(g, s);
-        }
-        for (j, (g, s)) in three!(torque_limit, set_torque_limit)
-            .into_iter()
-            .enumerate()
-        {
-            t.real(
-                &format!("torque_limit[{}]", j + 1),
-                "Motor torque saturation tau_max of the command",
-            )
-            .parameter()
-            .unit("N.m")
-            .min(1e-12)
-            .access(g, s);
-        }
-        t.real(
-            "link_inertia",
-            "Nominal link inertia of the single-joint rig",
-        )
-        .parameter()
-        .unit("kg.m2")
-        .min(1e-12)
-        .access(
-            |m| m.rig.link_inertia,
-            |m, v| {
-                m.rig.link_inertia = v;
-                m.touch()
-            },
-        );
+        // The nominal plant model the law uses (same names as in the plant FMU).
+        plant_params::declare(t);
         // Reference.
         t.integer(
             "reference",

@@ -3,10 +3,11 @@
 //! One FMU for both experiments: the Integer parameter `configuration` selects the 3-DOF robot
 //! (1, `models/robot-3dof.toml`, the default) or the single-joint rig of the paper's first
 //! experiment (0, `models/nsa-joint.toml`). Both files are compiled into the binary, so the
-//! FMU needs no resources; their values are the defaults, and the parameters an experiment is
-//! likely to vary (initial configuration, spring constants of Eq. (1)-(8), torque limits,
-//! link inertia, cable stiffness, RK4 substep) are FMU parameters whose XML start values are
-//! read from those files. Everything else keeps the file's value.
+//! FMU needs no resources; their values are the defaults. FMU parameters, whose XML start
+//! values are read from those files: the drive, spring, link-damping, mass, geometry and cable parameters
+//! of [`plant_params`] (the same names as in the controller FMU), the initial configuration,
+//! the RK4 substep and the mismatch factors. Friction, hysteresis and encoder parameters keep
+//! the file's values.
 //!
 //! Per-joint variables are arrays `name[j]`, j = 1..3. In the single-joint configuration only
 //! j = 1 is meaningful (the rest read 0). Joint 3 of the robot is prismatic: its link
@@ -23,6 +24,7 @@ use nsa_fmi2::export::{
     TableBuilder,
 };
 pub mod mismatch;
+pub mod plant_params;
 
 use mismatch::{apply_mismatch, Mismatch};
 use nsa_plant::integrate::Integrator;
@@ -145,6 +147,27 @@ impl RobotFmu {
     }
 }
 
+impl plant_params::HasPlantParams for RobotFmu {
+    fn configuration(&self) -> i32 {
+        self.configuration
+    }
+    fn rig(&self) -> &SingleJointParams {
+        &self.rig
+    }
+    fn rig_mut(&mut self) -> &mut SingleJointParams {
+        &mut self.rig
+    }
+    fn robot(&self) -> &RobotParams {
+        &self.robot
+    }
+    fn robot_mut(&mut self) -> &mut RobotParams {
+        &mut self.robot
+    }
+    fn touch(&mut self) -> SetResult {
+        RobotFmu::touch(self)
+    }
+}
+
 fn finite_positive(name: &str, v: f64) -> SetResult {
     if v > 0.0 {
         Ok(())
@@ -176,63 +199,6 @@ fn set_q0<const J: usize>(m: &mut RobotFmu, v: f64) -> SetResult {
     m.q0[J] = v;
     m.touch()
 }
-fn torque_limit<const J: usize>(m: &RobotFmu) -> f64 {
-    match (m.configuration, J) {
-        (CONFIG_SINGLE_JOINT, _) => m.rig.joint.motor.torque_limit,
-        (_, 0) => m.robot.joint1.motor.torque_limit,
-        (_, 1) => m.robot.joint2.motor.torque_limit,
-        _ => m.robot.joint3.motor.torque_limit,
-    }
-}
-fn set_torque_limit<const J: usize>(m: &mut RobotFmu, v: f64) -> SetResult {
-    finite_positive("torque_limit", v)?;
-    match J {
-        0 => {
-            m.rig.joint.motor.torque_limit = v;
-            m.robot.joint1.motor.torque_limit = v;
-        }
-        1 => m.robot.joint2.motor.torque_limit = v,
-        _ => m.robot.joint3.motor.torque_limit = v,
-    }
-    m.touch()
-}
-fn k1<const J: usize>(m: &RobotFmu) -> f64 {
-    match (m.configuration, J) {
-        (CONFIG_SINGLE_JOINT, _) => m.rig.joint.spring.k1,
-        (_, 0) => m.robot.joint1.spring.k1,
-        _ => m.robot.joint2.spring.k1,
-    }
-}
-fn set_k1<const J: usize>(m: &mut RobotFmu, v: f64) -> SetResult {
-    finite_positive("k1", v)?;
-    if J == 0 {
-        m.rig.joint.spring.k1 = v;
-        m.robot.joint1.spring.k1 = v;
-    } else {
-        m.robot.joint2.spring.k1 = v;
-    }
-    m.touch()
-}
-fn k3<const J: usize>(m: &RobotFmu) -> f64 {
-    match (m.configuration, J) {
-        (CONFIG_SINGLE_JOINT, _) => m.rig.joint.spring.k3,
-        (_, 0) => m.robot.joint1.spring.k3,
-        _ => m.robot.joint2.spring.k3,
-    }
-}
-fn set_k3<const J: usize>(m: &mut RobotFmu, v: f64) -> SetResult {
-    if v < 0.0 {
-        return Err(format!("k3 = {v} must be >= 0"));
-    }
-    if J == 0 {
-        m.rig.joint.spring.k3 = v;
-        m.robot.joint1.spring.k3 = v;
-    } else {
-        m.robot.joint2.spring.k3 = v;
-    }
-    m.touch()
-}
-
 macro_rules! joint_output {
     ($fn:ident, $field:ident) => {
         fn $fn<const J: usize>(m: &RobotFmu) -> f64 {
@@ -324,53 +290,7 @@ impl CoSimModel for RobotFmu {
                     m.touch()
                 },
             );
-        t.real(
-            "link_inertia",
-            "Link inertia J_l of the single-joint rig, Eq. (8)",
-        )
-        .parameter()
-        .unit("kg.m2")
-        .min(1e-12)
-        .access(
-            |m| m.rig.link_inertia,
-            |m, v| {
-                finite_positive("link_inertia", v)?;
-                m.rig.link_inertia = v;
-                m.touch()
-            },
-        );
-        let k1s: [(Get, Set); 2] = [(k1::<0>, set_k1::<0>), (k1::<1>, set_k1::<1>)];
-        let k3s: [(Get, Set); 2] = [(k3::<0>, set_k3::<0>), (k3::<1>, set_k3::<1>)];
-        for j in 0..2 {
-            t.real(
-                &format!("k1[{}]", j + 1),
-                "Linear stiffness of the NSA spring, tau_s = k1 phi + k3 phi^3",
-            )
-            .parameter()
-            .unit("N.m/rad")
-            .min(0.0)
-            .access(k1s[j].0, k1s[j].1);
-            t.real(
-                &format!("k3[{}]", j + 1),
-                "Cubic stiffness of the NSA spring",
-            )
-            .parameter()
-            .unit("N.m/rad3")
-            .min(0.0)
-            .access(k3s[j].0, k3s[j].1);
-        }
-        t.real("cable_stiffness", "Stiffness per cable strand of joint 3")
-            .parameter()
-            .unit("N/m")
-            .min(1e-9)
-            .access(
-                |m| m.robot.joint3.cable.stiffness,
-                |m, v| {
-                    finite_positive("cable_stiffness", v)?;
-                    m.robot.joint3.cable.stiffness = v;
-                    m.touch()
-                },
-            );
+        plant_params::declare(t);
         type Factor = (&'static str, &'static str, Get, Set);
         let factors: [Factor; 4] = [
             (
@@ -416,21 +336,6 @@ impl CoSimModel for RobotFmu {
         ];
         for (name, desc, g, s) in factors {
             t.real(name, desc).parameter().min(1e-9).access(g, s);
-        }
-        let lims: [(Get, Set); 3] = [
-            (torque_limit::<0>, set_torque_limit::<0>),
-            (torque_limit::<1>, set_torque_limit::<1>),
-            (torque_limit::<2>, set_torque_limit::<2>),
-        ];
-        for (j, (g, s)) in lims.into_iter().enumerate() {
-            t.real(
-                &format!("torque_limit[{}]", j + 1),
-                "Motor torque saturation tau_max (rotor side)",
-            )
-            .parameter()
-            .unit("N.m")
-            .min(1e-12)
-            .access(g, s);
         }
         let taus: [(Get, Set); 3] = [
             (tau_m::<0>, set_tau_m::<0>),
