@@ -174,3 +174,48 @@ fn both_model_descriptions_pass_the_structural_check() {
         assert!(md.model_variables.len() > 40);
     }
 }
+
+/// Runs the rig with a constant motor torque; `setup` may change parameters in
+/// initialization mode. Returns the bit patterns of (q_l, tau_k) per step.
+fn rig_run(setup: impl Fn(&Inst)) -> Vec<(u64, u64)> {
+    let p = Inst::new(plant(), "rig");
+    p.set_int("configuration", 0);
+    p.setup(0.0);
+    p.enter();
+    setup(&p);
+    p.exit();
+    p.set("tau_m[1]", 0.05);
+    (0..300)
+        .map(|k| {
+            p.ok(p.step(k as f64 * 1e-3, 1e-3), "step");
+            (p.get("q_l[1]").to_bits(), p.get("tau_k[1]").to_bits())
+        })
+        .collect()
+}
+
+#[test]
+fn plant_model_parameters_reach_the_physics() {
+    // Doubling the spring, motor and link inertias by the mismatch factors and by the named
+    // parameters gives bitwise the same motion (x2 is exact), and differs from the default.
+    let by_factor = rig_run(|p| {
+        p.set("mismatch_stiffness", 2.0);
+        p.set("mismatch_motor_inertia", 2.0);
+        p.set("mismatch_link_inertia", 2.0);
+    });
+    let by_name = rig_run(|p| {
+        for name in [
+            "k1[1]",
+            "k3[1]",
+            "J_r[1]",
+            "J_g[1]",
+            "J_w[1]",
+            "link_inertia",
+        ] {
+            let v = p.get(name);
+            p.set(name, 2.0 * v);
+        }
+    });
+    let default = rig_run(|_| {});
+    assert_eq!(by_factor, by_name);
+    assert_ne!(by_factor, default);
+}
