@@ -431,22 +431,31 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
     ));
 
     // Sliding phase.
-    let (rate_pred, rate_meas, rate_detail) = match rep_slide.checks.rate {
-        Some(r) => (
+    // The reduced loop's nominal case (a/b = 10, layer rate 55 1/s) and, where it exists, the
+    // sliding window of the full-plant trace with the same a/b.
+    let nominal_rate = lp.check(&ReducedCase::nominal())?.checks.rate;
+    let (rate_pred, rate_meas, rate_src, rate_detail) = match (rep_slide.checks.rate, nominal_rate) {
+        (Some(r), _) => (
             r.predicted,
             r.rate,
+            src.to_string(),
             format!(
-                "window [{:.3}, {:.3}] s, allowed [{:.3}, {:.3}]",
+                "full-plant window [{:.3}, {:.3}] s, allowed [{:.3}, {:.3}]",
                 r.window[0], r.window[1], r.lo, r.hi
             ),
         ),
-        None => (
-            rep_slide.tsm.alpha / rep_slide.tsm.beta,
-            f64::NAN,
-            "no sliding window in the trace".into(),
+        (None, Some(r)) => (
+            r.predicted,
+            r.rate,
+            "reduced loop, nominal case (a/b = 10)".to_string(),
+            format!(
+                "window [{:.3}, {:.3}] s, allowed [{:.3}, {:.3}]; full plant ({src}, a/b = 10): no sliding window, min |s|/(a|e|) = {:.3}: the lumped perturbation keeps the loop in its band around s = 0, never on it, so e decays with the band, not at a/b",
+                r.window[0], r.window[1], r.lo, r.hi, rep_slide.sliding_ratio_min
+            ),
         ),
+        (None, None) => (f64::NAN, f64::NAN, src.to_string(), "no sliding window".into()),
     };
-    let slide_verdict = if rep_slide.checks.rate.is_none()
+    let slide_verdict = if rate_meas.is_nan()
         || rep_slide
             .checks
             .violations
@@ -469,7 +478,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         "on s = 0: e_dot ~ -(a/b) e (the x term is higher order): exponential with rate a/b, never finite time; the finite-time claim covers only the reaching phase".into(),
         rate_pred,
         rate_meas,
-        src,
+        &rate_src,
         slide_verdict,
         Some(Verdict::HoldsAfterCorrection),
         format!(

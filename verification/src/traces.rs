@@ -175,7 +175,9 @@ pub fn monolithic(exp: &Experiment, spec: &RunSpec) -> Result<JointTrace, Verify
 }
 
 /// The system file (TOML) for the two FMUs: start values from the experiment exactly as the
-/// FMU tests configure them, encoders → controller, motor torque → plant, every step recorded.
+/// FMU tests configure them, encoders → controller, motor torque → plant, every step recorded,
+/// Jacobi coupling (as `reproduce` uses; with Gauss–Seidel through nsa-master the corrected TSM
+/// diverged on this pair, which we report rather than hide).
 pub fn system_toml(
     exp: &Experiment,
     spec: &RunSpec,
@@ -304,7 +306,7 @@ start = {{ {ptab} }}
 start = {t0:e}
 stop = {stop:e}
 step = {ts:e}
-algorithm = "gauss-seidel"
+algorithm = "jacobi"
 record = ["controller.s[1]", "controller.e[1]", "controller.e_dot[1]", "controller.tau_k_star[1]", "controller.q_exp[1]", "plant.q_l[1]", "plant.qd_l[1]", "plant.tau_k[1]"]
 "#,
         cfmu = quote(&fmus.controller),
@@ -327,7 +329,19 @@ pub fn cosimulation(
     scratch: &Path,
 ) -> Result<JointTrace, VerifyError> {
     let text = system_toml(exp, spec, fmus)?;
-    let src = scratch.join(format!("verify-{}.system.toml", spec.law));
+    let tag = format!(
+        "{}-{}-off{}-{}s{}",
+        spec.law,
+        match spec.reaching {
+            Some(Psi::Power) => "power",
+            Some(Psi::Saturated) => "sat",
+            None => "file",
+        },
+        spec.offset,
+        spec.duration,
+        if spec.tsm.is_some() { "-gains" } else { "" }
+    );
+    let src = scratch.join(format!("verify-{tag}.system.toml"));
     std::fs::create_dir_all(scratch).map_err(|e| VerifyError::Io {
         path: scratch.display().to_string(),
         source: e,
@@ -405,6 +419,9 @@ pub struct TraceReport {
     pub formula_d_max: f64,
     /// max |s_true − s_ctrl| (velocity estimation).
     pub w_max: f64,
+    /// min of |s_true|/(α|e_true|) over samples with |e_true| above the rate-fit floor: how
+    /// close the loop comes to the sliding regime |s| ≪ α|e| (NaN if no such sample).
+    pub sliding_ratio_min: f64,
     pub checks: Checks,
     /// Start of the checked window [s] (relative to t0).
     pub window_start: f64,
@@ -584,6 +601,12 @@ pub fn check_trace(
         w_max,
     };
     let checks = evaluate_trace(&p, &bound, &band, &rt, duration, floor, Some(truth));
+    let sliding_ratio_min = s_true
+        .iter()
+        .zip(&tr.e_true)
+        .filter(|(_, e)| e.abs() >= floor)
+        .map(|(s, e)| s.abs() / (p.alpha * e.abs()))
+        .fold(f64::NAN, f64::min);
     let tail = &tr.e_true[(3 * n) / 4..];
     Ok(TraceReport {
         source,
@@ -594,6 +617,7 @@ pub fn check_trace(
         measured,
         formula_d_max: formula.d_max,
         w_max,
+        sliding_ratio_min,
         checks,
         window_start: from,
         e_true_tail_max: maxabs(tail),

@@ -1,0 +1,113 @@
+//! The claims table end to end on the monolithic traces (the co-simulation path is exercised by
+//! the CLI test tests/verify_cli.rs at the workspace root): the refuted claims are refuted, the
+//! corrected ones hold, the JSON has the documented shape.
+
+use std::path::PathBuf;
+
+use nsa_experiment::Experiment;
+use nsa_verification::claims::{self, Verdict, VerifyOptions};
+use nsa_verification::traces::{
+    actuator_settle_time, check_trace, monolithic, RunSpec, TraceSource,
+};
+
+fn models() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models")
+}
+
+#[test]
+fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims() {
+    let dir = tempfile::tempdir().unwrap();
+    let opts = VerifyOptions {
+        cases: 40,
+        seed: 5,
+        threads: 0,
+        models: models(),
+        fmus: None,
+        scratch: dir.path().join("scratch"),
+        robot: false,
+    };
+    let r = claims::verify(&opts).unwrap();
+    let by = |id: &str| {
+        r.checks
+            .iter()
+            .find(|c| c.id == id)
+            .unwrap_or_else(|| panic!("no check {id}"))
+    };
+    assert_eq!(by("eq15-printed").verdict, Verdict::DoesNotHold);
+    assert_eq!(by("eq23-printed").verdict, Verdict::DoesNotHold);
+    // The printed Eq. (23) value is below what the loop needs even to get near s = 0.
+    assert!(by("eq23-printed").measured > by("eq23-printed").predicted);
+    for id in [
+        "eq15-corrected",
+        "eq20-22-reaching",
+        "eq16-boundary-layer",
+        "sliding-phase",
+        "eq24-34-property",
+        "eq24-34-trace-band",
+        "eq24-34-trace-error",
+        "eq24-34-trace-power",
+    ] {
+        assert_eq!(
+            by(id).verdict,
+            Verdict::HoldsAfterCorrection,
+            "{id}: {:?}",
+            by(id)
+        );
+    }
+    assert_eq!(r.failed_checks, 0, "{}", claims::markdown(&r));
+    assert_eq!(r.cases, 40);
+    assert_eq!(r.violations, 0);
+    // JSON shape of the issue.
+    let j = claims::json(&r);
+    assert_eq!(j["cases"], 40);
+    assert_eq!(j["violations"], 0);
+    let first = &j["checks"][0];
+    for key in ["id", "claim", "predicted", "measured", "verdict"] {
+        assert!(first.get(key).is_some(), "missing {key} in {first}");
+    }
+    // Files.
+    let out = dir.path().join("out");
+    let files = claims::write(&r, &out).unwrap();
+    assert_eq!(files.len(), 3);
+    let md = std::fs::read_to_string(out.join("claims.md")).unwrap();
+    assert!(md.contains("| eq23-printed |") && md.contains("does not hold"));
+    // Plot traces carry the marks.
+    assert!(r
+        .traces
+        .iter()
+        .all(|p| p.t.len() == p.s.len() && p.band > 0.0));
+}
+
+#[test]
+fn full_joint_trace_with_initial_error_meets_the_predictions_after_the_actuator_transient() {
+    let exp = Experiment::load(&models().join("single-joint-sine.toml")).unwrap();
+    let spec = RunSpec {
+        law: "tsm".into(),
+        reaching: None,
+        offset: 0.1,
+        duration: 3.0,
+        tsm: None,
+    };
+    let tr = monolithic(&exp, &spec).unwrap();
+    assert!(tr.failure.is_none());
+    let tw = actuator_settle_time(&tr);
+    assert!(tw > 0.0 && tw < 1.0, "settle time {tw}");
+    let r = check_trace(&exp, &spec, &tr, TraceSource::Monolithic, tw).unwrap();
+    assert!(r.checks.violations.is_empty(), "{:?}", r.checks.violations);
+    // Non-trivial: s starts outside the band at t_w and enters it.
+    assert!(r.checks.s0.abs() > r.checks.band.target);
+    assert!(r.checks.reach_measured.is_some());
+    // The tracking error ends well inside its asymptotic bound.
+    assert!(r.checks.e_end < r.checks.e_bound);
+    // The paper-literal law diverges on the same plant.
+    let lit = RunSpec {
+        law: "tsm-paper-literal".into(),
+        ..spec
+    };
+    let tl = monolithic(&exp, &lit).unwrap();
+    assert!(
+        tl.failure.as_deref().unwrap_or("").contains("diverged"),
+        "{:?}",
+        tl.failure
+    );
+}
