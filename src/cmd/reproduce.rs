@@ -10,7 +10,8 @@
 //! 3. co-simulate TSM and PD of both experiments through the master (`nsa_master::run_spec`),
 //!    recording every sample to `DIR/runs/<name>.mcap` and `DIR/runs/<name>.csv`;
 //! 4. run the same experiments in the monolithic loop (`nsa-experiment`) and compare;
-//! 5. run the verification (`report::verification`, `--quick`: few property cases);
+//! 5. run the verification (`nsa_verification::claims::verify` on the packaged FMUs, files in
+//!    `DIR/verify/`; `--quick`: few generated reduced-loop cases);
 //! 6. draw the plots `DIR/plots/*.png`;
 //! 7. write `DIR/report.md` and `DIR/summary.json` and print a summary table.
 //!
@@ -258,7 +259,45 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         "running the verification"
     });
-    let ver = verification::run(&exps[0], &s_tsm.cosim, args.quick)?;
+    let ver = verification::run(
+        &models,
+        nsa_verification::traces::FmuPaths {
+            controller: controller_fmu.clone(),
+            plant: plant_fmu.clone(),
+        },
+        &out,
+        args.quick,
+    )?;
+
+    let mut sliding_text = ver.sliding_text.clone();
+    for (r, exp) in [(&s_tsm.cosim, &exps[0]), (&c_tsm.cosim, &exps[1])] {
+        let [a, b] = r.metrics.steady_state_window_s;
+        let max_s: Vec<String> =
+            r.s.iter()
+                .map(|s| {
+                    let m =
+                        r.t.iter()
+                            .zip(s)
+                            .filter(|(t, _)| **t >= a && **t <= b)
+                            .fold(0.0f64, |m, (_, s)| m.max(s.abs()));
+                    format!("{m:.3e}")
+                })
+                .collect();
+        let deltas: Vec<String> = match exp.law("tsm")? {
+            nsa_control::OuterLaw::Tsm { params, .. } => params[..exp.n_joints()]
+                .iter()
+                .map(|p| format!("{}", p.delta))
+                .collect(),
+            _ => Vec::new(),
+        };
+        sliding_text.push(format!(
+            "During the tracking experiment {} (TSM, co-simulation), max abs(s) per joint over \
+             the window [{a}, {b}] s: {} (boundary layer δ: {}).",
+            r.experiment,
+            max_s.join(", "),
+            deltas.join(", ")
+        ));
+    }
 
     // 6. Plots.
     pg.stage("drawing the plots");
@@ -294,6 +333,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         claims: &ver.claims,
         verification: &ver.summary,
         verification_notes: &ver.notes,
+        verification_files: &ver.files,
         plots: &plots,
         fmus: &fmus_rel,
         systems: &system_files,
@@ -302,7 +342,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         master: "fixed-step Jacobi, communication step = controller sample period T_s = 1 ms"
             .into(),
         timings_s: &timings,
-        sliding_text: ver.sliding_text.clone(),
+        sliding_text,
     });
     let sum = summary::build(summary::Inputs {
         quick: args.quick,

@@ -12,19 +12,22 @@
 use super::plots::{self, palette, Figure, LegendPos, Marker, Panel, PlotError, Series};
 use super::{paper, RunData};
 use nsa_control::Reference;
+use plotters::style::RGBColor;
 use std::path::{Path, PathBuf};
 
 /// What the sliding-surface figure needs besides the run: the predictions of the verification.
 #[derive(Debug, Clone)]
 pub struct SlidingMarks {
-    /// Time at which s(t) starts (the trace is plotted from its first sample).
+    /// Sample times [s].
     pub t: Vec<f64>,
     /// s(t).
     pub s: Vec<f64>,
-    /// Predicted reaching time (absolute time) and what it is (label).
-    pub reaching_time: Option<(f64, String)>,
-    /// Predicted ultimate bound on |s| and its label.
-    pub bound: Option<(f64, String)>,
+    /// Vertical marks (absolute time, label, colour), e.g. the predicted reaching time.
+    pub vlines: Vec<(f64, String, RGBColor)>,
+    /// Symmetric horizontal marks ±value (value, label, colour), e.g. the ultimate bound.
+    pub bands: Vec<(f64, String, RGBColor)>,
+    /// End of the reaching phase to show in panel 1 (e.g. the predicted reaching time).
+    pub reach: Option<f64>,
     /// Where the trace comes from (goes into the title).
     pub source: String,
 }
@@ -193,52 +196,37 @@ pub fn sliding_surface(marks: &SlidingMarks, out: &Path) -> Result<PathBuf, Plot
     let path = out.join("sliding_surface.png");
     let t0 = marks.t.first().copied().unwrap_or(0.0);
     let t_end = marks.t.last().copied().unwrap_or(1.0);
-    let t_reach = marks.reaching_time.as_ref().map(|(t, _)| *t);
-    // Panel 1: the reaching phase, up to a few reaching times.
-    let horizon = t_reach
-        .map(|tr| t0 + 4.0 * (tr - t0).max(1e-3))
-        .unwrap_or(t0 + 0.2 * (t_end - t0))
+    // Panel 1: the reaching phase, up to twice the reaching time.
+    let horizon = marks
+        .reach
+        .map(|tr| t0 + 2.0 * (tr - t0).max(1e-3))
+        .unwrap_or(t0 + 0.3 * (t_end - t0))
         .min(t_end);
-    let mut m1 = Vec::new();
-    let mut m2 = Vec::new();
-    if let Some((tr, label)) = &marks.reaching_time {
-        m1.push(Marker::VLine {
-            x: *tr,
+    let mut markers = Vec::new();
+    for (x, label, color) in &marks.vlines {
+        markers.push(Marker::VLine {
+            x: *x,
             label: label.clone(),
-            color: palette::BOUND,
+            color: *color,
         });
-        m2.push(Marker::VLine {
-            x: *tr,
+    }
+    for (v, label, color) in &marks.bands {
+        markers.push(Marker::HLine {
+            y: *v,
+            label: label.clone(),
+            color: *color,
+        });
+        markers.push(Marker::HLine {
+            y: -*v,
             label: String::new(),
-            color: palette::BOUND,
+            color: *color,
         });
     }
-    // Zoom of panel 2: |s| after it first entered the marked bound (else after the predicted
-    // reaching time), so the sliding phase is readable.
-    let entry = marks
-        .bound
-        .as_ref()
-        .and_then(|(b, _)| marks.t.iter().zip(&marks.s).find(|(_, s)| s.abs() <= *b))
-        .map(|(t, _)| *t)
-        .or(t_reach)
-        .unwrap_or(t0);
-    let measured = max_abs_in(&marks.t, &marks.s, entry, t_end);
-    if let Some((bound, label)) = &marks.bound {
-        for (i, sign) in [1.0, -1.0].into_iter().enumerate() {
-            let mk = Marker::HLine {
-                y: sign * bound,
-                label: if i == 0 { label.clone() } else { String::new() },
-                color: palette::PAPER,
-            };
-            m1.push(mk.clone());
-            m2.push(mk);
-        }
-    }
-    let zoom = 1.3
-        * marks
-            .bound
-            .as_ref()
-            .map_or(measured, |(b, _)| b.max(measured));
+    // Panel 2: zoomed to the widest band and |s| after the reaching time.
+    let after = marks.reach.unwrap_or(t0);
+    let measured = max_abs_in(&marks.t, &marks.s, after, t_end);
+    let widest = marks.bands.iter().map(|b| b.0).fold(0.0f64, f64::max);
+    let zoom = (1.3 * widest.max(measured)).max(1e-9);
     let fig = Figure {
         title: format!("Sliding variable s(t), Eq. (13): {}", marks.source),
         width: 1400,
@@ -255,14 +243,12 @@ pub fn sliding_surface(marks: &SlidingMarks, out: &Path) -> Result<PathBuf, Plot
                     palette::TSM,
                     window(&marks.t, &marks.s, t0, horizon),
                 )],
-                markers: m1,
+                markers: markers.clone(),
                 x_range: Some((t0, horizon)),
                 ..Default::default()
             },
             Panel {
-                title: format!(
-                    "Whole run, zoomed to abs(s) after it entered the band (t = {entry:.3} s)"
-                ),
+                title: "Whole trace, zoomed to the predicted bounds".into(),
                 x_label: "time t [s]".into(),
                 y_label: "sliding variable s [rad]".into(),
                 series: vec![Series::line(
@@ -270,8 +256,18 @@ pub fn sliding_surface(marks: &SlidingMarks, out: &Path) -> Result<PathBuf, Plot
                     palette::TSM,
                     Series::xy(&marks.t, &marks.s),
                 )],
-                markers: m2,
-                y_range: Some((-zoom.max(1e-9), 1.5 * zoom.max(1e-9))),
+                markers: markers
+                    .into_iter()
+                    .map(|m| match m {
+                        Marker::VLine { x, color, .. } => Marker::VLine {
+                            x,
+                            label: String::new(),
+                            color,
+                        },
+                        other => other,
+                    })
+                    .collect(),
+                y_range: Some((-zoom, 1.6 * zoom)),
                 ..Default::default()
             },
         ],

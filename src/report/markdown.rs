@@ -10,15 +10,19 @@ use super::{paper, RunData};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// The claims table of the verification, as the report shows it.
+/// The claims table of the verification, as the report shows it (one row per check of
+/// `nsa_verification::claims`).
 #[derive(Debug, Clone)]
 pub struct ClaimRow {
     pub id: String,
     pub claim: String,
     pub paper: String,
+    pub computed: String,
     pub predicted: String,
     pub measured: String,
+    pub source: String,
     pub verdict: String,
+    pub expected: String,
 }
 
 /// Everything the report is written from.
@@ -32,6 +36,8 @@ pub struct ReportInputs<'a> {
     pub verification: &'a VerificationSummary,
     /// Free-form lines from the verification (what was measured how, a priori vs measured).
     pub verification_notes: &'a [String],
+    /// Files the verification wrote (claims.md, claims.json, traces.json; relative).
+    pub verification_files: &'a [PathBuf],
     /// Plot files (relative to the output directory).
     pub plots: &'a [PathBuf],
     /// FMUs, system files, SSP exports (relative).
@@ -335,18 +341,21 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     let _ = writeln!(o, "## Claims table (verification)\n");
     let _ = writeln!(
         o,
-        "| id | claim | paper | predicted | measured | verdict |\n|---|---|---|---|---|---|"
+        "| id | claim | paper says | we computed | predicted | measured | source | verdict | expected |\n|---|---|---|---|---|---|---|---|---|"
     );
     for c in inp.claims {
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             cell(&c.id),
             cell(&c.claim),
             cell(&c.paper),
+            cell(&c.computed),
             cell(&c.predicted),
             cell(&c.measured),
-            cell(&c.verdict)
+            cell(&c.source),
+            cell(&c.verdict),
+            cell(&c.expected)
         );
     }
     let _ = writeln!(o);
@@ -452,6 +461,11 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         );
     }
     list(&mut o, "plots", inp.plots);
+    list(
+        &mut o,
+        "verification (claims table, JSON, s(t) traces)",
+        inp.verification_files,
+    );
     let _ = writeln!(
         o,
         "- machine-readable headline numbers: [`summary.json`](summary.json)"

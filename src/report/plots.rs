@@ -186,6 +186,26 @@ pub fn decimate(points: &[(f64, f64)], max_points: usize) -> Vec<(f64, f64)> {
     out
 }
 
+/// The maximal runs of consecutive points inside the ranges (a small margin included).
+fn inside_runs(pts: &[(f64, f64)], x: (f64, f64), y: (f64, f64)) -> Vec<Vec<(f64, f64)>> {
+    let (mx, my) = (1e-9 * (x.1 - x.0).abs(), 1e-9 * (y.1 - y.0).abs());
+    let inside =
+        |p: &(f64, f64)| p.0 >= x.0 - mx && p.0 <= x.1 + mx && p.1 >= y.0 - my && p.1 <= y.1 + my;
+    let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut cur = Vec::new();
+    for p in pts {
+        if inside(p) {
+            cur.push(*p);
+        } else if !cur.is_empty() {
+            runs.push(std::mem::take(&mut cur));
+        }
+    }
+    if !cur.is_empty() {
+        runs.push(cur);
+    }
+    runs
+}
+
 fn padded(lo: f64, hi: f64) -> (f64, f64) {
     let span = hi - lo;
     if span > 0.0 && span.is_finite() {
@@ -372,15 +392,23 @@ pub fn render(fig: &Figure, path: &Path) -> Result<(), PlotError> {
         for s in &panel.series {
             let pts = decimate(&s.points, 6000);
             let style = ShapeStyle::from(s.color).stroke_width(s.width);
-            let ann = if s.dashed {
-                chart
-                    .draw_series(DashedLineSeries::new(pts, 10, 6, style))
-                    .map_err(|e| derr(&e))?
-            } else {
-                chart
-                    .draw_series(LineSeries::new(pts, style))
-                    .map_err(|e| derr(&e))?
-            };
+            // plotters clamps points outside the axis ranges onto the border, which draws
+            // false flat lines there: cut the line into the runs of points inside instead.
+            for run in inside_runs(&pts, xr, yr) {
+                if s.dashed {
+                    chart
+                        .draw_series(DashedLineSeries::new(run, 10, 6, style))
+                        .map_err(|e| derr(&e))?;
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(run, style))
+                        .map_err(|e| derr(&e))?;
+                }
+            }
+            // The legend entry: an empty series carrying the label.
+            let ann = chart
+                .draw_series(LineSeries::new(std::iter::empty::<(f64, f64)>(), style))
+                .map_err(|e| derr(&e))?;
             if !s.label.is_empty() {
                 let (c, wdt) = (s.color, s.width);
                 ann.label(s.label.as_str()).legend(move |(x, y)| {
@@ -435,6 +463,13 @@ mod tests {
     fn decimate_drops_non_finite() {
         let d = decimate(&[(0.0, 1.0), (1.0, f64::NAN), (2.0, 3.0)], 100);
         assert_eq!(d, vec![(0.0, 1.0), (2.0, 3.0)]);
+    }
+
+    #[test]
+    fn runs_outside_the_range_are_cut() {
+        let pts = [(0.0, 0.0), (1.0, 5.0), (2.0, 0.5), (3.0, 0.2), (4.0, -9.0)];
+        let r = inside_runs(&pts, (0.0, 4.0), (-1.0, 1.0));
+        assert_eq!(r, vec![vec![(0.0, 0.0)], vec![(2.0, 0.5), (3.0, 0.2)]]);
     }
 
     #[test]

@@ -1,14 +1,16 @@
-//! The verification stage of `reproduce`: calls the verification crate and turns what it
-//! returns into the claims table, the summary counts and the marks of the s(t) figure.
+//! The verification stage of `reproduce`: runs `nsa_verification::claims::verify` on the FMUs
+//! packaged for this run (its single-joint traces are co-simulations of the two FMUs through
+//! the master), writes its own files (`DIR/verify/claims.md`, `claims.json`, `traces.json`) and
+//! turns its result into the claims table, the summary counts and the marks of the s(t) figure.
 
 use super::figures::SlidingMarks;
 use super::markdown::ClaimRow;
+use super::plots::palette;
 use super::summary::VerificationSummary;
-use super::RunData;
 use anyhow::Context;
-use nsa_control::{OuterLaw, ReachingLaw};
-use nsa_experiment::Experiment;
-use nsa_verification::predictions::SaturatedLaw;
+use nsa_verification::claims::{self, ClaimsReport, Verdict, VerifyOptions};
+use nsa_verification::traces::{FmuPaths, TraceSource};
+use std::path::{Path, PathBuf};
 
 /// What the report needs from the verification.
 pub struct Outcome {
@@ -17,90 +19,203 @@ pub struct Outcome {
     pub notes: Vec<String>,
     pub sliding: SlidingMarks,
     pub sliding_text: Vec<String>,
+    /// Files written by the verification (relative to the output directory).
+    pub files: Vec<PathBuf>,
 }
 
-/// Property cases of the reduced loop: full and `--quick`.
-pub const CASES_FULL: usize = 400;
-pub const CASES_QUICK: usize = 24;
+/// Generated reduced-loop cases: full run and `--quick`.
+pub const CASES_FULL: usize = 1000;
+pub const CASES_QUICK: usize = 40;
+/// Seed of the generated cases (the `verify` command's default).
+pub const SEED: u64 = 2022;
+/// The trace of the s(t) figure: the single-joint TSM (saturated law) run started with an
+/// initial error.
+pub const SLIDING_TRACE: &str = "tsm-saturated-offset";
 
-/// Runs the verification. `single` is the experiment of the single joint, `tsm` its TSM
-/// co-simulation run (for the s(t) figure).
-pub fn run(single: &Experiment, tsm: &RunData, quick: bool) -> anyhow::Result<Outcome> {
-    let cases = if quick { CASES_QUICK } else { CASES_FULL };
-    let prop = nsa_verification::property::run_cases(cases, 2022, 0)
-        .context("running the property cases of the reduced closed loop")?;
+fn verdict(v: Verdict) -> &'static str {
+    match v {
+        Verdict::Holds => "holds",
+        Verdict::HoldsAfterCorrection => "holds after correction",
+        Verdict::DoesNotHold => "does not hold",
+    }
+}
 
-    let law = single.law("tsm")?;
-    let OuterLaw::Tsm {
-        params, reaching, ..
-    } = law
-    else {
-        anyhow::bail!("{}: controller 'tsm' is not a TSM law", single.file.name);
+fn num(x: f64) -> String {
+    if x.is_nan() {
+        "–".into()
+    } else if x.is_infinite() {
+        "never".into()
+    } else if x == 0.0 || (1e-3..1e4).contains(&x.abs()) {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+/// Runs the verification with the packaged FMUs; `out` is the output directory of
+/// `reproduce` (files go to `out/verify/`).
+pub fn run(models: &Path, fmus: FmuPaths, out: &Path, quick: bool) -> anyhow::Result<Outcome> {
+    let dir = out.join("verify");
+    let opts = VerifyOptions {
+        cases: if quick { CASES_QUICK } else { CASES_FULL },
+        seed: SEED,
+        threads: 0,
+        models: models.to_path_buf(),
+        fmus: Some(fmus),
+        scratch: dir.join("scratch"),
+        robot: true,
     };
-    let p = params[0];
-    let s = tsm.s.first().context("TSM run has no sliding variable")?;
-    let s0 = s.first().copied().context("TSM run is empty")?;
-    let t0 = tsm.t.first().copied().unwrap_or(0.0);
-    let mut sliding_text = Vec::new();
-    let reaching_time = if reaching == ReachingLaw::Saturated {
-        let sat = SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)?;
-        let t = sat.time_to_layer(s0)?;
-        let measured = tsm
-            .t
+    let r = claims::verify(&opts).context("running the verification (claims::verify)")?;
+    let written = claims::write(&r, &dir).context("writing the verification's files")?;
+    // The scratch directory (system files and unpacked FMUs of the verification's runs) is
+    // not a result.
+    let _ = std::fs::remove_dir_all(&opts.scratch);
+    let files = written
+        .iter()
+        .map(|p| {
+            p.strip_prefix(out)
+                .map(Path::to_path_buf)
+                .unwrap_or_else(|_| p.clone())
+        })
+        .collect();
+    outcome(&r, files)
+}
+
+fn outcome(r: &ClaimsReport, files: Vec<PathBuf>) -> anyhow::Result<Outcome> {
+    let claims = r
+        .checks
+        .iter()
+        .map(|c| ClaimRow {
+            id: c.id.clone(),
+            claim: c.claim.clone(),
+            paper: c.paper.clone(),
+            computed: c.computed.clone(),
+            predicted: num(c.predicted),
+            measured: num(c.measured),
+            source: c.source.clone(),
+            verdict: format!(
+                "**{}**{}",
+                verdict(c.verdict),
+                if c.failed { " (UNEXPECTED)" } else { "" }
+            ),
+            expected: c.expected.map_or("informational", verdict).to_string(),
+        })
+        .collect();
+    let unexpected: Vec<String> = r
+        .checks
+        .iter()
+        .filter(|c| c.failed)
+        .map(|c| c.id.clone())
+        .collect();
+    let mut notes: Vec<String> = r.notes.clone();
+    notes.extend(
+        r.checks
             .iter()
-            .zip(s)
-            .find(|(_, s)| s.abs() <= p.delta)
+            .filter(|c| !c.detail.is_empty())
+            .map(|c| format!("**{}**: {}", c.id, c.detail)),
+    );
+
+    let tr = r
+        .traces
+        .iter()
+        .find(|t| t.name == SLIDING_TRACE)
+        .with_context(|| {
+            format!(
+                "the verification returned no trace '{SLIDING_TRACE}' (has: {})",
+                r.traces
+                    .iter()
+                    .map(|t| t.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })?;
+    let t0 = tr.t.first().copied().context("the s(t) trace is empty")?;
+    let reach_abs = t0 + tr.predicted_reach_time;
+    let entered =
+        tr.t.iter()
+            .zip(&tr.s)
+            .find(|(t, s)| **t >= t0 + tr.window_start && s.abs() <= tr.band)
             .map(|(t, _)| *t - t0);
-        sliding_text.push(format!(
-            "Single-joint TSM co-simulation: s(0) = {s0:.4} rad; the unperturbed reaching law \
-             ṡ = −α̃s − β̃ sat(s/δ) (α̃ = {}, β̃ = {}, δ = {}) predicts entry into the layer \
-             abs(s) ≤ δ after {:.4} s; measured: {}.",
-            p.alpha_t,
-            p.beta_t,
-            p.delta,
-            t,
-            measured.map_or("never within the run".to_string(), |m| format!("{m:.4} s"))
-        ));
-        Some((
-            t0 + t,
-            format!("predicted entry into abs(s) ≤ δ ({t:.3} s)"),
-        ))
-    } else {
-        None
+    let after =
+        tr.t.iter()
+            .zip(&tr.s)
+            .filter(|(t, _)| **t >= reach_abs)
+            .fold(0.0f64, |m, (_, s)| m.max(s.abs()));
+    let source = match tr.source {
+        TraceSource::Cosimulation => "co-simulation of the two FMUs through nsa-master",
+        TraceSource::Monolithic => "monolithic loop (nsa-experiment)",
     };
+    let sliding_text = vec![
+        format!(
+            "Trace `{}` ({source}): single joint, TSM with the saturated reaching law of \
+             Eq. (16), started with an initial error. The checks start after the actuator \
+             transient, at t_w = {:.3} s.",
+            tr.name, tr.window_start
+        ),
+        format!(
+            "Predicted: abs(s) enters the band {} rad by t = {:.3} s (reaching time from t_w \
+             plus one sample of allowance); measured: {}.",
+            num(tr.band),
+            tr.predicted_reach_time,
+            entered.map_or("never within the trace".to_string(), |m| format!(
+                "{m:.3} s"
+            ))
+        ),
+        format!(
+            "Predicted ultimate bound s* = {} rad; measured max abs(s) after the predicted \
+             reaching time: {} rad. Asymptotic error bound s*/α: {} rad.",
+            num(tr.ultimate_bound),
+            num(after),
+            num(tr.e_bound)
+        ),
+    ];
     let sliding = SlidingMarks {
-        t: tsm.t.clone(),
-        s: s.clone(),
-        reaching_time,
-        bound: Some((p.delta, format!("boundary layer δ = {}", p.delta))),
-        source: "single-joint TSM co-simulation".into(),
-    };
-    let claims = vec![ClaimRow {
-        id: "reduced-loop-properties".into(),
-        claim: "finite-time reaching, band after reaching, error envelope, sliding rate α/β on the reduced closed loop".into(),
-        paper: "Theorem of §4 (Eq. (17)–(34))".into(),
-        predicted: "0 violations".into(),
-        measured: format!("{} of {} cases violate", prop.violations, prop.cases),
-        verdict: if prop.violations == 0 { "holds".into() } else { "does not hold".into() },
-    }];
-    let unexpected = if prop.violations == 0 {
-        Vec::new()
-    } else {
-        vec!["reduced-loop-properties".to_string()]
+        t: tr.t.clone(),
+        s: tr.s.clone(),
+        vlines: vec![
+            (
+                t0 + tr.window_start,
+                format!("actuator transient over, t_w = {:.3} s", tr.window_start),
+                palette::GREY,
+            ),
+            (
+                reach_abs,
+                format!("predicted reaching time ({:.3} s)", tr.predicted_reach_time),
+                palette::BOUND,
+            ),
+        ],
+        bands: vec![
+            (
+                tr.band,
+                format!("predicted band ±{}", num(tr.band)),
+                palette::BOUND,
+            ),
+            (
+                tr.ultimate_bound,
+                format!("ultimate bound s* = {}", num(tr.ultimate_bound)),
+                palette::PAPER,
+            ),
+        ],
+        reach: Some(reach_abs),
+        source: format!(
+            "single joint, TSM, initial error ({})",
+            match tr.source {
+                TraceSource::Cosimulation => "FMU co-simulation",
+                TraceSource::Monolithic => "monolithic loop",
+            }
+        ),
     };
     Ok(Outcome {
         claims,
         summary: VerificationSummary {
-            checks: 1,
-            violations: prop.violations,
-            cases: prop.cases,
+            checks: r.checks.len(),
+            violations: r.violations,
+            cases: r.cases,
             unexpected_failures: unexpected,
         },
-        notes: vec![format!(
-            "Property cases: worst measured/predicted reaching time {:.3}, worst band ratio {:.3}, sliding-rate ratio range [{:.3}, {:.3}].",
-            prop.worst_reach_ratio, prop.worst_band_ratio, prop.rate_ratio_range[0], prop.rate_ratio_range[1]
-        )],
+        notes,
         sliding,
         sliding_text,
+        files,
     })
 }
