@@ -3,8 +3,9 @@
 //!
 //! **Communication points** of the fixed-step algorithms are `t_k = t0 + k·h`, computed from
 //! `k`, never by summing `h` (summing drifts, and strict FMUs such as the FMI reference FMUs
-//! reject a `currentCommunicationPoint` that differs from their own time). If `(stop − t0)/h` is
-//! not whole, the last step is shortened to end exactly at `stop`.
+//! reject a `currentCommunicationPoint` that differs from their own time); the step size passed
+//! is `h` itself. If `(stop − t0)/h` is not whole, the last step is shortened to end exactly at
+//! `stop`.
 //!
 //! **At every communication point** (also at `t0`) all connections are propagated, output →
 //! input, in the feedthrough order of [`crate::graph::propagation_order`]; only then do the FMUs
@@ -465,7 +466,11 @@ impl Stepper<'_> {
             } else {
                 t0 + (k + 1) as f64 * h
             };
-            let dt = t_next - t;
+            // The step size handed to the FMUs is h itself (as in the monolithic loop), only a
+            // shortened last step differs; t + h may differ from t_k+1 in the last bit, which
+            // FMUs tolerate (they compare times with a tolerance), whereas a step size of
+            // t_k+1 - t_k would differ from h by an ulp and change a chaotic closed loop.
+            let dt = if k + 1 == n && !whole { stop - t } else { h };
             self.macro_step(alg, t, dt)?;
             stats.steps += 1;
             stats.min_step = stats.min_step.min(dt);
