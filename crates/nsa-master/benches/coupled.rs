@@ -61,7 +61,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             co.push(r.wall_s);
             steps = r.stats.steps;
             let t = Instant::now();
-            let m = exp.run(label, law.clone(), false)?;
+            let m = exp.run(label, law, false)?;
             mono.push(t.elapsed().as_secs_f64());
             std::hint::black_box(m);
         }
