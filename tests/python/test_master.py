@@ -390,3 +390,73 @@ def test_missing_system_file_and_bad_flags(cli, tmp_path):
     assert p.returncode != 0 and "none.toml" in p.stderr
     p = run_cli(cli, [tmp_path / "none.toml", "--algorithm", "euler"], check=False)
     assert p.returncode != 0 and "euler" in p.stderr
+
+
+@pytest.fixture(scope="session")
+def our_fmus(cli, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ourfmus")
+    subprocess.run([str(cli), "fmu", "--out", str(out)], check=True, capture_output=True)
+    return out
+
+
+def test_pythonfmu_controller_drives_our_plant_fmu(cli, fmus, our_fmus, tmp_path):
+    """Third-party controller (pythonfmu, P law) coupled to our NsaRobot FMU (single-joint rig):
+    the master's Jacobi run equals the same loop driven by FMPy."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    lp = libpython()
+    plant_fmu = our_fmus / "NsaRobot.fmu"
+    sysfile = write_system(
+        tmp_path / "mixed.toml",
+        f"""connections = ["plant.q_l[1] -> ctrl.e", "ctrl.y -> plant.tau_m[1]"]
+[instances.ctrl]
+fmu = "{fmus / 'PyController.fmu'}"
+start = {{ r = 0.2, kp = 0.5 }}
+[instances.plant]
+fmu = "{plant_fmu}"
+start = {{ configuration = 0 }}
+[simulation]
+stop = 0.5
+step = 0.001
+algorithm = "jacobi"
+record = ["plant.q_l[1]", "ctrl.y"]
+""",
+    )
+    out = tmp_path / "mixed.csv"
+    run_cli(cli, [sysfile, "--preload", lp, "--out", out])
+    _, ours = read_csv(out)
+
+    def open_fmu(path, name):
+        md = read_model_description(str(path))
+        d = extract(str(path), unzipdir=str(tmp_path / f"x-{name}"))
+        f = FMU2Slave(guid=md.guid, unzipDirectory=d,
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        f.instantiate()
+        f.setupExperiment(startTime=0.0, stopTime=0.5)
+        return f, {v.name: v.valueReference for v in md.modelVariables}
+
+    c, cv = open_fmu(fmus / "PyController.fmu", "ctrl")
+    p, pv = open_fmu(plant_fmu, "plant")
+    c.setReal([cv["r"], cv["kp"]], [0.2, 0.5])
+    p.setInteger([pv["configuration"]], [0])
+    for f in (c, p):
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+    rows = []
+    h = 0.001
+    for k in range(501):
+        t = k * h
+        c.setReal([cv["e"]], p.getReal([pv["q_l[1]"]]))
+        p.setReal([pv["tau_m[1]"]], c.getReal([cv["y"]]))
+        rows.append((t, p.getReal([pv["q_l[1]"]])[0], c.getReal([cv["y"]])[0]))
+        if k < 500:
+            c.doStep(t, h)
+            p.doStep(t, h)
+    for f in (c, p):
+        f.terminate()
+        f.freeInstance()
+    ref = np.array(rows)
+    np.testing.assert_allclose(ours, ref, rtol=1e-12, atol=1e-15)
+    # The joint moved towards r = 0.2 rad.
+    assert ours[-1, 1] > 0.01
