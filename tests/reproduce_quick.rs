@@ -1,0 +1,246 @@
+//! `nsa-cosim reproduce --quick --out <tmp>` end to end: the report has every section with
+//! numbers in it, summary.json has the expected keys and agrees with the exit status, the plots
+//! are real PNGs, the recordings are complete; and a run that fails early leaves no report.
+
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_nsa-cosim"))
+}
+
+/// Width and height from the IHDR chunk of a PNG file, after checking the signature.
+fn png_size(bytes: &[u8]) -> Option<(u32, u32)> {
+    if bytes.len() < 24 || &bytes[..8] != b"\x89PNG\r\n\x1a\n" || &bytes[12..16] != b"IHDR" {
+        return None;
+    }
+    let w = u32::from_be_bytes(bytes[16..20].try_into().ok()?);
+    let h = u32::from_be_bytes(bytes[20..24].try_into().ok()?);
+    Some((w, h))
+}
+
+/// The cells of the first table row of `text` starting with `prefix`.
+fn row<'a>(text: &'a str, prefix: &str) -> Vec<&'a str> {
+    let line = text
+        .lines()
+        .find(|l| l.starts_with(prefix))
+        .unwrap_or_else(|| panic!("no table row starting with {prefix:?}"));
+    line.trim_matches('|').split('|').map(str::trim).collect()
+}
+
+fn number(cell: &str) -> f64 {
+    cell.parse::<f64>()
+        .unwrap_or_else(|_| panic!("table cell {cell:?} is not a number"))
+}
+
+fn get<'a>(v: &'a serde_json::Value, path: &str) -> &'a serde_json::Value {
+    path.split('.').fold(v, |v, k| {
+        v.get(k)
+            .unwrap_or_else(|| panic!("summary.json has no key '{path}' (at '{k}')"))
+    })
+}
+
+#[test]
+fn quick_reproduction_writes_a_complete_report() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("out");
+    let res = bin()
+        .args(["reproduce", "--quick", "--out"])
+        .arg(&out)
+        .output()
+        .expect("run nsa-cosim reproduce");
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    let stdout = String::from_utf8_lossy(&res.stdout);
+
+    // Progress: every stage announced.
+    for k in 1..=7 {
+        assert!(
+            stderr.contains(&format!("[{k}/7]")),
+            "stage {k} not announced:\n{stderr}"
+        );
+    }
+
+    let summary_text = std::fs::read_to_string(out.join("summary.json"))
+        .unwrap_or_else(|e| panic!("no summary.json ({e}); stderr:\n{stderr}"));
+    let summary: serde_json::Value =
+        serde_json::from_str(&summary_text).expect("summary.json parses");
+    let status = get(&summary, "status")
+        .as_str()
+        .expect("status is a string");
+    let unexpected = get(&summary, "verification.unexpected_failures")
+        .as_array()
+        .expect("unexpected_failures is an array");
+    // The exit status, the summary and the report must tell the same story.
+    if res.status.success() {
+        assert_eq!(status, "complete");
+        assert!(unexpected.is_empty());
+    } else {
+        assert_eq!(status, "verification-failed", "stderr:\n{stderr}");
+        assert!(!unexpected.is_empty());
+        assert!(stderr.contains("verification checks expected to hold failed"));
+    }
+    assert_eq!(get(&summary, "quick"), &serde_json::Value::Bool(true));
+    for key in [
+        "single_joint.tsm.max_abs_error_rad",
+        "single_joint.pd.max_abs_error_rad",
+        "single_joint.tsm.rms_error_rad",
+        "circle.tsm.cartesian_rmse_mm",
+        "circle.pd.cartesian_rmse_mm",
+        "timings_s.total",
+    ] {
+        let x = get(&summary, key).as_f64().unwrap_or(f64::NAN);
+        assert!(x.is_finite() && x > 0.0, "{key} = {x}");
+    }
+    assert_eq!(
+        get(&summary, "single_joint.paper.tsm_max_abs_error_rad").as_f64(),
+        Some(0.001)
+    );
+    assert_eq!(
+        get(&summary, "circle.paper.pd_rmse_mm").as_f64(),
+        Some(2.37)
+    );
+    assert_eq!(get(&summary, "runs").as_array().map(Vec::len), Some(4));
+    assert_eq!(
+        get(&summary, "cosim_vs_monolithic")
+            .as_array()
+            .map(Vec::len),
+        Some(4)
+    );
+    assert!(get(&summary, "verification.checks").as_u64().unwrap_or(0) > 0);
+    assert!(get(&summary, "verification.cases").as_u64().unwrap_or(0) > 0);
+
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md written");
+    for heading in [
+        "# Reproduction report",
+        "## Results at a glance",
+        "## Single joint: sine tracking",
+        "## 3-DOF robot: Cartesian circle",
+        "## Sliding variable and the Lyapunov predictions",
+        "## Claims table (verification)",
+        "## Co-simulation vs the monolithic loop",
+        "## Where we differ from the paper, and why",
+        "## Files",
+        "## Timings",
+    ] {
+        assert!(report.contains(heading), "report.md lacks {heading:?}");
+    }
+    // Numbers, sane: single-joint errors in rad well below the reference amplitude, RMSE in mm
+    // well below the circle's radius.
+    let single = row(&report, "| single joint");
+    let (ours_tsm, ours_pd) = (number(single[3]), number(single[5]));
+    assert!(
+        ours_tsm > 0.0 && ours_tsm < 0.05,
+        "single-joint TSM {ours_tsm}"
+    );
+    assert!(ours_pd > 0.0 && ours_pd < 0.05, "single-joint PD {ours_pd}");
+    let circle = row(&report, "| 3-DOF robot");
+    let (rt, rp) = (number(circle[3]), number(circle[5]));
+    assert!(rt > 0.0 && rt < 20.0, "circle TSM RMSE {rt} mm");
+    assert!(rp > 0.0 && rp < 20.0, "circle PD RMSE {rp} mm");
+    // The report's numbers are the summary's.
+    let sj = get(&summary, "single_joint.tsm.max_abs_error_rad")
+        .as_f64()
+        .unwrap_or(0.0);
+    assert!(
+        (sj - ours_tsm).abs() <= 1e-3 * sj.abs() + 1e-6,
+        "{sj} vs {ours_tsm}"
+    );
+    // Claims table has rows.
+    let claims = report
+        .split("## Claims table (verification)")
+        .nth(1)
+        .expect("claims section");
+    assert!(claims.lines().filter(|l| l.starts_with("| ")).count() >= 3);
+    // The summary table on stdout.
+    assert!(
+        stdout.contains("circle Cartesian RMSE [mm]"),
+        "stdout:\n{stdout}"
+    );
+
+    // Plots: linked from the report, valid PNGs of real size.
+    for name in [
+        "single_joint_tracking",
+        "sliding_surface",
+        "circle_cartesian",
+        "circle_joint_errors",
+    ] {
+        let rel = format!("plots/{name}.png");
+        assert!(report.contains(&rel), "report does not link {rel}");
+        let bytes = std::fs::read(out.join(&rel)).unwrap_or_else(|e| panic!("{rel}: {e}"));
+        let (w, h) = png_size(&bytes).unwrap_or_else(|| panic!("{rel} is not a PNG"));
+        assert!(w >= 1000 && h >= 800, "{rel} is {w}x{h}");
+        assert!(bytes.len() > 50_000, "{rel} is only {} bytes", bytes.len());
+    }
+
+    // Artefacts: FMUs, system files + SSP, recordings of all four runs.
+    for f in [
+        "fmu/NsaController.fmu",
+        "fmu/NsaRobot.fmu",
+        "verify/claims.md",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    for exp in ["single-joint-sine", "robot-circle"] {
+        for c in ["tsm", "pd"] {
+            let name = format!("{exp}-{c}");
+            for f in [
+                format!("systems/{name}.toml"),
+                format!("systems/{name}.ssp"),
+                format!("runs/{name}.mcap"),
+            ] {
+                let p = out.join(&f);
+                let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+                assert!(len > 0, "{f} missing or empty");
+                assert!(report.contains(&f), "report does not link {f}");
+            }
+            let csv =
+                std::fs::read_to_string(out.join(format!("runs/{name}.csv"))).expect("csv written");
+            let mut lines = csv.lines();
+            let header = lines.next().unwrap_or_default();
+            assert!(header.starts_with("time,controller.q_exp[1],"), "{header}");
+            assert!(header.contains("plant.q_l[1]"));
+            let rows: Vec<&str> = lines.collect();
+            // 12 s at 1 kHz: t_0 .. t_N.
+            assert_eq!(rows.len(), 12_001, "{name}.csv rows");
+            let last_t: f64 = rows[rows.len() - 1]
+                .split(',')
+                .next()
+                .and_then(|t| t.parse().ok())
+                .unwrap_or(f64::NAN);
+            assert!((last_t - 12.0).abs() < 1e-9, "{name}: last time {last_t}");
+        }
+    }
+    // The verification's scratch files are not left behind.
+    assert!(!out.join("verify/scratch").exists());
+}
+
+#[test]
+fn a_run_that_fails_leaves_no_report_behind() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path();
+    std::fs::write(out.join("report.md"), "# stale report claiming success\n").expect("write");
+    std::fs::write(out.join("summary.json"), "{\"status\": \"complete\"}\n").expect("write");
+    // `runs` is a file, so the output directory cannot be prepared.
+    std::fs::write(out.join("runs"), "not a directory").expect("write");
+    let res = bin()
+        .args(["reproduce", "--quick", "--out"])
+        .arg(out)
+        .output()
+        .expect("run nsa-cosim reproduce");
+    assert!(
+        !res.status.success(),
+        "reproduce succeeded with a broken output directory"
+    );
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        stderr.contains("error:") && stderr.contains("runs"),
+        "unclear error:\n{stderr}"
+    );
+    assert!(
+        !out.join("report.md").exists(),
+        "stale report.md survived a failed run"
+    );
+    assert!(
+        !out.join("summary.json").exists(),
+        "stale summary.json survived a failed run"
+    );
+}
