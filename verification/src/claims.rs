@@ -649,27 +649,61 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         format!("TSM {e_tsm:.3e} rad, PD {e_pd:.3e} rad"),
     ));
 
+    if exp
+        .file
+        .controllers
+        .iter()
+        .any(|c| c.name == "tsm-optimised")
+    {
+        let tr_opt = runner.run(&exp, &full("tsm-optimised"))?;
+        let e_opt = window_max(&tr_opt, a, b);
+        checks.push(check(
+            "exp1-tsm-optimised-better",
+            "Single joint: TSM (gains optimised with the PD's cost and budget) tracks better than the optimised PD (paper §5.2)",
+            "TSM error smaller than PD",
+            "ratio max|e|_TSM-optimised / max|e|_PD < 1".into(),
+            1.0,
+            e_opt / e_pd,
+            src,
+            if e_opt < e_pd {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            },
+            None,
+            format!(
+                "informational: TSM-optimised {e_opt:.3e} rad, PD {e_pd:.3e} rad; failure: {:?}",
+                tr_opt.failure
+            ),
+        ));
+    }
+
     // ---------------------------------------------------------------- experiment 2 vs paper
     if opts.robot {
         let rp = opts.models.join("robot-circle.toml");
         let rexp = Experiment::load(&rp).map_err(|e| VerifyError::Setup(format!("{e}")))?;
-        let run = |name: &str| -> Result<nsa_experiment::RunMetrics, VerifyError> {
+        let run = |name: &str| -> Result<crate::traces::CosimMetrics, VerifyError> {
+            if let (Some(f), TraceSource::Cosimulation) = (&opts.fmus, source) {
+                return crate::traces::cosim_metrics(&rexp, name, f, &opts.scratch);
+            }
             let law = rexp
                 .law(name)
                 .map_err(|e| VerifyError::Setup(format!("{e}")))?;
-            Ok(rexp
+            let m = rexp
                 .run(name, law, false)
                 .map_err(|e| VerifyError::Run {
                     run: name.into(),
                     detail: e.to_string(),
                 })?
-                .metrics)
+                .metrics;
+            Ok(crate::traces::CosimMetrics {
+                rms_error: m.rms_error,
+                max_abs_error: m.max_abs_error,
+                cartesian_rmse_mm: m.cartesian_rmse_mm,
+                failure: m.failure,
+            })
         };
         let (mt, mp) = (run("tsm")?, run("pd")?);
-        notes.push(
-            "3-DOF comparison uses nsa-experiment's monolithic loop (same code as the FMUs)."
-                .into(),
-        );
         let (ct, cp) = (
             mt.cartesian_rmse_mm.unwrap_or(f64::NAN),
             mp.cartesian_rmse_mm.unwrap_or(f64::NAN),
@@ -681,7 +715,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             format!("RMSE (with the square Eq. (35) omits) over the window; TSM {ct:.3} mm, PD {cp:.3} mm"),
             1.23 / 2.37,
             ct / cp,
-            "monolithic (nsa-experiment)",
+            src,
             if ct < cp {
                 Verdict::Holds
             } else {
@@ -693,6 +727,31 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
                 mt.failure, mp.failure
             ),
         ));
+        if rexp
+            .file
+            .controllers
+            .iter()
+            .any(|c| c.name == "tsm-optimised")
+        {
+            let mo = run("tsm-optimised")?;
+            let co = mo.cartesian_rmse_mm.unwrap_or(f64::NAN);
+            checks.push(check(
+                "exp2-rmse-optimised",
+                "3-DOF circle: TSM (optimised gains) RMSE below the optimised PD's (paper §5.3: 1.23 vs 2.37 mm)",
+                "TSM 1.23 mm, PD 2.37 mm (ratio 0.52)",
+                format!("TSM-optimised {co:.3} mm, PD {cp:.3} mm"),
+                1.23 / 2.37,
+                co / cp,
+                src,
+                if co < cp {
+                    Verdict::Holds
+                } else {
+                    Verdict::DoesNotHold
+                },
+                None,
+                format!("informational; failure: {:?}", mo.failure),
+            ));
+        }
         let better = (0..mt.rms_error.len().min(mp.rms_error.len()))
             .filter(|&i| mt.rms_error[i] < mp.rms_error[i])
             .count();
@@ -713,7 +772,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             ),
             3.0,
             better as f64,
-            "monolithic (nsa-experiment)",
+            src,
             if better == 3 && mt.rms_error.iter().take(2).all(|e| *e < 0.002) {
                 Verdict::Holds
             } else {

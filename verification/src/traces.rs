@@ -175,17 +175,22 @@ pub fn monolithic(exp: &Experiment, spec: &RunSpec) -> Result<JointTrace, Verify
 }
 
 /// The system file (TOML) for the two FMUs: start values from the experiment exactly as the
-/// FMU tests configure them, encoders → controller, motor torque → plant, every step recorded,
-/// Jacobi coupling (as `reproduce` uses; with Gauss–Seidel through nsa-master the corrected TSM
-/// diverged on this pair, which we report rather than hide).
+/// FMU tests configure them, encoders → controller, motor torque → plant, every step of the
+/// `record`ed variables kept, Jacobi coupling (as `reproduce` uses; with Gauss–Seidel through
+/// nsa-master the corrected TSM diverged on this pair, which we report rather than hide).
+/// `spec.offset` lowers the initial angle of joint 1.
 pub fn system_toml(
     exp: &Experiment,
     spec: &RunSpec,
     fmus: &FmuPaths,
+    record: &[String],
 ) -> Result<String, VerifyError> {
+    let n = exp.n_joints();
     let (_, ls) = law_of(exp, spec)?;
+    let robot = matches!(exp.nominal, PlantParams::Robot3dof(_));
+    let cfg = if robot { "1" } else { "0" };
     let mut c: Vec<(String, String)> = vec![
-        ("configuration".into(), "0".into()),
+        ("configuration".into(), cfg.into()),
         ("Ts".into(), format!("{:e}", exp.file.ts)),
     ];
     let f = |x: f64| format!("{x:e}");
@@ -208,29 +213,28 @@ pub fn system_toml(
                 "reaching".into(),
                 if *reaching == Psi::Power { "1" } else { "0" }.into(),
             ));
-            let p = joints
-                .first()
-                .ok_or_else(|| VerifyError::Setup("TSM law without joints".into()))?;
-            for (name, v) in [
-                ("alpha", p.alpha),
-                ("beta", p.beta),
-                ("chi", p.chi),
-                ("gamma", p.gamma),
-                ("alpha_t", p.alpha_t),
-                ("beta_t", p.beta_t),
-                ("rho", p.rho),
-                ("delta", p.delta),
-            ] {
-                c.push((format!("{name}[1]"), f(v)));
+            for (j, p) in joints.iter().enumerate() {
+                let k = j + 1;
+                for (name, v) in [
+                    ("alpha", p.alpha),
+                    ("beta", p.beta),
+                    ("chi", p.chi),
+                    ("gamma", p.gamma),
+                    ("alpha_t", p.alpha_t),
+                    ("beta_t", p.beta_t),
+                    ("rho", p.rho),
+                    ("delta", p.delta),
+                ] {
+                    c.push((format!("{name}[{k}]"), f(v)));
+                }
             }
         }
         OuterLawSpec::Pd { joints } => {
             c.push(("law".into(), "1".into()));
-            let g = joints
-                .first()
-                .ok_or_else(|| VerifyError::Setup("PD law without joints".into()))?;
-            c.push(("kp[1]".into(), f(g.kp)));
-            c.push(("kd[1]".into(), f(g.kd)));
+            for (j, g) in joints.iter().enumerate() {
+                c.push((format!("kp[{}]", j + 1), f(g.kp)));
+                c.push((format!("kd[{}]", j + 1), f(g.kd)));
+            }
         }
     }
     let fl = &exp.file;
@@ -251,47 +255,73 @@ pub fn system_toml(
             offset,
         } => {
             c.push(("reference".into(), "0".into()));
-            let first = |v: &Vec<f64>| v.first().copied().unwrap_or(0.0);
-            c.push(("ref_amplitude[1]".into(), f(first(amplitude))));
-            c.push(("ref_omega[1]".into(), f(first(omega))));
-            c.push(("ref_phase[1]".into(), f(first(phase))));
-            c.push(("ref_offset[1]".into(), f(first(offset))));
+            let at = |v: &Vec<f64>, j: usize| v.get(j).copied().unwrap_or(0.0);
+            for j in 0..n {
+                let k = j + 1;
+                c.push((format!("ref_amplitude[{k}]"), f(at(amplitude, j))));
+                c.push((format!("ref_omega[{k}]"), f(at(omega, j))));
+                c.push((format!("ref_phase[{k}]"), f(at(phase, j))));
+                c.push((format!("ref_offset[{k}]"), f(at(offset, j))));
+            }
         }
-        ReferenceSpec::CartesianCircle { .. } => {
-            return Err(VerifyError::Setup(
-                "trace checks need a joint-sine reference".into(),
-            ))
+        ReferenceSpec::CartesianCircle {
+            centre,
+            radius,
+            period,
+            u,
+            v,
+            start_angle,
+            ramp_time,
+        } => {
+            c.push(("reference".into(), "1".into()));
+            for j in 0..3 {
+                let k = j + 1;
+                c.push((format!("circle_centre[{k}]"), f(centre[j])));
+                c.push((format!("circle_u[{k}]"), f(u[j])));
+                c.push((format!("circle_v[{k}]"), f(v[j])));
+            }
+            c.push(("circle_radius".into(), f(*radius)));
+            c.push(("circle_period".into(), f(*period)));
+            c.push(("circle_start_angle".into(), f(*start_angle)));
+            c.push(("circle_ramp_time".into(), f(*ramp_time)));
         }
     }
     let m = fl.mismatch;
-    let q0 = ref_q0(exp)?[0] - spec.offset;
-    let p: Vec<(String, String)> = vec![
-        ("configuration".into(), "0".into()),
-        ("\"q0[1]\"".into(), f(q0)),
-        ("mismatch_link_inertia".into(), f(m.link_inertia)),
-        ("mismatch_link_damping".into(), f(m.link_damping)),
-        ("mismatch_stiffness".into(), f(m.stiffness)),
-        ("mismatch_motor_inertia".into(), f(m.motor_inertia)),
-    ];
+    let q0 = ref_q0(exp)?;
+    let mut p: Vec<(String, String)> = vec![("configuration".into(), cfg.into())];
+    for (j, q) in q0.iter().enumerate().take(n) {
+        let q = if j == 0 { q - spec.offset } else { *q };
+        p.push((format!("q0[{}]", j + 1), f(q)));
+    }
+    for (name, v) in [
+        ("mismatch_link_inertia", m.link_inertia),
+        ("mismatch_link_damping", m.link_damping),
+        ("mismatch_stiffness", m.stiffness),
+        ("mismatch_motor_inertia", m.motor_inertia),
+    ] {
+        p.push((name.into(), f(v)));
+    }
     let table = |kv: &[(String, String)]| {
         kv.iter()
-            .map(|(k, v)| {
-                let k = if k.starts_with('"') {
-                    k.clone()
-                } else {
-                    format!("\"{k}\"")
-                };
-                format!("{k} = {v}")
-            })
+            .map(|(k, v)| format!("\"{k}\" = {v}"))
             .collect::<Vec<_>>()
             .join(", ")
     };
     let quote = |p: &Path| format!("{:?}", p.display().to_string());
+    let mut conns = Vec::new();
+    for k in 1..=n {
+        conns.push(format!("  \"plant.enc_l[{k}] -> controller.enc_l[{k}]\","));
+        conns.push(format!("  \"plant.enc_m[{k}] -> controller.enc_m[{k}]\","));
+        conns.push(format!("  \"controller.tau_m[{k}] -> plant.tau_m[{k}]\","));
+    }
+    let rec = record
+        .iter()
+        .map(|r| format!("{r:?}"))
+        .collect::<Vec<_>>()
+        .join(", ");
     Ok(format!(
         r#"connections = [
-  "plant.enc_l[1] -> controller.enc_l[1]",
-  "plant.enc_m[1] -> controller.enc_m[1]",
-  "controller.tau_m[1] -> plant.tau_m[1]",
+{conns}
 ]
 
 [instances.controller]
@@ -307,8 +337,9 @@ start = {t0:e}
 stop = {stop:e}
 step = {ts:e}
 algorithm = "jacobi"
-record = ["controller.s[1]", "controller.e[1]", "controller.e_dot[1]", "controller.tau_k_star[1]", "controller.q_exp[1]", "plant.q_l[1]", "plant.qd_l[1]", "plant.tau_k[1]"]
+record = [{rec}]
 "#,
+        conns = conns.join("\n"),
         cfmu = quote(&fmus.controller),
         pfmu = quote(&fmus.plant),
         ctab = table(&c),
@@ -319,18 +350,34 @@ record = ["controller.s[1]", "controller.e[1]", "controller.e_dot[1]", "controll
     ))
 }
 
-/// The co-simulation run through the master's library runner. A run the master stops with an
-/// error (e.g. the controller FMU reporting a non-finite command) is returned as a trace with
-/// `failure` set, not as an error: divergence is a result here.
-pub fn cosimulation(
+/// The single-joint variables the trace checks record.
+fn joint_record() -> Vec<String> {
+    [
+        "controller.s[1]",
+        "controller.e[1]",
+        "controller.e_dot[1]",
+        "controller.tau_k_star[1]",
+        "controller.q_exp[1]",
+        "plant.q_l[1]",
+        "plant.qd_l[1]",
+        "plant.tau_k[1]",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+fn run_master(
     exp: &Experiment,
     spec: &RunSpec,
     fmus: &FmuPaths,
     scratch: &Path,
-) -> Result<JointTrace, VerifyError> {
-    let text = system_toml(exp, spec, fmus)?;
+    record: &[String],
+) -> Result<Result<nsa_master::RunResult, String>, VerifyError> {
+    let text = system_toml(exp, spec, fmus, record)?;
     let tag = format!(
-        "{}-{}-off{}-{}s{}",
+        "{}-{}-{}-off{}-{}s{}",
+        exp.file.name,
         spec.law,
         match spec.reaching {
             Some(Psi::Power) => "power",
@@ -352,14 +399,126 @@ pub fn cosimulation(
     })?;
     let sys = nsa_master::SystemSpec::from_toml(&text, &src).map_err(|e| VerifyError::Run {
         run: spec.law.clone(),
-        detail: format!("system file: {e}"),
+        detail: format!("system file {}: {e}", src.display()),
     })?;
     let opts = nsa_master::RunOptions {
         keep_traces: true,
         unpack_in: Some(scratch.to_path_buf()),
         ..Default::default()
     };
-    let res = match nsa_master::run_spec(sys, &opts, &mut |_| {}) {
+    Ok(nsa_master::run_spec(sys, &opts, &mut |_| {}).map_err(|e| e.to_string()))
+}
+
+/// Tracking metrics of a co-simulated run over the experiment's steady-state window, as
+/// `nsa_experiment::metrics` defines them (true link positions; Cartesian RMSE in mm).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CosimMetrics {
+    pub rms_error: Vec<f64>,
+    pub max_abs_error: Vec<f64>,
+    pub cartesian_rmse_mm: Option<f64>,
+    pub failure: Option<String>,
+}
+
+/// Run controller `law` of `exp` (full length, no offset) through the FMUs and the master.
+pub fn cosim_metrics(
+    exp: &Experiment,
+    law: &str,
+    fmus: &FmuPaths,
+    scratch: &Path,
+) -> Result<CosimMetrics, VerifyError> {
+    let n = exp.n_joints();
+    let robot = matches!(exp.nominal, PlantParams::Robot3dof(_));
+    let spec = RunSpec {
+        law: law.into(),
+        reaching: None,
+        offset: 0.0,
+        duration: exp.file.duration,
+        tsm: None,
+    };
+    let mut record = Vec::new();
+    for k in 1..=n {
+        record.push(format!("controller.q_exp[{k}]"));
+        record.push(format!("plant.q_l[{k}]"));
+    }
+    if robot {
+        for k in 1..=3 {
+            record.push(format!("plant.p_ee[{k}]"));
+        }
+    }
+    let res = match run_master(exp, &spec, fmus, scratch, &record)? {
+        Ok(r) => r,
+        Err(e) => {
+            return Ok(CosimMetrics {
+                rms_error: vec![f64::NAN; n],
+                max_abs_error: vec![f64::NAN; n],
+                cartesian_rmse_mm: None,
+                failure: Some(format!("co-simulation stopped: {e}")),
+            })
+        }
+    };
+    let tr = &res.traces;
+    let col = |name: &str| {
+        tr.column(name).ok_or_else(|| VerifyError::Run {
+            run: law.into(),
+            detail: format!("no recorded column '{name}'"),
+        })
+    };
+    let [a, b] = exp.file.steady_state_window;
+    let idx: Vec<usize> = (0..tr.time.len())
+        .filter(|&k| tr.time[k] >= a - 1e-12 && tr.time[k] <= b + 1e-12)
+        .collect();
+    let mut rms = Vec::new();
+    let mut mx = Vec::new();
+    for k in 1..=n {
+        let (r, q) = (
+            col(&format!("controller.q_exp[{k}]"))?,
+            col(&format!("plant.q_l[{k}]"))?,
+        );
+        let e: Vec<f64> = idx.iter().map(|&i| r[i] - q[i]).collect();
+        let m = e.len().max(1) as f64;
+        rms.push((e.iter().map(|x| x * x).sum::<f64>() / m).sqrt());
+        mx.push(e.iter().fold(0.0f64, |z, x| z.max(x.abs())));
+    }
+    let cart = if robot {
+        let p: Vec<Vec<f64>> = (1..=3)
+            .map(|k| col(&format!("plant.p_ee[{k}]")))
+            .collect::<Result<_, _>>()?;
+        let mut sum = 0.0;
+        for &i in &idx {
+            let r = exp
+                .reference
+                .sample(tr.time[i])
+                .map_err(|e| VerifyError::Setup(format!("reference: {e}")))?;
+            let pr = r.p.unwrap_or([f64::NAN; 3]);
+            sum += (0..3).map(|j| (p[j][i] - pr[j]).powi(2)).sum::<f64>();
+        }
+        Some(1e3 * (sum / idx.len().max(1) as f64).sqrt())
+    } else {
+        None
+    };
+    Ok(CosimMetrics {
+        rms_error: rms,
+        max_abs_error: mx,
+        cartesian_rmse_mm: cart,
+        failure: None,
+    })
+}
+
+/// The co-simulation run through the master's library runner. A run the master stops with an
+/// error (e.g. the controller FMU reporting a non-finite command) is returned as a trace with
+/// `failure` set, not as an error: divergence is a result here.
+pub fn cosimulation(
+    exp: &Experiment,
+    spec: &RunSpec,
+    fmus: &FmuPaths,
+    scratch: &Path,
+) -> Result<JointTrace, VerifyError> {
+    if exp.n_joints() != 1 {
+        return Err(VerifyError::Setup(
+            "trace checks need the single joint".into(),
+        ));
+    }
+    let res = match run_master(exp, spec, fmus, scratch, &joint_record())? {
         Ok(r) => r,
         Err(e) => {
             return Ok(JointTrace {
