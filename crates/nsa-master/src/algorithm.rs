@@ -93,12 +93,16 @@ pub struct Bus {
     /// Gauss–Seidel: per instance, the batches to run right after it stepped (those whose
     /// target steps later in the same macro step); see [`Bus::plan_gauss_seidel`].
     after_step: Vec<Vec<usize>>,
+    /// Per Real coupling value (in `coupling_values` order): whether its source variable is
+    /// continuous (discrete ones are left out of the adaptive error estimate).
+    continuous: Vec<bool>,
 }
 
 impl Bus {
     /// Builds the batches from the checked system and the propagation order.
     pub fn new(sys: &CheckedSystem, order: &[usize]) -> Self {
         let mut batches: Vec<Batch> = Vec::new();
+        let mut continuous = Vec::new();
         for &ci in order {
             let c = &sys.connections[ci];
             let ty = c_type(c.from.base);
@@ -116,6 +120,11 @@ impl Bus {
                     ints: Vec::new(),
                 });
             }
+            if ty == BaseType::Real {
+                let var =
+                    &sys.instances[c.from.instance].description.model_variables[c.from.var_index];
+                continuous.push(var.variability == nsa_fmi2::description::Variability::Continuous);
+            }
             if let Some(b) = batches.last_mut() {
                 b.src_vrs.push(c.from.vr);
                 b.dst_vrs.push(c.to.vr);
@@ -129,6 +138,7 @@ impl Bus {
         let mut bus = Self {
             batches,
             after_step,
+            continuous,
         };
         let all: Vec<usize> = (0..sys.instances.len()).collect();
         bus.plan_gauss_seidel(&all);
@@ -517,6 +527,7 @@ impl Stepper<'_> {
         let mut t = t0;
         let mut h = h0.min(h_max);
         let mut j: u64 = 1; // index of the next output point t0 + j * output_interval
+        let mut last_reject: Option<(f64, f64)> = None;
         while t < stop {
             let next_out = (t0 + j as f64 * output_interval).min(stop);
             let lands = t + h >= next_out - 1e-9 * h;
@@ -558,10 +569,21 @@ impl Stepper<'_> {
                 before
                     .iter()
                     .zip(&after)
-                    .map(|(a, b)| (b - a).abs() / (atol + rtol * a.abs().max(b.abs())))
+                    .zip(&self.bus.continuous)
+                    .filter(|(_, &c)| c)
+                    .map(|((a, b), _)| (b - a).abs() / (atol + rtol * a.abs().max(b.abs())))
                     .fold(0.0, f64::max)
             };
-            if err <= 1.0 || (dt <= h_min && discarded.is_none()) {
+            // A coupling signal that jumps (a sampled controller's held output) changes by the
+            // same amount however small the step: if a retry with a smaller step did not
+            // reduce the estimate (the step shrank by 2-5x, a first-order error would too), it is
+            // a discontinuity, not an integration error, and the step is accepted.
+            let jump = discarded.is_none()
+                && last_reject.is_some_and(|(dt_prev, err_prev): (f64, f64)| {
+                    dt < 0.6 * dt_prev && err > 0.7 * err_prev
+                });
+            if err <= 1.0 || jump || (dt <= h_min && discarded.is_none()) {
+                last_reject = None;
                 t = t_next;
                 stats.steps += 1;
                 stats.min_step = stats.min_step.min(dt);
@@ -601,6 +623,7 @@ impl Stepper<'_> {
                     "propagating outputs",
                 ))?;
                 stats.rejected += 1;
+                last_reject = Some((dt, err));
                 let factor = if err.is_finite() {
                     (0.9 / err).clamp(0.2, 0.5)
                 } else {

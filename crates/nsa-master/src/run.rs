@@ -292,7 +292,7 @@ pub fn run_checked(
             s.stop,
             s.step,
             s.step.max(output_interval),
-            s.min_step.unwrap_or(s.step * 1e-6),
+            s.min_step.unwrap_or(s.step * 1e-3),
             output_interval,
             s.rtol,
             s.atol,
