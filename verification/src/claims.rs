@@ -284,6 +284,30 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
     ));
     let tr_lit = runner.run(&exp, &lit_spec)?;
 
+    // The co-simulation reproduces the monolithic loop (the traces below are the loop's).
+    if source == TraceSource::Cosimulation {
+        let mono = monolithic(&exp, &tsm_spec)?;
+        let n = mono.q.len().min(tr_sat.q.len());
+        let dq = (0..n).fold(0.0f64, |m, k| m.max((mono.q[k] - tr_sat.q[k]).abs()));
+        let scale = mono.q.iter().fold(1e-6f64, |m, q| m.max(q.abs()));
+        checks.push(check(
+            "cosim-equals-monolithic",
+            "The FMU co-simulation (Jacobi, nsa-master) is the monolithic closed loop",
+            "(not a paper claim: precondition of every trace check)",
+            format!("max |q_cosim - q_mono| over {n} samples of the single-joint TSM run, tolerance 1e-9 x max |q|"),
+            1e-9 * scale,
+            dq,
+            src,
+            if dq <= 1e-9 * scale && n + 1 >= mono.q.len() {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            },
+            Some(Verdict::Holds),
+            "observed: Gauss-Seidel through nsa-master diverges on this pair (TSM and PD alike; probably the stepping order against the controller's compute-at-get/commit-at-step semantics, not investigated here), so the traces use Jacobi".into(),
+        ));
+    }
+
     // Eq. (13)–(16): the law as printed vs corrected.
     let lit_max = tr_lit.e_true.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     let lit_diverged = tr_lit.failure.is_some() || !lit_max.is_finite();
