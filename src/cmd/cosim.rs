@@ -2,7 +2,7 @@
 //! nsa-master crate (see its docs for the system file and the algorithms).
 
 use anyhow::{bail, Context};
-use nsa_master::{run_file, Algorithm, RunOptions, StartValue};
+use nsa_master::{Algorithm, RunOptions, StartValue};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -50,6 +50,29 @@ fn parse_set(s: &str) -> anyhow::Result<(String, StartValue)> {
         bail!("--set '{s}': '{k}' is not of the form instance.variable");
     }
     Ok((k.trim().to_string(), StartValue::parse_cli(v)))
+}
+
+/// Checks the system (printing its warnings before the run starts), then runs it.
+fn check_and_run(
+    path: &std::path::Path,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(f64),
+) -> anyhow::Result<nsa_master::RunResult> {
+    let mut spec = nsa_master::SystemSpec::load(path)?;
+    if let Some(s) = opts.stop {
+        spec.simulation.stop = s;
+    }
+    if let Some(h) = opts.step {
+        spec.simulation.step = h;
+    }
+    if let Some(a) = opts.algorithm {
+        spec.simulation.algorithm = a;
+    }
+    let sys = nsa_master::check::check(&spec, &opts.overrides)?;
+    for w in &sys.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(nsa_master::run_checked(&sys, opts, progress)?)
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -103,12 +126,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             bar.set_position((f.clamp(0.0, 1.0) * 1000.0) as u64);
         }
     };
-    let result = run_file(&args.system, &opts, &mut progress);
+    let result = check_and_run(&args.system, &opts, &mut progress);
     bar.finish_and_clear();
     let r = result.with_context(|| format!("co-simulation of {}", args.system.display()))?;
-    for w in &r.warnings {
-        eprintln!("warning: {w}");
-    }
     for n in &r.notes {
         eprintln!("note: {n}");
     }
