@@ -4,17 +4,17 @@
 //!
 //! `cargo bench -p nsa-master --bench coupled [-- FMU_DIR]` (FMU_DIR defaults to target/fmu,
 //! written by `cargo run --release -- fmu`). For each models/*.system.toml: wall time of the
-//! co-simulation (recording at the file's output interval into memory) and of the monolithic
-//! loop (no traces), steps per second, real-time factor, ratio co-sim / monolithic (median of 5),
-//! and the largest deviation of the co-simulated link positions from the monolithic ones.
+//! co-simulation and of the monolithic loop (neither records anything; fastest of 11 runs each,
+//! interleaved), steps per second, real-time factor, ratio co-sim / monolithic, and the largest
+//! deviation of the co-simulated link positions (recorded run) from the monolithic ones.
 
 use nsa_experiment::Experiment;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-fn median(mut v: Vec<f64>) -> f64 {
+fn fastest(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
+    v[0]
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -48,6 +48,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             inst.fmu = fmu_dir.join(name);
         }
         let sys = nsa_master::check::check(&spec, &[])?;
+        // Timing without recording (the monolithic loop records nothing either).
+        let mut bare = spec.clone();
+        bare.simulation.record = Some(Vec::new());
+        let bare = nsa_master::check::check(&bare, &[])?;
         let exp = Experiment::load(&root.join(format!("models/{experiment}.toml")))?;
         let law = exp.law(label)?;
         let opts = nsa_master::RunOptions {
@@ -56,8 +60,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         let (mut co, mut mono) = (Vec::new(), Vec::new());
         let mut steps = 0;
-        for _ in 0..5 {
-            let r = nsa_master::run_checked(&sys, &opts, &mut |_| {})?;
+        for _ in 0..11 {
+            let r =
+                nsa_master::run_checked(&bare, &nsa_master::RunOptions::default(), &mut |_| {})?;
             co.push(r.wall_s);
             steps = r.stats.steps;
             let t = Instant::now();
@@ -81,7 +86,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
         }
-        let (c, m) = (median(co), median(mono));
+        let (c, m) = (fastest(co), fastest(mono));
         let h = spec.simulation.step;
         println!(
             "{system:<24} {steps:>6}  {c:>10.4}  {m:>8.4}  {:>5.2}  {:>8.0}  {:>11.0}  {worst:.1e}",
