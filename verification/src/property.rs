@@ -264,18 +264,23 @@ pub fn run_cases(n: usize, seed: u64, threads: usize) -> Result<PropertySummary,
     } else {
         threads
     };
-    let results: Vec<(u64, Result<CaseReport, String>)> = std::thread::scope(|sc| {
+    // Work sharing through one atomic counter: cases differ in length, so a static split would
+    // leave cores idle at the end.
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut results: Vec<(u64, Result<CaseReport, String>)> = std::thread::scope(|sc| {
         let handles: Vec<_> = (0..threads)
-            .map(|tid| {
-                let lp = &lp;
+            .map(|_| {
+                let (lp, next) = (&lp, &next);
                 sc.spawn(move || {
-                    (tid..n)
-                        .step_by(threads)
-                        .map(|i| {
-                            let c = case_at(seed, i as u64);
-                            (i as u64, check_case(lp, &c))
-                        })
-                        .collect::<Vec<_>>()
+                    let mut out = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if i >= n {
+                            break out;
+                        }
+                        let c = case_at(seed, i as u64);
+                        out.push((i as u64, check_case(lp, &c)));
+                    }
                 })
             })
             .collect();
@@ -284,8 +289,13 @@ pub fn run_cases(n: usize, seed: u64, threads: usize) -> Result<PropertySummary,
             .flat_map(|h| h.join().unwrap_or_default())
             .collect()
     });
+    results.sort_by_key(|(i, _)| *i);
+    // A worker that panicked lost its cases: they count as errors (and violations).
+    let lost = n.saturating_sub(results.len());
     let mut sum = PropertySummary {
-        cases: results.len(),
+        cases: n,
+        violations: lost,
+        errors: lost,
         rate_ratio_range: [f64::INFINITY, f64::NEG_INFINITY],
         ..Default::default()
     };
