@@ -22,6 +22,25 @@ use nsa_master::{Algorithm, SystemSpec};
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// Counts heap allocations, to show that the stepping loop makes none.
+struct Counting;
+static ALLOCATIONS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        unsafe { std::alloc::System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(p, l) }
+    }
+}
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 struct Null;
 impl Recorder for Null {
     fn sample(&mut self, _: f64, _: &[f64]) -> Result<(), RecordError> {
@@ -39,7 +58,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
-fn master_ns(spec: &SystemSpec, steps: u64) -> Res<f64> {
+/// (ns per macro step, heap allocations during the loop)
+fn master_ns(spec: &SystemSpec, steps: u64) -> Res<(f64, u64)> {
     let sys = check(spec, &[])?;
     let loaded = load_and_initialize(&sys, &RunOptions::default())?;
     let order = propagation_order(&sys)?;
@@ -55,6 +75,7 @@ fn master_ns(spec: &SystemSpec, steps: u64) -> Res<f64> {
         probe,
     };
     let h = spec.simulation.step;
+    let a0 = allocations();
     let t0 = Instant::now();
     st.run_fixed(
         Algorithm::GaussSeidel,
@@ -65,7 +86,8 @@ fn master_ns(spec: &SystemSpec, steps: u64) -> Res<f64> {
         &mut Null,
         &mut |_| {},
     )?;
-    Ok(t0.elapsed().as_secs_f64() * 1e9 / steps as f64)
+    let ns = t0.elapsed().as_secs_f64() * 1e9 / steps as f64;
+    Ok((ns, allocations() - a0))
 }
 
 /// The same calls as the master makes for the integrator/gain loop, by hand.
@@ -118,19 +140,23 @@ fn main() -> Res<()> {
             eprintln!("warning: {w}");
         }
         let mut runs = Vec::new();
+        let mut allocs = 0;
         for _ in 0..3 {
-            runs.push(master_ns(&spec, steps)?);
+            let (ns, a) = master_ns(&spec, steps)?;
+            runs.push(ns);
+            allocs = allocs.max(a);
         }
         let ns = median(runs);
         println!(
-            "{}: {} FMUs, {} steps of {} s: {:.0} ns per macro step, {:.0} steps/s, {:.1}x real time",
+            "{}: {} FMUs, {} steps of {} s: {:.0} ns per macro step, {:.0} steps/s, {:.1}x real time, {} heap allocations by the master in the loop (FMU binaries use their own allocator)",
             path.display(),
             sys.instances.len(),
             steps,
             spec.simulation.step,
             ns,
             1e9 / ns,
-            spec.simulation.step * 1e9 / ns
+            spec.simulation.step * 1e9 / ns,
+            allocs
         );
         return Ok(());
     }
@@ -162,8 +188,11 @@ step = 1e-3
         .replace("g.y -> p.u", "b_g.y -> a_p.u");
     let spec_direct = SystemSpec::from_toml(&text_direct, &dir.path().join("bench.toml"))?;
     let (mut m, mut d) = (Vec::new(), Vec::new());
+    let mut allocs = 0;
     for _ in 0..5 {
-        m.push(master_ns(&spec_direct, steps)?);
+        let (ns, a) = master_ns(&spec_direct, steps)?;
+        m.push(ns);
+        allocs = allocs.max(a);
         d.push(direct_ns(&spec_direct, steps)?);
     }
     let (m, d) = (median(m), median(d));
@@ -171,5 +200,6 @@ step = 1e-3
     println!("  master loop : {m:8.1} ns per macro step");
     println!("  direct calls: {d:8.1} ns per macro step (same FMI calls by hand)");
     println!("  overhead    : {:8.1} ns per macro step", m - d);
+    println!("  heap allocations in the master loop: {allocs} (first and last sample recorded)");
     Ok(())
 }
