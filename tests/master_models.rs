@@ -181,3 +181,40 @@ fn cli_reports_guid_mismatch_and_leaves_no_temp_dir() {
     let y = j["outputs"]["i.y"].as_f64().expect("i.y");
     assert!((y - 3.0).abs() < 1e-12, "{y}");
 }
+
+#[test]
+fn adaptive_step_handles_the_sampled_controller() {
+    // The controller's torque is held over each sample: a jump the adaptive error estimate
+    // cannot shrink by shortening the step. The run must finish (jumps are accepted as
+    // discontinuities) and stay close to the exact fixed-step run.
+    let fmus = tempfile::tempdir().expect("tempdir");
+    package(fmus.path());
+    let path = root().join("models/single-joint-tsm.system.toml");
+    let mut spec = nsa_master::SystemSpec::load(&path).expect("system file");
+    for inst in spec.instances.values_mut() {
+        let file = inst.fmu.file_name().expect("fmu file name").to_owned();
+        inst.fmu = fmus.path().join(file);
+    }
+    spec.simulation.stop = 0.5;
+    let run = |alg| {
+        let opts = nsa_master::RunOptions {
+            algorithm: Some(alg),
+            ..Default::default()
+        };
+        nsa_master::run_spec(spec.clone(), &opts, &mut |_| {}).expect("run")
+    };
+    let fixed = run(nsa_master::Algorithm::Jacobi);
+    let adaptive = run(nsa_master::Algorithm::Adaptive);
+    assert_eq!(adaptive.algorithm, nsa_master::Algorithm::Adaptive);
+    assert_eq!(adaptive.stats.end_time, 0.5);
+    assert!(adaptive.stats.rejected > 0);
+    let (qa, qf) = (
+        adaptive.final_values["plant.q_l[1]"],
+        fixed.final_values["plant.q_l[1]"],
+    );
+    assert!(qf.abs() > 0.1, "the joint moved");
+    assert!(
+        (qa - qf).abs() < 1e-3 * qf.abs(),
+        "adaptive q = {qa}, fixed q = {qf}"
+    );
+}
