@@ -428,6 +428,32 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         format!("measured: first time |s| <= {small:.3e} (power law sig(s)^rho, single joint, 0.1 rad initial offset)"),
     ));
 
+    let eq23 = crate::property::eq23_cases(opts.cases.clamp(1, 500), opts.seed)?;
+    checks.push(check(
+        "eq23-printed-cases",
+        "Reaching time bound Eq. (23) as printed, over generated gains",
+        "T <= ln((2b~V0^(1-(1+rho)/2) + 2a~)/(2a~)) / (2b~(1-(1+rho)/2))",
+        format!(
+            "{} generated gain sets (power law, exact model): printed value below the exact time in {}; the exact (corrected) time was exceeded in {} (expected 0)",
+            eq23.cases, eq23.underestimating, eq23.exact_exceeded
+        ),
+        eq23.underestimating as f64,
+        eq23.violated as f64,
+        "reduced loop: cases needing longer than the printed T to reach |s| <= 1% |s0|",
+        if eq23.violated > 0 && eq23.exact_exceeded == 0 {
+            Verdict::DoesNotHold
+        } else {
+            Verdict::Holds
+        },
+        Some(Verdict::DoesNotHold),
+        format!(
+            "violated in {} cases ({} with a~ > b~); corrected time never exceeded: {}",
+            eq23.violated,
+            eq23.violated_alpha_gt_beta,
+            eq23.exact_exceeded == 0
+        ),
+    ));
+
     // Eq. (16): boundary layer.
     let sp = rep_sat.tsm;
     let sl = SaturatedLaw::new(sp.alpha_t, sp.beta_t, sp.delta)?;

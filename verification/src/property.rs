@@ -363,3 +363,64 @@ pub fn run_cases(n: usize, seed: u64, threads: usize) -> Result<PropertySummary,
     }
     Ok(sum)
 }
+
+/// How the printed Eq. (23) fares on generated gains.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Eq23Summary {
+    /// Cases run (power law, exact model, no disturbance, constant reference).
+    pub cases: usize,
+    /// Cases where the printed value is below the exact reaching time (α̃ ≠ β̃ with the swap
+    /// making it smaller; in particular α̃ > β̃).
+    pub underestimating: usize,
+    /// Cases where the sampled loop needs longer than the printed value (+ T) just to reach
+    /// |s| ≤ 1 % |s0|: the printed bound on the time to s = 0 is violated.
+    pub violated: usize,
+    /// Violated cases with α̃ > β̃.
+    pub violated_alpha_gt_beta: usize,
+    /// Cases where the measured time to 1 % exceeds the exact (corrected) time + T (expected 0).
+    pub exact_exceeded: usize,
+}
+
+/// Generated gains (seed `seed`, `n` cases) on the unperturbed power-law loop, measured
+/// against the printed Eq. (23) and the exact reaching time.
+pub fn eq23_cases(n: usize, seed: u64) -> Result<Eq23Summary, VerifyError> {
+    use crate::predictions::ReachingLaw;
+    let lp = ReducedLoop::nominal()?;
+    let mut sum = Eq23Summary {
+        cases: n,
+        ..Default::default()
+    };
+    for i in 0..n {
+        let mut c = case_at(seed, i as u64);
+        c.reaching = Psi::Power;
+        c.dist_amplitude = 0.0;
+        c.inertia_factor = 1.0;
+        c.damping_factor = 1.0;
+        c.lag = 0.0;
+        c.ref_amplitude = 0.0;
+        let p = c.tsm;
+        let law = ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)?;
+        let s0 = c.s0();
+        let printed = law.paper_eq23_time(s0)?;
+        let exact = law.reaching_time(s0)?;
+        let tr = lp.simulate(&c, (2.0 * exact).max(c.duration()))?;
+        let eps = 0.01 * s0.abs();
+        let t =
+            tr.s.iter()
+                .position(|s| s.abs() <= eps)
+                .map_or(f64::INFINITY, |k| tr.t[k]);
+        if printed < exact {
+            sum.underestimating += 1;
+        }
+        if t > printed + TS {
+            sum.violated += 1;
+            if p.alpha_t > p.beta_t {
+                sum.violated_alpha_gt_beta += 1;
+            }
+        }
+        if t > exact + TS {
+            sum.exact_exceeded += 1;
+        }
+    }
+    Ok(sum)
+}
