@@ -49,8 +49,22 @@ impl Default for Args {
 
 /// The experiments reproduced, in `models/`.
 pub const EXPERIMENTS: [&str; 2] = ["single-joint-sine", "robot-circle"];
-/// The controllers compared in each.
+/// The controllers compared in each (the paper's comparison).
 pub const CONTROLLERS: [&str; 2] = ["tsm", "pd"];
+/// Also run when the experiment file has it: the TSM tuned by the same optimiser as the PD
+/// (not in the paper, which optimised only the PD; see the experiment files).
+pub const OPTIONAL_CONTROLLERS: [&str; 1] = ["tsm-optimised"];
+
+/// The controllers run for `exp`.
+fn controllers(exp: &Experiment) -> Vec<&'static str> {
+    let mut v = CONTROLLERS.to_vec();
+    for c in OPTIONAL_CONTROLLERS {
+        if exp.file.controllers.iter().any(|e| e.name == c) {
+            v.push(c);
+        }
+    }
+    v
+}
 
 const STAGES: usize = 7;
 
@@ -116,7 +130,10 @@ struct Pair {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let out = args.out.clone();
+    // Absolute, so that every path handed on (FMUs to the verification's own system files)
+    // resolves wherever it is used from.
+    let out = std::path::absolute(&args.out)
+        .with_context(|| format!("resolving the output directory {}", args.out.display()))?;
     let mut pg = Progress::new();
     // A stale report must not survive a run that fails later.
     let report_path = out.join("report.md");
@@ -156,7 +173,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut ssp_files = Vec::new();
     let mut specs = Vec::new();
     for exp in &exps {
-        for label in CONTROLLERS {
+        for label in controllers(exp) {
             let name = format!("{}-{label}", exp.file.name);
             let text = systems::system_toml(exp, label, &c_rel, &p_rel)?;
             let path = out.join("systems").join(format!("{name}.toml"));
@@ -216,7 +233,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut pairs: BTreeMap<String, Pair> = BTreeMap::new();
     let mut deviations = Vec::new();
     for exp in &exps {
-        for label in CONTROLLERS {
+        for label in controllers(exp) {
             let name = format!("{}-{label}", exp.file.name);
             let law = exp.law(label)?;
             let t = Instant::now();
@@ -252,6 +269,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let (s_tsm, s_pd) = (get(EXPERIMENTS[0], "tsm")?, get(EXPERIMENTS[0], "pd")?);
     let (c_tsm, c_pd) = (get(EXPERIMENTS[1], "tsm")?, get(EXPERIMENTS[1], "pd")?);
+    let opt = |exp: &str| pairs.get(&format!("{exp}-tsm-optimised")).map(|p| &p.cosim);
+    let (s_opt, c_opt) = (opt(EXPERIMENTS[0]), opt(EXPERIMENTS[1]));
 
     // 5. Verification.
     pg.stage(if args.quick {
@@ -328,7 +347,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         quick: args.quick,
         single: (&s_tsm.cosim, &s_pd.cosim),
         circle: (&c_tsm.cosim, &c_pd.cosim),
-        monolithic: vec![&s_tsm.mono, &s_pd.mono, &c_tsm.mono, &c_pd.mono],
+        optimised: (s_opt, c_opt),
+        monolithic: pairs.values().map(|p| &p.mono).collect(),
         deviations: &deviations,
         claims: &ver.claims,
         verification: &ver.summary,
@@ -348,6 +368,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         quick: args.quick,
         single: (&s_tsm.cosim, &s_pd.cosim),
         circle: (&c_tsm.cosim, &c_pd.cosim),
+        optimised: (s_opt, c_opt),
         deviations: deviations.clone(),
         verification: ver.summary.clone(),
         timings_s: timings.iter().cloned().collect(),

@@ -30,6 +30,8 @@ pub struct ReportInputs<'a> {
     pub quick: bool,
     pub single: (&'a RunData, &'a RunData),
     pub circle: (&'a RunData, &'a RunData),
+    /// The TSM tuned like the PD (single joint, circle), when the experiments have one.
+    pub optimised: (Option<&'a RunData>, Option<&'a RunData>),
     pub monolithic: Vec<&'a RunData>,
     pub deviations: &'a [Deviation],
     pub claims: &'a [ClaimRow],
@@ -108,6 +110,82 @@ fn comment_block(text: &str, section: Option<&str>) -> Vec<String> {
             }
         }
     }
+}
+
+/// Every comment block directly above a section header (`[x]`, `[[x]]`), labelled with the
+/// header and the section's `name = ...` if it has one (the leading block of the file is
+/// [`comment_block`]'s).
+fn section_comments(text: &str) -> Vec<(String, Vec<String>)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let head_end = lines
+        .iter()
+        .position(|l| !l.trim_start().starts_with('#'))
+        .unwrap_or(lines.len());
+    let mut out = Vec::new();
+    for (i, l) in lines.iter().enumerate() {
+        let h = l.trim();
+        if !h.starts_with('[') || i <= head_end {
+            continue;
+        }
+        let mut j = i;
+        while j > head_end && lines[j - 1].trim_start().starts_with('#') {
+            j -= 1;
+        }
+        if j == i {
+            continue;
+        }
+        let block = lines[j..i]
+            .iter()
+            .map(|l| l.trim_start().trim_start_matches('#').trim().to_string())
+            .collect();
+        let name = lines[i + 1..]
+            .iter()
+            .take_while(|l| !l.trim().starts_with('['))
+            .find_map(|l| {
+                let (k, v) = l.split_once('=')?;
+                (k.trim() == "name").then(|| {
+                    v.split('#')
+                        .next()
+                        .unwrap_or("")
+                        .trim()
+                        .trim_matches('"')
+                        .to_string()
+                })
+            });
+        let label = match name {
+            Some(n) => format!("{h} {n}"),
+            None => h.to_string(),
+        };
+        out.push((label, block));
+    }
+    out
+}
+
+/// (values, values whose comment cites the paper, the literature, or says "assumed") of a
+/// TOML parameter file.
+fn provenance(text: &str) -> (usize, usize, usize, usize) {
+    let mut n = 0;
+    let mut paper = 0;
+    let mut literature = 0;
+    let mut assumed = 0;
+    for l in text.lines() {
+        let t = l.trim_start();
+        if t.starts_with('#') || t.starts_with('[') || !t.contains('=') {
+            continue;
+        }
+        n += 1;
+        if let Some((_, c)) = t.split_once('#') {
+            let c = c.to_lowercase();
+            if c.contains("paper") {
+                paper += 1;
+            } else if c.contains("literature") {
+                literature += 1;
+            } else if c.contains("assum") {
+                assumed += 1;
+            }
+        }
+    }
+    (n, paper, literature, assumed)
 }
 
 /// The lines of a comment block joined into one paragraph, without the "Run: ..." usage lines.
@@ -198,6 +276,19 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         fmt_num(rp),
         yes_no(rt < rp)
     );
+    if let (Some(so), Some(co)) = inp.optimised {
+        let _ = writeln!(
+            o,
+            "The paper optimised only the PD gains and tuned the TSM by hand (our `tsm` rows do \
+             the same). With the TSM gains tuned by the same optimiser as the PD \
+             (`tsm-optimised` in the experiment files, not in the paper): single joint max \
+             abs(e) {} rad, circle RMSE {} mm; better than PD: {} / {}.\n",
+            fmt_num(so.metrics.max_abs_error[0]),
+            fmt_num(co.metrics.cartesian_rmse_mm.unwrap_or(f64::NAN)),
+            yes_no(so.metrics.max_abs_error[0] < jp),
+            yes_no(co.metrics.cartesian_rmse_mm.unwrap_or(f64::NAN) < rp)
+        );
+    }
     let _ = writeln!(
         o,
         "Verification: {} checks, {} expected to hold failed{}; property cases: {}, violations: {}.\n",
@@ -230,10 +321,14 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         "| controller | max abs(e) [rad] | RMS e [rad] | max abs(τ_m) [N·m] | saturated [% of window] | paper |"
     );
     let _ = writeln!(o, "|---|---|---|---|---|---|");
-    for (r, p) in [
-        (st, format!("≈ {} rad", paper::SINGLE_JOINT_TSM_MAX_RAD)),
-        (sp, format!("< {} rad", paper::SINGLE_JOINT_PD_MAX_RAD)),
-    ] {
+    let rows = [
+        Some((st, format!("≈ {} rad", paper::SINGLE_JOINT_TSM_MAX_RAD))),
+        Some((sp, format!("< {} rad", paper::SINGLE_JOINT_PD_MAX_RAD))),
+        inp.optimised
+            .0
+            .map(|r| (r, "– (not in the paper)".to_string())),
+    ];
+    for (r, p) in rows.into_iter().flatten() {
         let m = &r.metrics;
         let _ = writeln!(
             o,
@@ -274,10 +369,14 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         "| controller | Cartesian RMSE [mm] | paper [mm] | joint 1 max / RMS [rad] | joint 2 max / RMS [rad] | joint 3 max / RMS [mm] | max abs(τ_m) [N·m] |"
     );
     let _ = writeln!(o, "|---|---|---|---|---|---|---|");
-    for (r, p) in [
-        (ct, paper::CIRCLE_TSM_RMSE_MM),
-        (cp, paper::CIRCLE_PD_RMSE_MM),
-    ] {
+    let rows = [
+        Some((ct, paper::CIRCLE_TSM_RMSE_MM.to_string())),
+        Some((cp, paper::CIRCLE_PD_RMSE_MM.to_string())),
+        inp.optimised
+            .1
+            .map(|r| (r, "– (not in the paper)".to_string())),
+    ];
+    for (r, p) in rows.into_iter().flatten() {
         let m = &r.metrics;
         let j = |i: usize, k: f64| {
             format!(
@@ -379,9 +478,17 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     );
     let join = |v: &[f64]| v.iter().map(|x| fmt_num(*x)).collect::<Vec<_>>().join(", ");
     for d in inp.deviations {
-        let cos = [st, sp, ct, cp]
-            .into_iter()
-            .find(|r| format!("{}/{}", r.experiment, r.controller) == d.run);
+        let cos = [
+            Some(st),
+            Some(sp),
+            inp.optimised.0,
+            Some(ct),
+            Some(cp),
+            inp.optimised.1,
+        ]
+        .into_iter()
+        .flatten()
+        .find(|r| format!("{}/{}", r.experiment, r.controller) == d.run);
         let mono = inp
             .monolithic
             .iter()
@@ -450,7 +557,17 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         "SSP exports (for OMSimulator or any SSP tool)",
         inp.ssps,
     );
-    for r in [st, sp, ct, cp] {
+    for r in [
+        Some(st),
+        Some(sp),
+        inp.optimised.0,
+        Some(ct),
+        Some(cp),
+        inp.optimised.1,
+    ]
+    .into_iter()
+    .flatten()
+    {
         list(
             &mut o,
             &format!(
@@ -523,7 +640,7 @@ fn notes(o: &mut String, inp: &ReportInputs<'_>) {
     let _ = writeln!(
         o,
         "What the paper does not publish, and what we assumed instead (quoted from the \
-         experiment files):\n"
+         comments of the experiment files):\n"
     );
     for path in inp.experiment_files {
         let Ok(text) = std::fs::read_to_string(path) else {
@@ -535,7 +652,6 @@ fn notes(o: &mut String, inp: &ReportInputs<'_>) {
             .map(|n| n.to_string_lossy().to_string())
             .unwrap_or_default();
         let head = comment_block(&text, None);
-        let mism = comment_block(&text, Some("mismatch"));
         let inl = inline_comments(
             &text,
             &[
@@ -549,14 +665,48 @@ fn notes(o: &mut String, inp: &ReportInputs<'_>) {
             ],
         );
         let _ = writeln!(o, "- `{name}`:");
-        for block in [&head, &mism] {
-            let para = paragraph(block);
+        let para = paragraph(&head);
+        if !para.is_empty() {
+            let _ = writeln!(o, "  - {para}");
+        }
+        for (section, block) in section_comments(&text) {
+            let para = paragraph(&block);
             if !para.is_empty() {
-                let _ = writeln!(o, "  - {para}");
+                let _ = writeln!(o, "  - `{section}`: {para}");
             }
         }
         for l in inl {
             let _ = writeln!(o, "  - {l}");
+        }
+        // The plant file it uses: how many values are the paper's and how many assumed.
+        let plant = text.lines().find_map(|l| {
+            let (k, v) = l.split_once('=')?;
+            (k.trim() == "plant").then(|| {
+                v.split('#')
+                    .next()
+                    .unwrap_or("")
+                    .trim()
+                    .trim_matches('"')
+                    .to_string()
+            })
+        });
+        if let Some(pf) = plant {
+            let pp = path.parent().unwrap_or(Path::new(".")).join(&pf);
+            match std::fs::read_to_string(&pp) {
+                Ok(pt) => {
+                    let (n, paper_n, lit, assumed) = provenance(&pt);
+                    let head = paragraph(&comment_block(&pt, None));
+                    let _ = writeln!(
+                        o,
+                        "  - plant file `{pf}`: of its {n} values, {paper_n} are marked as the \
+                         paper's, {lit} as literature values and {assumed} as assumed (each value's \
+                         comment says which). {head}"
+                    );
+                }
+                Err(e) => {
+                    let _ = writeln!(o, "  - plant file `{pf}`: could not be read ({e})");
+                }
+            }
         }
     }
     let _ = writeln!(o);
@@ -618,6 +768,15 @@ mod tests {
         assert_eq!(comment_block(text, Some("mismatch")), vec!["why", "more"]);
         assert!(comment_block(text, Some("none")).is_empty());
         assert_eq!(inline_comments(text, &["x"]), vec!["`x = 2`: because"]);
+        let text = "# head\nname = 1\n# tsm gains\n[[controllers]]\nname = \"tsm\"  # c\n[[controllers]]\nname = \"pd\"\n";
+        assert_eq!(
+            provenance("a = 1 # paper\nb = 2 # assumed\nc = 3\n# x = 4\n"),
+            (3, 1, 0, 1)
+        );
+        let s = section_comments(text);
+        assert_eq!(s.len(), 1);
+        assert_eq!(s[0].0, "[[controllers]] tsm");
+        assert_eq!(s[0].1, vec!["tsm gains"]);
     }
 
     #[test]

@@ -11,12 +11,14 @@
 //!     "paper": {"tsm_max_abs_error_rad": 0.001, "pd_max_abs_error_rad": 0.002},
 //!     "tsm": {"max_abs_error_rad": x, "rms_error_rad": x, "max_abs_actuation_nm": x},
 //!     "pd":  {...},
+//!     "tsm_optimised": {...} or null,
 //!     "tsm_better_than_pd": true
 //!   },
 //!   "circle": {
 //!     "paper": {"tsm_rmse_mm": 1.23, "pd_rmse_mm": 2.37},
 //!     "tsm": {"cartesian_rmse_mm": x, "max_abs_error": [..], "rms_error": [..], "error_units": [..]},
 //!     "pd":  {...},
+//!     "tsm_optimised": {...} or null,
 //!     "tsm_better_than_pd": true
 //!   },
 //!   "cosim_vs_monolithic": [{"run": "single-joint-sine/tsm", "max_abs_dq": [..], "samples": n}],
@@ -117,6 +119,8 @@ pub struct Inputs<'a> {
     pub quick: bool,
     pub single: (&'a RunData, &'a RunData),
     pub circle: (&'a RunData, &'a RunData),
+    /// The TSM tuned like the PD (single joint, circle), when the experiments have one.
+    pub optimised: (Option<&'a RunData>, Option<&'a RunData>),
     pub deviations: Vec<Deviation>,
     pub verification: VerificationSummary,
     pub timings_s: BTreeMap<String, f64>,
@@ -140,6 +144,7 @@ pub fn build(inp: Inputs<'_>) -> Summary {
         "tsm_better_than_pd": jt.max_abs_error_rad < jp.max_abs_error_rad,
         "tsm": jt,
         "pd": jp,
+        "tsm_optimised": inp.optimised.0.map(joint_run),
     });
     let circle = serde_json::json!({
         "paper": {
@@ -149,22 +154,31 @@ pub fn build(inp: Inputs<'_>) -> Summary {
         "tsm_better_than_pd": better_circle,
         "tsm": rt,
         "pd": rp,
+        "tsm_optimised": inp.optimised.1.map(circle_run),
     });
-    let runs = [st, sp, ct, cp]
-        .into_iter()
-        .map(|r| RunEntry {
-            experiment: r.experiment.clone(),
-            controller: r.controller.clone(),
-            source: r.source.clone(),
-            metrics: r.metrics.clone(),
-            recordings: r
-                .recordings
-                .iter()
-                .map(|p| p.display().to_string())
-                .collect(),
-            wall_s: r.wall_s,
-        })
-        .collect();
+    let runs = [
+        Some(st),
+        Some(sp),
+        inp.optimised.0,
+        Some(ct),
+        Some(cp),
+        inp.optimised.1,
+    ]
+    .into_iter()
+    .flatten()
+    .map(|r| RunEntry {
+        experiment: r.experiment.clone(),
+        controller: r.controller.clone(),
+        source: r.source.clone(),
+        metrics: r.metrics.clone(),
+        recordings: r
+            .recordings
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect(),
+        wall_s: r.wall_s,
+    })
+    .collect();
     Summary {
         status: if inp.verification.unexpected_failures.is_empty() {
             "complete"

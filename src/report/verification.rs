@@ -24,7 +24,7 @@ pub struct Outcome {
 }
 
 /// Generated reduced-loop cases: full run and `--quick`.
-pub const CASES_FULL: usize = 1000;
+pub const CASES_FULL: usize = 10_000;
 pub const CASES_QUICK: usize = 40;
 /// Seed of the generated cases (the `verify` command's default).
 pub const SEED: u64 = 2022;

@@ -115,9 +115,10 @@ def test_summary_keys(reproduced):
         "pd_max_abs_error_rad": 0.002,
     }
     assert s["circle"]["paper"] == {"tsm_rmse_mm": 1.23, "pd_rmse_mm": 2.37}
-    assert {(r["experiment"], r["controller"]) for r in s["runs"]} == {
+    assert {(r["experiment"], r["controller"]) for r in s["runs"]} >= {
         (e, c) for e in EXPERIMENTS for c in CONTROLLERS
     }
+    assert len(s["cosim_vs_monolithic"]) == len(s["runs"])
     for d in s["cosim_vs_monolithic"]:
         assert d["samples"] == SAMPLES - 1
     assert s["verification"]["checks"] > 0
