@@ -442,3 +442,40 @@ fn ssp_export_import_roundtrip_runs_the_same() {
     assert_eq!(a.traces, b.traces);
     assert_eq!(a.traces.column("plant.y").expect("y")[0], 2.0);
 }
+
+#[test]
+fn mcap_is_complete_even_when_the_run_fails() {
+    let env = Env::new();
+    env.fmu(&LinearFmu::integrator("I"));
+    let sys = env.system(
+        "m.toml",
+        r#"[instances.integ]
+fmu = "I.fmu"
+start = { u = 1.0, discard_after = 0.55 }
+[simulation]
+stop = 1.0
+step = 0.1
+"#,
+    );
+    let out = env.dir.path().join("partial.mcap");
+    let mut o = env.opts();
+    o.out = Some(out.clone());
+    assert!(env.run(&sys, &o).is_err(), "the FMU discards at t = 0.55");
+    let bytes = std::fs::read(&out).expect("mcap");
+    // A finished MCAP file ends with the magic bytes after its footer.
+    assert_eq!(&bytes[bytes.len() - 8..], b"\x89MCAP0\r\n");
+    let mut times = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).expect("mcap stream") {
+        let m = m.expect("message");
+        assert_eq!(m.channel.topic, "integ");
+        let v: serde_json::Value = serde_json::from_slice(&m.data).expect("json");
+        let t = v["time"].as_f64().expect("time");
+        assert_eq!(m.log_time, (t * 1e9).round() as u64);
+        assert!(
+            (v["y"].as_f64().expect("y") - t).abs() < 1e-12,
+            "y = t for u = 1"
+        );
+        times.push(t);
+    }
+    assert_eq!(times.len(), 6, "samples at 0, 0.1, ..., 0.5: {times:?}");
+}
