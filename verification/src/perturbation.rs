@@ -127,9 +127,10 @@ pub fn bound(
 ) -> Result<PerturbationBound, PredictionError> {
     let mu = ap.inertia_rel_error;
     if !(mu.is_finite() && (0.0..1.0).contains(&mu)) {
-        return Err(PredictionError::NotFinite {
-            name: "inertia relative error (must lie in [0, 1))",
+        return Err(PredictionError::OutOfRange {
+            name: "inertia relative error mu",
             value: mu,
+            range: "[0, 1)",
         });
     }
     for (name, v) in [
@@ -157,7 +158,11 @@ pub fn bound(
         ("measured max |torque error|", m.torque_error),
     ] {
         if !v.is_finite() || v < 0.0 {
-            return Err(PredictionError::NotFinite { name, value: v });
+            return Err(PredictionError::OutOfRange {
+                name,
+                value: v,
+                range: "[0, inf) (finite)",
+            });
         }
     }
     let t = ap.ts;

@@ -30,6 +30,12 @@ pub enum PredictionError {
     GammaOutOfRange(f64),
     #[error("{name} must be finite (got {value})")]
     NotFinite { name: &'static str, value: f64 },
+    #[error("{name} must lie in {range} (got {value})")]
+    OutOfRange {
+        name: &'static str,
+        value: f64,
+        range: &'static str,
+    },
     #[error("target band {target} must exceed the ultimate bound {bound}")]
     TargetBelowBound { target: f64, bound: f64 },
     #[error(
