@@ -98,12 +98,22 @@ fn quick_reproduction_writes_a_complete_report() {
         get(&summary, "circle.paper.pd_rmse_mm").as_f64(),
         Some(2.37)
     );
-    assert_eq!(get(&summary, "runs").as_array().map(Vec::len), Some(4));
+    // TSM and PD of both experiments, plus the optional tuned TSM where the files have one.
+    let runs = get(&summary, "runs").as_array().expect("runs is an array");
+    for exp in ["single-joint-sine", "robot-circle"] {
+        for c in ["tsm", "pd"] {
+            assert!(
+                runs.iter()
+                    .any(|r| r["experiment"] == exp && r["controller"] == c),
+                "summary.json has no run {exp}/{c}"
+            );
+        }
+    }
     assert_eq!(
         get(&summary, "cosim_vs_monolithic")
             .as_array()
             .map(Vec::len),
-        Some(4)
+        Some(runs.len())
     );
     assert!(get(&summary, "verification.checks").as_u64().unwrap_or(0) > 0);
     assert!(get(&summary, "verification.cases").as_u64().unwrap_or(0) > 0);
