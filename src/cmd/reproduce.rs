@@ -189,7 +189,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
 
     // 3. Co-simulation runs.
-    pg.stage("co-simulating TSM and PD of both experiments through the master");
+    pg.stage("co-simulating the controllers of both experiments through the master");
     let mut cosim: BTreeMap<String, RunData> = BTreeMap::new();
     for (exp, label, name, spec) in &specs {
         let mcap = out.join("runs").join(format!("{name}.mcap"));

@@ -32,6 +32,15 @@ pub struct SlidingMarks {
     pub source: String,
 }
 
+/// A number for a legend: 4 significant digits, scientific only below 0.01.
+fn short(x: f64) -> String {
+    if x.abs() >= 0.01 || x == 0.0 {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
 fn scaled(v: &[f64], k: f64) -> Vec<f64> {
     v.iter().map(|x| x * k).collect()
 }
@@ -478,8 +487,8 @@ pub fn circle_joint_errors(tsm: &RunData, pd: &RunData, out: &Path) -> Result<Pa
             let fmt = |r: &RunData| {
                 let u = if i == 2 { "mm" } else { "rad" };
                 format!(
-                    "RMS {:.3e} {u}",
-                    k * r.metrics.rms_error.get(i).copied().unwrap_or(f64::NAN)
+                    "RMS {} {u}",
+                    short(k * r.metrics.rms_error.get(i).copied().unwrap_or(f64::NAN))
                 )
             };
             Panel {

@@ -237,6 +237,14 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         if inp.quick { " --quick" } else { "" },
         inp.master
     );
+    if !inp.verification.unexpected_failures.is_empty() {
+        let _ = writeln!(
+            o,
+            "> **Status: verification checks expected to hold FAILED: {}** (see the claims \
+             table; `reproduce` exited with status 1).\n",
+            inp.verification.unexpected_failures.join(", ")
+        );
+    }
     if inp.quick {
         let _ = writeln!(
             o,
