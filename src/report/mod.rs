@@ -300,3 +300,127 @@ fn first_divergence(exp: &Experiment, t: &[f64], e: &[Vec<f64>]) -> Option<Strin
     }
     None
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn experiment(name: &str) -> Experiment {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models")
+            .join(format!("{name}.toml"));
+        Experiment::load(&p).expect("experiment file")
+    }
+
+    /// The monolithic traces laid out as the master records them.
+    fn as_master_traces(
+        exp: &Experiment,
+        tr: &nsa_experiment::Traces,
+    ) -> nsa_master::record::Traces {
+        let n = exp.n_joints();
+        let mut names = Vec::new();
+        for v in ["q_exp", "s", "tau_m"] {
+            for i in 1..=n {
+                names.push(format!("controller.{v}[{i}]"));
+            }
+        }
+        for i in 1..=n {
+            names.push(format!("plant.q_l[{i}]"));
+        }
+        let robot = !tr.p.is_empty();
+        if robot {
+            for j in 1..=3 {
+                names.push(format!("plant.p_ee[{j}]"));
+            }
+        }
+        let mut values = Vec::new();
+        for k in 0..tr.t.len() {
+            values.extend_from_slice(&tr.q_ref[k][..n]);
+            values.extend_from_slice(&tr.s[k][..n]);
+            values.extend_from_slice(&tr.tau_m[k][..n]);
+            values.extend_from_slice(&tr.q[k][..n]);
+            if robot {
+                values.extend_from_slice(&tr.p[k]);
+            }
+        }
+        nsa_master::record::Traces {
+            names,
+            time: tr.t.clone(),
+            values,
+        }
+    }
+
+    /// Metrics computed from recorded columns equal the monolithic runner's own metrics when
+    /// the samples are the same: the co-simulation and the monolithic numbers of the report are
+    /// comparable number for number.
+    #[test]
+    fn metrics_from_recorded_columns_equal_the_runners() {
+        for (name, label) in [("single-joint-sine", "pd"), ("robot-circle", "tsm")] {
+            let exp = experiment(name);
+            let law = exp.law(label).expect("law");
+            let r = exp.run(label, law, true).expect("run");
+            let tr = r.traces.as_ref().expect("traces");
+            let mt = as_master_traces(&exp, tr);
+            let run =
+                RunData::from_cosim(&exp, label, &mt, "test".into(), 0.0).expect("from_cosim");
+            let (a, b) = (&run.metrics, &r.metrics);
+            let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * x.abs().max(y.abs()).max(1e-300);
+            for i in 0..exp.n_joints() {
+                assert!(
+                    close(a.max_abs_error[i], b.max_abs_error[i]),
+                    "{name} max e[{i}]"
+                );
+                assert!(close(a.rms_error[i], b.rms_error[i]), "{name} rms e[{i}]");
+                assert!(close(a.max_abs_actuation[i], b.max_abs_actuation[i]));
+            }
+            assert_eq!(a.window_samples, b.window_samples);
+            match (a.cartesian_rmse_mm, b.cartesian_rmse_mm) {
+                (Some(x), Some(y)) => assert!(close(x, y), "{name}: {x} vs {y}"),
+                (None, None) => {}
+                other => panic!("{name}: Cartesian RMSE {other:?}"),
+            }
+            assert!(a.failure.is_none());
+            // The same samples deviate by nothing.
+            let mono = RunData::from_monolithic(&exp, r.metrics.clone(), tr, 0.0);
+            let (dev, shared) = run.max_deviation(&mono);
+            assert_eq!(shared, tr.t.len());
+            assert!(dev.iter().all(|d| *d == 0.0), "{dev:?}");
+        }
+    }
+
+    #[test]
+    fn a_missing_column_is_named() {
+        let exp = experiment("single-joint-sine");
+        let tr = nsa_master::record::Traces {
+            names: vec!["controller.q_exp[1]".into()],
+            time: vec![0.0],
+            values: vec![0.0],
+        };
+        let e = RunData::from_cosim(&exp, "tsm", &tr, String::new(), 0.0).expect_err("accepted");
+        assert!(e.to_string().contains("q_l[1]"), "{e}");
+        let empty = nsa_master::record::Traces::default();
+        let e = RunData::from_cosim(&exp, "tsm", &empty, String::new(), 0.0).expect_err("accepted");
+        assert!(e.to_string().contains("empty"), "{e}");
+    }
+
+    #[test]
+    fn divergence_is_reported_as_a_failure() {
+        let exp = experiment("single-joint-sine");
+        let n = 3;
+        let big = 2.0 * exp.file.abort_error;
+        let tr = nsa_master::record::Traces {
+            names: vec![
+                "c.q_exp[1]".into(),
+                "c.s[1]".into(),
+                "c.tau_m[1]".into(),
+                "p.q_l[1]".into(),
+            ],
+            time: (0..n).map(|k| k as f64 * 1e-3).collect(),
+            values: vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, big],
+        };
+        let run = RunData::from_cosim(&exp, "tsm", &tr, String::new(), 0.0).expect("from_cosim");
+        let f = run.metrics.failure.expect("divergence not reported");
+        assert!(f.contains("diverged"), "{f}");
+    }
+}
