@@ -6,5 +6,5 @@ pub mod description;
 pub mod export;
 pub mod import;
 pub mod types;
-pub mod xml_write;
 pub mod xml_read;
+pub mod xml_write;

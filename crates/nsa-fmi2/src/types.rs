@@ -42,60 +42,82 @@ pub const FMI2_TYPES_PLATFORM: &str = "default";
 pub const FMI2_VERSION: &str = "2.0";
 
 /// `fmi2Status`.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum fmi2Status {
-    fmi2OK = 0,
-    fmi2Warning = 1,
-    fmi2Discard = 2,
-    fmi2Error = 3,
-    fmi2Fatal = 4,
-    fmi2Pending = 5,
-}
+///
+/// A transparent `c_int` with named constants rather than a Rust `enum`: a value crossing the
+/// C boundary is whatever the other side wrote, and an out-of-range value in a Rust enum would
+/// be undefined behaviour. Out-of-range values are representable here and are rejected by
+/// [`fmi2Status::is_valid`] / [`fmi2Status::from_raw`].
+#[repr(transparent)]
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct fmi2Status(pub c_int);
 
+#[allow(non_upper_case_globals)]
 impl fmi2Status {
-    /// Converts a raw C value; values outside the enum are reported as `None`.
+    pub const fmi2OK: Self = Self(0);
+    pub const fmi2Warning: Self = Self(1);
+    pub const fmi2Discard: Self = Self(2);
+    pub const fmi2Error: Self = Self(3);
+    pub const fmi2Fatal: Self = Self(4);
+    pub const fmi2Pending: Self = Self(5);
+
+    /// Converts a raw C value; values outside the standard's list are `None`.
     pub fn from_raw(v: c_int) -> Option<Self> {
-        Some(match v {
-            0 => Self::fmi2OK,
-            1 => Self::fmi2Warning,
-            2 => Self::fmi2Discard,
-            3 => Self::fmi2Error,
-            4 => Self::fmi2Fatal,
-            5 => Self::fmi2Pending,
-            _ => return None,
-        })
+        (0..=5).contains(&v).then_some(Self(v))
+    }
+
+    /// Whether the value is one the standard defines.
+    pub fn is_valid(self) -> bool {
+        (0..=5).contains(&self.0)
     }
 
     /// The name used in the standard, e.g. `"fmi2Error"`.
     pub fn name(self) -> &'static str {
-        match self {
-            Self::fmi2OK => "fmi2OK",
-            Self::fmi2Warning => "fmi2Warning",
-            Self::fmi2Discard => "fmi2Discard",
-            Self::fmi2Error => "fmi2Error",
-            Self::fmi2Fatal => "fmi2Fatal",
-            Self::fmi2Pending => "fmi2Pending",
+        match self.0 {
+            0 => "fmi2OK",
+            1 => "fmi2Warning",
+            2 => "fmi2Discard",
+            3 => "fmi2Error",
+            4 => "fmi2Fatal",
+            5 => "fmi2Pending",
+            _ => "invalid fmi2Status",
         }
     }
 }
 
-/// `fmi2Type`: the interface an instance is created for.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum fmi2Type {
-    fmi2ModelExchange = 0,
-    fmi2CoSimulation = 1,
+impl std::fmt::Debug for fmi2Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.is_valid() {
+            f.write_str(self.name())
+        } else {
+            write!(f, "fmi2Status({})", self.0)
+        }
+    }
 }
 
-/// `fmi2StatusKind`, for the `fmi2Get*Status` functions of co-simulation.
-#[repr(C)]
+/// `fmi2Type`: the interface an instance is created for (a transparent `c_int`, see
+/// [`fmi2Status`] for why).
+#[repr(transparent)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum fmi2StatusKind {
-    fmi2DoStepStatus = 0,
-    fmi2PendingStatus = 1,
-    fmi2LastSuccessfulTime = 2,
-    fmi2Terminated = 3,
+pub struct fmi2Type(pub c_int);
+
+#[allow(non_upper_case_globals)]
+impl fmi2Type {
+    pub const fmi2ModelExchange: Self = Self(0);
+    pub const fmi2CoSimulation: Self = Self(1);
+}
+
+/// `fmi2StatusKind`, for the `fmi2Get*Status` functions of co-simulation (a transparent
+/// `c_int`, see [`fmi2Status`] for why).
+#[repr(transparent)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct fmi2StatusKind(pub c_int);
+
+#[allow(non_upper_case_globals)]
+impl fmi2StatusKind {
+    pub const fmi2DoStepStatus: Self = Self(0);
+    pub const fmi2PendingStatus: Self = Self(1);
+    pub const fmi2LastSuccessfulTime: Self = Self(2);
+    pub const fmi2Terminated: Self = Self(3);
 }
 
 /// `fmi2CallbackLogger`: `void (*)(env, instanceName, status, category, message, ...)`.
@@ -295,3 +317,15 @@ pub const CS_FUNCTION_NAMES: [&str; 34] = [
     "fmi2GetBooleanStatus",
     "fmi2GetStringStatus",
 ];
+
+/// The `fmi2Status` values as plain constants, for `use nsa_fmi2::types::status::*`.
+#[allow(non_upper_case_globals)]
+pub mod status {
+    use super::fmi2Status;
+    pub const fmi2OK: fmi2Status = fmi2Status::fmi2OK;
+    pub const fmi2Warning: fmi2Status = fmi2Status::fmi2Warning;
+    pub const fmi2Discard: fmi2Status = fmi2Status::fmi2Discard;
+    pub const fmi2Error: fmi2Status = fmi2Status::fmi2Error;
+    pub const fmi2Fatal: fmi2Status = fmi2Status::fmi2Fatal;
+    pub const fmi2Pending: fmi2Status = fmi2Status::fmi2Pending;
+}

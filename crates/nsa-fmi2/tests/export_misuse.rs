@@ -7,7 +7,7 @@ use std::ffi::CString;
 use std::ptr::{null, null_mut};
 
 use export_support::*;
-use nsa_fmi2::types::fmi2Status::*;
+use nsa_fmi2::types::status::*;
 use nsa_fmi2::types::*;
 
 #[test]

@@ -6,7 +6,7 @@ mod export_support;
 use std::ptr::null_mut;
 
 use export_support::*;
-use nsa_fmi2::types::fmi2Status::*;
+use nsa_fmi2::types::status::*;
 use nsa_fmi2::types::*;
 
 const H: f64 = 0.01;

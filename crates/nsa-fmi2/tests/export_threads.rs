@@ -4,7 +4,7 @@
 mod export_support;
 
 use export_support::*;
-use nsa_fmi2::types::fmi2Status::*;
+use nsa_fmi2::types::status::*;
 
 fn trajectory(name: &str, k: f64, n: usize) -> Vec<u64> {
     let i = Inst::new(name);

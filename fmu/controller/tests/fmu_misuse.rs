@@ -6,7 +6,7 @@ mod fmu_support;
 use std::ffi::CString;
 
 use fmu_support::*;
-use nsa_fmi2::types::fmi2Status::*;
+use nsa_fmi2::types::status::*;
 use nsa_fmi2::types::*;
 
 #[test]

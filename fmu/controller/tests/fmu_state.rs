@@ -7,7 +7,7 @@ mod fmu_support;
 use std::ptr::null_mut;
 
 use fmu_support::*;
-use nsa_fmi2::types::fmi2Status::*;
+use nsa_fmi2::types::status::*;
 use nsa_fmi2::types::*;
 
 fn get_state(i: &Inst) -> fmi2FMUstate {
@@ -38,7 +38,7 @@ fn deserialize(i: &Inst, b: &[u8]) -> Result<fmi2FMUstate, fmi2Status> {
     match unsafe {
         (i.lib.api.fmi2DeSerializeFMUstate)(i.c, b.as_ptr() as *const fmi2Byte, b.len(), &mut s)
     } {
-        fmi2OK => Ok(s),
+        st if st == fmi2OK => Ok(s),
         e => Err(e),
     }
 }

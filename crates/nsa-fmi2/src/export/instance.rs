@@ -284,7 +284,7 @@ impl<M: Exported> Instance<M> {
             time: self.time,
             start_time: self.start_time,
             stop_time: self.stop_time,
-            last_step_status: self.last_step_status as u8,
+            last_step_status: self.last_step_status.0 as u8,
         }
     }
 
@@ -1123,6 +1123,7 @@ fn kind_name(k: fmi2StatusKind) -> &'static str {
         fmi2StatusKind::fmi2PendingStatus => "fmi2PendingStatus",
         fmi2StatusKind::fmi2LastSuccessfulTime => "fmi2LastSuccessfulTime",
         fmi2StatusKind::fmi2Terminated => "fmi2Terminated",
+        _ => "an invalid fmi2StatusKind",
     }
 }
 
