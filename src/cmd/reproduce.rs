@@ -374,10 +374,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         timings_s: timings.iter().cloned().collect(),
     });
     let json = serde_json::to_string_pretty(&sum).context("serialising summary.json")?;
-    std::fs::write(&summary_path, json + "\n")
-        .with_context(|| format!("writing {}", summary_path.display()))?;
-    std::fs::write(&report_path, text)
-        .with_context(|| format!("writing {}", report_path.display()))?;
+    // Both written to temporary names first, then renamed: a failure while writing leaves
+    // neither file half-written nor one without the other.
+    let tmp = |p: &Path| p.with_extension("partial");
+    for (path, body) in [(&report_path, text), (&summary_path, json + "\n")] {
+        std::fs::write(tmp(path), body)
+            .with_context(|| format!("writing {}", tmp(path).display()))?;
+    }
+    for path in [&summary_path, &report_path] {
+        std::fs::rename(tmp(path), path)
+            .with_context(|| format!("renaming {} to {}", tmp(path).display(), path.display()))?;
+    }
 
     print_table(
         &s_tsm.cosim,
