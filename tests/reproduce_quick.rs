@@ -115,6 +115,14 @@ fn quick_reproduction_writes_a_complete_report() {
             .map(Vec::len),
         Some(runs.len())
     );
+    // The co-simulation of the two FMUs is the monolithic loop, sample for sample.
+    for d in get(&summary, "cosim_vs_monolithic")
+        .as_array()
+        .expect("array")
+    {
+        assert_eq!(d["samples"].as_u64(), Some(12_000), "{d}");
+        assert_eq!(d["bitwise_identical"].as_bool(), Some(true), "{d}");
+    }
     assert!(get(&summary, "verification.checks").as_u64().unwrap_or(0) > 0);
     assert!(get(&summary, "verification.cases").as_u64().unwrap_or(0) > 0);
 

@@ -256,6 +256,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
             deviations.push(summary::Deviation {
                 run: format!("{}/{label}", exp.file.name),
+                bitwise_identical: dq.iter().all(|d| *d == 0.0),
                 max_abs_dq: dq,
                 samples,
             });

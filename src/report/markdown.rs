@@ -528,18 +528,23 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         .iter()
         .flat_map(|d| d.max_abs_dq.iter().copied())
         .fold(0.0f64, f64::max);
-    let _ = writeln!(
-        o,
-        "The two agree bit for bit until the first sample where a quantised encoder reading \
-         differs by one count; from then on they are two equally valid noisy runs (largest \
-         position difference here {worst:.1e}, of the order of the encoder resolution and the \
-         tracking error itself). The seed of that first difference: the master passes the \
-         communication step as h_k = t_(k+1) − t_k with t_k = t0 + k·T_s, which differs from \
-         T_s by a rounding error (0.009 − 0.008 = 0.0010000000000000009), and the joints start \
-         at rest exactly on an encoder count boundary, where a last-bit difference changes the \
-         count. (The RK4 substep count, which the same rounding would change from 4 to 5, is \
-         pinned by the system files: `max_substep` carries a relative 1e-9 of slack.)\n"
-    );
+    if inp.deviations.iter().all(|d| d.bitwise_identical) {
+        let _ = writeln!(
+            o,
+            "Every link position of every sample of every run is bit for bit the monolithic \
+             loop's: the two FMUs coupled by the master (Jacobi, h = T_s) compute exactly \
+             `y_k = plant(t_k); u_k = C(y_k); plant.advance(T_s, u_k)`.\n"
+        );
+    } else {
+        let _ = writeln!(
+            o,
+            "The runs are not bit for bit identical (largest link-position difference \
+             {worst:.1e}). The quantised encoders amplify any last-bit difference between the \
+             two loops (a different rounding of a step size, a different order of floating-point \
+             operations) into a one-count difference of a reading, after which the two are \
+             equally valid but different noisy runs; compare the metrics columns.\n"
+        );
+    }
 
     // ---------------------------------------------------------------- differences
     let _ = writeln!(o, "## Where we differ from the paper, and why\n");

@@ -21,7 +21,8 @@
 //!     "tsm_optimised": {...} or null,
 //!     "tsm_better_than_pd": true
 //!   },
-//!   "cosim_vs_monolithic": [{"run": "single-joint-sine/tsm", "max_abs_dq": [..], "samples": n}],
+//!   "cosim_vs_monolithic": [{"run": "single-joint-sine/tsm", "max_abs_dq": [..], "samples": n,
+//!                            "bitwise_identical": true}],
 //!   "verification": {"checks": n, "violations": k, "cases": n, "unexpected_failures": [..]},
 //!   "runs": [{"experiment", "controller", "source", "metrics": {...}, "recordings": [..], "wall_s"}],
 //!   "timings_s": {"stage": seconds, ..., "total": seconds}
@@ -56,6 +57,8 @@ pub struct Deviation {
     /// Per joint: max |q_cosim − q_monolithic| over the shared samples [rad or m].
     pub max_abs_dq: Vec<f64>,
     pub samples: usize,
+    /// Every shared sample's link positions are bitwise equal.
+    pub bitwise_identical: bool,
 }
 
 /// What the verification found.

@@ -13,8 +13,7 @@
 //!
 //! Start values: the controller's configuration, sample period T_s, outer law and its gains,
 //! inner loop, estimator and reference; the plant's configuration, initial rest position q(t0)
-//! = q_exp(t0), the experiment's mismatch factors and its RK4 substep (with a relative 1e-9 of
-//! slack so that the number of substeps per step is the monolithic loop's; see the code).
+//! = q_exp(t0) and the experiment's mismatch factors.
 //!
 //! The master steps **Jacobi** with h = T_s from t0 to t0 + duration: at t_k it propagates the
 //! outputs in feedthrough order (plant encoders y_k → controller, whose torque output depends
@@ -58,9 +57,6 @@ fn num(x: f64) -> String {
         format!("{s}.0")
     }
 }
-
-/// Relative slack on the plant's RK4 `max_substep` (see [`system_toml`]).
-pub const MAX_SUBSTEP_SLACK: f64 = 1e-9;
 
 /// Instance names used in every system file (and so in the CSV/MCAP columns).
 pub const CONTROLLER: &str = "controller";
@@ -203,17 +199,6 @@ pub fn system_toml(
     let mut p: Vec<(String, String)> = vec![("configuration".into(), configuration.to_string())];
     for (j, q) in q0.iter().enumerate().take(n) {
         p.push((format!("q0[{}]", j + 1), num(*q)));
-    }
-    // RK4 substeps: the master passes h_k = t_{k+1} − t_k, which differs from T_s by rounding
-    // (e.g. 0.009 − 0.008 = 0.0010000000000000009), and n = ceil(h / max_substep) would then
-    // give 5 substeps instead of 4 on some steps: a different discretisation (~1e-10 relative)
-    // that the quantised encoders amplify into count flips. A relative 1e-9 more on
-    // max_substep keeps n the same as the monolithic loop's for every h_k (and for T_s).
-    if let nsa_plant::integrate::Integrator::Rk4 { max_substep } = exp.actual.integrator() {
-        p.push((
-            "max_substep".into(),
-            num(max_substep * (1.0 + MAX_SUBSTEP_SLACK)),
-        ));
     }
     p.push(("mismatch_link_inertia".into(), num(m.link_inertia)));
     p.push(("mismatch_link_damping".into(), num(m.link_damping)));

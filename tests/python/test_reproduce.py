@@ -121,6 +121,7 @@ def test_summary_keys(reproduced):
     assert len(s["cosim_vs_monolithic"]) == len(s["runs"])
     for d in s["cosim_vs_monolithic"]:
         assert d["samples"] == SAMPLES - 1
+        assert isinstance(d["bitwise_identical"], bool)
     assert s["verification"]["checks"] > 0
 
 
