@@ -321,8 +321,8 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         o,
         "One NSA joint drives a link inertia (no gravity), θ_exp = 0.5 sin(2t) rad, \
          T_s = 1 ms. Errors are e = θ_exp − θ of the true link angle over the steady-state \
-         window [{a}, {b}] s (the run starts with the joint at rest while the reference moves \
-         at 1 rad/s; that start transient is outside the window).\n"
+         window [{a}, {b}] s (the run starts with the joint at rest while the reference is \
+         already moving; that start transient is outside the window).\n"
     );
     let _ = writeln!(
         o,
