@@ -5,14 +5,34 @@
 //! * Propagation order: connection `c2` (from `B.o`) must be evaluated after `c1` (into `B.i`)
 //!   when `B.o` depends directly on `B.i`. A cycle in that relation is an algebraic loop,
 //!   reported with the cycle spelled out.
-//! * Gauss–Seidel stepping order of the instances: a topological order of "A feeds B", where an
-//!   edge into an instance is ignored when the instance's connected outputs do not depend
-//!   directly on that input (so feedback loops through a state, like plant -> controller ->
-//!   plant, are broken at the plant, which then steps first). Remaining ties are broken by
-//!   file order.
+//! * Gauss–Seidel stepping order of the instances: a topological order of "A steps before B"
+//!   (B then steps on A's output of `t_k+1`), remaining ties broken by file order. For each
+//!   connection `A.o -> B.i` (A ≠ B), in this priority:
+//!   1. `A.o` is a **sampled output** (`variability="discrete"` and depending directly on a
+//!      connected input of A, like a sampled controller's `u_k = C(y_k)`): A before B. A
+//!      sampled output is computed from the inputs of the sample instant `t_k` and, after
+//!      `fmi2DoStep(t_k, h)`, holds `u_k` until new inputs are set, so B stepping after A still
+//!      sees the value consistent with `t_k`.
+//!   2. B **samples** `B.i` (a sampled output of B depends directly on it): no edge. A sampled
+//!      controller stepping from `t_k` commits the sample of `t_k` from the inputs present at
+//!      `fmi2DoStep`; it must not see `y_k+1` there, or its `u_k` is not the one the plant
+//!      already used (the loop plant -> controller -> plant, broken at the controller instead,
+//!      diverged that way: |e| grew to thousands of rad). With rule 1 on the return path the
+//!      controller steps first, samples `y_k`, and the plant steps on the held `u_k`: the
+//!      monolithic loop `y_k = plant(t_k); u_k = C(y_k); plant.advance(h, u_k)` exactly.
+//!   3. Otherwise, classic Gauss–Seidel: A before B when some connected output of B depends
+//!      directly on `B.i` (continuous feedthrough: B's output at `t_k+1` then uses A's new
+//!      value). Edges into state-only outputs are dropped (a loop of FMUs whose outputs
+//!      depend only on their states steps in file order).
+//!
+//!   Why not key rule 1 on feedthrough alone: a *continuous* feedthrough FMU (a PI controller
+//!   `u = -k_i x_c - k_p y`) read after its step mixes its new state with the old input, so
+//!   stepping it first is no more consistent than stepping it last, and it would change the
+//!   classic Gauss–Seidel recurrence of continuous pairs (plant first, then the controller on
+//!   `y(t_k+1)`). Only the declared discrete variability says an output is held.
 
 use crate::check::{CheckedSystem, Connection};
-use nsa_fmi2::description::{BaseType, ModelDescription};
+use nsa_fmi2::description::{BaseType, ModelDescription, Variability};
 use std::path::PathBuf;
 
 /// An algebraic loop among the connections.
@@ -130,32 +150,72 @@ fn describe_cycle(sys: &CheckedSystem, after: &[Vec<usize>], done: &[bool]) -> S
     parts.join(" ")
 }
 
-/// The Gauss–Seidel stepping order of the instances (indices into `sys.instances`).
-pub fn gauss_seidel_order(sys: &CheckedSystem) -> Vec<usize> {
-    let n = sys.instances.len();
-    // Edge a -> b when b has an input fed by a on which some connected output of b depends.
-    let mut edges = vec![vec![false; n]; n];
-    for c in &sys.connections {
-        let b = c.to.instance;
-        if c.from.instance == b {
-            continue;
-        }
-        let md = &sys.instances[b].description;
-        let feedthrough = sys
+/// Whether connected output `out` (0-based var index) of instance `inst` is a *sampled*
+/// output: `variability="discrete"` and depending directly on at least one connected input of
+/// its instance. Such an output (a sampled controller's held `u_k`) is computed from the inputs
+/// of the sample instant and, after `fmi2DoStep`, holds that value until new inputs are set:
+/// its value after the step is the one consistent with `t_k`.
+fn is_sampled_output(sys: &CheckedSystem, inst: usize, out: usize) -> bool {
+    let md = &sys.instances[inst].description;
+    md.model_variables
+        .get(out)
+        .is_some_and(|v| v.variability == Variability::Discrete)
+        && sys
             .connections
             .iter()
-            .filter(|o| o.from.instance == b)
-            .any(|o| depends_directly(md, o.from.var_index, c.to.var_index));
-        if feedthrough {
-            edges[c.from.instance][b] = true;
+            .filter(|c| c.to.instance == inst)
+            .any(|c| depends_directly(md, out, c.to.var_index))
+}
+
+/// Whether instance `inst` samples its input `inp`: some connected output of `inst` is a
+/// sampled output ([`is_sampled_output`]) depending directly on `inp`.
+fn samples_input(sys: &CheckedSystem, inst: usize, inp: usize) -> bool {
+    let md = &sys.instances[inst].description;
+    sys.connections
+        .iter()
+        .filter(|o| o.from.instance == inst)
+        .any(|o| {
+            is_sampled_output(sys, inst, o.from.var_index)
+                && depends_directly(md, o.from.var_index, inp)
+        })
+}
+
+/// The Gauss–Seidel stepping order of the instances (indices into `sys.instances`); the rule
+/// is in the [module documentation](self).
+pub fn gauss_seidel_order(sys: &CheckedSystem) -> Vec<usize> {
+    let n = sys.instances.len();
+    // edges[a][b]: a steps before b.
+    let mut edges = vec![vec![false; n]; n];
+    for c in &sys.connections {
+        let (a, b) = (c.from.instance, c.to.instance);
+        if a == b {
+            continue;
+        }
+        let keep = if is_sampled_output(sys, a, c.from.var_index) {
+            // Rule 1: the sampler steps first; b sees the held sample.
+            true
+        } else if samples_input(sys, b, c.to.var_index) {
+            // Rule 2: a sampler must not see a's value of t_k+1 while stepping from t_k.
+            false
+        } else {
+            // Rule 3: continuous feedthrough in b, classic Gauss–Seidel.
+            let md = &sys.instances[b].description;
+            sys.connections
+                .iter()
+                .filter(|o| o.from.instance == b)
+                .any(|o| depends_directly(md, o.from.var_index, c.to.var_index))
+        };
+        if keep {
+            edges[a][b] = true;
         }
     }
     let mut done = vec![false; n];
     let mut order = Vec::with_capacity(n);
     while order.len() < n {
         let ready = (0..n).find(|&b| !done[b] && (0..n).all(|a| done[a] || !edges[a][b]));
-        // A cycle of feedthrough instances (only possible with an algebraic loop, which
-        // `propagation_order` rejects, or via unconnected outputs): take file order.
+        // A cycle of ordering edges (only possible with an algebraic loop, which
+        // `propagation_order` rejects, via unconnected outputs, or between samplers feeding
+        // each other): take file order.
         let pick = ready.unwrap_or_else(|| (0..n).find(|&b| !done[b]).unwrap_or(0));
         done[pick] = true;
         order.push(pick);

@@ -7,15 +7,26 @@
 //! - 2: **paper-literal TSM**: Eq. (15) exactly as printed, applied directly as the motor
 //!   torque. Kept to show that the printed law fails; do not use it to control anything.
 //!
-//! # Sampling (period `Ts`, default 1 ms)
+//! # Sampling (period `Ts`, default 1 ms): zero-order hold
 //! Sample instants are t_k = t_start + k Ts (a communication point within 1e-6 Ts of t_k counts
-//! as t_k). At a sample instant, after `fmi2SetReal` of the encoder readings y_k, `fmi2GetReal`
-//! of `tau_m[j]` returns u_k = C(state, y_k) computed without committing (the outputs depend
-//! directly on the inputs: ModelStructure says so). `fmi2DoStep(t_k, h)` commits the state
-//! update of that sample (and of any further sample instant inside (t_k, t_k + h), with the
-//! inputs held). Between sample instants the outputs hold the last committed sample (ZOH).
-//! So a master that sets y, gets u and steps both FMUs at 1 kHz reproduces the monolithic loop
-//! `u_k = controller.sample(t_k, y_k); plant.advance(Ts, u_k)` exactly.
+//! as t_k). The outputs change only when a new sample is taken, and a sample at t_k is taken
+//! from the inputs present at t_k:
+//! - at a sample instant, after an input was set at that instant (`fmi2SetReal` of the encoder
+//!   readings y_k), `fmi2GetReal` of `tau_m[j]` returns u_k = C(state, y_k), computed without
+//!   committing (the outputs depend directly on the inputs: ModelStructure says so; they are
+//!   `variability="discrete"`: held between samples);
+//! - `fmi2DoStep(t_k, h)` commits that sample from the inputs present at the step (and any
+//!   further sample instant inside (t_k, t_k + h), with the inputs held);
+//! - after the step the outputs **hold** the committed u_k until an input is set at the new
+//!   time: reading them at t_k+1 before new inputs arrived returns u_k, not C(state_k+1, y_k)
+//!   (a sample of t_k+1 from the stale y_k, which no monolithic loop ever computes). A
+//!   Gauss–Seidel master that steps the controller first and then passes its outputs to the
+//!   plant thus hands the plant the same u_k the monolithic loop uses.
+//!
+//! So a master that sets y, gets u and steps both FMUs at 1 kHz (Jacobi, or Gauss–Seidel with
+//! the controller first) reproduces the monolithic loop
+//! `u_k = controller.sample(t_k, y_k); plant.advance(Ts, u_k)` exactly. The start values of
+//! the inputs count as set at the start time.
 //!
 //! # Reference
 //! Built in (`reference` = 0: joint sines A sin(ω t + φ) + o; 1: Cartesian circle through the
@@ -118,6 +129,9 @@ pub struct ControllerFmu {
     t0: f64,
     now: f64,
     k_next: u64,
+    /// An input was set since the last `fmi2DoStep` (or since initialization): a get at a
+    /// sample instant takes a new (uncommitted) sample; otherwise the outputs hold.
+    inputs_fresh: bool,
     ctrl: Option<Controller>,
     held: ControlOutput,
     out: ControlOutput,
@@ -177,6 +191,7 @@ impl Default for ControllerFmu {
             t0: 0.0,
             now: 0.0,
             k_next: 0,
+            inputs_fresh: true,
             ctrl: None,
             held: ControlOutput::default(),
             out: ControlOutput::default(),
@@ -369,6 +384,7 @@ macro_rules! input {
         }
         fn $set<const J: usize>(m: &mut ControllerFmu, v: f64) -> SetResult {
             m.$arr[J] = v;
+            m.inputs_fresh = true;
             Ok(())
         }
     };
@@ -835,7 +851,8 @@ impl CoSimModel for ControllerFmu {
                     .access(g, s);
             }
         }
-        // Outputs: all depend directly on the inputs at the sample instant.
+        // Outputs: all depend directly on the inputs at the sample instant, and are held
+        // (discrete) between samples.
         type Out = (
             &'static str,
             &'static str,
@@ -885,6 +902,7 @@ impl CoSimModel for ControllerFmu {
             for (j, g) in gets.into_iter().enumerate() {
                 t.real(&format!("{name}[{}]", j + 1), desc)
                     .output()
+                    .discrete()
                     .unit(unit3(j, ru, pu))
                     .depends_on(&INPUTS)
                     .get(g);
@@ -896,6 +914,7 @@ impl CoSimModel for ControllerFmu {
         self.t0 = start_time;
         self.now = start_time;
         self.k_next = 0;
+        self.inputs_fresh = true;
         self.ctrl = None;
         Ok(())
     }
@@ -906,7 +925,7 @@ impl CoSimModel for ControllerFmu {
     }
 
     fn calculate_values(&mut self) -> Result<(), ModelError> {
-        if self.is_sample_instant(self.now) {
+        if self.inputs_fresh && self.is_sample_instant(self.now) {
             let tk = self.t_next();
             self.out = self.compute(tk)?.0;
         } else {
@@ -928,6 +947,7 @@ impl CoSimModel for ControllerFmu {
             self.k_next += 1;
         }
         self.now = t + h;
+        self.inputs_fresh = false;
         Ok(())
     }
 
@@ -960,6 +980,7 @@ impl CoSimModel for ControllerFmu {
         for a in [&d.e, &d.e_dot, &d.s, &d.tau_k_star, &d.reference.q] {
             w.f64s(a);
         }
+        w.bool(self.inputs_fresh);
     }
 
     fn read_state(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
@@ -1009,6 +1030,8 @@ impl CoSimModel for ControllerFmu {
         d.s = r.f64s::<3>()?;
         d.tau_k_star = r.f64s::<3>()?;
         d.reference.q = r.f64s::<3>()?;
+        // After the variables: their setters mark the inputs fresh.
+        self.inputs_fresh = r.bool()?;
         Ok(())
     }
 }
