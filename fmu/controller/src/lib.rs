@@ -17,8 +17,8 @@
 //!   `variability="discrete"`: held between samples);
 //! - `fmi2DoStep(t_k, h)` commits that sample from the inputs present at the step (and any
 //!   further sample instant inside (t_k, t_k + h), with the inputs held);
-//! - after the step the outputs **hold** the committed u_k until an input is set at the new
-//!   time: reading them at t_k+1 before new inputs arrived returns u_k, not C(state_k+1, y_k)
+//! - after the step the outputs **hold** the committed u_k until an input is set after that
+//!   commit: reading them at t_k+1 before new inputs arrived returns u_k, not C(state_k+1, y_k)
 //!   (a sample of t_k+1 from the stale y_k, which no monolithic loop ever computes). A
 //!   Gauss–Seidel master that steps the controller first and then passes its outputs to the
 //!   plant thus hands the plant the same u_k the monolithic loop uses.
@@ -129,8 +129,8 @@ pub struct ControllerFmu {
     t0: f64,
     now: f64,
     k_next: u64,
-    /// An input was set since the last `fmi2DoStep` (or since initialization): a get at a
-    /// sample instant takes a new (uncommitted) sample; otherwise the outputs hold.
+    /// An input was set since the last committed sample (or since initialization): a get at
+    /// a sample instant takes a new (uncommitted) sample; otherwise the outputs hold.
     inputs_fresh: bool,
     ctrl: Option<Controller>,
     held: ControlOutput,
@@ -937,7 +937,9 @@ impl CoSimModel for ControllerFmu {
 
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
         // Every sample instant in [t, t + h) (within SAMPLE_TOL Ts), inputs held.
+        let mut committed = false;
         while self.t_next() < t + h - SAMPLE_TOL * self.ts {
+            committed = true;
             let tk = self.t_next();
             let (out, next) = self.compute(tk)?;
             if let Some(c) = self.ctrl.as_mut() {
@@ -947,7 +949,11 @@ impl CoSimModel for ControllerFmu {
             self.k_next += 1;
         }
         self.now = t + h;
-        self.inputs_fresh = false;
+        // Inputs set after the last committed sample (e.g. between sample instants) are the
+        // ones present at the next sample instant: only a commit makes them stale.
+        if committed {
+            self.inputs_fresh = false;
+        }
         Ok(())
     }
 

@@ -163,6 +163,42 @@ fn controller_computes_at_get_commits_at_step_and_holds_between_samples() {
     );
 }
 
+/// Zero-order hold: after `fmi2DoStep(t_k, h)` the outputs hold the committed u_k until an
+/// input is set again (a Gauss–Seidel master reads them at t_k+1 before the new measurement
+/// arrives and must get u_k, not a sample of t_k+1 from the stale y_k); after new inputs at
+/// the sample instant t_k+1 they are the new sample.
+#[test]
+fn controller_outputs_hold_the_committed_sample_until_new_inputs() {
+    let c = Inst::new(controller(), "hold");
+    c.set_int("configuration", 0);
+    c.set_int("law", 1);
+    c.set("ref_amplitude[1]", 0.0);
+    c.setup(0.0);
+    c.enter();
+    c.exit();
+    let (enc_l, enc_m) = ([controller().vr("enc_l[1]")], [controller().vr("enc_m[1]")]);
+    let (tau, e) = ([controller().vr("tau_m[1]")], [controller().vr("e[1]")]);
+    let y = |l: f64, m: f64| {
+        c.ok(c.set_reals(&enc_l, &[l]), "enc_l");
+        c.ok(c.set_reals(&enc_m, &[m]), "enc_m");
+    };
+    y(0.001, 0.0);
+    let (u0, e0) = (c.get_reals(&tau)[0], c.get_reals(&e)[0]);
+    assert!(u0 != 0.0 && e0 != 0.0, "a sample at t = 0: u {u0}, e {e0}");
+    // Ts = 1 ms: the step commits the sample of t = 0; at t = 1 ms, no new input: held.
+    assert_eq!(c.step(0.0, 1e-3), fmi2OK);
+    assert_eq!(c.get_reals(&tau)[0].to_bits(), u0.to_bits(), "tau_m held");
+    assert_eq!(c.get_reals(&e)[0].to_bits(), e0.to_bits(), "e held");
+    // New readings at t = 1 ms: a new sample (reference at rest at 0: e = -q flips sign).
+    y(-0.001, 0.0);
+    let (u1, e1) = (c.get_reals(&tau)[0], c.get_reals(&e)[0]);
+    assert!(e0 < 0.0 && e1 > 0.0, "tracking errors: {e0}, {e1}");
+    assert_ne!(u1.to_bits(), u0.to_bits(), "a new sample at t = 1 ms");
+    // Committed by the next step and held after it.
+    assert_eq!(c.step(1e-3, 1e-3), fmi2OK);
+    assert_eq!(c.get_reals(&tau)[0].to_bits(), u1.to_bits(), "u1 held");
+}
+
 #[test]
 fn both_model_descriptions_pass_the_structural_check() {
     for lib in [controller(), plant()] {
