@@ -1,6 +1,7 @@
-//! The system files in models/ (*.system.toml), run by nsa-master on the packaged FMUs
-//! (`nsa-cosim fmu`), reproduce the monolithic experiments of nsa-experiment sample by sample
-//! to 1e-9 relative (2 s horizon), and the CLI reports bad systems with a non-zero exit.
+//! The system files in models/ (*.system.toml) are exactly what the generator writes from the
+//! experiment files; run by nsa-master on the packaged FMUs (`nsa-cosim fmu`), they reproduce
+//! the monolithic experiments of nsa-experiment sample by sample to 1e-9 relative (2 s
+//! horizon); and the CLI reports bad systems with a non-zero exit.
 
 use nsa_experiment::Experiment;
 use nsa_fmi2::import::fixture::LinearFmu;
@@ -105,6 +106,103 @@ fn system_files_reproduce_the_monolithic_experiments() {
         assert!(q1.iter().any(|q| q.abs() > 0.05), "{system}: no motion");
         eprintln!("{system}: 2000 steps, largest |co-sim - monolithic| = {worst:e}");
     }
+}
+
+/// The committed models/*.system.toml are exactly what the generator
+/// (`nsa_experiment::system_file::model_system_files`, also behind `nsa-cosim experiment FILE
+/// --write-systems models/`) writes from the experiment files now: no file drifts from its
+/// experiment, none is missing, none is stale.
+#[test]
+fn committed_system_files_are_what_the_generator_writes() {
+    let models = root().join("models");
+    let mut expected = std::collections::BTreeSet::new();
+    for experiment in ["single-joint-sine", "robot-circle"] {
+        let exp = Experiment::load(&models.join(format!("{experiment}.toml"))).expect("experiment");
+        let files = nsa_experiment::system_file::model_system_files(&exp).expect("generator");
+        assert_eq!(files.len(), 2, "{experiment}: tsm and pd");
+        for f in files {
+            let path = models.join(&f.file_name);
+            let committed = std::fs::read_to_string(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            if committed != f.text {
+                let line = committed
+                    .lines()
+                    .zip(f.text.lines())
+                    .position(|(a, b)| a != b)
+                    .unwrap_or(committed.lines().count().min(f.text.lines().count()));
+                panic!(
+                    "{} differs from what the generator writes (first at line {}); regenerate \
+                     with `cargo run --release -- experiment models/{experiment}.toml \
+                     --write-systems models/`",
+                    path.display(),
+                    line + 1
+                );
+            }
+            expected.insert(f.file_name);
+        }
+    }
+    let committed: std::collections::BTreeSet<String> = std::fs::read_dir(&models)
+        .expect("models/")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".system.toml"))
+        .collect();
+    assert_eq!(
+        committed, expected,
+        "models/*.system.toml not written by the generator"
+    );
+}
+
+/// `--write-systems DIR` writes exactly the generator's files (what regenerates models/).
+#[test]
+fn cli_write_systems_writes_the_generator_output() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let exp_path = root().join("models/robot-circle.toml");
+    let out = cli()
+        .arg("experiment")
+        .arg(&exp_path)
+        .arg("--write-systems")
+        .arg(dir.path())
+        .output()
+        .expect("run nsa-cosim experiment");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let exp = Experiment::load(&exp_path).expect("experiment");
+    let files = nsa_experiment::system_file::model_system_files(&exp).expect("generator");
+    let mut written: Vec<String> = std::fs::read_dir(dir.path())
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    written.sort();
+    let mut names: Vec<String> = files.iter().map(|f| f.file_name.clone()).collect();
+    names.sort();
+    assert_eq!(
+        written, names,
+        "no temporary file left, nothing else written"
+    );
+    for f in &files {
+        let text = std::fs::read_to_string(dir.path().join(&f.file_name)).expect("read");
+        assert_eq!(text, f.text, "{}", f.file_name);
+    }
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(stdout.lines().count(), files.len(), "{stdout}");
+
+    // A directory that cannot be created is an error naming it, not a panic.
+    let blocker = dir.path().join("a-file");
+    std::fs::write(&blocker, "x").expect("write");
+    let out = cli()
+        .arg("experiment")
+        .arg(&exp_path)
+        .arg("--write-systems")
+        .arg(blocker.join("sub"))
+        .output()
+        .expect("run nsa-cosim experiment");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("a-file"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
 }
 
 fn run_cosim(args: &[&str], tmp: &Path) -> std::process::Output {

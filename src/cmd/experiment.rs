@@ -1,9 +1,11 @@
-//! `nsa-cosim experiment FILE [--json] [--tune-pd]`: run a monolithic experiment.
+//! `nsa-cosim experiment FILE [--json] [--tune-pd] [--tune-tsm] [--controller NAME]
+//! [--write-systems DIR]`: run a monolithic experiment, or write its co-simulation system files.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
+use nsa_experiment::system_file::{model_system_files, MODEL_CONTROLLERS};
 use nsa_experiment::{format_table, report_json, tune, Experiment};
 
 #[derive(clap::Args, Debug, Default)]
@@ -22,11 +24,19 @@ pub struct Args {
     /// Run only this controller (by name).
     #[arg(long)]
     pub controller: Option<String>,
+    /// Write the experiment's co-simulation system files (`<stem>-{tsm,pd}.system.toml`, as
+    /// committed in models/, FMU paths relative to models/) into DIR instead of running:
+    /// `--write-systems models/` regenerates the committed files.
+    #[arg(long, value_name = "DIR")]
+    pub write_systems: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let exp =
         Experiment::load(&args.file).with_context(|| format!("loading {}", args.file.display()))?;
+    if let Some(dir) = &args.write_systems {
+        return write_systems(&exp, dir);
+    }
     if args.tune_tsm {
         let t = tune::tune_tsm(&exp)?;
         println!(
@@ -81,6 +91,31 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         );
     } else {
         print!("{}", format_table(&exp.file.name, &runs));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes `nsa_experiment::system_file::model_system_files(exp)` into `dir` (each file written
+/// to a temporary name and renamed, so an interrupted run leaves no half file) and prints the
+/// paths written.
+fn write_systems(exp: &Experiment, dir: &Path) -> anyhow::Result<ExitCode> {
+    let files = model_system_files(exp)
+        .with_context(|| format!("generating the system files of {}", exp.path.display()))?;
+    if files.is_empty() {
+        anyhow::bail!(
+            "{}: none of the controllers {:?} is in the experiment, no system file to write",
+            exp.path.display(),
+            MODEL_CONTROLLERS
+        );
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for f in &files {
+        let path = dir.join(&f.file_name);
+        let tmp = dir.join(format!(".{}.tmp", f.file_name));
+        std::fs::write(&tmp, &f.text).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, &path)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+        println!("{}", path.display());
     }
     Ok(ExitCode::SUCCESS)
 }

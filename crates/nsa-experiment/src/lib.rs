@@ -19,6 +19,7 @@
 pub mod config;
 pub mod error;
 pub mod metrics;
+pub mod system_file;
 pub mod tune;
 
 use std::path::{Path, PathBuf};
@@ -29,6 +30,7 @@ use nsa_plant::{Plant, PlantInputs, PlantParams};
 pub use config::{ControllerEntry, Disturbance, ExperimentFile, Mismatch, TuningSpec};
 pub use error::ExperimentError;
 pub use metrics::RunMetrics;
+pub use system_file::{system_file, SystemFileError, SystemFileOptions};
 
 /// A loaded, validated experiment.
 #[derive(Debug, Clone)]

@@ -1,0 +1,693 @@
+//! The co-simulation system file (nsa-master's TOML format) of an experiment: the one generator
+//! behind both `nsa-cosim reproduce` (its `DIR/systems/*.toml`) and the committed
+//! `models/*.system.toml` (`nsa-cosim experiment FILE --write-systems models/`).
+//!
+//! The experiment file (`models/single-joint-sine.toml`, `models/robot-circle.toml`) is the one
+//! source of truth for a run: the same file drives the monolithic loop of this crate, so the
+//! system file is generated from it rather than kept by hand beside it (where the two could
+//! drift apart; tests/master_models.rs checks that the committed files are exactly what
+//! [`model_system_files`] writes, and that they reproduce the monolithic runs).
+//!
+//! **Coupling to the FMU pair.** This module knows the variable names, enumerations and file
+//! names of the two FMUs of this workspace, `NsaController` (fmu/controller) and `NsaRobot`
+//! (fmu/plant): `configuration`, `Ts`, `law`, `reaching`, the per-joint gains `alpha[i]` ...
+//! `kd[i]`, the inner-loop, estimator and reference parameters, `q0[i]`, `mismatch_*`, the
+//! encoders `enc_l[i]`/`enc_m[i]` and the torque `tau_m[i]`. A rename in either FMU must be
+//! made here too (the round trip through nsa-master in tests/master_models.rs fails otherwise,
+//! as the master's check names unknown variables). nsa-master itself stays generic.
+//!
+//! Each system couples one `NsaController` and one `NsaRobot` instance:
+//!
+//! ```text
+//! plant.enc_l[i] -> controller.enc_l[i]     (link encoders)
+//! plant.enc_m[i] -> controller.enc_m[i]     (motor encoders)
+//! controller.tau_m[i] -> plant.tau_m[i]     (motor torque, held over T_s)
+//! ```
+//!
+//! Start values: the controller's configuration, sample period T_s, outer law and its gains
+//! (TSM Eq. (13)-(16) or PD), inner loop, estimator and reference; the plant's configuration,
+//! initial rest position q(t0) = q_exp(t0), the experiment's mismatch factors and
+//! `tau_ext[i]` = 0.
+//!
+//! The master steps **Jacobi** with h = T_s from t0 for N = round(duration / T_s) steps: at t_k
+//! it propagates the outputs in feedthrough order (plant encoders y_k → controller, whose
+//! torque output depends directly on them → u_k → plant), then steps both FMUs from t_k with
+//! those inputs, which is exactly the monolithic loop `y_k → u_k = C(y_k) →
+//! plant.advance(T_s, u_k)` of [`crate::Experiment::run`].
+//!
+//! The unconnected inputs (the controller's external reference, the plant's `tau_ext`) stay
+//! 0; an experiment with a non-zero disturbance is refused, as no FMU
+//! generates it (a departure from the monolithic runner, which can apply one).
+
+use crate::Experiment;
+use nsa_control::{ControlError, OuterLawSpec, ReachingLaw, ReferenceSpec, TsmMode};
+use nsa_plant::PlantParams;
+
+/// Instance name of the controller in every system file (and so in the CSV/MCAP columns).
+pub const CONTROLLER: &str = "controller";
+/// Instance name of the plant, see [`CONTROLLER`].
+pub const PLANT: &str = "plant";
+/// File name of the packaged controller FMU (`nsa-cosim fmu`).
+pub const CONTROLLER_FMU: &str = "NsaController.fmu";
+/// File name of the packaged plant FMU.
+pub const PLANT_FMU: &str = "NsaRobot.fmu";
+/// Where the committed system files find the FMUs, relative to `models/` (`nsa-cosim fmu`
+/// packages into `target/fmu/`).
+pub const MODELS_FMU_DIR: &str = "../target/fmu";
+/// The controllers whose system files are kept in `models/` (the paper's comparison).
+pub const MODEL_CONTROLLERS: [&str; 2] = ["tsm", "pd"];
+/// Output interval of the committed system files, in samples (100 Hz at T_s = 1 ms).
+pub const MODEL_OUTPUT_EVERY: u32 = 10;
+
+/// Experiments whose committed system files use a shorter stem than the experiment name (the
+/// names cited in the READMEs and the benchmark); any other experiment uses its name.
+const MODEL_STEMS: [(&str, &str); 1] = [("single-joint-sine", "single-joint")];
+
+/// Why a system file could not be written for an experiment.
+#[derive(Debug, thiserror::Error)]
+pub enum SystemFileError {
+    /// The requested controller is not among the experiment's `[[controllers]]`.
+    #[error("{experiment}: no controller named '{controller}' in the experiment file")]
+    NoController {
+        /// Experiment name.
+        experiment: String,
+        /// The name asked for.
+        controller: String,
+    },
+    /// The experiment applies an external disturbance, which no FMU of the pair generates.
+    #[error(
+        "{experiment}: the experiment has an external disturbance, which no FMU of the system \
+         generates (the plant's tau_ext inputs stay 0): refusing to run it through the FMUs"
+    )]
+    Disturbance {
+        /// Experiment name.
+        experiment: String,
+    },
+    /// The reference could not be sampled at t0 (for the plant's initial position).
+    #[error("{experiment}: reference at t0 = {t0}: {source}")]
+    Reference {
+        /// Experiment name.
+        experiment: String,
+        /// Start time.
+        t0: f64,
+        /// What the reference said.
+        #[source]
+        source: ControlError,
+    },
+    /// A start value or simulation setting is NaN or infinite (TOML could hold it, the FMUs
+    /// would reject it).
+    #[error("{experiment}: {instance}.{name} = {value} is not finite")]
+    NonFinite {
+        /// Experiment name.
+        experiment: String,
+        /// Instance (`controller`, `plant`) or `simulation`.
+        instance: &'static str,
+        /// Variable or setting.
+        name: String,
+        /// The value.
+        value: f64,
+    },
+    /// An output interval that is not a positive finite number.
+    #[error("{experiment}: output interval {value} must be finite and > 0")]
+    OutputInterval {
+        /// Experiment name.
+        experiment: String,
+        /// The value given.
+        value: f64,
+    },
+}
+
+/// How a system file is written besides the experiment's own content.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SystemFileOptions {
+    /// Path of the controller FMU as written into the file (relative paths resolve against the
+    /// system file's directory).
+    pub controller_fmu: String,
+    /// Path of the plant FMU, see `controller_fmu`.
+    pub plant_fmu: String,
+    /// Comment lines after the title line (provenance, how to regenerate and run); written
+    /// with a `# ` prefix, embedded newlines split into further comment lines.
+    pub header: Vec<String>,
+    /// `simulation.output_interval` [s]; `None`: every macro step is output.
+    pub output_interval: Option<f64>,
+}
+
+/// One start value: key, TOML value, optional end-of-line comment.
+struct Start {
+    key: String,
+    value: String,
+    comment: Option<&'static str>,
+}
+
+/// Collects start values, refusing non-finite floats.
+struct Starts<'a> {
+    experiment: &'a str,
+    instance: &'static str,
+    items: Vec<Start>,
+}
+
+impl<'a> Starts<'a> {
+    fn new(experiment: &'a str, instance: &'static str) -> Self {
+        Starts {
+            experiment,
+            instance,
+            items: Vec::new(),
+        }
+    }
+
+    fn int(&mut self, key: impl Into<String>, v: i64, comment: Option<&'static str>) {
+        self.items.push(Start {
+            key: key.into(),
+            value: v.to_string(),
+            comment,
+        });
+    }
+
+    fn real(&mut self, key: impl Into<String>, v: f64) -> Result<(), SystemFileError> {
+        self.real_c(key, v, None)
+    }
+
+    fn real_c(
+        &mut self,
+        key: impl Into<String>,
+        v: f64,
+        comment: Option<&'static str>,
+    ) -> Result<(), SystemFileError> {
+        let key = key.into();
+        let value = num(v).ok_or_else(|| SystemFileError::NonFinite {
+            experiment: self.experiment.to_string(),
+            instance: self.instance,
+            name: key.clone(),
+            value: v,
+        })?;
+        self.items.push(Start {
+            key,
+            value,
+            comment,
+        });
+        Ok(())
+    }
+}
+
+/// A finite float in TOML form that parses back to the same f64; `None` if not finite.
+fn num(x: f64) -> Option<String> {
+    if !x.is_finite() {
+        return None;
+    }
+    let s = format!("{x:?}");
+    Some(if s.contains('.') || s.contains('e') {
+        s
+    } else {
+        format!("{s}.0")
+    })
+}
+
+/// A TOML key: bare if it can be, else quoted (`"alpha[1]"`).
+fn key(k: &str) -> String {
+    if !k.is_empty()
+        && k.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+    {
+        k.to_string()
+    } else {
+        format!("{k:?}")
+    }
+}
+
+fn comment_lines(out: &mut String, text: &str) {
+    for line in text.lines() {
+        if line.is_empty() {
+            out.push_str("#\n");
+        } else {
+            out.push_str("# ");
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+}
+
+/// The TOML text of the system running controller `controller` of `exp` through the FMU pair.
+pub fn system_file(
+    exp: &Experiment,
+    controller: &str,
+    opts: &SystemFileOptions,
+) -> Result<String, SystemFileError> {
+    let f = &exp.file;
+    let name = f.name.as_str();
+    let entry = f
+        .controllers
+        .iter()
+        .find(|c| c.name == controller)
+        .ok_or_else(|| SystemFileError::NoController {
+            experiment: name.to_string(),
+            controller: controller.to_string(),
+        })?;
+    if let Some(d) = &f.disturbance {
+        if d.bias.iter().chain(&d.amplitude).any(|x| *x != 0.0) {
+            return Err(SystemFileError::Disturbance {
+                experiment: name.to_string(),
+            });
+        }
+    }
+    if let Some(dt) = opts.output_interval {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(SystemFileError::OutputInterval {
+                experiment: name.to_string(),
+                value: dt,
+            });
+        }
+    }
+    let n = exp.n_joints();
+    let robot = matches!(exp.nominal, PlantParams::Robot3dof(_));
+    let configuration = i64::from(robot);
+
+    let mut c = Starts::new(name, CONTROLLER);
+    c.int(
+        "configuration",
+        configuration,
+        Some("set first: selects the nominal model"),
+    );
+    c.real("Ts", f.ts)?;
+    match &entry.law {
+        OuterLawSpec::Tsm {
+            joints,
+            mode,
+            reaching,
+        } => {
+            if *mode == TsmMode::PaperLiteral {
+                c.int("law", 2, Some("TSM with Eq. (15) as printed"));
+            } else {
+                c.int("law", 0, Some("TSM, Eq. (13)-(16)"));
+            }
+            if *reaching == ReachingLaw::Power {
+                c.int("reaching", 1, Some("power sig(s)^rho, Eq. (14)"));
+            } else {
+                c.int("reaching", 0, Some("saturated sat(s/delta), Eq. (16)"));
+            }
+            for (j, p) in joints.iter().enumerate() {
+                let k = j + 1;
+                for (v, x) in [
+                    ("alpha", p.alpha),
+                    ("beta", p.beta),
+                    ("chi", p.chi),
+                    ("gamma", p.gamma),
+                    ("alpha_t", p.alpha_t),
+                    ("beta_t", p.beta_t),
+                    ("rho", p.rho),
+                    ("delta", p.delta),
+                ] {
+                    c.real(format!("{v}[{k}]"), x)?;
+                }
+            }
+        }
+        OuterLawSpec::Pd { joints } => {
+            c.int("law", 1, Some("PD"));
+            for (j, g) in joints.iter().enumerate() {
+                c.real(format!("kp[{}]", j + 1), g.kp)?;
+                c.real(format!("kd[{}]", j + 1), g.kd)?;
+            }
+        }
+    }
+    c.real("inner_bandwidth", f.inner.bandwidth)?;
+    c.real("inner_damping_ratio", f.inner.damping_ratio)?;
+    c.real("deflection_rate_cutoff", f.inner.deflection_rate_cutoff_hz)?;
+    c.real("link_velocity_cutoff", f.estimator.link_cutoff_hz)?;
+    c.real("motor_velocity_cutoff", f.estimator.motor_cutoff_hz)?;
+    match &f.reference {
+        ReferenceSpec::JointSine {
+            amplitude,
+            omega,
+            phase,
+            offset,
+        } => {
+            c.int("reference", 0, Some("joint sines"));
+            for j in 0..n {
+                let k = j + 1;
+                let at = |v: &Vec<f64>| v.get(j).copied().unwrap_or(0.0);
+                c.real(format!("ref_amplitude[{k}]"), at(amplitude))?;
+                c.real(format!("ref_omega[{k}]"), at(omega))?;
+                c.real(format!("ref_phase[{k}]"), at(phase))?;
+                c.real(format!("ref_offset[{k}]"), at(offset))?;
+            }
+        }
+        ReferenceSpec::CartesianCircle {
+            centre,
+            radius,
+            period,
+            u,
+            v,
+            start_angle,
+            ramp_time,
+        } => {
+            c.int("reference", 1, Some("Cartesian circle"));
+            for j in 0..3 {
+                let k = j + 1;
+                c.real(format!("circle_centre[{k}]"), centre[j])?;
+                c.real(format!("circle_u[{k}]"), u[j])?;
+                c.real(format!("circle_v[{k}]"), v[j])?;
+            }
+            c.real("circle_radius", *radius)?;
+            c.real("circle_period", *period)?;
+            c.real("circle_start_angle", *start_angle)?;
+            c.real("circle_ramp_time", *ramp_time)?;
+        }
+    }
+
+    let q0 = exp
+        .reference
+        .sample(f.t0)
+        .map_err(|source| SystemFileError::Reference {
+            experiment: name.to_string(),
+            t0: f.t0,
+            source,
+        })?
+        .q;
+    let m = f.mismatch;
+    let mut p = Starts::new(name, PLANT);
+    p.int("configuration", configuration, None);
+    for (j, q) in q0.iter().enumerate().take(n) {
+        p.real_c(format!("q0[{}]", j + 1), *q, Some("reference at t0"))?;
+    }
+    p.real("mismatch_link_inertia", m.link_inertia)?;
+    p.real("mismatch_link_damping", m.link_damping)?;
+    p.real("mismatch_stiffness", m.stiffness)?;
+    p.real("mismatch_motor_inertia", m.motor_inertia)?;
+    for j in 1..=n {
+        p.real_c(
+            format!("tau_ext[{j}]"),
+            0.0,
+            Some("no disturbance in the experiment"),
+        )?;
+    }
+
+    let mut s = Starts::new(name, "simulation");
+    s.real("start", f.t0)?;
+    s.real("stop", f.t0 + exp.n_samples() as f64 * f.ts)?;
+    s.real("step", f.ts)?;
+    if let Some(dt) = opts.output_interval {
+        s.real("output_interval", dt)?;
+    }
+
+    let mut connections = Vec::new();
+    for i in 1..=n {
+        connections.push(format!("{PLANT}.enc_l[{i}] -> {CONTROLLER}.enc_l[{i}]"));
+        connections.push(format!("{PLANT}.enc_m[{i}] -> {CONTROLLER}.enc_m[{i}]"));
+        connections.push(format!("{CONTROLLER}.tau_m[{i}] -> {PLANT}.tau_m[{i}]"));
+    }
+    let mut record = Vec::new();
+    for v in ["q_exp", "e", "e_dot", "s", "tau_k_star", "tau_m"] {
+        for i in 1..=n {
+            record.push(format!("{CONTROLLER}.{v}[{i}]"));
+        }
+    }
+    for v in ["q_l", "qd_l", "enc_l", "phi", "tau_k"] {
+        for i in 1..=n {
+            record.push(format!("{PLANT}.{v}[{i}]"));
+        }
+    }
+    if robot {
+        for j in 1..=3 {
+            record.push(format!("{PLANT}.p_ee[{j}]"));
+        }
+    }
+
+    let mut out = String::new();
+    comment_lines(
+        &mut out,
+        &format!(
+            "Co-simulation of experiment \"{name}\", controller \"{controller}\", through the FMUs."
+        ),
+    );
+    if !f.description.trim().is_empty() {
+        comment_lines(&mut out, &format!("({})", f.description.trim()));
+    }
+    for h in &opts.header {
+        comment_lines(&mut out, h);
+    }
+    out.push_str("\nconnections = [\n");
+    for cn in &connections {
+        out.push_str(&format!("  \"{cn}\",\n"));
+    }
+    out.push_str("]\n");
+    for (inst, fmu, starts) in [
+        (CONTROLLER, &opts.controller_fmu, &c),
+        (PLANT, &opts.plant_fmu, &p),
+    ] {
+        out.push_str(&format!("\n[instances.{inst}]\nfmu = {fmu:?}\n"));
+        out.push_str(&format!("\n[instances.{inst}.start]\n"));
+        for st in &starts.items {
+            out.push_str(&format!("{} = {}", key(&st.key), st.value));
+            if let Some(cm) = st.comment {
+                out.push_str(&format!("  # {cm}"));
+            }
+            out.push('\n');
+        }
+    }
+    out.push_str("\n[simulation]\n");
+    for st in &s.items {
+        out.push_str(&format!("{} = {}\n", st.key, st.value));
+    }
+    out.push_str("# Jacobi: exactly the monolithic loop y_k = plant(t_k); u_k = C(y_k);\n");
+    out.push_str("# plant.advance(h, u_k) (both FMUs step t_k -> t_k+1 on the values of t_k).\n");
+    out.push_str("algorithm = \"jacobi\"\n");
+    out.push_str("record = [\n");
+    for r in &record {
+        out.push_str(&format!("  \"{r}\",\n"));
+    }
+    out.push_str("]\n");
+    Ok(out)
+}
+
+/// A system file as kept in `models/`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelSystemFile {
+    /// File name, e.g. `single-joint-tsm.system.toml`.
+    pub file_name: String,
+    /// The experiment's controller it runs.
+    pub controller: String,
+    /// The file's text.
+    pub text: String,
+}
+
+/// The name of the committed system file of `controller` in experiment `experiment`:
+/// `<stem>-<controller>.system.toml`, with the stem the experiment name (`single-joint` for
+/// `single-joint-sine`, the name the READMEs and the benchmark cite).
+pub fn model_system_file_name(experiment: &str, controller: &str) -> String {
+    let stem = MODEL_STEMS
+        .iter()
+        .find(|(e, _)| *e == experiment)
+        .map_or(experiment, |(_, s)| *s);
+    format!("{stem}-{controller}.system.toml")
+}
+
+/// The system files of `exp` as kept in `models/` (one per controller of
+/// [`MODEL_CONTROLLERS`] that the experiment has): FMUs in [`MODELS_FMU_DIR`], output every
+/// [`MODEL_OUTPUT_EVERY`] samples, a header naming the experiment file and the command that
+/// regenerates them. Deterministic: the text depends on the experiment's content and file name
+/// only, not on where it was loaded from.
+pub fn model_system_files(exp: &Experiment) -> Result<Vec<ModelSystemFile>, SystemFileError> {
+    let experiment_file = exp.path.file_name().map_or_else(
+        || exp.file.name.clone(),
+        |s| s.to_string_lossy().into_owned(),
+    );
+    let mut files = Vec::new();
+    for controller in MODEL_CONTROLLERS {
+        if !exp.file.controllers.iter().any(|c| c.name == controller) {
+            continue;
+        }
+        let file_name = model_system_file_name(&exp.file.name, controller);
+        let opts = SystemFileOptions {
+            controller_fmu: format!("{MODELS_FMU_DIR}/{CONTROLLER_FMU}"),
+            plant_fmu: format!("{MODELS_FMU_DIR}/{PLANT_FMU}"),
+            header: vec![
+                format!("GENERATED from models/{experiment_file} by"),
+                format!(
+                    "  cargo run --release -- experiment models/{experiment_file} --write-systems models/"
+                ),
+                "(do not edit by hand; tests/master_models.rs checks that this file is what the"
+                    .to_string(),
+                "generator writes). Run:".to_string(),
+                format!(
+                    "  cargo run --release -- fmu && cargo run --release -- cosim models/{file_name} --out run.csv"
+                ),
+            ],
+            output_interval: Some(f64::from(MODEL_OUTPUT_EVERY) * exp.file.ts),
+        };
+        let text = system_file(exp, controller, &opts)?;
+        files.push(ModelSystemFile {
+            file_name,
+            controller: controller.to_string(),
+            text,
+        });
+    }
+    Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::{Path, PathBuf};
+
+    fn models() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
+    }
+
+    fn load(file: &str) -> Experiment {
+        Experiment::load(&models().join(file)).expect("experiment")
+    }
+
+    fn opts() -> SystemFileOptions {
+        SystemFileOptions {
+            controller_fmu: "../fmu/C.fmu".into(),
+            plant_fmu: "../fmu/P.fmu".into(),
+            header: vec!["line one\nline two".into()],
+            output_interval: None,
+        }
+    }
+
+    fn real(v: &toml::Value) -> f64 {
+        v.as_float().unwrap_or_else(|| panic!("not a float: {v:?}"))
+    }
+
+    #[test]
+    fn start_values_carry_the_experiment_exactly() {
+        for (file, n) in [("single-joint-sine.toml", 1), ("robot-circle.toml", 3)] {
+            let exp = load(file);
+            for entry in &exp.file.controllers {
+                let text = system_file(&exp, &entry.name, &opts()).expect("system file");
+                let doc: toml::Table = toml::from_str(&text).expect("valid TOML");
+                let conns = doc["connections"].as_array().expect("connections");
+                assert_eq!(conns.len(), 3 * n);
+                let c = &doc["instances"]["controller"];
+                let p = &doc["instances"]["plant"];
+                assert_eq!(c["fmu"].as_str(), Some("../fmu/C.fmu"));
+                assert_eq!(p["fmu"].as_str(), Some("../fmu/P.fmu"));
+                let cs = &c["start"];
+                assert_eq!(real(&cs["Ts"]), exp.file.ts);
+                assert_eq!(
+                    cs["configuration"].as_integer(),
+                    Some(i64::from(n == 3)),
+                    "{file}"
+                );
+                match &entry.law {
+                    OuterLawSpec::Tsm { joints, mode, .. } => {
+                        let want = if *mode == TsmMode::PaperLiteral { 2 } else { 0 };
+                        assert_eq!(cs["law"].as_integer(), Some(want));
+                        for (j, g) in joints.iter().enumerate() {
+                            assert_eq!(real(&cs[&format!("alpha[{}]", j + 1)]), g.alpha);
+                            assert_eq!(real(&cs[&format!("delta[{}]", j + 1)]), g.delta);
+                        }
+                    }
+                    OuterLawSpec::Pd { joints } => {
+                        assert_eq!(cs["law"].as_integer(), Some(1));
+                        for (j, g) in joints.iter().enumerate() {
+                            // Bit-exact round trip of tuned gains with many digits.
+                            assert_eq!(real(&cs[&format!("kp[{}]", j + 1)]), g.kp);
+                            assert_eq!(real(&cs[&format!("kd[{}]", j + 1)]), g.kd);
+                        }
+                    }
+                }
+                let q0 = exp.reference.sample(exp.file.t0).expect("reference").q;
+                for j in 0..n {
+                    assert_eq!(real(&p["start"][&format!("q0[{}]", j + 1)]), q0[j]);
+                }
+                assert_eq!(
+                    real(&p["start"]["mismatch_stiffness"]),
+                    exp.file.mismatch.stiffness
+                );
+                let sim = &doc["simulation"];
+                assert_eq!(real(&sim["step"]), exp.file.ts);
+                let steps = (real(&sim["stop"]) - real(&sim["start"])) / real(&sim["step"]);
+                assert!((steps - exp.n_samples() as f64).abs() < 1e-6, "{steps}");
+                assert!(sim.get("output_interval").is_none());
+                assert_eq!(sim["algorithm"].as_str(), Some("jacobi"));
+                assert!(text.starts_with("# Co-simulation of experiment"));
+                assert!(text.contains("# line one\n# line two\n"));
+                assert_eq!(real(&p["start"]["tau_ext[1]"]), 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn model_files_are_named_and_deterministic() {
+        let exp = load("single-joint-sine.toml");
+        let files = model_system_files(&exp).expect("files");
+        let names: Vec<&str> = files.iter().map(|f| f.file_name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "single-joint-tsm.system.toml",
+                "single-joint-pd.system.toml"
+            ]
+        );
+        // Loading through another (relative, non-canonical) path gives the same text.
+        let other = Experiment::load(&models().join("../models/single-joint-sine.toml"))
+            .expect("experiment");
+        assert_eq!(model_system_files(&other).expect("files"), files);
+        let doc: toml::Table = toml::from_str(&files[0].text).expect("toml");
+        assert_eq!(
+            doc["instances"]["plant"]["fmu"].as_str(),
+            Some("../target/fmu/NsaRobot.fmu")
+        );
+        assert_eq!(
+            real(&doc["simulation"]["output_interval"]),
+            10.0 * exp.file.ts
+        );
+        assert!(files[0].text.contains("--write-systems models/"));
+        assert_eq!(
+            model_system_file_name("robot-circle", "pd"),
+            "robot-circle-pd.system.toml"
+        );
+    }
+
+    #[test]
+    fn bad_input_is_a_typed_error() {
+        let exp = load("single-joint-sine.toml");
+        let e = system_file(&exp, "nope", &opts()).expect_err("accepted");
+        assert!(matches!(e, SystemFileError::NoController { .. }));
+        assert!(e.to_string().contains("nope"), "{e}");
+
+        let mut bad = exp.clone();
+        bad.file.inner.bandwidth = f64::NAN;
+        let e = system_file(&bad, "tsm", &opts()).expect_err("NaN accepted");
+        assert!(e.to_string().contains("controller.inner_bandwidth"), "{e}");
+
+        let mut dist = exp.clone();
+        dist.file.disturbance = Some(crate::Disturbance {
+            bias: vec![0.1],
+            amplitude: vec![],
+            frequency_hz: vec![],
+        });
+        let e = system_file(&dist, "tsm", &opts()).expect_err("disturbance accepted");
+        assert!(matches!(e, SystemFileError::Disturbance { .. }));
+        // An all-zero disturbance is no disturbance.
+        dist.file.disturbance = Some(crate::Disturbance {
+            bias: vec![0.0],
+            amplitude: vec![0.0],
+            frequency_hz: vec![1.0],
+        });
+        system_file(&dist, "tsm", &opts()).expect("zero disturbance");
+
+        let o = SystemFileOptions {
+            output_interval: Some(0.0),
+            ..opts()
+        };
+        let e = system_file(&exp, "tsm", &o).expect_err("zero interval accepted");
+        assert!(matches!(e, SystemFileError::OutputInterval { .. }));
+    }
+
+    #[test]
+    fn floats_round_trip() {
+        for x in [0.1, 1.0, 1e-3, 12.0, -0.5, 1.0 / 3.0, 1e-7, 1e21, -0.0] {
+            let s = num(x).expect("finite");
+            let back: f64 = s.parse().expect("parse");
+            assert_eq!(back.to_bits(), x.to_bits(), "{s}");
+            let doc: toml::Table = toml::from_str(&format!("x = {s}")).expect("TOML float");
+            assert_eq!(doc["x"].as_float().map(f64::to_bits), Some(x.to_bits()));
+        }
+        assert_eq!(num(f64::INFINITY), None);
+        assert_eq!(num(f64::NAN), None);
+        assert_eq!(key("Ts"), "Ts");
+        assert_eq!(key("alpha[1]"), "\"alpha[1]\"");
+    }
+}
