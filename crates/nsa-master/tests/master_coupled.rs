@@ -479,3 +479,96 @@ step = 0.1
     }
     assert_eq!(times.len(), 6, "samples at 0, 0.1, ..., 0.5: {times:?}");
 }
+
+/// Gauss–Seidel stepping order with a *sampled* controller: the same PI fixture with its
+/// output `y` declared `variability="discrete"` (depending directly on its input) steps first
+/// although the file lists the plant first, and the plant then steps on the controller's
+/// output read after the controller stepped; with the continuous PI (above) the plant steps
+/// first. Both differ from Jacobi.
+#[test]
+fn gauss_seidel_steps_a_sampled_output_first() {
+    let env = Env::new();
+    let plant = LinearFmu {
+        x0: 1.0,
+        ..LinearFmu::integrator("Plant")
+    };
+    env.fmu(&plant);
+    let ctrl = LinearFmu {
+        a: 0.0,
+        b: 1.0,
+        c: -0.5,
+        d: -2.0,
+        ..LinearFmu::integrator("Sampled")
+    };
+    let so = env.dir.path().join("Sampled.so");
+    nsa_fmi2::import::fixture::compile_with(
+        env.dir.path(),
+        &ctrl.guid,
+        false,
+        &[ctrl.a, ctrl.b, ctrl.c, ctrl.d, ctrl.x0],
+        &so,
+    )
+    .expect("compile");
+    let xml = ctrl.model_description();
+    let declared = r#"name="y" valueReference="1" causality="output" variability="continuous""#;
+    assert!(xml.contains(declared), "fixture XML changed");
+    let xml = xml.replace(
+        declared,
+        r#"name="y" valueReference="1" causality="output" variability="discrete""#,
+    );
+    nsa_fmi2::import::fixture::write_fmu(
+        &env.dir.path().join("Sampled.fmu"),
+        &[
+            ("modelDescription.xml", xml.into_bytes()),
+            (
+                "binaries/linux64/Sampled.so",
+                std::fs::read(&so).expect("read so"),
+            ),
+        ],
+    )
+    .expect("zip");
+    let (h, n) = (0.01, 200);
+    let sys = env.system(
+        "sampled.toml",
+        &format!(
+            r#"connections = ["plant.y -> controller.u", "controller.y -> plant.u"]
+[instances.plant]
+fmu = "Plant.fmu"
+[instances.controller]
+fmu = "Sampled.fmu"
+[simulation]
+stop = {:?}
+step = {h:?}
+algorithm = "gauss-seidel"
+record = ["plant.y", "controller.y"]
+"#,
+            h * n as f64
+        ),
+    );
+    let spec = nsa_master::SystemSpec::load(&sys).expect("system");
+    let checked = nsa_master::check::check(&spec, &[]).expect("check");
+    let order: Vec<&str> = nsa_master::graph::gauss_seidel_order(&checked)
+        .into_iter()
+        .map(|i| checked.instances[i].name.as_str())
+        .collect();
+    assert_eq!(order, ["controller", "plant"]);
+    let r = env.run(&sys, &env.opts()).expect("run");
+    let y = r.traces.column("plant.y").expect("plant.y");
+    // Controller first: xc_k+1 = xc_k + h y_k; the plant then reads c xc_k+1 + d y_k.
+    let (kp, ki) = (2.0, 0.5);
+    let (mut xp, mut xc) = (1.0f64, 0.0f64);
+    let mut differs_from_jacobi = false;
+    let jac = monolithic(h, n, false).0;
+    for k in 0..=n {
+        assert!(
+            (y[k] - xp).abs() <= 1e-12 * xp.abs().max(1e-3),
+            "y[{k}] {} vs {xp}",
+            y[k]
+        );
+        differs_from_jacobi |= (y[k] - jac[k]).abs() > 1e-9;
+        let e = xp;
+        xc += h * e;
+        xp += h * (-ki * xc - kp * e);
+    }
+    assert!(differs_from_jacobi, "Gauss–Seidel equal to Jacobi");
+}
