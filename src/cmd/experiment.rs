@@ -27,7 +27,7 @@ pub struct Args {
     /// Write the experiment's co-simulation system files (`<stem>-{tsm,pd}.system.toml`, as
     /// committed in models/, FMU paths relative to models/) into DIR instead of running:
     /// `--write-systems models/` regenerates the committed files.
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["json", "tune_pd", "tune_tsm", "controller"])]
     pub write_systems: Option<PathBuf>,
 }
 

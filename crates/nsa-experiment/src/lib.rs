@@ -12,6 +12,7 @@
 //! ```
 //!
 //! with N = round(duration/T_s), metrics (see [`metrics`]) over the steady-state window.
+//! [`system_file`](mod@system_file) writes the same experiment as a co-simulation system file of the FMU pair.
 
 // Per-joint loops index several parallel arrays by joint number.
 #![allow(clippy::needless_range_loop)]
