@@ -128,7 +128,7 @@ pub struct SystemFileOptions {
     /// Comment lines after the title line (provenance, how to regenerate and run); written
     /// with a `# ` prefix, embedded newlines split into further comment lines.
     pub header: Vec<String>,
-    /// `simulation.output_interval` [s]; `None`: every macro step is output.
+    /// `simulation.output_interval` in seconds; `None`: every macro step is output.
     pub output_interval: Option<f64>,
 }
 
