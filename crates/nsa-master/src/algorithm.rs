@@ -16,7 +16,10 @@
 //!
 //! * Jacobi: every FMU steps `t_k → t_k+1` on the inputs of `t_k`.
 //! * Gauss–Seidel: FMUs step in [`crate::graph::gauss_seidel_order`]; after each step its
-//!   outputs are propagated at once, so later FMUs step on inputs of `t_k+1`.
+//!   outputs are propagated at once, so later FMUs step on inputs of `t_k+1`. A sampled
+//!   controller (discrete outputs depending on its inputs) steps first on `y_k` and, after its
+//!   step, holds `u_k`, which the plant then steps on: the monolithic loop again, bitwise equal
+//!   to Jacobi (a controller stepped after the plant would sample `y_k+1`, and diverged).
 //!
 //! **Variable step** (`adaptive`), for systems whose FMUs all declare
 //! `canGetAndSetFMUstate` and `canHandleVariableCommunicationStepSize` (otherwise fixed-step
@@ -93,16 +96,21 @@ pub struct Bus {
     /// Gauss–Seidel: per instance, the batches to run right after it stepped (those whose
     /// target steps later in the same macro step); see [`Bus::plan_gauss_seidel`].
     after_step: Vec<Vec<usize>>,
-    /// Per Real coupling value (in `coupling_values` order): whether its source variable is
-    /// continuous (discrete ones are left out of the adaptive error estimate).
-    continuous: Vec<bool>,
+    /// Per Real coupling value (in `coupling_values` order): whether it enters the adaptive
+    /// error estimate (every non-constant source). Discrete ones are included: a sampled
+    /// controller's held output (`variability="discrete"`) jumps at its sample instants; the
+    /// estimate then shrinks the step around the jump until the jump test accepts it, so
+    /// communication points land close to the sample instant and the controller samples inputs
+    /// close to `t_k` (left out, the steps grew and the single-joint TSM run at 0.5 s was
+    /// 1.2e-3 off the fixed-step run instead of 3e-5).
+    in_estimate: Vec<bool>,
 }
 
 impl Bus {
     /// Builds the batches from the checked system and the propagation order.
     pub fn new(sys: &CheckedSystem, order: &[usize]) -> Self {
         let mut batches: Vec<Batch> = Vec::new();
-        let mut continuous = Vec::new();
+        let mut in_estimate = Vec::new();
         for &ci in order {
             let c = &sys.connections[ci];
             let ty = c_type(c.from.base);
@@ -123,7 +131,7 @@ impl Bus {
             if ty == BaseType::Real {
                 let var =
                     &sys.instances[c.from.instance].description.model_variables[c.from.var_index];
-                continuous.push(var.variability == nsa_fmi2::description::Variability::Continuous);
+                in_estimate.push(var.variability != nsa_fmi2::description::Variability::Constant);
             }
             if let Some(b) = batches.last_mut() {
                 b.src_vrs.push(c.from.vr);
@@ -138,7 +146,7 @@ impl Bus {
         let mut bus = Self {
             batches,
             after_step,
-            continuous,
+            in_estimate,
         };
         let all: Vec<usize> = (0..sys.instances.len()).collect();
         bus.plan_gauss_seidel(&all);
@@ -569,7 +577,7 @@ impl Stepper<'_> {
                 before
                     .iter()
                     .zip(&after)
-                    .zip(&self.bus.continuous)
+                    .zip(&self.bus.in_estimate)
                     .filter(|(_, &c)| c)
                     .map(|((a, b), _)| (b - a).abs() / (atol + rtol * a.abs().max(b.abs())))
                     .fold(0.0, f64::max)
