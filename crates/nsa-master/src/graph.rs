@@ -16,14 +16,15 @@
 //!   2. B **samples** `B.i` (a sampled output of B depends directly on it): no edge. A sampled
 //!      controller stepping from `t_k` commits the sample of `t_k` from the inputs present at
 //!      `fmi2DoStep`; it must not see `y_k+1` there, or its `u_k` is not the one the plant
-//!      already used (the loop plant -> controller -> plant, broken at the controller instead,
-//!      diverged that way: |e| grew to thousands of rad). With rule 1 on the return path the
+//!      already used. (The former rule, which broke the loop plant -> controller -> plant at
+//!      the plant and stepped it first, diverged that way on models/single-joint-tsm:
+//!      |e| = 153 rad at 2 s against 9.5e-4 rad for Jacobi.) With rule 1 on the return path the
 //!      controller steps first, samples `y_k`, and the plant steps on the held `u_k`: the
 //!      monolithic loop `y_k = plant(t_k); u_k = C(y_k); plant.advance(h, u_k)` exactly.
 //!   3. Otherwise, classic Gauss–Seidel: A before B when some connected output of B depends
 //!      directly on `B.i` (continuous feedthrough: B's output at `t_k+1` then uses A's new
-//!      value). Edges into state-only outputs are dropped (a loop of FMUs whose outputs
-//!      depend only on their states steps in file order).
+//!      value). Edges into inputs no connected output depends on are dropped (a loop of FMUs
+//!      whose outputs depend only on their states steps in file order).
 //!
 //!   Why not key rule 1 on feedthrough alone: a *continuous* feedthrough FMU (a PI controller
 //!   `u = -k_i x_c - k_p y`) read after its step mixes its new state with the old input, so
