@@ -14,8 +14,9 @@
 
 use std::path::{Path, PathBuf};
 
-use nsa_control::tsm::{ReachingLaw as Psi, TsmMode, TsmParams};
+use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
 use nsa_control::{OuterLaw, OuterLawSpec, ReferenceSpec};
+use nsa_experiment::system_file::{system_file_with, SystemFileOptions, SystemOverrides};
 use nsa_experiment::Experiment;
 use nsa_plant::{PlantInputs, PlantParams};
 use serde::Serialize;
@@ -174,182 +175,6 @@ pub fn monolithic(exp: &Experiment, spec: &RunSpec) -> Result<JointTrace, Verify
     Ok(tr)
 }
 
-/// The system file (TOML) for the two FMUs: start values from the experiment exactly as the
-/// FMU tests configure them, encoders → controller, motor torque → plant, every step of the
-/// `record`ed variables kept, Jacobi coupling (as `reproduce` uses; with Gauss–Seidel through
-/// nsa-master the corrected TSM diverged on this pair, which we report rather than hide).
-/// `spec.offset` lowers the initial angle of joint 1.
-pub fn system_toml(
-    exp: &Experiment,
-    spec: &RunSpec,
-    fmus: &FmuPaths,
-    record: &[String],
-) -> Result<String, VerifyError> {
-    let n = exp.n_joints();
-    let (_, ls) = law_of(exp, spec)?;
-    let robot = matches!(exp.nominal, PlantParams::Robot3dof(_));
-    let cfg = if robot { "1" } else { "0" };
-    let mut c: Vec<(String, String)> = vec![
-        ("configuration".into(), cfg.into()),
-        ("Ts".into(), format!("{:e}", exp.file.ts)),
-    ];
-    let f = |x: f64| format!("{x:e}");
-    match &ls {
-        OuterLawSpec::Tsm {
-            joints,
-            mode,
-            reaching,
-        } => {
-            c.push((
-                "law".into(),
-                if *mode == TsmMode::PaperLiteral {
-                    "2"
-                } else {
-                    "0"
-                }
-                .into(),
-            ));
-            c.push((
-                "reaching".into(),
-                if *reaching == Psi::Power { "1" } else { "0" }.into(),
-            ));
-            for (j, p) in joints.iter().enumerate() {
-                let k = j + 1;
-                for (name, v) in [
-                    ("alpha", p.alpha),
-                    ("beta", p.beta),
-                    ("chi", p.chi),
-                    ("gamma", p.gamma),
-                    ("alpha_t", p.alpha_t),
-                    ("beta_t", p.beta_t),
-                    ("rho", p.rho),
-                    ("delta", p.delta),
-                ] {
-                    c.push((format!("{name}[{k}]"), f(v)));
-                }
-            }
-        }
-        OuterLawSpec::Pd { joints } => {
-            c.push(("law".into(), "1".into()));
-            for (j, g) in joints.iter().enumerate() {
-                c.push((format!("kp[{}]", j + 1), f(g.kp)));
-                c.push((format!("kd[{}]", j + 1), f(g.kd)));
-            }
-        }
-    }
-    let fl = &exp.file;
-    for (name, v) in [
-        ("inner_bandwidth", fl.inner.bandwidth),
-        ("inner_damping_ratio", fl.inner.damping_ratio),
-        ("deflection_rate_cutoff", fl.inner.deflection_rate_cutoff_hz),
-        ("link_velocity_cutoff", fl.estimator.link_cutoff_hz),
-        ("motor_velocity_cutoff", fl.estimator.motor_cutoff_hz),
-    ] {
-        c.push((name.into(), f(v)));
-    }
-    match &fl.reference {
-        ReferenceSpec::JointSine {
-            amplitude,
-            omega,
-            phase,
-            offset,
-        } => {
-            c.push(("reference".into(), "0".into()));
-            let at = |v: &Vec<f64>, j: usize| v.get(j).copied().unwrap_or(0.0);
-            for j in 0..n {
-                let k = j + 1;
-                c.push((format!("ref_amplitude[{k}]"), f(at(amplitude, j))));
-                c.push((format!("ref_omega[{k}]"), f(at(omega, j))));
-                c.push((format!("ref_phase[{k}]"), f(at(phase, j))));
-                c.push((format!("ref_offset[{k}]"), f(at(offset, j))));
-            }
-        }
-        ReferenceSpec::CartesianCircle {
-            centre,
-            radius,
-            period,
-            u,
-            v,
-            start_angle,
-            ramp_time,
-        } => {
-            c.push(("reference".into(), "1".into()));
-            for j in 0..3 {
-                let k = j + 1;
-                c.push((format!("circle_centre[{k}]"), f(centre[j])));
-                c.push((format!("circle_u[{k}]"), f(u[j])));
-                c.push((format!("circle_v[{k}]"), f(v[j])));
-            }
-            c.push(("circle_radius".into(), f(*radius)));
-            c.push(("circle_period".into(), f(*period)));
-            c.push(("circle_start_angle".into(), f(*start_angle)));
-            c.push(("circle_ramp_time".into(), f(*ramp_time)));
-        }
-    }
-    let m = fl.mismatch;
-    let q0 = ref_q0(exp)?;
-    let mut p: Vec<(String, String)> = vec![("configuration".into(), cfg.into())];
-    for (j, q) in q0.iter().enumerate().take(n) {
-        let q = if j == 0 { q - spec.offset } else { *q };
-        p.push((format!("q0[{}]", j + 1), f(q)));
-    }
-    for (name, v) in [
-        ("mismatch_link_inertia", m.link_inertia),
-        ("mismatch_link_damping", m.link_damping),
-        ("mismatch_stiffness", m.stiffness),
-        ("mismatch_motor_inertia", m.motor_inertia),
-    ] {
-        p.push((name.into(), f(v)));
-    }
-    let table = |kv: &[(String, String)]| {
-        kv.iter()
-            .map(|(k, v)| format!("\"{k}\" = {v}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    let quote = |p: &Path| format!("{:?}", p.display().to_string());
-    let mut conns = Vec::new();
-    for k in 1..=n {
-        conns.push(format!("  \"plant.enc_l[{k}] -> controller.enc_l[{k}]\","));
-        conns.push(format!("  \"plant.enc_m[{k}] -> controller.enc_m[{k}]\","));
-        conns.push(format!("  \"controller.tau_m[{k}] -> plant.tau_m[{k}]\","));
-    }
-    let rec = record
-        .iter()
-        .map(|r| format!("{r:?}"))
-        .collect::<Vec<_>>()
-        .join(", ");
-    Ok(format!(
-        r#"connections = [
-{conns}
-]
-
-[instances.controller]
-fmu = {cfmu}
-start = {{ {ctab} }}
-
-[instances.plant]
-fmu = {pfmu}
-start = {{ {ptab} }}
-
-[simulation]
-start = {t0:e}
-stop = {stop:e}
-step = {ts:e}
-algorithm = "jacobi"
-record = [{rec}]
-"#,
-        conns = conns.join("\n"),
-        cfmu = quote(&fmus.controller),
-        pfmu = quote(&fmus.plant),
-        ctab = table(&c),
-        ptab = table(&p),
-        t0 = fl.t0,
-        stop = fl.t0 + spec.duration,
-        ts = fl.ts,
-    ))
-}
-
 /// The single-joint variables the trace checks record.
 fn joint_record() -> Vec<String> {
     [
@@ -367,6 +192,66 @@ fn joint_record() -> Vec<String> {
     .collect()
 }
 
+/// The system file for the two FMUs, from nsa-experiment's one generator
+/// ([`nsa_experiment::system_file::system_file_with`]): start values from the experiment, encoders →
+/// controller, motor torque → plant, Jacobi coupling (exactly the monolithic loop; with
+/// Gauss–Seidel through nsa-master the corrected TSM diverged on this pair, which we report
+/// rather than hide), every step of the `record`ed variables kept. What the run varies is
+/// passed as overrides: the law of [`law_of`] (reaching function, TSM gains), the plant's rest
+/// position q0 = q_exp(t0) − `spec.offset` on joint 1, the run length `spec.duration`.
+fn system_file(
+    exp: &Experiment,
+    spec: &RunSpec,
+    fmus: &FmuPaths,
+    record: &[String],
+) -> Result<String, VerifyError> {
+    let (_, law) = law_of(exp, spec)?;
+    let mut q0 = ref_q0(exp)?[..exp.n_joints()].to_vec();
+    if let Some(q) = q0.first_mut() {
+        *q -= spec.offset;
+    }
+    let opts = SystemFileOptions {
+        controller_fmu: fmus.controller.display().to_string(),
+        plant_fmu: fmus.plant.display().to_string(),
+        header: vec![format!(
+            "Written by nsa-verification (trace checks): {}.",
+            variant(spec).join("; ")
+        )],
+        output_interval: None,
+    };
+    let over = SystemOverrides {
+        law: Some(law),
+        q0: Some(q0),
+        duration: Some(spec.duration),
+        record: Some(record.to_vec()),
+    };
+    system_file_with(exp, &spec.law, &opts, &over).map_err(|e| VerifyError::Run {
+        run: spec.law.clone(),
+        detail: format!("system file: {e}"),
+    })
+}
+
+/// What a trace run changes relative to the experiment file, in words (for the file header).
+fn variant(spec: &RunSpec) -> Vec<String> {
+    let mut v = Vec::new();
+    match spec.reaching {
+        Some(Psi::Power) => v.push("power reaching law".to_string()),
+        Some(Psi::Saturated) => v.push("saturated reaching law".to_string()),
+        None => {}
+    }
+    if spec.tsm.is_some() {
+        v.push("TSM gains of the check, not of the file".to_string());
+    }
+    if spec.offset != 0.0 {
+        v.push(format!(
+            "joint 1 starts {} rad below the reference",
+            spec.offset
+        ));
+    }
+    v.push(format!("{} s", spec.duration));
+    v
+}
+
 fn run_master(
     exp: &Experiment,
     spec: &RunSpec,
@@ -374,7 +259,7 @@ fn run_master(
     scratch: &Path,
     record: &[String],
 ) -> Result<Result<nsa_master::RunResult, String>, VerifyError> {
-    let text = system_toml(exp, spec, fmus, record)?;
+    let text = system_file(exp, spec, fmus, record)?;
     let tag = format!(
         "{}-{}-{}-off{}-{}s{}",
         exp.file.name,
@@ -781,4 +666,94 @@ pub fn check_trace(
         window_start: from,
         e_true_tail_max: maxabs(tail),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nsa_master::system::StartValue;
+
+    fn exp() -> Experiment {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/single-joint-sine.toml");
+        Experiment::load(&p).expect("experiment")
+    }
+
+    fn float(v: Option<&StartValue>) -> f64 {
+        match v {
+            Some(StartValue::Float(x)) => *x,
+            other => panic!("not a float start value: {other:?}"),
+        }
+    }
+
+    /// The shared generator gets what the run varies: law, gains, reaching function, initial
+    /// error, length, recorded variables.
+    #[test]
+    fn system_file_carries_the_run_spec() {
+        let exp = exp();
+        let fmus = FmuPaths {
+            controller: PathBuf::from("/x/C.fmu"),
+            plant: PathBuf::from("/x/P.fmu"),
+        };
+        let (_, base) = law_of(
+            &exp,
+            &RunSpec {
+                law: "tsm".into(),
+                reaching: None,
+                offset: 0.0,
+                duration: 1.0,
+                tsm: None,
+            },
+        )
+        .expect("law");
+        let OuterLawSpec::Tsm { joints, .. } = base else {
+            panic!("tsm is not a TSM law");
+        };
+        let mut gains = joints[0];
+        gains.alpha *= 3.0;
+        let spec = RunSpec {
+            law: "tsm".into(),
+            reaching: Some(Psi::Power),
+            offset: 0.25,
+            duration: 2.5,
+            tsm: Some(gains),
+        };
+        let record = joint_record();
+        let text = system_file(&exp, &spec, &fmus, &record).expect("system file");
+        let sys = nsa_master::SystemSpec::from_toml(&text, Path::new("/x/s.toml")).expect("toml");
+        let c = &sys.instances["controller"];
+        let p = &sys.instances["plant"];
+        assert_eq!(c.fmu, fmus.controller);
+        assert_eq!(p.fmu, fmus.plant);
+        assert_eq!(
+            c.start.0[0].0, "configuration",
+            "configuration must come first"
+        );
+        assert_eq!(c.start.get("reaching"), Some(&StartValue::Int(1)));
+        assert_eq!(c.start.get("law"), Some(&StartValue::Int(0)));
+        assert_eq!(float(c.start.get("alpha[1]")), gains.alpha);
+        let q_ref = ref_q0(&exp).expect("reference")[0];
+        assert_eq!(float(p.start.get("q0[1]")), q_ref - 0.25);
+        let s = &sys.simulation;
+        assert_eq!(s.stop - s.start, 2.5);
+        assert_eq!(s.step, exp.file.ts);
+        assert_eq!(s.algorithm, nsa_master::system::Algorithm::Jacobi);
+        assert_eq!(s.output_interval, None);
+        assert_eq!(s.record.as_deref(), Some(record.as_slice()));
+        assert!(text.contains("power reaching law"), "{text}");
+
+        // The paper-literal controller keeps its mode.
+        let lit = RunSpec {
+            law: "tsm-paper-literal".into(),
+            reaching: None,
+            offset: 0.1,
+            duration: 1.0,
+            tsm: None,
+        };
+        let text = system_file(&exp, &lit, &fmus, &record).expect("system file");
+        let sys = nsa_master::SystemSpec::from_toml(&text, Path::new("/x/s.toml")).expect("toml");
+        assert_eq!(
+            sys.instances["controller"].start.get("law"),
+            Some(&StartValue::Int(2))
+        );
+    }
 }

@@ -38,9 +38,16 @@
 //! The unconnected inputs (the controller's external reference, the plant's `tau_ext`) stay
 //! 0; an experiment with a non-zero disturbance is refused, as no FMU
 //! generates it (a departure from the monolithic runner, which can apply one).
+//!
+//! **Variants of a run.** [`system_file`] writes the experiment as it stands. The trace checks
+//! of nsa-verification run variants of it through the same FMUs: another outer law (a
+//! reaching-law variant or other TSM gains), an initial error (the link at rest away from
+//! q_exp(t0)), a shorter run, their own recorded variables. [`system_file_with`] takes those
+//! as [`SystemOverrides`]; with `SystemOverrides::default()` it writes exactly what
+//! [`system_file`] writes.
 
 use crate::Experiment;
-use nsa_control::{ControlError, OuterLawSpec, ReachingLaw, ReferenceSpec, TsmMode};
+use nsa_control::{ControlError, OuterLaw, OuterLawSpec, ReachingLaw, ReferenceSpec, TsmMode};
 use nsa_plant::PlantParams;
 
 /// Instance name of the controller in every system file (and so in the CSV/MCAP columns).
@@ -115,6 +122,46 @@ pub enum SystemFileError {
         /// The value given.
         value: f64,
     },
+    /// An overriding outer law that is not valid for the experiment's joints.
+    #[error("{experiment}: controller '{controller}': overriding law: {source}")]
+    Law {
+        /// Experiment name.
+        experiment: String,
+        /// Controller whose law was replaced.
+        controller: String,
+        /// Why the law was refused.
+        #[source]
+        source: ControlError,
+    },
+    /// An initial position override with the wrong number of joints.
+    #[error("{experiment}: q0 override has {got} values, the experiment has {expected} joints")]
+    InitialPosition {
+        /// Experiment name.
+        experiment: String,
+        /// Values given.
+        got: usize,
+        /// Joints of the experiment.
+        expected: usize,
+    },
+    /// A run length override that is not at least one sample period.
+    #[error("{experiment}: duration {value} s must be finite and give at least one sample of Ts = {ts} s")]
+    Duration {
+        /// Experiment name.
+        experiment: String,
+        /// The value given.
+        value: f64,
+        /// The experiment's sample period.
+        ts: f64,
+    },
+    /// A recorded variable name that cannot be written as given (empty, or with a quote,
+    /// backslash or control character), or an empty record list.
+    #[error("{experiment}: recorded variable {name:?}: must be a non-empty `instance.variable` without quotes, backslashes or control characters")]
+    Record {
+        /// Experiment name.
+        experiment: String,
+        /// The name given (empty if the list was empty).
+        name: String,
+    },
 }
 
 /// How a system file is written besides the experiment's own content.
@@ -130,6 +177,27 @@ pub struct SystemFileOptions {
     pub header: Vec<String>,
     /// `simulation.output_interval` in seconds; `None`: every macro step is output.
     pub output_interval: Option<f64>,
+}
+
+/// What a system file may change relative to the experiment file (see the module doc,
+/// "Variants of a run"). Every field `None` (the default): the experiment as written.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SystemOverrides {
+    /// The controller's outer law instead of the one in the experiment file (validated for
+    /// the experiment's joints). The `law`/`reaching` enumerations and gains are written from
+    /// it, so a reaching-law variant, the paper-literal mode or other gains go here.
+    pub law: Option<OuterLawSpec>,
+    /// The plant's initial rest position `q0[i]` instead of the reference at t0 (one value
+    /// per joint); the controller still starts its reference at q_exp(t0), so a difference is
+    /// an initial tracking error.
+    pub q0: Option<Vec<f64>>,
+    /// Run length [s] instead of the experiment's `duration`: stop = t0 + N T_s with
+    /// N = round(duration / T_s), as [`crate::Experiment::n_samples`] counts.
+    pub duration: Option<f64>,
+    /// `simulation.record` instead of the default list (controller `q_exp`, `e`, `e_dot`, `s`,
+    /// `tau_k_star`, `tau_m`; plant `q_l`, `qd_l`, `enc_l`, `phi`, `tau_k`, and `p_ee` for the
+    /// robot). The master checks that the names exist.
+    pub record: Option<Vec<String>>,
 }
 
 /// One start value: key, TOML value, optional end-of-line comment.
@@ -232,6 +300,16 @@ pub fn system_file(
     controller: &str,
     opts: &SystemFileOptions,
 ) -> Result<String, SystemFileError> {
+    system_file_with(exp, controller, opts, &SystemOverrides::default())
+}
+
+/// [`system_file`] for a variant of the experiment's run (see [`SystemOverrides`]).
+pub fn system_file_with(
+    exp: &Experiment,
+    controller: &str,
+    opts: &SystemFileOptions,
+    over: &SystemOverrides,
+) -> Result<String, SystemFileError> {
     let f = &exp.file;
     let name = f.name.as_str();
     let entry = f
@@ -258,6 +336,56 @@ pub fn system_file(
         }
     }
     let n = exp.n_joints();
+    let law = match &over.law {
+        Some(l) => {
+            OuterLaw::from_spec(l, n).map_err(|source| SystemFileError::Law {
+                experiment: name.to_string(),
+                controller: controller.to_string(),
+                source,
+            })?;
+            l
+        }
+        None => &entry.law,
+    };
+    let n_samples = match over.duration {
+        Some(d) => {
+            let k = (d / f.ts).round();
+            if !(d.is_finite() && k >= 1.0) {
+                return Err(SystemFileError::Duration {
+                    experiment: name.to_string(),
+                    value: d,
+                    ts: f.ts,
+                });
+            }
+            k as usize
+        }
+        None => exp.n_samples(),
+    };
+    if let Some(q) = &over.q0 {
+        if q.len() != n {
+            return Err(SystemFileError::InitialPosition {
+                experiment: name.to_string(),
+                got: q.len(),
+                expected: n,
+            });
+        }
+    }
+    if let Some(r) = &over.record {
+        let bad =
+            |v: &String| v.is_empty() || v.chars().any(|c| c == '"' || c == '\\' || c.is_control());
+        if let Some(v) = r.iter().find(|v| bad(v)) {
+            return Err(SystemFileError::Record {
+                experiment: name.to_string(),
+                name: v.clone(),
+            });
+        }
+        if r.is_empty() {
+            return Err(SystemFileError::Record {
+                experiment: name.to_string(),
+                name: String::new(),
+            });
+        }
+    }
     let robot = matches!(exp.nominal, PlantParams::Robot3dof(_));
     let configuration = i64::from(robot);
 
@@ -268,7 +396,7 @@ pub fn system_file(
         Some("set first: selects the nominal model"),
     );
     c.real("Ts", f.ts)?;
-    match &entry.law {
+    match law {
         OuterLawSpec::Tsm {
             joints,
             mode,
@@ -365,8 +493,21 @@ pub fn system_file(
     let m = f.mismatch;
     let mut p = Starts::new(name, PLANT);
     p.int("configuration", configuration, None);
-    for (j, q) in q0.iter().enumerate().take(n) {
-        p.real_c(format!("q0[{}]", j + 1), *q, Some("reference at t0"))?;
+    match &over.q0 {
+        Some(q) => {
+            for (j, q) in q.iter().enumerate() {
+                p.real_c(
+                    format!("q0[{}]", j + 1),
+                    *q,
+                    Some("set for this run, not the reference at t0"),
+                )?;
+            }
+        }
+        None => {
+            for (j, q) in q0.iter().enumerate().take(n) {
+                p.real_c(format!("q0[{}]", j + 1), *q, Some("reference at t0"))?;
+            }
+        }
     }
     p.real("mismatch_link_inertia", m.link_inertia)?;
     p.real("mismatch_link_damping", m.link_damping)?;
@@ -382,7 +523,7 @@ pub fn system_file(
 
     let mut s = Starts::new(name, "simulation");
     s.real("start", f.t0)?;
-    s.real("stop", f.t0 + exp.n_samples() as f64 * f.ts)?;
+    s.real("stop", f.t0 + n_samples as f64 * f.ts)?;
     s.real("step", f.ts)?;
     if let Some(dt) = opts.output_interval {
         s.real("output_interval", dt)?;
@@ -395,20 +536,10 @@ pub fn system_file(
         connections.push(format!("{CONTROLLER}.tau_m[{i}] -> {PLANT}.tau_m[{i}]"));
     }
     let mut record = Vec::new();
-    for v in ["q_exp", "e", "e_dot", "s", "tau_k_star", "tau_m"] {
-        for i in 1..=n {
-            record.push(format!("{CONTROLLER}.{v}[{i}]"));
-        }
-    }
-    for v in ["q_l", "qd_l", "enc_l", "phi", "tau_k"] {
-        for i in 1..=n {
-            record.push(format!("{PLANT}.{v}[{i}]"));
-        }
-    }
-    if robot {
-        for j in 1..=3 {
-            record.push(format!("{PLANT}.p_ee[{j}]"));
-        }
+    if let Some(r) = &over.record {
+        record.clone_from(r);
+    } else {
+        default_record(n, robot, &mut record);
     }
 
     let mut out = String::new();
@@ -456,6 +587,25 @@ pub fn system_file(
     }
     out.push_str("]\n");
     Ok(out)
+}
+
+/// The default `simulation.record` list (see [`SystemOverrides::record`]).
+fn default_record(n: usize, robot: bool, record: &mut Vec<String>) {
+    for v in ["q_exp", "e", "e_dot", "s", "tau_k_star", "tau_m"] {
+        for i in 1..=n {
+            record.push(format!("{CONTROLLER}.{v}[{i}]"));
+        }
+    }
+    for v in ["q_l", "qd_l", "enc_l", "phi", "tau_k"] {
+        for i in 1..=n {
+            record.push(format!("{PLANT}.{v}[{i}]"));
+        }
+    }
+    if robot {
+        for j in 1..=3 {
+            record.push(format!("{PLANT}.p_ee[{j}]"));
+        }
+    }
 }
 
 /// A system file as kept in `models/`.
@@ -689,5 +839,125 @@ mod tests {
         assert_eq!(num(f64::NAN), None);
         assert_eq!(key("Ts"), "Ts");
         assert_eq!(key("alpha[1]"), "\"alpha[1]\"");
+    }
+
+    #[test]
+    fn default_overrides_write_what_system_file_writes() {
+        for file in ["single-joint-sine.toml", "robot-circle.toml"] {
+            let exp = load(file);
+            for entry in &exp.file.controllers {
+                let plain = system_file(&exp, &entry.name, &opts()).expect("system file");
+                let with =
+                    system_file_with(&exp, &entry.name, &opts(), &SystemOverrides::default())
+                        .expect("system file");
+                assert_eq!(plain, with, "{file} {}", entry.name);
+                // Overrides equal to the experiment's own values change only the q0 comment.
+                let q0 = exp.reference.sample(exp.file.t0).expect("reference").q;
+                let same = SystemOverrides {
+                    law: Some(entry.law.clone()),
+                    q0: Some(q0[..exp.n_joints()].to_vec()),
+                    duration: Some(exp.file.duration),
+                    record: None,
+                };
+                let t = system_file_with(&exp, &entry.name, &opts(), &same).expect("file");
+                assert_eq!(
+                    t.replace(
+                        "set for this run, not the reference at t0",
+                        "reference at t0"
+                    ),
+                    plain
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn overrides_reach_the_file() {
+        let exp = load("single-joint-sine.toml");
+        let OuterLawSpec::Tsm { joints, mode, .. } = exp
+            .file
+            .controllers
+            .iter()
+            .find(|c| c.name == "tsm")
+            .expect("tsm")
+            .law
+            .clone()
+        else {
+            panic!("tsm is not a TSM law");
+        };
+        let mut g = joints[0];
+        g.alpha *= 2.0;
+        let reaching = ReachingLaw::Power;
+        let over = SystemOverrides {
+            law: Some(OuterLawSpec::Tsm {
+                joints: vec![g],
+                mode,
+                reaching,
+            }),
+            q0: Some(vec![-0.1]),
+            duration: Some(3.0),
+            record: Some(vec!["controller.s[1]".into(), "plant.q_l[1]".into()]),
+        };
+        let text = system_file_with(&exp, "tsm", &opts(), &over).expect("file");
+        let doc: toml::Table = toml::from_str(&text).expect("toml");
+        let cs = &doc["instances"]["controller"]["start"];
+        assert_eq!(cs["reaching"].as_integer(), Some(1));
+        assert_eq!(real(&cs["alpha[1]"]), g.alpha);
+        assert_eq!(real(&doc["instances"]["plant"]["start"]["q0[1]"]), -0.1);
+        let sim = &doc["simulation"];
+        assert_eq!(
+            real(&sim["stop"]),
+            exp.file.t0 + (3.0 / exp.file.ts).round() * exp.file.ts
+        );
+        let rec: Vec<&str> = sim["record"]
+            .as_array()
+            .expect("record")
+            .iter()
+            .filter_map(toml::Value::as_str)
+            .collect();
+        assert_eq!(rec, ["controller.s[1]", "plant.q_l[1]"]);
+    }
+
+    #[test]
+    fn bad_overrides_are_typed_errors() {
+        let exp = load("single-joint-sine.toml");
+        let run = |o: SystemOverrides| system_file_with(&exp, "tsm", &opts(), &o);
+        // A law for the wrong number of joints.
+        let robot = load("robot-circle.toml");
+        let law = robot.file.controllers[0].law.clone();
+        let e = run(SystemOverrides {
+            law: Some(law),
+            ..Default::default()
+        })
+        .expect_err("3-joint law accepted for 1 joint");
+        assert!(matches!(e, SystemFileError::Law { .. }), "{e}");
+        let e = run(SystemOverrides {
+            q0: Some(vec![0.0, 0.0]),
+            ..Default::default()
+        })
+        .expect_err("2 values accepted");
+        assert!(matches!(e, SystemFileError::InitialPosition { got: 2, .. }));
+        let e = run(SystemOverrides {
+            q0: Some(vec![f64::NAN]),
+            ..Default::default()
+        })
+        .expect_err("NaN q0 accepted");
+        assert!(e.to_string().contains("plant.q0[1]"), "{e}");
+        for d in [0.0, -1.0, f64::INFINITY, f64::NAN, 0.2 * exp.file.ts] {
+            let e = run(SystemOverrides {
+                duration: Some(d),
+                ..Default::default()
+            })
+            .expect_err("bad duration accepted");
+            assert!(matches!(e, SystemFileError::Duration { .. }), "{d}: {e}");
+        }
+        for r in [vec![], vec!["plant.q\"l".to_string()], vec![String::new()]] {
+            let e = run(SystemOverrides {
+                record: Some(r.clone()),
+                ..Default::default()
+            })
+            .expect_err("bad record accepted");
+            assert!(matches!(e, SystemFileError::Record { .. }), "{r:?}: {e}");
+        }
     }
 }
