@@ -64,40 +64,10 @@ pub struct ControllerEntry {
     pub law: OuterLawSpec,
 }
 
-/// Multiplicative mismatch: real plant value = nominal × factor (the controller keeps the
-/// nominal model). All factors default to 1. Physical meaning: payload / inertia identification
-/// error, spring curve calibration error, unidentified bearing damping.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Mismatch {
-    /// Link inertia (single joint) or all link masses and inertias (robot).
-    #[serde(default = "one")]
-    pub link_inertia: f64,
-    /// Link viscous damping.
-    #[serde(default = "one")]
-    pub link_damping: f64,
-    /// NSA spring curve (k1 and k3) and cable stiffness.
-    #[serde(default = "one")]
-    pub stiffness: f64,
-    /// Motor-side inertia J_eq (all three inertias of Eq. (6)).
-    #[serde(default = "one")]
-    pub motor_inertia: f64,
-}
-
-fn one() -> f64 {
-    1.0
-}
-
-impl Default for Mismatch {
-    fn default() -> Self {
-        Mismatch {
-            link_inertia: 1.0,
-            link_damping: 1.0,
-            stiffness: 1.0,
-            motor_inertia: 1.0,
-        }
-    }
-}
+/// Multiplicative mismatch (real plant value = nominal × factor, the controller keeps the
+/// nominal model): the `[mismatch]` table, defined with the parameters it scales in
+/// [`nsa_plant::mismatch`].
+pub use nsa_plant::Mismatch;
 
 /// External load τ_ext,i(t) = bias_i + amplitude_i sin(2π f_i t) on each link (e.g. a cable
 /// harness drag plus an unbalanced payload swinging); vectors of length n_joints or empty.

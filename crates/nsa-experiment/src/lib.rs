@@ -84,43 +84,9 @@ pub struct RunResult {
     pub traces: Option<Traces>,
 }
 
-/// Apply a mismatch to nominal parameters (real = nominal × factor).
-pub fn apply_mismatch(nominal: &PlantParams, m: &Mismatch) -> PlantParams {
-    let mut p = *nominal;
-    let motor = |mo: &mut nsa_plant::joint::MotorDrive| {
-        mo.rotor_inertia *= m.motor_inertia;
-        mo.reducer_inertia *= m.motor_inertia;
-        mo.drum_inertia *= m.motor_inertia;
-    };
-    let nsa = |j: &mut nsa_plant::joint::NsaJointParams| {
-        j.spring.k1 *= m.stiffness;
-        j.spring.k3 *= m.stiffness;
-        j.link_damping *= m.link_damping;
-        motor(&mut j.motor);
-    };
-    match &mut p {
-        PlantParams::SingleJoint(s) => {
-            s.link_inertia *= m.link_inertia;
-            nsa(&mut s.joint);
-        }
-        PlantParams::Robot3dof(r) => {
-            nsa(&mut r.joint1);
-            nsa(&mut r.joint2);
-            r.joint3.cable.stiffness *= m.stiffness;
-            r.joint3.link_damping *= m.link_damping;
-            motor(&mut r.joint3.motor);
-            let ms = &mut r.masses;
-            ms.turret_inertia *= m.link_inertia;
-            ms.arm_mass *= m.link_inertia;
-            ms.arm_inertia_axial *= m.link_inertia;
-            ms.arm_inertia_perp *= m.link_inertia;
-            ms.slider_mass *= m.link_inertia;
-            ms.slider_inertia_axial *= m.link_inertia;
-            ms.slider_inertia_perp *= m.link_inertia;
-        }
-    }
-    p
-}
+/// Apply a mismatch to nominal parameters (real = nominal × factor); defined next to the
+/// parameters in [`nsa_plant::mismatch`], shared with the plant FMU.
+pub use nsa_plant::apply_mismatch;
 
 impl Experiment {
     /// Load an experiment file and its plant file.

@@ -3,8 +3,8 @@
 //! Nonlinear Stiffness Joints" (Micromachines 2022, 13, 409).
 //!
 //! One module per concept: [`spring`], [`hysteresis`], [`friction`], [`joint`] (Eq. (1)–(8)),
-//! [`cable`], [`kinematics`], [`dynamics`], [`integrate`], [`encoder`], [`params`] and the
-//! [`plant`] that assembles them. Nothing here knows about FMI.
+//! [`cable`], [`kinematics`], [`dynamics`], [`integrate`], [`encoder`], [`params`] (and the
+//! real-plant [`mismatch`] factors applied to them) and the [`plant`] that assembles them. Nothing here knows about FMI.
 
 // Per-joint loops index several parallel arrays (state, inputs, outputs) by joint number.
 #![allow(clippy::needless_range_loop)]
@@ -18,11 +18,13 @@ pub mod hysteresis;
 pub mod integrate;
 pub mod joint;
 pub mod kinematics;
+pub mod mismatch;
 pub mod params;
 pub mod plant;
 pub mod spring;
 
 pub use error::PlantError;
+pub use mismatch::{apply_mismatch, Mismatch};
 pub use params::{PlantParams, RobotParams, SingleJointParams};
 pub use plant::{
     EncoderReadings, JointOutputs, Plant, PlantInputs, PlantOutputs, MAX_JOINTS, STATE_PER_JOINT,

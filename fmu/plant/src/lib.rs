@@ -23,11 +23,10 @@ use nsa_fmi2::export::{
     CoSimModel, Exported, ModelError, ModelInfo, SetResult, StateError, StateReader, StateWriter,
     TableBuilder,
 };
-pub mod mismatch;
 pub mod plant_params;
 
-use mismatch::{apply_mismatch, Mismatch};
 use nsa_plant::integrate::Integrator;
+use nsa_plant::mismatch::{apply_mismatch, Mismatch};
 use nsa_plant::{Plant, PlantInputs, PlantOutputs, PlantParams, RobotParams, SingleJointParams};
 
 /// `models/nsa-joint.toml`, compiled in.
@@ -95,8 +94,8 @@ impl Default for RobotFmu {
 
 impl RobotFmu {
     /// The plant parameters of the selected configuration, with the FMU parameters applied
-    /// and then the mismatch factors ([`mismatch::apply_mismatch`], as the monolithic
-    /// experiment builds its "real" plant).
+    /// and then the mismatch factors ([`nsa_plant::mismatch::apply_mismatch`], the same
+    /// function the monolithic experiment builds its "real" plant with).
     pub fn plant_params(&self) -> PlantParams {
         apply_mismatch(&self.nominal_params(), &self.mismatch)
     }
