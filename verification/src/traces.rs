@@ -70,9 +70,9 @@ pub struct RunSpec {
     pub law: String,
     /// Replace the outer law's reaching function (None: as in the file).
     pub reaching: Option<Psi>,
-    /// Initial error: q0 = q_exp(t0) − offset [rad].
+    /// Initial error: q0 = q_exp(t0) − offset, in rad.
     pub offset: f64,
-    /// Run length [s].
+    /// Run length, in s.
     pub duration: f64,
     /// Replace the TSM gains of the file (None: as in the file).
     pub tsm: Option<TsmParams>,
@@ -467,7 +467,7 @@ pub struct TraceReport {
     /// close the loop comes to the sliding regime |s| ≪ α|e| (NaN if no such sample).
     pub sliding_ratio_min: f64,
     pub checks: Checks,
-    /// Start of the checked window [s] (relative to t0).
+    /// Start of the checked window, in s (relative to t0).
     pub window_start: f64,
     /// Largest |true e| over the last quarter of the run.
     pub e_true_tail_max: f64,

@@ -191,7 +191,7 @@ pub struct SystemOverrides {
     /// per joint); the controller still starts its reference at q_exp(t0), so a difference is
     /// an initial tracking error.
     pub q0: Option<Vec<f64>>,
-    /// Run length [s] instead of the experiment's `duration`: stop = t0 + N T_s with
+    /// Run length in s instead of the experiment's `duration`: stop = t0 + N T_s with
     /// N = round(duration / T_s), as [`crate::Experiment::n_samples`] counts.
     pub duration: Option<f64>,
     /// `simulation.record` instead of the default list (controller `q_exp`, `e`, `e_dot`, `s`,
