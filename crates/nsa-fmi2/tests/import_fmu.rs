@@ -366,3 +366,46 @@ fn bad_fmus_are_typed_errors_and_leave_nothing_behind() {
 
     assert_eq!(env.leftovers(), 0, "no unpack directory left behind");
 }
+
+#[test]
+fn raw_library_resolves_the_whole_table_or_names_the_missing_symbol() {
+    use nsa_fmi2::import::RawLibrary;
+    let env = Env::new();
+    let w = env.work.path();
+    let full = w.join("full.so");
+    nsa_fmi2::import::fixture::compile(w, "{Raw-0001}", false, &full).expect("compile");
+    let raw = RawLibrary::load(&full).expect("load a complete binary");
+    // The table calls into the binary.
+    let v = unsafe { std::ffi::CStr::from_ptr((raw.fmi2GetVersion)()) };
+    assert_eq!(v.to_str().expect("utf-8"), "2.0");
+    // Other symbols: present ones resolve, absent ones are typed errors naming the symbol.
+    let get_version: unsafe extern "C" fn() -> *const std::ffi::c_char =
+        unsafe { raw.symbol("fmi2GetVersion") }.expect("fmi2GetVersion by name");
+    assert_eq!(
+        get_version as usize,
+        raw.functions().fmi2GetVersion as usize
+    );
+    match unsafe { raw.symbol::<unsafe extern "C" fn()>("no_such_symbol") } {
+        Err(ImportError::MissingSymbol { symbol, binary, .. }) => {
+            assert_eq!(
+                (symbol.as_str(), binary.as_str()),
+                ("no_such_symbol", "full.so")
+            );
+        }
+        Err(e) => panic!("expected MissingSymbol, got {e}"),
+        Ok(_) => panic!("expected MissingSymbol, got a symbol"),
+    }
+
+    let partial = w.join("partial.so");
+    nsa_fmi2::import::fixture::compile(w, "{Raw-0001}", true, &partial).expect("compile");
+    match RawLibrary::load(&partial) {
+        Err(ImportError::MissingSymbol { symbol, .. }) => assert_eq!(symbol, "fmi2CancelStep"),
+        Err(e) => panic!("expected MissingSymbol, got {e}"),
+        Ok(_) => panic!("a binary without fmi2CancelStep must not load"),
+    }
+    match RawLibrary::load(&w.join("absent.so")) {
+        Err(ImportError::LoadLibrary { binary, .. }) => assert_eq!(binary, "absent.so"),
+        Err(e) => panic!("expected LoadLibrary, got {e}"),
+        Ok(_) => panic!("an absent file must not load"),
+    }
+}

@@ -7,7 +7,6 @@
 use nsa_experiment::Experiment;
 use nsa_master::{Algorithm, RunOptions, SystemSpec};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -16,30 +15,9 @@ fn root() -> PathBuf {
 /// Builds the two FMU libraries (`cargo build --release -p nsa-controller-fmu -p
 /// nsa-plant-fmu`) and packages them into `dir`.
 fn package(dir: &Path) {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let status = Command::new(cargo)
-        .current_dir(root())
-        .args([
-            "build",
-            "--release",
-            "-p",
-            "nsa-controller-fmu",
-            "-p",
-            "nsa-plant-fmu",
-        ])
-        .status()
-        .expect("running cargo build for the FMU crates");
-    assert!(status.success(), "building the FMU crates failed");
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("target"));
-    let target = if target.is_absolute() {
-        target
-    } else {
-        root().join(target)
-    };
+    let release = nsa_fmi2_testing::build_release(&["nsa-controller-fmu", "nsa-plant-fmu"]);
     for lib in ["libnsa_controller_fmu.so", "libnsa_plant_fmu.so"] {
-        nsa_fmi2::export::package::package_library(&target.join("release").join(lib), dir)
+        nsa_fmi2::export::package::package_library(&release.join(lib), dir)
             .unwrap_or_else(|e| panic!("packaging {lib}: {e}"));
     }
 }

@@ -3,8 +3,6 @@
 
 mod fmu_support;
 
-use std::ffi::CString;
-
 use fmu_support::*;
 use nsa_fmi2::types::status::*;
 use nsa_fmi2::types::*;
@@ -28,26 +26,14 @@ fn both_libraries_export_every_cs_function() {
 fn wrong_guid_is_refused() {
     for lib in [controller(), plant()] {
         let log = Box::new(Log::default());
-        let cb = fmi2CallbackFunctions {
-            logger: logger(),
-            allocateMemory: None,
-            freeMemory: None,
-            stepFinished: None,
-            componentEnvironment: &*log as *const Log as *mut _,
-        };
-        let n = CString::new("x").unwrap();
-        let g = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
-        let c = unsafe {
-            (lib.api.fmi2Instantiate)(
-                n.as_ptr(),
-                fmi2Type::fmi2CoSimulation,
-                g.as_ptr(),
-                std::ptr::null(),
-                &cb,
-                0,
-                0,
-            )
-        };
+        let cb = nsa_fmi2_testing::callbacks(&log, true);
+        let c = nsa_fmi2_testing::instantiate(
+            &lib.api,
+            "x",
+            "{00000000-0000-0000-0000-000000000000}",
+            fmi2Type::fmi2CoSimulation,
+            &cb,
+        );
         assert!(c.is_null());
         log.expect("does not match this FMU's GUID");
     }

@@ -108,7 +108,7 @@ impl Instance {
         // SAFETY: all pointers are valid NUL-terminated strings / a callback struct that
         // outlive the instance (owned by it, boxed so they do not move).
         let comp = unsafe {
-            (lib.fns.fmi2Instantiate)(
+            (lib.functions().fmi2Instantiate)(
                 cname.as_ptr(),
                 fmi2Type::fmi2CoSimulation,
                 guid.as_ptr(),
@@ -164,7 +164,7 @@ impl Instance {
     }
 
     fn fns(&self) -> &super::library::Functions {
-        &self.lib.fns
+        self.lib.functions()
     }
 
     #[inline]
@@ -502,7 +502,7 @@ impl Drop for Instance {
     fn drop(&mut self) {
         // SAFETY: `comp` came from fmi2Instantiate and is freed exactly once; every FmuState
         // borrows the instance, so none outlives it. The sink and callbacks are dropped after.
-        unsafe { (self.lib.fns.fmi2FreeInstance)(self.comp) };
+        unsafe { (self.lib.functions().fmi2FreeInstance)(self.comp) };
     }
 }
 
@@ -524,7 +524,9 @@ impl std::fmt::Debug for FmuState<'_> {
 impl Drop for FmuState<'_> {
     fn drop(&mut self) {
         if !self.ptr.is_null() {
-            let s = unsafe { (self.inst.lib.fns.fmi2FreeFMUstate)(self.inst.comp, &mut self.ptr) };
+            let s = unsafe {
+                (self.inst.lib.functions().fmi2FreeFMUstate)(self.inst.comp, &mut self.ptr)
+            };
             if s > fmi2Status::fmi2Warning {
                 eprintln!(
                     "warning: instance '{}': fmi2FreeFMUstate returned {}",

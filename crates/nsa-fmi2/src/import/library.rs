@@ -1,5 +1,9 @@
 //! The loaded shared library of an FMU and its table of FMI 2.0 functions, resolved all at once
 //! at load time (a missing symbol is an [`ImportError::MissingSymbol`], never a later panic).
+//!
+//! [`RawLibrary`] is the bare layer: any FMI 2.0 binary loaded from a path, with its
+//! [`Functions`] table. The safe importer ([`Library`], under [`super::Fmu`]) wraps one; tests
+//! that call the C functions directly (to check misuse handling) load one themselves.
 
 #![allow(non_snake_case)]
 
@@ -26,21 +30,7 @@ macro_rules! function_table {
             ) -> Result<Self, ImportError> {
                 Ok(Self {
                     $($field: {
-                        let name = stringify!($field);
-                        let sym: libloading::Symbol<'_, *mut c_void> =
-                            lib.get(name.as_bytes()).map_err(|_| ImportError::MissingSymbol {
-                                path: fmu.to_path_buf(),
-                                binary: binary.to_string(),
-                                symbol: name.to_string(),
-                            })?;
-                        let ptr: *mut c_void = *sym;
-                        if ptr.is_null() {
-                            return Err(ImportError::MissingSymbol {
-                                path: fmu.to_path_buf(),
-                                binary: binary.to_string(),
-                                symbol: name.to_string(),
-                            });
-                        }
+                        let ptr = symbol_address(lib, fmu, binary, stringify!($field))?;
                         std::mem::transmute::<*mut c_void, $ty>(ptr)
                     },)*
                 })
@@ -89,21 +79,120 @@ function_table! {
     fmi2GetStringStatus: fmi2GetStringStatusTYPE,
 }
 
-/// A loaded FMU binary with its function table and the unpacked FMU directory.
+/// The non-null address of the symbol `name` of `lib`, or [`ImportError::MissingSymbol`].
+fn symbol_address(
+    lib: &libloading::Library,
+    path: &Path,
+    binary: &str,
+    name: &str,
+) -> Result<*mut c_void, ImportError> {
+    let missing = || ImportError::MissingSymbol {
+        path: path.to_path_buf(),
+        binary: binary.to_string(),
+        symbol: name.to_string(),
+    };
+    // SAFETY: reading a symbol's address as a data pointer; nothing is called or dereferenced.
+    let sym: libloading::Symbol<'_, *mut c_void> =
+        unsafe { lib.get(name.as_bytes()) }.map_err(|_| missing())?;
+    let ptr: *mut c_void = *sym;
+    if ptr.is_null() {
+        return Err(missing());
+    }
+    Ok(ptr)
+}
+
+/// A shared library loaded from a path with every FMI 2.0 co-simulation function resolved
+/// ([`Functions`]): the raw C interface, without instance bookkeeping, status checks or
+/// logging. The function pointers stay valid as long as this value lives.
 ///
-/// Field order matters: the library is unloaded before the unpacked directory is removed.
-pub struct Library {
-    pub(crate) fns: Functions,
-    _lib: libloading::Library,
-    pub(crate) unpacked: tempfile::TempDir,
-    pub(crate) binary_path: PathBuf,
+/// It dereferences to its function table, so `(raw.fmi2DoStep)(c, t, h, FMI2_TRUE)` calls the
+/// binary directly (every call is `unsafe`: the caller keeps the FMI 2.0 calling rules).
+pub struct RawLibrary {
+    fns: Functions,
+    lib: libloading::Library,
+    /// The FMU (or the binary itself) that errors name.
+    origin: PathBuf,
+    /// How errors name the binary (`binaries/linux64/x.so` inside an FMU, or the file name).
+    binary: String,
+}
+
+impl RawLibrary {
+    /// Loads the binary at `path` and resolves every function of
+    /// [`crate::types::CS_FUNCTION_NAMES`].
+    pub fn load(path: &Path) -> Result<Self, ImportError> {
+        let binary = path.file_name().map_or_else(
+            || path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        Self::load_as(path, path, binary)
+    }
+
+    /// Loads `binary_path`; errors name `origin` (the FMU) and `binary` (its name there).
+    fn load_as(binary_path: &Path, origin: &Path, binary: String) -> Result<Self, ImportError> {
+        // SAFETY: loading an FMU binary runs its initialisers; that is what importing an FMU
+        // means. RTLD_LOCAL (libloading's default) keeps its symbols out of the global scope so
+        // that two FMUs exporting the same fmi2* names cannot clash.
+        let lib = unsafe { libloading::Library::new(binary_path) }.map_err(|e| {
+            ImportError::LoadLibrary {
+                path: origin.to_path_buf(),
+                binary: binary.clone(),
+                reason: error_chain(&e),
+            }
+        })?;
+        // SAFETY: the symbols are those of the FMI 2.0 standard, with its signatures.
+        let fns = unsafe { Functions::resolve(&lib, origin, &binary)? };
+        Ok(Self {
+            fns,
+            lib,
+            origin: origin.to_path_buf(),
+            binary,
+        })
+    }
+
+    /// The function table.
+    pub fn functions(&self) -> &Functions {
+        &self.fns
+    }
+
+    /// Another symbol of the binary (beyond the FMI 2.0 functions), as a value of type `T`,
+    /// or [`ImportError::MissingSymbol`] if it is absent or NULL.
+    ///
+    /// # Safety
+    /// `T` must be a pointer-sized type matching the symbol (e.g. its `extern "C" fn` type),
+    /// and the value must not be used after this library is dropped.
+    pub unsafe fn symbol<T: Copy>(&self, name: &str) -> Result<T, ImportError> {
+        const {
+            assert!(std::mem::size_of::<T>() == std::mem::size_of::<*mut c_void>());
+        }
+        let ptr = symbol_address(&self.lib, &self.origin, &self.binary, name)?;
+        // SAFETY: same size (checked above); the caller vouches for the type.
+        Ok(unsafe { std::mem::transmute_copy::<*mut c_void, T>(&ptr) })
+    }
+}
+
+impl std::ops::Deref for RawLibrary {
+    type Target = Functions;
+
+    fn deref(&self) -> &Functions {
+        &self.fns
+    }
 }
 
 // SAFETY: `Functions` holds plain C function pointers; the FMI 2.0 standard lets different
 // instances of an FMU be used from different threads (one thread per instance at a time),
-// which `Instance` enforces by being `Send` but not `Sync`.
-unsafe impl Send for Library {}
-unsafe impl Sync for Library {}
+// which `Instance` enforces by being `Send` but not `Sync`. Callers of the raw table keep the
+// same rule.
+unsafe impl Send for RawLibrary {}
+unsafe impl Sync for RawLibrary {}
+
+/// A loaded FMU binary with its function table and the unpacked FMU directory.
+///
+/// Field order matters: the library is unloaded before the unpacked directory is removed.
+pub struct Library {
+    pub(crate) raw: RawLibrary,
+    pub(crate) unpacked: tempfile::TempDir,
+    pub(crate) binary_path: PathBuf,
+}
 
 impl Library {
     /// Loads `binaries/linux64/<model_identifier>.so` from the unpacked directory.
@@ -120,21 +209,9 @@ impl Library {
                 binary: rel,
             });
         }
-        // SAFETY: loading an FMU binary runs its initialisers; that is what importing an FMU
-        // means. RTLD_LOCAL (libloading's default) keeps its symbols out of the global scope so
-        // that two FMUs exporting the same fmi2* names cannot clash.
-        let lib = unsafe { libloading::Library::new(&binary_path) }.map_err(|e| {
-            ImportError::LoadLibrary {
-                path: fmu.to_path_buf(),
-                binary: rel.clone(),
-                reason: error_chain(&e),
-            }
-        })?;
-        // SAFETY: the symbols are those of the FMI 2.0 standard, with its signatures.
-        let fns = unsafe { Functions::resolve(&lib, fmu, &rel)? };
+        let raw = RawLibrary::load_as(&binary_path, fmu, rel)?;
         Ok(Self {
-            fns,
-            _lib: lib,
+            raw,
             unpacked,
             binary_path,
         })
@@ -142,7 +219,12 @@ impl Library {
 
     /// The function table.
     pub fn functions(&self) -> &Functions {
-        &self.fns
+        self.raw.functions()
+    }
+
+    /// The raw library (function table and other symbols).
+    pub fn raw(&self) -> &RawLibrary {
+        &self.raw
     }
 
     /// Where the binary was loaded from (inside the temporary unpack directory).

@@ -6,7 +6,9 @@
 //! `binaries/linux64/<modelIdentifier>.so` and resolves every function of
 //! [`crate::types::CS_FUNCTION_NAMES`] up front. [`Fmu::instantiate`] returns an [`Instance`],
 //! a safe wrapper whose calls return typed results and whose messages go to its own
-//! [`LogSink`].
+//! [`LogSink`]. [`RawLibrary`] is the layer underneath: one binary loaded from a path with its
+//! resolved [`Functions`] table, for callers (the misuse tests) that call the C functions
+//! directly.
 
 mod fixture_impl;
 mod instance;
@@ -14,7 +16,7 @@ mod library;
 mod logger;
 
 pub use instance::{FmuState, Instance, InstanceOptions, StepStatus};
-pub use library::{platform_dir, Functions, Library};
+pub use library::{platform_dir, Functions, Library, RawLibrary};
 pub use logger::{LogRecord, LogSink};
 
 /// Builders of small C FMUs for tests and benchmarks (needs `cc` on `PATH`).
@@ -232,7 +234,7 @@ impl Fmu {
         preload(&path, &opts.preload)?;
         let library = Library::load(&path, dir, &cs.model_identifier)?;
         // SAFETY: a resolved FMI 2.0 function without arguments returning a static string.
-        let version = unsafe { (library.fns.fmi2GetVersion)() };
+        let version = unsafe { (library.functions().fmi2GetVersion)() };
         let version = if version.is_null() {
             String::new()
         } else {

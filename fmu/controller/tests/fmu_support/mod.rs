@@ -1,250 +1,39 @@
 //! Test-side loader for the FMU tests: builds both FMU cdylibs once (`cargo build --release -p
-//! nsa-controller-fmu -p nsa-plant-fmu`), loads them with libloading and calls their C
-//! functions directly. Value references are looked up by name in each library's own XML.
-//!
-//! The logger is a non-variadic `extern "C"` function transmuted to the variadic
-//! `fmi2CallbackLogger` type (Rust cannot define C-variadic functions on stable); the export
-//! layer always calls it as `(env, name, status, category, "%s", message)`, which passes the
-//! same registers either way on the x86-64 System V and AArch64 Linux ABIs.
+//! nsa-controller-fmu -p nsa-plant-fmu`) and loads them through the importer's raw loader
+//! (`nsa_fmi2::import::RawLibrary`, via `nsa_fmi2_testing`) to call their C functions
+//! directly. Value references are looked up by name in each library's own XML.
 
 #![allow(dead_code, non_snake_case)]
 
-use std::collections::HashMap;
-use std::ffi::{c_char, c_void, CStr, CString};
 use std::path::PathBuf;
-use std::process::Command;
-use std::sync::{Mutex, OnceLock};
+use std::sync::OnceLock;
 
 use nsa_control::{OuterLawSpec, ReachingLaw, ReferenceSpec, TsmMode};
 use nsa_experiment::Experiment;
 use nsa_fmi2::types::*;
+// Each test binary uses its own subset of these.
+use nsa_fmi2_testing::{build_release, callbacks, instantiate};
+#[allow(unused_imports)]
+pub use nsa_fmi2_testing::{logger, workspace_root, Lib, Log, Msg};
 use nsa_plant::PlantParams;
-
-pub fn workspace_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 /// Builds both FMU libraries once per test binary; returns the release directory.
 pub fn release_dir() -> PathBuf {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
-            .current_dir(workspace_root())
-            .args([
-                "build",
-                "--release",
-                "-p",
-                "nsa-controller-fmu",
-                "-p",
-                "nsa-plant-fmu",
-            ])
-            .status()
-            .expect("running cargo build for the FMU crates");
-        assert!(status.success(), "building the FMU crates failed");
-        let target = std::env::var_os("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| workspace_root().join("target"));
-        let target = if target.is_absolute() {
-            target
-        } else {
-            workspace_root().join(target)
-        };
-        target.join("release")
-    })
-    .clone()
+    build_release(&["nsa-controller-fmu", "nsa-plant-fmu"])
 }
 
-/// One log message: status, category, text.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Msg {
-    pub status: fmi2Status,
-    pub category: String,
-    pub text: String,
-}
-
-/// The per-instance log (pointed to by `componentEnvironment`).
-#[derive(Default, Debug)]
-pub struct Log {
-    pub msgs: Mutex<Vec<Msg>>,
-}
-
-impl Log {
-    pub fn take(&self) -> Vec<Msg> {
-        std::mem::take(&mut *self.msgs.lock().unwrap())
-    }
-    /// Asserts that some message contains `needle` (and returns the log for inspection).
-    pub fn expect(&self, needle: &str) -> Vec<Msg> {
-        let msgs = self.take();
-        assert!(
-            msgs.iter().any(|m| m.text.contains(needle)),
-            "no log message contains {needle:?}; got {msgs:#?}"
-        );
-        msgs
-    }
-}
-
-unsafe extern "C" fn record(
-    env: fmi2ComponentEnvironment,
-    _name: fmi2String,
-    status: fmi2Status,
-    category: fmi2String,
-    format: fmi2String,
-    arg: *const c_char,
-) {
-    let log = unsafe { &*(env as *const Log) };
-    let fmt = unsafe { CStr::from_ptr(format) }.to_string_lossy();
-    assert_eq!(fmt, "%s", "the layer must log with format \"%s\"");
-    let text = unsafe { CStr::from_ptr(arg) }
-        .to_string_lossy()
-        .into_owned();
-    let category = unsafe { CStr::from_ptr(category) }
-        .to_string_lossy()
-        .into_owned();
-    log.msgs.lock().unwrap().push(Msg {
-        status,
-        category,
-        text,
-    });
-}
-
-type Fixed = unsafe extern "C" fn(
-    fmi2ComponentEnvironment,
-    fmi2String,
-    fmi2Status,
-    fmi2String,
-    fmi2String,
-    *const c_char,
-);
-
-/// The recording logger as a `fmi2CallbackLogger`.
-pub fn logger() -> fmi2CallbackLogger {
-    let f: Fixed = record;
-    // SAFETY: see the module comment (same register assignment for this call shape).
-    Some(unsafe {
-        std::mem::transmute::<
-            Fixed,
-            unsafe extern "C" fn(
-                fmi2ComponentEnvironment,
-                fmi2String,
-                fmi2Status,
-                fmi2String,
-                fmi2String,
-                ...
-            ),
-        >(f)
-    })
-}
-
-macro_rules! api {
-    ($($name:ident : $ty:ty),* $(,)?) => {
-        /// Every FMI 2.0 CS function of the loaded library.
-        pub struct Api {
-            _lib: libloading::Library,
-            pub xml: unsafe extern "C" fn() -> *const c_char,
-            $(pub $name: $ty,)*
-        }
-        impl Api {
-            pub fn load(path: &std::path::Path) -> Api {
-                unsafe {
-                    let lib = libloading::Library::new(path).expect("dlopen the fixture");
-                    let xml = *lib
-                        .get::<unsafe extern "C" fn() -> *const c_char>(b"nsa_fmu_model_description\0")
-                        .expect("nsa_fmu_model_description");
-                    $(let $name = *lib
-                        .get::<$ty>(concat!(stringify!($name), "\0").as_bytes())
-                        .expect(stringify!($name));)*
-                    Api { _lib: lib, xml, $($name,)* }
-                }
-            }
-        }
-    };
-}
-
-api! {
-    fmi2GetTypesPlatform: fmi2GetTypesPlatformTYPE,
-    fmi2GetVersion: fmi2GetVersionTYPE,
-    fmi2SetDebugLogging: fmi2SetDebugLoggingTYPE,
-    fmi2Instantiate: fmi2InstantiateTYPE,
-    fmi2FreeInstance: fmi2FreeInstanceTYPE,
-    fmi2SetupExperiment: fmi2SetupExperimentTYPE,
-    fmi2EnterInitializationMode: fmi2EnterInitializationModeTYPE,
-    fmi2ExitInitializationMode: fmi2ExitInitializationModeTYPE,
-    fmi2Terminate: fmi2TerminateTYPE,
-    fmi2Reset: fmi2ResetTYPE,
-    fmi2GetReal: fmi2GetRealTYPE,
-    fmi2GetInteger: fmi2GetIntegerTYPE,
-    fmi2GetBoolean: fmi2GetBooleanTYPE,
-    fmi2GetString: fmi2GetStringTYPE,
-    fmi2SetReal: fmi2SetRealTYPE,
-    fmi2SetInteger: fmi2SetIntegerTYPE,
-    fmi2SetBoolean: fmi2SetBooleanTYPE,
-    fmi2SetString: fmi2SetStringTYPE,
-    fmi2GetFMUstate: fmi2GetFMUstateTYPE,
-    fmi2SetFMUstate: fmi2SetFMUstateTYPE,
-    fmi2FreeFMUstate: fmi2FreeFMUstateTYPE,
-    fmi2SerializedFMUstateSize: fmi2SerializedFMUstateSizeTYPE,
-    fmi2SerializeFMUstate: fmi2SerializeFMUstateTYPE,
-    fmi2DeSerializeFMUstate: fmi2DeSerializeFMUstateTYPE,
-    fmi2GetDirectionalDerivative: fmi2GetDirectionalDerivativeTYPE,
-    fmi2SetRealInputDerivatives: fmi2SetRealInputDerivativesTYPE,
-    fmi2GetRealOutputDerivatives: fmi2GetRealOutputDerivativesTYPE,
-    fmi2DoStep: fmi2DoStepTYPE,
-    fmi2CancelStep: fmi2CancelStepTYPE,
-    fmi2GetStatus: fmi2GetStatusTYPE,
-    fmi2GetRealStatus: fmi2GetRealStatusTYPE,
-    fmi2GetIntegerStatus: fmi2GetIntegerStatusTYPE,
-    fmi2GetBooleanStatus: fmi2GetBooleanStatusTYPE,
-    fmi2GetStringStatus: fmi2GetStringStatusTYPE,
-}
-
-/// A loaded FMU library with its XML, GUID and value references.
-pub struct Lib {
-    pub api: Api,
-    pub xml: String,
-    pub guid: String,
-    vrs: HashMap<String, u32>,
-}
-
-impl Lib {
-    fn load(stem: &str) -> Lib {
-        let api = Api::load(&release_dir().join(format!("lib{stem}.so")));
-        let p = unsafe { (api.xml)() };
-        assert!(
-            !p.is_null(),
-            "{stem}: nsa_fmu_model_description returned NULL"
-        );
-        let xml = unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned();
-        let md = nsa_fmi2::xml_read::parse_model_description(&xml).expect("own XML parses");
-        let vrs = md
-            .model_variables
-            .iter()
-            .map(|v| (v.name.clone(), v.value_reference))
-            .collect();
-        Lib {
-            api,
-            guid: md.guid.clone(),
-            xml,
-            vrs,
-        }
-    }
-    /// The value reference of `name` (panics with the name if unknown: a test bug).
-    pub fn vr(&self, name: &str) -> u32 {
-        *self
-            .vrs
-            .get(name)
-            .unwrap_or_else(|| panic!("no variable {name}"))
-    }
+fn load(stem: &str) -> Lib {
+    Lib::load(&release_dir().join(format!("lib{stem}.so")))
 }
 
 pub fn controller() -> &'static Lib {
     static L: OnceLock<Lib> = OnceLock::new();
-    L.get_or_init(|| Lib::load("nsa_controller_fmu"))
+    L.get_or_init(|| load("nsa_controller_fmu"))
 }
 
 pub fn plant() -> &'static Lib {
     static L: OnceLock<Lib> = OnceLock::new();
-    L.get_or_init(|| Lib::load("nsa_plant_fmu"))
+    L.get_or_init(|| load("nsa_plant_fmu"))
 }
 
 /// One instance with its own log; freed on drop.
@@ -260,26 +49,14 @@ unsafe impl Send for Inst {}
 impl Inst {
     pub fn new(lib: &'static Lib, name: &str) -> Inst {
         let log = Box::new(Log::default());
-        let callbacks = Box::new(fmi2CallbackFunctions {
-            logger: logger(),
-            allocateMemory: None,
-            freeMemory: None,
-            stepFinished: None,
-            componentEnvironment: &*log as *const Log as *mut c_void,
-        });
-        let n = CString::new(name).unwrap();
-        let g = CString::new(lib.guid.clone()).unwrap();
-        let c = unsafe {
-            (lib.api.fmi2Instantiate)(
-                n.as_ptr(),
-                fmi2Type::fmi2CoSimulation,
-                g.as_ptr(),
-                std::ptr::null(),
-                &*callbacks,
-                FMI2_FALSE,
-                FMI2_FALSE,
-            )
-        };
+        let callbacks = callbacks(&log, true);
+        let c = instantiate(
+            &lib.api,
+            name,
+            &lib.guid,
+            fmi2Type::fmi2CoSimulation,
+            &callbacks,
+        );
         assert!(!c.is_null(), "instantiate {name}: {:?}", log.take());
         Inst {
             lib,

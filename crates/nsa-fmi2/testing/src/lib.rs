@@ -1,0 +1,215 @@
+//! Test support shared by every test that drives an FMU binary through its raw C functions
+//! (`crates/nsa-fmi2/tests`, `fmu/controller/tests`, `crates/nsa-master/tests`): building the
+//! binaries with cargo, loading them through the importer's own raw loader
+//! ([`nsa_fmi2::import::RawLibrary`], the table the safe importer calls), looking up value
+//! references in each binary's own XML, and a logger that records the messages of each
+//! instance.
+//!
+//! The tests call the C functions directly on purpose (to check how the export layer handles
+//! misuse), so this crate is test code: it panics with a message on anything unexpected.
+//!
+//! The logger is a non-variadic `extern "C"` function transmuted to the variadic
+//! `fmi2CallbackLogger` type: Rust cannot define C-variadic functions on stable, and the
+//! export layer always calls the logger as `(env, name, status, category, "%s", message)`,
+//! which passes the same registers either way on the x86-64 System V and AArch64 Linux ABIs.
+//! (The importer itself formats through a C shim instead, see `nsa_fmi2::import::LogSink`;
+//! the recording logger here also checks that the layer really passes `"%s"`.)
+
+#![allow(non_snake_case)]
+
+use std::collections::HashMap;
+use std::ffi::{c_char, c_void, CStr, CString};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+
+use nsa_fmi2::import::RawLibrary;
+use nsa_fmi2::types::*;
+
+/// The workspace root (this crate is `crates/nsa-fmi2/testing`).
+pub fn workspace_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../..")
+}
+
+/// Builds `packages` (`cargo build --release -p ...`, once per package set and test binary)
+/// and returns the absolute release directory that holds their libraries.
+pub fn build_release(packages: &[&str]) -> PathBuf {
+    static BUILT: Mutex<Vec<Vec<String>>> = Mutex::new(Vec::new());
+    let key: Vec<String> = packages.iter().map(|p| p.to_string()).collect();
+    let mut built = BUILT.lock().unwrap_or_else(|p| p.into_inner());
+    if !built.contains(&key) {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.current_dir(workspace_root())
+            .args(["build", "--release"]);
+        for p in packages {
+            cmd.args(["-p", p]);
+        }
+        let status = cmd
+            .status()
+            .unwrap_or_else(|e| panic!("running cargo build for {packages:?}: {e}"));
+        assert!(status.success(), "building {packages:?} failed");
+        built.push(key);
+    }
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join("target"));
+    let target = if target.is_absolute() {
+        target
+    } else {
+        workspace_root().join(target)
+    };
+    target.join("release")
+}
+
+/// One log message: status, category, text.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Msg {
+    pub status: fmi2Status,
+    pub category: String,
+    pub text: String,
+}
+
+/// The per-instance log (pointed to by `componentEnvironment`).
+#[derive(Default, Debug)]
+pub struct Log {
+    pub msgs: Mutex<Vec<Msg>>,
+}
+
+impl Log {
+    pub fn take(&self) -> Vec<Msg> {
+        std::mem::take(&mut *self.msgs.lock().unwrap())
+    }
+    /// Asserts that some message contains `needle` (and returns the log for inspection).
+    pub fn expect(&self, needle: &str) -> Vec<Msg> {
+        let msgs = self.take();
+        assert!(
+            msgs.iter().any(|m| m.text.contains(needle)),
+            "no log message contains {needle:?}; got {msgs:#?}"
+        );
+        msgs
+    }
+}
+
+unsafe extern "C" fn record(
+    env: fmi2ComponentEnvironment,
+    _name: fmi2String,
+    status: fmi2Status,
+    category: fmi2String,
+    format: fmi2String,
+    arg: *const c_char,
+) {
+    let log = unsafe { &*(env as *const Log) };
+    let fmt = unsafe { CStr::from_ptr(format) }.to_string_lossy();
+    assert_eq!(fmt, "%s", "the layer must log with format \"%s\"");
+    let text = unsafe { CStr::from_ptr(arg) }
+        .to_string_lossy()
+        .into_owned();
+    let category = unsafe { CStr::from_ptr(category) }
+        .to_string_lossy()
+        .into_owned();
+    log.msgs.lock().unwrap().push(Msg {
+        status,
+        category,
+        text,
+    });
+}
+
+type Fixed = unsafe extern "C" fn(
+    fmi2ComponentEnvironment,
+    fmi2String,
+    fmi2Status,
+    fmi2String,
+    fmi2String,
+    *const c_char,
+);
+
+/// The recording logger as a `fmi2CallbackLogger`.
+pub fn logger() -> fmi2CallbackLogger {
+    let f: Fixed = record;
+    // SAFETY: see the module comment (same register assignment for this call shape); a
+    // non-null function pointer and `Option` of one have the same layout.
+    unsafe { std::mem::transmute::<Fixed, fmi2CallbackLogger>(f) }
+}
+
+/// Callbacks whose environment is `log` (the recording logger if `with_logger`, else none).
+/// Keep `log` and the box alive as long as the instance.
+pub fn callbacks(log: &Log, with_logger: bool) -> Box<fmi2CallbackFunctions> {
+    Box::new(fmi2CallbackFunctions {
+        logger: if with_logger { logger() } else { None },
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: log as *const Log as *mut c_void,
+    })
+}
+
+/// `fmi2Instantiate(name, ty, guid, NULL, callbacks, visible = false, loggingOn = false)`.
+pub fn instantiate(
+    api: &RawLibrary,
+    name: &str,
+    guid: &str,
+    ty: fmi2Type,
+    callbacks: &fmi2CallbackFunctions,
+) -> fmi2Component {
+    let name = CString::new(name).unwrap();
+    let guid = CString::new(guid).unwrap();
+    unsafe {
+        (api.fmi2Instantiate)(
+            name.as_ptr(),
+            ty,
+            guid.as_ptr(),
+            std::ptr::null(),
+            callbacks,
+            FMI2_FALSE,
+            FMI2_FALSE,
+        )
+    }
+}
+
+/// A library built with `nsa_fmi2::export` (which also exports `nsa_fmu_model_description`),
+/// loaded raw, with its XML, GUID and value references.
+pub struct Lib {
+    pub api: RawLibrary,
+    pub xml: String,
+    pub guid: String,
+    vrs: HashMap<String, fmi2ValueReference>,
+}
+
+impl Lib {
+    /// Loads the library at `path` (panics with the importer's error if that fails).
+    pub fn load(path: &Path) -> Lib {
+        let api = RawLibrary::load(path).unwrap_or_else(|e| panic!("{e}"));
+        let describe: unsafe extern "C" fn() -> *const c_char = unsafe {
+            api.symbol("nsa_fmu_model_description")
+                .unwrap_or_else(|e| panic!("{e}"))
+        };
+        let p = unsafe { describe() };
+        assert!(
+            !p.is_null(),
+            "{}: nsa_fmu_model_description returned NULL",
+            path.display()
+        );
+        let xml = unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned();
+        let md = nsa_fmi2::xml_read::parse_model_description(&xml).expect("own XML parses");
+        let vrs = md
+            .model_variables
+            .iter()
+            .map(|v| (v.name.clone(), v.value_reference))
+            .collect();
+        Lib {
+            api,
+            guid: md.guid.clone(),
+            xml,
+            vrs,
+        }
+    }
+
+    /// The value reference of `name` (panics with the name if unknown: a test bug).
+    pub fn vr(&self, name: &str) -> fmi2ValueReference {
+        *self
+            .vrs
+            .get(name)
+            .unwrap_or_else(|| panic!("no variable {name}"))
+    }
+}
