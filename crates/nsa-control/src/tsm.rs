@@ -1,5 +1,14 @@
 //! Terminal sliding mode (TSM) outer law, Eq. (13)–(16), re-derived.
 //!
+//! # Error dynamics, Eq. (10)–(12)
+//! Eq. (10) solves Eq. (9) for τ_m; Eq. (11) is ė = θ̇_exp − θ̇_l. Differentiating once more and
+//! using Eq. (9) (J_l θ̈_l + b_l θ̇_l = R1R2(τ_m − J_eq θ̈_r − b_eq θ̇_r) = τ_k) gives
+//!
+//! ë = θ̈_exp − (τ_k − b_l θ̇_l) / J_l.
+//!
+//! The printed Eq. (12) has ė on its left side (it must be ë) and the opposite overall sign
+//! ((…)/J_e − θ̈_exp instead of θ̈_exp − (…)/J_e). We use the form above.
+//!
 //! # Surface, Eq. (13)
 //! s = α e + β ė + χ sig(ė)^γ, with e = θ_exp − θ_l, sig(x)^γ = |x|^γ sgn(x), α, β, χ > 0 and
 //! 1 < γ < 2. Its derivative uses d/dė sig(ė)^γ = γ |ė|^(γ−1) (finite at ė = 0 because γ > 1,
