@@ -31,7 +31,9 @@ use nsa_plant::{Plant, PlantInputs, PlantParams};
 pub use config::{ControllerEntry, Disturbance, ExperimentFile, Mismatch, TuningSpec};
 pub use error::ExperimentError;
 pub use metrics::RunMetrics;
-pub use system_file::{system_file, SystemFileError, SystemFileOptions};
+pub use system_file::{
+    start_values, system_file, Start, StartValue, StartValues, SystemFileError, SystemFileOptions,
+};
 
 /// A loaded, validated experiment.
 #[derive(Debug, Clone)]

@@ -27,7 +27,10 @@
 //! Start values: the controller's configuration, sample period T_s, outer law and its gains
 //! (TSM Eq. (13)-(16) or PD), inner loop, estimator and reference; the plant's configuration,
 //! initial rest position q(t0) = q_exp(t0), the experiment's mismatch factors and
-//! `tau_ext[i]` = 0.
+//! `tau_ext[i]` = 0. [`start_values`] gives them as data (name, typed value, comment, in the
+//! order they are set); the system file renders exactly that list, and the FMU tests
+//! (fmu/controller/tests) set exactly that list on the loaded libraries, so the mapping
+//! "experiment file → FMU start values" is written once.
 //!
 //! The master steps **Jacobi** with h = T_s from t0 for N = round(duration / T_s) steps: at t_k
 //! it propagates the outputs in feedthrough order (plant encoders y_k → controller, whose
@@ -200,11 +203,40 @@ pub struct SystemOverrides {
     pub record: Option<Vec<String>>,
 }
 
-/// One start value: key, TOML value, optional end-of-line comment.
-struct Start {
-    key: String,
-    value: String,
-    comment: Option<&'static str>,
+/// The value of one start value, typed as the FMU variable it sets (`fmi2SetReal`,
+/// `fmi2SetInteger`, `fmi2SetBoolean`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StartValue {
+    /// A Real variable (always finite: [`start_values`] refuses NaN and infinities).
+    Real(f64),
+    /// An Integer variable (an enumeration such as `law`, or `configuration`).
+    Integer(i32),
+    /// A Boolean variable.
+    Boolean(bool),
+}
+
+/// One start value of an FMU instance: variable name (`alpha[1]`), value and an optional
+/// end-of-line comment for the system file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Start {
+    /// The FMU variable's name, as in its modelDescription.xml.
+    pub name: String,
+    /// Its value.
+    pub value: StartValue,
+    /// Written after the value in the system file (`# ...`); no effect on the run.
+    pub comment: Option<&'static str>,
+}
+
+/// The start values of both instances of a system, in the order they are to be set (the
+/// controller's `configuration` first: it selects the nominal model the others refer to).
+/// The one mapping "experiment file → FMU start values": the system files render exactly
+/// these lists, and the FMU tests set exactly these on the loaded libraries.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StartValues {
+    /// The [`CONTROLLER`] instance (`NsaController`).
+    pub controller: Vec<Start>,
+    /// The [`PLANT`] instance (`NsaRobot`).
+    pub plant: Vec<Start>,
 }
 
 /// Collects start values, refusing non-finite floats.
@@ -223,37 +255,49 @@ impl<'a> Starts<'a> {
         }
     }
 
-    fn int(&mut self, key: impl Into<String>, v: i64, comment: Option<&'static str>) {
+    fn int(&mut self, name: impl Into<String>, v: i32, comment: Option<&'static str>) {
         self.items.push(Start {
-            key: key.into(),
-            value: v.to_string(),
+            name: name.into(),
+            value: StartValue::Integer(v),
             comment,
         });
     }
 
-    fn real(&mut self, key: impl Into<String>, v: f64) -> Result<(), SystemFileError> {
-        self.real_c(key, v, None)
+    fn real(&mut self, name: impl Into<String>, v: f64) -> Result<(), SystemFileError> {
+        self.real_c(name, v, None)
     }
 
     fn real_c(
         &mut self,
-        key: impl Into<String>,
+        name: impl Into<String>,
         v: f64,
         comment: Option<&'static str>,
     ) -> Result<(), SystemFileError> {
-        let key = key.into();
-        let value = num(v).ok_or_else(|| SystemFileError::NonFinite {
-            experiment: self.experiment.to_string(),
-            instance: self.instance,
-            name: key.clone(),
-            value: v,
-        })?;
+        let name = name.into();
+        if !v.is_finite() {
+            return Err(SystemFileError::NonFinite {
+                experiment: self.experiment.to_string(),
+                instance: self.instance,
+                name,
+                value: v,
+            });
+        }
         self.items.push(Start {
-            key,
-            value,
+            name,
+            value: StartValue::Real(v),
             comment,
         });
         Ok(())
+    }
+}
+
+/// A start value in TOML form (reals through [`num`], so they parse back bit-exactly).
+fn toml_value(v: StartValue) -> String {
+    match v {
+        // Finite by construction (`Starts::real_c`); `NaN` would not be TOML, but cannot occur.
+        StartValue::Real(x) => num(x).unwrap_or_else(|| format!("{x}")),
+        StartValue::Integer(i) => i.to_string(),
+        StartValue::Boolean(b) => b.to_string(),
     }
 }
 
@@ -303,38 +347,38 @@ pub fn system_file(
     system_file_with(exp, controller, opts, &SystemOverrides::default())
 }
 
-/// [`system_file`] for a variant of the experiment's run (see [`SystemOverrides`]).
-pub fn system_file_with(
-    exp: &Experiment,
+/// The experiment's controller entry named `controller`.
+fn controller_entry<'e>(
+    exp: &'e Experiment,
     controller: &str,
-    opts: &SystemFileOptions,
-    over: &SystemOverrides,
-) -> Result<String, SystemFileError> {
-    let f = &exp.file;
-    let name = f.name.as_str();
-    let entry = f
+) -> Result<&'e crate::ControllerEntry, SystemFileError> {
+    exp.file
         .controllers
         .iter()
         .find(|c| c.name == controller)
         .ok_or_else(|| SystemFileError::NoController {
-            experiment: name.to_string(),
+            experiment: exp.file.name.clone(),
             controller: controller.to_string(),
-        })?;
-    if let Some(d) = &f.disturbance {
-        if d.bias.iter().chain(&d.amplitude).any(|x| *x != 0.0) {
-            return Err(SystemFileError::Disturbance {
-                experiment: name.to_string(),
-            });
-        }
-    }
-    if let Some(dt) = opts.output_interval {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(SystemFileError::OutputInterval {
-                experiment: name.to_string(),
-                value: dt,
-            });
-        }
-    }
+        })
+}
+
+/// The start values of both FMU instances that run controller `controller` of `exp` (see
+/// [`StartValues`]): the controller's configuration, T_s, outer law and its gains (TSM
+/// Eq. (13)-(16) or PD), inner loop, estimator and reference; the plant's configuration,
+/// initial rest position q(t0) = q_exp(t0), mismatch factors and `tau_ext[i]` = 0.
+/// `over.law` and `over.q0` apply (validated as in [`system_file_with`]); the other
+/// overrides concern the simulation, not the start values, and are ignored here.
+///
+/// An experiment with a disturbance is not refused here (a driver that sets `tau_ext` itself
+/// can run it); [`system_file_with`] refuses it, as no FMU of the system generates one.
+pub fn start_values(
+    exp: &Experiment,
+    controller: &str,
+    over: &SystemOverrides,
+) -> Result<StartValues, SystemFileError> {
+    let f = &exp.file;
+    let name = f.name.as_str();
+    let entry = controller_entry(exp, controller)?;
     let n = exp.n_joints();
     let law = match &over.law {
         Some(l) => {
@@ -347,20 +391,6 @@ pub fn system_file_with(
         }
         None => &entry.law,
     };
-    let n_samples = match over.duration {
-        Some(d) => {
-            let k = (d / f.ts).round();
-            if !(d.is_finite() && k >= 1.0) {
-                return Err(SystemFileError::Duration {
-                    experiment: name.to_string(),
-                    value: d,
-                    ts: f.ts,
-                });
-            }
-            k as usize
-        }
-        None => exp.n_samples(),
-    };
     if let Some(q) = &over.q0 {
         if q.len() != n {
             return Err(SystemFileError::InitialPosition {
@@ -370,24 +400,8 @@ pub fn system_file_with(
             });
         }
     }
-    if let Some(r) = &over.record {
-        let bad =
-            |v: &String| v.is_empty() || v.chars().any(|c| c == '"' || c == '\\' || c.is_control());
-        if let Some(v) = r.iter().find(|v| bad(v)) {
-            return Err(SystemFileError::Record {
-                experiment: name.to_string(),
-                name: v.clone(),
-            });
-        }
-        if r.is_empty() {
-            return Err(SystemFileError::Record {
-                experiment: name.to_string(),
-                name: String::new(),
-            });
-        }
-    }
     let robot = matches!(exp.nominal, PlantParams::Robot3dof(_));
-    let configuration = i64::from(robot);
+    let configuration = i32::from(robot);
 
     let mut c = Starts::new(name, CONTROLLER);
     c.int(
@@ -441,6 +455,7 @@ pub fn system_file_with(
     c.real("deflection_rate_cutoff", f.inner.deflection_rate_cutoff_hz)?;
     c.real("link_velocity_cutoff", f.estimator.link_cutoff_hz)?;
     c.real("motor_velocity_cutoff", f.estimator.motor_cutoff_hz)?;
+    // Fields bound in the order they are written.
     match &f.reference {
         ReferenceSpec::JointSine {
             amplitude,
@@ -460,10 +475,10 @@ pub fn system_file_with(
         }
         ReferenceSpec::CartesianCircle {
             centre,
-            radius,
-            period,
             u,
             v,
+            radius,
+            period,
             start_angle,
             ramp_time,
         } => {
@@ -520,6 +535,71 @@ pub fn system_file_with(
             Some("no disturbance in the experiment"),
         )?;
     }
+    Ok(StartValues {
+        controller: c.items,
+        plant: p.items,
+    })
+}
+
+/// [`system_file`] for a variant of the experiment's run (see [`SystemOverrides`]). The start
+/// values are [`start_values`]`(exp, controller, over)`, rendered in its order.
+pub fn system_file_with(
+    exp: &Experiment,
+    controller: &str,
+    opts: &SystemFileOptions,
+    over: &SystemOverrides,
+) -> Result<String, SystemFileError> {
+    let f = &exp.file;
+    let name = f.name.as_str();
+    controller_entry(exp, controller)?;
+    if let Some(d) = &f.disturbance {
+        if d.bias.iter().chain(&d.amplitude).any(|x| *x != 0.0) {
+            return Err(SystemFileError::Disturbance {
+                experiment: name.to_string(),
+            });
+        }
+    }
+    if let Some(dt) = opts.output_interval {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(SystemFileError::OutputInterval {
+                experiment: name.to_string(),
+                value: dt,
+            });
+        }
+    }
+    let n = exp.n_joints();
+    let n_samples = match over.duration {
+        Some(d) => {
+            let k = (d / f.ts).round();
+            if !(d.is_finite() && k >= 1.0) {
+                return Err(SystemFileError::Duration {
+                    experiment: name.to_string(),
+                    value: d,
+                    ts: f.ts,
+                });
+            }
+            k as usize
+        }
+        None => exp.n_samples(),
+    };
+    if let Some(r) = &over.record {
+        let bad =
+            |v: &String| v.is_empty() || v.chars().any(|c| c == '"' || c == '\\' || c.is_control());
+        if let Some(v) = r.iter().find(|v| bad(v)) {
+            return Err(SystemFileError::Record {
+                experiment: name.to_string(),
+                name: v.clone(),
+            });
+        }
+        if r.is_empty() {
+            return Err(SystemFileError::Record {
+                experiment: name.to_string(),
+                name: String::new(),
+            });
+        }
+    }
+    let starts = start_values(exp, controller, over)?;
+    let robot = matches!(exp.nominal, PlantParams::Robot3dof(_));
 
     let mut s = Starts::new(name, "simulation");
     s.real("start", f.t0)?;
@@ -560,14 +640,14 @@ pub fn system_file_with(
         out.push_str(&format!("  \"{cn}\",\n"));
     }
     out.push_str("]\n");
-    for (inst, fmu, starts) in [
-        (CONTROLLER, &opts.controller_fmu, &c),
-        (PLANT, &opts.plant_fmu, &p),
+    for (inst, fmu, items) in [
+        (CONTROLLER, &opts.controller_fmu, &starts.controller),
+        (PLANT, &opts.plant_fmu, &starts.plant),
     ] {
         out.push_str(&format!("\n[instances.{inst}]\nfmu = {fmu:?}\n"));
         out.push_str(&format!("\n[instances.{inst}.start]\n"));
-        for st in &starts.items {
-            out.push_str(&format!("{} = {}", key(&st.key), st.value));
+        for st in items {
+            out.push_str(&format!("{} = {}", key(&st.name), toml_value(st.value)));
             if let Some(cm) = st.comment {
                 out.push_str(&format!("  # {cm}"));
             }
@@ -576,7 +656,7 @@ pub fn system_file_with(
     }
     out.push_str("\n[simulation]\n");
     for st in &s.items {
-        out.push_str(&format!("{} = {}\n", st.key, st.value));
+        out.push_str(&format!("{} = {}\n", st.name, toml_value(st.value)));
     }
     out.push_str("# Jacobi: exactly the monolithic loop y_k = plant(t_k); u_k = C(y_k);\n");
     out.push_str("# plant.advance(h, u_k) (both FMUs step t_k -> t_k+1 on the values of t_k).\n");
@@ -756,6 +836,50 @@ mod tests {
                 assert_eq!(real(&p["start"]["tau_ext[1]"]), 0.0);
             }
         }
+    }
+
+    #[test]
+    fn system_file_renders_exactly_the_start_values() {
+        for file in ["single-joint-sine.toml", "robot-circle.toml"] {
+            let exp = load(file);
+            for entry in &exp.file.controllers {
+                let sv = start_values(&exp, &entry.name, &SystemOverrides::default())
+                    .expect("start values");
+                assert_eq!(sv.controller[0].name, "configuration");
+                let text = system_file(&exp, &entry.name, &opts()).expect("system file");
+                let doc: toml::Table = toml::from_str(&text).expect("valid TOML");
+                for (inst, items) in [("controller", &sv.controller), ("plant", &sv.plant)] {
+                    let table = doc["instances"][inst]["start"]
+                        .as_table()
+                        .expect("start table");
+                    // Same names, in the same order (toml keeps insertion order only with
+                    // preserve_order, so the order is checked on the text).
+                    assert_eq!(table.len(), items.len(), "{file} {inst}");
+                    let mut at = 0;
+                    for st in items.iter() {
+                        let v = &table[&st.name];
+                        match st.value {
+                            StartValue::Real(x) => assert_eq!(real(v).to_bits(), x.to_bits()),
+                            StartValue::Integer(i) => {
+                                assert_eq!(v.as_integer(), Some(i64::from(i)))
+                            }
+                            StartValue::Boolean(b) => assert_eq!(v.as_bool(), Some(b)),
+                        }
+                        let line = format!("\n{} = ", key(&st.name));
+                        let pos = text[at..]
+                            .find(&line)
+                            .unwrap_or_else(|| panic!("{} out of order", st.name));
+                        at += pos + line.len();
+                    }
+                }
+            }
+        }
+        let exp = load("single-joint-sine.toml");
+        let e = start_values(&exp, "nope", &SystemOverrides::default()).expect_err("accepted");
+        assert!(matches!(e, SystemFileError::NoController { .. }), "{e}");
+        assert_eq!(toml_value(StartValue::Boolean(true)), "true");
+        assert_eq!(toml_value(StartValue::Integer(-3)), "-3");
+        assert_eq!(toml_value(StartValue::Real(2.0)), "2.0");
     }
 
     #[test]
