@@ -455,7 +455,6 @@ pub fn start_values(
     c.real("deflection_rate_cutoff", f.inner.deflection_rate_cutoff_hz)?;
     c.real("link_velocity_cutoff", f.estimator.link_cutoff_hz)?;
     c.real("motor_velocity_cutoff", f.estimator.motor_cutoff_hz)?;
-    // Fields bound in the order they are written.
     match &f.reference {
         ReferenceSpec::JointSine {
             amplitude,
@@ -475,10 +474,10 @@ pub fn start_values(
         }
         ReferenceSpec::CartesianCircle {
             centre,
-            u,
-            v,
             radius,
             period,
+            u,
+            v,
             start_angle,
             ramp_time,
         } => {

@@ -16,12 +16,6 @@ fn close(a: f64, b: f64) -> bool {
 
 /// Runs one controller of `exp` both ways and compares sample by sample.
 fn compare(exp: &Experiment, label: &str) -> usize {
-    let entry = exp
-        .file
-        .controllers
-        .iter()
-        .find(|c| c.name == label)
-        .unwrap_or_else(|| panic!("{}: no controller {label}", exp.file.name));
     let law = exp.law(label).unwrap();
     let mono = exp.run(label, law, true).unwrap();
     assert!(
@@ -35,8 +29,7 @@ fn compare(exp: &Experiment, label: &str) -> usize {
     let (t0, ts) = (exp.file.t0, exp.file.ts);
     let c = Inst::new(controller(), "controller");
     let p = Inst::new(plant(), "plant");
-    configure_controller(&c, exp, &entry.law);
-    configure_plant(&p, exp);
+    configure(&c, &p, exp, label);
     for i in [&c, &p] {
         i.setup(t0);
         i.enter();

@@ -8,14 +8,13 @@
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use nsa_control::{OuterLawSpec, ReachingLaw, ReferenceSpec, TsmMode};
+use nsa_experiment::system_file::{start_values, Start, StartValue, SystemOverrides};
 use nsa_experiment::Experiment;
 use nsa_fmi2::types::*;
 // Each test binary uses its own subset of these.
 use nsa_fmi2_testing::{build_release, callbacks, instantiate};
 #[allow(unused_imports)]
 pub use nsa_fmi2_testing::{logger, workspace_root, Lib, Log, Msg};
-use nsa_plant::PlantParams;
 
 /// Builds both FMU libraries once per test binary; returns the release directory.
 pub fn release_dir() -> PathBuf {
@@ -141,132 +140,25 @@ impl Drop for Inst {
 
 // ---- setting both FMUs up from an experiment file ----
 
-/// Sets the controller FMU's parameters from an experiment and one of its controllers.
-pub fn configure_controller(c: &Inst, exp: &Experiment, law: &OuterLawSpec) {
-    let n = exp.n_joints();
-    c.set_int(
-        "configuration",
-        if matches!(exp.nominal, PlantParams::SingleJoint(_)) {
-            0
-        } else {
-            1
-        },
-    );
-    c.set("Ts", exp.file.ts);
-    match law {
-        OuterLawSpec::Tsm {
-            joints,
-            mode,
-            reaching,
-        } => {
-            c.set_int("law", if *mode == TsmMode::PaperLiteral { 2 } else { 0 });
-            c.set_int(
-                "reaching",
-                if *reaching == ReachingLaw::Power {
-                    1
-                } else {
-                    0
-                },
-            );
-            for (j, p) in joints.iter().enumerate() {
-                let k = j + 1;
-                for (name, v) in [
-                    ("alpha", p.alpha),
-                    ("beta", p.beta),
-                    ("chi", p.chi),
-                    ("gamma", p.gamma),
-                    ("alpha_t", p.alpha_t),
-                    ("beta_t", p.beta_t),
-                    ("rho", p.rho),
-                    ("delta", p.delta),
-                ] {
-                    c.set(&format!("{name}[{k}]"), v);
-                }
-            }
-        }
-        OuterLawSpec::Pd { joints } => {
-            c.set_int("law", 1);
-            for (j, g) in joints.iter().enumerate() {
-                c.set(&format!("kp[{}]", j + 1), g.kp);
-                c.set(&format!("kd[{}]", j + 1), g.kd);
-            }
-        }
-    }
-    let f = &exp.file;
-    c.set("inner_bandwidth", f.inner.bandwidth);
-    c.set("inner_damping_ratio", f.inner.damping_ratio);
-    c.set("deflection_rate_cutoff", f.inner.deflection_rate_cutoff_hz);
-    c.set("link_velocity_cutoff", f.estimator.link_cutoff_hz);
-    c.set("motor_velocity_cutoff", f.estimator.motor_cutoff_hz);
-    match &f.reference {
-        ReferenceSpec::JointSine {
-            amplitude,
-            omega,
-            phase,
-            offset,
-        } => {
-            c.set_int("reference", 0);
-            for j in 0..n {
-                let k = j + 1;
-                c.set(&format!("ref_amplitude[{k}]"), amplitude[j]);
-                c.set(&format!("ref_omega[{k}]"), omega[j]);
-                c.set(
-                    &format!("ref_phase[{k}]"),
-                    phase.get(j).copied().unwrap_or(0.0),
-                );
-                c.set(
-                    &format!("ref_offset[{k}]"),
-                    offset.get(j).copied().unwrap_or(0.0),
-                );
-            }
-        }
-        ReferenceSpec::CartesianCircle {
-            centre,
-            radius,
-            period,
-            u,
-            v,
-            start_angle,
-            ramp_time,
-        } => {
-            c.set_int("reference", 1);
-            for j in 0..3 {
-                let k = j + 1;
-                c.set(&format!("circle_centre[{k}]"), centre[j]);
-                c.set(&format!("circle_u[{k}]"), u[j]);
-                c.set(&format!("circle_v[{k}]"), v[j]);
-            }
-            c.set("circle_radius", *radius);
-            c.set("circle_period", *period);
-            c.set("circle_start_angle", *start_angle);
-            c.set("circle_ramp_time", *ramp_time);
+/// Sets `starts` on `inst`, in order, each through the setter of its type: one instance's
+/// list from [`nsa_experiment::start_values`], the same list the system files render.
+pub fn set_starts(inst: &Inst, starts: &[Start]) {
+    for st in starts {
+        match st.value {
+            StartValue::Real(x) => inst.set(&st.name, x),
+            StartValue::Integer(i) => inst.set_int(&st.name, i),
+            StartValue::Boolean(b) => inst.set_bool(&st.name, b),
         }
     }
 }
 
-/// Sets the plant FMU's parameters from an experiment.
-pub fn configure_plant(p: &Inst, exp: &Experiment) {
-    p.set_int(
-        "configuration",
-        if matches!(exp.nominal, PlantParams::SingleJoint(_)) {
-            0
-        } else {
-            1
-        },
-    );
-    let q0 = exp
-        .reference
-        .sample(exp.file.t0)
-        .expect("reference at t0")
-        .q;
-    for (j, q) in q0.iter().enumerate().take(exp.n_joints()) {
-        p.set(&format!("q0[{}]", j + 1), *q);
-    }
-    let m = exp.file.mismatch;
-    p.set("mismatch_link_inertia", m.link_inertia);
-    p.set("mismatch_link_damping", m.link_damping);
-    p.set("mismatch_stiffness", m.stiffness);
-    p.set("mismatch_motor_inertia", m.motor_inertia);
+/// Sets both FMUs' start values for controller `label` of `exp`
+/// ([`nsa_experiment::start_values`] with no overrides).
+pub fn configure(c: &Inst, p: &Inst, exp: &Experiment, label: &str) {
+    let sv = start_values(exp, label, &SystemOverrides::default())
+        .unwrap_or_else(|e| panic!("start values: {e}"));
+    set_starts(c, &sv.controller);
+    set_starts(p, &sv.plant);
 }
 
 pub fn names(prefix: &str, n: usize) -> Vec<String> {
@@ -281,16 +173,9 @@ pub fn experiment(name: &str) -> Experiment {
 
 /// A coupled pair for controller `label` of `exp`, initialized at t0.
 pub fn pair(exp: &Experiment, label: &str, tag: &str) -> (Inst, Inst) {
-    let entry = exp
-        .file
-        .controllers
-        .iter()
-        .find(|c| c.name == label)
-        .unwrap_or_else(|| panic!("no controller {label}"));
     let c = Inst::new(controller(), &format!("controller-{tag}"));
     let p = Inst::new(plant(), &format!("plant-{tag}"));
-    configure_controller(&c, exp, &entry.law);
-    configure_plant(&p, exp);
+    configure(&c, &p, exp, label);
     for i in [&c, &p] {
         i.setup(exp.file.t0);
         i.enter();
