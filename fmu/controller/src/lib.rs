@@ -135,6 +135,25 @@ pub struct ControllerFmu {
     ctrl: Option<Controller>,
     held: ControlOutput,
     out: ControlOutput,
+    /// The last uncommitted sample `calculate_values` computed, for `do_step` to commit
+    /// instead of computing it again (see [`PendingSample`]).
+    pending: Option<PendingSample>,
+}
+
+/// A sample computed (by `calculate_values`) but not committed: u_k and the next controller
+/// state for sample index `k` from the inputs whose bit patterns are `inputs`.
+///
+/// `Controller::compute` is a pure function of the controller (parameters and committed
+/// state), t_k and the inputs, so when `do_step` commits sample `k` and the inputs are still
+/// bitwise these, committing this result is bitwise identical to computing it again. Anything
+/// that changes the controller (a parameter set, a rebuild, a state restore, initialization)
+/// drops it; a commit consumes it.
+#[derive(Debug, Clone, Copy)]
+struct PendingSample {
+    k: u64,
+    inputs: [[u64; 3]; 5],
+    out: ControlOutput,
+    next: ControllerState,
 }
 
 impl Default for ControllerFmu {
@@ -195,6 +214,7 @@ impl Default for ControllerFmu {
             ctrl: None,
             held: ControlOutput::default(),
             out: ControlOutput::default(),
+            pending: None,
         }
     }
 }
@@ -286,12 +306,49 @@ impl ControllerFmu {
             .map_err(|e| ModelError::Error(format!("reference: {e}")))?;
         let c = Controller::new(self.config()?, model, reference).map_err(err)?;
         self.ctrl = Some(c);
+        self.pending = None;
         Ok(())
     }
 
     fn touch(&mut self) -> SetResult {
         self.ctrl = None;
+        self.pending = None;
         Ok(())
+    }
+
+    /// The bit patterns of every input `compute` reads.
+    fn input_bits(&self) -> [[u64; 3]; 5] {
+        let bits = |a: &[f64; 3]| a.map(f64::to_bits);
+        [
+            bits(&self.enc_l),
+            bits(&self.enc_m),
+            bits(&self.q_ref),
+            bits(&self.qd_ref),
+            bits(&self.qdd_ref),
+        ]
+    }
+
+    /// The sample k_next from the current inputs, in `self.pending`: kept if it was computed
+    /// from these very inputs (bitwise) by the same controller, else computed now. (Borrowed,
+    /// not returned by value: the sample is some 600 bytes.)
+    fn sample_next(&mut self) -> Result<&PendingSample, ModelError> {
+        let inputs = self.input_bits();
+        let fresh = matches!(
+            &self.pending,
+            Some(p) if p.k == self.k_next && p.inputs == inputs && self.ctrl.is_some()
+        );
+        if !fresh {
+            let (out, next) = self.compute(self.t_next())?;
+            self.pending = Some(PendingSample {
+                k: self.k_next,
+                inputs,
+                out,
+                next,
+            });
+        }
+        self.pending
+            .as_ref()
+            .ok_or_else(|| ModelError::Error("no pending sample".into()))
     }
 
     fn controller(&mut self) -> Result<&Controller, ModelError> {
@@ -916,6 +973,7 @@ impl CoSimModel for ControllerFmu {
         self.k_next = 0;
         self.inputs_fresh = true;
         self.ctrl = None;
+        self.pending = None;
         Ok(())
     }
 
@@ -926,8 +984,7 @@ impl CoSimModel for ControllerFmu {
 
     fn calculate_values(&mut self) -> Result<(), ModelError> {
         if self.inputs_fresh && self.is_sample_instant(self.now) {
-            let tk = self.t_next();
-            self.out = self.compute(tk)?.0;
+            self.out = self.sample_next()?.out;
         } else {
             self.controller()?;
             self.out = self.held;
@@ -940,12 +997,11 @@ impl CoSimModel for ControllerFmu {
         let mut committed = false;
         while self.t_next() < t + h - SAMPLE_TOL * self.ts {
             committed = true;
-            let tk = self.t_next();
-            let (out, next) = self.compute(tk)?;
-            if let Some(c) = self.ctrl.as_mut() {
-                c.commit(next);
-            }
-            self.held = out;
+            self.sample_next()?;
+            let missing = || ModelError::Error("no pending sample or controller".into());
+            let p = self.pending.take().ok_or_else(missing)?;
+            self.ctrl.as_mut().ok_or_else(missing)?.commit(p.next);
+            self.held = p.out;
             self.k_next += 1;
         }
         self.now = t + h;
@@ -1012,6 +1068,7 @@ impl CoSimModel for ControllerFmu {
         self.k_next = r.u64()?;
         let at = r.position();
         self.ctrl = None;
+        self.pending = None;
         if r.bool()? {
             let mut s = Vec::with_capacity(CONTROLLER_STATE_LEN);
             for _ in 0..CONTROLLER_STATE_LEN {
@@ -1089,6 +1146,55 @@ mod tests {
         for o in &md.model_structure.outputs {
             assert_eq!(o.dependencies.as_ref().map(|d| d.len()), Some(n_in));
         }
+    }
+
+    /// Steps `m` from its time by one Ts; before the step, the encoders are set to `before`
+    /// and the outputs computed (if `before` is given), then set to `y`.
+    fn step_with(m: &mut ControllerFmu, before: Option<f64>, y: f64) -> ControlOutput {
+        if let Some(b) = before {
+            m.enc_l[0] = b;
+            m.inputs_fresh = true;
+            m.calculate_values().expect("calculate_values");
+        }
+        m.enc_l[0] = y;
+        m.inputs_fresh = true;
+        let t = m.now;
+        m.do_step(t, m.ts).expect("do_step");
+        m.held
+    }
+
+    #[test]
+    fn do_step_commits_the_computed_sample_only_for_the_same_inputs() {
+        let mut fresh = ControllerFmu {
+            configuration: 0,
+            ..Default::default()
+        };
+        fresh.enter_initialization(0.0).expect("init");
+        fresh.exit_initialization().expect("init");
+        let (mut cached, mut changed) = (fresh.clone(), fresh.clone());
+        let bits = |m: &ControllerFmu| {
+            let st = m
+                .ctrl
+                .as_ref()
+                .map(|c| c.state().to_vec())
+                .unwrap_or_default();
+            let mut v: Vec<u64> = st.iter().map(|x| x.to_bits()).collect();
+            v.extend(m.held.motor_torque.iter().map(|x| x.to_bits()));
+            v.extend(m.held.diagnostics.s.iter().map(|x| x.to_bits()));
+            v
+        };
+        for k in 0..50 {
+            let y = 0.01 * (k as f64 * 0.3).sin();
+            // Reference: no get before the step (the sample is computed in do_step).
+            step_with(&mut fresh, None, y);
+            // The get at the same inputs is committed as is.
+            step_with(&mut cached, Some(y), y);
+            // A get with other inputs must not be committed: the step uses the new inputs.
+            step_with(&mut changed, Some(y + 0.2), y);
+            assert_eq!(bits(&fresh), bits(&cached), "sample {k}");
+            assert_eq!(bits(&fresh), bits(&changed), "sample {k}");
+        }
+        assert!(fresh.held.motor_torque[0] != 0.0);
     }
 
     #[test]

@@ -67,6 +67,10 @@ pub struct RobotFmu {
     plant: Option<Plant>,
     out: PlantOutputs,
     energy: f64,
+    /// `out` and `energy` are not those of the current plant state. No output depends on an
+    /// input, so only a step, a rebuild or a state restore makes them stale (not a set of
+    /// the inputs, after which the export layer asks for a recomputation too).
+    out_stale: bool,
 }
 
 impl Default for RobotFmu {
@@ -88,6 +92,7 @@ impl Default for RobotFmu {
             plant: None,
             out: PlantOutputs::default(),
             energy: 0.0,
+            out_stale: true,
         }
     }
 }
@@ -136,6 +141,7 @@ impl RobotFmu {
             .set_rest_configuration(self.t0, &self.q0[..n])
             .map_err(|e| ModelError::Error(format!("initial configuration q0: {e}")))?;
         self.plant = Some(plant);
+        self.out_stale = true;
         Ok(())
     }
 
@@ -470,9 +476,10 @@ impl CoSimModel for RobotFmu {
         if self.plant.is_none() {
             self.build()?;
         }
-        if let Some(p) = &self.plant {
+        if let (true, Some(p)) = (self.out_stale, &self.plant) {
             self.out = p.outputs();
             self.energy = p.energy();
+            self.out_stale = false;
         }
         Ok(())
     }
@@ -486,6 +493,7 @@ impl CoSimModel for RobotFmu {
             .plant
             .as_mut()
             .ok_or_else(|| ModelError::Error("no plant".into()))?;
+        self.out_stale = true;
         plant
             .advance(h, &inputs)
             .map_err(|e| ModelError::Error(format!("plant: {e}")))
@@ -552,6 +560,7 @@ impl CoSimModel for RobotFmu {
                 p.set_state(&s).map_err(|e| invalid(e.to_string()))?;
             }
         }
+        self.out_stale = true;
         Ok(())
     }
 }

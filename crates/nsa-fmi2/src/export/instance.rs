@@ -693,13 +693,15 @@ macro_rules! getter {
                 call::<M>(c, $cname, MASK_GET, |inst| {
                     let vrs = in_slice(vr, nvr, "vr")?;
                     let out = out_slice(value, nvr, "value")?;
-                    let vars = vrs
-                        .iter()
-                        .map(|&r| inst.var(r, $base))
-                        .collect::<Result<Vec<_>, _>>()?;
+                    // Check every reference before anything is computed; then look each up
+                    // again (an index into the table) rather than collect them: no
+                    // allocation per call.
+                    for &r in vrs {
+                        inst.var(r, $base)?;
+                    }
                     inst.refresh()?;
-                    for (o, v) in out.iter_mut().zip(vars) {
-                        *o = $conv(read(v, &inst.model));
+                    for (o, &r) in out.iter_mut().zip(vrs) {
+                        *o = $conv(read(inst.var(r, $base)?, &inst.model));
                     }
                     OK
                 })
@@ -754,18 +756,25 @@ macro_rules! setter {
                 call::<M>(c, $cname, MASK_SET, |inst| {
                     let vrs = in_slice(vr, nvr, "vr")?;
                     let vals = in_slice(value, nvr, "value")?;
-                    // Validate everything first, so a rejected call changes nothing.
-                    let mut todo = Vec::with_capacity(nvr);
-                    for (&r, &x) in vrs.iter().zip(vals) {
+                    // Validate everything first, so a rejected call changes nothing; then
+                    // convert and look up again (pure, cheap) rather than collect the
+                    // validated pairs: no allocation per call.
+                    let checked = |inst: &Instance<M>, r: fmi2ValueReference, x: $cty| {
                         let v = inst.var(r, $base)?;
                         v.settable_in(inst.state).map_err(Failure::error)?;
                         let x: Val = $conv(x).map_err(|m: String| {
                             Failure::error(format!("'{}' (vr {r}): {m}", v.name))
                         })?;
                         check_value(v, x)?;
-                        todo.push((v, x));
+                        Ok::<_, Failure>((v, x))
+                    };
+                    for (&r, &x) in vrs.iter().zip(vals) {
+                        checked(inst, r, x)?;
                     }
-                    for (v, x) in todo {
+                    for (&r, &x) in vrs.iter().zip(vals) {
+                        // Cannot fail: the same lookup and conversion passed above.
+                        let v = inst.var(r, $base)?;
+                        let x: Val = $conv(x).map_err(|m: String| Failure::error(m))?;
                         write(v, &mut inst.model, x).map_err(|m| {
                             Failure::error(format!(
                                 "'{}' (vr {}) rejected the value: {m}",
