@@ -47,7 +47,6 @@ use nsa_control::{
     TsmParams, CONTROLLER_STATE_LEN,
 };
 use nsa_fmi2::description::DefaultExperiment;
-use nsa_fmi2::export::table::Accessor;
 use nsa_fmi2::export::{
     CoSimModel, Exported, ModelError, ModelInfo, SetResult, StateError, StateReader, StateWriter,
     TableBuilder,
@@ -1016,16 +1015,7 @@ impl CoSimModel for ControllerFmu {
     fn write_state(&self, w: &mut StateWriter) {
         // Every parameter and input, through the same table that drives fmi2Get/Set.
         if let Ok(table) = <Self as Exported>::table() {
-            for v in table.variables() {
-                if !v.accessor.is_settable() {
-                    continue;
-                }
-                match &v.accessor {
-                    Accessor::Real { get, .. } => w.f64(get(self)),
-                    Accessor::Integer { get, .. } => w.i32(get(self)),
-                    Accessor::Boolean { get, .. } => w.bool(get(self)),
-                }
-            }
+            table.write_settable(self, w);
         }
         w.f64(self.t0);
         w.f64(self.now);
@@ -1050,19 +1040,7 @@ impl CoSimModel for ControllerFmu {
             offset: 0,
             what: e.to_string(),
         })?;
-        for v in table.variables() {
-            let at = r.position();
-            let bad = |m: String| StateError::Invalid {
-                offset: at,
-                what: format!("{}: {m}", v.name),
-            };
-            match &v.accessor {
-                Accessor::Real { set: Some(s), .. } => s(self, r.f64()?).map_err(bad)?,
-                Accessor::Integer { set: Some(s), .. } => s(self, r.i32()?).map_err(bad)?,
-                Accessor::Boolean { set: Some(s), .. } => s(self, r.bool()?).map_err(bad)?,
-                _ => {}
-            }
-        }
+        table.read_settable(self, r)?;
         self.t0 = r.f64()?;
         self.now = r.f64()?;
         self.k_next = r.u64()?;

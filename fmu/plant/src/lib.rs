@@ -18,7 +18,6 @@
 //! (`Plant::advance`), for any h > 0. No output depends directly on an input.
 
 use nsa_fmi2::description::DefaultExperiment;
-use nsa_fmi2::export::table::Accessor;
 use nsa_fmi2::export::{
     CoSimModel, Exported, ModelError, ModelInfo, SetResult, StateError, StateReader, StateWriter,
     TableBuilder,
@@ -502,14 +501,7 @@ impl CoSimModel for RobotFmu {
     fn write_state(&self, w: &mut StateWriter) {
         // Every parameter and input, through the same table that drives fmi2Get/Set.
         if let Ok(table) = <Self as Exported>::table() {
-            for v in table.variables() {
-                match &v.accessor {
-                    Accessor::Real { get, set: Some(_) } => w.f64(get(self)),
-                    Accessor::Integer { get, set: Some(_) } => w.i32(get(self)),
-                    Accessor::Boolean { get, set: Some(_) } => w.bool(get(self)),
-                    _ => {}
-                }
-            }
+            table.write_settable(self, w);
         }
         w.f64(self.t0);
         match &self.plant {
@@ -526,19 +518,7 @@ impl CoSimModel for RobotFmu {
             offset: 0,
             what: e.to_string(),
         })?;
-        for v in table.variables() {
-            let at = r.position();
-            let bad = |m: String| StateError::Invalid {
-                offset: at,
-                what: format!("{}: {m}", v.name),
-            };
-            match &v.accessor {
-                Accessor::Real { set: Some(s), .. } => s(self, r.f64()?).map_err(bad)?,
-                Accessor::Integer { set: Some(s), .. } => s(self, r.i32()?).map_err(bad)?,
-                Accessor::Boolean { set: Some(s), .. } => s(self, r.bool()?).map_err(bad)?,
-                _ => {}
-            }
-        }
+        table.read_settable(self, r)?;
         self.t0 = r.f64()?;
         let at = r.position();
         let n = r.u32()? as usize;

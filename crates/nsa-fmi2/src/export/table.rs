@@ -496,6 +496,44 @@ impl<M> VariableTable<M> {
     pub fn variables(&self) -> &[Variable<M>] {
         &self.vars
     }
+
+    /// Writes the value of every settable variable (parameters and inputs), in table order,
+    /// through the same getters as `fmi2Get*`: the part of an FMU state that the importer can
+    /// change. [`Self::read_settable`] reads it back.
+    pub fn write_settable(&self, model: &M, w: &mut crate::export::serialize::StateWriter) {
+        for v in &self.vars {
+            match &v.accessor {
+                Accessor::Real { get, set: Some(_) } => w.f64(get(model)),
+                Accessor::Integer { get, set: Some(_) } => w.i32(get(model)),
+                Accessor::Boolean { get, set: Some(_) } => w.bool(get(model)),
+                _ => {}
+            }
+        }
+    }
+
+    /// Reads what [`Self::write_settable`] wrote, through the same setters as `fmi2Set*`; a
+    /// value a setter refuses is an error naming the variable and the byte offset.
+    pub fn read_settable(
+        &self,
+        model: &mut M,
+        r: &mut crate::export::serialize::StateReader<'_>,
+    ) -> Result<(), crate::export::serialize::StateError> {
+        use crate::export::serialize::StateError;
+        for v in &self.vars {
+            let at = r.position();
+            let bad = |m: String| StateError::Invalid {
+                offset: at,
+                what: format!("{}: {m}", v.name),
+            };
+            match &v.accessor {
+                Accessor::Real { set: Some(s), .. } => s(model, r.f64()?).map_err(bad)?,
+                Accessor::Integer { set: Some(s), .. } => s(model, r.i32()?).map_err(bad)?,
+                Accessor::Boolean { set: Some(s), .. } => s(model, r.bool()?).map_err(bad)?,
+                _ => {}
+            }
+        }
+        Ok(())
+    }
     pub fn guid(&self) -> &str {
         &self.guid
     }
