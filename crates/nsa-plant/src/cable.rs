@@ -23,15 +23,15 @@ use crate::error::{non_negative, positive, PlantError};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Cable {
-    /// Drive pulley radius r_p [m] (lever between the reducer output and the cable).
+    /// Drive pulley radius r_p \[m\] (lever between the reducer output and the cable).
     pub pulley_radius: f64,
     /// Stiffness of one strand k [N/m].
     pub stiffness: f64,
-    /// Pretension T_0 [N].
+    /// Pretension T_0 \[N\].
     pub pretension: f64,
     /// Strand damping c [N·s/m] (total, acts on δ̇).
     pub damping: f64,
-    /// Slack smoothing ε [N].
+    /// Slack smoothing ε \[N\].
     pub slack_smoothing: f64,
 }
 

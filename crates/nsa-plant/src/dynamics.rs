@@ -39,17 +39,17 @@ use crate::error::{non_negative, positive, PlantError};
 pub struct MassProperties {
     /// Turret inertia about z, I1 [kg·m²].
     pub turret_inertia: f64,
-    /// Arm mass m2 [kg].
+    /// Arm mass m2 \[kg\].
     pub arm_mass: f64,
-    /// Arm centre of mass distance from the pitch axis c2 [m].
+    /// Arm centre of mass distance from the pitch axis c2 \[m\].
     pub arm_com: f64,
     /// Arm inertia about its own axis I2a [kg·m²].
     pub arm_inertia_axial: f64,
     /// Arm inertia about a perpendicular axis through its centre of mass I2p [kg·m²].
     pub arm_inertia_perp: f64,
-    /// Slider (joint 3 body plus end effector) mass m3 [kg].
+    /// Slider (joint 3 body plus end effector) mass m3 \[kg\].
     pub slider_mass: f64,
-    /// Slider centre of mass distance from the pitch axis at d3 = 0, c3 [m].
+    /// Slider centre of mass distance from the pitch axis at d3 = 0, c3 \[m\].
     pub slider_com: f64,
     /// Slider inertia about the arm axis I3a [kg·m²].
     pub slider_inertia_axial: f64,

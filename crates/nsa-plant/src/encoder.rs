@@ -1,7 +1,7 @@
 //! Encoders: quantised motor and link positions, optional deterministic noise.
 //!
 //! The controller sees only these readings (no velocity sensor), as on the paper's DSP that
-//! "read[s] and process[es] the signal from the maxon motor encoder" (§5.1).
+//! "read\[s\] and process\[es\] the signal from the maxon motor encoder" (§5.1).
 //!
 //! A reading is q̃ = Δ · ⌊q/Δ + w⌋ with Δ = 2π/counts_per_rev (rad), or
 //! Δ = 2π r_e / counts_per_rev (m) for the prismatic joint, whose link encoder reads an idler
@@ -22,7 +22,7 @@ pub struct Encoder {
     pub motor_counts_per_rev: f64,
     /// Link encoder counts per revolution.
     pub link_counts_per_rev: f64,
-    /// Radius of the link encoder's idler pulley [m] (prismatic joint only; 0 for revolute).
+    /// Radius of the link encoder's idler pulley \[m\] (prismatic joint only; 0 for revolute).
     #[serde(default)]
     pub link_pulley_radius: f64,
     /// Standard deviation of the reading noise, in counts (0: no noise).
@@ -72,12 +72,12 @@ impl Encoder {
         non_negative(&format!("{path}.noise_counts"), self.noise_counts)
     }
 
-    /// Motor resolution Δ_m [rad].
+    /// Motor resolution Δ_m \[rad\].
     pub fn motor_resolution(&self) -> f64 {
         std::f64::consts::TAU / self.motor_counts_per_rev
     }
 
-    /// Link resolution Δ_l [rad] or [m].
+    /// Link resolution Δ_l \[rad\] or \[m\].
     pub fn link_resolution(&self, prismatic: bool) -> f64 {
         let per_rev = std::f64::consts::TAU / self.link_counts_per_rev;
         if prismatic {

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 pub enum Integrator {
     /// Fixed-step RK4 with n = ⌈h / max_substep⌉ equal substeps.
     Rk4 {
-        /// Largest allowed substep [s].
+        /// Largest allowed substep \[s\].
         max_substep: f64,
     },
     /// Adaptive Dormand–Prince 5(4).
@@ -22,7 +22,7 @@ pub enum Integrator {
         rtol: f64,
         /// Absolute tolerance.
         atol: f64,
-        /// Largest allowed internal step [s].
+        /// Largest allowed internal step \[s\].
         max_step: f64,
     },
 }

@@ -59,7 +59,7 @@ pub struct MotorDrive {
     pub r1: f64,
     /// Wire-drive reduction R2 [-].
     pub r2: f64,
-    /// Motor torque limit τ_max [Nm] (at the rotor).
+    /// Motor torque limit τ_max \[Nm\] (at the rotor).
     pub torque_limit: f64,
     /// Motor-side friction (at the rotor).
     pub friction: Friction,

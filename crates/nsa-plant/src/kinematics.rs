@@ -28,13 +28,13 @@ pub type JointMotion = ([f64; 3], [f64; 3], [f64; 3]);
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Kinematics {
-    /// Height of the pitch axis above the base h0 [m].
+    /// Height of the pitch axis above the base h0 \[m\].
     pub base_height: f64,
-    /// Distance from the pitch axis to the end effector at d3 = 0, l0 [m].
+    /// Distance from the pitch axis to the end effector at d3 = 0, l0 \[m\].
     pub arm_offset: f64,
-    /// Lower stroke limit of joint 3 [m] (IK rejects points outside the stroke).
+    /// Lower stroke limit of joint 3 \[m\] (IK rejects points outside the stroke).
     pub d3_min: f64,
-    /// Upper stroke limit of joint 3 [m].
+    /// Upper stroke limit of joint 3 \[m\].
     pub d3_max: f64,
 }
 

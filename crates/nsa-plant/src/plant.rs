@@ -32,7 +32,7 @@ const NX: usize = MAX_JOINTS * STATE_PER_JOINT;
 /// Inputs held over one step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PlantInputs {
-    /// Motor torque command per joint [Nm] (saturated at ±τ_max inside the plant).
+    /// Motor torque command per joint \[Nm\] (saturated at ±τ_max inside the plant).
     pub motor_torque: [f64; MAX_JOINTS],
     /// External torque/force on the link per joint [Nm or N] (τ_ext of Eq. (8); a disturbance).
     pub external: [f64; MAX_JOINTS],
@@ -41,17 +41,17 @@ pub struct PlantInputs {
 /// Per-joint outputs.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct JointOutputs {
-    /// Link position θ_l [rad] (or d3 [m]).
+    /// Link position θ_l \[rad\] (or d3 \[m\]).
     pub link_position: f64,
     /// Link velocity.
     pub link_velocity: f64,
-    /// Motor position θ_r [rad] (rotor side, before the gear).
+    /// Motor position θ_r \[rad\] (rotor side, before the gear).
     pub motor_position: f64,
     /// Motor velocity θ̇_r [rad/s].
     pub motor_velocity: f64,
-    /// Deflection φ [rad] (or cable stretch [m]).
+    /// Deflection φ \[rad\] (or cable stretch \[m\]).
     pub deflection: f64,
-    /// Elastic torque τ_k [Nm] (or cable force [N]).
+    /// Elastic torque τ_k \[Nm\] (or cable force \[N\]).
     pub spring_torque: f64,
     /// Quantised link encoder reading.
     pub link_encoder: f64,
@@ -68,7 +68,7 @@ pub struct PlantOutputs {
     pub n_joints: usize,
     /// Per joint (only the first `n_joints` are meaningful).
     pub joints: [JointOutputs; MAX_JOINTS],
-    /// End-effector position by forward kinematics [m] (zeros for the single-joint rig).
+    /// End-effector position by forward kinematics \[m\] (zeros for the single-joint rig).
     pub end_effector: [f64; 3],
 }
 
@@ -77,9 +77,9 @@ pub struct PlantOutputs {
 pub struct EncoderReadings {
     /// Number of valid joints.
     pub n_joints: usize,
-    /// Motor angle readings [rad].
+    /// Motor angle readings \[rad\].
     pub motor: [f64; MAX_JOINTS],
-    /// Link readings [rad] or [m].
+    /// Link readings \[rad\] or \[m\].
     pub link: [f64; MAX_JOINTS],
 }
 
