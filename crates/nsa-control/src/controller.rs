@@ -123,7 +123,7 @@ impl OuterLaw {
 /// Full controller configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControllerConfig {
-    /// Sampling period T_s > 0 [s].
+    /// Sampling period T_s > 0 \[s\].
     pub ts: f64,
     /// Outer law.
     pub law: OuterLaw,

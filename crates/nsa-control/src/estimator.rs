@@ -17,9 +17,9 @@ use crate::error::{check, ControlError};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EstimatorParams {
-    /// Cut-off of the link velocity filter f_c [Hz].
+    /// Cut-off of the link velocity filter f_c \[Hz\].
     pub link_cutoff_hz: f64,
-    /// Cut-off of the motor velocity filter [Hz].
+    /// Cut-off of the motor velocity filter \[Hz\].
     pub motor_cutoff_hz: f64,
 }
 

@@ -33,7 +33,7 @@ pub struct InnerGains {
     pub bandwidth: f64,
     /// Damping ratio ζ.
     pub damping_ratio: f64,
-    /// Cut-off of the φ* rate filter [Hz].
+    /// Cut-off of the φ* rate filter \[Hz\].
     pub deflection_rate_cutoff_hz: f64,
 }
 

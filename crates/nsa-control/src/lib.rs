@@ -5,7 +5,7 @@
 //! * [`pd`]: the PD baseline; [`tuner`]: its "optimised parameters";
 //! * [`inner`]: the spring-torque loop both outer laws share;
 //! * [`estimator`]: velocities from quantised encoder positions;
-//! * [`reference`]: joint sine and Cartesian circle references;
+//! * [`mod@reference`]: joint sine and Cartesian circle references;
 //! * [`model`]: the controller's nominal model of the plant;
 //! * [`controller`]: the sampled controller with an explicit compute/commit split.
 

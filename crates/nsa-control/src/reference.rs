@@ -25,7 +25,7 @@ pub enum ReferenceSpec {
         amplitude: Vec<f64>,
         /// Angular frequencies ω_i [rad/s].
         omega: Vec<f64>,
-        /// Phases φ_i [rad] (default 0).
+        /// Phases φ_i \[rad\] (default 0).
         #[serde(default)]
         phase: Vec<f64>,
         /// Offsets o_i (default 0).
@@ -34,20 +34,20 @@ pub enum ReferenceSpec {
     },
     /// Cartesian circle.
     CartesianCircle {
-        /// Centre c [m].
+        /// Centre c \[m\].
         centre: [f64; 3],
-        /// Radius R [m].
+        /// Radius R \[m\].
         radius: f64,
-        /// Period 2π/Ω [s].
+        /// Period 2π/Ω \[s\].
         period: f64,
         /// First in-plane unit vector u.
         u: [f64; 3],
         /// Second in-plane unit vector v (orthogonal to u).
         v: [f64; 3],
-        /// Phase at t = 0, ϕ0 [rad].
+        /// Phase at t = 0, ϕ0 \[rad\].
         #[serde(default)]
         start_angle: f64,
-        /// Ramp time T_r [s] of the smooth start (0: none).
+        /// Ramp time T_r \[s\] of the smooth start (0: none).
         #[serde(default)]
         ramp_time: f64,
     },
