@@ -19,14 +19,14 @@ pub struct ExperimentFile {
     pub description: String,
     /// Plant parameter file, relative to the experiment file.
     pub plant: String,
-    /// Sampling period T_s [s].
+    /// Sampling period T_s \[s\].
     pub ts: f64,
     /// Number of samples is round(duration / ts).
     pub duration: f64,
-    /// Start time t0 [s].
+    /// Start time t0 \[s\].
     #[serde(default)]
     pub t0: f64,
-    /// Metrics window [a, b] [s] (steady state, after the start transient).
+    /// Metrics window [a, b] \[s\] (steady state, after the start transient).
     pub steady_state_window: [f64; 2],
     /// Abort the run as unstable if any |e| exceeds this (rad or m).
     #[serde(default = "default_abort")]
@@ -80,7 +80,7 @@ pub struct Disturbance {
     /// Sine amplitude [Nm or N].
     #[serde(default)]
     pub amplitude: Vec<f64>,
-    /// Sine frequency [Hz].
+    /// Sine frequency \[Hz\].
     #[serde(default)]
     pub frequency_hz: Vec<f64>,
 }

@@ -24,7 +24,7 @@ pub struct RunMetrics {
     pub error_units: Vec<&'static str>,
     /// Cartesian RMSE in mm (robot), null for the single joint.
     pub cartesian_rmse_mm: Option<f64>,
-    /// Per joint max |τ_m| [Nm] in the window.
+    /// Per joint max |τ_m| \[Nm\] in the window.
     pub max_abs_actuation: Vec<f64>,
     /// Per joint fraction of window samples with a saturated motor command.
     pub saturation_fraction: Vec<f64>,
