@@ -74,9 +74,9 @@ pub struct PlotTrace {
     pub t: Vec<f64>,
     pub s: Vec<f64>,
     pub e: Vec<f64>,
-    /// Start of the checked window (bounds measured from here on) [s from t[0]].
+    /// Start of the checked window (bounds measured from here on) \[s from `t[0]`\].
     pub window_start: f64,
-    /// Predicted time (from t[0]) to enter |s| ≤ `band`, allowance included.
+    /// Predicted time (from `t[0]`) to enter |s| ≤ `band`, allowance included.
     pub predicted_reach_time: f64,
     /// The band |s| ≤ band entered at the predicted time and kept.
     pub band: f64,

@@ -50,7 +50,7 @@ use crate::predictions::PredictionError;
 /// Bounds known before the run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct AprioriBounds {
-    /// Sample period T [s].
+    /// Sample period T \[s\].
     pub ts: f64,
     /// Nominal link inertia Ĵ of the controller model.
     pub inertia_nominal: f64,

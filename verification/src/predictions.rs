@@ -9,9 +9,9 @@
 //!   ρ ≥ 1 the solution decays exponentially and never reaches 0).
 //! * Eq. (21): sig(s)^ρ·s = |s|^(1+ρ) = (2V)^((1+ρ)/2), so the constant on V^((1+ρ)/2) is
 //!   2^((1+ρ)/2) β̃, not 2β̃. With the correct constant the lemma (Eq. (17)–(18)) gives exactly
-//!   the reaching time of [`reaching_time`].
+//!   the reaching time of [`ReachingLaw::reaching_time`].
 //! * Eq. (23) swaps α̃ and β̃ (the lemma's α1 multiplies V, α2 multiplies V^((1+ρ)/2)).
-//!   [`paper_eq23_time`] evaluates the formula as printed so the verification can show, on
+//!   [`ReachingLaw::paper_eq23_time`] evaluates the formula as printed so the verification can show, on
 //!   simulation, that it is violated.
 //! * On s = 0 (Eq. (13) with s = 0) the error obeys αe + βė + χ sig(ė)^γ = 0; for 1 < γ < 2
 //!   the χ term is of higher order near ė = 0, so ė ≈ −(α/β) e: exponential convergence with

@@ -39,7 +39,7 @@ use crate::error::VerifyError;
 use crate::perturbation::{self, AprioriBounds, MeasuredMaxima, PerturbationBound, SurfaceGains};
 use crate::predictions::{ReachingLaw, SaturatedLaw};
 
-/// Sample period of the loop [s] (1 kHz, as the paper's DSP).
+/// Sample period of the loop \[s\] (1 kHz, as the paper's DSP).
 pub const TS: f64 = 1e-3;
 /// RK4 substeps per sample.
 pub const SUBSTEPS: usize = 10;
@@ -60,25 +60,25 @@ pub struct ReducedCase {
     pub tsm: TsmParams,
     /// ψ(s): sat(s/δ) (what the controller uses by default) or sig(s)^ρ.
     pub reaching: Psi,
-    /// e(0) = θ_exp(0) − θ_l(0) [rad].
+    /// e(0) = θ_exp(0) − θ_l(0) \[rad\].
     pub e0: f64,
     /// ė(0) [rad/s].
     pub e_dot0: f64,
-    /// Reference θ_exp = A sin(ωt): A [rad].
+    /// Reference θ_exp = A sin(ωt): A \[rad\].
     pub ref_amplitude: f64,
     /// ω [rad/s].
     pub ref_omega: f64,
-    /// Disturbance τ_d = A_d sin(2π f_d t + φ_d): A_d [Nm].
+    /// Disturbance τ_d = A_d sin(2π f_d t + φ_d): A_d \[Nm\].
     pub dist_amplitude: f64,
-    /// f_d [Hz].
+    /// f_d \[Hz\].
     pub dist_freq_hz: f64,
-    /// φ_d [rad].
+    /// φ_d \[rad\].
     pub dist_phase: f64,
     /// J / Ĵ.
     pub inertia_factor: f64,
     /// b / b̂.
     pub damping_factor: f64,
-    /// Spring-torque lag T_lag [s] (0: applied exactly).
+    /// Spring-torque lag T_lag \[s\] (0: applied exactly).
     pub lag: f64,
 }
 
@@ -459,7 +459,7 @@ pub struct RateFit {
 /// The outcome of the five checks on one trace (reduced loop or co-simulation).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Checks {
-    /// Run length [s].
+    /// Run length \[s\].
     pub duration: f64,
     /// s at the first sample.
     pub s0: f64,
