@@ -21,9 +21,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a monolithic experiment (controller and plant in one process) from models/<file>.toml.
+    /// Run a monolithic experiment (controller and plant in one process) from models/FILE.toml.
     Experiment(cmd::experiment::Args),
-    /// Build and package both FMUs into DIR/<Name>.fmu.
+    /// Build and package both FMUs into DIR/NAME.fmu.
     Fmu(cmd::fmu::Args),
     /// Run a co-simulation of FMI 2.0 CS FMUs from a system file (.toml or .ssp).
     Cosim(cmd::cosim::Args),

@@ -12,10 +12,10 @@ use std::time::{Duration, Instant};
 pub struct Args {
     /// The system file (.toml or .ssp).
     pub system: PathBuf,
-    /// Stop time [s] (overrides the file).
+    /// Stop time in seconds (overrides the file).
     #[arg(long)]
     pub stop: Option<f64>,
-    /// Communication step [s] (overrides the file; initial step for adaptive).
+    /// Communication step in seconds (overrides the file; initial step for adaptive).
     #[arg(long)]
     pub step: Option<f64>,
     /// jacobi | gauss-seidel | adaptive (overrides the file).

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 /// What the sliding-surface figure needs besides the run: the predictions of the verification.
 #[derive(Debug, Clone)]
 pub struct SlidingMarks {
-    /// Sample times [s].
+    /// Sample times \[s\].
     pub t: Vec<f64>,
     /// s(t).
     pub s: Vec<f64>,

@@ -57,7 +57,7 @@ pub enum TraceError {
     },
 }
 
-/// End-effector positions (x, y, z) [m], desired and achieved.
+/// End-effector positions (x, y, z) \[m\], desired and achieved.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Cartesian {
     pub p_ref: [Vec<f64>; 3],
@@ -73,7 +73,7 @@ pub struct RunData {
     pub controller: String,
     /// How the run was computed (one line, for the report).
     pub source: String,
-    /// t_k [s].
+    /// t_k \[s\].
     pub t: Vec<f64>,
     /// Per joint: reference q_exp(t_k).
     pub q_ref: Vec<Vec<f64>>,
@@ -91,7 +91,7 @@ pub struct RunData {
     pub metrics: RunMetrics,
     /// Recordings written for this run (relative to the output directory).
     pub recordings: Vec<PathBuf>,
-    /// Wall time of the stepping loop [s].
+    /// Wall time of the stepping loop \[s\].
     pub wall_s: f64,
 }
 
