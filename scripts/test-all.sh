@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The whole test suite: formatting, lints, every Rust test of the workspace, and the Python
-# interop tests (FMPy, XSD, pythonfmu, mcap) in the project's own venv.
+# The whole test suite: formatting, lints, rustdoc, every Rust test of the workspace, and the
+# Python interop tests (FMPy, XSD, pythonfmu, mcap) in the project's own venv.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -10,6 +10,8 @@ echo "== cargo fmt --check"
 cargo fmt --all --check
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets --release -- -D warnings
+echo "== cargo doc (rustdoc warnings are errors)"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release
 echo "== build (release): CLI and both FMU libraries"
 cargo build --workspace --release
 echo "== cargo test"
