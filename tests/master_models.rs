@@ -108,6 +108,149 @@ fn system_files_reproduce_the_monolithic_experiments() {
     }
 }
 
+/// An experiment with a disturbance, written by the generator (the disturbance as master
+/// sources on `plant.tau_ext[i]`) and co-simulated through the FMUs, equals the monolithic
+/// run that applies `Experiment::disturbance(t_k)`: bitwise, as the master evaluates the
+/// same formula at the same t_k (checked at 1e-9 relative, bitwise counted and required).
+#[test]
+fn a_disturbed_experiment_through_the_fmus_equals_the_monolithic_run() {
+    use nsa_experiment::system_file::{system_file_with, SystemFileOptions, SystemOverrides};
+    let fmus = tempfile::tempdir().expect("tempdir");
+    package(fmus.path());
+    let cases = [
+        // (experiment, controller, joints, duration, bias, amplitude, frequency)
+        (
+            "single-joint-sine",
+            "tsm",
+            1,
+            2.0,
+            vec![0.02],
+            vec![0.05],
+            vec![0.5],
+        ),
+        (
+            "robot-circle",
+            "pd",
+            3,
+            1.0,
+            vec![0.0, -0.3, 1.5],
+            vec![0.4, 0.0, 2.0],
+            vec![1.5, 0.0, 0.7],
+        ),
+    ];
+    for (experiment, label, n, duration, bias, amplitude, frequency_hz) in cases {
+        let mut exp = Experiment::load(&root().join("models").join(format!("{experiment}.toml")))
+            .expect("experiment");
+        let undisturbed = exp
+            .run(label, exp.law(label).expect("law"), true)
+            .expect("undisturbed run")
+            .traces
+            .expect("traces");
+        exp.file.disturbance = Some(nsa_experiment::Disturbance {
+            bias,
+            amplitude,
+            frequency_hz,
+        });
+        exp.file.duration = duration;
+        let mono = exp
+            .run(label, exp.law(label).expect("law"), true)
+            .expect("monolithic run");
+        assert!(mono.metrics.failure.is_none(), "{:?}", mono.metrics.failure);
+        let tr = mono.traces.expect("traces");
+
+        let fmu = |f: &str| fmus.path().join(f).to_string_lossy().into_owned();
+        let opts = SystemFileOptions {
+            controller_fmu: fmu("NsaController.fmu"),
+            plant_fmu: fmu("NsaRobot.fmu"),
+            header: vec![],
+            output_interval: None,
+        };
+        let mut record = Vec::new();
+        for j in 1..=n {
+            for v in ["controller.tau_m", "controller.e", "controller.s"] {
+                record.push(format!("{v}[{j}]"));
+            }
+            for v in ["plant.q_l", "plant.tau_ext"] {
+                record.push(format!("{v}[{j}]"));
+            }
+        }
+        let over = SystemOverrides {
+            record: Some(record),
+            ..Default::default()
+        };
+        let text = system_file_with(&exp, label, &opts, &over).expect("system file");
+        assert!(text.contains("sources = ["), "{text}");
+        let path = fmus
+            .path()
+            .join(format!("{experiment}-{label}.system.toml"));
+        std::fs::write(&path, &text).expect("write");
+        let run_opts = nsa_master::RunOptions {
+            keep_traces: true,
+            ..Default::default()
+        };
+        let r = nsa_master::run_file(&path, &run_opts, &mut |_| {}).expect("co-simulation");
+        let k_max = r.traces.time.len();
+        assert_eq!(k_max, tr.t.len() + 1, "{experiment}: N + 1 points");
+        let (mut worst, mut bitwise, mut total) = (0.0f64, 0usize, 0usize);
+        let mut moved = 0.0f64;
+        for j in 0..n {
+            let col = |v: &str| {
+                r.traces
+                    .column(&format!("{v}[{}]", j + 1))
+                    .unwrap_or_else(|| panic!("{experiment}: {v}[{}] not recorded", j + 1))
+            };
+            let (tau, q, e, s, d) = (
+                col("controller.tau_m"),
+                col("plant.q_l"),
+                col("controller.e"),
+                col("controller.s"),
+                col("plant.tau_ext"),
+            );
+            for k in 0..tr.t.len() {
+                let t = tr.t[k];
+                assert_eq!(r.traces.time[k], t, "{experiment}: time {k}");
+                // The input the plant steps on from t_k is the monolithic disturbance at t_k.
+                assert_eq!(
+                    d[k].to_bits(),
+                    exp.disturbance(t)[j].to_bits(),
+                    "{experiment}: tau_ext[{}] at t = {t}",
+                    j + 1
+                );
+                for (what, a, b) in [
+                    ("q", q[k], tr.q[k][j]),
+                    ("e", e[k], tr.e[k][j]),
+                    ("s", s[k], tr.s[k][j]),
+                    ("tau_m", tau[k], tr.tau_m[k][j]),
+                ] {
+                    assert!(
+                        close(a, b),
+                        "{experiment}: {what}[{}] at t = {t}: co-simulation {a:e}, monolithic {b:e}",
+                        j + 1
+                    );
+                    worst = worst.max((a - b).abs());
+                    total += 1;
+                    bitwise += usize::from(a.to_bits() == b.to_bits());
+                }
+                moved = moved.max((tr.q[k][j] - undisturbed.q[k][j]).abs());
+            }
+        }
+        // The disturbance changed the run (so the equality above is not the undisturbed one).
+        assert!(
+            moved > 1e-5,
+            "{experiment}: disturbance has no effect ({moved:e})"
+        );
+        assert_eq!(
+            bitwise, total,
+            "{experiment}: {bitwise} of {total} values bitwise equal, largest |diff| {worst:e}"
+        );
+        eprintln!(
+            "{experiment}-{label} with disturbance: {} steps, bitwise equal to the monolithic run, \
+             largest effect of the disturbance on q: {moved:e}",
+            tr.t.len()
+        );
+    }
+}
+
 /// The committed models/*.system.toml are exactly what the generator
 /// (`nsa_experiment::system_file::model_system_files`, also behind `nsa-cosim experiment FILE
 /// --write-systems models/`) writes from the experiment files now: no file drifts from its

@@ -38,9 +38,16 @@
 //! those inputs, which is exactly the monolithic loop `y_k → u_k = C(y_k) →
 //! plant.advance(T_s, u_k)` of [`crate::Experiment::run`].
 //!
-//! The unconnected inputs (the controller's external reference, the plant's `tau_ext`) stay
-//! 0; an experiment with a non-zero disturbance is refused, as no FMU
-//! generates it (a departure from the monolithic runner, which can apply one).
+//! The controller's external reference input stays 0. The experiment's disturbance
+//! τ_ext,i(t) = bias_i + amplitude_i sin(2π f_i t) becomes one nsa-master source per joint with
+//! a non-zero term (`sources = [...]`, written only then, so the committed files of the
+//! undisturbed experiments do not change): `kind = "sine"` with `offset = bias_i` if
+//! `amplitude_i ≠ 0`, else `kind = "constant"`. The master evaluates it at t_k = t0 + k·T_s
+//! with the formula of [`crate::Experiment::disturbance`] (`phase = 0` adds an exact 0) and
+//! sets `plant.tau_ext[i]` before stepping, which is what the monolithic loop hands
+//! `plant.advance` at t_k; the coupled run is thus bitwise the monolithic one. The start value
+//! `tau_ext[i]` = 0 stays (it only applies during initialisation). Such a system cannot be
+//! exported to SSP (nsa-master refuses sources there).
 //!
 //! **Variants of a run.** [`system_file`] writes the experiment as it stands. The trace checks
 //! of nsa-verification run variants of it through the same FMUs: another outer law (a
@@ -83,15 +90,6 @@ pub enum SystemFileError {
         experiment: String,
         /// The name asked for.
         controller: String,
-    },
-    /// The experiment applies an external disturbance, which no FMU of the pair generates.
-    #[error(
-        "{experiment}: the experiment has an external disturbance, which no FMU of the system \
-         generates (the plant's tau_ext inputs stay 0): refusing to run it through the FMUs"
-    )]
-    Disturbance {
-        /// Experiment name.
-        experiment: String,
     },
     /// The reference could not be sampled at t0 (for the plant's initial position).
     #[error("{experiment}: reference at t0 = {t0}: {source}")]
@@ -369,8 +367,7 @@ fn controller_entry<'e>(
 /// `over.law` and `over.q0` apply (validated as in [`system_file_with`]); the other
 /// overrides concern the simulation, not the start values, and are ignored here.
 ///
-/// An experiment with a disturbance is not refused here (a driver that sets `tau_ext` itself
-/// can run it); [`system_file_with`] refuses it, as no FMU of the system generates one.
+/// The disturbance is not a start value: [`disturbance_sources`] gives it as master sources.
 pub fn start_values(
     exp: &Experiment,
     controller: &str,
@@ -528,11 +525,17 @@ pub fn start_values(
     p.real("mismatch_stiffness", m.stiffness)?;
     p.real("mismatch_motor_inertia", m.motor_inertia)?;
     for j in 1..=n {
-        p.real_c(
-            format!("tau_ext[{j}]"),
-            0.0,
-            Some("no disturbance in the experiment"),
-        )?;
+        let driven = f.disturbance.as_ref().is_some_and(|d| {
+            [&d.bias, &d.amplitude]
+                .iter()
+                .any(|v| v.get(j - 1).is_some_and(|x| *x != 0.0))
+        });
+        let comment = if driven {
+            "initial value only: the source below drives it from t0 on"
+        } else {
+            "no disturbance in the experiment"
+        };
+        p.real_c(format!("tau_ext[{j}]"), 0.0, Some(comment))?;
     }
     Ok(StartValues {
         controller: c.items,
@@ -551,13 +554,7 @@ pub fn system_file_with(
     let f = &exp.file;
     let name = f.name.as_str();
     controller_entry(exp, controller)?;
-    if let Some(d) = &f.disturbance {
-        if d.bias.iter().chain(&d.amplitude).any(|x| *x != 0.0) {
-            return Err(SystemFileError::Disturbance {
-                experiment: name.to_string(),
-            });
-        }
-    }
+    let sources = disturbance_sources(exp)?;
     if let Some(dt) = opts.output_interval {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(SystemFileError::OutputInterval {
@@ -639,6 +636,17 @@ pub fn system_file_with(
         out.push_str(&format!("  \"{cn}\",\n"));
     }
     out.push_str("]\n");
+    if !sources.is_empty() {
+        out.push_str(
+            "\n# The experiment's disturbance tau_ext[i](t) = bias + amplitude sin(2 pi f t),\n",
+        );
+        out.push_str("# evaluated by the master at t_k = t0 + k Ts and held over the step.\n");
+        out.push_str("sources = [\n");
+        for src in &sources {
+            out.push_str(&format!("  {src},\n"));
+        }
+        out.push_str("]\n");
+    }
     for (inst, fmu, items) in [
         (CONTROLLER, &opts.controller_fmu, &starts.controller),
         (PLANT, &opts.plant_fmu, &starts.plant),
@@ -665,6 +673,43 @@ pub fn system_file_with(
         out.push_str(&format!("  \"{r}\",\n"));
     }
     out.push_str("]\n");
+    Ok(out)
+}
+
+/// The experiment's disturbance as nsa-master sources, one inline TOML table per joint with a
+/// non-zero bias or amplitude (see the module doc); empty without a disturbance.
+pub fn disturbance_sources(exp: &Experiment) -> Result<Vec<String>, SystemFileError> {
+    let mut out = Vec::new();
+    let Some(d) = &exp.file.disturbance else {
+        return Ok(out);
+    };
+    let name = exp.file.name.as_str();
+    for i in 0..exp.n_joints() {
+        let at = |v: &Vec<f64>| v.get(i).copied().unwrap_or(0.0);
+        let (b, a, fr) = (at(&d.bias), at(&d.amplitude), at(&d.frequency_hz));
+        let fin = |what: &str, x: f64| {
+            num(x).ok_or_else(|| SystemFileError::NonFinite {
+                experiment: name.to_string(),
+                instance: "disturbance",
+                name: format!("{what}[{}]", i + 1),
+                value: x,
+            })
+        };
+        let to = format!("{PLANT}.tau_ext[{}]", i + 1);
+        if a != 0.0 {
+            out.push(format!(
+                "{{ to = \"{to}\", kind = \"sine\", amplitude = {}, frequency_hz = {}, phase = 0.0, offset = {} }}",
+                fin("amplitude", a)?,
+                fin("frequency_hz", fr)?,
+                fin("bias", b)?
+            ));
+        } else if b != 0.0 {
+            out.push(format!(
+                "{{ to = \"{to}\", kind = \"constant\", value = {} }}",
+                fin("bias", b)?
+            ));
+        }
+    }
     Ok(out)
 }
 
@@ -925,21 +970,16 @@ mod tests {
         let e = system_file(&bad, "tsm", &opts()).expect_err("NaN accepted");
         assert!(e.to_string().contains("controller.inner_bandwidth"), "{e}");
 
+        // An all-zero disturbance is no disturbance: the same text as without one.
         let mut dist = exp.clone();
-        dist.file.disturbance = Some(crate::Disturbance {
-            bias: vec![0.1],
-            amplitude: vec![],
-            frequency_hz: vec![],
-        });
-        let e = system_file(&dist, "tsm", &opts()).expect_err("disturbance accepted");
-        assert!(matches!(e, SystemFileError::Disturbance { .. }));
-        // An all-zero disturbance is no disturbance.
         dist.file.disturbance = Some(crate::Disturbance {
             bias: vec![0.0],
             amplitude: vec![0.0],
             frequency_hz: vec![1.0],
         });
-        system_file(&dist, "tsm", &opts()).expect("zero disturbance");
+        let plain = system_file(&exp, "tsm", &opts()).expect("plain");
+        assert_eq!(system_file(&dist, "tsm", &opts()).expect("zero"), plain);
+        assert!(!plain.contains("sources"));
 
         let o = SystemFileOptions {
             output_interval: Some(0.0),
@@ -947,6 +987,45 @@ mod tests {
         };
         let e = system_file(&exp, "tsm", &o).expect_err("zero interval accepted");
         assert!(matches!(e, SystemFileError::OutputInterval { .. }));
+    }
+
+    #[test]
+    fn a_disturbance_becomes_master_sources() {
+        let mut exp = load("robot-circle.toml");
+        exp.file.disturbance = Some(crate::Disturbance {
+            bias: vec![0.1, 0.0, -2.5],
+            amplitude: vec![0.05, 0.0, 0.0],
+            frequency_hz: vec![0.5, 3.0, 0.0],
+        });
+        let text = system_file(&exp, "tsm", &opts()).expect("system file");
+        let doc: toml::Table = toml::from_str(&text).expect("valid TOML");
+        let src = doc["sources"].as_array().expect("sources");
+        // Joint 2 has neither bias nor amplitude: no source.
+        assert_eq!(src.len(), 2, "{text}");
+        assert_eq!(src[0]["to"].as_str(), Some("plant.tau_ext[1]"));
+        assert_eq!(src[0]["kind"].as_str(), Some("sine"));
+        assert_eq!(real(&src[0]["amplitude"]), 0.05);
+        assert_eq!(real(&src[0]["frequency_hz"]), 0.5);
+        assert_eq!(real(&src[0]["phase"]), 0.0);
+        assert_eq!(real(&src[0]["offset"]), 0.1);
+        assert_eq!(src[1]["to"].as_str(), Some("plant.tau_ext[3]"));
+        assert_eq!(src[1]["kind"].as_str(), Some("constant"));
+        assert_eq!(real(&src[1]["value"]), -2.5);
+        assert!(text.contains("\"tau_ext[1]\" = 0.0  # initial value only"));
+        assert!(text.contains("\"tau_ext[2]\" = 0.0  # no disturbance"));
+        // The rest of the file is what the undisturbed experiment gives.
+        let mut plain_exp = exp.clone();
+        plain_exp.file.disturbance = None;
+        let plain = system_file(&plain_exp, "tsm", &opts()).expect("plain");
+        let start = text
+            .find("\n# The experiment's disturbance")
+            .expect("sources block");
+        let end = start + text[start..].find("]\n").expect("end of sources") + 2;
+        let rest = format!("{}{}", &text[..start], &text[end..]).replace(
+            "initial value only: the source below drives it from t0 on",
+            "no disturbance in the experiment",
+        );
+        assert_eq!(rest, plain);
     }
 
     #[test]

@@ -7,9 +7,12 @@
 //! is `h` itself. If `(stop − t0)/h` is not whole, the last step is shortened to end exactly at
 //! `stop`.
 //!
-//! **At every communication point** (also at `t0`) all connections are propagated, output →
-//! input, in the feedthrough order of [`crate::graph::propagation_order`]; only then do the FMUs
-//! step. A controller whose outputs depend directly on its inputs (a sampled controller
+//! **At every communication point** (also at `t0`) the sources (time-varying inputs, see
+//! [`crate::system`]) are evaluated at that point and set — at `t_k = t0 + k·h` computed from
+//! `k`, the time the monolithic loop evaluates its disturbance at — then all connections are
+//! propagated, output → input, in the feedthrough order of [`crate::graph::propagation_order`];
+//! only then do the FMUs step. Sources come first as they depend on nothing, and an FMU with
+//! feedthrough from the driven input then hands on outputs of the new value. A controller whose outputs depend directly on its inputs (a sampled controller
 //! computing `u_k = C(y_k)` at `t_k`) thus sees the plant output of the same instant, and the
 //! coupled run reproduces the monolithic loop `y_k = plant(t_k); u_k = C(y_k);
 //! plant.advance(h, u_k)` step for step:
@@ -230,6 +233,71 @@ impl Bus {
     }
 }
 
+/// The sources, grouped per target instance (one `fmi2SetReal` per instance and point).
+/// Buffers are allocated once; [`Sources::apply`] does not allocate.
+#[derive(Debug, Default)]
+pub struct Sources {
+    groups: Vec<SourceGroup>,
+}
+
+#[derive(Debug)]
+struct SourceGroup {
+    instance: usize,
+    vrs: Vec<u32>,
+    signals: Vec<crate::system::Signal>,
+    values: Vec<f64>,
+}
+
+impl Sources {
+    /// From the checked system's sources.
+    pub fn new(sys: &CheckedSystem) -> Self {
+        let mut groups: Vec<SourceGroup> = Vec::new();
+        for s in &sys.sources {
+            let at = match groups.iter().position(|g| g.instance == s.to.instance) {
+                Some(at) => at,
+                None => {
+                    groups.push(SourceGroup {
+                        instance: s.to.instance,
+                        vrs: Vec::new(),
+                        signals: Vec::new(),
+                        values: Vec::new(),
+                    });
+                    groups.len() - 1
+                }
+            };
+            let g = &mut groups[at];
+            g.vrs.push(s.to.vr);
+            g.signals.push(s.signal.clone());
+            g.values.push(0.0);
+        }
+        Self { groups }
+    }
+
+    /// Number of sources.
+    pub fn len(&self) -> usize {
+        self.groups.iter().map(|g| g.vrs.len()).sum()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.groups.is_empty()
+    }
+
+    /// Evaluates every source at `t` and sets the inputs.
+    #[inline]
+    pub fn apply(&mut self, inst: &[Instance], t: f64) -> Result<(), (usize, ImportError)> {
+        for g in &mut self.groups {
+            for (v, s) in g.values.iter_mut().zip(&g.signals) {
+                *v = s.eval(t);
+            }
+            inst[g.instance]
+                .set_real(&g.vrs, &g.values)
+                .map_err(|e| (g.instance, e))?;
+        }
+        Ok(())
+    }
+}
+
 /// Reads the recorded variables of every instance into one sample row.
 #[derive(Debug)]
 pub struct Probe {
@@ -348,6 +416,8 @@ pub struct Stepper<'a> {
     pub sys: &'a CheckedSystem,
     pub instances: &'a [Instance],
     pub bus: Bus,
+    /// Time-varying inputs, set at every communication point before the propagation.
+    pub sources: Sources,
     pub gs_order: Vec<usize>,
     pub probe: Probe,
 }
@@ -401,10 +471,30 @@ impl Stepper<'_> {
         }
     }
 
-    /// One fixed macro step `t → t + h` (inputs already propagated at `t`), then the
-    /// propagation at `t + h`.
+    /// Sets the sources at `t`, then propagates every connection (a communication point).
     #[inline]
-    pub fn macro_step(&mut self, alg: Algorithm, t: f64, h: f64) -> Result<(), RunError> {
+    pub fn communicate(&mut self, t: f64) -> Result<(), RunError> {
+        self.sources.apply(self.instances, t).map_err(fmu_err(
+            self.sys,
+            t,
+            "setting source inputs",
+        ))?;
+        self.bus
+            .propagate_all(self.instances)
+            .map_err(fmu_err(self.sys, t, "propagating outputs"))
+    }
+
+    /// One fixed macro step `t → t + h` (inputs already set at `t`), then the communication
+    /// point `t_next` (sources evaluated at `t_next`, the grid time `t0 + (k+1)·h`, which may
+    /// differ from `t + h` in the last bit).
+    #[inline]
+    pub fn macro_step(
+        &mut self,
+        alg: Algorithm,
+        t: f64,
+        h: f64,
+        t_next: f64,
+    ) -> Result<(), RunError> {
         match alg {
             Algorithm::Jacobi => {
                 for i in 0..self.instances.len() {
@@ -421,17 +511,13 @@ impl Stepper<'_> {
                     }
                     self.bus.propagate_from(self.instances, i).map_err(fmu_err(
                         self.sys,
-                        t + h,
+                        t_next,
                         "propagating outputs",
                     ))?;
                 }
             }
         }
-        self.bus.propagate_all(self.instances).map_err(fmu_err(
-            self.sys,
-            t + h,
-            "propagating outputs",
-        ))
+        self.communicate(t_next)
     }
 
     fn record(&mut self, t: f64, rec: &mut dyn Recorder) -> Result<(), RunError> {
@@ -466,11 +552,7 @@ impl Stepper<'_> {
         }
         .max(1);
         let every = record_every.max(1);
-        self.bus.propagate_all(self.instances).map_err(fmu_err(
-            self.sys,
-            t0,
-            "propagating outputs",
-        ))?;
+        self.communicate(t0)?;
         self.record(t0, rec)?;
         let mut stats = Stats {
             min_step: f64::INFINITY,
@@ -489,7 +571,7 @@ impl Stepper<'_> {
             // FMUs tolerate (they compare times with a tolerance), whereas a step size of
             // t_k+1 - t_k would differ from h by an ulp and change a chaotic closed loop.
             let dt = if k + 1 == n && !whole { stop - t } else { h };
-            self.macro_step(alg, t, dt)?;
+            self.macro_step(alg, t, dt, t_next)?;
             stats.steps += 1;
             stats.min_step = stats.min_step.min(dt);
             stats.max_step = stats.max_step.max(dt);
@@ -520,11 +602,7 @@ impl Stepper<'_> {
         progress: &mut dyn FnMut(f64),
     ) -> Result<Stats, RunError> {
         let span = stop - t0;
-        self.bus.propagate_all(self.instances).map_err(fmu_err(
-            self.sys,
-            t0,
-            "propagating outputs",
-        ))?;
+        self.communicate(t0)?;
         self.record(t0, rec)?;
         let mut stats = Stats {
             min_step: f64::INFINITY,
@@ -568,11 +646,7 @@ impl Stepper<'_> {
             let err = if discarded.is_some() {
                 f64::INFINITY
             } else {
-                self.bus.propagate_all(self.instances).map_err(fmu_err(
-                    self.sys,
-                    t_next,
-                    "propagating outputs",
-                ))?;
+                self.communicate(t_next)?;
                 self.bus.coupling_values(&mut after);
                 before
                     .iter()
@@ -625,11 +699,7 @@ impl Stepper<'_> {
                     inst.set_state(s)
                         .map_err(|e| fmu_err(self.sys, t, "fmi2SetFMUstate (rollback)")((i, e)))?;
                 }
-                self.bus.propagate_all(self.instances).map_err(fmu_err(
-                    self.sys,
-                    t,
-                    "propagating outputs",
-                ))?;
+                self.communicate(t)?;
                 stats.rejected += 1;
                 last_reject = Some((dt, err));
                 let factor = if err.is_finite() {

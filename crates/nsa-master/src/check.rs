@@ -5,7 +5,9 @@
 // The errors carry the names a user needs (file, instance, variable); they are on the cold path.
 #![allow(clippy::result_large_err)]
 
-use crate::system::{split_connection, split_ref, Algorithm, Settings, StartValue, SystemSpec};
+use crate::system::{
+    split_connection, split_ref, Algorithm, Settings, Signal, StartValue, SystemSpec,
+};
 use nsa_fmi2::description::{BaseType, Causality, ModelDescription, Variability};
 use nsa_fmi2::import::ImportError;
 use std::path::PathBuf;
@@ -28,6 +30,13 @@ pub struct VarRef {
 pub struct Connection {
     pub from: VarRef,
     pub to: VarRef,
+}
+
+/// A checked source: a signal of time driving a Real input (see `system`, "Sources").
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckedSource {
+    pub to: VarRef,
+    pub signal: Signal,
 }
 
 /// A start value converted to its variable's type.
@@ -55,6 +64,8 @@ pub struct CheckedSystem {
     pub file: PathBuf,
     pub instances: Vec<CheckedInstance>,
     pub connections: Vec<Connection>,
+    /// Time-varying inputs, in file order.
+    pub sources: Vec<CheckedSource>,
     pub settings: Settings,
     pub recorded: Vec<VarRef>,
     /// Non-fatal findings (unit mismatches, unconnected inputs, ...), each naming file,
@@ -123,6 +134,16 @@ pub enum CheckError {
         variable: String,
         first: String,
         second: String,
+    },
+    #[error("{file}: source {index} ({kind}) -> {instance}.{variable}: {message}")]
+    Source {
+        file: PathBuf,
+        /// 1-based position in `sources`.
+        index: usize,
+        kind: &'static str,
+        instance: String,
+        variable: String,
+        message: String,
     },
     #[error("{file}: start value {instance}.{variable} = {value}: {message}")]
     StartValue {
@@ -351,6 +372,56 @@ pub fn check(
         connections.push(Connection { from, to });
     }
 
+    // Sources: a Real input that nothing else feeds.
+    let mut sources: Vec<CheckedSource> = Vec::new();
+    for (k, src) in spec.sources.iter().enumerate() {
+        let kind = src.signal.kind();
+        let context = format!("source {} ({kind}) -> '{}'", k + 1, src.to);
+        let to = ctx.resolve(&src.to, &context)?;
+        let var = ctx.var(&to);
+        let source_err = |message: String| CheckError::Source {
+            file: file.clone(),
+            index: k + 1,
+            kind,
+            instance: names[to.instance].clone(),
+            variable: var.name.clone(),
+            message,
+        };
+        if var.causality != Causality::Input {
+            return Err(ctx.causality_error(&to, "'input' (a source's target)", &context));
+        }
+        if c_type(to.base) != BaseType::Real {
+            return Err(source_err(format!(
+                "the target is of type {}, a source drives Real inputs only",
+                to.base.as_str()
+            )));
+        }
+        src.signal.validate().map_err(source_err)?;
+        let this = format!("source {} ({kind})", k + 1);
+        if let Some(c) = connections.iter().find(|c| c.to == to) {
+            return Err(CheckError::MultipleSources {
+                file,
+                instance: names[to.instance].clone(),
+                variable: var.name.clone(),
+                first: format!("connection from {}", c.from.name),
+                second: this,
+            });
+        }
+        if let Some(j) = sources.iter().position(|s| s.to == to) {
+            return Err(CheckError::MultipleSources {
+                file,
+                instance: names[to.instance].clone(),
+                variable: var.name.clone(),
+                first: format!("source {} ({})", j + 1, sources[j].signal.kind()),
+                second: this,
+            });
+        }
+        sources.push(CheckedSource {
+            to,
+            signal: src.signal.clone(),
+        });
+    }
+
     // Start values (file, then command-line overrides).
     let mut instances: Vec<CheckedInstance> = Vec::new();
     let mut all_starts: Vec<Vec<(usize, TypedValue)>> = vec![Vec::new(); names.len()];
@@ -404,6 +475,9 @@ pub fn check(
                         .iter()
                         .any(|c| c.to.instance == i && c.to.var_index == *vi)
                     && !all_starts[i].iter().any(|(x, _)| x == vi)
+                    && !sources
+                        .iter()
+                        .any(|s| s.to.instance == i && s.to.var_index == *vi)
             })
             .map(|(_, v)| v.name.as_str())
             .collect();
@@ -468,6 +542,7 @@ pub fn check(
         file,
         instances,
         connections,
+        sources,
         settings: spec.simulation.clone(),
         recorded,
         warnings,

@@ -1,7 +1,7 @@
 //! The runner: system file → checked system → loaded instances → stepping loop → recordings.
 //! The library entry points for the CLI and for other crates ([`run_file`], [`run_checked`]).
 
-use crate::algorithm::{Bus, Probe, RunError, Stats, Stepper};
+use crate::algorithm::{Bus, Probe, RunError, Sources, Stats, Stepper};
 use crate::check::{check, CheckError, CheckedSystem, TypedValue};
 use crate::graph::{gauss_seidel_order, propagation_order, AlgebraicLoop};
 use crate::record::{self, Columns, MemoryRecorder, RecordError, Recorder, Traces};
@@ -281,6 +281,7 @@ pub fn run_checked(
         sys,
         instances: &loaded.instances,
         bus,
+        sources: Sources::new(sys),
         gs_order,
         probe,
     };

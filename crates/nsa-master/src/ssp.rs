@@ -10,6 +10,11 @@
 //! tolerances) into an `ssc:Annotation` of type `org.nsa-cosim.simulation` there, which other
 //! tools ignore.
 //!
+//! A system with `sources` (time-varying inputs) is **not exported**: SSD 1.0 has no element
+//! for a signal generator (an `ssv` parameter is a constant), and an annotation other tools
+//! ignore would silently run a different experiment there. [`system_structure`] fails with an
+//! error naming the first source; remove the sources (or model them as an FMU) to export.
+//!
 //! Import reads the same structure (any SSD with FMU components, inline parameter sets and
 //! connections; nested systems and parameter mappings are not supported and are reported). The
 //! archive is unpacked into a temporary directory that lives as long as the returned spec.
@@ -100,6 +105,19 @@ pub fn system_structure(
         .unwrap_or("system")
         .trim_end_matches(".system")
         .to_string();
+    if let Some(src) = spec.sources.first() {
+        return Err(ssp_err(
+            &spec.source,
+            format!(
+                "source '{}' ({}) and {} more: time-varying sources cannot be expressed in SSD 1.0 \
+                 (no signal generator element; an ssv parameter is constant), so the system is \
+                 not exported; remove the sources or model them as an FMU",
+                src.to,
+                src.signal.kind(),
+                spec.sources.len() - 1
+            ),
+        ));
+    }
     let mut files: Vec<(String, PathBuf)> = Vec::new();
     let mut x = String::new();
     let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
@@ -510,6 +528,7 @@ pub fn parse_ssd(text: &str, base: &Path, file: &Path) -> Result<SystemSpec, Sys
     Ok(SystemSpec {
         instances,
         connections,
+        sources: Vec::new(),
         simulation: Settings {
             start,
             stop,

@@ -21,6 +21,36 @@
 //! output_interval = 1e-2       # default: every step
 //! record = ["plant.q_1"]        # default: every output of every instance
 //! ```
+//!
+//! **Sources** (time-varying inputs). An input that is not connected can be driven by a signal
+//! of time instead of a constant start value; `sources` is a top-level array (like
+//! `connections`), written inline or as `[[sources]]` tables:
+//!
+//! ```toml
+//! sources = [
+//!   { to = "plant.tau_ext[1]", kind = "sine", amplitude = 0.05, frequency_hz = 0.5, phase = 0.0, offset = 0.0 },
+//!   { to = "plant.tau_ext[2]", kind = "constant", value = 0.1 },
+//!   { to = "plant.tau_ext[3]", kind = "step", time = 1.0, before = 0.0, after = 0.2 },
+//!   { to = "controller.r_1", kind = "table", time = [0.0, 1.0, 2.0], value = [0.0, 1.0, 0.0] },
+//! ]
+//! ```
+//!
+//! * `sine`: `offset + amplitude·sin(2π·frequency_hz·t + phase)` (`phase` in rad and `offset`
+//!   default to 0; evaluated as `offset + amplitude * (TAU * frequency_hz * t + phase).sin()`,
+//!   the formula of nsa-experiment's disturbance, so a co-simulated disturbance is bitwise the
+//!   monolithic one);
+//! * `constant`: `value`;
+//! * `step`: `before` for `t < time`, `after` from `t >= time` on;
+//! * `table`: piecewise linear through the points (`time` strictly increasing, as many
+//!   `value`s), held at the first/last value outside them.
+//!
+//! The master evaluates every source at each communication point (`t_k = t0 + k·h` for the
+//! fixed-step algorithms, the accepted or retried time for `adaptive`) and sets the inputs
+//! before the connections are propagated and the FMUs step, so the input is held constant over
+//! each macro step (zero-order hold, like a connection). The check requires the target to be an
+//! input of type Real that no connection and no other source feeds; a start value on it is
+//! allowed (it applies during initialisation, the source from `t0` on). SSP export refuses a
+//! system with sources (SSD 1.0 has no element for a signal generator; see `ssp`).
 
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -203,6 +233,143 @@ fn default_atol() -> f64 {
     1e-6
 }
 
+/// One time-varying input (see the module doc, "Sources").
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct SourceSpec {
+    /// The driven input, `instance.variable`.
+    pub to: String,
+    /// The signal.
+    #[serde(flatten)]
+    pub signal: Signal,
+}
+
+/// A signal of time, evaluated by [`Signal::eval`] at each communication point.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Signal {
+    /// `value`.
+    Constant { value: f64 },
+    /// `offset + amplitude·sin(2π·frequency_hz·t + phase)`.
+    Sine {
+        amplitude: f64,
+        frequency_hz: f64,
+        #[serde(default)]
+        phase: f64,
+        #[serde(default)]
+        offset: f64,
+    },
+    /// `before` for `t < time`, else `after`.
+    Step { time: f64, before: f64, after: f64 },
+    /// Linear interpolation through `(time[i], value[i])`, held outside.
+    Table { time: Vec<f64>, value: Vec<f64> },
+}
+
+impl Signal {
+    /// The `kind` as written in the file.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Constant { .. } => "constant",
+            Self::Sine { .. } => "sine",
+            Self::Step { .. } => "step",
+            Self::Table { .. } => "table",
+        }
+    }
+
+    /// Why the parameters cannot give a signal (non-finite numbers, a bad table), if so.
+    pub fn validate(&self) -> Result<(), String> {
+        let finite = |name: &str, x: f64| {
+            if x.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("{name} = {x} is not finite"))
+            }
+        };
+        match self {
+            Self::Constant { value } => finite("value", *value),
+            Self::Sine {
+                amplitude,
+                frequency_hz,
+                phase,
+                offset,
+            } => {
+                finite("amplitude", *amplitude)?;
+                finite("frequency_hz", *frequency_hz)?;
+                finite("phase", *phase)?;
+                finite("offset", *offset)
+            }
+            Self::Step {
+                time,
+                before,
+                after,
+            } => {
+                finite("time", *time)?;
+                finite("before", *before)?;
+                finite("after", *after)
+            }
+            Self::Table { time, value } => {
+                if time.is_empty() || time.len() != value.len() {
+                    return Err(format!(
+                        "needs as many values as times, at least one ({} times, {} values)",
+                        time.len(),
+                        value.len()
+                    ));
+                }
+                for (i, (t, v)) in time.iter().zip(value).enumerate() {
+                    finite(&format!("time[{i}]"), *t)?;
+                    finite(&format!("value[{i}]"), *v)?;
+                }
+                if let Some(i) = time.windows(2).position(|w| w[1] <= w[0]) {
+                    return Err(format!(
+                        "time must be strictly increasing (time[{}] = {} after time[{i}] = {})",
+                        i + 1,
+                        time[i + 1],
+                        time[i]
+                    ));
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// The value at time `t` (no allocation; a table is searched by bisection).
+    #[inline]
+    pub fn eval(&self, t: f64) -> f64 {
+        match self {
+            Self::Constant { value } => *value,
+            // The formula of nsa-experiment's disturbance, b + a sin(2π f t), term for term.
+            Self::Sine {
+                amplitude,
+                frequency_hz,
+                phase,
+                offset,
+            } => offset + amplitude * (std::f64::consts::TAU * frequency_hz * t + phase).sin(),
+            Self::Step {
+                time,
+                before,
+                after,
+            } => {
+                if t < *time {
+                    *before
+                } else {
+                    *after
+                }
+            }
+            Self::Table { time, value } => {
+                // First index with time[i] > t.
+                let i = time.partition_point(|x| *x <= t);
+                if i == 0 {
+                    value.first().copied().unwrap_or(0.0)
+                } else if i >= time.len() {
+                    value.last().copied().unwrap_or(0.0)
+                } else {
+                    let (t0, t1, v0, v1) = (time[i - 1], time[i], value[i - 1], value[i]);
+                    v0 + (v1 - v0) * ((t - t0) / (t1 - t0))
+                }
+            }
+        }
+    }
+}
+
 /// A parsed system file, names unresolved (see `check` for the resolved form).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -210,6 +377,9 @@ pub struct SystemSpec {
     pub instances: BTreeMap<String, InstanceSpec>,
     #[serde(default)]
     pub connections: Vec<String>,
+    /// Time-varying inputs (see the module doc, "Sources").
+    #[serde(default)]
+    pub sources: Vec<SourceSpec>,
     pub simulation: Settings,
     /// The file it was read from (set by the loader; FMU paths are relative to its folder).
     #[serde(skip)]
@@ -335,5 +505,90 @@ algorithm = "jacobi"
         .expect_err("unknown key");
         assert!(e.to_string().contains("foo"), "{e}");
         assert!(SystemSpec::from_toml("[instances]\n", Path::new("s.toml")).is_err());
+    }
+
+    #[test]
+    fn parses_and_evaluates_sources() {
+        let text = r#"
+sources = [
+  { to = "p.a", kind = "sine", amplitude = 2.0, frequency_hz = 0.5, phase = 0.25 },
+  { to = "p.b", kind = "constant", value = -1.5 },
+  { to = "p.c", kind = "step", time = 1.0, before = 0.0, after = 3.0 },
+  { to = "p.d", kind = "table", time = [0.0, 1.0, 3.0], value = [1.0, 3.0, -1.0] },
+]
+[instances.p]
+fmu = "p.fmu"
+[simulation]
+stop = 1.0
+step = 0.01
+"#;
+        let s = SystemSpec::from_toml(text, Path::new("s.toml")).expect("parse");
+        assert_eq!(s.sources.len(), 4);
+        let kinds: Vec<&str> = s.sources.iter().map(|x| x.signal.kind()).collect();
+        assert_eq!(kinds, ["sine", "constant", "step", "table"]);
+        assert_eq!(s.sources[0].to, "p.a");
+        let sine = &s.sources[0].signal;
+        let t = 0.3;
+        let want = 0.0 + 2.0 * (std::f64::consts::TAU * 0.5 * t + 0.25).sin();
+        assert_eq!(sine.eval(t).to_bits(), want.to_bits());
+        assert_eq!(s.sources[1].signal.eval(7.0), -1.5);
+        let step = &s.sources[2].signal;
+        assert_eq!((step.eval(0.999), step.eval(1.0)), (0.0, 3.0));
+        let table = &s.sources[3].signal;
+        for (t, v) in [
+            (-1.0, 1.0),
+            (0.0, 1.0),
+            (0.5, 2.0),
+            (1.0, 3.0),
+            (2.0, 1.0),
+            (3.0, -1.0),
+            (9.0, -1.0),
+        ] {
+            assert_eq!(table.eval(t), v, "table at {t}");
+        }
+        for s in &s.sources {
+            s.signal.validate().expect("valid");
+        }
+
+        // [[sources]] tables alone.
+        let tables = "[instances.p]\nfmu = \"p.fmu\"\n[[sources]]\nto = \"p.c\"\nkind = \"step\"\ntime = 1.0\nbefore = 0.0\nafter = 3.0\n[simulation]\nstop = 1.0\nstep = 0.01\n";
+        let s = SystemSpec::from_toml(tables, Path::new("s.toml")).expect("tables");
+        assert_eq!(s.sources[0].signal.kind(), "step");
+
+        // Unknown kinds and unknown or missing fields are errors naming them.
+        for (bad, word) in [
+            (r#"{ to = "p.a", kind = "ramp", value = 1.0 }"#, "ramp"),
+            (
+                r#"{ to = "p.a", kind = "constant", value = 1.0, gain = 2.0 }"#,
+                "gain",
+            ),
+            (
+                r#"{ to = "p.a", kind = "sine", amplitude = 1.0 }"#,
+                "frequency_hz",
+            ),
+        ] {
+            let t =
+                format!("sources = [{bad}]\n[instances]\n[simulation]\nstop = 1.0\nstep = 0.1\n");
+            let e = SystemSpec::from_toml(&t, Path::new("s.toml")).expect_err(bad);
+            assert!(e.to_string().contains(word), "{bad}: {e}");
+        }
+        let bad_tables = [
+            Signal::Table {
+                time: vec![],
+                value: vec![],
+            },
+            Signal::Table {
+                time: vec![0.0, 1.0],
+                value: vec![1.0],
+            },
+            Signal::Table {
+                time: vec![0.0, 0.0],
+                value: vec![1.0, 2.0],
+            },
+            Signal::Constant { value: f64::NAN },
+        ];
+        for b in bad_tables {
+            assert!(b.validate().is_err(), "{b:?}");
+        }
     }
 }

@@ -13,7 +13,7 @@
 //!   FMUs through the same loop (no recording) and reports ns per macro step and steps/s.
 
 use nsa_fmi2::import::fixture::LinearFmu;
-use nsa_master::algorithm::{Bus, Probe, Stepper};
+use nsa_master::algorithm::{Bus, Probe, Sources, Stepper};
 use nsa_master::check::check;
 use nsa_master::graph::{gauss_seidel_order, propagation_order};
 use nsa_master::record::{RecordError, Recorder};
@@ -71,6 +71,7 @@ fn master_ns(spec: &SystemSpec, steps: u64) -> Res<(f64, u64)> {
         sys: &sys,
         instances: &loaded.instances,
         bus,
+        sources: Sources::new(&sys),
         gs_order,
         probe,
     };
