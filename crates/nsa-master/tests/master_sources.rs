@@ -234,6 +234,38 @@ fn bad_sources_are_rejected_before_running() {
 }
 
 #[test]
+fn a_source_drives_real_inputs_only() {
+    // Only the model description is read by the check: an FMU with a Boolean input and no
+    // binary suffices.
+    let env = Env::new();
+    let xml = LinearFmu::integrator("B").model_description().replace(
+        r#"name="flag" valueReference="0" causality="parameter" variability="tunable" initial="exact""#,
+        r#"name="flag" valueReference="0" causality="input" variability="discrete""#,
+    );
+    assert!(xml.contains(r#"name="flag" valueReference="0" causality="input""#));
+    nsa_fmi2::import::fixture::write_fmu(
+        &env.dir.path().join("B.fmu"),
+        &[("modelDescription.xml", xml.into_bytes())],
+    )
+    .expect("zip");
+    let e = expect_check(
+        &env,
+        "bool.toml",
+        "sources = [{ to = \"b.flag\", kind = \"step\", time = 0.5, before = 0.0, after = 1.0 }]\n[instances.b]\nfmu = \"B.fmu\"\n[simulation]\nstop = 1.0\nstep = 0.1\n",
+    );
+    assert!(
+        matches!(&e, CheckError::Source { index: 1, kind: "step", instance, variable, .. }
+            if instance == "b" && variable == "flag"),
+        "{e}"
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.contains("bool.toml") && msg.contains("Boolean"),
+        "{msg}"
+    );
+}
+
+#[test]
 fn ssp_export_refuses_sources_naming_them() {
     let env = Env::new();
     let sys = env.system("s.toml", &two_chains("jacobi", 0.01, 0.1));
