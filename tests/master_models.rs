@@ -1,7 +1,7 @@
 //! The system files in models/ (*.system.toml) are exactly what the generator writes from the
 //! experiment files; run by nsa-master on the packaged FMUs (`nsa-cosim fmu`), they reproduce
-//! the monolithic experiments of nsa-experiment sample by sample to 1e-9 relative (2 s
-//! horizon); and the CLI reports bad systems with a non-zero exit.
+//! the monolithic experiments of nsa-experiment sample by sample to 1e-9 relative, with Jacobi
+//! and with Gauss–Seidel (2 s horizon); and the CLI reports bad systems with a non-zero exit.
 
 use nsa_experiment::Experiment;
 use nsa_fmi2::import::fixture::LinearFmu;
@@ -34,8 +34,62 @@ fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-6)
 }
 
+/// A recorded column of joint `j` (0-based) of a co-simulation.
+fn column(name: &str, r: &nsa_master::RunResult, var: &str, j: usize) -> Vec<f64> {
+    r.traces
+        .column(&format!("{var}[{}]", j + 1))
+        .unwrap_or_else(|| panic!("{name}: {var}[{}] not recorded", j + 1))
+}
+
+/// Compares a co-simulation with the monolithic traces sample by sample: time, and q, e, s,
+/// τ_m of each of the `n` joints, each to 1e-9 relative (asserted). Returns the largest
+/// |difference| and how many of the compared values were bitwise equal, out of how many.
+fn compare_with_monolithic(
+    name: &str,
+    r: &nsa_master::RunResult,
+    tr: &nsa_experiment::Traces,
+    n: usize,
+    k_max: usize,
+) -> (f64, usize, usize) {
+    let (mut worst, mut bitwise, mut total) = (0.0f64, 0usize, 0usize);
+    for j in 0..n {
+        let col = |v: &str| column(name, r, v, j);
+        let (tau, q, e, s) = (
+            col("controller.tau_m"),
+            col("plant.q_l"),
+            col("controller.e"),
+            col("controller.s"),
+        );
+        for k in 0..k_max {
+            let t = tr.t[k];
+            assert_eq!(r.traces.time[k], t, "{name}: time {k}");
+            for (what, a, b) in [
+                ("q", q[k], tr.q[k][j]),
+                ("e", e[k], tr.e[k][j]),
+                ("s", s[k], tr.s[k][j]),
+                ("tau_m", tau[k], tr.tau_m[k][j]),
+            ] {
+                assert!(
+                    close(a, b),
+                    "{name}: {what}[{}] at t = {t}: co-simulation {a:e}, monolithic {b:e}",
+                    j + 1
+                );
+                worst = worst.max((a - b).abs());
+                total += 1;
+                bitwise += usize::from(a.to_bits() == b.to_bits());
+            }
+        }
+    }
+    (worst, bitwise, total)
+}
+
+/// Both fixed-step algorithms: Jacobi, and Gauss–Seidel, whose order steps the sampled
+/// controller first (its `tau_m` outputs are discrete and depend directly on the encoder
+/// inputs, see nsa_master::graph), so that it too equals the monolithic loop — and is bitwise
+/// equal to the Jacobi run.
 #[test]
 fn system_files_reproduce_the_monolithic_experiments() {
+    use nsa_master::Algorithm;
     let fmus = tempfile::tempdir().expect("tempdir");
     package(fmus.path());
     let cases = [
@@ -44,7 +98,11 @@ fn system_files_reproduce_the_monolithic_experiments() {
         ("robot-circle-tsm", "robot-circle", "tsm", 3),
         ("robot-circle-pd", "robot-circle", "pd", 3),
     ];
-    for (system, experiment, label, n) in cases {
+    let opts = nsa_master::RunOptions {
+        keep_traces: true,
+        ..Default::default()
+    };
+    let spec = |system: &str, alg: Algorithm| {
         let path = root().join("models").join(format!("{system}.system.toml"));
         let mut spec = nsa_master::SystemSpec::load(&path).expect("system file");
         for (name, inst) in spec.instances.iter_mut() {
@@ -57,54 +115,55 @@ fn system_files_reproduce_the_monolithic_experiments() {
         }
         spec.simulation.stop = 2.0;
         spec.simulation.output_interval = None; // every step
-        let opts = nsa_master::RunOptions {
-            keep_traces: true,
-            ..Default::default()
-        };
-        let r = nsa_master::run_spec(spec, &opts, &mut |_| {}).expect("co-simulation");
-
+        spec.simulation.algorithm = alg;
+        spec
+    };
+    for (system, experiment, label, n) in cases {
         let exp = Experiment::load(&root().join("models").join(format!("{experiment}.toml")))
             .expect("experiment");
         let law = exp.law(label).expect("law");
         let mono = exp.run(label, law, true).expect("monolithic run");
         let tr = mono.traces.expect("traces");
-        let k_max = r.traces.time.len();
-        assert_eq!(k_max, 2001, "{system}");
-        let mut worst = 0.0f64;
+
+        // The Gauss–Seidel stepping order: the controller first, whatever the file order.
+        let gs = spec(system, Algorithm::GaussSeidel);
+        let checked = nsa_master::check::check(&gs, &[]).expect("check");
+        let order: Vec<&str> = nsa_master::graph::gauss_seidel_order(&checked)
+            .into_iter()
+            .map(|i| checked.instances[i].name.as_str())
+            .collect();
+        assert_eq!(order, ["controller", "plant"], "{system}");
+
+        let jac = nsa_master::run_spec(spec(system, Algorithm::Jacobi), &opts, &mut |_| {})
+            .expect("Jacobi co-simulation");
+        let gs = nsa_master::run_spec(gs, &opts, &mut |_| {}).expect("Gauss–Seidel co-simulation");
+        for (alg, r) in [("Jacobi", &jac), ("Gauss–Seidel", &gs)] {
+            let k_max = r.traces.time.len();
+            assert_eq!(k_max, 2001, "{system} ({alg})");
+            let name = format!("{system} ({alg})");
+            let (worst, _, _) = compare_with_monolithic(&name, r, &tr, n, k_max);
+            eprintln!("{name}: 2000 steps, largest |co-sim - monolithic| = {worst:e}");
+        }
         for j in 0..n {
-            let col = |v: &str| {
-                r.traces
-                    .column(&format!("{v}[{}]", j + 1))
-                    .unwrap_or_else(|| panic!("{system}: {v}[{}] not recorded", j + 1))
-            };
-            let (tau, q, e, s) = (
-                col("controller.tau_m"),
-                col("plant.q_l"),
-                col("controller.e"),
-                col("controller.s"),
-            );
-            for k in 0..k_max {
-                assert_eq!(r.traces.time[k], tr.t[k], "{system}: time {k}");
-                for (what, a, b) in [
-                    ("q", q[k], tr.q[k][j]),
-                    ("e", e[k], tr.e[k][j]),
-                    ("s", s[k], tr.s[k][j]),
-                    ("tau_m", tau[k], tr.tau_m[k][j]),
-                ] {
-                    assert!(
-                        close(a, b),
-                        "{system}: {what}[{}] at t = {}: co-simulation {a:e}, monolithic {b:e}",
-                        j + 1,
-                        tr.t[k]
-                    );
-                    worst = worst.max((a - b).abs());
-                }
+            for v in [
+                "controller.tau_m",
+                "plant.q_l",
+                "controller.e",
+                "controller.s",
+            ] {
+                assert_eq!(
+                    column(system, &gs, v, j),
+                    column(system, &jac, v, j),
+                    "{system}: {v}[{}] Gauss–Seidel vs Jacobi",
+                    j + 1
+                );
             }
         }
-        // The run is not trivially at rest.
-        let q1 = r.traces.column("plant.q_l[1]").expect("q");
+        // The run moves and tracks (the former Gauss–Seidel order gave |e| in the hundreds).
+        let q1 = gs.traces.column("plant.q_l[1]").expect("q");
         assert!(q1.iter().any(|q| q.abs() > 0.05), "{system}: no motion");
-        eprintln!("{system}: 2000 steps, largest |co-sim - monolithic| = {worst:e}");
+        let e1 = gs.traces.column("controller.e[1]").expect("e");
+        assert!(e1.iter().all(|e| e.abs() < 0.5), "{system}: |e| too large");
     }
 }
 
@@ -191,24 +250,11 @@ fn a_disturbed_experiment_through_the_fmus_equals_the_monolithic_run() {
         let r = nsa_master::run_file(&path, &run_opts, &mut |_| {}).expect("co-simulation");
         let k_max = r.traces.time.len();
         assert_eq!(k_max, tr.t.len() + 1, "{experiment}: N + 1 points");
-        let (mut worst, mut bitwise, mut total) = (0.0f64, 0usize, 0usize);
+        let (worst, bitwise, total) = compare_with_monolithic(experiment, &r, &tr, n, tr.t.len());
         let mut moved = 0.0f64;
         for j in 0..n {
-            let col = |v: &str| {
-                r.traces
-                    .column(&format!("{v}[{}]", j + 1))
-                    .unwrap_or_else(|| panic!("{experiment}: {v}[{}] not recorded", j + 1))
-            };
-            let (tau, q, e, s, d) = (
-                col("controller.tau_m"),
-                col("plant.q_l"),
-                col("controller.e"),
-                col("controller.s"),
-                col("plant.tau_ext"),
-            );
-            for k in 0..tr.t.len() {
-                let t = tr.t[k];
-                assert_eq!(r.traces.time[k], t, "{experiment}: time {k}");
+            let d = column(experiment, &r, "plant.tau_ext", j);
+            for (k, &t) in tr.t.iter().enumerate() {
                 // The input the plant steps on from t_k is the monolithic disturbance at t_k.
                 assert_eq!(
                     d[k].to_bits(),
@@ -216,21 +262,6 @@ fn a_disturbed_experiment_through_the_fmus_equals_the_monolithic_run() {
                     "{experiment}: tau_ext[{}] at t = {t}",
                     j + 1
                 );
-                for (what, a, b) in [
-                    ("q", q[k], tr.q[k][j]),
-                    ("e", e[k], tr.e[k][j]),
-                    ("s", s[k], tr.s[k][j]),
-                    ("tau_m", tau[k], tr.tau_m[k][j]),
-                ] {
-                    assert!(
-                        close(a, b),
-                        "{experiment}: {what}[{}] at t = {t}: co-simulation {a:e}, monolithic {b:e}",
-                        j + 1
-                    );
-                    worst = worst.max((a - b).abs());
-                    total += 1;
-                    bitwise += usize::from(a.to_bits() == b.to_bits());
-                }
                 moved = moved.max((tr.q[k][j] - undisturbed.q[k][j]).abs());
             }
         }
