@@ -172,34 +172,15 @@ pub fn tune_pd(exp: &Experiment) -> Result<PdTuning, ExperimentError> {
         name: "tuning".into(),
         reason: "empty grid".into(),
     })?;
-    let log0: Vec<f64> = x0.iter().map(|v| v.ln()).collect();
-    let mut first_error: Option<ExperimentError> = None;
-    let res = nelder_mead(
-        |lx| {
-            let x: Vec<f64> = lx.iter().map(|v| v.exp()).collect();
-            match robust_pd_cost(exp, &to_gains(&x), spec.allowed_saturation, GAIN_MARGIN) {
-                Ok((c, _)) => c,
-                Err(e) => {
-                    first_error.get_or_insert(e);
-                    f64::INFINITY
-                }
-            }
-        },
-        &log0,
-        &vec![0.4; 2 * n],
-        spec.max_evaluations,
-        1e-4,
-    );
-    if let Some(e) = first_error {
-        return Err(e);
-    }
-    let x: Vec<f64> = res.best.iter().map(|v| v.exp()).collect();
+    let (x, nm_evaluations) = minimise_in_log_space(&x0, spec.max_evaluations, |x| {
+        robust_pd_cost(exp, &to_gains(x), spec.allowed_saturation, GAIN_MARGIN).map(|(c, _)| c)
+    })?;
     let gains = to_gains(&x);
     let (cost, metrics) = robust_pd_cost(exp, &gains, spec.allowed_saturation, GAIN_MARGIN)?;
     Ok(PdTuning {
         gains,
         cost,
-        evaluations: evals + res.evaluations + 1,
+        evaluations: evals + nm_evaluations + 1,
         metrics,
         grid_best,
     })
@@ -303,39 +284,55 @@ pub fn tune_tsm(exp: &Experiment) -> Result<TsmTuning, ExperimentError> {
         }
     }
     let (x0, _) = best.unwrap_or((x_file, f64::MAX));
-    let log0: Vec<f64> = x0.iter().map(|v| v.ln()).collect();
-    let mut first_error: Option<ExperimentError> = None;
-    let res = nelder_mead(
-        |lx| {
-            let x: Vec<f64> = lx.iter().map(|v| v.exp()).collect();
-            match robust_tsm_cost(
-                exp,
-                &scaled_tsm(&base, &x),
-                spec.allowed_saturation,
-                GAIN_MARGIN,
-            ) {
-                Ok((c, _)) => c,
-                Err(e) => {
-                    first_error.get_or_insert(e);
-                    f64::INFINITY
-                }
-            }
-        },
-        &log0,
-        &vec![0.4; 2 * n],
-        spec.max_evaluations,
-        1e-4,
-    );
-    if let Some(e) = first_error {
-        return Err(e);
-    }
-    let x: Vec<f64> = res.best.iter().map(|v| v.exp()).collect();
+    let (x, nm_evaluations) = minimise_in_log_space(&x0, spec.max_evaluations, |x| {
+        robust_tsm_cost(
+            exp,
+            &scaled_tsm(&base, x),
+            spec.allowed_saturation,
+            GAIN_MARGIN,
+        )
+        .map(|(c, _)| c)
+    })?;
     let params = scaled_tsm(&base, &x);
     let (cost, metrics) = robust_tsm_cost(exp, &params, spec.allowed_saturation, GAIN_MARGIN)?;
     Ok(TsmTuning {
         params,
         cost,
-        evaluations: evals + res.evaluations + 1,
+        evaluations: evals + nm_evaluations + 1,
         metrics,
     })
+}
+
+/// Nelder–Mead on the logarithms of positive gains `x0` (so every gain stays positive and the
+/// initial simplex steps are relative, 0.4 in ln), at most `max_evaluations` cost evaluations.
+/// The first error of the cost function (a run that could not be set up, not a poor run)
+/// aborts the tuning with that error. Returns the best gains found and the number of
+/// evaluations used.
+fn minimise_in_log_space(
+    x0: &[f64],
+    max_evaluations: usize,
+    mut cost: impl FnMut(&[f64]) -> Result<f64, ExperimentError>,
+) -> Result<(Vec<f64>, usize), ExperimentError> {
+    let log0: Vec<f64> = x0.iter().map(|v| v.ln()).collect();
+    let mut first_error: Option<ExperimentError> = None;
+    let mut x = vec![0.0; x0.len()];
+    let res = nelder_mead(
+        |lx| {
+            for (xi, l) in x.iter_mut().zip(lx) {
+                *xi = l.exp();
+            }
+            cost(&x).unwrap_or_else(|e| {
+                first_error.get_or_insert(e);
+                f64::INFINITY
+            })
+        },
+        &log0,
+        &vec![0.4; x0.len()],
+        max_evaluations,
+        1e-4,
+    );
+    match first_error {
+        Some(e) => Err(e),
+        None => Ok((res.best.iter().map(|v| v.exp()).collect(), res.evaluations)),
+    }
 }
