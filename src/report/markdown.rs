@@ -486,17 +486,9 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     );
     let join = |v: &[f64]| v.iter().map(|x| fmt_num(*x)).collect::<Vec<_>>().join(", ");
     for d in inp.deviations {
-        let cos = [
-            Some(st),
-            Some(sp),
-            inp.optimised.0,
-            Some(ct),
-            Some(cp),
-            inp.optimised.1,
-        ]
-        .into_iter()
-        .flatten()
-        .find(|r| format!("{}/{}", r.experiment, r.controller) == d.run);
+        let cos = super::runs_in_order(inp.single, inp.circle, inp.optimised)
+            .into_iter()
+            .find(|r| format!("{}/{}", r.experiment, r.controller) == d.run);
         let mono = inp
             .monolithic
             .iter()
@@ -570,17 +562,7 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         "SSP exports (for OMSimulator or any SSP tool)",
         inp.ssps,
     );
-    for r in [
-        Some(st),
-        Some(sp),
-        inp.optimised.0,
-        Some(ct),
-        Some(cp),
-        inp.optimised.1,
-    ]
-    .into_iter()
-    .flatten()
-    {
+    for r in super::runs_in_order(inp.single, inp.circle, inp.optimised).into_iter() {
         list(
             &mut o,
             &format!(

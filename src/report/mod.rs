@@ -270,6 +270,27 @@ impl RunData {
 }
 
 /// Motor torque limit per joint of the experiment's real plant.
+/// The co-simulated runs in report order: single joint TSM, PD, TSM-optimised, then the circle
+/// TSM, PD, TSM-optimised (the optimised ones where the experiment has them). The one place
+/// that order is spelled out, for report.md and summary.json alike.
+pub fn runs_in_order<'a>(
+    single: (&'a RunData, &'a RunData),
+    circle: (&'a RunData, &'a RunData),
+    optimised: (Option<&'a RunData>, Option<&'a RunData>),
+) -> Vec<&'a RunData> {
+    [
+        Some(single.0),
+        Some(single.1),
+        optimised.0,
+        Some(circle.0),
+        Some(circle.1),
+        optimised.1,
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
+}
+
 pub fn torque_limits(exp: &Experiment) -> [f64; 3] {
     match &exp.actual {
         nsa_plant::PlantParams::SingleJoint(s) => {

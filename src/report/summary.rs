@@ -159,29 +159,21 @@ pub fn build(inp: Inputs<'_>) -> Summary {
         "pd": rp,
         "tsm_optimised": inp.optimised.1.map(circle_run),
     });
-    let runs = [
-        Some(st),
-        Some(sp),
-        inp.optimised.0,
-        Some(ct),
-        Some(cp),
-        inp.optimised.1,
-    ]
-    .into_iter()
-    .flatten()
-    .map(|r| RunEntry {
-        experiment: r.experiment.clone(),
-        controller: r.controller.clone(),
-        source: r.source.clone(),
-        metrics: r.metrics.clone(),
-        recordings: r
-            .recordings
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect(),
-        wall_s: r.wall_s,
-    })
-    .collect();
+    let runs = super::runs_in_order(inp.single, inp.circle, inp.optimised)
+        .into_iter()
+        .map(|r| RunEntry {
+            experiment: r.experiment.clone(),
+            controller: r.controller.clone(),
+            source: r.source.clone(),
+            metrics: r.metrics.clone(),
+            recordings: r
+                .recordings
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect(),
+            wall_s: r.wall_s,
+        })
+        .collect();
     Summary {
         status: if inp.verification.unexpected_failures.is_empty() {
             "complete"
