@@ -20,7 +20,7 @@ from fmpy.validation import validate_fmu
 from lxml import etree
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-XSD = ROOT.parent / "shared" / "schemas" / "fmi2" / "fmi2ModelDescription.xsd"
+XSD = ROOT / "tests" / "schemas" / "fmi2" / "fmi2ModelDescription.xsd"
 NAMES = ["NsaController", "NsaRobot"]
 CARGO = os.environ.get("CARGO", "cargo")
 

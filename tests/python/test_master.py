@@ -23,10 +23,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
-SSP_SCHEMAS = [
-    ROOT.parent / "shared" / "schemas" / "ssp",
-    Path("/work/shared/schemas/ssp"),
-]
+SSP_SCHEMAS = ROOT / "tests" / "schemas" / "ssp"
 
 
 def libpython():
@@ -252,10 +249,9 @@ def test_mcap_output_is_readable(cli, fmus, tmp_path):
 
 
 def find_ssp_schemas():
-    for d in SSP_SCHEMAS:
-        if (d / "SystemStructureDescription.xsd").exists():
-            return d
-    pytest.fail("SSP schemas not found in " + ", ".join(map(str, SSP_SCHEMAS)))
+    if not (SSP_SCHEMAS / "SystemStructureDescription.xsd").exists():
+        pytest.fail(f"SSP schemas not found in {SSP_SCHEMAS}")
+    return SSP_SCHEMAS
 
 
 def test_ssp_export_validates_and_runs_the_same(cli, fmus, tmp_path):
