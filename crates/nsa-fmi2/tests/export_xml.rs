@@ -130,6 +130,43 @@ fn fixture_xml_structural_invariants() {
         .map(|(_, a)| a["index"].parse().unwrap())
         .collect();
     assert_eq!(initial, outputs, "InitialUnknowns = the calculated outputs");
+    // Their dependencies are declared (an absent list means "every known", inputs included,
+    // which makes importers see an algebraic loop at initialisation): the parameters, plus the
+    // inputs the output depends on directly at a communication point, no other input.
+    let parameters: HashSet<usize> = vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v["causality"] == "parameter")
+        .map(|(i, _)| i + 1)
+        .collect();
+    let init_deps = |n: &str| -> HashSet<usize> {
+        let a = els
+            .iter()
+            .find(|(p, a)| {
+                p == "fmiModelDescription/ModelStructure/InitialUnknowns/Unknown"
+                    && a["index"] == idx(n).to_string()
+            })
+            .map(|(_, a)| a)
+            .unwrap();
+        a.get("dependencies")
+            .unwrap_or_else(|| panic!("InitialUnknown {n} declares no dependencies"))
+            .split_whitespace()
+            .map(|d| d.parse().unwrap())
+            .collect()
+    };
+    assert!(!parameters.is_empty());
+    assert_eq!(
+        init_deps("x"),
+        parameters,
+        "x at initialisation: parameters only"
+    );
+    let mut a_deps = parameters.clone();
+    a_deps.insert(idx("F"));
+    assert_eq!(
+        init_deps("a"),
+        a_deps,
+        "a at initialisation: parameters and F"
+    );
 
     // Units used are defined, each with a BaseUnit.
     let units: HashSet<&str> = els

@@ -660,6 +660,15 @@ fn describe<M>(
         });
     }
     let index = |name: &str| by_name.get(name).map(|&i| i + 1).unwrap_or(0);
+    // The knowns of Initialization Mode that an output may depend on besides its direct
+    // inputs: every parameter (FMI 2.0.3, 2.2.8: in Initialization Mode the knowns are the
+    // variables with initial = "exact", the inputs and the independent variable).
+    let parameters: Vec<usize> = vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.causality == Causality::Parameter)
+        .map(|(i, _)| i + 1)
+        .collect();
     let mut outputs = Vec::new();
     let mut initial_unknowns = Vec::new();
     for (i, v) in vars.iter().enumerate() {
@@ -669,21 +678,30 @@ fn describe<M>(
         let mut deps: Vec<usize> = v.depends_on.iter().map(|d| index(d)).collect();
         deps.sort_unstable();
         deps.dedup();
+        // InitialUnknowns (FMI 2.0.3, 2.2.8): outputs with initial approx/calculated. In
+        // Initialization Mode they depend on the parameters and on the same inputs as at a
+        // communication point, no others. Leaving the list out would mean "depends on every
+        // known", inputs included, and importers would see an algebraic loop through every
+        // output-to-input connection at initialisation.
+        if v.initial != Some(Initial::Exact) {
+            let mut init: Vec<usize> = parameters
+                .iter()
+                .copied()
+                .chain(deps.iter().copied())
+                .collect();
+            init.sort_unstable();
+            init.dedup();
+            initial_unknowns.push(Unknown {
+                index: i + 1,
+                dependencies: Some(init),
+                dependencies_kind: None,
+            });
+        }
         outputs.push(Unknown {
             index: i + 1,
             dependencies: Some(deps),
             dependencies_kind: None,
         });
-        // InitialUnknowns (FMI 2.0.3, 2.2.8): outputs with initial approx/calculated. Their
-        // dependency list is left out: in initialization mode they may depend on every
-        // parameter and input.
-        if v.initial != Some(Initial::Exact) {
-            initial_unknowns.push(Unknown {
-                index: i + 1,
-                dependencies: None,
-                dependencies_kind: None,
-            });
-        }
     }
     let units: BTreeSet<&str> = vars.iter().filter_map(|v| v.unit.as_deref()).collect();
     let unit_definitions = units
