@@ -6,9 +6,14 @@
 //! A reading is q̃ = Δ · ⌊q/Δ + w⌋ with Δ = 2π/counts_per_rev (rad), or
 //! Δ = 2π r_e / counts_per_rev (m) for the prismatic joint, whose link encoder reads an idler
 //! pulley of radius r_e on the slider cable. w is optional Gaussian noise in counts (σ =
-//! `noise_counts`, electrical jitter of the interpolation). The noise is a pure function
-//! (SplitMix64 hash, then Box–Muller) of (seed, channel, bits of the plant time), so it carries no
-//! state of its own: saving and restoring the plant state restores the noise stream bitwise.
+//! `noise_counts`, electrical jitter of the interpolation), drawn once per noise period
+//! T_w (`noise_period`, 1 ms by default: the rate of the paper's DSP) and held in between.
+//! The noise of period k = ⌊t/T_w + 10⁻⁶⌋ is a pure function (SplitMix64 hash, then Box–Muller)
+//! of (seed, channel, k), so it carries no state of its own (saving and restoring the plant
+//! state restores the noise stream bitwise) and it does not depend on the last bits of the
+//! time: a master that accumulates its time (t = 11.999999999998789 after 12 000 steps of 1 ms)
+//! and one that multiplies (t = 12) read the same counts. It once hashed the bits of t itself,
+//! which made results depend on the importer's time arithmetic.
 
 use serde::{Deserialize, Serialize};
 
@@ -31,6 +36,21 @@ pub struct Encoder {
     /// Seed of the noise.
     #[serde(default)]
     pub seed: u64,
+    /// Period T_w \[s\] over which one noise sample is held (default 1 ms).
+    #[serde(default = "default_noise_period")]
+    pub noise_period: f64,
+}
+
+fn default_noise_period() -> f64 {
+    1e-3
+}
+
+/// Index k of the noise period that contains t: ⌊t/T_w + 10⁻⁶⌋. The 10⁻⁶ (a millionth of a
+/// period) absorbs the rounding of a time that is an integer number of periods computed in
+/// another way (accumulated, or as a difference of grid times).
+#[inline]
+pub fn noise_index(t: f64, period: f64) -> i64 {
+    (t / period + 1e-6).floor() as i64
 }
 
 #[inline]
@@ -42,9 +62,9 @@ fn splitmix64(mut x: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Standard normal sample, a pure function of (seed, channel, time bits).
-pub fn gaussian(seed: u64, channel: u64, t: f64) -> f64 {
-    let h1 = splitmix64(seed ^ splitmix64(channel ^ splitmix64(t.to_bits())));
+/// Standard normal sample, a pure function of (seed, channel, index of the noise period).
+pub fn gaussian(seed: u64, channel: u64, k: i64) -> f64 {
+    let h1 = splitmix64(seed ^ splitmix64(channel ^ splitmix64(k as u64)));
     let h2 = splitmix64(h1);
     // Uniforms in (0, 1].
     let u1 = ((h1 >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
@@ -69,7 +89,8 @@ impl Encoder {
                 self.link_pulley_radius,
             )?;
         }
-        non_negative(&format!("{path}.noise_counts"), self.noise_counts)
+        non_negative(&format!("{path}.noise_counts"), self.noise_counts)?;
+        positive(&format!("{path}.noise_period"), self.noise_period)
     }
 
     /// Motor resolution Δ_m \[rad\].
@@ -90,7 +111,7 @@ impl Encoder {
     #[inline]
     fn quantise(&self, x: f64, res: f64, channel: u64, t: f64) -> f64 {
         let w = if self.noise_counts > 0.0 {
-            self.noise_counts * gaussian(self.seed, channel, t)
+            self.noise_counts * gaussian(self.seed, channel, noise_index(t, self.noise_period))
         } else {
             0.0
         };

@@ -46,6 +46,27 @@ pub enum IntegratorFailure {
     NonFinite,
 }
 
+/// `x` (a time or a step, in s) rounded to the nearest whole nanosecond when it lies within
+/// 10 ps of one, else `x` unchanged.
+///
+/// Masters compute communication points differently: t_k = t0 + k·h, an accumulated
+/// t_{k+1} = t_k + h (11.999999999998789 after 12 000 steps of 1 ms), or a step passed as
+/// the difference t_{k+1} − t_k of grid times (h = 0.0010000000000001119). All of these
+/// differ from the intended value only in the last bits, and a plant that integrated with
+/// them would drift apart bit by bit and, through the encoders' quantisation, by whole
+/// counts. Snapping makes the plant's step and clock the same for all of them. A step that is
+/// not a whole number of nanoseconds to 10 ps (h = 1/3 ms, say) is used as given.
+#[inline]
+pub fn snap_time(x: f64) -> f64 {
+    let ns = x * 1e9;
+    let n = ns.round();
+    if (ns - n).abs() <= 1e-2 {
+        n / 1e9
+    } else {
+        x
+    }
+}
+
 /// Number of RK4 substeps for a step h: n = ⌈h / max_substep⌉ (at least 1).
 #[inline]
 pub fn rk4_substeps(h: f64, max_substep: f64) -> usize {

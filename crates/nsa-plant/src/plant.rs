@@ -317,11 +317,15 @@ impl Plant {
         }
     }
 
-    /// Integrate over [t, t+h] with inputs held constant.
+    /// Integrate over [t, t+h] with inputs held constant. The step and the new time are
+    /// snapped to whole nanoseconds when they are within 10 ps of one
+    /// ([`crate::integrate::snap_time`]), so that masters whose time arithmetic differs in
+    /// the last bits integrate the same plant bit for bit.
     pub fn advance(&mut self, h: f64, inputs: &PlantInputs) -> Result<(), PlantError> {
         if !(h.is_finite() && h > 0.0) {
             return Err(PlantError::InvalidStep(h));
         }
+        let h = crate::integrate::snap_time(h);
         for i in 0..self.n {
             if !inputs.motor_torque[i].is_finite() {
                 return Err(PlantError::NonFiniteInput {
@@ -370,7 +374,7 @@ impl Plant {
             });
         }
         self.s[1..].copy_from_slice(&x);
-        self.s[0] = t0 + h;
+        self.s[0] = crate::integrate::snap_time(t0 + h);
         Ok(())
     }
 

@@ -461,3 +461,38 @@ fn encoder_noise_is_deterministic_and_present() {
         b.advance(1e-3, &PlantInputs::default()).expect("step");
     }
 }
+
+/// Times and steps that differ from a whole number of nanoseconds only in the last bits (an
+/// accumulated clock, a step computed as a difference of grid times) snap to it; others are
+/// kept; the noise period of such a time is the intended one.
+#[test]
+fn last_bit_time_differences_snap_and_index_the_same_noise_period() {
+    use nsa_plant::encoder::noise_index;
+    use nsa_plant::integrate::snap_time;
+    let mut acc = 0.0f64;
+    for _ in 0..12_000 {
+        acc += 1e-3;
+    }
+    assert_ne!(acc, 12.0, "the accumulated clock is off in the last bits");
+    assert_eq!(snap_time(acc), 12.0);
+    let diff = 8.801 - 8.8;
+    assert_ne!(diff, 1e-3);
+    assert_eq!(snap_time(diff), 1e-3);
+    for x in [1e-3, 0.5, 12.0, 1e-9] {
+        assert_eq!(
+            snap_time(x).to_bits(),
+            x.to_bits(),
+            "{x} is kept bit for bit"
+        );
+    }
+    let third = 1.0 / 3000.0;
+    assert_eq!(
+        snap_time(third),
+        third,
+        "not a whole number of ns: used as given"
+    );
+    assert_eq!(noise_index(acc, 1e-3), 12_000);
+    assert_eq!(noise_index(12.0, 1e-3), 12_000);
+    assert_eq!(noise_index(12.0005, 1e-3), 12_000, "held within the period");
+    assert_eq!(noise_index(12.001 - 1e-15, 1e-3), 12_001);
+}

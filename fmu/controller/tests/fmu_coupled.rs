@@ -117,3 +117,56 @@ fn coupled_fmus_reproduce_the_monolithic_experiments() {
         }
     }
 }
+
+/// How a master computes its communication points and steps.
+#[derive(Clone, Copy, Debug)]
+enum TimeArithmetic {
+    /// t_k = t0 + k·h, step h (nsa-master).
+    Multiplied,
+    /// t_{k+1} = t_k + h, step h (OMSimulator: t = 11.999999999998789 after 12 000 steps).
+    Accumulated,
+    /// t_k = t0 + k·h, step t_{k+1} − t_k (FMPy).
+    Differenced,
+}
+
+/// The bits of (u, q) at every sample of controller `label` of `exp` over `horizon`, with
+/// the master's time computed as `arith` says.
+fn run_with(exp: &Experiment, label: &str, horizon: f64, arith: TimeArithmetic) -> Vec<Vec<u64>> {
+    let (c, p) = pair(exp, label, &format!("{arith:?}"));
+    let n = exp.n_joints();
+    let (t0, ts) = (exp.file.t0, exp.file.ts);
+    let steps = (horizon / ts).round() as usize;
+    let mut t_acc = t0;
+    let mut out = Vec::with_capacity(steps);
+    for k in 0..steps {
+        let grid = |k: usize| t0 + k as f64 * ts;
+        let (t, h) = match arith {
+            TimeArithmetic::Multiplied => (grid(k), ts),
+            TimeArithmetic::Accumulated => (t_acc, ts),
+            TimeArithmetic::Differenced => (grid(k), grid(k + 1) - grid(k)),
+        };
+        out.push(master_step(&c, &p, n, t, h));
+        t_acc += ts;
+    }
+    out
+}
+
+/// The closed loop does not depend on the importer's time arithmetic: the encoder noise is
+/// indexed by the noise period, not hashed from the bits of the time, and the plant snaps
+/// steps and times that are whole nanoseconds to within 10 ps. It once did: an accumulated
+/// time grid gave other encoder counts and a loop a few 1e-5 rad away.
+#[test]
+fn results_do_not_depend_on_the_masters_time_arithmetic() {
+    for (name, horizon) in [("single-joint-sine", 12.0), ("robot-circle", 4.0)] {
+        let exp = experiment(name);
+        let reference = run_with(&exp, "tsm", horizon, TimeArithmetic::Multiplied);
+        for arith in [TimeArithmetic::Accumulated, TimeArithmetic::Differenced] {
+            let other = run_with(&exp, "tsm", horizon, arith);
+            let first = reference.iter().zip(&other).position(|(a, b)| a != b);
+            assert_eq!(
+                first, None,
+                "{name}: {arith:?} time differs from t0 + k·h from sample {first:?} on"
+            );
+        }
+    }
+}
