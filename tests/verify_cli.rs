@@ -69,3 +69,27 @@ fn verify_through_the_fmus_and_the_master() {
     let j = check_json(&file, 16);
     assert_eq!(j["trace_source"], "cosimulation", "{}", j["notes"]);
 }
+
+/// The default invocation, `verify` with no `--out`, from another working directory: the
+/// default output directory is relative (`out/verify`), and the system files the trace runs
+/// write into `out/verify/scratch/` must still find the FMUs (they once named them by a path
+/// relative to the working directory, resolved against the scratch directory instead).
+#[test]
+fn verify_with_the_default_output_directory() {
+    let cwd = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_nsa-cosim"))
+        .current_dir(cwd.path())
+        .args(["verify", "--cases", "8", "--no-robot", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j = check_json(&String::from_utf8_lossy(&out.stdout), 8);
+    assert_eq!(j["trace_source"], "cosimulation", "{}", j["notes"]);
+    let dir = cwd.path().join("out").join("verify");
+    assert!(dir.join("claims.json").exists());
+    assert!(dir.join("fmu").join("NsaRobot.fmu").exists());
+}

@@ -210,9 +210,20 @@ fn system_file(
     if let Some(q) = q0.first_mut() {
         *q -= spec.offset;
     }
+    // The system file is written to the scratch directory and its FMU paths are resolved
+    // against the file's own directory: a relative path as the caller gave it (relative to the
+    // working directory) would point elsewhere. Absolute paths mean the same thing from anywhere.
+    let absolute = |p: &Path| {
+        std::path::absolute(p)
+            .map(|a| a.display().to_string())
+            .map_err(|e| VerifyError::Io {
+                path: p.display().to_string(),
+                source: e,
+            })
+    };
     let opts = SystemFileOptions {
-        controller_fmu: fmus.controller.display().to_string(),
-        plant_fmu: fmus.plant.display().to_string(),
+        controller_fmu: absolute(&fmus.controller)?,
+        plant_fmu: absolute(&fmus.plant)?,
         header: vec![format!(
             "Written by nsa-verification (trace checks): {}.",
             variant(spec).join("; ")
@@ -533,6 +544,13 @@ pub fn check_trace(
             "trace checks need the single joint".into(),
         ));
     };
+    if let Some(f) = &tr.failure {
+        // The run's own error, not the symptom it leaves behind (an empty trace).
+        return Err(VerifyError::Run {
+            run: spec.law.clone(),
+            detail: f.clone(),
+        });
+    }
     if tr.t.len() < 3 {
         return Err(VerifyError::Run {
             run: spec.law.clone(),
@@ -676,6 +694,27 @@ mod tests {
     fn exp() -> Experiment {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/single-joint-sine.toml");
         Experiment::load(&p).expect("experiment")
+    }
+
+    /// A run that failed is reported with its own error, not with the empty trace it left.
+    #[test]
+    fn a_failed_run_reports_its_own_error() {
+        let spec = RunSpec {
+            law: "tsm".into(),
+            reaching: None,
+            offset: 0.0,
+            duration: 1.0,
+            tsm: None,
+        };
+        let failed = JointTrace {
+            failure: Some("co-simulation stopped: cannot open x.fmu".into()),
+            ..Default::default()
+        };
+        let err = check_trace(&exp(), &spec, &failed, TraceSource::Cosimulation, 0.0)
+            .expect_err("a failed run is no trace");
+        let text = err.to_string();
+        assert!(text.contains("cannot open x.fmu"), "{text}");
+        assert!(!text.contains("too short"), "{text}");
     }
 
     fn float(v: Option<&StartValue>) -> f64 {
