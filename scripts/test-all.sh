@@ -12,8 +12,11 @@ echo "== cargo clippy"
 cargo clippy --workspace --all-targets --release -- -D warnings
 echo "== cargo doc (rustdoc warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release
-echo "== build (release): CLI and both FMU libraries"
-cargo build --workspace --release
+# One codegen build of everything (libraries, the CLI, both FMU cdylibs, every test target),
+# in the feature resolution of the whole workspace; the tests, the FMU packager and the tests'
+# own FMU builds (`cargo build --release --workspace --lib`) then find it all fresh.
+echo "== build (release): CLI, both FMU libraries, every test target"
+cargo build --workspace --release --all-targets
 echo "== cargo test"
 cargo test --workspace --release
 if [ -d tests/python ] && ls tests/python/test_*.py >/dev/null 2>&1; then

@@ -1,8 +1,9 @@
 //! `nsa-cosim fmu --out DIR`: builds both FMU cdylibs and packages them as FMI 2.0 FMUs.
 //!
 //! Like `cargo fmi bundle`, the packager does not link the FMU crates (their exported C symbols
-//! would clash with each other): it runs `cargo build --release -p nsa-controller-fmu -p
-//! nsa-plant-fmu`, loads each built `.so`, asks it for its `modelDescription.xml`
+//! would clash with each other): it runs `cargo build --release --workspace --lib` (the same
+//! feature resolution as `cargo build --release`, so nothing is compiled twice), loads each
+//! built `.so`, asks it for its `modelDescription.xml`
 //! (`nsa_fmu_model_description`) and documentation page (`nsa_fmu_documentation_html`),
 //! both generated from the FMU's one variable table, and writes `DIR/<modelIdentifier>.fmu`:
 //!
@@ -13,9 +14,9 @@
 //! ```
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitCode};
+use std::process::ExitCode;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -37,22 +38,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Builds both FMU crates (release) and packages them into `out`; returns the .fmu paths.
+/// Builds the workspace's libraries (release; see
+/// [`nsa_fmi2::export::package::build_workspace_libraries`] for why the whole workspace) and
+/// packages both FMU crates into `out`; returns the .fmu paths.
 pub fn package_all(out: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let root = workspace_root();
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
-    let mut cmd = Command::new(&cargo);
-    cmd.current_dir(&root).args(["build", "--release"]);
-    for (pkg, _) in FMU_CRATES {
-        cmd.args(["-p", pkg]);
-    }
-    let status = cmd
-        .status()
-        .with_context(|| format!("running `{cargo} build --release` for the FMU crates"))?;
-    if !status.success() {
-        bail!("`{cargo} build --release` of the FMU crates failed ({status})");
-    }
-    let release = target_dir(&cargo, &root)?.join("release");
+    let release = nsa_fmi2::export::package::build_workspace_libraries(&workspace_root())?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     FMU_CRATES
         .iter()
@@ -63,32 +53,6 @@ pub fn package_all(out: &Path) -> anyhow::Result<Vec<PathBuf>> {
 /// The workspace root: where this crate's manifest is.
 fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// `CARGO_TARGET_DIR`, else `target_directory` of `cargo metadata`.
-fn target_dir(cargo: &str, root: &Path) -> anyhow::Result<PathBuf> {
-    if let Some(d) = std::env::var_os("CARGO_TARGET_DIR") {
-        let d = PathBuf::from(d);
-        return Ok(if d.is_absolute() { d } else { root.join(d) });
-    }
-    let out = Command::new(cargo)
-        .current_dir(root)
-        .args(["metadata", "--format-version", "1", "--no-deps"])
-        .output()
-        .context("running `cargo metadata`")?;
-    if !out.status.success() {
-        bail!(
-            "`cargo metadata` failed: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    let v: serde_json::Value =
-        serde_json::from_slice(&out.stdout).context("parsing `cargo metadata` output")?;
-    let dir = v
-        .get("target_directory")
-        .and_then(|d| d.as_str())
-        .context("`cargo metadata` has no target_directory")?;
-    Ok(PathBuf::from(dir))
 }
 
 /// Packages one built FMU library as `out/<modelIdentifier>.fmu`

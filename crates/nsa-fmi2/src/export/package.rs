@@ -34,6 +34,81 @@ pub enum PackageError {
     },
     #[error("{path}: writing the zip archive: {reason}")]
     Zip { path: PathBuf, reason: String },
+    #[error("building the FMU libraries in {root}: {reason}")]
+    Build { root: PathBuf, reason: String },
+}
+
+/// Builds the libraries (the FMU cdylibs among them) of the cargo workspace at `root` in
+/// release mode and returns the directory that holds them (`<target>/release`).
+///
+/// The command is `cargo build --release --workspace --lib`, not `-p <fmu crates>`: cargo
+/// resolves the features of shared dependencies per selection of packages, and the FMU crates
+/// alone enable fewer (of `flate2`, `num-traits`, `syn`, ...) than the workspace does, so a
+/// `-p` build compiled a second copy of nsa-plant, nsa-control, nsa-fmi2 and their
+/// dependencies beside the one `cargo build --workspace` / `cargo run` had just made (3.5
+/// minutes cold on two cores) and relinked the FMUs whenever the two alternated. Selecting the
+/// whole workspace reuses exactly what `cargo build --release` built; `--lib` keeps it to the
+/// libraries.
+pub fn build_workspace_libraries(root: &Path) -> Result<PathBuf, PackageError> {
+    let err = |reason: String| PackageError::Build {
+        root: root.to_path_buf(),
+        reason,
+    };
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
+    let status = std::process::Command::new(&cargo)
+        .current_dir(root)
+        .args(["build", "--release", "--workspace", "--lib"])
+        .status()
+        .map_err(|e| err(format!("running `{cargo} build`: {e}")))?;
+    if !status.success() {
+        return Err(err(format!(
+            "`{cargo} build --release --workspace --lib` failed ({status})"
+        )));
+    }
+    Ok(target_dir(&cargo, root).map_err(err)?.join("release"))
+}
+
+/// `CARGO_TARGET_DIR` (relative to `root` if relative), else `target_directory` of
+/// `cargo metadata`.
+fn target_dir(cargo: &str, root: &Path) -> Result<PathBuf, String> {
+    if let Some(d) = std::env::var_os("CARGO_TARGET_DIR") {
+        let d = PathBuf::from(d);
+        return Ok(if d.is_absolute() { d } else { root.join(d) });
+    }
+    let out = std::process::Command::new(cargo)
+        .current_dir(root)
+        .args(["metadata", "--format-version", "1", "--no-deps"])
+        .output()
+        .map_err(|e| format!("running `cargo metadata`: {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "`cargo metadata` failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        ));
+    }
+    // The one field needed, without a JSON dependency in the FMI layer:
+    // `"target_directory":"<path>"`, a JSON string (escapes: \\ and \").
+    let text = String::from_utf8_lossy(&out.stdout);
+    let key = "\"target_directory\":\"";
+    let start = text
+        .find(key)
+        .ok_or("`cargo metadata` has no target_directory")?
+        + key.len();
+    let mut dir = String::new();
+    let mut chars = text[start..].chars();
+    while let Some(c) = chars.next() {
+        match c {
+            '"' => return Ok(PathBuf::from(dir)),
+            '\\' => match chars.next() {
+                Some('n') => dir.push('\n'),
+                Some('t') => dir.push('\t'),
+                Some(c) => dir.push(c),
+                None => break,
+            },
+            c => dir.push(c),
+        }
+    }
+    Err("`cargo metadata`: unterminated target_directory".into())
 }
 
 /// Calls `symbol` (`extern "C" fn() -> *const c_char`) of `lib`; NULL gives `None`.

@@ -20,8 +20,7 @@
 use std::collections::HashMap;
 use std::ffi::{c_char, c_void, CStr, CString};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 use nsa_fmi2::import::RawLibrary;
 use nsa_fmi2::types::*;
@@ -31,35 +30,23 @@ pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../..")
 }
 
-/// Builds `packages` (`cargo build --release -p ...`, once per package set and test binary)
-/// and returns the absolute release directory that holds their libraries.
+/// Builds the workspace's libraries once per test binary
+/// ([`nsa_fmi2::export::package::build_workspace_libraries`]: the same feature resolution as
+/// `cargo build --release --workspace`, so nothing is compiled a second time), checks that
+/// the libraries of `packages` are there, and returns the release directory that holds them.
 pub fn build_release(packages: &[&str]) -> PathBuf {
-    static BUILT: Mutex<Vec<Vec<String>>> = Mutex::new(Vec::new());
-    let key: Vec<String> = packages.iter().map(|p| p.to_string()).collect();
-    let mut built = BUILT.lock().unwrap_or_else(|p| p.into_inner());
-    if !built.contains(&key) {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut cmd = Command::new(cargo);
-        cmd.current_dir(workspace_root())
-            .args(["build", "--release"]);
-        for p in packages {
-            cmd.args(["-p", p]);
-        }
-        let status = cmd
-            .status()
-            .unwrap_or_else(|e| panic!("running cargo build for {packages:?}: {e}"));
-        assert!(status.success(), "building {packages:?} failed");
-        built.push(key);
+    static BUILT: OnceLock<PathBuf> = OnceLock::new();
+    let release = BUILT
+        .get_or_init(|| {
+            nsa_fmi2::export::package::build_workspace_libraries(&workspace_root())
+                .unwrap_or_else(|e| panic!("{e}"))
+        })
+        .clone();
+    for p in packages {
+        let so = release.join(format!("lib{}.so", p.replace('-', "_")));
+        assert!(so.exists(), "{p}: {} was not built", so.display());
     }
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| workspace_root().join("target"));
-    let target = if target.is_absolute() {
-        target
-    } else {
-        workspace_root().join(target)
-    };
-    target.join("release")
+    release
 }
 
 /// One log message: status, category, text.
