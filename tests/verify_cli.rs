@@ -89,6 +89,13 @@ fn verify_with_the_default_output_directory() {
     );
     let j = check_json(&String::from_utf8_lossy(&out.stdout), 8);
     assert_eq!(j["trace_source"], "cosimulation", "{}", j["notes"]);
+    // Progress of the long stages on stderr (one line per tenth when not a terminal).
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("verify: reduced-loop cases: 8/8"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("verify: trace runs"), "{stderr}");
     let dir = cwd.path().join("out").join("verify");
     assert!(dir.join("claims.json").exists());
     assert!(dir.join("fmu").join("NsaRobot.fmu").exists());

@@ -37,8 +37,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(dir) = &args.write_systems {
         return write_systems(&exp, dir);
     }
+    let progress = super::progress::StageProgress::new("experiment");
     if args.tune_tsm {
-        let t = tune::tune_tsm(&exp)?;
+        let t = tune::tune_tsm_with_progress(&exp, &mut |done, total| {
+            progress.report("tuning TSM (closed-loop runs)", done, total)
+        })?;
+        if args.json {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&serde_json::json!({
+                    "experiment": exp.file.name,
+                    "tsm_params": t.params,
+                    "cost": t.cost,
+                    "evaluations": t.evaluations,
+                    "metrics": t.metrics,
+                }))?
+            );
+            return Ok(ExitCode::SUCCESS);
+        }
         println!(
             "# tuned TSM (alpha, alpha_t) for {} ({} closed-loop runs, robust cost {:.6e})",
             exp.file.name, t.evaluations, t.cost
@@ -55,18 +71,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     if args.tune_pd {
-        let t = tune::tune_pd(&exp)?;
+        let t = tune::tune_pd_with_progress(&exp, &mut |done, total| {
+            progress.report("tuning PD (closed-loop runs)", done, total)
+        })?;
         if args.json {
             println!(
                 "{}",
-                serde_json::json!({
+                serde_json::to_string_pretty(&serde_json::json!({
                     "experiment": exp.file.name,
                     "pd_gains": t.gains.iter().map(|g| serde_json::json!({"kp": g.kp, "kd": g.kd})).collect::<Vec<_>>(),
                     "cost": t.cost,
                     "evaluations": t.evaluations,
                     "grid_best_omega_zeta": [t.grid_best.0, t.grid_best.1],
                     "metrics": t.metrics,
-                })
+                }))?
             );
         } else {
             println!("# tuned PD gains for {} ({} closed-loop runs, cost {:.6e}, grid best omega = {}, zeta = {})", exp.file.name, t.evaluations, t.cost, t.grid_best.0, t.grid_best.1);

@@ -3,5 +3,6 @@
 pub mod cosim;
 pub mod experiment;
 pub mod fmu;
+pub mod progress;
 pub mod reproduce;
 pub mod verify;

@@ -108,6 +108,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         fmus: fmu_paths,
         scratch: args.out.join("scratch"),
         robot: !args.no_robot,
+        progress: super::progress::StageProgress::new("verify").verification_hook(),
     };
     eprintln!(
         "verify: {} reduced-loop cases, traces from {}",

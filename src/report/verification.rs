@@ -64,6 +64,7 @@ pub fn run(models: &Path, fmus: FmuPaths, out: &Path, quick: bool) -> anyhow::Re
         fmus: Some(fmus),
         scratch: dir.join("scratch"),
         robot: true,
+        progress: crate::cmd::progress::StageProgress::new("reproduce: verify").verification_hook(),
     };
     let r = claims::verify(&opts).context("running the verification (claims::verify)")?;
     let written = claims::write(&r, &dir).context("writing the verification's files")?;

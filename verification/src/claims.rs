@@ -17,7 +17,7 @@ use serde::Serialize;
 
 use crate::error::VerifyError;
 use crate::predictions::{ReachingLaw, SaturatedLaw};
-use crate::property::{run_cases, PropertySummary};
+use crate::property::{run_cases_with_progress, PropertySummary};
 use crate::reduced::{ReducedCase, ReducedLoop, TS};
 use crate::traces::{
     check_trace, cosimulation, monolithic, FmuPaths, JointTrace, RunSpec, TraceReport, TraceSource,
@@ -123,15 +123,22 @@ pub struct VerifyOptions {
     pub scratch: PathBuf,
     /// Run the 3-DOF experiment comparison (12 s of the robot, two controllers).
     pub robot: bool,
+    /// Progress of the long stages (nothing by default).
+    pub progress: crate::Progress,
 }
 
 struct Runner<'a> {
     opts: &'a VerifyOptions,
     source: TraceSource,
+    runs: std::cell::Cell<usize>,
 }
 
 impl Runner<'_> {
     fn run(&self, exp: &Experiment, spec: &RunSpec) -> Result<JointTrace, VerifyError> {
+        self.runs.set(self.runs.get() + 1);
+        // The number of trace runs depends on the outcomes (refutations rerun variants):
+        // reported with total 0, "unknown".
+        self.opts.progress.report("trace runs", self.runs.get(), 0);
         match (&self.opts.fmus, self.source) {
             (Some(f), TraceSource::Cosimulation) => cosimulation(exp, spec, f, &self.opts.scratch),
             _ => monolithic(exp, spec),
@@ -214,13 +221,17 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         TraceSource::Cosimulation => "co-simulation (2 FMUs, nsa-master)",
         TraceSource::Monolithic => "monolithic (nsa-experiment)",
     };
-    let runner = Runner { opts, source };
+    let runner = Runner {
+        opts,
+        source,
+        runs: std::cell::Cell::new(0),
+    };
     let mut checks = Vec::new();
     let mut plots = Vec::new();
     let mut reports = Vec::new();
 
     // ---------------------------------------------------------------- reduced loop properties
-    let prop = run_cases(opts.cases, opts.seed, opts.threads)?;
+    let prop = run_cases_with_progress(opts.cases, opts.seed, opts.threads, &opts.progress)?;
     let lp = ReducedLoop::nominal()?;
 
     // ---------------------------------------------------------------- single joint traces

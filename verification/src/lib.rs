@@ -9,6 +9,7 @@
 //!   outer TSM law of `nsa_control`, and the five checks of one case.
 //! * [`property`]: generated cases (quickcheck `Arbitrary` with shrinking) and the parallel
 //!   runner that reports a minimal counterexample.
+//! * [`progress`]: the progress hook of the long stages.
 //! * [`traces`]: the same checks on traces of the full NSA joint (FMU co-simulation through
 //!   nsa-master, or the monolithic loop).
 
@@ -16,8 +17,10 @@ pub mod claims;
 pub mod error;
 pub mod perturbation;
 pub mod predictions;
+pub mod progress;
 pub mod property;
 pub mod reduced;
 pub mod traces;
 
 pub use error::VerifyError;
+pub use progress::Progress;

@@ -18,6 +18,7 @@ use quickcheck::{Arbitrary, Gen};
 use serde::Serialize;
 
 use crate::error::VerifyError;
+use crate::progress::Progress;
 use crate::reduced::{CaseReport, CheckKind, ReducedCase, ReducedLoop, TS};
 use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
 
@@ -258,6 +259,16 @@ where
 /// Run `n` generated cases (seed `seed`) on `threads` threads (0: all cores), shrinking the
 /// first failure.
 pub fn run_cases(n: usize, seed: u64, threads: usize) -> Result<PropertySummary, VerifyError> {
+    run_cases_with_progress(n, seed, threads, &Progress::default())
+}
+
+/// [`run_cases`], reporting `("reduced-loop cases", done, n)` to `progress` as cases finish.
+pub fn run_cases_with_progress(
+    n: usize,
+    seed: u64,
+    threads: usize,
+    progress: &Progress,
+) -> Result<PropertySummary, VerifyError> {
     let lp = ReducedLoop::nominal()?;
     let threads = if threads == 0 {
         std::thread::available_parallelism().map_or(1, |x| x.get())
@@ -267,10 +278,11 @@ pub fn run_cases(n: usize, seed: u64, threads: usize) -> Result<PropertySummary,
     // Work sharing through one atomic counter: cases differ in length, so a static split would
     // leave cores idle at the end.
     let next = std::sync::atomic::AtomicUsize::new(0);
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let mut results: Vec<(u64, Result<CaseReport, String>)> = std::thread::scope(|sc| {
         let handles: Vec<_> = (0..threads)
             .map(|_| {
-                let (lp, next) = (&lp, &next);
+                let (lp, next, done) = (&lp, &next, &done);
                 sc.spawn(move || {
                     let mut out = Vec::new();
                     loop {
@@ -280,6 +292,8 @@ pub fn run_cases(n: usize, seed: u64, threads: usize) -> Result<PropertySummary,
                         }
                         let c = case_at(seed, i as u64);
                         out.push((i as u64, check_case(lp, &c)));
+                        let d = 1 + done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        progress.report("reduced-loop cases", d, n);
                     }
                 })
             })

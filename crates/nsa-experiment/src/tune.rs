@@ -142,7 +142,20 @@ fn nominal_inertias(exp: &Experiment) -> Result<Vec<f64>, ExperimentError> {
 
 /// Tune the PD gains of an experiment.
 pub fn tune_pd(exp: &Experiment) -> Result<PdTuning, ExperimentError> {
+    tune_pd_with_progress(exp, &mut |_, _| {})
+}
+
+/// A tuner's progress: `(evaluations done, budget)`, the budget being the grid, the
+/// Nelder–Mead limit and the final run (the search may stop before it).
+pub type TuneProgress<'a> = &'a mut dyn FnMut(usize, usize);
+
+/// [`tune_pd`], reporting every closed-loop cost evaluation to `progress`.
+pub fn tune_pd_with_progress(
+    exp: &Experiment,
+    progress: TuneProgress<'_>,
+) -> Result<PdTuning, ExperimentError> {
     let spec = exp.file.tuning.clone().unwrap_or_else(default_spec);
+    let budget = spec.omega.len() * spec.zeta.len() + spec.max_evaluations + 1;
     let inertia = nominal_inertias(exp)?;
     let n = exp.n_joints();
     let to_gains = |x: &[f64]| -> Vec<PdGains> {
@@ -162,6 +175,7 @@ pub fn tune_pd(exp: &Experiment) -> Result<PdTuning, ExperimentError> {
                 .collect();
             let (c, _) = robust_pd_cost(exp, &to_gains(&x), spec.allowed_saturation, GAIN_MARGIN)?;
             evals += 1;
+            progress(evals, budget);
             if best.as_ref().is_none_or(|b| c < b.1) {
                 best = Some((x, c, (w, z)));
             }
@@ -172,11 +186,15 @@ pub fn tune_pd(exp: &Experiment) -> Result<PdTuning, ExperimentError> {
         name: "tuning".into(),
         reason: "empty grid".into(),
     })?;
+    let mut done = evals;
     let (x, nm_evaluations) = minimise_in_log_space(&x0, spec.max_evaluations, |x| {
+        done += 1;
+        progress(done, budget);
         robust_pd_cost(exp, &to_gains(x), spec.allowed_saturation, GAIN_MARGIN).map(|(c, _)| c)
     })?;
     let gains = to_gains(&x);
     let (cost, metrics) = robust_pd_cost(exp, &gains, spec.allowed_saturation, GAIN_MARGIN)?;
+    progress(budget, budget);
     Ok(PdTuning {
         gains,
         cost,
@@ -251,7 +269,17 @@ pub fn robust_tsm_cost(
 /// space on (α_i, α̃_i) of every joint; β, χ, γ, β̃, ρ, δ stay as in the file. The paper
 /// optimised only the PD; this gives the comparison with equal tuning effort.
 pub fn tune_tsm(exp: &Experiment) -> Result<TsmTuning, ExperimentError> {
+    tune_tsm_with_progress(exp, &mut |_, _| {})
+}
+
+/// [`tune_tsm`], reporting every closed-loop cost evaluation to `progress`.
+pub fn tune_tsm_with_progress(
+    exp: &Experiment,
+    progress: TuneProgress<'_>,
+) -> Result<TsmTuning, ExperimentError> {
+    const MULTIPLIERS: [f64; 5] = [0.5, 0.75, 1.0, 1.5, 2.0];
     let spec = exp.file.tuning.clone().unwrap_or_else(default_spec);
+    let budget = MULTIPLIERS.len() * MULTIPLIERS.len() + spec.max_evaluations + 1;
     let base = match exp.law("tsm")? {
         OuterLaw::Tsm { params, .. } => params[..exp.n_joints()].to_vec(),
         OuterLaw::Pd { .. } => {
@@ -266,8 +294,8 @@ pub fn tune_tsm(exp: &Experiment) -> Result<TsmTuning, ExperimentError> {
     let x_file: Vec<f64> = base.iter().flat_map(|p| [p.alpha, p.alpha_t]).collect();
     let mut evals = 0usize;
     let mut best: Option<(Vec<f64>, f64)> = None;
-    for ma in [0.5, 0.75, 1.0, 1.5, 2.0] {
-        for mt in [0.5, 0.75, 1.0, 1.5, 2.0] {
+    for ma in MULTIPLIERS {
+        for mt in MULTIPLIERS {
             let x: Vec<f64> = (0..n)
                 .flat_map(|i| [x_file[2 * i] * ma, x_file[2 * i + 1] * mt])
                 .collect();
@@ -278,13 +306,17 @@ pub fn tune_tsm(exp: &Experiment) -> Result<TsmTuning, ExperimentError> {
                 GAIN_MARGIN,
             )?;
             evals += 1;
+            progress(evals, budget);
             if best.as_ref().is_none_or(|b| c < b.1) {
                 best = Some((x, c));
             }
         }
     }
     let (x0, _) = best.unwrap_or((x_file, f64::MAX));
+    let mut done = evals;
     let (x, nm_evaluations) = minimise_in_log_space(&x0, spec.max_evaluations, |x| {
+        done += 1;
+        progress(done, budget);
         robust_tsm_cost(
             exp,
             &scaled_tsm(&base, x),
@@ -295,6 +327,7 @@ pub fn tune_tsm(exp: &Experiment) -> Result<TsmTuning, ExperimentError> {
     })?;
     let params = scaled_tsm(&base, &x);
     let (cost, metrics) = robust_tsm_cost(exp, &params, spec.allowed_saturation, GAIN_MARGIN)?;
+    progress(budget, budget);
     Ok(TsmTuning {
         params,
         cost,
