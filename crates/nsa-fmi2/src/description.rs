@@ -258,12 +258,22 @@ pub struct Unit {
     pub base_unit: Option<BaseUnit>,
 }
 
-/// `<SimpleType>` of `<TypeDefinitions>` (only what an importer needs: name, base type, unit).
+/// `<Item>` of an Enumeration `<SimpleType>` (FMI 2.0 section 2.2.3: name and value).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EnumerationItem {
+    pub name: String,
+    pub value: i32,
+}
+
+/// `<SimpleType>` of `<TypeDefinitions>` (only what an importer needs: name, base type, unit,
+/// and the items of an Enumeration).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimpleType {
     pub name: String,
     pub base_type: BaseType,
     pub unit: Option<String>,
+    /// The `<Item>`s of an Enumeration type, in file order (empty for the other types).
+    pub items: Vec<EnumerationItem>,
 }
 
 /// `<DefaultExperiment>`.
@@ -311,6 +321,16 @@ impl ModelDescription {
             .iter()
             .position(|v| v.name == name)
             .map(|i| i + 1)
+    }
+
+    /// The type definition with this name, if any.
+    pub fn simple_type(&self, name: &str) -> Option<&SimpleType> {
+        self.type_definitions.iter().find(|t| t.name == name)
+    }
+
+    /// The unit definition with this name, if any.
+    pub fn unit_definition(&self, name: &str) -> Option<&Unit> {
+        self.unit_definitions.iter().find(|u| u.name == name)
     }
 
     /// The unit of a Real variable: its own `unit`, else that of its declared type.

@@ -8,9 +8,9 @@
 //! Every error names the element and the line it is on.
 
 use crate::description::{
-    BaseType, BaseUnit, Causality, CoSimulation, DefaultExperiment, Initial, ModelDescription,
-    ModelExchange, ModelStructure, ScalarVariable, SimpleType, Unit, Unknown, Variability,
-    VariableType,
+    BaseType, BaseUnit, Causality, CoSimulation, DefaultExperiment, EnumerationItem, Initial,
+    ModelDescription, ModelExchange, ModelStructure, ScalarVariable, SimpleType, Unit, Unknown,
+    Variability, VariableType,
 };
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::reader::Reader;
@@ -424,10 +424,24 @@ fn type_element(parent: &Elem) -> Result<(&Elem, BaseType), XmlError> {
 
 fn read_simple_type(t: &Elem) -> Result<SimpleType, XmlError> {
     let (el, base_type) = type_element(t)?;
+    let mut items = Vec::new();
+    if base_type == BaseType::Enumeration {
+        for i in el.children_named("Item") {
+            let v = i.required("value")?;
+            items.push(EnumerationItem {
+                name: i.required("name")?.to_string(),
+                value: v
+                    .trim()
+                    .parse()
+                    .map_err(|_| i.invalid("value", v, "expected an int"))?,
+            });
+        }
+    }
     Ok(SimpleType {
         name: t.required("name")?.to_string(),
         base_type,
         unit: el.attr("unit").map(str::to_string),
+        items,
     })
 }
 
@@ -622,6 +636,13 @@ mod tests {
         assert!(md.model_structure.derivatives.is_empty());
         assert_eq!(md.unit_definitions[1].base_unit.map(|b| b.s), Some(-2));
         assert_eq!(md.type_definitions[1].base_type, BaseType::Enumeration);
+        let items: Vec<_> = md.type_definitions[1]
+            .items
+            .iter()
+            .map(|i| (i.name.as_str(), i.value))
+            .collect();
+        assert_eq!(items, [("a", 1), ("b", 2)]);
+        assert!(md.type_definitions[0].items.is_empty());
         match &md.variable("label").expect("label").kind {
             VariableType::String { start, .. } => assert_eq!(start.as_deref(), Some("x<y")),
             k => panic!("wrong kind {k:?}"),
@@ -631,6 +652,14 @@ mod tests {
             k => panic!("wrong kind {k:?}"),
         }
         assert_eq!(md.default_experiment.and_then(|d| d.step_size), Some(1e-3));
+    }
+
+    #[test]
+    fn enumeration_items_survive_a_write_and_read() {
+        let md = parse_model_description(FULL).expect("valid FMI 2.0 description");
+        let text = crate::xml_write::write_model_description(&md, &[]).expect("writes");
+        let back = parse_model_description(&text).expect("reads back");
+        assert_eq!(back.type_definitions, md.type_definitions);
     }
 
     #[test]

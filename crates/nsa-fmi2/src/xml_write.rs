@@ -217,13 +217,23 @@ pub fn write_model_description(
             let mut te = BytesStart::new(t.base_type.as_str());
             opt(&mut te, "unit", &t.unit);
             if t.base_type == crate::description::BaseType::Enumeration {
-                return Err(XmlWriteError::Invalid {
-                    what: format!("SimpleType '{}'", t.name),
-                    reason: "Enumeration types need items, which the data model does not hold"
-                        .into(),
-                });
+                if t.items.is_empty() {
+                    return Err(XmlWriteError::Invalid {
+                        what: format!("SimpleType '{}'", t.name),
+                        reason: "an Enumeration type needs at least one Item".into(),
+                    });
+                }
+                w.start(te)?;
+                for i in &t.items {
+                    let mut ie = BytesStart::new("Item");
+                    ie.push_attribute(("name", i.name.as_str()));
+                    ie.push_attribute(("value", i.value.to_string().as_str()));
+                    w.empty(ie)?;
+                }
+                w.end("Enumeration")?;
+            } else {
+                w.empty(te)?;
             }
-            w.empty(te)?;
             w.end("SimpleType")?;
         }
         w.end("TypeDefinitions")?;
