@@ -37,7 +37,8 @@ pub struct Args {
     /// for pythonfmu FMUs, whose binaries expect the host to provide Python's symbols.
     #[arg(long, value_name = "LIB.so")]
     pub preload: Vec<PathBuf>,
-    /// Export the system (after --set overrides are checked) as an .ssp and exit.
+    /// Export the system (with the --set, --step, --stop and --algorithm overrides, checked) as
+    /// an .ssp and exit.
     #[arg(long, value_name = "FILE.ssp")]
     pub export_ssp: Option<PathBuf>,
 }
@@ -58,13 +59,8 @@ fn check_and_run(
     opts: &RunOptions,
     progress: &mut dyn FnMut(f64),
 ) -> anyhow::Result<nsa_master::RunResult> {
-    let mut spec = nsa_master::SystemSpec::load(path)?;
-    if let Some(s) = opts.stop {
-        spec.simulation.stop = s;
-    }
-    if let Some(h) = opts.step {
-        spec.simulation.step = h;
-    }
+    // --step/--stop go in while the file is read: an .ssp from another tool may lack them.
+    let mut spec = nsa_master::SystemSpec::load_overriding(path, opts.setting_overrides())?;
     if let Some(a) = opts.algorithm {
         spec.simulation.algorithm = a;
     }
@@ -88,7 +84,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .map(|s| parse_set(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
     if let Some(ssp) = &args.export_ssp {
-        let mut spec = nsa_master::SystemSpec::load(&args.system)?;
+        let settings = nsa_master::system::SettingOverrides {
+            step: args.step,
+            stop: args.stop,
+        };
+        let mut spec = nsa_master::SystemSpec::load_overriding(&args.system, settings)?;
+        if let Some(a) = algorithm {
+            spec.simulation.algorithm = a;
+        }
         nsa_master::ssp::apply_overrides(&mut spec, &overrides)?;
         nsa_master::check::check(&spec, &[])?;
         nsa_master::ssp::export_ssp(&spec, ssp)?;

@@ -5,7 +5,7 @@ use crate::algorithm::{Bus, Probe, RunError, Sources, Stats, Stepper};
 use crate::check::{check, CheckError, CheckedSystem, TypedValue};
 use crate::graph::{gauss_seidel_order, propagation_order, AlgebraicLoop};
 use crate::record::{self, Columns, MemoryRecorder, RecordError, Recorder, Traces};
-use crate::system::{Algorithm, StartValue, SystemError, SystemSpec};
+use crate::system::{Algorithm, SettingOverrides, StartValue, SystemError, SystemSpec};
 use nsa_fmi2::import::{Fmu, ImportError, Instance, InstanceOptions, OpenOptions};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -69,6 +69,16 @@ pub struct RunOptions {
     pub preload: Vec<PathBuf>,
 }
 
+impl RunOptions {
+    /// The `stop` and `step` overrides, for [`SystemSpec::load_overriding`].
+    pub fn setting_overrides(&self) -> SettingOverrides {
+        SettingOverrides {
+            step: self.step,
+            stop: self.stop,
+        }
+    }
+}
+
 /// What a run produced.
 #[derive(Debug, Clone)]
 pub struct RunResult {
@@ -125,7 +135,7 @@ pub fn run_file(
     opts: &RunOptions,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunResult, MasterError> {
-    let spec = SystemSpec::load(path)?;
+    let spec = SystemSpec::load_overriding(path, opts.setting_overrides())?;
     run_spec(spec, opts, progress)
 }
 

@@ -1,14 +1,29 @@
-//! SSP (System Structure and Parameterization, schemas in `shared/schemas/ssp/`) export and
+//! SSP (System Structure and Parameterization, schemas in `tests/schemas/ssp/`) export and
 //! import of a system.
 //!
 //! Export writes an `.ssp` zip with `SystemStructure.ssd` (SSD version 1.0, valid against
-//! `SystemStructureDescription.xsd`) and the FMUs under `resources/`. Each instance is an
-//! `ssd:Component` with one `ssd:Connector` per input, output and parameter of its FMU; start
-//! values are an inline `ssv:ParameterSet` in the component's `ssd:ParameterBindings`;
-//! connections are `ssd:Connection`s; start and stop go into `ssd:DefaultExperiment`, and the
-//! settings SSP has no element for (step, algorithm, output interval, recorded variables,
-//! tolerances) into an `ssc:Annotation` of type `org.nsa-cosim.simulation` there, which other
-//! tools ignore.
+//! `SystemStructureDescription.xsd` and FMPy's SSD reader) and the FMUs under `resources/`.
+//! Each instance is an `ssd:Component` with one `ssd:Connector` per input, output and parameter
+//! of its FMU, typed with every FMI 2.0 type: `ssc:Real` (with the variable's `unit`, or its
+//! declared type's, when the FMU defines that unit with a `BaseUnit`; the root's `ssd:Units`
+//! then holds the `ssc:Unit`), `ssc:Integer`, `ssc:Boolean`, `ssc:String` and
+//! `ssc:Enumeration name="..."` naming the variable's declared type, whose items go into the
+//! root's `ssd:Enumerations`. A unit without a `BaseUnit` (FMI 2.0 section 2.2.2 allows it,
+//! SSP's `ssc:Unit` requires one) is left off the connector; SSP then takes the unit of the
+//! FMU variable. Start values are an inline `ssv:ParameterSet` in the component's
+//! `ssd:ParameterBindings`; connections are `ssd:Connection`s; start and stop go into
+//! `ssd:DefaultExperiment`, and the settings SSP has no element for (step, algorithm, output
+//! interval, recorded variables, tolerances) into an `ssc:Annotation` of type
+//! `org.nsa-cosim.simulation` there, which other tools ignore.
+//!
+//! **OMSimulator.** Its `oms_importFile` takes the system type and the step from its own
+//! annotation only and wants identifier names, so the export also writes, on the `ssd:System`,
+//! an `ssc:Annotation` of type `org.openmodelica` with `oms:FixedStepMaster` (`oms-ma`,
+//! `stepSize`, tolerances; `oms:VariableStepMaster` `oms-mav` for `adaptive`), and it writes
+//! the model, system and component names as identifiers `[A-Za-z_][A-Za-z0-9_]*` (see
+//! [`identifier`]: `single-joint-tsm` becomes `single_joint_tsm`), renaming the instances
+//! consistently in connections, parameter sets and recorded variables. Two instances whose
+//! names become the same identifier are an error. FMU variable names are kept as they are.
 //!
 //! A system with `sources` (time-varying inputs) is **not exported**: SSD 1.0 has no element
 //! for a signal generator (an `ssv` parameter is a constant), and an annotation other tools
@@ -16,13 +31,27 @@
 //! error naming the first source; remove the sources (or model them as an FMU) to export.
 //!
 //! Import reads the same structure (any SSD with FMU components, inline parameter sets and
-//! connections; nested systems and parameter mappings are not supported and are reported). The
-//! archive is unpacked into a temporary directory that lives as long as the returned spec.
+//! connections; nested systems and parameter mappings are not supported and are reported),
+//! including SSDs other tools write. The simulation settings come from, in this order of
+//! precedence (see [`parse_ssd_with`]):
+//!
+//! 1. the caller's [`SettingOverrides`] (the CLI's `--step` / `--stop`);
+//! 2. our `org.nsa-cosim.simulation` annotation (step, algorithm, ...);
+//! 3. OMSimulator's `org.openmodelica` annotation on the system
+//!    (`oms:SimulationInformation/oms:FixedStepMaster/@stepSize`);
+//! 4. `ssd:DefaultExperiment` (`startTime`, default 0, and `stopTime`).
+//!
+//! A step or stop time none of them gives is an error naming the file, what is missing and
+//! how to pass it. The archive is unpacked into a temporary directory that lives as long as
+//! the returned spec.
 
 use crate::system::{
-    split_ref, Algorithm, InstanceSpec, Settings, StartValue, SystemError, SystemSpec,
+    split_ref, Algorithm, InstanceSpec, SettingOverrides, Settings, StartValue, SystemError,
+    SystemSpec,
 };
-use nsa_fmi2::description::{BaseType, Causality};
+use nsa_fmi2::description::{
+    BaseType, BaseUnit, Causality, EnumerationItem, ModelDescription, ScalarVariable, VariableType,
+};
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::reader::Reader;
 use std::collections::BTreeMap;
@@ -36,6 +65,10 @@ const NS_SSC: &str = "http://ssp-standard.org/SSP1/SystemStructureCommon";
 const NS_SSV: &str = "http://ssp-standard.org/SSP1/SystemStructureParameterValues";
 const NS_NSA: &str = "urn:nsa-cosim:simulation";
 const ANNOTATION_TYPE: &str = "org.nsa-cosim.simulation";
+/// OMSimulator's annotation type and namespace (it matches the `oms:` prefix literally).
+const OMS_ANNOTATION_TYPE: &str = "org.openmodelica";
+const NS_OMS: &str =
+    "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd";
 
 /// Keeps an unpacked `.ssp` alive as long as a spec refers to its FMUs.
 #[derive(Debug, Clone, Default)]
@@ -88,9 +121,141 @@ pub fn apply_overrides(
     Ok(())
 }
 
-fn type_element(b: BaseType, unit: Option<&str>) -> String {
-    let _ = unit;
-    format!("<ssc:{}/>", b.as_str())
+/// `text` as an identifier `[A-Za-z_][A-Za-z0-9_]*`, the names OMSimulator accepts: every
+/// other character becomes `_`, and a leading digit (or an empty name) gets a `_` in front.
+/// Identifiers are returned unchanged.
+pub fn identifier(text: &str) -> String {
+    let mut o: String = text
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    if !o.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_') {
+        o.insert(0, '_');
+    }
+    o
+}
+
+/// The `ssd:Enumerations` and `ssd:Units` the connectors refer to, with the instance that
+/// defined each first (for the error when two FMUs define the same name differently).
+#[derive(Default)]
+struct Definitions {
+    enumerations: BTreeMap<String, (Vec<EnumerationItem>, String)>,
+    units: BTreeMap<String, (BaseUnit, String)>,
+}
+
+/// The `ssc:` type element of a connector for variable `v` of instance `iname`.
+fn type_element(
+    md: &ModelDescription,
+    v: &ScalarVariable,
+    iname: &str,
+    defs: &mut Definitions,
+    file: &Path,
+) -> Result<String, SystemError> {
+    match &v.kind {
+        VariableType::Real { .. } => {
+            let unit = md.unit_of(v).and_then(|u| {
+                let bu = md.unit_definition(&u)?.base_unit?;
+                Some((u, bu))
+            });
+            let Some((u, bu)) = unit else {
+                return Ok("<ssc:Real/>".to_string());
+            };
+            if let Some((other, first)) = defs.units.get(&u) {
+                if *other != bu {
+                    return Err(ssp_err(
+                        file,
+                        format!(
+                            "unit '{u}' is defined differently by the FMUs of instances                              '{first}' and '{iname}' (their BaseUnits differ); an SSD has one                              definition per unit name"
+                        ),
+                    ));
+                }
+            } else {
+                defs.units.insert(u.clone(), (bu, iname.to_string()));
+            }
+            Ok(format!(r#"<ssc:Real unit="{}"/>"#, esc(&u)))
+        }
+        VariableType::Enumeration { declared_type, .. } => {
+            let t = md
+                .simple_type(declared_type)
+                .filter(|t| t.base_type == BaseType::Enumeration && !t.items.is_empty())
+                .ok_or_else(|| {
+                    ssp_err(
+                        file,
+                        format!(
+                            "instance '{iname}': Enumeration variable '{}' has declaredType                              '{declared_type}', which the FMU's TypeDefinitions do not define                              as an Enumeration with items (FMI 2.0 section 2.2.3)",
+                            v.name
+                        ),
+                    )
+                })?;
+            if let Some((other, first)) = defs.enumerations.get(declared_type) {
+                if *other != t.items {
+                    return Err(ssp_err(
+                        file,
+                        format!(
+                            "enumeration type '{declared_type}' is defined differently by the                              FMUs of instances '{first}' and '{iname}'; an SSD has one                              definition per enumeration name"
+                        ),
+                    ));
+                }
+            } else {
+                defs.enumerations
+                    .insert(declared_type.clone(), (t.items.clone(), iname.to_string()));
+            }
+            Ok(format!(
+                r#"<ssc:Enumeration name="{}"/>"#,
+                esc(declared_type)
+            ))
+        }
+        k => Ok(format!("<ssc:{}/>", k.base_type().as_str())),
+    }
+}
+
+/// The attributes of an `ssc:BaseUnit` that differ from the defaults (exponents 0, factor 1,
+/// offset 0).
+fn base_unit_attrs(b: &BaseUnit) -> String {
+    let mut a = String::new();
+    for (k, v) in [
+        ("kg", b.kg),
+        ("m", b.m),
+        ("s", b.s),
+        ("A", b.a),
+        ("K", b.k),
+        ("mol", b.mol),
+        ("cd", b.cd),
+        ("rad", b.rad),
+    ] {
+        if v != 0 {
+            let _ = write!(a, r#" {k}="{v}""#);
+        }
+    }
+    if b.factor != 1.0 {
+        let _ = write!(a, r#" factor="{:?}""#, b.factor);
+    }
+    if b.offset != 0.0 {
+        let _ = write!(a, r#" offset="{:?}""#, b.offset);
+    }
+    a
+}
+
+/// The identifier each instance is exported under (see [`identifier`]); an error if two
+/// instances would get the same one.
+fn instance_identifiers(spec: &SystemSpec) -> Result<BTreeMap<&str, String>, SystemError> {
+    let mut ids: BTreeMap<&str, String> = BTreeMap::new();
+    let mut taken: BTreeMap<String, &str> = BTreeMap::new();
+    for name in spec.instances.keys() {
+        let id = identifier(name);
+        if let Some(other) = taken.get(&id) {
+            return Err(ssp_err(
+                &spec.source,
+                format!(
+                    "instances '{other}' and '{name}' would both be exported as '{id}' (SSD \
+                     names are written as identifiers for OMSimulator); rename one"
+                ),
+            ));
+        }
+        taken.insert(id.clone(), name);
+        ids.insert(name, id);
+    }
+    Ok(ids)
 }
 
 /// The `SystemStructure.ssd` text of a system and the FMU files it refers to
@@ -98,13 +263,13 @@ fn type_element(b: BaseType, unit: Option<&str>) -> String {
 pub fn system_structure(
     spec: &SystemSpec,
 ) -> Result<(String, Vec<(String, PathBuf)>), SystemError> {
-    let name = spec
+    let stem = spec
         .source
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or("system")
-        .trim_end_matches(".system")
-        .to_string();
+        .trim_end_matches(".system");
+    let name = identifier(stem);
     if let Some(src) = spec.sources.first() {
         return Err(ssp_err(
             &spec.source,
@@ -118,6 +283,18 @@ pub fn system_structure(
             ),
         ));
     }
+    let ids = instance_identifiers(spec)?;
+    // `instance.variable` with the instance's exported name.
+    let exported_ref = |r: &str| -> String {
+        match split_ref(r) {
+            Some((i, v)) => match ids.get(i) {
+                Some(id) => format!("{id}.{v}"),
+                None => r.to_string(),
+            },
+            None => r.to_string(),
+        }
+    };
+    let mut defs = Definitions::default();
     let mut files: Vec<(String, PathBuf)> = Vec::new();
     let mut x = String::new();
     let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
@@ -131,6 +308,7 @@ pub fn system_structure(
         let _ = writeln!(x, "    <ssd:Elements>");
     }
     for (iname, inst) in &spec.instances {
+        let id = &ids[iname.as_str()];
         let path = spec.fmu_path(inst);
         let md = nsa_fmi2::import::read_model_description(&path)
             .map_err(|e| ssp_err(&spec.source, format!("instance '{iname}': {e}")))?;
@@ -144,7 +322,7 @@ pub fn system_structure(
                     .to_string();
                 let mut a = format!("resources/{stem}");
                 if files.iter().any(|(b, _)| *b == a) {
-                    a = format!("resources/{iname}-{stem}");
+                    a = format!("resources/{id}-{stem}");
                 }
                 files.push((a.clone(), path.clone()));
                 a
@@ -153,7 +331,7 @@ pub fn system_structure(
         let _ = writeln!(
             x,
             r#"      <ssd:Component name="{}" type="application/x-fmu-sharedlibrary" source="{}">"#,
-            esc(iname),
+            esc(id),
             esc(&source)
         );
         let connectors: Vec<_> = md
@@ -169,12 +347,12 @@ pub fn system_structure(
         if !connectors.is_empty() {
             let _ = writeln!(x, "        <ssd:Connectors>");
             for v in connectors {
+                let ty = type_element(&md, v, iname, &mut defs, &spec.source)?;
                 let _ = writeln!(
                     x,
-                    r#"          <ssd:Connector name="{}" kind="{}">{}</ssd:Connector>"#,
+                    r#"          <ssd:Connector name="{}" kind="{}">{ty}</ssd:Connector>"#,
                     esc(&v.name),
                     v.causality.as_str(),
-                    type_element(v.kind.base_type(), v.kind.unit())
                 );
             }
             let _ = writeln!(x, "        </ssd:Connectors>");
@@ -186,7 +364,7 @@ pub fn system_structure(
             let _ = writeln!(
                 x,
                 r#"              <ssv:ParameterSet version="1.0" name="{}">"#,
-                esc(iname)
+                esc(id)
             );
             let _ = writeln!(x, "                <ssv:Parameters>");
             for (var, value) in inst.start.iter() {
@@ -255,16 +433,66 @@ pub fn system_structure(
             let _ = writeln!(
                 x,
                 r#"      <ssd:Connection startElement="{}" startConnector="{}" endElement="{}" endConnector="{}"/>"#,
-                esc(ai),
+                esc(&ids.get(ai).cloned().unwrap_or_else(|| ai.to_string())),
                 esc(av),
-                esc(bi),
+                esc(&ids.get(bi).cloned().unwrap_or_else(|| bi.to_string())),
                 esc(bv)
             );
         }
         let _ = writeln!(x, "    </ssd:Connections>");
     }
-    let _ = writeln!(x, "  </ssd:System>");
     let s = &spec.simulation;
+    // OMSimulator reads the system type and the step from here (its weakly coupled system
+    // with the fixed-step master oms-ma; the variable-step oms-mav for adaptive).
+    let master = match s.algorithm {
+        Algorithm::Adaptive => format!(
+            r#"<oms:VariableStepMaster description="oms-mav" initialStepSize="{:?}" minimumStepSize="{:?}" maximumStepSize="{:?}" absoluteTolerance="{:?}" relativeTolerance="{:?}"/>"#,
+            s.step,
+            s.min_step.unwrap_or(s.step * 1e-3),
+            s.step.max(s.output_interval.unwrap_or(s.step)),
+            s.atol,
+            s.rtol
+        ),
+        Algorithm::Jacobi | Algorithm::GaussSeidel => format!(
+            r#"<oms:FixedStepMaster description="oms-ma" stepSize="{:?}" absoluteTolerance="{:?}" relativeTolerance="{:?}"/>"#,
+            s.step, s.atol, s.rtol
+        ),
+    };
+    let _ = writeln!(x, "    <ssd:Annotations>");
+    let _ = writeln!(
+        x,
+        r#"      <ssc:Annotation type="{OMS_ANNOTATION_TYPE}"><oms:Annotations xmlns:oms="{NS_OMS}"><oms:SimulationInformation>{master}</oms:SimulationInformation></oms:Annotations></ssc:Annotation>"#
+    );
+    let _ = writeln!(x, "    </ssd:Annotations>");
+    let _ = writeln!(x, "  </ssd:System>");
+    if !defs.enumerations.is_empty() {
+        let _ = writeln!(x, "  <ssd:Enumerations>");
+        for (ename, (items, _)) in &defs.enumerations {
+            let _ = write!(x, r#"    <ssc:Enumeration name="{}">"#, esc(ename));
+            for i in items {
+                let _ = write!(
+                    x,
+                    r#"<ssc:Item name="{}" value="{}"/>"#,
+                    esc(&i.name),
+                    i.value
+                );
+            }
+            let _ = writeln!(x, "</ssc:Enumeration>");
+        }
+        let _ = writeln!(x, "  </ssd:Enumerations>");
+    }
+    if !defs.units.is_empty() {
+        let _ = writeln!(x, "  <ssd:Units>");
+        for (uname, (bu, _)) in &defs.units {
+            let _ = writeln!(
+                x,
+                r#"    <ssc:Unit name="{}"><ssc:BaseUnit{}/></ssc:Unit>"#,
+                esc(uname),
+                base_unit_attrs(bu)
+            );
+        }
+        let _ = writeln!(x, "  </ssd:Units>");
+    }
     let mut attrs = format!(
         r#"step="{:?}" algorithm="{}" rtol="{:?}" atol="{:?}""#,
         s.step,
@@ -279,6 +507,7 @@ pub fn system_structure(
         let _ = write!(attrs, r#" minStep="{m:?}""#);
     }
     if let Some(r) = &s.record {
+        let r: Vec<String> = r.iter().map(|v| exported_ref(v)).collect();
         let _ = write!(attrs, r#" record="{}""#, esc(&r.join(" ")));
     }
     let _ = writeln!(
@@ -344,6 +573,20 @@ fn attrs(e: &BytesStart, file: &Path) -> Result<BTreeMap<String, String>, System
 
 /// Parses `SystemStructure.ssd` text; FMU sources are resolved against `base`.
 pub fn parse_ssd(text: &str, base: &Path, file: &Path) -> Result<SystemSpec, SystemError> {
+    parse_ssd_with(text, base, file, SettingOverrides::default())
+}
+
+/// [`parse_ssd`] with the caller's settings, which win over the file's: the step is
+/// `overrides.step`, else our annotation's `step`, else OMSimulator's
+/// `oms:FixedStepMaster/@stepSize` on the system; the stop time is `overrides.stop`, else
+/// `ssd:DefaultExperiment/@stopTime` (see the module doc). A file that needs neither to run
+/// with the overrides is not refused for lacking them.
+pub fn parse_ssd_with(
+    text: &str,
+    base: &Path,
+    file: &Path,
+    overrides: SettingOverrides,
+) -> Result<SystemSpec, SystemError> {
     let mut reader = Reader::from_str(text);
     let mut stack: Vec<String> = Vec::new();
     let mut instances = BTreeMap::new();
@@ -353,6 +596,9 @@ pub fn parse_ssd(text: &str, base: &Path, file: &Path) -> Result<SystemSpec, Sys
     let mut start = 0.0;
     let mut stop: Option<f64> = None;
     let mut sim: BTreeMap<String, String> = BTreeMap::new();
+    let mut oms_step: Option<f64> = None;
+    // The type of the ssc:Annotation being read.
+    let mut annotation: Option<String> = None;
     let mut system_depth = 0usize;
     let num = |m: &BTreeMap<String, String>, k: &str| -> Result<Option<f64>, SystemError> {
         m.get(k)
@@ -384,6 +630,7 @@ pub fn parse_ssd(text: &str, base: &Path, file: &Path) -> Result<SystemSpec, Sys
                     match n.as_str() {
                         "Component" => component = None,
                         "Parameter" => parameter = None,
+                        "Annotation" => annotation = None,
                         "System" => system_depth -= 1,
                         _ => {}
                     }
@@ -494,8 +741,17 @@ pub fn parse_ssd(text: &str, base: &Path, file: &Path) -> Result<SystemSpec, Sys
                 start = num(&a, "startTime")?.unwrap_or(0.0);
                 stop = num(&a, "stopTime")?;
             }
-            "Simulation" if stack.last().map(String::as_str) == Some("Annotation") => {
+            "Annotation" if !empty => {
+                annotation = a.get("type").cloned();
+            }
+            "Simulation"
+                if stack.last().map(String::as_str) == Some("Annotation")
+                    && annotation.as_deref() == Some(ANNOTATION_TYPE) =>
+            {
                 sim = a;
+            }
+            "FixedStepMaster" if annotation.as_deref() == Some(OMS_ANNOTATION_TYPE) => {
+                oms_step = num(&a, "stepSize")?;
             }
             _ => {}
         }
@@ -503,22 +759,26 @@ pub fn parse_ssd(text: &str, base: &Path, file: &Path) -> Result<SystemSpec, Sys
             stack.push(name);
         }
     }
-    let stop = stop.ok_or_else(|| {
-        ssp_err(
-            file,
-            "ssd:DefaultExperiment with a stopTime is required to run the system",
-        )
-    })?;
-    let step = match num(&sim, "step")? {
-        Some(h) => h,
-        None => {
-            return Err(ssp_err(
-                file,
-                format!(
-                    "no communication step: add the {ANNOTATION_TYPE} annotation or pass --step"
-                ),
-            ))
+    let stop = overrides.stop.or(stop);
+    let step = overrides.step.or(num(&sim, "step")?).or(oms_step);
+    let (Some(stop), Some(step)) = (stop, step) else {
+        let mut missing = Vec::new();
+        if step.is_none() {
+            missing.push(format!(
+                "no communication step: pass --step, or give it in SystemStructure.ssd (the \
+                 {ANNOTATION_TYPE} annotation's step in ssd:DefaultExperiment, or OMSimulator's \
+                 {OMS_ANNOTATION_TYPE} annotation on the ssd:System with oms:FixedStepMaster \
+                 stepSize)"
+            ));
         }
+        if stop.is_none() {
+            missing.push(
+                "no stop time: pass --stop, or give it in SystemStructure.ssd as \
+                 <ssd:DefaultExperiment stopTime=\"...\">"
+                    .to_string(),
+            );
+        }
+        return Err(ssp_err(file, missing.join("; ")));
     };
     let algorithm = match sim.get("algorithm") {
         None => Algorithm::default(),
@@ -549,6 +809,15 @@ pub fn parse_ssd(text: &str, base: &Path, file: &Path) -> Result<SystemSpec, Sys
 
 /// Reads an `.ssp` archive (unpacked into a temporary directory kept alive by the spec).
 pub fn import_ssp(path: &Path) -> Result<SystemSpec, SystemError> {
+    import_ssp_with(path, SettingOverrides::default())
+}
+
+/// [`import_ssp`] with the caller's settings, which win over the file's (see
+/// [`parse_ssd_with`]).
+pub fn import_ssp_with(
+    path: &Path,
+    overrides: SettingOverrides,
+) -> Result<SystemSpec, SystemError> {
     let f = std::fs::File::open(path).map_err(|cause| SystemError::Io {
         file: path.to_path_buf(),
         cause,
@@ -566,7 +835,7 @@ pub fn import_ssp(path: &Path) -> Result<SystemSpec, SystemError> {
         .map_err(|e| ssp_err(path, format!("cannot create a temporary directory: {e}")))?;
     z.extract(dir.path())
         .map_err(|e| ssp_err(path, format!("cannot unpack: {e}")))?;
-    let mut spec = parse_ssd(&ssd, dir.path(), path)?;
+    let mut spec = parse_ssd_with(&ssd, dir.path(), path, overrides)?;
     spec.unpacked = Unpacked(Some(Arc::new(dir)));
     Ok(spec)
 }

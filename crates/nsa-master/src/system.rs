@@ -389,6 +389,27 @@ pub struct SystemSpec {
     pub unpacked: crate::ssp::Unpacked,
 }
 
+/// Simulation settings the caller gives outside the file (the CLI's `--step` / `--stop`); they
+/// win over the file's. For an `.ssp` they are applied while it is read, so a file written by
+/// another tool that lacks them can still run (see `ssp`, "Import").
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SettingOverrides {
+    pub step: Option<f64>,
+    pub stop: Option<f64>,
+}
+
+impl SettingOverrides {
+    /// Puts the given settings into `s`.
+    pub fn apply(&self, s: &mut Settings) {
+        if let Some(h) = self.step {
+            s.step = h;
+        }
+        if let Some(t) = self.stop {
+            s.stop = t;
+        }
+    }
+}
+
 /// Errors reading a system file.
 #[derive(Debug, thiserror::Error)]
 pub enum SystemError {
@@ -414,6 +435,19 @@ impl SystemSpec {
             _ => Err(SystemError::Extension {
                 file: path.to_path_buf(),
             }),
+        }
+    }
+
+    /// Reads a `.toml` or `.ssp` system file with the caller's step and stop time, which win
+    /// over the file's (an `.ssp` lacking them is then accepted).
+    pub fn load_overriding(path: &Path, overrides: SettingOverrides) -> Result<Self, SystemError> {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("ssp") => crate::ssp::import_ssp_with(path, overrides),
+            _ => {
+                let mut spec = Self::load(path)?;
+                overrides.apply(&mut spec.simulation);
+                Ok(spec)
+            }
         }
     }
 
