@@ -1,6 +1,7 @@
 """The co-simulation master (`nsa-cosim cosim`) against third-party FMUs built with pythonfmu
 (sources in tests/python/fixtures/) and against FMPy, plus its MCAP output read back with the
-`mcap` package, its SSP export validated against the SSP XSD with lxml, and bad input.
+`mcap` package, its SSP export validated against the SSP XSD with lxml and read with FMPy's
+SSD reader, SSP files written as other tools write them, and bad input.
 
 pythonfmu's binaries do not link libpython; they expect the host process to provide it (FMPy
 runs inside Python, so it does). Our master is a Rust program, so the tests pass
@@ -24,6 +25,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 SSP_SCHEMAS = [
+    ROOT / "tests" / "schemas" / "ssp",
     ROOT.parent / "shared" / "schemas" / "ssp",
     Path("/work/shared/schemas/ssp"),
 ]
@@ -279,10 +281,175 @@ def test_ssp_export_validates_and_runs_the_same(cli, fmus, tmp_path):
     assert len(sets) == 2
     for s in sets:
         assert pv.validate(etree.ElementTree(s)), pv.error_log
+    check_omsimulator_view(doc, "loop_gauss_seidel", step=0.1, start=0.0, stop=1.0)
+    read_with_fmpy(ssp)
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
     run_cli(cli, [sysfile, "--preload", lp, "--out", a])
     run_cli(cli, [ssp, "--preload", lp, "--out", b])
     assert a.read_text() == b.read_text()
+
+
+SSD_NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
+}
+
+
+def check_omsimulator_view(doc, name, step, start, stop):
+    """What OMSimulator's oms_importFile reads: identifier names, the system type and step from
+    its own annotation on the system (first ssc:Annotation, oms: prefix), start and stop from
+    DefaultExperiment. (OMSimulator itself is not installed here; this checks the XML.)"""
+    import re
+
+    root = doc.getroot()
+    ident = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+    assert root.get("name") == name
+    system = root.find("ssd:System", SSD_NS)
+    assert system.get("name") == name
+    for c in system.findall("ssd:Elements/ssd:Component", SSD_NS):
+        assert ident.match(c.get("name")), c.get("name")
+    ann = system.find("ssd:Annotations/ssc:Annotation", SSD_NS)
+    assert ann.get("type") == "org.openmodelica"
+    master = ann.find("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", SSD_NS)
+    assert master is not None and master.prefix == "oms"
+    assert master.get("description") == "oms-ma"
+    assert float(master.get("stepSize")) == step
+    de = root.find("ssd:DefaultExperiment", SSD_NS)
+    assert (float(de.get("startTime")), float(de.get("stopTime"))) == (start, stop)
+
+
+def read_with_fmpy(ssp):
+    """FMPy's SSD reader, which validates against the SSP 1.0 XSD it ships."""
+    from fmpy.ssp.ssd import read_ssd
+
+    return read_ssd(str(ssp), validate=True)
+
+
+def test_ssp_export_of_every_fmi_type_is_valid_with_enumerations_and_units(cli, tmp_path):
+    from lxml import etree
+
+    fmu = make_zip(
+        tmp_path / "AllTypes.fmu",
+        {"modelDescription.xml": (FIXTURES / "AllTypes" / "modelDescription.xml").read_bytes()},
+    )
+    sysfile = write_system(
+        tmp_path / "all-types.toml",
+        f"""[instances.block]
+fmu = "{fmu}"
+start = {{ mode = 2, gain = 1.5, on = true, text = "a<b" }}
+[simulation]
+stop = 1.0
+step = 0.1
+""",
+    )
+    ssp = tmp_path / "types.ssp"
+    run_cli(cli, [sysfile, "--export-ssp", ssp])
+    with zipfile.ZipFile(ssp) as z:
+        doc = etree.parse(io.BytesIO(z.read("SystemStructure.ssd")))
+    d = find_ssp_schemas()
+    schema = etree.XMLSchema(etree.parse(str(d / "SystemStructureDescription.xsd")))
+    assert schema.validate(doc), schema.error_log
+    types = {}
+    for c in doc.iterfind(".//ssd:Component/ssd:Connectors/ssd:Connector", SSD_NS):
+        (t,) = list(c)
+        types[c.get("name")] = (etree.QName(t).localname, t.get("name") or t.get("unit"))
+    assert types == {
+        "mode": ("Enumeration", "Mode"),
+        "mode_out": ("Enumeration", "Mode"),
+        "angle": ("Real", "rad"),
+        "torque": ("Real", "N.m"),
+        "gain": ("Real", None),
+        "label_unit": ("Real", None),
+        "count": ("Integer", None),
+        "on": ("Boolean", None),
+        "text": ("String", None),
+    }
+    (enum,) = doc.findall("ssd:Enumerations/ssc:Enumeration", SSD_NS)
+    assert enum.get("name") == "Mode"
+    assert [(i.get("name"), i.get("value")) for i in enum] == [("off", "1"), ("slow", "2"), ("fast", "3")]
+    ssd = read_with_fmpy(ssp)
+    units = {u.name: (u.kg, u.m, u.s, u.rad, u.factor, u.offset) for u in ssd.units}
+    assert units == {"N.m": (1, 2, -2, 0, 1.0, 0.0), "rad": (0, 0, 0, 1, 1.0, 0.0)}
+    (component,) = ssd.system.elements
+    assert component.name == "block"
+
+
+def third_party_ssp(path, fmus, system_annotation="", experiment=""):
+    """The loop of loop_system as an SSP written by another tool: no nsa-cosim annotation."""
+    ssd = f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="{SSD_NS['ssd']}" xmlns:ssc="{SSD_NS['ssc']}"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+    xmlns:oms="{SSD_NS['oms']}" version="1.0" name="loop">
+  <ssd:System name="Root">
+    <ssd:Elements>
+      <ssd:Component name="plant" type="application/x-fmu-sharedlibrary" source="resources/PyPlant.fmu">
+        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+          <ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>
+            <ssv:Parameter name="a"><ssv:Real value="0.5"/></ssv:Parameter>
+            <ssv:Parameter name="x0"><ssv:Real value="1.0"/></ssv:Parameter>
+          </ssv:Parameters></ssv:ParameterSet>
+        </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="ctrl" type="application/x-fmu-sharedlibrary" source="resources/PyController.fmu">
+        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+          <ssv:ParameterSet version="1.0" name="c"><ssv:Parameters>
+            <ssv:Parameter name="r"><ssv:Real value="1.0"/></ssv:Parameter>
+            <ssv:Parameter name="kp"><ssv:Real value="2.0"/></ssv:Parameter>
+          </ssv:Parameters></ssv:ParameterSet>
+        </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="plant" startConnector="y" endElement="ctrl" endConnector="e"/>
+      <ssd:Connection startElement="ctrl" startConnector="y" endElement="plant" endConnector="u"/>
+    </ssd:Connections>
+    {system_annotation}
+  </ssd:System>
+  {experiment}
+</ssd:SystemStructureDescription>
+"""
+    return make_zip(
+        path,
+        {
+            "SystemStructure.ssd": ssd,
+            "resources/PyPlant.fmu": (fmus / "PyPlant.fmu").read_bytes(),
+            "resources/PyController.fmu": (fmus / "PyController.fmu").read_bytes(),
+        },
+    )
+
+
+def test_third_party_ssp_runs_with_cli_step_and_stop(cli, fmus, tmp_path):
+    lp = libpython()
+    ssp = third_party_ssp(tmp_path / "plain.ssp", fmus)
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    run_cli(cli, [loop_system(tmp_path, fmus, stop=1.0, step=0.1), "--preload", lp, "--out", a])
+    run_cli(cli, [ssp, "--step", "0.1", "--stop", "1.0", "--preload", lp, "--out", b])
+    ha, da = read_csv(a)
+    hb, db = read_csv(b)
+    for name in ["time", "plant.y", "ctrl.y"]:
+        np.testing.assert_array_equal(da[:, ha.index(name)], db[:, hb.index(name)])
+    p = run_cli(cli, [ssp, "--preload", lp], check=False)
+    assert p.returncode != 0
+    assert "plain.ssp" in p.stderr and "--step" in p.stderr and "--stop" in p.stderr, p.stderr
+    assert "panicked" not in p.stderr
+
+    # As OMSimulator writes it: the step from oms:FixedStepMaster, start/stop from
+    # DefaultExperiment.
+    oms = third_party_ssp(
+        tmp_path / "oms.ssp",
+        fmus,
+        system_annotation="""<ssd:Annotations><ssc:Annotation type="org.openmodelica"><oms:Annotations>
+          <oms:SimulationInformation><oms:FixedStepMaster description="oms-ma" stepSize="0.100000"
+            absoluteTolerance="0.000100" relativeTolerance="0.000100"/></oms:SimulationInformation>
+        </oms:Annotations></ssc:Annotation></ssd:Annotations>""",
+        experiment='<ssd:DefaultExperiment startTime="0.000000" stopTime="1.000000"/>',
+    )
+    c = tmp_path / "c.csv"
+    run_cli(cli, [oms, "--preload", lp, "--out", c])
+    hc, dc = read_csv(c)
+    for name in ["time", "plant.y", "ctrl.y"]:
+        np.testing.assert_array_equal(da[:, ha.index(name)], dc[:, hc.index(name)])
 
 
 def make_zip(path, entries):
