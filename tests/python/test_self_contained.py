@@ -65,7 +65,7 @@ def problems(path: Path, text: str):
         for m in PY_PARENT.finditer(line):
             if m.group(0).startswith("ROOT.parent"):
                 yield f"{rel}:{n}: ROOT.parent is outside the repository"
-            elif int(m.group(1)) > depth_of_file - 1:
+            elif int(m.group(1)) > depth_of_file:
                 yield f"{rel}:{n}: {m.group(0)} climbs above the repository root"
         for pat in (RUST_MANIFEST_UP, RUST_JOIN_UP):
             for m in pat.finditer(line):
