@@ -3,6 +3,8 @@
 //! Each subcommand lives in its own module under `src/cmd/` with a clap `Args` struct and a
 //! `run` function; this file only dispatches. With no subcommand it runs `reproduce`.
 
+#![forbid(unsafe_code)]
+
 use clap::{Parser, Subcommand};
 
 mod cmd;

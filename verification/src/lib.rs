@@ -13,6 +13,8 @@
 //! * [`traces`]: the same checks on traces of the full NSA joint (FMU co-simulation through
 //!   nsa-master, or the monolithic loop).
 
+#![forbid(unsafe_code)]
+
 pub mod claims;
 pub mod error;
 pub mod perturbation;

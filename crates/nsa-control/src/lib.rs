@@ -9,6 +9,7 @@
 //! * [`model`]: the controller's nominal model of the plant;
 //! * [`controller`]: the sampled controller with an explicit compute/commit split.
 
+#![forbid(unsafe_code)]
 // Per-joint loops index several parallel arrays by joint number.
 #![allow(clippy::needless_range_loop)]
 

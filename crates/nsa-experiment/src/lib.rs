@@ -14,6 +14,7 @@
 //! with N = round(duration/T_s), metrics (see [`metrics`]) over the steady-state window.
 //! [`system_file`](mod@system_file) writes the same experiment as a co-simulation system file of the FMU pair.
 
+#![forbid(unsafe_code)]
 // Per-joint loops index several parallel arrays by joint number.
 #![allow(clippy::needless_range_loop)]
 

@@ -6,6 +6,7 @@
 //! [`cable`], [`kinematics`], [`dynamics`], [`integrate`], [`encoder`], [`params`] (and the
 //! real-plant [`mismatch`] factors applied to them) and the [`plant`] that assembles them. Nothing here knows about FMI.
 
+#![forbid(unsafe_code)]
 // Per-joint loops index several parallel arrays (state, inputs, outputs) by joint number.
 #![allow(clippy::needless_range_loop)]
 
