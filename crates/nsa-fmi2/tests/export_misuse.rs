@@ -454,3 +454,75 @@ fn the_fixture_is_physically_right() {
     let x = i.get_real(&[vr("x")]).unwrap()[0];
     assert!((x - 2.0f64.cos()).abs() < 1e-9, "x(1) = {x}");
 }
+
+/// FMI 2.0 §4.2.2–4.2.3: a model that ends the simulation (`ModelError::Terminate`, the
+/// fixture's `stop_at`) makes fmi2DoStep return fmi2Discard, fmi2GetBooleanStatus(fmi2Terminated)
+/// true and fmi2GetRealStatus(fmi2LastSuccessfulTime) the time it reached, with the outputs of
+/// that time; the instance is in stepFailed (no further step, fmi2Terminate allowed).
+#[test]
+fn a_model_can_end_the_simulation() {
+    let a = api();
+    let init = |name: &str, stop_at: Option<f64>| {
+        let i = Inst::new(name);
+        if let Some(s) = stop_at {
+            assert_eq!(i.set_real(&[vr("stop_at")], &[s]), fmi2OK);
+        }
+        assert_eq!(i.setup(0.0), fmi2OK);
+        assert_eq!(i.enter(), fmi2OK);
+        assert_eq!(i.exit(), fmi2OK);
+        i
+    };
+    let term = |i: &Inst| {
+        let mut b = FMI2_FALSE;
+        let s = unsafe { (a.fmi2GetBooleanStatus)(i.c, fmi2StatusKind::fmi2Terminated, &mut b) };
+        assert_eq!(s, fmi2OK);
+        b
+    };
+    let last = |i: &Inst| {
+        let mut t = f64::NAN;
+        let s =
+            unsafe { (a.fmi2GetRealStatus)(i.c, fmi2StatusKind::fmi2LastSuccessfulTime, &mut t) };
+        assert_eq!(s, fmi2OK);
+        t
+    };
+    let i = init("ends", Some(0.25));
+    let reference = init("reference", None);
+    for (t, h) in [(0.0, 0.1), (0.1, 0.1)] {
+        assert_eq!(i.step(t, h), fmi2OK);
+        assert_eq!(reference.step(t, h), fmi2OK);
+        assert_eq!(term(&i), FMI2_FALSE);
+    }
+    assert_eq!(i.step(0.2, 0.1), fmi2Discard);
+    i.log
+        .expect("ends the simulation at t = 0.25 (fmi2Terminated)");
+    assert_eq!(term(&i), FMI2_TRUE);
+    assert_eq!(last(&i), 0.25);
+    let mut st = fmi2OK;
+    assert_eq!(
+        unsafe { (a.fmi2GetStatus)(i.c, fmi2StatusKind::fmi2DoStepStatus, &mut st) },
+        fmi2OK
+    );
+    assert_eq!(st, fmi2Discard);
+    // The outputs are those at 0.25: the reference stepped 0.2 -> 0.25 bit for bit.
+    assert_eq!(reference.step(0.2, 0.05), fmi2OK);
+    let xs = [vr("x"), vr("v")];
+    assert_eq!(i.get_real(&xs).unwrap(), reference.get_real(&xs).unwrap());
+    assert_eq!(i.step(0.25, 0.1), fmi2Error);
+    i.log.expect("fmi2DoStep: not allowed in state stepFailed");
+    assert_eq!(unsafe { (a.fmi2Terminate)(i.c) }, fmi2OK);
+
+    // A step ending exactly at stop_at completes; the next one ends without progress.
+    let j = init("exact", Some(0.2));
+    assert_eq!(j.step(0.0, 0.1), fmi2OK);
+    assert_eq!(j.step(0.1, 0.1), fmi2OK);
+    assert_eq!(term(&j), FMI2_FALSE);
+    assert_eq!(j.step(0.2, 0.1), fmi2Discard);
+    assert_eq!(term(&j), FMI2_TRUE);
+    assert_eq!(last(&j), 0.2);
+    // fmi2Reset clears the request.
+    assert_eq!(unsafe { (a.fmi2Reset)(j.c) }, fmi2OK);
+    assert_eq!(j.setup(0.0), fmi2OK);
+    assert_eq!(j.enter(), fmi2OK);
+    assert_eq!(j.exit(), fmi2OK);
+    assert_eq!(term(&j), FMI2_FALSE);
+}

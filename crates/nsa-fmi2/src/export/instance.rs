@@ -67,6 +67,9 @@ pub struct Instance<M: Exported> {
     model: M,
     dirty: bool,
     last_step_status: fmi2Status,
+    /// The last `fmi2DoStep` ended in [`ModelError::Terminate`] (answer of
+    /// `fmi2GetBooleanStatus(fmi2Terminated)`); cleared by a restored state and `fmi2Reset`.
+    terminated: bool,
     saved: Vec<*mut SavedState<M>>,
 }
 
@@ -105,6 +108,11 @@ impl Failure {
             ModelError::Error(m) => Self {
                 status: fmi2Status::fmi2Error,
                 message: m,
+                enter: Some(on_error),
+            },
+            e @ ModelError::Terminate { .. } => Self {
+                status: fmi2Status::fmi2Error,
+                message: format!("{e} (only fmi2DoStep can end the simulation)"),
                 enter: Some(on_error),
             },
         }
@@ -296,6 +304,8 @@ impl<M: Exported> Instance<M> {
         self.stop_time = p.stop_time;
         self.last_step_status = fmi2Status::from_raw(i32::from(p.last_step_status))
             .ok_or_else(|| Failure::error("invalid status byte"))?;
+        // A saved state does not carry the termination request (not in the serialized format).
+        self.terminated = false;
         self.dirty = true;
         Ok(())
     }
@@ -516,6 +526,7 @@ pub unsafe fn instantiate<M: Exported>(
             model: M::default(),
             dirty: true,
             last_step_status: fmi2Status::fmi2OK,
+            terminated: false,
             saved: Vec::new(),
         });
         inst.log(fmi2Status::fmi2OK, LogCategory::Calls, "fmi2Instantiate");
@@ -673,6 +684,7 @@ pub unsafe fn reset<M: Exported>(c: fmi2Component) -> fmi2Status {
             inst.stop_time = None;
             inst.dirty = true;
             inst.last_step_status = fmi2Status::fmi2OK;
+            inst.terminated = false;
             OK
         })
     }
@@ -1094,12 +1106,41 @@ pub unsafe fn do_step<M: Exported>(
                     )));
                 }
             }
+            inst.terminated = false;
             match inst.model.do_step(tc, h) {
                 Ok(()) => {
                     inst.time = tc + h;
                     inst.dirty = true;
                     inst.last_step_status = fmi2Status::fmi2OK;
                     OK
+                }
+                // FMI 2.0 §4.2.2/§4.2.3: the slave ends the simulation by returning fmi2Discard;
+                // fmi2GetBooleanStatus(fmi2Terminated) then says so and
+                // fmi2GetRealStatus(fmi2LastSuccessfulTime) says how far it got.
+                Err(ModelError::Terminate { time, message }) => {
+                    inst.dirty = true;
+                    if !(time >= tc - tol && time <= tc + h + tol) {
+                        let fail = Failure::model(
+                            ModelError::Error(format!(
+                                "the model ended the simulation at t = {time:?}, outside the step [{tc:?}, {:?}]",
+                                tc + h
+                            )),
+                            FmiState::Error,
+                        );
+                        inst.last_step_status = fail.status;
+                        return Err(fail);
+                    }
+                    inst.time = time.clamp(tc, tc + h);
+                    inst.terminated = true;
+                    inst.last_step_status = fmi2Status::fmi2Discard;
+                    Err(Failure {
+                        status: fmi2Status::fmi2Discard,
+                        message: format!(
+                            "the model ends the simulation at t = {:?} (fmi2Terminated): {message}",
+                            inst.time
+                        ),
+                        enter: Some(FmiState::StepFailed),
+                    })
                 }
                 Err(e) => {
                     let fail = Failure::model(e, FmiState::Error);
@@ -1212,12 +1253,17 @@ pub unsafe fn get_boolean_status<M: Exported>(
 ) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
-        call::<M>(c, "fmi2GetBooleanStatus", MASK_GET_STATUS, |_| {
+        call::<M>(c, "fmi2GetBooleanStatus", MASK_GET_STATUS, |inst| {
             non_null(value, "value")?;
             match kind {
-                // The model never asks the master to end the simulation.
+                // FMI 2.0 §4.2.3: true if the slave wants to end the simulation (its last
+                // fmi2DoStep returned fmi2Discard through ModelError::Terminate).
                 fmi2StatusKind::fmi2Terminated => {
-                    *value = FMI2_FALSE;
+                    *value = if inst.terminated {
+                        FMI2_TRUE
+                    } else {
+                        FMI2_FALSE
+                    };
                     OK
                 }
                 k => Err(no_kind("fmi2GetBooleanStatus", k)),

@@ -15,6 +15,14 @@ pub enum ModelError {
     /// The instance cannot continue (`fmi2Error`, state `error`).
     #[error("{0}")]
     Error(String),
+    /// The model ends the simulation (FMI 2.0 §4.2.2–4.2.3): it advanced to `time`
+    /// (`t <= time <= t + h`; the model's state and outputs are those at `time`) and will not
+    /// go further. Only meaningful from [`CoSimModel::do_step`]: `fmi2DoStep` returns
+    /// `fmi2Discard` (state `stepFailed`), `fmi2GetBooleanStatus(fmi2Terminated)` then returns
+    /// `fmi2True` and `fmi2GetRealStatus(fmi2LastSuccessfulTime)` returns `time`. Elsewhere it
+    /// is treated as [`ModelError::Error`].
+    #[error("terminated at t = {time}: {message}")]
+    Terminate { time: f64, message: String },
 }
 
 /// A co-simulation model. `Default` gives the start values (the XML start values are read
