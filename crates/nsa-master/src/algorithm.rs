@@ -36,6 +36,32 @@
 //!
 //! `fmi2Discard`, `fmi2Error` and `fmi2Fatal` from `fmi2DoStep` in the fixed-step algorithms
 //! stop the run with an error naming the instance and the time.
+//!
+//! **An FMU may end the simulation** (FMI 2.0 §4.2.2–4.2.3): its `fmi2DoStep` returns
+//! `fmi2Discard` and `fmi2GetBooleanStatus(fmi2Terminated)` is `fmi2True`;
+//! `fmi2GetRealStatus(fmi2LastSuccessfulTime)` gives the time `T` it reached. Every algorithm
+//! then stops at `T` and the run succeeds with a [`Termination`] in [`Stats::terminated`]. The
+//! last sample is recorded at `T` when every FMU is at `T`, read after a last communication
+//! point at `T` (the inputs of the FMU that ended it are not set: it is in `stepFailed`):
+//!
+//! * `T` = the end of the step: the other FMUs take the step as well (Jacobi, Gauss–Seidel,
+//!   adaptive alike), all are at `t_k+1`;
+//! * adaptive, `T` inside the step: every FMU is rolled back and `T` becomes the stop time;
+//!   adaptive, `T` = the start of the step: rolled back, `t_k` is the end;
+//! * fixed step, `T` inside or at the start of the step: only with one FMU, or when it is
+//!   the first to step, are all FMUs at `T`; otherwise some already stepped to `t_k+1` (or
+//!   have not yet) and cannot go back, so no sample at `T` is recorded (it would mix times):
+//!   the last sample is the last communication point recorded, and
+//!   [`Termination::elsewhere`] lists who is where.
+//!
+//! A discard without `fmi2Terminated` stays an error (fixed step) or a retry (adaptive).
+//!
+//! **Divergence:** after every macro step (and at `t0`) the connected Real outputs, and at
+//! every output point the recorded Real variables, are checked: a value that is not finite or
+//! exceeds [`Stepper::divergence_limit`] in magnitude ([`DEFAULT_DIVERGENCE_LIMIT`] = 1e6)
+//! ends the run with [`RunError::Diverged`] naming instance, variable and time (a recorded
+//! value is written to the recording first). The check reads the values the coupling and
+//! the recording already hold: no FMU call, no allocation.
 
 use crate::check::CheckedSystem;
 use crate::record::{Columns, Recorder};
@@ -68,8 +94,25 @@ pub enum RunError {
         time: f64,
         min_step: f64,
     },
+    #[error("instance '{instance}' at t = {time}: the simulation diverged: {variable} = {value} {}", diverged_reason(*.value, *.limit))]
+    Diverged {
+        instance: String,
+        /// The FMU variable (a connected or recorded Real output) as the FMU names it.
+        variable: String,
+        time: f64,
+        value: f64,
+        limit: f64,
+    },
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),
+}
+
+fn diverged_reason(value: f64, limit: f64) -> String {
+    if value.is_finite() {
+        format!("exceeds the divergence limit {limit:e} in magnitude")
+    } else {
+        "is not finite".to_string()
+    }
 }
 
 fn c_type(b: BaseType) -> BaseType {
@@ -90,6 +133,9 @@ struct Batch {
     dst_vrs: Vec<u32>,
     reals: Vec<f64>,
     ints: Vec<i32>,
+    /// Real batches: the index into [`CheckedSystem::connections`] of each value (for the
+    /// divergence message only).
+    conns: Vec<usize>,
 }
 
 /// The connections, as batches in propagation order.
@@ -129,6 +175,7 @@ impl Bus {
                     dst_vrs: Vec::new(),
                     reals: Vec::new(),
                     ints: Vec::new(),
+                    conns: Vec::new(),
                 });
             }
             if ty == BaseType::Real {
@@ -140,7 +187,10 @@ impl Bus {
                 b.src_vrs.push(c.from.vr);
                 b.dst_vrs.push(c.to.vr);
                 match ty {
-                    BaseType::Real => b.reals.push(0.0),
+                    BaseType::Real => {
+                        b.reals.push(0.0);
+                        b.conns.push(ci);
+                    }
                     _ => b.ints.push(0),
                 }
             }
@@ -208,6 +258,35 @@ impl Bus {
             Self::run_batch(b, inst)?;
         }
         Ok(())
+    }
+
+    /// Propagates every connection whose target is not `skip[target]` (instances that ended
+    /// the simulation are in `stepFailed`, where FMI 2.0 §4.2.4 allows no `fmi2SetXXX`).
+    fn propagate_all_but(
+        &mut self,
+        inst: &[Instance],
+        skip: &[bool],
+    ) -> Result<(), (usize, ImportError)> {
+        for b in &mut self.batches {
+            if !skip[b.dst] {
+                Self::run_batch(b, inst)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The first Real coupling value of the last propagation that is not finite or whose
+    /// magnitude exceeds `limit`: `(connection index, value)`. No allocation.
+    #[inline]
+    pub fn diverged(&self, limit: f64) -> Option<(usize, f64)> {
+        for b in &self.batches {
+            for (v, &ci) in b.reals.iter().zip(&b.conns) {
+                if !(v.abs() <= limit) {
+                    return Some((ci, *v));
+                }
+            }
+        }
+        None
     }
 
     /// Gauss–Seidel: propagates what instance `src` feeds to instances stepping after it.
@@ -286,7 +365,20 @@ impl Sources {
     /// Evaluates every source at `t` and sets the inputs.
     #[inline]
     pub fn apply(&mut self, inst: &[Instance], t: f64) -> Result<(), (usize, ImportError)> {
+        self.apply_but(inst, t, &[])
+    }
+
+    /// [`Sources::apply`] except into the instances with `skip[instance]`.
+    fn apply_but(
+        &mut self,
+        inst: &[Instance],
+        t: f64,
+        skip: &[bool],
+    ) -> Result<(), (usize, ImportError)> {
         for g in &mut self.groups {
+            if skip.get(g.instance).copied().unwrap_or(false) {
+                continue;
+            }
             for (v, s) in g.values.iter_mut().zip(&g.signals) {
                 *v = s.eval(t);
             }
@@ -306,6 +398,8 @@ pub struct Probe {
     reals: Vec<f64>,
     ints: Vec<i32>,
     pub row: Vec<f64>,
+    /// The time of the last recorded sample (NaN before the first).
+    last_t: f64,
 }
 
 #[derive(Debug, Default)]
@@ -357,9 +451,26 @@ impl Probe {
                 reals: vec![0.0; max],
                 ints: vec![0; max],
                 row: vec![0.0; sys.recorded.len()],
+                last_t: f64::NAN,
             },
             cols,
         )
+    }
+
+    /// The first Real column of `self.row` that is not finite or exceeds `limit` in magnitude:
+    /// `(column, value)`. Integer and Boolean columns are not checked (a step counter may
+    /// exceed any limit). No allocation.
+    #[inline]
+    pub fn diverged(&self, limit: f64) -> Option<(usize, f64)> {
+        for g in &self.per_instance {
+            for &c in &g.real_cols {
+                let v = self.row[c];
+                if !(v.abs() <= limit) {
+                    return Some((c, v));
+                }
+            }
+        }
+        None
     }
 
     /// Fills `self.row`.
@@ -409,7 +520,71 @@ pub struct Stats {
     /// Smallest and largest accepted step.
     pub min_step: f64,
     pub max_step: f64,
+    /// Set when an FMU ended the simulation before the stop time (see [`Termination`]).
+    pub terminated: Option<Termination>,
 }
+
+/// An FMU ended the simulation (FMI 2.0 §4.2.2–4.2.3): its `fmi2DoStep` returned
+/// `fmi2Discard` and `fmi2GetBooleanStatus(fmi2Terminated)` was `fmi2True`; the run stops at its
+/// `fmi2LastSuccessfulTime` ([`Termination::time`]) and is a success.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Termination {
+    /// The instance that ended the simulation.
+    pub instance: String,
+    /// Its `fmi2LastSuccessfulTime`: where the run ends ([`Stats::end_time`]).
+    pub time: f64,
+    /// The time of the last recorded sample: [`Termination::time`] when every instance got
+    /// there, else the last communication point recorded before.
+    pub last_sample: f64,
+    /// The instances that are not at [`Termination::time`] (`(name, their time)`): then no
+    /// sample at `time` is recorded, since it would mix times (empty in the usual cases: a
+    /// single FMU, the adaptive algorithm, or an FMU that ends its step at `t + h`).
+    pub elsewhere: Vec<(String, f64)>,
+}
+
+impl Termination {
+    /// One line for the user: who ended the run, when, and what the last sample is.
+    pub fn note(&self) -> String {
+        let mut s = format!(
+            "terminated by instance '{}' at t = {} (its fmi2DoStep returned fmi2Discard with fmi2Terminated = true and fmi2LastSuccessfulTime = {})",
+            self.instance, self.time, self.time
+        );
+        if self.elsewhere.is_empty() {
+            s.push_str(&format!("; the last sample is at t = {}", self.time));
+        } else {
+            let others: Vec<String> = self
+                .elsewhere
+                .iter()
+                .map(|(n, t)| format!("'{n}' at t = {t}"))
+                .collect();
+            s.push_str(&format!(
+                "; no sample at t = {} is recorded because {} had already stepped past or not reached it; the last sample is at t = {}",
+                self.time,
+                others.join(", "),
+                self.last_sample
+            ));
+        }
+        s
+    }
+}
+
+/// How a macro step that an FMU ended looks (see [`Stepper::macro_step`]).
+#[derive(Debug)]
+pub struct Ended {
+    /// The first instance (in stepping order) that ended the simulation.
+    pub instance: usize,
+    /// Its `fmi2LastSuccessfulTime` (the grid time `t_k+1` if it completed the step).
+    pub time: f64,
+    /// Per instance: the time it is at now.
+    times: Vec<f64>,
+    /// Per instance: whether it ended the simulation (it is in `stepFailed`).
+    ended: Vec<bool>,
+}
+
+/// The default of [`Stepper::divergence_limit`] (and of `RunOptions::divergence_limit`):
+/// a coupling or recorded Real value beyond 1e6 in magnitude ends the run. The robot's
+/// signals (angles in rad, torques in N·m, encoder counts as angles) stay below 1e3.
+pub const DEFAULT_DIVERGENCE_LIMIT: f64 = 1e6;
 
 /// Everything the stepping loop needs.
 pub struct Stepper<'a> {
@@ -420,6 +595,10 @@ pub struct Stepper<'a> {
     pub sources: Sources,
     pub gs_order: Vec<usize>,
     pub probe: Probe,
+    /// After every macro step, a connected or recorded Real value that is not finite or whose
+    /// magnitude exceeds this ends the run with [`RunError::Diverged`] (`f64::INFINITY`: only
+    /// non-finite values).
+    pub divergence_limit: f64,
 }
 
 fn fmu_err<'s>(
@@ -433,6 +612,12 @@ fn fmu_err<'s>(
         phase,
         cause: Box::new(e),
     }
+}
+
+/// Tolerance for comparing times within a step of size `h` at `t` (that of the FMUs' own
+/// check of `currentCommunicationPoint`).
+fn time_tol(t: f64, h: f64) -> f64 {
+    1e-9 * t.abs().max(h)
 }
 
 impl Stepper<'_> {
@@ -471,6 +656,20 @@ impl Stepper<'_> {
         }
     }
 
+    /// After a discarded step from `t`: `Some(fmi2LastSuccessfulTime)` if the instance asks to
+    /// end the simulation (`fmi2GetBooleanStatus(fmi2Terminated)`, FMI 2.0 §4.2.3), `None` if
+    /// not. An FMU that cannot answer the status query (it may return `fmi2Discard` for "not
+    /// available") has not asked to end it.
+    fn termination(&self, i: usize, t: f64) -> Result<Option<f64>, RunError> {
+        let inst = &self.instances[i];
+        if !inst.terminated_status().unwrap_or(false) {
+            return Ok(None);
+        }
+        inst.last_successful_time()
+            .map(Some)
+            .map_err(|e| fmu_err(self.sys, t, "fmi2GetRealStatus(fmi2LastSuccessfulTime)")((i, e)))
+    }
+
     /// Sets the sources at `t`, then propagates every connection (a communication point).
     #[inline]
     pub fn communicate(&mut self, t: f64) -> Result<(), RunError> {
@@ -484,9 +683,44 @@ impl Stepper<'_> {
             .map_err(fmu_err(self.sys, t, "propagating outputs"))
     }
 
+    /// [`Stepper::communicate`] without setting inputs of the instances that ended the
+    /// simulation (FMI 2.0 §4.2.4: no `fmi2SetXXX` in `stepFailed`; their outputs are read).
+    fn communicate_but(&mut self, t: f64, ended: &[bool]) -> Result<(), RunError> {
+        self.sources
+            .apply_but(self.instances, t, ended)
+            .map_err(fmu_err(self.sys, t, "setting source inputs"))?;
+        self.bus
+            .propagate_all_but(self.instances, ended)
+            .map_err(fmu_err(self.sys, t, "propagating outputs"))
+    }
+
+    /// The divergence check of the coupling values of the last propagation (at `t`).
+    #[inline]
+    fn check_coupling(&self, t: f64) -> Result<(), RunError> {
+        match self.bus.diverged(self.divergence_limit) {
+            None => Ok(()),
+            Some((ci, value)) => {
+                let from = &self.sys.connections[ci].from;
+                Err(self.diverged(from.instance, from.var_index, t, value))
+            }
+        }
+    }
+
+    fn diverged(&self, instance: usize, var_index: usize, time: f64, value: f64) -> RunError {
+        let inst = &self.sys.instances[instance];
+        RunError::Diverged {
+            instance: inst.name.clone(),
+            variable: inst.description.model_variables[var_index].name.clone(),
+            time,
+            value,
+            limit: self.divergence_limit,
+        }
+    }
+
     /// One fixed macro step `t → t + h` (inputs already set at `t`), then the communication
     /// point `t_next` (sources evaluated at `t_next`, the grid time `t0 + (k+1)·h`, which may
-    /// differ from `t + h` in the last bit).
+    /// differ from `t + h` in the last bit), then the divergence check of the coupling values.
+    /// `Ok(Some(_))` if an FMU ended the simulation in this step (see [`Stepper::end_fixed`]).
     #[inline]
     pub fn macro_step(
         &mut self,
@@ -494,12 +728,12 @@ impl Stepper<'_> {
         t: f64,
         h: f64,
         t_next: f64,
-    ) -> Result<(), RunError> {
+    ) -> Result<Option<Ended>, RunError> {
         match alg {
             Algorithm::Jacobi => {
                 for i in 0..self.instances.len() {
                     if !self.step_one(i, t, h, true)? {
-                        return Err(self.discard_error(i, t, h));
+                        return self.end_fixed(alg, i, t, h, t_next).map(Some);
                     }
                 }
             }
@@ -507,7 +741,7 @@ impl Stepper<'_> {
                 for k in 0..self.gs_order.len() {
                     let i = self.gs_order[k];
                     if !self.step_one(i, t, h, true)? {
-                        return Err(self.discard_error(i, t, h));
+                        return self.end_fixed(alg, k, t, h, t_next).map(Some);
                     }
                     self.bus.propagate_from(self.instances, i).map_err(fmu_err(
                         self.sys,
@@ -517,7 +751,123 @@ impl Stepper<'_> {
                 }
             }
         }
-        self.communicate(t_next)
+        self.communicate(t_next)?;
+        self.check_coupling(t_next)?;
+        Ok(None)
+    }
+
+    /// The fixed-step macro step after the instance at position `pos` of the stepping order
+    /// returned fmi2Discard. Without fmi2Terminated that is [`RunError::Discard`]. With it, the
+    /// instance ended the simulation at its last successful time `T`: if `T` is the end of the
+    /// step (`t_next`), the instances after it in the stepping order still take the step (as
+    /// the algorithm prescribes: Jacobi on the inputs of `t`, Gauss–Seidel on the outputs just
+    /// propagated), so that every instance is at `t_next`; otherwise they are left at `t`.
+    fn end_fixed(
+        &mut self,
+        alg: Algorithm,
+        pos: usize,
+        t: f64,
+        h: f64,
+        t_next: f64,
+    ) -> Result<Ended, RunError> {
+        let order: Vec<usize> = match alg {
+            Algorithm::Jacobi => (0..self.instances.len()).collect(),
+            _ => self.gs_order.clone(),
+        };
+        let x = order[pos];
+        let Some(tx) = self.termination(x, t)? else {
+            return Err(self.discard_error(x, t, h));
+        };
+        let tol = time_tol(t, h);
+        let mut times = vec![t; self.instances.len()];
+        let mut ended = vec![false; self.instances.len()];
+        for &j in &order[..pos] {
+            times[j] = t_next;
+        }
+        ended[x] = true;
+        let full = (tx - t_next).abs() <= tol;
+        times[x] = if full { t_next } else { tx };
+        if full {
+            let gs = alg != Algorithm::Jacobi;
+            let prop = |s: &mut Self, j: usize| {
+                s.bus.propagate_from(s.instances, j).map_err(fmu_err(
+                    s.sys,
+                    t_next,
+                    "propagating outputs",
+                ))
+            };
+            if gs {
+                prop(self, x)?;
+            }
+            for &j in &order[pos + 1..] {
+                if self.step_one(j, t, h, true)? {
+                    times[j] = t_next;
+                    if gs {
+                        prop(self, j)?;
+                    }
+                } else {
+                    match self.termination(j, t)? {
+                        Some(tj) => {
+                            times[j] = if (tj - t_next).abs() <= tol {
+                                t_next
+                            } else {
+                                tj
+                            };
+                            ended[j] = true;
+                        }
+                        None => return Err(self.discard_error(j, t, h)),
+                    }
+                }
+            }
+        }
+        Ok(Ended {
+            instance: x,
+            time: times[x],
+            times,
+            ended,
+        })
+    }
+
+    /// Ends the run after [`Ended`]: if every instance is at the termination time `T`, sets
+    /// the inputs at `T` (not those of the instances that ended it, which are in `stepFailed`)
+    /// and records the sample at `T` (unless it was recorded already); otherwise records
+    /// nothing more (a sample would mix times) and says which instances are elsewhere.
+    fn conclude(
+        &mut self,
+        e: Ended,
+        t: f64,
+        h: f64,
+        rec: &mut dyn Recorder,
+    ) -> Result<Termination, RunError> {
+        let tol = time_tol(t, h);
+        let elsewhere: Vec<(String, f64)> = e
+            .times
+            .iter()
+            .enumerate()
+            .filter(|(_, &u)| (u - e.time).abs() > tol)
+            .map(|(j, &u)| (self.name(j), u))
+            .collect();
+        if elsewhere.is_empty() {
+            if (e.time - t).abs() > tol {
+                // Everybody moved to T: a communication point there.
+                self.communicate_but(e.time, &e.ended)?;
+                self.check_coupling(e.time)?;
+                self.record(e.time, rec)?;
+            } else if self.probe.last_t != t {
+                // Nobody moved: the communication point t, not recorded (between outputs).
+                self.record(t, rec)?;
+            }
+        }
+        Ok(Termination {
+            instance: self.name(e.instance),
+            time: if elsewhere.is_empty() && (e.time - t).abs() <= tol {
+                t
+            } else {
+                e.time
+            },
+            last_sample: self.probe.last_t,
+            elsewhere,
+        })
     }
 
     fn record(&mut self, t: f64, rec: &mut dyn Recorder) -> Result<(), RunError> {
@@ -527,6 +877,12 @@ impl Stepper<'_> {
             "reading recorded variables",
         ))?;
         rec.sample(t, &self.probe.row)?;
+        self.probe.last_t = t;
+        // Recorded first, so that the file shows the diverged sample.
+        if let Some((c, value)) = self.probe.diverged(self.divergence_limit) {
+            let r = &self.sys.recorded[c];
+            return Err(self.diverged(r.instance, r.var_index, t, value));
+        }
         Ok(())
     }
 
@@ -553,6 +909,7 @@ impl Stepper<'_> {
         .max(1);
         let every = record_every.max(1);
         self.communicate(t0)?;
+        self.check_coupling(t0)?;
         self.record(t0, rec)?;
         let mut stats = Stats {
             min_step: f64::INFINITY,
@@ -571,7 +928,17 @@ impl Stepper<'_> {
             // FMUs tolerate (they compare times with a tolerance), whereas a step size of
             // t_k+1 - t_k would differ from h by an ulp and change a chaotic closed loop.
             let dt = if k + 1 == n && !whole { stop - t } else { h };
-            self.macro_step(alg, t, dt, t_next)?;
+            if let Some(ended) = self.macro_step(alg, t, dt, t_next)? {
+                let term = self.conclude(ended, t, dt, rec)?;
+                if term.time > t {
+                    stats.steps += 1;
+                    stats.min_step = stats.min_step.min(term.time - t);
+                    stats.max_step = stats.max_step.max(term.time - t);
+                }
+                stats.end_time = term.time;
+                stats.terminated = Some(term);
+                return Ok(stats);
+            }
             stats.steps += 1;
             stats.min_step = stats.min_step.min(dt);
             stats.max_step = stats.max_step.max(dt);
@@ -587,6 +954,12 @@ impl Stepper<'_> {
     }
 
     /// Runs the variable-step algorithm (all FMUs must support state rollback).
+    ///
+    /// An FMU that ends the simulation (FMI 2.0 §4.2.3) at `T`: if `T` is the end of the step,
+    /// the other FMUs take the step too and the run ends there; if it is inside the step,
+    /// every FMU is rolled back and `T` becomes the stop time, so all of them reach `T` by
+    /// ordinary steps (the step is not shrunk for it as for a plain discard); if it is the
+    /// start of the step, the rolled-back communication point is the end.
     #[allow(clippy::too_many_arguments)]
     pub fn run_adaptive(
         &mut self,
@@ -601,8 +974,10 @@ impl Stepper<'_> {
         rec: &mut dyn Recorder,
         progress: &mut dyn FnMut(f64),
     ) -> Result<Stats, RunError> {
+        let mut stop = stop;
         let span = stop - t0;
         self.communicate(t0)?;
+        self.check_coupling(t0)?;
         self.record(t0, rec)?;
         let mut stats = Stats {
             min_step: f64::INFINITY,
@@ -614,6 +989,9 @@ impl Stepper<'_> {
         let mut h = h0.min(h_max);
         let mut j: u64 = 1; // index of the next output point t0 + j * output_interval
         let mut last_reject: Option<(f64, f64)> = None;
+        // (instance, time) of an FMU that ended the simulation inside a step (stop = time).
+        let mut pending: Option<(usize, f64)> = None;
+        let n = self.instances.len();
         while t < stop {
             let next_out = (t0 + j as f64 * output_interval).min(stop);
             let lands = t + h >= next_out - 1e-9 * h;
@@ -631,10 +1009,15 @@ impl Stepper<'_> {
                 .collect::<Result<_, _>>()
                 .map_err(fmu_err(self.sys, t, "fmi2GetFMUstate"))?;
             let mut discarded: Option<usize> = None;
+            // (position in gs_order, instance, its last successful time)
+            let mut ended_by: Option<(usize, usize, f64)> = None;
             for k in 0..self.gs_order.len() {
                 let i = self.gs_order[k];
                 if !self.step_one(i, t, dt, false)? {
-                    discarded = Some(i);
+                    match self.termination(i, t)? {
+                        Some(ti) => ended_by = Some((k, i, ti)),
+                        None => discarded = Some(i),
+                    }
                     break;
                 }
                 self.bus.propagate_from(self.instances, i).map_err(fmu_err(
@@ -642,6 +1025,94 @@ impl Stepper<'_> {
                     t_next,
                     "propagating outputs",
                 ))?;
+            }
+            let tol = time_tol(t, dt);
+            if let Some((k, x, tx)) = ended_by {
+                let mut ended = vec![false; n];
+                ended[x] = true;
+                // Where it ended: the end of the step (then the others step as well), inside
+                // it, or at its start.
+                let mut end = tx;
+                // A later FMU that discarded the step to t_next without ending the simulation.
+                let mut later_discard = false;
+                if (tx - t_next).abs() <= tol {
+                    end = t_next;
+                    self.bus.propagate_from(self.instances, x).map_err(fmu_err(
+                        self.sys,
+                        t_next,
+                        "propagating outputs",
+                    ))?;
+                    for kk in k + 1..self.gs_order.len() {
+                        let i = self.gs_order[kk];
+                        if self.step_one(i, t, dt, false)? {
+                            self.bus.propagate_from(self.instances, i).map_err(fmu_err(
+                                self.sys,
+                                t_next,
+                                "propagating outputs",
+                            ))?;
+                            continue;
+                        }
+                        match self.termination(i, t)? {
+                            // It ended the simulation at t_next too.
+                            Some(ti) if (ti - t_next).abs() <= tol => ended[i] = true,
+                            // Earlier: every FMU is rolled back and steps to that time.
+                            Some(ti) => {
+                                end = ti.min(t_next);
+                                break;
+                            }
+                            // Rolled back and retried with half the step, up to t_next.
+                            None => {
+                                later_discard = true;
+                                break;
+                            }
+                        }
+                    }
+                }
+                if end == t_next && !later_discard {
+                    // Every FMU is at t_next: the last communication point.
+                    stats.steps += 1;
+                    stats.min_step = stats.min_step.min(dt);
+                    stats.max_step = stats.max_step.max(dt);
+                    stats.end_time = t_next;
+                    self.communicate_but(t_next, &ended)?;
+                    self.check_coupling(t_next)?;
+                    self.record(t_next, rec)?;
+                    stats.terminated = Some(Termination {
+                        instance: self.name(x),
+                        time: t_next,
+                        last_sample: t_next,
+                        elsewhere: Vec::new(),
+                    });
+                    return Ok(stats);
+                }
+                for (i, (inst, s)) in self.instances.iter().zip(&states).enumerate() {
+                    inst.set_state(s)
+                        .map_err(|e| fmu_err(self.sys, t, "fmi2SetFMUstate (rollback)")((i, e)))?;
+                }
+                self.communicate(t)?;
+                stats.rejected += 1;
+                last_reject = None;
+                if end <= t + tol {
+                    // It cannot go past t: t is the end.
+                    if self.probe.last_t != t {
+                        self.record(t, rec)?;
+                    }
+                    stats.end_time = t;
+                    stats.terminated = Some(Termination {
+                        instance: self.name(x),
+                        time: t,
+                        last_sample: t,
+                        elsewhere: Vec::new(),
+                    });
+                    return Ok(stats);
+                }
+                // Ended inside the step: every FMU steps on to `end`, the new stop time.
+                stop = end;
+                pending = Some((x, end));
+                if later_discard {
+                    h = (0.5 * dt).max(h_min);
+                }
+                continue;
             }
             let err = if discarded.is_some() {
                 f64::INFINITY
@@ -665,6 +1136,7 @@ impl Stepper<'_> {
                     dt < 0.6 * dt_prev && err > 0.7 * err_prev
                 });
             if err <= 1.0 || jump || (dt <= h_min && discarded.is_none()) {
+                self.check_coupling(t_next)?;
                 last_reject = None;
                 t = t_next;
                 stats.steps += 1;
@@ -710,6 +1182,14 @@ impl Stepper<'_> {
                 h = (dt * factor).max(h_min);
             }
             drop(states);
+        }
+        if let Some((x, end)) = pending {
+            stats.terminated = Some(Termination {
+                instance: self.name(x),
+                time: end,
+                last_sample: self.probe.last_t,
+                elsewhere: Vec::new(),
+            });
         }
         Ok(stats)
     }

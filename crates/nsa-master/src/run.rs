@@ -1,7 +1,9 @@
 //! The runner: system file → checked system → loaded instances → stepping loop → recordings.
 //! The library entry points for the CLI and for other crates ([`run_file`], [`run_checked`]).
 
-use crate::algorithm::{Bus, Probe, RunError, Sources, Stats, Stepper};
+use crate::algorithm::{
+    Bus, Probe, RunError, Sources, Stats, Stepper, Termination, DEFAULT_DIVERGENCE_LIMIT,
+};
 use crate::check::{check, CheckError, CheckedSystem, TypedValue};
 use crate::graph::{gauss_seidel_order, propagation_order, AlgebraicLoop};
 use crate::record::{self, Columns, MemoryRecorder, RecordError, Recorder, Traces};
@@ -31,6 +33,10 @@ pub enum MasterError {
         phase: String,
         cause: Box<ImportError>,
     },
+    #[error("{0}")]
+    StepMismatch(String),
+    #[error("divergence limit {0}: must be a positive number")]
+    DivergenceLimit(f64),
     #[error(transparent)]
     Run(Box<RunError>),
     #[error(transparent)]
@@ -67,6 +73,12 @@ pub struct RunOptions {
     pub log_to_stderr: bool,
     /// Libraries to load globally before the FMUs (see `nsa_fmi2::import::OpenOptions`).
     pub preload: Vec<PathBuf>,
+    /// Run although an instance's declared sample period `Ts`/`T_s` is not a whole multiple
+    /// of the communication step (see [`step_findings`]); the finding becomes a warning.
+    pub allow_step_mismatch: bool,
+    /// Largest magnitude a connected or recorded Real value may reach before the run ends as
+    /// diverged (default [`DEFAULT_DIVERGENCE_LIMIT`] = 1e6; non-finite values always end it).
+    pub divergence_limit: Option<f64>,
 }
 
 /// What a run produced.
@@ -81,10 +93,152 @@ pub struct RunResult {
     pub final_values: BTreeMap<String, f64>,
     /// The algorithm that actually ran.
     pub algorithm: Algorithm,
-    /// Notes about the run (e.g. adaptive fell back to fixed step).
+    /// Notes about the run (e.g. adaptive fell back to fixed step, an FMU ended the run).
     pub notes: Vec<String>,
-    /// Findings of the check (unit mismatches, unconnected inputs).
+    /// Findings of the check (unit mismatches, unconnected inputs) and of
+    /// [`step_findings`].
     pub warnings: Vec<String>,
+    /// Set when an FMU ended the simulation before the stop time (FMI 2.0 §4.2.3): the run
+    /// stopped at [`Termination::time`], a success (see [`crate::algorithm`]).
+    pub terminated: Option<Termination>,
+}
+
+/// A communication step that does not suit an instance's sampling (see [`step_findings`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepFinding {
+    pub instance: String,
+    /// What declares the period: `parameter 'Ts'` or `DefaultExperiment stepSize`.
+    pub declared_by: String,
+    pub period: f64,
+    pub step: f64,
+    /// A declared sample period parameter (an error unless allowed), not just a proposed
+    /// step size (a warning).
+    pub sample_period: bool,
+    pub message: String,
+}
+
+/// The algorithm that will run: adaptive needs every FMU to declare `canGetAndSetFMUstate`
+/// and `canHandleVariableCommunicationStepSize`, else fixed-step Gauss–Seidel (with a note).
+pub fn effective_algorithm(sys: &CheckedSystem) -> (Algorithm, Option<String>) {
+    let s = &sys.settings;
+    if s.algorithm != Algorithm::Adaptive {
+        return (s.algorithm, None);
+    }
+    let unable: Vec<String> = sys
+        .instances
+        .iter()
+        .filter(|i| {
+            i.description.co_simulation.as_ref().is_none_or(|c| {
+                !(c.can_get_and_set_fmu_state && c.can_handle_variable_communication_step_size)
+            })
+        })
+        .map(|i| i.name.clone())
+        .collect();
+    if unable.is_empty() {
+        return (Algorithm::Adaptive, None);
+    }
+    (
+        Algorithm::GaussSeidel,
+        Some(format!(
+            "adaptive step needs canGetAndSetFMUstate and canHandleVariableCommunicationStepSize, which {} lack(s): running fixed-step Gauss-Seidel with step {} instead",
+            unable.join(", "),
+            s.step
+        )),
+    )
+}
+
+/// The fixed communication step `h` against each instance's sampling: a Real parameter named
+/// `Ts` or `T_s` (its value in the system, else its start value: a sample period, as the
+/// NsaController's), or else the `DefaultExperiment stepSize` the FMU proposes (FMI 2.0
+/// §2.2.5). A sample period `P` suits `h` only if `P = m·h` for a whole `m ≥ 1`: then every
+/// sample instant `t0 + k·P` is a communication point and the FMU samples its inputs there.
+/// Else either `h > P`, and a step covers several sample instants that all see the inputs
+/// held from the step's start (the NsaController takes every sample instant in `[t, t + h)`
+/// that way, so its feedback runs at `h`, not `Ts`: at h = 10 ms the single joint, tuned for
+/// 1 ms, is unstable, yet stays bounded), or `P/h` is not whole and sample instants fall
+/// between communication points, where the inputs are up to `h` old. A proposed step size
+/// (no `Ts` parameter) is reported only when `h` is coarser than it: a finer step is how a
+/// continuous FMU is run more accurately. Only for the fixed-step algorithms (the adaptive
+/// one chooses its steps itself).
+pub fn step_findings(sys: &CheckedSystem, algorithm: Algorithm) -> Vec<StepFinding> {
+    let mut out = Vec::new();
+    if algorithm == Algorithm::Adaptive {
+        return out;
+    }
+    let h = sys.settings.step;
+    let fname = sys.file.display();
+    for inst in &sys.instances {
+        let md = &inst.description;
+        let param = md.model_variables.iter().enumerate().find(|(_, v)| {
+            (v.name == "Ts" || v.name == "T_s")
+                && v.causality == nsa_fmi2::description::Causality::Parameter
+                && v.kind.base_type() == nsa_fmi2::description::BaseType::Real
+        });
+        let declared = match param {
+            Some((vi, v)) => {
+                let given = inst.starts.iter().find_map(|(i, tv)| match tv {
+                    TypedValue::Real(x) if *i == vi => Some(*x),
+                    _ => None,
+                });
+                let start = match &v.kind {
+                    nsa_fmi2::description::VariableType::Real { start, .. } => *start,
+                    _ => None,
+                };
+                given
+                    .or(start)
+                    .map(|p| (format!("parameter '{}'", v.name), p, true))
+            }
+            None => md
+                .default_experiment
+                .as_ref()
+                .and_then(|d| d.step_size)
+                .map(|p| ("DefaultExperiment stepSize".to_string(), p, false)),
+        };
+        let Some((by, p, sample_period)) = declared else {
+            continue;
+        };
+        if !(p > 0.0 && p.is_finite()) {
+            continue;
+        }
+        let m = p / h;
+        let whole = m.round() >= 1.0 && (m - m.round()).abs() <= 1e-9 * m.max(1.0);
+        // A proposed step size only matters when the step is coarser than it.
+        if whole || (!sample_period && h <= p * (1.0 + 1e-9)) {
+            continue;
+        }
+        let why = if !sample_period {
+            format!(
+                "the step is {:.4} times coarser than the FMU proposes",
+                h / p
+            )
+        } else if h > p {
+            format!(
+                "each step covers {:.4} sample periods, and every sample instant inside a step sees the inputs held from the step's start, so the sampled feedback runs at h, not at {by} = {p}",
+                h / p
+            )
+        } else {
+            format!(
+                "{p}/{h} = {m:.4} is not whole, so sample instants fall between communication points and see inputs up to h old"
+            )
+        };
+        let what = if sample_period {
+            "sample period"
+        } else {
+            "proposed step size"
+        };
+        out.push(StepFinding {
+            instance: inst.name.clone(),
+            declared_by: by.clone(),
+            period: p,
+            step: h,
+            sample_period,
+            message: format!(
+                "{fname}: instance '{}': communication step h = {h} s is not a whole fraction of its {what} {p} s ({by}): {why}; use step = {p} (or {p}/n)",
+                inst.name
+            ),
+        });
+    }
+    out
 }
 
 /// Recorder fan-out that also keeps the last sample.
@@ -237,26 +391,21 @@ pub fn run_checked(
 
     let mut notes = Vec::new();
     let s = &sys.settings;
-    let mut algorithm = s.algorithm;
-    if algorithm == Algorithm::Adaptive {
-        let unable: Vec<String> = sys
-            .instances
-            .iter()
-            .filter(|i| {
-                i.description.co_simulation.as_ref().is_none_or(|c| {
-                    !(c.can_get_and_set_fmu_state && c.can_handle_variable_communication_step_size)
-                })
-            })
-            .map(|i| i.name.clone())
-            .collect();
-        if !unable.is_empty() {
-            notes.push(format!(
-                "adaptive step needs canGetAndSetFMUstate and canHandleVariableCommunicationStepSize, which {} lack(s): running fixed-step Gauss-Seidel with step {} instead",
-                unable.join(", "),
-                s.step
-            ));
-            algorithm = Algorithm::GaussSeidel;
+    let (algorithm, fallback) = effective_algorithm(sys);
+    notes.extend(fallback);
+    let mut warnings = sys.warnings.clone();
+    for f in step_findings(sys, algorithm) {
+        if f.sample_period && !opts.allow_step_mismatch {
+            return Err(MasterError::StepMismatch(format!(
+                "{} (or allow it: RunOptions::allow_step_mismatch, `cosim --allow-step-mismatch`)",
+                f.message
+            )));
         }
+        warnings.push(f.message);
+    }
+    let divergence_limit = opts.divergence_limit.unwrap_or(DEFAULT_DIVERGENCE_LIMIT);
+    if !(divergence_limit > 0.0) {
+        return Err(MasterError::DivergenceLimit(divergence_limit));
     }
 
     // Open the file recorder before loading so a bad --out fails fast.
@@ -284,6 +433,7 @@ pub fn run_checked(
         sources: Sources::new(sys),
         gs_order,
         probe,
+        divergence_limit,
     };
     let output_interval = s.output_interval.unwrap_or(s.step);
     let started = Instant::now();
@@ -334,6 +484,8 @@ pub fn run_checked(
         .zip(tee.last.iter().copied())
         .collect();
     progress(1.0);
+    let terminated = stats.terminated.clone();
+    notes.extend(terminated.as_ref().map(Termination::note));
     Ok(RunResult {
         traces: tee.memory.map(|m| m.traces).unwrap_or_default(),
         stats,
@@ -341,6 +493,7 @@ pub fn run_checked(
         final_values,
         algorithm,
         notes,
-        warnings: sys.warnings.clone(),
+        warnings,
+        terminated,
     })
 }

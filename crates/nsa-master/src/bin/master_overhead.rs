@@ -74,6 +74,7 @@ fn master_ns(spec: &SystemSpec, steps: u64) -> Res<(f64, u64)> {
         sources: Sources::new(&sys),
         gs_order,
         probe,
+        divergence_limit: nsa_master::algorithm::DEFAULT_DIVERGENCE_LIMIT,
     };
     let h = spec.simulation.step;
     let a0 = allocations();
