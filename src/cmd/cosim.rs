@@ -27,9 +27,20 @@ pub struct Args {
     /// Record to FILE.csv or FILE.mcap.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Print {"steps", "wall_s", "steps_per_s", "outputs"} as JSON on stdout.
+    /// Print {"steps", "wall_s", "steps_per_s", "outputs", "terminated"} as JSON on stdout
+    /// ("terminated": null, or {"instance", "time", "last_sample", "note"} when an FMU ended
+    /// the simulation before the stop time).
     #[arg(long)]
     pub json: bool,
+    /// Run although the communication step is not a whole fraction of an instance's sample
+    /// period (a Real parameter Ts or T_s, such as NsaController's): without it that is an
+    /// error, with it a warning.
+    #[arg(long)]
+    pub allow_step_mismatch: bool,
+    /// End the run (non-zero exit) when a connected or recorded Real value exceeds this in
+    /// magnitude (default 1e6; a non-finite value always ends it).
+    #[arg(long, value_name = "LIMIT")]
+    pub divergence_limit: Option<f64>,
     /// Echo the FMUs' log messages to stderr (and turn their logging on).
     #[arg(long)]
     pub fmu_log: bool,
@@ -72,6 +83,14 @@ fn check_and_run(
     for w in &sys.warnings {
         eprintln!("warning: {w}");
     }
+    // The step findings (an error unless --allow-step-mismatch) before the FMUs are loaded;
+    // run_checked checks them again and fails the same way.
+    let (algorithm, _) = nsa_master::run::effective_algorithm(&sys);
+    for f in nsa_master::run::step_findings(&sys, algorithm) {
+        if !f.sample_period || opts.allow_step_mismatch {
+            eprintln!("warning: {}", f.message);
+        }
+    }
     Ok(nsa_master::run_checked(&sys, opts, progress)?)
 }
 
@@ -105,6 +124,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         unpack_in: None,
         log_to_stderr: args.fmu_log,
         preload: args.preload.clone(),
+        allow_step_mismatch: args.allow_step_mismatch,
+        divergence_limit: args.divergence_limit,
     };
 
     // Progress bar: only on a terminal, and only once the run has taken about a second.
@@ -158,6 +179,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "wall_s": r.wall_s,
             "steps_per_s": steps_per_s,
             "outputs": outputs,
+            "terminated": r.terminated.as_ref().map(|t| serde_json::json!({
+                "instance": t.instance,
+                "time": t.time,
+                "last_sample": t.last_sample,
+                "note": t.note(),
+            })),
         });
         println!("{j}");
     } else {

@@ -360,10 +360,15 @@ fn controller_entry<'e>(
         })
 }
 
+/// The comment of the start value of an input of a joint the configuration does not have.
+const UNUSED_JOINT: &str = "unused: the configuration has no such joint";
+
 /// The start values of both FMU instances that run controller `controller` of `exp` (see
 /// [`StartValues`]): the controller's configuration, T_s, outer law and its gains (TSM
 /// Eq. (13)-(16) or PD), inner loop, estimator and reference; the plant's configuration,
-/// initial rest position q(t0) = q_exp(t0), mismatch factors and `tau_ext[i]` = 0.
+/// initial rest position q(t0) = q_exp(t0), mismatch factors and `tau_ext[i]` = 0; and the
+/// value 0 of every input the configuration does not use (the joints it does not have, the
+/// external reference inputs).
 /// `over.law` and `over.q0` apply (validated as in [`system_file_with`]); the other
 /// overrides concern the simulation, not the start values, and are ignored here.
 ///
@@ -491,6 +496,24 @@ pub fn start_values(
             c.real("circle_ramp_time", *ramp_time)?;
         }
     }
+    // Every input the configuration does not use gets its value (the FMU's own start value,
+    // 0) here, so that the system gives every input a value and the master's check has no
+    // "not connected" finding to report: FMI 2.0 has no way to mark an input unused, and a
+    // checker that guessed would also hide a forgotten connection.
+    for j in n + 1..=nsa_plant::MAX_JOINTS {
+        for v in ["enc_l", "enc_m"] {
+            c.real_c(format!("{v}[{j}]"), 0.0, Some(UNUSED_JOINT))?;
+        }
+    }
+    for v in ["q_ref", "qd_ref", "qdd_ref"] {
+        for j in 1..=nsa_plant::MAX_JOINTS {
+            c.real_c(
+                format!("{v}[{j}]"),
+                0.0,
+                Some("unused: the built-in reference is used (use_external_reference = false)"),
+            )?;
+        }
+    }
 
     let q0 = exp
         .reference
@@ -536,6 +559,11 @@ pub fn start_values(
             "no disturbance in the experiment"
         };
         p.real_c(format!("tau_ext[{j}]"), 0.0, Some(comment))?;
+    }
+    for j in n + 1..=nsa_plant::MAX_JOINTS {
+        for v in ["tau_m", "tau_ext"] {
+            p.real_c(format!("{v}[{j}]"), 0.0, Some(UNUSED_JOINT))?;
+        }
     }
     Ok(StartValues {
         controller: c.items,

@@ -213,7 +213,7 @@ pub fn step_findings(sys: &CheckedSystem, algorithm: Algorithm) -> Vec<StepFindi
             )
         } else if h > p {
             format!(
-                "each step covers {:.4} sample periods, and every sample instant inside a step sees the inputs held from the step's start, so the sampled feedback runs at h, not at {by} = {p}",
+                "each step covers {:.4} sample periods, and every sample instant inside a step sees the inputs held from the step's start, so the sampled feedback runs at h, not at the sample period",
                 h / p
             )
         } else {
@@ -397,7 +397,7 @@ pub fn run_checked(
     for f in step_findings(sys, algorithm) {
         if f.sample_period && !opts.allow_step_mismatch {
             return Err(MasterError::StepMismatch(format!(
-                "{} (or allow it: RunOptions::allow_step_mismatch, `cosim --allow-step-mismatch`)",
+                "{}, or run it anyway with RunOptions::allow_step_mismatch (`cosim --allow-step-mismatch`)",
                 f.message
             )));
         }
