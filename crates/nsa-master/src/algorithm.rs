@@ -281,7 +281,7 @@ impl Bus {
     pub fn diverged(&self, limit: f64) -> Option<(usize, f64)> {
         for b in &self.batches {
             for (v, &ci) in b.reals.iter().zip(&b.conns) {
-                if !(v.abs() <= limit) {
+                if !v.is_finite() || v.abs() > limit {
                     return Some((ci, *v));
                 }
             }
@@ -465,7 +465,7 @@ impl Probe {
         for g in &self.per_instance {
             for &c in &g.real_cols {
                 let v = self.row[c];
-                if !(v.abs() <= limit) {
+                if !v.is_finite() || v.abs() > limit {
                     return Some((c, v));
                 }
             }
@@ -699,13 +699,19 @@ impl Stepper<'_> {
     fn check_coupling(&self, t: f64) -> Result<(), RunError> {
         match self.bus.diverged(self.divergence_limit) {
             None => Ok(()),
-            Some((ci, value)) => {
-                let from = &self.sys.connections[ci].from;
-                Err(self.diverged(from.instance, from.var_index, t, value))
-            }
+            Some((ci, value)) => Err(self.coupling_diverged(ci, t, value)),
         }
     }
 
+    #[cold]
+    #[inline(never)]
+    fn coupling_diverged(&self, ci: usize, t: f64, value: f64) -> RunError {
+        let from = &self.sys.connections[ci].from;
+        self.diverged(from.instance, from.var_index, t, value)
+    }
+
+    #[cold]
+    #[inline(never)]
     fn diverged(&self, instance: usize, var_index: usize, time: f64, value: f64) -> RunError {
         let inst = &self.sys.instances[instance];
         RunError::Diverged {
@@ -720,7 +726,7 @@ impl Stepper<'_> {
     /// One fixed macro step `t → t + h` (inputs already set at `t`), then the communication
     /// point `t_next` (sources evaluated at `t_next`, the grid time `t0 + (k+1)·h`, which may
     /// differ from `t + h` in the last bit), then the divergence check of the coupling values.
-    /// `Ok(Some(_))` if an FMU ended the simulation in this step (see [`Stepper::end_fixed`]).
+    /// `Ok(Some(_))` if an FMU ended the simulation in this step (see [`Ended`]).
     #[inline]
     pub fn macro_step(
         &mut self,
@@ -762,6 +768,8 @@ impl Stepper<'_> {
     /// step (`t_next`), the instances after it in the stepping order still take the step (as
     /// the algorithm prescribes: Jacobi on the inputs of `t`, Gauss–Seidel on the outputs just
     /// propagated), so that every instance is at `t_next`; otherwise they are left at `t`.
+    #[cold]
+    #[inline(never)]
     fn end_fixed(
         &mut self,
         alg: Algorithm,

@@ -404,7 +404,7 @@ pub fn run_checked(
         warnings.push(f.message);
     }
     let divergence_limit = opts.divergence_limit.unwrap_or(DEFAULT_DIVERGENCE_LIMIT);
-    if !(divergence_limit > 0.0) {
+    if divergence_limit.is_nan() || divergence_limit <= 0.0 {
         return Err(MasterError::DivergenceLimit(divergence_limit));
     }
 
