@@ -49,7 +49,9 @@ def schema():
 
 def fixture_xml():
     subprocess.run(
-        [CARGO, "build", "--release", "-p", "nsa-fmi2-fixture-oscillator"],
+        # The workspace's libraries, as every other FMU build of the suite does (the same
+        # feature resolution, so nothing is compiled a second time).
+        [CARGO, "build", "--release", "--workspace", "--lib"],
         cwd=ROOT,
         check=True,
     )
@@ -81,6 +83,31 @@ def test_model_description_validates_against_the_xsd(fmu_dir, schema, name):
 def test_fixture_model_description_validates_against_the_xsd(schema):
     doc = etree.fromstring(fixture_xml())
     assert schema.validate(doc), schema.error_log
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_initial_unknowns_declare_dependencies_without_the_inputs_they_do_not_feed(fmu_dir, name):
+    """An InitialUnknown without a dependency list depends on every known, inputs included, so
+    an importer sees an algebraic loop through each plant-controller connection at
+    initialisation. Each one lists parameters and, at most, the inputs its output depends on
+    directly at a communication point."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    direct = {u.variable.name: {d.name for d in (u.dependencies or [])} for u in md.outputs}
+    assert md.initialUnknowns, name
+    for u in md.initialUnknowns:
+        v = u.variable
+        assert u.dependencies is not None, f"{name}: InitialUnknown {v.name} declares no dependencies"
+        inputs = {d.name for d in u.dependencies if d.causality == "input"}
+        assert inputs <= direct.get(v.name, set()), f"{name}: {v.name} at initialisation on {inputs}"
+        others = [d.name for d in u.dependencies if d.causality not in ("input", "parameter")]
+        assert not others, f"{name}: {v.name} depends on non-knowns {others}"
+    if name == "NsaRobot":
+        # The plant's outputs depend on no input directly: none at initialisation either.
+        assert all(
+            not any(d.causality == "input" for d in u.dependencies) for u in md.initialUnknowns
+        )
 
 
 def _const_input(names, values, stop, dt=1e-3):
