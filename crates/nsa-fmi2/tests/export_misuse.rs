@@ -257,7 +257,7 @@ fn bad_step_sizes_and_drifting_communication_points() {
     // t accumulated by the importer differs from 1.0 in the last bits: still accepted.
     assert_eq!(i.step(t * (1.0 + 1e-12), 0.1), fmi2OK);
     assert_eq!(i.step(1.1 + 1e-6, 0.1), fmi2Error);
-    i.log.expect("allowed 1e-9 * max(|t|, h)");
+    i.log.expect("allowed 1e-9 s");
     let mut s = fmi2Fatal;
     assert_eq!(
         unsafe { (api().fmi2GetStatus)(i.c, fmi2StatusKind::fmi2DoStepStatus, &mut s) },

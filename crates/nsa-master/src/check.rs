@@ -246,6 +246,11 @@ fn typed(base: BaseType, v: &StartValue) -> Result<TypedValue, String> {
     })
 }
 
+/// The most macro steps a system file may ask for, `(stop - start) / step` (and the same for
+/// an adaptive run's `min_step`): a larger count (a `step` of 1e-300, say) would never finish,
+/// so the check refuses it, naming the file and the setting.
+pub const MAX_MACRO_STEPS: f64 = 1e9;
+
 /// Reads every FMU's model description and checks the system. `overrides` are
 /// `instance.variable = value` settings from the command line (they win over the file).
 pub fn check(
@@ -302,6 +307,21 @@ pub fn check(
             "stop = {} must be greater than start = {}",
             s.stop, s.start
         )));
+    }
+    let steps = (s.stop - s.start) / s.step;
+    if steps.is_nan() || steps > MAX_MACRO_STEPS {
+        return Err(settings_err(format!(
+            "step = {:e} gives (stop - start) / step = {steps:e} macro steps, more than the limit of {MAX_MACRO_STEPS:e}: use a larger step or a shorter run",
+            s.step
+        )));
+    }
+    if let Some(h_min) = s.min_step {
+        let n = (s.stop - s.start) / h_min;
+        if h_min.is_nan() || h_min <= 0.0 || n.is_nan() || n > MAX_MACRO_STEPS {
+            return Err(settings_err(format!(
+                "min_step = {h_min:e} must be > 0 and allow at most {MAX_MACRO_STEPS:e} steps from start to stop"
+            )));
+        }
     }
     if let Some(oi) = s.output_interval {
         if oi.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {

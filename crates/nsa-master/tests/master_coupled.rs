@@ -572,3 +572,39 @@ record = ["plant.y", "controller.y"]
     }
     assert!(differs_from_jacobi, "Gauss–Seidel equal to Jacobi");
 }
+
+/// A `step` that gives more than `MAX_MACRO_STEPS` macro steps (it ran for ever before) is
+/// refused by the check, naming the file and the setting; the run is under a watchdog so a
+/// regression fails instead of hanging.
+#[test]
+fn a_step_giving_too_many_macro_steps_is_refused() {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let env = Env::new();
+        env.fmu(&LinearFmu::integrator("I"));
+        let mut errors = Vec::new();
+        for (name, step) in [("tiny.toml", "1e-300"), ("many.toml", "1e-10")] {
+            let text = format!(
+                "[instances.a]\nfmu = \"I.fmu\"\n[simulation]\nstop = 1.0\nstep = {step}\n"
+            );
+            let e = expect_check(&env, name, &text);
+            errors.push((
+                name,
+                matches!(&e, CheckError::Settings { .. }),
+                e.to_string(),
+            ));
+        }
+        let _ = tx.send(errors);
+    });
+    let errors = rx
+        .recv_timeout(std::time::Duration::from_secs(30))
+        .expect("the check returns within 30 s");
+    for (name, settings, text) in errors {
+        assert!(settings, "{name}: {text}");
+        assert!(text.contains(name), "{name}: {text}");
+        assert!(
+            text.contains("step = ") && text.contains("macro steps"),
+            "{name}: {text}"
+        );
+    }
+}

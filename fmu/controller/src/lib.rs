@@ -70,8 +70,18 @@ pub const LAW_TSM_PAPER_LITERAL: i32 = 2;
 pub const REF_JOINT_SINE: i32 = 0;
 pub const REF_CIRCLE: i32 = 1;
 
-/// Relative (to Ts) tolerance for recognising a communication point as a sample instant.
+/// Relative (to Ts) tolerance for recognising a communication point as a sample instant; also
+/// the tolerance of `fmi2DoStep`'s communication point check: `SAMPLE_TOL * Ts` seconds.
 pub const SAMPLE_TOL: f64 = 1e-6;
+
+/// The smallest sample period `Ts` the FMU accepts (declared as its `min`): smaller periods
+/// cost more than a million samples per simulated second.
+pub const MIN_TS: f64 = 1e-6;
+
+/// The most controller samples one `fmi2DoStep` computes (including the catch-up from the
+/// controller's own clock to the communication point); a step that needs more is refused with
+/// `fmi2Error` (FMI 2.0 §4.2.2), so every call does bounded work.
+pub const MAX_SAMPLES_PER_STEP: u64 = 1_000_000;
 
 fn default_params() -> (SingleJointParams, RobotParams) {
     let rig = match PlantParams::from_toml_str(SINGLE_JOINT_TOML, "models/nsa-joint.toml") {
@@ -592,12 +602,12 @@ impl CoSimModel for ControllerFmu {
         )
         .parameter()
         .unit("s")
-        .min(1e-9)
+        .min(MIN_TS)
         .access(
             |m| m.ts,
             |m, v| {
-                if v <= 0.0 {
-                    return Err(format!("Ts = {v} must be > 0"));
+                if !(v.is_finite() && v >= MIN_TS) {
+                    return Err(format!("Ts = {v} must be a finite period >= {MIN_TS} s"));
                 }
                 m.ts = v;
                 m.touch()
@@ -991,10 +1001,47 @@ impl CoSimModel for ControllerFmu {
         Ok(())
     }
 
+    fn time_tolerance(&self) -> f64 {
+        SAMPLE_TOL * self.ts
+    }
+
+    fn check_step(&self, t: f64, h: f64) -> Result<(), String> {
+        // The samples do_step computes: t_k for k >= k_next while t_k < t + h - SAMPLE_TOL Ts.
+        let n = ((t + h - SAMPLE_TOL * self.ts - self.t_next()) / self.ts).ceil();
+        if n.is_nan() {
+            return Err(format!(
+                "the number of samples from the controller clock t_next = {} to t + h = {} (Ts = {}) is not a number (a restored FMU state?)",
+                self.t_next(),
+                t + h,
+                self.ts
+            ));
+        }
+        if n > MAX_SAMPLES_PER_STEP as f64 {
+            return Err(format!(
+                "the step from the controller clock t_next = {:?} to t + h = {:?} needs {n:e} samples of Ts = {} s, more than the limit of {MAX_SAMPLES_PER_STEP} per fmi2DoStep: use communicationStepSize <= {:e} s or a larger Ts",
+                self.t_next(),
+                t + h,
+                self.ts,
+                MAX_SAMPLES_PER_STEP as f64 * self.ts
+            ));
+        }
+        Ok(())
+    }
+
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError> {
-        // Every sample instant in [t, t + h) (within SAMPLE_TOL Ts), inputs held.
+        // Every sample instant in [t, t + h) (within SAMPLE_TOL Ts), inputs held; check_step
+        // bounded their number, the counter guards against a clock that does not advance.
         let mut committed = false;
+        let mut samples = 0u64;
         while self.t_next() < t + h - SAMPLE_TOL * self.ts {
+            samples += 1;
+            if samples > MAX_SAMPLES_PER_STEP {
+                return Err(ModelError::Error(format!(
+                    "more than {MAX_SAMPLES_PER_STEP} samples in one step: the controller clock t_next = {:?} does not advance by Ts = {}",
+                    self.t_next(),
+                    self.ts
+                )));
+            }
             committed = true;
             self.sample_next()?;
             let missing = || ModelError::Error("no pending sample or controller".into());

@@ -30,6 +30,14 @@ use nsa_plant::{Plant, PlantInputs, PlantOutputs, PlantParams, RobotParams, Sing
 
 /// `models/nsa-joint.toml`, compiled in.
 pub const SINGLE_JOINT_TOML: &str = include_str!("../../../models/nsa-joint.toml");
+/// The smallest `max_substep` the FMU accepts (declared as its `min`).
+pub const MIN_SUBSTEP: f64 = 1e-6;
+
+/// The most RK4 substeps one `fmi2DoStep` integrates; a step that needs more
+/// (h / max_substep > this) is refused with `fmi2Error` (FMI 2.0 §4.2.2), so every call does
+/// bounded work.
+pub const MAX_SUBSTEPS_PER_STEP: u64 = 1_000_000;
+
 /// `models/robot-3dof.toml`, compiled in.
 pub const ROBOT_TOML: &str = include_str!("../../../models/robot-3dof.toml");
 
@@ -285,11 +293,14 @@ impl CoSimModel for RobotFmu {
         t.real("max_substep", "Largest RK4 substep of the plant integrator")
             .parameter()
             .unit("s")
-            .min(1e-9)
+            .min(MIN_SUBSTEP)
             .access(
                 |m| m.max_substep,
                 |m, v| {
                     finite_positive("max_substep", v)?;
+                    if v < MIN_SUBSTEP {
+                        return Err(format!("max_substep = {v} must be >= {MIN_SUBSTEP} s"));
+                    }
                     m.max_substep = v;
                     m.touch()
                 },
@@ -479,6 +490,19 @@ impl CoSimModel for RobotFmu {
             self.out = p.outputs();
             self.energy = p.energy();
             self.out_stale = false;
+        }
+        Ok(())
+    }
+
+    fn check_step(&self, _t: f64, h: f64) -> Result<(), String> {
+        // The substeps Plant::advance takes: ⌈snap(h) / max_substep⌉ (rk4_substeps).
+        let n = (nsa_plant::integrate::snap_time(h) / self.max_substep).ceil();
+        if n.is_nan() || n > MAX_SUBSTEPS_PER_STEP as f64 {
+            return Err(format!(
+                "communicationStepSize {h:e} s needs {n:e} RK4 substeps of max_substep = {} s, more than the limit of {MAX_SUBSTEPS_PER_STEP} per fmi2DoStep: use communicationStepSize <= {:e} s or a larger max_substep",
+                self.max_substep,
+                MAX_SUBSTEPS_PER_STEP as f64 * self.max_substep
+            ));
         }
         Ok(())
     }

@@ -38,9 +38,11 @@ pub fn build_table<M: CoSimModel>() -> Result<VariableTable<M>, TableError> {
     b.finish(&M::default())
 }
 
-/// Relative tolerance on `currentCommunicationPoint`: a step is accepted when
-/// `|tc - t| <= COMMUNICATION_POINT_RTOL * max(|t|, h)`, where `t` is the FMU's own time.
-pub const COMMUNICATION_POINT_RTOL: f64 = 1e-9;
+/// Default absolute tolerance, in seconds, on `currentCommunicationPoint` (see
+/// [`CoSimModel::time_tolerance`]): a step is accepted when `|tc - t| <= tol`, where `t` is the
+/// FMU's own time (FMI 2.0 §4.2.2). One nanosecond: an absolute bound, unlike a tolerance
+/// relative to `|t|`, which at `t = -1e20` would accept a `tc` that is 1e10 s away.
+pub const COMMUNICATION_POINT_ATOL: f64 = 1e-9;
 
 const INSTANCE_MAGIC: u64 = 0x4e53_415f_494e_5354;
 const STATE_MAGIC: u64 = 0x4e53_415f_5354_4154;
@@ -1078,12 +1080,24 @@ pub unsafe fn do_step<M: Exported>(
                     "communicationStepSize {h} must be > 0"
                 )));
             }
-            let tol = COMMUNICATION_POINT_RTOL * inst.time.abs().max(h);
+            if !inst.time.is_finite() {
+                return Err(Failure::error(format!(
+                    "the FMU time {} is not finite (a restored FMU state?): set a valid state first",
+                    inst.time
+                )));
+            }
+            let tol = inst.model.time_tolerance();
+            // Both times are finite here, so the difference is never NaN.
             if (tc - inst.time).abs() > tol {
                 return Err(Failure::error(format!(
-                    "currentCommunicationPoint {tc:?} is not the FMU time {:?} (difference {:e}, allowed 1e-9 * max(|t|, h) = {tol:e})",
+                    "currentCommunicationPoint {tc:?} is not the FMU time {:?} (difference {:e}, allowed {tol:e} s)",
                     inst.time,
                     tc - inst.time
+                )));
+            }
+            if tc + h <= tc {
+                return Err(Failure::error(format!(
+                    "communicationStepSize {h:e} is below the resolution of the time {tc:?} (tc + h == tc)"
                 )));
             }
             if let Some(stop) = inst.stop_time {
@@ -1094,6 +1108,7 @@ pub unsafe fn do_step<M: Exported>(
                     )));
                 }
             }
+            inst.model.check_step(tc, h).map_err(Failure::error)?;
             match inst.model.do_step(tc, h) {
                 Ok(()) => {
                     inst.time = tc + h;

@@ -23,7 +23,7 @@ pub mod table;
 pub mod units;
 
 pub use check::check_model_description;
-pub use instance::{build_table, Exported, COMMUNICATION_POINT_RTOL};
+pub use instance::{build_table, Exported, COMMUNICATION_POINT_ATOL};
 pub use log::LogCategory;
 pub use model::{CoSimModel, ModelError};
 pub use serialize::{StateError, StateReader, StateWriter};

@@ -43,7 +43,25 @@ pub trait CoSimModel: Default + Clone + Send + 'static {
         Ok(())
     }
 
-    /// Advances the model from `t` to `t + h` (h > 0, checked by the layer).
+    /// Checks, before [`CoSimModel::do_step`] and without changing anything, that the step
+    /// from `t` to `t + h` is one the model can take with bounded work (FMI 2.0 §4.2.2 lets
+    /// `fmi2DoStep` return `fmi2Error` for a step it refuses). An `Err` is returned by the
+    /// layer as `fmi2Error` with the text logged, and leaves the instance as it was: the
+    /// text should name `h`, the limit and what to change.
+    fn check_step(&self, _t: f64, _h: f64) -> Result<(), String> {
+        Ok(())
+    }
+
+    /// The absolute tolerance, in seconds, within which `fmi2DoStep`'s
+    /// `currentCommunicationPoint` must equal the FMU's own time (FMI 2.0 §4.2.2: it must be
+    /// the end of the previous step). A model with its own time step (a sample period) ties
+    /// it to that; the default is [`crate::export::COMMUNICATION_POINT_ATOL`].
+    fn time_tolerance(&self) -> f64 {
+        crate::export::COMMUNICATION_POINT_ATOL
+    }
+
+    /// Advances the model from `t` to `t + h` (h > 0, checked by the layer, and accepted by
+    /// [`CoSimModel::check_step`]).
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), ModelError>;
 
     /// Writes everything needed to continue bitwise identically (parameters included).
