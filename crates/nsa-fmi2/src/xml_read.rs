@@ -135,13 +135,41 @@ fn parse_real(v: &str) -> Option<f64> {
 }
 
 fn line_of(text: &str, pos: usize) -> usize {
-    let end = pos.min(text.len());
-    text.as_bytes()[..end]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
-        + 1
+    Lines::default().at(text, pos)
 }
+
+/// Line numbers of increasing byte positions in linear time overall: counts the newlines
+/// from the last position asked for only (a position before it counts from the start
+/// again, which only error paths do).
+#[derive(Default)]
+struct Lines {
+    pos: usize,
+    line: usize,
+    /// Bytes scanned so far (what the linear-time test counts).
+    scanned: usize,
+}
+
+impl Lines {
+    fn at(&mut self, text: &str, pos: usize) -> usize {
+        let end = pos.min(text.len());
+        if end < self.pos {
+            *self = Lines {
+                scanned: self.scanned,
+                ..Lines::default()
+            };
+        }
+        let chunk = &text.as_bytes()[self.pos..end];
+        self.line += chunk.iter().filter(|&&b| b == b'\n').count();
+        self.scanned += chunk.len();
+        self.pos = end;
+        self.line + 1
+    }
+}
+
+/// The deepest element nesting a model description may have (an FMI 2.0 description needs
+/// fewer than 10 levels); deeper documents are refused with an error instead of a tree whose
+/// recursive drop could overflow the stack.
+pub const MAX_DEPTH: usize = 256;
 
 fn local<N: AsRef<[u8]> + ?Sized>(name: &N) -> String {
     let s = String::from_utf8_lossy(name.as_ref());
@@ -177,6 +205,17 @@ fn open(e: &BytesStart, line: usize, text: &str) -> Result<Elem, XmlError> {
 }
 
 fn read_tree(text: &str) -> Result<Elem, XmlError> {
+    read_tree_counting(text).0
+}
+
+/// [`read_tree`], and the number of bytes scanned for line numbers.
+fn read_tree_counting(text: &str) -> (Result<Elem, XmlError>, usize) {
+    let mut lines = Lines::default();
+    let r = read_tree_with(text, &mut lines);
+    (r, lines.scanned)
+}
+
+fn read_tree_with(text: &str, lines: &mut Lines) -> Result<Elem, XmlError> {
     let mut reader = Reader::from_str(text);
     let mut stack: Vec<Elem> = Vec::new();
     let mut root: Option<Elem> = None;
@@ -190,9 +229,20 @@ fn read_tree(text: &str) -> Result<Elem, XmlError> {
         let tag_pos = text[before.min(text.len())..]
             .find('<')
             .map_or(before, |i| before + i);
-        let line = line_of(text, tag_pos);
+        let line = lines.at(text, tag_pos);
         match ev {
-            Event::Start(e) => stack.push(open(&e, line, text)?),
+            Event::Start(e) => {
+                if stack.len() >= MAX_DEPTH {
+                    return Err(XmlError::Malformed {
+                        line,
+                        message: format!(
+                            "elements are nested more than {MAX_DEPTH} deep (<{}>)",
+                            local(e.name().as_ref())
+                        ),
+                    });
+                }
+                stack.push(open(&e, line, text)?)
+            }
             Event::Empty(e) => {
                 let el = open(&e, line, text)?;
                 match stack.last_mut() {
@@ -726,5 +776,80 @@ mod tests {
         ));
         let t = FULL.replace(r#"causality="input""#, r#"causality="sideways""#);
         assert!(parse_model_description(&t).is_err());
+    }
+
+    /// A description with `n` Real variables, one per line, the last without valueReference.
+    fn many_variables(n: usize) -> String {
+        let mut t = String::from(
+            "<?xml version=\"1.0\"?>\n<fmiModelDescription fmiVersion=\"2.0\" modelName=\"M\" guid=\"{g}\">\n<CoSimulation modelIdentifier=\"M\"/>\n<ModelVariables>\n",
+        );
+        for i in 0..n {
+            let vr = if i + 1 == n {
+                String::new()
+            } else {
+                format!(" valueReference=\"{i}\"")
+            };
+            t.push_str(&format!(
+                "<ScalarVariable name=\"x{i}\"{vr}><Real start=\"{i}\"/></ScalarVariable>\n"
+            ));
+        }
+        t.push_str("</ModelVariables>\n<ModelStructure/>\n</fmiModelDescription>\n");
+        t
+    }
+
+    #[test]
+    fn line_numbers_are_counted_in_one_pass() {
+        // 16 000 variables took 114 s when every event counted the lines from byte 0; the
+        // count of bytes scanned for line numbers must not exceed the document's length.
+        let n = 16_000;
+        let text = many_variables(n);
+        let (tree, scanned) = read_tree_counting(&text);
+        let root = tree.expect("well-formed");
+        assert!(scanned <= text.len(), "{scanned} > {}", text.len());
+        let vars = root.child("ModelVariables").expect("ModelVariables");
+        assert_eq!(vars.children.len(), n);
+        // The last variable is on line 4 + n and its line is reported correctly.
+        match parse_model_description(&text) {
+            Err(XmlError::MissingAttribute {
+                line, attribute, ..
+            }) => {
+                assert_eq!((line, attribute.as_str()), (4 + n, "valueReference"));
+            }
+            other => panic!("expected the missing valueReference, got {other:?}"),
+        }
+        let fixed = text.replace(
+            &format!("name=\"x{}\">", n - 1),
+            &format!("name=\"x{}\" valueReference=\"{}\">", n - 1, n - 1),
+        );
+        assert_eq!(
+            parse_model_description(&fixed)
+                .expect("valid")
+                .model_variables
+                .len(),
+            n
+        );
+    }
+
+    #[test]
+    fn deep_nesting_is_an_error_not_a_stack_overflow() {
+        let depth = 200_000;
+        let mut t = String::from("<fmiModelDescription fmiVersion=\"2.0\">\n");
+        t.push_str(&"<a>".repeat(depth));
+        t.push_str(&"</a>".repeat(depth));
+        t.push_str("\n</fmiModelDescription>\n");
+        match parse_model_description(&t) {
+            Err(XmlError::Malformed { line, message }) => {
+                assert_eq!(line, 2);
+                assert!(message.contains("nested more than 256 deep"), "{message}");
+            }
+            other => panic!("expected a depth error, got {other:?}"),
+        }
+        // 256 levels are fine (the root counts as one).
+        let ok = format!(
+            "<fmiModelDescription>{}{}</fmiModelDescription>",
+            "<a>".repeat(MAX_DEPTH - 1),
+            "</a>".repeat(MAX_DEPTH - 1)
+        );
+        assert!(read_tree(&ok).is_ok());
     }
 }
