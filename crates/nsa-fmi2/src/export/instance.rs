@@ -54,8 +54,11 @@ struct SavedState<M> {
     part: InstancePart,
 }
 
-/// One instance of a model.
+/// One instance of a model. `#[repr(C)]` with the magic word first, at offset 0, so that the
+/// check of a component pointer reads only the first 8 bytes behind it (the private `instance` function).
+#[repr(C)]
 pub struct Instance<M: Exported> {
+    /// [`INSTANCE_MAGIC`] while the instance is live; must stay the first field.
     magic: u64,
     name: CString,
     logger: fmi2CallbackLogger,
@@ -171,16 +174,26 @@ fn non_null<T>(p: *const T, what: &str) -> Result<(), Failure> {
 /// The instance behind a component pointer, if it is one (NULL and foreign pointers whose
 /// first word is not our magic are refused).
 ///
+/// The magic word is read through the raw pointer, unaligned, before any reference to the
+/// instance is formed: a foreign pointer is never treated as an `Instance`, and only its
+/// first 8 bytes are read (the magic is at offset 0 of the `#[repr(C)]` [`Instance`]).
+///
 /// # Safety
-/// `c` must be NULL or a pointer returned by `fmi2Instantiate` of this model and not freed.
+/// `c` must be NULL, or point to at least 8 readable bytes; if those hold the magic word, it
+/// must be a pointer returned by `fmi2Instantiate` of this model and not freed (the FMI 2.0
+/// standard, §2.1.4, requires the importer to pass the component it was given).
 unsafe fn instance<'a, M: Exported>(c: fmi2Component) -> Option<&'a mut Instance<M>> {
     if c.is_null() {
         return None;
     }
-    let p = c as *mut Instance<M>;
-    // SAFETY: per the contract above.
-    let inst = unsafe { &mut *p };
-    (inst.magic == INSTANCE_MAGIC).then_some(inst)
+    // SAFETY: non-NULL and, per the contract, 8 readable bytes; read_unaligned needs no
+    // alignment of a foreign pointer.
+    let magic = unsafe { std::ptr::read_unaligned(c as *const u64) };
+    if magic != INSTANCE_MAGIC {
+        return None;
+    }
+    // SAFETY: the magic is ours, so per the contract `c` is a live Instance<M>.
+    Some(unsafe { &mut *(c as *mut Instance<M>) })
 }
 
 /// Runs `f` on the instance behind `c` after the state check, catching panics.
@@ -1254,5 +1267,71 @@ pub unsafe fn get_string_status<M: Exported>(
             non_null(value, "value")?;
             Err(no_kind("fmi2GetStringStatus", kind))
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::export::table::ModelInfo;
+    use std::sync::OnceLock;
+
+    #[derive(Default, Clone)]
+    struct Tiny {
+        x: f64,
+    }
+
+    impl CoSimModel for Tiny {
+        fn info() -> ModelInfo {
+            ModelInfo {
+                model_name: "Tiny".into(),
+                model_identifier: "Tiny".into(),
+                description: String::new(),
+                author: String::new(),
+                version: "0".into(),
+                license: String::new(),
+                default_experiment: Default::default(),
+                variable_step: true,
+            }
+        }
+        fn variables(t: &mut TableBuilder<Self>) {
+            t.real("x", "state").output().get(|m| m.x);
+        }
+        fn do_step(&mut self, _t: f64, h: f64) -> Result<(), ModelError> {
+            self.x += h;
+            Ok(())
+        }
+        fn write_state(&self, w: &mut StateWriter) {
+            w.f64(self.x);
+        }
+        fn read_state(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
+            self.x = r.f64()?;
+            Ok(())
+        }
+    }
+
+    impl Exported for Tiny {
+        fn table() -> Result<&'static VariableTable<Self>, &'static TableError> {
+            static T: OnceLock<Result<VariableTable<Tiny>, TableError>> = OnceLock::new();
+            T.get_or_init(build_table::<Tiny>).as_ref()
+        }
+    }
+
+    #[test]
+    fn the_magic_word_is_at_offset_0() {
+        assert_eq!(std::mem::offset_of!(Instance<Tiny>, magic), 0);
+    }
+
+    #[test]
+    fn a_foreign_16_byte_block_is_refused_reading_its_first_word_only() {
+        // Valgrind reported reads 4 KB past such a block when the magic was not first.
+        let block: Box<[u8; 16]> = Box::new([0x4e; 16]);
+        let c = Box::into_raw(block);
+        let status = unsafe { do_step::<Tiny>(c as fmi2Component, 0.0, 1e-3, FMI2_TRUE) };
+        assert_eq!(status, fmi2Status::fmi2Error);
+        // An unaligned foreign pointer too.
+        let odd = unsafe { (c as *mut u8).add(1) };
+        assert!(unsafe { instance::<Tiny>(odd as fmi2Component) }.is_none());
+        drop(unsafe { Box::from_raw(c) });
     }
 }
