@@ -188,8 +188,84 @@ fn controller_refuses_to_catch_up_a_far_restored_clock() {
 fn a_restored_nan_time_does_not_bypass_the_communication_point_check() {
     let c = initialized(controller(), "c", 0.0);
     let bytes = state_with_time(&c, f64::NAN);
-    let s = deserialize(&c, &bytes).expect("sealed state");
-    c.ok(unsafe { (controller().api.fmi2SetFMUstate)(c.c, s) }, "set");
-    assert_eq!(c.step(0.0, 1e-3), fmi2Error);
-    c.log.expect("is not finite");
+    // Refused when deserialized (item 4); fmi2DoStep refuses a non-finite FMU time as well.
+    assert_eq!(deserialize(&c, &bytes), Err(fmi2Error));
+    c.log.expect("the time NaN is not finite");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Issue 12, item 4: a deserialized FMU state is validated as fmi2Set* would validate it.
+// ---------------------------------------------------------------------------------------------
+
+/// The byte offset of the settable variable `name` in the model payload (the settable
+/// variables, parameters and inputs, come first, in XML order) and its base type.
+fn payload_offset(lib: &Lib, name: &str) -> (usize, nsa_fmi2::description::BaseType) {
+    use nsa_fmi2::description::{BaseType, Causality};
+    let md = nsa_fmi2::xml_read::parse_model_description(&lib.xml).unwrap();
+    let mut at = 0;
+    for v in &md.model_variables {
+        if !matches!(v.causality, Causality::Parameter | Causality::Input) {
+            continue;
+        }
+        let base = v.kind.base_type();
+        if v.name == name {
+            return (at, base);
+        }
+        at += match base {
+            BaseType::Real => 8,
+            BaseType::Integer | BaseType::Enumeration => 4,
+            BaseType::Boolean => 1,
+            BaseType::String => panic!("no String variables"),
+        };
+    }
+    panic!("{name} is not settable");
+}
+
+/// The serialized current state of `i` with the payload bytes of `name` replaced by `value`,
+/// re-sealed with a valid checksum.
+fn state_with_value(i: &Inst, name: &str, value: &[u8]) -> Vec<u8> {
+    let s = get_state(i);
+    let bytes = serialize(i, s);
+    let (part, payload) = unframe(&i.lib.guid, &bytes).expect("own state");
+    let (at, _) = payload_offset(i.lib, name);
+    let mut payload = payload.to_vec();
+    payload[at..at + value.len()].copy_from_slice(value);
+    frame(&i.lib.guid, &part, &payload)
+}
+
+#[test]
+fn restored_parameters_are_range_checked_like_fmi2_set() {
+    let c = initialized(controller(), "c", 0.0);
+    // Unchanged re-sealed state: accepted (the helper is right).
+    let ok = state_with_value(&c, "law", &1i32.to_le_bytes());
+    assert!(deserialize(&c, &ok).is_ok(), "{:?}", c.log.take());
+    for (name, bytes) in [
+        ("law", 7i32.to_le_bytes().to_vec()),
+        ("configuration", 7i32.to_le_bytes().to_vec()),
+        ("Ts", 1e-300f64.to_le_bytes().to_vec()),
+        ("Ts", f64::NAN.to_le_bytes().to_vec()),
+    ] {
+        let bad = state_with_value(&c, name, &bytes);
+        assert_eq!(deserialize(&c, &bad), Err(fmi2Error), "{name}");
+        logged(&c.log, name);
+    }
+    let p = initialized(plant(), "p", 0.0);
+    let bad = state_with_value(&p, "configuration", &7i32.to_le_bytes());
+    assert_eq!(deserialize(&p, &bad), Err(fmi2Error));
+    let m = logged(&p.log, "configuration");
+    assert!(m.contains("outside"), "{m}");
+    let bad = state_with_value(&p, "max_substep", &1e-300f64.to_le_bytes());
+    assert_eq!(deserialize(&p, &bad), Err(fmi2Error));
+    logged(&p.log, "max_substep");
+}
+
+#[test]
+fn restored_fmi_states_must_be_savable() {
+    let c = initialized(controller(), "c", 0.0);
+    let bytes = serialize(&c, get_state(&c));
+    let (mut part, payload) = unframe(&c.lib.guid, &bytes).expect("own state");
+    part.fmi_state = nsa_fmi2::export::FmiState::Fatal.to_byte();
+    let bad = frame(&c.lib.guid, &part, payload);
+    assert_eq!(deserialize(&c, &bad), Err(fmi2Error));
+    c.log.expect("FMI state fatal cannot have been saved");
 }

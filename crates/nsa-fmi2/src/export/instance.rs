@@ -997,12 +997,38 @@ pub unsafe fn de_serialize_fmu_state<M: Exported>(
             non_null(bytes, "serializedState")?;
             let data = std::slice::from_raw_parts(bytes as *const u8, size);
             let (part, payload) = unframe(inst.table.guid(), data)?;
-            if FmiState::from_byte(part.fmi_state).is_none()
-                || fmi2Status::from_raw(i32::from(part.last_step_status)).is_none()
-            {
+            // Only what fmi2GetFMUstate could have saved: a state in which it is allowed
+            // (FMI 2.0 §4.2.4, not fatal), finite times, a valid status.
+            match FmiState::from_byte(part.fmi_state) {
+                Some(st) if MASK_FMU_STATE & st.bit() != 0 => {}
+                Some(st) => {
+                    return Err(Failure::error(format!(
+                        "rejected state bytes: FMI state {} cannot have been saved",
+                        st.name()
+                    )))
+                }
+                None => {
+                    return Err(Failure::error(format!(
+                        "rejected state bytes: invalid FMI state byte {}",
+                        part.fmi_state
+                    )))
+                }
+            }
+            if fmi2Status::from_raw(i32::from(part.last_step_status)).is_none() {
                 return Err(Failure::error(
                     "rejected state bytes: invalid instance part",
                 ));
+            }
+            for (what, t) in [
+                ("time", part.time),
+                ("start time", part.start_time),
+                ("stop time", part.stop_time.unwrap_or(0.0)),
+            ] {
+                if !t.is_finite() {
+                    return Err(Failure::error(format!(
+                        "rejected state bytes: the {what} {t} is not finite"
+                    )));
+                }
             }
             let mut model = M::default();
             let mut r = StateReader::new(payload);

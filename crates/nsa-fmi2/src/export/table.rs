@@ -525,9 +525,33 @@ impl<M> VariableTable<M> {
                 offset: at,
                 what: format!("{}: {m}", v.name),
             };
+            // The checks fmi2SetReal/fmi2SetInteger make before the setter (finite, within the
+            // declared min/max): a crafted state passes the checksum, which is no security
+            // measure (FMI 2.0 §2.1.8 leaves the state's content to the FMU).
+            let range = |x: f64| -> Result<(), String> {
+                if !x.is_finite() {
+                    return Err(format!("value {x} is not finite"));
+                }
+                if v.min.is_some_and(|m| x < m) || v.max.is_some_and(|m| x > m) {
+                    return Err(format!(
+                        "value {x} is outside [{}, {}]",
+                        v.min.map_or("-inf".into(), |m| m.to_string()),
+                        v.max.map_or("inf".into(), |m| m.to_string())
+                    ));
+                }
+                Ok(())
+            };
             match &v.accessor {
-                Accessor::Real { set: Some(s), .. } => s(model, r.f64()?).map_err(bad)?,
-                Accessor::Integer { set: Some(s), .. } => s(model, r.i32()?).map_err(bad)?,
+                Accessor::Real { set: Some(s), .. } => {
+                    let x = r.f64()?;
+                    range(x).map_err(bad)?;
+                    s(model, x).map_err(bad)?
+                }
+                Accessor::Integer { set: Some(s), .. } => {
+                    let x = r.i32()?;
+                    range(f64::from(x)).map_err(bad)?;
+                    s(model, x).map_err(bad)?
+                }
                 Accessor::Boolean { set: Some(s), .. } => s(model, r.bool()?).map_err(bad)?,
                 _ => {}
             }
