@@ -41,6 +41,18 @@ fn instantiate_rejects_wrong_guid_type_and_null_arguments() {
     let log = Inst::try_new("a", &guid(), fmi2Type::fmi2ModelExchange, true)
         .expect_err("ModelExchange must be refused");
     log.expect("Co-Simulation only");
+    // A value that is no fmi2Type is named as such, not as fmi2ModelExchange.
+    for bad in [7, -1] {
+        let log = Inst::try_new("a", &guid(), fmi2Type(bad), true)
+            .expect_err("an invalid fmuType must be refused");
+        log.expect(&format!("fmuType {bad} is not an fmi2Type"));
+    }
+    // An empty or blank instance name is refused (it names the instance in every message).
+    for blank in ["", "   ", "\t"] {
+        let log = Inst::try_new(blank, &guid(), fmi2Type::fmi2CoSimulation, true)
+            .expect_err("a blank instanceName must be refused");
+        log.expect("instanceName is empty or blank");
+    }
 
     // NULL callback struct, NULL instance name, NULL GUID: NULL component, no crash.
     let g = CString::new(guid()).unwrap();
@@ -274,7 +286,8 @@ fn bad_step_sizes_and_drifting_communication_points() {
     assert!((last - 1.1).abs() < 1e-12);
     assert_eq!(
         unsafe { (api().fmi2GetStatus)(i.c, fmi2StatusKind::fmi2PendingStatus, &mut s) },
-        fmi2Error
+        fmi2Discard,
+        "a status the FMU cannot give: fmi2Discard (FMI 2.0.3 §2.1.3)"
     );
     i.log.expect("fmi2PendingStatus");
 }
@@ -321,15 +334,23 @@ fn unsupported_functions_say_so() {
         assert_eq!((a.fmi2CancelStep)(i.c), fmi2Error);
         i.log
             .expect("fmi2CancelStep: not allowed in state stepComplete");
+        // A status kind the FMU cannot give: fmi2Discard (FMI 2.0.3 §2.1.3, §4.2.3), once
+        // fmi2Error.
         let mut n = 0;
         assert_eq!(
             (a.fmi2GetIntegerStatus)(i.c, fmi2StatusKind::fmi2DoStepStatus, &mut n),
-            fmi2Error
+            fmi2Discard
         );
+        i.log.expect("not available through fmi2GetIntegerStatus");
         let mut st: fmi2String = null();
         assert_eq!(
             (a.fmi2GetStringStatus)(i.c, fmi2StatusKind::fmi2PendingStatus, &mut st),
-            fmi2Error
+            fmi2Discard
+        );
+        let mut t = 0.0;
+        assert_eq!(
+            (a.fmi2GetRealStatus)(i.c, fmi2StatusKind::fmi2PendingStatus, &mut t),
+            fmi2Discard
         );
         let mut b = FMI2_TRUE;
         assert_eq!(

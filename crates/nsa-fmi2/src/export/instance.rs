@@ -75,8 +75,31 @@ pub struct Instance<M: Exported> {
     /// The last `fmi2DoStep` ended in [`ModelError::Terminate`] (answer of
     /// `fmi2GetBooleanStatus(fmi2Terminated)`); cleared by a restored state and `fmi2Reset`.
     terminated: bool,
+    /// Strict error handling ([`STRICT_ENV`]): every `fmi2Error` enters state `error`.
+    strict: bool,
     saved: Vec<*mut SavedState<M>>,
 }
+
+/// Environment variable that selects strict error handling for the instances created while it
+/// is `1` (read by `fmi2Instantiate`).
+///
+/// What an `fmi2Error` does to an instance, function by function (FMI 2.0.3 §2.1.3: "the
+/// simulation cannot be continued with this FMU instance"; only `fmi2SetFMUstate`,
+/// `fmi2Reset` and `fmi2FreeInstance` lead on, and the getters may be used to inquire):
+///
+/// * an error **of the model** (a computation that failed: `fmi2DoStep`, `fmi2GetReal` of a
+///   value the model cannot compute, `fmi2ExitInitializationMode`, ...) always enters state
+///   `error`;
+/// * by default (lenient), an error **the layer detects before anything happened** (a NULL or
+///   unknown argument, a value out of its declared range, a call not allowed in the current
+///   state, an invalid FMU state to restore) leaves the instance in the state it was in, and
+///   says so in the log: nothing was changed, so the instance can go on;
+/// * with `NSA_FMI_STRICT=1`, those errors enter state `error` too, as the standard's text
+///   reads literally: afterwards only `fmi2Reset`, `fmi2FreeInstance`, `fmi2SetFMUstate`,
+///   `fmi2SetDebugLogging` and the `fmi2Get*` functions are accepted.
+///
+/// `fmi2Discard` never enters `error` (§4.2.3: the master decides whether to go on).
+pub const STRICT_ENV: &str = "NSA_FMI_STRICT";
 
 impl<M: Exported> Drop for Instance<M> {
     fn drop(&mut self) {
@@ -241,11 +264,13 @@ impl<M: Exported> Instance<M> {
                 LogCategory::StatusError,
                 &format!("{fname}: not allowed in state {}", self.state.name()),
             );
+            self.strict_error(fname);
             return fmi2Status::fmi2Error;
         }
         match catch_unwind(AssertUnwindSafe(|| f(self))) {
             Ok(Ok(s)) => s,
             Ok(Err(fail)) => {
+                let strict = fail.enter.is_none() && fail.status == fmi2Status::fmi2Error;
                 if let Some(s) = fail.enter {
                     self.state = s;
                 }
@@ -254,6 +279,9 @@ impl<M: Exported> Instance<M> {
                     LogCategory::for_status(fail.status),
                     &format!("{fname}: {}", fail.message),
                 );
+                if strict {
+                    self.strict_error(fname);
+                }
                 fail.status
             }
             Err(p) => {
@@ -265,6 +293,19 @@ impl<M: Exported> Instance<M> {
                 );
                 fmi2Status::fmi2Fatal
             }
+        }
+    }
+
+    /// Strict error handling ([`STRICT_ENV`]): an `fmi2Error` the layer detected enters state
+    /// `error` (never out of `fatal`).
+    fn strict_error(&mut self, fname: &str) {
+        if self.strict && !matches!(self.state, FmiState::Error | FmiState::Fatal) {
+            self.state = FmiState::Error;
+            self.log(
+                fmi2Status::fmi2Error,
+                LogCategory::StatusError,
+                &format!("{fname}: {STRICT_ENV}=1: the instance enters state error"),
+            );
         }
     }
 
@@ -503,14 +544,28 @@ pub unsafe fn instantiate<M: Exported>(
         }
         // SAFETY: non-NULL C string from the importer.
         let name = unsafe { CStr::from_ptr(instance_name) }.to_owned();
+        if name.to_string_lossy().trim().is_empty() {
+            // FMI 2.0.3 §2.1.5: instanceName is a unique, non-empty identifier of the
+            // instance; every log message of the instance is tagged with it.
+            return fail(&anon, "instanceName is empty or blank".into());
+        }
         let table = match table_or_reason::<M>() {
             Ok(t) => t,
             Err(e) => return fail(&name, format!("the variable table is invalid: {e}")),
         };
-        if fmu_type != fmi2Type::fmi2CoSimulation {
+        if fmu_type == fmi2Type::fmi2ModelExchange {
             return fail(
                 &name,
                 "fmuType is fmi2ModelExchange, but this FMU implements Co-Simulation only".into(),
+            );
+        }
+        if fmu_type != fmi2Type::fmi2CoSimulation {
+            return fail(
+                &name,
+                format!(
+                    "fmuType {} is not an fmi2Type (0 = fmi2ModelExchange, 1 = fmi2CoSimulation)",
+                    fmu_type.0
+                ),
             );
         }
         if guid.is_null() {
@@ -542,6 +597,7 @@ pub unsafe fn instantiate<M: Exported>(
             dirty: true,
             last_step_status: fmi2Status::fmi2OK,
             terminated: false,
+            strict: std::env::var_os(STRICT_ENV).is_some_and(|v| v == "1"),
             saved: Vec::new(),
         });
         inst.log(fmi2Status::fmi2OK, LogCategory::Calls, "fmi2Instantiate");
@@ -1231,11 +1287,17 @@ fn kind_name(k: fmi2StatusKind) -> &'static str {
     }
 }
 
+/// FMI 2.0.3 §2.1.3 / §4.2.3: "fmi2Discard is returned also if the slave is not able to
+/// return the required status information"; the instance stays in its state.
 fn no_kind(fname: &str, k: fmi2StatusKind) -> Failure {
-    Failure::error(format!(
-        "status kind {} is not available through {fname} (no asynchronous steps here)",
-        kind_name(k)
-    ))
+    Failure {
+        status: fmi2Status::fmi2Discard,
+        message: format!(
+            "status kind {} is not available through {fname} (no asynchronous steps here)",
+            kind_name(k)
+        ),
+        enter: None,
+    }
 }
 
 /// # Safety
