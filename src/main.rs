@@ -48,8 +48,49 @@ fn main() -> std::process::ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+/// The error and its causes, `: `-separated, each cause once: a library error whose message
+/// already ends with its source's message (`controller: joint count mismatch: ...` wrapping
+/// `joint count mismatch: ...`) does not get the source appended a second time, as anyhow's
+/// `{:#}` would.
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if out.is_empty() {
+            out = text;
+        } else if !out.ends_with(&text) {
+            out.push_str(": ");
+            out.push_str(&text);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_chain;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("joint count mismatch: 2 joints, expected 1")]
+    struct Inner;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("controller: {0}")]
+    struct Outer(#[from] Inner);
+
+    #[test]
+    fn each_cause_is_printed_once() {
+        let e = anyhow::Error::from(Outer(Inner)).context("loading x.toml");
+        assert_eq!(
+            error_chain(&e),
+            "loading x.toml: controller: joint count mismatch: 2 joints, expected 1"
+        );
+        assert!(format!("{e:#}").matches("joint count mismatch").count() == 2);
     }
 }

@@ -119,7 +119,7 @@ fn divergence_is_a_non_zero_exit_naming_instance_variable_and_time() {
     let err = stderr(&o);
     assert!(!o.status.success(), "{err}");
     assert!(
-        err.contains("instance 'osc' at t = 0.2: the simulation diverged: x = 2000000 exceeds the divergence limit 1e6"),
+        err.contains("instance 'osc' at t = 0.2: the simulation diverged: x = 2000000.0 exceeds the divergence limit 1e6"),
         "{err}"
     );
     let o = cosim(&[sys.to_str().unwrap(), "--divergence-limit", "1e8"]);
@@ -159,6 +159,30 @@ fn a_step_that_does_not_suit_the_controller_sample_period_is_an_error_unless_all
     let o = cosim(&[s, "--step", "0.0005", "--stop", "0.1"]);
     let err = stderr(&o);
     assert!(o.status.success() && !err.contains("warning"), "{err}");
+}
+
+/// Numbers in messages are printed shortest (`1e-300`), never as 300 digits, and each cause
+/// of an error is printed once.
+#[test]
+fn messages_print_numbers_shortest_and_each_cause_once() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    package(dir.path());
+    let sys = committed("single-joint-tsm.system.toml", dir.path());
+    let o = cosim(&[
+        sys.to_str().unwrap(),
+        "--stop",
+        "0.01",
+        "--set",
+        "controller.Ts=1e-300",
+    ]);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("1e-300"), "{err}");
+    assert!(
+        !err.contains("0.00000000000"),
+        "a number printed digit by digit: {err}"
+    );
+    assert!(err.len() < 1000, "{} bytes: {err}", err.len());
 }
 
 #[test]

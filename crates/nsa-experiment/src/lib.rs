@@ -170,8 +170,12 @@ impl Experiment {
                 }
             }
         }
+        // Validate both plants and every controller now, not mid-run: the nominal plant
+        // first, so that a bad parameter is reported with the value written in the plant
+        // file, then the factors, then the real plant they make.
+        Plant::new(&nominal)?;
+        file.mismatch.validate()?;
         let actual = apply_mismatch(&nominal, &file.mismatch);
-        // Validate both plants and every controller now, not mid-run.
         Plant::new(&actual)?;
         let model = ControlModel::from_params(&nominal)?;
         let reference = Reference::new(&file.reference, n, model.kinematics())?;

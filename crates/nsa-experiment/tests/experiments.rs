@@ -173,6 +173,34 @@ fn invalid_experiments_are_typed_errors() {
     assert!(Experiment::load(&model("does-not-exist.toml")).is_err());
 }
 
+/// A bad plant parameter is reported with the value written in the plant file, not with the
+/// value after the mismatch factor (-0.01 written, -0.011 = -0.01 × 1.10 once reported).
+#[test]
+fn plant_errors_name_the_value_as_written() {
+    let text = std::fs::read_to_string(model("single-joint-sine.toml")).expect("read");
+    let file: nsa_experiment::ExperimentFile = toml::from_str(&text).expect("parses");
+    let plant = std::fs::read_to_string(model("nsa-joint.toml")).expect("read");
+    let bad = plant.replacen("link_inertia = 0.05", "link_inertia = -0.01", 1);
+    assert_ne!(bad, plant);
+    let nominal = nsa_plant::PlantParams::from_toml_str(&bad, "nsa-joint.toml").expect("parses");
+    let err = Experiment::from_parts(file.clone(), model("x.toml"), nominal)
+        .expect_err("a negative inertia is refused")
+        .to_string();
+    assert!(
+        err.contains("link_inertia") && err.contains("-0.01"),
+        "{err}"
+    );
+    assert!(!err.contains("-0.011"), "{err}");
+    // A bad factor is named as the factor.
+    let bad_factor = text.replacen("link_inertia = 1.10", "link_inertia = -1.0", 1);
+    let file: nsa_experiment::ExperimentFile = toml::from_str(&bad_factor).expect("parses");
+    let nominal = nsa_plant::PlantParams::load(&model("nsa-joint.toml")).expect("plant");
+    let err = Experiment::from_parts(file, model("x.toml"), nominal)
+        .expect_err("a negative factor is refused")
+        .to_string();
+    assert!(err.contains("mismatch.link_inertia"), "{err}");
+}
+
 #[test]
 fn json_report_has_the_documented_shape() {
     let exp = Experiment::load(&model("single-joint-sine.toml")).expect("load");

@@ -88,13 +88,13 @@ pub enum RunError {
     },
     #[error("instance '{instance}' at t = {time}: fmi2DoStep returned fmi2Pending; asynchronous steps are not supported")]
     Pending { instance: String, time: f64 },
-    #[error("adaptive step: step size fell below min_step = {min_step} at t = {time} (instance '{instance}' discarded)")]
+    #[error("adaptive step: step size fell below min_step = {min_step:?} at t = {time} (instance '{instance}' discarded)")]
     StepTooSmall {
         instance: String,
         time: f64,
         min_step: f64,
     },
-    #[error("instance '{instance}' at t = {time}: the simulation diverged: {variable} = {value} {}", diverged_reason(*.value, *.limit))]
+    #[error("instance '{instance}' at t = {time}: the simulation diverged: {variable} = {value:?} {}", diverged_reason(*.value, *.limit))]
     Diverged {
         instance: String,
         /// The FMU variable (a connected or recorded Real output) as the FMU names it.

@@ -218,17 +218,18 @@ pub fn step_findings(sys: &CheckedSystem, algorithm: Algorithm) -> Vec<StepFindi
         }
         let why = if !sample_period {
             format!(
-                "the step is {:.4} times coarser than the FMU proposes",
-                h / p
+                "the step is {} times coarser than the FMU proposes",
+                sig4(h / p)
             )
         } else if h > p {
             format!(
-                "each step covers {:.4} sample periods, and every sample instant inside a step sees the inputs held from the step's start, so the sampled feedback runs at h, not at the sample period",
-                h / p
+                "each step covers {} sample periods, and every sample instant inside a step sees the inputs held from the step's start, so the sampled feedback runs at h, not at the sample period",
+                sig4(h / p)
             )
         } else {
             format!(
-                "{p}/{h} = {m:.4} is not whole, so sample instants fall between communication points and see inputs up to h old"
+                "{p:?}/{h:?} = {} is not whole, so sample instants fall between communication points and see inputs up to h old",
+                sig4(m)
             )
         };
         let what = if sample_period {
@@ -243,12 +244,22 @@ pub fn step_findings(sys: &CheckedSystem, algorithm: Algorithm) -> Vec<StepFindi
             step: h,
             sample_period,
             message: format!(
-                "{fname}: instance '{}': communication step h = {h} s is not a whole fraction of its {what} {p} s ({by}): {why}; use step = {p} (or {p}/n)",
+                "{fname}: instance '{}': communication step h = {h:?} s is not a whole fraction of its {what} {p:?} s ({by}): {why}; use step = {p:?} (or {p:?}/n)",
                 inst.name
             ),
         });
     }
     out
+}
+
+/// `x` with four significant digits: fixed-point in [1e-3, 1e6), else in exponent form (a
+/// message never prints a 300-digit number).
+fn sig4(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e6).contains(&x.abs()) {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.3e}")
+    }
 }
 
 /// Recorder fan-out that also keeps the last sample.

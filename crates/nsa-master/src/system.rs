@@ -71,7 +71,7 @@ impl std::fmt::Display for StartValue {
         match self {
             Self::Bool(b) => write!(f, "{b}"),
             Self::Int(i) => write!(f, "{i}"),
-            Self::Float(x) => write!(f, "{x}"),
+            Self::Float(x) => write!(f, "{x:?}"),
             Self::Str(s) => write!(f, "{s:?}"),
         }
     }

@@ -231,7 +231,7 @@ record = ["a.x"]
         other => panic!("not a run error: {other}"),
     }
     assert!(
-        msg.contains("instance 'a' at t = 0.1: the simulation diverged: v = 10000000")
+        msg.contains("instance 'a' at t = 0.1: the simulation diverged: v = 10000000.0")
             && msg.contains("exceeds the divergence limit 1e6"),
         "{msg}"
     );
@@ -256,7 +256,7 @@ record = ["a.x"]
     };
     let msg = env.run(&alone, &o).expect_err("diverges").to_string();
     assert!(
-        msg.contains("instance 'a' at t = 0.5: the simulation diverged: x = 12500000 exceeds the divergence limit 1e7"),
+        msg.contains("instance 'a' at t = 0.5: the simulation diverged: x = 12500000.0 exceeds the divergence limit 1e7"),
         "{msg}"
     );
     let text = std::fs::read_to_string(&csv).expect("csv");

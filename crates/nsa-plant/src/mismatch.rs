@@ -51,6 +51,16 @@ impl Default for Mismatch {
 }
 
 impl Mismatch {
+    /// Checks every factor: finite, > 0 (≥ 0 for the damping, which may be switched off).
+    /// Errors name the factor as written (`mismatch.link_inertia`).
+    pub fn validate(&self) -> Result<(), crate::PlantError> {
+        use crate::error::{non_negative, positive};
+        positive("mismatch.link_inertia", self.link_inertia)?;
+        non_negative("mismatch.link_damping", self.link_damping)?;
+        positive("mismatch.stiffness", self.stiffness)?;
+        positive("mismatch.motor_inertia", self.motor_inertia)
+    }
+
     /// The real plant's parameters: `nominal` with the factors applied (see [`apply_mismatch`]).
     pub fn apply(&self, nominal: &PlantParams) -> PlantParams {
         apply_mismatch(nominal, self)

@@ -140,6 +140,13 @@ impl RobotFmu {
 
     /// (Re)builds the plant at rest at `q0` (springs in equilibrium with gravity) at `t0`.
     fn build(&mut self) -> Result<(), ModelError> {
+        // The nominal parameters first, so that an error names the value as set, then the
+        // factors, then the real plant they make.
+        Plant::new(&self.nominal_params())
+            .map_err(|e| ModelError::Error(format!("plant parameters: {e}")))?;
+        self.mismatch
+            .validate()
+            .map_err(|e| ModelError::Error(format!("{e}")))?;
         let params = self.plant_params();
         let mut plant =
             Plant::new(&params).map_err(|e| ModelError::Error(format!("plant parameters: {e}")))?;
