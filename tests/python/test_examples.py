@@ -1,0 +1,53 @@
+"""The examples run as printed: `examples/fmpy_closed_loop.py` couples both FMUs with FMPy's
+FMU2Slave and its CSV is bitwise the one `nsa-cosim cosim` writes for the same system file."""
+
+import csv
+import os
+import pathlib
+import struct
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+CARGO = os.environ.get("CARGO", "cargo")
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("example-fmus")
+    subprocess.run([CARGO, "run", "--release", "--", "fmu", "--out", str(d)], cwd=ROOT, check=True)
+    return d
+
+
+def read(path):
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    return rows[0], [[struct.pack("<d", float(x)) for x in r] for r in rows[1:]]
+
+
+@pytest.mark.parametrize("system", ["single-joint-tsm", "robot-circle-tsm"])
+def test_fmpy_closed_loop_is_bitwise_nsa_master(fmu_dir, tmp_path, system):
+    src = ROOT / "models" / f"{system}.system.toml"
+    ours = tmp_path / "fmpy.csv"
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "fmpy_closed_loop.py"), str(src),
+         "--fmu-dir", str(fmu_dir), "--out", str(ours), "--stop", "1.0"],
+        capture_output=True, text=True,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "rows" in out.stdout
+    sysfile = tmp_path / f"{system}.system.toml"
+    sysfile.write_text(src.read_text().replace("../target/fmu/", f"{fmu_dir}/"))
+    master = tmp_path / "master.csv"
+    subprocess.run(
+        [CARGO, "run", "--release", "--", "cosim", str(sysfile), "--stop", "1.0", "--out", str(master)],
+        cwd=ROOT, check=True, capture_output=True,
+    )
+    h1, r1 = read(ours)
+    h2, r2 = read(master)
+    assert h1 == h2
+    assert len(r1) == len(r2) == 101
+    for k, (a, b) in enumerate(zip(r1, r2)):
+        assert a == b, f"{system}: row {k} differs (t = {struct.unpack('<d', a[0])[0]})"
