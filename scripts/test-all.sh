@@ -12,6 +12,10 @@ echo "== cargo clippy"
 cargo clippy --workspace --all-targets --release -- -D warnings
 echo "== cargo doc (rustdoc warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release
+# The Python venv and the portable-build tools first: the FMUs the tests package are then
+# built for glibc 2.17 (cargo-zigbuild + zig), as users get them.
+echo "== python venv, zig and cargo-zigbuild"
+bash scripts/setup-zig.sh
 # One codegen build of everything (libraries, the CLI, both FMU cdylibs, every test target),
 # in the feature resolution of the whole workspace; the tests, the FMU packager and the tests'
 # own FMU builds (`cargo build --release --workspace --lib`) then find it all fresh.
@@ -20,8 +24,6 @@ cargo build --workspace --release --all-targets
 echo "== cargo test"
 cargo test --workspace --release
 if [ -d tests/python ] && ls tests/python/test_*.py >/dev/null 2>&1; then
-  echo "== python venv"
-  bash scripts/setup-venv.sh
   echo "== pytest"
   "$root/.venv/bin/python" -m pytest -q tests/python
 fi

@@ -1,5 +1,10 @@
 //! `nsa-cosim fmu --out DIR`: builds both FMU cdylibs and packages them as FMI 2.0 FMUs.
 //!
+//! With `--portable auto` (the default) and cargo-zigbuild and zig installed
+//! (`scripts/setup-zig.sh`), the libraries are built for glibc 2.17 and later (manylinux2014)
+//! with `cargo zigbuild`, so the FMUs load on Ubuntu 20.04, RHEL 8 and older; without them the
+//! build is native, needing this machine's glibc, and a note says so.
+//!
 //! Like `cargo fmi bundle`, the packager does not link the FMU crates (their exported C symbols
 //! would clash with each other): it runs `cargo build --release --workspace --lib` (the same
 //! feature resolution as `cargo build --release`, so nothing is compiled twice), loads each
@@ -14,7 +19,7 @@
 //! ```
 
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
+use std::process::{Command, ExitCode, Stdio};
 
 use anyhow::Context;
 
@@ -23,7 +28,24 @@ pub struct Args {
     /// Directory to write the .fmu files to (created if missing).
     #[arg(long, default_value = "target/fmu")]
     pub out: PathBuf,
+    /// Binaries for glibc 2.17 and later (manylinux2014), built with cargo-zigbuild and zig:
+    /// auto (when both are installed, see scripts/setup-zig.sh; else native, with a note),
+    /// yes (an error when they are missing), no (native: needs this machine's glibc).
+    #[arg(long, value_enum, default_value_t = Portable::Auto)]
+    pub portable: Portable,
 }
+
+/// How the FMU binaries are built.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Portable {
+    #[default]
+    Auto,
+    Yes,
+    No,
+}
+
+/// The oldest glibc the portable binaries are built for (manylinux2014).
+pub const PORTABLE_GLIBC: &str = "2.17";
 
 /// The FMU crates: (cargo package, library file stem).
 pub const FMU_CRATES: [(&str, &str); 2] = [
@@ -32,22 +54,124 @@ pub const FMU_CRATES: [(&str, &str); 2] = [
 ];
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    for p in package_all(&args.out)? {
+    for p in package_all_with(&args.out, args.portable)? {
         println!("{}", p.display());
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// Builds the workspace's libraries (release; see
-/// [`nsa_fmi2::export::package::build_workspace_libraries`] for why the whole workspace) and
-/// packages both FMU crates into `out`; returns the .fmu paths.
+/// [`package_all_with`] with [`Portable::Auto`].
 pub fn package_all(out: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let release = nsa_fmi2::export::package::build_workspace_libraries(&workspace_root())?;
+    package_all_with(out, Portable::Auto)
+}
+
+/// Builds both FMU libraries (portable or native, see [`Portable`]) and packages them into
+/// `out`; returns the .fmu paths.
+pub fn package_all_with(out: &Path, portable: Portable) -> anyhow::Result<Vec<PathBuf>> {
+    let root = workspace_root();
+    let dir = match portable {
+        Portable::No => native(&root)?,
+        Portable::Yes => {
+            let zig = zig_tools(&root).map_err(|why| {
+                anyhow::anyhow!("--portable yes: {why} (run `bash scripts/setup-zig.sh`)")
+            })?;
+            portable_build(&root, &zig)?
+        }
+        Portable::Auto => match zig_tools(&root) {
+            Ok(zig) => portable_build(&root, &zig)?,
+            Err(why) => {
+                static NOTE: std::sync::Once = std::sync::Once::new();
+                NOTE.call_once(|| {
+                    eprintln!(
+                        "note: {why}: the FMU binaries are built natively and need this machine's glibc or newer; `bash scripts/setup-zig.sh` installs what builds them for glibc {PORTABLE_GLIBC} and later"
+                    )
+                });
+                native(&root)?
+            }
+        },
+    };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     FMU_CRATES
         .iter()
-        .map(|(_, stem)| package_library(&release.join(format!("lib{stem}.so")), out))
+        .map(|(_, stem)| package_library(&dir.join(format!("lib{stem}.so")), out))
         .collect()
+}
+
+/// The native build: the workspace's libraries
+/// ([`nsa_fmi2::export::package::build_workspace_libraries`]: the whole workspace, so that
+/// nothing is compiled twice).
+fn native(root: &Path) -> anyhow::Result<PathBuf> {
+    Ok(nsa_fmi2::export::package::build_workspace_libraries(root)?)
+}
+
+/// What the portable build runs with: `cargo zigbuild` and, if zig is not on PATH, the
+/// Python whose `ziglang` package provides it.
+struct ZigTools {
+    python: Option<PathBuf>,
+}
+
+fn cargo() -> String {
+    std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string())
+}
+
+fn succeeds(cmd: &mut Command) -> bool {
+    cmd.stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// Finds cargo-zigbuild and zig (on PATH, `CARGO_ZIGBUILD_ZIG_PATH`, or the `ziglang`
+/// package of the project's venv `.venv`), or says what is missing.
+fn zig_tools(root: &Path) -> Result<ZigTools, String> {
+    if !succeeds(Command::new(cargo()).args(["zigbuild", "--help"])) {
+        return Err("cargo-zigbuild is not installed".into());
+    }
+    let zig = std::env::var("CARGO_ZIGBUILD_ZIG_PATH").unwrap_or_else(|_| "zig".into());
+    if succeeds(Command::new(&zig).arg("version")) {
+        return Ok(ZigTools { python: None });
+    }
+    let python = std::env::var_os("CARGO_ZIGBUILD_PYTHON_PATH")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join(".venv").join("bin").join("python"));
+    if succeeds(Command::new(&python).args(["-m", "ziglang", "version"])) {
+        return Ok(ZigTools {
+            python: Some(python),
+        });
+    }
+    Err(format!(
+        "zig is not installed (not on PATH, and {} has no ziglang package)",
+        python.display()
+    ))
+}
+
+/// `cargo zigbuild --release --target <arch>-unknown-linux-gnu.2.17 -p <fmu crates>`: the
+/// FMU libraries linked against glibc 2.17's symbol versions, in their own target directory
+/// (`<target>/<arch>-unknown-linux-gnu/release`), so the native build is untouched.
+fn portable_build(root: &Path, zig: &ZigTools) -> anyhow::Result<PathBuf> {
+    let triple = format!("{}-unknown-linux-gnu", std::env::consts::ARCH);
+    let mut cmd = Command::new(cargo());
+    cmd.current_dir(root).args([
+        "zigbuild",
+        "--release",
+        "--target",
+        &format!("{triple}.{PORTABLE_GLIBC}"),
+    ]);
+    for (pkg, _) in FMU_CRATES {
+        cmd.args(["-p", pkg]);
+    }
+    if let Some(py) = &zig.python {
+        cmd.env("CARGO_ZIGBUILD_PYTHON_PATH", py);
+    }
+    let status = cmd
+        .status()
+        .context("running `cargo zigbuild` for the FMU crates")?;
+    if !status.success() {
+        anyhow::bail!("`cargo zigbuild` of the FMU crates failed ({status})");
+    }
+    let target = nsa_fmi2::export::package::cargo_target_dir(root)
+        .map_err(|e| anyhow::anyhow!("finding the target directory: {e}"))?;
+    Ok(target.join(triple).join("release"))
 }
 
 /// The workspace root: where this crate's manifest is.

@@ -65,11 +65,16 @@ pub fn build_workspace_libraries(root: &Path) -> Result<PathBuf, PackageError> {
             "`{cargo} build --release --workspace --lib` failed ({status})"
         )));
     }
-    Ok(target_dir(&cargo, root).map_err(err)?.join("release"))
+    Ok(cargo_target_dir(root).map_err(err)?.join("release"))
 }
 
-/// `CARGO_TARGET_DIR` (relative to `root` if relative), else `target_directory` of
-/// `cargo metadata`.
+/// The cargo target directory of the workspace at `root`: `CARGO_TARGET_DIR` (relative to
+/// `root` if relative), else `target_directory` of `cargo metadata`.
+pub fn cargo_target_dir(root: &Path) -> Result<PathBuf, String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
+    target_dir(&cargo, root)
+}
+
 fn target_dir(cargo: &str, root: &Path) -> Result<PathBuf, String> {
     if let Some(d) = std::env::var_os("CARGO_TARGET_DIR") {
         let d = PathBuf::from(d);
