@@ -1,5 +1,7 @@
 //! Verification of the closed loop against the Lyapunov predictions of the paper (§4).
 //!
+//! * [`certify`]: interval-arithmetic certificates of the reduced sampled loop (band
+//!   invariance and reaching time over a parameter box), `nsa-cosim verify --certify`.
 //! * [`claims`]: the claims table (`nsa-cosim verify`), [`claims::verify`] is the library entry.
 //! * [`predictions`]: the closed forms (reaching time, lemma bound, the printed Eq. (23),
 //!   boundary layer, ultimate bound, sliding-phase rate, quasi-sliding band), each with the
@@ -15,6 +17,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod certify;
 pub mod claims;
 pub mod error;
 pub mod perturbation;

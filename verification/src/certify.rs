@@ -1,0 +1,1178 @@
+//! Certificates, not samples: the quasi-sliding band and the reaching-time bound of the reduced
+//! sampled loop proved with interval arithmetic over a branch-and-bound subdivision of a state
+//! and parameter box (issue 10, item 5).
+//!
+//! # The loop certified
+//! The reduced loop of [`crate::reduced`] in regulation (θ_exp ≡ 0, so e = −θ_l, ė = −θ̇_l),
+//! spring torque applied exactly (no lag), one joint: J θ̈_l = τ*_k − b θ̇_l + τ_d(t) (Eq. (26)),
+//! with τ*_k held over each sample of length T = [`TS`] (zero-order hold). τ*_k is the real outer
+//! law of `nsa_control` (Eq. (13), (16) and the corrected law of `nsa_control::tsm`,
+//! τ* = Ĵ a + b̂ θ̇, a = −ë*), evaluated through [`interval::required_error_acceleration`], the
+//! same formula written over [`interval::Num`]. The true plant has J = f_J Ĵ, b = f_b b̂ with
+//! f_J ∈ \[1 − μ_J, 1 + μ_J\], f_b ∈ \[1 − μ_b, 1 + μ_b\], and |τ_d(t)| ≤ D (any measurable τ_d).
+//! Only the saturated reaching law ψ(s) = sat(s/δ) (the controller's default) is certified.
+//!
+//! # The exact sampled map
+//! Over one sample the held torque gives a linear ODE, solved in closed form: with
+//! x = bT/J, w = τ* + τ_d, φ1(x) = (1 − e^(−x))/x, φ2(x) = (x − 1 + e^(−x))/x²,
+//! θ̇⁺ − θ̇ = T φ1 (w − b θ̇)/J and θ⁺ − θ = T φ1 θ̇ + T² φ2 w/J. φ1, φ2 are enclosed by their
+//! alternating Taylor series (terms decrease for 0 ≤ x ≤ 1) plus the first omitted term as the
+//! error bound. For a time-varying τ_d the kernels e^(−b(T−t)/J) and (1 − e^(−b(T−t)/J))J/b are
+//! positive, so each component of the state after one sample ranges over the interval obtained
+//! with a constant τ_d ∈ \[−D, D\]: the box enclosure is valid for any |τ_d(t)| ≤ D.
+//! s⁺ − s is enclosed in mean-value form, Δs = αΔe + (β + χγ|ξ|^(γ−1))Δė with ξ between ė and
+//! ė⁺ (so the O(T) increment is not lost in the width of s), intersected with s(e⁺, ė⁺).
+//!
+//! # The region and the prediction
+//! Region R = {|e| ≤ E, |s| ≤ S0} (s of Eq. (13), in rad/s). The prediction is computed before
+//! any run from declared quantities only: the bound d'_max of [`crate::perturbation::bound`]
+//! with its "maxima" (Ė, Ë, Θ̇, Θ̈, |ë*|) replaced by a priori bounds over R and one sample from
+//! R (interval evaluation over a covering grid of R, all parameters at once), and the band,
+//! target S_t = 1.1·band and reaching time of [`SampledBand`] (Eq. (24)–(34) as derived in
+//! [`crate::predictions`]). N_pred = ⌊(t_pred + T)/T⌋ is the number of samples the reduced-loop
+//! check allows (the predicted time plus one period).
+//!
+//! # What is proved
+//! For every point of R, every parameter of the box and every |τ_d| ≤ D:
+//! * (a) band invariance: if |s| ≤ S_t then |s⁺| ≤ S_t and |e⁺| ≤ E;
+//! * (b) one-step comparison: if |s| ≥ S_t then |s⁺| ≤ G(|s|) and |e⁺| ≤ E, where
+//!   G(x) = x − T(k_min ψ̃(x) − d'_max), ψ̃(x) = α̃x + β̃ sat(x/δ), k_min = 1/(1 + μ_J).
+//!
+//! G is nondecreasing (T k λ ≤ 1 is a condition of the prediction), so by induction
+//! |s_n| ≤ Gⁿ(S0) until the band is entered, and the trajectory stays in R. N_cert, the first n
+//! with Gⁿ(S0) ≤ S_t, is computed in outward-rounded arithmetic; (b) certifies the reaching
+//! bound when N_cert ≤ N_pred. A sub-box that fails either check is tested at its centre and
+//! corners with point intervals: a point whose violation is proved is a counterexample, which is
+//! then re-simulated with plain f64 through [`ReducedLoop::simulate`] (RK4, a different
+//! integrator) to confirm it. Otherwise the sub-box is bisected along the coordinate with the
+//! largest first-order effect; sub-boxes past the depth limit, or left when the budget of
+//! sub-boxes is spent, make the verdict "undecided".
+
+pub mod interval;
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+use nsa_control::OuterLawSpec;
+use nsa_experiment::Experiment;
+use serde::Serialize;
+
+use crate::claims::{Check, Verdict};
+use crate::error::VerifyError;
+use crate::perturbation::{self, AprioriBounds, MeasuredMaxima, SurfaceGains};
+use crate::reduced::{ReducedCase, ReducedLoop, SampledBand, TS};
+use interval::{required_error_acceleration, surface, surface_gain, Interval, Num};
+
+/// Terms of the Taylor series of φ1, φ2.
+const PHI_TERMS: usize = 8;
+/// Cells per axis of the grid that bounds the a priori maxima over R.
+const GRID: usize = 64;
+/// Bisections along one path before a sub-box is left undecided.
+const MAX_DEPTH: usize = 90;
+
+/// One certificate to compute: gains, parameter box, region and the claim.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CertBox {
+    /// Name of the row (`cert-<name>` in the claims table).
+    pub name: String,
+    /// Outer TSM gains (saturated reaching law).
+    pub tsm: TsmParams,
+    /// μ_J: J/Ĵ ∈ \[1 − μ_J, 1 + μ_J\].
+    pub inertia_rel_error: f64,
+    /// μ_b: b/b̂ ∈ \[1 − μ_b, 1 + μ_b\].
+    pub damping_rel_error: f64,
+    /// D: |τ_d(t)| ≤ D \[N·m\].
+    pub disturbance_max: f64,
+    /// E: the region's |e| ≤ E \[rad\].
+    pub e_max: f64,
+    /// Ė: the region's |ė| ≤ Ė \[rad/s\].
+    pub e_dot_max: f64,
+    /// S0: the region's |s| ≤ S0 \[rad/s\].
+    pub s_max: f64,
+    /// The claimed band is this factor × the predicted target (1: the prediction; < 1: a
+    /// deliberately wrong claim).
+    pub band_factor: f64,
+    /// Budget of sub-boxes.
+    pub max_boxes: usize,
+    /// The parameter box the prediction is computed for (None: this box). A wider box than
+    /// the prediction's is a deliberately too-large claim.
+    pub predicted_for: Option<ParamBox>,
+    /// The row's expectation: true if the certificate must come out certified (a "holds" row),
+    /// false for an informational row (too-large boxes, wrong claims).
+    pub expect_certified: bool,
+}
+
+/// The parameter part of a box: μ_J, μ_b, D.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ParamBox {
+    pub inertia_rel_error: f64,
+    pub damping_rel_error: f64,
+    pub disturbance_max: f64,
+}
+
+/// The prediction a certificate checks, computed a priori.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Prediction {
+    /// Ė_R: max |ė| on R \[rad/s\]: Ė, or the root of βx + χx^γ = S0 + αE if smaller.
+    pub e_dot_region: f64,
+    /// The a priori bounds that replace the measured maxima of d'_max.
+    pub maxima: MeasuredMaxima,
+    /// k_min = 1/(1 + μ_J), k_max = 1/(1 − μ_J).
+    pub k_min: f64,
+    pub k_max: f64,
+    /// d'_max \[rad/s²\].
+    pub d_max: f64,
+    /// The predicted invariant band \[rad/s\].
+    pub band: f64,
+    /// The claimed target S_t = band_factor × 1.1 × band \[rad/s\].
+    pub target: f64,
+    /// Predicted time from |s| = S0 to |s| ≤ S_t \[s\] (None: no prediction for this target).
+    pub reach_time: Option<f64>,
+    /// N_pred = ⌊(t_pred + T)/T⌋ samples.
+    pub samples_predicted: Option<usize>,
+}
+
+/// The verdict of one certificate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CertVerdict {
+    /// (a), (b) proved on every sub-box and N_cert ≤ N_pred.
+    Certified,
+    /// A point where a claim fails, proved with point intervals (see `confirmed`).
+    Counterexample,
+    /// Neither: the budget or the depth limit was reached, or N_cert > N_pred.
+    Undecided,
+}
+
+impl CertVerdict {
+    pub fn text(self) -> &'static str {
+        match self {
+            CertVerdict::Certified => "certified",
+            CertVerdict::Counterexample => "counterexample",
+            CertVerdict::Undecided => "undecided",
+        }
+    }
+}
+
+/// Which part of the claim a counterexample breaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClaimPart {
+    /// (a): |s| ≤ S_t but |s⁺| > S_t (or |e⁺| > E).
+    BandInvariance,
+    /// (b): |s| ≥ S_t but |s⁺| > G(|s|) (or |e⁺| > E).
+    ReachingComparison,
+}
+
+/// A concrete point where the claim fails.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Counterexample {
+    pub part: ClaimPart,
+    /// e \[rad\], ė \[rad/s\], f_J, f_b, τ_d \[N·m\] (constant over the sample).
+    pub e: f64,
+    pub e_dot: f64,
+    pub inertia_factor: f64,
+    pub damping_factor: f64,
+    pub disturbance: f64,
+    /// s at the point and the enclosure of s⁺ \[rad/s\] (proved).
+    pub s: Interval,
+    pub s_next: Interval,
+    /// e⁺ \[rad\], ė⁺ \[rad/s\] (proved enclosures).
+    pub e_next: Interval,
+    pub e_dot_next: Interval,
+    /// The bound s⁺ violates (S_t, or G(|s|)) \[rad/s\].
+    pub bound: f64,
+    /// s_0, s_1, e_1, ė_1 of the plain-f64 re-simulation (`ReducedLoop::simulate`, RK4).
+    pub resimulated_s: [f64; 2],
+    pub resimulated_e_next: f64,
+    pub resimulated_e_dot_next: f64,
+    /// True if the re-simulation shows the same violation.
+    pub confirmed: bool,
+}
+
+/// The result of one certificate (deterministic; the time is kept apart, see [`Timed`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Certificate {
+    pub spec: CertBox,
+    pub prediction: Prediction,
+    pub verdict: CertVerdict,
+    /// Sub-boxes examined (every bisection adds two).
+    pub sub_boxes: usize,
+    /// Leaves proved, leaves outside R, leaves left undecided.
+    pub proved: usize,
+    pub outside: usize,
+    pub undecided: usize,
+    /// N_cert (None: Gⁿ(S0) does not reach S_t).
+    pub samples_certified: Option<usize>,
+    pub counterexample: Option<Counterexample>,
+    /// What the verdict rests on, in words.
+    pub note: String,
+}
+
+/// A certificate with its wall-clock time (not part of the deterministic record).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Timed {
+    pub certificate: Certificate,
+    pub time: Duration,
+}
+
+/// The nominal plant (Ĵ, b̂) and the gains.
+#[derive(Debug, Clone, Copy)]
+struct Plant {
+    j_nom: f64,
+    b_nom: f64,
+    p: TsmParams,
+}
+
+/// The state after one sample and the increments.
+#[derive(Debug, Clone, Copy)]
+struct Step<T> {
+    e_next: T,
+    e_dot_next: T,
+    de: T,
+    de_dot: T,
+}
+
+/// φ1(x) = (1 − e^(−x))/x = Σ (−x)ⁿ/(n+1)!, φ2(x) = (x − 1 + e^(−x))/x² = Σ (−x)ⁿ/(n+2)!
+/// for 0 ≤ x ≤ 1, enclosed: the series
+/// alternate with decreasing terms, so the error is at most the first omitted term.
+pub fn phi12(x: Interval) -> (Interval, Interval) {
+    // x = bT/J ≥ 0 (b, T ≥ 0, J > 0): drop the part below 0 that outward rounding adds.
+    let x = Interval {
+        lo: x.lo.max(0.0),
+        hi: x.hi,
+    };
+    let xh = x.hi;
+    if !(x.lo >= 0.0 && xh <= 1.0) {
+        return (Interval::entire(), Interval::entire());
+    }
+    let mx = -x;
+    let mut pw = Interval::point(1.0);
+    let (mut p1, mut p2) = (Interval::point(0.0), Interval::point(0.0));
+    let mut fact1 = 1.0; // (n+1)!, exact in f64 for n < 18
+    for n in 0..PHI_TERMS {
+        fact1 *= (n + 1) as f64;
+        let fact2 = fact1 * (n + 2) as f64;
+        p1 = p1 + pw / Interval::point(fact1);
+        p2 = p2 + pw / Interval::point(fact2);
+        pw = pw * mx;
+    }
+    let n = PHI_TERMS;
+    let r = Interval::point(xh).powf(n as f64);
+    let f1 = (1..=n + 1).map(|k| k as f64).product::<f64>();
+    let f2 = f1 * (n + 2) as f64;
+    let r1 = r / Interval::point(f1);
+    let r2 = r / Interval::point(f2);
+    (
+        p1 + Interval::symmetric(r1.hi),
+        p2 + Interval::symmetric(r2.hi),
+    )
+}
+
+/// The same series in plain f64 (truncation error < x⁸/9!, far below one ulp for x ≤ 1e-2).
+fn phi12_f64(x: f64) -> (f64, f64) {
+    let (mut p1, mut p2, mut pw, mut f1) = (0.0, 0.0, 1.0, 1.0);
+    for n in 0..PHI_TERMS {
+        f1 *= (n + 1) as f64;
+        p1 += pw / f1;
+        p2 += pw / (f1 * (n + 2) as f64);
+        pw *= -x;
+    }
+    (p1, p2)
+}
+
+trait Phi: Num {
+    fn phi(x: Self) -> (Self, Self);
+}
+impl Phi for f64 {
+    fn phi(x: f64) -> (f64, f64) {
+        phi12_f64(x)
+    }
+}
+impl Phi for Interval {
+    fn phi(x: Interval) -> (Interval, Interval) {
+        phi12(x)
+    }
+}
+
+impl Plant {
+    /// One sample of length `t` from (e, ė) with J = f_J Ĵ, b = f_b b̂ and τ_d held at `tau`.
+    fn step<T: Phi>(&self, e: T, e_dot: T, fj: T, fb: T, tau: T, t: T) -> Step<T> {
+        let v = -e_dot;
+        // The real outer law, as Controller::compute and ReducedLoop::simulate call it:
+        // a = θ̈_exp − ë* with θ̈_exp = 0, τ* = Ĵ a + b̂ θ̇ (ControlModel::inverse_dynamics).
+        let edd = required_error_acceleration(&self.p, e, e_dot, Psi::Saturated);
+        let a = T::c(0.0) - edd;
+        let u = T::c(self.j_nom) * a + T::c(self.b_nom) * v;
+        let j = T::c(self.j_nom) * fj;
+        let b = T::c(self.b_nom) * fb;
+        let w = u + tau;
+        let (p1, p2) = T::phi(b * t / j);
+        let dv = t * p1 * (w - b * v) / j;
+        let dth = t * p1 * v + t * t * p2 * w / j;
+        let (de, de_dot) = (-dth, -dv);
+        Step {
+            e_next: e + de,
+            e_dot_next: e_dot + de_dot,
+            de,
+            de_dot,
+        }
+    }
+}
+
+/// The box of the branch and bound: e, ė, f_J, f_b, τ_d.
+type Bx = [Interval; 5];
+
+/// Everything a sub-box check needs.
+struct Claim {
+    plant: Plant,
+    e_max: f64,
+    e_dot_max: f64,
+    s_max: f64,
+    target: f64,
+    k_min: f64,
+    d_max: f64,
+}
+
+enum Outcome {
+    Proved,
+    Outside,
+    Failed,
+}
+
+/// A failed (or violated) part with its enclosures.
+#[derive(Debug, Clone, Copy)]
+struct Fail {
+    part: ClaimPart,
+    s: Interval,
+    s_next: Interval,
+    e_next: Interval,
+    e_dot_next: Interval,
+    bound: f64,
+}
+
+impl Claim {
+    fn region(&self) -> Interval {
+        Interval::symmetric(self.s_max)
+    }
+
+    /// ψ̃(x) = −R(x) = α̃x + β̃ sat(x/δ) of the law (the same formula as `reaching_rate`).
+    fn psi_tilde(&self, x: Interval) -> Interval {
+        -interval::reaching_rate(&self.plant.p, x, Psi::Saturated)
+    }
+
+    /// T (k_min ψ̃(x) − d'_max): the guaranteed decrease of the comparison map G.
+    fn decrease(&self, x: Interval) -> Interval {
+        Interval::point(TS)
+            * (Interval::point(self.k_min) * self.psi_tilde(x) - Interval::point(self.d_max))
+    }
+
+    /// e⁺ and ė⁺ proved inside the region's walls.
+    fn walls_hold(&self, st: &Step<Interval>) -> bool {
+        st.e_next.subset(&Interval::symmetric(self.e_max))
+            && st.e_dot_next.subset(&Interval::symmetric(self.e_dot_max))
+    }
+
+    /// e⁺ or ė⁺ proved outside the region's walls.
+    fn walls_broken(&self, st: &Step<Interval>) -> bool {
+        let out = |x: &Interval, m: f64| x.lo > m || x.hi < -m;
+        out(&st.e_next, self.e_max) || out(&st.e_dot_next, self.e_dot_max)
+    }
+
+    /// Check (a) and (b) on a sub-box (module docs).
+    fn check(&self, b: &Bx) -> (Outcome, Option<Fail>) {
+        let p = &self.plant.p;
+        let [e, ed, fj, fb, tau] = *b;
+        let s = surface(p, e, ed);
+        let Some(s) = s.intersect(&self.region()) else {
+            return (Outcome::Outside, None);
+        };
+        let st = self.plant.step(e, ed, fj, fb, tau, Interval::point(TS));
+        let walls = self.walls_hold(&st);
+        // Mean-value form of s⁺ − s.
+        let xi = ed.hull(&st.e_dot_next);
+        let ds = Interval::point(p.alpha) * st.de + surface_gain(p, xi) * st.de_dot;
+        let s_direct = surface(p, st.e_next, st.e_dot_next);
+        let band = Interval::symmetric(self.target);
+        let fail = |part, s, s_next, bound| Fail {
+            part,
+            s,
+            s_next,
+            e_next: st.e_next,
+            e_dot_next: st.e_dot_next,
+            bound,
+        };
+        // (a) the part of the sub-box inside the band.
+        if let Some(s_in) = s.intersect(&band) {
+            let sn = s_in + ds;
+            let sn = sn.intersect(&s_direct).unwrap_or(sn);
+            if !(walls && sn.subset(&band)) {
+                return (
+                    Outcome::Failed,
+                    Some(fail(ClaimPart::BandInvariance, s_in, sn, self.target)),
+                );
+            }
+        }
+        // (b) the parts outside the band, s ≥ S_t and s ≤ −S_t.
+        let Some(outer) = Interval::new(self.target, self.s_max) else {
+            return (Outcome::Proved, None);
+        };
+        for sign in [1.0, -1.0] {
+            let r = if sign > 0.0 { outer } else { -outer };
+            let Some(sp) = s.intersect(&r) else { continue };
+            // In the coordinate σ = sign·s ≥ S_t: σ⁺ ≤ σ − dec and σ⁺ ≥ −(σ − dec).
+            let (sd, dsd) = if sign > 0.0 { (sp, ds) } else { (-sp, -ds) };
+            let dec = self.decrease(sd);
+            let upper = dsd + dec; // ≤ 0 needed
+            let lower = sd + sd + dsd - dec; // ≥ 0 needed
+            if !(walls && upper.hi <= 0.0 && lower.lo >= 0.0) {
+                let g = (sd - dec).hi;
+                return (
+                    Outcome::Failed,
+                    Some(fail(ClaimPart::ReachingComparison, sp, sp + ds, g)),
+                );
+            }
+        }
+        (Outcome::Proved, None)
+    }
+
+    /// A point whose violation is proved with point intervals: the failing part's enclosure of
+    /// s⁺ (or e⁺, ė⁺) lies entirely outside the allowed set.
+    fn proved_violation(&self, pt: &[f64; 5]) -> Option<Fail> {
+        let b: Bx = pt.map(Interval::point);
+        let p = &self.plant.p;
+        let s = surface(p, b[0], b[1]);
+        if !s.subset(&self.region()) {
+            return None;
+        }
+        let st = self
+            .plant
+            .step(b[0], b[1], b[2], b[3], b[4], Interval::point(TS));
+        let sn = surface(p, st.e_next, st.e_dot_next);
+        let walls = self.walls_broken(&st);
+        let fail = |part, bound| Fail {
+            part,
+            s,
+            s_next: sn,
+            e_next: st.e_next,
+            e_dot_next: st.e_dot_next,
+            bound,
+        };
+        if s.subset(&Interval::symmetric(self.target)) {
+            if walls || sn.lo > self.target || sn.hi < -self.target {
+                return Some(fail(ClaimPart::BandInvariance, self.target));
+            }
+            return None;
+        }
+        let x = s.abs();
+        if x.lo < self.target {
+            return None;
+        }
+        let g = x - self.decrease(x);
+        if walls || sn.abs().lo > g.hi {
+            return Some(fail(ClaimPart::ReachingComparison, g.hi));
+        }
+        None
+    }
+
+    /// Points on the band's edge s = ±S_t (just inside, proved) within the sub-box: e, f_J,
+    /// f_b, τ_d at the sub-box's corners and ė solving s(e, ė) = ±S_t. Band invariance fails
+    /// first at the edge, where a sub-box's corners are rarely inside the band.
+    fn edge_points(&self, b: &Bx) -> Vec<[f64; 5]> {
+        let p = &self.plant.p;
+        let mut out = Vec::new();
+        for m in 0..16u32 {
+            let pick = |k: usize, bit: u32| if m >> bit & 1 == 1 { b[k].hi } else { b[k].lo };
+            let (e, fj, fb, tau) = (pick(0, 0), pick(2, 1), pick(3, 2), pick(4, 3));
+            for sign in [1.0, -1.0] {
+                let level = sign * self.target;
+                // s is increasing in ė: bisect on the sub-box's ė range.
+                let (mut lo, mut hi) = (b[1].lo, b[1].hi);
+                let f = |ed: f64| surface(p, e, ed) - level;
+                if !(f(lo) <= 0.0 && f(hi) >= 0.0) {
+                    continue;
+                }
+                for _ in 0..80 {
+                    let mid = 0.5 * (lo + hi);
+                    if f(mid) < 0.0 {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                let mut ed = if sign > 0.0 { lo } else { hi };
+                let band = Interval::symmetric(self.target);
+                let mut tries = 0;
+                while !surface(p, Interval::point(e), Interval::point(ed)).subset(&band)
+                    && tries < 64
+                {
+                    ed = if sign > 0.0 {
+                        interval::next_down(ed)
+                    } else {
+                        interval::next_up(ed)
+                    };
+                    tries += 1;
+                }
+                if b[1].contains(ed) {
+                    out.push([e, ed, fj, fb, tau]);
+                }
+            }
+        }
+        out
+    }
+
+    /// First-order effect of each coordinate on s and on s⁺ − s at the centre (f64).
+    fn split_axis(&self, b: &Bx) -> usize {
+        let p = &self.plant.p;
+        let m = b.map(|i| i.mid());
+        let f = |x: &[f64; 5]| {
+            let st = self.plant.step(x[0], x[1], x[2], x[3], x[4], TS);
+            let s = surface(p, x[0], x[1]);
+            (s, surface(p, st.e_next, st.e_dot_next) - s)
+        };
+        let mut best = (0, f64::NEG_INFINITY);
+        for (k, iv) in b.iter().enumerate() {
+            let h = 0.5 * iv.width();
+            let (mut lo, mut hi) = (m, m);
+            lo[k] = iv.lo;
+            hi[k] = iv.hi;
+            let (s0, d0) = f(&lo);
+            let (s1, d1) = f(&hi);
+            let score = (s1 - s0).abs() + 50.0 * (d1 - d0).abs();
+            let score = if score.is_finite() { score } else { h };
+            if score > best.1 {
+                best = (k, score);
+            }
+        }
+        best.0
+    }
+}
+
+/// The gains of the controller `name` of an experiment file (its first joint).
+pub fn experiment_gains(models: &Path, file: &str, name: &str) -> Result<TsmParams, VerifyError> {
+    let path = models.join(file);
+    let exp = Experiment::load(&path).map_err(|e| VerifyError::Setup(format!("{e}")))?;
+    let entry = exp
+        .file
+        .controllers
+        .iter()
+        .find(|c| c.name == name)
+        .ok_or_else(|| VerifyError::Setup(format!("{}: no controller '{name}'", path.display())))?;
+    match &entry.law {
+        OuterLawSpec::Tsm { joints, .. } => joints.first().copied().ok_or_else(|| {
+            VerifyError::Setup(format!(
+                "{}: controller '{name}' has no joints",
+                path.display()
+            ))
+        }),
+        _ => Err(VerifyError::Setup(format!(
+            "{}: controller '{name}' is not a TSM law",
+            path.display()
+        ))),
+    }
+}
+
+/// The region of a box of scale S0: |s| ≤ S0, |e| ≤ 1.25 S0/α, |ė| ≤ 1.25 S0/β (the walls
+/// sit 25 % beyond where the surface crosses them, so the law pushes e and ė back inside).
+pub fn region(tsm: &TsmParams, s_max: f64) -> (f64, f64, f64) {
+    (1.25 * s_max / tsm.alpha, 1.25 * s_max / tsm.beta, s_max)
+}
+
+/// The certificates `verify --certify` computes, for gains `tsm` (the single-joint
+/// experiment's "tsm" controller): ±10 % and ±20 % error on J and b with |τ_d| ≤ 0.01 N·m over
+/// the region of S0 = 0.04 rad/s ([`region`]), and a deliberately too-large box: the ±10 %
+/// prediction claimed for ±60 % error and three times the disturbance.
+pub fn standard_boxes(tsm: TsmParams) -> Vec<CertBox> {
+    let (e_max, e_dot_max, s_max) = region(&tsm, 0.04);
+    let base = CertBox {
+        name: String::new(),
+        tsm,
+        inertia_rel_error: 0.1,
+        damping_rel_error: 0.1,
+        disturbance_max: 0.01,
+        e_max,
+        e_dot_max,
+        s_max,
+        band_factor: 1.0,
+        max_boxes: 200_000,
+        predicted_for: None,
+        expect_certified: true,
+    };
+    vec![
+        CertBox {
+            name: "single-joint-tsm-10pct".into(),
+            ..base.clone()
+        },
+        CertBox {
+            name: "single-joint-tsm-20pct".into(),
+            inertia_rel_error: 0.2,
+            damping_rel_error: 0.2,
+            ..base.clone()
+        },
+        CertBox {
+            name: "too-large-60pct".into(),
+            inertia_rel_error: 0.6,
+            damping_rel_error: 0.6,
+            disturbance_max: 0.03,
+            predicted_for: Some(ParamBox {
+                inertia_rel_error: 0.1,
+                damping_rel_error: 0.1,
+                disturbance_max: 0.01,
+            }),
+            expect_certified: false,
+            ..base
+        },
+    ]
+}
+
+fn setup(name: &str, msg: impl std::fmt::Display) -> VerifyError {
+    VerifyError::Setup(format!("certificate '{name}': {msg}"))
+}
+
+/// Ė_R: an upper bound on the root of βx + χx^γ = c (proved with intervals).
+fn e_dot_bound(p: &TsmParams, c: f64) -> f64 {
+    let g = |x: f64| p.beta * x + p.chi * x.powf(p.gamma);
+    let (mut lo, mut hi) = (0.0, c / p.beta);
+    for _ in 0..200 {
+        let m = 0.5 * (lo + hi);
+        if g(m) < c {
+            lo = m;
+        } else {
+            hi = m;
+        }
+    }
+    let gi = |x: f64| {
+        Interval::point(p.beta) * Interval::point(x)
+            + Interval::point(p.chi) * Interval::point(x).powf(p.gamma)
+    };
+    while gi(hi).lo < c {
+        hi = next_up_rel(hi);
+    }
+    hi
+}
+
+fn next_up_rel(x: f64) -> f64 {
+    x * (1.0 + 1e-12) + f64::MIN_POSITIVE
+}
+
+/// The a priori maxima over R and one sample (covering grid, all parameters at once).
+fn apriori_maxima(plant: &Plant, cb: &CertBox, edr: f64, params: [Interval; 3]) -> MeasuredMaxima {
+    let p = &plant.p;
+    let mut m = MeasuredMaxima::default();
+    let cell = |i: usize, n: usize, r: f64| {
+        let a = -r + 2.0 * r * i as f64 / n as f64;
+        let b = -r + 2.0 * r * (i + 1) as f64 / n as f64;
+        Interval::new(a, b).unwrap_or(Interval::symmetric(r))
+    };
+    let region = Interval::symmetric(cb.s_max);
+    let t = Interval::new(0.0, TS).unwrap_or(Interval::point(TS));
+    let [fj, fb, tau] = params;
+    for i in 0..GRID {
+        let e = cell(i, GRID, cb.e_max);
+        for k in 0..GRID {
+            let ed = cell(k, GRID, edr);
+            if surface(p, e, ed).intersect(&region).is_none() {
+                continue;
+            }
+            let edd = required_error_acceleration(p, e, ed, Psi::Saturated);
+            // The state at any time within the sample: the flow over [0, t], t ≤ T.
+            let st = plant.step(e, ed, fj, fb, tau, t);
+            let v = -st.e_dot_next; // θ̇(t)
+            let u = Interval::point(plant.j_nom) * (Interval::point(0.0) - edd)
+                + Interval::point(plant.b_nom) * (-ed);
+            let j = Interval::point(plant.j_nom) * fj;
+            let b = Interval::point(plant.b_nom) * fb;
+            let qdd = (u + tau - b * v) / j; // θ̈(t)
+            m.e_dot = m.e_dot.max(v.mag()).max(ed.mag());
+            m.link_velocity = m.e_dot;
+            m.e_ddot = m.e_ddot.max(qdd.mag());
+            m.link_acceleration = m.e_ddot;
+            m.required_error_acc = m.required_error_acc.max(edd.mag());
+        }
+    }
+    m
+}
+
+/// The prediction of `cb` (a priori), and the scalar iteration of G (N_cert).
+fn predict(cb: &CertBox, plant: &Plant) -> Result<(Prediction, Option<usize>), VerifyError> {
+    let p = &plant.p;
+    p.validate(&format!("certificate '{}'.tsm", cb.name))
+        .map_err(|e| VerifyError::Case(e.to_string()))?;
+    for (what, v, lim) in [
+        ("inertia_rel_error", cb.inertia_rel_error, 1.0),
+        ("damping_rel_error", cb.damping_rel_error, 1.0),
+    ] {
+        if !(v.is_finite() && (0.0..lim).contains(&v)) {
+            return Err(setup(
+                &cb.name,
+                format!("{what} must lie in [0, 1) (got {v})"),
+            ));
+        }
+    }
+    if let Some(pb) = &cb.predicted_for {
+        for (what, v) in [
+            ("predicted_for.inertia_rel_error", pb.inertia_rel_error),
+            ("predicted_for.damping_rel_error", pb.damping_rel_error),
+        ] {
+            if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+                return Err(setup(
+                    &cb.name,
+                    format!("{what} must lie in [0, 1) (got {v})"),
+                ));
+            }
+        }
+        let d = pb.disturbance_max;
+        if !(d.is_finite() && d >= 0.0) {
+            return Err(setup(
+                &cb.name,
+                format!("predicted_for.disturbance_max must be finite and >= 0 (got {d})"),
+            ));
+        }
+    }
+    for (what, v) in [
+        ("disturbance_max", cb.disturbance_max),
+        ("e_max", cb.e_max),
+        ("e_dot_max", cb.e_dot_max),
+        ("s_max", cb.s_max),
+        ("band_factor", cb.band_factor),
+    ] {
+        if !(v.is_finite() && v >= 0.0) || (what != "disturbance_max" && v == 0.0) {
+            return Err(setup(
+                &cb.name,
+                format!("{what} must be finite and > 0 (got {v})"),
+            ));
+        }
+    }
+    let edr = e_dot_bound(p, cb.s_max + p.alpha * cb.e_max).min(cb.e_dot_max);
+    let pb = cb.predicted_for.unwrap_or(ParamBox {
+        inertia_rel_error: cb.inertia_rel_error,
+        damping_rel_error: cb.damping_rel_error,
+        disturbance_max: cb.disturbance_max,
+    });
+    let params = param_box(&pb);
+    let maxima = apriori_maxima(plant, cb, edr, params);
+    let ap = AprioriBounds {
+        ts: TS,
+        inertia_nominal: plant.j_nom,
+        inertia_rel_error: pb.inertia_rel_error,
+        damping_abs_error: plant.b_nom * pb.damping_rel_error,
+        damping_max: plant.b_nom * (1.0 + pb.damping_rel_error),
+        disturbance_max: pb.disturbance_max,
+        ref_acc_max: 0.0,
+        ref_jerk_max: 0.0,
+    };
+    let gains = SurfaceGains {
+        alpha: p.alpha,
+        beta: p.beta,
+        chi: p.chi,
+        gamma: p.gamma,
+    };
+    let bound = perturbation::bound(&gains, &ap, &maxima)?;
+    let sb = SampledBand::new(p, Psi::Saturated, &bound)?;
+    let target = cb.band_factor * sb.target;
+    let reach_time = if cb.band_factor == 1.0 {
+        sb.time_to_target(cb.s_max, bound.d_max).ok()
+    } else {
+        crate::predictions::SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)
+            .and_then(|l| l.scaled(bound.k_min))
+            .and_then(|l| l.time_to_band(cb.s_max, bound.d_max, target))
+            .ok()
+    };
+    let samples_predicted = reach_time.map(|t| ((t + TS) / TS).floor() as usize);
+    let pred = Prediction {
+        e_dot_region: edr,
+        maxima,
+        k_min: bound.k_min,
+        k_max: bound.k_max,
+        d_max: bound.d_max,
+        band: sb.band,
+        target,
+        reach_time,
+        samples_predicted,
+    };
+    // N_cert: iterate the upper bound of G from S0.
+    let claim = claim_of(cb, plant, &pred);
+    let mut x = cb.s_max;
+    let mut n = 0;
+    let limit = samples_predicted.unwrap_or(0).max(1) * 4 + 1000;
+    let n_cert = loop {
+        if x <= target {
+            break Some(n);
+        }
+        let xi = Interval::point(x);
+        let next = (xi - claim.decrease(xi)).hi;
+        if next >= x || n >= limit {
+            break None;
+        }
+        x = next;
+        n += 1;
+    };
+    Ok((pred, n_cert))
+}
+
+fn param_box(cb: &ParamBox) -> [Interval; 3] {
+    let f = |mu: f64| Interval::new(1.0 - mu, 1.0 + mu).unwrap_or(Interval::entire());
+    [
+        f(cb.inertia_rel_error),
+        f(cb.damping_rel_error),
+        Interval::symmetric(cb.disturbance_max),
+    ]
+}
+
+fn claim_of(cb: &CertBox, plant: &Plant, pred: &Prediction) -> Claim {
+    Claim {
+        plant: *plant,
+        e_max: cb.e_max,
+        e_dot_max: pred.e_dot_region,
+        s_max: cb.s_max,
+        target: pred.target,
+        k_min: pred.k_min,
+        d_max: pred.d_max,
+    }
+}
+
+/// Re-simulate one sample from the point with plain f64 through [`ReducedLoop::simulate`].
+fn resimulate(
+    lp: &ReducedLoop,
+    tsm: &TsmParams,
+    pt: &[f64; 5],
+) -> Result<([f64; 2], f64, f64), VerifyError> {
+    let case = ReducedCase {
+        tsm: *tsm,
+        reaching: Psi::Saturated,
+        e0: pt[0],
+        e_dot0: pt[1],
+        ref_amplitude: 0.0,
+        ref_omega: 1.0,
+        // A constant disturbance: A sin(0·t ± π/2) = ±A exactly.
+        dist_amplitude: pt[4].abs(),
+        dist_freq_hz: 0.0,
+        dist_phase: std::f64::consts::FRAC_PI_2.copysign(pt[4]),
+        inertia_factor: pt[2],
+        damping_factor: pt[3],
+        lag: 0.0,
+    };
+    let tr = lp.simulate(&case, TS)?;
+    if tr.s.len() < 2 {
+        return Err(VerifyError::Setup(
+            "re-simulation returned one sample".into(),
+        ));
+    }
+    Ok(([tr.s[0], tr.s[1]], tr.e[1], tr.e_dot[1]))
+}
+
+/// Compute one certificate.
+pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyError> {
+    let plant = Plant {
+        j_nom: lp.inertia_nominal(),
+        b_nom: lp.damping_nominal(),
+        p: cb.tsm,
+    };
+    let (pred, n_cert) = predict(cb, &plant)?;
+    let claim = claim_of(cb, &plant, &pred);
+    let [fj, fb, tau] = param_box(&ParamBox {
+        inertia_rel_error: cb.inertia_rel_error,
+        damping_rel_error: cb.damping_rel_error,
+        disturbance_max: cb.disturbance_max,
+    });
+    let root: Bx = [
+        Interval::symmetric(cb.e_max),
+        Interval::symmetric(pred.e_dot_region),
+        fj,
+        fb,
+        tau,
+    ];
+    let mut stack: Vec<(Bx, usize)> = vec![(root, 0)];
+    let (mut sub_boxes, mut proved, mut outside, mut undecided) = (1usize, 0, 0, 0);
+    let mut cex: Option<Counterexample> = None;
+    let mut unconfirmed = 0usize;
+    while let Some((b, depth)) = stack.pop() {
+        match claim.check(&b).0 {
+            Outcome::Proved => {
+                proved += 1;
+                continue;
+            }
+            Outcome::Outside => {
+                outside += 1;
+                continue;
+            }
+            Outcome::Failed => {}
+        }
+        // Look for a proved violation at the centre and the corners.
+        let mut found = None;
+        let centre = b.map(|i| i.mid());
+        let corners = (0..32u32).map(|m| {
+            std::array::from_fn::<f64, 5, _>(|k| if m >> k & 1 == 1 { b[k].hi } else { b[k].lo })
+        });
+        let edges = claim.edge_points(&b);
+        for pt in std::iter::once(centre).chain(corners).chain(edges) {
+            if let Some(v) = claim.proved_violation(&pt) {
+                found = Some((pt, v));
+                break;
+            }
+        }
+        if let Some((pt, f)) = found {
+            let (rs, re, red) = resimulate(lp, &cb.tsm, &pt)?;
+            let confirmed =
+                rs[1].abs() > f.bound || re.abs() > cb.e_max || red.abs() > pred.e_dot_region;
+            let c = Counterexample {
+                part: f.part,
+                e: pt[0],
+                e_dot: pt[1],
+                inertia_factor: pt[2],
+                damping_factor: pt[3],
+                disturbance: pt[4],
+                s: f.s,
+                s_next: f.s_next,
+                e_next: f.e_next,
+                e_dot_next: f.e_dot_next,
+                bound: f.bound,
+                resimulated_s: rs,
+                resimulated_e_next: re,
+                resimulated_e_dot_next: red,
+                confirmed,
+            };
+            if confirmed {
+                cex = Some(c);
+                break;
+            }
+            unconfirmed += 1;
+        }
+        if depth >= MAX_DEPTH || sub_boxes + 2 > cb.max_boxes {
+            undecided += 1;
+            if sub_boxes + 2 > cb.max_boxes {
+                undecided += stack.len();
+                break;
+            }
+            continue;
+        }
+        let k = claim.split_axis(&b);
+        let (l, h) = b[k].bisect();
+        let (mut bl, mut bh) = (b, b);
+        bl[k] = l;
+        bh[k] = h;
+        stack.push((bh, depth + 1));
+        stack.push((bl, depth + 1));
+        sub_boxes += 2;
+    }
+    let reaching_ok = matches!((n_cert, pred.samples_predicted), (Some(c), Some(p)) if c <= p);
+    let (verdict, note) = if pred.target >= cb.s_max && cex.is_none() {
+        (
+            CertVerdict::Undecided,
+            format!(
+                "the predicted band {:.4e} rad/s is not inside the region |s| <= {} rad/s: the \
+                 a priori prediction says nothing here ({} sub-boxes checked, {} undecided)",
+                pred.target, cb.s_max, sub_boxes, undecided
+            ),
+        )
+    } else if let Some(c) = &cex {
+        (
+            CertVerdict::Counterexample,
+            format!(
+                "{} fails at e = {:.6e} rad, e_dot = {:.6e} rad/s, J/J^ = {:.6}, b/b^ = {:.6}, \
+                 tau_d = {:.6e} N m: s+ in [{:.9e}, {:.9e}] against {:.9e} rad/s (e+ in \
+                 [{:.6e}, {:.6e}] rad, e_dot+ in [{:.6e}, {:.6e}] rad/s); the f64 re-simulation \
+                 (RK4) gives s1 = {:.9e} rad/s",
+                part_text(c.part),
+                c.e,
+                c.e_dot,
+                c.inertia_factor,
+                c.damping_factor,
+                c.disturbance,
+                c.s_next.lo,
+                c.s_next.hi,
+                c.bound,
+                c.e_next.lo,
+                c.e_next.hi,
+                c.e_dot_next.lo,
+                c.e_dot_next.hi,
+                c.resimulated_s[1]
+            ),
+        )
+    } else if undecided > 0 {
+        (
+            CertVerdict::Undecided,
+            format!(
+                "{undecided} sub-box(es) neither proved nor refuted (budget {} sub-boxes, depth \
+                 limit {MAX_DEPTH}){}",
+                cb.max_boxes,
+                if unconfirmed > 0 {
+                    format!("; {unconfirmed} candidate point(s) not confirmed by re-simulation")
+                } else {
+                    String::new()
+                }
+            ),
+        )
+    } else if !reaching_ok {
+        (
+            CertVerdict::Undecided,
+            format!(
+                "(a) and the one-step comparison hold on every sub-box, but N_cert = {} > \
+                 N_pred = {}",
+                opt(n_cert),
+                opt(pred.samples_predicted)
+            ),
+        )
+    } else {
+        (
+            CertVerdict::Certified,
+            format!(
+                "band |s| <= {:.4e} rad/s invariant and reached within N_cert = {} <= N_pred = {} \
+                 samples from |s| <= {} rad/s, |e| <= {} rad; {} sub-boxes proved, {} outside R",
+                pred.target,
+                opt(n_cert),
+                opt(pred.samples_predicted),
+                cb.s_max,
+                cb.e_max,
+                proved,
+                outside
+            ),
+        )
+    };
+    Ok(Certificate {
+        spec: cb.clone(),
+        prediction: pred,
+        verdict,
+        sub_boxes,
+        proved,
+        outside,
+        undecided,
+        samples_certified: n_cert,
+        counterexample: cex,
+        note,
+    })
+}
+
+fn opt(n: Option<usize>) -> String {
+    n.map_or("none".into(), |n| n.to_string())
+}
+
+fn part_text(p: ClaimPart) -> &'static str {
+    match p {
+        ClaimPart::BandInvariance => "(a) band invariance",
+        ClaimPart::ReachingComparison => "(b) one-step comparison |s+| <= G(|s|)",
+    }
+}
+
+/// Compute every certificate of `boxes`, timed.
+pub fn run(boxes: &[CertBox], lp: &ReducedLoop) -> Result<Vec<Timed>, VerifyError> {
+    boxes
+        .iter()
+        .map(|cb| {
+            let t0 = Instant::now();
+            let certificate = certify(cb, lp)?;
+            Ok(Timed {
+                certificate,
+                time: t0.elapsed(),
+            })
+        })
+        .collect()
+}
+
+/// The claims-table rows of the certificates: `cert-<name>`, expected "holds" for boxes with
+/// `expect_certified` (the others are informational).
+pub fn rows(certs: &[Certificate]) -> Vec<Check> {
+    certs
+        .iter()
+        .map(|c| {
+            let informational = !c.spec.expect_certified;
+            let verdict = if c.verdict == CertVerdict::Certified {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            };
+            let expected = (!informational).then_some(Verdict::Holds);
+            Check {
+                id: format!("cert-{}", c.spec.name),
+                claim: format!(
+                    "interval certificate: quasi-sliding band invariant and reached within the \
+                     predicted samples, |J/J^-1| <= {}, |b/b^-1| <= {}, |tau_d| <= {} N m, \
+                     |e| <= {} rad, |s| <= {} rad/s",
+                    c.spec.inertia_rel_error,
+                    c.spec.damping_rel_error,
+                    c.spec.disturbance_max,
+                    c.spec.e_max,
+                    c.spec.s_max
+                ),
+                paper: "Eq. (24)-(34): bounded perturbation, the sliding variable converges to a \
+                        neighbourhood of s = 0 in finite time"
+                    .into(),
+                computed: format!(
+                    "a priori d'_max = {:.4e} rad/s^2, band {:.4e} rad/s, target {:.4e} rad/s, \
+                     N_pred = {} samples; {}: {} sub-boxes",
+                    c.prediction.d_max,
+                    c.prediction.band,
+                    c.prediction.target,
+                    opt(c.prediction.samples_predicted),
+                    c.verdict.text(),
+                    c.sub_boxes
+                ),
+                predicted: c
+                    .prediction
+                    .samples_predicted
+                    .map_or(f64::NAN, |n| n as f64),
+                measured: c.samples_certified.map_or(f64::NAN, |n| n as f64),
+                source: "interval arithmetic over the reduced sampled loop (predicted: N_pred, \
+                         measured: N_cert samples)"
+                    .into(),
+                verdict,
+                failed: expected.is_some_and(|e| e != verdict),
+                expected,
+                detail: c.note.clone(),
+            }
+        })
+        .collect()
+}
+
+/// The deterministic JSON of the certificates (`"certificates"`), and the times apart
+/// (`"timing"`, seconds per certificate).
+pub fn json(certs: &[Timed]) -> serde_json::Value {
+    let c: Vec<&Certificate> = certs.iter().map(|t| &t.certificate).collect();
+    let timing: Vec<serde_json::Value> = certs
+        .iter()
+        .map(|t| {
+            serde_json::json!({
+                "name": t.certificate.spec.name,
+                "seconds": t.time.as_secs_f64(),
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "certificates": serde_json::to_value(c).unwrap_or_else(|e| serde_json::json!({"error": e.to_string()})),
+        "timing": timing,
+    })
+}
+
+/// One line per certificate for the human output.
+pub fn summary(certs: &[Timed]) -> String {
+    use std::fmt::Write;
+    let mut o = String::from("\n## Certificates (interval arithmetic, reduced sampled loop)\n\n");
+    let _ = writeln!(
+        o,
+        "| box | verdict | sub-boxes | N_cert | N_pred | band [rad/s] | time [s] |"
+    );
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|");
+    for t in certs {
+        let c = &t.certificate;
+        let _ = writeln!(
+            o,
+            "| {} | {} | {} | {} | {} | {:.4e} | {:.2} |",
+            c.spec.name,
+            c.verdict.text(),
+            c.sub_boxes,
+            opt(c.samples_certified),
+            opt(c.prediction.samples_predicted),
+            c.prediction.target,
+            t.time.as_secs_f64()
+        );
+    }
+    for t in certs {
+        let _ = writeln!(
+            o,
+            "\n- **{}**: {}",
+            t.certificate.spec.name, t.certificate.note
+        );
+    }
+    o
+}

@@ -1,0 +1,338 @@
+//! Outward-rounded interval arithmetic, and the outer TSM law written once for `f64` and for
+//! intervals.
+//!
+//! # Why our own
+//! `inari` (the maintained IEEE 1788 crate) does not fit this workspace: with its default
+//! features it builds GMP/MPFR from C sources (needs `m4` and a C toolchain), and without them
+//! it does not compile on stable unless the whole build uses `-C target-cpu=haswell`. The few
+//! operations the certificate needs are written here instead.
+//!
+//! # Rounding model
+//! IEEE 754 `+ − × ÷` and `sqrt` are correctly rounded (round to nearest), so the exact result
+//! lies within one ulp of the computed one: every endpoint is moved outward by one ulp
+//! ([`next_down`], [`next_up`]) after each operation. `powf` is not correctly rounded; glibc's
+//! `pow` (the platform's on Linux) documents an error below 1 ulp, so powers are moved outward
+//! by [`POW_ULPS`] = 2 ulps. That is the one assumption on the platform's libm; the tests check
+//! every operation against exact rational arithmetic on the dyadic values of f64 (powers with
+//! exponents 1/2 and 3/2 by exact comparison y² ≶ x³).
+//!
+//! # One formula for both
+//! [`Num`] is implemented by `f64` and by [`Interval`]; [`required_error_acceleration`],
+//! [`surface`] and the plant map of `certify` are written once over `Num`. At `f64` they are
+//! the formulas of `nsa_control::tsm` operation for operation (the tests compare them bit for
+//! bit); at [`Interval`] they are their natural interval extensions, which enclose the range of
+//! the formula over the argument box (each operation encloses its exact result).
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+use nsa_control::tsm::{ReachingLaw, TsmParams};
+use serde::Serialize;
+
+/// Ulps by which a `powf` result is moved outward (the platform's pow: error below 1 ulp).
+pub const POW_ULPS: u32 = 2;
+
+/// The next f64 above `x` (`f64::next_up`, which needs Rust 1.86; the workspace's MSRV is 1.85).
+pub fn next_up(x: f64) -> f64 {
+    if x.is_nan() || x == f64::INFINITY {
+        return x;
+    }
+    if x == 0.0 {
+        return f64::from_bits(1);
+    }
+    let b = x.to_bits();
+    if x > 0.0 {
+        f64::from_bits(b + 1)
+    } else {
+        f64::from_bits(b - 1)
+    }
+}
+
+/// The next f64 below `x`.
+pub fn next_down(x: f64) -> f64 {
+    -next_up(-x)
+}
+
+/// A closed interval \[lo, hi\] of reals (lo ≤ hi; infinite ends allowed for "anything").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Interval {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Interval {
+    /// The interval \[lo, hi\]; `None` unless lo ≤ hi (NaN ends are refused).
+    pub fn new(lo: f64, hi: f64) -> Option<Self> {
+        (lo <= hi).then_some(Interval { lo, hi })
+    }
+
+    /// \[x, x\].
+    pub fn point(x: f64) -> Self {
+        Interval { lo: x, hi: x }
+    }
+
+    /// \[−∞, ∞\]: what an operation returns when it cannot enclose its result (÷ by an interval
+    /// containing 0, or a NaN).
+    pub fn entire() -> Self {
+        Interval {
+            lo: f64::NEG_INFINITY,
+            hi: f64::INFINITY,
+        }
+    }
+
+    /// \[−r, r\].
+    pub fn symmetric(r: f64) -> Self {
+        Interval { lo: -r, hi: r }
+    }
+
+    fn outward(lo: f64, hi: f64) -> Self {
+        if lo.is_nan() || hi.is_nan() {
+            return Self::entire();
+        }
+        Interval {
+            lo: next_down(lo),
+            hi: next_up(hi),
+        }
+    }
+
+    pub fn width(&self) -> f64 {
+        self.hi - self.lo
+    }
+
+    pub fn mid(&self) -> f64 {
+        0.5 * self.lo + 0.5 * self.hi
+    }
+
+    /// max |x| over the interval.
+    pub fn mag(&self) -> f64 {
+        self.lo.abs().max(self.hi.abs())
+    }
+
+    pub fn contains(&self, x: f64) -> bool {
+        self.lo <= x && x <= self.hi
+    }
+
+    /// True if `self` ⊆ `o`.
+    pub fn subset(&self, o: &Interval) -> bool {
+        o.lo <= self.lo && self.hi <= o.hi
+    }
+
+    pub fn intersect(&self, o: &Interval) -> Option<Interval> {
+        Interval::new(self.lo.max(o.lo), self.hi.min(o.hi))
+    }
+
+    pub fn hull(&self, o: &Interval) -> Interval {
+        Interval {
+            lo: self.lo.min(o.lo),
+            hi: self.hi.max(o.hi),
+        }
+    }
+
+    /// The two halves at the midpoint.
+    pub fn bisect(&self) -> (Interval, Interval) {
+        let m = self.mid();
+        (
+            Interval { lo: self.lo, hi: m },
+            Interval { lo: m, hi: self.hi },
+        )
+    }
+}
+
+impl Add for Interval {
+    type Output = Interval;
+    fn add(self, o: Interval) -> Interval {
+        Interval::outward(self.lo + o.lo, self.hi + o.hi)
+    }
+}
+
+impl Sub for Interval {
+    type Output = Interval;
+    fn sub(self, o: Interval) -> Interval {
+        Interval::outward(self.lo - o.hi, self.hi - o.lo)
+    }
+}
+
+impl Neg for Interval {
+    type Output = Interval;
+    fn neg(self) -> Interval {
+        Interval {
+            lo: -self.hi,
+            hi: -self.lo,
+        }
+    }
+}
+
+impl Mul for Interval {
+    type Output = Interval;
+    fn mul(self, o: Interval) -> Interval {
+        let p = [
+            self.lo * o.lo,
+            self.lo * o.hi,
+            self.hi * o.lo,
+            self.hi * o.hi,
+        ];
+        if p.iter().any(|x| x.is_nan()) {
+            // 0 × ∞: give up on this product rather than guess.
+            return Interval::entire();
+        }
+        let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Interval::outward(lo, hi)
+    }
+}
+
+impl Div for Interval {
+    type Output = Interval;
+    fn div(self, o: Interval) -> Interval {
+        if o.lo <= 0.0 && o.hi >= 0.0 {
+            return Interval::entire();
+        }
+        let q = [
+            self.lo / o.lo,
+            self.lo / o.hi,
+            self.hi / o.lo,
+            self.hi / o.hi,
+        ];
+        if q.iter().any(|x| x.is_nan()) {
+            return Interval::entire();
+        }
+        let lo = q.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Interval::outward(lo, hi)
+    }
+}
+
+/// The arithmetic the law and the plant map are written in (f64, or [`Interval`]).
+pub trait Num:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    /// A constant.
+    fn c(x: f64) -> Self;
+    /// |x|.
+    fn abs(self) -> Self;
+    /// x^p for x ≥ 0, p > 0 (`f64::powf`).
+    fn powf(self, p: f64) -> Self;
+    /// x clipped to \[−1, 1\] (`f64::clamp`).
+    fn sat(self) -> Self;
+    /// sig(x)^p = |x|^p sgn(x), exactly as `nsa_control::tsm::sig`: `x.abs().powf(p).copysign(x)`.
+    fn sig(self, p: f64) -> Self;
+}
+
+impl Num for f64 {
+    fn c(x: f64) -> Self {
+        x
+    }
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    fn powf(self, p: f64) -> Self {
+        f64::powf(self, p)
+    }
+    fn sat(self) -> Self {
+        self.clamp(-1.0, 1.0)
+    }
+    fn sig(self, p: f64) -> Self {
+        nsa_control::tsm::sig(self, p)
+    }
+}
+
+fn pow_down(x: f64, p: f64) -> f64 {
+    let mut y = x.powf(p);
+    for _ in 0..POW_ULPS {
+        y = next_down(y);
+    }
+    y.max(0.0)
+}
+
+fn pow_up(x: f64, p: f64) -> f64 {
+    let mut y = x.powf(p);
+    for _ in 0..POW_ULPS {
+        y = next_up(y);
+    }
+    y
+}
+
+impl Num for Interval {
+    fn c(x: f64) -> Self {
+        Interval::point(x)
+    }
+    fn abs(self) -> Self {
+        if self.lo >= 0.0 {
+            self
+        } else if self.hi <= 0.0 {
+            -self
+        } else {
+            Interval {
+                lo: 0.0,
+                hi: self.mag(),
+            }
+        }
+    }
+    /// x ↦ x^p is increasing on x ≥ 0 for p > 0; negative parts are refused (entire).
+    fn powf(self, p: f64) -> Self {
+        if p.is_nan() || p <= 0.0 || self.lo < 0.0 || self.lo.is_nan() || self.hi.is_nan() {
+            return Interval::entire();
+        }
+        Interval {
+            lo: pow_down(self.lo, p),
+            hi: pow_up(self.hi, p),
+        }
+    }
+    /// Monotone, and exact on f64 ends.
+    fn sat(self) -> Self {
+        Interval {
+            lo: self.lo.clamp(-1.0, 1.0),
+            hi: self.hi.clamp(-1.0, 1.0),
+        }
+    }
+    /// sig(x)^p is odd and increasing for p > 0.
+    fn sig(self, p: f64) -> Self {
+        if p.is_nan() || p <= 0.0 || self.lo.is_nan() || self.hi.is_nan() {
+            return Interval::entire();
+        }
+        let lo = if self.lo >= 0.0 {
+            pow_down(self.lo, p)
+        } else {
+            -pow_up(-self.lo, p)
+        };
+        let hi = if self.hi >= 0.0 {
+            pow_up(self.hi, p)
+        } else {
+            -pow_down(-self.hi, p)
+        };
+        Interval { lo, hi }
+    }
+}
+
+/// Eq. (13), `TsmParams::surface`: s = αe + βė + χ sig(ė)^γ (same operations, same order).
+pub fn surface<T: Num>(p: &TsmParams, e: T, e_dot: T) -> T {
+    T::c(p.alpha) * e + T::c(p.beta) * e_dot + T::c(p.chi) * e_dot.sig(p.gamma)
+}
+
+/// `TsmParams::surface_gain`: ∂s/∂ė = β + χγ|ė|^(γ−1).
+pub fn surface_gain<T: Num>(p: &TsmParams, e_dot: T) -> T {
+    T::c(p.beta) + T::c(p.chi) * T::c(p.gamma) * e_dot.abs().powf(p.gamma - 1.0)
+}
+
+/// `TsmParams::psi`: sat(s/δ) or sig(s)^ρ.
+pub fn psi<T: Num>(p: &TsmParams, s: T, law: ReachingLaw) -> T {
+    match law {
+        ReachingLaw::Saturated => (s / T::c(p.delta)).sat(),
+        ReachingLaw::Power => s.sig(p.rho),
+    }
+}
+
+/// `TsmParams::reaching_rate`: −α̃s − β̃ψ(s) (Eq. (14)/(16)).
+pub fn reaching_rate<T: Num>(p: &TsmParams, s: T, law: ReachingLaw) -> T {
+    T::c(-p.alpha_t) * s - T::c(p.beta_t) * psi(p, s, law)
+}
+
+/// `TsmParams::required_error_acceleration`: ë* = (−α̃s − β̃ψ(s) − αė)/(β + χγ|ė|^(γ−1)).
+pub fn required_error_acceleration<T: Num>(p: &TsmParams, e: T, e_dot: T, law: ReachingLaw) -> T {
+    let s = surface(p, e, e_dot);
+    (reaching_rate(p, s, law) - T::c(p.alpha) * e_dot) / surface_gain(p, e_dot)
+}

@@ -1,0 +1,302 @@
+//! The interval certificates of `nsa_verification::certify`: the outward-rounded arithmetic
+//! against exact rationals, the interval law against `nsa_control`, the shipped boxes' verdicts
+//! and a deliberately wrong claim that must yield a confirmed counterexample.
+
+use std::path::Path;
+
+use nsa_control::tsm::{ReachingLaw, TsmParams};
+use nsa_verification::certify::interval::{self, Interval, Num};
+use nsa_verification::certify::{self, CertBox, CertVerdict, ClaimPart};
+use nsa_verification::reduced::ReducedLoop;
+use num_rational::BigRational;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn models() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models")
+}
+
+fn gains() -> TsmParams {
+    certify::experiment_gains(&models(), "single-joint-sine.toml", "tsm").unwrap()
+}
+
+fn q(x: f64) -> BigRational {
+    BigRational::from_float(x).expect("finite")
+}
+
+fn encloses(i: &Interval, exact: &BigRational) -> bool {
+    q(i.lo) <= *exact && *exact <= q(i.hi)
+}
+
+/// Random f64 of varied magnitude and sign.
+fn sample(rng: &mut ChaCha8Rng) -> f64 {
+    let m: f64 = rng.random_range(-1.0..1.0);
+    let e: i32 = rng.random_range(-30..30);
+    m * 2f64.powi(e)
+}
+
+fn sample_interval(rng: &mut ChaCha8Rng) -> Interval {
+    let a = sample(rng);
+    let b = a + sample(rng).abs() * if rng.random_bool(0.5) { 1e-6 } else { 1.0 };
+    Interval::new(a, b).unwrap()
+}
+
+#[test]
+fn arithmetic_encloses_the_exact_rational_result() {
+    let mut rng = ChaCha8Rng::seed_from_u64(10);
+    for _ in 0..4000 {
+        let (x, y) = (sample_interval(&mut rng), sample_interval(&mut rng));
+        // The range of a rational operation over a box is attained at its corners
+        // (÷: denominators that do not contain 0); every corner's exact result must lie inside.
+        for a in [x.lo, x.hi] {
+            for b in [y.lo, y.hi] {
+                let (qa, qb) = (q(a), q(b));
+                assert!(encloses(&(x + y), &(&qa + &qb)), "{x:?} + {y:?}");
+                assert!(encloses(&(x - y), &(&qa - &qb)), "{x:?} - {y:?}");
+                assert!(encloses(&(x * y), &(&qa * &qb)), "{x:?} * {y:?}");
+                if !y.contains(0.0) {
+                    assert!(encloses(&(x / y), &(&qa / &qb)), "{x:?} / {y:?}");
+                }
+            }
+        }
+        // Points: the exact result lies within the one-ulp outward interval, which is tight.
+        let (a, b) = (x.lo, y.lo);
+        let p = Interval::point(a) * Interval::point(b);
+        assert!(encloses(&p, &(q(a) * q(b))));
+        assert!(p.hi <= interval::next_up(interval::next_up(a * b)));
+    }
+    assert_eq!(
+        Interval::point(1.0) / Interval::new(-1.0, 1.0).unwrap(),
+        Interval::entire()
+    );
+    assert!(Interval::new(1.0, 0.0).is_none());
+    assert!(Interval::new(f64::NAN, 0.0).is_none());
+}
+
+#[test]
+fn powers_enclose_the_exact_root_by_integer_comparison() {
+    // y = x^(3/2) exactly iff y² = x³; y = x^(1/2) iff y² = x. Both sides are dyadic rationals.
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for _ in 0..4000 {
+        let x = sample(&mut rng).abs();
+        let xi = Interval::point(x);
+        let qx = q(x);
+        let p15 = xi.powf(1.5);
+        let x3 = &qx * &qx * &qx;
+        assert!(
+            q(p15.lo) * q(p15.lo) <= x3 && x3 <= q(p15.hi) * q(p15.hi),
+            "x = {x:e}"
+        );
+        let p05 = xi.powf(0.5);
+        assert!(
+            q(p05.lo) * q(p05.lo) <= qx && qx <= q(p05.hi) * q(p05.hi),
+            "x = {x:e}"
+        );
+        // sig(−x)^1.5 = −x^1.5: the enclosure mirrors.
+        assert_eq!(Interval::point(-x).sig(1.5), -p15);
+        assert_eq!(Interval::point(x).sig(1.5), p15);
+        // A non-point interval: both ends enclosed.
+        let wide = Interval::new(x, x * 2.0 + 1e-300).unwrap().powf(1.5);
+        assert!(q(wide.lo) * q(wide.lo) <= x3);
+        let x2 = q(x * 2.0 + 1e-300);
+        assert!(&x2 * &x2 * &x2 <= q(wide.hi) * q(wide.hi));
+    }
+    // Negative arguments of powf are refused (the law only takes |x|^p).
+    assert_eq!(
+        Interval::new(-1.0, 1.0).unwrap().powf(0.5),
+        Interval::entire()
+    );
+}
+
+#[test]
+fn phi_series_enclose_the_exact_rational_series() {
+    // φ1(x) = Σ (−x)ⁿ/(n+1)!: the exact partial sum with 30 terms, plus its alternating-series
+    // error bound (first omitted term), is a rational interval that contains φ1(x); the f64
+    // enclosure must contain it.
+    for x in [0.0, 1e-9, 4e-4, 3.3e-3, 0.05, 0.5] {
+        let (p1, p2) = certify::phi12(Interval::point(x));
+        let qx = q(x);
+        let (mut s1, mut s2) = (BigRational::from_float(0.0).unwrap(), q(0.0));
+        let mut pw = q(1.0);
+        let mut fact = q(1.0);
+        for n in 0..30 {
+            fact = &fact * q((n + 1) as f64);
+            let f2 = &fact * q((n + 2) as f64);
+            s1 = &s1 + &pw / &fact;
+            s2 = &s2 + &pw / &f2;
+            pw = &pw * (-&qx);
+        }
+        // pw = (−x)^30 = x^30 ≥ 0.
+        let r1 = &pw / (&fact * q(31.0));
+        let r2 = &pw / (&fact * q(31.0) * q(32.0));
+        assert!(q(p1.lo) <= &s1 - &r1 && &s1 + &r1 <= q(p1.hi), "phi1({x})");
+        assert!(q(p2.lo) <= &s2 - &r2 && &s2 + &r2 <= q(p2.hi), "phi2({x})");
+        // And it is tight on the range the loop uses (x = bT/J ≤ 1e-2): a few ulps, not a
+        // vacuous enclosure.
+        if x <= 1e-2 {
+            assert!(p1.width() < 1e-14 && p2.width() < 1e-14, "{p1:?} {p2:?}");
+        }
+        // At x = 0: φ1 = 1, φ2 = 1/2.
+        if x == 0.0 {
+            assert!(p1.contains(1.0) && p2.contains(0.5));
+        }
+        // Against f64 exp: φ1 = (1 − e^(−x))/x.
+        if x > 1e-6 {
+            let f = (1.0 - (-x).exp()) / x;
+            // (f carries the cancellation error of 1 − e^(−x), ~1e-16/x.)
+            assert!(p1.lo - 1e-12 <= f && f <= p1.hi + 1e-12, "{f} vs {p1:?}");
+        }
+    }
+    assert_eq!(certify::phi12(Interval::point(2.0)).0, Interval::entire());
+}
+
+#[test]
+fn interval_law_at_points_is_the_f64_law_of_nsa_control() {
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let p = gains();
+    let laws = [ReachingLaw::Saturated, ReachingLaw::Power];
+    for _ in 0..5000 {
+        let e = rng.random_range(-0.5..0.5) * 10f64.powi(rng.random_range(-4..1));
+        let ed = rng.random_range(-5.0..5.0) * 10f64.powi(rng.random_range(-4..1));
+        for law in laws {
+            // The generic formula at f64 is nsa_control's, bit for bit.
+            let want = p.required_error_acceleration(e, ed, law);
+            let got: f64 = interval::required_error_acceleration(&p, e, ed, law);
+            assert_eq!(got.to_bits(), want.to_bits(), "e={e:e} ed={ed:e} {law:?}");
+            assert_eq!(
+                interval::surface(&p, e, ed).to_bits(),
+                p.surface(e, ed).to_bits()
+            );
+            assert_eq!(
+                interval::surface_gain(&p, ed).to_bits(),
+                p.surface_gain(ed).to_bits()
+            );
+            // At point intervals it encloses the f64 value within a few ulps of it.
+            let i = interval::required_error_acceleration(
+                &p,
+                Interval::point(e),
+                Interval::point(ed),
+                law,
+            );
+            assert!(i.contains(want), "{i:?} does not contain {want}");
+            // A few ulps of the largest term of the formula (the result may cancel).
+            let sv = p.surface(e, ed).abs();
+            let scale =
+                (p.alpha_t * sv + p.beta_t * sv.powf(p.rho).max(1.0) + p.alpha * ed.abs()) / p.beta;
+            assert!(
+                i.width() <= 2e-14 * scale,
+                "too wide: {i:?} around {want} (scale {scale:e})"
+            );
+        }
+    }
+}
+
+fn lp() -> ReducedLoop {
+    ReducedLoop::nominal().unwrap()
+}
+
+#[test]
+fn the_shipped_boxes_are_certified_and_deterministic() {
+    let boxes = certify::standard_boxes(gains());
+    let lp = lp();
+    for b in boxes.iter().filter(|b| b.expect_certified) {
+        let c = certify::certify(b, &lp).unwrap();
+        assert_eq!(c.verdict, CertVerdict::Certified, "{}: {}", b.name, c.note);
+        // Not vacuous: the band lies inside the region, reaching takes samples, and the
+        // branch and bound had to subdivide.
+        assert!(c.prediction.target < b.s_max, "{}", b.name);
+        let (n_cert, n_pred) = (
+            c.samples_certified.unwrap(),
+            c.prediction.samples_predicted.unwrap(),
+        );
+        assert!(n_cert >= 1 && n_cert <= n_pred, "{n_cert} vs {n_pred}");
+        assert!(c.sub_boxes > 1 && c.proved > 0 && c.undecided == 0);
+        assert!(c.counterexample.is_none());
+        // Bitwise determinism of the record (the time is kept apart).
+        let again = certify::certify(b, &lp).unwrap();
+        assert_eq!(
+            serde_json::to_string(&c).unwrap(),
+            serde_json::to_string(&again).unwrap()
+        );
+    }
+    assert!(boxes.iter().filter(|b| b.expect_certified).count() >= 2);
+}
+
+#[test]
+fn the_too_large_box_is_not_certified() {
+    let boxes = certify::standard_boxes(gains());
+    let big = boxes.iter().find(|b| !b.expect_certified).unwrap();
+    let c = certify::certify(big, &lp()).unwrap();
+    assert_ne!(c.verdict, CertVerdict::Certified, "{}", c.note);
+    if let Some(x) = &c.counterexample {
+        assert!(x.confirmed);
+        assert!(x.inertia_factor < 0.9 || x.inertia_factor > 1.1 || x.disturbance.abs() > 0.01);
+    }
+    // It is listed as informational in the claims rows, the others as "holds".
+    let rows = certify::rows(std::slice::from_ref(&c));
+    assert_eq!(rows[0].expected, None);
+    assert!(!rows[0].failed);
+}
+
+fn wrong_claim() -> CertBox {
+    let mut b = certify::standard_boxes(gains())[0].clone();
+    b.name = "wrong-band-10x".into();
+    b.band_factor = 0.1;
+    b.expect_certified = true;
+    b
+}
+
+#[test]
+fn a_band_ten_times_too_small_yields_a_confirmed_counterexample() {
+    let b = wrong_claim();
+    let lp = lp();
+    let c = certify::certify(&b, &lp).unwrap();
+    assert_eq!(c.verdict, CertVerdict::Counterexample, "{}", c.note);
+    let x = c.counterexample.as_ref().unwrap();
+    assert_eq!(x.part, ClaimPart::BandInvariance);
+    assert!(x.confirmed);
+    // The point lies in the claimed band and in the region; the plain-f64 re-simulation
+    // through ReducedLoop::simulate leaves the band.
+    assert!(x.resimulated_s[0].abs() <= c.prediction.target);
+    assert!(x.e.abs() <= b.e_max && x.e_dot.abs() <= c.prediction.e_dot_region);
+    assert!(x.resimulated_s[1].abs() > c.prediction.target);
+    assert!(x.s_next.lo > c.prediction.target || x.s_next.hi < -c.prediction.target);
+    // The interval and the RK4 value agree closely (the closed form and RK4 are different
+    // integrators of the same sample).
+    assert!((x.s_next.mid() - x.resimulated_s[1]).abs() < 1e-9 * x.s_next.mid().abs());
+    // In the claims rows an expected-to-hold claim with a counterexample fails.
+    let rows = certify::rows(std::slice::from_ref(&c));
+    assert!(rows[0].failed);
+}
+
+#[test]
+fn invalid_boxes_are_refused_naming_the_field() {
+    let lp = lp();
+    let mut b = certify::standard_boxes(gains())[0].clone();
+    b.inertia_rel_error = 1.0;
+    let e = certify::certify(&b, &lp).unwrap_err().to_string();
+    assert!(
+        e.contains("inertia_rel_error") && e.contains(&b.name),
+        "{e}"
+    );
+    let mut b = certify::standard_boxes(gains())[0].clone();
+    b.e_max = f64::NAN;
+    let e = certify::certify(&b, &lp).unwrap_err().to_string();
+    assert!(e.contains("e_max"), "{e}");
+    let e = certify::experiment_gains(&models(), "single-joint-sine.toml", "nope")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("nope"), "{e}");
+}
+
+#[test]
+fn json_keeps_the_time_apart() {
+    let b = certify::standard_boxes(gains());
+    let t = certify::run(&b[..1], &lp()).unwrap();
+    let j = certify::json(&t);
+    assert_eq!(j["certificates"][0]["verdict"], "certified");
+    assert!(j["certificates"][0].get("time").is_none());
+    assert_eq!(j["timing"][0]["name"], "single-joint-tsm-10pct");
+    assert!(j["timing"][0]["seconds"].as_f64().unwrap() >= 0.0);
+    assert!(certify::summary(&t).contains("| single-joint-tsm-10pct | certified |"));
+}
