@@ -100,3 +100,65 @@ fn verify_with_the_default_output_directory() {
     assert!(dir.join("claims.json").exists());
     assert!(dir.join("fmu").join("NsaRobot.fmu").exists());
 }
+
+/// `verify --certify`: the interval certificates join the claims table as `cert-*` rows, are
+/// written to `certificates.json` (times apart) and appear under `"certificates"` in `--json`;
+/// without the flag there are none.
+#[test]
+fn verify_certify_adds_the_certificates() {
+    let (out, dir) = verify(&[
+        "--cases",
+        "8",
+        "--monolithic",
+        "--no-robot",
+        "--certify",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j = check_json(&String::from_utf8_lossy(&out.stdout), 8);
+    let certs = j["certificates"].as_array().unwrap();
+    assert!(certs.len() >= 3);
+    let verdicts: Vec<&str> = certs
+        .iter()
+        .map(|c| c["verdict"].as_str().unwrap())
+        .collect();
+    assert!(verdicts.iter().filter(|v| **v == "certified").count() >= 2);
+    let big = certs
+        .iter()
+        .find(|c| c["spec"]["name"] == "too-large-60pct")
+        .unwrap();
+    assert_ne!(big["verdict"], "certified");
+    assert!(j["certificate_timing"][0]["seconds"].as_f64().is_some());
+    let rows: Vec<&serde_json::Value> = j["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["id"].as_str().unwrap().starts_with("cert-"))
+        .collect();
+    assert_eq!(rows.len(), certs.len());
+    assert!(rows
+        .iter()
+        .any(|r| r["id"] == "cert-single-joint-tsm-10pct" && r["verdict"] == "holds"));
+    let file: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("certificates.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(file["certificates"], j["certificates"]);
+    assert!(file["timing"].as_array().is_some());
+    let md = std::fs::read_to_string(dir.path().join("claims.md")).unwrap();
+    assert!(md.contains("| cert-single-joint-tsm-20pct |"));
+
+    let (out, _dir) = verify(&["--cases", "8", "--monolithic", "--no-robot", "--json"]);
+    assert!(out.status.success());
+    let j: serde_json::Value = serde_json::from_str(&String::from_utf8_lossy(&out.stdout)).unwrap();
+    assert!(j.get("certificates").is_none());
+    assert!(!j["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|c| c["id"].as_str().unwrap().starts_with("cert-")));
+}

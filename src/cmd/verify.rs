@@ -8,7 +8,11 @@
 //!    all cores, the single-joint traces (co-simulation of the two FMUs through nsa-master),
 //!    the experiment comparisons;
 //! 3. writes `DIR/claims.md`, `DIR/claims.json` and `DIR/traces.json` (s(t) with the predicted
-//!    reaching time and bound, for plots); `--json` also prints the JSON on stdout.
+//!    reaching time and bound, for plots); `--json` also prints the JSON on stdout;
+//! 4. with `--certify`, the interval certificates of `nsa_verification::certify` (the reduced
+//!    sampled loop over parameter boxes): their rows `cert-*` join the claims table,
+//!    `DIR/certificates.json` holds them with their times apart, and `--json` gets a
+//!    `"certificates"` key (and `"certificate_timing"`).
 //!
 //! Exit status 1 if any check whose expected verdict is "holds" / "holds after correction"
 //! fails (or a claim we expect to refute is not refuted).
@@ -17,7 +21,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
+use nsa_verification::certify;
 use nsa_verification::claims::{self, VerifyOptions};
+use nsa_verification::reduced::ReducedLoop;
 use nsa_verification::traces::FmuPaths;
 
 #[derive(clap::Args, Debug)]
@@ -43,6 +49,10 @@ pub struct Args {
     /// Skip the 3-DOF experiment comparison.
     #[arg(long)]
     pub no_robot: bool,
+    /// Also prove the interval certificates of the reduced sampled loop (band invariance and
+    /// reaching time over parameter boxes).
+    #[arg(long)]
+    pub certify: bool,
 }
 
 impl Default for Args {
@@ -55,6 +65,7 @@ impl Default for Args {
             out: PathBuf::from("out/verify"),
             monolithic: false,
             no_robot: false,
+            certify: false,
         }
     }
 }
@@ -80,6 +91,28 @@ fn fmus(dir: &std::path::Path) -> anyhow::Result<FmuPaths> {
         controller: find(true).context("no controller FMU was packaged")?,
         plant: find(false).context("no plant FMU was packaged")?,
     })
+}
+
+/// The certificates: rows appended to `report`, `DIR/certificates.json` written; returns them
+/// and the file's path.
+fn certificates(
+    dir: &std::path::Path,
+    report: &mut claims::ClaimsReport,
+) -> anyhow::Result<(Vec<certify::Timed>, PathBuf)> {
+    eprintln!("verify: interval certificates of the reduced sampled loop");
+    let tsm = certify::experiment_gains(&models_dir(), "single-joint-sine.toml", "tsm")?;
+    let lp = ReducedLoop::nominal()?;
+    let timed = certify::run(&certify::standard_boxes(tsm), &lp).context("certificates")?;
+    let certs: Vec<_> = timed.iter().map(|t| t.certificate.clone()).collect();
+    let rows = certify::rows(&certs);
+    report.failed_checks += rows.iter().filter(|r| r.failed).count();
+    report.checks.extend(rows);
+    let j = certify::json(&timed);
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let path = dir.join("certificates.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&j)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok((timed, path))
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -123,11 +156,28 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(n) = fallback {
         report.notes.push(n);
     }
-    let written = claims::write(&report, &args.out)?;
+    let certs = if args.certify {
+        Some(certificates(&args.out, &mut report)?)
+    } else {
+        None
+    };
+    let mut written = claims::write(&report, &args.out)?;
+    if let Some((_, path)) = &certs {
+        written.push(path.clone());
+    }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&claims::json(&report))?);
+        let mut j = claims::json(&report);
+        if let (Some((timed, _)), Some(obj)) = (&certs, j.as_object_mut()) {
+            let c = certify::json(timed);
+            obj.insert("certificates".into(), c["certificates"].clone());
+            obj.insert("certificate_timing".into(), c["timing"].clone());
+        }
+        println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         print!("{}", claims::markdown(&report));
+        if let Some((timed, _)) = &certs {
+            print!("{}", certify::summary(timed));
+        }
     }
     for p in &written {
         eprintln!("wrote {}", p.display());

@@ -1099,8 +1099,13 @@ pub fn rows(certs: &[Certificate]) -> Vec<Check> {
                         neighbourhood of s = 0 in finite time"
                     .into(),
                 computed: format!(
-                    "a priori d'_max = {:.4e} rad/s^2, band {:.4e} rad/s, target {:.4e} rad/s, \
+                    "{}a priori d'_max = {:.4e} rad/s^2, band {:.4e} rad/s, target {:.4e} rad/s, \
                      N_pred = {} samples; {}: {} sub-boxes",
+                    c.spec.predicted_for.map_or(String::new(), |pb| format!(
+                        "prediction made for the smaller box |J/J^-1| <= {}, |b/b^-1| <= {}, \
+                         |tau_d| <= {} N m: ",
+                        pb.inertia_rel_error, pb.damping_rel_error, pb.disturbance_max
+                    )),
                     c.prediction.d_max,
                     c.prediction.band,
                     c.prediction.target,
