@@ -24,7 +24,8 @@
 //! ė⁺ (so the O(T) increment is not lost in the width of s), intersected with s(e⁺, ė⁺).
 //!
 //! # The region and the prediction
-//! Region R = {|e| ≤ E, |s| ≤ S0} (s of Eq. (13), in rad/s). The prediction is computed before
+//! Region R = {|e| ≤ E, |ė| ≤ Ė, |s| ≤ S0} (s of Eq. (13), in rad/s; [`region`] places the
+//! walls 25 % beyond where s = 0 crosses them). The prediction is computed before
 //! any run from declared quantities only: the bound d'_max of [`crate::perturbation::bound`]
 //! with its "maxima" (Ė, Ë, Θ̇, Θ̈, |ë*|) replaced by a priori bounds over R and one sample from
 //! R (interval evaluation over a covering grid of R, all parameters at once), and the band,
@@ -34,8 +35,8 @@
 //!
 //! # What is proved
 //! For every point of R, every parameter of the box and every |τ_d| ≤ D:
-//! * (a) band invariance: if |s| ≤ S_t then |s⁺| ≤ S_t and |e⁺| ≤ E;
-//! * (b) one-step comparison: if |s| ≥ S_t then |s⁺| ≤ G(|s|) and |e⁺| ≤ E, where
+//! * (a) band invariance: if |s| ≤ S_t then |s⁺| ≤ S_t, |e⁺| ≤ E and |ė⁺| ≤ Ė;
+//! * (b) one-step comparison: if |s| ≥ S_t then |s⁺| ≤ G(|s|), |e⁺| ≤ E and |ė⁺| ≤ Ė, where
 //!   G(x) = x − T(k_min ψ̃(x) − d'_max), ψ̃(x) = α̃x + β̃ sat(x/δ), k_min = 1/(1 + μ_J).
 //!
 //! G is nondecreasing (T k λ ≤ 1 is a condition of the prediction), so by induction
@@ -46,7 +47,16 @@
 //! then re-simulated with plain f64 through [`ReducedLoop::simulate`] (RK4, a different
 //! integrator) to confirm it. Otherwise the sub-box is bisected along the coordinate with the
 //! largest first-order effect; sub-boxes past the depth limit, or left when the budget of
-//! sub-boxes is spent, make the verdict "undecided".
+//! sub-boxes is spent, make the verdict "undecided"; so does a predicted band that is not inside
+//! the region (S_t ≥ S0: nothing to certify).
+//!
+//! # What the certificates show (the shipped boxes, see [`standard_boxes`])
+//! The prediction is sound where it is informative, and tight in time: N_cert is N_pred − 1
+//! for both certified boxes. The band is loose by about 2.2× ([`tightness`]): 0.45 × the
+//! predicted band has a confirmed counterexample. The a priori d'_max grows with the region
+//! (its inertia-error term ε α Ė and the intersample terms scale with Ė ≥ S0/β), so the
+//! predicted band is a fixed fraction of S0 at best: at ±30 % inertia error it exceeds every
+//! region tried, even without disturbance, and nothing can be certified against it.
 
 pub mod interval;
 
@@ -208,7 +218,26 @@ pub struct Certificate {
     pub counterexample: Option<Counterexample>,
     /// What the verdict rests on, in words.
     pub note: String,
+    /// How far the certified band is from a refuted one (certified boxes, see [`tightness`]).
+    pub tightness: Option<Tightness>,
 }
+
+/// The band's tightness: the claimed band scaled by `refuted` has a confirmed counterexample,
+/// scaled by `not_refuted` none was found (bisection on the factor, `probes` certificates with
+/// a budget of [`TIGHTNESS_BUDGET`] sub-boxes each). So the smallest invariant band of the
+/// loop lies above `refuted` × the predicted one: the prediction is loose by at most
+/// 1/`refuted`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Tightness {
+    pub refuted: f64,
+    pub not_refuted: f64,
+    pub probes: usize,
+}
+
+/// Budget of sub-boxes of each tightness probe.
+pub const TIGHTNESS_BUDGET: usize = 20_000;
+/// Bisection steps of the tightness search.
+pub const TIGHTNESS_STEPS: usize = 6;
 
 /// A certificate with its wall-clock time (not part of the deterministic record).
 #[derive(Debug, Clone, PartialEq)]
@@ -1041,7 +1070,39 @@ pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyErro
         samples_certified: n_cert,
         counterexample: cex,
         note,
+        tightness: None,
     })
+}
+
+/// The tightness of `cb`'s band (module docs of [`Tightness`]): bisection on the band factor
+/// between 0.1 (must be refuted) and 1 (the certified claim). None if 0.1 × the band is not
+/// refuted either (the prediction may then be loose by more than 10×).
+pub fn tightness(cb: &CertBox, lp: &ReducedLoop) -> Result<Option<Tightness>, VerifyError> {
+    let probe = |f: f64| -> Result<bool, VerifyError> {
+        let mut b = cb.clone();
+        b.band_factor = cb.band_factor * f;
+        b.max_boxes = TIGHTNESS_BUDGET;
+        Ok(certify(&b, lp)?.verdict == CertVerdict::Counterexample)
+    };
+    let (mut lo, mut hi) = (0.1, 1.0);
+    let mut probes = 1;
+    if !probe(lo)? {
+        return Ok(None);
+    }
+    for _ in 0..TIGHTNESS_STEPS {
+        let mid = 0.5 * (lo + hi);
+        probes += 1;
+        if probe(mid)? {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(Some(Tightness {
+        refuted: lo,
+        not_refuted: hi,
+        probes,
+    }))
 }
 
 fn opt(n: Option<usize>) -> String {
@@ -1055,13 +1116,16 @@ fn part_text(p: ClaimPart) -> &'static str {
     }
 }
 
-/// Compute every certificate of `boxes`, timed.
+/// Compute every certificate of `boxes` (and the tightness of the certified ones), timed.
 pub fn run(boxes: &[CertBox], lp: &ReducedLoop) -> Result<Vec<Timed>, VerifyError> {
     boxes
         .iter()
         .map(|cb| {
             let t0 = Instant::now();
-            let certificate = certify(cb, lp)?;
+            let mut certificate = certify(cb, lp)?;
+            if certificate.verdict == CertVerdict::Certified {
+                certificate.tightness = tightness(cb, lp)?;
+            }
             Ok(Timed {
                 certificate,
                 time: t0.elapsed(),
@@ -1124,7 +1188,18 @@ pub fn rows(certs: &[Certificate]) -> Vec<Check> {
                 verdict,
                 failed: expected.is_some_and(|e| e != verdict),
                 expected,
-                detail: c.note.clone(),
+                detail: match c.tightness {
+                    Some(t) => format!(
+                        "{}; tightness: the band x {:.3} has a confirmed counterexample, x {:.3} \
+                         none ({} probes), so the prediction is loose by at most {:.2}x",
+                        c.note,
+                        t.refuted,
+                        t.not_refuted,
+                        t.probes,
+                        1.0 / t.refuted
+                    ),
+                    None => c.note.clone(),
+                },
             }
         })
         .collect()
@@ -1155,20 +1230,22 @@ pub fn summary(certs: &[Timed]) -> String {
     let mut o = String::from("\n## Certificates (interval arithmetic, reduced sampled loop)\n\n");
     let _ = writeln!(
         o,
-        "| box | verdict | sub-boxes | N_cert | N_pred | band [rad/s] | time [s] |"
+        "| box | verdict | sub-boxes | N_cert | N_pred | band [rad/s] | refuted at band x | time [s] |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|");
     for t in certs {
         let c = &t.certificate;
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {} | {:.4e} | {:.2} |",
+            "| {} | {} | {} | {} | {} | {:.4e} | {} | {:.2} |",
             c.spec.name,
             c.verdict.text(),
             c.sub_boxes,
             opt(c.samples_certified),
             opt(c.prediction.samples_predicted),
             c.prediction.target,
+            c.tightness
+                .map_or("-".to_string(), |t| format!("{:.3}", t.refuted)),
             t.time.as_secs_f64()
         );
     }

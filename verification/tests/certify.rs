@@ -300,3 +300,21 @@ fn json_keeps_the_time_apart() {
     assert!(j["timing"][0]["seconds"].as_f64().unwrap() >= 0.0);
     assert!(certify::summary(&t).contains("| single-joint-tsm-10pct | certified |"));
 }
+
+#[test]
+fn tightness_brackets_the_band_between_a_refuted_and_the_certified_claim() {
+    let b = certify::standard_boxes(gains())[0].clone();
+    let lp = lp();
+    let t = certify::tightness(&b, &lp)
+        .unwrap()
+        .expect("0.1 x the band is refuted");
+    assert!(0.1 <= t.refuted && t.refuted < t.not_refuted && t.not_refuted <= 1.0);
+    assert_eq!(t.probes, 1 + certify::TIGHTNESS_STEPS);
+    // The refuted factor really has a confirmed counterexample.
+    let mut r = b.clone();
+    r.band_factor = t.refuted;
+    r.max_boxes = certify::TIGHTNESS_BUDGET;
+    let c = certify::certify(&r, &lp).unwrap();
+    assert_eq!(c.verdict, CertVerdict::Counterexample);
+    assert!(c.counterexample.unwrap().confirmed);
+}
