@@ -318,3 +318,27 @@ fn tightness_brackets_the_band_between_a_refuted_and_the_certified_claim() {
     assert_eq!(c.verdict, CertVerdict::Counterexample);
     assert!(c.counterexample.unwrap().confirmed);
 }
+
+#[test]
+fn a_spent_budget_is_undecided_not_certified() {
+    let mut b = certify::standard_boxes(gains())[0].clone();
+    b.max_boxes = 3;
+    let c = certify::certify(&b, &lp()).unwrap();
+    assert_eq!(c.verdict, CertVerdict::Undecided, "{}", c.note);
+    assert!(c.undecided > 0 && c.sub_boxes <= 3);
+    assert!(certify::rows(std::slice::from_ref(&c))[0].failed);
+}
+
+#[test]
+fn a_region_whose_wall_the_loop_crosses_is_refuted() {
+    // |e| ≤ 0.5 S0/α puts αE below the band S_t: points of the band at e = E may have ė > 0,
+    // so e leaves the region in one sample (the shipped walls sit at 1.25 S0/α).
+    let mut b = certify::standard_boxes(gains())[0].clone();
+    b.e_max = 0.5 * b.s_max / b.tsm.alpha;
+    let c = certify::certify(&b, &lp()).unwrap();
+    assert_eq!(c.verdict, CertVerdict::Counterexample, "{}", c.note);
+    let x = c.counterexample.unwrap();
+    assert!(x.confirmed);
+    assert!(x.e_next.lo > b.e_max || x.e_next.hi < -b.e_max, "{x:?}");
+    assert!(x.resimulated_e_next.abs() > b.e_max);
+}
