@@ -9,8 +9,6 @@ use nsa_verification::certify::interval::{self, Interval, Num};
 use nsa_verification::certify::{self, CertBox, CertVerdict, ClaimPart};
 use nsa_verification::reduced::ReducedLoop;
 use num_rational::BigRational;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 fn models() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../models")
@@ -28,22 +26,42 @@ fn encloses(i: &Interval, exact: &BigRational) -> bool {
     q(i.lo) <= *exact && *exact <= q(i.hi)
 }
 
-/// Random f64 of varied magnitude and sign.
-fn sample(rng: &mut ChaCha8Rng) -> f64 {
-    let m: f64 = rng.random_range(-1.0..1.0);
-    let e: i32 = rng.random_range(-30..30);
-    m * 2f64.powi(e)
+/// SplitMix64: a small deterministic generator for the test values.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [lo, hi).
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * ((self.next() >> 11) as f64 / (1u64 << 53) as f64)
+    }
+    /// Uniform integer in [lo, hi).
+    fn int(&mut self, lo: i32, hi: i32) -> i32 {
+        lo + (self.next() % (hi - lo) as u64) as i32
+    }
 }
 
-fn sample_interval(rng: &mut ChaCha8Rng) -> Interval {
+/// Random f64 of varied magnitude and sign.
+fn sample(rng: &mut Rng) -> f64 {
+    let m = rng.range(-1.0, 1.0);
+    m * 2f64.powi(rng.int(-30, 30))
+}
+
+fn sample_interval(rng: &mut Rng) -> Interval {
     let a = sample(rng);
-    let b = a + sample(rng).abs() * if rng.random_bool(0.5) { 1e-6 } else { 1.0 };
+    let b = a + sample(rng).abs() * if rng.next() & 1 == 0 { 1e-6 } else { 1.0 };
     Interval::new(a, b).unwrap()
 }
 
 #[test]
 fn arithmetic_encloses_the_exact_rational_result() {
-    let mut rng = ChaCha8Rng::seed_from_u64(10);
+    let mut rng = Rng(10);
     for _ in 0..4000 {
         let (x, y) = (sample_interval(&mut rng), sample_interval(&mut rng));
         // The range of a rational operation over a box is attained at its corners
@@ -76,7 +94,7 @@ fn arithmetic_encloses_the_exact_rational_result() {
 #[test]
 fn powers_enclose_the_exact_root_by_integer_comparison() {
     // y = x^(3/2) exactly iff y² = x³; y = x^(1/2) iff y² = x. Both sides are dyadic rationals.
-    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut rng = Rng(11);
     for _ in 0..4000 {
         let x = sample(&mut rng).abs();
         let xi = Interval::point(x);
@@ -152,12 +170,12 @@ fn phi_series_enclose_the_exact_rational_series() {
 
 #[test]
 fn interval_law_at_points_is_the_f64_law_of_nsa_control() {
-    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let mut rng = Rng(12);
     let p = gains();
     let laws = [ReachingLaw::Saturated, ReachingLaw::Power];
     for _ in 0..5000 {
-        let e = rng.random_range(-0.5..0.5) * 10f64.powi(rng.random_range(-4..1));
-        let ed = rng.random_range(-5.0..5.0) * 10f64.powi(rng.random_range(-4..1));
+        let e = rng.range(-0.5, 0.5) * 10f64.powi(rng.int(-4, 1));
+        let ed = rng.range(-5.0, 5.0) * 10f64.powi(rng.int(-4, 1));
         for law in laws {
             // The generic formula at f64 is nsa_control's, bit for bit.
             let want = p.required_error_acceleration(e, ed, law);
