@@ -185,3 +185,28 @@ def test_controller_position_error_gives_a_restoring_torque(fmu_dir, law, offset
         assert row["e[1]"] == pytest.approx(-offset)
         assert np.sign(row["tau_k_star[1]"]) == -np.sign(offset), row
         assert np.sign(row["tau_m[1]"]) == -np.sign(offset), row
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_documentation_inside_the_fmu_explains_and_its_example_runs(fmu_dir, tmp_path, name):
+    """documentation/index.html carries the equations, the ports, how to couple the FMU and a
+    minimal FMPy example; the example runs as printed (paths aside) and prints what it says."""
+    import html
+    import re
+    import zipfile
+
+    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as z:
+        page = z.read("documentation/index.html").decode()
+    for section in ["What it implements", "Ports", "How to couple it", "Minimal example", "Variables"]:
+        assert f"<h2>{section}" in page, f"{name}: no section {section!r}"
+    assert "Eq. (1)" in page
+    code = html.unescape(re.search(r"<pre>\n(.*?)</pre>", page, flags=re.S).group(1))
+    for n in NAMES:
+        code = code.replace(f'"{n}.fmu"', repr(str(fmu_dir / f"{n}.fmu")))
+    scope = {}
+    exec(compile(code, f"{name}/documentation/index.html", "exec"), scope)
+    if name == "NsaController":
+        e = scope["c"].getReal([scope["cv"]["e[1]"]])[0]
+        assert 1e-4 < abs(e) < 2e-3, e  # "about -7e-4 rad"
+    else:
+        assert abs(scope["res"]["q_l[1]"][-1] - 31.67) < 0.01  # "about 31.67 rad"

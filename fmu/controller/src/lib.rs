@@ -572,6 +572,7 @@ impl CoSimModel for ControllerFmu {
     }
 
     fn variables(t: &mut TableBuilder<Self>) {
+        t.documentation(include_str!("../documentation.html"));
         t.integer("configuration", "0 = single-joint rig (1 joint), 1 = 3-DOF robot (3 joints); selects the nominal model from models/*.toml")
             .parameter()
             .min(0)

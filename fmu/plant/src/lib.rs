@@ -269,6 +269,7 @@ impl CoSimModel for RobotFmu {
     }
 
     fn variables(t: &mut TableBuilder<Self>) {
+        t.documentation(include_str!("../documentation.html"));
         t.integer(
             "configuration",
             "0 = single-joint rig (models/nsa-joint.toml), 1 = 3-DOF robot (models/robot-3dof.toml)",

@@ -14,8 +14,9 @@ fn num(x: Option<f64>) -> String {
     x.map(|v| format!("{v:?}")).unwrap_or_default()
 }
 
-/// A short HTML page: model metadata and one table row per variable.
-pub fn documentation_html(md: &ModelDescription) -> String {
+/// The page: model metadata, the model's own documentation (`extra`, an HTML fragment from
+/// [`crate::export::table::TableBuilder::documentation`]), and one table row per variable.
+pub fn documentation_html(md: &ModelDescription, extra: &str) -> String {
     let mut s = String::new();
     s.push_str("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>");
     s.push_str(&esc(&md.model_name));
@@ -31,7 +32,9 @@ pub fn documentation_html(md: &ModelDescription) -> String {
         s.push_str(&esc(&cs.model_identifier));
         s.push_str("</code>");
     }
-    s.push_str(".</p>\n<table border=\"1\">\n<tr><th>vr</th><th>name</th><th>type</th><th>causality</th><th>variability</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n");
+    s.push_str(".</p>\n");
+    s.push_str(extra);
+    s.push_str("\n<h2>Variables</h2>\n<table border=\"1\">\n<tr><th>vr</th><th>name</th><th>type</th><th>causality</th><th>variability</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n");
     for v in &md.model_variables {
         let (start, min, max) = match &v.kind {
             VariableType::Real {

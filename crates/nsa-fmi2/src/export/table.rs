@@ -195,6 +195,7 @@ pub struct TableBuilder<M> {
     info: ModelInfo,
     vars: Vec<Variable<M>>,
     error: Option<TableError>,
+    documentation: String,
 }
 
 /// The pending spec of one variable; finished by [`VarBuilder::get`] (read-only) or
@@ -217,7 +218,15 @@ impl<M> TableBuilder<M> {
             info,
             vars: Vec::new(),
             error: None,
+            documentation: String::new(),
         }
+    }
+
+    /// HTML (a fragment: sections, paragraphs, lists) for the FMU's
+    /// `documentation/index.html`, placed between the model's description and the variable
+    /// table: what the FMU implements, how to couple it, an example.
+    pub fn documentation(&mut self, html: &str) {
+        self.documentation.push_str(html);
     }
 
     /// A Real variable (local until a causality method says otherwise).
@@ -307,7 +316,7 @@ impl<M> TableBuilder<M> {
             name: "<model description>".into(),
             reason: "contains a NUL byte".into(),
         })?;
-        let html = crate::export::doc::documentation_html(&description);
+        let html = crate::export::doc::documentation_html(&description, &self.documentation);
         let html_c = CString::new(html).unwrap_or_default();
         Ok(VariableTable {
             info: self.info,
