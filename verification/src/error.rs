@@ -13,6 +13,10 @@ pub enum VerifyError {
     /// A generated or given case is invalid.
     #[error("invalid case: {0}")]
     Case(String),
+    /// The a-priori analysis has no fixed point for this case: it is outside what the
+    /// predictions cover (reported as such, never as a pass).
+    #[error("not covered a priori: {0}")]
+    NotCovered(String),
     /// The loop could not be set up (model file, controller model, FMUs).
     #[error("setup: {0}")]
     Setup(String),

@@ -10,6 +10,7 @@
 //! * [`property`]: generated cases (quickcheck `Arbitrary` with shrinking) and the parallel
 //!   runner that reports a minimal counterexample.
 //! * [`progress`]: the progress hook of the long stages.
+//! * [`mutation`]: the injected bugs the unit tests prove `verify` catches (inert otherwise).
 //! * [`traces`]: the same checks on traces of the full NSA joint (FMU co-simulation through
 //!   nsa-master, or the monolithic loop).
 
@@ -17,6 +18,7 @@
 
 pub mod claims;
 pub mod error;
+pub mod mutation;
 pub mod perturbation;
 pub mod predictions;
 pub mod progress;

@@ -33,15 +33,29 @@
 //! |d'| ≤ αTË + ε̄αĖ + k_max χγ(TË)^(γ−1)|ë*|max + G_max(T·jerk + ε̄ Ä_ref)
 //!        + G_max(|b̂ − b|Θ̇ + b_max TΘ̈ + ē_τ + τ̄_d)/J_min,  G_max = β + χγĖ^(γ−1).
 //!
-//! **A priori** (known before the run): T, the inertia error |J − Ĵ| ≤ μĴ (so
+//! **Everything is a priori** (known before the run): T, the inertia error |J − Ĵ| ≤ μĴ (so
 //! k ∈ [1/(1+μ), 1/(1−μ)], ε̄ = μ/(1−μ), J_min = Ĵ(1−μ)), the damping error |b − b̂|, b_max,
-//! the disturbance amplitude τ̄_d (plus the link friction level for the full plant) and the
-//! reference bounds Ä_ref = max|θ̈_exp|, jerk = max|θ⃛_exp|.
-//! **Measured from the trace**: Ė = max|ė|, Ë = max|ë|, Θ̇ = max|θ̇_l|, Θ̈ = max|θ̈_l|,
-//! |ë*|max and, for the full plant, ē_τ = max|τ_k − τ*_k| (inner-loop torque error). These
-//! state magnitudes are not known a priori (they depend on the initial error and on the run),
-//! so the resulting d_max is an a-posteriori bound; the check that follows is still one that can
-//! fail (the measured |s| must obey the comparison system driven by this bound).
+//! the disturbance amplitude τ̄_d (plus the link friction level for the full plant), the
+//! reference bounds, the inner-loop lag and a declared torque-error floor. The state magnitudes
+//! Ė, Ë, Θ̇, Θ̈, |ë*|max and ē_τ are not measured: [`state_bounds`] derives them from a bound
+//! S on |s| (and |e(0)|) by the argument below, and `crate::reduced::predict` closes the loop
+//! with a fixed point in S (S must be invariant under the d'_max it implies). No measured value
+//! of the run enters a bound.
+//!
+//! # State bounds from |s| ≤ S (continuous time)
+//! * |e| ≤ E = max(|e(0)|, S/α): where |e| > S/α, βė + χ sig(ė)^γ = s − αe has the sign of
+//!   −e, so |e| does not grow.
+//! * |ė| ≤ Ė, the root of βx + χx^γ = S + αE (the left side is increasing in |ė|).
+//! * |ë*| ≤ (ψ̃(S) + αĖ)/β, ψ̃(S) = α̃S + β̃ψ(S) (G ≥ β).
+//! * |θ̇| ≤ Θ̇ = Ė + max|θ̇_exp|; the commanded torque |τ*| ≤ U = Ĵ(Ä_ref + |ë*|max) + b̂Θ̇;
+//!   |θ̈| ≤ Θ̈ = (U + b_max Θ̇ + τ̄_d + ē_τ)/J_min; |ë| ≤ Ë = Ä_ref + Θ̈.
+//! * Command step per sample: |Δs| ≤ T(αĖ + G_max Ë), |Δė| ≤ TË, so (Hölder for
+//!   |ė|^(γ−1) and, for the power law, 2^(1−ρ)|Δs|^ρ for sig(s)^ρ)
+//!   |Δë*| ≤ ΔR/β + (ψ̃(S) + αĖ) χγ(TË)^(γ−1)/β² + αTË/β and
+//!   |Δτ*| ≤ ΔU = Ĵ(T·jerk + |Δë*|) + b̂TΘ̈.
+//! * Inner-loop lag τ̇_k = (τ*_k − τ_k)/T_lag (starting settled, τ_k(0) = τ*_0): the error
+//!   ε_k = τ_k(t_k) − τ*_k obeys ε_{k+1} = qε_k + (τ*_k − τ*_{k+1}), q = e^(−T/T_lag), and
+//!   within a sample |τ_k − τ*_k| decays, so ē_τ ≤ ΔU/(1 − q) + the declared floor.
 
 use serde::Serialize;
 
@@ -62,13 +76,173 @@ pub struct AprioriBounds {
     pub damping_max: f64,
     /// τ̄_d: amplitude bound of the disturbance torque (plus omitted friction).
     pub disturbance_max: f64,
-    /// max |θ̈_exp|.
+    /// max |θ̇_exp| \[rad/s\].
+    pub ref_vel_max: f64,
+    /// max |θ̈_exp| \[rad/s²\].
     pub ref_acc_max: f64,
-    /// max |θ⃛_exp|.
+    /// max |θ⃛_exp| \[rad/s³\].
     pub ref_jerk_max: f64,
+    /// First-order lag T_lag of the spring torque behind its command \[s\] (0: exact).
+    pub torque_lag: f64,
+    /// Declared state-independent bound on the spring-torque error |τ_k − τ*_k| \[N·m\]
+    /// (0 in the reduced loop).
+    pub torque_error_floor: f64,
+    /// Declared relative error of the delivered torque (e.g. the spring curve's mismatch): adds
+    /// this times the command bound U to ē_τ \[-\].
+    pub torque_rel_error: f64,
+    /// Link-encoder quantum plus the declared noise bound, q \[rad\] (0: exact state).
+    pub encoder_quantum: f64,
+    /// Smoothing λ = 1 − e^(−2πf_cT) of the velocity estimator (0: exact velocity).
+    pub estimator_gain: f64,
 }
 
-/// Maxima measured from a trace.
+/// Bounds on the state magnitudes over the whole run, derived a priori by [`state_bounds`]
+/// (never measured).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct StateBounds {
+    /// S ≥ sup |s| \[rad/s\].
+    pub s: f64,
+    /// E ≥ sup |e| \[rad\].
+    pub e: f64,
+    /// Ė ≥ sup |ė| \[rad/s\].
+    pub e_dot: f64,
+    /// Ë ≥ sup |ë| \[rad/s²\].
+    pub e_ddot: f64,
+    /// Θ̇ ≥ sup |θ̇_l| \[rad/s\].
+    pub link_velocity: f64,
+    /// Θ̈ ≥ sup |θ̈_l| \[rad/s²\].
+    pub link_acceleration: f64,
+    /// ≥ sup |ë*| \[rad/s²\].
+    pub required_error_acc: f64,
+    /// ē_τ ≥ sup |τ_k − τ*_k| \[N·m\].
+    pub torque_error: f64,
+    /// ΔU ≥ sup |τ*_{k+1} − τ*_k| \[N·m\].
+    pub command_step: f64,
+    /// W ≥ sup |ė_est − ė| (velocity estimation) \[rad/s\].
+    pub velocity_error: f64,
+    /// W_s ≥ sup |s_ctrl − s| (the controller's s from quantised e and estimated ė) \[rad/s\].
+    pub surface_error: f64,
+    /// ≥ sup |Δ(s_ctrl − s)|/T: what measuring s adds to the measured d̄ \[rad/s²\].
+    pub measurement_rate: f64,
+}
+
+/// The reaching law R(s) = −(α̃s + β̃ψ(s)) as far as the state bounds need it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ReachingShape {
+    /// ψ = sat(s/δ).
+    Saturated { a: f64, b: f64, delta: f64 },
+    /// ψ = sig(s)^ρ.
+    Power { a: f64, b: f64, rho: f64 },
+}
+
+impl ReachingShape {
+    /// ψ̃(x) = α̃x + β̃ψ(x) for x ≥ 0: the largest |R| on |s| ≤ x.
+    pub fn sup(&self, x: f64) -> f64 {
+        match *self {
+            ReachingShape::Saturated { a, b, delta } => a * x + b * (x / delta).min(1.0),
+            ReachingShape::Power { a, b, rho } => a * x + b * x.powf(rho),
+        }
+    }
+
+    /// The largest |R(s₁) − R(s₂)| with |s₁ − s₂| ≤ ds.
+    pub fn increment(&self, ds: f64) -> f64 {
+        match *self {
+            ReachingShape::Saturated { a, b, delta } => (a + b / delta) * ds,
+            ReachingShape::Power { a, b, rho } => a * ds + b * 2f64.powf(1.0 - rho) * ds.powf(rho),
+        }
+    }
+}
+
+/// The state bounds of the module docs for |s| ≤ `s_sup` everywhere, |e(0)| ≤ `e0`, and a
+/// spring-torque error already known to be at most `torque_error` (the caller iterates this
+/// to a fixed point, see `crate::reduced::predict`). Returns the bounds with the new ē_τ.
+pub fn state_bounds(
+    g: &SurfaceGains,
+    law: &ReachingShape,
+    ap: &AprioriBounds,
+    s_sup: f64,
+    e0: f64,
+    torque_error: f64,
+) -> StateBounds {
+    let t = ap.ts;
+    let mu = ap.inertia_rel_error;
+    let j_min = ap.inertia_nominal * (1.0 - mu);
+    let b_nom = (ap.damping_max - ap.damping_abs_error).max(0.0);
+    let e = e0.abs().max(s_sup / g.alpha);
+    let rhs = s_sup + g.alpha * e;
+    // Root of βx + χx^γ = rhs by bisection on [0, rhs/β].
+    let (mut lo, mut hi) = (0.0f64, rhs / g.beta);
+    for _ in 0..200 {
+        let m = 0.5 * (lo + hi);
+        if g.beta * m + g.chi * m.powf(g.gamma) > rhs {
+            hi = m;
+        } else {
+            lo = m;
+        }
+    }
+    let e_dot = hi;
+    let r_sup = law.sup(s_sup);
+    let edd_star = (r_sup + g.alpha * e_dot) / g.beta;
+    let qd = e_dot + ap.ref_vel_max;
+    let u = ap.inertia_nominal * (ap.ref_acc_max + edd_star) + b_nom * qd;
+    let qdd = (u + ap.damping_max * qd + ap.disturbance_max + torque_error) / j_min;
+    let e_ddot = ap.ref_acc_max + qdd;
+    let g_max = g.beta + g.chi * g.gamma * e_dot.powf(g.gamma - 1.0);
+    let ds = t * (g.alpha * e_dot + g_max * e_ddot);
+    let de = t * e_ddot;
+    let d_edd_star = law.increment(ds) / g.beta
+        + (r_sup + g.alpha * e_dot) * g.chi * g.gamma * de.powf(g.gamma - 1.0) / (g.beta * g.beta)
+        + g.alpha * de / g.beta;
+    // Measurement: finite differences of the quantised position err by at most
+    // V = TË/2 + 2q/T; the first-order filter y⁺ = y + λ(v − y) then keeps |y − ė| ≤
+    // W = V + TË/λ and changes its error by at most 2λV + 2TË per sample.
+    let q = ap.encoder_quantum;
+    let (w, dw) = if ap.estimator_gain > 0.0 {
+        let v = 0.5 * t * e_ddot + 2.0 * q / t;
+        (
+            v + t * e_ddot / ap.estimator_gain,
+            2.0 * ap.estimator_gain * v + 2.0 * t * e_ddot,
+        )
+    } else {
+        (0.0, 0.0)
+    };
+    let g_w = g.beta + g.chi * g.gamma * (e_dot + w).powf(g.gamma - 1.0);
+    let w_s = g.alpha * q + g_w * w;
+    // The command computed from the estimates differs from the one of the true state by
+    // at most δU (same Lipschitz/Hölder argument as for Δë*).
+    let d_cmd = if w > 0.0 || q > 0.0 {
+        let de_star = law.increment(w_s) / g.beta
+            + (r_sup + g.alpha * e_dot) * g.chi * g.gamma * w.powf(g.gamma - 1.0)
+                / (g.beta * g.beta)
+            + g.alpha * w / g.beta;
+        ap.inertia_nominal * de_star + b_nom * w
+    } else {
+        0.0
+    };
+    let du = ap.inertia_nominal * (t * ap.ref_jerk_max + d_edd_star) + b_nom * t * qdd + 2.0 * d_cmd;
+    let lag = if ap.torque_lag > 0.0 {
+        du / (1.0 - (-t / ap.torque_lag).exp())
+    } else {
+        0.0
+    };
+    StateBounds {
+        s: s_sup,
+        e,
+        e_dot,
+        e_ddot,
+        link_velocity: qd,
+        link_acceleration: qdd,
+        required_error_acc: edd_star,
+        torque_error: lag + ap.torque_error_floor + ap.torque_rel_error * u + d_cmd,
+        command_step: du,
+        velocity_error: w,
+        surface_error: w_s,
+        measurement_rate: (2.0 * g.alpha * q + g_w * dw) / t,
+    }
+}
+
+/// Maxima measured from a trace: reported beside the [`StateBounds`] (their tightness), never
+/// used in a bound.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct MeasuredMaxima {
     /// Ė = max |ė|.
@@ -117,13 +291,15 @@ pub struct PerturbationBound {
     pub d_max: f64,
     /// Each term of the bound, named (for the report).
     pub terms: Vec<(&'static str, f64)>,
+    /// The a-priori state bounds the terms were computed from.
+    pub states: StateBounds,
 }
 
 /// The bound of the module docs.
 pub fn bound(
     g: &SurfaceGains,
     ap: &AprioriBounds,
-    m: &MeasuredMaxima,
+    m: &StateBounds,
 ) -> Result<PerturbationBound, PredictionError> {
     let mu = ap.inertia_rel_error;
     if !(mu.is_finite() && (0.0..1.0).contains(&mu)) {
@@ -145,17 +321,24 @@ pub fn bound(
         ("damping error", ap.damping_abs_error),
         ("damping max", ap.damping_max),
         ("disturbance max", ap.disturbance_max),
+        ("reference velocity max", ap.ref_vel_max),
         ("reference acceleration max", ap.ref_acc_max),
         ("reference jerk max", ap.ref_jerk_max),
-        ("measured max |e_dot|", m.e_dot),
-        ("measured max |e_ddot|", m.e_ddot),
-        ("measured max |link velocity|", m.link_velocity),
-        ("measured max |link acceleration|", m.link_acceleration),
+        ("torque lag", ap.torque_lag),
+        ("torque error floor", ap.torque_error_floor),
+        ("torque relative error", ap.torque_rel_error),
+        ("encoder quantum", ap.encoder_quantum),
+        ("estimator gain", ap.estimator_gain),
+        ("bound on the measurement rate", m.measurement_rate),
+        ("bound on |e_dot|", m.e_dot),
+        ("bound on |e_ddot|", m.e_ddot),
+        ("bound on |link velocity|", m.link_velocity),
+        ("bound on |link acceleration|", m.link_acceleration),
         (
-            "measured max |required error acceleration|",
+            "bound on |required error acceleration|",
             m.required_error_acc,
         ),
-        ("measured max |torque error|", m.torque_error),
+        ("bound on |torque error|", m.torque_error),
     ] {
         if !v.is_finite() || v < 0.0 {
             return Err(PredictionError::OutOfRange {
@@ -199,8 +382,12 @@ pub fn bound(
             g_max * ap.disturbance_max / j_min,
         ),
         (
-            "spring-torque tracking error (measured)",
+            "spring-torque tracking error (inner-loop lag, declared floor, estimation)",
             g_max * m.torque_error / j_min,
+        ),
+        (
+            "measuring s (encoder quantum, velocity estimation)",
+            m.measurement_rate,
         ),
     ];
     let d_max = terms.iter().map(|(_, v)| v).sum();
@@ -209,6 +396,7 @@ pub fn bound(
         k_max,
         d_max,
         terms,
+        states: *m,
     })
 }
 
@@ -233,14 +421,20 @@ mod tests {
             damping_abs_error: 0.0,
             damping_max: 0.02,
             disturbance_max: dist,
+            ref_vel_max: 0.0,
             ref_acc_max: 0.0,
             ref_jerk_max: 0.0,
+            torque_lag: 0.0,
+            torque_error_floor: 0.0,
+            torque_rel_error: 0.0,
+            encoder_quantum: 0.0,
+            estimator_gain: 0.0,
         }
     }
 
     #[test]
     fn nominal_plant_without_disturbance_leaves_only_sampling_terms() {
-        let m = MeasuredMaxima {
+        let m = StateBounds {
             e_dot: 1.0,
             e_ddot: 10.0,
             ..Default::default()
@@ -253,13 +447,13 @@ mod tests {
 
     #[test]
     fn bound_grows_with_every_a_priori_error() {
-        let m = MeasuredMaxima {
+        let m = StateBounds {
             e_dot: 0.5,
             e_ddot: 5.0,
             link_velocity: 1.0,
             link_acceleration: 5.0,
             required_error_acc: 5.0,
-            torque_error: 0.0,
+            ..Default::default()
         };
         let base = bound(&gains(), &ap(0.1, 0.01), &m).unwrap().d_max;
         assert!(bound(&gains(), &ap(0.2, 0.01), &m).unwrap().d_max > base);
@@ -273,9 +467,41 @@ mod tests {
         assert!((diff - g_max * 0.01 / (0.05 * 0.9)).abs() < 1e-12);
     }
 
+    /// The state bounds follow from |s| ≤ S alone: |e| ≤ max(|e0|, S/α), and Ė solves
+    /// βx + χx^γ = S + αE; a lag raises the torque-error bound, the declared floor adds to it.
+    #[test]
+    fn state_bounds_follow_from_the_surface_bound() {
+        let law = ReachingShape::Saturated {
+            a: 5.0,
+            b: 1.0,
+            delta: 0.02,
+        };
+        let a = ap(0.0, 0.0);
+        let sb = state_bounds(&gains(), &law, &a, 1.0, 0.05, 0.0);
+        assert_eq!(sb.e, 0.1);
+        let lhs = 1.0 * sb.e_dot + 0.2 * sb.e_dot.powf(1.5);
+        assert!((lhs - 2.0).abs() < 1e-9, "{lhs}");
+        assert_eq!(sb.torque_error, 0.0);
+        assert!((sb.required_error_acc - (5.0 + 1.0 + 10.0 * sb.e_dot)).abs() < 1e-12);
+        let lagged = state_bounds(
+            &gains(),
+            &law,
+            &AprioriBounds {
+                torque_lag: 5e-4,
+                torque_error_floor: 0.01,
+                ..a
+            },
+            1.0,
+            0.05,
+            0.0,
+        );
+        let q = (-1e-3f64 / 5e-4).exp();
+        assert!((lagged.torque_error - (sb.command_step / (1.0 - q) + 0.01)).abs() < 1e-12);
+    }
+
     #[test]
     fn invalid_bounds_are_refused() {
-        let m = MeasuredMaxima::default();
+        let m = StateBounds::default();
         assert!(bound(&gains(), &ap(1.0, 0.0), &m).is_err());
         assert!(bound(&gains(), &ap(0.1, f64::NAN), &m).is_err());
         let mut m2 = m;

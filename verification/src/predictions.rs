@@ -145,6 +145,9 @@ impl ReachingLaw {
         if d_max <= 0.0 {
             return Ok(0.0);
         }
+        if crate::mutation::active(crate::mutation::Mutant::UltimateBoundWithoutBeta) {
+            return Ok(d_max / self.a);
+        }
         let f = |x: f64| self.a * x + self.b * x.powf(self.rho) - d_max;
         Ok(bisect_increasing(f, d_max / self.a))
     }
@@ -165,7 +168,11 @@ impl ReachingLaw {
             return Ok(0.0);
         }
         let g = |x: f64| 1.0 / (self.a * x + self.b * x.powf(self.rho) - d_max);
-        Ok(integrate_log(g, target, s0))
+        let t = integrate_log(g, target, s0);
+        if crate::mutation::active(crate::mutation::Mutant::ReachingTimeShort) {
+            return Ok(0.95 * t);
+        }
+        Ok(t)
     }
 
     /// The invariant quasi-sliding band of the law sampled with period `ts` and held (ZOH),
@@ -314,6 +321,9 @@ impl SaturatedLaw {
         let d = finite("d_max", d_max)?;
         if d <= 0.0 {
             return Ok(0.0);
+        }
+        if crate::mutation::active(crate::mutation::Mutant::SaturatedBoundOverAlpha) {
+            return Ok(d / self.a);
         }
         let inside = d / (self.a + self.b / self.delta);
         if inside <= self.delta {

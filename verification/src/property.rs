@@ -3,7 +3,8 @@
 //! counterexample.
 //!
 //! # Ranges (all within the conditions of the theorem)
-//! α ∈ [2, 20], β ∈ [0.5, 2], χ ∈ [0.005, 0.2], γ ∈ (1.1, 1.9); α̃ ∈ [1, 20], β̃ ∈ [0.1, 5],
+//! α ∈ [2, 120] (log-uniform: the experiments use 40 and 75), β ∈ [0.5, 2],
+//! χ ∈ [0.005, 0.2], γ ∈ (1.1, 1.9); α̃ ∈ [1, 40], β̃ ∈ [0.1, 5],
 //! ρ ∈ [0.2, 0.8]; ψ = sat(s/δ) in 3 of 4 cases (the controller's default), sig(s)^ρ otherwise.
 //! For the saturated law δ follows from a drawn layer rate λ = α̃ + β̃/δ with
 //! λT ∈ [0.02, 0.75] (δ ≤ 0.5): the derived sampled band needs T k_max λ ≤ 1, and with
@@ -11,8 +12,17 @@
 //! sampled loop (the map overshoots through 0) and is not generated.
 //! e(0) ∈ [−0.5, 0.5] rad, ė(0) ∈ [−1, 1] rad/s; reference A sin(ωt) with A ∈ [0, 0.5] rad
 //! (0 in half the cases), ω ∈ [0.5, 3] rad/s; disturbance A_d sin(2πf_d t + φ) with
-//! A_d ∈ [0, 0.03] Nm (the link friction level of the rig), f_d ∈ [0.1, 20] Hz; J/Ĵ and b/b̂ ∈ [0.8, 1.2] (±20 %); spring-torque lag
-//! 0 in half the cases, else in [0.1, 1] ms.
+//! A_d ∈ [0, 0.5] N·m (up to 17× the rig's link friction level of 0.03 N·m, 10 rad/s² on
+//! Ĵ = 0.05 kg·m²: the disturbance levels a robustness campaign sweeps), f_d ∈ [0.1, 20] Hz;
+//! J/Ĵ and b/b̂ ∈ [0.8, 1.2] (±20 %); spring-torque lag 0 in half the cases, else in
+//! [0.1, 7.2] ms (7.2 ms = 2ζ/ω_n of the experiments' inner loop, ω_n = 250 rad/s, ζ = 0.9)
+//! and at most 0.3/λ (the inner loop faster than the reaching law; the experiments: 0.29);
+//! no lag where λT > 0.3 (a lag there leaves the a-priori analysis, see below).
+//!
+//! A case whose a-priori bounds have no fixed point (see `crate::reduced::predict`: the
+//! perturbation grows with |s| faster than the reaching law can reject it) is outside what the
+//! a-priori analysis covers: counted as `uncovered`, not as a pass. A case that starts inside
+//! its target band is no reaching test (`reaching_nontrivial` counts the others).
 
 use quickcheck::{Arbitrary, Gen};
 use serde::Serialize;
@@ -79,11 +89,11 @@ pub fn is_valid(c: &ReducedCase) -> bool {
 
 impl Arbitrary for ReducedCase {
     fn arbitrary(g: &mut Gen) -> Self {
-        let alpha = uni(g, 2.0, 20.0);
+        let alpha = 2.0 * 60f64.powf(unit(g));
         let beta = uni(g, 0.5, 2.0);
         let chi = uni(g, 0.005, 0.2);
         let gamma = uni(g, 1.1, 1.9);
-        let alpha_t = uni(g, 1.0, 20.0);
+        let alpha_t = uni(g, 1.0, 40.0);
         let beta_t = uni(g, 0.1, 5.0);
         let rho = uni(g, 0.2, 0.8);
         let lambda = (uni(g, 0.02, 0.75) / TS).max(1.01 * (alpha_t + 2.0 * beta_t));
@@ -98,10 +108,18 @@ impl Arbitrary for ReducedCase {
         } else {
             uni(g, 0.0, 0.5)
         };
-        let lag = if bool::arbitrary(g) {
+        // The inner loop must be faster than the loop it serves: T_lag·λ ≤ 0.3 with λ the
+        // fastest linear rate of the reaching law (α̃ + β̃/δ for sat; α̃ + β̃ for the power law
+        // near |s| = 1); the experiments have 7.2 ms · 40 1/s = 0.29.
+        let fastest = if reaching == Psi::Saturated {
+            lambda
+        } else {
+            alpha_t + beta_t
+        };
+        let lag = if bool::arbitrary(g) || fastest * TS > 0.3 {
             0.0
         } else {
-            uni(g, 1e-4, 1e-3)
+            uni(g, 1e-4, 7.2e-3f64.min(0.3 / fastest).max(1e-4))
         };
         ReducedCase {
             tsm: TsmParams {
@@ -119,7 +137,7 @@ impl Arbitrary for ReducedCase {
             e_dot0: uni(g, -1.0, 1.0),
             ref_amplitude,
             ref_omega: uni(g, 0.5, 3.0),
-            dist_amplitude: uni(g, 0.0, 0.03),
+            dist_amplitude: uni(g, 0.0, 0.5),
             dist_freq_hz: uni(g, 0.1, 20.0),
             dist_phase: uni(g, 0.0, std::f64::consts::TAU),
             inertia_factor: uni(g, 0.8, 1.2),
@@ -172,6 +190,53 @@ impl Arbitrary for ReducedCase {
     }
 }
 
+/// Prefix of the failure text of a case the a-priori analysis does not cover.
+pub const NOT_COVERED: &str = "not covered a priori";
+
+/// Distribution of measured/predicted over the cases of one check: counts in the bins
+/// \[0, 0.1), \[0.1, 0.2), …, \[0.9, 1.0\], (1, ∞) and quantiles.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Histogram {
+    pub name: String,
+    /// Counts per bin (11 bins, the last for ratios above 1: violations).
+    pub counts: Vec<usize>,
+    /// [min, p10, p50, p90, max] (NaN when empty).
+    pub quantiles: [f64; 5],
+}
+
+impl Histogram {
+    /// From the ratios.
+    pub fn of(name: &str, mut v: Vec<f64>) -> Self {
+        let mut counts = vec![0usize; 11];
+        for x in &v {
+            let b = if *x > 1.0 {
+                10
+            } else {
+                ((x * 10.0).floor().max(0.0) as usize).min(9)
+            };
+            counts[b] += 1;
+        }
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v[((v.len() - 1) as f64 * p).round() as usize]
+            }
+        };
+        Histogram {
+            name: name.into(),
+            counts,
+            quantiles: [q(0.0), q(0.1), q(0.5), q(0.9), q(1.0)],
+        }
+    }
+
+    /// Cases in the histogram.
+    pub fn n(&self) -> usize {
+        self.counts.iter().sum()
+    }
+}
+
 /// Counts and worst ratios over a batch of cases.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct PropertySummary {
@@ -183,6 +248,13 @@ pub struct PropertySummary {
     pub by_check: Vec<(CheckKind, usize)>,
     /// Cases whose run ended in an error (counted as violations).
     pub errors: usize,
+    /// Cases the a-priori analysis does not cover (no fixed point of the state bounds): neither
+    /// passes nor violations.
+    pub uncovered: usize,
+    /// Covered cases with lag, with a disturbance above 0.1 N·m, with α ≥ 40.
+    pub covered_with_lag: usize,
+    pub covered_with_large_disturbance: usize,
+    pub covered_with_alpha_ge_40: usize,
     /// Cases where the reaching check was decided (reached, or predicted within the run).
     pub reaching_conclusive: usize,
     /// Cases that started outside the target band (non-trivial reaching).
@@ -197,6 +269,10 @@ pub struct PropertySummary {
     pub worst_d_ratio: f64,
     /// Range of measured sliding rate / (α/β).
     pub rate_ratio_range: [f64; 2],
+    /// max over reached non-trivial cases of (earliest predicted) / measured reaching time.
+    pub worst_lower_ratio: f64,
+    /// measured/predicted per check over the covered cases.
+    pub histograms: Vec<Histogram>,
     /// The first failing case, shrunk, with its report (None if all hold).
     pub counterexample: Option<Counterexample>,
 }
@@ -231,7 +307,16 @@ pub fn check_case(lp: &ReducedLoop, case: &ReducedCase) -> Result<CaseReport, St
             .map(|v| format!("{:?}: {}", v.check, v.detail))
             .collect::<Vec<_>>()
             .join("; ")),
+        Err(e @ VerifyError::NotCovered(_)) => Err(e.to_string()),
         Err(e) => Err(format!("error: {e}")),
+    }
+}
+
+/// True unless `case` violates a check or errs (an uncovered case is no violation).
+pub fn holds(lp: &ReducedLoop, case: &ReducedCase) -> bool {
+    match check_case(lp, case) {
+        Ok(_) => true,
+        Err(s) => s.starts_with(NOT_COVERED),
     }
 }
 
@@ -279,11 +364,13 @@ pub fn run_cases_with_progress(
     // leave cores idle at the end.
     let next = std::sync::atomic::AtomicUsize::new(0);
     let done = std::sync::atomic::AtomicUsize::new(0);
+    let mutant = crate::mutation::current();
     let mut results: Vec<(u64, Result<CaseReport, String>)> = std::thread::scope(|sc| {
         let handles: Vec<_> = (0..threads)
             .map(|_| {
                 let (lp, next, done) = (&lp, &next, &done);
                 sc.spawn(move || {
+                    crate::mutation::set(mutant);
                     let mut out = Vec::new();
                     loop {
                         let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -315,19 +402,36 @@ pub fn run_cases_with_progress(
     };
     let mut first_fail: Option<u64> = None;
     let mut by: Vec<(CheckKind, usize)> = Vec::new();
+    let (mut h_d, mut h_reach, mut h_lower, mut h_band, mut h_rate) =
+        (vec![], vec![], vec![], vec![], vec![]);
     for (i, r) in &results {
         let rep = match r {
             Ok(rep) => Some(rep.clone()),
+            Err(s) if s.starts_with(NOT_COVERED) => {
+                sum.uncovered += 1;
+                continue;
+            }
             Err(_) => {
                 sum.violations += 1;
                 first_fail = Some(first_fail.map_or(*i, |f| f.min(*i)));
                 lp.check(&case_at(seed, *i)).ok()
             }
         };
-        let Some(rep) = rep.map(|r| r.checks) else {
+        let Some(rep) = rep else {
             sum.errors += 1;
             continue;
         };
+        let case = rep.case;
+        let rep = rep.checks;
+        if case.lag > 0.0 {
+            sum.covered_with_lag += 1;
+        }
+        if case.dist_amplitude > 0.1 {
+            sum.covered_with_large_disturbance += 1;
+        }
+        if case.tsm.alpha >= 40.0 {
+            sum.covered_with_alpha_ge_40 += 1;
+        }
         for v in &rep.violations {
             match by.iter_mut().find(|(k, _)| *k == v.check) {
                 Some((_, c)) => *c += 1,
@@ -337,36 +441,56 @@ pub fn run_cases_with_progress(
         if rep.reaching_conclusive() {
             sum.reaching_conclusive += 1;
         }
-        if rep.s0.abs() > rep.band.target {
+        let nontrivial = rep.s0.abs() > rep.band.target;
+        if nontrivial {
             sum.reaching_nontrivial += 1;
         }
-        if let Some(t) = rep.reach_measured {
-            sum.worst_reach_ratio = sum
-                .worst_reach_ratio
-                .max(t / (rep.reach_predicted + rep.allowance));
+        // A case that starts inside its band is no reaching test.
+        if let (Some(t), true) = (rep.reach_measured, nontrivial) {
+            let q = t / rep.reach_predicted;
+            sum.worst_reach_ratio = sum.worst_reach_ratio.max(q);
+            h_reach.push(q);
+            if t > 0.0 {
+                let l = rep.reach_lower / t;
+                sum.worst_lower_ratio = sum.worst_lower_ratio.max(l);
+                h_lower.push(l);
+            }
         }
         if let Some(sm) = rep.s_max_after {
             sum.worst_band_ratio = sum.worst_band_ratio.max(sm / rep.band.target);
+            if nontrivial {
+                h_band.push(sm / rep.band.target);
+            }
         }
         if rep.bound.d_max > 0.0 {
-            sum.worst_d_ratio = sum.worst_d_ratio.max(rep.d_measured_max / rep.bound.d_max);
+            let q = rep.d_measured_max / rep.bound.d_max;
+            sum.worst_d_ratio = sum.worst_d_ratio.max(q);
+            h_d.push(q);
         }
         if let Some(f) = rep.rate {
             sum.rate_windows += 1;
             let q = f.rate / f.predicted;
+            h_rate.push((f.rate - f.lo) / (f.hi - f.lo));
             sum.rate_ratio_range = [
                 sum.rate_ratio_range[0].min(q),
                 sum.rate_ratio_range[1].max(q),
             ];
         }
     }
+    sum.histograms = vec![
+        Histogram::of("perturbation: max |d_bar| / d'_max", h_d),
+        Histogram::of("reaching: measured / latest predicted", h_reach),
+        Histogram::of("reaching: earliest predicted / measured", h_lower),
+        Histogram::of("band: max |s| after reaching / target", h_band),
+        Histogram::of("sliding rate: position in [lo, hi]", h_rate),
+    ];
     if sum.rate_windows == 0 {
         sum.rate_ratio_range = [f64::NAN, f64::NAN];
     }
     sum.by_check = by;
     if let Some(i) = first_fail {
         let start = case_at(seed, i);
-        let (case, steps) = shrink_failure(start, |c| check_case(&lp, c).is_ok());
+        let (case, steps) = shrink_failure(start, |c| holds(&lp, c));
         let failure = check_case(&lp, &case).err().unwrap_or_default();
         sum.counterexample = Some(Counterexample {
             index: i,

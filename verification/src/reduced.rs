@@ -36,7 +36,9 @@ use nsa_plant::PlantParams;
 use serde::Serialize;
 
 use crate::error::VerifyError;
-use crate::perturbation::{self, AprioriBounds, MeasuredMaxima, PerturbationBound, SurfaceGains};
+use crate::perturbation::{
+    self, AprioriBounds, MeasuredMaxima, PerturbationBound, ReachingShape, SurfaceGains,
+};
 use crate::predictions::{ReachingLaw, SaturatedLaw};
 
 /// Sample period of the loop \[s\] (1 kHz, as the paper's DSP).
@@ -260,7 +262,16 @@ impl ReducedLoop {
             let (e, e_dot) = (r[0] - x[0], r[1] - x[1]);
             // The real outer law (nsa_control), exactly as Controller::compute calls it.
             let s = p.surface(e, e_dot);
-            let edd_star = p.required_error_acceleration(e, e_dot, law);
+            let edd_star = if crate::mutation::active(crate::mutation::Mutant::FlippedAlphaS) {
+                // Injected bug: R(s) = +α̃s − β̃ψ(s).
+                let flipped = TsmParams {
+                    alpha_t: -p.alpha_t,
+                    ..p
+                };
+                flipped.required_error_acceleration(e, e_dot, law)
+            } else {
+                p.required_error_acceleration(e, e_dot, law)
+            };
             let a = r[2] - edd_star;
             let u =
                 self.model
@@ -280,7 +291,9 @@ impl ReducedLoop {
             if k == n {
                 break;
             }
-            if case.lag == 0.0 {
+            // Without lag the torque is the command; with it, the inner loop starts settled on
+            // the first command (τ_k(0) = τ*_0) and lags behind every later one.
+            if case.lag == 0.0 || k == 0 {
                 tau_k = u;
             }
             let tau0 = tau_k;
@@ -320,8 +333,14 @@ impl ReducedLoop {
             damping_abs_error: self.b_nom * (case.damping_factor - 1.0).abs(),
             damping_max: self.b_nom * case.damping_factor.max(1.0),
             disturbance_max: case.dist_amplitude.abs(),
+            ref_vel_max: a * w,
             ref_acc_max: a * w * w,
             ref_jerk_max: a * w * w * w,
+            torque_lag: case.lag,
+            torque_error_floor: 0.0,
+            torque_rel_error: 0.0,
+            encoder_quantum: 0.0,
+            estimator_gain: 0.0,
         }
     }
 
@@ -331,16 +350,99 @@ impl ReducedLoop {
         let trace = self.simulate(case, duration)?;
         let ap = self.apriori(case);
         let p = case.tsm;
-        let gains = SurfaceGains {
-            alpha: p.alpha,
-            beta: p.beta,
-            chi: p.chi,
-            gamma: p.gamma,
-        };
-        let bound = perturbation::bound(&gains, &ap, &trace.maxima)?;
-        let band = SampledBand::new(&p, case.reaching, &bound)?;
-        Ok(evaluate(case, &p, &bound, &band, &trace, duration))
+        let pred = predict(&p, case.reaching, &ap, case.s0(), case.e0)?;
+        Ok(evaluate(case, &p, &pred.bound, &pred.band, &trace, duration))
     }
+}
+
+/// An a-priori prediction: the bound d'_max, the band and the state bounds, computed from the
+/// gains, the declared quantities `ap` and the initial state only.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Prediction {
+    pub bound: PerturbationBound,
+    pub band: SampledBand,
+    /// Fixed-point iterations taken.
+    pub iterations: usize,
+}
+
+/// The fixed point of the module docs of [`crate::perturbation`]: start from S = |s0|, derive
+/// the state bounds, d'_max, the band; S must cover |s0| plus one sample's growth and the band
+/// plus one sample's growth (|s(t) − s_k| ≤ T(k_max ψ̃(|s_k|) + d'_max) between samples), and
+/// ē_τ must cover what the bounds imply. Both only grow along the iteration; when neither
+/// grows by more than 1e-9 (relative) the bounds are self-consistent: while |s| ≤ S and
+/// |τ_k − τ*_k| ≤ ē_τ hold, |d'| ≤ d'_max, and under |d'| ≤ d'_max |s| cannot leave S (the
+/// comparison of `crate::reduced`), so they hold for all t. No fixed point (the bounds grow
+/// without limit, or the band leaves the theorem's conditions) is an error: the a-priori
+/// analysis cannot cover the case, which the caller reports as such.
+pub fn predict(
+    p: &TsmParams,
+    psi: Psi,
+    ap: &AprioriBounds,
+    s0: f64,
+    e0: f64,
+) -> Result<Prediction, VerifyError> {
+    let gains = SurfaceGains {
+        alpha: p.alpha,
+        beta: p.beta,
+        chi: p.chi,
+        gamma: p.gamma,
+    };
+    let mu = ap.inertia_rel_error;
+    let k_max = 1.0 / (1.0 - mu);
+    let shape = match psi {
+        Psi::Saturated => ReachingShape::Saturated {
+            a: p.alpha_t * k_max,
+            b: p.beta_t * k_max,
+            delta: p.delta,
+        },
+        Psi::Power => ReachingShape::Power {
+            a: p.alpha_t * k_max,
+            b: p.beta_t * k_max,
+            rho: p.rho,
+        },
+    };
+    // The commanded law itself (k = 1) bounds ë*; the fastest |ṡ| uses k_max.
+    let cmd = match psi {
+        Psi::Saturated => ReachingShape::Saturated {
+            a: p.alpha_t,
+            b: p.beta_t,
+            delta: p.delta,
+        },
+        Psi::Power => ReachingShape::Power {
+            a: p.alpha_t,
+            b: p.beta_t,
+            rho: p.rho,
+        },
+    };
+    let s0 = s0.abs();
+    let (mut s_sup, mut e_tau) = (s0, ap.torque_error_floor);
+    for it in 1..=10_000 {
+        let st = perturbation::state_bounds(&gains, &cmd, ap, s_sup, e0, e_tau);
+        let bound = perturbation::bound(&gains, ap, &st)?;
+        let band = SampledBand::new(p, psi, &bound)?;
+        let d = bound.d_max;
+        let need = (s0 + TS * (shape.sup(s0) + d))
+            .max(band.target + TS * (shape.sup(band.target) + d));
+        if !(need.is_finite() && st.torque_error.is_finite()) || need > 1e9 {
+            return Err(VerifyError::NotCovered(format!(
+                "the state bounds have no fixed point (the bound on |s| grows past {need:.3e} rad/s: the perturbation grows with |s| faster than the reaching law rejects it)"
+            )));
+        }
+        if need <= s_sup * (1.0 + 1e-9) && st.torque_error <= e_tau * (1.0 + 1e-9) + 1e-15 {
+            return Ok(Prediction {
+                bound,
+                band,
+                iterations: it,
+            });
+        }
+        // A little above the requirement: any S with need(S) ≤ S is valid, and this ends the
+        // iteration quickly where it converges slowly.
+        s_sup = need.max(s_sup) * (1.0 + 1e-3);
+        e_tau = st.torque_error.max(e_tau) * (1.0 + 1e-3);
+    }
+    Err(VerifyError::NotCovered(
+        "the fixed point of the state bounds did not converge in 10000 iterations".into(),
+    ))
 }
 
 /// The predicted band, target and reaching time of one case's reaching law.
@@ -415,6 +517,42 @@ impl SampledBand {
         })
     }
 
+    /// Two-sided reaching time in samples, both exact for the sampled loop (no allowance): the
+    /// first sample with |s_k| ≤ target lies between the first n with y_n ≤ target for the
+    /// fastest map y ↦ y − T(k_max ψ̃(y) + d'_max) and the first n with x_n ≤ target for the
+    /// slowest x ↦ x − T(k_min ψ̃(x) − d'_max), both from |s0|. Both maps are nondecreasing
+    /// above the target (T k_max λ ≤ 1 for sat, the fold point for the power law), so by
+    /// induction y_n ≤ |s_n| ≤ x_n. Returns (t_lower, t_upper) in s (t_upper infinite if more
+    /// than 10⁷ samples).
+    pub fn reach_interval(&self, s0: f64, d_max: f64) -> (f64, f64) {
+        let (slow, fast): (&dyn Fn(f64) -> f64, &dyn Fn(f64) -> f64) = match &self.law {
+            LawKind::Sat { min, max } => (
+                &|x| min.a * x + min.b * (x / min.delta).min(1.0),
+                &|x| max.a * x + max.b * (x / max.delta).min(1.0),
+            ),
+            LawKind::Pow { min, max } => (
+                &|x| min.a * x + min.b * x.powf(min.rho),
+                &|x| max.a * x + max.b * x.powf(max.rho),
+            ),
+        };
+        let count = |step: &dyn Fn(f64) -> f64| -> f64 {
+            let mut x = s0.abs();
+            let mut n = 0u64;
+            while x > self.target {
+                let nx = step(x);
+                if !(nx < x) || n >= 10_000_000 {
+                    return f64::INFINITY;
+                }
+                x = nx;
+                n += 1;
+            }
+            n as f64 * TS
+        };
+        let lo = count(&|y| y - TS * (fast(y) + d_max));
+        let hi = count(&|x| x - TS * (slow(x) - d_max));
+        (lo, hi)
+    }
+
     /// ψ̃(x) = α̃x + β̃ψ(x) of the k_max law at x ≥ 0 (the fastest |ṡ| from the law).
     pub fn fastest_rate(&self, x: f64) -> f64 {
         match self.law {
@@ -469,9 +607,11 @@ pub struct Checks {
     pub d_measured_max: f64,
     /// Band and target.
     pub band: SampledBand,
-    /// Predicted time to the target (infinite: prediction inapplicable).
+    /// Predicted latest time to the target \[s\] (infinite: prediction inapplicable).
     pub reach_predicted: f64,
-    /// Sampling allowance (one period).
+    /// Predicted earliest time to the target \[s\].
+    pub reach_lower: f64,
+    /// Sampling allowance \[s\] (0: the two-sided bounds are exact for the sampled loop).
     pub allowance: f64,
     /// Measured first time |s_k| ≤ target (None: not within the run).
     pub reach_measured: Option<f64>,
@@ -490,7 +630,7 @@ pub struct Checks {
 impl Checks {
     /// True if the reaching check could be decided (reached, or predicted within the run).
     pub fn reaching_conclusive(&self) -> bool {
-        self.reach_measured.is_some() || self.reach_predicted + self.allowance <= self.duration
+        self.reach_measured.is_some() || self.reach_predicted <= self.duration
     }
 }
 
@@ -550,23 +690,30 @@ pub fn evaluate_trace(
             detail: format!("max |d_bar| = {d_meas:.6e} > derived d'_max = {d:.6e}"),
         });
     }
-    // 2. reaching time.
+    // 2. reaching time, two-sided.
     let s0 = tr.s.first().copied().unwrap_or(0.0);
-    let reach_pred = band.time_to_target(s0, d).unwrap_or(f64::INFINITY);
+    let (reach_lo, reach_pred) = band.reach_interval(s0, d);
     let k_reach = tr.s.iter().position(|s| s.abs() <= band.target);
     let reach_meas = k_reach.map(|k| tr.t[k] - tr.t[0]);
     match reach_meas {
-        Some(t) if t > reach_pred + TS + 1e-12 => v.push(Violation {
+        Some(t) if t > reach_pred + 1e-9 => v.push(Violation {
             check: CheckKind::ReachingTime,
             detail: format!(
-                "reached |s| <= {:.4e} at {t:.4} s, predicted <= {reach_pred:.4} s + T",
+                "reached |s| <= {:.4e} rad/s at {t:.4} s, predicted <= {reach_pred:.4} s",
                 band.target
             ),
         }),
-        None if reach_pred + TS <= duration => v.push(Violation {
+        Some(t) if t < reach_lo - 1e-9 => v.push(Violation {
             check: CheckKind::ReachingTime,
             detail: format!(
-                "never reached |s| <= {:.4e} in {duration:.3} s, predicted {reach_pred:.4} s",
+                "reached |s| <= {:.4e} rad/s at {t:.4} s, before the earliest possible {reach_lo:.4} s",
+                band.target
+            ),
+        }),
+        None if reach_pred <= duration => v.push(Violation {
+            check: CheckKind::ReachingTime,
+            detail: format!(
+                "never reached |s| <= {:.4e} rad/s in {duration:.3} s, predicted {reach_pred:.4} s",
                 band.target
             ),
         }),
@@ -592,11 +739,9 @@ pub fn evaluate_trace(
     let te = truth.e;
     let s_c = band.target + TS * (band.fastest_rate(band.target) + d) + truth.w_max;
     let e_bound = s_c / p.alpha;
-    let e_dot_max = truth
-        .e_dot
-        .iter()
-        .fold(tr.maxima.e_dot, |m, x| m.max(x.abs()));
-    let g_prime = p.beta + p.chi * e_dot_max.powf(p.gamma - 1.0);
+    // A priori: Ė of the state bounds (the estimate's ė in the full plant stays within the
+    // same bound only up to the estimation error, which `w_max` covers in s).
+    let g_prime = p.beta + p.chi * bound.states.e_dot.powf(p.gamma - 1.0);
     if let Some(k) = k_reach.filter(|k| *k < te.len()) {
         let (tr0, er) = (tr.t[k], te[k].abs());
         let excess = (er - e_bound).max(0.0);
@@ -634,13 +779,52 @@ pub fn evaluate_trace(
         d_measured_max: d_meas,
         band: *band,
         reach_predicted: reach_pred,
-        allowance: TS,
+        reach_lower: reach_lo,
+        allowance: 0.0,
         reach_measured: reach_meas,
         s_max_after,
         e_end: te.last().map_or(0.0, |e| e.abs()),
         e_bound,
         rate,
         violations: v,
+    }
+}
+
+/// The record of a trace without an a-priori prediction: what was measured, every predicted
+/// quantity NaN (or infinite), no violations (there was nothing to violate).
+pub fn unpredicted(tr: &ReducedTrace, e_true: &[f64], duration: f64) -> Checks {
+    let nan = f64::NAN;
+    let law = SaturatedLaw {
+        a: nan,
+        b: nan,
+        delta: nan,
+    };
+    Checks {
+        duration,
+        s0: tr.s.first().copied().unwrap_or(nan),
+        bound: PerturbationBound {
+            k_min: nan,
+            k_max: nan,
+            d_max: nan,
+            terms: Vec::new(),
+            states: Default::default(),
+        },
+        d_measured_max: tr.d_bar.iter().fold(0.0f64, |m, x| m.max(x.abs())),
+        band: SampledBand {
+            band: nan,
+            target: nan,
+            ultimate: nan,
+            law: LawKind::Sat { min: law, max: law },
+        },
+        reach_predicted: f64::INFINITY,
+        reach_lower: nan,
+        allowance: 0.0,
+        reach_measured: None,
+        s_max_after: None,
+        e_end: e_true.last().map_or(nan, |e| e.abs()),
+        e_bound: nan,
+        rate: None,
+        violations: Vec::new(),
     }
 }
 

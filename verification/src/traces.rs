@@ -22,8 +22,8 @@ use nsa_plant::{PlantInputs, PlantParams};
 use serde::Serialize;
 
 use crate::error::VerifyError;
-use crate::perturbation::{self, AprioriBounds, MeasuredMaxima, SurfaceGains};
-use crate::reduced::{evaluate_trace, Checks, ReducedTrace, SampledBand, Truth};
+use crate::perturbation::{AprioriBounds, MeasuredMaxima};
+use crate::reduced::{evaluate_trace, Checks, ReducedTrace, Truth};
 
 /// Where a trace came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -458,6 +458,17 @@ pub fn cosimulation(
     })
 }
 
+/// The declared model behind a trace's a-priori prediction.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PredictionModel {
+    /// The full declared plant (inner-loop lag, estimation, quantisation, hysteresis, friction).
+    FullPlant,
+    /// The declared plant's a-priori bounds have no fixed point (`reason`): no prediction, the
+    /// checks carry NaN predictions and no verdict of their own.
+    NotCovered { reason: String },
+}
+
 /// The checks of [`crate::reduced`] on a single-joint TSM trace, with the bound of
 /// [`crate::perturbation`] (see the module docs for what is a priori and what is measured).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -470,14 +481,17 @@ pub struct TraceReport {
     pub apriori: AprioriBounds,
     /// The maxima measured from the trace.
     pub measured: MeasuredMaxima,
-    /// The bound of the formula alone (before any measured excess is added).
+    /// The a-priori bound d'_max (the formula; nothing measured is added).
     pub formula_d_max: f64,
-    /// max |s_true − s_ctrl| (velocity estimation).
+    /// Measured max |s_true − s_ctrl| (velocity estimation; reported, its a-priori bound
+    /// `checks.bound.states.surface_error` is what the checks use).
     pub w_max: f64,
     /// min of |s_true|/(α|e_true|) over samples with |e_true| above the rate-fit floor: how
     /// close the loop comes to the sliding regime |s| ≪ α|e| (NaN if no such sample).
     pub sliding_ratio_min: f64,
     pub checks: Checks,
+    /// Which declared model the a-priori prediction could be computed for.
+    pub model: PredictionModel,
     /// Start of the checked window, in s (relative to t0).
     pub window_start: f64,
     /// Largest |true e| over the last quarter of the run.
@@ -504,6 +518,53 @@ pub fn actuator_settle_time(tr: &JointTrace) -> f64 {
         Some(k) if k + 1 < tr.t.len() => tr.t[k + 1] - tr.t[0],
         _ => 0.0,
     }
+}
+
+/// Hysteresis loop half-height of the Bouc–Wen element, k_h A/(β + γ) \[N·m\] (the bound of
+/// its hysteretic torque for n = 1).
+fn hysteresis_bound(h: &nsa_plant::hysteresis::BoucWen) -> f64 {
+    if h.k_h == 0.0 {
+        0.0
+    } else {
+        (h.k_h * h.a / (h.beta + h.gamma)).abs()
+    }
+}
+
+/// Declared (a-priori) quantities of the full single joint: the experiment's mismatch as the
+/// parameter box, its disturbance plus the link friction level (not in the controller's model),
+/// the hysteresis half-height and the spring-curve mismatch as torque errors, the inner loop as
+/// the first-order equivalent T_lag = 2ζ/ω_n of its designed second-order response (the same
+/// ramp-following error), the link encoder's quantum plus 5σ of its declared noise, and the
+/// velocity filter's smoothing.
+pub fn full_plant_apriori(
+    exp: &Experiment,
+    nom: &nsa_plant::SingleJointParams,
+    ref_amp: f64,
+    ref_omega: f64,
+    dist: f64,
+) -> Result<AprioriBounds, VerifyError> {
+    let m = exp.file.mismatch;
+    let b_nom = nom.joint.link_damping;
+    let enc = &nom.joint.encoder;
+    let q = enc.link_resolution(false) * (1.0 + 5.0 * enc.noise_counts.abs());
+    let inner = &exp.file.inner;
+    Ok(AprioriBounds {
+        ts: exp.file.ts,
+        inertia_nominal: nom.link_inertia,
+        inertia_rel_error: (m.link_inertia - 1.0).abs(),
+        damping_abs_error: b_nom * (m.link_damping - 1.0).abs(),
+        damping_max: b_nom * m.link_damping.max(1.0),
+        // Disturbance plus the link's Coulomb/Stribeck friction (not in the model).
+        disturbance_max: dist + nom.joint.link_friction.static_level.abs(),
+        ref_vel_max: ref_amp * ref_omega,
+        ref_acc_max: ref_amp * ref_omega * ref_omega,
+        ref_jerk_max: ref_amp * ref_omega * ref_omega * ref_omega,
+        torque_lag: 2.0 * inner.damping_ratio / inner.bandwidth,
+        torque_error_floor: hysteresis_bound(&nom.joint.hysteresis),
+        torque_rel_error: (m.stiffness - 1.0).abs(),
+        encoder_quantum: q,
+        estimator_gain: nsa_control::estimator::smoothing(exp.file.estimator.link_cutoff_hz, exp.file.ts),
+    })
 }
 
 /// Evaluate a TSM trace of `exp` run with `spec` on [t0 + `from`, end].
@@ -573,23 +634,14 @@ pub fn check_trace(
             + d.amplitude.first().copied().unwrap_or(0.0).abs()
     });
     let b_nom = nom.joint.link_damping;
-    let ap = AprioriBounds {
-        ts,
-        inertia_nominal: nom.link_inertia,
-        inertia_rel_error: (m.link_inertia - 1.0).abs(),
-        damping_abs_error: b_nom * (m.link_damping - 1.0).abs(),
-        damping_max: b_nom * m.link_damping.max(1.0),
-        // Disturbance plus the link's Coulomb/Stribeck friction (not in the model).
-        disturbance_max: dist + nom.joint.link_friction.static_level.abs(),
-        ref_acc_max: amp * om * om,
-        ref_jerk_max: amp * om * om * om,
-    };
+    let ap = full_plant_apriori(exp, &nom, amp, om, dist)?;
     let n = tr.t.len();
     let maxabs = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
     let diffmax = |v: &[f64]| {
         v.windows(2)
             .fold(0.0f64, |a, w| a.max(((w[1] - w[0]) / ts).abs()))
     };
+    // Measured maxima: reported beside the a-priori state bounds, never used in them.
     let measured = MeasuredMaxima {
         e_dot: maxabs(&tr.e_dot),
         e_ddot: diffmax(&tr.e_dot),
@@ -604,31 +656,21 @@ pub fn check_trace(
             .zip(&tr.tau_k_star)
             .fold(0.0f64, |a, (x, y)| a.max((x - y).abs())),
     };
-    let gains = SurfaceGains {
-        alpha: p.alpha,
-        beta: p.beta,
-        chi: p.chi,
-        gamma: p.gamma,
+    // The prediction starts from the state at the window start (its initial condition);
+    // every bound after that is a priori. Where the declared plant's bounds have no fixed
+    // point there is no prediction, and the checks say so instead of fitting one.
+    let pred = crate::reduced::predict(&p, reaching, &ap, tr.s[0], tr.e_true[0]);
+    let model = match &pred {
+        Ok(_) => PredictionModel::FullPlant,
+        Err(e) => PredictionModel::NotCovered {
+            reason: e.to_string(),
+        },
     };
-    let formula = perturbation::bound(&gains, &ap, &measured)?;
     let k_true = 1.0 / m.link_inertia;
     let d_bar: Vec<f64> =
         tr.s.windows(2)
             .map(|w| (w[1] - w[0]) / ts - k_true * p.reaching_rate(w[0], reaching))
             .collect();
-    let d_meas = d_bar.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-    // Where the measured d̄ exceeds the formula (which has no estimation/quantisation term),
-    // the predictions use the measured value: named, a posteriori.
-    let mut bound = formula.clone();
-    if d_meas > formula.d_max {
-        let excess = d_meas * (1.0 + 1e-9) - formula.d_max;
-        bound.terms.push((
-            "not in the formula: velocity estimation and quantisation (measured excess)",
-            excess,
-        ));
-        bound.d_max += excess;
-    }
-    let band = SampledBand::new(&p, reaching, &bound)?;
     // True e, ė, s (from the plant's link state and the analytic reference).
     let mut e_dot_true = Vec::with_capacity(n);
     let mut s_true = Vec::with_capacity(n);
@@ -641,10 +683,12 @@ pub fn check_trace(
         e_dot_true.push(ed);
         s_true.push(p.surface(tr.e_true[k], ed));
     }
+    // Measured |s_true − s_ctrl| (reported); the checks use its a-priori bound W_s.
     let w_max = s_true
         .iter()
         .zip(&tr.s)
         .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+
     let rt = ReducedTrace {
         t: tr.t.clone(),
         s: tr.s.clone(),
@@ -656,13 +700,18 @@ pub fn check_trace(
     // Rate fit only well above the link encoder's quantum (30 counts).
     let floor = 30.0 * nom.joint.encoder.link_resolution(false);
     let duration = tr.t[n - 1] - tr.t[0] + ts;
-    let truth = Truth {
-        e: &tr.e_true,
-        e_dot: &e_dot_true,
-        s: &s_true,
-        w_max,
+    let checks = match &pred {
+        Ok(pr) => {
+            let truth = Truth {
+                e: &tr.e_true,
+                e_dot: &e_dot_true,
+                s: &s_true,
+                w_max: pr.bound.states.surface_error,
+            };
+            evaluate_trace(&p, &pr.bound, &pr.band, &rt, duration, floor, Some(truth))
+        }
+        Err(_) => crate::reduced::unpredicted(&rt, &tr.e_true, duration),
     };
-    let checks = evaluate_trace(&p, &bound, &band, &rt, duration, floor, Some(truth));
     let sliding_ratio_min = s_true
         .iter()
         .zip(&tr.e_true)
@@ -677,10 +726,11 @@ pub fn check_trace(
         tsm: p,
         apriori: ap,
         measured,
-        formula_d_max: formula.d_max,
+        formula_d_max: checks.bound.d_max,
         w_max,
         sliding_ratio_min,
         checks,
+        model,
         window_start: from,
         e_true_tail_max: maxabs(tail),
     })

@@ -1,0 +1,67 @@
+//! Injected bugs for the tests that prove `verify` catches them (issue 10's list).
+//!
+//! In a normal build nothing here can be switched on: [`active`] is `false` and [`set`] does
+//! nothing. Only the crate's own unit tests (`cfg(test)`) set a mutant, per thread; the parallel
+//! case runner hands the caller's mutant to its workers, so one test's mutant never leaks into
+//! another test running at the same time.
+
+/// One injected bug.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mutant {
+    /// None: the code as written.
+    #[default]
+    None,
+    /// The power law's ultimate bound solved from α̃x = d_max (β̃ term dropped).
+    UltimateBoundWithoutBeta,
+    /// The saturated law's ultimate bound taken as d_max/α̃.
+    SaturatedBoundOverAlpha,
+    /// The plant's spring twice as stiff as the controller and the declared box believe.
+    StiffSpring,
+    /// The controller's validation allowing ρ up to 1.2.
+    RhoUpTo1_2,
+    /// The α̃s term of the reaching law with its sign flipped (reduced loop).
+    FlippedAlphaS,
+    /// The closed-form reaching time 5 % too short.
+    ReachingTimeShort,
+}
+
+#[cfg(test)]
+thread_local! {
+    static ACTIVE: std::cell::Cell<Mutant> = const { std::cell::Cell::new(Mutant::None) };
+}
+
+/// Is `m` the mutant of this thread? Always false outside the crate's unit tests.
+#[inline]
+pub fn active(m: Mutant) -> bool {
+    #[cfg(test)]
+    {
+        ACTIVE.with(|a| a.get() == m)
+    }
+    #[cfg(not(test))]
+    {
+        let _ = m;
+        false
+    }
+}
+
+/// The mutant of this thread (for handing to worker threads).
+#[inline]
+pub fn current() -> Mutant {
+    #[cfg(test)]
+    {
+        ACTIVE.with(|a| a.get())
+    }
+    #[cfg(not(test))]
+    {
+        Mutant::None
+    }
+}
+
+/// Set this thread's mutant (a no-op outside the crate's unit tests).
+#[inline]
+pub fn set(m: Mutant) {
+    #[cfg(test)]
+    ACTIVE.with(|a| a.set(m));
+    #[cfg(not(test))]
+    let _ = m;
+}
