@@ -18,9 +18,10 @@ use serde::Serialize;
 use crate::error::VerifyError;
 use crate::predictions::{ReachingLaw, SaturatedLaw};
 use crate::property::{run_cases_with_progress, PropertySummary};
-use crate::reduced::{ReducedCase, ReducedLoop, TS};
+use crate::reduced::{OuterVariant, ReducedCase, ReducedLoop, TS};
 use crate::traces::{
-    check_trace, cosimulation, monolithic, FmuPaths, JointTrace, RunSpec, TraceReport, TraceSource,
+    check_trace, cosimulation, monolithic, FmuPaths, JointTrace, PredictionModel, RunSpec,
+    TraceReport, TraceSource,
 };
 
 /// A verdict.
@@ -30,6 +31,8 @@ pub enum Verdict {
     Holds,
     HoldsAfterCorrection,
     DoesNotHold,
+    /// No a-priori prediction exists for this case (the analysis does not cover it).
+    NoPrediction,
 }
 
 impl Verdict {
@@ -38,6 +41,7 @@ impl Verdict {
             Verdict::Holds => "holds",
             Verdict::HoldsAfterCorrection => "holds after correction",
             Verdict::DoesNotHold => "does not hold",
+            Verdict::NoPrediction => "no prediction",
         }
     }
 }
@@ -64,6 +68,70 @@ pub struct Check {
     pub failed: bool,
     /// Extra detail (violations, units).
     pub detail: String,
+    /// A priori (our prediction, computed before the run) or informational.
+    pub basis: Basis,
+    /// measured/predicted (for a lower bound predicted/measured); NaN where no prediction.
+    pub tightness: f64,
+    /// Units of `predicted` and `measured`.
+    pub units: String,
+    /// The stated factor: the check also fails when `tightness` is below it.
+    pub min_tightness: Option<f64>,
+    /// True for rows whose `predicted` is our own prediction (not a refutation of the paper,
+    /// not a comparison with its numbers): `verify --strict` fails on any does-not-hold of these.
+    pub own_prediction: bool,
+}
+
+/// Where a check's prediction comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Basis {
+    /// Computed before the run from declared quantities only.
+    #[serde(rename = "a-priori")]
+    APriori,
+    /// A comparison or a measurement; never fails the run.
+    Informational,
+}
+
+impl Check {
+    /// Our own a-priori prediction with its tightness, units and stated factor (the check then
+    /// also fails when its prediction is looser than that).
+    fn a_priori(mut self, tightness: f64, units: &str, min: Option<f64>) -> Check {
+        self.basis = Basis::APriori;
+        self.tightness = tightness;
+        self.units = units.into();
+        self.min_tightness = min;
+        self.own_prediction = true;
+        if let Some(f) = min {
+            if (tightness.is_nan() || tightness < f) && self.verdict != Verdict::DoesNotHold {
+                self.verdict = Verdict::DoesNotHold;
+                self.detail = format!(
+                    "prediction looser than the stated factor: tightness {} < {f}; {}",
+                    num(tightness),
+                    self.detail
+                );
+            }
+        }
+        self.failed = self.expected.is_some_and(|e| e != self.verdict);
+        self
+    }
+
+    /// A refutation of a printed claim (a-priori: the printed formula, evaluated before the run).
+    fn refutation(mut self, units: &str) -> Check {
+        self.basis = Basis::APriori;
+        self.tightness = self.measured / self.predicted;
+        self.units = units.into();
+        self
+    }
+
+    /// Informational: never fails the run.
+    fn informational(mut self, units: &str) -> Check {
+        self.basis = Basis::Informational;
+        self.tightness = self.measured / self.predicted;
+        self.units = units.into();
+        self.expected = None;
+        self.failed = false;
+        self
+    }
 }
 
 /// A trace for the plots of s(t) with the predicted reaching time and bound marked.
@@ -139,6 +207,15 @@ impl Runner<'_> {
         // The number of trace runs depends on the outcomes (refutations rerun variants):
         // reported with total 0, "unknown".
         self.opts.progress.report("trace runs", self.runs.get(), 0);
+        if crate::mutation::active(crate::mutation::Mutant::StiffSpring) {
+            // Injected bug: the plant's spring twice as stiff as declared (monolithic only).
+            let mut e = exp.clone();
+            if let nsa_plant::PlantParams::SingleJoint(p) = &mut e.actual {
+                p.joint.spring.k1 *= 2.0;
+                p.joint.spring.k3 *= 2.0;
+            }
+            return monolithic(&e, spec);
+        }
         match (&self.opts.fmus, self.source) {
             (Some(f), TraceSource::Cosimulation) => cosimulation(exp, spec, f, &self.opts.scratch),
             _ => monolithic(exp, spec),
@@ -172,6 +249,11 @@ fn check(
         expected,
         failed: expected.is_some_and(|e| e != verdict),
         detail,
+        basis: Basis::Informational,
+        tightness: f64::NAN,
+        units: String::new(),
+        min_tightness: None,
+        own_prediction: false,
     }
 }
 
@@ -201,10 +283,17 @@ fn window_max(tr: &JointTrace, a: f64, b: f64) -> f64 {
 /// Run everything and build the table.
 pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
     let mut notes = vec![
-        "Perturbation bounds: J, b mismatch, disturbance amplitude, link friction level, \
-         reference bounds and T are a priori; max |e_dot|, |e_ddot|, |q_dot|, |q_ddot|, \
-         |e_ddot*| and the inner loop's spring-torque error max |tau_k - tau_k*| are measured \
-         from each trace (a-posteriori bound)."
+        "A-priori basis: every predicted number is computed before the run from declared \
+         quantities only (gains, T, the parameter box, disturbance, friction and hysteresis \
+         levels, encoder resolution, the estimator's and the inner loop's design); the state \
+         magnitudes the perturbation bound needs are derived from the bound on |s| by a fixed \
+         point (crate::reduced::predict), never measured. A full-plant trace prediction starts \
+         from the measured state at the window start (its initial condition) and nothing else."
+            .to_string(),
+        "Informational rows compare with the paper's numbers or show measurements the \
+         analysis cannot predict; they never fail the run. Tightness = measured/predicted \
+         (for a lower bound: predicted/measured); a check that states a factor also fails when \
+         its prediction is looser than that factor."
             .to_string(),
     ];
     let source = if opts.fmus.is_some() {
@@ -256,7 +345,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
     let settle_pow = crate::traces::actuator_settle_time(&tr_pow);
     let rep_pow = check_trace(&exp, &pow_spec, &tr_pow, source, settle_pow)?;
     notes.push(format!(
-        "Trace checks start after the actuator transient (spring-torque error below 10 % of its peak for good): t_w = {settle:.3} s (saturated law), {settle_pow:.3} s (power law). Before it the inner loop cannot deliver the torque step the reaching law asks for (peak error {:.2} Nm), which the theorem does not cover.",
+        "Trace checks start after the actuator transient (spring-torque error below 10 % of its peak for good): t_w = {settle:.3} s (saturated law), {settle_pow:.3} s (power law). Before it the inner loop cannot deliver the torque step the reaching law asks for (peak error {:.2} N·m), which the theorem does not cover.",
         tr_sat.tau_k.iter().zip(&tr_sat.tau_k_star).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
     ));
     plots.push(plot("tsm-power-offset", &rep_pow, &tr_pow));
@@ -267,9 +356,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         duration: 3.0,
         tsm: None,
     };
-    // Sliding phase: the file's gains put the layer rate a~ + b~/delta and a/b both at 40 1/s,
-    // so s and e decay together and no sliding window exists; a run with a/b = 10 < 40 shows
-    // the sliding phase.
+    // Sliding phase on the full plant (informational): a/b = 10 < 40.
     let slide_gains = exp
         .law("tsm")
         .ok()
@@ -301,74 +388,128 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         let n = mono.q.len().min(tr_sat.q.len());
         let dq = (0..n).fold(0.0f64, |m, k| m.max((mono.q[k] - tr_sat.q[k]).abs()));
         let scale = mono.q.iter().fold(1e-6f64, |m, q| m.max(q.abs()));
-        checks.push(check(
-            "cosim-equals-monolithic",
-            "The FMU co-simulation (Jacobi, nsa-master) is the monolithic closed loop",
-            "(not a paper claim: precondition of every trace check)",
-            format!("max |q_cosim - q_mono| over {n} samples of the single-joint TSM run, tolerance 1e-9 x max |q|"),
-            1e-9 * scale,
-            dq,
-            src,
-            if dq <= 1e-9 * scale && n + 1 >= mono.q.len() {
+        checks.push(
+            check(
+                "cosim-equals-monolithic",
+                "The FMU co-simulation (Jacobi, nsa-master) is the monolithic closed loop",
+                "(not a paper claim: precondition of every trace check)",
+                format!("max |q_cosim - q_mono| over {n} samples of the single-joint TSM run, tolerance 1e-9 x max |q|"),
+                1e-9 * scale,
+                dq,
+                src,
+                if dq <= 1e-9 * scale && n + 1 >= mono.q.len() {
+                    Verdict::Holds
+                } else {
+                    Verdict::DoesNotHold
+                },
+                Some(Verdict::Holds),
+                "the system file couples the two FMUs with Jacobi steps, which is the monolithic loop's own order (controller samples the encoders of t_k, the plant advances with the torque of t_k); the co-simulation is expected to be bitwise equal".into(),
+            )
+            .a_priori(dq / (1e-9 * scale), "rad", None),
+        );
+    }
+
+    // Eq. (15) as printed, two separate questions.
+    // (a) The printed bracket in its own sign convention, as an acceleration command through
+    //     the lagged spring torque (the inner loop's first-order equivalent 2ζ/ω_n).
+    let inner_lag = 2.0 * exp.file.inner.damping_ratio / exp.file.inner.bandwidth;
+    let printed_case = ReducedCase {
+        reaching: Psi::Power,
+        lag: inner_lag,
+        ..ReducedCase::nominal()
+    };
+    let printed = lp.simulate_with(
+        &printed_case,
+        4.0,
+        OuterVariant::PrintedOwnSign,
+        &|_, _, _| 0.0,
+    );
+    let (printed_end, printed_ok) = match &printed {
+        Ok(tr) => {
+            let tail = tr.e.len() - tr.e.len() / 8;
+            let m = tr.e[tail..].iter().fold(0.0f64, |m, e| m.max(e.abs()));
+            (m, m.is_finite())
+        }
+        Err(_) => (f64::INFINITY, false),
+    };
+    let printed_limit = 0.01 * printed_case.e0.abs();
+    checks.push(
+        check(
+            "eq15-printed",
+            "Eq. (15) as printed, read in its own sign convention (e' = theta_l - theta_exp) and realised through the inner loop, makes the joint track",
+            "a = -a~s - b~sig(s)^rho + qdd_exp - a e_dot/(b + x g|e_dot|^(g-1)) (the bracket of Eq. (15))",
+            format!(
+                "in its own convention the bracket gives s_dot' = G R(s') with G = b + x g|e_dot|^(g-1) >= b > 0: the reaching law with gains scaled by G, so it converges (reduced loop, power law, spring-torque lag {:.1} ms = 2 zeta/omega_n of the inner loop); predicted: |e| over the last 0.5 s below 1 % of e0",
+                1e3 * inner_lag
+            ),
+            printed_limit,
+            printed_end,
+            "reduced loop (exact state, lagged spring torque)",
+            if printed_ok && printed_end <= printed_limit {
                 Verdict::Holds
             } else {
                 Verdict::DoesNotHold
             },
             Some(Verdict::Holds),
-            "observed: Gauss-Seidel through nsa-master diverges on this pair (TSM and PD alike; probably the stepping order against the controller's compute-at-get/commit-at-step semantics, not investigated here), so the traces use Jacobi".into(),
-        ));
-    }
-
-    // Eq. (13)–(16): the law as printed vs corrected.
+            match &printed {
+                Ok(_) => format!("max |e| over the last 0.5 s: {printed_end:.3e} rad (e0 = {} rad): the printed law's only defect in its own convention is the missing division of R(s) by G, which rescales the reaching gains", printed_case.e0),
+                Err(e) => format!("run failed: {e}"),
+            },
+        )
+        .a_priori(printed_end / printed_limit, "rad", None),
+    );
+    // (b) The printed law as the motor-torque formula it is written as.
     let lit_max = tr_lit.e_true.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     let lit_diverged = tr_lit.failure.is_some() || !lit_max.is_finite();
-    checks.push(check(
-        "eq15-printed",
-        "The control law Eq. (15) as printed makes the joint track (TSM, Eq. (13)-(16))",
-        "tau_m = (1/R1R2)(J_e(-a~s - b~sig(s)^rho + qdd_exp - a e_dot/(b + x g|e_dot|^(g-1))) + b_e q_dot) + J_eq qdd_r + b_eq qd_r",
-        format!(
-            "as printed: feedback sign reversed, not divided by the surface gain, and tau_m cancels from Eq. (9): expected to diverge (|e| > abort_error = {} rad)",
-            exp.file.abort_error
-        ),
-        exp.file.abort_error,
-        lit_max,
-        src,
-        if lit_diverged {
-            Verdict::DoesNotHold
-        } else {
-            Verdict::Holds
-        },
-        Some(Verdict::DoesNotHold),
-        tr_lit
-            .failure
-            .clone()
-            .unwrap_or_else(|| "run did not fail".into()),
-    ));
-    let d_ratio = rep_sat.checks.d_measured_max / rep_sat.formula_d_max;
-    checks.push(check(
-        "eq15-corrected",
-        "The law realises s_dot = -a~ s - b~ psi(s) + d with |d| <= d_max (Eq. (24)-(28))",
-        "s_dot = -a~s - b~sig(s)^rho - R1R2 D (b + x g|e_dot|^(g-1))/J_e (Eq. (28))",
-        format!(
-            "corrected law: commanded spring torque J^ a + b^ q_dot, a = qdd_exp - (R(s) - a e_dot)/G; inertia error scales R by k = J^/J in [{:.3}, {:.3}], residual |d'| <= {:.3} (reduced loop: every case)",
-            prop_k(&rep_sat).0,
-            prop_k(&rep_sat).1,
-            rep_sat.checks.bound.d_max
-        ),
-        1.0,
-        prop.worst_d_ratio,
-        "reduced loop (generated cases): max measured |d|/d_max",
-        if prop.worst_d_ratio <= 1.0 + 1e-9 && prop.violations == 0 {
-            Verdict::HoldsAfterCorrection
-        } else {
-            Verdict::DoesNotHold
-        },
-        Some(Verdict::HoldsAfterCorrection),
-        format!(
-            "full plant ({src}): measured max |d| = {:.3} vs formula d_max = {:.3} (ratio {:.3}); the formula omits velocity estimation and quantisation",
-            rep_sat.checks.d_measured_max, rep_sat.formula_d_max, d_ratio
-        ),
-    ));
+    checks.push(
+        check(
+            "eq15-printed-motor-torque",
+            "The control law Eq. (15) as printed, as a literal motor-torque law, makes the joint track (TSM, Eq. (13)-(16))",
+            "tau_m = (1/R1R2)(J_e(-a~s - b~sig(s)^rho + qdd_exp - a e_dot/(b + x g|e_dot|^(g-1))) + b_e q_dot) + J_eq qdd_r + b_eq qd_r",
+            format!(
+                "as a motor torque with e = theta_exp - theta_l: R1R2(tau_m - J_eq qdd_r - b_eq qd_r) is the spring torque (Eq. (7)), so tau_m cancels from Eq. (9) and the feedback acts with the opposite sign: expected to diverge (|e| > abort_error = {} rad)",
+                exp.file.abort_error
+            ),
+            exp.file.abort_error,
+            lit_max,
+            src,
+            if lit_diverged {
+                Verdict::DoesNotHold
+            } else {
+                Verdict::Holds
+            },
+            Some(Verdict::DoesNotHold),
+            tr_lit
+                .failure
+                .clone()
+                .unwrap_or_else(|| "run did not fail".into()),
+        )
+        .refutation("rad"),
+    );
+    let covered = prop.cases - prop.uncovered;
+    checks.push(
+        check(
+            "eq15-corrected",
+            "The law realises s_dot = -a~ s - b~ psi(s) + d with |d| <= d_max (Eq. (24)-(28))",
+            "s_dot = -a~s - b~sig(s)^rho - R1R2 D (b + x g|e_dot|^(g-1))/J_e (Eq. (28))",
+            "corrected law: commanded spring torque J^ a + b^ q_dot, a = qdd_exp - (R(s) - a e_dot)/G; the inertia error scales R by k = J^/J in [1/(1+mu), 1/(1-mu)]; residual |d'| <= d'_max of crate::perturbation from a-priori state bounds; stated factor: the bound must be approached within 4x by the tightest covered case".into(),
+            1.0,
+            prop.worst_d_ratio,
+            "reduced loop (generated cases): max measured |d_bar|/d'_max",
+            if prop.worst_d_ratio <= 1.0 + 1e-9 && prop.violations == 0 && covered > 0 {
+                Verdict::HoldsAfterCorrection
+            } else {
+                Verdict::DoesNotHold
+            },
+            Some(Verdict::HoldsAfterCorrection),
+            format!(
+                "{covered} of {} cases covered a priori; full plant: {}",
+                prop.cases,
+                trace_model_text(&rep_sat)
+            ),
+        )
+        .a_priori(prop.worst_d_ratio, "rad/s^2 (ratio of s-accelerations)", Some(0.25)),
+    );
 
     // Eq. (17)–(22): finite-time reaching with the corrected lemma constant.
     let nom = ReducedCase {
@@ -387,196 +528,294 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             .position(|s| s.abs() <= qband)
             .map_or(f64::INFINITY, |k| tr.t[k]);
     let close = (t_meas - to_band).abs() <= 0.03 * to_band + 2.0 * TS;
-    checks.push(check(
-        "eq20-22-reaching",
-        "s reaches 0 in finite time; Lemma 1 with V = s^2/2 bounds the time (Eq. (17)-(22))",
-        "V_dot = -2a~V - 2b~V^((1+rho)/2) (Eq. (21))",
-        format!(
-            "constant is 2^((1+rho)/2) b~, not 2b~; then the lemma gives exactly t_r = ln(1 + a~|s0|^(1-rho)/b~)/(a~(1-rho)) = {exact:.4} s (lemma {lemma:.4} s) for a~={}, b~={}, rho={}, s0={s0:.3}; time to the sampled band {qband:.1e}: {to_band:.4} s",
-            law.a, law.b, law.rho
-        ),
-        to_band,
-        t_meas,
-        "reduced loop, exact model, no disturbance (time to the quasi-sliding band)",
-        if close && (exact - lemma).abs() < 1e-9 * exact {
-            Verdict::HoldsAfterCorrection
-        } else {
-            Verdict::DoesNotHold
-        },
-        Some(Verdict::HoldsAfterCorrection),
-        "requires 0 < rho < 1 (the paper only asks rho > 0); sampled loop chatters in a band of order (b~T)^(1/(1-rho))".into(),
-    ));
+    checks.push(
+        check(
+            "eq20-22-reaching",
+            "s reaches 0 in finite time; Lemma 1 with V = s^2/2 bounds the time (Eq. (17)-(22))",
+            "V_dot = -2a~V - 2b~V^((1+rho)/2) (Eq. (21))",
+            format!(
+                "constant is 2^((1+rho)/2) b~, not 2b~; then the lemma gives exactly t_r = ln(1 + a~|s0|^(1-rho)/b~)/(a~(1-rho)) = {exact:.4} s (lemma {lemma:.4} s) for a~={}, b~={}, rho={}, s0={s0:.3} rad/s; time to the sampled band {qband:.1e} rad/s: {to_band:.4} s; two-sided: measured within 3 % + 2T of it",
+                law.a, law.b, law.rho
+            ),
+            to_band,
+            t_meas,
+            "reduced loop, exact model, no disturbance (time to the quasi-sliding band)",
+            if close && (exact - lemma).abs() < 1e-9 * exact {
+                Verdict::HoldsAfterCorrection
+            } else {
+                Verdict::DoesNotHold
+            },
+            Some(Verdict::HoldsAfterCorrection),
+            "requires 0 < rho < 1 (the paper only asks rho > 0); sampled loop chatters in a band of order (b~T)^(1/(1-rho))".into(),
+        )
+        .a_priori(t_meas / to_band, "s", Some(0.9)),
+    );
 
-    // Eq. (23) as printed, on the co-simulation with the power law (α̃ > β̃).
-    let p = rep_pow.tsm;
-    let plaw = ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)?;
-    let s0p = rep_pow.checks.s0;
-    let printed = plaw.paper_eq23_time(s0p)?;
-    let exact_p = plaw.reaching_time(s0p)?;
-    let small = 0.02 * s0p.abs();
-    let t_small = tr_pow
-        .s
-        .iter()
-        .position(|s| s.abs() <= small)
-        .map_or(f64::INFINITY, |k| tr_pow.t[k] - tr_pow.t[0]);
-    checks.push(check(
-        "eq23-printed",
-        "Reaching time bound Eq. (23) as printed",
-        "T <= ln((2b~V0^(1-(1+rho)/2) + 2a~)/(2a~)) / (2b~(1-(1+rho)/2))",
-        format!(
-            "alpha~ and beta~ swapped: for a~={} > b~={} the printed value {printed:.4} s is below the exact {exact_p:.4} s (s0 = {s0p:.3}); reaching 0 needs at least the time to |s| <= 2% |s0|",
-            p.alpha_t, p.beta_t
-        ),
-        printed,
-        t_small,
-        src,
-        if t_small > printed + TS {
-            Verdict::DoesNotHold
-        } else {
-            Verdict::Holds
-        },
-        Some(Verdict::DoesNotHold),
-        format!("measured: first time |s| <= {small:.3e} (power law sig(s)^rho, single joint, 0.1 rad initial offset)"),
-    ));
+    // Eq. (23) as printed: refuted only where the exact time holds (reduced loop, exact model).
+    let p23 = nom.tsm;
+    let small = 0.01 * s0.abs();
+    let printed23 = law.paper_eq23_time(s0)?;
+    let t_small =
+        tr.s.iter()
+            .position(|s| s.abs() <= small)
+            .map_or(f64::INFINITY, |k| tr.t[k]);
+    let exact_holds = t_small <= exact + TS;
+    checks.push(
+        check(
+            "eq23-printed",
+            "Reaching time bound Eq. (23) as printed",
+            "T <= ln((2b~V0^(1-(1+rho)/2) + 2a~)/(2a~)) / (2b~(1-(1+rho)/2))",
+            format!(
+                "alpha~ and beta~ swapped: for a~={} > b~={} the printed value {printed23:.4} s is below the exact {exact:.4} s (s0 = {s0:.3} rad/s); refuted only if the loop reaches |s| <= 1% |s0| within the exact time + T (so the corrected time holds) but after the printed time + T",
+                p23.alpha_t, p23.beta_t
+            ),
+            printed23,
+            t_small,
+            "reduced loop, exact model, power law, no disturbance",
+            if t_small > printed23 + TS && exact_holds {
+                Verdict::DoesNotHold
+            } else {
+                Verdict::Holds
+            },
+            Some(Verdict::DoesNotHold),
+            format!(
+                "measured first time |s| <= {small:.3e} rad/s: {t_small:.4} s; the corrected time {exact:.4} s {}. (On the full plant the time to 2 % is {} s, above both: there the refutation would not be fair.)",
+                if exact_holds { "holds" } else { "is exceeded: no fair refutation" },
+                num(full_plant_time_to(&tr_pow, settle_pow, 0.02))
+            ),
+        )
+        .refutation("s"),
+    );
 
     let eq23 = crate::property::eq23_cases(opts.cases.clamp(1, 500), opts.seed)?;
-    checks.push(check(
-        "eq23-printed-cases",
-        "Reaching time bound Eq. (23) as printed, over generated gains",
-        "T <= ln((2b~V0^(1-(1+rho)/2) + 2a~)/(2a~)) / (2b~(1-(1+rho)/2))",
-        format!(
-            "{} generated gain sets (power law, exact model): printed value below the exact time in {}; the exact (corrected) time was exceeded in {} (expected 0)",
-            eq23.cases, eq23.underestimating, eq23.exact_exceeded
-        ),
-        eq23.underestimating as f64,
-        eq23.violated as f64,
-        "reduced loop: cases needing longer than the printed T to reach |s| <= 1% |s0|",
-        if eq23.violated > 0 && eq23.exact_exceeded == 0 {
-            Verdict::DoesNotHold
-        } else {
-            Verdict::Holds
-        },
-        Some(Verdict::DoesNotHold),
-        format!(
-            "violated in {} cases ({} with a~ > b~); corrected time never exceeded: {}",
-            eq23.violated,
-            eq23.violated_alpha_gt_beta,
-            eq23.exact_exceeded == 0
-        ),
-    ));
+    checks.push(
+        check(
+            "eq23-printed-cases",
+            "Reaching time bound Eq. (23) as printed, over generated gains",
+            "T <= ln((2b~V0^(1-(1+rho)/2) + 2a~)/(2a~)) / (2b~(1-(1+rho)/2))",
+            format!(
+                "{} generated gain sets (power law, exact model): printed value below the exact time in {}; the exact (corrected) time was exceeded in {} (expected 0)",
+                eq23.cases, eq23.underestimating, eq23.exact_exceeded
+            ),
+            eq23.underestimating as f64,
+            eq23.violated as f64,
+            "reduced loop: cases needing longer than the printed T to reach |s| <= 1% |s0|",
+            if eq23.violated > 0 && eq23.exact_exceeded == 0 {
+                Verdict::DoesNotHold
+            } else {
+                Verdict::Holds
+            },
+            Some(Verdict::DoesNotHold),
+            format!(
+                "violated in {} cases ({} with a~ > b~); corrected time never exceeded: {}",
+                eq23.violated,
+                eq23.violated_alpha_gt_beta,
+                eq23.exact_exceeded == 0
+            ),
+        )
+        .refutation("cases"),
+    );
 
-    // Eq. (16): boundary layer.
-    let sp = rep_sat.tsm;
-    let sl = SaturatedLaw::new(sp.alpha_t, sp.beta_t, sp.delta)?;
-    checks.push(check(
-        "eq16-boundary-layer",
-        "The saturation sat(s/delta) removes chattering while keeping finite-time convergence (Eq. (16))",
-        "replace sgn(s)^rho by sat(s/delta)",
-        format!(
-            "outside the layer |s| = (|s0| + b~/a~)e^(-a~t) - b~/a~: enters |s| <= delta at {:.4} s (no disturbance); inside s_dot = -(a~ + b~/delta)s = -{:.1} s: exponential, NOT finite time; with d: time to band {:.4} s + T",
-            sl.time_to_layer(rep_sat.checks.s0)?,
-            sl.layer_decay_rate(),
-            rep_sat.checks.reach_predicted
-        ),
-        rep_sat.checks.reach_predicted + rep_sat.checks.allowance,
-        rep_sat.checks.reach_measured.unwrap_or(f64::INFINITY),
-        src,
-        verdict_of(&rep_sat, &[crate::reduced::CheckKind::ReachingTime]),
-        Some(Verdict::HoldsAfterCorrection),
-        format!(
-            "band {:.4e} (s* = {:.4e}); violations: {}",
-            rep_sat.checks.band.target,
-            rep_sat.checks.band.ultimate,
-            violations_text(&rep_sat)
-        ),
-    ));
+    // Eq. (16): boundary layer, on the reduced loop's nominal case (exact model).
+    let sat_case = ReducedCase::nominal();
+    let sat_rep = lp.check(&sat_case)?;
+    let sc = &sat_rep.checks;
+    let sl = SaturatedLaw::new(
+        sat_case.tsm.alpha_t,
+        sat_case.tsm.beta_t,
+        sat_case.tsm.delta,
+    )?;
+    let sat_meas = sc.reach_measured.unwrap_or(f64::INFINITY);
+    checks.push(
+        check(
+            "eq16-boundary-layer",
+            "The saturation sat(s/delta) removes chattering while keeping finite-time convergence (Eq. (16))",
+            "replace sgn(s)^rho by sat(s/delta)",
+            format!(
+                "outside the layer |s| = (|s0| + b~/a~)e^(-a~t) - b~/a~: enters |s| <= delta at {:.4} s (no disturbance); inside s_dot = -(a~ + b~/delta)s = -{:.1} s: exponential, NOT finite time; with the a-priori d'_max = {:.3} rad/s^2: reaches |s| <= {:.3e} rad/s between {:.4} s and {:.4} s (exact bounds of the sampled map)",
+                sl.time_to_layer(sc.s0)?,
+                sl.layer_decay_rate(),
+                sc.bound.d_max,
+                sc.band.target,
+                sc.reach_lower,
+                sc.reach_predicted
+            ),
+            sc.reach_predicted,
+            sat_meas,
+            "reduced loop, nominal case (exact model)",
+            if sc.violations.is_empty() && sc.reach_measured.is_some() {
+                Verdict::HoldsAfterCorrection
+            } else {
+                Verdict::DoesNotHold
+            },
+            Some(Verdict::HoldsAfterCorrection),
+            format!(
+                "lower bound {:.4} s, measured {:.4} s, upper bound {:.4} s; violations: {}; full plant: {}",
+                sc.reach_lower,
+                sat_meas,
+                sc.reach_predicted,
+                violations_of(&sc.violations),
+                trace_model_text(&rep_sat)
+            ),
+        )
+        .a_priori(sat_meas / sc.reach_predicted, "s", Some(0.25)),
+    );
 
-    // Sliding phase.
-    // The reduced loop's nominal case (a/b = 10, layer rate 55 1/s) and, where it exists, the
-    // sliding window of the full-plant trace with the same a/b.
-    let nominal_rate = lp.check(&ReducedCase::nominal())?.checks.rate;
-    let (rate_pred, rate_meas, rate_src, rate_detail) = match (rep_slide.checks.rate, nominal_rate) {
-        (Some(r), _) => (
+    // Sliding phase on the reduced loop's nominal case (a/b = 10), two-sided.
+    let nominal_rate = sat_rep.checks.rate;
+    let (rate_pred, rate_meas, rate_detail, rate_ok) = match nominal_rate {
+        Some(r) => (
             r.predicted,
             r.rate,
-            src.to_string(),
             format!(
-                "full-plant window [{:.3}, {:.3}] s, allowed [{:.3}, {:.3}]",
+                "window [{:.3}, {:.3}] s, allowed [{:.3}, {:.3}] 1/s",
                 r.window[0], r.window[1], r.lo, r.hi
             ),
+            r.rate >= r.lo * (1.0 - 1e-6) && r.rate <= r.hi * (1.0 + 1e-6),
         ),
-        (None, Some(r)) => (
-            r.predicted,
-            r.rate,
-            "reduced loop, nominal case (a/b = 10)".to_string(),
-            format!(
-                "window [{:.3}, {:.3}] s, allowed [{:.3}, {:.3}]; full plant ({src}, a/b = 10): no sliding window, min |s|/(a|e|) = {:.3}: the lumped perturbation keeps the loop in its band around s = 0, never on it, so e decays with the band, not at a/b",
-                r.window[0], r.window[1], r.lo, r.hi, rep_slide.sliding_ratio_min
-            ),
-        ),
-        (None, None) => (f64::NAN, f64::NAN, src.to_string(), "no sliding window".into()),
+        None => (f64::NAN, f64::NAN, "no sliding window".into(), false),
     };
-    let slide_verdict = if rate_meas.is_nan()
-        || rep_slide
-            .checks
-            .violations
-            .iter()
-            .any(|v| v.check == crate::reduced::CheckKind::SlidingRate)
-        || prop.rate_windows == 0
-        || prop
+    let slide_verdict = if rate_ok
+        && prop.rate_windows > 0
+        && !prop
             .by_check
             .iter()
             .any(|(k, _)| *k == crate::reduced::CheckKind::SlidingRate)
     {
-        Verdict::DoesNotHold
-    } else {
         Verdict::HoldsAfterCorrection
+    } else {
+        Verdict::DoesNotHold
     };
-    checks.push(check(
-        "sliding-phase",
-        "On s = 0 the error converges (the paper calls the whole scheme finite-time)",
-        "s = a e + b e_dot + x sig(e_dot)^g with 1 < g < 2 (Eq. (13)); finite-time stability claimed",
-        "on s = 0: e_dot ~ -(a/b) e (the x term is higher order): exponential with rate a/b, never finite time; the finite-time claim covers only the reaching phase".into(),
-        rate_pred,
-        rate_meas,
-        &rate_src,
-        slide_verdict,
-        Some(Verdict::HoldsAfterCorrection),
-        format!(
-            "{rate_detail}; reduced loop: {} of {} cases had a window, measured/predicted in [{:.3}, {:.3}]",
-            prop.rate_windows, prop.cases, prop.rate_ratio_range[0], prop.rate_ratio_range[1]
-        ),
-    ));
+    checks.push(
+        check(
+            "sliding-phase",
+            "On s = 0 the error converges (the paper calls the whole scheme finite-time)",
+            "s = a e + b e_dot + x sig(e_dot)^g with 1 < g < 2 (Eq. (13)); finite-time stability claimed",
+            "on s = 0: e_dot ~ -(a/b) e (the x term is higher order): exponential with rate a/b, never finite time; the finite-time claim covers only the reaching phase; two-sided: the fitted rate lies in [(1-sigma)a/((1+c)b), (1+sigma)a/b]".into(),
+            rate_pred,
+            rate_meas,
+            "reduced loop, nominal case (a/b = 10)",
+            slide_verdict,
+            Some(Verdict::HoldsAfterCorrection),
+            format!(
+                "{rate_detail}; reduced loop: {} of {} cases had a window, measured/predicted in [{:.3}, {:.3}]; full plant ({src}, a/b = 10): {}",
+                prop.rate_windows,
+                prop.cases,
+                prop.rate_ratio_range[0],
+                prop.rate_ratio_range[1],
+                match rep_slide.checks.rate {
+                    Some(r) => format!("rate {:.3} 1/s on [{:.3}, {:.3}] s", r.rate, r.window[0], r.window[1]),
+                    None => format!("no sliding window, min |s|/(a|e|) = {:.3}: the lumped perturbation keeps the loop in its band around s = 0, never on it", rep_slide.sliding_ratio_min),
+                }
+            ),
+        )
+        .a_priori(rate_meas / rate_pred, "1/s", Some(0.9)),
+    );
 
-    // Eq. (24)–(34): robustness.
-    checks.push(check(
-        "eq24-34-property",
-        "Under bounded parameter error and disturbance the state still converges in finite time (Eq. (24)-(34))",
-        "s_dot = -a~' s - b~' sig(s)^rho with a~' = a~ + R1R2 D G/(J_e s) (Eq. (30)-(31)), finite time (Eq. (34))",
-        "a~' is unbounded as s -> 0 (D/s): no finite-time convergence to 0 follows. Correct statement: |s| enters the band max(s*, quasi-sliding band) within time_to_band + T and stays; |e| -> S_c/alpha".into(),
-        0.0,
-        prop.violations as f64,
-        "reduced loop: generated cases violating any of the 5 checks",
-        if prop.violations == 0 {
-            Verdict::HoldsAfterCorrection
-        } else {
-            Verdict::DoesNotHold
-        },
-        Some(Verdict::HoldsAfterCorrection),
-        format!(
-            "{} cases ({} non-trivial reaching, {} conclusive); worst measured/predicted reaching time {:.3}, worst max|s| after / band {:.3}{}",
-            prop.cases,
-            prop.reaching_nontrivial,
-            prop.reaching_conclusive,
-            prop.worst_reach_ratio,
-            prop.worst_band_ratio,
-            prop.counterexample
-                .as_ref()
-                .map(|c| format!("; minimal counterexample (case {}): {:?} -> {}", c.index, c.case, c.failure))
-                .unwrap_or_default()
-        ),
-    ));
-    for (id, rep, kind, pred, meas, what) in [
+    // Eq. (24)–(34): robustness over the generated cases.
+    let cover_ok = covered > 0 && prop.reaching_nontrivial > 0;
+    let factors_ok = prop.worst_reach_ratio >= 0.25
+        && prop.worst_lower_ratio >= 0.25
+        && prop.worst_d_ratio >= 0.25;
+    checks.push(
+        check(
+            "eq24-34-property",
+            "Under bounded parameter error and disturbance the state still converges in finite time (Eq. (24)-(34))",
+            "s_dot = -a~' s - b~' sig(s)^rho with a~' = a~ + R1R2 D G/(J_e s) (Eq. (30)-(31)), finite time (Eq. (34))",
+            "a~' is unbounded as s -> 0 (D/s): no finite-time convergence to 0 follows. Correct statement: |s| enters the band max(s*, quasi-sliding band) between the exact earliest and latest sample times of the comparison maps and stays; |e| -> S_c/alpha. Stated factor: measured/latest and earliest/measured must each reach 0.25 in some covered non-trivial case".into(),
+            0.0,
+            prop.violations as f64,
+            "reduced loop: covered generated cases violating any of the 5 checks",
+            if prop.violations == 0 && cover_ok && factors_ok {
+                Verdict::HoldsAfterCorrection
+            } else {
+                Verdict::DoesNotHold
+            },
+            Some(Verdict::HoldsAfterCorrection),
+            format!(
+                "{} cases: {covered} covered a priori ({} uncovered: the state bounds have no fixed point), {} non-trivial reaching tests (starting outside the band), {} conclusive; covered with inner-loop lag {}, with disturbance > 0.1 N·m {}, with alpha >= 40 {}; worst measured/latest reaching time {:.3}, worst earliest/measured {:.3}, worst max|s| after / band {:.3}{}",
+                prop.cases,
+                prop.uncovered,
+                prop.reaching_nontrivial,
+                prop.reaching_conclusive,
+                prop.covered_with_lag,
+                prop.covered_with_large_disturbance,
+                prop.covered_with_alpha_ge_40,
+                prop.worst_reach_ratio,
+                prop.worst_lower_ratio,
+                prop.worst_band_ratio,
+                prop.counterexample
+                    .as_ref()
+                    .map(|c| format!("; minimal counterexample (case {}): {:?} -> {}", c.index, c.case, c.failure))
+                    .unwrap_or_default()
+            ),
+        )
+        .a_priori(prop.worst_reach_ratio, "cases", None),
+    );
+
+    // Eq. (24)–(34): the ultimate bound against the equilibrium under a constant disturbance.
+    for (id, psi, tau) in [
+        ("eq24-34-equilibrium-sat", Psi::Saturated, 0.2),
+        ("eq24-34-equilibrium-sat-layer", Psi::Saturated, 0.01),
+        ("eq24-34-equilibrium-power", Psi::Power, 0.2),
+    ] {
+        let (pred, meas) = equilibrium(&lp, psi, tau)?;
+        let ratio = meas / pred;
+        checks.push(
+            check(
+                id,
+                "The ultimate bound s* of the reaching law under |d| <= d_max is attained by a constant disturbance (Eq. (24)-(34))",
+                "bounded D is rejected to a neighbourhood of s = 0 (Eq. (34))",
+                format!(
+                    "{} law, exact model, constant disturbance {tau} N·m: at the equilibrium e_dot = 0, G = b, d = b tau/J, so |s| -> s*(d), the root of a~x + b~psi(x) = d; two-sided: measured within 2 %",
+                    match psi {
+                        Psi::Saturated => "saturated",
+                        Psi::Power => "power",
+                    }
+                ),
+                pred,
+                meas,
+                "reduced loop: mean |s| over the last 0.5 s of 4 s",
+                if (ratio - 1.0).abs() <= 0.02 {
+                    Verdict::HoldsAfterCorrection
+                } else {
+                    Verdict::DoesNotHold
+                },
+                Some(Verdict::HoldsAfterCorrection),
+                format!("measured/predicted {ratio:.4}"),
+            )
+            .a_priori(ratio, "rad/s", Some(0.98)),
+        );
+    }
+
+    // The controller's validation keeps the gains inside the theorem's conditions.
+    let (bad, refused, accepted) = validation_probe();
+    checks.push(
+        check(
+            "tsm-validation",
+            "Every prediction assumes 0 < rho < 1, 1 < gamma < 2 and positive gains; the controller refuses anything else",
+            "rho > 0 (the paper asks no more)",
+            format!("TsmParams::validate on {bad} parameter sets outside the conditions (rho in {{1, 1.1, 1.2, 0}}, gamma in {{1, 2}}, a non-positive gain each): all must be refused"),
+            bad as f64,
+            refused as f64,
+            "nsa_control::tsm::TsmParams::validate",
+            if refused == bad {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            },
+            Some(Verdict::Holds),
+            if accepted.is_empty() {
+                "all refused".into()
+            } else {
+                format!("accepted: {}", accepted.join("; "))
+            },
+        )
+        .a_priori(refused as f64 / bad as f64, "parameter sets", Some(1.0)),
+    );
+
+    // Full-plant traces: predictions only where the a-priori analysis covers the joint.
+    for (id, rep, kind, pred, meas, what, units) in [
         (
             "eq24-34-trace-band",
             &rep_sat,
@@ -584,6 +823,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             rep_sat.checks.band.target,
             rep_sat.checks.s_max_after.unwrap_or(f64::NAN),
             "max |s| after reaching <= band",
+            "rad/s",
         ),
         (
             "eq24-34-trace-error",
@@ -592,63 +832,72 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             rep_sat.checks.e_bound,
             rep_sat.checks.e_end,
             "|e| within the envelope decaying to S_c/alpha (measured: |e| at the end)",
+            "rad",
         ),
         (
             "eq24-34-trace-power",
             &rep_pow,
             crate::reduced::CheckKind::ReachingTime,
-            rep_pow.checks.reach_predicted + rep_pow.checks.allowance,
+            rep_pow.checks.reach_predicted,
             rep_pow.checks.reach_measured.unwrap_or(f64::INFINITY),
-            "power law sig(s)^rho: reaching time to the band <= predicted + T",
+            "power law sig(s)^rho: reaching time to the band within the exact bounds",
+            "s",
         ),
     ] {
-        checks.push(check(
+        let covered = matches!(rep.model, PredictionModel::FullPlant);
+        let c = check(
             id,
             "Robustness on the full NSA joint (friction, hysteresis, inner loop, estimation, 10 % J and 50 % b mismatch)",
             "bounded D is rejected, convergence in finite time (Eq. (34))",
-            format!(
-                "{what}; d_max = {:.3} (terms: {})",
-                rep.checks.bound.d_max,
-                rep.checks
-                    .bound
-                    .terms
-                    .iter()
-                    .filter(|(_, v)| *v > 0.0)
-                    .map(|(n, v)| format!("{n} {v:.3}"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
+            format!("{what}; {}", trace_model_text(rep)),
             pred,
             meas,
             src,
-            verdict_of(rep, &[kind]),
-            Some(Verdict::HoldsAfterCorrection),
+            if covered {
+                verdict_of(rep, &[kind])
+            } else {
+                Verdict::NoPrediction
+            },
+            covered.then_some(Verdict::HoldsAfterCorrection),
             violations_text(rep),
-        ));
-    }
-    checks.push(check(
-        "eq24-34-trace-mapping",
-        "The lumped perturbation D of the full plant is covered by the a priori + measured bound",
-        "D: inertia/damping changes, elastic-element losses, external torque (Eq. (25))",
-        format!(
-            "formula of crate::perturbation: d_max = {:.3} (a priori: J, b mismatch, friction level; measured: state maxima, spring-torque error {:.3} Nm)",
-            rep_sat.formula_d_max, rep_sat.measured.torque_error
-        ),
-        rep_sat.formula_d_max,
-        rep_sat.checks.d_measured_max,
-        src,
-        if rep_sat.checks.d_measured_max <= rep_sat.formula_d_max {
-            Verdict::Holds
+        );
+        checks.push(if covered {
+            c.a_priori(meas / pred, units, None)
         } else {
-            Verdict::DoesNotHold
-        },
-        None,
-        "informational: the formula does not model velocity estimation and encoder quantisation; a measured d above it names that omission".into(),
-    ));
+            c.informational(units)
+        });
+    }
+    checks.push(
+        check(
+            "eq24-34-trace-mapping",
+            "The lumped perturbation D of the full plant is covered by the a-priori bound",
+            "D: inertia/damping changes, elastic-element losses, external torque (Eq. (25))",
+            format!(
+                "crate::perturbation with the declared full-plant quantities; {}",
+                trace_model_text(&rep_sat)
+            ),
+            rep_sat.formula_d_max,
+            rep_sat.checks.d_measured_max,
+            src,
+            match rep_sat.model {
+                PredictionModel::FullPlant if rep_sat.checks.d_measured_max <= rep_sat.formula_d_max => Verdict::Holds,
+                PredictionModel::FullPlant => Verdict::DoesNotHold,
+                PredictionModel::NotCovered { .. } => Verdict::NoPrediction,
+            },
+            None,
+            format!(
+                "measured max |d_bar| on the controller's s = {:.3} rad/s^2; measured maxima (for comparison with the a-priori state bounds): |e_dot| {:.3} rad/s, |e_ddot| {:.3} rad/s^2, |tau_k - tau_k*| {:.3} N·m",
+                rep_sat.checks.d_measured_max,
+                rep_sat.measured.e_dot,
+                rep_sat.measured.e_ddot,
+                rep_sat.measured.torque_error
+            ),
+        )
+        .informational("rad/s^2"),
+    );
     reports.push(rep_sat);
     reports.push(rep_pow);
     reports.push(rep_slide);
-
     // ---------------------------------------------------------------- experiment 1 vs paper
     let full = |law: &str| RunSpec {
         law: law.into(),
@@ -661,6 +910,38 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
     let tr_tsm = runner.run(&exp, &full("tsm"))?;
     let tr_pd = runner.run(&exp, &full("pd"))?;
     let (e_tsm, e_pd) = (window_max(&tr_tsm, a, b), window_max(&tr_pd, a, b));
+    // A priori: the declared model of the joint (the reduced loop with the file's mismatch,
+    // the inner loop's lag 2ζ/ω_n, the link friction and the spring-curve error), predicting
+    // the steady-state error of the full joint: an estimate with a stated factor, not a bound.
+    for (id, law, e_meas, fail) in [
+        ("exp1-tsm-error-predicted", "tsm", e_tsm, &tr_tsm.failure),
+        ("exp1-pd-error-predicted", "pd", e_pd, &tr_pd.failure),
+    ] {
+        let (e_model, model_text) = crate::traces::declared_model_error(&exp, law)?;
+        let ratio = e_meas / e_model;
+        checks.push(
+            check(
+                id,
+                &format!("Single joint, theta_exp = 0.5 sin(2t): the steady-state error of '{law}' is what the declared model predicts"),
+                "(not a paper claim: our prediction of the experiment before running it)",
+                format!("max |e| over [{a}, {b}] s of the declared model ({model_text}); stated factor: measured within [1/3, 3] x predicted"),
+                e_model,
+                e_meas,
+                src,
+                if (1.0 / 3.0..=3.0).contains(&ratio) {
+                    Verdict::Holds
+                } else {
+                    Verdict::DoesNotHold
+                },
+                Some(Verdict::Holds),
+                format!(
+                    "measured/predicted {ratio:.3}; the declared model omits hysteresis, encoder quantisation and velocity estimation; failure: {}",
+                    failure_text(fail)
+                ),
+            )
+            .a_priori(ratio, "rad", Some(1.0 / 3.0)),
+        );
+    }
     checks.push(check(
         "exp1-tsm-error",
         "Single joint, theta_exp = 0.5 sin(2t): TSM stabilised error about 0.001 rad (paper §5.2, Figure 6)",
@@ -675,40 +956,46 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             Verdict::DoesNotHold
         },
         None,
-        format!("informational (plant parameters assumed); failure: {:?}", tr_tsm.failure),
-    ));
-    checks.push(check(
-        "exp1-pd-error",
-        "Single joint: optimised PD stabilised error below 0.002 rad (paper §5.2, Figure 5)",
-        "< 0.002 rad",
-        format!("max |e| over [{a}, {b}] s"),
-        0.002,
-        e_pd,
-        src,
-        if e_pd < 0.002 {
-            Verdict::Holds
-        } else {
-            Verdict::DoesNotHold
-        },
-        None,
-        format!("informational; failure: {:?}", tr_pd.failure),
-    ));
-    checks.push(check(
-        "exp1-tsm-better",
-        "Single joint: TSM tracks better than the optimised PD (paper §5.2)",
-        "TSM error smaller than PD",
-        "ratio max|e|_TSM / max|e|_PD < 1".into(),
-        1.0,
-        e_tsm / e_pd,
-        src,
-        if e_tsm < e_pd {
-            Verdict::Holds
-        } else {
-            Verdict::DoesNotHold
-        },
-        None,
-        format!("TSM {e_tsm:.3e} rad, PD {e_pd:.3e} rad"),
-    ));
+        format!("informational (plant parameters assumed); failure: {}", failure_text(&tr_tsm.failure)),
+    ).informational("rad"));
+    checks.push(
+        check(
+            "exp1-pd-error",
+            "Single joint: optimised PD stabilised error below 0.002 rad (paper §5.2, Figure 5)",
+            "< 0.002 rad",
+            format!("max |e| over [{a}, {b}] s"),
+            0.002,
+            e_pd,
+            src,
+            if e_pd < 0.002 {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            },
+            None,
+            format!("informational; failure: {}", failure_text(&tr_pd.failure)),
+        )
+        .informational("rad"),
+    );
+    checks.push(
+        check(
+            "exp1-tsm-better",
+            "Single joint: TSM tracks better than the optimised PD (paper §5.2)",
+            "TSM error smaller than PD",
+            "ratio max|e|_TSM / max|e|_PD < 1".into(),
+            1.0,
+            e_tsm / e_pd,
+            src,
+            if e_tsm < e_pd {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            },
+            None,
+            format!("TSM {e_tsm:.3e} rad, PD {e_pd:.3e} rad"),
+        )
+        .informational("ratio"),
+    );
 
     if exp
         .file
@@ -733,10 +1020,10 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             },
             None,
             format!(
-                "informational: TSM-optimised {e_opt:.3e} rad, PD {e_pd:.3e} rad; failure: {:?}",
-                tr_opt.failure
+                "informational: TSM-optimised {e_opt:.3e} rad, PD {e_pd:.3e} rad; failure: {}",
+                failure_text(&tr_opt.failure)
             ),
-        ));
+        ).informational("ratio"));
     }
 
     // ---------------------------------------------------------------- experiment 2 vs paper
@@ -784,10 +1071,11 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             },
             None,
             format!(
-                "informational; failures: tsm {:?}, pd {:?}",
-                mt.failure, mp.failure
+                "informational; failures: tsm {}, pd {}",
+                failure_text(&mt.failure),
+                failure_text(&mp.failure)
             ),
-        ));
+        ).informational("ratio"));
         if rexp
             .file
             .controllers
@@ -810,8 +1098,8 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
                     Verdict::DoesNotHold
                 },
                 None,
-                format!("informational; failure: {:?}", mo.failure),
-            ));
+                format!("informational; failure: {}", failure_text(&mo.failure)),
+            ).informational("ratio"));
         }
         let better = (0..mt.rms_error.len().min(mp.rms_error.len()))
             .filter(|&i| mt.rms_error[i] < mp.rms_error[i])
@@ -841,7 +1129,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             },
             None,
             "informational: measured = number of joints where TSM beats PD".into(),
-        ));
+        ).informational("joints"));
     }
     let failed = checks.iter().filter(|c| c.failed).count();
     Ok(ClaimsReport {
@@ -857,8 +1145,151 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
     })
 }
 
-fn prop_k(r: &TraceReport) -> (f64, f64) {
-    (r.checks.bound.k_min, r.checks.bound.k_max)
+/// First time after `from` (relative to the first sample) at which |s| ≤ `frac`·|s(from)|,
+/// measured from `from` \[s\] (infinite if never).
+fn full_plant_time_to(tr: &JointTrace, from: f64, frac: f64) -> f64 {
+    let Some(&t0) = tr.t.first() else {
+        return f64::INFINITY;
+    };
+    let Some(k0) = tr.t.iter().position(|t| *t - t0 >= from - 1e-12) else {
+        return f64::INFINITY;
+    };
+    let lim = frac * tr.s[k0].abs();
+    tr.s[k0..]
+        .iter()
+        .position(|s| s.abs() <= lim)
+        .map_or(f64::INFINITY, |k| tr.t[k0 + k] - tr.t[k0])
+}
+
+fn failure_text(f: &Option<String>) -> String {
+    f.clone().unwrap_or_else(|| "none".into())
+}
+
+fn violations_of(v: &[crate::reduced::Violation]) -> String {
+    if v.is_empty() {
+        "none".into()
+    } else {
+        v.iter()
+            .map(|v| format!("{:?}: {}", v.check, v.detail))
+            .collect::<Vec<_>>()
+            .join("; ")
+    }
+}
+
+/// In words: which prediction a trace report has.
+fn trace_model_text(r: &TraceReport) -> String {
+    match &r.model {
+        PredictionModel::FullPlant => format!(
+            "a-priori d'_max = {:.3} rad/s^2 for the declared full plant (terms: {})",
+            r.checks.bound.d_max,
+            r.checks
+                .bound
+                .terms
+                .iter()
+                .filter(|(_, v)| *v > 0.0)
+                .map(|(n, v)| format!("{n} {v:.3}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        PredictionModel::NotCovered { reason } => format!(
+            "no a-priori prediction for the full NSA joint: {reason}; measured max |d_bar| = {:.3} rad/s^2 (not a bound, nothing is predicted from it)",
+            r.checks.d_measured_max
+        ),
+    }
+}
+
+/// Mean |s| over the last 0.5 s of a 4 s reduced-loop run with a constant disturbance `tau`
+/// \[N·m\] (exact model, no reference), and the predicted equilibrium s*(β τ/J): at rest ė = 0,
+/// so G = β and d' = −β τ/J exactly (module docs of `crate::perturbation`).
+fn equilibrium(lp: &ReducedLoop, psi: Psi, tau: f64) -> Result<(f64, f64), VerifyError> {
+    let c = ReducedCase {
+        reaching: psi,
+        e0: 0.0,
+        dist_amplitude: tau,
+        dist_freq_hz: 0.0,
+        dist_phase: std::f64::consts::FRAC_PI_2,
+        ..ReducedCase::nominal()
+    };
+    let p = c.tsm;
+    let d = p.beta * tau / lp.inertia_nominal();
+    let pred = match psi {
+        Psi::Saturated => SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)?.ultimate_bound(d)?,
+        Psi::Power => ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)?.ultimate_bound(d)?,
+    };
+    let tr = lp.simulate(&c, 4.0)?;
+    let tail = &tr.s[tr.s.len() - 500..];
+    let meas = tail.iter().map(|s| s.abs()).sum::<f64>() / tail.len() as f64;
+    Ok((pred, meas))
+}
+
+/// The controller's validation on parameter sets outside the theorem's conditions: (number
+/// probed, number refused, the accepted ones).
+fn validation_probe() -> (usize, usize, Vec<String>) {
+    let base = ReducedCase::nominal().tsm;
+    let mut bad = Vec::new();
+    for rho in [1.0, 1.1, 1.2, 0.0] {
+        bad.push((
+            format!("rho = {rho}"),
+            nsa_control::tsm::TsmParams { rho, ..base },
+        ));
+    }
+    for gamma in [1.0, 2.0] {
+        bad.push((
+            format!("gamma = {gamma}"),
+            nsa_control::tsm::TsmParams { gamma, ..base },
+        ));
+    }
+    bad.push((
+        "alpha = 0".into(),
+        nsa_control::tsm::TsmParams { alpha: 0.0, ..base },
+    ));
+    bad.push((
+        "beta = 0".into(),
+        nsa_control::tsm::TsmParams { beta: 0.0, ..base },
+    ));
+    bad.push((
+        "chi = 0".into(),
+        nsa_control::tsm::TsmParams { chi: 0.0, ..base },
+    ));
+    bad.push((
+        "alpha~ = -1".into(),
+        nsa_control::tsm::TsmParams {
+            alpha_t: -1.0,
+            ..base
+        },
+    ));
+    bad.push((
+        "beta~ = 0".into(),
+        nsa_control::tsm::TsmParams {
+            beta_t: 0.0,
+            ..base
+        },
+    ));
+    bad.push((
+        "delta = 0".into(),
+        nsa_control::tsm::TsmParams { delta: 0.0, ..base },
+    ));
+    let accepts = |p: &nsa_control::tsm::TsmParams| {
+        if crate::mutation::active(crate::mutation::Mutant::RhoUpTo1_2) {
+            // Injected bug: the validation with rho allowed up to 1.2.
+            let q = nsa_control::tsm::TsmParams {
+                rho: if p.rho > 0.0 && p.rho <= 1.2 {
+                    0.5
+                } else {
+                    p.rho
+                },
+                ..*p
+            };
+            return q.validate("probe").is_ok();
+        }
+        p.validate("probe").is_ok()
+    };
+    let accepted: Vec<String> = bad
+        .iter()
+        .filter(|(_, p)| accepts(p))
+        .map(|(n, _)| n.clone())
+        .collect();
+    (bad.len(), bad.len() - accepted.len(), accepted)
 }
 
 fn verdict_of(r: &TraceReport, kinds: &[crate::reduced::CheckKind]) -> Verdict {
@@ -959,4 +1390,96 @@ pub fn write(r: &ClaimsReport, dir: &Path) -> Result<Vec<PathBuf>, VerifyError> 
     let text = serde_json::to_string(&r.traces).map_err(|e| VerifyError::Setup(e.to_string()))?;
     std::fs::write(&tj, text).map_err(io(&tj))?;
     Ok(vec![md, js, tj])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mutation::{self, Mutant};
+
+    fn run(m: Mutant) -> ClaimsReport {
+        let dir =
+            std::env::temp_dir().join(format!("nsa-verify-mutant-{m:?}-{}", std::process::id()));
+        let opts = VerifyOptions {
+            cases: 40,
+            seed: 5,
+            threads: 2,
+            models: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"),
+            fmus: None,
+            scratch: dir.join("scratch"),
+            robot: false,
+            progress: Default::default(),
+        };
+        mutation::set(m);
+        let r = verify(&opts);
+        mutation::set(Mutant::None);
+        r.unwrap_or_else(|e| panic!("verify with {m:?}: {e}"))
+    }
+
+    fn failed(r: &ClaimsReport) -> Vec<&str> {
+        r.checks
+            .iter()
+            .filter(|c| c.failed)
+            .map(|c| c.id.as_str())
+            .collect()
+    }
+
+    /// Without a mutant nothing fails; each injected bug of issue 10's list makes `verify`
+    /// report the named failing checks (so `verify` would exit 1).
+    #[test]
+    fn the_unmutated_code_passes() {
+        let r = run(Mutant::None);
+        assert_eq!(failed(&r), Vec::<&str>::new(), "{}", markdown(&r));
+    }
+
+    fn caught(m: Mutant, ids: &[&str]) {
+        let r = run(m);
+        let f = failed(&r);
+        assert!(r.failed_checks > 0, "{m:?} not caught");
+        for id in ids {
+            assert!(f.contains(id), "{m:?}: {id} did not fail; failing: {f:?}");
+        }
+    }
+
+    #[test]
+    fn ultimate_bound_without_beta_is_caught() {
+        caught(
+            Mutant::UltimateBoundWithoutBeta,
+            &["eq24-34-equilibrium-power"],
+        );
+    }
+
+    #[test]
+    fn saturated_bound_over_alpha_is_caught() {
+        caught(
+            Mutant::SaturatedBoundOverAlpha,
+            &["eq24-34-equilibrium-sat", "eq24-34-equilibrium-sat-layer"],
+        );
+    }
+
+    /// The declared box says the spring is 5 % soft; the plant's is twice as stiff. TSM's
+    /// steady-state error barely moves on the single joint (1.05e-3 -> 1.39e-3 rad, within
+    /// the factor 3 of its prediction); the PD's grows 50-fold, far outside its prediction.
+    #[test]
+    fn stiff_spring_is_caught() {
+        caught(Mutant::StiffSpring, &["exp1-pd-error-predicted"]);
+    }
+
+    #[test]
+    fn validation_allowing_rho_up_to_1_2_is_caught() {
+        caught(Mutant::RhoUpTo1_2, &["tsm-validation"]);
+    }
+
+    #[test]
+    fn flipped_alpha_s_is_caught() {
+        caught(
+            Mutant::FlippedAlphaS,
+            &["eq15-corrected", "eq24-34-property"],
+        );
+    }
+
+    #[test]
+    fn reaching_time_five_percent_short_is_caught() {
+        caught(Mutant::ReachingTimeShort, &["eq20-22-reaching"]);
+    }
 }

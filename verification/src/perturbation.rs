@@ -219,7 +219,8 @@ pub fn state_bounds(
     } else {
         0.0
     };
-    let du = ap.inertia_nominal * (t * ap.ref_jerk_max + d_edd_star) + b_nom * t * qdd + 2.0 * d_cmd;
+    let du =
+        ap.inertia_nominal * (t * ap.ref_jerk_max + d_edd_star) + b_nom * t * qdd + 2.0 * d_cmd;
     let lag = if ap.torque_lag > 0.0 {
         du / (1.0 - (-t / ap.torque_lag).exp())
     } else {

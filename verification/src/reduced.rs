@@ -145,6 +145,19 @@ impl ReducedCase {
     }
 }
 
+/// The outer law the reduced loop runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum OuterVariant {
+    /// The corrected law of `nsa_control::tsm` (ë* = (R(s) − αė)/G).
+    Corrected,
+    /// The printed Eq. (15) read in its own sign convention (e' = θ_l − θ_exp), as an
+    /// acceleration command through the (lagged) spring torque: ṡ' = G·R(s') instead of R(s').
+    PrintedOwnSign,
+    /// The PD spring-torque law τ_k* = K_p e + K_d ė of `nsa_control::pd` (no gravity on the
+    /// single joint); s and d̄ are then those of the case's TSM gains, for the record only.
+    Pd(nsa_control::PdGains),
+}
+
 /// The reduced plant's nominal model (what the controller believes).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReducedLoop {
@@ -206,6 +219,18 @@ impl ReducedLoop {
 
     /// Simulate `case` for `duration` seconds.
     pub fn simulate(&self, case: &ReducedCase, duration: f64) -> Result<ReducedTrace, VerifyError> {
+        self.simulate_with(case, duration, OuterVariant::Corrected, &|_, _, _| 0.0)
+    }
+
+    /// [`Self::simulate`] with the outer law `variant` and an extra link torque
+    /// `extra(t, θ̇_l, τ_k)` \[N·m\] (e.g. the declared link friction of the full joint).
+    pub fn simulate_with(
+        &self,
+        case: &ReducedCase,
+        duration: f64,
+        variant: OuterVariant,
+        extra: &dyn Fn(f64, f64, f64) -> f64,
+    ) -> Result<ReducedTrace, VerifyError> {
         case.tsm
             .validate("case.tsm")
             .map_err(|e| VerifyError::Case(e.to_string()))?;
@@ -244,8 +269,9 @@ impl ReducedLoop {
                 u
             }
         };
-        let accel =
-            |t: f64, x: &[f64; 2], tau: f64| -> f64 { (tau - b * x[1] + case.disturbance(t)) / j };
+        let accel = |t: f64, x: &[f64; 2], tau: f64| -> f64 {
+            (tau - b * x[1] + case.disturbance(t) + extra(t, x[1], tau)) / j
+        };
         let observe = |t: f64, x: &[f64; 2], tau: f64, u: f64, m: &mut MeasuredMaxima| {
             let r = case.reference(t);
             let qdd = accel(t, x, tau);
@@ -262,7 +288,11 @@ impl ReducedLoop {
             let (e, e_dot) = (r[0] - x[0], r[1] - x[1]);
             // The real outer law (nsa_control), exactly as Controller::compute calls it.
             let s = p.surface(e, e_dot);
-            let edd_star = if crate::mutation::active(crate::mutation::Mutant::FlippedAlphaS) {
+            let edd_star = if variant == OuterVariant::PrintedOwnSign {
+                // Eq. (15)'s bracket in its own sign convention e' = θ_l − θ_exp (s' = −s):
+                // θ̈_l = θ̈_exp − α̃s' − β̃ sig(s')^ρ − αė'/G, i.e. ë* = −(that − θ̈_exp).
+                r[2] - p.paper_literal_acceleration(-e, -e_dot, r[2])
+            } else if crate::mutation::active(crate::mutation::Mutant::FlippedAlphaS) {
                 // Injected bug: R(s) = +α̃s − β̃ψ(s).
                 let flipped = TsmParams {
                     alpha_t: -p.alpha_t,
@@ -273,9 +303,14 @@ impl ReducedLoop {
                 p.required_error_acceleration(e, e_dot, law)
             };
             let a = r[2] - edd_star;
-            let u =
-                self.model
-                    .inverse_dynamics(&[x[0], 0.0, 0.0], &[x[1], 0.0, 0.0], &[a, 0.0, 0.0])[0];
+            let u = match variant {
+                OuterVariant::Pd(g) => g.spring_torque(e, e_dot, 0.0),
+                _ => self.model.inverse_dynamics(
+                    &[x[0], 0.0, 0.0],
+                    &[x[1], 0.0, 0.0],
+                    &[a, 0.0, 0.0],
+                )[0],
+            };
             if !(s.is_finite() && u.is_finite()) {
                 return Err(VerifyError::Diverged { t });
             }
@@ -351,7 +386,14 @@ impl ReducedLoop {
         let ap = self.apriori(case);
         let p = case.tsm;
         let pred = predict(&p, case.reaching, &ap, case.s0(), case.e0)?;
-        Ok(evaluate(case, &p, &pred.bound, &pred.band, &trace, duration))
+        Ok(evaluate(
+            case,
+            &p,
+            &pred.bound,
+            &pred.band,
+            &trace,
+            duration,
+        ))
     }
 }
 
@@ -421,8 +463,8 @@ pub fn predict(
         let bound = perturbation::bound(&gains, ap, &st)?;
         let band = SampledBand::new(p, psi, &bound)?;
         let d = bound.d_max;
-        let need = (s0 + TS * (shape.sup(s0) + d))
-            .max(band.target + TS * (shape.sup(band.target) + d));
+        let need =
+            (s0 + TS * (shape.sup(s0) + d)).max(band.target + TS * (shape.sup(band.target) + d));
         if !(need.is_finite() && st.torque_error.is_finite()) || need > 1e9 {
             return Err(VerifyError::NotCovered(format!(
                 "the state bounds have no fixed point (the bound on |s| grows past {need:.3e} rad/s: the perturbation grows with |s| faster than the reaching law rejects it)"
@@ -526,21 +568,21 @@ impl SampledBand {
     /// than 10⁷ samples).
     pub fn reach_interval(&self, s0: f64, d_max: f64) -> (f64, f64) {
         let (slow, fast): (&dyn Fn(f64) -> f64, &dyn Fn(f64) -> f64) = match &self.law {
-            LawKind::Sat { min, max } => (
-                &|x| min.a * x + min.b * (x / min.delta).min(1.0),
-                &|x| max.a * x + max.b * (x / max.delta).min(1.0),
-            ),
-            LawKind::Pow { min, max } => (
-                &|x| min.a * x + min.b * x.powf(min.rho),
-                &|x| max.a * x + max.b * x.powf(max.rho),
-            ),
+            LawKind::Sat { min, max } => {
+                (&|x| min.a * x + min.b * (x / min.delta).min(1.0), &|x| {
+                    max.a * x + max.b * (x / max.delta).min(1.0)
+                })
+            }
+            LawKind::Pow { min, max } => (&|x| min.a * x + min.b * x.powf(min.rho), &|x| {
+                max.a * x + max.b * x.powf(max.rho)
+            }),
         };
         let count = |step: &dyn Fn(f64) -> f64| -> f64 {
             let mut x = s0.abs();
             let mut n = 0u64;
             while x > self.target {
                 let nx = step(x);
-                if !(nx < x) || n >= 10_000_000 {
+                if nx.is_nan() || nx >= x || n >= 10_000_000 {
                     return f64::INFINITY;
                 }
                 x = nx;

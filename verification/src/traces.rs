@@ -563,8 +563,134 @@ pub fn full_plant_apriori(
         torque_error_floor: hysteresis_bound(&nom.joint.hysteresis),
         torque_rel_error: (m.stiffness - 1.0).abs(),
         encoder_quantum: q,
-        estimator_gain: nsa_control::estimator::smoothing(exp.file.estimator.link_cutoff_hz, exp.file.ts),
+        estimator_gain: nsa_control::estimator::smoothing(
+            exp.file.estimator.link_cutoff_hz,
+            exp.file.ts,
+        ),
     })
+}
+
+/// The a-priori estimate of experiment 1's steady-state error for controller `law` (TSM or PD): the
+/// declared model of the joint run before (and without) the full plant — the reduced loop with
+/// the controller's nominal Ĵ, b̂, the file's mismatch factors on the link (J, b), the inner
+/// loop as its first-order equivalent lag 2ζ/ω_n, the plant file's link friction and the
+/// spring-curve error (1 − stiffness factor)·τ_k as extra torques, the same reference and
+/// start (at rest on q_exp(t0)). Returns max |e| over the steady-state window and a
+/// description. Hysteresis, encoder quantisation and velocity estimation are not in it.
+pub fn declared_model_error(exp: &Experiment, law: &str) -> Result<(f64, String), VerifyError> {
+    let PlantParams::SingleJoint(nom) = &exp.nominal else {
+        return Err(VerifyError::Setup(
+            "the declared-model prediction needs the single joint".into(),
+        ));
+    };
+    let ReferenceSpec::JointSine {
+        amplitude,
+        omega,
+        phase,
+        offset,
+    } = &exp.file.reference
+    else {
+        return Err(VerifyError::Setup(
+            "the declared-model prediction needs a joint-sine reference".into(),
+        ));
+    };
+    let first = |v: &Vec<f64>| v.first().copied().unwrap_or(0.0);
+    if first(phase) != 0.0 || first(offset) != 0.0 || exp.file.t0 != 0.0 {
+        return Err(VerifyError::Setup(
+            "the declared-model prediction needs a sine without phase and offset from t0 = 0"
+                .into(),
+        ));
+    }
+    let spec = RunSpec {
+        law: law.into(),
+        reaching: None,
+        offset: 0.0,
+        duration: exp.file.duration,
+        tsm: None,
+    };
+    // The PD runs with the file's TSM gains for the record of s (unused by its law).
+    let (variant, params, reaching) = match law_of(exp, &spec)?.0 {
+        OuterLaw::Tsm {
+            params, reaching, ..
+        } => (crate::reduced::OuterVariant::Corrected, params[0], reaching),
+        OuterLaw::Pd { gains } => {
+            let tsm = match law_of(
+                exp,
+                &RunSpec {
+                    law: "tsm".into(),
+                    ..spec.clone()
+                },
+            )?
+            .0
+            {
+                OuterLaw::Tsm { params, .. } => params[0],
+                _ => return Err(VerifyError::Setup("'tsm' is not a TSM law".into())),
+            };
+            (
+                crate::reduced::OuterVariant::Pd(gains[0]),
+                tsm,
+                Psi::Saturated,
+            )
+        }
+    };
+    let model = nsa_control::ControlModel::from_params(&exp.nominal)
+        .map_err(|e| VerifyError::Setup(format!("controller model: {e}")))?;
+    let lp = crate::reduced::ReducedLoop::from_model(model)?;
+    let m = exp.file.mismatch;
+    let (a, w) = (first(amplitude), first(omega));
+    let lag = 2.0 * exp.file.inner.damping_ratio / exp.file.inner.bandwidth;
+    let dist = exp
+        .file
+        .disturbance
+        .as_ref()
+        .map_or(0.0, |d| first(&d.bias).abs() + first(&d.amplitude).abs());
+    if dist != 0.0 {
+        return Err(VerifyError::Setup(
+            "the declared-model prediction has no disturbance model yet".into(),
+        ));
+    }
+    let case = crate::reduced::ReducedCase {
+        tsm: params,
+        reaching,
+        e0: 0.0,
+        e_dot0: 0.0,
+        ref_amplitude: a,
+        ref_omega: w,
+        dist_amplitude: 0.0,
+        dist_freq_hz: 0.0,
+        dist_phase: 0.0,
+        inertia_factor: m.link_inertia,
+        damping_factor: m.link_damping,
+        lag,
+    };
+    // At rest on q_exp(0) = 0 while the reference moves at Aω: e(0) = 0, ė(0) = Aω; the
+    // reduced case starts at θ_l = r(0) − e0, θ̇_l = ṙ(0) − ė0, so ė0 = Aω.
+    let case = crate::reduced::ReducedCase {
+        e_dot0: a * w,
+        ..case
+    };
+    let friction = nom.joint.link_friction;
+    let stiff = m.stiffness;
+    let tr = lp.simulate_with(&case, exp.file.duration, variant, &move |_, qd, tau| {
+        -friction.force(qd) - (1.0 - stiff) * tau
+    })?;
+    let [lo, hi] = exp.file.steady_state_window;
+    let e_max =
+        tr.t.iter()
+            .zip(&tr.e)
+            .filter(|(t, _)| **t >= lo - 1e-12 && **t <= hi + 1e-12)
+            .fold(0.0f64, |mm, (_, e)| mm.max(e.abs()));
+    Ok((
+        e_max,
+        format!(
+            "reduced loop with J = {:.2} J^, b = {:.2} b^, inner-loop lag {:.1} ms, link friction {} N·m, spring-curve error {:.0} %",
+            m.link_inertia,
+            m.link_damping,
+            1e3 * lag,
+            friction.static_level,
+            100.0 * (1.0 - stiff).abs()
+        ),
+    ))
 }
 
 /// Evaluate a TSM trace of `exp` run with `spec` on [t0 + `from`, end].
@@ -633,7 +759,6 @@ pub fn check_trace(
         d.bias.first().copied().unwrap_or(0.0).abs()
             + d.amplitude.first().copied().unwrap_or(0.0).abs()
     });
-    let b_nom = nom.joint.link_damping;
     let ap = full_plant_apriori(exp, &nom, amp, om, dist)?;
     let n = tr.t.len();
     let maxabs = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));

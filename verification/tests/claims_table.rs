@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use nsa_experiment::Experiment;
 use nsa_verification::claims::{self, Verdict, VerifyOptions};
 use nsa_verification::traces::{
-    actuator_settle_time, check_trace, monolithic, RunSpec, TraceSource,
+    actuator_settle_time, check_trace, monolithic, PredictionModel, RunSpec, TraceSource,
 };
 
 fn models() -> PathBuf {
@@ -34,7 +34,14 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
             .find(|c| c.id == id)
             .unwrap_or_else(|| panic!("no check {id}"))
     };
-    assert_eq!(by("eq15-printed").verdict, Verdict::DoesNotHold);
+    // Issue 10 separates the two defects of the printed Eq. (15): read in its own sign
+    // convention through the inner loop it tracks (its reaching gains are only rescaled by G);
+    // as the literal motor-torque law it diverges.
+    assert_eq!(by("eq15-printed").verdict, Verdict::Holds);
+    assert_eq!(
+        by("eq15-printed-motor-torque").verdict,
+        Verdict::DoesNotHold
+    );
     assert_eq!(by("eq23-printed").verdict, Verdict::DoesNotHold);
     // The printed Eq. (23) value is below what the loop needs even to get near s = 0.
     assert!(by("eq23-printed").measured > by("eq23-printed").predicted);
@@ -44,9 +51,9 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
         "eq16-boundary-layer",
         "sliding-phase",
         "eq24-34-property",
-        "eq24-34-trace-band",
-        "eq24-34-trace-error",
-        "eq24-34-trace-power",
+        "eq24-34-equilibrium-sat",
+        "eq24-34-equilibrium-sat-layer",
+        "eq24-34-equilibrium-power",
     ] {
         assert_eq!(
             by(id).verdict,
@@ -54,6 +61,36 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
             "{id}: {:?}",
             by(id)
         );
+    }
+    // Issue 10: the full-joint rows no longer fit a bound to the run they check; the a-priori
+    // analysis has no fixed point for the full joint, so they carry no prediction and no verdict.
+    for id in [
+        "eq24-34-trace-band",
+        "eq24-34-trace-error",
+        "eq24-34-trace-power",
+        "eq24-34-trace-mapping",
+    ] {
+        assert_eq!(by(id).verdict, Verdict::NoPrediction, "{id}: {:?}", by(id));
+        assert!(by(id).predicted.is_nan() || by(id).predicted.is_infinite());
+        assert_eq!(by(id).expected, None);
+    }
+    // Every a-priori row reports its tightness and units; the tight ones are tight.
+    for c in r
+        .checks
+        .iter()
+        .filter(|c| c.basis == claims::Basis::APriori)
+    {
+        assert!(!c.units.is_empty(), "{}: no units", c.id);
+        assert!(!c.tightness.is_nan(), "{}: no tightness", c.id);
+    }
+    for id in [
+        "eq20-22-reaching",
+        "sliding-phase",
+        "eq24-34-equilibrium-sat",
+        "eq24-34-equilibrium-power",
+    ] {
+        let t = by(id).tightness;
+        assert!((0.9..=1.1).contains(&t), "{id}: tightness {t}");
     }
     assert_eq!(r.failed_checks, 0, "{}", claims::markdown(&r));
     assert_eq!(r.cases, 40);
@@ -72,15 +109,15 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
     assert_eq!(files.len(), 3);
     let md = std::fs::read_to_string(out.join("claims.md")).unwrap();
     assert!(md.contains("| eq23-printed |") && md.contains("does not hold"));
-    // Plot traces carry the marks.
+    // Plot traces carry the marks where a prediction exists (none for the full joint: NaN).
     assert!(r
         .traces
         .iter()
-        .all(|p| p.t.len() == p.s.len() && p.band > 0.0));
+        .all(|p| p.t.len() == p.s.len() && (p.band > 0.0 || p.band.is_nan())));
 }
 
 #[test]
-fn full_joint_trace_with_initial_error_meets_the_predictions_after_the_actuator_transient() {
+fn full_joint_trace_with_initial_error_has_no_fitted_prediction() {
     let exp = Experiment::load(&models().join("single-joint-sine.toml")).unwrap();
     let spec = RunSpec {
         law: "tsm".into(),
@@ -94,12 +131,17 @@ fn full_joint_trace_with_initial_error_meets_the_predictions_after_the_actuator_
     let tw = actuator_settle_time(&tr);
     assert!(tw > 0.0 && tw < 1.0, "settle time {tw}");
     let r = check_trace(&exp, &spec, &tr, TraceSource::Monolithic, tw).unwrap();
-    assert!(r.checks.violations.is_empty(), "{:?}", r.checks.violations);
-    // Non-trivial: s starts outside the band at t_w and enters it.
-    assert!(r.checks.s0.abs() > r.checks.band.target);
-    assert!(r.checks.reach_measured.is_some());
-    // The tracking error ends well inside its asymptotic bound.
-    assert!(r.checks.e_end < r.checks.e_bound);
+    // Issue 10: no bound is fitted to the trace. The declared full plant (inner-loop lag,
+    // estimation, quantisation, hysteresis, friction) has no a-priori fixed point, so there is
+    // no prediction and nothing is claimed to hold.
+    assert!(
+        matches!(r.model, PredictionModel::NotCovered { .. }),
+        "{:?}",
+        r.model
+    );
+    assert!(r.checks.bound.d_max.is_nan());
+    assert!(r.checks.violations.is_empty());
+    assert!(r.checks.d_measured_max > 0.0);
     // The paper-literal law diverges on the same plant.
     let lit = RunSpec {
         law: "tsm-paper-literal".into(),

@@ -4,11 +4,12 @@
 
 use nsa_control::tsm::ReachingLaw as Psi;
 use nsa_verification::predictions::ReachingLaw;
-use nsa_verification::property::{case_at, check_case, run_cases, shrink_failure};
+use nsa_verification::property::{case_at, check_case, run_cases, shrink_failure, NOT_COVERED};
 use nsa_verification::reduced::{ReducedCase, ReducedLoop, TS};
 use quickcheck::{QuickCheck, TestResult};
 
-/// Every generated case satisfies the five checks (quickcheck's own runner and shrinker).
+/// Every generated case the a-priori analysis covers satisfies the five checks (quickcheck's
+/// own runner and shrinker); an uncovered case is discarded, not passed.
 #[test]
 fn quickcheck_every_case_satisfies_the_predictions() {
     fn prop(case: ReducedCase) -> TestResult {
@@ -18,6 +19,7 @@ fn quickcheck_every_case_satisfies_the_predictions() {
         };
         match check_case(&lp, &case) {
             Ok(_) => TestResult::passed(),
+            Err(msg) if msg.starts_with(NOT_COVERED) => TestResult::discard(),
             Err(msg) => TestResult::error(msg),
         }
     }
@@ -34,11 +36,21 @@ fn parallel_runner_finds_no_violation_and_the_checks_bite() {
     assert_eq!(s.cases, n);
     assert_eq!(s.violations, 0, "{:?}", s.counterexample);
     assert!(s.counterexample.is_none());
-    // Non-vacuous: most cases decide the reaching check, many start outside the band, and the
-    // sliding rate is measured on a good share of them.
-    assert!(s.reaching_conclusive * 10 >= n * 9, "{s:?}");
-    assert!(s.reaching_nontrivial * 10 >= n * 3, "{s:?}");
-    assert!(s.rate_windows * 10 >= n * 2, "{s:?}");
+    // Issue 10: the bounds are a priori, and a case they do not cover is counted as such. On
+    // this seed about half the cases are covered (the global state bounds have no fixed point
+    // for large initial |s|, large disturbances or a slow inner loop); among the covered ones
+    // every reaching check is decided and most start outside their band (non-trivial).
+    let covered = n - s.uncovered;
+    assert!(covered * 10 >= n * 4, "{s:?}");
+    assert!(s.reaching_conclusive * 10 >= covered * 9, "{s:?}");
+    assert!(s.reaching_nontrivial * 10 >= covered * 5, "{s:?}");
+    assert!(s.rate_windows >= 10, "{s:?}");
+    // The deployed regimes are among the covered cases, if thinly.
+    assert!(
+        s.covered_with_lag > 0 && s.covered_with_alpha_ge_40 > 0,
+        "{s:?}"
+    );
+    assert!(s.covered_with_large_disturbance > 0, "{s:?}");
     // And the bounds are not absurdly loose: the measured perturbation comes within a factor
     // of 3 of the derived bound somewhere.
     assert!(s.worst_d_ratio > 0.33 && s.worst_d_ratio <= 1.0, "{s:?}");
