@@ -23,9 +23,22 @@ fn check_json(text: &str, cases: u64) -> serde_json::Value {
     let checks = j["checks"].as_array().unwrap();
     assert!(checks.len() >= 10);
     for c in checks {
-        for key in ["id", "claim", "predicted", "measured", "verdict"] {
+        for key in [
+            "id",
+            "claim",
+            "predicted",
+            "measured",
+            "verdict",
+            "basis",
+            "tightness",
+            "units",
+        ] {
             assert!(c.get(key).is_some(), "{key} missing in {c}");
         }
+        assert!(
+            c["basis"] == "a-priori" || c["basis"] == "informational",
+            "{c}"
+        );
     }
     let verdict = |id: &str| {
         checks
@@ -34,7 +47,10 @@ fn check_json(text: &str, cases: u64) -> serde_json::Value {
             .map(|c| c["verdict"].as_str().unwrap_or("").to_string())
             .unwrap_or_default()
     };
-    assert_eq!(verdict("eq15-printed"), "does-not-hold");
+    // Issue 10: the printed Eq. (15) in its own sign convention through the inner loop tracks;
+    // as a literal motor-torque law it diverges (two verdicts, one per defect).
+    assert_eq!(verdict("eq15-printed"), "holds");
+    assert_eq!(verdict("eq15-printed-motor-torque"), "does-not-hold");
     assert_eq!(verdict("eq23-printed"), "does-not-hold");
     assert_eq!(verdict("eq24-34-property"), "holds-after-correction");
     j
@@ -99,4 +115,40 @@ fn verify_with_the_default_output_directory() {
     let dir = cwd.path().join("out").join("verify");
     assert!(dir.join("claims.json").exists());
     assert!(dir.join("fmu").join("NsaRobot.fmu").exists());
+}
+
+/// `--strict --junit FILE`: JUnit XML with one testcase per check; every own prediction holds
+/// on the shipped experiment, so strict mode passes too.
+#[test]
+fn verify_strict_writes_junit_with_one_testcase_per_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let junit = dir.path().join("ci").join("claims.xml");
+    let out = Command::new(env!("CARGO_BIN_EXE_nsa-cosim"))
+        .args([
+            "verify",
+            "--cases",
+            "24",
+            "--monolithic",
+            "--no-robot",
+            "--json",
+            "--strict",
+        ])
+        .arg("--junit")
+        .arg(&junit)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j = check_json(&String::from_utf8_lossy(&out.stdout), 24);
+    let n = j["checks"].as_array().unwrap().len();
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    assert!(xml.starts_with("<?xml"), "{xml}");
+    assert_eq!(xml.matches("<testcase ").count(), n, "{xml}");
+    assert!(xml.contains("name=\"eq20-22-reaching\""), "{xml}");
+    assert!(xml.contains("failures=\"0\""), "{xml}");
 }

@@ -1,5 +1,5 @@
-//! `nsa-cosim verify [--cases N] [--json] [--out DIR]`: checks the closed loop against the
-//! Lyapunov predictions and writes the claims table.
+//! `nsa-cosim verify [--cases N] [--json] [--out DIR] [--strict] [--junit FILE]`: checks the
+//! closed loop against the Lyapunov predictions and writes the claims table.
 //!
 //! 1. packages both FMUs into `DIR/fmu/` (`cmd::fmu::package_all`); if that fails (or with
 //!    `--monolithic`) the trace checks use nsa-experiment's monolithic loop instead, and the
@@ -11,7 +11,9 @@
 //!    reaching time and bound, for plots); `--json` also prints the JSON on stdout.
 //!
 //! Exit status 1 if any check whose expected verdict is "holds" / "holds after correction"
-//! fails (or a claim we expect to refute is not refuted).
+//! fails (or a claim we expect to refute is not refuted); with `--strict` also if any row that
+//! is our own prediction does not hold (informational ones included). `--junit FILE` writes
+//! JUnit XML, one testcase per check.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -43,6 +45,12 @@ pub struct Args {
     /// Skip the 3-DOF experiment comparison.
     #[arg(long)]
     pub no_robot: bool,
+    /// Also fail on any does-not-hold of a row that is our own prediction.
+    #[arg(long)]
+    pub strict: bool,
+    /// Write JUnit XML (one testcase per check) to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
 }
 
 impl Default for Args {
@@ -55,6 +63,8 @@ impl Default for Args {
             out: PathBuf::from("out/verify"),
             monolithic: false,
             no_robot: false,
+            strict: false,
+            junit: None,
         }
     }
 }
@@ -132,6 +142,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     for p in &written {
         eprintln!("wrote {}", p.display());
     }
+    if let Some(path) = &args.junit {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("creating the directory of {}", path.display()))?;
+        }
+        std::fs::write(path, claims::junit(&report, args.strict))
+            .with_context(|| format!("writing the JUnit file {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
+    let mut fail = false;
+    if args.strict && !report.strict_failures.is_empty() {
+        eprintln!(
+            "verify --strict: {} own prediction(s) do not hold: {}",
+            report.strict_failures.len(),
+            report.strict_failures.join(", ")
+        );
+        fail = true;
+    }
     if report.failed_checks > 0 {
         let ids: Vec<&str> = report
             .checks
@@ -144,7 +172,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             ids.len(),
             ids.join(", ")
         );
-        return Ok(ExitCode::FAILURE);
+        fail = true;
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(if fail {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
 }

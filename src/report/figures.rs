@@ -246,7 +246,7 @@ pub fn sliding_surface(marks: &SlidingMarks, out: &Path) -> Result<PathBuf, Plot
             Panel {
                 title: "Reaching phase".into(),
                 x_label: "time t [s]".into(),
-                y_label: "sliding variable s [rad]".into(),
+                y_label: "sliding variable s [rad/s]".into(),
                 series: vec![Series::line(
                     "s(t), TSM",
                     palette::TSM,
@@ -259,7 +259,7 @@ pub fn sliding_surface(marks: &SlidingMarks, out: &Path) -> Result<PathBuf, Plot
             Panel {
                 title: "Whole trace, zoomed to the predicted bounds".into(),
                 x_label: "time t [s]".into(),
-                y_label: "sliding variable s [rad]".into(),
+                y_label: "sliding variable s [rad/s]".into(),
                 series: vec![Series::line(
                     "s(t), TSM",
                     palette::TSM,

@@ -37,6 +37,16 @@ fn verdict(v: Verdict) -> &'static str {
         Verdict::Holds => "holds",
         Verdict::HoldsAfterCorrection => "holds after correction",
         Verdict::DoesNotHold => "does not hold",
+        Verdict::NoPrediction => "no prediction",
+    }
+}
+
+/// A number with its units.
+fn with_units(x: f64, units: &str) -> String {
+    if units.is_empty() || !x.is_finite() {
+        num(x)
+    } else {
+        format!("{} {units}", num(x))
     }
 }
 
@@ -91,15 +101,32 @@ fn outcome(r: &ClaimsReport, files: Vec<PathBuf>) -> anyhow::Result<Outcome> {
             claim: c.claim.clone(),
             paper: c.paper.clone(),
             computed: c.computed.clone(),
-            predicted: num(c.predicted),
-            measured: num(c.measured),
+            predicted: with_units(c.predicted, &c.units),
+            measured: with_units(c.measured, &c.units),
             source: c.source.clone(),
             verdict: format!(
                 "**{}**{}",
                 verdict(c.verdict),
                 if c.failed { " (UNEXPECTED)" } else { "" }
             ),
-            expected: c.expected.map_or("informational", verdict).to_string(),
+            expected: format!(
+                "{}; {}{}",
+                c.expected.map_or("informational", verdict),
+                match c.basis {
+                    claims::Basis::APriori => "a-priori",
+                    claims::Basis::Informational => "informational",
+                },
+                if c.tightness.is_finite() {
+                    format!(
+                        ", tightness {}{}",
+                        num(c.tightness),
+                        c.min_tightness
+                            .map_or(String::new(), |f| format!(" (stated factor >= {})", num(f)))
+                    )
+                } else {
+                    String::new()
+                }
+            ),
         })
         .collect();
     let unexpected: Vec<String> = r
@@ -109,6 +136,19 @@ fn outcome(r: &ClaimsReport, files: Vec<PathBuf>) -> anyhow::Result<Outcome> {
         .map(|c| c.id.clone())
         .collect();
     let mut notes: Vec<String> = r.notes.clone();
+    for h in &r.property.histograms {
+        notes.push(format!(
+            "Generated cases, {} ({} covered cases): counts per tenth [0, 0.1), ..., [0.9, 1], above 1: {}; min / p10 / p50 / p90 / max {}.",
+            h.name,
+            h.n(),
+            h.counts
+                .iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            h.quantiles.map(num).join(" / ")
+        ));
+    }
     notes.extend(
         r.checks
             .iter()
@@ -153,20 +193,31 @@ fn outcome(r: &ClaimsReport, files: Vec<PathBuf>) -> anyhow::Result<Outcome> {
              transient, at t_w = {:.3} s.",
             tr.name, tr.window_start
         ),
+        if tr.band.is_finite() {
+            format!(
+                "Predicted a priori: abs(s) enters the band {} rad/s by t = {:.3} s (the latest \
+                 sample of the exact comparison map from t_w); measured: {}.",
+                num(tr.band),
+                tr.predicted_reach_time,
+                entered.map_or("never within the trace".to_string(), |m| format!(
+                    "{m:.3} s"
+                ))
+            )
+        } else {
+            "No a-priori prediction for the full joint: the declared plant's state bounds \
+             have no fixed point (see the eq24-34-trace rows), so no band or reaching time is \
+             drawn; the curve is the measured s(t)."
+                .to_string()
+        },
         format!(
-            "Predicted: abs(s) enters the band {} rad by t = {:.3} s (reaching time from t_w \
-             plus one sample of allowance); measured: {}.",
-            num(tr.band),
-            tr.predicted_reach_time,
-            entered.map_or("never within the trace".to_string(), |m| format!(
-                "{m:.3} s"
-            ))
-        ),
-        format!(
-            "Predicted ultimate bound s* = {} rad; measured max abs(s) after the predicted \
-             reaching time: {} rad. Asymptotic error bound s*/α: {} rad.",
+            "Predicted ultimate bound s* = {} rad/s; measured max abs(s) after the predicted \
+             reaching time: {} rad/s. Asymptotic error bound s*/α: {} rad.",
             num(tr.ultimate_bound),
-            num(after),
+            if tr.band.is_finite() {
+                num(after)
+            } else {
+                num(f64::NAN)
+            },
             num(tr.e_bound)
         ),
     ];
@@ -184,7 +235,10 @@ fn outcome(r: &ClaimsReport, files: Vec<PathBuf>) -> anyhow::Result<Outcome> {
                 format!("predicted reaching time ({:.3} s)", tr.predicted_reach_time),
                 palette::BOUND,
             ),
-        ],
+        ]
+        .into_iter()
+        .filter(|(x, _, _)| x.is_finite())
+        .collect(),
         bands: vec![
             (
                 tr.band,
@@ -196,8 +250,11 @@ fn outcome(r: &ClaimsReport, files: Vec<PathBuf>) -> anyhow::Result<Outcome> {
                 format!("ultimate bound s* = {}", num(tr.ultimate_bound)),
                 palette::PAPER,
             ),
-        ],
-        reach: Some(reach_abs),
+        ]
+        .into_iter()
+        .filter(|(b, _, _)| b.is_finite())
+        .collect(),
+        reach: Some(reach_abs).filter(|x| x.is_finite()),
         source: format!(
             "single joint, TSM, initial error ({})",
             match tr.source {

@@ -92,6 +92,15 @@ pub enum Basis {
     Informational,
 }
 
+impl Basis {
+    fn text(self) -> &'static str {
+        match self {
+            Basis::APriori => "a-priori",
+            Basis::Informational => "informational",
+        }
+    }
+}
+
 impl Check {
     /// Our own a-priori prediction with its tightness, units and stated factor (the check then
     /// also fails when its prediction is looser than that).
@@ -120,6 +129,13 @@ impl Check {
         self.basis = Basis::APriori;
         self.tightness = self.measured / self.predicted;
         self.units = units.into();
+        self
+    }
+
+    /// Mark an informational row as our own prediction (where one exists): `--strict` fails
+    /// if it does not hold.
+    fn own(mut self) -> Check {
+        self.own_prediction = true;
         self
     }
 
@@ -164,6 +180,8 @@ pub struct ClaimsReport {
     pub violations: usize,
     /// Number of checks that failed their expectation.
     pub failed_checks: usize,
+    /// Rows that are our own prediction and do not hold (what `verify --strict` fails on).
+    pub strict_failures: Vec<String>,
     pub property: PropertySummary,
     /// Where the trace checks' traces came from.
     pub trace_source: TraceSource,
@@ -864,7 +882,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         checks.push(if covered {
             c.a_priori(meas / pred, units, None)
         } else {
-            c.informational(units)
+            c.informational(units).own()
         });
     }
     checks.push(
@@ -893,7 +911,8 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
                 rep_sat.measured.torque_error
             ),
         )
-        .informational("rad/s^2"),
+        .informational("rad/s^2")
+        .own(),
     );
     reports.push(rep_sat);
     reports.push(rep_pow);
@@ -1132,7 +1151,13 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         ).informational("joints"));
     }
     let failed = checks.iter().filter(|c| c.failed).count();
+    let strict_failures = checks
+        .iter()
+        .filter(|c| c.own_prediction && c.verdict == Verdict::DoesNotHold)
+        .map(|c| c.id.clone())
+        .collect();
     Ok(ClaimsReport {
+        strict_failures,
         cases: prop.cases,
         violations: prop.violations,
         failed_checks: failed,
@@ -1333,28 +1358,59 @@ pub fn markdown(r: &ClaimsReport) -> String {
     let _ = writeln!(o, "# Claims of the paper, checked\n");
     let _ = writeln!(
         o,
-        "Reduced-loop cases: {} ({} with a violation). Checks failing their expectation: {}.\n",
-        r.cases, r.violations, r.failed_checks
+        "Reduced-loop cases: {} ({} covered by the a-priori analysis, {} with a violation). Checks failing their expectation: {}.\n",
+        r.cases,
+        r.cases - r.property.uncovered,
+        r.violations,
+        r.failed_checks
     );
     let _ = writeln!(
         o,
-        "| id | claim | paper says | we computed | predicted | measured | source | verdict | expected |"
+        "| id | claim | paper says | we computed | predicted | measured | units | basis | tightness | source | verdict | expected |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for c in &r.checks {
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {} | {} | {} | **{}**{} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {}{} | {} | **{}**{} | {} |",
             c.id,
             esc(&c.claim),
             esc(&c.paper),
             esc(&c.computed),
             num(c.predicted),
             num(c.measured),
+            esc(&c.units),
+            c.basis.text(),
+            num(c.tightness),
+            c.min_tightness
+                .map_or(String::new(), |f| format!(" (>= {})", num(f))),
             esc(&c.source),
             c.verdict.text(),
             if c.failed { " (UNEXPECTED)" } else { "" },
             c.expected.map_or("informational", |e| e.text()),
+        );
+    }
+    let _ = writeln!(o, "\n## Measured/predicted over the generated cases\n");
+    let _ = writeln!(
+        o,
+        "Counts per bin of the ratio (last bin: above 1, a violation); quantiles min / p10 / p50 / p90 / max.\n"
+    );
+    let _ = writeln!(
+        o,
+        "| ratio | [0,.1) | [.1,.2) | [.2,.3) | [.3,.4) | [.4,.5) | [.5,.6) | [.6,.7) | [.7,.8) | [.8,.9) | [.9,1] | >1 | quantiles |"
+    );
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for h in &r.property.histograms {
+        let _ = writeln!(
+            o,
+            "| {} | {} | {} |",
+            esc(&h.name),
+            h.counts
+                .iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(" | "),
+            h.quantiles.map(num).join(" / ")
         );
     }
     let _ = writeln!(o, "\n## Details\n");
@@ -1365,6 +1421,68 @@ pub fn markdown(r: &ClaimsReport) -> String {
     for n in &r.notes {
         let _ = writeln!(o, "- {n}");
     }
+    o
+}
+
+fn xml(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+        .replace('\'', "&apos;")
+}
+
+/// JUnit XML: one testcase per check (classname = its basis). A check that failed its
+/// expectation is a `<failure>`; with `strict`, so is any own prediction that does not hold;
+/// a row without a prediction is `<skipped>`.
+pub fn junit(r: &ClaimsReport, strict: bool) -> String {
+    use std::fmt::Write;
+    let fails = |c: &Check| c.failed || (strict && r.strict_failures.contains(&c.id));
+    let failures = r.checks.iter().filter(|c| fails(c)).count();
+    let skipped = r
+        .checks
+        .iter()
+        .filter(|c| !fails(c) && c.verdict == Verdict::NoPrediction)
+        .count();
+    let mut o = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    let _ = writeln!(
+        o,
+        "<testsuites><testsuite name=\"nsa-cosim verify\" tests=\"{}\" failures=\"{failures}\" errors=\"0\" skipped=\"{skipped}\">",
+        r.checks.len()
+    );
+    for c in &r.checks {
+        let _ = write!(
+            o,
+            "  <testcase classname=\"claims.{}\" name=\"{}\">",
+            c.basis.text(),
+            xml(&c.id)
+        );
+        let summary = format!(
+            "verdict {}, expected {}; predicted {} {u}, measured {} {u}, tightness {}",
+            c.verdict.text(),
+            c.expected.map_or("informational", |e| e.text()),
+            num(c.predicted),
+            num(c.measured),
+            num(c.tightness),
+            u = c.units
+        );
+        if fails(c) {
+            let _ = write!(
+                o,
+                "<failure message=\"{}\">{}</failure>",
+                xml(&summary),
+                xml(&c.detail)
+            );
+        } else if c.verdict == Verdict::NoPrediction {
+            let _ = write!(o, "<skipped message=\"{}\"/>", xml(&summary));
+        }
+        let _ = writeln!(
+            o,
+            "<system-out>{}</system-out></testcase>",
+            xml(&format!("{}: {}; {summary}", c.claim, c.computed))
+        );
+    }
+    o.push_str("</testsuite></testsuites>\n");
     o
 }
 
@@ -1439,6 +1557,85 @@ mod tests {
         for id in ids {
             assert!(f.contains(id), "{m:?}: {id} did not fail; failing: {f:?}");
         }
+    }
+
+    fn row(id: &str, verdict: Verdict, expected: Option<Verdict>, own: bool) -> Check {
+        let c = check(
+            id,
+            "a <claim> & more",
+            "paper",
+            "computed".into(),
+            1.0,
+            2.0,
+            "src",
+            verdict,
+            expected,
+            "detail".into(),
+        );
+        if own {
+            c.informational("rad").own()
+        } else {
+            c.informational("rad")
+        }
+    }
+
+    /// JUnit: one testcase per check, escaped; `strict` turns an own prediction that does not
+    /// hold into a failure, and a row without a prediction is skipped.
+    #[test]
+    fn junit_has_one_testcase_per_check_and_strict_fails_own_predictions() {
+        let checks = vec![
+            row("own-fails", Verdict::DoesNotHold, None, true),
+            row("paper-number", Verdict::DoesNotHold, None, false),
+            row("not-predicted", Verdict::NoPrediction, None, true),
+            row("holds", Verdict::Holds, Some(Verdict::Holds), false).a_priori(0.5, "s", None),
+        ];
+        let strict_failures = vec!["own-fails".to_string()];
+        let r = ClaimsReport {
+            checks,
+            cases: 0,
+            violations: 0,
+            failed_checks: 0,
+            strict_failures,
+            property: Default::default(),
+            trace_source: TraceSource::Monolithic,
+            trace_reports: Vec::new(),
+            notes: Vec::new(),
+            traces: Vec::new(),
+        };
+        let plain = junit(&r, false);
+        assert_eq!(plain.matches("<testcase ").count(), 4, "{plain}");
+        assert_eq!(plain.matches("<failure ").count(), 0, "{plain}");
+        assert_eq!(plain.matches("<skipped ").count(), 1, "{plain}");
+        assert!(plain.contains("a &lt;claim&gt; &amp; more"), "{plain}");
+        assert!(
+            plain.contains("classname=\"claims.a-priori\" name=\"holds\""),
+            "{plain}"
+        );
+        let strict = junit(&r, true);
+        assert_eq!(strict.matches("<failure ").count(), 1, "{strict}");
+        assert!(strict.contains("failures=\"1\""), "{strict}");
+    }
+
+    /// A stated factor makes a loose prediction fail even when it is not violated.
+    #[test]
+    fn a_prediction_looser_than_its_stated_factor_does_not_hold() {
+        let c = row("t", Verdict::Holds, Some(Verdict::Holds), false);
+        let c = Check {
+            expected: Some(Verdict::Holds),
+            ..c
+        }
+        .a_priori(0.5, "s", Some(0.9));
+        assert_eq!(c.verdict, Verdict::DoesNotHold);
+        assert!(c.failed);
+        assert!(c.detail.contains("stated factor"), "{}", c.detail);
+        let ok = row("t", Verdict::Holds, None, false);
+        let ok = Check {
+            expected: Some(Verdict::Holds),
+            ..ok
+        }
+        .a_priori(0.95, "s", Some(0.9));
+        assert_eq!(ok.verdict, Verdict::Holds);
+        assert!(!ok.failed);
     }
 
     #[test]
