@@ -28,7 +28,7 @@ fn main() {
                     c.measured,
                     c.tightness,
                     c.units,
-                    c.detail.chars().take(200).collect::<String>()
+                    c.detail.chars().take(600).collect::<String>()
                 );
             }
             println!("failed {}", r.failed_checks);

@@ -578,6 +578,12 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             .position(|s| s.abs() <= small)
             .map_or(f64::INFINITY, |k| tr.t[k]);
     let exact_holds = t_small <= exact + TS;
+    let t_full = full_plant_time_to(&tr_pow, settle_pow, 0.02);
+    let plaw = ReachingLaw::new(rep_pow.tsm.alpha_t, rep_pow.tsm.beta_t, rep_pow.tsm.rho)?;
+    let (printed_full, exact_full) = (
+        plaw.paper_eq23_time(rep_pow.checks.s0)?,
+        plaw.reaching_time(rep_pow.checks.s0)?,
+    );
     checks.push(
         check(
             "eq23-printed",
@@ -597,9 +603,17 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             },
             Some(Verdict::DoesNotHold),
             format!(
-                "measured first time |s| <= {small:.3e} rad/s: {t_small:.4} s; the corrected time {exact:.4} s {}. (On the full plant the time to 2 % is {} s, above both: there the refutation would not be fair.)",
+                "measured first time |s| <= {small:.3e} rad/s: {t_small:.4} s; the corrected time {exact:.4} s {}. Full plant (power law, from t_w, s0 = {:.3} rad/s): time to |s| <= 2 % |s0| {} s against printed {} s and exact {} s{}",
                 if exact_holds { "holds" } else { "is exceeded: no fair refutation" },
-                num(full_plant_time_to(&tr_pow, settle_pow, 0.02))
+                rep_pow.checks.s0,
+                num(t_full),
+                num(printed_full),
+                num(exact_full),
+                if t_full > exact_full + TS {
+                    ": the exact time is exceeded too, so the full plant cannot refute Eq. (23) fairly"
+                } else {
+                    ""
+                }
             ),
         )
         .refutation("s"),
