@@ -464,10 +464,11 @@ fn print_table(
         paper::CIRCLE_PD_RMSE_MM
     );
     println!(
-        "verification: {} checks, {} unexpected failures; {} property cases, {} violations",
+        "verification: {} checks, {} unexpected failures; {} property cases ({} covered a priori), {} violations",
         ver.checks,
         ver.unexpected_failures.len(),
         ver.cases,
+        ver.cases - ver.uncovered,
         ver.violations
     );
 }

@@ -299,7 +299,7 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     }
     let _ = writeln!(
         o,
-        "Verification: {} checks, {} expected to hold failed{}; property cases: {}, violations: {}.\n",
+        "Verification: {} checks, {} expected to hold failed{}; property cases: {} ({} covered by the a-priori analysis), violations: {}.\n",
         inp.verification.checks,
         inp.verification.unexpected_failures.len(),
         if inp.verification.unexpected_failures.is_empty() {
@@ -308,6 +308,7 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
             format!(" ({})", inp.verification.unexpected_failures.join(", "))
         },
         inp.verification.cases,
+        inp.verification.cases - inp.verification.uncovered,
         inp.verification.violations
     );
 

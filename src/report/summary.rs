@@ -67,6 +67,8 @@ pub struct VerificationSummary {
     pub checks: usize,
     pub violations: usize,
     pub cases: usize,
+    /// Property cases the a-priori analysis does not cover (neither passes nor violations).
+    pub uncovered: usize,
     /// Ids of checks expected to hold that did not.
     pub unexpected_failures: Vec<String>,
 }

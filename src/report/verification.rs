@@ -269,6 +269,7 @@ fn outcome(r: &ClaimsReport, files: Vec<PathBuf>) -> anyhow::Result<Outcome> {
             checks: r.checks.len(),
             violations: r.violations,
             cases: r.cases,
+            uncovered: r.property.uncovered,
             unexpected_failures: unexpected,
         },
         notes,

@@ -125,3 +125,39 @@ fn unperturbed_power_law_reaches_at_the_closed_form_time() {
     assert!(to_band < exact);
     assert!((law.lemma_time(c.s0()).unwrap() - exact).abs() < 1e-12);
 }
+
+/// Issue 10: the bound is a priori. Two cases with the same declared quantities (gains, box,
+/// disturbance amplitude, initial state) but a different disturbance phase and frequency run
+/// differently (different measured maxima and |d_bar|) yet get the identical d'_max, band and
+/// reaching-time bounds: nothing of either run enters its prediction. (Before, d'_max was
+/// built from each run's own maxima and differed.)
+#[test]
+fn the_prediction_depends_on_declared_quantities_only() {
+    let lp = ReducedLoop::nominal().unwrap();
+    let a = ReducedCase {
+        dist_amplitude: 0.01,
+        dist_freq_hz: 2.0,
+        dist_phase: 0.0,
+        inertia_factor: 1.1,
+        ref_amplitude: 0.2,
+        ..ReducedCase::nominal()
+    };
+    let b = ReducedCase {
+        dist_freq_hz: 7.0,
+        dist_phase: 1.3,
+        ..a
+    };
+    let (ra, rb) = (lp.check(&a).unwrap(), lp.check(&b).unwrap());
+    let (ta, tb) = (lp.simulate(&a, 1.0).unwrap(), lp.simulate(&b, 1.0).unwrap());
+    assert_ne!(ta.maxima, tb.maxima);
+    assert_ne!(ra.checks.d_measured_max, rb.checks.d_measured_max);
+    assert_eq!(ra.checks.bound, rb.checks.bound);
+    assert_eq!(ra.checks.band, rb.checks.band);
+    assert_eq!(ra.checks.reach_predicted, rb.checks.reach_predicted);
+    assert_eq!(ra.checks.reach_lower, rb.checks.reach_lower);
+    // And the same bound comes out of `predict` without any run at all.
+    let p = nsa_verification::reduced::predict(&a.tsm, a.reaching, &lp.apriori(&a), a.s0(), a.e0)
+        .unwrap();
+    assert_eq!(p.bound, ra.checks.bound);
+    assert!(ra.checks.violations.is_empty() && rb.checks.violations.is_empty());
+}
