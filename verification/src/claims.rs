@@ -891,7 +891,14 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
                 Verdict::NoPrediction
             },
             covered.then_some(Verdict::HoldsAfterCorrection),
-            violations_text(rep),
+            if covered {
+                violations_text(rep)
+            } else {
+                format!(
+                    "no a-priori prediction, nothing to violate; measured: {} {units}",
+                    num(meas)
+                )
+            },
         );
         checks.push(if covered {
             c.a_priori(meas / pred, units, None)
