@@ -953,10 +953,36 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
     // A priori: the declared model of the joint (the reduced loop with the file's mismatch,
     // the inner loop's lag 2ζ/ω_n, the link friction and the spring-curve error), predicting
     // the steady-state error of the full joint: an estimate with a stated factor, not a bound.
-    for (id, law, e_meas, fail) in [
-        ("exp1-tsm-error-predicted", "tsm", e_tsm, &tr_tsm.failure),
-        ("exp1-pd-error-predicted", "pd", e_pd, &tr_pd.failure),
-    ] {
+    // The optimised TSM (alpha = 75, the deployed gains), where the file has it.
+    let has_opt = exp
+        .file
+        .controllers
+        .iter()
+        .any(|c| c.name == "tsm-optimised");
+    let tr_opt = if has_opt {
+        Some(runner.run(&exp, &full("tsm-optimised"))?)
+    } else {
+        None
+    };
+    let mut predicted_rows = vec![
+        (
+            "exp1-tsm-error-predicted",
+            "tsm",
+            e_tsm,
+            tr_tsm.failure.clone(),
+        ),
+        ("exp1-pd-error-predicted", "pd", e_pd, tr_pd.failure.clone()),
+    ];
+    if let Some(t) = &tr_opt {
+        predicted_rows.push((
+            "exp1-tsm-optimised-error-predicted",
+            "tsm-optimised",
+            window_max(t, a, b),
+            t.failure.clone(),
+        ));
+    }
+    for (id, law, e_meas, fail) in predicted_rows {
+        let fail = &fail;
         let (e_model, model_text) = crate::traces::declared_model_error(&exp, law)?;
         let ratio = e_meas / e_model;
         checks.push(
@@ -1037,14 +1063,8 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         .informational("ratio"),
     );
 
-    if exp
-        .file
-        .controllers
-        .iter()
-        .any(|c| c.name == "tsm-optimised")
-    {
-        let tr_opt = runner.run(&exp, &full("tsm-optimised"))?;
-        let e_opt = window_max(&tr_opt, a, b);
+    if let Some(tr_opt) = &tr_opt {
+        let e_opt = window_max(tr_opt, a, b);
         checks.push(check(
             "exp1-tsm-optimised-better",
             "Single joint: TSM (gains optimised with the PD's cost and budget) tracks better than the optimised PD (paper §5.2)",
