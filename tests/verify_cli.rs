@@ -117,8 +117,10 @@ fn verify_with_the_default_output_directory() {
     assert!(dir.join("fmu").join("NsaRobot.fmu").exists());
 }
 
-/// `--strict --junit FILE`: JUnit XML with one testcase per check; every own prediction holds
-/// on the shipped experiment, so strict mode passes too.
+/// `--strict --junit FILE`: JUnit XML with one testcase per check. Strict mode also fails on
+/// own predictions that are informational: on the shipped experiment the declared model does
+/// not predict the full joint at alpha = 75 (exp1-variants-error-predicted), so `--strict`
+/// exits 1 naming it, while the plain run passes; the JUnit file has that one failure.
 #[test]
 fn verify_strict_writes_junit_with_one_testcase_per_check() {
     let dir = tempfile::tempdir().unwrap();
@@ -139,10 +141,17 @@ fn verify_strict_writes_junit_with_one_testcase_per_check() {
         .arg(dir.path().join("out"))
         .output()
         .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "stderr: {stderr}");
     assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
+        stderr.contains(
+            "verify --strict: 1 own prediction(s) do not hold: exp1-variants-error-predicted"
+        ),
+        "stderr: {stderr}"
+    );
+    assert!(
+        !stderr.contains("failed their expectation"),
+        "stderr: {stderr}"
     );
     let j = check_json(&String::from_utf8_lossy(&out.stdout), 24);
     let n = j["checks"].as_array().unwrap().len();
@@ -150,5 +159,5 @@ fn verify_strict_writes_junit_with_one_testcase_per_check() {
     assert!(xml.starts_with("<?xml"), "{xml}");
     assert_eq!(xml.matches("<testcase ").count(), n, "{xml}");
     assert!(xml.contains("name=\"eq20-22-reaching\""), "{xml}");
-    assert!(xml.contains("failures=\"0\""), "{xml}");
+    assert!(xml.contains("failures=\"1\""), "{xml}");
 }

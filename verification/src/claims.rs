@@ -1008,6 +1008,82 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             .a_priori(ratio, "rad", Some(1.0 / 3.0)),
         );
     }
+    // The full joint for a subset of cases: the file's TSM with alpha in {20, 40, 75} and two
+    // declared mismatch boxes, each predicted by the declared model before it runs.
+    let p_file = match exp
+        .law("tsm")
+        .map_err(|e| VerifyError::Setup(format!("{e}")))?
+    {
+        nsa_control::OuterLaw::Tsm { params, .. } => params[0],
+        _ => return Err(VerifyError::Setup("'tsm' is not a TSM law".into())),
+    };
+    let mut variant_rows = Vec::new();
+    let mut worst = 0.0f64;
+    let mut all_in = true;
+    for alpha in [20.0, 40.0, 75.0] {
+        for (jf, bf, kf) in [
+            (
+                exp.file.mismatch.link_inertia,
+                exp.file.mismatch.link_damping,
+                exp.file.mismatch.stiffness,
+            ),
+            (1.2, 0.8, 1.05),
+        ] {
+            let mut ev = exp.clone();
+            ev.file.mismatch.link_inertia = jf;
+            ev.file.mismatch.link_damping = bf;
+            ev.file.mismatch.stiffness = kf;
+            ev.actual = nsa_experiment::apply_mismatch(&ev.nominal, &ev.file.mismatch);
+            let g = nsa_control::tsm::TsmParams { alpha, ..p_file };
+            let (pred, _) = crate::traces::declared_model_error_with(&ev, "tsm", Some(g))?;
+            let tv = runner.run(
+                &ev,
+                &RunSpec {
+                    tsm: Some(g),
+                    ..full("tsm")
+                },
+            )?;
+            let meas = if tv.failure.is_some() {
+                f64::INFINITY
+            } else {
+                window_max(&tv, a, b)
+            };
+            let q = meas / pred;
+            worst = if q.is_nan() {
+                f64::INFINITY
+            } else {
+                worst.max(q.max(1.0 / q))
+            };
+            all_in &= (1.0 / 3.0..=3.0).contains(&q);
+            variant_rows.push(format!(
+                "alpha {alpha}, J x{jf}, b x{bf}, spring x{kf}: measured {meas:.3e} rad / predicted {pred:.3e} rad = {q:.2}"
+            ));
+        }
+    }
+    checks.push(
+        check(
+            "exp1-variants-error-predicted",
+            "The declared model predicts the full joint's steady-state error across gains and mismatch boxes (a subset of cases on the full NSA joint)",
+            "(not a paper claim: our prediction of the full joint before running it)",
+            "6 full-joint runs (TSM of the file with alpha in {20, 40, 75}, the file's mismatch and J x1.2, b x0.8, spring x1.05), each against the declared model's max |e| over the steady-state window; stated factor 3 either way".into(),
+            3.0,
+            worst,
+            src,
+            if all_in {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            },
+            None,
+            format!(
+                "informational (verify --strict fails on it when it does not hold): worst factor {}; {}",
+                num(worst),
+                variant_rows.join("; ")
+            ),
+        )
+        .informational("factor (max of ratio, 1/ratio)")
+        .own(),
+    );
     checks.push(check(
         "exp1-tsm-error",
         "Single joint, theta_exp = 0.5 sin(2t): TSM stabilised error about 0.001 rad (paper §5.2, Figure 6)",

@@ -578,6 +578,15 @@ pub fn full_plant_apriori(
 /// start (at rest on q_exp(t0)). Returns max |e| over the steady-state window and a
 /// description. Hysteresis, encoder quantisation and velocity estimation are not in it.
 pub fn declared_model_error(exp: &Experiment, law: &str) -> Result<(f64, String), VerifyError> {
+    declared_model_error_with(exp, law, None)
+}
+
+/// [`declared_model_error`] with the TSM gains replaced by `gains` (as [`RunSpec::tsm`]).
+pub fn declared_model_error_with(
+    exp: &Experiment,
+    law: &str,
+    gains: Option<TsmParams>,
+) -> Result<(f64, String), VerifyError> {
     let PlantParams::SingleJoint(nom) = &exp.nominal else {
         return Err(VerifyError::Setup(
             "the declared-model prediction needs the single joint".into(),
@@ -606,7 +615,7 @@ pub fn declared_model_error(exp: &Experiment, law: &str) -> Result<(f64, String)
         reaching: None,
         offset: 0.0,
         duration: exp.file.duration,
-        tsm: None,
+        tsm: gains,
     };
     // The PD runs with the file's TSM gains for the record of s (unused by its law).
     let (variant, params, reaching) = match law_of(exp, &spec)?.0 {
