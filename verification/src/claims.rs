@@ -7,7 +7,13 @@
 //! whose expected verdict is holds / holds after correction ends as does not hold, or when a
 //! claim we expect to refute is not refuted. The experiment comparisons against the paper's
 //! numbers are informational (our plant parameters are assumptions, see models/*.toml): they
-//! never fail the run.
+//! never fail the run. *No prediction*: the a-priori analysis does not cover the case.
+//!
+//! Every row has a basis ([`Basis`]: a-priori = our prediction from declared quantities only,
+//! or informational), a tightness (measured/predicted) and units; a row with a stated factor
+//! (`min_tightness`) also fails when its prediction is looser than that. `own_prediction`
+//! rows that do not hold fail `verify --strict` ([`ClaimsReport::strict_failures`]), informational
+//! ones included; [`junit`] writes one JUnit testcase per row.
 
 use std::path::{Path, PathBuf};
 

@@ -11,21 +11,22 @@
 //! b = f_b b̂; the controller keeps the nominal model. Integration: RK4, 10 substeps per sample.
 //!
 //! # What is checked (all derived in [`crate::predictions`] and [`crate::perturbation`])
-//! With the bound d'_max of [`crate::perturbation::bound`] and k ∈ [k_min, k_max]:
+//! With the a-priori bound d'_max of [`predict`] (the formula of [`crate::perturbation::bound`]
+//! on state bounds derived from the declared quantities, never from the run) and
+//! k ∈ [k_min, k_max]:
 //! 1. *perturbation mapping*: the measured d̄_k = (s_{k+1} − s_k)/T − k R(s_k) obeys
 //!    |d̄_k| ≤ d'_max at every sample;
-//! 2. *reaching*: the first sample with |s_k| ≤ S_t (S_t = 1.1·band, raised above the fold
-//!    point of the sampled power map) comes no later than the predicted time_to_band + T.
-//!    The allowance T is derived, not tuned: for |s| above the fold point the sampled map is
-//!    monotone and never crosses 0, so |s_{k+1}| ≤ G(|s_k|) with
-//!    G(x) = x − T(k_min ψ̃(x) − d'_max) monotone; G is the explicit Euler step of the worst-case
-//!    comparison ODE ẋ = −(k_min ψ̃(x) − d'_max), and since the rate decreases along x(t) the
-//!    Euler iterate is never above the continuous solution. So |s_k| ≤ x(t_k) until the band,
-//!    and the band is seen at the first sample after the predicted time: within one period;
+//! 2. *reaching*, two-sided: the first sample with |s_k| ≤ S_t (S_t = 1.1·band, raised above
+//!    the fold point of the sampled power map) lies between the samples at which the fastest
+//!    map y ↦ y − T(k_max ψ̃(y) + d'_max) and the slowest x ↦ x − T(k_min ψ̃(x) − d'_max),
+//!    iterated from |s0|, enter S_t ([`SampledBand::reach_interval`]): for |s| above the fold
+//!    point both maps are monotone and the sampled s never crosses 0, so y_k ≤ |s_k| ≤ x_k by
+//!    induction; exact for the sampled loop, no allowance;
 //! 3. *invariance*: after reaching, max |s_k| ≤ S_t (every S ≥ band is invariant);
 //! 4. *tracking error*: after reaching, |s(t)| ≤ S_c = S_t + T(k_max ψ̃(S_t) + d'_max) also
 //!    between samples, hence |e| − S_c/α ≤ (|e_r| − S_c/α)⁺ e^(−(α/G')(t − t_r)),
-//!    G' = β + χĖ^(γ−1) (on |e| > S_c/α the sign of ė opposes e and |ė| ≥ (α|e| − S_c)/G');
+//!    G' = β + χĖ^(γ−1) with Ė the a-priori bound (on |e| > S_c/α the sign of ė opposes e and
+//!    |ė| ≥ (α|e| − S_c)/G');
 //! 5. *sliding-phase rate*: on a window where |s| ≤ σα|e| and χ|ė|^(γ−1) ≤ cβ, the
 //!    least-squares slope of −ln|e| (a convex combination of secant slopes) lies in
 //!    [(1−σ)α/((1+c)β), (1+σ)α/β] (σ = 0.02, c = 0.05): ≈ α/β, exponential, not finite-time.

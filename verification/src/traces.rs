@@ -5,12 +5,15 @@
 //!
 //! The run starts with an initial error: the link rests at q0 = q_exp(0) − offset while the
 //! reference moves. The checks are those of [`crate::reduced`] on the controller's own s, e, ė
-//! (what the sampled law acts on), with the perturbation bound of [`crate::perturbation`] fed:
-//! a priori with the experiment's mismatch (J, b), its disturbance and the link-friction level
-//! of the plant file (friction is not in the controller's model); measured from the trace with
-//! the state maxima and the inner loop's spring-torque error max |τ_k − τ*_k|. Velocity
-//! estimation and encoder quantisation are *not* in the formula: if the measured d̄ exceeds the
-//! formula, the check says so (it is the omitted part of D).
+//! (what the sampled law acts on), with the a-priori perturbation bound of
+//! [`crate::perturbation`] for the declared full plant ([`full_plant_apriori`]: the
+//! experiment's mismatch, its disturbance, the link friction and hysteresis levels, the spring
+//! curve's error, the inner loop as the lag 2ζ/ω_n, the encoder quantum and the velocity
+//! filter), started from the state at the window start. Nothing measured enters the bound.
+//! Where that bound has no fixed point (as for the shipped experiment) there is no prediction:
+//! [`PredictionModel::NotCovered`], and the checks carry NaN predictions instead of a bound
+//! fitted to the run. [`declared_model_error`] predicts the steady-state error of experiment 1
+//! from the declared model (an estimate, checked with a stated factor).
 
 use std::path::{Path, PathBuf};
 
