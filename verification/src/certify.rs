@@ -68,9 +68,9 @@ use nsa_control::OuterLawSpec;
 use nsa_experiment::Experiment;
 use serde::Serialize;
 
-use crate::claims::{Check, Verdict};
+use crate::claims::{Basis, Check, Verdict};
 use crate::error::VerifyError;
-use crate::perturbation::{self, AprioriBounds, MeasuredMaxima, SurfaceGains};
+use crate::perturbation::{self, AprioriBounds, StateBounds, SurfaceGains};
 use crate::reduced::{ReducedCase, ReducedLoop, SampledBand, TS};
 use interval::{required_error_acceleration, surface, surface_gain, Interval, Num};
 
@@ -127,7 +127,7 @@ pub struct Prediction {
     /// Ė_R: max |ė| on R \[rad/s\]: Ė, or the root of βx + χx^γ = S0 + αE if smaller.
     pub e_dot_region: f64,
     /// The a priori bounds that replace the measured maxima of d'_max.
-    pub maxima: MeasuredMaxima,
+    pub maxima: StateBounds,
     /// k_min = 1/(1 + μ_J), k_max = 1/(1 − μ_J).
     pub k_min: f64,
     pub k_max: f64,
@@ -686,9 +686,15 @@ fn next_up_rel(x: f64) -> f64 {
 }
 
 /// The a priori maxima over R and one sample (covering grid, all parameters at once).
-fn apriori_maxima(plant: &Plant, cb: &CertBox, edr: f64, params: [Interval; 3]) -> MeasuredMaxima {
+fn apriori_maxima(plant: &Plant, cb: &CertBox, edr: f64, params: [Interval; 3]) -> StateBounds {
     let p = &plant.p;
-    let mut m = MeasuredMaxima::default();
+    // The reduced loop: exact state and velocity, no torque lag or error (those terms of
+    // [`StateBounds`] stay 0); |s| and |e| are the certificate's region.
+    let mut m = StateBounds {
+        s: cb.s_max,
+        e: cb.e_max,
+        ..StateBounds::default()
+    };
     let cell = |i: usize, n: usize, r: f64| {
         let a = -r + 2.0 * r * i as f64 / n as f64;
         let b = -r + 2.0 * r * (i + 1) as f64 / n as f64;
@@ -788,8 +794,16 @@ fn predict(cb: &CertBox, plant: &Plant) -> Result<(Prediction, Option<usize>), V
         damping_abs_error: plant.b_nom * pb.damping_rel_error,
         damping_max: plant.b_nom * (1.0 + pb.damping_rel_error),
         disturbance_max: pb.disturbance_max,
+        // Regulation (θ_exp ≡ 0) of the exact reduced loop: no reference, no lag, no torque
+        // error, exact state and velocity.
+        ref_vel_max: 0.0,
         ref_acc_max: 0.0,
         ref_jerk_max: 0.0,
+        torque_lag: 0.0,
+        torque_error_floor: 0.0,
+        torque_rel_error: 0.0,
+        encoder_quantum: 0.0,
+        estimator_gain: 0.0,
     };
     let gains = SurfaceGains {
         alpha: p.alpha,
@@ -1200,6 +1214,21 @@ pub fn rows(certs: &[Certificate]) -> Vec<Check> {
                     ),
                     None => c.note.clone(),
                 },
+                // A proof over the whole box of a prediction made before it: a priori. The
+                // reaching count is two-sided by construction (N_cert ≤ N_pred is what is
+                // proved); its tightness is N_cert / N_pred.
+                basis: if informational {
+                    Basis::Informational
+                } else {
+                    Basis::APriori
+                },
+                tightness: match (c.samples_certified, c.prediction.samples_predicted) {
+                    (Some(m), Some(p)) if p > 0 => m as f64 / p as f64,
+                    _ => f64::NAN,
+                },
+                units: "samples".into(),
+                min_tightness: None,
+                own_prediction: true,
             }
         })
         .collect()

@@ -12,6 +12,7 @@
 //! * [`property`]: generated cases (quickcheck `Arbitrary` with shrinking) and the parallel
 //!   runner that reports a minimal counterexample.
 //! * [`progress`]: the progress hook of the long stages.
+//! * [`mutation`]: the injected bugs the unit tests prove `verify` catches (inert otherwise).
 //! * [`traces`]: the same checks on traces of the full NSA joint (FMU co-simulation through
 //!   nsa-master, or the monolithic loop).
 
@@ -20,6 +21,7 @@
 pub mod certify;
 pub mod claims;
 pub mod error;
+pub mod mutation;
 pub mod perturbation;
 pub mod predictions;
 pub mod progress;

@@ -4,11 +4,12 @@
 
 use nsa_control::tsm::ReachingLaw as Psi;
 use nsa_verification::predictions::ReachingLaw;
-use nsa_verification::property::{case_at, check_case, run_cases, shrink_failure};
+use nsa_verification::property::{case_at, check_case, run_cases, shrink_failure, NOT_COVERED};
 use nsa_verification::reduced::{ReducedCase, ReducedLoop, TS};
 use quickcheck::{QuickCheck, TestResult};
 
-/// Every generated case satisfies the five checks (quickcheck's own runner and shrinker).
+/// Every generated case the a-priori analysis covers satisfies the five checks (quickcheck's
+/// own runner and shrinker); an uncovered case is discarded, not passed.
 #[test]
 fn quickcheck_every_case_satisfies_the_predictions() {
     fn prop(case: ReducedCase) -> TestResult {
@@ -18,6 +19,7 @@ fn quickcheck_every_case_satisfies_the_predictions() {
         };
         match check_case(&lp, &case) {
             Ok(_) => TestResult::passed(),
+            Err(msg) if msg.starts_with(NOT_COVERED) => TestResult::discard(),
             Err(msg) => TestResult::error(msg),
         }
     }
@@ -34,11 +36,21 @@ fn parallel_runner_finds_no_violation_and_the_checks_bite() {
     assert_eq!(s.cases, n);
     assert_eq!(s.violations, 0, "{:?}", s.counterexample);
     assert!(s.counterexample.is_none());
-    // Non-vacuous: most cases decide the reaching check, many start outside the band, and the
-    // sliding rate is measured on a good share of them.
-    assert!(s.reaching_conclusive * 10 >= n * 9, "{s:?}");
-    assert!(s.reaching_nontrivial * 10 >= n * 3, "{s:?}");
-    assert!(s.rate_windows * 10 >= n * 2, "{s:?}");
+    // Issue 10: the bounds are a priori, and a case they do not cover is counted as such. On
+    // this seed about half the cases are covered (the global state bounds have no fixed point
+    // for large initial |s|, large disturbances or a slow inner loop); among the covered ones
+    // every reaching check is decided and most start outside their band (non-trivial).
+    let covered = n - s.uncovered;
+    assert!(covered * 10 >= n * 4, "{s:?}");
+    assert!(s.reaching_conclusive * 10 >= covered * 9, "{s:?}");
+    assert!(s.reaching_nontrivial * 10 >= covered * 5, "{s:?}");
+    assert!(s.rate_windows >= 10, "{s:?}");
+    // The deployed regimes are among the covered cases, if thinly.
+    assert!(
+        s.covered_with_lag > 0 && s.covered_with_alpha_ge_40 > 0,
+        "{s:?}"
+    );
+    assert!(s.covered_with_large_disturbance > 0, "{s:?}");
     // And the bounds are not absurdly loose: the measured perturbation comes within a factor
     // of 3 of the derived bound somewhere.
     assert!(s.worst_d_ratio > 0.33 && s.worst_d_ratio <= 1.0, "{s:?}");
@@ -112,4 +124,40 @@ fn unperturbed_power_law_reaches_at_the_closed_form_time() {
     );
     assert!(to_band < exact);
     assert!((law.lemma_time(c.s0()).unwrap() - exact).abs() < 1e-12);
+}
+
+/// Issue 10: the bound is a priori. Two cases with the same declared quantities (gains, box,
+/// disturbance amplitude, initial state) but a different disturbance phase and frequency run
+/// differently (different measured maxima and |d_bar|) yet get the identical d'_max, band and
+/// reaching-time bounds: nothing of either run enters its prediction. (Before, d'_max was
+/// built from each run's own maxima and differed.)
+#[test]
+fn the_prediction_depends_on_declared_quantities_only() {
+    let lp = ReducedLoop::nominal().unwrap();
+    let a = ReducedCase {
+        dist_amplitude: 0.01,
+        dist_freq_hz: 2.0,
+        dist_phase: 0.0,
+        inertia_factor: 1.1,
+        ref_amplitude: 0.2,
+        ..ReducedCase::nominal()
+    };
+    let b = ReducedCase {
+        dist_freq_hz: 7.0,
+        dist_phase: 1.3,
+        ..a
+    };
+    let (ra, rb) = (lp.check(&a).unwrap(), lp.check(&b).unwrap());
+    let (ta, tb) = (lp.simulate(&a, 1.0).unwrap(), lp.simulate(&b, 1.0).unwrap());
+    assert_ne!(ta.maxima, tb.maxima);
+    assert_ne!(ra.checks.d_measured_max, rb.checks.d_measured_max);
+    assert_eq!(ra.checks.bound, rb.checks.bound);
+    assert_eq!(ra.checks.band, rb.checks.band);
+    assert_eq!(ra.checks.reach_predicted, rb.checks.reach_predicted);
+    assert_eq!(ra.checks.reach_lower, rb.checks.reach_lower);
+    // And the same bound comes out of `predict` without any run at all.
+    let p = nsa_verification::reduced::predict(&a.tsm, a.reaching, &lp.apriori(&a), a.s0(), a.e0)
+        .unwrap();
+    assert_eq!(p.bound, ra.checks.bound);
+    assert!(ra.checks.violations.is_empty() && rb.checks.violations.is_empty());
 }
