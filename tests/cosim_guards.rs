@@ -167,9 +167,11 @@ fn the_committed_system_files_run_without_any_warning() {
     package(dir.path());
     for system in [
         "single-joint-tsm.system.toml",
-        "single-joint-pd.system.toml",
+        "single-joint-pd-cascade.system.toml",
+        "single-joint-pd-paper.system.toml",
         "robot-circle-tsm.system.toml",
-        "robot-circle-pd.system.toml",
+        "robot-circle-pd-cascade.system.toml",
+        "robot-circle-pd-paper.system.toml",
     ] {
         let sys = committed(system, dir.path());
         let o = cosim(&[sys.to_str().unwrap(), "--stop", "2"]);

@@ -80,3 +80,48 @@ fn tune_pd_honours_json_and_reports_progress() {
     let (_, plain) = tune("--tune-pd", false);
     assert!(plain.contains("tuning PD"), "{plain}");
 }
+
+#[test]
+fn tune_pd_paper_prints_the_law_with_its_damping() {
+    let (j, stderr) = tune_with(&["--tune", "pd-paper"], true);
+    assert_eq!(j["law"], "pd-paper");
+    assert_eq!(j["joints"].as_array().map(Vec::len), Some(1));
+    assert!(j["joints"][0]["kp"].as_f64().unwrap() > 0.0);
+    let probe = &j["step_probe"];
+    assert_eq!(probe["overshoot"].as_array().map(Vec::len), Some(1));
+    assert!(probe["damping_ratio"][0].as_f64().is_some());
+    assert!(
+        stderr.contains("tuning pd-paper (closed-loop runs)"),
+        "{stderr}"
+    );
+    let (plain, _) = tune_with(&["--tune", "pd-paper"], false);
+    let plain = plain.as_str().expect("stdout").to_string();
+    assert!(plain.contains("law = \"pd-paper\""), "{plain}");
+    assert!(plain.contains("damping ratio"), "{plain}");
+    let (_, err) = tune_with(&["--tune", "pid"], false);
+    assert!(err.contains("--tune pid: unknown law"), "{err}");
+}
+
+/// Runs `experiment small.toml ARGS [--json]`: (the JSON document, or stdout as a string, and
+/// stderr); a failing run gives (Null, stderr).
+fn tune_with(args: &[&str], json: bool) -> (serde_json::Value, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let file = small_experiment(dir.path());
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_nsa-cosim"));
+    cmd.arg("experiment").arg(&file).args(args);
+    if json {
+        cmd.arg("--json");
+    }
+    let out = cmd.output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    if !out.status.success() {
+        return (serde_json::Value::Null, stderr);
+    }
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let v = if json {
+        serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{args:?} --json: {e}: {stdout}"))
+    } else {
+        serde_json::Value::String(stdout)
+    };
+    (v, stderr)
+}

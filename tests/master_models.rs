@@ -94,9 +94,16 @@ fn system_files_reproduce_the_monolithic_experiments() {
     package(fmus.path());
     let cases = [
         ("single-joint-tsm", "single-joint-sine", "tsm", 1),
-        ("single-joint-pd", "single-joint-sine", "pd", 1),
+        (
+            "single-joint-pd-cascade",
+            "single-joint-sine",
+            "pd-cascade",
+            1,
+        ),
+        ("single-joint-pd-paper", "single-joint-sine", "pd-paper", 1),
         ("robot-circle-tsm", "robot-circle", "tsm", 3),
-        ("robot-circle-pd", "robot-circle", "pd", 3),
+        ("robot-circle-pd-cascade", "robot-circle", "pd-cascade", 3),
+        ("robot-circle-pd-paper", "robot-circle", "pd-paper", 3),
     ];
     let opts = nsa_master::RunOptions {
         keep_traces: true,
@@ -189,7 +196,7 @@ fn a_disturbed_experiment_through_the_fmus_equals_the_monolithic_run() {
         ),
         (
             "robot-circle",
-            "pd",
+            "pd-paper",
             3,
             1.0,
             vec![0.0, -0.3, 1.5],
@@ -293,7 +300,7 @@ fn committed_system_files_are_what_the_generator_writes() {
     for experiment in ["single-joint-sine", "robot-circle"] {
         let exp = Experiment::load(&models.join(format!("{experiment}.toml"))).expect("experiment");
         let files = nsa_experiment::system_file::model_system_files(&exp).expect("generator");
-        assert_eq!(files.len(), 2, "{experiment}: tsm and pd");
+        assert_eq!(files.len(), 3, "{experiment}: tsm, pd-cascade and pd-paper");
         for f in files {
             let path = models.join(&f.file_name);
             let committed = std::fs::read_to_string(&path)

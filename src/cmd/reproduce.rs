@@ -50,10 +50,12 @@ impl Default for Args {
 /// The experiments reproduced, in `models/`.
 pub const EXPERIMENTS: [&str; 2] = ["single-joint-sine", "robot-circle"];
 /// The controllers compared in each (the paper's comparison).
-pub const CONTROLLERS: [&str; 2] = ["tsm", "pd"];
-/// Also run when the experiment file has it: the TSM tuned by the same optimiser as the PD
-/// (not in the paper, which optimised only the PD; see the experiment files).
-pub const OPTIONAL_CONTROLLERS: [&str; 1] = ["tsm-optimised"];
+/// `pd-paper` is the paper's baseline (PD on the link error straight to the motor).
+pub const CONTROLLERS: [&str; 2] = ["tsm", "pd-paper"];
+/// Also run when the experiment file has them: the TSM tuned by the same optimiser as the PDs
+/// (not in the paper, which optimised only the PD), and the cascaded PD (a PD through the TSM's
+/// inner loop, stronger than the paper's baseline); see the experiment files.
+pub const OPTIONAL_CONTROLLERS: [&str; 2] = ["tsm-optimised", "pd-cascade"];
 
 /// The controllers run for `exp`.
 fn controllers(exp: &Experiment) -> Vec<&'static str> {
@@ -268,8 +270,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .get(&format!("{exp}-{c}"))
             .with_context(|| format!("missing run {exp}-{c}"))
     };
-    let (s_tsm, s_pd) = (get(EXPERIMENTS[0], "tsm")?, get(EXPERIMENTS[0], "pd")?);
-    let (c_tsm, c_pd) = (get(EXPERIMENTS[1], "tsm")?, get(EXPERIMENTS[1], "pd")?);
+    let (s_tsm, s_pd) = (
+        get(EXPERIMENTS[0], "tsm")?,
+        get(EXPERIMENTS[0], "pd-paper")?,
+    );
+    let (c_tsm, c_pd) = (
+        get(EXPERIMENTS[1], "tsm")?,
+        get(EXPERIMENTS[1], "pd-paper")?,
+    );
     let opt = |exp: &str| pairs.get(&format!("{exp}-tsm-optimised")).map(|p| &p.cosim);
     let (s_opt, c_opt) = (opt(EXPERIMENTS[0]), opt(EXPERIMENTS[1]));
 

@@ -377,7 +377,11 @@ mod tests {
     /// comparable number for number.
     #[test]
     fn metrics_from_recorded_columns_equal_the_runners() {
-        for (name, label) in [("single-joint-sine", "pd"), ("robot-circle", "tsm")] {
+        for (name, label) in [
+            ("single-joint-sine", "pd-cascade"),
+            ("robot-circle", "pd-paper"),
+            ("robot-circle", "tsm"),
+        ] {
             let exp = experiment(name);
             let law = exp.law(label).expect("law");
             let r = exp.run(label, law, true).expect("run");

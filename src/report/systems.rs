@@ -42,7 +42,12 @@ mod tests {
     fn system_files_parse_as_nsa_master_systems() {
         for (file, n) in [("single-joint-sine.toml", 1), ("robot-circle.toml", 3)] {
             let exp = Experiment::load(&models().join(file)).expect("experiment");
-            for label in ["tsm", "pd", "tsm-optimised"] {
+            for (label, code) in [
+                ("tsm", 0),
+                ("pd-cascade", 1),
+                ("pd-paper", 3),
+                ("tsm-optimised", 0),
+            ] {
                 let text = system_toml(&exp, label, "../fmu/C.fmu", "../fmu/P.fmu").expect("toml");
                 let spec = nsa_master::SystemSpec::from_toml(&text, Path::new("/x/s.toml"))
                     .expect("parses as a system file");
@@ -52,7 +57,7 @@ mod tests {
                     nsa_master::StartValue::Int(i) => *i,
                     other => panic!("law = {other:?}"),
                 };
-                assert_eq!(law, if label == "pd" { 1 } else { 0 });
+                assert_eq!(law, code, "{label}");
                 assert_eq!(
                     spec.simulation.step, exp.file.ts,
                     "the master must step at the controller's sample period"

@@ -659,7 +659,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
     };
     let [a, b] = exp.file.steady_state_window;
     let tr_tsm = runner.run(&exp, &full("tsm"))?;
-    let tr_pd = runner.run(&exp, &full("pd"))?;
+    let tr_pd = runner.run(&exp, &full("pd-cascade"))?;
     let (e_tsm, e_pd) = (window_max(&tr_tsm, a, b), window_max(&tr_pd, a, b));
     checks.push(check(
         "exp1-tsm-error",
@@ -764,7 +764,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
                 failure: m.failure,
             })
         };
-        let (mt, mp) = (run("tsm")?, run("pd")?);
+        let (mt, mp) = (run("tsm")?, run("pd-cascade")?);
         let (ct, cp) = (
             mt.cartesian_rmse_mm.unwrap_or(f64::NAN),
             mp.cartesian_rmse_mm.unwrap_or(f64::NAN),

@@ -35,9 +35,20 @@ pub enum OuterLawSpec {
         #[serde(default)]
         reaching: ReachingLaw,
     },
-    /// PD with one gain pair per joint.
+    /// The cascaded PD: a PD on the link error (plus gravity compensation) commands the spring
+    /// torque τ_k*, which the inner loop of [`crate::inner`] delivers, exactly like the TSM
+    /// (`law = "pd-cascade"`; `"pd"` is accepted as an alias).
+    #[serde(rename = "pd-cascade", alias = "pd")]
     Pd {
         /// Per joint.
+        joints: Vec<PdGains>,
+    },
+    /// The paper's baseline (§5, "sensor-based PD trajectory-tracking controller"): a PD on the
+    /// link-encoder error commands the MOTOR torque directly, τ_m = K_p e + K_d ė (no inner
+    /// spring-torque loop, no model-based gravity compensation, no feed-forward), saturated at
+    /// ±τ_max (`law = "pd-paper"`).
+    PdPaper {
+        /// Per joint (K_p in N·m per rad or per m of link error, K_d likewise per unit/s).
         joints: Vec<PdGains>,
     },
 }
@@ -54,8 +65,13 @@ pub enum OuterLaw {
         /// Reaching law.
         reaching: ReachingLaw,
     },
-    /// PD.
+    /// Cascaded PD (outer PD + gravity compensation → τ_k* → inner loop).
     Pd {
+        /// Per joint.
+        gains: [PdGains; MAX_JOINTS],
+    },
+    /// The paper's PD: τ_m = K_p e + K_d ė, no inner loop.
+    PdPaper {
         /// Per joint.
         gains: [PdGains; MAX_JOINTS],
     },
@@ -86,25 +102,31 @@ impl OuterLaw {
                     reaching: *reaching,
                 })
             }
-            OuterLawSpec::Pd { joints } => {
+            OuterLawSpec::Pd { joints } | OuterLawSpec::PdPaper { joints } => {
+                let (what, path) = match spec {
+                    OuterLawSpec::Pd { .. } => ("pd-cascade.joints", "pd-cascade.joints"),
+                    _ => ("pd-paper.joints", "pd-paper.joints"),
+                };
                 if joints.len() != n {
                     return Err(ControlError::JointCount {
-                        what: "pd.joints",
+                        what,
                         got: joints.len(),
                         expected: n,
                     });
                 }
                 for (i, g) in joints.iter().enumerate() {
-                    g.validate(&format!("pd.joints[{i}]"))?;
+                    g.validate(&format!("{path}[{i}]"))?;
                 }
-                Ok(OuterLaw::Pd {
-                    gains: std::array::from_fn(|i| joints[i.min(n - 1)]),
+                let gains = std::array::from_fn(|i| joints[i.min(n - 1)]);
+                Ok(match spec {
+                    OuterLawSpec::Pd { .. } => OuterLaw::Pd { gains },
+                    _ => OuterLaw::PdPaper { gains },
                 })
             }
         }
     }
 
-    /// "tsm", "tsm-paper-literal" or "pd".
+    /// "tsm", "tsm-paper-literal", "pd-cascade" or "pd-paper".
     pub fn name(&self) -> &'static str {
         match self {
             OuterLaw::Tsm {
@@ -115,7 +137,8 @@ impl OuterLaw {
                 mode: TsmMode::PaperLiteral,
                 ..
             } => "tsm-paper-literal",
-            OuterLaw::Pd { .. } => "pd",
+            OuterLaw::Pd { .. } => "pd-cascade",
+            OuterLaw::PdPaper { .. } => "pd-paper",
         }
     }
 }
@@ -217,7 +240,8 @@ pub struct Diagnostics {
     pub s: [f64; MAX_JOINTS],
     /// Desired link acceleration a (TSM) or θ̈_exp (PD).
     pub a: [f64; MAX_JOINTS],
-    /// Commanded spring torque τ_k* (NaN-free; 0 in paper-literal mode).
+    /// Commanded spring torque τ_k* (NaN-free; 0 for the laws without inner loop: paper-literal
+    /// TSM, paper PD).
     pub tau_k_star: [f64; MAX_JOINTS],
     /// Desired deflection φ*.
     pub phi_star: [f64; MAX_JOINTS],
@@ -414,7 +438,9 @@ impl Controller {
             n_joints: n,
             ..Default::default()
         };
-        let literal = match self.config.law {
+        // `direct`: the law gives the motor torque itself (paper-literal TSM, paper PD) and the
+        // inner spring-torque loop is not used.
+        let direct = match self.config.law {
             OuterLaw::Tsm {
                 params,
                 mode,
@@ -458,10 +484,17 @@ impl Controller {
                 }
                 false
             }
+            OuterLaw::PdPaper { gains } => {
+                for i in 0..n {
+                    d.a[i] = r.qdd[i];
+                    d.tau_m_unsaturated[i] = gains[i].spring_torque(d.e[i], d.e_dot[i], 0.0);
+                }
+                true
+            }
         };
         for i in 0..n {
             let dr = &self.model.drives[i];
-            if !literal {
+            if !direct {
                 let phi_star = desired_deflection(dr, d.tau_k_star[i]);
                 if self.state.samples == 0 {
                     next.phi_star_rate[i] = 0.0;

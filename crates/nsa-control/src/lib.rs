@@ -2,8 +2,9 @@
 //!
 //! * [`tsm`]: the terminal sliding mode law of Eq. (13)–(16), re-derived (the printed
 //!   Eq. (15)/(28) is kept as `TsmMode::PaperLiteral`);
-//! * [`pd`]: the PD baseline; [`tuner`]: its "optimised parameters";
-//! * [`inner`]: the spring-torque loop both outer laws share;
+//! * [`pd`]: the PD baselines (`pd-paper`: the paper's PD straight to the motor; `pd-cascade`:
+//!   a PD through the inner loop); [`tuner`]: the optimiser of the "optimised parameters";
+//! * [`inner`]: the spring-torque loop the TSM and `pd-cascade` share;
 //! * [`estimator`]: velocities from quantised encoder positions;
 //! * [`mod@reference`]: joint sine and Cartesian circle references;
 //! * [`model`]: the controller's nominal model of the plant;

@@ -1,8 +1,13 @@
-//! PD baseline outer law: τ_k* = K_p e + K_d ė + ĝ(q) (gravity compensation for the robot, zero
-//! for the single joint). It uses exactly the same inner spring-torque loop, estimator and
-//! torque limit as the TSM, so the only difference between the two controllers is the outer
-//! law (the paper's "same experimental conditions"). The gains are "optimised" by
-//! [`crate::tuner`] and stored in `models/`.
+//! The two PD baselines (gains "optimised" by the experiment crate's tuner with the same cost as
+//! the TSM, stored in `models/`):
+//!
+//! * `pd-cascade` ([`crate::OuterLaw::Pd`]): τ_k* = K_p e + K_d ė + ĝ(q) (gravity compensation
+//!   for the robot, zero for the single joint) through exactly the same inner spring-torque loop,
+//!   estimator and torque limit as the TSM, so the only difference from the TSM is the outer law.
+//!   Stronger than the paper's baseline.
+//! * `pd-paper` ([`crate::OuterLaw::PdPaper`]): the paper's §5 "sensor-based PD
+//!   trajectory-tracking controller", τ_m = K_p e + K_d ė on the link-encoder error straight to
+//!   the motor (no inner loop, no gravity compensation), same estimator and torque limit.
 
 use serde::{Deserialize, Serialize};
 
@@ -30,7 +35,8 @@ impl PdGains {
         )
     }
 
-    /// τ_k* = K_p e + K_d ė + g.
+    /// K_p e + K_d ė + g: the spring torque τ_k* of `pd-cascade`, or (g = 0) the motor torque of
+    /// `pd-paper`.
     #[inline]
     pub fn spring_torque(&self, e: f64, e_dot: f64, gravity: f64) -> f64 {
         self.kp * e + self.kd * e_dot + gravity

@@ -312,3 +312,64 @@ fn nelder_mead_and_grid_tuner_find_minima() {
         t.best
     );
 }
+
+/// `pd-paper` is τ_m = K_p e + K_d ė on the link encoder, saturated, with no inner loop (the
+/// motor encoder is ignored) and no gravity term; `pd` still reads as `pd-cascade`.
+#[test]
+fn pd_paper_commands_the_motor_torque_directly_and_pd_is_an_alias_of_pd_cascade() {
+    let g = PdGains { kp: 2.0, kd: 0.1 };
+    let paper = OuterLaw::from_spec(&OuterLawSpec::PdPaper { joints: vec![g] }, 1).expect("law");
+    assert_eq!(paper.name(), "pd-paper");
+    let cascade = OuterLaw::from_spec(&OuterLawSpec::Pd { joints: vec![g] }, 1).expect("law");
+    assert_eq!(cascade.name(), "pd-cascade");
+    let mut c = single_joint_controller(paper);
+    let mut y = EncoderReadings {
+        n_joints: 1,
+        ..Default::default()
+    };
+    // First sample: velocity estimate 0, e = r(0) - y = 0 - 0.01, ė = ṙ(0) - 0 = 1 rad/s.
+    y.link[0] = 0.01;
+    y.motor[0] = 123.0; // ignored by pd-paper
+    let o = c.sample(0.0, &y).expect("sample");
+    assert_eq!(o.motor_torque[0], 2.0 * -0.01 + 0.1 * 1.0);
+    assert_eq!(o.diagnostics.tau_k_star[0], 0.0);
+    // The motor reading changes nothing.
+    let (o1, _) = c.compute(1e-3, &y).expect("compute");
+    y.motor[0] = -7.0;
+    let (o2, _) = c.compute(1e-3, &y).expect("compute");
+    assert_eq!(o1.motor_torque, o2.motor_torque);
+    // Saturation at the model's torque limit.
+    y.link[0] = -10.0;
+    let (o3, _) = c.compute(1e-3, &y).expect("compute");
+    assert!(o3.diagnostics.saturated[0]);
+    assert!(o3.motor_torque[0].abs() < o3.diagnostics.tau_m_unsaturated[0].abs());
+    // The cascade with the same gains goes through the inner loop: it reads the motor encoder.
+    let mut cc = single_joint_controller(cascade);
+    y.link[0] = 0.01;
+    let (a0, _) = cc.compute(0.0, &y).expect("compute");
+    // The motor at the angle the inner loop asks for: unsaturated.
+    y.motor[0] = (y.link[0] + a0.diagnostics.phi_star[0]) / cc.model().drives[0].drive_factor;
+    let (a, _) = cc.compute(0.0, &y).expect("compute");
+    assert!(!a.diagnostics.saturated[0]);
+    y.motor[0] += 1e-4;
+    let (b, _) = cc.compute(0.0, &y).expect("compute");
+    assert_ne!(a.motor_torque, b.motor_torque);
+    cc.sample(0.0, &y).expect("sample");
+    // Experiment-file spelling: "pd" and "pd-cascade" are the same law, "pd-paper" its own.
+    #[derive(serde::Deserialize)]
+    struct Entry {
+        #[serde(flatten)]
+        law: OuterLawSpec,
+    }
+    let parse = |law: &str| -> OuterLawSpec {
+        toml::from_str::<Entry>(&format!(
+            "law = \"{law}\"\njoints = [{{ kp = 2.0, kd = 0.1 }}]"
+        ))
+        .expect("law")
+        .law
+    };
+    assert_eq!(parse("pd"), OuterLawSpec::Pd { joints: vec![g] });
+    assert_eq!(parse("pd-cascade"), OuterLawSpec::Pd { joints: vec![g] });
+    assert_eq!(parse("pd-paper"), OuterLawSpec::PdPaper { joints: vec![g] });
+    assert!(OuterLaw::from_spec(&OuterLawSpec::PdPaper { joints: vec![] }, 1).is_err());
+}

@@ -21,18 +21,13 @@ fn main() -> ExitCode {
         }
     };
     if args.iter().any(|a| a == "--tune-pd") {
-        match tune::tune_pd(&exp) {
+        match tune::tune_law(&exp, tune::LawFamily::PdCascade) {
             Ok(t) => {
                 println!(
                     "# {} runs, cost {:.6e}, grid best {:?}",
                     t.evaluations, t.cost, t.grid_best
                 );
-                let items: Vec<String> = t
-                    .gains
-                    .iter()
-                    .map(|g| format!("{{ kp = {}, kd = {} }}", g.kp, g.kd))
-                    .collect();
-                println!("joints = [ {} ]", items.join(", "));
+                println!("{:?}", t.law);
                 print!("{}", format_table(&exp.file.name, &[t.metrics]));
                 return ExitCode::SUCCESS;
             }

@@ -45,9 +45,15 @@ pub struct ExperimentFile {
     pub estimator: EstimatorParams,
     /// Controllers to run.
     pub controllers: Vec<ControllerEntry>,
-    /// Settings of `--tune-pd`.
+    /// Settings of the tuner (`--tune LAW`, `--tune-pd`, `--tune-tsm`).
     #[serde(default)]
     pub tuning: Option<TuningSpec>,
+    /// Fault injection: the controller's FIRST encoder sample (k = 0, link and motor encoders of
+    /// every joint) reads 0 instead of the plant's value, as a third-party master that hands the
+    /// controller its inputs before the plant's outputs were set did. Default false. The
+    /// campaign sets this field on a loaded experiment (`exp.file.first_sample_fault = true`).
+    #[serde(default)]
+    pub first_sample_fault: bool,
 }
 
 fn default_abort() -> f64 {
@@ -85,7 +91,12 @@ pub struct Disturbance {
     pub frequency_hz: Vec<f64>,
 }
 
-/// Settings of the PD tuner.
+/// Default of [`TuningSpec::allowed_overshoot`]: 25 %, the overshoot of a second-order loop with
+/// ζ ≈ 0.40.
+pub const DEFAULT_ALLOWED_OVERSHOOT: f64 = 0.25;
+
+/// Settings of the tuner (the same cost and budget for every law, see
+/// [`crate::tune`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TuningSpec {
@@ -99,8 +110,15 @@ pub struct TuningSpec {
     /// Fraction of the window the motor may spend saturated before the cost is penalised.
     #[serde(default = "default_sat")]
     pub allowed_saturation: f64,
+    /// Overshoot of the step probe above which the cost is penalised (damping penalty).
+    #[serde(default = "default_overshoot")]
+    pub allowed_overshoot: f64,
 }
 
 fn default_sat() -> f64 {
     0.02
+}
+
+fn default_overshoot() -> f64 {
+    DEFAULT_ALLOWED_OVERSHOOT
 }

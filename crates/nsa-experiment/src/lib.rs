@@ -274,7 +274,10 @@ impl Experiment {
         let big = self.file.abort_error;
         for k in 0..self.n_samples() {
             let t = t0 + k as f64 * ts;
-            let y = plant.encoders();
+            let mut y = plant.encoders();
+            if k == 0 && self.file.first_sample_fault {
+                y = first_sample_fault(&y);
+            }
             let out = match ctrl.sample(t, &y) {
                 Ok(o) => o,
                 Err(e) => {
@@ -344,6 +347,15 @@ impl Experiment {
                 Ok(self.run(&c.name, law, false)?.metrics)
             })
             .collect()
+    }
+}
+
+/// The encoder readings of the first-sample fault ([`ExperimentFile::first_sample_fault`]):
+/// every link and motor reading 0.
+pub fn first_sample_fault(y: &nsa_plant::EncoderReadings) -> nsa_plant::EncoderReadings {
+    nsa_plant::EncoderReadings {
+        n_joints: y.n_joints,
+        ..Default::default()
     }
 }
 

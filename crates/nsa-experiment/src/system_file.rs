@@ -72,7 +72,7 @@ pub const PLANT_FMU: &str = "NsaRobot.fmu";
 /// packages into `target/fmu/`).
 pub const MODELS_FMU_DIR: &str = "../target/fmu";
 /// The controllers whose system files are kept in `models/` (the paper's comparison).
-pub const MODEL_CONTROLLERS: [&str; 2] = ["tsm", "pd"];
+pub const MODEL_CONTROLLERS: [&str; 3] = ["tsm", "pd-cascade", "pd-paper"];
 /// Output interval of the committed system files, in samples (100 Hz at T_s = 1 ms).
 pub const MODEL_OUTPUT_EVERY: u32 = 10;
 
@@ -444,8 +444,12 @@ pub fn start_values(
                 }
             }
         }
-        OuterLawSpec::Pd { joints } => {
-            c.int("law", 1, Some("PD"));
+        OuterLawSpec::Pd { joints } | OuterLawSpec::PdPaper { joints } => {
+            if matches!(law, OuterLawSpec::PdPaper { .. }) {
+                c.int("law", 3, Some("pd-paper: PD straight to the motor torque"));
+            } else {
+                c.int("law", 1, Some("pd-cascade: PD through the inner loop"));
+            }
             for (j, g) in joints.iter().enumerate() {
                 c.real(format!("kp[{}]", j + 1), g.kp)?;
                 c.real(format!("kd[{}]", j + 1), g.kd)?;
@@ -880,8 +884,13 @@ mod tests {
                             assert_eq!(real(&cs[&format!("delta[{}]", j + 1)]), g.delta);
                         }
                     }
-                    OuterLawSpec::Pd { joints } => {
-                        assert_eq!(cs["law"].as_integer(), Some(1));
+                    OuterLawSpec::Pd { joints } | OuterLawSpec::PdPaper { joints } => {
+                        let want = if matches!(entry.law, OuterLawSpec::PdPaper { .. }) {
+                            3
+                        } else {
+                            1
+                        };
+                        assert_eq!(cs["law"].as_integer(), Some(want));
                         for (j, g) in joints.iter().enumerate() {
                             // Bit-exact round trip of tuned gains with many digits.
                             assert_eq!(real(&cs[&format!("kp[{}]", j + 1)]), g.kp);
@@ -963,7 +972,8 @@ mod tests {
             names,
             [
                 "single-joint-tsm.system.toml",
-                "single-joint-pd.system.toml"
+                "single-joint-pd-cascade.system.toml",
+                "single-joint-pd-paper.system.toml"
             ]
         );
         // Loading through another (relative, non-canonical) path gives the same text.
@@ -981,8 +991,8 @@ mod tests {
         );
         assert!(files[0].text.contains("--write-systems models/"));
         assert_eq!(
-            model_system_file_name("robot-circle", "pd"),
-            "robot-circle-pd.system.toml"
+            model_system_file_name("robot-circle", "pd-paper"),
+            "robot-circle-pd-paper.system.toml"
         );
     }
 

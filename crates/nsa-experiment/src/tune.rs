@@ -1,35 +1,238 @@
-//! PD "optimised parameters" (paper §5.2/§5.3): grid + Nelder–Mead on the closed loop.
+//! The "optimised parameters" of every law (paper §5.2/§5.3): one cost, one search budget.
 //!
-//! Cost of a gain set: the RMS tracking error of the PD run over the steady-state window (rad
-//! for the single joint; the Cartesian RMSE in m for the robot, the paper's metric), multiplied
-//! by 1 + 20·(f_sat − f_allowed) when the motor spends more than the allowed fraction f_allowed
-//! of the window saturated (same torque limit as the TSM), and replaced by 10³ when the loop goes
-//! unstable (run aborted). Search: a coarse grid over a natural frequency ω and damping ratio ζ
-//! (K_p,i = m_i ω², K_d,i = 2ζω m_i, m_i the nominal link inertia at the start configuration),
-//! then Nelder–Mead in log-gain space over all 2·n gains from the best grid point. The cost is
-//! evaluated robustly: the worst of (the gains on the mismatched plant, the gains ×1.2
-//! ([`GAIN_MARGIN`]) on the mismatched plant, the gains on the plant without mismatch), so the
-//! optimum keeps a margin against the saturation limit cycle instead of sitting on its edge.
+//! **The cost** ([`tuning_cost`]) is the same for every law (TSM, `pd-cascade`, `pd-paper`):
+//!
+//! * the base: the RMS tracking error over the steady-state window (rad for the single joint;
+//!   the Cartesian RMSE in m for the robot, the paper's metric);
+//! * × 1 + 20·(f_sat − f_allowed) when a motor spends more than the allowed fraction f_allowed
+//!   of the window saturated (`[tuning] allowed_saturation`, default 2 %);
+//! * × 1 + 5·(M − M_allowed) when the step probe ([`step_probe`]) overshoots by more than
+//!   M_allowed (`[tuning] allowed_overshoot`, default 25 %, the overshoot of a second-order
+//!   loop with ζ ≈ 0.40): a damping penalty, so the optimiser cannot buy a lower tracking error
+//!   with a ringing loop;
+//! * replaced by 10³ when the loop goes unstable (run aborted) in the run or the probe.
+//!
+//! It is evaluated robustly: the worst of (the law on the mismatched plant, its gains ×1.2
+//! ([`GAIN_MARGIN`]; for the TSM α, α̃, β̃) on the mismatched plant, the law on the plant
+//! without mismatch), so the optimum keeps a margin against the saturation limit cycle instead of
+//! sitting on its edge. The probe runs once per evaluation, on the mismatched plant.
+//!
+//! **The search** ([`tune_law`]): a coarse grid, then Nelder–Mead in log space, at most
+//! `[tuning] max_evaluations` closed-loop cost evaluations after the grid:
+//!
+//! * `pd-cascade`: grid over a natural frequency ω and damping ratio ζ of the link,
+//!   K_p,i = m_i ω², K_d,i = 2ζω m_i (m_i the nominal link inertia at the start configuration);
+//!   Nelder–Mead over all 2·n gains;
+//! * `pd-paper`: the same grid referred to the motor, K_p,i = f_i m_i ω², K_d,i = 2ζω f_i m_i
+//!   (f_i = ℓ/(R1R2), the drive factor: a motor torque τ_m gives a spring torque τ_m/f_i at
+//!   low frequency, Eq. (7)); Nelder–Mead over all 2·n gains;
+//! * `tsm`: from the experiment's `tsm` entry, a grid of common multipliers on (α, α̃), then
+//!   Nelder–Mead on (α_i, α̃_i) of every joint; β, χ, γ, β̃, ρ, δ stay as in the file.
+//!
+//! The paper optimised only its PD; the common cost and budget give the comparison with equal
+//! tuning effort.
 
 use nsa_control::tuner::nelder_mead;
-use nsa_control::{OuterLaw, OuterLawSpec, PdGains, TsmMode, TsmParams};
-use nsa_plant::PlantParams;
+use nsa_control::{OuterLaw, OuterLawSpec, PdGains, RefSample, TsmMode, TsmParams};
+use nsa_plant::{PlantInputs, PlantParams};
+use serde::Serialize;
 
 use crate::{Experiment, ExperimentError, RunMetrics, TuningSpec};
 
-/// Result of [`tune_pd`].
+/// The laws the tuner knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LawFamily {
+    /// The corrected TSM (α, α̃ per joint, from the `tsm` entry).
+    Tsm,
+    /// The cascaded PD (`pd-cascade`, alias `pd`).
+    PdCascade,
+    /// The paper's PD straight to the motor (`pd-paper`).
+    PdPaper,
+}
+
+impl LawFamily {
+    /// Parse a law name as written on the command line: `tsm`, `pd-cascade` (or `pd`),
+    /// `pd-paper`.
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "tsm" => Some(LawFamily::Tsm),
+            "pd-cascade" | "pd" => Some(LawFamily::PdCascade),
+            "pd-paper" => Some(LawFamily::PdPaper),
+            _ => None,
+        }
+    }
+
+    /// The law's name (the controller entry the tuned law is stored under).
+    pub fn name(self) -> &'static str {
+        match self {
+            LawFamily::Tsm => "tsm",
+            LawFamily::PdCascade => "pd-cascade",
+            LawFamily::PdPaper => "pd-paper",
+        }
+    }
+}
+
+/// Step sizes of the probe per error unit.
+pub const PROBE_STEP_RAD: f64 = 0.01;
+/// Step of a prismatic joint \[m\].
+pub const PROBE_STEP_M: f64 = 0.002;
+/// The probe holds q0 this long before the step \[s\].
+pub const PROBE_HOLD_S: f64 = 1.0;
+/// Then records the step response this long \[s\].
+pub const PROBE_RESPONSE_S: f64 = 2.0;
+/// Overshoot penalty weight (per unit of overshoot above the allowed one).
+pub const OVERSHOOT_WEIGHT: f64 = 5.0;
+/// Saturation penalty weight (per unit of window fraction above the allowed one).
+pub const SATURATION_WEIGHT: f64 = 20.0;
+
+/// Result of the step probe of one law (see [`step_probe`]).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct StepProbe {
+    /// Step per joint (rad or m).
+    pub step: Vec<f64>,
+    /// Overshoot per joint: the largest excursion beyond the final value, over the response
+    /// (final − before the step; at least 10 % of the step).
+    pub overshoot: Vec<f64>,
+    /// Equivalent damping ratio per joint, ζ = −ln M / √(π² + ln² M) (the second-order loop
+    /// with that overshoot); 1.0 when there is no overshoot (ζ ≥ 1), 0.0 for M ≥ 1.
+    pub damping_ratio: Vec<f64>,
+    /// Fraction of the response samples with a saturated motor, per joint.
+    pub saturation_fraction: Vec<f64>,
+    /// Why the probe stopped early (diverged, controller or plant error), or null.
+    pub failure: Option<String>,
+}
+
+/// ζ of a second-order loop with overshoot `m` (see [`StepProbe::damping_ratio`]).
+pub fn damping_from_overshoot(m: f64) -> f64 {
+    if m <= 0.0 {
+        1.0
+    } else if m >= 1.0 {
+        0.0
+    } else {
+        let l = m.ln();
+        -l / (std::f64::consts::PI * std::f64::consts::PI + l * l).sqrt()
+    }
+}
+
+/// The damping probe of a law: the plant at rest at the reference's start configuration q0,
+/// the reference held at q0 for [`PROBE_HOLD_S`] (the law settles on its own equilibrium), then
+/// a step of [`PROBE_STEP_RAD`] (rad joints) or [`PROBE_STEP_M`] (m joints) on every joint at
+/// once (q̇ = q̈ = 0), recorded for [`PROBE_RESPONSE_S`]; the true link positions are measured,
+/// as in the tracking metrics. Same plant (with the experiment's mismatch and disturbance),
+/// estimator, inner loop and torque limit as the run.
+pub fn step_probe(exp: &Experiment, law: OuterLaw) -> Result<StepProbe, ExperimentError> {
+    let n = exp.n_joints();
+    let ts = exp.file.ts;
+    let t0 = exp.file.t0;
+    let ctrl = exp.controller(law)?;
+    let mut ctrl = ctrl;
+    let mut plant = exp.plant()?;
+    let q0 = exp.reference.sample(t0)?.q;
+    let step: Vec<f64> = exp
+        .error_units()
+        .iter()
+        .map(|u| {
+            if *u == "m" {
+                PROBE_STEP_M
+            } else {
+                PROBE_STEP_RAD
+            }
+        })
+        .collect();
+    let n_hold = (PROBE_HOLD_S / ts).round() as usize;
+    let n_all = n_hold + (PROBE_RESPONSE_S / ts).round() as usize;
+    let mut before = [0.0; 3];
+    let mut q_hist: Vec<[f64; 3]> = Vec::with_capacity(n_all - n_hold);
+    let mut sat = [0usize; 3];
+    let mut failure = None;
+    for k in 0..n_all {
+        let t = t0 + k as f64 * ts;
+        let mut r = RefSample {
+            q: q0,
+            ..Default::default()
+        };
+        if k >= n_hold {
+            for i in 0..n {
+                r.q[i] += step[i];
+            }
+        }
+        let y = plant.encoders();
+        let out = match ctrl.compute_with_reference(t, &y, &r) {
+            Ok((o, next)) => {
+                ctrl.commit(next);
+                o
+            }
+            Err(e) => {
+                failure = Some(format!("controller error at t = {t}: {e}"));
+                break;
+            }
+        };
+        let po = plant.outputs();
+        let q: [f64; 3] = std::array::from_fn(|i| po.joints[i].link_position);
+        if k + 1 == n_hold {
+            before = q;
+        }
+        if k >= n_hold {
+            q_hist.push(q);
+            for i in 0..n {
+                sat[i] += usize::from(out.diagnostics.saturated[i]);
+            }
+        }
+        if let Some(i) = (0..n).find(|&i| {
+            let e = r.q[i] - q[i];
+            e.is_nan() || e.abs() > exp.file.abort_error
+        }) {
+            failure = Some(format!("diverged: joint {} at t = {t}", i + 1));
+            break;
+        }
+        let inputs = PlantInputs {
+            motor_torque: out.motor_torque,
+            external: exp.disturbance(t),
+        };
+        if let Err(err) = plant.advance(ts, &inputs) {
+            failure = Some(format!("plant error at t = {t}: {err}"));
+            break;
+        }
+    }
+    let mut overshoot = vec![0.0; n];
+    if failure.is_none() {
+        let last = q_hist.last().copied().unwrap_or(before);
+        for i in 0..n {
+            let delta = last[i] - before[i];
+            let dir = if delta == 0.0 {
+                step[i].signum()
+            } else {
+                delta.signum()
+            };
+            let peak = q_hist
+                .iter()
+                .map(|q| (q[i] - last[i]) * dir)
+                .fold(0.0, f64::max);
+            overshoot[i] = peak / delta.abs().max(0.1 * step[i].abs());
+        }
+    }
+    let c = q_hist.len().max(1) as f64;
+    Ok(StepProbe {
+        damping_ratio: overshoot
+            .iter()
+            .map(|&m| damping_from_overshoot(m))
+            .collect(),
+        overshoot,
+        step,
+        saturation_fraction: (0..n).map(|i| sat[i] as f64 / c).collect(),
+        failure,
+    })
+}
+
+/// The parts of one cost evaluation (one scenario).
 #[derive(Debug, Clone)]
-pub struct PdTuning {
-    /// Tuned gains per joint.
-    pub gains: Vec<PdGains>,
-    /// Cost at the optimum.
+pub struct CostParts {
+    /// The cost.
     pub cost: f64,
-    /// Closed-loop evaluations used.
-    pub evaluations: usize,
-    /// Metrics of the tuned PD run.
+    /// Metrics of the tracking run.
     pub metrics: RunMetrics,
-    /// Best grid point (ω, ζ).
-    pub grid_best: (f64, f64),
+    /// The step probe (only in the scenario that runs it).
+    pub probe: Option<StepProbe>,
 }
 
 fn default_spec() -> TuningSpec {
@@ -38,33 +241,113 @@ fn default_spec() -> TuningSpec {
         zeta: vec![0.5, 0.8, 1.2],
         max_evaluations: 200,
         allowed_saturation: 0.02,
+        allowed_overshoot: crate::config::DEFAULT_ALLOWED_OVERSHOOT,
     }
 }
 
-/// Robust cost: the worst of [`pd_cost`] at the gains, at all gains scaled by `1 + margin`,
-/// and at the gains on the plant without mismatch (without this the optimiser parks the gains
-/// on the edge of the saturation limit cycle, where a rounding of the printed gains or a lighter
-/// payload tips the loop over).
-pub fn robust_pd_cost(
+/// The experiment's `[tuning]` settings (defaults when absent).
+pub fn tuning_spec(exp: &Experiment) -> TuningSpec {
+    exp.file.tuning.clone().unwrap_or_else(default_spec)
+}
+
+/// The common cost of one law in one scenario (see the module docs): the tracking run, and with
+/// `probe` the step probe, on `exp`'s plant.
+pub fn tuning_cost(
     exp: &Experiment,
-    gains: &[PdGains],
-    allowed_saturation: f64,
-    margin: f64,
-) -> Result<(f64, RunMetrics), ExperimentError> {
-    let (c0, m0) = pd_cost(exp, gains, allowed_saturation)?;
-    if c0 >= 1e3 {
-        return Ok((c0, m0));
+    label: &str,
+    spec: &OuterLawSpec,
+    tuning: &TuningSpec,
+    probe: bool,
+) -> Result<CostParts, ExperimentError> {
+    let law = OuterLaw::from_spec(spec, exp.n_joints())?;
+    let m = exp.run(label, law, false)?.metrics;
+    if m.failure.is_some() {
+        return Ok(CostParts {
+            cost: 1e3,
+            metrics: m,
+            probe: None,
+        });
     }
-    let scaled: Vec<PdGains> = gains
-        .iter()
-        .map(|g| PdGains {
-            kp: g.kp * (1.0 + margin),
-            kd: g.kd * (1.0 + margin),
-        })
-        .collect();
-    let (c1, _) = pd_cost(exp, &scaled, allowed_saturation)?;
-    let (c2, _) = pd_cost(&without_mismatch(exp), gains, allowed_saturation)?;
-    Ok((c0.max(c1).max(c2), m0))
+    let base = match m.cartesian_rmse_mm {
+        Some(mm) => mm * 1e-3,
+        None => m.rms_error[0],
+    };
+    let sat = m.saturation_fraction.iter().cloned().fold(0.0, f64::max);
+    let mut penalty = 1.0 + SATURATION_WEIGHT * (sat - tuning.allowed_saturation).max(0.0);
+    let probe = if probe {
+        let p = step_probe(exp, law)?;
+        if p.failure.is_some() {
+            return Ok(CostParts {
+                cost: 1e3,
+                metrics: m,
+                probe: Some(p),
+            });
+        }
+        let over = p.overshoot.iter().cloned().fold(0.0, f64::max);
+        penalty *= 1.0 + OVERSHOOT_WEIGHT * (over - tuning.allowed_overshoot).max(0.0);
+        Some(p)
+    } else {
+        None
+    };
+    Ok(CostParts {
+        cost: base * penalty,
+        metrics: m,
+        probe,
+    })
+}
+
+/// The law with its gains scaled by `factor` (PD: K_p, K_d; TSM: α, α̃, β̃).
+pub fn scaled_law(spec: &OuterLawSpec, factor: f64) -> OuterLawSpec {
+    let pd = |joints: &[PdGains]| -> Vec<PdGains> {
+        joints
+            .iter()
+            .map(|g| PdGains {
+                kp: g.kp * factor,
+                kd: g.kd * factor,
+            })
+            .collect()
+    };
+    match spec {
+        OuterLawSpec::Pd { joints } => OuterLawSpec::Pd { joints: pd(joints) },
+        OuterLawSpec::PdPaper { joints } => OuterLawSpec::PdPaper { joints: pd(joints) },
+        OuterLawSpec::Tsm {
+            joints,
+            mode,
+            reaching,
+        } => OuterLawSpec::Tsm {
+            joints: joints
+                .iter()
+                .map(|p| TsmParams {
+                    alpha: p.alpha * factor,
+                    alpha_t: p.alpha_t * factor,
+                    beta_t: p.beta_t * factor,
+                    ..*p
+                })
+                .collect(),
+            mode: *mode,
+            reaching: *reaching,
+        },
+    }
+}
+
+/// The robust cost (see the module docs): the worst of [`tuning_cost`] for the law (with the
+/// probe), the law scaled by `1 + margin`, and the law on the plant without mismatch. Returns
+/// the cost with the metrics and probe of the first scenario.
+pub fn robust_cost(
+    exp: &Experiment,
+    label: &str,
+    spec: &OuterLawSpec,
+    tuning: &TuningSpec,
+    margin: f64,
+) -> Result<CostParts, ExperimentError> {
+    let mut p0 = tuning_cost(exp, label, spec, tuning, true)?;
+    if p0.cost >= 1e3 {
+        return Ok(p0);
+    }
+    let c1 = tuning_cost(exp, label, &scaled_law(spec, 1.0 + margin), tuning, false)?.cost;
+    let c2 = tuning_cost(&without_mismatch(exp), label, spec, tuning, false)?.cost;
+    p0.cost = p0.cost.max(c1).max(c2);
+    Ok(p0)
 }
 
 /// The same experiment with the real plant equal to the controller's model (no mismatch).
@@ -76,57 +359,6 @@ pub fn without_mismatch(exp: &Experiment) -> Experiment {
 
 /// Gain margin required by the tuner.
 pub const GAIN_MARGIN: f64 = 0.2;
-
-/// Cost of one PD gain set (see the module docs).
-pub fn pd_cost(
-    exp: &Experiment,
-    gains: &[PdGains],
-    allowed_saturation: f64,
-) -> Result<(f64, RunMetrics), ExperimentError> {
-    if gains
-        .iter()
-        .any(|g| !(g.kp.is_finite() && g.kp > 0.0 && g.kd.is_finite() && g.kd >= 0.0))
-    {
-        return Err(ExperimentError::Invalid {
-            path: exp.path.display().to_string(),
-            name: "pd gains".into(),
-            reason: "non-positive or non-finite gain".into(),
-        });
-    }
-    law_cost(
-        exp,
-        "pd",
-        &OuterLawSpec::Pd {
-            joints: gains.to_vec(),
-        },
-        allowed_saturation,
-    )
-}
-
-/// Cost of any outer law (the same definition for PD and TSM, see the module docs).
-pub fn law_cost(
-    exp: &Experiment,
-    label: &str,
-    spec: &OuterLawSpec,
-    allowed_saturation: f64,
-) -> Result<(f64, RunMetrics), ExperimentError> {
-    let law = OuterLaw::from_spec(spec, exp.n_joints())?;
-    let m = exp.run(label, law, false)?.metrics;
-    if m.failure.is_some() {
-        return Ok((1e3, m));
-    }
-    let base = match m.cartesian_rmse_mm {
-        Some(mm) => mm * 1e-3,
-        None => m.rms_error[0],
-    };
-    let sat = m.saturation_fraction.iter().cloned().fold(0.0, f64::max);
-    let penalty = if sat > allowed_saturation {
-        1.0 + 20.0 * (sat - allowed_saturation)
-    } else {
-        1.0
-    };
-    Ok((base * penalty, m))
-}
 
 /// Nominal link inertias at the start configuration.
 fn nominal_inertias(exp: &Experiment) -> Result<Vec<f64>, ExperimentError> {
@@ -140,199 +372,162 @@ fn nominal_inertias(exp: &Experiment) -> Result<Vec<f64>, ExperimentError> {
     })
 }
 
-/// Tune the PD gains of an experiment.
-pub fn tune_pd(exp: &Experiment) -> Result<PdTuning, ExperimentError> {
-    tune_pd_with_progress(exp, &mut |_, _| {})
+/// Result of [`tune_law`].
+#[derive(Debug, Clone)]
+pub struct LawTuning {
+    /// Which law.
+    pub family: LawFamily,
+    /// The tuned law.
+    pub law: OuterLawSpec,
+    /// Robust cost at the optimum.
+    pub cost: f64,
+    /// Closed-loop cost evaluations used.
+    pub evaluations: usize,
+    /// Metrics of the tuned law's run on the mismatched plant.
+    pub metrics: RunMetrics,
+    /// Its step probe (overshoot, damping).
+    pub probe: StepProbe,
+    /// Best grid point (ω, ζ) of the PD grids, (α multiplier, α̃ multiplier) of the TSM grid.
+    pub grid_best: (f64, f64),
 }
+
+/// The map from the search vector to the law.
+type LawOfVector = Box<dyn Fn(&[f64]) -> OuterLawSpec>;
 
 /// A tuner's progress: `(evaluations done, budget)`, the budget being the grid, the
 /// Nelder–Mead limit and the final run (the search may stop before it).
 pub type TuneProgress<'a> = &'a mut dyn FnMut(usize, usize);
 
-/// [`tune_pd`], reporting every closed-loop cost evaluation to `progress`.
-pub fn tune_pd_with_progress(
+/// Tune a law of an experiment (see the module docs).
+pub fn tune_law(exp: &Experiment, family: LawFamily) -> Result<LawTuning, ExperimentError> {
+    tune_law_with_progress(exp, family, &mut |_, _| {})
+}
+
+/// [`tune_law`], reporting every closed-loop cost evaluation to `progress`.
+pub fn tune_law_with_progress(
     exp: &Experiment,
+    family: LawFamily,
     progress: TuneProgress<'_>,
-) -> Result<PdTuning, ExperimentError> {
-    let spec = exp.file.tuning.clone().unwrap_or_else(default_spec);
-    let budget = spec.omega.len() * spec.zeta.len() + spec.max_evaluations + 1;
-    let inertia = nominal_inertias(exp)?;
+) -> Result<LawTuning, ExperimentError> {
+    const MULTIPLIERS: [f64; 5] = [0.5, 0.75, 1.0, 1.5, 2.0];
+    let tuning = tuning_spec(exp);
     let n = exp.n_joints();
-    let to_gains = |x: &[f64]| -> Vec<PdGains> {
-        (0..n)
-            .map(|i| PdGains {
-                kp: x[2 * i],
-                kd: x[2 * i + 1],
+    let label = family.name();
+    // The grid (parameter vectors with their grid coordinates) and the map vector -> law.
+    let mut grid: Vec<(Vec<f64>, (f64, f64))> = Vec::new();
+    let to_law: LawOfVector = match family {
+        LawFamily::PdCascade | LawFamily::PdPaper => {
+            let inertia = nominal_inertias(exp)?;
+            let model = nsa_control::ControlModel::from_params(&exp.nominal)?;
+            let refer: Vec<f64> = (0..n)
+                .map(|i| {
+                    if family == LawFamily::PdPaper {
+                        inertia[i] * model.drives[i].drive_factor
+                    } else {
+                        inertia[i]
+                    }
+                })
+                .collect();
+            for &w in &tuning.omega {
+                for &z in &tuning.zeta {
+                    let x: Vec<f64> = (0..n)
+                        .flat_map(|i| [refer[i] * w * w, 2.0 * z * w * refer[i]])
+                        .collect();
+                    grid.push((x, (w, z)));
+                }
+            }
+            let paper = family == LawFamily::PdPaper;
+            Box::new(move |x: &[f64]| {
+                let joints = (0..n)
+                    .map(|i| PdGains {
+                        kp: x[2 * i],
+                        kd: x[2 * i + 1],
+                    })
+                    .collect();
+                if paper {
+                    OuterLawSpec::PdPaper { joints }
+                } else {
+                    OuterLawSpec::Pd { joints }
+                }
             })
-            .collect()
+        }
+        LawFamily::Tsm => {
+            let (base, reaching) = match exp.law("tsm")? {
+                OuterLaw::Tsm {
+                    params,
+                    mode: TsmMode::Corrected,
+                    reaching,
+                } => (params[..n].to_vec(), reaching),
+                _ => {
+                    return Err(ExperimentError::Invalid {
+                        path: exp.path.display().to_string(),
+                        name: "controllers.tsm".into(),
+                        reason: "the controller named tsm is not a corrected TSM law".into(),
+                    })
+                }
+            };
+            let x_file: Vec<f64> = base.iter().flat_map(|p| [p.alpha, p.alpha_t]).collect();
+            for ma in MULTIPLIERS {
+                for mt in MULTIPLIERS {
+                    let x: Vec<f64> = (0..n)
+                        .flat_map(|i| [x_file[2 * i] * ma, x_file[2 * i + 1] * mt])
+                        .collect();
+                    grid.push((x, (ma, mt)));
+                }
+            }
+            Box::new(move |x: &[f64]| OuterLawSpec::Tsm {
+                joints: base
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| TsmParams {
+                        alpha: x[2 * i],
+                        alpha_t: x[2 * i + 1],
+                        ..*p
+                    })
+                    .collect(),
+                mode: TsmMode::Corrected,
+                reaching,
+            })
+        }
     };
+    let budget = grid.len() + tuning.max_evaluations + 1;
+    let cost = |x: &[f64]| robust_cost(exp, label, &to_law(x), &tuning, GAIN_MARGIN);
     let mut evals = 0usize;
     let mut best: Option<(Vec<f64>, f64, (f64, f64))> = None;
-    for &w in &spec.omega {
-        for &z in &spec.zeta {
-            let x: Vec<f64> = (0..n)
-                .flat_map(|i| [inertia[i] * w * w, 2.0 * z * w * inertia[i]])
-                .collect();
-            let (c, _) = robust_pd_cost(exp, &to_gains(&x), spec.allowed_saturation, GAIN_MARGIN)?;
-            evals += 1;
-            progress(evals, budget);
-            if best.as_ref().is_none_or(|b| c < b.1) {
-                best = Some((x, c, (w, z)));
-            }
+    for (x, at) in &grid {
+        let c = cost(x)?.cost;
+        evals += 1;
+        progress(evals, budget);
+        if best.as_ref().is_none_or(|b| c < b.1) {
+            best = Some((x.clone(), c, *at));
         }
     }
     let (x0, _, grid_best) = best.ok_or_else(|| ExperimentError::Invalid {
         path: exp.path.display().to_string(),
         name: "tuning".into(),
-        reason: "empty grid".into(),
+        reason: "empty grid (tuning.omega or tuning.zeta is empty)".into(),
     })?;
     let mut done = evals;
-    let (x, nm_evaluations) = minimise_in_log_space(&x0, spec.max_evaluations, |x| {
+    let (x, nm_evaluations) = minimise_in_log_space(&x0, tuning.max_evaluations, |x| {
         done += 1;
         progress(done, budget);
-        robust_pd_cost(exp, &to_gains(x), spec.allowed_saturation, GAIN_MARGIN).map(|(c, _)| c)
+        cost(x).map(|p| p.cost)
     })?;
-    let gains = to_gains(&x);
-    let (cost, metrics) = robust_pd_cost(exp, &gains, spec.allowed_saturation, GAIN_MARGIN)?;
+    let law = to_law(&x);
+    let fin = cost(&x)?;
     progress(budget, budget);
-    Ok(PdTuning {
-        gains,
-        cost,
+    let probe = match fin.probe {
+        Some(p) => p,
+        None => step_probe(exp, OuterLaw::from_spec(&law, n)?)?,
+    };
+    Ok(LawTuning {
+        family,
+        law,
+        cost: fin.cost,
         evaluations: evals + nm_evaluations + 1,
-        metrics,
+        metrics: fin.metrics,
+        probe,
         grid_best,
-    })
-}
-
-/// Result of [`tune_tsm`].
-#[derive(Debug, Clone)]
-pub struct TsmTuning {
-    /// Tuned parameters per joint.
-    pub params: Vec<TsmParams>,
-    /// Robust cost at the optimum.
-    pub cost: f64,
-    /// Closed-loop evaluations used.
-    pub evaluations: usize,
-    /// Metrics of the tuned TSM run.
-    pub metrics: RunMetrics,
-}
-
-fn scaled_tsm(base: &[TsmParams], x: &[f64]) -> Vec<TsmParams> {
-    base.iter()
-        .enumerate()
-        .map(|(i, p)| TsmParams {
-            alpha: x[2 * i],
-            alpha_t: x[2 * i + 1],
-            ..*p
-        })
-        .collect()
-}
-
-/// Robust TSM cost: the worst of the parameters, α, α̃, β̃ all scaled by `1 + margin`, and the
-/// parameters on the plant without mismatch (same scenarios as [`robust_pd_cost`]).
-pub fn robust_tsm_cost(
-    exp: &Experiment,
-    params: &[TsmParams],
-    allowed_saturation: f64,
-    margin: f64,
-) -> Result<(f64, RunMetrics), ExperimentError> {
-    let spec = |joints: Vec<TsmParams>| OuterLawSpec::Tsm {
-        joints,
-        mode: TsmMode::Corrected,
-        reaching: Default::default(),
-    };
-    let (c0, m0) = law_cost(exp, "tsm", &spec(params.to_vec()), allowed_saturation)?;
-    if c0 >= 1e3 {
-        return Ok((c0, m0));
-    }
-    let hi: Vec<TsmParams> = params
-        .iter()
-        .map(|p| TsmParams {
-            alpha: p.alpha * (1.0 + margin),
-            alpha_t: p.alpha_t * (1.0 + margin),
-            beta_t: p.beta_t * (1.0 + margin),
-            ..*p
-        })
-        .collect();
-    let (c1, _) = law_cost(exp, "tsm", &spec(hi), allowed_saturation)?;
-    let (c2, _) = law_cost(
-        &without_mismatch(exp),
-        "tsm",
-        &spec(params.to_vec()),
-        allowed_saturation,
-    )?;
-    Ok((c0.max(c1).max(c2), m0))
-}
-
-/// Tune the TSM exactly like the PD (same cost, same 20 % margin, same budget): starting from
-/// the experiment's `tsm` entry, a grid of common multipliers on (α, α̃), then Nelder–Mead in log
-/// space on (α_i, α̃_i) of every joint; β, χ, γ, β̃, ρ, δ stay as in the file. The paper
-/// optimised only the PD; this gives the comparison with equal tuning effort.
-pub fn tune_tsm(exp: &Experiment) -> Result<TsmTuning, ExperimentError> {
-    tune_tsm_with_progress(exp, &mut |_, _| {})
-}
-
-/// [`tune_tsm`], reporting every closed-loop cost evaluation to `progress`.
-pub fn tune_tsm_with_progress(
-    exp: &Experiment,
-    progress: TuneProgress<'_>,
-) -> Result<TsmTuning, ExperimentError> {
-    const MULTIPLIERS: [f64; 5] = [0.5, 0.75, 1.0, 1.5, 2.0];
-    let spec = exp.file.tuning.clone().unwrap_or_else(default_spec);
-    let budget = MULTIPLIERS.len() * MULTIPLIERS.len() + spec.max_evaluations + 1;
-    let base = match exp.law("tsm")? {
-        OuterLaw::Tsm { params, .. } => params[..exp.n_joints()].to_vec(),
-        OuterLaw::Pd { .. } => {
-            return Err(ExperimentError::Invalid {
-                path: exp.path.display().to_string(),
-                name: "controllers.tsm".into(),
-                reason: "the controller named tsm is not a TSM law".into(),
-            })
-        }
-    };
-    let n = exp.n_joints();
-    let x_file: Vec<f64> = base.iter().flat_map(|p| [p.alpha, p.alpha_t]).collect();
-    let mut evals = 0usize;
-    let mut best: Option<(Vec<f64>, f64)> = None;
-    for ma in MULTIPLIERS {
-        for mt in MULTIPLIERS {
-            let x: Vec<f64> = (0..n)
-                .flat_map(|i| [x_file[2 * i] * ma, x_file[2 * i + 1] * mt])
-                .collect();
-            let (c, _) = robust_tsm_cost(
-                exp,
-                &scaled_tsm(&base, &x),
-                spec.allowed_saturation,
-                GAIN_MARGIN,
-            )?;
-            evals += 1;
-            progress(evals, budget);
-            if best.as_ref().is_none_or(|b| c < b.1) {
-                best = Some((x, c));
-            }
-        }
-    }
-    let (x0, _) = best.unwrap_or((x_file, f64::MAX));
-    let mut done = evals;
-    let (x, nm_evaluations) = minimise_in_log_space(&x0, spec.max_evaluations, |x| {
-        done += 1;
-        progress(done, budget);
-        robust_tsm_cost(
-            exp,
-            &scaled_tsm(&base, x),
-            spec.allowed_saturation,
-            GAIN_MARGIN,
-        )
-        .map(|(c, _)| c)
-    })?;
-    let params = scaled_tsm(&base, &x);
-    let (cost, metrics) = robust_tsm_cost(exp, &params, spec.allowed_saturation, GAIN_MARGIN)?;
-    progress(budget, budget);
-    Ok(TsmTuning {
-        params,
-        cost,
-        evaluations: evals + nm_evaluations + 1,
-        metrics,
     })
 }
 

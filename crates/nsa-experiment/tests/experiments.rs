@@ -30,7 +30,7 @@ fn single_joint_tsm_tracks_the_sine() {
     // Samples t_k = k Ts, k = 0..12000: the window [2, 12] holds k = 2000..11999.
     assert_eq!(m.window_samples, 10_000);
     let pd = exp
-        .run("pd", exp.law("pd").expect("law"), false)
+        .run("pd-cascade", exp.law("pd-cascade").expect("law"), false)
         .expect("run")
         .metrics;
     assert!(pd.failure.is_none());
@@ -192,4 +192,67 @@ fn json_report_has_the_documented_shape() {
         assert!(r0.get(key).is_some(), "missing {key}");
     }
     assert!(r0["cartesian_rmse_mm"].is_null());
+}
+
+#[test]
+fn damping_from_overshoot_is_the_second_order_relation() {
+    use nsa_experiment::tune::damping_from_overshoot;
+    // ζ = 0.5 overshoots by exp(-π ζ / sqrt(1 - ζ²)) = 16.30 %.
+    let m = (-std::f64::consts::PI * 0.5 / (1.0f64 - 0.25).sqrt()).exp();
+    assert!((damping_from_overshoot(m) - 0.5).abs() < 1e-12);
+    assert_eq!(damping_from_overshoot(0.0), 1.0);
+    assert_eq!(damping_from_overshoot(1.5), 0.0);
+}
+
+/// The common tuning cost: tracking RMS × saturation penalty × overshoot penalty, the same
+/// formula for every law; a lightly damped PD pays the overshoot penalty, a well damped one not.
+#[test]
+fn one_tuning_cost_for_every_law_with_a_damping_penalty() {
+    use nsa_control::{OuterLawSpec, PdGains};
+    use nsa_experiment::tune::{step_probe, tuning_cost, tuning_spec, OVERSHOOT_WEIGHT};
+    let exp = Experiment::load(&model("single-joint-sine.toml")).expect("experiment");
+    let tuning = tuning_spec(&exp);
+    let mut seen_penalty = false;
+    for name in ["tsm", "pd-cascade", "pd-paper", "tsm-optimised"] {
+        let spec = &exp
+            .file
+            .controllers
+            .iter()
+            .find(|c| c.name == name)
+            .expect("controller")
+            .law;
+        let with = tuning_cost(&exp, name, spec, &tuning, true).expect("cost");
+        let without = tuning_cost(&exp, name, spec, &tuning, false).expect("cost");
+        let m = &with.metrics;
+        let sat = m.saturation_fraction[0];
+        let want = m.rms_error[0] * (1.0 + 20.0 * (sat - tuning.allowed_saturation).max(0.0));
+        assert_eq!(without.cost, want, "{name}");
+        let probe = with.probe.expect("probe");
+        assert_eq!(
+            probe,
+            step_probe(&exp, exp.law(name).expect("law")).expect("probe")
+        );
+        let over = probe.overshoot[0];
+        let factor = 1.0 + OVERSHOOT_WEIGHT * (over - tuning.allowed_overshoot).max(0.0);
+        assert_eq!(with.cost, without.cost * factor, "{name}");
+        seen_penalty |= factor > 1.0;
+    }
+    assert!(
+        !seen_penalty,
+        "the stored laws are tuned within the allowed overshoot"
+    );
+    // The cascade PD with a tenth of its damping gain rings: the probe sees it and the cost
+    // pays for it.
+    let light = OuterLawSpec::Pd {
+        joints: vec![PdGains {
+            kp: 80.63317046849218,
+            kd: 0.3,
+        }],
+    };
+    let with = tuning_cost(&exp, "light", &light, &tuning, true).expect("cost");
+    let without = tuning_cost(&exp, "light", &light, &tuning, false).expect("cost");
+    let p = with.probe.expect("probe");
+    assert!(p.overshoot[0] > 0.4, "{p:?}");
+    assert!(p.damping_ratio[0] < 0.3, "{p:?}");
+    assert!(with.cost > 1.5 * without.cost);
 }

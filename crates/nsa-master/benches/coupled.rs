@@ -37,9 +37,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("system                    steps  co-sim [s]  mono [s]  ratio  steps/s   x real time  max|dq| [rad]");
     for (system, experiment, label) in [
         ("single-joint-tsm", "single-joint-sine", "tsm"),
-        ("single-joint-pd", "single-joint-sine", "pd"),
+        ("single-joint-pd-cascade", "single-joint-sine", "pd-cascade"),
+        ("single-joint-pd-paper", "single-joint-sine", "pd-paper"),
         ("robot-circle-tsm", "robot-circle", "tsm"),
-        ("robot-circle-pd", "robot-circle", "pd"),
+        ("robot-circle-pd-cascade", "robot-circle", "pd-cascade"),
+        ("robot-circle-pd-paper", "robot-circle", "pd-paper"),
     ] {
         let mut spec =
             nsa_master::SystemSpec::load(&root.join(format!("models/{system}.system.toml")))?;

@@ -3,9 +3,12 @@
 //! # Laws (Integer parameter `law`)
 //! - 0: TSM, the re-derived law of Eq. (13)-(16) (outer TSM commands a spring torque, the inner
 //!   loop of `nsa_control::inner` tracks it);
-//! - 1: PD baseline with the same inner loop;
+//! - 1: `pd-cascade` (alias `pd`): PD baseline (plus gravity compensation) with the same inner
+//!   loop;
 //! - 2: **paper-literal TSM**: Eq. (15) exactly as printed, applied directly as the motor
-//!   torque. Kept to show that the printed law fails; do not use it to control anything.
+//!   torque. Kept to show that the printed law fails; do not use it to control anything;
+//! - 3: `pd-paper`: the paper's §5 baseline, a PD on the link-encoder error commanding the motor
+//!   torque directly (no inner loop, no gravity compensation); gains `kp[j]`, `kd[j]` as for 1.
 //!
 //! # Sampling (period `Ts`, default 1 ms): zero-order hold
 //! Sample instants are t_k = t_start + k Ts (a communication point within 1e-6 Ts of t_k counts
@@ -66,6 +69,8 @@ pub const ROBOT_TOML: &str = include_str!("../../../models/robot-3dof.toml");
 pub const LAW_TSM: i32 = 0;
 pub const LAW_PD: i32 = 1;
 pub const LAW_TSM_PAPER_LITERAL: i32 = 2;
+/// `law` = 3: the paper's PD (`pd-paper`), τ_m = K_p e + K_d ė straight to the motor.
+pub const LAW_PD_PAPER: i32 = 3;
 /// `reference` values.
 pub const REF_JOINT_SINE: i32 = 0;
 pub const REF_CIRCLE: i32 = 1;
@@ -262,6 +267,9 @@ impl ControllerFmu {
         let n = self.n();
         let spec = match self.law {
             LAW_PD => OuterLawSpec::Pd {
+                joints: self.pd[..n].to_vec(),
+            },
+            LAW_PD_PAPER => OuterLawSpec::PdPaper {
                 joints: self.pd[..n].to_vec(),
             },
             l => OuterLawSpec::Tsm {
@@ -580,10 +588,10 @@ impl CoSimModel for ControllerFmu {
                 m.configuration = v;
                 m.touch()
             });
-        t.integer("law", "0 = TSM (re-derived Eq. (13)-(16)), 1 = PD, 2 = PAPER-LITERAL TSM (Eq. (15) as printed; expected to fail)")
+        t.integer("law", "0 = TSM (re-derived Eq. (13)-(16)), 1 = PD-CASCADE (PD through the inner spring-torque loop, alias pd), 2 = PAPER-LITERAL TSM (Eq. (15) as printed; expected to fail), 3 = PD-PAPER (the paper's PD on the link error straight to the motor torque; gains kp, kd)")
             .parameter()
             .min(0)
-            .max(2)
+            .max(3)
             .access(|m| m.law, |m, v| {
                 m.law = v;
                 m.touch()
@@ -1140,7 +1148,7 @@ mod tests {
     #[test]
     fn defaults_build_a_controller_for_every_law_and_configuration() {
         for configuration in [0, 1] {
-            for law in [LAW_TSM, LAW_PD, LAW_TSM_PAPER_LITERAL] {
+            for law in [LAW_TSM, LAW_PD, LAW_TSM_PAPER_LITERAL, LAW_PD_PAPER] {
                 for reference in [REF_JOINT_SINE, REF_CIRCLE] {
                     if configuration == 0 && reference == REF_CIRCLE {
                         continue;

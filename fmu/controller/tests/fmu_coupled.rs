@@ -110,7 +110,7 @@ fn experiments() -> Vec<Experiment> {
 #[test]
 fn coupled_fmus_reproduce_the_monolithic_experiments() {
     for exp in experiments() {
-        for label in ["tsm", "pd"] {
+        for label in ["tsm", "pd-cascade", "pd-paper"] {
             if exp.file.controllers.iter().any(|c| c.name == label) {
                 assert!(compare(&exp, label) > 1000);
             }

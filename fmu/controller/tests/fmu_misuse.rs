@@ -80,7 +80,7 @@ fn controller_rejects_bad_parameters_at_initialization() {
     let law = [controller().vr("law")];
     let s = unsafe { (controller().api.fmi2SetInteger)(c.c, law.as_ptr(), 1, [7].as_ptr()) };
     assert_eq!(s, fmi2Error);
-    c.log.expect("outside [0, 2]");
+    c.log.expect("outside [0, 3]");
     c.set("gamma[1]", 2.5); // violates 1 < gamma < 2 (Eq. (13)): found when the law is built
     c.setup(0.0);
     c.enter();

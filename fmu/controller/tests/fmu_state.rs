@@ -51,7 +51,11 @@ fn run(c: &Inst, p: &Inst, n: usize, t0: f64, ts: f64, k0: usize, steps: usize) 
 
 #[test]
 fn coupled_pair_state_round_trips_are_bitwise_exact() {
-    for (file, label) in [("single-joint-sine", "tsm"), ("robot-circle", "pd")] {
+    for (file, label) in [
+        ("single-joint-sine", "tsm"),
+        ("robot-circle", "pd-cascade"),
+        ("robot-circle", "pd-paper"),
+    ] {
         let exp = experiment(file);
         let (n, t0, ts) = (exp.n_joints(), exp.file.t0, exp.file.ts);
         let (c, p) = pair(&exp, label, "a");
@@ -94,10 +98,10 @@ fn two_coupled_pairs_in_two_threads_match_sequential_runs() {
     controller();
     plant();
     let seq_tsm = job("tsm", "s1")();
-    let seq_pd = job("pd", "s2")();
+    let seq_pd = job("pd-cascade", "s2")();
     assert_ne!(seq_tsm, seq_pd);
     let a = std::thread::spawn(job("tsm", "t1"));
-    let b = std::thread::spawn(job("pd", "t2"));
+    let b = std::thread::spawn(job("pd-cascade", "t2"));
     assert_eq!(a.join().unwrap(), seq_tsm);
     assert_eq!(b.join().unwrap(), seq_pd);
 }
