@@ -13,7 +13,7 @@ use nsa_plant::{EncoderReadings, MAX_JOINTS};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check, ControlError};
-use crate::estimator::{smoothing, EstimatorParams, VelocityEstimator};
+use crate::estimator::{smoothing, EstimatorParams, VelocityEstimator, MAX_LINK_RATE};
 use crate::inner::{desired_deflection, motor_torque, InnerGains, JointSignals};
 use crate::model::ControlModel;
 use crate::pd::PdGains;
@@ -411,10 +411,17 @@ impl Controller {
         let mut next = self.state;
         next.samples += 1;
         let mut sig = [JointSignals::default(); MAX_JOINTS];
+        let mut restarted = [false; MAX_JOINTS];
         let mut q = [0.0; 3];
         let mut qd = [0.0; 3];
         for i in 0..n {
-            next.link[i] = self.state.link[i].update(y.link[i], ts, lam_l);
+            // A link reading that jumps implausibly far is not differentiated (a wrong first
+            // sample otherwise starts a limit cycle, see the estimator module); the φ* rate
+            // filter below, whose φ*_{k−1} came from the previous reading, restarts with it.
+            let max_step = MAX_LINK_RATE * ts;
+            let prev = &self.state.link[i];
+            restarted[i] = prev.initialised && (y.link[i] - prev.prev).abs() > max_step;
+            next.link[i] = prev.update_guarded(y.link[i], ts, lam_l, max_step);
             next.motor[i] = self.state.motor[i].update(y.motor[i], ts, lam_m);
             sig[i] = JointSignals {
                 q: y.link[i],
@@ -498,6 +505,9 @@ impl Controller {
                 let phi_star = desired_deflection(dr, d.tau_k_star[i]);
                 if self.state.samples == 0 {
                     next.phi_star_rate[i] = 0.0;
+                } else if restarted[i] {
+                    // φ*_{k−1} belongs to the rejected reading: no new difference, rate kept.
+                    next.phi_star_rate[i] = self.state.phi_star_rate[i];
                 } else {
                     let raw = (phi_star - self.state.phi_star_prev[i]) / ts;
                     next.phi_star_rate[i] =

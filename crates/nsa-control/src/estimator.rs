@@ -8,6 +8,13 @@
 //! and the same filter once more on the differences of v for an acceleration estimate (used only
 //! by the paper-literal law, which needs θ̈_r). On the first sample the estimator initialises to
 //! x and zero velocity.
+//!
+//! **Implausible jumps** ([`VelocityEstimator::update_guarded`], used for the link encoders): a
+//! reading more than [`MAX_LINK_RATE`]·T_s away from the previous one is not differentiated; the
+//! estimator restarts from it, keeping its velocity and acceleration estimates. A master that
+//! hands the controller a wrong first sample (0 instead of q0) otherwise makes the first
+//! difference (q0 − 0)/T_s a velocity spike of λ q0/T_s (18 rad/s on robot joint 2), which threw
+//! the 3-DOF TSM loop into a sustained saturated limit cycle (issue 11; see the README).
 
 use serde::{Deserialize, Serialize};
 
@@ -41,6 +48,11 @@ impl EstimatorParams {
     }
 }
 
+/// Fastest link motion the link velocity estimator believes \[rad/s or m/s\]: 10, an order of
+/// magnitude above what the torque-limited NSA links reach in the experiments (≤ 1.1 rad/s), so
+/// a normal run never meets it.
+pub const MAX_LINK_RATE: f64 = 10.0;
+
 /// λ = 1 − exp(−2π f_c T_s).
 #[inline]
 pub fn smoothing(cutoff_hz: f64, ts: f64) -> f64 {
@@ -72,6 +84,25 @@ impl VelocityEstimator {
                 acc: 0.0,
             };
         }
+        self.differentiate(x, ts, lambda)
+    }
+
+    /// As [`VelocityEstimator::update`], but a reading more than `max_step` away from the
+    /// previous one restarts the estimator from it (position x, velocity and acceleration kept):
+    /// an implausible jump is a wrong reading, not a motion (see the module docs).
+    #[inline]
+    pub fn update_guarded(&self, x: f64, ts: f64, lambda: f64, max_step: f64) -> Self {
+        if !self.initialised {
+            return self.update(x, ts, lambda);
+        }
+        if (x - self.prev).abs() > max_step {
+            return VelocityEstimator { prev: x, ..*self };
+        }
+        self.differentiate(x, ts, lambda)
+    }
+
+    #[inline]
+    fn differentiate(&self, x: f64, ts: f64, lambda: f64) -> Self {
         let vel = self.vel + lambda * ((x - self.prev) / ts - self.vel);
         let acc = self.acc + lambda * ((vel - self.vel) / ts - self.acc);
         VelocityEstimator {

@@ -373,3 +373,25 @@ fn pd_paper_commands_the_motor_torque_directly_and_pd_is_an_alias_of_pd_cascade(
     assert_eq!(parse("pd-paper"), OuterLawSpec::PdPaper { joints: vec![g] });
     assert!(OuterLaw::from_spec(&OuterLawSpec::PdPaper { joints: vec![] }, 1).is_err());
 }
+
+/// The link estimator does not differentiate an implausible jump: it restarts from the new
+/// reading with its velocity kept; a plausible step is differentiated as before.
+#[test]
+fn guarded_estimator_restarts_on_an_implausible_jump() {
+    use nsa_control::estimator::MAX_LINK_RATE;
+    let (ts, lam) = (1e-3, 0.145);
+    let max = MAX_LINK_RATE * ts;
+    let e0 = VelocityEstimator::default().update_guarded(0.0, ts, lam, max);
+    assert!(e0.initialised);
+    // The wrong first sample 0, then the true q0 = 0.126: no velocity spike.
+    let e1 = e0.update_guarded(0.126, ts, lam, max);
+    assert_eq!(e1.vel, 0.0);
+    assert_eq!(e1.prev, 0.126);
+    // A plausible motion is differentiated exactly as by `update`.
+    let e2 = e1.update_guarded(0.126 + 0.5 * max, ts, lam, max);
+    assert_eq!(e2, e1.update(0.126 + 0.5 * max, ts, lam));
+    assert!(e2.vel > 0.0);
+    // A later glitch keeps the velocity estimate.
+    let e3 = e2.update_guarded(5.0, ts, lam, max);
+    assert_eq!((e3.vel, e3.acc, e3.prev), (e2.vel, e2.acc, 5.0));
+}

@@ -83,6 +83,16 @@ const MODEL_STEMS: [(&str, &str); 1] = [("single-joint-sine", "single-joint")];
 /// Why a system file could not be written for an experiment.
 #[derive(Debug, thiserror::Error)]
 pub enum SystemFileError {
+    /// The experiment injects the first-sample fault, which a system file of the FMU pair
+    /// cannot express (the master hands the controller the plant's real first outputs).
+    #[error(
+        "{experiment}: first_sample_fault = true has no co-simulation equivalent; only the \
+         monolithic loop (nsa-cosim experiment) injects it"
+    )]
+    FirstSampleFault {
+        /// Experiment name.
+        experiment: String,
+    },
     /// The requested controller is not among the experiment's `[[controllers]]`.
     #[error("{experiment}: no controller named '{controller}' in the experiment file")]
     NoController {
@@ -381,6 +391,11 @@ pub fn start_values(
     let f = &exp.file;
     let name = f.name.as_str();
     let entry = controller_entry(exp, controller)?;
+    if f.first_sample_fault {
+        return Err(SystemFileError::FirstSampleFault {
+            experiment: name.to_string(),
+        });
+    }
     let n = exp.n_joints();
     let law = match &over.law {
         Some(l) => {
@@ -958,6 +973,10 @@ mod tests {
         let exp = load("single-joint-sine.toml");
         let e = start_values(&exp, "nope", &SystemOverrides::default()).expect_err("accepted");
         assert!(matches!(e, SystemFileError::NoController { .. }), "{e}");
+        let mut faulted = exp.clone();
+        faulted.file.first_sample_fault = true;
+        let e = start_values(&faulted, "tsm", &SystemOverrides::default()).expect_err("accepted");
+        assert!(e.to_string().contains("first_sample_fault"), "{e}");
         assert_eq!(toml_value(StartValue::Boolean(true)), "true");
         assert_eq!(toml_value(StartValue::Integer(-3)), "-3");
         assert_eq!(toml_value(StartValue::Real(2.0)), "2.0");

@@ -256,3 +256,52 @@ fn one_tuning_cost_for_every_law_with_a_damping_penalty() {
     assert!(p.damping_ratio[0] < 0.3, "{p:?}");
     assert!(with.cost > 1.5 * without.cost);
 }
+
+/// Issue 11, item 6: a wrong first encoder sample (0 instead of q0, as a third-party master
+/// handed the controller) must not throw the 3-DOF TSM loop into its saturated limit cycle on
+/// joint 2 (before the fix: max |e2| = 6.0e-2 rad and 25 % of the window saturated, for the
+/// whole run). The faulted runs end within a few percent of the normal ones.
+#[test]
+fn a_wrong_first_encoder_sample_does_not_start_a_limit_cycle() {
+    let mut exp = Experiment::load(&model("robot-circle.toml")).expect("experiment");
+    for name in ["tsm", "tsm-optimised", "pd-cascade", "pd-paper"] {
+        let law = exp.law(name).expect("law");
+        exp.file.first_sample_fault = false;
+        let normal = exp.run(name, law, false).expect("run").metrics;
+        exp.file.first_sample_fault = true;
+        let faulted = exp.run(name, law, false).expect("run").metrics;
+        assert!(faulted.failure.is_none(), "{name}: {:?}", faulted.failure);
+        for i in 0..3 {
+            assert!(
+                faulted.max_abs_error[i] <= 1.2 * normal.max_abs_error[i],
+                "{name} joint {}: max|e| {} with the fault, {} without",
+                i + 1,
+                faulted.max_abs_error[i],
+                normal.max_abs_error[i]
+            );
+            assert!(
+                faulted.saturation_fraction[i] <= normal.saturation_fraction[i] + 0.01,
+                "{name} joint {}: saturated {} with the fault, {} without",
+                i + 1,
+                faulted.saturation_fraction[i],
+                normal.saturation_fraction[i]
+            );
+        }
+    }
+    // The fault is injected: the first sample's command differs.
+    let law = exp.law("tsm").expect("law");
+    exp.file.first_sample_fault = true;
+    let a = exp
+        .run("tsm", law, true)
+        .expect("run")
+        .traces
+        .expect("traces");
+    exp.file.first_sample_fault = false;
+    let b = exp
+        .run("tsm", law, true)
+        .expect("run")
+        .traces
+        .expect("traces");
+    assert_ne!(a.tau_m[0], b.tau_m[0]);
+    assert_eq!(a.tau_m[1..10].len(), 9);
+}
