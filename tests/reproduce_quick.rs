@@ -98,17 +98,26 @@ fn quick_reproduction_writes_a_complete_report() {
         get(&summary, "circle.paper.pd_rmse_mm").as_f64(),
         Some(2.37)
     );
-    // TSM and PD of both experiments, plus the optional tuned TSM where the files have one.
+    // TSM and both PDs of both experiments (plus the optional tuned TSM), each with its
+    // step probe (the tuner's damping measure).
     let runs = get(&summary, "runs").as_array().expect("runs is an array");
     for exp in ["single-joint-sine", "robot-circle"] {
-        for c in ["tsm", "pd"] {
-            assert!(
-                runs.iter()
-                    .any(|r| r["experiment"] == exp && r["controller"] == c),
-                "summary.json has no run {exp}/{c}"
-            );
+        for c in ["tsm", "pd-paper", "pd-cascade"] {
+            let r = runs
+                .iter()
+                .find(|r| r["experiment"] == exp && r["controller"] == c)
+                .unwrap_or_else(|| panic!("summary.json has no run {exp}/{c}"));
+            let z = r["step_probe"]["damping_ratio"].as_array().expect("probe");
+            assert_eq!(z.len(), if exp == "robot-circle" { 3 } else { 1 });
         }
     }
+    assert_eq!(
+        get(&summary, "single_joint.pd_law").as_str(),
+        Some("pd-paper")
+    );
+    assert!(get(&summary, "circle.pd_cascade.cartesian_rmse_mm")
+        .as_f64()
+        .is_some());
     assert_eq!(
         get(&summary, "cosim_vs_monolithic")
             .as_array()
@@ -153,7 +162,21 @@ fn quick_reproduction_writes_a_complete_report() {
     let circle = row(&report, "| 3-DOF robot");
     let (rt, rp) = (number(circle[3]), number(circle[5]));
     assert!(rt > 0.0 && rt < 20.0, "circle TSM RMSE {rt} mm");
-    assert!(rp > 0.0 && rp < 20.0, "circle PD RMSE {rp} mm");
+    // The PD column is the paper's baseline (pd-paper), which on this plant does not hold
+    // joint 2 against gravity (about 110 mm): positive and finite; the cascaded PD's row of the
+    // circle table tracks like the TSM.
+    assert!(rp > 0.0 && rp.is_finite(), "circle PD RMSE {rp} mm");
+    let cascade: Vec<&str> = report
+        .lines()
+        .filter(|l| l.starts_with("| PD-CASCADE | "))
+        .nth(1)
+        .expect("a PD-CASCADE row in the circle table")
+        .trim_matches('|')
+        .split('|')
+        .map(str::trim)
+        .collect();
+    let rc = number(cascade[1]);
+    assert!(rc > 0.0 && rc < 20.0, "circle PD-cascade RMSE {rc} mm");
     // The report's numbers are the summary's.
     let sj = get(&summary, "single_joint.tsm.max_abs_error_rad")
         .as_f64()
@@ -198,7 +221,7 @@ fn quick_reproduction_writes_a_complete_report() {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     for exp in ["single-joint-sine", "robot-circle"] {
-        for c in ["tsm", "pd"] {
+        for c in ["tsm", "pd-paper", "pd-cascade"] {
             let name = format!("{exp}-{c}");
             for f in [
                 format!("systems/{name}.toml"),

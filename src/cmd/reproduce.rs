@@ -223,6 +223,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             bail!("co-simulation of {name} failed: {f}");
         }
         run.recordings = vec![rel(&out, &csv), rel(&out, &mcap)];
+        run.probe = Some(nsa_experiment::tune::step_probe(exp, exp.law(label)?)?);
         eprintln!(
             "      {name}: {} steps in {:.2} s",
             res.stats.steps, res.wall_s
@@ -280,6 +281,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     );
     let opt = |exp: &str| pairs.get(&format!("{exp}-tsm-optimised")).map(|p| &p.cosim);
     let (s_opt, c_opt) = (opt(EXPERIMENTS[0]), opt(EXPERIMENTS[1]));
+    let casc = |exp: &str| pairs.get(&format!("{exp}-pd-cascade")).map(|p| &p.cosim);
+    let (s_casc, c_casc) = (casc(EXPERIMENTS[0]), casc(EXPERIMENTS[1]));
 
     // 5. Verification.
     pg.stage(if args.quick {
@@ -357,6 +360,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         single: (&s_tsm.cosim, &s_pd.cosim),
         circle: (&c_tsm.cosim, &c_pd.cosim),
         optimised: (s_opt, c_opt),
+        cascade: (s_casc, c_casc),
         monolithic: pairs.values().map(|p| &p.mono).collect(),
         deviations: &deviations,
         claims: &ver.claims,
@@ -378,6 +382,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         single: (&s_tsm.cosim, &s_pd.cosim),
         circle: (&c_tsm.cosim, &c_pd.cosim),
         optimised: (s_opt, c_opt),
+        cascade: (s_casc, c_casc),
         deviations: deviations.clone(),
         verification: ver.summary.clone(),
         timings_s: timings.iter().cloned().collect(),

@@ -32,6 +32,8 @@ pub struct ReportInputs<'a> {
     pub circle: (&'a RunData, &'a RunData),
     /// The TSM tuned like the PD (single joint, circle), when the experiments have one.
     pub optimised: (Option<&'a RunData>, Option<&'a RunData>),
+    /// The cascaded PD (through the TSM's inner loop), when the experiments have one.
+    pub cascade: (Option<&'a RunData>, Option<&'a RunData>),
     pub monolithic: Vec<&'a RunData>,
     pub deviations: &'a [Deviation],
     pub claims: &'a [ClaimRow],
@@ -210,6 +212,22 @@ fn inline_comments(text: &str, keys: &[&str]) -> Vec<String> {
         .collect()
 }
 
+/// "overshoot % / ζ" per joint of the run's step probe (the tuner's damping measure), "–"
+/// when it was not computed.
+fn probe_cell(r: &RunData) -> String {
+    match &r.probe {
+        None => "–".into(),
+        Some(p) if p.failure.is_some() => "probe failed".into(),
+        Some(p) => p
+            .overshoot
+            .iter()
+            .zip(&p.damping_ratio)
+            .map(|(m, z)| format!("{:.1} % / {:.2}", 100.0 * m, z))
+            .collect::<Vec<_>>()
+            .join(", "),
+    }
+}
+
 fn yes_no(b: bool) -> &'static str {
     if b {
         "yes"
@@ -284,6 +302,25 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         fmt_num(rp),
         yes_no(rt < rp)
     );
+    let _ = writeln!(
+        o,
+        "\"PD\" is the paper's baseline (`pd-paper`: a PD on the link-encoder error commanding \
+         the motor torque directly, no inner loop, no gravity compensation), its gains tuned by \
+         the same optimiser and cost as every law here (tracking RMS × saturation penalty × \
+         step-probe overshoot penalty, see `crates/nsa-experiment/src/tune.rs`).\n"
+    );
+    if let (Some(sc), Some(cc)) = inp.cascade {
+        let _ = writeln!(
+            o,
+            "The cascaded PD (`pd-cascade`: the PD plus gravity compensation commands the spring \
+             torque through the TSM's own inner loop, a stronger baseline than the paper's): \
+             single joint max abs(e) {} rad, circle RMSE {} mm; TSM better than it: {} / {}.\n",
+            fmt_num(sc.metrics.max_abs_error[0]),
+            fmt_num(cc.metrics.cartesian_rmse_mm.unwrap_or(f64::NAN)),
+            yes_no(jt < sc.metrics.max_abs_error[0]),
+            yes_no(rt < cc.metrics.cartesian_rmse_mm.unwrap_or(f64::NAN))
+        );
+    }
     if let (Some(so), Some(co)) = inp.optimised {
         let _ = writeln!(
             o,
@@ -326,13 +363,16 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     );
     let _ = writeln!(
         o,
-        "| controller | max abs(e) [rad] | RMS e [rad] | max abs(τ_m) [N·m] | saturated [% of window] | paper |"
+        "| controller | max abs(e) [rad] | RMS e [rad] | max abs(τ_m) [N·m] | saturated [% of window] | step overshoot / ζ | paper |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|");
     let rows = [
         Some((st, format!("≈ {} rad", paper::SINGLE_JOINT_TSM_MAX_RAD))),
         Some((sp, format!("< {} rad", paper::SINGLE_JOINT_PD_MAX_RAD))),
         inp.optimised
+            .0
+            .map(|r| (r, "– (not in the paper)".to_string())),
+        inp.cascade
             .0
             .map(|r| (r, "– (not in the paper)".to_string())),
     ];
@@ -340,12 +380,13 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         let m = &r.metrics;
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {:.2} | {} |",
+            "| {} | {} | {} | {} | {:.2} | {} | {} |",
             r.controller.to_uppercase(),
             fmt_num(m.max_abs_error[0]),
             fmt_num(m.rms_error[0]),
             fmt_num(m.max_abs_actuation[0]),
             100.0 * m.saturation_fraction.first().copied().unwrap_or(0.0),
+            probe_cell(r),
             p
         );
     }
@@ -374,13 +415,16 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     );
     let _ = writeln!(
         o,
-        "| controller | Cartesian RMSE [mm] | paper [mm] | joint 1 max / RMS [rad] | joint 2 max / RMS [rad] | joint 3 max / RMS [mm] | max abs(τ_m) [N·m] |"
+        "| controller | Cartesian RMSE [mm] | paper [mm] | joint 1 max / RMS [rad] | joint 2 max / RMS [rad] | joint 3 max / RMS [mm] | max abs(τ_m) [N·m] | saturated [% of window] | step overshoot / ζ |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|");
     let rows = [
         Some((ct, paper::CIRCLE_TSM_RMSE_MM.to_string())),
         Some((cp, paper::CIRCLE_PD_RMSE_MM.to_string())),
         inp.optimised
+            .1
+            .map(|r| (r, "– (not in the paper)".to_string())),
+        inp.cascade
             .1
             .map(|r| (r, "– (not in the paper)".to_string())),
     ];
@@ -395,7 +439,7 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         };
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.controller.to_uppercase(),
             fmt_num(m.cartesian_rmse_mm.unwrap_or(f64::NAN)),
             p,
@@ -406,7 +450,13 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
                 .iter()
                 .map(|x| fmt_num(*x))
                 .collect::<Vec<_>>()
-                .join(", ")
+                .join(", "),
+            m.saturation_fraction
+                .iter()
+                .map(|x| format!("{:.2}", 100.0 * x))
+                .collect::<Vec<_>>()
+                .join(", "),
+            probe_cell(r)
         );
     }
     let _ = writeln!(o, "\n![circle](plots/circle_cartesian.png)\n");
@@ -486,7 +536,7 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     );
     let join = |v: &[f64]| v.iter().map(|x| fmt_num(*x)).collect::<Vec<_>>().join(", ");
     for d in inp.deviations {
-        let cos = super::runs_in_order(inp.single, inp.circle, inp.optimised)
+        let cos = super::runs_in_order(inp.single, inp.circle, inp.optimised, inp.cascade)
             .into_iter()
             .find(|r| format!("{}/{}", r.experiment, r.controller) == d.run);
         let mono = inp
@@ -562,7 +612,7 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         "SSP exports (for OMSimulator or any SSP tool)",
         inp.ssps,
     );
-    for r in super::runs_in_order(inp.single, inp.circle, inp.optimised).into_iter() {
+    for r in super::runs_in_order(inp.single, inp.circle, inp.optimised, inp.cascade).into_iter() {
         list(
             &mut o,
             &format!(

@@ -69,7 +69,7 @@ pub struct Cartesian {
 pub struct RunData {
     /// Experiment name ("single-joint-sine", "robot-circle").
     pub experiment: String,
-    /// Controller label ("tsm", "pd").
+    /// Controller label ("tsm", "pd-paper", "pd-cascade", "tsm-optimised").
     pub controller: String,
     /// How the run was computed (one line, for the report).
     pub source: String,
@@ -93,6 +93,8 @@ pub struct RunData {
     pub recordings: Vec<PathBuf>,
     /// Wall time of the stepping loop \[s\].
     pub wall_s: f64,
+    /// The law's step probe (the tuner's damping measure, monolithic), when computed.
+    pub probe: Option<nsa_experiment::tune::StepProbe>,
 }
 
 impl RunData {
@@ -120,6 +122,7 @@ impl RunData {
             p: std::array::from_fn(|j| col(&traces.p, j)),
         });
         RunData {
+            probe: None,
             experiment: exp.file.name.clone(),
             controller: metrics.controller.clone(),
             source: "monolithic loop (nsa-experiment)".into(),
@@ -226,6 +229,7 @@ impl RunData {
         let failure = first_divergence(exp, &t, &e);
         let metrics = acc.finish(controller, exp.error_units(), failure);
         Ok(RunData {
+            probe: None,
             experiment: exp.file.name.clone(),
             controller: controller.to_string(),
             source,
@@ -270,21 +274,24 @@ impl RunData {
 }
 
 /// Motor torque limit per joint of the experiment's real plant.
-/// The co-simulated runs in report order: single joint TSM, PD, TSM-optimised, then the circle
-/// TSM, PD, TSM-optimised (the optimised ones where the experiment has them). The one place
-/// that order is spelled out, for report.md and summary.json alike.
+/// The co-simulated runs in report order: single joint TSM, PD-paper, TSM-optimised,
+/// PD-cascade, then the circle likewise (the optional ones where the experiment has them). The
+/// one place that order is spelled out, for report.md and summary.json alike.
 pub fn runs_in_order<'a>(
     single: (&'a RunData, &'a RunData),
     circle: (&'a RunData, &'a RunData),
     optimised: (Option<&'a RunData>, Option<&'a RunData>),
+    cascade: (Option<&'a RunData>, Option<&'a RunData>),
 ) -> Vec<&'a RunData> {
     [
         Some(single.0),
         Some(single.1),
         optimised.0,
+        cascade.0,
         Some(circle.0),
         Some(circle.1),
         optimised.1,
+        cascade.1,
     ]
     .into_iter()
     .flatten()

@@ -10,8 +10,9 @@
 //!   "single_joint": {
 //!     "paper": {"tsm_max_abs_error_rad": 0.001, "pd_max_abs_error_rad": 0.002},
 //!     "tsm": {"max_abs_error_rad": x, "rms_error_rad": x, "max_abs_actuation_nm": x},
-//!     "pd":  {...},
+//!     "pd":  {...},            (the paper's baseline, law "pd-paper"; "pd_law" names it)
 //!     "tsm_optimised": {...} or null,
+//!     "pd_cascade": {...} or null,
 //!     "tsm_better_than_pd": true
 //!   },
 //!   "circle": {
@@ -19,12 +20,14 @@
 //!     "tsm": {"cartesian_rmse_mm": x, "max_abs_error": [..], "rms_error": [..], "error_units": [..]},
 //!     "pd":  {...},
 //!     "tsm_optimised": {...} or null,
+//!     "pd_cascade": {...} or null,
 //!     "tsm_better_than_pd": true
 //!   },
 //!   "cosim_vs_monolithic": [{"run": "single-joint-sine/tsm", "max_abs_dq": [..], "samples": n,
 //!                            "bitwise_identical": true}],
 //!   "verification": {"checks": n, "violations": k, "cases": n, "unexpected_failures": [..]},
-//!   "runs": [{"experiment", "controller", "source", "metrics": {...}, "recordings": [..], "wall_s"}],
+//!   "runs": [{"experiment", "controller", "source", "metrics": {...}, "recordings": [..], "wall_s",
+//!            "step_probe": {"step", "overshoot", "damping_ratio", "saturation_fraction", "failure"}}],
 //!   "timings_s": {"stage": seconds, ..., "total": seconds}
 //! }
 //! ```
@@ -80,6 +83,8 @@ pub struct RunEntry {
     pub metrics: nsa_experiment::RunMetrics,
     pub recordings: Vec<String>,
     pub wall_s: f64,
+    /// The law's step probe (overshoot, damping ratio per joint; the tuner's damping measure).
+    pub step_probe: Option<nsa_experiment::tune::StepProbe>,
 }
 
 /// The whole file.
@@ -124,6 +129,8 @@ pub struct Inputs<'a> {
     pub circle: (&'a RunData, &'a RunData),
     /// The TSM tuned like the PD (single joint, circle), when the experiments have one.
     pub optimised: (Option<&'a RunData>, Option<&'a RunData>),
+    /// The cascaded PD (through the inner loop), when the experiments have one.
+    pub cascade: (Option<&'a RunData>, Option<&'a RunData>),
     pub deviations: Vec<Deviation>,
     pub verification: VerificationSummary,
     pub timings_s: BTreeMap<String, f64>,
@@ -147,7 +154,9 @@ pub fn build(inp: Inputs<'_>) -> Summary {
         "tsm_better_than_pd": jt.max_abs_error_rad < jp.max_abs_error_rad,
         "tsm": jt,
         "pd": jp,
+        "pd_law": sp.controller,
         "tsm_optimised": inp.optimised.0.map(joint_run),
+        "pd_cascade": inp.cascade.0.map(joint_run),
     });
     let circle = serde_json::json!({
         "paper": {
@@ -157,9 +166,11 @@ pub fn build(inp: Inputs<'_>) -> Summary {
         "tsm_better_than_pd": better_circle,
         "tsm": rt,
         "pd": rp,
+        "pd_law": cp.controller,
         "tsm_optimised": inp.optimised.1.map(circle_run),
+        "pd_cascade": inp.cascade.1.map(circle_run),
     });
-    let runs = super::runs_in_order(inp.single, inp.circle, inp.optimised)
+    let runs = super::runs_in_order(inp.single, inp.circle, inp.optimised, inp.cascade)
         .into_iter()
         .map(|r| RunEntry {
             experiment: r.experiment.clone(),
@@ -172,6 +183,7 @@ pub fn build(inp: Inputs<'_>) -> Summary {
                 .map(|p| p.display().to_string())
                 .collect(),
             wall_s: r.wall_s,
+            step_probe: r.probe.clone(),
         })
         .collect();
     Summary {

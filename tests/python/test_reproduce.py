@@ -19,7 +19,9 @@ from mcap.reader import make_reader
 
 ROOT = Path(__file__).resolve().parents[2]
 EXPERIMENTS = ["single-joint-sine", "robot-circle"]
-CONTROLLERS = ["tsm", "pd"]
+# Run labels (file names runs/<experiment>-<label>.*); summary.json's keys are SUMMARY_KEYS.
+CONTROLLERS = ["tsm", "pd-paper", "pd-cascade"]
+SUMMARY_KEYS = ["tsm", "pd", "pd_cascade"]
 SAMPLES = 12_001  # t = 0, 1 ms, ..., 12 s
 HEADINGS = [
     "# Reproduction report",
@@ -105,7 +107,8 @@ def test_summary_keys(reproduced):
     ]:
         assert key in s, key
     assert s["quick"] is True
-    for c in CONTROLLERS:
+    assert s["single_joint"]["pd_law"] == "pd-paper"
+    for c in SUMMARY_KEYS:
         assert s["single_joint"][c]["max_abs_error_rad"] > 0
         assert s["single_joint"][c]["rms_error_rad"] > 0
         assert s["circle"][c]["cartesian_rmse_mm"] > 0
