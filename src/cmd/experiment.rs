@@ -28,7 +28,7 @@ pub struct Args {
     /// Run only this controller (by name).
     #[arg(long)]
     pub controller: Option<String>,
-    /// Write the experiment's co-simulation system files (`<stem>-{tsm,pd}.system.toml`, as
+    /// Write the experiment's co-simulation system files (`<stem>-{tsm,pd-cascade,pd-paper}.system.toml`, as
     /// committed in models/, FMU paths relative to models/) into DIR instead of running:
     /// `--write-systems models/` regenerates the committed files.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["json", "tune_pd", "tune_tsm", "tune", "controller"])]
