@@ -161,7 +161,7 @@ def _rig_drive_ratio():
     return p["joint"]["motor"]["r1"] * p["joint"]["motor"]["r2"]
 
 
-@pytest.mark.parametrize("law", [0, 1])  # TSM, PD
+@pytest.mark.parametrize("law", [0, 1, 3])  # TSM, pd-cascade, pd-paper
 @pytest.mark.parametrize("offset", [0.1, -0.1])
 def test_controller_position_error_gives_a_restoring_torque(fmu_dir, law, offset):
     # Reference held at 0; link measured at `offset`, motor consistent with zero deflection.
@@ -183,5 +183,9 @@ def test_controller_position_error_gives_a_restoring_torque(fmu_dir, law, offset
     )
     for row in r:
         assert row["e[1]"] == pytest.approx(-offset)
-        assert np.sign(row["tau_k_star[1]"]) == -np.sign(offset), row
+        if law == 3:
+            # pd-paper commands the motor torque directly: no spring-torque command.
+            assert row["tau_k_star[1]"] == 0.0, row
+        else:
+            assert np.sign(row["tau_k_star[1]"]) == -np.sign(offset), row
         assert np.sign(row["tau_m[1]"]) == -np.sign(offset), row
