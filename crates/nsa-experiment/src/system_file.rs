@@ -72,7 +72,7 @@ pub const PLANT_FMU: &str = "NsaRobot.fmu";
 /// packages into `target/fmu/`).
 pub const MODELS_FMU_DIR: &str = "../target/fmu";
 /// The controllers whose system files are kept in `models/` (the paper's comparison).
-pub const MODEL_CONTROLLERS: [&str; 2] = ["tsm", "pd"];
+pub const MODEL_CONTROLLERS: [&str; 3] = ["tsm", "pd-cascade", "pd-paper"];
 /// Output interval of the committed system files, in samples (100 Hz at T_s = 1 ms).
 pub const MODEL_OUTPUT_EVERY: u32 = 10;
 
@@ -83,6 +83,16 @@ const MODEL_STEMS: [(&str, &str); 1] = [("single-joint-sine", "single-joint")];
 /// Why a system file could not be written for an experiment.
 #[derive(Debug, thiserror::Error)]
 pub enum SystemFileError {
+    /// The experiment injects the first-sample fault, which a system file of the FMU pair
+    /// cannot express (the master hands the controller the plant's real first outputs).
+    #[error(
+        "{experiment}: first_sample_fault = true has no co-simulation equivalent; only the \
+         monolithic loop (nsa-cosim experiment) injects it"
+    )]
+    FirstSampleFault {
+        /// Experiment name.
+        experiment: String,
+    },
     /// The requested controller is not among the experiment's `[[controllers]]`.
     #[error("{experiment}: no controller named '{controller}' in the experiment file")]
     NoController {
@@ -381,6 +391,11 @@ pub fn start_values(
     let f = &exp.file;
     let name = f.name.as_str();
     let entry = controller_entry(exp, controller)?;
+    if f.first_sample_fault {
+        return Err(SystemFileError::FirstSampleFault {
+            experiment: name.to_string(),
+        });
+    }
     let n = exp.n_joints();
     let law = match &over.law {
         Some(l) => {
@@ -444,8 +459,12 @@ pub fn start_values(
                 }
             }
         }
-        OuterLawSpec::Pd { joints } => {
-            c.int("law", 1, Some("PD"));
+        OuterLawSpec::Pd { joints } | OuterLawSpec::PdPaper { joints } => {
+            if matches!(law, OuterLawSpec::PdPaper { .. }) {
+                c.int("law", 3, Some("pd-paper: PD straight to the motor torque"));
+            } else {
+                c.int("law", 1, Some("pd-cascade: PD through the inner loop"));
+            }
             for (j, g) in joints.iter().enumerate() {
                 c.real(format!("kp[{}]", j + 1), g.kp)?;
                 c.real(format!("kd[{}]", j + 1), g.kd)?;
@@ -880,8 +899,13 @@ mod tests {
                             assert_eq!(real(&cs[&format!("delta[{}]", j + 1)]), g.delta);
                         }
                     }
-                    OuterLawSpec::Pd { joints } => {
-                        assert_eq!(cs["law"].as_integer(), Some(1));
+                    OuterLawSpec::Pd { joints } | OuterLawSpec::PdPaper { joints } => {
+                        let want = if matches!(entry.law, OuterLawSpec::PdPaper { .. }) {
+                            3
+                        } else {
+                            1
+                        };
+                        assert_eq!(cs["law"].as_integer(), Some(want));
                         for (j, g) in joints.iter().enumerate() {
                             // Bit-exact round trip of tuned gains with many digits.
                             assert_eq!(real(&cs[&format!("kp[{}]", j + 1)]), g.kp);
@@ -949,6 +973,10 @@ mod tests {
         let exp = load("single-joint-sine.toml");
         let e = start_values(&exp, "nope", &SystemOverrides::default()).expect_err("accepted");
         assert!(matches!(e, SystemFileError::NoController { .. }), "{e}");
+        let mut faulted = exp.clone();
+        faulted.file.first_sample_fault = true;
+        let e = start_values(&faulted, "tsm", &SystemOverrides::default()).expect_err("accepted");
+        assert!(e.to_string().contains("first_sample_fault"), "{e}");
         assert_eq!(toml_value(StartValue::Boolean(true)), "true");
         assert_eq!(toml_value(StartValue::Integer(-3)), "-3");
         assert_eq!(toml_value(StartValue::Real(2.0)), "2.0");
@@ -963,7 +991,8 @@ mod tests {
             names,
             [
                 "single-joint-tsm.system.toml",
-                "single-joint-pd.system.toml"
+                "single-joint-pd-cascade.system.toml",
+                "single-joint-pd-paper.system.toml"
             ]
         );
         // Loading through another (relative, non-canonical) path gives the same text.
@@ -981,8 +1010,8 @@ mod tests {
         );
         assert!(files[0].text.contains("--write-systems models/"));
         assert_eq!(
-            model_system_file_name("robot-circle", "pd"),
-            "robot-circle-pd.system.toml"
+            model_system_file_name("robot-circle", "pd-paper"),
+            "robot-circle-pd-paper.system.toml"
         );
     }
 
