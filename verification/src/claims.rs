@@ -977,7 +977,12 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             e_tsm,
             tr_tsm.failure.clone(),
         ),
-        ("exp1-pd-error-predicted", "pd", e_pd, tr_pd.failure.clone()),
+        (
+            "exp1-pd-error-predicted",
+            "pd-cascade",
+            e_pd,
+            tr_pd.failure.clone(),
+        ),
     ];
     if let Some(t) = &tr_opt {
         predicted_rows.push((

@@ -644,6 +644,15 @@ pub fn declared_model_error_with(
                 Psi::Saturated,
             )
         }
+        // The paper's PD commands the motor torque directly, without the inner spring-torque
+        // loop the reduced loop models: no declared-model prediction for it.
+        OuterLaw::PdPaper { .. } => {
+            return Err(VerifyError::Setup(format!(
+                "'{}' (pd-paper) commands the motor torque directly; the reduced loop models the \
+                 spring-torque loop of the tsm and pd-cascade laws only",
+                spec.law
+            )))
+        }
     };
     let model = nsa_control::ControlModel::from_params(&exp.nominal)
         .map_err(|e| VerifyError::Setup(format!("controller model: {e}")))?;
