@@ -309,8 +309,20 @@ pub fn parse_model_description_bytes(bytes: &[u8]) -> Result<ModelDescription, X
     parse_model_description(text)
 }
 
+thread_local! {
+    static PARSES: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// How many model descriptions [`parse_model_description`] has parsed on the calling thread
+/// (a test hook: the master parses each FMU's description once per run, and its tests count).
+#[doc(hidden)]
+pub fn parses_on_this_thread() -> u64 {
+    PARSES.with(|c| c.get())
+}
+
 /// Parses the text of a `modelDescription.xml`.
 pub fn parse_model_description(text: &str) -> Result<ModelDescription, XmlError> {
+    PARSES.with(|c| c.set(c.get() + 1));
     let root = read_tree(text)?;
     if root.name != "fmiModelDescription" {
         return Err(XmlError::WrongRoot { found: root.name });

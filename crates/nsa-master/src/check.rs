@@ -9,8 +9,9 @@ use crate::system::{
     split_connection, split_ref, Algorithm, Settings, Signal, StartValue, SystemSpec,
 };
 use nsa_fmi2::description::{BaseType, Causality, ModelDescription, Variability};
-use nsa_fmi2::import::ImportError;
+use nsa_fmi2::import::{DescribedFmu, ImportError};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// A resolved `instance.variable`.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,7 +54,10 @@ pub enum TypedValue {
 pub struct CheckedInstance {
     pub name: String,
     pub fmu: PathBuf,
-    pub description: ModelDescription,
+    /// Parsed once per FMU file and shared by its instances (and by the load).
+    pub description: Arc<ModelDescription>,
+    /// The description as read, for [`nsa_fmi2::import::Fmu::open_described`].
+    pub described: DescribedFmu,
     /// (var index, value).
     pub starts: Vec<(usize, TypedValue)>,
 }
@@ -268,12 +272,16 @@ pub fn check(
             });
         }
         let fmu = spec.fmu_path(inst);
-        let md = nsa_fmi2::import::read_model_description(&fmu).map_err(|e| CheckError::Fmu {
-            file: file.clone(),
-            instance: name.clone(),
-            cause: Box::new(e),
-        })?;
-        if md.co_simulation.is_none() {
+        // One parse per FMU file, however many instances it has.
+        let described = match descs_owned.iter().find(|(p, _)| *p == fmu) {
+            Some((_, d)) => DescribedFmu::clone(d),
+            None => nsa_fmi2::import::read_described(&fmu).map_err(|e| CheckError::Fmu {
+                file: file.clone(),
+                instance: name.clone(),
+                cause: Box::new(e),
+            })?,
+        };
+        if described.description.co_simulation.is_none() {
             return Err(CheckError::NotCoSimulation {
                 file,
                 instance: name.clone(),
@@ -281,12 +289,12 @@ pub fn check(
             });
         }
         names.push(name.clone());
-        descs_owned.push((fmu, md));
+        descs_owned.push((fmu, described));
     }
     let ctx = Ctx {
         file: file.clone(),
         names: names.clone(),
-        descs: descs_owned.iter().map(|(_, d)| d).collect(),
+        descs: descs_owned.iter().map(|(_, d)| &*d.description).collect(),
     };
     let mut warnings = Vec::new();
     let fname = file.display().to_string();
@@ -547,14 +555,15 @@ pub fn check(
         }
     };
 
-    for ((fmu, description), (name, starts)) in descs_owned
+    for ((fmu, described), (name, starts)) in descs_owned
         .into_iter()
         .zip(names.iter().cloned().zip(all_starts))
     {
         instances.push(CheckedInstance {
             name,
             fmu,
-            description,
+            description: described.description.clone(),
+            described,
             starts,
         });
     }

@@ -314,6 +314,7 @@ pub fn run_spec(
 
 /// Loaded FMUs and initialised instances of a checked system.
 pub struct Loaded {
+    /// The opened FMUs, one per FMU file (instances of one file share it).
     pub fmus: Vec<Fmu>,
     pub instances: Vec<Instance>,
 }
@@ -347,18 +348,28 @@ pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loa
             instance: ci.name.clone(),
             cause: Box::new(e),
         };
-        let fmu = Fmu::open_with(&ci.fmu, &open).map_err(load)?;
-        if fmu.description().guid != ci.description.guid {
-            // The file changed between the check and the load.
-            return Err(MasterError::Init {
-                instance: ci.name.clone(),
-                phase: "load".into(),
-                cause: Box::new(ImportError::Usage {
-                    instance: ci.name.clone(),
-                    message: format!("{} changed while the system was checked", ci.fmu.display()),
-                }),
-            });
-        }
+        // One unpacked FMU per file, shared by its instances, unless the FMU allows one
+        // instance per process (then each instance gets its own copy, as before).
+        let once = ci
+            .description
+            .co_simulation
+            .as_ref()
+            .is_some_and(|c| c.can_be_instantiated_only_once_per_process);
+        let shared = if once {
+            None
+        } else {
+            fmus.iter().position(|f: &Fmu| f.path() == ci.fmu.as_path())
+        };
+        let fi = match shared {
+            Some(fi) => fi,
+            None => {
+                // The description parsed by the check, not a second parse; a rewritten
+                // archive is refused (ImportError::Changed).
+                fmus.push(Fmu::open_described(&ci.described, &open).map_err(load)?);
+                fmus.len() - 1
+            }
+        };
+        let fmu = &fmus[fi];
         let inst = fmu.instantiate(&ci.name, &iopts).map_err(load)?;
         let init = |phase: &str| {
             let phase = phase.to_string();
@@ -381,7 +392,6 @@ pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loa
             .map_err(init("fmi2EnterInitializationMode"))?;
         inst.exit_initialization_mode()
             .map_err(init("fmi2ExitInitializationMode"))?;
-        fmus.push(fmu);
         instances.push(inst);
     }
     Ok(Loaded { fmus, instances })

@@ -45,6 +45,8 @@ pub enum ImportError {
     MissingModelDescription { path: PathBuf },
     #[error("{path}: {cause}")]
     Xml { path: PathBuf, cause: Box<XmlError> },
+    #[error("{path}: modelDescription.xml changed after it was read (the archive was rewritten while in use)")]
+    Changed { path: PathBuf },
     #[error("{path}: the FMU does not implement FMI 2.0 co-simulation (no <CoSimulation>)")]
     NotCoSimulation { path: PathBuf },
     #[error("{path}: cannot unpack: {reason}")]
@@ -162,23 +164,46 @@ impl std::fmt::Debug for Fmu {
     }
 }
 
-/// Reads only `modelDescription.xml` of an FMU, without unpacking or loading anything.
-pub fn read_model_description(path: &Path) -> Result<ModelDescription, ImportError> {
+/// A model description read from an FMU's archive, with the CRC-32 that the archive declares
+/// for its `modelDescription.xml`: [`Fmu::open_described`] loads the FMU from it without
+/// parsing the description again, and refuses an archive whose entry changed since.
+#[derive(Debug, Clone)]
+pub struct DescribedFmu {
+    pub path: PathBuf,
+    pub description: Arc<ModelDescription>,
+    pub crc32: u32,
+}
+
+fn open_archive(path: &Path) -> Result<zip::ZipArchive<std::fs::File>, ImportError> {
     let file = std::fs::File::open(path).map_err(|cause| ImportError::Io {
         path: path.to_path_buf(),
         cause,
     })?;
-    let mut archive = zip::ZipArchive::new(file).map_err(|e| ImportError::NotZip {
+    zip::ZipArchive::new(file).map_err(|e| ImportError::NotZip {
         path: path.to_path_buf(),
         reason: e.to_string(),
-    })?;
+    })
+}
+
+/// Reads only `modelDescription.xml` of an FMU, without unpacking or loading anything.
+pub fn read_model_description(path: &Path) -> Result<ModelDescription, ImportError> {
+    let d = read_described(path)?;
+    Ok(Arc::try_unwrap(d.description).unwrap_or_else(|a| (*a).clone()))
+}
+
+/// Reads and parses `modelDescription.xml` of an FMU once, for checks and for
+/// [`Fmu::open_described`].
+pub fn read_described(path: &Path) -> Result<DescribedFmu, ImportError> {
+    let mut archive = open_archive(path)?;
     let mut xml = Vec::new();
+    let crc32;
     {
         let mut entry = archive.by_name("modelDescription.xml").map_err(|_| {
             ImportError::MissingModelDescription {
                 path: path.to_path_buf(),
             }
         })?;
+        crc32 = entry.crc32();
         entry
             .read_to_end(&mut xml)
             .map_err(|e| ImportError::Unpack {
@@ -186,9 +211,16 @@ pub fn read_model_description(path: &Path) -> Result<ModelDescription, ImportErr
                 reason: format!("modelDescription.xml: {e}"),
             })?;
     }
-    crate::xml_read::parse_model_description_bytes(&xml).map_err(|source| ImportError::Xml {
+    let description = crate::xml_read::parse_model_description_bytes(&xml).map_err(|source| {
+        ImportError::Xml {
+            path: path.to_path_buf(),
+            cause: Box::new(source),
+        }
+    })?;
+    Ok(DescribedFmu {
         path: path.to_path_buf(),
-        cause: Box::new(source),
+        description: Arc::new(description),
+        crc32,
     })
 }
 
@@ -200,8 +232,19 @@ impl Fmu {
 
     /// Opens an FMU: unpack, parse, load, resolve every function.
     pub fn open_with(path: impl AsRef<Path>, opts: &OpenOptions) -> Result<Self, ImportError> {
-        let path = path.as_ref().to_path_buf();
-        let description = read_model_description(&path)?;
+        let described = read_described(path.as_ref())?;
+        Self::open_described(&described, opts)
+    }
+
+    /// Opens an FMU whose description was already read ([`read_described`]): unpack, load,
+    /// resolve every function, without parsing `modelDescription.xml` again. The archive's
+    /// entry must still have the CRC-32 it had when it was read.
+    pub fn open_described(
+        described: &DescribedFmu,
+        opts: &OpenOptions,
+    ) -> Result<Self, ImportError> {
+        let path = described.path.clone();
+        let description = described.description.clone();
         let cs = description
             .co_simulation
             .as_ref()
@@ -217,14 +260,14 @@ impl Fmu {
             reason: format!("cannot create a temporary directory: {e}"),
         })?;
         // From here on `dir` is removed by its Drop on every return path.
-        let file = std::fs::File::open(&path).map_err(|cause| ImportError::Io {
-            path: path.clone(),
-            cause,
-        })?;
-        let mut archive = zip::ZipArchive::new(file).map_err(|e| ImportError::NotZip {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
+        let mut archive = open_archive(&path)?;
+        let crc_now = archive
+            .by_name("modelDescription.xml")
+            .map(|e| e.crc32())
+            .map_err(|_| ImportError::MissingModelDescription { path: path.clone() })?;
+        if crc_now != described.crc32 {
+            return Err(ImportError::Changed { path });
+        }
         archive
             .extract(dir.path())
             .map_err(|e| ImportError::Unpack {
@@ -250,7 +293,7 @@ impl Fmu {
         }
         Ok(Self {
             path,
-            description: Arc::new(description),
+            description,
             library: Arc::new(library),
             instantiated: Arc::new(std::sync::atomic::AtomicBool::new(false)),
         })
