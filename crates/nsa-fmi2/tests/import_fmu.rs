@@ -409,3 +409,155 @@ fn raw_library_resolves_the_whole_table_or_names_the_missing_symbol() {
         Ok(_) => panic!("an absent file must not load"),
     }
 }
+
+/// Sets the declared uncompressed size of every zip entry named `name` (local header and
+/// central directory) to `size`: a zip that lies about its contents.
+fn lie_about_size(fmu: &Path, name: &str, size: u32) {
+    let mut b = std::fs::read(fmu).expect("read fmu");
+    let n = name.as_bytes();
+    let mut patched = 0;
+    for i in 0..b.len().saturating_sub(46) {
+        let (sig, name_at, size_at) = match &b[i..i + 4] {
+            [0x50, 0x4b, 0x03, 0x04] => ("local", i + 30, i + 22),
+            [0x50, 0x4b, 0x01, 0x02] => ("central", i + 46, i + 24),
+            _ => continue,
+        };
+        let len_at = if sig == "local" { i + 26 } else { i + 28 };
+        let len = u16::from_le_bytes([b[len_at], b[len_at + 1]]) as usize;
+        if len == n.len() && b.get(name_at..name_at + len) == Some(n) {
+            b[size_at..size_at + 4].copy_from_slice(&size.to_le_bytes());
+            patched += 1;
+        }
+    }
+    assert_eq!(patched, 2, "local and central header of {name}");
+    std::fs::write(fmu, b).expect("write fmu");
+}
+
+#[test]
+fn size_limits_refuse_large_entries_naming_file_entry_and_limit() {
+    use nsa_fmi2::import::Limits;
+    let env = Env::new();
+    let spec = LinearFmu::integrator("Big");
+    let (xml, so) = fixture_parts(&env, &spec);
+    let w = env.work.path();
+    let bin = "binaries/linux64/Big.so";
+
+    // A small archive whose description inflates past the default 64 MiB (trailing
+    // whitespace after the root element is well-formed XML).
+    let limit = nsa_fmi2::import::DEFAULT_MAX_DESCRIPTION_BYTES;
+    let mut padded = xml.clone().into_bytes();
+    padded.resize(limit as usize + 1, b' ');
+    let bomb = w.join("bomb.fmu");
+    write_fmu(
+        &bomb,
+        &[("modelDescription.xml", padded), (bin, so.clone())],
+    )
+    .expect("zip");
+    assert!(std::fs::metadata(&bomb).expect("meta").len() < (1 << 20));
+    let err = env.open(&bomb).expect_err("description above the limit");
+    let t = err.to_string();
+    assert!(matches!(err, ImportError::TooLarge { .. }), "{t}");
+    for part in [
+        bomb.display().to_string(),
+        "modelDescription.xml".into(),
+        limit.to_string(),
+        "NSA_MAX_DESCRIPTION_BYTES".into(),
+    ] {
+        assert!(t.contains(&part), "{part} missing in: {t}");
+    }
+    // The master's check reads it the same way.
+    let err = nsa_fmi2::import::read_model_description(&bomb).expect_err("refused");
+    assert!(matches!(err, ImportError::TooLarge { .. }), "{err}");
+
+    // A header that lies: it declares 100 bytes, the stream inflates past the limit.
+    let small = Limits {
+        description_bytes: 4096,
+        ..Limits::default()
+    };
+    let mut long = xml.clone().into_bytes();
+    long.resize(10_000, b' ');
+    let liar = w.join("liar.fmu");
+    write_fmu(&liar, &[("modelDescription.xml", long), (bin, so.clone())]).expect("zip");
+    lie_about_size(&liar, "modelDescription.xml", 100);
+    let opts = OpenOptions {
+        limits: Some(small),
+        ..env.opts()
+    };
+    // (The zip reader already stops at the declared size; the bounded read stops at the
+    // limit in any case.) Refused before parsing, naming the file and the entry.
+    let err = Fmu::open_with(&liar, &opts).expect_err("lying header");
+    let t = err.to_string();
+    assert!(
+        !matches!(err, ImportError::Xml { .. })
+            && t.contains(&liar.display().to_string())
+            && t.contains("modelDescription.xml")
+            && t.contains("declared"),
+        "{t}"
+    );
+
+    // A resource above the unpacked limit is refused, naming it.
+    let res = w.join("res.fmu");
+    write_fmu(
+        &res,
+        &[
+            ("modelDescription.xml", xml.clone().into_bytes()),
+            (bin, so.clone()),
+            ("resources/big.bin", vec![0u8; 3 << 20]),
+        ],
+    )
+    .expect("zip");
+    let opts = OpenOptions {
+        limits: Some(Limits {
+            unpacked_bytes: 2 << 20,
+            ..Limits::default()
+        }),
+        ..env.opts()
+    };
+    let err = Fmu::open_with(&res, &opts).expect_err("resource above the limit");
+    let t = err.to_string();
+    assert!(matches!(err, ImportError::TooLarge { .. }), "{t}");
+    for part in ["resources/big.bin", "2097152", "NSA_MAX_UNPACKED_BYTES"] {
+        assert!(t.contains(part), "{part} missing in: {t}");
+    }
+
+    // Within the limits it opens, unpacking only this platform's binary and resources/.
+    let extra = w.join("extra.fmu");
+    write_fmu(
+        &extra,
+        &[
+            ("modelDescription.xml", xml.into_bytes()),
+            (bin, so),
+            ("resources/table.txt", b"1 2 3".to_vec()),
+            ("binaries/win64/Big.dll", vec![0u8; 1 << 20]),
+            ("sources/big.c", vec![b' '; 1 << 20]),
+            ("documentation/index.html", b"<html/>".to_vec()),
+        ],
+    )
+    .expect("zip");
+    let fmu = env.open(&extra).expect("opens");
+    let dir = fmu.library().unpacked_dir();
+    assert!(dir.join("resources/table.txt").is_file());
+    assert!(dir.join(bin).is_file());
+    for skipped in [
+        "binaries/win64",
+        "sources",
+        "documentation",
+        "modelDescription.xml",
+    ] {
+        assert!(!dir.join(skipped).exists(), "{skipped} was unpacked");
+    }
+    drop(fmu);
+    assert_eq!(env.leftovers(), 0, "no unpack directory left behind");
+}
+
+#[test]
+fn size_limits_parse_from_the_environment_syntax() {
+    use nsa_fmi2::import::parse_size;
+    assert_eq!(parse_size("67108864"), Some(64 << 20));
+    assert_eq!(parse_size("64M"), Some(64 << 20));
+    assert_eq!(parse_size("2G"), Some(2 << 30));
+    assert_eq!(parse_size("8k"), Some(8 << 10));
+    for bad in ["", "M", "-1", "1.5G", "12x", "99999999999999999999G"] {
+        assert_eq!(parse_size(bad), None, "{bad}");
+    }
+}

@@ -334,6 +334,7 @@ pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loa
     let open = OpenOptions {
         unpack_in: opts.unpack_in.clone(),
         preload: opts.preload.clone(),
+        ..Default::default()
     };
     let iopts = InstanceOptions {
         log_to_stderr: opts.log_to_stderr,

@@ -52,11 +52,13 @@ use crate::system::{
 use nsa_fmi2::description::{
     BaseType, BaseUnit, Causality, EnumerationItem, ModelDescription, ScalarVariable, VariableType,
 };
+use nsa_fmi2::import::unzip::{self, UnzipError};
+use nsa_fmi2::import::{Limits, ENV_MAX_DESCRIPTION_BYTES, ENV_MAX_UNPACKED_BYTES};
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::reader::Reader;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -824,17 +826,32 @@ pub fn import_ssp_with(
     })?;
     let mut z = zip::ZipArchive::new(f)
         .map_err(|e| ssp_err(path, format!("not a zip archive (an .ssp is one): {e}")))?;
-    let mut ssd = String::new();
-    z.by_name("SystemStructure.ssd")
-        .map_err(|_| ssp_err(path, "the archive has no SystemStructure.ssd"))?
-        .read_to_string(&mut ssd)
-        .map_err(|e| ssp_err(path, format!("SystemStructure.ssd: {e}")))?;
+    // The same size limits as an FMU's (nsa_fmi2::import::Limits): the .ssd is refused above
+    // the description limit before it is read whole, the unpacked files above the other.
+    let limits = Limits::from_env().map_err(|e| ssp_err(path, e.to_string()))?;
+    let too_large = |cause: UnzipError, variable: &str| match cause {
+        UnzipError::Missing => ssp_err(path, "the archive has no SystemStructure.ssd"),
+        cause @ UnzipError::TooLarge { .. } => {
+            ssp_err(path, format!("{cause} (raise the limit with {variable})"))
+        }
+        UnzipError::Other(m) => ssp_err(path, format!("cannot unpack: {m}")),
+    };
+    let ssd = unzip::read_entry(&mut z, "SystemStructure.ssd", limits.description_bytes)
+        .map_err(|e| too_large(e, ENV_MAX_DESCRIPTION_BYTES))?;
+    let ssd = String::from_utf8(ssd)
+        .map_err(|e| ssp_err(path, format!("SystemStructure.ssd: not UTF-8: {e}")))?;
     let dir = tempfile::Builder::new()
         .prefix("nsa-ssp-")
         .tempdir()
         .map_err(|e| ssp_err(path, format!("cannot create a temporary directory: {e}")))?;
-    z.extract(dir.path())
-        .map_err(|e| ssp_err(path, format!("cannot unpack: {e}")))?;
+    unzip::extract(
+        &mut z,
+        dir.path(),
+        &|_| true,
+        limits.unpacked_bytes,
+        limits.unpacked_bytes,
+    )
+    .map_err(|e| too_large(e, ENV_MAX_UNPACKED_BYTES))?;
     let mut spec = parse_ssd_with(&ssd, dir.path(), path, overrides)?;
     spec.unpacked = Unpacked(Some(Arc::new(dir)));
     Ok(spec)

@@ -69,3 +69,32 @@ fn each_description_is_parsed_once_per_run_and_each_fmu_unpacked_once() {
     drop(loaded);
     assert_eq!(std::fs::read_dir(unpack.path()).expect("ls").count(), 0);
 }
+
+#[test]
+fn an_ssd_above_the_size_limit_is_refused_before_it_is_read_whole() {
+    use std::io::Write;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let ssp = dir.path().join("bomb.ssp");
+    let limit = nsa_fmi2::import::DEFAULT_MAX_DESCRIPTION_BYTES;
+    let mut ssd = br#"<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0" name="s"><ssd:System name="s"/></ssd:SystemStructureDescription>"#
+        .to_vec();
+    ssd.resize(limit as usize + 1, b' ');
+    let mut z = zip::ZipWriter::new(std::fs::File::create(&ssp).expect("create"));
+    let o = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated);
+    z.start_file("SystemStructure.ssd", o).expect("entry");
+    z.write_all(&ssd).expect("write");
+    z.finish().expect("finish");
+    assert!(std::fs::metadata(&ssp).expect("meta").len() < (1 << 20));
+    let err = nsa_master::ssp::import_ssp(&ssp).expect_err("refused");
+    let t = err.to_string();
+    for part in [
+        ssp.display().to_string(),
+        "SystemStructure.ssd".into(),
+        limit.to_string(),
+        "NSA_MAX_DESCRIPTION_BYTES".into(),
+    ] {
+        assert!(t.contains(&part), "{part} missing in: {t}");
+    }
+}

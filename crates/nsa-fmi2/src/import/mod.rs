@@ -1,8 +1,10 @@
 //! The FMI 2.0 co-simulation importer: open any `.fmu`, load its binary, run instances.
 //!
-//! [`Fmu::open`] unzips the archive into a temporary directory (removed when the FMU and all
-//! its instances are gone, and on every error path, since it is a `tempfile::TempDir` from the
-//! first moment), parses `modelDescription.xml` with [`crate::xml_read`], loads
+//! [`Fmu::open`] unzips the binary folder of this platform and `resources/` into a temporary
+//! directory (removed when the FMU and all its instances are gone, and on every error path,
+//! since it is a `tempfile::TempDir` from the first moment), parses `modelDescription.xml`
+//! with [`crate::xml_read`] (within the size [`Limits`]: 64 MiB for the description, 1 GiB
+//! unpacked, overridable by `NSA_MAX_DESCRIPTION_BYTES` and `NSA_MAX_UNPACKED_BYTES`), loads
 //! `binaries/linux64/<modelIdentifier>.so` and resolves every function of
 //! [`crate::types::CS_FUNCTION_NAMES`] up front. [`Fmu::instantiate`] returns an [`Instance`],
 //! a safe wrapper whose calls return typed results and whose messages go to its own
@@ -14,6 +16,7 @@ mod fixture_impl;
 mod instance;
 mod library;
 mod logger;
+pub mod unzip;
 
 pub use instance::{FmuState, Instance, InstanceOptions, StepStatus};
 pub use library::{platform_dir, Functions, Library, RawLibrary};
@@ -27,7 +30,6 @@ pub mod fixture {
 use crate::description::ModelDescription;
 use crate::types::fmi2Status;
 use crate::xml_read::XmlError;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -45,6 +47,18 @@ pub enum ImportError {
     MissingModelDescription { path: PathBuf },
     #[error("{path}: {cause}")]
     Xml { path: PathBuf, cause: Box<XmlError> },
+    #[error("{path}: {cause} (raise the limit with {variable})")]
+    TooLarge {
+        path: PathBuf,
+        cause: unzip::UnzipError,
+        /// The environment variable (or option) that raises the limit.
+        variable: &'static str,
+    },
+    #[error("{variable} = '{value}': expected a size in bytes, e.g. 67108864, 64M or 2G")]
+    BadLimit {
+        variable: &'static str,
+        value: String,
+    },
     #[error("{path}: modelDescription.xml changed after it was read (the archive was rewritten while in use)")]
     Changed { path: PathBuf },
     #[error("{path}: the FMU does not implement FMI 2.0 co-simulation (no <CoSimulation>)")]
@@ -101,9 +115,75 @@ fn fmt_log(log: &[LogRecord]) -> String {
     }
 }
 
+/// Default [`Limits::description_bytes`]: 64 MiB.
+pub const DEFAULT_MAX_DESCRIPTION_BYTES: u64 = 64 << 20;
+/// Default [`Limits::unpacked_bytes`]: 1 GiB.
+pub const DEFAULT_MAX_UNPACKED_BYTES: u64 = 1 << 30;
+/// The environment variable that overrides [`Limits::description_bytes`].
+pub const ENV_MAX_DESCRIPTION_BYTES: &str = "NSA_MAX_DESCRIPTION_BYTES";
+/// The environment variable that overrides [`Limits::unpacked_bytes`].
+pub const ENV_MAX_UNPACKED_BYTES: &str = "NSA_MAX_UNPACKED_BYTES";
+
+/// Size limits of an archive's contents, checked against each zip entry's declared size
+/// before it is read and again while it inflates (a zip's header can lie).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// Largest `modelDescription.xml` (and, in the master, `SystemStructure.ssd`), in bytes
+    /// (default [`DEFAULT_MAX_DESCRIPTION_BYTES`], env [`ENV_MAX_DESCRIPTION_BYTES`]).
+    pub description_bytes: u64,
+    /// Largest total of the files unpacked from one FMU (its binary for this platform and
+    /// its `resources/`), in bytes (default [`DEFAULT_MAX_UNPACKED_BYTES`], env
+    /// [`ENV_MAX_UNPACKED_BYTES`]).
+    pub unpacked_bytes: u64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            description_bytes: DEFAULT_MAX_DESCRIPTION_BYTES,
+            unpacked_bytes: DEFAULT_MAX_UNPACKED_BYTES,
+        }
+    }
+}
+
+/// A size in bytes: digits with an optional binary suffix `K`, `M` or `G` (`64M` = 64 MiB).
+pub fn parse_size(text: &str) -> Option<u64> {
+    let t = text.trim();
+    let (digits, shift) = match t.as_bytes().last()? {
+        b'K' | b'k' => (&t[..t.len() - 1], 10),
+        b'M' | b'm' => (&t[..t.len() - 1], 20),
+        b'G' | b'g' => (&t[..t.len() - 1], 30),
+        _ => (t, 0),
+    };
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    digits.parse::<u64>().ok()?.checked_mul(1u64 << shift)
+}
+
+impl Limits {
+    /// The defaults, overridden by [`ENV_MAX_DESCRIPTION_BYTES`] and [`ENV_MAX_UNPACKED_BYTES`]
+    /// where set (a value that is not a size is an error naming the variable).
+    pub fn from_env() -> Result<Self, ImportError> {
+        let mut l = Self::default();
+        for (variable, field) in [
+            (ENV_MAX_DESCRIPTION_BYTES, &mut l.description_bytes),
+            (ENV_MAX_UNPACKED_BYTES, &mut l.unpacked_bytes),
+        ] {
+            if let Some(v) = std::env::var_os(variable) {
+                let v = v.to_string_lossy().into_owned();
+                *field = parse_size(&v).ok_or(ImportError::BadLimit { variable, value: v })?;
+            }
+        }
+        Ok(l)
+    }
+}
+
 /// Where and how an FMU is unpacked.
 #[derive(Debug, Clone, Default)]
 pub struct OpenOptions {
+    /// Size limits; `None`: [`Limits::from_env`].
+    pub limits: Option<Limits>,
     /// Parent directory of the temporary unpack directory (default: the system temp dir).
     /// Tests inject their own to check that nothing is left behind.
     pub unpack_in: Option<PathBuf>,
@@ -192,25 +272,40 @@ pub fn read_model_description(path: &Path) -> Result<ModelDescription, ImportErr
 }
 
 /// Reads and parses `modelDescription.xml` of an FMU once, for checks and for
-/// [`Fmu::open_described`].
+/// [`Fmu::open_described`], within the limits of [`Limits::from_env`].
 pub fn read_described(path: &Path) -> Result<DescribedFmu, ImportError> {
+    read_described_with(path, &Limits::from_env()?)
+}
+
+/// [`read_described`] with explicit limits: a description above
+/// [`Limits::description_bytes`] is refused before it is read whole.
+pub fn read_described_with(path: &Path, limits: &Limits) -> Result<DescribedFmu, ImportError> {
     let mut archive = open_archive(path)?;
-    let mut xml = Vec::new();
-    let crc32;
-    {
-        let mut entry = archive.by_name("modelDescription.xml").map_err(|_| {
-            ImportError::MissingModelDescription {
-                path: path.to_path_buf(),
-            }
+    let crc32 = archive
+        .by_name("modelDescription.xml")
+        .map(|e| e.crc32())
+        .map_err(|_| ImportError::MissingModelDescription {
+            path: path.to_path_buf(),
         })?;
-        crc32 = entry.crc32();
-        entry
-            .read_to_end(&mut xml)
-            .map_err(|e| ImportError::Unpack {
-                path: path.to_path_buf(),
-                reason: format!("modelDescription.xml: {e}"),
-            })?;
-    }
+    let xml = unzip::read_entry(
+        &mut archive,
+        "modelDescription.xml",
+        limits.description_bytes,
+    )
+    .map_err(|cause| match cause {
+        unzip::UnzipError::Missing => ImportError::MissingModelDescription {
+            path: path.to_path_buf(),
+        },
+        cause @ unzip::UnzipError::TooLarge { .. } => ImportError::TooLarge {
+            path: path.to_path_buf(),
+            cause,
+            variable: ENV_MAX_DESCRIPTION_BYTES,
+        },
+        unzip::UnzipError::Other(reason) => ImportError::Unpack {
+            path: path.to_path_buf(),
+            reason,
+        },
+    })?;
     let description = crate::xml_read::parse_model_description_bytes(&xml).map_err(|source| {
         ImportError::Xml {
             path: path.to_path_buf(),
@@ -232,7 +327,11 @@ impl Fmu {
 
     /// Opens an FMU: unpack, parse, load, resolve every function.
     pub fn open_with(path: impl AsRef<Path>, opts: &OpenOptions) -> Result<Self, ImportError> {
-        let described = read_described(path.as_ref())?;
+        let limits = match opts.limits {
+            Some(l) => l,
+            None => Limits::from_env()?,
+        };
+        let described = read_described_with(path.as_ref(), &limits)?;
         Self::open_described(&described, opts)
     }
 
@@ -268,12 +367,32 @@ impl Fmu {
         if crc_now != described.crc32 {
             return Err(ImportError::Changed { path });
         }
-        archive
-            .extract(dir.path())
-            .map_err(|e| ImportError::Unpack {
+        let limits = match opts.limits {
+            Some(l) => l,
+            None => Limits::from_env()?,
+        };
+        // Only what an instance needs: the binary folder of this platform and resources/
+        // (FMI 2.0 §2.1.7; sources, documentation and other platforms stay packed).
+        let platform = format!("binaries/{}/", platform_dir());
+        let wanted = |name: &str| name.starts_with(&platform) || name.starts_with("resources/");
+        unzip::extract(
+            &mut archive,
+            dir.path(),
+            &wanted,
+            limits.unpacked_bytes,
+            limits.unpacked_bytes,
+        )
+        .map_err(|cause| match cause {
+            cause @ unzip::UnzipError::TooLarge { .. } => ImportError::TooLarge {
                 path: path.clone(),
-                reason: e.to_string(),
-            })?;
+                cause,
+                variable: ENV_MAX_UNPACKED_BYTES,
+            },
+            cause => ImportError::Unpack {
+                path: path.clone(),
+                reason: cause.to_string(),
+            },
+        })?;
         preload(&path, &opts.preload)?;
         let library = Library::load(&path, dir, &cs.model_identifier)?;
         // SAFETY: a resolved FMI 2.0 function without arguments returning a static string.
