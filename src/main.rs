@@ -47,6 +47,13 @@ fn main() -> std::process::ExitCode {
     };
     match result {
         Ok(code) => code,
+        Err(e) if e.is::<cmd::interrupt::Interrupted>() => {
+            eprintln!("error: {e:#}");
+            let code = e
+                .downcast_ref::<cmd::interrupt::Interrupted>()
+                .map_or(1, |i| i.exit_code());
+            std::process::ExitCode::from(code)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             std::process::ExitCode::FAILURE

@@ -129,6 +129,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         preload: args.preload.clone(),
         allow_step_mismatch: args.allow_step_mismatch,
         divergence_limit: args.divergence_limit,
+        interrupt: super::interrupt::flag(),
     };
 
     // Progress bar: only on a terminal, and only once the run has taken about a second.
@@ -152,6 +153,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let result = check_and_run(&args.system, &opts, &mut progress);
     bar.finish_and_clear();
+    // A signal: exit 128 + its number (the recording finished as an interrupted one and the
+    // unpacked FMUs removed by the run's cleanup).
+    if let Some(signal) = super::interrupt::received() {
+        let detail = match &result {
+            Err(e) => format!("co-simulation of {}: {e:#}", args.system.display()),
+            Ok(_) => format!("co-simulation of {}", args.system.display()),
+        };
+        return Err(super::interrupt::Interrupted {
+            signal,
+            detail: Some(detail),
+        }
+        .into());
+    }
     let r = result.with_context(|| format!("co-simulation of {}", args.system.display()))?;
     for n in &r.notes {
         eprintln!("note: {n}");

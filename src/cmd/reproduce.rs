@@ -130,6 +130,8 @@ struct Pair {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    // SIGINT/SIGTERM stop the run at the next communication point or stage (exit 130/143).
+    super::interrupt::flag();
     // Absolute, so that every path handed on (FMUs to the verification's own system files)
     // resolves wherever it is used from.
     let out = std::path::absolute(&args.out)
@@ -146,6 +148,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
 
     // 1. FMUs.
+    super::interrupt::check(|| "reproduce".to_string())?;
     pg.stage("building and packaging the FMUs");
     let fmus = crate::cmd::fmu::package_all(&out.join("fmu")).context("packaging the FMUs")?;
     let [controller_fmu, plant_fmu] = fmus.as_slice() else {
@@ -160,6 +163,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (c_rel, p_rel) = (fmu_rel(controller_fmu)?, fmu_rel(plant_fmu)?);
 
     // 2. Systems.
+    super::interrupt::check(|| "reproduce".to_string())?;
     pg.stage("writing the system files and their SSP exports");
     let models = workspace_root().join("models");
     let mut exps = Vec::new();
@@ -189,6 +193,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
 
     // 3. Co-simulation runs.
+    super::interrupt::check(|| "reproduce".to_string())?;
     pg.stage("co-simulating the controllers of both experiments through the master");
     let mut cosim: BTreeMap<String, RunData> = BTreeMap::new();
     for (exp, label, name, spec) in &specs {
@@ -197,6 +202,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let opts = nsa_master::RunOptions {
             out: Some(mcap.clone()),
             keep_traces: true,
+            interrupt: super::interrupt::flag(),
             ..Default::default()
         };
         let tty = pg.tty;
@@ -205,8 +211,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 eprint!("\r      {name}: {:3.0} %", 100.0 * f);
             }
         };
-        let res = nsa_master::run_spec(spec.clone(), &opts, &mut progress)
-            .with_context(|| format!("co-simulation of {name}"))?;
+        let res = nsa_master::run_spec(spec.clone(), &opts, &mut progress);
+        super::interrupt::check(|| format!("reproduce: co-simulation of {name}"))?;
+        let res = res.with_context(|| format!("co-simulation of {name}"))?;
         if tty {
             eprint!("\r");
         }
@@ -229,6 +236,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
 
     // 4. Monolithic reference runs.
+    super::interrupt::check(|| "reproduce".to_string())?;
     pg.stage("running the monolithic loop for comparison");
     let mut pairs: BTreeMap<String, Pair> = BTreeMap::new();
     let mut deviations = Vec::new();
@@ -274,6 +282,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (s_opt, c_opt) = (opt(EXPERIMENTS[0]), opt(EXPERIMENTS[1]));
 
     // 5. Verification.
+    super::interrupt::check(|| "reproduce".to_string())?;
     pg.stage(if args.quick {
         "running the verification (quick: few property cases)"
     } else {
@@ -320,6 +329,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
 
     // 6. Plots.
+    super::interrupt::check(|| "reproduce".to_string())?;
     pg.stage("drawing the plots");
     let plot_dir = out.join("plots");
     let mut plots = vec![
@@ -338,6 +348,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
 
     // 7. Report.
+    super::interrupt::check(|| "reproduce".to_string())?;
     pg.stage("writing report.md and summary.json");
     pg.finish();
     let mut timings = pg.timings.clone();

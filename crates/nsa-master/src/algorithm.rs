@@ -103,6 +103,8 @@ pub enum RunError {
         value: f64,
         limit: f64,
     },
+    #[error("interrupted at t = {time} (the run was asked to stop)")]
+    Interrupted { time: f64 },
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),
 }
@@ -599,6 +601,9 @@ pub struct Stepper<'a> {
     /// magnitude exceeds this ends the run with [`RunError::Diverged`] (`f64::INFINITY`: only
     /// non-finite values).
     pub divergence_limit: f64,
+    /// Checked at every communication point: once set, the run ends with
+    /// [`RunError::Interrupted`] (results up to there are unchanged).
+    pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 fn fmu_err<'s>(
@@ -894,6 +899,16 @@ impl Stepper<'_> {
         Ok(())
     }
 
+    /// [`RunError::Interrupted`] at `t` once [`Stepper::interrupt`] is set.
+    fn check_interrupt(&self, t: f64) -> Result<(), RunError> {
+        match &self.interrupt {
+            Some(f) if f.load(std::sync::atomic::Ordering::Relaxed) => {
+                Err(RunError::Interrupted { time: t })
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// Runs fixed-step Jacobi or Gauss–Seidel from `t0` to `stop`.
     #[allow(clippy::too_many_arguments)]
     pub fn run_fixed(
@@ -936,6 +951,7 @@ impl Stepper<'_> {
             // FMUs tolerate (they compare times with a tolerance), whereas a step size of
             // t_k+1 - t_k would differ from h by an ulp and change a chaotic closed loop.
             let dt = if k + 1 == n && !whole { stop - t } else { h };
+            self.check_interrupt(t)?;
             if let Some(ended) = self.macro_step(alg, t, dt, t_next)? {
                 let term = self.conclude(ended, t, dt, rec)?;
                 if term.time > t {
@@ -1001,6 +1017,7 @@ impl Stepper<'_> {
         let mut pending: Option<(usize, f64)> = None;
         let n = self.instances.len();
         while t < stop {
+            self.check_interrupt(t)?;
             let next_out = (t0 + j as f64 * output_interval).min(stop);
             let lands = t + h >= next_out - 1e-9 * h;
             let (dt, t_next) = if lands {

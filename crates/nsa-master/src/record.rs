@@ -61,7 +61,13 @@ impl Traces {
 /// A destination of samples.
 pub trait Recorder {
     fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError>;
+    /// Completes the recording (a run that ended, successfully or with an error).
     fn finish(&mut self) -> Result<(), RecordError>;
+    /// Ends an interrupted recording: written out, but marked incomplete where the format
+    /// cannot say so itself (the CSV stays `NAME.csv.partial`). Default: [`Recorder::finish`].
+    fn abandon(&mut self) -> Result<(), RecordError> {
+        self.finish()
+    }
 }
 
 /// Keeps everything in memory.
@@ -93,10 +99,23 @@ impl Recorder for MemoryRecorder {
 }
 
 /// CSV with a header `time,instance.variable,...`; numbers in shortest round-trip form.
+///
+/// The rows go to `NAME.csv.partial` ([`partial_path`]), renamed to `NAME.csv` by
+/// [`Recorder::finish`]: a run that is interrupted ([`Recorder::abandon`]) or killed leaves
+/// only the `.partial` file, never a `NAME.csv` that looks complete.
 pub struct CsvRecorder {
     file: PathBuf,
+    partial: PathBuf,
     out: Option<BufWriter<File>>,
     line: String,
+}
+
+/// Where a CSV recording is written until it is complete: the file name with `.partial`
+/// appended (`run.csv` → `run.csv.partial`).
+pub fn partial_path(file: &Path) -> PathBuf {
+    let mut name = file.as_os_str().to_os_string();
+    name.push(".partial");
+    PathBuf::from(name)
 }
 
 fn werr(file: &Path, e: impl std::fmt::Display) -> RecordError {
@@ -108,7 +127,13 @@ fn werr(file: &Path, e: impl std::fmt::Display) -> RecordError {
 
 impl CsvRecorder {
     pub fn create(file: &Path, cols: &Columns) -> Result<Self, RecordError> {
-        let f = File::create(file).map_err(|e| werr(file, e))?;
+        let partial = partial_path(file);
+        let f = File::create(&partial).map_err(|e| werr(&partial, e))?;
+        // A stale complete recording of an earlier run must not survive this one.
+        match std::fs::remove_file(file) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(werr(file, e)),
+            _ => {}
+        }
         let mut out = BufWriter::new(f);
         let mut header = String::from("time");
         for n in &cols.names {
@@ -120,6 +145,7 @@ impl CsvRecorder {
             .map_err(|e| werr(file, e))?;
         Ok(Self {
             file: file.to_path_buf(),
+            partial,
             out: Some(out),
             line: String::new(),
         })
@@ -141,17 +167,27 @@ impl Recorder for CsvRecorder {
             .map_err(|e| werr(&self.file, e))
     }
     fn finish(&mut self) -> Result<(), RecordError> {
+        if self.out.is_some() {
+            self.abandon()?;
+            std::fs::rename(&self.partial, &self.file).map_err(|e| werr(&self.file, e))?;
+        }
+        Ok(())
+    }
+    fn abandon(&mut self) -> Result<(), RecordError> {
         if let Some(mut out) = self.out.take() {
-            out.flush().map_err(|e| werr(&self.file, e))?;
-            out.get_ref().sync_all().map_err(|e| werr(&self.file, e))?;
+            out.flush().map_err(|e| werr(&self.partial, e))?;
+            out.get_ref()
+                .sync_all()
+                .map_err(|e| werr(&self.partial, e))?;
         }
         Ok(())
     }
 }
 
 impl Drop for CsvRecorder {
+    /// Without [`Recorder::finish`] the recording stays `.partial`.
     fn drop(&mut self) {
-        let _ = self.finish();
+        let _ = self.abandon();
     }
 }
 

@@ -11,6 +11,8 @@ use crate::system::{Algorithm, SettingOverrides, StartValue, SystemError, System
 use nsa_fmi2::import::{Fmu, ImportError, Instance, InstanceOptions, OpenOptions};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Any failure of a co-simulation run.
@@ -79,6 +81,11 @@ pub struct RunOptions {
     /// Largest magnitude a connected or recorded Real value may reach before the run ends as
     /// diverged (default [`DEFAULT_DIVERGENCE_LIMIT`] = 1e6; non-finite values always end it).
     pub divergence_limit: Option<f64>,
+    /// When set (by a signal handler, say), the run stops at the next communication point
+    /// with [`RunError::Interrupted`]: the instances are freed, their unpack directories
+    /// removed, an MCAP recording is finished with its summary and footer and a CSV one is
+    /// left as `NAME.csv.partial` ([`record::partial_path`]).
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 impl RunOptions {
@@ -271,9 +278,19 @@ impl Recorder for Tee {
         Ok(())
     }
     fn finish(&mut self) -> Result<(), RecordError> {
+        self.end(false)
+    }
+    fn abandon(&mut self) -> Result<(), RecordError> {
+        self.end(true)
+    }
+}
+
+impl Tee {
+    fn end(&mut self, abandon: bool) -> Result<(), RecordError> {
         let mut first = Ok(());
         for s in &mut self.sinks {
-            if let Err(e) = s.finish() {
+            let r = if abandon { s.abandon() } else { s.finish() };
+            if let Err(e) = r {
                 if first.is_ok() {
                     first = Err(e);
                 }
@@ -440,13 +457,26 @@ pub fn run_checked(
         last: Vec::new(),
     };
 
+    let interrupted = || {
+        opts.interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+    };
     let loaded = match load_and_initialize(sys, opts) {
         Ok(l) => l,
         Err(e) => {
-            let _ = tee.finish();
+            let _ = if interrupted() {
+                tee.abandon()
+            } else {
+                tee.finish()
+            };
             return Err(e);
         }
     };
+    if interrupted() {
+        let _ = tee.abandon();
+        return Err(RunError::Interrupted { time: s.start }.into());
+    }
     let mut stepper = Stepper {
         sys,
         instances: &loaded.instances,
@@ -455,6 +485,7 @@ pub fn run_checked(
         gs_order,
         probe,
         divergence_limit,
+        interrupt: opts.interrupt.clone(),
     };
     let output_interval = s.output_interval.unwrap_or(s.step);
     let started = Instant::now();
@@ -490,7 +521,11 @@ pub fn run_checked(
             }
         }
     }
-    let fin = tee.finish();
+    let fin = if matches!(result, Err(RunError::Interrupted { .. })) {
+        tee.abandon()
+    } else {
+        tee.finish()
+    };
     let stats = result?;
     fin?;
     if let Some(e) = term_err {

@@ -75,6 +75,7 @@ fn master_ns(spec: &SystemSpec, steps: u64) -> Res<(f64, u64)> {
         gs_order,
         probe,
         divergence_limit: nsa_master::algorithm::DEFAULT_DIVERGENCE_LIMIT,
+        interrupt: None,
     };
     let h = spec.simulation.step;
     let a0 = allocations();
