@@ -98,9 +98,13 @@ impl Elem {
     fn real(&self, key: &str) -> Result<Option<f64>, XmlError> {
         match self.attr(key) {
             None => Ok(None),
-            Some(v) => parse_real(v)
-                .map(Some)
-                .ok_or_else(|| self.invalid(key, v, "expected a real number")),
+            Some(v) => parse_real(v).map(Some).ok_or_else(|| {
+                self.invalid(
+                    key,
+                    v,
+                    "expected a real number within the range of a double (or INF, -INF, NaN)",
+                )
+            }),
         }
     }
 
@@ -130,7 +134,8 @@ fn parse_real(v: &str) -> Option<f64> {
         "INF" => Some(f64::INFINITY),
         "-INF" => Some(f64::NEG_INFINITY),
         "NaN" => Some(f64::NAN),
-        t => t.parse().ok(),
+        // A numeral beyond the range of a double (`1e999`) is not silently infinity.
+        t => t.parse().ok().filter(|x: &f64| x.is_finite()),
     }
 }
 
@@ -406,7 +411,58 @@ pub fn parse_model_description(text: &str) -> Result<ModelDescription, XmlError>
         derivatives: read_unknowns(ms, "Derivatives", n)?,
         initial_unknowns: read_unknowns(ms, "InitialUnknowns", n)?,
     };
+    check_outputs_listed(&md, ms)?;
     Ok(md)
+}
+
+/// FMI 2.0.3 §2.2.8: `<ModelStructure><Outputs>` lists exactly the variables with
+/// causality="output" (each once); an empty or missing `<Outputs>` while outputs exist, or a
+/// listed variable that is not an output, is refused (the importer takes the output
+/// dependencies from there).
+fn check_outputs_listed(md: &ModelDescription, ms: &Elem) -> Result<(), XmlError> {
+    let line = ms.child("Outputs").map_or(ms.line, |o| o.line);
+    let invalid = |message: String| {
+        XmlError::Invalid {
+        line,
+        element: "Outputs".into(),
+        message: format!("{message} (FMI 2.0.3 §2.2.8: <Outputs> lists every variable with causality=\"output\", and only those)"),
+    }
+    };
+    let mut listed = vec![false; md.model_variables.len()];
+    for u in &md.model_structure.outputs {
+        let v = &md.model_variables[u.index - 1];
+        if v.causality != Causality::Output {
+            return Err(invalid(format!(
+                "index {} is variable '{}' with causality=\"{}\"",
+                u.index,
+                v.name,
+                v.causality.as_str()
+            )));
+        }
+        if std::mem::replace(&mut listed[u.index - 1], true) {
+            return Err(invalid(format!("variable '{}' is listed twice", v.name)));
+        }
+    }
+    let missing: Vec<&str> = md
+        .model_variables
+        .iter()
+        .zip(&listed)
+        .filter(|(v, l)| v.causality == Causality::Output && !**l)
+        .map(|(v, _)| v.name.as_str())
+        .collect();
+    if !missing.is_empty() {
+        let names: Vec<String> = missing.iter().map(|m| format!("'{m}'")).collect();
+        return Err(invalid(format!(
+            "{} with causality=\"output\" not listed: {}",
+            if missing.len() > 1 {
+                "variables"
+            } else {
+                "a variable"
+            },
+            names.join(", ")
+        )));
+    }
+    Ok(())
 }
 
 fn read_co_simulation(cs: &Elem) -> Result<CoSimulation, XmlError> {
@@ -566,6 +622,7 @@ fn read_variable(v: &Elem) -> Result<ScalarVariable, XmlError> {
             start: el.parsed("start", "an int")?,
         },
     };
+    check_initial_and_start(v, &name, causality, variability, initial, &kind)?;
     Ok(ScalarVariable {
         name,
         value_reference,
@@ -577,6 +634,82 @@ fn read_variable(v: &Elem) -> Result<ScalarVariable, XmlError> {
             .boolean("canHandleMultipleSetPerTimeInstant")?,
         kind,
     })
+}
+
+/// The rules of FMI 2.0.3 §2.2.7 on `initial` and `start` that an importer relies on:
+/// `initial` must be one the causality/variability combination allows (a `parameter` is
+/// always `exact`; `calculated` is for `calculatedParameter`, `local` and `output`), and a
+/// variable whose (explicit or default) `initial` is `exact` or `approx`, and every `input`,
+/// must have a `start` value. A Real `start` must be finite.
+fn check_initial_and_start(
+    v: &Elem,
+    name: &str,
+    causality: Causality,
+    variability: Variability,
+    initial: Option<Initial>,
+    kind: &VariableType,
+) -> Result<(), XmlError> {
+    use Causality as C;
+    use Initial as I;
+    use Variability as V;
+    let fixed = matches!(variability, V::Fixed | V::Tunable);
+    // (allowed values, the default) per FMI 2.0.3 §2.2.7 (the table of `initial`).
+    let (allowed, default): (&[Initial], Option<Initial>) = match causality {
+        C::Parameter => (&[I::Exact], Some(I::Exact)),
+        C::CalculatedParameter => (&[I::Calculated, I::Approx], Some(I::Calculated)),
+        C::Local | C::Output if variability == V::Constant => (&[I::Exact], Some(I::Exact)),
+        C::Local if fixed => (&[I::Calculated, I::Approx], Some(I::Calculated)),
+        C::Local | C::Output => (&[I::Calculated, I::Exact, I::Approx], Some(I::Calculated)),
+        // Inputs and the independent variable have no `initial` (an input's start is required).
+        C::Input | C::Independent => (&[], None),
+    };
+    let invalid = |message: String| XmlError::Invalid {
+        line: v.line,
+        element: v.name.clone(),
+        message: format!("variable '{name}': {message} (FMI 2.0.3 §2.2.7)"),
+    };
+    if let Some(i) = initial {
+        if !allowed.is_empty() && !allowed.contains(&i) {
+            let list: Vec<&str> = allowed.iter().map(|a| a.as_str()).collect();
+            return Err(invalid(format!(
+                "initial=\"{}\" is not allowed for causality=\"{}\" with variability=\"{}\" (allowed: {})",
+                i.as_str(),
+                causality.as_str(),
+                variability.as_str(),
+                list.join(", ")
+            )));
+        }
+    }
+    let effective = initial.or(default);
+    let needs_start =
+        causality == C::Input || matches!(effective, Some(I::Exact) | Some(I::Approx));
+    let start_real = match kind {
+        VariableType::Real { start, .. } => Some(*start),
+        _ => None,
+    };
+    let has_start = match kind {
+        VariableType::Real { start, .. } => start.is_some(),
+        VariableType::Integer { start, .. } | VariableType::Enumeration { start, .. } => {
+            start.is_some()
+        }
+        VariableType::Boolean { start, .. } => start.is_some(),
+        VariableType::String { start, .. } => start.is_some(),
+    };
+    if needs_start && !has_start {
+        return Err(invalid(format!(
+            "causality=\"{}\"{} requires a start value, and there is none",
+            causality.as_str(),
+            effective
+                .map(|i| format!(" with initial=\"{}\"", i.as_str()))
+                .unwrap_or_default()
+        )));
+    }
+    if let Some(Some(x)) = start_real {
+        if !x.is_finite() {
+            return Err(invalid(format!("start = {x} is not a finite number")));
+        }
+    }
+    Ok(())
 }
 
 fn index_list(el: &Elem, key: &str, n: usize) -> Result<Option<Vec<usize>>, XmlError> {
@@ -681,6 +814,86 @@ mod tests {
   </ModelStructure>
 </fmiModelDescription>
 "#;
+
+    /// FULL with one replacement, which must be present.
+    fn variant(from: &str, to: &str) -> String {
+        assert!(FULL.contains(from), "{from}");
+        FULL.replacen(from, to, 1)
+    }
+
+    fn refused(text: &str) -> String {
+        match parse_model_description(text) {
+            Ok(_) => panic!("accepted"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn refuses_what_fmi_2_forbids_for_initial_and_start() {
+        // A parameter is always initial="exact" (FMI 2.0.3 §2.2.7).
+        let t = refused(&variant(
+            r#"name="mode" valueReference="2" causality="parameter" variability="fixed""#,
+            r#"name="mode" valueReference="2" causality="parameter" variability="fixed" initial="calculated""#,
+        ));
+        assert!(
+            t.contains("'mode'")
+                && t.contains(r#"initial="calculated" is not allowed"#)
+                && t.contains("line 26"),
+            "{t}"
+        );
+        // A parameter (initial exact) and an input need a start value.
+        let t = refused(&variant(r#"<Boolean start="true"/>"#, "<Boolean/>"));
+        assert!(
+            t.contains("'on'") && t.contains("requires a start value"),
+            "{t}"
+        );
+        let t = refused(&variant(
+            r#"<Real unit="N.m" start="0"/>"#,
+            r#"<Real unit="N.m"/>"#,
+        ));
+        assert!(
+            t.contains("'tau'") && t.contains("causality=\"input\""),
+            "{t}"
+        );
+        // A numeral beyond the range of a double, and a non-finite start.
+        let t = refused(&variant(r#"start="0.5""#, r#"start="1e999""#));
+        assert!(
+            t.contains("1e999") && t.contains("range of a double"),
+            "{t}"
+        );
+        let t = refused(&variant(r#"start="0.5""#, r#"start="INF""#));
+        assert!(
+            t.contains("'q'") && t.contains("not a finite number"),
+            "{t}"
+        );
+        // Explicit INF stays allowed where it means "unbounded".
+        assert!(parse_model_description(FULL).is_ok());
+    }
+
+    #[test]
+    fn refuses_outputs_that_model_structure_does_not_list() {
+        let t = refused(&variant(
+            r#"<Outputs><Unknown index="1" dependencies="" /></Outputs>"#,
+            "<Outputs/>",
+        ));
+        assert!(
+            t.contains("'q'") && t.contains("not listed") && t.contains("§2.2.8"),
+            "{t}"
+        );
+        let t = refused(&variant(
+            r#"<Outputs><Unknown index="1" dependencies="" /></Outputs>"#,
+            "",
+        ));
+        assert!(t.contains("'q'") && t.contains("not listed"), "{t}");
+        let t = refused(&variant(
+            r#"<Unknown index="1" dependencies="" />"#,
+            r#"<Unknown index="1" dependencies="" /><Unknown index="2"/>"#,
+        ));
+        assert!(
+            t.contains("'tau'") && t.contains("causality=\"input\""),
+            "{t}"
+        );
+    }
 
     #[test]
     fn accepts_annotations_optional_attributes_and_empty_sections() {
