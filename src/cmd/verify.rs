@@ -22,14 +22,15 @@ use nsa_verification::traces::FmuPaths;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Number of generated reduced-loop cases (10 000 for the full check).
-    #[arg(long, default_value_t = 300)]
+    /// Number of generated reduced-loop cases (10 000 for the full check; at least 1: a
+    /// property checked on no case would pass vacuously).
+    #[arg(long, default_value_t = 300, value_parser = parse_cases)]
     pub cases: usize,
     /// Seed of the generated cases.
     #[arg(long, default_value_t = 2022)]
     pub seed: u64,
-    /// Threads for the cases (0: all cores).
-    #[arg(long, default_value_t = 0)]
+    /// Threads for the cases (0: all cores; at most 1024).
+    #[arg(long, default_value_t = 0, value_parser = parse_threads)]
     pub threads: usize,
     /// Print the JSON document on stdout.
     #[arg(long)]
@@ -56,6 +57,27 @@ impl Default for Args {
             monolithic: false,
             no_robot: false,
         }
+    }
+}
+
+/// The most threads `--threads` may ask for (each is an OS thread with its own stack).
+pub const MAX_THREADS: usize = 1024;
+
+fn parse_cases(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(0) => Err("0 cases would check nothing (a vacuous pass): give at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("'{s}' is not a number of cases: {e}")),
+    }
+}
+
+fn parse_threads(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if n <= MAX_THREADS => Ok(n),
+        Ok(n) => Err(format!(
+            "{n} threads is more than the limit of {MAX_THREADS} (0 uses all cores)"
+        )),
+        Err(e) => Err(format!("'{s}' is not a number of threads: {e}")),
     }
 }
 
