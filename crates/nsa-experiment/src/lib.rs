@@ -36,6 +36,15 @@ pub use system_file::{
     start_values, system_file, Start, StartValue, StartValues, SystemFileError, SystemFileOptions,
 };
 
+/// The smallest sampling period `ts` an experiment file may give \[s\] (the controller
+/// FMU's declared minimum of `Ts`).
+pub const MIN_TS: f64 = 1e-6;
+/// The largest sampling period `ts` \[s\].
+pub const MAX_TS: f64 = 1.0;
+/// The most samples round(duration / ts) a run may have: 1e8 (28 h at 1 kHz); more would
+/// run for days without a word.
+pub const MAX_SAMPLES: f64 = 1e8;
+
 /// A loaded, validated experiment.
 #[derive(Debug, Clone)]
 pub struct Experiment {
@@ -104,6 +113,11 @@ impl Experiment {
         })?;
         let plant_path = path.parent().unwrap_or(Path::new(".")).join(&file.plant);
         let nominal = PlantParams::load(&plant_path)?;
+        // The plant file's own values (integrator.max_substep, ...), named with that file.
+        Plant::new(&nominal).map_err(|e| ExperimentError::Load {
+            path: plant_path.display().to_string(),
+            reason: e.to_string(),
+        })?;
         Self::from_parts(file, path.to_path_buf(), nominal)
     }
 
@@ -118,11 +132,25 @@ impl Experiment {
             name: name.to_string(),
             reason: reason.to_string(),
         };
-        if !(file.ts.is_finite() && file.ts > 0.0) {
-            return Err(bad("ts", "must be finite and > 0"));
+        if !(file.ts.is_finite() && (MIN_TS..=MAX_TS).contains(&file.ts)) {
+            return Err(bad(
+                "ts",
+                &format!(
+                    "ts = {:e} s is outside the allowed range [{MIN_TS:e}, {MAX_TS:e}] s",
+                    file.ts
+                ),
+            ));
         }
-        if !(file.duration.is_finite() && file.duration >= file.ts) {
-            return Err(bad("duration", "must be finite and >= ts"));
+        let max_duration = MAX_SAMPLES * file.ts;
+        if !(file.duration.is_finite() && file.duration >= file.ts && file.duration <= max_duration)
+        {
+            return Err(bad(
+                "duration",
+                &format!(
+                    "duration = {:e} s is outside the allowed range [ts, {MAX_SAMPLES:e} ts] = [{:e}, {max_duration:e}] s (at most {MAX_SAMPLES:e} samples)",
+                    file.duration, file.ts
+                ),
+            ));
         }
         if !file.t0.is_finite() {
             return Err(bad("t0", "must be finite"));

@@ -465,9 +465,23 @@ impl Plant {
     }
 }
 
+/// The smallest RK4 `max_substep` a plant accepts \[s\] (the plant FMU's declared minimum):
+/// below it one 1 ms sample would take more than 1000 substeps.
+pub const MIN_MAX_SUBSTEP: f64 = 1e-6;
+
 fn validate_integrator(i: &Integrator) -> Result<(), PlantError> {
     match *i {
-        Integrator::Rk4 { max_substep } => positive("integrator.max_substep", max_substep),
+        Integrator::Rk4 { max_substep } => {
+            positive("integrator.max_substep", max_substep)?;
+            if max_substep < MIN_MAX_SUBSTEP {
+                return Err(PlantError::InvalidParameter {
+                    name: "integrator.max_substep".into(),
+                    value: max_substep,
+                    reason: "is below the allowed range [1e-6, inf) s",
+                });
+            }
+            Ok(())
+        }
         Integrator::Dopri5 {
             rtol,
             atol,
