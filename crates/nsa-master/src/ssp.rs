@@ -672,11 +672,13 @@ pub fn parse_ssd_with(
                 let src = a
                     .get("source")
                     .ok_or_else(|| ssp_err(file, format!("component '{cname}' has no source")))?;
-                let src = src.strip_prefix("file:").unwrap_or(src);
+                let rel = component_source(src).map_err(|m| {
+                    ssp_err(file, format!("component '{cname}': source '{src}': {m}"))
+                })?;
                 instances.insert(
                     cname.clone(),
                     InstanceSpec {
-                        fmu: base.join(src),
+                        fmu: base.join(rel),
                         start: Default::default(),
                     },
                 );
@@ -807,6 +809,79 @@ pub fn parse_ssd_with(
         source: file.to_path_buf(),
         unpacked: Unpacked::default(),
     })
+}
+
+/// A component's `source` (SSP 1.0 §5.3.3: a URI reference relative to the archive's root)
+/// as a relative path inside the archive: percent-escapes decoded (`%20` is a space), an
+/// optional relative `file:` scheme dropped; refused when it leaves the archive (an absolute
+/// path, `file:///…`, a `..` that climbs above the root) or names another scheme.
+fn component_source(src: &str) -> Result<PathBuf, String> {
+    let s = src.trim();
+    let s = match s.split_once(':') {
+        Some((scheme, rest))
+            if !scheme.is_empty()
+                && !scheme.contains('/')
+                && scheme
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "+-.".contains(c)) =>
+        {
+            if !scheme.eq_ignore_ascii_case("file") {
+                return Err(format!(
+                    "the scheme '{scheme}:' is not supported (only paths inside the archive)"
+                ));
+            }
+            rest
+        }
+        _ => s,
+    };
+    // Percent-decoding (RFC 3986 §2.1), on bytes, then UTF-8.
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' {
+            let hex = b
+                .get(i + 1..i + 3)
+                .and_then(|h| std::str::from_utf8(h).ok())
+                .and_then(|h| u8::from_str_radix(h, 16).ok())
+                .ok_or_else(|| {
+                    format!("'{}' is not a percent-escape", &s[i..(i + 3).min(s.len())])
+                })?;
+            out.push(hex);
+            i += 3;
+        } else {
+            out.push(b[i]);
+            i += 1;
+        }
+    }
+    let path =
+        String::from_utf8(out).map_err(|_| "decodes to bytes that are not UTF-8".to_string())?;
+    if path.starts_with('/') || path.starts_with('\\') {
+        return Err("an absolute path points outside the archive".into());
+    }
+    let mut rel = PathBuf::new();
+    let mut depth = 0usize;
+    for part in path.split('/') {
+        match part {
+            "" | "." => {}
+            ".." => {
+                if depth == 0 {
+                    return Err("'..' climbs out of the archive".into());
+                }
+                depth -= 1;
+                rel.pop();
+            }
+            p if p.contains('\0') => return Err("a NUL byte in the path".into()),
+            p => {
+                depth += 1;
+                rel.push(p);
+            }
+        }
+    }
+    if depth == 0 {
+        return Err("names no file".into());
+    }
+    Ok(rel)
 }
 
 /// Reads an `.ssp` archive (unpacked into a temporary directory kept alive by the spec).

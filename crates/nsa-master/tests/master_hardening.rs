@@ -98,3 +98,82 @@ fn an_ssd_above_the_size_limit_is_refused_before_it_is_read_whole() {
         assert!(t.contains(&part), "{part} missing in: {t}");
     }
 }
+
+/// Rewrites the .ssp `from` into `to`: the FMU entry renamed to `fmu_entry` and every
+/// component source in the SSD set to `source`.
+fn rewrite_ssp(from: &Path, to: &Path, fmu_entry: &str, source: &str) {
+    use std::io::{Read, Write};
+    let mut a = zip::ZipArchive::new(std::fs::File::open(from).expect("open")).expect("zip");
+    let mut z = zip::ZipWriter::new(std::fs::File::create(to).expect("create"));
+    let o = zip::write::SimpleFileOptions::default();
+    for i in 0..a.len() {
+        let mut e = a.by_index(i).expect("entry");
+        let name = e.name().expect("name").to_string();
+        let mut bytes = Vec::new();
+        e.read_to_end(&mut bytes).expect("read");
+        if name == "SystemStructure.ssd" {
+            let text = String::from_utf8(bytes).expect("utf8");
+            let start = text.find("source=\"").expect("a source") + 8;
+            let end = start + text[start..].find('"').expect("end");
+            let text = format!("{}{}{}", &text[..start], source, &text[end..]);
+            z.start_file(name, o).expect("entry");
+            z.write_all(text.as_bytes()).expect("write");
+        } else if name.ends_with(".fmu") {
+            z.start_file(fmu_entry, o).expect("entry");
+            z.write_all(&bytes).expect("write");
+        } else if !name.ends_with('/') {
+            z.start_file(name, o).expect("entry");
+            z.write_all(&bytes).expect("write");
+        }
+    }
+    z.finish().expect("finish");
+}
+
+#[test]
+fn ssp_component_sources_stay_inside_the_archive_and_are_percent_decoded() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let sys = write_system(
+        dir.path(),
+        "one.toml",
+        "[instances.osc]\nfmu = \"OSC\"\n[simulation]\nstop = 0.5\nstep = 0.1\n",
+    );
+    let spec = SystemSpec::load(&sys).expect("spec");
+    let ssp = dir.path().join("one.ssp");
+    nsa_master::ssp::export_ssp(&spec, &ssp).expect("export");
+
+    // `%20` is a space.
+    let spaced = dir.path().join("spaced.ssp");
+    rewrite_ssp(
+        &ssp,
+        &spaced,
+        "resources/my osc.fmu",
+        "resources/my%20osc.fmu",
+    );
+    let spec = nsa_master::ssp::import_ssp(&spaced).expect("a source with %20 loads");
+    let inst = &spec.instances["osc"];
+    assert!(spec.fmu_path(inst).ends_with("resources/my osc.fmu"));
+    nsa_master::check::check(&spec, &[]).expect("and checks");
+
+    // Outside the archive: refused, naming the file, the component and the source.
+    let outside = oscillator_fmu().display().to_string();
+    for source in [
+        "../../Oscillator.fmu".to_string(),
+        "resources/../../x.fmu".to_string(),
+        format!("file://{outside}"),
+        outside.clone(),
+        "http://example.invalid/x.fmu".to_string(),
+    ] {
+        let bad = dir.path().join("bad.ssp");
+        rewrite_ssp(&ssp, &bad, "resources/Oscillator.fmu", &source);
+        let err = nsa_master::ssp::import_ssp(&bad)
+            .map(|_| ())
+            .expect_err(&format!("source {source} must be refused"));
+        let t = err.to_string();
+        assert!(
+            t.contains(&bad.display().to_string())
+                && t.contains("component 'osc'")
+                && t.contains(&source),
+            "{t}"
+        );
+    }
+}
