@@ -294,7 +294,12 @@ EXPORT int fmi2DoStep(void *cv, double t, double h, int no_prior) {
     c->d.time = t + h;
     c->d.last_ok = c->d.time;
     c->d.steps += 1;
+#ifdef WARN_EVERY_STEP
+    LOG(c, WARNING, "fmi2DoStep: step to t=%g done, with a warning", c->d.time);
+    return WARNING;
+#else
     return OK;
+#endif
 }
 #ifndef OMIT_CANCEL_STEP
 EXPORT int fmi2CancelStep(void *c) { (void)c; return ERROR; }

@@ -604,6 +604,38 @@ pub struct Stepper<'a> {
     /// Checked at every communication point: once set, the run ends with
     /// [`RunError::Interrupted`] (results up to there are unchanged).
     pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// The fmi2Warning statuses of fmi2DoStep, counted per instance (a success, FMI 2.0
+    /// §2.1.3, but not one to pass over in silence).
+    pub warnings: StepWarnings,
+}
+
+/// How often each instance's `fmi2DoStep` returned fmi2Warning, and when first.
+#[derive(Debug, Default)]
+pub struct StepWarnings(std::cell::RefCell<Vec<(u64, f64)>>);
+
+impl StepWarnings {
+    #[cold]
+    fn note(&self, i: usize, t: f64) {
+        let mut v = self.0.borrow_mut();
+        if v.len() <= i {
+            v.resize(i + 1, (0, f64::NAN));
+        }
+        if v[i].0 == 0 {
+            v[i].1 = t;
+        }
+        v[i].0 += 1;
+    }
+
+    /// `(instance index, count, time of the first)` for every instance that warned.
+    pub fn counts(&self) -> Vec<(usize, u64, f64)> {
+        self.0
+            .borrow()
+            .iter()
+            .enumerate()
+            .filter(|(_, (n, _))| *n > 0)
+            .map(|(i, (n, t))| (i, *n, *t))
+            .collect()
+    }
 }
 
 fn fmu_err<'s>(
@@ -634,7 +666,11 @@ impl Stepper<'_> {
     #[inline]
     fn step_one(&self, i: usize, t: f64, h: f64, no_prior: bool) -> Result<bool, RunError> {
         match self.instances[i].do_step(t, h, no_prior) {
-            Ok(StepStatus::Ok) | Ok(StepStatus::Warning) => Ok(true),
+            Ok(StepStatus::Ok) => Ok(true),
+            Ok(StepStatus::Warning) => {
+                self.warnings.note(i, t);
+                Ok(true)
+            }
             Ok(StepStatus::Discard) => Ok(false),
             Ok(StepStatus::Pending) => Err(RunError::Pending {
                 instance: self.name(i),

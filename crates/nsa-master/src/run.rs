@@ -486,6 +486,7 @@ pub fn run_checked(
         probe,
         divergence_limit,
         interrupt: opts.interrupt.clone(),
+        warnings: Default::default(),
     };
     let output_interval = s.output_interval.unwrap_or(s.step);
     let started = Instant::now();
@@ -508,6 +509,15 @@ pub fn run_checked(
         }
     };
     let wall_s = started.elapsed().as_secs_f64();
+    // One note per instance whose fmi2DoStep returned fmi2Warning (a success, FMI 2.0
+    // §2.1.3, whose reason is in the FMU's log).
+    for (i, n, first) in stepper.warnings.counts() {
+        notes.push(format!(
+            "instance '{}': fmi2DoStep returned fmi2Warning {n} time{} (the first at t = {first}); the FMU's log says why (`cosim --fmu-log`)",
+            sys.instances[i].name,
+            if n == 1 { "" } else { "s" },
+        ));
+    }
     // Terminate every instance, then finish the recordings, also after a failure.
     let mut term_err = None;
     if result.is_ok() {

@@ -177,3 +177,45 @@ fn ssp_component_sources_stay_inside_the_archive_and_are_percent_decoded() {
         );
     }
 }
+
+#[test]
+fn an_fmu_that_warns_at_every_step_gets_one_note_with_the_count() {
+    use nsa_fmi2::import::fixture::LinearFmu;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let warns = LinearFmu {
+        warn_every_step: true,
+        ..LinearFmu::integrator("Warner")
+    };
+    let fmu = dir.path().join("Warner.fmu");
+    warns.build(dir.path(), &fmu).expect("build the fixture");
+    let quiet = LinearFmu::integrator("Quiet");
+    let quiet_fmu = dir.path().join("Quiet.fmu");
+    quiet
+        .build(dir.path(), &quiet_fmu)
+        .expect("build the fixture");
+    let sys = dir.path().join("warns.toml");
+    std::fs::write(
+        &sys,
+        format!(
+            "connections = [\"w.y -> q.u\"]\n[instances.w]\nfmu = \"{}\"\nstart = {{ u = 1.0 }}\n[instances.q]\nfmu = \"{}\"\n[simulation]\nstop = 1.0\nstep = 0.1\n",
+            fmu.display(),
+            quiet_fmu.display()
+        ),
+    )
+    .expect("write");
+    let r = run_file(&sys, &RunOptions::default(), &mut |_| {}).expect("a warning is a success");
+    assert_eq!(r.stats.steps, 10);
+    let notes: Vec<&String> = r
+        .notes
+        .iter()
+        .filter(|n| n.contains("fmi2Warning"))
+        .collect();
+    assert_eq!(notes.len(), 1, "{:?}", r.notes);
+    assert!(
+        notes[0].contains("instance 'w'")
+            && notes[0].contains("10 times")
+            && notes[0].contains("t = 0"),
+        "{}",
+        notes[0]
+    );
+}

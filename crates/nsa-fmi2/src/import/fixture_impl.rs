@@ -27,6 +27,8 @@ pub struct LinearFmu {
     pub omit_cancel_step: bool,
     /// Unit of u and y (none if `None`).
     pub unit: Option<String>,
+    /// Every successful `fmi2DoStep` returns fmi2Warning (with a logged message).
+    pub warn_every_step: bool,
 }
 
 impl LinearFmu {
@@ -44,6 +46,7 @@ impl LinearFmu {
             variable_step: true,
             omit_cancel_step: false,
             unit: None,
+            warn_every_step: false,
         }
     }
 
@@ -116,12 +119,17 @@ impl LinearFmu {
     /// Compiles the binary into `work` and writes the FMU to `out`.
     pub fn build(&self, work: &Path, out: &Path) -> Result<(), String> {
         let so = work.join(format!("{}.so", self.model_identifier));
-        compile_with(
+        compile_defines(
             work,
             &self.guid,
             self.omit_cancel_step,
             &[self.a, self.b, self.c, self.d, self.x0],
             &so,
+            if self.warn_every_step {
+                &["-DWARN_EVERY_STEP"]
+            } else {
+                &[]
+            },
         )?;
         let binary = std::fs::read(&so).map_err(|e| format!("{}: {e}", so.display()))?;
         write_fmu(
@@ -157,6 +165,17 @@ pub fn compile_with(
     starts: &[f64; 5],
     so: &Path,
 ) -> Result<(), String> {
+    compile_defines(work, guid, omit_cancel_step, starts, so, &[])
+}
+
+fn compile_defines(
+    work: &Path,
+    guid: &str,
+    omit_cancel_step: bool,
+    starts: &[f64; 5],
+    so: &Path,
+    defines: &[&str],
+) -> Result<(), String> {
     let src = work.join("test_fmu.c");
     std::fs::write(&src, TEST_FMU_C).map_err(|e| format!("{}: {e}", src.display()))?;
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".to_string());
@@ -171,6 +190,7 @@ pub fn compile_with(
     if omit_cancel_step {
         cmd.arg("-DOMIT_CANCEL_STEP");
     }
+    cmd.args(defines);
     cmd.arg("-lm");
     let out = cmd.output().map_err(|e| format!("cannot run {cc}: {e}"))?;
     if !out.status.success() {

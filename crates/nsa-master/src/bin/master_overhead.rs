@@ -76,6 +76,7 @@ fn master_ns(spec: &SystemSpec, steps: u64) -> Res<(f64, u64)> {
         probe,
         divergence_limit: nsa_master::algorithm::DEFAULT_DIVERGENCE_LIMIT,
         interrupt: None,
+        warnings: Default::default(),
     };
     let h = spec.simulation.step;
     let a0 = allocations();
