@@ -129,10 +129,11 @@ fn sigterm_finishes_the_mcap_with_its_summary_and_exits_143() {
         .expect("with a summary section");
     let stats = summary.stats.expect("statistics in the summary");
     assert!(stats.message_count > 100, "{}", stats.message_count);
-    let n = mcap::MessageStream::new(&bytes)
-        .expect("messages")
-        .map(|m| m.expect("a valid message"))
-        .count() as u64;
+    let mut n = 0u64;
+    for m in mcap::MessageStream::new(&bytes).expect("messages") {
+        m.expect("a valid message");
+        n += 1;
+    }
     assert_eq!(n, stats.message_count);
     assert_eq!(entries(tmp.path()), Vec::<String>::new(), "TMPDIR cleaned");
 }
