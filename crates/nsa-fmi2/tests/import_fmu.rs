@@ -561,3 +561,44 @@ fn size_limits_parse_from_the_environment_syntax() {
         assert_eq!(parse_size(bad), None, "{bad}");
     }
 }
+
+#[test]
+fn open_described_does_not_parse_again_and_refuses_a_rewritten_archive() {
+    let env = Env::new();
+    let spec = LinearFmu::integrator("Once");
+    let (xml, so) = fixture_parts(&env, &spec);
+    let p = env.work.path().join("once.fmu");
+    let bin = "binaries/linux64/Once.so";
+    write_fmu(
+        &p,
+        &[
+            ("modelDescription.xml", xml.clone().into_bytes()),
+            (bin, so.clone()),
+        ],
+    )
+    .expect("zip");
+    let described = nsa_fmi2::import::read_described(&p).expect("read");
+    let before = nsa_fmi2::xml_read::parses_on_this_thread();
+    let fmu = Fmu::open_described(&described, &env.opts()).expect("open");
+    assert_eq!(
+        nsa_fmi2::xml_read::parses_on_this_thread(),
+        before,
+        "no second parse"
+    );
+    assert_eq!(fmu.description().guid, "{Once-0001}");
+    drop(fmu);
+    // The archive is rewritten with another description after it was read.
+    let other = xml.replace("{Once-0001}", "{Once-0002}");
+    write_fmu(
+        &p,
+        &[("modelDescription.xml", other.into_bytes()), (bin, so)],
+    )
+    .expect("zip");
+    match Fmu::open_described(&described, &env.opts()) {
+        Err(e @ ImportError::Changed { .. }) => {
+            assert!(e.to_string().contains("once.fmu"), "{e}")
+        }
+        other => panic!("expected Changed, got {other:?}"),
+    }
+    assert_eq!(env.leftovers(), 0);
+}
