@@ -51,6 +51,8 @@ impl std::fmt::Display for UnzipError {
     }
 }
 
+impl std::error::Error for UnzipError {}
+
 /// Copies at most `limit` bytes of `reader` into `out`; one byte more is an error.
 fn copy_bounded(
     reader: &mut dyn Read,
