@@ -24,7 +24,8 @@ pub struct Args {
     /// Start value `instance.variable=value` (repeatable; wins over the file).
     #[arg(long = "set", value_name = "INSTANCE.VAR=VALUE")]
     pub set: Vec<String>,
-    /// Record to FILE.csv or FILE.mcap.
+    /// Record to FILE.csv or FILE.mcap (a CSV is written to FILE.csv.partial and renamed when
+    /// the run ends; after SIGINT/SIGTERM it stays .partial and the exit status is 130/143).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Print {"steps", "wall_s", "steps_per_s", "outputs", "terminated"} as JSON on stdout
