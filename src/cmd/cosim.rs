@@ -24,7 +24,8 @@ pub struct Args {
     /// Start value `instance.variable=value` (repeatable; wins over the file).
     #[arg(long = "set", value_name = "INSTANCE.VAR=VALUE")]
     pub set: Vec<String>,
-    /// Record to FILE.csv or FILE.mcap.
+    /// Record to FILE.csv or FILE.mcap (a CSV is written to FILE.csv.partial and renamed when
+    /// the run ends; after SIGINT/SIGTERM it stays .partial and the exit status is 130/143).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Print {"steps", "wall_s", "steps_per_s", "outputs", "terminated"} as JSON on stdout
@@ -129,6 +130,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         preload: args.preload.clone(),
         allow_step_mismatch: args.allow_step_mismatch,
         divergence_limit: args.divergence_limit,
+        interrupt: super::interrupt::flag(),
     };
 
     // Progress bar: only on a terminal, and only once the run has taken about a second.
@@ -152,6 +154,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let result = check_and_run(&args.system, &opts, &mut progress);
     bar.finish_and_clear();
+    // A signal: exit 128 + its number (the recording finished as an interrupted one and the
+    // unpacked FMUs removed by the run's cleanup).
+    if let Some(signal) = super::interrupt::received() {
+        let detail = match &result {
+            Err(e) => format!("co-simulation of {}: {e:#}", args.system.display()),
+            Ok(_) => format!("co-simulation of {}", args.system.display()),
+        };
+        return Err(super::interrupt::Interrupted {
+            signal,
+            detail: Some(detail),
+        }
+        .into());
+    }
     let r = result.with_context(|| format!("co-simulation of {}", args.system.display()))?;
     for n in &r.notes {
         eprintln!("note: {n}");

@@ -103,6 +103,8 @@ pub enum RunError {
         value: f64,
         limit: f64,
     },
+    #[error("interrupted at t = {time} (the run was asked to stop)")]
+    Interrupted { time: f64 },
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),
 }
@@ -599,6 +601,41 @@ pub struct Stepper<'a> {
     /// magnitude exceeds this ends the run with [`RunError::Diverged`] (`f64::INFINITY`: only
     /// non-finite values).
     pub divergence_limit: f64,
+    /// Checked at every communication point: once set, the run ends with
+    /// [`RunError::Interrupted`] (results up to there are unchanged).
+    pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// The fmi2Warning statuses of fmi2DoStep, counted per instance (a success, FMI 2.0
+    /// §2.1.3, but not one to pass over in silence).
+    pub warnings: StepWarnings,
+}
+
+/// How often each instance's `fmi2DoStep` returned fmi2Warning, and when first.
+#[derive(Debug, Default)]
+pub struct StepWarnings(std::cell::RefCell<Vec<(u64, f64)>>);
+
+impl StepWarnings {
+    #[cold]
+    fn note(&self, i: usize, t: f64) {
+        let mut v = self.0.borrow_mut();
+        if v.len() <= i {
+            v.resize(i + 1, (0, f64::NAN));
+        }
+        if v[i].0 == 0 {
+            v[i].1 = t;
+        }
+        v[i].0 += 1;
+    }
+
+    /// `(instance index, count, time of the first)` for every instance that warned.
+    pub fn counts(&self) -> Vec<(usize, u64, f64)> {
+        self.0
+            .borrow()
+            .iter()
+            .enumerate()
+            .filter(|(_, (n, _))| *n > 0)
+            .map(|(i, (n, t))| (i, *n, *t))
+            .collect()
+    }
 }
 
 fn fmu_err<'s>(
@@ -629,7 +666,11 @@ impl Stepper<'_> {
     #[inline]
     fn step_one(&self, i: usize, t: f64, h: f64, no_prior: bool) -> Result<bool, RunError> {
         match self.instances[i].do_step(t, h, no_prior) {
-            Ok(StepStatus::Ok) | Ok(StepStatus::Warning) => Ok(true),
+            Ok(StepStatus::Ok) => Ok(true),
+            Ok(StepStatus::Warning) => {
+                self.warnings.note(i, t);
+                Ok(true)
+            }
             Ok(StepStatus::Discard) => Ok(false),
             Ok(StepStatus::Pending) => Err(RunError::Pending {
                 instance: self.name(i),
@@ -894,6 +935,16 @@ impl Stepper<'_> {
         Ok(())
     }
 
+    /// [`RunError::Interrupted`] at `t` once [`Stepper::interrupt`] is set.
+    fn check_interrupt(&self, t: f64) -> Result<(), RunError> {
+        match &self.interrupt {
+            Some(f) if f.load(std::sync::atomic::Ordering::Relaxed) => {
+                Err(RunError::Interrupted { time: t })
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// Runs fixed-step Jacobi or Gauss–Seidel from `t0` to `stop`.
     #[allow(clippy::too_many_arguments)]
     pub fn run_fixed(
@@ -936,6 +987,7 @@ impl Stepper<'_> {
             // FMUs tolerate (they compare times with a tolerance), whereas a step size of
             // t_k+1 - t_k would differ from h by an ulp and change a chaotic closed loop.
             let dt = if k + 1 == n && !whole { stop - t } else { h };
+            self.check_interrupt(t)?;
             if let Some(ended) = self.macro_step(alg, t, dt, t_next)? {
                 let term = self.conclude(ended, t, dt, rec)?;
                 if term.time > t {
@@ -1001,6 +1053,7 @@ impl Stepper<'_> {
         let mut pending: Option<(usize, f64)> = None;
         let n = self.instances.len();
         while t < stop {
+            self.check_interrupt(t)?;
             let next_out = (t0 + j as f64 * output_interval).min(stop);
             let lands = t + h >= next_out - 1e-9 * h;
             let (dt, t_next) = if lands {

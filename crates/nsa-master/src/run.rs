@@ -11,6 +11,8 @@ use crate::system::{Algorithm, SettingOverrides, StartValue, SystemError, System
 use nsa_fmi2::import::{Fmu, ImportError, Instance, InstanceOptions, OpenOptions};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Any failure of a co-simulation run.
@@ -79,6 +81,11 @@ pub struct RunOptions {
     /// Largest magnitude a connected or recorded Real value may reach before the run ends as
     /// diverged (default [`DEFAULT_DIVERGENCE_LIMIT`] = 1e6; non-finite values always end it).
     pub divergence_limit: Option<f64>,
+    /// When set (by a signal handler, say), the run stops at the next communication point
+    /// with [`RunError::Interrupted`]: the instances are freed, their unpack directories
+    /// removed, an MCAP recording is finished with its summary and footer and a CSV one is
+    /// left as `NAME.csv.partial` ([`record::partial_path`]).
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 impl RunOptions {
@@ -282,9 +289,19 @@ impl Recorder for Tee {
         Ok(())
     }
     fn finish(&mut self) -> Result<(), RecordError> {
+        self.end(false)
+    }
+    fn abandon(&mut self) -> Result<(), RecordError> {
+        self.end(true)
+    }
+}
+
+impl Tee {
+    fn end(&mut self, abandon: bool) -> Result<(), RecordError> {
         let mut first = Ok(());
         for s in &mut self.sinks {
-            if let Err(e) = s.finish() {
+            let r = if abandon { s.abandon() } else { s.finish() };
+            if let Err(e) = r {
                 if first.is_ok() {
                     first = Err(e);
                 }
@@ -325,6 +342,7 @@ pub fn run_spec(
 
 /// Loaded FMUs and initialised instances of a checked system.
 pub struct Loaded {
+    /// The opened FMUs, one per FMU file (instances of one file share it).
     pub fmus: Vec<Fmu>,
     pub instances: Vec<Instance>,
 }
@@ -344,6 +362,7 @@ pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loa
     let open = OpenOptions {
         unpack_in: opts.unpack_in.clone(),
         preload: opts.preload.clone(),
+        ..Default::default()
     };
     let iopts = InstanceOptions {
         log_to_stderr: opts.log_to_stderr,
@@ -358,18 +377,28 @@ pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loa
             instance: ci.name.clone(),
             cause: Box::new(e),
         };
-        let fmu = Fmu::open_with(&ci.fmu, &open).map_err(load)?;
-        if fmu.description().guid != ci.description.guid {
-            // The file changed between the check and the load.
-            return Err(MasterError::Init {
-                instance: ci.name.clone(),
-                phase: "load".into(),
-                cause: Box::new(ImportError::Usage {
-                    instance: ci.name.clone(),
-                    message: format!("{} changed while the system was checked", ci.fmu.display()),
-                }),
-            });
-        }
+        // One unpacked FMU per file, shared by its instances, unless the FMU allows one
+        // instance per process (then each instance gets its own copy, as before).
+        let once = ci
+            .description
+            .co_simulation
+            .as_ref()
+            .is_some_and(|c| c.can_be_instantiated_only_once_per_process);
+        let shared = if once {
+            None
+        } else {
+            fmus.iter().position(|f: &Fmu| f.path() == ci.fmu.as_path())
+        };
+        let fi = match shared {
+            Some(fi) => fi,
+            None => {
+                // The description parsed by the check, not a second parse; a rewritten
+                // archive is refused (ImportError::Changed).
+                fmus.push(Fmu::open_described(&ci.described, &open).map_err(load)?);
+                fmus.len() - 1
+            }
+        };
+        let fmu = &fmus[fi];
         let inst = fmu.instantiate(&ci.name, &iopts).map_err(load)?;
         let init = |phase: &str| {
             let phase = phase.to_string();
@@ -392,7 +421,6 @@ pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loa
             .map_err(init("fmi2EnterInitializationMode"))?;
         inst.exit_initialization_mode()
             .map_err(init("fmi2ExitInitializationMode"))?;
-        fmus.push(fmu);
         instances.push(inst);
     }
     Ok(Loaded { fmus, instances })
@@ -440,13 +468,26 @@ pub fn run_checked(
         last: Vec::new(),
     };
 
+    let interrupted = || {
+        opts.interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+    };
     let loaded = match load_and_initialize(sys, opts) {
         Ok(l) => l,
         Err(e) => {
-            let _ = tee.finish();
+            let _ = if interrupted() {
+                tee.abandon()
+            } else {
+                tee.finish()
+            };
             return Err(e);
         }
     };
+    if interrupted() {
+        let _ = tee.abandon();
+        return Err(RunError::Interrupted { time: s.start }.into());
+    }
     let mut stepper = Stepper {
         sys,
         instances: &loaded.instances,
@@ -455,6 +496,8 @@ pub fn run_checked(
         gs_order,
         probe,
         divergence_limit,
+        interrupt: opts.interrupt.clone(),
+        warnings: Default::default(),
     };
     let output_interval = s.output_interval.unwrap_or(s.step);
     let started = Instant::now();
@@ -477,6 +520,15 @@ pub fn run_checked(
         }
     };
     let wall_s = started.elapsed().as_secs_f64();
+    // One note per instance whose fmi2DoStep returned fmi2Warning (a success, FMI 2.0
+    // §2.1.3, whose reason is in the FMU's log).
+    for (i, n, first) in stepper.warnings.counts() {
+        notes.push(format!(
+            "instance '{}': fmi2DoStep returned fmi2Warning {n} time{} (the first at t = {first}); the FMU's log says why (`cosim --fmu-log`)",
+            sys.instances[i].name,
+            if n == 1 { "" } else { "s" },
+        ));
+    }
     // Terminate every instance, then finish the recordings, also after a failure.
     let mut term_err = None;
     if result.is_ok() {
@@ -490,7 +542,11 @@ pub fn run_checked(
             }
         }
     }
-    let fin = tee.finish();
+    let fin = if matches!(result, Err(RunError::Interrupted { .. })) {
+        tee.abandon()
+    } else {
+        tee.finish()
+    };
     let stats = result?;
     fin?;
     if let Some(e) = term_err {

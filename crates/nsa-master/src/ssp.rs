@@ -52,11 +52,13 @@ use crate::system::{
 use nsa_fmi2::description::{
     BaseType, BaseUnit, Causality, EnumerationItem, ModelDescription, ScalarVariable, VariableType,
 };
+use nsa_fmi2::import::unzip::{self, UnzipError};
+use nsa_fmi2::import::{Limits, ENV_MAX_DESCRIPTION_BYTES, ENV_MAX_UNPACKED_BYTES};
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::reader::Reader;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -670,11 +672,13 @@ pub fn parse_ssd_with(
                 let src = a
                     .get("source")
                     .ok_or_else(|| ssp_err(file, format!("component '{cname}' has no source")))?;
-                let src = src.strip_prefix("file:").unwrap_or(src);
+                let rel = component_source(src).map_err(|m| {
+                    ssp_err(file, format!("component '{cname}': source '{src}': {m}"))
+                })?;
                 instances.insert(
                     cname.clone(),
                     InstanceSpec {
-                        fmu: base.join(src),
+                        fmu: base.join(rel),
                         start: Default::default(),
                     },
                 );
@@ -807,6 +811,79 @@ pub fn parse_ssd_with(
     })
 }
 
+/// A component's `source` (SSP 1.0 §5.3.3: a URI reference relative to the archive's root)
+/// as a relative path inside the archive: percent-escapes decoded (`%20` is a space), an
+/// optional relative `file:` scheme dropped; refused when it leaves the archive (an absolute
+/// path, `file:///…`, a `..` that climbs above the root) or names another scheme.
+fn component_source(src: &str) -> Result<PathBuf, String> {
+    let s = src.trim();
+    let s = match s.split_once(':') {
+        Some((scheme, rest))
+            if !scheme.is_empty()
+                && !scheme.contains('/')
+                && scheme
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "+-.".contains(c)) =>
+        {
+            if !scheme.eq_ignore_ascii_case("file") {
+                return Err(format!(
+                    "the scheme '{scheme}:' is not supported (only paths inside the archive)"
+                ));
+            }
+            rest
+        }
+        _ => s,
+    };
+    // Percent-decoding (RFC 3986 §2.1), on bytes, then UTF-8.
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' {
+            let hex = b
+                .get(i + 1..i + 3)
+                .and_then(|h| std::str::from_utf8(h).ok())
+                .and_then(|h| u8::from_str_radix(h, 16).ok())
+                .ok_or_else(|| {
+                    format!("'{}' is not a percent-escape", &s[i..(i + 3).min(s.len())])
+                })?;
+            out.push(hex);
+            i += 3;
+        } else {
+            out.push(b[i]);
+            i += 1;
+        }
+    }
+    let path =
+        String::from_utf8(out).map_err(|_| "decodes to bytes that are not UTF-8".to_string())?;
+    if path.starts_with('/') || path.starts_with('\\') {
+        return Err("an absolute path points outside the archive".into());
+    }
+    let mut rel = PathBuf::new();
+    let mut depth = 0usize;
+    for part in path.split('/') {
+        match part {
+            "" | "." => {}
+            ".." => {
+                if depth == 0 {
+                    return Err("'..' climbs out of the archive".into());
+                }
+                depth -= 1;
+                rel.pop();
+            }
+            p if p.contains('\0') => return Err("a NUL byte in the path".into()),
+            p => {
+                depth += 1;
+                rel.push(p);
+            }
+        }
+    }
+    if depth == 0 {
+        return Err("names no file".into());
+    }
+    Ok(rel)
+}
+
 /// Reads an `.ssp` archive (unpacked into a temporary directory kept alive by the spec).
 pub fn import_ssp(path: &Path) -> Result<SystemSpec, SystemError> {
     import_ssp_with(path, SettingOverrides::default())
@@ -824,17 +901,32 @@ pub fn import_ssp_with(
     })?;
     let mut z = zip::ZipArchive::new(f)
         .map_err(|e| ssp_err(path, format!("not a zip archive (an .ssp is one): {e}")))?;
-    let mut ssd = String::new();
-    z.by_name("SystemStructure.ssd")
-        .map_err(|_| ssp_err(path, "the archive has no SystemStructure.ssd"))?
-        .read_to_string(&mut ssd)
-        .map_err(|e| ssp_err(path, format!("SystemStructure.ssd: {e}")))?;
+    // The same size limits as an FMU's (nsa_fmi2::import::Limits): the .ssd is refused above
+    // the description limit before it is read whole, the unpacked files above the other.
+    let limits = Limits::from_env().map_err(|e| ssp_err(path, e.to_string()))?;
+    let too_large = |cause: UnzipError, variable: &str| match cause {
+        UnzipError::Missing => ssp_err(path, "the archive has no SystemStructure.ssd"),
+        cause @ UnzipError::TooLarge { .. } => {
+            ssp_err(path, format!("{cause} (raise the limit with {variable})"))
+        }
+        UnzipError::Other(m) => ssp_err(path, format!("cannot unpack: {m}")),
+    };
+    let ssd = unzip::read_entry(&mut z, "SystemStructure.ssd", limits.description_bytes)
+        .map_err(|e| too_large(e, ENV_MAX_DESCRIPTION_BYTES))?;
+    let ssd = String::from_utf8(ssd)
+        .map_err(|e| ssp_err(path, format!("SystemStructure.ssd: not UTF-8: {e}")))?;
     let dir = tempfile::Builder::new()
         .prefix("nsa-ssp-")
         .tempdir()
         .map_err(|e| ssp_err(path, format!("cannot create a temporary directory: {e}")))?;
-    z.extract(dir.path())
-        .map_err(|e| ssp_err(path, format!("cannot unpack: {e}")))?;
+    unzip::extract(
+        &mut z,
+        dir.path(),
+        &|_| true,
+        limits.unpacked_bytes,
+        limits.unpacked_bytes,
+    )
+    .map_err(|e| too_large(e, ENV_MAX_UNPACKED_BYTES))?;
     let mut spec = parse_ssd_with(&ssd, dir.path(), path, overrides)?;
     spec.unpacked = Unpacked(Some(Arc::new(dir)));
     Ok(spec)
