@@ -49,6 +49,15 @@ pub struct Experiment {
     pub actual: PlantParams,
     /// Validated reference.
     pub reference: Reference,
+    /// Fault injection (robustness campaigns, `nsa-campaign`): the controller's first encoder
+    /// sample (k = 0, link and motor encoders) reads 0 instead of the plant's reading, as a
+    /// master that hands out inputs before it has read the plant's outputs would do. Off
+    /// (false) for every experiment file; not a key of the file.
+    pub first_sample_fault: bool,
+    /// Initial tracking error (robustness campaigns): the real plant starts at rest at
+    /// q_exp(t0) + `initial_offset` (rad, m for the robot's joint 3) while the controller's
+    /// reference still starts at q_exp(t0). All 0 for every experiment file.
+    pub initial_offset: [f64; 3],
 }
 
 /// Full time histories of a run (sample times t_k, values at t_k before the step).
@@ -147,6 +156,10 @@ impl Experiment {
             ("mismatch.link_damping", file.mismatch.link_damping),
             ("mismatch.stiffness", file.mismatch.stiffness),
             ("mismatch.motor_inertia", file.mismatch.motor_inertia),
+            ("mismatch.friction", file.mismatch.friction),
+            ("mismatch.hysteresis", file.mismatch.hysteresis),
+            ("mismatch.encoder_noise", file.mismatch.encoder_noise),
+            ("mismatch.payload", file.mismatch.payload),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(bad(name, "factor must be finite and > 0"));
@@ -156,6 +169,12 @@ impl Experiment {
             return Err(bad("controllers", "at least one controller is needed"));
         }
         let n = nominal.n_joints();
+        if matches!(nominal, PlantParams::SingleJoint(_)) && file.mismatch.payload != 1.0 {
+            return Err(bad(
+                "mismatch.payload",
+                "applies to the robot's tool; the single-joint rig needs 1",
+            ));
+        }
         if let Some(d) = &file.disturbance {
             for (name, v) in [
                 ("bias", &d.bias),
@@ -186,6 +205,8 @@ impl Experiment {
             nominal,
             actual,
             reference,
+            first_sample_fault: false,
+            initial_offset: [0.0; 3],
         })
     }
 
@@ -226,10 +247,20 @@ impl Experiment {
     /// q_ref(t0), springs in static equilibrium with gravity.
     pub fn plant(&self) -> Result<Plant, ExperimentError> {
         let mut plant = Plant::new(&self.actual)?;
-        let r0 = self.reference.sample(self.file.t0)?;
         let n = self.n_joints();
-        plant.set_rest_configuration(self.file.t0, &r0.q[..n])?;
+        let q0 = self.initial_position()?;
+        plant.set_rest_configuration(self.file.t0, &q0[..n])?;
         Ok(plant)
+    }
+
+    /// The real plant's initial rest position: q_exp(t0) + [`Self::initial_offset`].
+    pub fn initial_position(&self) -> Result<[f64; 3], ExperimentError> {
+        let r0 = self.reference.sample(self.file.t0)?;
+        // No offset: exactly q_exp(t0) (adding 0.0 would turn a -0.0 into +0.0).
+        Ok(std::array::from_fn(|i| match self.initial_offset[i] {
+            0.0 => r0.q[i],
+            d => r0.q[i] + d,
+        }))
     }
 
     /// External disturbance at time t.
@@ -274,7 +305,11 @@ impl Experiment {
         let big = self.file.abort_error;
         for k in 0..self.n_samples() {
             let t = t0 + k as f64 * ts;
-            let y = plant.encoders();
+            let mut y = plant.encoders();
+            if k == 0 && self.first_sample_fault {
+                y.link = [0.0; 3];
+                y.motor = [0.0; 3];
+            }
             let out = match ctrl.sample(t, &y) {
                 Ok(o) => o,
                 Err(e) => {

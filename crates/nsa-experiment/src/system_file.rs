@@ -547,6 +547,18 @@ pub fn start_values(
     p.real("mismatch_link_damping", m.link_damping)?;
     p.real("mismatch_stiffness", m.stiffness)?;
     p.real("mismatch_motor_inertia", m.motor_inertia)?;
+    // The plant-only factors of the campaigns: written only when set, so the committed system
+    // files of the experiments (all 1) do not change.
+    for (name, v) in [
+        ("mismatch_friction", m.friction),
+        ("mismatch_hysteresis", m.hysteresis),
+        ("mismatch_encoder_noise", m.encoder_noise),
+        ("mismatch_payload", m.payload),
+    ] {
+        if v != 1.0 {
+            p.real(name, v)?;
+        }
+    }
     for j in 1..=n {
         let driven = f.disturbance.as_ref().is_some_and(|d| {
             [&d.bias, &d.amplitude]

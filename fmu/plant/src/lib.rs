@@ -6,8 +6,9 @@
 //! FMU needs no resources; their values are the defaults. FMU parameters, whose XML start
 //! values are read from those files: the drive, spring, link-damping, mass, geometry and cable parameters
 //! of [`plant_params`] (the same names as in the controller FMU), the initial configuration,
-//! the RK4 substep and the mismatch factors. Friction, hysteresis and encoder parameters keep
-//! the file's values.
+//! the RK4 substep and the mismatch factors (`mismatch_*`: the four of the experiments and
+//! the plant-only friction, hysteresis, encoder-noise and payload factors of the robustness
+//! campaigns). Friction, hysteresis and encoder parameters are otherwise the file's values.
 //!
 //! Per-joint variables are arrays `name[j]`, j = 1..3. In the single-joint configuration only
 //! j = 1 is meaningful (the rest read 0). Joint 3 of the robot is prismatic: its link
@@ -140,6 +141,12 @@ impl RobotFmu {
 
     /// (Re)builds the plant at rest at `q0` (springs in equilibrium with gravity) at `t0`.
     fn build(&mut self) -> Result<(), ModelError> {
+        if self.configuration == CONFIG_SINGLE_JOINT && self.mismatch.payload != 1.0 {
+            return Err(ModelError::Error(format!(
+                "mismatch_payload = {} applies to the robot's tool; the single-joint rig (configuration 0) has none and needs 1",
+                self.mismatch.payload
+            )));
+        }
         let params = self.plant_params();
         let mut plant =
             Plant::new(&params).map_err(|e| ModelError::Error(format!("plant parameters: {e}")))?;
@@ -350,6 +357,53 @@ impl CoSimModel for RobotFmu {
             ),
         ];
         for (name, desc, g, s) in factors {
+            t.real(name, desc).parameter().min(1e-9).access(g, s);
+        }
+        // Plant-only factors of the robustness campaigns (`nsa-campaign`): no counterpart in
+        // the controller's model at all, so they are not plant_params.
+        let plant_only: [Factor; 4] = [
+            (
+                "mismatch_friction",
+                "Real/nominal factor on every friction level (motor drives and link bearings)",
+                |m| m.mismatch.friction,
+                |m, v| {
+                    finite_positive("mismatch_friction", v)?;
+                    m.mismatch.friction = v;
+                    m.touch()
+                },
+            ),
+            (
+                "mismatch_hysteresis",
+                "Real/nominal factor on the Bouc-Wen hysteresis stiffness k_h of the NSA springs",
+                |m| m.mismatch.hysteresis,
+                |m, v| {
+                    finite_positive("mismatch_hysteresis", v)?;
+                    m.mismatch.hysteresis = v;
+                    m.touch()
+                },
+            ),
+            (
+                "mismatch_encoder_noise",
+                "Real/nominal factor on the encoder reading jitter (noise_counts)",
+                |m| m.mismatch.encoder_noise,
+                |m, v| {
+                    finite_positive("mismatch_encoder_noise", v)?;
+                    m.mismatch.encoder_noise = v;
+                    m.touch()
+                },
+            ),
+            (
+                "mismatch_payload",
+                "Robot: real/nominal factor on the slider (tool) mass and inertias; must be 1 on the single-joint rig",
+                |m| m.mismatch.payload,
+                |m, v| {
+                    finite_positive("mismatch_payload", v)?;
+                    m.mismatch.payload = v;
+                    m.touch()
+                },
+            ),
+        ];
+        for (name, desc, g, s) in plant_only {
             t.real(name, desc).parameter().min(1e-9).access(g, s);
         }
         let taus: [(Get, Set); 3] = [
