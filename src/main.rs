@@ -31,6 +31,8 @@ enum Command {
     Cosim(cmd::cosim::Args),
     /// Check the closed loop against the Lyapunov predictions and write the claims table.
     Verify(cmd::verify::Args),
+    /// Run a robustness campaign (sampled mismatch, disturbance, noise and faults) from a spec.
+    Campaign(cmd::campaign::Args),
     /// Reproduce the paper end to end through the FMUs and write a report (the default).
     Reproduce(cmd::reproduce::Args),
 }
@@ -43,6 +45,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Cosim(a)) => cmd::cosim::run(a),
         Some(Command::Verify(a)) => cmd::verify::run(a),
         Some(Command::Reproduce(a)) => cmd::reproduce::run(a),
+        Some(Command::Campaign(a)) => cmd::campaign::run(a),
         None => cmd::reproduce::run(cmd::reproduce::Args::default()),
     };
     match result {

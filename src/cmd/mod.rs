@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod campaign;
 pub mod cosim;
 pub mod experiment;
 pub mod fmu;

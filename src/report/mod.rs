@@ -9,6 +9,7 @@
 //! (`nsa_experiment::metrics::MetricsAccumulator`, Eq. (35) with its missing square restored),
 //! so the two are comparable number for number.
 
+pub mod campaign;
 pub mod figures;
 pub mod markdown;
 pub mod plots;

@@ -87,6 +87,13 @@ impl Series {
             ..Series::line(label, color, points)
         }
     }
+    /// Unconnected points (a scatter plot, drawn as small dots): width 0 marks them.
+    pub fn dots(label: impl Into<String>, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
+        Series {
+            width: 0,
+            ..Series::line(label, color, points)
+        }
+    }
     /// Builds the points from two equally long slices.
     pub fn xy(x: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
         x.iter().copied().zip(y.iter().copied()).collect()
@@ -390,6 +397,20 @@ pub fn render(fig: &Figure, path: &Path) -> Result<(), PlotError> {
             }
         }
         for s in &panel.series {
+            if s.width == 0 {
+                let style = ShapeStyle::from(s.color).filled();
+                let pts: Vec<(f64, f64)> = inside_runs(&s.points, xr, yr).concat();
+                let ann = chart
+                    .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, style)))
+                    .map_err(|e| derr(&e))?;
+                if !s.label.is_empty() {
+                    let c = s.color;
+                    ann.label(s.label.as_str())
+                        .legend(move |(x, y)| Circle::new((x + 12, y), 4, c.filled()));
+                    labelled = true;
+                }
+                continue;
+            }
             let pts = decimate(&s.points, 6000);
             let style = ShapeStyle::from(s.color).stroke_width(s.width);
             // plotters clamps points outside the axis ranges onto the border, which draws

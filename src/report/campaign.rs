@@ -1,0 +1,568 @@
+//! The outputs of a robustness campaign: the readable table, the findings in words,
+//! `results.csv` and the plots (used by `nsa-cosim campaign` and by `reproduce`).
+
+use std::fmt::Write;
+use std::path::Path;
+
+use anyhow::Context;
+use nsa_campaign::spec::{Factor, FactorKind, FACTORS};
+use nsa_campaign::summary::{exceeded, score, score_name, winners};
+use nsa_campaign::{Campaign, CaseResult};
+use plotters::style::RGBColor;
+use serde_json::Value;
+
+use super::plots::{palette, render, Figure, LegendPos, Marker, Panel, Series};
+
+/// Saturation above this fraction of the window is a finding (the tuner's own limit).
+pub const SATURATION_FINDING: f64 = 0.02;
+/// Torque above the cut-off with an RMS above this fraction of τ_max is chattering.
+pub const CHATTER_FINDING: f64 = 0.1;
+
+fn colour(k: usize, name: &str) -> RGBColor {
+    if name.starts_with("tsm") && k == 0 {
+        return palette::TSM;
+    }
+    const C: [RGBColor; 6] = [
+        palette::TSM,
+        palette::PD,
+        palette::PAPER,
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        palette::GREY,
+    ];
+    C[k % C.len()]
+}
+
+fn f(v: &Value) -> String {
+    match v {
+        Value::Number(n) => format!("{:.3e}", n.as_f64().unwrap_or(f64::NAN)),
+        Value::Array(a) => a.iter().map(f).collect::<Vec<_>>().join(" / "),
+        Value::Null => "-".into(),
+        other => other.to_string(),
+    }
+}
+
+/// The readable table: per controller and metric p50, p95 and max (per joint, "/"-separated).
+pub fn table(c: &Campaign, doc: &Value) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "campaign {} on {}: {} cases x {} controllers",
+        c.spec.path.display(),
+        c.base.file.name,
+        c.cases.len(),
+        c.laws.len()
+    );
+    for (name, _) in &c.laws {
+        let s = &doc["summary"][name];
+        let _ = writeln!(
+            o,
+            "\n  {name}: diverged {}, limit cycles {}, max|s| above its a-priori bound {}",
+            s["diverged"], s["limit_cycles"], s["s_bound_exceeded"]
+        );
+        let _ = writeln!(
+            o,
+            "    {:<22}{:>30}{:>30}{:>30}",
+            "metric", "p50", "p95", "max"
+        );
+        if let Value::Object(m) = s {
+            for (k, v) in m {
+                if v.is_object() {
+                    let _ = writeln!(
+                        o,
+                        "    {:<22}{:>30}{:>30}{:>30}",
+                        k,
+                        f(&v["p50"]),
+                        f(&v["p95"]),
+                        f(&v["max"])
+                    );
+                }
+            }
+        }
+    }
+    let _ = writeln!(
+        o,
+        "\n  wins ({}, lower is better): {}",
+        doc["wins"]["score"], doc["wins"]["counts"]
+    );
+    o
+}
+
+fn pct(x: f64) -> String {
+    format!("{:.1} %", 100.0 * x)
+}
+
+/// The findings in words: per controller the quantiles of the score, divergence, limit
+/// cycles, saturation, chattering, the a-priori bound; then who wins where.
+pub fn findings(c: &Campaign, results: &[CaseResult], doc: &Value) -> Vec<String> {
+    let mut out = Vec::new();
+    let n = c.base.n_joints();
+    let units = c.base.error_units();
+    let limits = match &c.base.nominal {
+        nsa_plant::PlantParams::SingleJoint(s) => vec![s.joint.motor.torque_limit],
+        nsa_plant::PlantParams::Robot3dof(r) => vec![
+            r.joint1.motor.torque_limit,
+            r.joint2.motor.torque_limit,
+            r.joint3.motor.torque_limit,
+        ],
+    };
+    let fault = nsa_campaign::spec::factor_index("first_sample_fault").expect("a factor");
+    let sname = score_name(c);
+    for (name, _) in &c.laws {
+        let rs: Vec<&CaseResult> = results.iter().filter(|r| &r.controller == name).collect();
+        let total = rs.len();
+        let s = &doc["summary"][name];
+        let key = if n == 3 {
+            "cartesian_rmse_mm"
+        } else {
+            "rms_error"
+        };
+        out.push(format!(
+            "{name}: {sname} p50 {}, p95 {}, max {} ({}) over {total} cases.",
+            f(&s[key]["p50"]),
+            f(&s[key]["p95"]),
+            f(&s[key]["max"]),
+            if n == 3 { "mm" } else { units[0] },
+        ));
+        let div: Vec<&&CaseResult> = rs.iter().filter(|r| r.metrics.diverged).collect();
+        if !div.is_empty() {
+            out.push(format!(
+                "{name} diverged in {} of {total} cases (first: case {}, at t = {:.3} s: {}).",
+                div.len(),
+                div[0].case,
+                div[0].metrics.diverged_at.unwrap_or(f64::NAN),
+                div[0].metrics.failure.clone().unwrap_or_default()
+            ));
+        }
+        let lc: Vec<&&CaseResult> = rs.iter().filter(|r| r.metrics.limit_cycle).collect();
+        if lc.is_empty() {
+            out.push(format!(
+                "{name}: no limit cycle (sustained periodic error above {} over the last {} s) in any case.",
+                c.spec.limit_cycle_threshold, c.spec.limit_cycle_window_s
+            ));
+        } else {
+            let with_fault = lc
+                .iter()
+                .filter(|r| c.cases[r.case].values[fault] != 0.0)
+                .count();
+            let amp = lc
+                .iter()
+                .flat_map(|r| r.metrics.limit_cycle_amplitude.iter().copied())
+                .fold(0.0f64, f64::max);
+            out.push(format!(
+                "{name}: limit cycle (sustained periodic error above {} over the last {} s) in {} of {total} cases, {with_fault} of them with the first-sample fault; largest amplitude {amp:.3e}; first: case {}.",
+                c.spec.limit_cycle_threshold,
+                c.spec.limit_cycle_window_s,
+                lc.len(),
+                lc[0].case
+            ));
+        }
+        for j in 0..n {
+            let sat: Vec<f64> = rs
+                .iter()
+                .map(|r| r.metrics.saturation_fraction[j])
+                .collect();
+            let over = sat.iter().filter(|x| **x > SATURATION_FINDING).count();
+            let max = sat.iter().copied().fold(0.0f64, f64::max);
+            if over > 0 {
+                out.push(format!(
+                    "{name} saturates the motor of joint {} more than {} of the window in {over} of {total} cases (worst {}).",
+                    j + 1,
+                    pct(SATURATION_FINDING),
+                    pct(max)
+                ));
+            }
+            let hf: Vec<f64> = rs.iter().map(|r| r.metrics.torque_hf_rms[j]).collect();
+            let chat = hf
+                .iter()
+                .filter(|x| **x > CHATTER_FINDING * limits[j])
+                .count();
+            let hmax = hf.iter().copied().fold(0.0f64, f64::max);
+            if chat > 0 {
+                out.push(format!(
+                    "{name} chatters on joint {}: torque above the cut-off has an RMS over {} of the torque limit in {chat} of {total} cases (worst {hmax:.3e} N.m against a limit of {} N.m).",
+                    j + 1,
+                    pct(CHATTER_FINDING),
+                    limits[j]
+                ));
+            }
+        }
+        let with_bound = rs.iter().filter(|r| r.predicted_s_bound.is_some()).count();
+        if with_bound > 0 {
+            out.push(format!(
+                "{name}: max|s| after the transient exceeded its a-priori bound in {} of {with_bound} cases (the bound leaves out the error's own terms, estimation noise and, on the robot, coupling and the gravity-model error).",
+                rs.iter().filter(|r| exceeded(r)).count()
+            ));
+        }
+    }
+    let w = winners(c, results);
+    let cases = w.len();
+    for (k, (name, _)) in c.laws.iter().enumerate() {
+        let won = w.iter().filter(|x| **x == Some(k)).count();
+        let mut line = format!("{name} has the lowest {sname} in {won} of {cases} cases");
+        // Where it wins most and least: the range factor whose halves differ most.
+        let mut best: Option<(f64, &str, usize, usize, usize, usize)> = None;
+        for fi in FACTORS.iter() {
+            let Some(Factor::Range([lo, hi])) = c.spec.factors.get(fi.name) else {
+                continue;
+            };
+            let mid = 0.5 * (lo + hi);
+            let idx = nsa_campaign::spec::factor_index(fi.name).expect("a factor");
+            let (mut wl, mut nl, mut wh, mut nh) = (0, 0, 0, 0);
+            for (i, x) in w.iter().enumerate() {
+                if c.cases[i].values[idx] < mid {
+                    nl += 1;
+                    wl += usize::from(*x == Some(k));
+                } else {
+                    nh += 1;
+                    wh += usize::from(*x == Some(k));
+                }
+            }
+            if nl == 0 || nh == 0 {
+                continue;
+            }
+            let d = (wh as f64 / nh as f64 - wl as f64 / nl as f64).abs();
+            if best.is_none_or(|b| d > b.0) {
+                best = Some((d, fi.name, wl, nl, wh, nh));
+            }
+        }
+        if let Some((_, fname, wl, nl, wh, nh)) = best {
+            let _ = write!(
+                line,
+                "; it depends most on {fname}: {wl} of {nl} with {fname} in the lower half of its range, {wh} of {nh} in the upper half"
+            );
+        }
+        line.push('.');
+        out.push(line);
+    }
+    let fault_varies = matches!(
+        c.spec.factors.get("first_sample_fault"),
+        Some(Factor::Values(v)) if v.iter().any(|x| *x != 0.0) && v.contains(&0.0)
+    );
+    if fault_varies {
+        for (name, _) in &c.laws {
+            let rs: Vec<&CaseResult> = results.iter().filter(|r| &r.controller == name).collect();
+            let (mut fa, mut fl, mut na, mut nl) = (0, 0, 0, 0);
+            for r in &rs {
+                if c.cases[r.case].values[fault] != 0.0 {
+                    fa += 1;
+                    fl += usize::from(r.metrics.limit_cycle || r.metrics.diverged);
+                } else {
+                    na += 1;
+                    nl += usize::from(r.metrics.limit_cycle || r.metrics.diverged);
+                }
+            }
+            out.push(format!(
+                "{name} with the first-sample fault: {fl} of {fa} cases end in a limit cycle or diverge; without it {nl} of {na}."
+            ));
+        }
+    }
+    out
+}
+
+/// `results.csv`: one row per case and controller.
+pub fn csv(c: &Campaign, results: &[CaseResult]) -> String {
+    let n = c.base.n_joints();
+    let mut o = String::from("case,controller,corner");
+    for fi in FACTORS {
+        let _ = write!(o, ",{}", fi.name);
+    }
+    o.push_str(",diverged,diverged_at,limit_cycle,cartesian_rmse_mm");
+    for j in 1..=n {
+        for m in [
+            "max_abs_error",
+            "rms_error",
+            "saturation_fraction",
+            "torque_hf_rms",
+            "max_abs_s",
+            "predicted_s_bound",
+            "limit_cycle_amplitude",
+        ] {
+            let _ = write!(o, ",{m}_{j}");
+        }
+    }
+    o.push('\n');
+    let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:e}"));
+    for r in results {
+        let _ = write!(o, "{},{},{}", r.case, r.controller, r.corner);
+        for (fi, v) in FACTORS.iter().zip(c.cases[r.case].values) {
+            match fi.kind {
+                FactorKind::Flag => {
+                    let _ = write!(o, ",{}", v != 0.0);
+                }
+                _ => {
+                    let _ = write!(o, ",{v:e}");
+                }
+            }
+        }
+        let m = &r.metrics;
+        let _ = write!(
+            o,
+            ",{},{},{},{}",
+            m.diverged,
+            opt(m.diverged_at),
+            m.limit_cycle,
+            opt(m.cartesian_rmse_mm)
+        );
+        for j in 0..n {
+            let _ = write!(
+                o,
+                ",{:e},{:e},{:e},{:e},{},{},{:e}",
+                m.max_abs_error[j],
+                m.rms_error[j],
+                m.saturation_fraction[j],
+                m.torque_hf_rms[j],
+                opt(m.max_abs_s.as_ref().map(|s| s[j])),
+                opt(r.predicted_s_bound.as_ref().map(|s| s[j])),
+                m.limit_cycle_amplitude[j]
+            );
+        }
+        o.push('\n');
+    }
+    o
+}
+
+fn log10(x: f64) -> f64 {
+    if x > 0.0 {
+        x.log10()
+    } else {
+        f64::NAN
+    }
+}
+
+/// The plots of a campaign in `dir`: the CDF of max |e| per joint and controller, the
+/// robustness map over the two most influential factors, the worst cases' error traces, and
+/// max |s| against its a-priori bound. Returns the files written.
+pub fn plots(
+    c: &Campaign,
+    results: &[CaseResult],
+    dir: &Path,
+) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let n = c.base.n_joints();
+    let units = c.base.error_units();
+    let mut written = Vec::new();
+    // 1. CDF of max |e|.
+    let mut panels = Vec::new();
+    for j in 0..n {
+        let mut p = Panel {
+            title: format!("joint {}: CDF of max |e| over the cases", j + 1),
+            x_label: format!("log10 max |e| [{}]", units[j]),
+            y_label: "fraction of cases".into(),
+            legend: LegendPos::LowerRight,
+            y_range: Some((0.0, 1.0)),
+            ..Default::default()
+        };
+        for (k, (name, _)) in c.laws.iter().enumerate() {
+            let mut v: Vec<f64> = results
+                .iter()
+                .filter(|r| &r.controller == name)
+                .map(|r| log10(r.metrics.max_abs_error[j]))
+                .filter(|x| x.is_finite())
+                .collect();
+            v.sort_by(|a, b| a.total_cmp(b));
+            let m = v.len().max(1) as f64;
+            let pts: Vec<(f64, f64)> = v
+                .iter()
+                .enumerate()
+                .flat_map(|(i, x)| [(*x, i as f64 / m), (*x, (i + 1) as f64 / m)])
+                .collect();
+            p.series
+                .push(Series::line(name.clone(), colour(k, name), pts));
+        }
+        panels.push(p);
+    }
+    let path = dir.join("cdf_max_abs_error.png");
+    render(
+        &Figure {
+            title: format!("{}: max |e| over {} cases", c.base.file.name, c.cases.len()),
+            width: 900 * n as u32,
+            height: 600,
+            rows: 1,
+            cols: n,
+            panels,
+        },
+        &path,
+    )?;
+    written.push(path);
+    // 2. Robustness map.
+    let infl = nsa_campaign::summary::influence(c, results);
+    if infl.len() >= 2 {
+        let (fx, fy) = (infl[0].0, infl[1].0);
+        let (ix, iy) = (
+            nsa_campaign::spec::factor_index(fx).expect("a factor"),
+            nsa_campaign::spec::factor_index(fy).expect("a factor"),
+        );
+        let mut panels = Vec::new();
+        for (name, _) in &c.laws {
+            let rs: Vec<&CaseResult> = results.iter().filter(|r| &r.controller == name).collect();
+            let mut sc: Vec<f64> = rs
+                .iter()
+                .map(|r| score(r))
+                .filter(|x| x.is_finite())
+                .collect();
+            sc.sort_by(|a, b| a.total_cmp(b));
+            let q = |p: f64| {
+                sc.get(((sc.len().max(1) - 1) as f64 * p) as usize)
+                    .copied()
+                    .unwrap_or(0.0)
+            };
+            let (q1, q2, q3) = (q(0.25), q(0.5), q(0.75));
+            let bins: [(&str, RGBColor); 5] = [
+                ("best quarter", RGBColor(30, 150, 60)),
+                ("2nd quarter", RGBColor(160, 190, 40)),
+                ("3rd quarter", RGBColor(240, 170, 30)),
+                ("worst quarter", RGBColor(220, 60, 30)),
+                ("diverged", RGBColor(0, 0, 0)),
+            ];
+            let mut pts: Vec<Vec<(f64, f64)>> = vec![Vec::new(); 5];
+            for r in &rs {
+                let s = score(r);
+                let b = if !s.is_finite() {
+                    4
+                } else if s <= q1 {
+                    0
+                } else if s <= q2 {
+                    1
+                } else if s <= q3 {
+                    2
+                } else {
+                    3
+                };
+                let v = &c.cases[r.case].values;
+                pts[b].push((v[ix], v[iy]));
+            }
+            let mut p = Panel {
+                title: format!("{name}: {} by quarter of its cases", score_name(c)),
+                x_label: fx.into(),
+                y_label: fy.into(),
+                ..Default::default()
+            };
+            for (b, (label, col)) in bins.iter().enumerate() {
+                if !pts[b].is_empty() {
+                    p.series.push(Series::dots(*label, *col, pts[b].clone()));
+                }
+            }
+            panels.push(p);
+        }
+        let cols = c.laws.len();
+        let path = dir.join("robustness_map.png");
+        render(
+            &Figure {
+                title: format!(
+                    "{}: robustness map over the two most influential factors ({fx}, {fy})",
+                    c.base.file.name
+                ),
+                width: 800 * cols as u32,
+                height: 650,
+                rows: 1,
+                cols,
+                panels,
+            },
+            &path,
+        )?;
+        written.push(path);
+    }
+    // 3. The worst case of each controller, re-run monolithically for its trace.
+    let mut panels = Vec::new();
+    for (k, (name, _)) in c.laws.iter().enumerate() {
+        let Some(worst) = results
+            .iter()
+            .filter(|r| &r.controller == name)
+            .max_by(|a, b| score(a).total_cmp(&score(b)))
+        else {
+            continue;
+        };
+        let (tr, _) = c.trace_monolithic(worst.case, k)?;
+        for j in 0..n {
+            let e: Vec<(f64, f64)> = tr.t.iter().zip(&tr.e).map(|(t, e)| (*t, e[j])).collect();
+            panels.push(Panel {
+                title: format!(
+                    "{name}, worst case {} ({}): joint {}",
+                    worst.case,
+                    if worst.metrics.diverged {
+                        "diverged"
+                    } else {
+                        "finished"
+                    },
+                    j + 1
+                ),
+                x_label: "t [s]".into(),
+                y_label: format!("e [{}]", units[j]),
+                series: vec![Series::line("e = q_exp - q", colour(k, name), e)],
+                ..Default::default()
+            });
+        }
+    }
+    let path = dir.join("worst_cases.png");
+    render(
+        &Figure {
+            title: format!("{}: the worst case of each controller", c.base.file.name),
+            width: 700 * n as u32,
+            height: 380 * c.laws.len() as u32,
+            rows: c.laws.len(),
+            cols: n,
+            panels,
+        },
+        &path,
+    )?;
+    written.push(path);
+    // 4. max |s| against its a-priori bound.
+    let mut p = Panel {
+        title: "max |s| after the transient against its a-priori bound".into(),
+        x_label: "log10 predicted bound".into(),
+        y_label: "log10 max |s|".into(),
+        legend: LegendPos::UpperLeft,
+        ..Default::default()
+    };
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for (k, (name, _)) in c.laws.iter().enumerate() {
+        let mut pts = Vec::new();
+        for r in results.iter().filter(|r| &r.controller == name) {
+            if let (Some(s), Some(b)) = (&r.metrics.max_abs_s, &r.predicted_s_bound) {
+                for j in 0..n {
+                    let (x, y) = (log10(b[j]), log10(s[j]));
+                    if x.is_finite() && y.is_finite() {
+                        lo = lo.min(x.min(y));
+                        hi = hi.max(x.max(y));
+                        pts.push((x, y));
+                    }
+                }
+            }
+        }
+        if !pts.is_empty() {
+            p.series
+                .push(Series::dots(name.clone(), colour(k, name), pts));
+        }
+    }
+    if !p.series.is_empty() {
+        p.series.push(Series::dashed(
+            "max |s| = bound",
+            palette::BOUND,
+            vec![(lo, lo), (hi, hi)],
+        ));
+        p.markers.push(Marker::HLine {
+            y: lo,
+            label: String::new(),
+            color: palette::GREY,
+        });
+        let path = dir.join("s_vs_bound.png");
+        render(
+            &Figure {
+                title: format!(
+                    "{}: max |s| against the a-priori bound, every case and joint",
+                    c.base.file.name
+                ),
+                width: 900,
+                height: 750,
+                rows: 1,
+                cols: 1,
+                panels: vec![p],
+            },
+            &path,
+        )?;
+        written.push(path);
+    }
+    Ok(written)
+}
