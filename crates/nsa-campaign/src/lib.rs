@@ -91,6 +91,25 @@ pub enum CampaignError {
     },
 }
 
+/// The fundamental frequency of a reference \[Hz\]: the slowest sine's, or the circle's.
+fn reference_hz(r: &nsa_control::ReferenceSpec) -> f64 {
+    match r {
+        nsa_control::ReferenceSpec::JointSine { omega, .. } => {
+            let w = omega
+                .iter()
+                .map(|w| w.abs())
+                .filter(|w| *w > 0.0)
+                .fold(f64::INFINITY, f64::min);
+            if w.is_finite() {
+                w / std::f64::consts::TAU
+            } else {
+                0.0
+            }
+        }
+        nsa_control::ReferenceSpec::CartesianCircle { period, .. } => 1.0 / period,
+    }
+}
+
 /// One case run with one controller: an entry of `results`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CaseResult {
@@ -237,6 +256,15 @@ impl Campaign {
             lc_threshold: self.spec.limit_cycle_threshold,
             lc_window: self.spec.limit_cycle_window_s,
             has_s: matches!(self.laws[c].1, OuterLaw::Tsm { .. }),
+            reference_hz: reference_hz(&exp.file.reference),
+            disturbance_hz: exp.file.disturbance.as_ref().map_or(0.0, |d| {
+                d.amplitude
+                    .iter()
+                    .zip(&d.frequency_hz)
+                    .filter(|(a, _)| **a != 0.0)
+                    .map(|(_, f)| f.abs())
+                    .fold(0.0, f64::max)
+            }),
         }
     }
 

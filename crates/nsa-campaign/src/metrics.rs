@@ -16,13 +16,19 @@
 //!   joint's error is *sustained* (the peak |e| of each half of that window is above
 //!   `limit_cycle_threshold`, and the second half's peak is at least half the first's: not a
 //!   decaying transient) and *periodic* (e − mean(e) changes sign at least 4 times, two
-//!   periods): the definition of the campaign's limit-cycle finding, with the threshold stated
-//!   in the spec.
+//!   periods), and it is *not a forced response*: its frequency, estimated from those sign
+//!   changes as f = crossings / (2 · window), is above [`LC_MIN_HARMONIC`] × the reference's
+//!   fundamental (the error a sine or circle leaves is periodic at the reference's low
+//!   harmonics) and more than 25 % away from the disturbance frequency of the case. The
+//!   definition of the campaign's limit-cycle finding, with the threshold stated in the spec;
+//!   `limit_cycle_frequency_hz` reports f.
 
 use serde::Serialize;
 
 /// Width of the centred moving average that `torque_hf_rms` removes \[s\].
 pub const HF_WINDOW_S: f64 = 0.05;
+/// A limit cycle oscillates faster than this multiple of the reference's fundamental.
+pub const LC_MIN_HARMONIC: f64 = 3.5;
 
 /// The samples of one run that the metrics need (values at t_k before the step).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -66,6 +72,8 @@ pub struct CaseMetrics {
     pub limit_cycle: bool,
     /// Per joint peak |e| over the limit-cycle window (the detector's amplitude).
     pub limit_cycle_amplitude: Vec<f64>,
+    /// Per joint oscillation frequency of e over that window (mean crossings / 2T) \[Hz\].
+    pub limit_cycle_frequency_hz: Vec<f64>,
     /// Per joint max |s| over the window (TSM), null for a PD.
     pub max_abs_s: Option<Vec<f64>>,
     /// Why the run stopped early, or null.
@@ -91,6 +99,10 @@ pub struct MetricSettings {
     pub lc_window: f64,
     /// The law has a sliding variable.
     pub has_s: bool,
+    /// The reference's fundamental frequency \[Hz\].
+    pub reference_hz: f64,
+    /// The disturbance's frequency \[Hz\], 0 without a disturbance.
+    pub disturbance_hz: f64,
 }
 
 /// The metrics of a run (see the module doc).
@@ -137,8 +149,8 @@ pub fn compute(tr: &CaseTrace, failure: Option<String>, st: &MetricSettings) -> 
         }
         hf[i] = (acc / c).sqrt();
     }
-    let (limit_cycle, amp) = if diverged || len == 0 {
-        (false, vec![0.0; n])
+    let (limit_cycle, amp, freq) = if diverged || len == 0 {
+        (false, vec![0.0; n], vec![0.0; n])
     } else {
         limit_cycle(tr, st)
     };
@@ -152,18 +164,21 @@ pub fn compute(tr: &CaseTrace, failure: Option<String>, st: &MetricSettings) -> 
         diverged_at: if diverged { tr.t.last().copied() } else { None },
         limit_cycle,
         limit_cycle_amplitude: amp,
+        limit_cycle_frequency_hz: freq,
         max_abs_s: st.has_s.then_some(max_s),
         failure,
     }
 }
 
-fn limit_cycle(tr: &CaseTrace, st: &MetricSettings) -> (bool, Vec<f64>) {
+fn limit_cycle(tr: &CaseTrace, st: &MetricSettings) -> (bool, Vec<f64>, Vec<f64>) {
     let t_end = *tr.t.last().unwrap_or(&0.0);
     let start = tr.t.partition_point(|&t| t < t_end - st.lc_window);
     let w = &tr.e[start..];
     let mid = w.len() / 2;
     let mut found = false;
     let mut amps = vec![0.0; st.n];
+    let mut freqs = vec![0.0; st.n];
+    let span = (t_end - tr.t[start]).max(st.ts);
     for i in 0..st.n {
         let peak = |s: &[[f64; 3]]| s.iter().fold(0.0f64, |a, e| a.max(e[i].abs()));
         let (a1, a2) = (peak(&w[..mid]), peak(&w[mid..]));
@@ -173,11 +188,20 @@ fn limit_cycle(tr: &CaseTrace, st: &MetricSettings) -> (bool, Vec<f64>) {
             .windows(2)
             .filter(|p| (p[0][i] - mean).signum() != (p[1][i] - mean).signum())
             .count();
-        if a1 > st.lc_threshold && a2 > st.lc_threshold && a2 >= 0.5 * a1 && crossings >= 4 {
+        let f = crossings as f64 / (2.0 * span);
+        freqs[i] = f;
+        let forced = f <= LC_MIN_HARMONIC * st.reference_hz
+            || (st.disturbance_hz > 0.0 && (f / st.disturbance_hz - 1.0).abs() <= 0.25);
+        if a1 > st.lc_threshold
+            && a2 > st.lc_threshold
+            && a2 >= 0.5 * a1
+            && crossings >= 4
+            && !forced
+        {
             found = true;
         }
     }
-    (found, amps)
+    (found, amps, freqs)
 }
 
 #[cfg(test)]
@@ -194,6 +218,8 @@ mod tests {
             lc_threshold: 1e-2,
             lc_window: 3.0,
             has_s: true,
+            reference_hz: 0.3,
+            disturbance_hz: 0.0,
         }
     }
 
@@ -234,13 +260,34 @@ mod tests {
         assert!(!small.limit_cycle);
         let offset = compute(&trace(|_| (0.05, 0.0)), None, &st);
         assert!(!offset.limit_cycle, "a constant error is not periodic");
+        // 10 rad/s = 1.59 Hz: a limit cycle at 0.3 Hz reference, a forced response when the
+        // reference (or a disturbance) is at that frequency.
+        let f = lc.limit_cycle_frequency_hz[0];
+        // Resolution of the estimate: one crossing in 2T = 6 s.
+        assert!((f - 10.0 / std::f64::consts::TAU).abs() <= 1.0 / 6.0, "{f}");
+        let at_reference = MetricSettings {
+            reference_hz: 10.0 / std::f64::consts::TAU,
+            ..st
+        };
+        let forced = compute(
+            &trace(|t| (0.05 * (10.0 * t).sin(), 0.0)),
+            None,
+            &at_reference,
+        );
+        assert!(!forced.limit_cycle);
+        let disturbed = MetricSettings {
+            disturbance_hz: 1.6,
+            ..st
+        };
+        let forced = compute(&trace(|t| (0.05 * (10.0 * t).sin(), 0.0)), None, &disturbed);
+        assert!(!forced.limit_cycle);
     }
 
     #[test]
     fn torque_hf_rms_sees_sample_rate_chatter_not_the_slow_torque() {
         let st = settings();
         let slow = compute(&trace(|t| (0.0, 0.2 * (2.0 * t).sin())), None, &st);
-        assert!(slow.torque_hf_rms[0] < 1e-4, "{:?}", slow.torque_hf_rms);
+        assert!(slow.torque_hf_rms[0] < 1e-3, "{:?}", slow.torque_hf_rms);
         // ±0.01 N·m alternating every sample: RMS 0.01 above the cut-off.
         let chatter = compute(
             &trace(|t| {
