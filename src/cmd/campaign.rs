@@ -102,7 +102,7 @@ pub fn run_campaign(
         fmus,
     };
     let show = |done: usize, total: usize| {
-        if progress && (done % 50 == 0 || done == total) {
+        if progress && (done.is_multiple_of(50) || done == total) {
             eprintln!("campaign: {done}/{total} runs");
         }
     };

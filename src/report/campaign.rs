@@ -1,6 +1,9 @@
 //! The outputs of a robustness campaign: the readable table, the findings in words,
 //! `results.csv` and the plots (used by `nsa-cosim campaign` and by `reproduce`).
 
+// Per-joint loops index several parallel lists by joint number.
+#![allow(clippy::needless_range_loop)]
+
 use std::fmt::Write;
 use std::path::Path;
 
