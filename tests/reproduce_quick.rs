@@ -52,9 +52,9 @@ fn quick_reproduction_writes_a_complete_report() {
     let stdout = String::from_utf8_lossy(&res.stdout);
 
     // Progress: every stage announced.
-    for k in 1..=7 {
+    for k in 1..=8 {
         assert!(
-            stderr.contains(&format!("[{k}/7]")),
+            stderr.contains(&format!("[{k}/8]")),
             "stage {k} not announced:\n{stderr}"
         );
     }
@@ -69,6 +69,29 @@ fn quick_reproduction_writes_a_complete_report() {
     let unexpected = get(&summary, "verification.unexpected_failures")
         .as_array()
         .expect("unexpected_failures is an array");
+    // The shipped campaigns ran through the FMUs (quick: 3 cases each) and report quantiles.
+    let rob = get(&summary, "robustness")
+        .as_array()
+        .expect("robustness is a list");
+    assert_eq!(rob.len(), 2, "both shipped campaigns");
+    for c in rob {
+        assert_eq!(c["through"], "fmu", "{c}");
+        assert_eq!(c["cases"], 3, "{c}");
+        for ctrl in ["tsm", "pd"] {
+            assert!(c["summary"][ctrl]["rms_error"]["p50"][0].is_number(), "{c}");
+            assert!(
+                c["summary"][ctrl]["torque_hf_rms"]["max"][0].is_number(),
+                "{c}"
+            );
+        }
+        assert!(
+            c["findings"].as_array().is_some_and(|f| !f.is_empty()),
+            "{c}"
+        );
+    }
+    assert!(
+        get(&summary, "robustness")[1]["summary"]["tsm"]["cartesian_rmse_mm"]["p95"].is_number()
+    );
     // The exit status, the summary and the report must tell the same story.
     if res.status.success() {
         assert_eq!(status, "complete");
@@ -135,6 +158,9 @@ fn quick_reproduction_writes_a_complete_report() {
         "## Sliding variable and the Lyapunov predictions",
         "## Claims table (verification)",
         "## Co-simulation vs the monolithic loop",
+        "## Robustness: the shipped campaigns",
+        "### single-joint-sine (`models/campaigns/single-joint.toml`",
+        "### robot-circle (`models/campaigns/robot-circle.toml`",
         "## Where we differ from the paper, and why",
         "## Files",
         "## Timings",

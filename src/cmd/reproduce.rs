@@ -13,7 +13,10 @@
 //! 5. run the verification (`nsa_verification::claims::verify` on the packaged FMUs, files in
 //!    `DIR/verify/`; `--quick`: few generated reduced-loop cases);
 //! 6. draw the plots `DIR/plots/*.png`;
-//! 7. write `DIR/report.md` and `DIR/summary.json` and print a summary table.
+//! 7. run the shipped robustness campaigns `models/campaigns/*.toml` through the packaged
+//!    FMUs (`nsa-campaign`, instances reused), files in `DIR/campaigns/<name>/`; `--quick`:
+//!    [`QUICK_CASES`] sampled cases, no corners;
+//! 8. write `DIR/report.md` and `DIR/summary.json` and print a summary table.
 //!
 //! `report.md` and `summary.json` are removed first and written last, only when every stage
 //! succeeded, so a partial run never leaves a report that claims success. If a verification
@@ -66,7 +69,12 @@ fn controllers(exp: &Experiment) -> Vec<&'static str> {
     v
 }
 
-const STAGES: usize = 7;
+const STAGES: usize = 8;
+
+/// The shipped robustness campaigns, in `models/campaigns/`.
+pub const CAMPAIGNS: [&str; 2] = ["single-joint", "robot-circle"];
+/// Sampled cases of each campaign with `--quick` (no corners).
+pub const QUICK_CASES: usize = 3;
 
 /// Stage announcements and timings.
 struct Progress {
@@ -337,7 +345,70 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         *p = rel(&out, p);
     }
 
-    // 7. Report.
+    // 7. Robustness campaigns.
+    pg.stage(if args.quick {
+        "running the robustness campaigns through the FMUs (quick: few cases)"
+    } else {
+        "running the robustness campaigns through the FMUs"
+    });
+    let mut robustness = Vec::new();
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for name in CAMPAIGNS {
+        let path = models.join("campaigns").join(format!("{name}.toml"));
+        let mut c = nsa_campaign::Campaign::load(&path)?;
+        if args.quick {
+            c = c.with_cases(QUICK_CASES, None, Some(false));
+        }
+        let t = Instant::now();
+        let through = c.spec.through;
+        let results = crate::cmd::campaign::run_campaign(
+            &c,
+            through,
+            threads,
+            Some(nsa_campaign::FmuPaths {
+                controller: controller_fmu.clone(),
+                plant: plant_fmu.clone(),
+            }),
+            true,
+        )
+        .with_context(|| format!("campaign {}", path.display()))?;
+        let wall_s = t.elapsed().as_secs_f64();
+        let doc = c.document(through, &results);
+        let dir = out.join("campaigns").join(name);
+        crate::cmd::campaign::write_outputs(&c, through, &results, &doc, &dir)?;
+        let mut files = vec![dir.join("results.csv"), dir.join("summary.json")];
+        for png in [
+            "cdf_max_abs_error.png",
+            "robustness_map.png",
+            "worst_cases.png",
+            "s_vs_bound.png",
+        ] {
+            let p = dir.join("plots").join(png);
+            if p.exists() {
+                files.push(p);
+            }
+        }
+        eprintln!(
+            "      {name}: {} cases x {} controllers in {wall_s:.1} s",
+            c.cases.len(),
+            c.laws.len()
+        );
+        robustness.push(report::campaign::Robustness {
+            spec: format!("models/campaigns/{name}.toml"),
+            experiment: c.base.file.name.clone(),
+            through,
+            cases: c.cases.len(),
+            controllers: c.laws.iter().map(|(n, _)| n.clone()).collect(),
+            summary: doc["summary"].clone(),
+            wins: doc["wins"].clone(),
+            findings: report::campaign::findings(&c, &results, &doc),
+            files: files.iter().map(|p| rel(&out, p)).collect(),
+            wall_s,
+            threads,
+        });
+    }
+
+    // 8. Report.
     pg.stage("writing report.md and summary.json");
     pg.finish();
     let mut timings = pg.timings.clone();
@@ -364,6 +435,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .into(),
         timings_s: &timings,
         sliding_text,
+        robustness: report::campaign::markdown(&robustness, args.quick),
     });
     let sum = summary::build(summary::Inputs {
         quick: args.quick,
@@ -372,6 +444,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         optimised: (s_opt, c_opt),
         deviations: deviations.clone(),
         verification: ver.summary.clone(),
+        robustness: robustness.iter().map(|r| r.json()).collect(),
         timings_s: timings.iter().cloned().collect(),
     });
     let json = serde_json::to_string_pretty(&sum).context("serialising summary.json")?;

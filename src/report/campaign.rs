@@ -569,3 +569,129 @@ pub fn plots(
     }
     Ok(written)
 }
+
+/// One campaign as `reproduce` ran it, for report.md and summary.json.
+#[derive(Debug, Clone)]
+pub struct Robustness {
+    /// The spec file (relative to the workspace).
+    pub spec: String,
+    /// Experiment name.
+    pub experiment: String,
+    /// FMUs or monolithic.
+    pub through: nsa_campaign::Through,
+    /// Cases run.
+    pub cases: usize,
+    /// Controllers.
+    pub controllers: Vec<String>,
+    /// `summary` of the document.
+    pub summary: Value,
+    /// `wins` of the document.
+    pub wins: Value,
+    /// The findings in words.
+    pub findings: Vec<String>,
+    /// Files written (relative to the output directory).
+    pub files: Vec<std::path::PathBuf>,
+    /// Wall time of the runs.
+    pub wall_s: f64,
+    /// Threads used.
+    pub threads: usize,
+}
+
+impl Robustness {
+    /// The summary.json entry.
+    pub fn json(&self) -> Value {
+        serde_json::json!({
+            "spec": self.spec,
+            "experiment": self.experiment,
+            "through": self.through,
+            "cases": self.cases,
+            "controllers": self.controllers,
+            "summary": self.summary,
+            "wins": self.wins,
+            "findings": self.findings,
+            "files": self.files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+            "wall_s": self.wall_s,
+            "threads": self.threads,
+        })
+    }
+}
+
+/// The "Robustness" section of report.md.
+pub fn markdown(sections: &[Robustness], quick: bool) -> String {
+    let mut o = String::new();
+    let _ = writeln!(o, "## Robustness: the shipped campaigns\n");
+    let _ = writeln!(
+        o,
+        "Each campaign draws cases of plant errors the controllers do not know about \
+         (multipliers on the real plant's inertias, damping, spring curve, friction, hysteresis, \
+         encoder noise, payload), a link disturbance, an initial offset and a fault of the \
+         first encoder sample, and runs every controller on every case \
+         (`nsa-cosim campaign`, spec format in the README). Metrics over the steady-state \
+         window; `torque_hf_rms` is the RMS of the motor torque minus its centred 50 ms moving \
+         average (the content above ~20 Hz: the chattering index); a limit cycle is a sustained \
+         periodic error above the spec's threshold over the last seconds, at a frequency that is \
+         neither a low harmonic of the reference nor the disturbance's. The ranges are not \
+         tuned toward any result.{}\n",
+        if quick {
+            " **Quick run: a few cases only, no corners; the numbers below are not the shipped \
+             campaigns' and say little.**"
+        } else {
+            ""
+        }
+    );
+    for s in sections {
+        let _ = writeln!(
+            o,
+            "### {} (`{}`, {} cases through {}, {:.1} s on {} threads)\n",
+            s.experiment,
+            s.spec,
+            s.cases,
+            match s.through {
+                nsa_campaign::Through::Fmu => "the FMUs",
+                nsa_campaign::Through::Monolithic => "the monolithic loop",
+            },
+            s.wall_s,
+            s.threads
+        );
+        let _ = writeln!(
+            o,
+            "| controller | metric | p50 | p95 | max |\n|---|---|---|---|---|"
+        );
+        for c in &s.controllers {
+            if let Value::Object(m) = &s.summary[c] {
+                for (k, v) in m {
+                    if v.is_object() {
+                        let _ = writeln!(
+                            o,
+                            "| {c} | {k} | {} | {} | {} |",
+                            f(&v["p50"]),
+                            f(&v["p95"]),
+                            f(&v["max"])
+                        );
+                    }
+                }
+                let _ = writeln!(
+                    o,
+                    "| {c} | diverged / limit cycles / max abs(s) above bound | {} / {} / {} | | |",
+                    m.get("diverged").unwrap_or(&Value::Null),
+                    m.get("limit_cycles").unwrap_or(&Value::Null),
+                    m.get("s_bound_exceeded").unwrap_or(&Value::Null)
+                );
+            }
+        }
+        let _ = writeln!(o, "\nFindings:\n");
+        for line in &s.findings {
+            let _ = writeln!(o, "- {line}");
+        }
+        let _ = writeln!(o);
+        for p in &s.files {
+            if p.extension().is_some_and(|e| e == "png") {
+                let _ = writeln!(o, "![{}]({})\n", p.display(), p.display());
+            } else {
+                let _ = writeln!(o, "- `{}`", p.display());
+            }
+        }
+        let _ = writeln!(o);
+    }
+    o
+}

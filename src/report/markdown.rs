@@ -53,6 +53,8 @@ pub struct ReportInputs<'a> {
     pub timings_s: &'a [(String, f64)],
     /// Sliding-surface numbers (predicted reaching time, measured, bound) for the text.
     pub sliding_text: Vec<String>,
+    /// The Robustness section (`report::campaign::markdown`), already rendered.
+    pub robustness: String,
 }
 
 fn fmt_num(x: f64) -> String {
@@ -537,6 +539,9 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
              equally valid but different noisy runs; compare the metrics columns.\n"
         );
     }
+
+    // ---------------------------------------------------------------- robustness
+    o.push_str(&inp.robustness);
 
     // ---------------------------------------------------------------- differences
     let _ = writeln!(o, "## Where we differ from the paper, and why\n");

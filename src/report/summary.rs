@@ -92,6 +92,8 @@ pub struct Summary {
     pub cosim_vs_monolithic: Vec<Deviation>,
     pub verification: VerificationSummary,
     pub runs: Vec<RunEntry>,
+    /// The shipped robustness campaigns (`report::campaign::Robustness::json`).
+    pub robustness: Vec<serde_json::Value>,
     pub timings_s: BTreeMap<String, f64>,
 }
 
@@ -126,6 +128,7 @@ pub struct Inputs<'a> {
     pub optimised: (Option<&'a RunData>, Option<&'a RunData>),
     pub deviations: Vec<Deviation>,
     pub verification: VerificationSummary,
+    pub robustness: Vec<serde_json::Value>,
     pub timings_s: BTreeMap<String, f64>,
 }
 
@@ -186,6 +189,7 @@ pub fn build(inp: Inputs<'_>) -> Summary {
         cosim_vs_monolithic: inp.deviations,
         verification: inp.verification,
         runs,
+        robustness: inp.robustness,
         timings_s: inp.timings_s,
     }
 }
