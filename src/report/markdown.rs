@@ -328,9 +328,9 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     );
     let _ = writeln!(
         o,
-        "| controller | max abs(e) [rad] | RMS e [rad] | max abs(τ_m) [N·m] | saturated [% of window] | paper |"
+        "| controller | max abs(e) [rad] | RMS e [rad] | max abs(τ_m) [N·m] | saturated [% of window] | τ_m RMS above 20 Hz [N·m] | paper |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|");
     let rows = [
         Some((st, format!("≈ {} rad", paper::SINGLE_JOINT_TSM_MAX_RAD))),
         Some((sp, format!("< {} rad", paper::SINGLE_JOINT_PD_MAX_RAD))),
@@ -342,12 +342,13 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         let m = &r.metrics;
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {:.2} | {} |",
+            "| {} | {} | {} | {} | {:.2} | {} | {} |",
             r.controller.to_uppercase(),
             fmt_num(m.max_abs_error[0]),
             fmt_num(m.rms_error[0]),
             fmt_num(m.max_abs_actuation[0]),
             100.0 * m.saturation_fraction.first().copied().unwrap_or(0.0),
+            fmt_num(m.torque_hf_rms.first().copied().unwrap_or(f64::NAN)),
             p
         );
     }
@@ -376,9 +377,9 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     );
     let _ = writeln!(
         o,
-        "| controller | Cartesian RMSE [mm] | paper [mm] | joint 1 max / RMS [rad] | joint 2 max / RMS [rad] | joint 3 max / RMS [mm] | max abs(τ_m) [N·m] |"
+        "| controller | Cartesian RMSE [mm] | paper [mm] | joint 1 max / RMS [rad] | joint 2 max / RMS [rad] | joint 3 max / RMS [mm] | max abs(τ_m) [N·m] | saturated [% of window] | τ_m RMS above 20 Hz [N·m] |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|");
     let rows = [
         Some((ct, paper::CIRCLE_TSM_RMSE_MM.to_string())),
         Some((cp, paper::CIRCLE_PD_RMSE_MM.to_string())),
@@ -397,7 +398,7 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         };
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.controller.to_uppercase(),
             fmt_num(m.cartesian_rmse_mm.unwrap_or(f64::NAN)),
             p,
@@ -405,6 +406,16 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
             j(1, 1.0),
             j(2, 1e3),
             m.max_abs_actuation
+                .iter()
+                .map(|x| fmt_num(*x))
+                .collect::<Vec<_>>()
+                .join(", "),
+            m.saturation_fraction
+                .iter()
+                .map(|x| format!("{:.2}", 100.0 * x))
+                .collect::<Vec<_>>()
+                .join(", "),
+            m.torque_hf_rms
                 .iter()
                 .map(|x| fmt_num(*x))
                 .collect::<Vec<_>>()

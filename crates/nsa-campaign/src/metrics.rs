@@ -7,7 +7,8 @@
 //! * `cartesian_rmse_mm` (robot): RMS of ‖p − p_exp‖ in mm;
 //! * `saturation_fraction`: the fraction of samples whose motor command sits at the torque
 //!   limit, |τ_m| = τ_max (the controller clamps to exactly ±τ_max);
-//! * `torque_hf_rms`: the RMS of τ_m minus its centred 50 ms moving average, i.e. the torque
+//! * `torque_hf_rms` (`nsa_experiment::metrics::torque_hf_rms`, the same definition as the
+//!   experiments' tables): the RMS of τ_m minus its centred 50 ms moving average, i.e. the torque
 //!   content above the stated cut-off of [`HF_WINDOW_S`] (the moving average's first null is at
 //!   1/0.05 s = 20 Hz; the reference and the plant's link modes are below 6 Hz): the chattering
 //!   index, in N·m at the rotor;
@@ -25,8 +26,9 @@
 
 use serde::Serialize;
 
-/// Width of the centred moving average that `torque_hf_rms` removes \[s\].
-pub const HF_WINDOW_S: f64 = 0.05;
+/// Width of the centred moving average that `torque_hf_rms` removes \[s\] (the definition
+/// shared with the experiments' metrics).
+pub use nsa_experiment::metrics::HF_WINDOW_S;
 /// A limit cycle oscillates faster than this multiple of the reference's fundamental.
 pub const LC_MIN_HARMONIC: f64 = 3.5;
 
@@ -129,27 +131,10 @@ pub fn compute(tr: &CaseTrace, failure: Option<String>, st: &MetricSettings) -> 
         }
         sum_c2 += tr.cart_err2[k];
     }
-    // Centred moving average by prefix sums, truncated at the ends of the run.
-    let half = ((HF_WINDOW_S / st.ts) / 2.0).round().max(1.0) as usize;
-    let mut hf = vec![0.0f64; n];
-    let len = tr.t.len();
-    for i in 0..n {
-        let mut prefix = Vec::with_capacity(len + 1);
-        prefix.push(0.0f64);
-        for k in 0..len {
-            prefix.push(prefix[k] + tr.tau_m[k][i]);
-        }
-        let mut acc = 0.0;
-        for &k in &idx {
-            let lo = k.saturating_sub(half);
-            let hi = (k + half + 1).min(len);
-            let mean = (prefix[hi] - prefix[lo]) / (hi - lo) as f64;
-            let d = tr.tau_m[k][i] - mean;
-            acc += d * d;
-        }
-        hf[i] = (acc / c).sqrt();
-    }
-    let (limit_cycle, amp, freq) = if diverged || len == 0 {
+    let hf: Vec<f64> = (0..n)
+        .map(|i| nsa_experiment::metrics::torque_hf_rms(&tr.tau_m, &idx, i, st.ts))
+        .collect();
+    let (limit_cycle, amp, freq) = if diverged || tr.t.is_empty() {
         (false, vec![0.0; n], vec![0.0; n])
     } else {
         limit_cycle(tr, st)

@@ -406,19 +406,20 @@ pub fn format_table(name: &str, runs: &[RunMetrics]) -> String {
         }
         let _ = writeln!(
             o,
-            "    {:<8}{:>14}{:>14}{:>6}{:>16}{:>10}",
-            "joint", "max|e|", "rms e", "unit", "max|tau_m| Nm", "sat %"
+            "    {:<8}{:>14}{:>14}{:>6}{:>16}{:>10}{:>16}",
+            "joint", "max|e|", "rms e", "unit", "max|tau_m| Nm", "sat %", "tau_m HF rms"
         );
         for i in 0..r.rms_error.len() {
             let _ = writeln!(
                 o,
-                "    {:<8}{:>14.4e}{:>14.4e}{:>6}{:>16.4e}{:>10.2}",
+                "    {:<8}{:>14.4e}{:>14.4e}{:>6}{:>16.4e}{:>10.2}{:>16.4e}",
                 i + 1,
                 r.max_abs_error[i],
                 r.rms_error[i],
                 r.error_units[i],
                 r.max_abs_actuation[i],
-                100.0 * r.saturation_fraction[i]
+                100.0 * r.saturation_fraction[i],
+                r.torque_hf_rms[i]
             );
         }
         if let Some(c) = r.cartesian_rmse_mm {

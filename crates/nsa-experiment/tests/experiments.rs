@@ -188,8 +188,12 @@ fn json_report_has_the_documented_shape() {
         "error_units",
         "cartesian_rmse_mm",
         "max_abs_actuation",
+        "saturation_fraction",
+        "torque_hf_rms",
     ] {
         assert!(r0.get(key).is_some(), "missing {key}");
     }
+    // The chattering index is there and sees the quantisation chatter of the inner loop.
+    assert!(r0["torque_hf_rms"][0].as_f64().is_some_and(|x| x > 0.0));
     assert!(r0["cartesian_rmse_mm"].is_null());
 }
