@@ -206,9 +206,17 @@ pub fn findings(c: &Campaign, results: &[CaseResult], doc: &Value) -> Vec<String
         // Where it wins most and least: the range factor whose halves differ most.
         let mut best: Option<(f64, &str, usize, usize, usize, usize)> = None;
         for fi in FACTORS.iter() {
-            let Some(Factor::Range([lo, hi])) = c.spec.factors.get(fi.name) else {
-                continue;
+            let (lo, hi) = match c.spec.factors.get(fi.name) {
+                Some(Factor::Range([lo, hi])) => (*lo, *hi),
+                Some(Factor::Values(v)) => (
+                    v.iter().copied().fold(f64::INFINITY, f64::min),
+                    v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                ),
+                _ => continue,
             };
+            if lo >= hi {
+                continue;
+            }
             let mid = 0.5 * (lo + hi);
             let idx = nsa_campaign::spec::factor_index(fi.name).expect("a factor");
             let (mut wl, mut nl, mut wh, mut nh) = (0, 0, 0, 0);
@@ -232,31 +240,47 @@ pub fn findings(c: &Campaign, results: &[CaseResult], doc: &Value) -> Vec<String
         if let Some((_, fname, wl, nl, wh, nh)) = best {
             let _ = write!(
                 line,
-                "; it depends most on {fname}: {wl} of {nl} with {fname} in the lower half of its range, {wh} of {nh} in the upper half"
+                "; it depends most on {fname}: {wl} of {nl} with {fname} in the lower half of its values, {wh} of {nh} in the upper half"
             );
         }
         line.push('.');
         out.push(line);
     }
-    let fault_varies = matches!(
-        c.spec.factors.get("first_sample_fault"),
-        Some(Factor::Values(v)) if v.iter().any(|x| *x != 0.0) && v.contains(&0.0)
-    );
-    if fault_varies {
+    // Every factor drawn from a list: limit cycles and divergences per value.
+    for fi in FACTORS.iter() {
+        let Some(Factor::Values(vals)) = c.spec.factors.get(fi.name) else {
+            continue;
+        };
+        let mut distinct: Vec<f64> = vals.clone();
+        distinct.sort_by(|a, b| a.total_cmp(b));
+        distinct.dedup();
+        if distinct.len() < 2 {
+            continue;
+        }
+        let k = nsa_campaign::spec::factor_index(fi.name).expect("a factor");
         for (name, _) in &c.laws {
-            let rs: Vec<&CaseResult> = results.iter().filter(|r| &r.controller == name).collect();
-            let (mut fa, mut fl, mut na, mut nl) = (0, 0, 0, 0);
-            for r in &rs {
-                if c.cases[r.case].values[fault] != 0.0 {
-                    fa += 1;
-                    fl += usize::from(r.metrics.limit_cycle || r.metrics.diverged);
-                } else {
-                    na += 1;
-                    nl += usize::from(r.metrics.limit_cycle || r.metrics.diverged);
-                }
-            }
+            let parts: Vec<String> = distinct
+                .iter()
+                .map(|v| {
+                    let rs: Vec<&CaseResult> = results
+                        .iter()
+                        .filter(|r| &r.controller == name && c.cases[r.case].values[k] == *v)
+                        .collect();
+                    let bad = rs
+                        .iter()
+                        .filter(|r| r.metrics.limit_cycle || r.metrics.diverged)
+                        .count();
+                    let shown = match fi.kind {
+                        FactorKind::Flag => (*v != 0.0).to_string(),
+                        _ => format!("{v}"),
+                    };
+                    format!("{bad} of {} with {} = {shown}", rs.len(), fi.name)
+                })
+                .collect();
             out.push(format!(
-                "{name} with the first-sample fault: {fl} of {fa} cases end in a limit cycle or diverge; without it {nl} of {na}."
+                "{name}, limit cycle or divergence by {}: {}.",
+                fi.name,
+                parts.join("; ")
             ));
         }
     }
