@@ -240,6 +240,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     pg.stage("running the monolithic loop for comparison");
     let mut pairs: BTreeMap<String, Pair> = BTreeMap::new();
     let mut deviations = Vec::new();
+    // The TSM runs' full monolithic traces (bitwise the co-simulation's) for the actuator and
+    // sliding-surface figures of stage 6.
+    let mut tsm_traces: BTreeMap<String, nsa_experiment::Traces> = BTreeMap::new();
     for exp in &exps {
         for label in controllers(exp) {
             let name = format!("{}-{label}", exp.file.name);
@@ -255,6 +258,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 bail!("monolithic run of {name} failed: {f}");
             }
             let mono = RunData::from_monolithic(exp, r.metrics.clone(), traces, wall);
+            if label == "tsm" {
+                tsm_traces.insert(exp.file.name.clone(), traces.clone());
+            }
             let cs = cosim
                 .remove(&name)
                 .with_context(|| format!("no co-simulation run {name}"))?;
@@ -340,7 +346,33 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         figures::sliding_surface(&ver.sliding, &plot_dir)?,
         figures::circle_cartesian(&c_tsm.cosim, &c_pd.cosim, &exps[1].reference, &plot_dir)?,
         figures::circle_joint_errors(&c_tsm.cosim, &c_pd.cosim, &plot_dir)?,
+        figures::circle_motor_torques(
+            &c_tsm.cosim,
+            &c_pd.cosim,
+            &report::torque_limits(&exps[1]),
+            &plot_dir,
+        )?,
     ];
+    for (exp, file) in [
+        (&exps[0], "single_joint_tsm_inner_loop_surface.png"),
+        (&exps[1], "circle_tsm_inner_loop_surface.png"),
+    ] {
+        if let (Some(tr), nsa_control::OuterLaw::Tsm { params, .. }) =
+            (tsm_traces.get(&exp.file.name), exp.law("tsm")?)
+        {
+            plots.push(figures::tsm_inner_loop_and_surface(
+                &format!(
+                    "{}, TSM: inner loop (spring torque vs command), phase portrait with s = 0 and ±δ, log abs(s)",
+                    exp.file.name
+                ),
+                file,
+                tr,
+                &params[..exp.n_joints()],
+                exp.file.steady_state_window,
+                &plot_dir,
+            )?);
+        }
+    }
     for p in &mut plots {
         *p = rel(&out, p);
     }

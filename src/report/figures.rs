@@ -525,3 +525,177 @@ pub fn circle_joint_errors(tsm: &RunData, pd: &RunData, out: &Path) -> Result<Pa
     plots::render(&fig, &path)?;
     Ok(path)
 }
+
+#[allow(clippy::needless_range_loop)] // joint i indexes the runs' per-joint lists and the limits
+/// Item 5 of issue 11, the actuator: the circle's motor torques τ_m of the three joints over
+/// the whole run with the torque limit, TSM and PD side by side on shared axes.
+pub fn circle_motor_torques(
+    tsm: &RunData,
+    pd: &RunData,
+    limits: &[f64],
+    out: &Path,
+) -> Result<PathBuf, PlotError> {
+    let path = out.join("circle_motor_torques.png");
+    let n = tsm.n_joints().min(pd.n_joints()).min(limits.len());
+    let mut panels = Vec::new();
+    for i in 0..n {
+        let lim = limits[i];
+        for (r, colour, name) in [(tsm, palette::TSM, "TSM"), (pd, palette::PD, "PD")] {
+            let sat = 100.0
+                * r.metrics
+                    .saturation_fraction
+                    .get(i)
+                    .copied()
+                    .unwrap_or(f64::NAN);
+            let hf = r.metrics.torque_hf_rms.get(i).copied().unwrap_or(f64::NAN);
+            panels.push(Panel {
+                title: format!(
+                    "{name}, joint {}: saturated {sat:.1} % of the window, RMS above 20 Hz {} N·m",
+                    i + 1,
+                    short(hf)
+                ),
+                x_label: "time t [s]".into(),
+                y_label: format!("τ_m,{} [N·m]", i + 1),
+                series: vec![Series::line("τ_m", colour, Series::xy(&r.t, &r.tau_m[i]))],
+                markers: vec![
+                    Marker::HLine {
+                        y: lim,
+                        label: format!("limit ±{lim} N·m"),
+                        color: palette::BOUND,
+                    },
+                    Marker::HLine {
+                        y: -lim,
+                        label: String::new(),
+                        color: palette::BOUND,
+                    },
+                ],
+                y_range: Some((-1.15 * lim, 1.35 * lim)),
+                ..Default::default()
+            });
+        }
+    }
+    let fig = Figure {
+        title: "3-DOF robot, circle: motor torques over the whole run, with the torque limit"
+            .into(),
+        width: 1600,
+        height: 380 * n as u32,
+        rows: n,
+        cols: 2,
+        panels,
+    };
+    plots::render(&fig, &path)?;
+    Ok(path)
+}
+
+#[allow(clippy::needless_range_loop)] // joint i indexes the traces' columns and the gains
+/// Item 5 of issue 11, the inner loop and the sliding variable of one TSM run (monolithic
+/// traces, which are bitwise the co-simulation's): (a) the spring torque τ_k against its
+/// command τ_k* over two seconds of the window, per joint; (b) the phase portrait (e, ė) with
+/// the surface s = 0 of Eq. (13), e = −(β ė + χ sig(ė)^γ)/α, and the boundary layer s = ±δ of
+/// Eq. (16); (c) log10 |s(t)| with log10 δ.
+pub fn tsm_inner_loop_and_surface(
+    title: &str,
+    file: &str,
+    tr: &nsa_experiment::Traces,
+    params: &[nsa_control::TsmParams],
+    window_s: [f64; 2],
+    out: &Path,
+) -> Result<PathBuf, PlotError> {
+    let path = out.join(file);
+    let n = params.len();
+    let [a, b] = window_s;
+    let col = |v: &[[f64; 3]], i: usize| -> Vec<f64> { v.iter().map(|x| x[i]).collect() };
+    let mut panels = Vec::new();
+    for i in 0..n {
+        let p = params[i];
+        let (ka, kb) = (a, (a + 2.0).min(b));
+        panels.push(Panel {
+            title: format!(
+                "(a) joint {}: spring torque vs its command, [{ka}, {kb}] s",
+                i + 1
+            ),
+            x_label: "time t [s]".into(),
+            y_label: "torque [N·m or N]".into(),
+            series: vec![
+                Series::dashed(
+                    "command τ_k*",
+                    palette::REFERENCE,
+                    window(&tr.t, &col(&tr.tau_k_star, i), ka, kb),
+                ),
+                Series::line(
+                    "spring τ_k",
+                    palette::TSM,
+                    window(&tr.t, &col(&tr.tau_k, i), ka, kb),
+                ),
+            ],
+            x_range: Some((ka, kb)),
+            ..Default::default()
+        });
+        let (e, ed) = (col(&tr.e, i), col(&tr.e_dot, i));
+        let pts: Vec<(f64, f64)> =
+            tr.t.iter()
+                .zip(e.iter().zip(&ed))
+                .filter(|(t, _)| **t >= a && **t <= b)
+                .map(|(_, (e, ed))| (*e, *ed))
+                .collect();
+        // Drawn as dots (the (e, ė) path is not monotonic in x), every k-th sample.
+        let every = pts.len().div_ceil(3000).max(1);
+        let pts: Vec<(f64, f64)> = pts.into_iter().step_by(every).collect();
+        let edmax = pts.iter().fold(0.0f64, |m, p| m.max(p.1.abs())).max(1e-9) * 1.2;
+        let curve = |level: f64| -> Vec<(f64, f64)> {
+            (0..=200)
+                .map(|k| {
+                    let v = -edmax + 2.0 * edmax * k as f64 / 200.0;
+                    let sig = v.abs().powf(p.gamma) * v.signum();
+                    ((level - p.beta * v - p.chi * sig) / p.alpha, v)
+                })
+                .collect()
+        };
+        let emax = pts.iter().fold(0.0f64, |m, q| m.max(q.0.abs())).max(1e-9) * 1.5;
+        panels.push(Panel {
+            title: format!("(b) joint {}: phase portrait over [{a}, {b}] s", i + 1),
+            x_label: "e [rad or m]".into(),
+            y_label: "ė [rad/s or m/s]".into(),
+            series: vec![
+                Series::dots("(e, ė) samples", palette::TSM, pts),
+                Series::line("s = 0", palette::REFERENCE, curve(0.0)),
+                Series::dashed("s = ±δ", palette::BOUND, curve(p.delta)),
+                Series::dashed("", palette::BOUND, curve(-p.delta)),
+            ],
+            x_range: Some((-emax, emax)),
+            y_range: Some((-edmax, edmax)),
+            ..Default::default()
+        });
+        let logs: Vec<f64> = col(&tr.s, i)
+            .iter()
+            // Floored 6 decades below δ (an s that crosses 0 between samples reads tiny).
+            .map(|s| s.abs().log10().max(p.delta.log10() - 6.0))
+            .collect();
+        panels.push(Panel {
+            title: format!("(c) joint {}: log10 abs(s) over the whole run", i + 1),
+            x_label: "time t [s]".into(),
+            y_label: "log10 abs(s)".into(),
+            series: vec![Series::line(
+                "log10 abs(s)",
+                palette::TSM,
+                Series::xy(&tr.t, &logs),
+            )],
+            markers: vec![Marker::HLine {
+                y: p.delta.log10(),
+                label: "log10 δ".into(),
+                color: palette::BOUND,
+            }],
+            ..Default::default()
+        });
+    }
+    let fig = Figure {
+        title: title.into(),
+        width: 1800,
+        height: 420 * n as u32,
+        rows: n,
+        cols: 3,
+        panels,
+    };
+    plots::render(&fig, &path)?;
+    Ok(path)
+}

@@ -424,6 +424,20 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     }
     let _ = writeln!(o, "\n![circle](plots/circle_cartesian.png)\n");
     let _ = writeln!(o, "![joint errors](plots/circle_joint_errors.png)\n");
+    let _ = writeln!(
+        o,
+        "The actuator: the motor torques of the whole run against the limit (the table gives \
+         the saturated share of the window and the RMS of τ_m above 20 Hz, i.e. minus its 50 ms \
+         moving average: sample-rate content from encoder quantisation through the inner \
+         loop), then for the TSM the spring torque against its command, the phase portrait \
+         with s = 0 and ±δ, and log abs(s) (`plots/single_joint_tsm_inner_loop_surface.png` \
+         has the same for the single joint).\n"
+    );
+    let _ = writeln!(o, "![motor torques](plots/circle_motor_torques.png)\n");
+    let _ = writeln!(
+        o,
+        "![TSM inner loop and surface](plots/circle_tsm_inner_loop_surface.png)\n"
+    );
     let rot_ok = |r: &RunData| {
         r.metrics
             .rms_error

@@ -401,7 +401,7 @@ pub fn render(fig: &Figure, path: &Path) -> Result<(), PlotError> {
                 let style = ShapeStyle::from(s.color).filled();
                 let pts: Vec<(f64, f64)> = inside_runs(&s.points, xr, yr).concat();
                 let ann = chart
-                    .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, style)))
+                    .draw_series(pts.into_iter().map(|p| Circle::new(p, 2, style)))
                     .map_err(|e| derr(&e))?;
                 if !s.label.is_empty() {
                     let c = s.color;
