@@ -246,6 +246,17 @@ pub fn findings(c: &Campaign, results: &[CaseResult], doc: &Value) -> Vec<String
         line.push('.');
         out.push(line);
     }
+    let infl = nsa_campaign::summary::influence(c, results);
+    if !infl.is_empty() {
+        out.push(format!(
+            "The factors that move the worse of the controllers' {sname} most (abs. correlation with its log over the cases): {}.",
+            infl.iter()
+                .take(4)
+                .map(|(f, r)| format!("{f} {r:.2}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
     // Every factor drawn from a list: limit cycles and divergences per value.
     for fi in FACTORS.iter() {
         let Some(Factor::Values(vals)) = c.spec.factors.get(fi.name) else {
@@ -413,7 +424,12 @@ pub fn plots(
     )?;
     written.push(path);
     // 2. Robustness map.
-    let infl = nsa_campaign::summary::influence(c, results);
+    // The map's axes: the two most influential *range* factors (a list factor has only a few
+    // values to draw; summary.json's `influence` ranks every varied factor).
+    let infl: Vec<(&str, f64)> = nsa_campaign::summary::influence(c, results)
+        .into_iter()
+        .filter(|(f, _)| matches!(c.spec.factors.get(*f), Some(Factor::Range(_))))
+        .collect();
     if infl.len() >= 2 {
         let (fx, fy) = (infl[0].0, infl[1].0);
         let (ix, iy) = (
@@ -477,7 +493,7 @@ pub fn plots(
         render(
             &Figure {
                 title: format!(
-                    "{}: robustness map over the two most influential factors ({fx}, {fy})",
+                    "{}: robustness map over the two most influential range factors ({fx}, {fy})",
                     c.base.file.name
                 ),
                 width: 800 * cols as u32,

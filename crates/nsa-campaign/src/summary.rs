@@ -206,9 +206,9 @@ pub fn wins(c: &Campaign, results: &[CaseResult]) -> Value {
     })
 }
 
-/// How strongly each range factor moves the worse-of score (max over controllers of
-/// log10 score, diverged runs excluded): |Pearson correlation| over the cases, most
-/// influential first.
+/// How strongly each varied factor (a range, or a list of at least two values) moves the
+/// worse-of score (max over controllers of log10 score, diverged runs excluded): |Pearson
+/// correlation| over the cases, most influential first.
 pub fn influence(c: &Campaign, results: &[CaseResult]) -> Vec<(&'static str, f64)> {
     let nc = c.laws.len();
     let worst: Vec<f64> = results
@@ -224,7 +224,12 @@ pub fn influence(c: &Campaign, results: &[CaseResult]) -> Vec<(&'static str, f64
         .collect();
     let mut out = Vec::new();
     for f in FACTORS {
-        if !matches!(c.spec.factors.get(f.name), Some(Factor::Range(_))) {
+        let varied = match c.spec.factors.get(f.name) {
+            Some(Factor::Range(_)) => true,
+            Some(Factor::Values(v)) => v.iter().any(|x| *x != v[0]),
+            _ => false,
+        };
+        if !varied {
             continue;
         }
         let k = crate::spec::factor_index(f.name).expect("a factor");
