@@ -71,6 +71,7 @@ fn through_the_fmus_the_results_are_bitwise_the_monolithic_ones() {
         r#"["tsm", "pd"]"#,
         "payload = [1.0, 3.0]\nlink_inertia = [0.9, 1.2]\nfriction = 2.0\ndisturbance_amplitude = 0.2\ndisturbance_frequency_hz = 1.0\nfirst_sample_fault = { values = [true] }\n",
     );
+    plant_refuses_a_payload_on_the_rig(&fmus.join("NsaRobot.fmu"));
     let fmu_dir = fmus.to_str().unwrap();
     for s in [&rig, &robot] {
         // Two threads through the FMUs: each worker reuses its instances for several cases.
@@ -163,4 +164,38 @@ fn a_bad_spec_is_refused_naming_file_key_and_range() {
         err.contains("bad.toml") && err.contains("factors.friction") && err.contains("[0.1, 10]"),
         "{err}"
     );
+}
+
+/// The plant FMU's `mismatch_payload` applies to the robot's tool: on the rig
+/// (configuration 0) anything but 1 is refused at initialisation, naming the variable.
+fn plant_refuses_a_payload_on_the_rig(fmu: &Path) {
+    use nsa_fmi2::import::{Fmu, InstanceOptions};
+    let f = Fmu::open(fmu).expect("open NsaRobot.fmu");
+    let vr = |name: &str| {
+        f.description()
+            .model_variables
+            .iter()
+            .find(|v| v.name == name)
+            .unwrap_or_else(|| panic!("no {name}"))
+            .value_reference
+    };
+    for (payload, ok) in [(1.0, true), (2.0, false)] {
+        let opts = InstanceOptions {
+            logging_on: true,
+            ..Default::default()
+        };
+        let inst = f.instantiate("plant", &opts).unwrap();
+        inst.set_integer(&[vr("configuration")], &[0]).unwrap();
+        inst.set_real(&[vr("mismatch_payload")], &[payload])
+            .unwrap();
+        inst.setup_experiment(None, 0.0, Some(1.0)).unwrap();
+        inst.enter_initialization_mode().unwrap();
+        let r = inst.exit_initialization_mode();
+        assert_eq!(r.is_ok(), ok, "payload {payload}: {r:?}");
+        if !ok {
+            let log: String = inst.log().iter().map(|m| m.message.clone()).collect();
+            let err = format!("{} {log}", r.unwrap_err());
+            assert!(err.contains("mismatch_payload = 2"), "{err}");
+        }
+    }
 }
