@@ -8,13 +8,17 @@
 //! ```
 //!
 //! Default spec `models/campaigns/single-joint.toml`, FMUs in `target/fmu`, 20 cases (its
-//! first corners). Prints one line per way of running: runs, seconds, runs per second and
-//! runs per minute per core, and the FMU/monolithic time ratio.
+//! first corners). Both ways run [`REPEATS`] times interleaved, the fastest of each counts.
+//! Prints one line per way of running: runs, seconds, runs per second and runs per minute
+//! per core, and the FMU/monolithic time ratio.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use nsa_campaign::{Campaign, FmuPair, FmuPaths};
+
+/// Interleaved repetitions of both ways; the fastest of each is reported.
+const REPEATS: usize = 3;
 
 fn main() -> std::process::ExitCode {
     match run() {
@@ -68,22 +72,27 @@ fn run() -> Result<(), String> {
         c.base.file.duration,
         c.base.file.ts
     );
-    let t = Instant::now();
-    for i in 0..cases {
-        for k in 0..nc {
-            c.trace_monolithic(i, k).map_err(|e| e.to_string())?;
-        }
-    }
-    let mono = t.elapsed().as_secs_f64();
-    report("monolithic", mono, None);
-    let t = Instant::now();
+    // Interleaved repetitions, fastest of each (the machine is shared: the minimum is the
+    // least disturbed measurement).
     let mut pair = FmuPair::open(&paths)?;
-    for i in 0..cases {
-        for k in 0..nc {
-            c.trace_fmu(&mut pair, i, k).map_err(|e| e.to_string())?;
+    let (mut mono, mut reuse) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..REPEATS {
+        let t = Instant::now();
+        for i in 0..cases {
+            for k in 0..nc {
+                c.trace_monolithic(i, k).map_err(|e| e.to_string())?;
+            }
         }
+        mono = mono.min(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        for i in 0..cases {
+            for k in 0..nc {
+                c.trace_fmu(&mut pair, i, k).map_err(|e| e.to_string())?;
+            }
+        }
+        reuse = reuse.min(t.elapsed().as_secs_f64());
     }
-    let reuse = t.elapsed().as_secs_f64();
+    report("monolithic", mono, None);
     report("FMUs, instances reused (fmi2Reset)", reuse, Some(mono));
     let t = Instant::now();
     let few = nc.min(runs);
