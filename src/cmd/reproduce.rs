@@ -199,6 +199,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     // 3. Co-simulation runs.
     pg.stage("co-simulating the controllers of both experiments through the master");
     let mut cosim: BTreeMap<String, RunData> = BTreeMap::new();
+    // (φ, τ_k) of joint 1 of the single joint's runs, for the NSA characteristic figure.
+    let mut nsa_loops: BTreeMap<String, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
     for (exp, label, name, spec) in &specs {
         let mcap = out.join("runs").join(format!("{name}.mcap"));
         let csv = out.join("runs").join(format!("{name}.csv"));
@@ -219,6 +221,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             eprint!("\r");
         }
         write_csv(&csv, &res.traces)?;
+        if exp.file.name == EXPERIMENTS[0] && CONTROLLERS.contains(label) {
+            if let (Some(phi), Some(tau)) = (
+                res.traces.column("plant.phi[1]"),
+                res.traces.column("plant.tau_k[1]"),
+            ) {
+                nsa_loops.insert(label.to_string(), (phi, tau));
+            }
+        }
         let source = format!(
             "co-simulation of NsaController + NsaRobot FMUs, nsa-master {} h = {} s",
             res.algorithm.as_str(),
@@ -353,6 +363,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             &plot_dir,
         )?,
     ];
+    if let (Some(t), Some(p), nsa_plant::PlantParams::SingleJoint(sj)) =
+        (nsa_loops.get("tsm"), nsa_loops.get("pd"), &exps[0].actual)
+    {
+        plots.push(figures::nsa_characteristic(
+            &[
+                ("PD", report::plots::palette::PD, &p.0, &p.1),
+                ("TSM", report::plots::palette::TSM, &t.0, &t.1),
+            ],
+            &sj.joint.spring,
+            &plot_dir,
+        )?);
+    }
     for (exp, file) in [
         (&exps[0], "single_joint_tsm_inner_loop_surface.png"),
         (&exps[1], "circle_tsm_inner_loop_surface.png"),

@@ -699,3 +699,58 @@ pub fn tsm_inner_loop_and_surface(
     plots::render(&fig, &path)?;
     Ok(path)
 }
+
+/// Item 5 of issue 11: the NSA characteristic of the single joint, spring torque τ_k against
+/// deflection φ as the co-simulation traced it (the Bouc–Wen hysteresis opens the loop around
+/// the static curve), TSM and PD on shared axes, with the real plant's static curve
+/// k1 φ + k3 φ³ (`NonlinearSpring::torque`, Eq. (9)).
+pub fn nsa_characteristic(
+    runs: &[(&str, RGBColor, &[f64], &[f64])],
+    spring: &nsa_plant::spring::NonlinearSpring,
+    out: &Path,
+) -> Result<PathBuf, PlotError> {
+    let path = out.join("single_joint_nsa_characteristic.png");
+    let phimax = runs
+        .iter()
+        .flat_map(|r| r.2.iter())
+        .fold(0.0f64, |m, x| m.max(x.abs()))
+        .max(1e-6)
+        * 1.1;
+    let curve: Vec<(f64, f64)> = (0..=200)
+        .map(|k| {
+            let phi = -phimax + 2.0 * phimax * k as f64 / 200.0;
+            (phi, spring.torque(phi))
+        })
+        .collect();
+    let mut series = vec![Series::dashed(
+        "static curve k1 φ + k3 φ³ (real plant)",
+        palette::REFERENCE,
+        curve,
+    )];
+    for (name, colour, phi, tau) in runs {
+        series.push(Series::line(
+            format!("{name}: traced τ_k(φ)"),
+            *colour,
+            Series::xy(phi, tau),
+        ));
+    }
+    let fig = Figure {
+        title: "Single joint: NSA characteristic, spring torque against deflection (co-simulation, whole run)"
+            .into(),
+        width: 1200,
+        height: 800,
+        rows: 1,
+        cols: 1,
+        panels: vec![Panel {
+            title: "τ_k against φ with the hysteresis loop the run traced".into(),
+            x_label: "deflection φ [rad]".into(),
+            y_label: "spring torque τ_k [N·m]".into(),
+            series,
+            legend: LegendPos::UpperLeft,
+            x_range: Some((-phimax, phimax)),
+            ..Default::default()
+        }],
+    };
+    plots::render(&fig, &path)?;
+    Ok(path)
+}

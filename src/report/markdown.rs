@@ -355,6 +355,11 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     let _ = writeln!(o, "\n![single joint](plots/single_joint_tracking.png)\n");
     let _ = writeln!(
         o,
+        "![NSA characteristic](plots/single_joint_nsa_characteristic.png)\n\n\
+         ![TSM inner loop and surface](plots/single_joint_tsm_inner_loop_surface.png)\n"
+    );
+    let _ = writeln!(
+        o,
         "The paper's levels: TSM \"about 0.001 rad\": ours is {:.2}× that; PD \"lower than \
          0.002 rad\": {} (ours is {:.2}× that).\n",
         jt / paper::SINGLE_JOINT_TSM_MAX_RAD,
