@@ -152,11 +152,38 @@ pub fn findings(c: &Campaign, results: &[CaseResult], doc: &Value) -> Vec<String
                 .iter()
                 .flat_map(|r| r.metrics.limit_cycle_amplitude.iter().copied())
                 .fold(0.0f64, f64::max);
+            let per_joint: Vec<String> = (0..n)
+                .filter_map(|j| {
+                    let mut f: Vec<f64> = lc
+                        .iter()
+                        .filter(|r| r.metrics.limit_cycle_joints[j])
+                        .map(|r| r.metrics.limit_cycle_frequency_hz[j])
+                        .collect();
+                    if f.is_empty() {
+                        return None;
+                    }
+                    f.sort_by(|a, b| a.total_cmp(b));
+                    let sat: Vec<f64> = lc
+                        .iter()
+                        .filter(|r| r.metrics.limit_cycle_joints[j])
+                        .map(|r| r.metrics.saturation_fraction[j])
+                        .collect();
+                    let mean_sat = sat.iter().sum::<f64>() / sat.len() as f64;
+                    Some(format!(
+                        "joint {} in {} (median {:.1} Hz, its motor saturated {} of the window on average)",
+                        j + 1,
+                        f.len(),
+                        f[f.len() / 2],
+                        pct(mean_sat)
+                    ))
+                })
+                .collect();
             out.push(format!(
-                "{name}: limit cycle (sustained periodic error above {} over the last {} s) in {} of {total} cases, {with_fault} of them with the first-sample fault; largest amplitude {amp:.3e}; first: case {}.",
+                "{name}: limit cycle (sustained periodic error above {} over the last {} s) in {} of {total} cases, {with_fault} of them with the first-sample fault; {}; largest peak abs(e) {amp:.3e}; first: case {}.",
                 c.spec.limit_cycle_threshold,
                 c.spec.limit_cycle_window_s,
                 lc.len(),
+                per_joint.join(", "),
                 lc[0].case
             ));
         }

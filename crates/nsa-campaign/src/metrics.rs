@@ -72,6 +72,8 @@ pub struct CaseMetrics {
     pub diverged_at: Option<f64>,
     /// A sustained periodic error above the threshold over the last seconds.
     pub limit_cycle: bool,
+    /// Per joint: that joint's error is such a limit cycle.
+    pub limit_cycle_joints: Vec<bool>,
     /// Per joint peak |e| over the limit-cycle window (the detector's amplitude).
     pub limit_cycle_amplitude: Vec<f64>,
     /// Per joint oscillation frequency of e over that window (mean crossings / 2T) \[Hz\].
@@ -134,8 +136,8 @@ pub fn compute(tr: &CaseTrace, failure: Option<String>, st: &MetricSettings) -> 
     let hf: Vec<f64> = (0..n)
         .map(|i| nsa_experiment::metrics::torque_hf_rms(&tr.tau_m, &idx, i, st.ts))
         .collect();
-    let (limit_cycle, amp, freq) = if diverged || tr.t.is_empty() {
-        (false, vec![0.0; n], vec![0.0; n])
+    let (lc_joints, amp, freq) = if diverged || tr.t.is_empty() {
+        (vec![false; n], vec![0.0; n], vec![0.0; n])
     } else {
         limit_cycle(tr, st)
     };
@@ -147,7 +149,8 @@ pub fn compute(tr: &CaseTrace, failure: Option<String>, st: &MetricSettings) -> 
         torque_hf_rms: hf,
         diverged,
         diverged_at: if diverged { tr.t.last().copied() } else { None },
-        limit_cycle,
+        limit_cycle: lc_joints.iter().any(|x| *x),
+        limit_cycle_joints: lc_joints,
         limit_cycle_amplitude: amp,
         limit_cycle_frequency_hz: freq,
         max_abs_s: st.has_s.then_some(max_s),
@@ -155,12 +158,12 @@ pub fn compute(tr: &CaseTrace, failure: Option<String>, st: &MetricSettings) -> 
     }
 }
 
-fn limit_cycle(tr: &CaseTrace, st: &MetricSettings) -> (bool, Vec<f64>, Vec<f64>) {
+fn limit_cycle(tr: &CaseTrace, st: &MetricSettings) -> (Vec<bool>, Vec<f64>, Vec<f64>) {
     let t_end = *tr.t.last().unwrap_or(&0.0);
     let start = tr.t.partition_point(|&t| t < t_end - st.lc_window);
     let w = &tr.e[start..];
     let mid = w.len() / 2;
-    let mut found = false;
+    let mut found = vec![false; st.n];
     let mut amps = vec![0.0; st.n];
     let mut freqs = vec![0.0; st.n];
     let span = (t_end - tr.t[start]).max(st.ts);
@@ -183,7 +186,7 @@ fn limit_cycle(tr: &CaseTrace, st: &MetricSettings) -> (bool, Vec<f64>, Vec<f64>
             && crossings >= 4
             && !forced
         {
-            found = true;
+            found[i] = true;
         }
     }
     (found, amps, freqs)
@@ -230,6 +233,7 @@ mod tests {
         let st = settings();
         let lc = compute(&trace(|t| (0.05 * (10.0 * t).sin(), 0.0)), None, &st);
         assert!(lc.limit_cycle, "{lc:?}");
+        assert_eq!(lc.limit_cycle_joints, vec![true]);
         let decaying = compute(
             &trace(|t| {
                 (

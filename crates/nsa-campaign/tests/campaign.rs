@@ -198,6 +198,7 @@ fn results_are_bitwise_the_same_for_any_number_of_threads() {
         "diverged",
         "diverged_at",
         "limit_cycle",
+        "limit_cycle_joints",
         "max_abs_s",
         "predicted_s_bound",
     ] {
