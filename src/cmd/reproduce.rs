@@ -13,7 +13,10 @@
 //! 5. run the verification (`nsa_verification::claims::verify` on the packaged FMUs, files in
 //!    `DIR/verify/`; `--quick`: few generated reduced-loop cases);
 //! 6. draw the plots `DIR/plots/*.png`;
-//! 7. write `DIR/report.md` and `DIR/summary.json` and print a summary table.
+//! 7. run the shipped robustness campaigns `models/campaigns/*.toml` through the packaged
+//!    FMUs (`nsa-campaign`, instances reused), files in `DIR/campaigns/<name>/`; `--quick`:
+//!    [`QUICK_CASES`] sampled cases, no corners;
+//! 8. write `DIR/report.md` and `DIR/summary.json` and print a summary table.
 //!
 //! `report.md` and `summary.json` are removed first and written last, only when every stage
 //! succeeded, so a partial run never leaves a report that claims success. If a verification
@@ -68,7 +71,12 @@ fn controllers(exp: &Experiment) -> Vec<&'static str> {
     v
 }
 
-const STAGES: usize = 7;
+const STAGES: usize = 8;
+
+/// The shipped robustness campaigns, in `models/campaigns/`.
+pub const CAMPAIGNS: [&str; 2] = ["single-joint", "robot-circle"];
+/// Sampled cases of each campaign with `--quick` (no corners).
+pub const QUICK_CASES: usize = 3;
 
 /// Stage announcements and timings.
 struct Progress {
@@ -198,6 +206,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     super::interrupt::check(|| "reproduce".to_string())?;
     pg.stage("co-simulating the controllers of both experiments through the master");
     let mut cosim: BTreeMap<String, RunData> = BTreeMap::new();
+    // (φ, τ_k) of joint 1 of the single joint's runs, for the NSA characteristic figure.
+    let mut nsa_loops: BTreeMap<String, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
     for (exp, label, name, spec) in &specs {
         let mcap = out.join("runs").join(format!("{name}.mcap"));
         let csv = out.join("runs").join(format!("{name}.csv"));
@@ -220,6 +230,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             eprint!("\r");
         }
         write_csv(&csv, &res.traces)?;
+        if exp.file.name == EXPERIMENTS[0] && CONTROLLERS.contains(label) {
+            if let (Some(phi), Some(tau)) = (
+                res.traces.column("plant.phi[1]"),
+                res.traces.column("plant.tau_k[1]"),
+            ) {
+                nsa_loops.insert(label.to_string(), (phi, tau));
+            }
+        }
         let source = format!(
             "co-simulation of NsaController + NsaRobot FMUs, nsa-master {} h = {} s",
             res.algorithm.as_str(),
@@ -243,6 +261,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     pg.stage("running the monolithic loop for comparison");
     let mut pairs: BTreeMap<String, Pair> = BTreeMap::new();
     let mut deviations = Vec::new();
+    // The TSM runs' full monolithic traces (bitwise the co-simulation's) for the actuator and
+    // sliding-surface figures of stage 6.
+    let mut tsm_traces: BTreeMap<String, nsa_experiment::Traces> = BTreeMap::new();
     for exp in &exps {
         for label in controllers(exp) {
             let name = format!("{}-{label}", exp.file.name);
@@ -258,6 +279,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 bail!("monolithic run of {name} failed: {f}");
             }
             let mono = RunData::from_monolithic(exp, r.metrics.clone(), traces, wall);
+            if label == "tsm" {
+                tsm_traces.insert(exp.file.name.clone(), traces.clone());
+            }
             let cs = cosim
                 .remove(&name)
                 .with_context(|| format!("no co-simulation run {name}"))?;
@@ -353,12 +377,113 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         figures::sliding_surface(&ver.sliding, &plot_dir)?,
         figures::circle_cartesian(&c_tsm.cosim, &c_pd.cosim, &exps[1].reference, &plot_dir)?,
         figures::circle_joint_errors(&c_tsm.cosim, &c_pd.cosim, &plot_dir)?,
+        figures::circle_motor_torques(
+            &c_tsm.cosim,
+            &c_pd.cosim,
+            &report::torque_limits(&exps[1]),
+            &plot_dir,
+        )?,
     ];
+    if let (Some(t), Some(p), nsa_plant::PlantParams::SingleJoint(sj)) =
+        (nsa_loops.get("tsm"), nsa_loops.get("pd"), &exps[0].actual)
+    {
+        plots.push(figures::nsa_characteristic(
+            &[
+                ("PD", report::plots::palette::PD, &p.0, &p.1),
+                ("TSM", report::plots::palette::TSM, &t.0, &t.1),
+            ],
+            &sj.joint.spring,
+            &plot_dir,
+        )?);
+    }
+    for (exp, file) in [
+        (&exps[0], "single_joint_tsm_inner_loop_surface.png"),
+        (&exps[1], "circle_tsm_inner_loop_surface.png"),
+    ] {
+        if let (Some(tr), nsa_control::OuterLaw::Tsm { params, .. }) =
+            (tsm_traces.get(&exp.file.name), exp.law("tsm")?)
+        {
+            plots.push(figures::tsm_inner_loop_and_surface(
+                &format!(
+                    "{}, TSM: inner loop (spring torque vs command), phase portrait with s = 0 and ±δ, log abs(s)",
+                    exp.file.name
+                ),
+                file,
+                tr,
+                &params[..exp.n_joints()],
+                exp.file.steady_state_window,
+                &plot_dir,
+            )?);
+        }
+    }
     for p in &mut plots {
         *p = rel(&out, p);
     }
 
-    // 7. Report.
+    // 7. Robustness campaigns.
+    pg.stage(if args.quick {
+        "running the robustness campaigns through the FMUs (quick: few cases)"
+    } else {
+        "running the robustness campaigns through the FMUs"
+    });
+    let mut robustness = Vec::new();
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for name in CAMPAIGNS {
+        let path = models.join("campaigns").join(format!("{name}.toml"));
+        let mut c = nsa_campaign::Campaign::load(&path)?;
+        if args.quick {
+            c = c.with_cases(QUICK_CASES, None, Some(false));
+        }
+        let t = Instant::now();
+        let through = c.spec.through;
+        let results = crate::cmd::campaign::run_campaign(
+            &c,
+            through,
+            threads,
+            Some(nsa_campaign::FmuPaths {
+                controller: controller_fmu.clone(),
+                plant: plant_fmu.clone(),
+            }),
+            true,
+        )
+        .with_context(|| format!("campaign {}", path.display()))?;
+        let wall_s = t.elapsed().as_secs_f64();
+        let doc = c.document(through, &results);
+        let dir = out.join("campaigns").join(name);
+        crate::cmd::campaign::write_outputs(&c, through, &results, &doc, &dir)?;
+        let mut files = vec![dir.join("results.csv"), dir.join("summary.json")];
+        for png in [
+            "cdf_max_abs_error.png",
+            "robustness_map.png",
+            "worst_cases.png",
+            "s_vs_bound.png",
+        ] {
+            let p = dir.join("plots").join(png);
+            if p.exists() {
+                files.push(p);
+            }
+        }
+        eprintln!(
+            "      {name}: {} cases x {} controllers in {wall_s:.1} s",
+            c.cases.len(),
+            c.laws.len()
+        );
+        robustness.push(report::campaign::Robustness {
+            spec: format!("models/campaigns/{name}.toml"),
+            experiment: c.base.file.name.clone(),
+            through,
+            cases: c.cases.len(),
+            controllers: c.laws.iter().map(|(n, _)| n.clone()).collect(),
+            summary: doc["summary"].clone(),
+            wins: doc["wins"].clone(),
+            findings: report::campaign::findings(&c, &results, &doc),
+            files: files.iter().map(|p| rel(&out, p)).collect(),
+            wall_s,
+            threads,
+        });
+    }
+
+    // 8. Report.
     super::interrupt::check(|| "reproduce".to_string())?;
     pg.stage("writing report.md and summary.json");
     pg.finish();
@@ -387,6 +512,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .into(),
         timings_s: &timings,
         sliding_text,
+        robustness: report::campaign::markdown(&robustness, args.quick),
     });
     let sum = summary::build(summary::Inputs {
         quick: args.quick,
@@ -396,6 +522,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         cascade: (s_casc, c_casc),
         deviations: deviations.clone(),
         verification: ver.summary.clone(),
+        robustness: robustness.iter().map(|r| r.json()).collect(),
         timings_s: timings.iter().cloned().collect(),
     });
     let json = serde_json::to_string_pretty(&sum).context("serialising summary.json")?;

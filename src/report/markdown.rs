@@ -55,6 +55,8 @@ pub struct ReportInputs<'a> {
     pub timings_s: &'a [(String, f64)],
     /// Sliding-surface numbers (predicted reaching time, measured, bound) for the text.
     pub sliding_text: Vec<String>,
+    /// The Robustness section (`report::campaign::markdown`), already rendered.
+    pub robustness: String,
 }
 
 fn fmt_num(x: f64) -> String {
@@ -364,9 +366,9 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     );
     let _ = writeln!(
         o,
-        "| controller | max abs(e) [rad] | RMS e [rad] | max abs(τ_m) [N·m] | saturated [% of window] | step overshoot / ζ | paper |"
+        "| controller | max abs(e) [rad] | RMS e [rad] | max abs(τ_m) [N·m] | saturated [% of window] | τ_m RMS above 20 Hz [N·m] | step overshoot / ζ | paper |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|");
     let rows = [
         Some((st, format!("≈ {} rad", paper::SINGLE_JOINT_TSM_MAX_RAD))),
         Some((sp, format!("< {} rad", paper::SINGLE_JOINT_PD_MAX_RAD))),
@@ -381,17 +383,23 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         let m = &r.metrics;
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {:.2} | {} | {} |",
+            "| {} | {} | {} | {} | {:.2} | {} | {} | {} |",
             r.controller.to_uppercase(),
             fmt_num(m.max_abs_error[0]),
             fmt_num(m.rms_error[0]),
             fmt_num(m.max_abs_actuation[0]),
             100.0 * m.saturation_fraction.first().copied().unwrap_or(0.0),
+            fmt_num(m.torque_hf_rms.first().copied().unwrap_or(f64::NAN)),
             probe_cell(r),
             p
         );
     }
     let _ = writeln!(o, "\n![single joint](plots/single_joint_tracking.png)\n");
+    let _ = writeln!(
+        o,
+        "![NSA characteristic](plots/single_joint_nsa_characteristic.png)\n\n\
+         ![TSM inner loop and surface](plots/single_joint_tsm_inner_loop_surface.png)\n"
+    );
     let _ = writeln!(
         o,
         "The paper's levels: TSM \"about 0.001 rad\": ours is {:.2}× that; PD \"lower than \
@@ -416,9 +424,9 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     );
     let _ = writeln!(
         o,
-        "| controller | Cartesian RMSE [mm] | paper [mm] | joint 1 max / RMS [rad] | joint 2 max / RMS [rad] | joint 3 max / RMS [mm] | max abs(τ_m) [N·m] | saturated [% of window] | step overshoot / ζ |"
+        "| controller | Cartesian RMSE [mm] | paper [mm] | joint 1 max / RMS [rad] | joint 2 max / RMS [rad] | joint 3 max / RMS [mm] | max abs(τ_m) [N·m] | saturated [% of window] | τ_m RMS above 20 Hz [N·m] | step overshoot / ζ |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|");
     let rows = [
         Some((ct, paper::CIRCLE_TSM_RMSE_MM.to_string())),
         Some((cp, paper::CIRCLE_PD_RMSE_MM.to_string())),
@@ -440,7 +448,7 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         };
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.controller.to_uppercase(),
             fmt_num(m.cartesian_rmse_mm.unwrap_or(f64::NAN)),
             p,
@@ -457,11 +465,30 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
                 .map(|x| format!("{:.2}", 100.0 * x))
                 .collect::<Vec<_>>()
                 .join(", "),
+            m.torque_hf_rms
+                .iter()
+                .map(|x| fmt_num(*x))
+                .collect::<Vec<_>>()
+                .join(", "),
             probe_cell(r)
         );
     }
     let _ = writeln!(o, "\n![circle](plots/circle_cartesian.png)\n");
     let _ = writeln!(o, "![joint errors](plots/circle_joint_errors.png)\n");
+    let _ = writeln!(
+        o,
+        "The actuator: the motor torques of the whole run against the limit (the table gives \
+         the saturated share of the window and the RMS of τ_m above 20 Hz, i.e. minus its 50 ms \
+         moving average: sample-rate content from encoder quantisation through the inner \
+         loop), then for the TSM the spring torque against its command, the phase portrait \
+         with s = 0 and ±δ, and log abs(s) (`plots/single_joint_tsm_inner_loop_surface.png` \
+         has the same for the single joint).\n"
+    );
+    let _ = writeln!(o, "![motor torques](plots/circle_motor_torques.png)\n");
+    let _ = writeln!(
+        o,
+        "![TSM inner loop and surface](plots/circle_tsm_inner_loop_surface.png)\n"
+    );
     let rot_ok = |r: &RunData| {
         r.metrics
             .rms_error
@@ -588,6 +615,9 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
              equally valid but different noisy runs; compare the metrics columns.\n"
         );
     }
+
+    // ---------------------------------------------------------------- robustness
+    o.push_str(&inp.robustness);
 
     // ---------------------------------------------------------------- differences
     let _ = writeln!(o, "## Where we differ from the paper, and why\n");
