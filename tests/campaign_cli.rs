@@ -61,14 +61,14 @@ fn through_the_fmus_the_results_are_bitwise_the_monolithic_ones() {
         dir.path(),
         "rig.toml",
         "single-joint-sine.toml",
-        r#"["tsm", "pd"]"#,
+        r#"["tsm", "pd-cascade"]"#,
         "link_inertia = [0.7, 1.5]\nfriction = [0.5, 3.0]\nhysteresis = [1.0, 2.0]\nencoder_noise = [1.0, 5.0]\nlink_damping = 2.0\nspring_stiffness = 0.9\nmotor_inertia = 1.1\ndisturbance_amplitude = [0.0, 0.4]\ndisturbance_frequency_hz = 2.0\ninitial_offset = { values = [0.05] }\nfirst_sample_fault = { values = [false, true] }\n",
     );
     let robot = spec(
         dir.path(),
         "robot.toml",
         "robot-circle.toml",
-        r#"["tsm", "pd"]"#,
+        r#"["tsm", "pd-cascade"]"#,
         "payload = [1.0, 3.0]\nlink_inertia = [0.9, 1.2]\nfriction = 2.0\ndisturbance_amplitude = 0.2\ndisturbance_frequency_hz = 1.0\nfirst_sample_fault = { values = [true] }\n",
     );
     plant_refuses_a_payload_on_the_rig(&fmus.join("NsaRobot.fmu"));
@@ -101,7 +101,7 @@ fn out_dir_gets_results_summary_and_plots() {
         dir.path(),
         "rig.toml",
         "single-joint-sine.toml",
-        r#"["tsm", "pd"]"#,
+        r#"["tsm", "pd-cascade"]"#,
         "link_inertia = [0.7, 1.5]\nfriction = [0.5, 3.0]\n",
     );
     let out = dir.path().join("out");

@@ -77,7 +77,7 @@ fn quick_reproduction_writes_a_complete_report() {
     for c in rob {
         assert_eq!(c["through"], "fmu", "{c}");
         assert_eq!(c["cases"], 3, "{c}");
-        for ctrl in ["tsm", "pd"] {
+        for ctrl in ["tsm", "pd-paper", "pd-cascade"] {
             assert!(c["summary"][ctrl]["rms_error"]["p50"][0].is_number(), "{c}");
             assert!(
                 c["summary"][ctrl]["torque_hf_rms"]["max"][0].is_number(),

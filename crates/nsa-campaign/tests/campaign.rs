@@ -95,10 +95,10 @@ fn out_of_range_values_name_the_key_and_the_range() {
 
 #[test]
 fn controllers_and_factors_the_experiment_lacks_are_refused() {
-    let spec = parse(&BASE.replace("\"pd\"]", "\"pd-paper\"]")).unwrap();
+    let spec = parse(&BASE.replace("\"pd\"]", "\"pd-robust\"]")).unwrap();
     let e = Campaign::new(spec).unwrap_err().to_string();
     assert!(
-        e.contains("'pd-paper'") && e.contains("tsm, tsm-paper-literal, pd"),
+        e.contains("'pd-robust'") && e.contains("tsm, tsm-paper-literal, pd"),
         "{e}"
     );
     let spec = parse(&format!("{BASE}[factors]\npayload = [1.0, 2.0]\n")).unwrap();

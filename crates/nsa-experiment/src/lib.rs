@@ -254,11 +254,10 @@ impl Experiment {
 
     /// The validated outer law of the named controller.
     pub fn law(&self, name: &str) -> Result<OuterLaw, ExperimentError> {
-        let entry = self
-            .file
-            .controllers
-            .iter()
-            .find(|c| c.name == name)
+        let find = |n: &str| self.file.controllers.iter().find(|c| c.name == n);
+        // `pd` stays the name of today's cascaded PD where a file has no entry of that name.
+        let entry = find(name)
+            .or_else(|| (name == "pd").then(|| find("pd-cascade")).flatten())
             .ok_or_else(|| ExperimentError::NoController(name.to_string()))?;
         Ok(OuterLaw::from_spec(&entry.law, self.n_joints())?)
     }
