@@ -107,6 +107,27 @@ record = ["plant.y", "ctrl.y"]
     )
 
 
+def test_a_pythonfmu_fmu_without_preload_says_what_to_preload(cli, fmus, tmp_path):
+    """Without libpython loaded first, a pythonfmu binary cannot resolve Python's symbols; the
+    error names the missing symbol and points at --preload."""
+    if os.environ.get("NSA_FMI2_PRELOAD"):
+        pytest.skip("NSA_FMI2_PRELOAD is set")
+    sysfile = write_system(
+        tmp_path / "plant.toml",
+        f"""[instances.plant]
+fmu = "{fmus / 'PyPlant.fmu'}"
+[simulation]
+stop = 0.2
+step = 0.1
+""",
+    )
+    p = run_cli(cli, [sysfile], check=False)
+    assert p.returncode != 0
+    if "undefined symbol" not in p.stderr:
+        pytest.skip("this libpython is linked into the binary's process already: " + p.stderr[-300:])
+    assert "--preload" in p.stderr and "libpython" in p.stderr, p.stderr
+
+
 def test_single_fmu_equals_fmpy(cli, fmus, tmp_path):
     from fmpy import simulate_fmu
 

@@ -454,12 +454,21 @@ pub fn check(
     let mut instances: Vec<CheckedInstance> = Vec::new();
     let mut all_starts: Vec<Vec<(usize, TypedValue)>> = vec![Vec::new(); names.len()];
     let mut given: Vec<(String, StartValue, String)> = Vec::new();
+    // Where a start value was written, in the vocabulary of the file it came from.
+    let from_ssp = spec
+        .source
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("ssp") || e.eq_ignore_ascii_case("ssd"));
     for (name, inst) in &spec.instances {
         for (var, v) in inst.start.iter() {
             given.push((
                 format!("{name}.{var}"),
                 v.clone(),
-                format!("[instances.{name}.start]"),
+                if from_ssp {
+                    format!("the ssv:ParameterSet of component '{name}'")
+                } else {
+                    format!("[instances.{name}.start]")
+                },
             ));
         }
     }

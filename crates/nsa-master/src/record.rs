@@ -118,10 +118,22 @@ pub fn partial_path(file: &Path) -> PathBuf {
     PathBuf::from(name)
 }
 
-fn werr(file: &Path, e: impl std::fmt::Display) -> RecordError {
+/// A write error with its whole cause chain: `mcap`'s errors wrap the I/O error whose text
+/// (`No space left on device`) is the one a user needs, and their own text alone loses it.
+fn werr(file: &Path, e: impl std::error::Error) -> RecordError {
+    let mut message = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let text = c.to_string();
+        if !message.ends_with(&text) {
+            message.push_str(": ");
+            message.push_str(&text);
+        }
+        cause = c.source();
+    }
     RecordError::Write {
         file: file.to_path_buf(),
-        message: e.to_string(),
+        message,
     }
 }
 
@@ -155,7 +167,7 @@ impl CsvRecorder {
 impl Recorder for CsvRecorder {
     fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError> {
         let Some(out) = self.out.as_mut() else {
-            return Err(werr(&self.file, "already finished"));
+            return Err(werr(&self.file, std::io::Error::other("already finished")));
         };
         self.line.clear();
         let _ = write!(self.line, "{t:?}");
@@ -270,7 +282,7 @@ impl McapRecorder {
 impl Recorder for McapRecorder {
     fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError> {
         let Some(w) = self.writer.as_mut() else {
-            return Err(werr(&self.file, "already finished"));
+            return Err(werr(&self.file, std::io::Error::other("already finished")));
         };
         let ns = (t * 1e9).round().max(0.0) as u64;
         for (cid, cols, vars) in &self.channels {
@@ -322,5 +334,44 @@ pub fn open(file: &Path, cols: &Columns) -> Result<Box<dyn Recorder>, RecordErro
         _ => Err(RecordError::Format {
             file: file.to_path_buf(),
         }),
+    }
+}
+
+#[cfg(test)]
+mod disk_full_tests {
+    use super::*;
+
+    /// A recording on a full disk names the cause (`/dev/full` answers every write with
+    /// ENOSPC); the MCAP writer's own message once hid it.
+    #[test]
+    fn a_full_disk_is_reported_with_its_cause() {
+        if !Path::new("/dev/full").exists() {
+            return;
+        }
+        let dir = tempfile::tempdir().expect("tempdir");
+        let file = dir.path().join("run.mcap");
+        std::os::unix::fs::symlink("/dev/full", &file).expect("symlink");
+        let cols = Columns {
+            names: vec!["a.x".into()],
+            instance_of: vec![0],
+            instance_names: vec!["a".into()],
+        };
+        let mut err = None;
+        match McapRecorder::create(&file, &cols) {
+            Err(e) => err = Some(e),
+            Ok(mut r) => {
+                for k in 0..100_000 {
+                    if let Err(e) = r.sample(k as f64 * 1e-3, &[k as f64]) {
+                        err = Some(e);
+                        break;
+                    }
+                }
+                if err.is_none() {
+                    err = r.finish().err();
+                }
+            }
+        }
+        let e = err.expect("writing to a full disk fails").to_string();
+        assert!(e.contains("No space left on device"), "{e}");
     }
 }

@@ -675,6 +675,14 @@ pub fn parse_ssd_with(
                 let rel = component_source(src).map_err(|m| {
                     ssp_err(file, format!("component '{cname}': source '{src}': {m}"))
                 })?;
+                if instances.contains_key(&cname) {
+                    // Names identify components in connections: a second one would silently
+                    // replace the first (and a later lookup fail on the other name).
+                    return Err(ssp_err(
+                        file,
+                        format!("two ssd:Component elements are named '{cname}' (names must be unique in a system)"),
+                    ));
+                }
                 instances.insert(
                     cname.clone(),
                     InstanceSpec {

@@ -468,3 +468,42 @@ fn export_names_an_enumeration_variable_without_its_type() {
         "{e}"
     );
 }
+
+/// Two components with one name: an error naming the duplicate (it once replaced the first
+/// component silently and a connection then reported "no instance named 'plant'").
+#[test]
+fn two_components_with_one_name_are_refused_naming_it() {
+    let env = Env::new();
+    let text = third_party_ssd("", "").replace(
+        r#"<ssd:Component name="plant" type"#,
+        r#"<ssd:Component name="controller" type"#,
+    );
+    let ssp = env.ssp("dup.ssp", &text);
+    let e = run_file(&ssp, &env.opts(Some(0.01), Some(0.1)), &mut |_| {})
+        .expect_err("a duplicate name is refused")
+        .to_string();
+    assert!(
+        e.contains("two ssd:Component elements are named 'controller'"),
+        "{e}"
+    );
+    assert!(!e.contains("no instance named"), "{e}");
+}
+
+/// A bad start value in an SSD is reported in SSP terms (the component's parameter set), not
+/// in the TOML system file's (`[instances.plant.start]`).
+#[test]
+fn start_value_errors_of_an_ssd_speak_ssp() {
+    let env = Env::new();
+    let text = third_party_ssd("", "").replace(
+        "      </ssd:Component>\n      <ssd:Component name=\"controller\"",
+        "        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet xmlns:ssv=\"http://ssp-standard.org/SSP1/SystemStructureParameterValues\" version=\"1.0\" name=\"p\"><ssv:Parameters><ssv:Parameter name=\"no_such_variable\"><ssv:Real value=\"1.0\"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>\n      </ssd:Component>\n      <ssd:Component name=\"controller\"",
+    );
+    assert!(text.contains("no_such_variable"));
+    let ssp = env.ssp("bad-start.ssp", &text);
+    let e = run_file(&ssp, &env.opts(Some(0.01), Some(0.1)), &mut |_| {})
+        .expect_err("an unknown variable is refused")
+        .to_string();
+    assert!(e.contains("no_such_variable"), "{e}");
+    assert!(e.contains("ParameterSet of component 'plant'"), "{e}");
+    assert!(!e.contains("[instances."), "{e}");
+}

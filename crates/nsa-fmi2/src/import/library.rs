@@ -136,7 +136,7 @@ impl RawLibrary {
             ImportError::LoadLibrary {
                 path: origin.to_path_buf(),
                 binary: binary.clone(),
-                reason: error_chain(&e),
+                reason: with_hint(error_chain(&e)),
             }
         })?;
         // SAFETY: the symbols are those of the FMI 2.0 standard, with its signatures.
@@ -273,5 +273,47 @@ mod tests {
             super::Functions::NAMES,
             &crate::types::CS_FUNCTION_NAMES[..]
         );
+    }
+}
+
+/// A load error with what to do about the common case: a binary that expects its host to
+/// provide symbols (pythonfmu's FMUs need libpython's, e.g. `_Py_NoneStruct`).
+fn with_hint(reason: String) -> String {
+    if let Some(i) = reason.find("undefined symbol: ") {
+        let sym = reason[i + "undefined symbol: ".len()..]
+            .split(|c: char| c.is_whitespace() || c == ',' || c == ')')
+            .next()
+            .unwrap_or("");
+        let lib = if sym.starts_with("Py") || sym.starts_with("_Py") {
+            "libpython3.x.so (pythonfmu FMUs expect their host to be Python)"
+        } else {
+            "the shared library that defines it"
+        };
+        format!(
+            "{reason}; the binary expects its host process to provide `{sym}`: load {lib} first \
+             with `--preload LIB.so` (or NSA_FMI2_PRELOAD, or OpenOptions::preload)"
+        )
+    } else {
+        reason
+    }
+}
+
+#[cfg(test)]
+mod hint_tests {
+    use super::with_hint;
+
+    #[test]
+    fn an_undefined_python_symbol_points_at_preload() {
+        let r = with_hint("/tmp/x/PyPlant.so: undefined symbol: _Py_NoneStruct".into());
+        assert!(
+            r.contains("`_Py_NoneStruct`") && r.contains("--preload") && r.contains("libpython"),
+            "{r}"
+        );
+        let other = with_hint("/tmp/x/a.so: undefined symbol: foo_bar".into());
+        assert!(
+            other.contains("`foo_bar`") && other.contains("--preload"),
+            "{other}"
+        );
+        assert_eq!(with_hint("no such file".into()), "no such file");
     }
 }
