@@ -157,10 +157,20 @@ pub enum CheckError {
         value: String,
         message: String,
     },
-    #[error("{file}: [simulation]: {message}")]
+    #[error("{file}: {}: {message}", settings_section(file))]
     Settings { file: PathBuf, message: String },
     #[error("{file}: instance name '{instance}' must be non-empty and contain no '.'")]
     InstanceName { file: PathBuf, instance: String },
+}
+
+/// Where a system's simulation settings are written, in the vocabulary of its file.
+fn settings_section(file: &std::path::Path) -> &'static str {
+    match file.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("ssp") || e.eq_ignore_ascii_case("ssd") => {
+            "the simulation settings (ssd:DefaultExperiment and its annotations)"
+        }
+        _ => "[simulation]",
+    }
 }
 
 struct Ctx<'a> {
