@@ -6,14 +6,12 @@
 
 mod fmu_support;
 
-use std::ptr::null_mut;
 use std::sync::mpsc;
 use std::time::Duration;
 
 use fmu_support::*;
 use nsa_fmi2::export::serialize::{frame, unframe};
 use nsa_fmi2::types::status::*;
-use nsa_fmi2::types::*;
 
 /// Runs `f` in a thread and fails if it does not finish within 10 s (the libraries are built
 /// and loaded before the clock starts).
@@ -54,39 +52,6 @@ fn initialized(lib: &'static Lib, name: &str, t0: f64) -> Inst {
     i.enter();
     i.exit();
     i
-}
-
-fn get_state(i: &Inst) -> fmi2FMUstate {
-    let mut s: fmi2FMUstate = null_mut();
-    i.ok(
-        unsafe { (i.lib.api.fmi2GetFMUstate)(i.c, &mut s) },
-        "get state",
-    );
-    s
-}
-
-fn serialize(i: &Inst, s: fmi2FMUstate) -> Vec<u8> {
-    let mut n = 0usize;
-    i.ok(
-        unsafe { (i.lib.api.fmi2SerializedFMUstateSize)(i.c, s, &mut n) },
-        "size",
-    );
-    let mut b = vec![0u8; n];
-    i.ok(
-        unsafe { (i.lib.api.fmi2SerializeFMUstate)(i.c, s, b.as_mut_ptr() as *mut fmi2Byte, n) },
-        "serialize",
-    );
-    b
-}
-
-fn deserialize(i: &Inst, b: &[u8]) -> Result<fmi2FMUstate, fmi2Status> {
-    let mut s: fmi2FMUstate = null_mut();
-    match unsafe {
-        (i.lib.api.fmi2DeSerializeFMUstate)(i.c, b.as_ptr() as *const fmi2Byte, b.len(), &mut s)
-    } {
-        st if st == fmi2OK => Ok(s),
-        e => Err(e),
-    }
 }
 
 /// The serialized current state of `i` with its FMU time replaced, re-sealed with a valid

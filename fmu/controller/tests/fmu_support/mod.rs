@@ -6,6 +6,7 @@
 #![allow(dead_code, non_snake_case)]
 
 use std::path::PathBuf;
+use std::ptr::null_mut;
 use std::sync::OnceLock;
 
 use nsa_experiment::system_file::{start_values, Start, StartValue, SystemOverrides};
@@ -197,4 +198,42 @@ pub fn master_step(c: &Inst, p: &Inst, n: usize, t: f64, h: f64) -> Vec<u64> {
     c.ok(c.step(t, h), "controller step");
     p.ok(p.step(t, h), "plant step");
     u.iter().chain(q.iter()).map(|x| x.to_bits()).collect()
+}
+
+// ---- FMU states ----
+
+/// fmi2GetFMUstate, asserted OK.
+pub fn get_state(i: &Inst) -> fmi2FMUstate {
+    let mut s: fmi2FMUstate = null_mut();
+    i.ok(
+        unsafe { (i.lib.api.fmi2GetFMUstate)(i.c, &mut s) },
+        "get state",
+    );
+    s
+}
+
+/// fmi2SerializedFMUstateSize + fmi2SerializeFMUstate, asserted OK.
+pub fn serialize(i: &Inst, s: fmi2FMUstate) -> Vec<u8> {
+    let mut n = 0usize;
+    i.ok(
+        unsafe { (i.lib.api.fmi2SerializedFMUstateSize)(i.c, s, &mut n) },
+        "size",
+    );
+    let mut b = vec![0u8; n];
+    i.ok(
+        unsafe { (i.lib.api.fmi2SerializeFMUstate)(i.c, s, b.as_mut_ptr() as *mut fmi2Byte, n) },
+        "serialize",
+    );
+    b
+}
+
+/// fmi2DeSerializeFMUstate: the state, or the status it returned.
+pub fn deserialize(i: &Inst, b: &[u8]) -> Result<fmi2FMUstate, fmi2Status> {
+    let mut s: fmi2FMUstate = null_mut();
+    match unsafe {
+        (i.lib.api.fmi2DeSerializeFMUstate)(i.c, b.as_ptr() as *const fmi2Byte, b.len(), &mut s)
+    } {
+        st if st == fmi2Status::fmi2OK => Ok(s),
+        e => Err(e),
+    }
 }
