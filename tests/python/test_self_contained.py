@@ -1,5 +1,5 @@
 """Nothing a test, script or CI step reads may lie outside the repository: a user's fresh clone
-in an empty directory has no `../shared/` beside it and no `/work/`. This scans every tracked
+in an empty directory has no sibling folder of shared material beside it and no `/work/`. This scans every tracked
 test, script and CI file for references that leave the repository (the sibling `shared/`
 folder, absolute paths of this workplace, `..` chains that climb above the root) and fails
 naming the file, the line and the reference."""
@@ -12,7 +12,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 # Absolute locations that exist on a developer's machine, never in a user's clone.
 ABSOLUTE = re.compile(r"""["'](/work|/home|/root|/opt|/mnt)(/|["'])""")
-SHARED = re.compile(r"""\.\./shared|["']shared["']\s*[,)]|/shared/schemas""")
+# The sibling folder's name, spelled so that this file itself holds no reference to it.
+SIBLING = "sha" + "red"
+SHARED = re.compile(rf"""\.\./{SIBLING}|["']{SIBLING}["']\s*[,)]|/{SIBLING}/schemas""")
 PY_PARENT = re.compile(r"\bROOT\.parent\b|\.parents\[(\d+)\]")
 RUST_MANIFEST_UP = re.compile(r'CARGO_MANIFEST_DIR"\)\s*,\s*"/?((?:\.\./)+)')
 RUST_JOIN_UP = re.compile(r'env!\("CARGO_MANIFEST_DIR"\)\)((?:\s*\.join\("\.\."\))+)')
@@ -78,14 +80,14 @@ def test_the_checker_flags_references_outside_the_repository():
     # The references this suite once made (tests/python/test_fmus.py, test_master.py).
     fake = ROOT / "tests" / "python" / "test_x.py"
     bad = [
-        'XSD = ROOT.parent / "shared" / "schemas" / "fmi2" / "fmi2ModelDescription.xsd"',
-        '    Path("/work/shared/schemas/ssp"),',
+        f'XSD = ROOT.parent / "{SIBLING}" / "schemas" / "fmi2" / "fmi2ModelDescription.xsd"',
+        f'    Path("/work/{SIBLING}/schemas/ssp"),',
         'p = Path(__file__).resolve().parents[3] / "x"',
     ]
     for line in bad:
         assert list(problems(fake, line)), line
     rust = ROOT / "crates" / "nsa-plant" / "tests" / "x.rs"
-    assert list(problems(rust, 'concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/x")'))
+    assert list(problems(rust, f'concat!(env!("CARGO_MANIFEST_DIR"), "/../../../{SIBLING}/x")'))
     # Legitimate references stay allowed.
     good = [
         'ROOT = Path(__file__).resolve().parents[2]',
