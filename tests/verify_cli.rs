@@ -223,3 +223,24 @@ fn verify_strict_writes_junit_with_one_testcase_per_check() {
     assert!(xml.contains("name=\"eq20-22-reaching\""), "{xml}");
     assert!(xml.contains("failures=\"1\""), "{xml}");
 }
+
+/// `verify` refuses arguments that would pass vacuously or crash: `--cases 0` and `--threads`
+/// above the limit are argument errors before anything runs.
+#[test]
+fn verify_refuses_zero_cases_and_absurd_thread_counts_without_running() {
+    let (out, dir) = verify(&["--monolithic", "--cases", "0"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "--cases 0 must fail: {err}");
+    assert!(err.contains("--cases") && err.contains("vacuous"), "{err}");
+    assert!(
+        !dir.path().join("claims.json").exists() && !dir.path().join("claims.md").exists(),
+        "nothing is written"
+    );
+    let (out, _dir) = verify(&["--monolithic", "--threads", "50000"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--threads") && err.contains("limit of 1024") && !err.contains("panicked"),
+        "{err}"
+    );
+}
