@@ -8,22 +8,8 @@
 use nsa_master::algorithm::RunError;
 use nsa_master::{run_file, MasterError, RunOptions};
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
-/// Builds the fixture library once and packages it as `Oscillator.fmu` in a directory kept for
-/// the whole test binary.
-fn oscillator_fmu() -> &'static Path {
-    static FMU: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
-    &FMU.get_or_init(|| {
-        let so = nsa_fmi2_testing::build_release(&["nsa-fmi2-fixture-oscillator"])
-            .join("libnsa_fmi2_fixture_oscillator.so");
-        let dir = tempfile::tempdir().expect("tempdir");
-        let fmu = nsa_fmi2::export::package::package_library(&so, dir.path())
-            .unwrap_or_else(|e| panic!("{e}"));
-        (dir, fmu)
-    })
-    .1
-}
+use nsa_fmi2_testing::oscillator_fmu;
 
 struct Env {
     dir: tempfile::TempDir,

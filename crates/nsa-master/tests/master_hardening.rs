@@ -4,21 +4,8 @@
 use nsa_master::run::load_and_initialize;
 use nsa_master::{run_file, RunOptions, SystemSpec};
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
-/// Builds the export layer's oscillator fixture once and packages it as `Oscillator.fmu`.
-fn oscillator_fmu() -> &'static Path {
-    static FMU: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
-    &FMU.get_or_init(|| {
-        let so = nsa_fmi2_testing::build_release(&["nsa-fmi2-fixture-oscillator"])
-            .join("libnsa_fmi2_fixture_oscillator.so");
-        let dir = tempfile::tempdir().expect("tempdir");
-        let fmu = nsa_fmi2::export::package::package_library(&so, dir.path())
-            .unwrap_or_else(|e| panic!("{e}"));
-        (dir, fmu)
-    })
-    .1
-}
+use nsa_fmi2_testing::oscillator_fmu;
 
 fn write_system(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);

@@ -200,3 +200,18 @@ impl Lib {
             .unwrap_or_else(|| panic!("no variable {name}"))
     }
 }
+
+/// The export layer's oscillator fixture, built once and packaged as `Oscillator.fmu` in a
+/// directory kept for the whole test binary.
+pub fn oscillator_fmu() -> &'static Path {
+    static FMU: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    &FMU.get_or_init(|| {
+        let so = build_release(&["nsa-fmi2-fixture-oscillator"])
+            .join("libnsa_fmi2_fixture_oscillator.so");
+        let dir = tempfile::tempdir().expect("tempdir");
+        let fmu = nsa_fmi2::export::package::package_library(&so, dir.path())
+            .unwrap_or_else(|e| panic!("{e}"));
+        (dir, fmu)
+    })
+    .1
+}
