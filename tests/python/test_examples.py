@@ -51,3 +51,45 @@ def test_fmpy_closed_loop_is_bitwise_nsa_master(fmu_dir, tmp_path, system):
     assert len(r1) == len(r2) == 101
     for k, (a, b) in enumerate(zip(r1, r2)):
         assert a == b, f"{system}: row {k} differs (t = {struct.unpack('<d', a[0])[0]})"
+
+
+def test_omsimulator_script_reads_our_ssp(fmu_dir, tmp_path):
+    """`examples/omsimulator_ssp.py` reads the names, step and stop from an SSP we export; with
+    no OMSimulator installed (CI) it says so and exits 2; where OMSimulator is installed it runs
+    the SSP and its result must agree with nsa-cosim's CSV to 1e-9."""
+    src = ROOT / "models" / "single-joint-tsm.system.toml"
+    sysfile = tmp_path / "single-joint-tsm.system.toml"
+    sysfile.write_text(src.read_text().replace("../target/fmu/", f"{fmu_dir}/"))
+    ssp, nsa = tmp_path / "single_joint.ssp", tmp_path / "nsa.csv"
+    subprocess.run(
+        [CARGO, "run", "--release", "--", "cosim", str(sysfile), "--stop", "0.5",
+         "--export-ssp", str(ssp), "--out", str(nsa)],
+        cwd=ROOT, check=True, capture_output=True,
+    )
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "omsimulator_ssp.py"), str(ssp),
+         "--result", str(tmp_path / "oms.csv"), "--compare", str(nsa)],
+        capture_output=True, text=True, cwd=tmp_path,
+    )
+    assert "model single_joint_tsm, system single_joint_tsm, components controller, plant" in out.stdout, out
+    assert "step 0.001 s" in out.stdout
+    try:
+        import OMSimulator  # noqa: F401
+    except ImportError:
+        assert out.returncode == 2, out
+        assert "OMSimulator is not installed" in out.stderr
+        return
+    assert out.returncode == 0, out.stderr
+    worst = float(out.stdout.split("max |OMSimulator - nsa-cosim| = ")[1].split()[0])
+    assert worst <= 1e-9
+
+
+def test_omsimulator_script_refuses_a_non_ssp(tmp_path):
+    bad = tmp_path / "not.ssp"
+    bad.write_text("hello")
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "omsimulator_ssp.py"), str(bad)],
+        capture_output=True, text=True,
+    )
+    assert out.returncode == 1
+    assert f"{bad}: not an SSP archive" in out.stderr
