@@ -152,6 +152,51 @@ impl MassProperties {
         )
     }
 
+    /// What the plant's right-hand side needs of M(q) q̈ + C(q, q̇) q̇ + g(q) = τ, with one
+    /// `sin_cos`: the diagonal of M(q) and the bias b = −C(q, q̇) q̇ − g(q), so that
+    /// q̈ = M⁻¹ (b + τ).
+    ///
+    /// Bitwise equal to `mass_matrix(q)` and `-coriolis(q, qd) * qd - gravity_vector(q)`
+    /// (nalgebra's product adds the columns in order, c_k0 q̇0 + c_k1 q̇1 + c_k2 q̇2): the same
+    /// operations in the same order, with the Christoffel sums' structural zeros (every
+    /// ∂M/∂q entry but ∂M11/∂θ2, ∂M11/∂d3 and ∂M22/∂d3) left out — adding an exact zero
+    /// changes no bit of a non-zero sum. Tested against the generic formulas.
+    #[inline]
+    pub fn diagonal_and_bias(&self, q: &[f64; 3], qd: &[f64; 3]) -> ([f64; 3], [f64; 3]) {
+        let (s2, c2) = q[1].sin_cos();
+        let p = self.pitch_inertia(q);
+        let diag = [
+            self.turret_inertia + self.axial() * s2 * s2 + p * c2 * c2,
+            p,
+            self.slider_mass,
+        ];
+        let r3 = self.r3(q);
+        let dp = 2.0 * self.slider_mass * r3;
+        // ∂M11/∂θ2, ∂M11/∂d3, ∂M22/∂d3 as in `mass_matrix_partials`.
+        let a = 2.0 * s2 * c2 * (self.axial() - p);
+        let b = dp * c2 * c2;
+        let d = dp;
+        // C_kj = Σ_i ½ (∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇_i, non-zero terms only.
+        let c = [
+            [
+                0.5 * a * qd[1] + 0.5 * b * qd[2],
+                0.5 * a * qd[0],
+                0.5 * b * qd[0],
+            ],
+            [0.5 * -a * qd[0], 0.5 * d * qd[2], 0.5 * d * qd[1]],
+            [0.5 * -b * qd[0], 0.5 * -d * qd[1], 0.0],
+        ];
+        let m = self.arm_mass * self.arm_com + self.slider_mass * r3;
+        let g = [
+            0.0,
+            self.gravity * m * c2,
+            self.gravity * self.slider_mass * s2,
+        ];
+        let bias =
+            std::array::from_fn(|k| -c[k][0] * qd[0] + -c[k][1] * qd[1] + -c[k][2] * qd[2] - g[k]);
+        (diag, bias)
+    }
+
     /// Potential energy V(q) = g (m2 c2 + m3 r3) s2.
     pub fn potential_energy(&self, q: &[f64; 3]) -> f64 {
         let m = self.arm_mass * self.arm_com + self.slider_mass * self.r3(q);

@@ -295,23 +295,23 @@ impl Plant {
             Body::Robot { masses, .. } => {
                 let q = [x[2], x[7], x[12]];
                 let qd = [x[3], x[8], x[13]];
-                let qd_v = Vector3::from(qd);
-                let mut rhs = -masses.coriolis(&q, &qd) * qd_v - masses.gravity_vector(&q);
+                // M is diagonal: its Cholesky factor is diag(√M_ii), and the solve
+                // L Lᵀ q̈ = rhs is q̈_i = (rhs_i / √M_ii) / √M_ii, bitwise what the generic
+                // `mass_matrix(q).cholesky()?.solve(rhs)` computes (tested), without the
+                // general 3×3 factorisation; it fails (NaN) where that fails, on M_ii ≤ 0.
+                let (m, mut rhs) = masses.diagonal_and_bias(&q, &qd);
                 for i in 0..3 {
                     rhs[i] += tau_k[i] - self.joints[i].link_dissipation(qd[i]) - u.external[i];
                 }
-                match masses.mass_matrix(&q).cholesky() {
-                    Some(ch) => {
-                        let qdd = ch.solve(&rhs);
-                        dx[3] = qdd[0];
-                        dx[8] = qdd[1];
-                        dx[13] = qdd[2];
+                if m.iter().all(|&mi| mi > 0.0) {
+                    for (i, d) in [3, 8, 13].into_iter().enumerate() {
+                        let l = m[i].sqrt();
+                        dx[d] = rhs[i] / l / l;
                     }
-                    None => {
-                        dx[3] = f64::NAN;
-                        dx[8] = f64::NAN;
-                        dx[13] = f64::NAN;
-                    }
+                } else {
+                    dx[3] = f64::NAN;
+                    dx[8] = f64::NAN;
+                    dx[13] = f64::NAN;
                 }
             }
         }

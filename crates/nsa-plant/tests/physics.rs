@@ -496,3 +496,81 @@ fn last_bit_time_differences_snap_and_index_the_same_noise_period() {
     assert_eq!(noise_index(12.0005, 1e-3), 12_000, "held within the period");
     assert_eq!(noise_index(12.001 - 1e-15, 1e-3), 12_001);
 }
+
+#[test]
+fn closed_form_robot_terms_are_bitwise_the_generic_formulas() {
+    let m = masses();
+    for (q, qd) in configs(2000) {
+        let (diag, bias) = m.diagonal_and_bias(&q, &qd);
+        let mm = m.mass_matrix(&q);
+        let generic = -m.coriolis(&q, &qd) * nalgebra::Vector3::from(qd) - m.gravity_vector(&q);
+        for i in 0..3 {
+            assert_eq!(diag[i].to_bits(), mm[(i, i)].to_bits(), "M_{i}{i} at {q:?}");
+            assert_eq!(
+                bias[i].to_bits(),
+                generic[i].to_bits(),
+                "bias[{i}] at q = {q:?}, qd = {qd:?}: {} vs {}",
+                bias[i],
+                generic[i]
+            );
+        }
+    }
+}
+
+/// The plant's right-hand side of the robot against the same equations written with the
+/// generic formulas (C(q, q̇) from all Christoffel symbols, a Cholesky solve of M(q)): the
+/// closed forms and the diagonal solve must not change a single bit of any experiment.
+#[test]
+fn robot_derivative_is_bitwise_the_generic_formula() {
+    let params = robot_params();
+    let plant = Plant::new(&params).unwrap();
+    let m = masses();
+    let mut s = 99u64;
+    let mut next = || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    for _ in 0..2000 {
+        let mut x = [0.0; 15];
+        for i in 0..3 {
+            x[5 * i] = 30.0 * next();
+            x[5 * i + 1] = 40.0 * next();
+            x[5 * i + 2] = if i == 2 { 0.12 + 0.1 * next() } else { next() };
+            x[5 * i + 3] = 0.5 * next();
+            x[5 * i + 4] = 0.01 * next();
+        }
+        let u = PlantInputs {
+            motor_torque: [0.3 * next(), 0.3 * next(), 0.3 * next()],
+            external: [0.1 * next(), 0.1 * next(), next()],
+        };
+        let mut dx = [0.0; 15];
+        plant.derivative(&x, &u, &mut dx);
+        // The generic formula.
+        let q = [x[2], x[7], x[12]];
+        let qd = [x[3], x[8], x[13]];
+        let mut rhs = -m.coriolis(&q, &qd) * nalgebra::Vector3::from(qd) - m.gravity_vector(&q);
+        let mut want = [0.0; 15];
+        for i in 0..3 {
+            let j = plant.joint(i);
+            let b = 5 * i;
+            let f = j.drive_factor();
+            let phi = f * x[b] - x[b + 2];
+            let phi_dot = f * x[b + 1] - x[b + 3];
+            let tau_k = j.coupling.torque(phi, phi_dot, x[b + 4]);
+            want[b] = x[b + 1];
+            want[b + 1] = j.motor_acceleration(u.motor_torque[i], x[b + 1], tau_k);
+            want[b + 2] = x[b + 3];
+            want[b + 4] = j.coupling.hysteresis_rate(x[b + 4], phi_dot);
+            rhs[i] += tau_k - j.link_dissipation(qd[i]) - u.external[i];
+        }
+        let qdd = m.mass_matrix(&q).cholesky().unwrap().solve(&rhs);
+        want[3] = qdd[0];
+        want[8] = qdd[1];
+        want[13] = qdd[2];
+        for k in 0..15 {
+            assert_eq!(dx[k].to_bits(), want[k].to_bits(), "dx[{k}] at {x:?}");
+        }
+    }
+}
