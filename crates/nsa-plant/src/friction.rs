@@ -50,10 +50,25 @@ impl Friction {
     }
 
     /// Friction force/torque opposing velocity v.
+    ///
+    /// Two library calls are skipped where their result is known exactly, so the value is
+    /// bitwise the plain formula's (tested): exp(−r²) is +0 for −r² < −746 (it underflows
+    /// below −745.13), and tanh(a) is ±1 for |a| ≥ 22 (1 − tanh(22) ≈ 1.6·10⁻¹⁹ is below half
+    /// an ulp of 1; glibc's tanh returns exactly ±1 there by the same test). Away from zero
+    /// velocity — most of the time on the motor side — the friction law then costs a few
+    /// multiplications instead of two transcendental calls.
     #[inline]
     pub fn force(&self, v: f64) -> f64 {
         let r = v / self.stribeck_velocity;
-        let level = self.coulomb + (self.static_level - self.coulomb) * (-r * r).exp();
-        level * (v / self.smoothing_velocity).tanh() + self.viscous * v
+        let e = -r * r;
+        let stribeck = if e < -746.0 { 0.0 } else { e.exp() };
+        let level = self.coulomb + (self.static_level - self.coulomb) * stribeck;
+        let a = v / self.smoothing_velocity;
+        let sign = if a.abs() >= 22.0 {
+            1.0f64.copysign(a)
+        } else {
+            a.tanh()
+        };
+        level * sign + self.viscous * v
     }
 }

@@ -102,8 +102,33 @@ pub struct Plant {
     n: usize,
     body: Body,
     integrator: Integrator,
+    /// Per joint, the constant factors of the right-hand side, computed once from `joints`.
+    constants: [JointConstants; MAX_JOINTS],
     /// [t, x...].
     s: [f64; 1 + NX],
+}
+
+/// The constant factors [`Joint::motor_acceleration`] recomputes on every call (two of them
+/// with two divisions each), computed once by the same expressions, so the right-hand side
+/// that uses them is bitwise the same.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct JointConstants {
+    /// ℓ/(R1R2), [`Joint::drive_factor`].
+    drive: f64,
+    /// b_eq of Eq. (7), [`crate::joint::MotorDrive::b_eq`].
+    b_eq: f64,
+    /// J_eq of Eq. (7), [`crate::joint::MotorDrive::j_eq`].
+    j_eq: f64,
+}
+
+impl JointConstants {
+    fn of(j: &Joint) -> Self {
+        JointConstants {
+            drive: j.drive_factor(),
+            b_eq: j.motor.b_eq(),
+            j_eq: j.motor.j_eq(),
+        }
+    }
 }
 
 impl Plant {
@@ -146,6 +171,7 @@ impl Plant {
             n,
             body,
             integrator,
+            constants: joints.map(|j| JointConstants::of(&j)),
             s: [0.0; 1 + NX],
         })
     }
@@ -276,14 +302,20 @@ impl Plant {
         let mut tau_k = [0.0; MAX_JOINTS];
         for i in 0..self.n {
             let j = &self.joints[i];
+            let c = &self.constants[i];
             let b = STATE_PER_JOINT * i;
             let (th_r, w_r, q, v, z) = (x[b], x[b + 1], x[b + 2], x[b + 3], x[b + 4]);
-            let f = j.drive_factor();
+            let f = c.drive;
             let phi = f * th_r - q;
             let phi_dot = f * w_r - v;
             tau_k[i] = j.coupling.torque(phi, phi_dot, z);
             dx[b] = w_r;
-            dx[b + 1] = j.motor_acceleration(u.motor_torque[i], w_r, tau_k[i]);
+            // Joint::motor_acceleration, Eq. (7), with its constant factors cached.
+            dx[b + 1] = (j.motor.saturate(u.motor_torque[i])
+                - c.b_eq * w_r
+                - j.motor.friction.force(w_r)
+                - f * tau_k[i])
+                / c.j_eq;
             dx[b + 2] = v;
             dx[b + 4] = j.coupling.hysteresis_rate(z, phi_dot);
         }

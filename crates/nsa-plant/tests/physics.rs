@@ -574,3 +574,55 @@ fn robot_derivative_is_bitwise_the_generic_formula() {
         }
     }
 }
+
+/// `Friction::force` skips exp and tanh where their value is exact (+0 and ±1); it must be
+/// bitwise the plain formula everywhere, at the thresholds and around them too.
+#[test]
+fn friction_shortcuts_are_bitwise_the_plain_formula() {
+    let f = Friction {
+        coulomb: 0.02,
+        static_level: 0.03,
+        stribeck_velocity: 0.05,
+        viscous: 1e-3,
+        smoothing_velocity: 0.005,
+    };
+    let plain = |v: f64| {
+        let r = v / f.stribeck_velocity;
+        let level = f.coulomb + (f.static_level - f.coulomb) * (-r * r).exp();
+        level * (v / f.smoothing_velocity).tanh() + f.viscous * v
+    };
+    let mut vs = vec![
+        0.0,
+        -0.0,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::MAX,
+        f64::MIN_POSITIVE,
+    ];
+    // tanh's threshold |v/eps| = 22 and exp's -r^2 = -746, each approached bit by bit.
+    for centre in [
+        22.0 * f.smoothing_velocity,
+        746f64.sqrt() * f.stribeck_velocity,
+    ] {
+        let mut lo = centre;
+        let mut hi = centre;
+        for _ in 0..2000 {
+            vs.extend([lo, hi, -lo, -hi]);
+            lo = f64::from_bits(lo.to_bits() - 1);
+            hi = f64::from_bits(hi.to_bits() + 1);
+        }
+    }
+    for k in -20000..=20000 {
+        vs.push(k as f64 * 1e-4);
+    }
+    for v in vs {
+        assert_eq!(
+            f.force(v).to_bits(),
+            plain(v).to_bits(),
+            "v = {v:e}: {} vs {}",
+            f.force(v),
+            plain(v)
+        );
+    }
+    assert!(f.force(f64::NAN).is_nan());
+}
