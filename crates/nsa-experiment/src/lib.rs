@@ -336,7 +336,15 @@ impl Experiment {
         let big = self.file.abort_error;
         for k in 0..self.n_samples() {
             let t = t0 + k as f64 * ts;
-            let mut y = plant.encoders();
+            // One evaluation of the outputs gives both what the controller sees (the
+            // encoder readings, the same numbers `plant.encoders()` computes) and the true
+            // link positions of the metrics.
+            let po = plant.outputs();
+            let mut y = nsa_plant::EncoderReadings {
+                n_joints: n,
+                motor: std::array::from_fn(|i| po.joints[i].motor_encoder),
+                link: std::array::from_fn(|i| po.joints[i].link_encoder),
+            };
             // The fault as the experiment file sets it, or as a campaign case does.
             if k == 0 && (self.file.first_sample_fault || self.first_sample_fault) {
                 y = first_sample_fault(&y);
@@ -348,7 +356,6 @@ impl Experiment {
                     break;
                 }
             };
-            let po = plant.outputs();
             let r = &out.diagnostics.reference;
             let mut e = [0.0; 3];
             for i in 0..n {
