@@ -576,53 +576,78 @@ fn robot_derivative_is_bitwise_the_generic_formula() {
 }
 
 /// `Friction::force` skips exp and tanh where their value is exact (+0 and ±1); it must be
-/// bitwise the plain formula everywhere, at the thresholds and around them too.
+/// bitwise the plain formula everywhere, at the thresholds and around them too, for the
+/// models' friction laws and for awkward ones (F_c a power of two, F_s < F_c, F_c = 0,
+/// F_s = F_c, F_s ≫ F_c).
 #[test]
 fn friction_shortcuts_are_bitwise_the_plain_formula() {
-    let f = Friction {
-        coulomb: 0.02,
-        static_level: 0.03,
-        stribeck_velocity: 0.05,
-        viscous: 1e-3,
-        smoothing_velocity: 0.005,
-    };
-    let plain = |v: f64| {
-        let r = v / f.stribeck_velocity;
-        let level = f.coulomb + (f.static_level - f.coulomb) * (-r * r).exp();
-        level * (v / f.smoothing_velocity).tanh() + f.viscous * v
-    };
-    let mut vs = vec![
-        0.0,
-        -0.0,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::MAX,
-        f64::MIN_POSITIVE,
-    ];
-    // tanh's threshold |v/eps| = 22 and exp's -r^2 = -746, each approached bit by bit.
-    for centre in [
-        22.0 * f.smoothing_velocity,
-        746f64.sqrt() * f.stribeck_velocity,
-    ] {
-        let mut lo = centre;
-        let mut hi = centre;
-        for _ in 0..2000 {
-            vs.extend([lo, hi, -lo, -hi]);
-            lo = f64::from_bits(lo.to_bits() - 1);
-            hi = f64::from_bits(hi.to_bits() + 1);
+    let law = |coulomb: f64, static_level: f64, stribeck_velocity: f64, smoothing_velocity: f64| {
+        Friction {
+            coulomb,
+            static_level,
+            stribeck_velocity,
+            viscous: 1e-6,
+            smoothing_velocity,
         }
+    };
+    let laws = [
+        law(2e-3, 3e-3, 1.0, 0.5),
+        law(0.02, 0.03, 0.05, 0.005),
+        law(0.5, 0.8, 0.01, 0.002),
+        law(0.0078125, 0.0118, 0.3, 0.01),
+        law(0.25, 0.125, 0.2, 0.01),
+        law(0.0, 0.01, 0.1, 0.01),
+        law(0.04, 0.04, 0.1, 0.01),
+        law(1e-6, 50.0, 0.1, 0.01),
+        Friction::NONE,
+    ];
+    for f in laws {
+        let plain = |v: f64| {
+            let r = v / f.stribeck_velocity;
+            let level = f.coulomb + (f.static_level - f.coulomb) * (-r * r).exp();
+            level * (v / f.smoothing_velocity).tanh() + f.viscous * v
+        };
+        let mut vs = vec![
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+        ];
+        // Where tanh's shortcut starts (|v/eps| = 22), where exp underflows (-r^2 = -746),
+        // and where the Stribeck term stops changing F_c by rounding (r^2 = m ln 2 for
+        // m = 20..120; a shortcut there was tried and was slower), each approached bit by bit.
+        let mut centres = vec![
+            22.0 * f.smoothing_velocity,
+            746f64.sqrt() * f.stribeck_velocity,
+        ];
+        for m in 20..120 {
+            centres.push((m as f64 * std::f64::consts::LN_2).sqrt() * f.stribeck_velocity);
+        }
+        for centre in centres {
+            let mut lo = centre;
+            let mut hi = centre;
+            for _ in 0..300 {
+                vs.extend([lo, hi, -lo, -hi]);
+                lo = f64::from_bits(lo.to_bits() - 1);
+                hi = f64::from_bits(hi.to_bits() + 1);
+            }
+        }
+        // A geometric sweep from 1e-6 v_s to 100 v_s.
+        for k in 0..=20_000 {
+            let v = f.stribeck_velocity * 1e-6 * 10f64.powf(8.0 * k as f64 / 20_000.0);
+            vs.extend([v, -v]);
+        }
+        for v in vs {
+            assert_eq!(
+                f.force(v).to_bits(),
+                plain(v).to_bits(),
+                "{f:?}, v = {v:e}: {} vs {}",
+                f.force(v),
+                plain(v)
+            );
+        }
+        assert!(f.force(f64::NAN).is_nan());
     }
-    for k in -20000..=20000 {
-        vs.push(k as f64 * 1e-4);
-    }
-    for v in vs {
-        assert_eq!(
-            f.force(v).to_bits(),
-            plain(v).to_bits(),
-            "v = {v:e}: {} vs {}",
-            f.force(v),
-            plain(v)
-        );
-    }
-    assert!(f.force(f64::NAN).is_nan());
 }
