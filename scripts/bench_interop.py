@@ -8,7 +8,7 @@ each, interleaved, median of N; prints the times and the ratios.
 `bash scripts/bench-interop.sh` builds what this needs and runs it. Every run is a fresh
 process (interpreter or binary start, FMU unpacking, instantiation, initialisation, the
 stepping loop, termination), timed from the parent with time.perf_counter around
-subprocess.run. The rounds are interleaved (nsa-master, FMPy, OMSimulator, then again) so
+subprocess.run (wall), and by the child's user + system CPU time. The rounds are interleaved (nsa-master, FMPy, OMSimulator, then again) so
 that a change of the machine's load hits every tool alike.
 
 The FMPy loop is what an FMPy user writes for this system (the same Jacobi scheme as
@@ -24,6 +24,7 @@ No timing is asserted: this prints numbers only.
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -100,13 +101,21 @@ def fmpy_loop(system_path, stop=None):
             shutil.rmtree(d, ignore_errors=True)
 
 
+def cpu_children():
+    u = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return u.ru_utime + u.ru_stime
+
+
 def timed(cmd, **kw):
+    """(wall, CPU) seconds of one run of cmd; CPU is user + system time of the child, which
+    other processes on a loaded machine inflate much less than the wall time."""
+    c = cpu_children()
     t = time.perf_counter()
     r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, **kw)
     wall = time.perf_counter() - t
     if r.returncode != 0:
         raise SystemExit(f"{' '.join(map(str, cmd))} failed ({r.returncode}):\n{r.stderr}")
-    return wall
+    return wall, cpu_children() - c
 
 
 def main(argv=None):
@@ -141,18 +150,29 @@ def main(argv=None):
             tools["OMSimulator"] = [omsim, f"--stopTime={end}", f"--tempDir={tmp / 'oms'}",
                                     f"-r={tmp / 'oms.csv'}", str(ssp)]
         else:
-            print("OMSimulator: not installed (no OMSimulator executable on PATH)")
+            import importlib.util
+            also = (" (its Python package is importable, but this benchmark drives the "
+                    "executable)" if importlib.util.find_spec("OMSimulator") else "")
+            print(f"OMSimulator: not installed (no OMSimulator executable on PATH){also}")
         walls = {name: [] for name in tools}
+        cpus = {name: [] for name in tools}
+        load0 = os.getloadavg()[0]
         for r in range(args.runs):
             for name, cmd in tools.items():
-                walls[name].append(timed(cmd, cwd=tmp))
+                wall, cpu = timed(cmd, cwd=tmp)
+                walls[name].append(wall)
+                cpus[name].append(cpu)
         med = {name: statistics.median(w) for name, w in walls.items()}
+        cpu = {name: statistics.median(w) for name, w in cpus.items()}
         print(f"{system.name}, whole process, median of {args.runs} interleaved runs "
-              f"({os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at the end)")
+              f"({os.cpu_count()} CPUs, load average {load0:.1f} before, "
+              f"{os.getloadavg()[0]:.1f} after)")
         for name, w in walls.items():
-            print(f"  {name:12} median {med[name]:7.3f} s   (min {min(w):.3f}, max {max(w):.3f})"
-                  + ("" if name == "nsa-master" else
-                     f"   {med[name] / med['nsa-master']:6.1f}x nsa-master"))
+            ratio = "" if name == "nsa-master" else (
+                f"   {med[name] / med['nsa-master']:5.1f}x wall, "
+                f"{cpu[name] / cpu['nsa-master']:5.1f}x CPU")
+            print(f"  {name:12} wall {med[name]:7.3f} s (min {min(w):.3f}, max {max(w):.3f})"
+                  f"   CPU {cpu[name]:7.3f} s{ratio}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0
