@@ -130,6 +130,7 @@ def main(argv=None):
     if args.fmpy_once:
         fmpy_loop(system, args.stop)
         return 0
+    args.cosim = args.cosim.resolve()
     if not args.cosim.exists():
         raise SystemExit(f"{args.cosim} missing: cargo build --release --bin nsa-cosim")
     stop = [] if args.stop is None else ["--stop", str(args.stop)]
