@@ -496,3 +496,158 @@ fn last_bit_time_differences_snap_and_index_the_same_noise_period() {
     assert_eq!(noise_index(12.0005, 1e-3), 12_000, "held within the period");
     assert_eq!(noise_index(12.001 - 1e-15, 1e-3), 12_001);
 }
+
+#[test]
+fn closed_form_robot_terms_are_bitwise_the_generic_formulas() {
+    let m = masses();
+    for (q, qd) in configs(2000) {
+        let (diag, bias) = m.diagonal_and_bias(&q, &qd);
+        let mm = m.mass_matrix(&q);
+        let generic = -m.coriolis(&q, &qd) * nalgebra::Vector3::from(qd) - m.gravity_vector(&q);
+        for i in 0..3 {
+            assert_eq!(diag[i].to_bits(), mm[(i, i)].to_bits(), "M_{i}{i} at {q:?}");
+            assert_eq!(
+                bias[i].to_bits(),
+                generic[i].to_bits(),
+                "bias[{i}] at q = {q:?}, qd = {qd:?}: {} vs {}",
+                bias[i],
+                generic[i]
+            );
+        }
+    }
+}
+
+/// The plant's right-hand side of the robot against the same equations written with the
+/// generic formulas (C(q, q̇) from all Christoffel symbols, a Cholesky solve of M(q)): the
+/// closed forms and the diagonal solve must not change a single bit of any experiment.
+#[test]
+fn robot_derivative_is_bitwise_the_generic_formula() {
+    let params = robot_params();
+    let plant = Plant::new(&params).unwrap();
+    let m = masses();
+    let mut s = 99u64;
+    let mut next = || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    for _ in 0..2000 {
+        let mut x = [0.0; 15];
+        for i in 0..3 {
+            x[5 * i] = 30.0 * next();
+            x[5 * i + 1] = 40.0 * next();
+            x[5 * i + 2] = if i == 2 { 0.12 + 0.1 * next() } else { next() };
+            x[5 * i + 3] = 0.5 * next();
+            x[5 * i + 4] = 0.01 * next();
+        }
+        let u = PlantInputs {
+            motor_torque: [0.3 * next(), 0.3 * next(), 0.3 * next()],
+            external: [0.1 * next(), 0.1 * next(), next()],
+        };
+        let mut dx = [0.0; 15];
+        plant.derivative(&x, &u, &mut dx);
+        // The generic formula.
+        let q = [x[2], x[7], x[12]];
+        let qd = [x[3], x[8], x[13]];
+        let mut rhs = -m.coriolis(&q, &qd) * nalgebra::Vector3::from(qd) - m.gravity_vector(&q);
+        let mut want = [0.0; 15];
+        for i in 0..3 {
+            let j = plant.joint(i);
+            let b = 5 * i;
+            let f = j.drive_factor();
+            let phi = f * x[b] - x[b + 2];
+            let phi_dot = f * x[b + 1] - x[b + 3];
+            let tau_k = j.coupling.torque(phi, phi_dot, x[b + 4]);
+            want[b] = x[b + 1];
+            want[b + 1] = j.motor_acceleration(u.motor_torque[i], x[b + 1], tau_k);
+            want[b + 2] = x[b + 3];
+            want[b + 4] = j.coupling.hysteresis_rate(x[b + 4], phi_dot);
+            rhs[i] += tau_k - j.link_dissipation(qd[i]) - u.external[i];
+        }
+        let qdd = m.mass_matrix(&q).cholesky().unwrap().solve(&rhs);
+        want[3] = qdd[0];
+        want[8] = qdd[1];
+        want[13] = qdd[2];
+        for k in 0..15 {
+            assert_eq!(dx[k].to_bits(), want[k].to_bits(), "dx[{k}] at {x:?}");
+        }
+    }
+}
+
+/// `Friction::force` skips exp and tanh where their value is exact (+0 and ±1); it must be
+/// bitwise the plain formula everywhere, at the thresholds and around them too, for the
+/// models' friction laws and for awkward ones (F_c a power of two, F_s < F_c, F_c = 0,
+/// F_s = F_c, F_s ≫ F_c).
+#[test]
+fn friction_shortcuts_are_bitwise_the_plain_formula() {
+    let law = |coulomb: f64, static_level: f64, stribeck_velocity: f64, smoothing_velocity: f64| {
+        Friction {
+            coulomb,
+            static_level,
+            stribeck_velocity,
+            viscous: 1e-6,
+            smoothing_velocity,
+        }
+    };
+    let laws = [
+        law(2e-3, 3e-3, 1.0, 0.5),
+        law(0.02, 0.03, 0.05, 0.005),
+        law(0.5, 0.8, 0.01, 0.002),
+        law(0.0078125, 0.0118, 0.3, 0.01),
+        law(0.25, 0.125, 0.2, 0.01),
+        law(0.0, 0.01, 0.1, 0.01),
+        law(0.04, 0.04, 0.1, 0.01),
+        law(1e-6, 50.0, 0.1, 0.01),
+        Friction::NONE,
+    ];
+    for f in laws {
+        let plain = |v: f64| {
+            let r = v / f.stribeck_velocity;
+            let level = f.coulomb + (f.static_level - f.coulomb) * (-r * r).exp();
+            level * (v / f.smoothing_velocity).tanh() + f.viscous * v
+        };
+        let mut vs = vec![
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+        ];
+        // Where tanh's shortcut starts (|v/eps| = 22), where exp underflows (-r^2 = -746),
+        // and where the Stribeck term stops changing F_c by rounding (r^2 = m ln 2 for
+        // m = 20..120; a shortcut there was tried and was slower), each approached bit by bit.
+        let mut centres = vec![
+            22.0 * f.smoothing_velocity,
+            746f64.sqrt() * f.stribeck_velocity,
+        ];
+        for m in 20..120 {
+            centres.push((m as f64 * std::f64::consts::LN_2).sqrt() * f.stribeck_velocity);
+        }
+        for centre in centres {
+            let mut lo = centre;
+            let mut hi = centre;
+            for _ in 0..300 {
+                vs.extend([lo, hi, -lo, -hi]);
+                lo = f64::from_bits(lo.to_bits() - 1);
+                hi = f64::from_bits(hi.to_bits() + 1);
+            }
+        }
+        // A geometric sweep from 1e-6 v_s to 100 v_s.
+        for k in 0..=20_000 {
+            let v = f.stribeck_velocity * 1e-6 * 10f64.powf(8.0 * k as f64 / 20_000.0);
+            vs.extend([v, -v]);
+        }
+        for v in vs {
+            assert_eq!(
+                f.force(v).to_bits(),
+                plain(v).to_bits(),
+                "{f:?}, v = {v:e}: {} vs {}",
+                f.force(v),
+                plain(v)
+            );
+        }
+        assert!(f.force(f64::NAN).is_nan());
+    }
+}
