@@ -267,22 +267,72 @@ pub const MAX_MACRO_STEPS: f64 = 1e9;
 
 /// Reads every FMU's model description and checks the system. `overrides` are
 /// `instance.variable = value` settings from the command line (they win over the file).
+///
+/// The steps, in the order their errors are reported: `describe_instances` (names and model
+/// descriptions), `check_settings`, `check_connections`, `check_sources`, `check_starts`,
+/// then the warnings of `unconnected_inputs` and the list of `recorded_variables`.
 pub fn check(
     spec: &SystemSpec,
     overrides: &[(String, StartValue)],
 ) -> Result<CheckedSystem, CheckError> {
     let file = spec.source.clone();
-    let mut descs_owned = Vec::new();
+    let (names, descs_owned) = describe_instances(spec)?;
+    let ctx = Ctx {
+        file: file.clone(),
+        names: names.clone(),
+        descs: descs_owned.iter().map(|(_, d)| &*d.description).collect(),
+    };
+    let mut warnings = Vec::new();
+    check_settings(&file, &spec.simulation)?;
+    let connections = check_connections(&ctx, &spec.connections, &mut warnings)?;
+    let sources = check_sources(&ctx, &spec.sources, &connections)?;
+    let all_starts = check_starts(&ctx, spec, overrides)?;
+    warnings.extend(unconnected_inputs(
+        &ctx,
+        &connections,
+        &sources,
+        &all_starts,
+    ));
+    let recorded = recorded_variables(&ctx, spec.simulation.record.as_deref())?;
+
+    let instances = descs_owned
+        .into_iter()
+        .zip(names.into_iter().zip(all_starts))
+        .map(|((fmu, described), (name, starts))| CheckedInstance {
+            name,
+            fmu,
+            description: described.description.clone(),
+            described,
+            starts,
+        })
+        .collect();
+    Ok(CheckedSystem {
+        file,
+        instances,
+        connections,
+        sources,
+        settings: spec.simulation.clone(),
+        recorded,
+        warnings,
+    })
+}
+
+/// The instances' names (non-empty, without '.') and their FMUs' model descriptions, read
+/// once per FMU file however many instances it has; each must support Co-Simulation.
+fn describe_instances(
+    spec: &SystemSpec,
+) -> Result<(Vec<String>, Vec<(PathBuf, DescribedFmu)>), CheckError> {
+    let file = &spec.source;
+    let mut descs_owned: Vec<(PathBuf, DescribedFmu)> = Vec::new();
     let mut names = Vec::new();
     for (name, inst) in &spec.instances {
         if name.is_empty() || name.contains('.') {
             return Err(CheckError::InstanceName {
-                file,
+                file: file.clone(),
                 instance: name.clone(),
             });
         }
         let fmu = spec.fmu_path(inst);
-        // One parse per FMU file, however many instances it has.
         let described = match descs_owned.iter().find(|(p, _)| *p == fmu) {
             Some((_, d)) => DescribedFmu::clone(d),
             None => nsa_fmi2::import::read_described(&fmu).map_err(|e| CheckError::Fmu {
@@ -293,7 +343,7 @@ pub fn check(
         };
         if described.description.co_simulation.is_none() {
             return Err(CheckError::NotCoSimulation {
-                file,
+                file: file.clone(),
                 instance: name.clone(),
                 fmu,
             });
@@ -301,17 +351,15 @@ pub fn check(
         names.push(name.clone());
         descs_owned.push((fmu, described));
     }
-    let ctx = Ctx {
-        file: file.clone(),
-        names: names.clone(),
-        descs: descs_owned.iter().map(|(_, d)| &*d.description).collect(),
-    };
-    let mut warnings = Vec::new();
-    let fname = file.display().to_string();
+    Ok((names, descs_owned))
+}
 
-    let s = &spec.simulation;
+/// The simulation settings: a positive step, start < stop (finite), at most
+/// [`MAX_MACRO_STEPS`] steps (also for `min_step`), an output interval that is a whole
+/// multiple of a fixed step, positive tolerances.
+fn check_settings(file: &std::path::Path, s: &Settings) -> Result<(), CheckError> {
     let settings_err = |m: String| CheckError::Settings {
-        file: file.clone(),
+        file: file.to_path_buf(),
         message: m,
     };
     if !(s.step > 0.0 && s.step.is_finite()) {
@@ -358,10 +406,20 @@ pub fn check(
     if !(s.rtol > 0.0 && s.atol > 0.0) {
         return Err(settings_err("rtol and atol must be > 0".into()));
     }
+    Ok(())
+}
 
-    // Connections.
+/// Each connection `instance.output -> instance.input`: an output feeding an input of the same
+/// C-level type, at most one source per input; differing units give a warning.
+fn check_connections(
+    ctx: &Ctx<'_>,
+    texts: &[String],
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Connection>, CheckError> {
+    let file = &ctx.file;
+    let fname = file.display().to_string();
     let mut connections: Vec<Connection> = Vec::new();
-    for text in &spec.connections {
+    for text in texts {
         let context = format!("connection '{text}'");
         let (a, b) = split_connection(text).ok_or_else(|| CheckError::Syntax {
             file: file.clone(),
@@ -379,7 +437,7 @@ pub fn check(
         }
         if c_type(from.base) != c_type(to.base) {
             return Err(CheckError::TypeMismatch {
-                file,
+                file: file.clone(),
                 from: from.name.clone(),
                 to: to.name.clone(),
                 from_type: from.base.as_str(),
@@ -388,8 +446,8 @@ pub fn check(
         }
         if let Some(prev) = connections.iter().find(|c| c.to == to) {
             return Err(CheckError::MultipleSources {
-                file,
-                instance: names[to.instance].clone(),
+                file: file.clone(),
+                instance: ctx.names[to.instance].clone(),
                 variable: ctx.var(&to).name.clone(),
                 first: prev.from.name.clone(),
                 second: from.name.clone(),
@@ -409,10 +467,20 @@ pub fn check(
         }
         connections.push(Connection { from, to });
     }
+    Ok(connections)
+}
 
-    // Sources: a Real input that nothing else feeds.
+/// Sources: each drives a Real input that no connection and no other source feeds, with a
+/// valid signal.
+fn check_sources(
+    ctx: &Ctx<'_>,
+    specs: &[crate::system::SourceSpec],
+    connections: &[Connection],
+) -> Result<Vec<CheckedSource>, CheckError> {
+    let file = &ctx.file;
+    let names = &ctx.names;
     let mut sources: Vec<CheckedSource> = Vec::new();
-    for (k, src) in spec.sources.iter().enumerate() {
+    for (k, src) in specs.iter().enumerate() {
         let kind = src.signal.kind();
         let context = format!("source {} ({kind}) -> '{}'", k + 1, src.to);
         let to = ctx.resolve(&src.to, &context)?;
@@ -438,7 +506,7 @@ pub fn check(
         let this = format!("source {} ({kind})", k + 1);
         if let Some(c) = connections.iter().find(|c| c.to == to) {
             return Err(CheckError::MultipleSources {
-                file,
+                file: file.clone(),
                 instance: names[to.instance].clone(),
                 variable: var.name.clone(),
                 first: format!("connection from {}", c.from.name),
@@ -447,7 +515,7 @@ pub fn check(
         }
         if let Some(j) = sources.iter().position(|s| s.to == to) {
             return Err(CheckError::MultipleSources {
-                file,
+                file: file.clone(),
                 instance: names[to.instance].clone(),
                 variable: var.name.clone(),
                 first: format!("source {} ({})", j + 1, sources[j].signal.kind()),
@@ -459,10 +527,18 @@ pub fn check(
             signal: src.signal.clone(),
         });
     }
+    Ok(sources)
+}
 
-    // Start values (file, then command-line overrides).
-    let mut instances: Vec<CheckedInstance> = Vec::new();
-    let mut all_starts: Vec<Vec<(usize, TypedValue)>> = vec![Vec::new(); names.len()];
+/// The start values per instance, (var index, typed value): the file's, then the
+/// command-line overrides (a later value for the same variable replaces an earlier one). Only
+/// non-constant parameters and inputs can be set.
+fn check_starts(
+    ctx: &Ctx<'_>,
+    spec: &SystemSpec,
+    overrides: &[(String, StartValue)],
+) -> Result<Vec<Vec<(usize, TypedValue)>>, CheckError> {
+    let mut all_starts: Vec<Vec<(usize, TypedValue)>> = vec![Vec::new(); ctx.names.len()];
     let mut given: Vec<(String, StartValue, String)> = Vec::new();
     // Where a start value was written, in the vocabulary of the file it came from.
     let from_ssp = spec
@@ -489,8 +565,8 @@ pub fn check(
         let r = ctx.resolve(text, context)?;
         let var = ctx.var(&r);
         let start_err = |m: String| CheckError::StartValue {
-            file: file.clone(),
-            instance: names[r.instance].clone(),
+            file: ctx.file.clone(),
+            instance: ctx.names[r.instance].clone(),
             variable: var.name.clone(),
             value: value.to_string(),
             message: m,
@@ -509,8 +585,19 @@ pub fn check(
         list.retain(|(i, _)| *i != r.var_index);
         list.push((r.var_index, tv));
     }
+    Ok(all_starts)
+}
 
-    // Unconnected inputs (one warning per instance).
+/// One warning per instance whose inputs have neither a connection, a source nor a start
+/// value in the system (the FMU's own start values are used).
+fn unconnected_inputs(
+    ctx: &Ctx<'_>,
+    connections: &[Connection],
+    sources: &[CheckedSource],
+    all_starts: &[Vec<(usize, TypedValue)>],
+) -> Vec<String> {
+    let fname = ctx.file.display().to_string();
+    let mut warnings = Vec::new();
     for (i, md) in ctx.descs.iter().enumerate() {
         let loose: Vec<&str> = md
             .model_variables
@@ -531,32 +618,34 @@ pub fn check(
         if !loose.is_empty() {
             warnings.push(format!(
                 "{fname}: instance '{}': input{} {} not connected and without a start value in the system; the FMU's own start value{} used",
-                names[i],
+                ctx.names[i],
                 if loose.len() > 1 { "s" } else { "" },
                 loose.join(", "),
                 if loose.len() > 1 { "s are" } else { " is" }
             ));
         }
     }
+    warnings
+}
 
-    // Recorded variables.
-    let recorded = match &s.record {
+/// The recorded variables: the `record` list as written (numbers only), else every
+/// non-String output of every instance.
+fn recorded_variables(ctx: &Ctx<'_>, record: Option<&[String]>) -> Result<Vec<VarRef>, CheckError> {
+    let mut out = Vec::new();
+    match record {
         Some(list) => {
-            let mut out = Vec::new();
             for text in list {
                 let r = ctx.resolve(text, "[simulation] record")?;
                 if r.base == BaseType::String {
                     return Err(CheckError::Settings {
-                        file,
+                        file: ctx.file.clone(),
                         message: format!("record: {text} is a String (only numbers are recorded)"),
                     });
                 }
                 out.push(r);
             }
-            out
         }
         None => {
-            let mut out = Vec::new();
             for (i, md) in ctx.descs.iter().enumerate() {
                 for (vi, v) in md.model_variables.iter().enumerate() {
                     if v.causality == Causality::Output && v.kind.base_type() != BaseType::String {
@@ -565,34 +654,12 @@ pub fn check(
                             var_index: vi,
                             vr: v.value_reference,
                             base: v.kind.base_type(),
-                            name: format!("{}.{}", names[i], v.name),
+                            name: format!("{}.{}", ctx.names[i], v.name),
                         });
                     }
                 }
             }
-            out
         }
-    };
-
-    for ((fmu, described), (name, starts)) in descs_owned
-        .into_iter()
-        .zip(names.iter().cloned().zip(all_starts))
-    {
-        instances.push(CheckedInstance {
-            name,
-            fmu,
-            description: described.description.clone(),
-            described,
-            starts,
-        });
     }
-    Ok(CheckedSystem {
-        file,
-        instances,
-        connections,
-        sources,
-        settings: spec.simulation.clone(),
-        recorded,
-        warnings,
-    })
+    Ok(out)
 }

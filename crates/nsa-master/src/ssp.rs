@@ -262,6 +262,11 @@ fn instance_identifiers(spec: &SystemSpec) -> Result<BTreeMap<&str, String>, Sys
 
 /// The `SystemStructure.ssd` text of a system and the FMU files it refers to
 /// (`(archive path, file on disk)`).
+///
+/// Written in steps: the root and the `ssd:System` with one `ssd:Component` per instance
+/// (`write_component`), the `ssd:Connections` (`write_connections`), OMSimulator's annotation
+/// (`write_oms_annotation`), the root's `ssd:Enumerations` and `ssd:Units`
+/// (`write_definitions`) and the `ssd:DefaultExperiment` (`write_default_experiment`).
 pub fn system_structure(
     spec: &SystemSpec,
 ) -> Result<(String, Vec<(String, PathBuf)>), SystemError> {
@@ -286,16 +291,6 @@ pub fn system_structure(
         ));
     }
     let ids = instance_identifiers(spec)?;
-    // `instance.variable` with the instance's exported name.
-    let exported_ref = |r: &str| -> String {
-        match split_ref(r) {
-            Some((i, v)) => match ids.get(i) {
-                Some(id) => format!("{id}.{v}"),
-                None => r.to_string(),
-            },
-            None => r.to_string(),
-        }
-    };
     let mut defs = Definitions::default();
     let mut files: Vec<(String, PathBuf)> = Vec::new();
     let mut x = String::new();
@@ -310,142 +305,190 @@ pub fn system_structure(
         let _ = writeln!(x, "    <ssd:Elements>");
     }
     for (iname, inst) in &spec.instances {
-        let id = &ids[iname.as_str()];
-        let path = spec.fmu_path(inst);
-        let md = nsa_fmi2::import::read_model_description(&path)
-            .map_err(|e| ssp_err(&spec.source, format!("instance '{iname}': {e}")))?;
-        let source = match files.iter().find(|(_, p)| *p == path) {
-            Some((a, _)) => a.clone(),
-            None => {
-                let stem = path
-                    .file_name()
-                    .and_then(|s| s.to_str())
-                    .unwrap_or("model.fmu")
-                    .to_string();
-                let mut a = format!("resources/{stem}");
-                if files.iter().any(|(b, _)| *b == a) {
-                    a = format!("resources/{id}-{stem}");
-                }
-                files.push((a.clone(), path.clone()));
-                a
-            }
-        };
-        let _ = writeln!(
-            x,
-            r#"      <ssd:Component name="{}" type="application/x-fmu-sharedlibrary" source="{}">"#,
-            esc(id),
-            esc(&source)
-        );
-        let connectors: Vec<_> = md
-            .model_variables
-            .iter()
-            .filter(|v| {
-                matches!(
-                    v.causality,
-                    Causality::Input | Causality::Output | Causality::Parameter
-                )
-            })
-            .collect();
-        if !connectors.is_empty() {
-            let _ = writeln!(x, "        <ssd:Connectors>");
-            for v in connectors {
-                let ty = type_element(&md, v, iname, &mut defs, &spec.source)?;
-                let _ = writeln!(
-                    x,
-                    r#"          <ssd:Connector name="{}" kind="{}">{ty}</ssd:Connector>"#,
-                    esc(&v.name),
-                    v.causality.as_str(),
-                );
-            }
-            let _ = writeln!(x, "        </ssd:Connectors>");
-        }
-        if !inst.start.is_empty() {
-            let _ = writeln!(x, "        <ssd:ParameterBindings>");
-            let _ = writeln!(x, "          <ssd:ParameterBinding>");
-            let _ = writeln!(x, "            <ssd:ParameterValues>");
-            let _ = writeln!(
-                x,
-                r#"              <ssv:ParameterSet version="1.0" name="{}">"#,
-                esc(id)
-            );
-            let _ = writeln!(x, "                <ssv:Parameters>");
-            for (var, value) in inst.start.iter() {
-                let base = md
-                    .variable(var)
-                    .map(|v| v.kind.base_type())
-                    .ok_or_else(|| {
-                        ssp_err(
-                            &spec.source,
-                            format!("start value {iname}.{var}: the FMU has no such variable"),
-                        )
-                    })?;
-                let el = match (base, value) {
-                    (BaseType::Real, StartValue::Float(f)) => {
-                        format!(r#"<ssv:Real value="{f:?}"/>"#)
-                    }
-                    (BaseType::Real, StartValue::Int(i)) => {
-                        format!(r#"<ssv:Real value="{:?}"/>"#, *i as f64)
-                    }
-                    (BaseType::Integer, StartValue::Int(i)) => {
-                        format!(r#"<ssv:Integer value="{i}"/>"#)
-                    }
-                    (BaseType::Enumeration, StartValue::Int(i)) => {
-                        format!(r#"<ssv:Integer value="{i}"/>"#)
-                    }
-                    (BaseType::Boolean, StartValue::Bool(b)) => {
-                        format!(r#"<ssv:Boolean value="{b}"/>"#)
-                    }
-                    (BaseType::String, StartValue::Str(s)) => {
-                        format!(r#"<ssv:String value="{}"/>"#, esc(s))
-                    }
-                    (b, v) => {
-                        return Err(ssp_err(
-                            &spec.source,
-                            format!(
-                                "start value {iname}.{var} = {v} does not fit its type {}",
-                                b.as_str()
-                            ),
-                        ))
-                    }
-                };
-                let _ = writeln!(
-                    x,
-                    r#"                  <ssv:Parameter name="{}">{el}</ssv:Parameter>"#,
-                    esc(var)
-                );
-            }
-            let _ = writeln!(x, "                </ssv:Parameters>");
-            let _ = writeln!(x, "              </ssv:ParameterSet>");
-            let _ = writeln!(x, "            </ssd:ParameterValues>");
-            let _ = writeln!(x, "          </ssd:ParameterBinding>");
-            let _ = writeln!(x, "        </ssd:ParameterBindings>");
-        }
-        let _ = writeln!(x, "      </ssd:Component>");
+        write_component(&mut x, spec, iname, inst, &ids, &mut defs, &mut files)?;
     }
     if !spec.instances.is_empty() {
         let _ = writeln!(x, "    </ssd:Elements>");
     }
-    if !spec.connections.is_empty() {
-        let _ = writeln!(x, "    <ssd:Connections>");
-        for c in &spec.connections {
-            let bad = || ssp_err(&spec.source, format!("connection '{c}' is malformed"));
-            let (a, b) = crate::system::split_connection(c).ok_or_else(bad)?;
-            let (ai, av) = split_ref(a).ok_or_else(bad)?;
-            let (bi, bv) = split_ref(b).ok_or_else(bad)?;
+    write_connections(&mut x, spec, &ids)?;
+    write_oms_annotation(&mut x, &spec.simulation);
+    let _ = writeln!(x, "  </ssd:System>");
+    write_definitions(&mut x, &defs);
+    write_default_experiment(&mut x, &spec.simulation, &ids);
+    let _ = writeln!(x, "</ssd:SystemStructureDescription>");
+    Ok((x, files))
+}
+
+/// One instance's `ssd:Component`: its FMU under `resources/` (added to `files` once per FMU
+/// file), a connector per input, output and parameter, and its start values as an inline
+/// `ssv:ParameterSet`.
+fn write_component(
+    x: &mut String,
+    spec: &SystemSpec,
+    iname: &str,
+    inst: &InstanceSpec,
+    ids: &BTreeMap<&str, String>,
+    defs: &mut Definitions,
+    files: &mut Vec<(String, PathBuf)>,
+) -> Result<(), SystemError> {
+    let id = &ids[iname];
+    let path = spec.fmu_path(inst);
+    let md = nsa_fmi2::import::read_model_description(&path)
+        .map_err(|e| ssp_err(&spec.source, format!("instance '{iname}': {e}")))?;
+    let source = match files.iter().find(|(_, p)| *p == path) {
+        Some((a, _)) => a.clone(),
+        None => {
+            let stem = path
+                .file_name()
+                .and_then(|s| s.to_str())
+                .unwrap_or("model.fmu")
+                .to_string();
+            let mut a = format!("resources/{stem}");
+            if files.iter().any(|(b, _)| *b == a) {
+                a = format!("resources/{id}-{stem}");
+            }
+            files.push((a.clone(), path.clone()));
+            a
+        }
+    };
+    let _ = writeln!(
+        x,
+        r#"      <ssd:Component name="{}" type="application/x-fmu-sharedlibrary" source="{}">"#,
+        esc(id),
+        esc(&source)
+    );
+    let connectors: Vec<_> = md
+        .model_variables
+        .iter()
+        .filter(|v| {
+            matches!(
+                v.causality,
+                Causality::Input | Causality::Output | Causality::Parameter
+            )
+        })
+        .collect();
+    if !connectors.is_empty() {
+        let _ = writeln!(x, "        <ssd:Connectors>");
+        for v in connectors {
+            let ty = type_element(&md, v, iname, defs, &spec.source)?;
             let _ = writeln!(
                 x,
-                r#"      <ssd:Connection startElement="{}" startConnector="{}" endElement="{}" endConnector="{}"/>"#,
-                esc(&ids.get(ai).cloned().unwrap_or_else(|| ai.to_string())),
-                esc(av),
-                esc(&ids.get(bi).cloned().unwrap_or_else(|| bi.to_string())),
-                esc(bv)
+                r#"          <ssd:Connector name="{}" kind="{}">{ty}</ssd:Connector>"#,
+                esc(&v.name),
+                v.causality.as_str(),
             );
         }
-        let _ = writeln!(x, "    </ssd:Connections>");
+        let _ = writeln!(x, "        </ssd:Connectors>");
     }
-    let s = &spec.simulation;
-    // OMSimulator reads the system type and the step from here (its weakly coupled system
-    // with the fixed-step master oms-ma; the variable-step oms-mav for adaptive).
+    if !inst.start.is_empty() {
+        let _ = writeln!(x, "        <ssd:ParameterBindings>");
+        let _ = writeln!(x, "          <ssd:ParameterBinding>");
+        let _ = writeln!(x, "            <ssd:ParameterValues>");
+        let _ = writeln!(
+            x,
+            r#"              <ssv:ParameterSet version="1.0" name="{}">"#,
+            esc(id)
+        );
+        let _ = writeln!(x, "                <ssv:Parameters>");
+        for (var, value) in inst.start.iter() {
+            let el = ssv_value(&md, &spec.source, iname, var, value)?;
+            let _ = writeln!(
+                x,
+                r#"                  <ssv:Parameter name="{}">{el}</ssv:Parameter>"#,
+                esc(var)
+            );
+        }
+        let _ = writeln!(x, "                </ssv:Parameters>");
+        let _ = writeln!(x, "              </ssv:ParameterSet>");
+        let _ = writeln!(x, "            </ssd:ParameterValues>");
+        let _ = writeln!(x, "          </ssd:ParameterBinding>");
+        let _ = writeln!(x, "        </ssd:ParameterBindings>");
+    }
+    let _ = writeln!(x, "      </ssd:Component>");
+    Ok(())
+}
+
+/// The `ssv:` element of start value `iname.var = value`, typed by the FMU variable; an error
+/// when the FMU has no such variable or the value does not fit its type.
+fn ssv_value(
+    md: &ModelDescription,
+    file: &Path,
+    iname: &str,
+    var: &str,
+    value: &StartValue,
+) -> Result<String, SystemError> {
+    let base = md
+        .variable(var)
+        .map(|v| v.kind.base_type())
+        .ok_or_else(|| {
+            ssp_err(
+                file,
+                format!("start value {iname}.{var}: the FMU has no such variable"),
+            )
+        })?;
+    Ok(match (base, value) {
+        (BaseType::Real, StartValue::Float(f)) => {
+            format!(r#"<ssv:Real value="{f:?}"/>"#)
+        }
+        (BaseType::Real, StartValue::Int(i)) => {
+            format!(r#"<ssv:Real value="{:?}"/>"#, *i as f64)
+        }
+        (BaseType::Integer, StartValue::Int(i)) => {
+            format!(r#"<ssv:Integer value="{i}"/>"#)
+        }
+        (BaseType::Enumeration, StartValue::Int(i)) => {
+            format!(r#"<ssv:Integer value="{i}"/>"#)
+        }
+        (BaseType::Boolean, StartValue::Bool(b)) => {
+            format!(r#"<ssv:Boolean value="{b}"/>"#)
+        }
+        (BaseType::String, StartValue::Str(s)) => {
+            format!(r#"<ssv:String value="{}"/>"#, esc(s))
+        }
+        (b, v) => {
+            return Err(ssp_err(
+                file,
+                format!(
+                    "start value {iname}.{var} = {v} does not fit its type {}",
+                    b.as_str()
+                ),
+            ))
+        }
+    })
+}
+
+/// The `ssd:Connections`, with the instances' exported names.
+fn write_connections(
+    x: &mut String,
+    spec: &SystemSpec,
+    ids: &BTreeMap<&str, String>,
+) -> Result<(), SystemError> {
+    if spec.connections.is_empty() {
+        return Ok(());
+    }
+    let _ = writeln!(x, "    <ssd:Connections>");
+    for c in &spec.connections {
+        let bad = || ssp_err(&spec.source, format!("connection '{c}' is malformed"));
+        let (a, b) = crate::system::split_connection(c).ok_or_else(bad)?;
+        let (ai, av) = split_ref(a).ok_or_else(bad)?;
+        let (bi, bv) = split_ref(b).ok_or_else(bad)?;
+        let _ = writeln!(
+            x,
+            r#"      <ssd:Connection startElement="{}" startConnector="{}" endElement="{}" endConnector="{}"/>"#,
+            esc(&ids.get(ai).cloned().unwrap_or_else(|| ai.to_string())),
+            esc(av),
+            esc(&ids.get(bi).cloned().unwrap_or_else(|| bi.to_string())),
+            esc(bv)
+        );
+    }
+    let _ = writeln!(x, "    </ssd:Connections>");
+    Ok(())
+}
+
+/// The `ssd:System`'s annotation OMSimulator reads the system type and the step from (its
+/// weakly coupled system with the fixed-step master oms-ma; the variable-step oms-mav for
+/// adaptive).
+fn write_oms_annotation(x: &mut String, s: &Settings) {
     let master = match s.algorithm {
         Algorithm::Adaptive => format!(
             r#"<oms:VariableStepMaster description="oms-mav" initialStepSize="{:?}" minimumStepSize="{:?}" maximumStepSize="{:?}" absoluteTolerance="{:?}" relativeTolerance="{:?}"/>"#,
@@ -466,7 +509,10 @@ pub fn system_structure(
         r#"      <ssc:Annotation type="{OMS_ANNOTATION_TYPE}"><oms:Annotations xmlns:oms="{NS_OMS}"><oms:SimulationInformation>{master}</oms:SimulationInformation></oms:Annotations></ssc:Annotation>"#
     );
     let _ = writeln!(x, "    </ssd:Annotations>");
-    let _ = writeln!(x, "  </ssd:System>");
+}
+
+/// The root's `ssd:Enumerations` and `ssd:Units` the connectors refer to.
+fn write_definitions(x: &mut String, defs: &Definitions) {
     if !defs.enumerations.is_empty() {
         let _ = writeln!(x, "  <ssd:Enumerations>");
         for (ename, (items, _)) in &defs.enumerations {
@@ -495,6 +541,22 @@ pub fn system_structure(
         }
         let _ = writeln!(x, "  </ssd:Units>");
     }
+}
+
+/// `ssd:DefaultExperiment` (start, stop) with our annotation for the settings SSP has no
+/// element for (step, algorithm, tolerances, output interval, minimum step, the recorded
+/// variables with the instances' exported names).
+fn write_default_experiment(x: &mut String, s: &Settings, ids: &BTreeMap<&str, String>) {
+    // `instance.variable` with the instance's exported name.
+    let exported_ref = |r: &str| -> String {
+        match split_ref(r) {
+            Some((i, v)) => match ids.get(i) {
+                Some(id) => format!("{id}.{v}"),
+                None => r.to_string(),
+            },
+            None => r.to_string(),
+        }
+    };
     let mut attrs = format!(
         r#"step="{:?}" algorithm="{}" rtol="{:?}" atol="{:?}""#,
         s.step,
@@ -522,8 +584,6 @@ pub fn system_structure(
         r#"    <ssd:Annotations><ssc:Annotation type="{ANNOTATION_TYPE}"><nsa:Simulation xmlns:nsa="{NS_NSA}" {attrs}/></ssc:Annotation></ssd:Annotations>"#
     );
     let _ = writeln!(x, "  </ssd:DefaultExperiment>");
-    let _ = writeln!(x, "</ssd:SystemStructureDescription>");
-    Ok((x, files))
 }
 
 /// Writes the system as an `.ssp` archive.
@@ -583,6 +643,9 @@ pub fn parse_ssd(text: &str, base: &Path, file: &Path) -> Result<SystemSpec, Sys
 /// `oms:FixedStepMaster/@stepSize` on the system; the stop time is `overrides.stop`, else
 /// `ssd:DefaultExperiment/@stopTime` (see the module doc). A file that needs neither to run
 /// with the overrides is not refused for lacking them.
+///
+/// The reader keeps the path of open elements and hands each opening element to
+/// `SsdReader::element`; `SsdReader::finish` then settles the simulation settings.
 pub fn parse_ssd_with(
     text: &str,
     base: &Path,
@@ -590,30 +653,7 @@ pub fn parse_ssd_with(
     overrides: SettingOverrides,
 ) -> Result<SystemSpec, SystemError> {
     let mut reader = Reader::from_str(text);
-    let mut stack: Vec<String> = Vec::new();
-    let mut instances = BTreeMap::new();
-    let mut connections = Vec::new();
-    let mut component: Option<String> = None;
-    let mut parameter: Option<String> = None;
-    let mut start = 0.0;
-    let mut stop: Option<f64> = None;
-    let mut sim: BTreeMap<String, String> = BTreeMap::new();
-    let mut oms_step: Option<f64> = None;
-    // The type of the ssc:Annotation being read.
-    let mut annotation: Option<String> = None;
-    let mut system_depth = 0usize;
-    let num = |m: &BTreeMap<String, String>, k: &str| -> Result<Option<f64>, SystemError> {
-        m.get(k)
-            .map(|v| {
-                v.trim().parse::<f64>().map_err(|_| {
-                    ssp_err(
-                        file,
-                        format!("SystemStructure.ssd: {k}=\"{v}\" is not a number"),
-                    )
-                })
-            })
-            .transpose()
-    };
+    let mut ssd = SsdReader::new(base, file);
     loop {
         let ev = reader.read_event().map_err(|e| {
             ssp_err(
@@ -628,15 +668,7 @@ pub fn parse_ssd_with(
             Event::Start(e) => (e, false),
             Event::Empty(e) => (e, true),
             Event::End(_) => {
-                if let Some(n) = stack.pop() {
-                    match n.as_str() {
-                        "Component" => component = None,
-                        "Parameter" => parameter = None,
-                        "Annotation" => annotation = None,
-                        "System" => system_depth -= 1,
-                        _ => {}
-                    }
-                }
+                ssd.close();
                 continue;
             }
             Event::Eof => break,
@@ -644,56 +676,100 @@ pub fn parse_ssd_with(
         };
         let name = local_name(e);
         let a = attrs(e, file)?;
-        match name.as_str() {
+        ssd.element(&name, a, empty)?;
+        if !empty {
+            ssd.stack.push(name);
+        }
+    }
+    ssd.finish(overrides)
+}
+
+/// What [`parse_ssd_with`] has read so far.
+struct SsdReader<'a> {
+    base: &'a Path,
+    file: &'a Path,
+    /// The local names of the open elements.
+    stack: Vec<String>,
+    instances: BTreeMap<String, InstanceSpec>,
+    connections: Vec<String>,
+    /// The open ssd:Component, ssv:Parameter and ssc:Annotation (its type).
+    component: Option<String>,
+    parameter: Option<String>,
+    annotation: Option<String>,
+    system_depth: usize,
+    start: f64,
+    stop: Option<f64>,
+    /// Our annotation's attributes.
+    sim: BTreeMap<String, String>,
+    oms_step: Option<f64>,
+}
+
+impl<'a> SsdReader<'a> {
+    fn new(base: &'a Path, file: &'a Path) -> Self {
+        SsdReader {
+            base,
+            file,
+            stack: Vec::new(),
+            instances: BTreeMap::new(),
+            connections: Vec::new(),
+            component: None,
+            parameter: None,
+            annotation: None,
+            system_depth: 0,
+            start: 0.0,
+            stop: None,
+            sim: BTreeMap::new(),
+            oms_step: None,
+        }
+    }
+
+    /// Attribute `k` of `m` as a number, if present.
+    fn num(&self, m: &BTreeMap<String, String>, k: &str) -> Result<Option<f64>, SystemError> {
+        m.get(k)
+            .map(|v| {
+                v.trim().parse::<f64>().map_err(|_| {
+                    ssp_err(
+                        self.file,
+                        format!("SystemStructure.ssd: {k}=\"{v}\" is not a number"),
+                    )
+                })
+            })
+            .transpose()
+    }
+
+    /// An element's end.
+    fn close(&mut self) {
+        if let Some(n) = self.stack.pop() {
+            match n.as_str() {
+                "Component" => self.component = None,
+                "Parameter" => self.parameter = None,
+                "Annotation" => self.annotation = None,
+                "System" => self.system_depth -= 1,
+                _ => {}
+            }
+        }
+    }
+
+    /// An element's start (or an empty element) with its attributes `a`.
+    fn element(
+        &mut self,
+        name: &str,
+        a: BTreeMap<String, String>,
+        empty: bool,
+    ) -> Result<(), SystemError> {
+        let file = self.file;
+        let parent = self.stack.last().map(String::as_str);
+        match name {
             "System" => {
-                system_depth += 1;
-                if system_depth > 1 {
+                self.system_depth += 1;
+                if self.system_depth > 1 {
                     return Err(ssp_err(
                         file,
                         "nested ssd:System elements are not supported",
                     ));
                 }
             }
-            "Component" => {
-                let cname = a
-                    .get("name")
-                    .cloned()
-                    .ok_or_else(|| ssp_err(file, "ssd:Component without a name"))?;
-                let ty = a
-                    .get("type")
-                    .map(String::as_str)
-                    .unwrap_or("application/x-fmu-sharedlibrary");
-                if ty != "application/x-fmu-sharedlibrary" {
-                    return Err(ssp_err(
-                        file,
-                        format!("component '{cname}': type '{ty}' is not an FMU"),
-                    ));
-                }
-                let src = a
-                    .get("source")
-                    .ok_or_else(|| ssp_err(file, format!("component '{cname}' has no source")))?;
-                let rel = component_source(src).map_err(|m| {
-                    ssp_err(file, format!("component '{cname}': source '{src}': {m}"))
-                })?;
-                if instances.contains_key(&cname) {
-                    // Names identify components in connections: a second one would silently
-                    // replace the first (and a later lookup fail on the other name).
-                    return Err(ssp_err(
-                        file,
-                        format!("two ssd:Component elements are named '{cname}' (names must be unique in a system)"),
-                    ));
-                }
-                instances.insert(
-                    cname.clone(),
-                    InstanceSpec {
-                        fmu: base.join(rel),
-                        start: Default::default(),
-                    },
-                );
-                if !empty {
-                    component = Some(cname);
-                }
-            }
+            "Component" => self.component(&a, empty)?,
             "ParameterBinding" => {
                 if let Some(src) = a.get("source").filter(|s| !s.is_empty()) {
                     return Err(ssp_err(
@@ -707,32 +783,14 @@ pub fn parse_ssd_with(
             "ParameterMapping" => {
                 return Err(ssp_err(file, "ssd:ParameterMapping is not supported"));
             }
-            "Parameter" if component.is_some() => {
-                parameter = a.get("name").cloned();
+            "Parameter" if self.component.is_some() => {
+                self.parameter = a.get("name").cloned();
             }
             "Real" | "Float64" | "Float32" | "Integer" | "Int8" | "UInt8" | "Int16" | "UInt16"
             | "Int32" | "UInt32" | "Int64" | "UInt64" | "Boolean" | "String" | "Enumeration"
-                if parameter.is_some() && stack.last().map(String::as_str) == Some("Parameter") =>
+                if self.parameter.is_some() && parent == Some("Parameter") =>
             {
-                let (Some(c), Some(p)) = (&component, &parameter) else {
-                    continue;
-                };
-                let v = a.get("value").cloned().unwrap_or_default();
-                let sv = match name.as_str() {
-                    "Boolean" => StartValue::Bool(v.trim() == "true" || v.trim() == "1"),
-                    "String" => StartValue::Str(v),
-                    "Real" | "Float64" | "Float32" => {
-                        StartValue::Float(v.trim().parse().map_err(|_| {
-                            ssp_err(file, format!("parameter {c}.{p}: '{v}' is not a number"))
-                        })?)
-                    }
-                    _ => StartValue::Int(v.trim().parse().map_err(|_| {
-                        ssp_err(file, format!("parameter {c}.{p}: '{v}' is not an integer"))
-                    })?),
-                };
-                if let Some(inst) = instances.get_mut(c) {
-                    inst.start.insert(p.clone(), sv);
-                }
+                self.parameter_value(name, &a)?
             }
             "Connection" => {
                 let g = |k: &str| a.get(k).cloned();
@@ -747,76 +805,157 @@ pub fn parse_ssd_with(
                         "connections to the system's own connectors are not supported (startElement/endElement missing)",
                     ));
                 };
-                connections.push(format!("{se}.{sc} -> {ee}.{ec}"));
+                self.connections.push(format!("{se}.{sc} -> {ee}.{ec}"));
             }
             "DefaultExperiment" => {
-                start = num(&a, "startTime")?.unwrap_or(0.0);
-                stop = num(&a, "stopTime")?;
+                self.start = self.num(&a, "startTime")?.unwrap_or(0.0);
+                self.stop = self.num(&a, "stopTime")?;
             }
             "Annotation" if !empty => {
-                annotation = a.get("type").cloned();
+                self.annotation = a.get("type").cloned();
             }
             "Simulation"
-                if stack.last().map(String::as_str) == Some("Annotation")
-                    && annotation.as_deref() == Some(ANNOTATION_TYPE) =>
+                if parent == Some("Annotation")
+                    && self.annotation.as_deref() == Some(ANNOTATION_TYPE) =>
             {
-                sim = a;
+                self.sim = a;
             }
-            "FixedStepMaster" if annotation.as_deref() == Some(OMS_ANNOTATION_TYPE) => {
-                oms_step = num(&a, "stepSize")?;
+            "FixedStepMaster" if self.annotation.as_deref() == Some(OMS_ANNOTATION_TYPE) => {
+                self.oms_step = self.num(&a, "stepSize")?;
             }
             _ => {}
         }
-        if !empty {
-            stack.push(name);
-        }
+        Ok(())
     }
-    let stop = overrides.stop.or(stop);
-    let step = overrides.step.or(num(&sim, "step")?).or(oms_step);
-    let (Some(stop), Some(step)) = (stop, step) else {
-        let mut missing = Vec::new();
-        if step.is_none() {
-            missing.push(format!(
-                "no communication step: pass --step, or give it in SystemStructure.ssd (the \
-                 {ANNOTATION_TYPE} annotation's step in ssd:DefaultExperiment, or OMSimulator's \
-                 {OMS_ANNOTATION_TYPE} annotation on the ssd:System with oms:FixedStepMaster \
-                 stepSize)"
+
+    /// An `ssd:Component`: an FMU with a unique name and a source inside the archive.
+    fn component(&mut self, a: &BTreeMap<String, String>, empty: bool) -> Result<(), SystemError> {
+        let file = self.file;
+        let cname = a
+            .get("name")
+            .cloned()
+            .ok_or_else(|| ssp_err(file, "ssd:Component without a name"))?;
+        let ty = a
+            .get("type")
+            .map(String::as_str)
+            .unwrap_or("application/x-fmu-sharedlibrary");
+        if ty != "application/x-fmu-sharedlibrary" {
+            return Err(ssp_err(
+                file,
+                format!("component '{cname}': type '{ty}' is not an FMU"),
             ));
         }
-        if stop.is_none() {
-            missing.push(
-                "no stop time: pass --stop, or give it in SystemStructure.ssd as \
-                 <ssd:DefaultExperiment stopTime=\"...\">"
-                    .to_string(),
-            );
+        let src = a
+            .get("source")
+            .ok_or_else(|| ssp_err(file, format!("component '{cname}' has no source")))?;
+        let rel = component_source(src)
+            .map_err(|m| ssp_err(file, format!("component '{cname}': source '{src}': {m}")))?;
+        if self.instances.contains_key(&cname) {
+            // Names identify components in connections: a second one would silently
+            // replace the first (and a later lookup fail on the other name).
+            return Err(ssp_err(
+                file,
+                format!("two ssd:Component elements are named '{cname}' (names must be unique in a system)"),
+            ));
         }
-        return Err(ssp_err(file, missing.join("; ")));
-    };
-    let algorithm = match sim.get("algorithm") {
-        None => Algorithm::default(),
-        Some(a) => Algorithm::parse(a)
-            .ok_or_else(|| ssp_err(file, format!("unknown algorithm '{a}' in the annotation")))?,
-    };
-    Ok(SystemSpec {
-        instances,
-        connections,
-        sources: Vec::new(),
-        simulation: Settings {
-            start,
+        self.instances.insert(
+            cname.clone(),
+            InstanceSpec {
+                fmu: self.base.join(rel),
+                start: Default::default(),
+            },
+        );
+        if !empty {
+            self.component = Some(cname);
+        }
+        Ok(())
+    }
+
+    /// The typed value element (`ssv:Real`, ...) of the open parameter of the open component:
+    /// its start value.
+    fn parameter_value(
+        &mut self,
+        ty: &str,
+        a: &BTreeMap<String, String>,
+    ) -> Result<(), SystemError> {
+        let file = self.file;
+        let (Some(c), Some(p)) = (&self.component, &self.parameter) else {
+            return Ok(());
+        };
+        let v = a.get("value").cloned().unwrap_or_default();
+        let sv = match ty {
+            "Boolean" => StartValue::Bool(v.trim() == "true" || v.trim() == "1"),
+            "String" => StartValue::Str(v),
+            "Real" | "Float64" | "Float32" => {
+                StartValue::Float(v.trim().parse().map_err(|_| {
+                    ssp_err(file, format!("parameter {c}.{p}: '{v}' is not a number"))
+                })?)
+            }
+            _ => StartValue::Int(v.trim().parse().map_err(|_| {
+                ssp_err(file, format!("parameter {c}.{p}: '{v}' is not an integer"))
+            })?),
+        };
+        if let Some(inst) = self.instances.get_mut(c) {
+            inst.start.insert(p.clone(), sv);
+        }
+        Ok(())
+    }
+
+    /// The spec, with the settings from `overrides`, our annotation, OMSimulator's and
+    /// `ssd:DefaultExperiment`, in this order; a missing step or stop time is an error saying
+    /// how to pass it.
+    fn finish(self, overrides: SettingOverrides) -> Result<SystemSpec, SystemError> {
+        let file = self.file;
+        let sim = &self.sim;
+        let stop = overrides.stop.or(self.stop);
+        let step = overrides.step.or(self.num(sim, "step")?).or(self.oms_step);
+        let (Some(stop), Some(step)) = (stop, step) else {
+            let mut missing = Vec::new();
+            if step.is_none() {
+                missing.push(format!(
+                    "no communication step: pass --step, or give it in SystemStructure.ssd (the \
+                     {ANNOTATION_TYPE} annotation's step in ssd:DefaultExperiment, or OMSimulator's \
+                     {OMS_ANNOTATION_TYPE} annotation on the ssd:System with oms:FixedStepMaster \
+                     stepSize)"
+                ));
+            }
+            if stop.is_none() {
+                missing.push(
+                    "no stop time: pass --stop, or give it in SystemStructure.ssd as \
+                     <ssd:DefaultExperiment stopTime=\"...\">"
+                        .to_string(),
+                );
+            }
+            return Err(ssp_err(file, missing.join("; ")));
+        };
+        let algorithm = match sim.get("algorithm") {
+            None => Algorithm::default(),
+            Some(a) => Algorithm::parse(a).ok_or_else(|| {
+                ssp_err(file, format!("unknown algorithm '{a}' in the annotation"))
+            })?,
+        };
+        let simulation = Settings {
+            start: self.start,
             stop,
             step,
             algorithm,
-            output_interval: num(&sim, "outputInterval")?,
+            output_interval: self.num(sim, "outputInterval")?,
             record: sim
                 .get("record")
                 .map(|r| r.split_whitespace().map(str::to_string).collect()),
-            rtol: num(&sim, "rtol")?.unwrap_or(1e-3),
-            atol: num(&sim, "atol")?.unwrap_or(1e-6),
-            min_step: num(&sim, "minStep")?,
-        },
-        source: file.to_path_buf(),
-        unpacked: Unpacked::default(),
-    })
+            rtol: self.num(sim, "rtol")?.unwrap_or(1e-3),
+            atol: self.num(sim, "atol")?.unwrap_or(1e-6),
+            min_step: self.num(sim, "minStep")?,
+        };
+        Ok(SystemSpec {
+            instances: self.instances,
+            connections: self.connections,
+            sources: Vec::new(),
+            simulation,
+            source: file.to_path_buf(),
+            unpacked: Unpacked::default(),
+        })
+    }
 }
 
 /// A component's `source` (SSP 1.0 §5.3.3: a URI reference relative to the archive's root)
