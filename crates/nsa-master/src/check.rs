@@ -317,13 +317,16 @@ pub fn check(
     })
 }
 
+/// An instance's FMU file and its description.
+type FmuOfInstance = (PathBuf, DescribedFmu);
+
 /// The instances' names (non-empty, without '.') and their FMUs' model descriptions, read
 /// once per FMU file however many instances it has; each must support Co-Simulation.
 fn describe_instances(
     spec: &SystemSpec,
-) -> Result<(Vec<String>, Vec<(PathBuf, DescribedFmu)>), CheckError> {
+) -> Result<(Vec<String>, Vec<FmuOfInstance>), CheckError> {
     let file = &spec.source;
-    let mut descs_owned: Vec<(PathBuf, DescribedFmu)> = Vec::new();
+    let mut descs_owned: Vec<FmuOfInstance> = Vec::new();
     let mut names = Vec::new();
     for (name, inst) in &spec.instances {
         if name.is_empty() || name.contains('.') {
