@@ -83,10 +83,8 @@ fn check_and_run(
     // The step findings (an error unless --allow-step-mismatch) before the FMUs are loaded;
     // run_checked checks them again and fails the same way.
     let (algorithm, _) = nsa_master::run::effective_algorithm(&sys);
-    for f in nsa_master::run::step_findings(&sys, algorithm) {
-        if !f.sample_period || opts.allow_step_mismatch {
-            eprintln!("warning: {}", f.message);
-        }
+    for w in nsa_master::run::step_warnings(&sys, algorithm, opts.allow_step_mismatch)? {
+        eprintln!("warning: {w}");
     }
     Ok(nsa_master::run_checked(&sys, opts, progress)?)
 }

@@ -426,6 +426,27 @@ pub fn load_and_initialize(sys: &CheckedSystem, opts: &RunOptions) -> Result<Loa
     Ok(Loaded { fmus, instances })
 }
 
+/// The [`step_findings`] of `algorithm` as warnings; a declared sample period the step does
+/// not suit is an error ([`MasterError::StepMismatch`]) unless `allow_step_mismatch`. The CLI
+/// calls it before the FMUs are loaded, [`run_checked`] again before the run.
+pub fn step_warnings(
+    sys: &CheckedSystem,
+    algorithm: Algorithm,
+    allow_step_mismatch: bool,
+) -> Result<Vec<String>, MasterError> {
+    let mut warnings = Vec::new();
+    for f in step_findings(sys, algorithm) {
+        if f.sample_period && !allow_step_mismatch {
+            return Err(MasterError::StepMismatch(format!(
+                "{}, or run it anyway with RunOptions::allow_step_mismatch (`cosim --allow-step-mismatch`)",
+                f.message
+            )));
+        }
+        warnings.push(f.message);
+    }
+    Ok(warnings)
+}
+
 /// Runs a checked system.
 pub fn run_checked(
     sys: &CheckedSystem,
@@ -443,15 +464,7 @@ pub fn run_checked(
     let (algorithm, fallback) = effective_algorithm(sys);
     notes.extend(fallback);
     let mut warnings = sys.warnings.clone();
-    for f in step_findings(sys, algorithm) {
-        if f.sample_period && !opts.allow_step_mismatch {
-            return Err(MasterError::StepMismatch(format!(
-                "{}, or run it anyway with RunOptions::allow_step_mismatch (`cosim --allow-step-mismatch`)",
-                f.message
-            )));
-        }
-        warnings.push(f.message);
-    }
+    warnings.extend(step_warnings(sys, algorithm, opts.allow_step_mismatch)?);
     let divergence_limit = opts.divergence_limit.unwrap_or(DEFAULT_DIVERGENCE_LIMIT);
     if divergence_limit.is_nan() || divergence_limit <= 0.0 {
         return Err(MasterError::DivergenceLimit(divergence_limit));
