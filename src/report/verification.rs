@@ -8,7 +8,7 @@ use super::markdown::ClaimRow;
 use super::plots::palette;
 use super::summary::VerificationSummary;
 use anyhow::Context;
-use nsa_verification::claims::{self, ClaimsReport, Verdict, VerifyOptions};
+use nsa_verification::claims::{self, num, ClaimsReport, Verdict, VerifyOptions};
 use nsa_verification::traces::{FmuPaths, TraceSource};
 use std::path::{Path, PathBuf};
 
@@ -47,18 +47,6 @@ fn with_units(x: f64, units: &str) -> String {
         num(x)
     } else {
         format!("{} {units}", num(x))
-    }
-}
-
-fn num(x: f64) -> String {
-    if x.is_nan() {
-        "–".into()
-    } else if x.is_infinite() {
-        "never".into()
-    } else if x == 0.0 || (1e-3..1e4).contains(&x.abs()) {
-        format!("{x:.4}")
-    } else {
-        format!("{x:.3e}")
     }
 }
 

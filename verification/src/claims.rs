@@ -1466,9 +1466,20 @@ fn violations_text(r: &TraceReport) -> String {
     }
 }
 
-fn num(x: f64) -> String {
+/// A number in the claims tables (claims.md and the reproduce report, which calls this one):
+/// 4 decimals from 1e-3 to 1e4 (and 0), else 4 significant digits in exponent form, "never"
+/// for an infinite time, "–" for no value.
+///
+/// ```
+/// use nsa_verification::claims::num;
+/// assert_eq!(num(f64::NAN), "–");
+/// assert_eq!(num(f64::INFINITY), "never");
+/// assert_eq!(num(0.5), "0.5000");
+/// assert_eq!(num(2.5e-5), "2.500e-5");
+/// ```
+pub fn num(x: f64) -> String {
     if x.is_nan() {
-        "-".into()
+        "–".into()
     } else if x.is_infinite() {
         "never".into()
     } else if x == 0.0 || (1e-3..1e4).contains(&x.abs()) {
