@@ -322,9 +322,7 @@ type FmuOfInstance = (PathBuf, DescribedFmu);
 
 /// The instances' names (non-empty, without '.') and their FMUs' model descriptions, read
 /// once per FMU file however many instances it has; each must support Co-Simulation.
-fn describe_instances(
-    spec: &SystemSpec,
-) -> Result<(Vec<String>, Vec<FmuOfInstance>), CheckError> {
+fn describe_instances(spec: &SystemSpec) -> Result<(Vec<String>, Vec<FmuOfInstance>), CheckError> {
     let file = &spec.source;
     let mut descs_owned: Vec<FmuOfInstance> = Vec::new();
     let mut names = Vec::new();
