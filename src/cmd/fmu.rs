@@ -5,6 +5,11 @@
 //! with `cargo zigbuild`, so the FMUs load on Ubuntu 20.04, RHEL 8 and older; without them the
 //! build is native, needing this machine's glibc, and a note says so.
 //!
+//! An installed binary (the pip wheel) packages the prebuilt libraries it finds beside itself
+//! or in `NSA_COSIM_FMU_DIR` instead, without cargo (see [`super::install`]); only in the
+//! source tree are the libraries built, with the FMU crates found through `cargo metadata`
+//! ([`fmu_crates`]).
+//!
 //! Like `cargo fmi bundle`, the packager does not link the FMU crates (their exported C symbols
 //! would clash with each other): it runs `cargo build --release --workspace --lib` (the same
 //! feature resolution as `cargo build --release`, so nothing is compiled twice), loads each
@@ -47,12 +52,6 @@ pub enum Portable {
 /// The oldest glibc the portable binaries are built for (manylinux2014).
 pub const PORTABLE_GLIBC: &str = "2.17";
 
-/// The FMU crates: (cargo package, library file stem).
-pub const FMU_CRATES: [(&str, &str); 2] = [
-    ("nsa-controller-fmu", "nsa_controller_fmu"),
-    ("nsa-plant-fmu", "nsa_plant_fmu"),
-];
-
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     for p in package_all_with(&args.out, args.portable)? {
         println!("{}", p.display());
@@ -67,18 +66,26 @@ pub fn package_all(out: &Path) -> anyhow::Result<Vec<PathBuf>> {
 
 /// Builds both FMU libraries (portable or native, see [`Portable`]) and packages them into
 /// `out`; returns the .fmu paths.
+///
+/// Prebuilt libraries (`NSA_COSIM_FMU_DIR`, or `<exe dir>/../share/nsa-cosim/` of an
+/// installed binary, see [`super::install`]) are packaged as they are, without cargo, and
+/// `portable` does not apply to them; only in the source tree are the libraries built.
 pub fn package_all_with(out: &Path, portable: Portable) -> anyhow::Result<Vec<PathBuf>> {
-    let root = workspace_root();
+    let root = match super::install::fmu_libraries()? {
+        super::install::FmuLibraries::Prebuilt(libs) => return package_libraries(&libs, out),
+        super::install::FmuLibraries::SourceTree(root) => root,
+    };
+    let crates = fmu_crates(&root)?;
     let dir = match portable {
         Portable::No => native(&root)?,
         Portable::Yes => {
             let zig = zig_tools(&root).map_err(|why| {
                 anyhow::anyhow!("--portable yes: {why} (run `bash scripts/setup-zig.sh`)")
             })?;
-            portable_build(&root, &zig)?
+            portable_build(&root, &zig, &crates)?
         }
         Portable::Auto => match zig_tools(&root) {
-            Ok(zig) => portable_build(&root, &zig)?,
+            Ok(zig) => portable_build(&root, &zig, &crates)?,
             Err(why) => {
                 static NOTE: std::sync::Once = std::sync::Once::new();
                 NOTE.call_once(|| {
@@ -90,11 +97,81 @@ pub fn package_all_with(out: &Path, portable: Portable) -> anyhow::Result<Vec<Pa
             }
         },
     };
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    FMU_CRATES
+    let libs: Vec<PathBuf> = crates
         .iter()
-        .map(|(_, stem)| package_library(&dir.join(format!("lib{stem}.so")), out))
-        .collect()
+        .map(|c| dir.join(format!("lib{}.so", c.lib_stem)))
+        .collect();
+    package_libraries(&libs, out)
+}
+
+/// Packages each built library into `out` (created if missing); returns the .fmu paths.
+fn package_libraries(libs: &[PathBuf], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    libs.iter().map(|so| package_library(so, out)).collect()
+}
+
+/// The key of `[package.metadata]` that marks a workspace crate as an FMU
+/// (`[package.metadata.nsa-cosim] fmu = true`, with `crate-type = ["cdylib", ...]`).
+pub const FMU_MARKER: &str = "nsa-cosim";
+
+/// An FMU crate of the workspace.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FmuCrate {
+    /// The cargo package (`nsa-plant-fmu`).
+    pub package: String,
+    /// The library's file stem (`nsa_plant_fmu`: `lib<stem>.so`).
+    pub lib_stem: String,
+}
+
+/// The FMU crates of the workspace at `root`, in package-name order, found through
+/// `cargo metadata`: the members with a `cdylib` target and the [`FMU_MARKER`] metadata.
+pub fn fmu_crates(root: &Path) -> anyhow::Result<Vec<FmuCrate>> {
+    let out = Command::new(cargo())
+        .current_dir(root)
+        .args(["metadata", "--format-version", "1", "--no-deps"])
+        .stderr(Stdio::inherit())
+        .output()
+        .with_context(|| format!("running `cargo metadata` in {}", root.display()))?;
+    if !out.status.success() {
+        anyhow::bail!(
+            "`cargo metadata` in {} failed ({})",
+            root.display(),
+            out.status
+        );
+    }
+    let meta: serde_json::Value =
+        serde_json::from_slice(&out.stdout).context("`cargo metadata` printed no JSON")?;
+    let crates = fmu_crates_of(&meta);
+    if crates.is_empty() {
+        anyhow::bail!(
+            "{}: no FMU crate (a cdylib with [package.metadata.{FMU_MARKER}] fmu = true)",
+            root.display()
+        );
+    }
+    Ok(crates)
+}
+
+/// [`fmu_crates`] from the JSON of `cargo metadata`.
+pub fn fmu_crates_of(meta: &serde_json::Value) -> Vec<FmuCrate> {
+    let mut crates: Vec<FmuCrate> = meta["packages"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter(|p| p["metadata"][FMU_MARKER]["fmu"].as_bool() == Some(true))
+        .filter_map(|p| {
+            let lib = p["targets"].as_array()?.iter().find(|t| {
+                t["crate_types"]
+                    .as_array()
+                    .is_some_and(|k| k.iter().any(|k| k == "cdylib"))
+            })?;
+            Some(FmuCrate {
+                package: p["name"].as_str()?.to_string(),
+                lib_stem: lib["name"].as_str()?.replace('-', "_"),
+            })
+        })
+        .collect();
+    crates.sort_by(|a, b| a.package.cmp(&b.package));
+    crates
 }
 
 /// The native build: the workspace's libraries
@@ -148,7 +225,7 @@ fn zig_tools(root: &Path) -> Result<ZigTools, String> {
 /// `cargo zigbuild --release --target <arch>-unknown-linux-gnu.2.17 -p <fmu crates>`: the
 /// FMU libraries linked against glibc 2.17's symbol versions, in their own target directory
 /// (`<target>/<arch>-unknown-linux-gnu/release`), so the native build is untouched.
-fn portable_build(root: &Path, zig: &ZigTools) -> anyhow::Result<PathBuf> {
+fn portable_build(root: &Path, zig: &ZigTools, crates: &[FmuCrate]) -> anyhow::Result<PathBuf> {
     let triple = format!("{}-unknown-linux-gnu", std::env::consts::ARCH);
     let mut cmd = Command::new(cargo());
     cmd.current_dir(root).args([
@@ -157,8 +234,8 @@ fn portable_build(root: &Path, zig: &ZigTools) -> anyhow::Result<PathBuf> {
         "--target",
         &format!("{triple}.{PORTABLE_GLIBC}"),
     ]);
-    for (pkg, _) in FMU_CRATES {
-        cmd.args(["-p", pkg]);
+    for c in crates {
+        cmd.args(["-p", &c.package]);
     }
     if let Some(py) = &zig.python {
         cmd.env("CARGO_ZIGBUILD_PYTHON_PATH", py);
@@ -174,13 +251,60 @@ fn portable_build(root: &Path, zig: &ZigTools) -> anyhow::Result<PathBuf> {
     Ok(target.join(triple).join("release"))
 }
 
-/// The workspace root: where this crate's manifest is.
-fn workspace_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
 /// Packages one built FMU library as `out/<modelIdentifier>.fmu`
 /// (see [`nsa_fmi2::export::package`]).
 pub fn package_library(so: &Path, out: &Path) -> anyhow::Result<PathBuf> {
     Ok(nsa_fmi2::export::package::package_library(so, out)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The workspace's FMU crates come from `cargo metadata`: the two marked cdylibs, not the
+    /// oscillator fixture (a cdylib without the marker) nor any rlib.
+    #[test]
+    fn fmu_crates_are_the_marked_cdylibs_of_the_workspace() {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        let crates = fmu_crates(&root).unwrap();
+        let names: Vec<(&str, &str)> = crates
+            .iter()
+            .map(|c| (c.package.as_str(), c.lib_stem.as_str()))
+            .collect();
+        assert_eq!(
+            names,
+            [
+                ("nsa-controller-fmu", "nsa_controller_fmu"),
+                ("nsa-plant-fmu", "nsa_plant_fmu")
+            ]
+        );
+    }
+
+    #[test]
+    fn the_marker_and_a_cdylib_target_are_both_needed() {
+        let meta = serde_json::json!({"packages": [
+            {"name": "b-fmu", "metadata": {"nsa-cosim": {"fmu": true}},
+             "targets": [{"name": "b-fmu", "crate_types": ["cdylib", "rlib"]}]},
+            {"name": "unmarked", "metadata": null,
+             "targets": [{"name": "unmarked", "crate_types": ["cdylib"]}]},
+            {"name": "marked-rlib", "metadata": {"nsa-cosim": {"fmu": true}},
+             "targets": [{"name": "marked_rlib", "crate_types": ["rlib"]}]},
+            {"name": "a-fmu", "metadata": {"nsa-cosim": {"fmu": true}},
+             "targets": [{"name": "a_fmu", "crate_types": ["cdylib"]}]}
+        ]});
+        let got = fmu_crates_of(&meta);
+        assert_eq!(
+            got,
+            [
+                FmuCrate {
+                    package: "a-fmu".into(),
+                    lib_stem: "a_fmu".into()
+                },
+                FmuCrate {
+                    package: "b-fmu".into(),
+                    lib_stem: "b_fmu".into()
+                }
+            ]
+        );
+    }
 }

@@ -4,6 +4,7 @@ pub mod campaign;
 pub mod cosim;
 pub mod experiment;
 pub mod fmu;
+pub mod install;
 pub mod interrupt;
 pub mod progress;
 pub mod reproduce;

@@ -115,8 +115,10 @@ impl Progress {
     }
 }
 
-fn workspace_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+/// The experiment files: `models/` of the source tree, or the installed copy
+/// (see `cmd::install`).
+fn models_dir() -> anyhow::Result<PathBuf> {
+    crate::cmd::install::models_dir()
 }
 
 fn rel(out: &Path, p: &Path) -> PathBuf {
@@ -175,7 +177,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     // 2. Systems.
     super::interrupt::check(|| "reproduce".to_string())?;
     pg.stage("writing the system files and their SSP exports");
-    let models = workspace_root().join("models");
+    let models = models_dir()?;
     let mut exps = Vec::new();
     for name in EXPERIMENTS {
         let path = models.join(format!("{name}.toml"));

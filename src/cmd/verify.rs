@@ -102,8 +102,8 @@ fn parse_threads(s: &str) -> Result<usize, String> {
     }
 }
 
-fn models_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models")
+fn models_dir() -> anyhow::Result<PathBuf> {
+    super::install::models_dir()
 }
 
 /// Package the FMUs into `dir`; the controller is the one whose name contains "Controller".
@@ -132,7 +132,7 @@ fn certificates(
     report: &mut claims::ClaimsReport,
 ) -> anyhow::Result<(Vec<certify::Timed>, PathBuf)> {
     eprintln!("verify: interval certificates of the reduced sampled loop");
-    let tsm = certify::experiment_gains(&models_dir(), "single-joint-sine.toml", "tsm")?;
+    let tsm = certify::experiment_gains(&models_dir()?, "single-joint-sine.toml", "tsm")?;
     let lp = ReducedLoop::nominal()?;
     let timed = certify::run(&certify::standard_boxes(tsm), &lp).context("certificates")?;
     let certs: Vec<_> = timed.iter().map(|t| t.certificate.clone()).collect();
@@ -169,7 +169,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         cases: args.cases,
         seed: args.seed,
         threads: args.threads,
-        models: models_dir(),
+        models: models_dir()?,
         fmus: fmu_paths,
         scratch: args.out.join("scratch"),
         robot: !args.no_robot,
