@@ -39,13 +39,15 @@ fn installed(tmp: &Path) -> PathBuf {
     bin.join("nsa-cosim")
 }
 
-/// Runs the installed binary in `cwd` (outside the source tree), with a PATH without cargo
-/// and no CARGO variable: any attempt to build fails.
+/// Runs the installed binary in `cwd` (outside the source tree), with a PATH of one empty
+/// directory and no CARGO variable: any attempt to build (or to run any other program) fails.
 fn run(exe: &Path, cwd: &Path, env: &[(&str, &Path)], args: &[&str]) -> Output {
+    let empty_path = exe.parent().unwrap().parent().unwrap().join("empty-path");
+    std::fs::create_dir_all(&empty_path).unwrap();
     let mut cmd = Command::new(exe);
     cmd.current_dir(cwd)
         .args(args)
-        .env("PATH", "/usr/bin:/bin")
+        .env("PATH", &empty_path)
         .env_remove("CARGO")
         .env_remove("NSA_COSIM_FMU_DIR")
         .env_remove("NSA_COSIM_MODELS_DIR");
