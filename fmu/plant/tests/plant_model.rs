@@ -1,0 +1,173 @@
+//! The plant FMU's model at the Rust level (no C boundary; the FMI functions are tested in
+//! fmu/controller/tests): the step response of the single-joint rig, a state written with
+//! `write_state` and read back into a fresh model continuing bitwise as the original, and
+//! parameter validation naming the FMU variable. Variables are reached by their FMU names
+//! through the model's own variable table.
+
+use nsa_fmi2::export::table::Accessor;
+use nsa_fmi2::export::{build_table, CoSimModel, StateReader, StateWriter, VariableTable};
+use nsa_plant_fmu::{RobotFmu, CONFIG_ROBOT, CONFIG_SINGLE_JOINT};
+
+type Table = VariableTable<RobotFmu>;
+
+fn table() -> Table {
+    build_table::<RobotFmu>().expect("the plant's variable table")
+}
+
+fn set_real(t: &Table, m: &mut RobotFmu, name: &str, v: f64) -> Result<(), String> {
+    let var = t
+        .by_name(name)
+        .unwrap_or_else(|| panic!("no variable {name}"));
+    match &var.accessor {
+        Accessor::Real { set: Some(set), .. } => set(m, v),
+        _ => panic!("{name} is not a settable Real"),
+    }
+}
+
+fn set_integer(t: &Table, m: &mut RobotFmu, name: &str, v: i32) -> Result<(), String> {
+    let var = t
+        .by_name(name)
+        .unwrap_or_else(|| panic!("no variable {name}"));
+    match &var.accessor {
+        Accessor::Integer { set: Some(set), .. } => set(m, v),
+        _ => panic!("{name} is not a settable Integer"),
+    }
+}
+
+fn get_real(t: &Table, m: &mut RobotFmu, name: &str) -> f64 {
+    m.calculate_values().expect("outputs");
+    match &t
+        .by_name(name)
+        .unwrap_or_else(|| panic!("no variable {name}"))
+        .accessor
+    {
+        Accessor::Real { get, .. } => get(m),
+        _ => panic!("{name} is not a Real"),
+    }
+}
+
+/// The single-joint rig, initialised at t = 0.
+fn rig(t: &Table) -> RobotFmu {
+    let mut m = RobotFmu::default();
+    set_integer(t, &mut m, "configuration", CONFIG_SINGLE_JOINT).unwrap();
+    m.enter_initialization(0.0).unwrap();
+    m.exit_initialization().unwrap();
+    m
+}
+
+/// Steps `n` communication steps of 1 ms from `t0`.
+fn steps(m: &mut RobotFmu, t0: f64, n: usize) {
+    for k in 0..n {
+        m.do_step(t0 + k as f64 * 1e-3, 1e-3).expect("do_step");
+    }
+}
+
+const OUTPUTS: [&str; 6] = [
+    "q_l[1]", "qd_l[1]", "q_m[1]", "qd_m[1]", "phi[1]", "tau_k[1]",
+];
+
+#[test]
+fn rig_at_rest_stays_at_rest_without_torque() {
+    let t = table();
+    let mut m = rig(&t);
+    steps(&mut m, 0.0, 500);
+    for name in OUTPUTS {
+        let v = get_real(&t, &mut m, name);
+        assert!(v.abs() < 1e-9, "{name} = {v} after 0.5 s without torque");
+    }
+}
+
+#[test]
+fn constant_motor_torque_turns_the_link_its_way() {
+    let t = table();
+    let mut m = rig(&t);
+    set_real(&t, &mut m, "tau_m[1]", 0.05).unwrap();
+    let mut last = get_real(&t, &mut m, "q_l[1]");
+    for k in 0..20 {
+        steps(&mut m, k as f64 * 0.1, 100);
+        let q = get_real(&t, &mut m, "q_l[1]");
+        assert!(
+            q > last,
+            "q_l[1] = {q} did not increase past {last} by t = {}",
+            (k + 1) as f64 * 0.1
+        );
+        last = q;
+    }
+    // The README's FMPy snippet: 2 s of 0.05 N·m from rest (FMPy's default step 1 ms).
+    assert_eq!(format!("{last:.4}"), "31.6710");
+    assert_eq!(format!("{:.4}", get_real(&t, &mut m, "tau_k[1]")), "1.1250");
+    // The opposite torque mirrors the response exactly (the rig is symmetric).
+    let mut n = rig(&t);
+    set_real(&t, &mut n, "tau_m[1]", -0.05).unwrap();
+    steps(&mut n, 0.0, 2000);
+    assert_eq!(get_real(&t, &mut n, "q_l[1]"), -last);
+}
+
+#[test]
+fn state_round_trip_continues_bitwise() {
+    let t = table();
+    for configuration in [CONFIG_SINGLE_JOINT, CONFIG_ROBOT] {
+        let mut m = RobotFmu::default();
+        set_integer(&t, &mut m, "configuration", configuration).unwrap();
+        m.enter_initialization(0.0).unwrap();
+        m.exit_initialization().unwrap();
+        set_real(&t, &mut m, "tau_m[1]", 0.03).unwrap();
+        steps(&mut m, 0.0, 100);
+        let mut w = StateWriter::new();
+        m.write_state(&mut w);
+        let bytes = w.into_bytes();
+        steps(&mut m, 0.1, 100);
+
+        let mut r = RobotFmu::default();
+        r.read_state(&mut StateReader::new(&bytes))
+            .expect("read_state");
+        steps(&mut r, 0.1, 100);
+        for name in OUTPUTS {
+            let (a, b) = (get_real(&t, &mut m, name), get_real(&t, &mut r, name));
+            assert_eq!(
+                a.to_bits(),
+                b.to_bits(),
+                "configuration {configuration}: {name}"
+            );
+        }
+
+        // A truncated state is an error, not a panic, and leaves nothing half-read running.
+        let mut bad = RobotFmu::default();
+        let cut = &bytes[..bytes.len() - 3];
+        assert!(bad.read_state(&mut StateReader::new(cut)).is_err());
+    }
+}
+
+#[test]
+fn invalid_parameters_are_errors_naming_the_variable() {
+    let t = table();
+    let mut m = RobotFmu::default();
+    let e = set_real(&t, &mut m, "max_substep", 0.0).unwrap_err();
+    assert!(e.contains("max_substep"), "{e}");
+    let e = set_real(&t, &mut m, "max_substep", f64::NAN).unwrap_err();
+    assert!(e.contains("max_substep"), "{e}");
+
+    // The configuration's bounds are declared for the layer's fmi2SetInteger check.
+    let c = t.by_name("configuration").unwrap();
+    assert_eq!((c.min, c.max), (Some(0.0), Some(1.0)));
+
+    // A payload factor on the rig, which has no tool: refused at initialization.
+    let mut m = RobotFmu::default();
+    set_integer(&t, &mut m, "configuration", CONFIG_SINGLE_JOINT).unwrap();
+    set_real(&t, &mut m, "mismatch_payload", 2.0).unwrap();
+    m.enter_initialization(0.0).unwrap();
+    let e = m.exit_initialization().unwrap_err().to_string();
+    assert!(e.contains("mismatch_payload"), "{e}");
+
+    // A non-physical inertia is refused before the plant runs.
+    let mut m = RobotFmu::default();
+    set_integer(&t, &mut m, "configuration", CONFIG_SINGLE_JOINT).unwrap();
+    match set_real(&t, &mut m, "link_inertia", -1.0) {
+        Err(e) => assert!(e.contains("link_inertia"), "{e}"),
+        Ok(()) => {
+            m.enter_initialization(0.0).unwrap();
+            let e = m.exit_initialization().unwrap_err().to_string();
+            assert!(e.contains("inertia"), "{e}");
+        }
+    }
+}
