@@ -24,6 +24,9 @@ pub mod reference;
 pub mod tsm;
 pub mod tuner;
 
+#[cfg(test)]
+mod laws_tests;
+
 pub use controller::{
     ControlOutput, Controller, ControllerConfig, ControllerState, Diagnostics, OuterLaw,
     OuterLawSpec, CONTROLLER_STATE_LEN,
