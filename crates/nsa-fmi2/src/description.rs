@@ -120,6 +120,16 @@ impl BaseType {
             Self::Enumeration => "Enumeration",
         }
     }
+
+    /// The C type that carries a value of this type through the FMI 2.0 API: an Enumeration
+    /// is read and written with `fmi2GetInteger`/`fmi2SetInteger` (FMI 2.0 §2.2.7, §2.1.7),
+    /// every other base type is its own C type.
+    pub fn c_type(self) -> BaseType {
+        match self {
+            Self::Enumeration => Self::Integer,
+            t => t,
+        }
+    }
 }
 
 /// The type element of a ScalarVariable with its attributes.

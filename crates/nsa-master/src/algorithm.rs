@@ -117,13 +117,6 @@ fn diverged_reason(value: f64, limit: f64) -> String {
     }
 }
 
-fn c_type(b: BaseType) -> BaseType {
-    match b {
-        BaseType::Enumeration => BaseType::Integer,
-        t => t,
-    }
-}
-
 /// One get/set batch: consecutive connections (in propagation order) with the same source,
 /// target and C type. Buffers are allocated once.
 #[derive(Debug)]
@@ -164,7 +157,7 @@ impl Bus {
         let mut in_estimate = Vec::new();
         for &ci in order {
             let c = &sys.connections[ci];
-            let ty = c_type(c.from.base);
+            let ty = c.from.base.c_type();
             let extend = batches
                 .last()
                 .is_some_and(|b| b.src == c.from.instance && b.dst == c.to.instance && b.ty == ty);
@@ -425,7 +418,7 @@ impl Probe {
         };
         for (j, r) in sys.recorded.iter().enumerate() {
             let g = &mut per_instance[r.instance];
-            match c_type(r.base) {
+            match r.base.c_type() {
                 BaseType::Real => {
                     g.real_vrs.push(r.vr);
                     g.real_cols.push(j);

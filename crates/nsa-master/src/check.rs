@@ -231,16 +231,8 @@ impl Ctx<'_> {
     }
 }
 
-/// The C-level type: Enumeration travels as Integer.
-fn c_type(b: BaseType) -> BaseType {
-    match b {
-        BaseType::Enumeration => BaseType::Integer,
-        t => t,
-    }
-}
-
 fn typed(base: BaseType, v: &StartValue) -> Result<TypedValue, String> {
-    Ok(match (c_type(base), v) {
+    Ok(match (base.c_type(), v) {
         (BaseType::Real, StartValue::Float(x)) => TypedValue::Real(*x),
         (BaseType::Real, StartValue::Int(i)) => TypedValue::Real(*i as f64),
         (BaseType::Integer, StartValue::Int(i)) => TypedValue::Integer(
@@ -377,7 +369,7 @@ pub fn check(
         if ctx.var(&to).causality != Causality::Input {
             return Err(ctx.causality_error(&to, "'input' (a connection's target)", &context));
         }
-        if c_type(from.base) != c_type(to.base) {
+        if from.base.c_type() != to.base.c_type() {
             return Err(CheckError::TypeMismatch {
                 file,
                 from: from.name.clone(),
@@ -428,7 +420,7 @@ pub fn check(
         if var.causality != Causality::Input {
             return Err(ctx.causality_error(&to, "'input' (a source's target)", &context));
         }
-        if c_type(to.base) != BaseType::Real {
+        if to.base.c_type() != BaseType::Real {
             return Err(source_err(format!(
                 "the target is of type {}, a source drives Real inputs only",
                 to.base.as_str()

@@ -33,7 +33,7 @@
 //!   `y(t_k+1)`). Only the declared discrete variability says an output is held.
 
 use crate::check::{CheckedSystem, Connection};
-use nsa_fmi2::description::{BaseType, ModelDescription, Variability};
+use nsa_fmi2::description::{ModelDescription, Variability};
 use std::path::PathBuf;
 
 /// An algebraic loop among the connections.
@@ -57,13 +57,6 @@ pub fn depends_directly(md: &ModelDescription, out: usize, inp: usize) -> bool {
             None => true,
             Some(list) => list.contains(&(inp + 1)),
         },
-    }
-}
-
-fn c_type(b: BaseType) -> BaseType {
-    match b {
-        BaseType::Enumeration => BaseType::Integer,
-        t => t,
     }
 }
 
@@ -98,7 +91,13 @@ pub fn propagation_order(sys: &CheckedSystem) -> Result<Vec<usize>, AlgebraicLoo
             indeg[b] += 1;
         }
     }
-    let key = |i: usize| (c[i].from.instance, c[i].to.instance, c_type(c[i].from.base));
+    let key = |i: usize| {
+        (
+            c[i].from.instance,
+            c[i].to.instance,
+            c[i].from.base.c_type(),
+        )
+    };
     let mut done = vec![false; c.len()];
     let mut order = Vec::with_capacity(c.len());
     while order.len() < c.len() {
