@@ -5,6 +5,9 @@
 //! [`algorithm`] (Jacobi, Gauss–Seidel, variable step with rollback), [`record`] (CSV, MCAP,
 //! memory), [`ssp`] (SSP export/import), [`run`] (the runner the CLI and other crates call).
 
+// No unsafe code in the master: every FFI call goes through nsa_fmi2::import.
+#![forbid(unsafe_code)]
+
 pub mod algorithm;
 pub mod check;
 pub mod graph;

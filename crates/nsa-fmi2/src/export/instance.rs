@@ -1461,11 +1461,16 @@ mod tests {
         // Valgrind reported reads 4 KB past such a block when the magic was not first.
         let block: Box<[u8; 16]> = Box::new([0x4e; 16]);
         let c = Box::into_raw(block);
+        // SAFETY: `c` points to 16 readable bytes that do not start with the magic word, which
+        // is what the contract of `instance` asks of a foreign pointer.
         let status = unsafe { do_step::<Tiny>(c as fmi2Component, 0.0, 1e-3, FMI2_TRUE) };
         assert_eq!(status, fmi2Status::fmi2Error);
         // An unaligned foreign pointer too.
+        // SAFETY: one byte into the 16-byte block, still inside it.
         let odd = unsafe { (c as *mut u8).add(1) };
+        // SAFETY: `odd` points to 15 readable bytes, 8 of which are read, not the magic word.
         assert!(unsafe { instance::<Tiny>(odd as fmi2Component) }.is_none());
+        // SAFETY: `c` came from Box::into_raw above and is freed once.
         drop(unsafe { Box::from_raw(c) });
     }
 }

@@ -207,6 +207,9 @@ impl Instance {
             .map(|c| CString::new(*c).map_err(|_| self.usage("category contains NUL")))
             .collect::<Result<_, _>>()?;
         let ptrs: Vec<fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `ptrs` holds `ptrs.len()` NUL-terminated strings
+        // owned by `owned`, alive across the call (or NULL for none, FMI 2.0 §2.1.5).
         let s = unsafe {
             (self.fns().fmi2SetDebugLogging)(
                 self.comp,
@@ -229,6 +232,8 @@ impl Instance {
         start_time: f64,
         stop_time: Option<f64>,
     ) -> Result<(), ImportError> {
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); only scalars are passed.
         let s = unsafe {
             (self.fns().fmi2SetupExperiment)(
                 self.comp,
@@ -244,24 +249,32 @@ impl Instance {
 
     /// `fmi2EnterInitializationMode`.
     pub fn enter_initialization_mode(&self) -> Result<(), ImportError> {
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time).
         let s = unsafe { (self.fns().fmi2EnterInitializationMode)(self.comp) };
         self.check("fmi2EnterInitializationMode", s).map(|_| ())
     }
 
     /// `fmi2ExitInitializationMode`.
     pub fn exit_initialization_mode(&self) -> Result<(), ImportError> {
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time).
         let s = unsafe { (self.fns().fmi2ExitInitializationMode)(self.comp) };
         self.check("fmi2ExitInitializationMode", s).map(|_| ())
     }
 
     /// `fmi2Terminate`.
     pub fn terminate(&self) -> Result<(), ImportError> {
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time).
         let s = unsafe { (self.fns().fmi2Terminate)(self.comp) };
         self.check("fmi2Terminate", s).map(|_| ())
     }
 
     /// `fmi2Reset`.
     pub fn reset(&self) -> Result<(), ImportError> {
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time).
         let s = unsafe { (self.fns().fmi2Reset)(self.comp) };
         self.check("fmi2Reset", s).map(|_| ())
     }
@@ -270,6 +283,9 @@ impl Instance {
     #[inline]
     pub fn get_real(&self, vrs: &[u32], out: &mut [f64]) -> Result<(), ImportError> {
         self.same_len("fmi2GetReal", vrs.len(), out.len())?;
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `vrs` and `out` are valid for `vrs.len()` elements
+        // (same_len checked it), `out` writable.
         let s = unsafe {
             (self.fns().fmi2GetReal)(self.comp, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
         };
@@ -280,6 +296,9 @@ impl Instance {
     #[inline]
     pub fn set_real(&self, vrs: &[u32], values: &[f64]) -> Result<(), ImportError> {
         self.same_len("fmi2SetReal", vrs.len(), values.len())?;
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `vrs` and `values` are valid for `vrs.len()`
+        // elements (same_len checked it).
         let s = unsafe {
             (self.fns().fmi2SetReal)(self.comp, vrs.as_ptr(), vrs.len(), values.as_ptr())
         };
@@ -290,6 +309,9 @@ impl Instance {
     #[inline]
     pub fn get_integer(&self, vrs: &[u32], out: &mut [i32]) -> Result<(), ImportError> {
         self.same_len("fmi2GetInteger", vrs.len(), out.len())?;
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `vrs` and `out` are valid for `vrs.len()` elements
+        // (same_len checked it), `out` writable.
         let s = unsafe {
             (self.fns().fmi2GetInteger)(self.comp, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
         };
@@ -300,6 +322,9 @@ impl Instance {
     #[inline]
     pub fn set_integer(&self, vrs: &[u32], values: &[i32]) -> Result<(), ImportError> {
         self.same_len("fmi2SetInteger", vrs.len(), values.len())?;
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `vrs` and `values` are valid for `vrs.len()`
+        // elements (same_len checked it).
         let s = unsafe {
             (self.fns().fmi2SetInteger)(self.comp, vrs.as_ptr(), vrs.len(), values.as_ptr())
         };
@@ -310,6 +335,9 @@ impl Instance {
     #[inline]
     pub fn get_boolean(&self, vrs: &[u32], out: &mut [fmi2Boolean]) -> Result<(), ImportError> {
         self.same_len("fmi2GetBoolean", vrs.len(), out.len())?;
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `vrs` and `out` are valid for `vrs.len()` elements
+        // (same_len checked it), `out` writable.
         let s = unsafe {
             (self.fns().fmi2GetBoolean)(self.comp, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
         };
@@ -320,6 +348,9 @@ impl Instance {
     #[inline]
     pub fn set_boolean(&self, vrs: &[u32], values: &[fmi2Boolean]) -> Result<(), ImportError> {
         self.same_len("fmi2SetBoolean", vrs.len(), values.len())?;
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `vrs` and `values` are valid for `vrs.len()`
+        // elements (same_len checked it).
         let s = unsafe {
             (self.fns().fmi2SetBoolean)(self.comp, vrs.as_ptr(), vrs.len(), values.as_ptr())
         };
@@ -329,6 +360,9 @@ impl Instance {
     /// `fmi2GetString` (copied out: the FMU's buffers are only valid until its next call).
     pub fn get_string(&self, vrs: &[u32]) -> Result<Vec<String>, ImportError> {
         let mut ptrs: Vec<fmi2String> = vec![std::ptr::null(); vrs.len()];
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `vrs` and `ptrs` have `vrs.len()` elements, `ptrs`
+        // writable.
         let s = unsafe {
             (self.fns().fmi2GetString)(self.comp, vrs.as_ptr(), vrs.len(), ptrs.as_mut_ptr())
         };
@@ -339,6 +373,9 @@ impl Instance {
                 if p.is_null() {
                     String::new()
                 } else {
+                    // SAFETY: `p` is a non-null string the FMU returned from fmi2GetString,
+                    // valid until its next call into this instance (FMI 2.0 §2.1.7), which
+                    // cannot come before this copy.
                     unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
                 }
             })
@@ -353,6 +390,9 @@ impl Instance {
             .map(|v| CString::new(*v).map_err(|_| self.usage("string value contains NUL")))
             .collect::<Result<_, _>>()?;
         let ptrs: Vec<fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `vrs` and `ptrs` have the same length (same_len
+        // checked it), each a NUL-terminated string owned by `owned`, alive across the call.
         let s = unsafe {
             (self.fns().fmi2SetString)(self.comp, vrs.as_ptr(), vrs.len(), ptrs.as_ptr())
         };
@@ -367,6 +407,8 @@ impl Instance {
         step_size: f64,
         no_set_fmu_state_prior: bool,
     ) -> Result<StepStatus, ImportError> {
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); only scalars are passed.
         let s = unsafe {
             (self.fns().fmi2DoStep)(
                 self.comp,
@@ -387,6 +429,8 @@ impl Instance {
     /// `fmi2GetRealStatus(fmi2LastSuccessfulTime)`, after a discarded step.
     pub fn last_successful_time(&self) -> Result<f64, ImportError> {
         let mut t = 0.0;
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `t` is a writable f64 on the stack.
         let s = unsafe {
             (self.fns().fmi2GetRealStatus)(
                 self.comp,
@@ -400,6 +444,8 @@ impl Instance {
     /// `fmi2GetBooleanStatus(fmi2Terminated)`: whether the FMU wants the simulation to end.
     pub fn terminated_status(&self) -> Result<bool, ImportError> {
         let mut b: fmi2Boolean = 0;
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `b` is a writable fmi2Boolean on the stack.
         let s = unsafe {
             (self.fns().fmi2GetBooleanStatus)(self.comp, fmi2StatusKind::fmi2Terminated, &mut b)
         };
@@ -421,6 +467,9 @@ impl Instance {
             return Err(self.usage("the FMU does not declare canGetAndSetFMUstate"));
         }
         let mut ptr: fmi2FMUstate = std::ptr::null_mut();
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `ptr` is a writable out-pointer (NULL asks the FMU
+        // for a new state, FMI 2.0 §2.1.8).
         let s = unsafe { (self.fns().fmi2GetFMUstate)(self.comp, &mut ptr) };
         self.check("fmi2GetFMUstate", s)?;
         if ptr.is_null() {
@@ -432,6 +481,9 @@ impl Instance {
     /// `fmi2GetFMUstate` into an existing handle (the FMU may reuse its memory).
     pub fn update_state(&self, state: &mut FmuState<'_>) -> Result<(), ImportError> {
         self.owns(state)?;
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `state.ptr` is a state of this instance (owns
+        // checked it), handed back for reuse (FMI 2.0 §2.1.8).
         let s = unsafe { (self.fns().fmi2GetFMUstate)(self.comp, &mut state.ptr) };
         self.check("fmi2GetFMUstate", s).map(|_| ())
     }
@@ -450,6 +502,9 @@ impl Instance {
     /// `fmi2SetFMUstate`: roll back to a saved state of this instance.
     pub fn set_state(&self, state: &FmuState<'_>) -> Result<(), ImportError> {
         self.owns(state)?;
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `state.ptr` is a state of this instance (owns
+        // checked it).
         let s = unsafe { (self.fns().fmi2SetFMUstate)(self.comp, state.ptr) };
         self.check("fmi2SetFMUstate", s).map(|_| ())
     }
@@ -461,9 +516,15 @@ impl Instance {
             return Err(self.usage("the FMU does not declare canSerializeFMUstate"));
         }
         let mut size = 0usize;
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `state.ptr` is a state of this instance (owns
+        // checked it); `size` is writable.
         let s = unsafe { (self.fns().fmi2SerializedFMUstateSize)(self.comp, state.ptr, &mut size) };
         self.check("fmi2SerializedFMUstateSize", s)?;
         let mut buf = vec![0u8; size];
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `state.ptr` is a state of this instance (owns
+        // checked it); `buf` is writable for `size` bytes.
         let s = unsafe {
             (self.fns().fmi2SerializeFMUstate)(
                 self.comp,
@@ -482,6 +543,9 @@ impl Instance {
             return Err(self.usage("the FMU does not declare canSerializeFMUstate"));
         }
         let mut ptr: fmi2FMUstate = std::ptr::null_mut();
+        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
+        // !Sync keep one caller at a time); `bytes` is readable for `bytes.len()` bytes; `ptr`
+        // is a writable out-pointer.
         let s = unsafe {
             (self.fns().fmi2DeSerializeFMUstate)(
                 self.comp,
@@ -524,6 +588,8 @@ impl std::fmt::Debug for FmuState<'_> {
 impl Drop for FmuState<'_> {
     fn drop(&mut self) {
         if !self.ptr.is_null() {
+            // SAFETY: `self.inst.comp` is live (the state borrows its instance); `self.ptr` is
+            // a non-null state of it, freed once here (fmi2FreeFMUstate sets it to NULL).
             let s = unsafe {
                 (self.inst.lib.functions().fmi2FreeFMUstate)(self.inst.comp, &mut self.ptr)
             };

@@ -31,7 +31,11 @@ macro_rules! function_table {
                 Ok(Self {
                     $($field: {
                         let ptr = symbol_address(lib, fmu, binary, stringify!($field))?;
-                        std::mem::transmute::<*mut c_void, $ty>(ptr)
+                        // SAFETY: `ptr` is the non-null address of the symbol of this name;
+                        // the caller vouches that it has the standard's signature `$ty`
+                        // (FMI 2.0 §2.1.2, the `fmi2...TYPE` typedefs); a function pointer
+                        // and a data pointer have the same size on the supported platforms.
+                        unsafe { std::mem::transmute::<*mut c_void, $ty>(ptr) }
                     },)*
                 })
             }
@@ -183,6 +187,8 @@ impl std::ops::Deref for RawLibrary {
 // which `Instance` enforces by being `Send` but not `Sync`. Callers of the raw table keep the
 // same rule.
 unsafe impl Send for RawLibrary {}
+// SAFETY: shared references only read the function table and the library handle (both
+// immutable after load); calling a function through them is `unsafe` and keeps the rule above.
 unsafe impl Sync for RawLibrary {}
 
 /// A loaded FMU binary with its function table and the unpacked FMU directory.

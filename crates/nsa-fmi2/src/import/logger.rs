@@ -142,6 +142,8 @@ mod tests {
         let cat = CString::new("logAll").expect("cstr");
         let fmt = CString::new("x=%d name=%s v=%.2f").expect("cstr");
         let s = CString::new("abc").expect("cstr");
+        // SAFETY: `env` is the boxed sink, alive to the end of the test; the strings are
+        // NUL-terminated and the variadic arguments match the format (%d int, %s, %.2f double).
         unsafe {
             nsa_fmi2_logger(
                 env,
@@ -157,6 +159,7 @@ mod tests {
         let long = "y".repeat(5000);
         let lfmt = CString::new("%s").expect("cstr");
         let l = CString::new(long.clone()).expect("cstr");
+        // SAFETY: as above; one %s with one NUL-terminated string.
         unsafe {
             nsa_fmi2_logger(
                 env,

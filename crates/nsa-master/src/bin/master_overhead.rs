@@ -1,6 +1,6 @@
 //! Benchmark of the master's own cost per macro step (a bench binary, not a test).
 //!
-//! `cargo run --release -p nsa-master --bin master-overhead [-- --steps N]`
+//! `cargo run --release -p nsa-master --example master-overhead [-- --steps N]`
 //!   builds two trivial C FMUs (the nsa-fmi2 fixture: an integrator and a feedthrough gain,
 //!   coupled in a loop) and measures, in the same process:
 //!   * `master`: the Gauss–Seidel stepping loop of nsa-master (`Stepper::run_fixed`, nothing
@@ -9,10 +9,13 @@
 //!     batches) written out by hand in a loop, i.e. the FMUs' own work plus the FFI calls;
 //!   * overhead = master − direct, per macro step, in ns (median of repeated runs).
 //!
-//! `... --bin master-overhead -- --system SYSTEM.toml [--steps N]` runs any system file's
+//! `... --example master-overhead -- --system SYSTEM.toml [--steps N]` runs any system file's
 //!   FMUs through the same loop (no recording) and reports ns per macro step and steps/s.
 
-use nsa_fmi2::import::fixture::LinearFmu;
+#![deny(unsafe_op_in_unsafe_fn)]
+#![deny(clippy::undocumented_unsafe_blocks)]
+
+use nsa_fmi2_testing::fixture::LinearFmu;
 use nsa_master::algorithm::{Bus, Probe, Sources, Stepper};
 use nsa_master::check::check;
 use nsa_master::graph::{gauss_seidel_order, propagation_order};
@@ -25,12 +28,16 @@ use std::time::Instant;
 /// Counts heap allocations, to show that the stepping loop makes none.
 struct Counting;
 static ALLOCATIONS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+// SAFETY: every request is forwarded unchanged to the system allocator, which upholds the
+// GlobalAlloc contract; the counter is an atomic and allocates nothing.
 unsafe impl std::alloc::GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
         ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        // SAFETY: the caller's contract for `alloc` (non-zero size layout) is forwarded.
         unsafe { std::alloc::System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        // SAFETY: `p` was allocated by `alloc` above, i.e. by System, with layout `l`.
         unsafe { std::alloc::System.dealloc(p, l) }
     }
 }
