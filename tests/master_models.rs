@@ -4,7 +4,7 @@
 //! and with Gauss–Seidel (2 s horizon); and the CLI reports bad systems with a non-zero exit.
 
 use nsa_experiment::Experiment;
-use nsa_fmi2::import::fixture::LinearFmu;
+use nsa_fmi2_testing::fixture::LinearFmu;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -400,12 +400,12 @@ fn cli_reports_guid_mismatch_and_leaves_no_temp_dir() {
     let dir = tempfile::tempdir().expect("tempdir");
     let spec = LinearFmu::integrator("Guid");
     let so = dir.path().join("Guid.so");
-    nsa_fmi2::import::fixture::compile(dir.path(), &spec.guid, false, &so).expect("compile");
+    nsa_fmi2_testing::fixture::compile(dir.path(), &spec.guid, false, &so).expect("compile");
     let xml = spec
         .model_description()
         .replace("{Guid-0001}", "{another-guid}");
     let fmu = dir.path().join("guid.fmu");
-    nsa_fmi2::import::fixture::write_fmu(
+    nsa_fmi2_testing::fixture::write_fmu(
         &fmu,
         &[
             ("modelDescription.xml", xml.into_bytes()),

@@ -1,10 +1,19 @@
 //! One FMI 2.0 layer for the whole workspace: the C types ([`types`]), the model description
-//! data model ([`description`]), the export side that the FMU crates build on, and the import
-//! side that the master uses.
+//! data model ([`description`]), the export side that the FMU crates build on (feature
+//! `export`), and the import side that the master uses (feature `import`); the packager
+//! (`export::package`) needs both (feature `package`). An FMU crate enables only `export`,
+//! so it compiles neither zip, libloading nor the packager.
+
+#![deny(unsafe_op_in_unsafe_fn)]
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 pub mod description;
+#[cfg(feature = "export")]
 pub mod export;
+#[cfg(feature = "import")]
 pub mod import;
 pub mod types;
+#[cfg(feature = "import")]
 pub mod xml_read;
+#[cfg(feature = "export")]
 pub mod xml_write;

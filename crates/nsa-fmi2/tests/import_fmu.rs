@@ -1,8 +1,8 @@
 //! The importer against a real FMU binary: the C fixture `csrc/test_fmu.c`, compiled with the
 //! system C compiler and zipped in a temporary directory by each test.
 
-use nsa_fmi2::import::fixture::{write_fmu, LinearFmu};
 use nsa_fmi2::import::{Fmu, ImportError, InstanceOptions, OpenOptions, StepStatus};
+use nsa_fmi2_testing::fixture::{write_fmu, LinearFmu};
 use std::path::{Path, PathBuf};
 
 struct Env {
@@ -265,7 +265,7 @@ fn fixture_parts(env: &Env, spec: &LinearFmu) -> (String, Vec<u8>) {
         .work
         .path()
         .join(format!("{}.so", spec.model_identifier));
-    nsa_fmi2::import::fixture::compile(env.work.path(), &spec.guid, spec.omit_cancel_step, &so)
+    nsa_fmi2_testing::fixture::compile(env.work.path(), &spec.guid, spec.omit_cancel_step, &so)
         .expect("compile");
     (
         spec.model_description(),
@@ -373,7 +373,7 @@ fn raw_library_resolves_the_whole_table_or_names_the_missing_symbol() {
     let env = Env::new();
     let w = env.work.path();
     let full = w.join("full.so");
-    nsa_fmi2::import::fixture::compile(w, "{Raw-0001}", false, &full).expect("compile");
+    nsa_fmi2_testing::fixture::compile(w, "{Raw-0001}", false, &full).expect("compile");
     let raw = RawLibrary::load(&full).expect("load a complete binary");
     // The table calls into the binary.
     let v = unsafe { std::ffi::CStr::from_ptr((raw.fmi2GetVersion)()) };
@@ -397,7 +397,7 @@ fn raw_library_resolves_the_whole_table_or_names_the_missing_symbol() {
     }
 
     let partial = w.join("partial.so");
-    nsa_fmi2::import::fixture::compile(w, "{Raw-0001}", true, &partial).expect("compile");
+    nsa_fmi2_testing::fixture::compile(w, "{Raw-0001}", true, &partial).expect("compile");
     match RawLibrary::load(&partial) {
         Err(ImportError::MissingSymbol { symbol, .. }) => assert_eq!(symbol, "fmi2CancelStep"),
         Err(e) => panic!("expected MissingSymbol, got {e}"),

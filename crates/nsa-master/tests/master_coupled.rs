@@ -1,7 +1,7 @@
 //! The master on real FMU binaries (the C fixture of nsa-fmi2, compiled per test): coupling
 //! semantics against hand-written monolithic recurrences, recording, and bad systems.
 
-use nsa_fmi2::import::fixture::LinearFmu;
+use nsa_fmi2_testing::fixture::LinearFmu;
 use nsa_master::algorithm::RunError;
 use nsa_master::check::CheckError;
 use nsa_master::{run_file, Algorithm, MasterError, RunOptions, StartValue};
@@ -501,7 +501,7 @@ fn gauss_seidel_steps_a_sampled_output_first() {
         ..LinearFmu::integrator("Sampled")
     };
     let so = env.dir.path().join("Sampled.so");
-    nsa_fmi2::import::fixture::compile_with(
+    nsa_fmi2_testing::fixture::compile_with(
         env.dir.path(),
         &ctrl.guid,
         false,
@@ -516,7 +516,7 @@ fn gauss_seidel_steps_a_sampled_output_first() {
         declared,
         r#"name="y" valueReference="1" causality="output" variability="discrete""#,
     );
-    nsa_fmi2::import::fixture::write_fmu(
+    nsa_fmi2_testing::fixture::write_fmu(
         &env.dir.path().join("Sampled.fmu"),
         &[
             ("modelDescription.xml", xml.into_bytes()),

@@ -167,7 +167,7 @@ fn ssp_component_sources_stay_inside_the_archive_and_are_percent_decoded() {
 
 #[test]
 fn an_fmu_that_warns_at_every_step_gets_one_note_with_the_count() {
-    use nsa_fmi2::import::fixture::LinearFmu;
+    use nsa_fmi2_testing::fixture::LinearFmu;
     let dir = tempfile::tempdir().expect("tempdir");
     let warns = LinearFmu {
         warn_every_step: true,

@@ -2,7 +2,7 @@
 //! t_k = t0 + k·h and set before the connections are propagated, held over the step; checked
 //! like connections; refused by the SSP export.
 
-use nsa_fmi2::import::fixture::LinearFmu;
+use nsa_fmi2_testing::fixture::LinearFmu;
 use nsa_master::check::CheckError;
 use nsa_master::system::Signal;
 use nsa_master::{run_file, MasterError, RunOptions};
@@ -243,7 +243,7 @@ fn a_source_drives_real_inputs_only() {
         r#"name="flag" valueReference="0" causality="input" variability="discrete""#,
     );
     assert!(xml.contains(r#"name="flag" valueReference="0" causality="input""#));
-    nsa_fmi2::import::fixture::write_fmu(
+    nsa_fmi2_testing::fixture::write_fmu(
         &env.dir.path().join("B.fmu"),
         &[("modelDescription.xml", xml.into_bytes())],
     )

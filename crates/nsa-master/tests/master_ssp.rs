@@ -3,7 +3,7 @@
 //! OMSimulator's annotation, Enumerations and Units. (The XSD validation of the export and
 //! FMPy's reader are in tests/python/test_master.py.)
 
-use nsa_fmi2::import::fixture::{write_fmu, LinearFmu};
+use nsa_fmi2_testing::fixture::{write_fmu, LinearFmu};
 use nsa_master::{run_file, RunOptions, SystemSpec};
 use quick_xml::events::Event;
 use std::collections::BTreeMap;

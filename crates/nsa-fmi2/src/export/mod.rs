@@ -16,6 +16,7 @@ pub mod instance;
 pub mod log;
 mod macros;
 pub mod model;
+#[cfg(feature = "package")]
 pub mod package;
 pub mod serialize;
 pub mod state;

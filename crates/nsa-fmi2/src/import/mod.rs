@@ -12,7 +12,6 @@
 //! resolved [`Functions`] table, for callers (the misuse tests) that call the C functions
 //! directly.
 
-mod fixture_impl;
 mod instance;
 mod library;
 mod logger;
@@ -21,11 +20,6 @@ pub mod unzip;
 pub use instance::{FmuState, Instance, InstanceOptions, StepStatus};
 pub use library::{platform_dir, Functions, Library, RawLibrary};
 pub use logger::{LogRecord, LogSink};
-
-/// Builders of small C FMUs for tests and benchmarks (needs `cc` on `PATH`).
-pub mod fixture {
-    pub use super::fixture_impl::*;
-}
 
 use crate::description::ModelDescription;
 use crate::types::fmi2Status;
@@ -400,6 +394,8 @@ impl Fmu {
         let version = if version.is_null() {
             String::new()
         } else {
+            // SAFETY: fmi2GetVersion returns a pointer to a static NUL-terminated string
+            // (FMI 2.0 §2.1.4, "fmi2GetVersion"); it was checked non-null above.
             unsafe { std::ffi::CStr::from_ptr(version) }
                 .to_string_lossy()
                 .into_owned()

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::Command;
 
 /// The C source of the fixture FMU.
-pub const TEST_FMU_C: &str = include_str!("../../csrc/test_fmu.c");
+pub const TEST_FMU_C: &str = include_str!("../csrc/test_fmu.c");
 
 /// What to build.
 #[derive(Debug, Clone)]
@@ -142,7 +142,7 @@ impl LinearFmu {
                 (
                     &format!(
                         "binaries/{}/{}.so",
-                        super::library::platform_dir(),
+                        nsa_fmi2::import::platform_dir(),
                         self.model_identifier
                     ),
                     binary,

@@ -16,6 +16,12 @@
 //! the recording logger here also checks that the layer really passes `"%s"`.)
 
 #![allow(non_snake_case)]
+#![deny(unsafe_op_in_unsafe_fn)]
+#![deny(clippy::undocumented_unsafe_blocks)]
+
+/// Builders of small C FMUs for tests and benchmarks (needs `cc` on `PATH`); moved here from
+/// the importer's public API (`nsa_fmi2_testing::fixture`), since nothing but tests uses them.
+pub mod fixture;
 
 use std::collections::HashMap;
 use std::ffi::{c_char, c_void, CStr, CString};
@@ -86,12 +92,17 @@ unsafe extern "C" fn record(
     format: fmi2String,
     arg: *const c_char,
 ) {
+    // SAFETY: `env` is the `componentEnvironment` of `callbacks`, a `&Log` that the test keeps
+    // alive while the instance lives (FMI 2.0 §2.1.5: the FMU passes it back unchanged).
     let log = unsafe { &*(env as *const Log) };
+    // SAFETY: the export layer passes NUL-terminated strings for format, message and category.
     let fmt = unsafe { CStr::from_ptr(format) }.to_string_lossy();
     assert_eq!(fmt, "%s", "the layer must log with format \"%s\"");
+    // SAFETY: with format "%s" (checked above) the one variadic argument is a C string.
     let text = unsafe { CStr::from_ptr(arg) }
         .to_string_lossy()
         .into_owned();
+    // SAFETY: as for `format`.
     let category = unsafe { CStr::from_ptr(category) }
         .to_string_lossy()
         .into_owned();
@@ -141,6 +152,9 @@ pub fn instantiate(
 ) -> fmi2Component {
     let name = CString::new(name).unwrap();
     let guid = CString::new(guid).unwrap();
+    // SAFETY: `api` is an FMI 2.0 binary; name and GUID are NUL-terminated and alive across the
+    // call, the resource location may be NULL, `callbacks` outlives the call (the FMU keeps a
+    // copy of the struct, FMI 2.0 §2.1.5).
     unsafe {
         (api.fmi2Instantiate)(
             name.as_ptr(),
@@ -167,16 +181,20 @@ impl Lib {
     /// Loads the library at `path` (panics with the importer's error if that fails).
     pub fn load(path: &Path) -> Lib {
         let api = RawLibrary::load(path).unwrap_or_else(|e| panic!("{e}"));
+        // SAFETY: `nsa_fmu_model_description` is defined by `export_fmu!` with exactly this
+        // signature; `describe` is used only while `api` is loaded (here).
         let describe: unsafe extern "C" fn() -> *const c_char = unsafe {
             api.symbol("nsa_fmu_model_description")
                 .unwrap_or_else(|e| panic!("{e}"))
         };
+        // SAFETY: no arguments; it returns a pointer to a static string (or NULL, checked).
         let p = unsafe { describe() };
         assert!(
             !p.is_null(),
             "{}: nsa_fmu_model_description returned NULL",
             path.display()
         );
+        // SAFETY: non-NULL (checked above), NUL-terminated, static in the loaded library.
         let xml = unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned();
         let md = nsa_fmi2::xml_read::parse_model_description(&xml).expect("own XML parses");
         let vrs = md
