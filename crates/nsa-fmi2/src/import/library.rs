@@ -191,12 +191,31 @@ unsafe impl Send for RawLibrary {}
 // immutable after load); calling a function through them is `unsafe` and keeps the rule above.
 unsafe impl Sync for RawLibrary {}
 
+/// Where an FMU was unpacked: a temporary directory of its own (removed with it) or an entry
+/// of the unpack cache (kept, and locked against eviction while loaded).
+#[derive(Debug)]
+pub enum Unpacked {
+    Temp(tempfile::TempDir),
+    Cached(super::cache::CachedDir),
+}
+
+impl Unpacked {
+    /// The unpacked FMU directory.
+    pub fn path(&self) -> &Path {
+        match self {
+            Self::Temp(t) => t.path(),
+            Self::Cached(c) => c.path(),
+        }
+    }
+}
+
 /// A loaded FMU binary with its function table and the unpacked FMU directory.
 ///
-/// Field order matters: the library is unloaded before the unpacked directory is removed.
+/// Field order matters: the library is unloaded before the unpacked directory is removed
+/// (or, for a cache entry, before its lock is released).
 pub struct Library {
     pub(crate) raw: RawLibrary,
-    pub(crate) unpacked: tempfile::TempDir,
+    pub(crate) unpacked: Unpacked,
     pub(crate) binary_path: PathBuf,
 }
 
@@ -204,7 +223,7 @@ impl Library {
     /// Loads `binaries/linux64/<model_identifier>.so` from the unpacked directory.
     pub(crate) fn load(
         fmu: &Path,
-        unpacked: tempfile::TempDir,
+        unpacked: Unpacked,
         model_identifier: &str,
     ) -> Result<Self, ImportError> {
         let rel = format!("binaries/{}/{model_identifier}.so", platform_dir());
@@ -233,14 +252,20 @@ impl Library {
         &self.raw
     }
 
-    /// Where the binary was loaded from (inside the temporary unpack directory).
+    /// Where the binary was loaded from (inside the unpack directory).
     pub fn binary_path(&self) -> &Path {
         &self.binary_path
     }
 
-    /// The temporary directory the FMU was unpacked into (removed when the last user drops).
+    /// The directory the FMU was unpacked into: a temporary one (removed when the last user
+    /// drops) or an entry of the unpack cache ([`super::cache`]).
     pub fn unpacked_dir(&self) -> &Path {
         self.unpacked.path()
+    }
+
+    /// Whether the FMU was unpacked into the cache (not a temporary directory).
+    pub fn is_cached(&self) -> bool {
+        matches!(self.unpacked, Unpacked::Cached(_))
     }
 }
 

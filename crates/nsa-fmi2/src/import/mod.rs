@@ -12,13 +12,15 @@
 //! resolved [`Functions`] table, for callers (the misuse tests) that call the C functions
 //! directly.
 
+pub mod cache;
 mod instance;
 mod library;
 mod logger;
 pub mod unzip;
 
+pub use cache::CacheSetting;
 pub use instance::{FmuState, Instance, InstanceOptions, StepStatus};
-pub use library::{platform_dir, Functions, Library, RawLibrary};
+pub use library::{platform_dir, Functions, Library, RawLibrary, Unpacked};
 pub use logger::{LogRecord, LogSink};
 
 use crate::description::ModelDescription;
@@ -178,9 +180,14 @@ impl Limits {
 pub struct OpenOptions {
     /// Size limits; `None`: [`Limits::from_env`].
     pub limits: Option<Limits>,
-    /// Parent directory of the temporary unpack directory (default: the system temp dir).
-    /// Tests inject their own to check that nothing is left behind.
+    /// Parent directory of a temporary unpack directory (default: the system temp dir);
+    /// `Some` unpacks into a temporary directory there, not into the cache. Tests inject
+    /// their own to check that nothing is left behind.
     pub unpack_in: Option<PathBuf>,
+    /// The unpack cache ([`cache`]): by default `NSA_FMU_CACHE` or `~/.cache/nsa-cosim/fmu`.
+    /// Not used with [`Self::unpack_in`], nor for an FMU that declares
+    /// `canBeInstantiatedOnlyOncePerProcess` (each open of it loads its own copy).
+    pub cache: CacheSetting,
     /// Shared libraries to load with `RTLD_GLOBAL` before the FMU binary, for FMUs that expect
     /// their host process to provide symbols (pythonfmu's binaries expect `libpython3.x.so`).
     /// Also read from the environment variable `NSA_FMI2_PRELOAD` (paths separated by `:`).
@@ -219,6 +226,47 @@ fn preload(fmu: &Path, libs: &[PathBuf]) -> Result<(), ImportError> {
         loaded.push((lib, handle));
     }
     Ok(())
+}
+
+/// Unpacks the `wanted` entries of `archive` (the FMU at `path`) into a new temporary directory (in
+/// [`OpenOptions::unpack_in`], else the system temp dir), removed on every error path.
+fn unpack_temp(
+    path: &Path,
+    archive: &mut zip::ZipArchive<std::fs::File>,
+    opts: &OpenOptions,
+    wanted: &dyn Fn(&str) -> bool,
+    limits: &Limits,
+) -> Result<tempfile::TempDir, ImportError> {
+    let mut builder = tempfile::Builder::new();
+    builder.prefix("nsa-fmu-");
+    let dir = match &opts.unpack_in {
+        Some(parent) => builder.tempdir_in(parent),
+        None => builder.tempdir(),
+    }
+    .map_err(|e| ImportError::Unpack {
+        path: path.to_path_buf(),
+        reason: format!("cannot create a temporary directory: {e}"),
+    })?;
+    // From here on `dir` is removed by its Drop on every return path.
+    unzip::extract(
+        archive,
+        dir.path(),
+        wanted,
+        limits.unpacked_bytes,
+        limits.unpacked_bytes,
+    )
+    .map_err(|cause| match cause {
+        cause @ unzip::UnzipError::TooLarge { .. } => ImportError::TooLarge {
+            path: path.to_path_buf(),
+            cause,
+            variable: ENV_MAX_UNPACKED_BYTES,
+        },
+        cause => ImportError::Unpack {
+            path: path.to_path_buf(),
+            reason: cause.to_string(),
+        },
+    })?;
+    Ok(dir)
 }
 
 /// An opened FMU: its model description and its loaded binary.
@@ -342,18 +390,39 @@ impl Fmu {
             .co_simulation
             .as_ref()
             .ok_or_else(|| ImportError::NotCoSimulation { path: path.clone() })?;
-        let mut builder = tempfile::Builder::new();
-        builder.prefix("nsa-fmu-");
-        let dir = match &opts.unpack_in {
-            Some(parent) => builder.tempdir_in(parent),
-            None => builder.tempdir(),
-        }
-        .map_err(|e| ImportError::Unpack {
+        let limits = match opts.limits {
+            Some(l) => l,
+            None => Limits::from_env()?,
+        };
+        let cache_dir = match (
+            &opts.unpack_in,
+            cs.can_be_instantiated_only_once_per_process,
+        ) {
+            (None, false) => opts.cache.resolve().filter(|(dir, explicit)| {
+                // The default location only when it can be made; a named one must work.
+                *explicit || cache::default_dir_usable(dir)
+            }),
+            _ => None,
+        };
+        // One open file for the content hash, the CRC check and the unpacking, so that all
+        // three see the same archive.
+        let io = |cause| ImportError::Io {
             path: path.clone(),
-            reason: format!("cannot create a temporary directory: {e}"),
+            cause,
+        };
+        let mut file = std::fs::File::open(&path).map_err(io)?;
+        let key = match cache_dir {
+            Some(_) => {
+                let key = cache::sha256_hex(&mut file).map_err(io)?;
+                std::io::Seek::rewind(&mut file).map_err(io)?;
+                Some(key)
+            }
+            None => None,
+        };
+        let mut archive = zip::ZipArchive::new(file).map_err(|e| ImportError::NotZip {
+            path: path.clone(),
+            reason: e.to_string(),
         })?;
-        // From here on `dir` is removed by its Drop on every return path.
-        let mut archive = open_archive(&path)?;
         let crc_now = archive
             .by_name("modelDescription.xml")
             .map(|e| e.crc32())
@@ -361,34 +430,25 @@ impl Fmu {
         if crc_now != described.crc32 {
             return Err(ImportError::Changed { path });
         }
-        let limits = match opts.limits {
-            Some(l) => l,
-            None => Limits::from_env()?,
-        };
         // Only what an instance needs: the binary folder of this platform and resources/
         // (FMI 2.0 §2.1.7; sources, documentation and other platforms stay packed).
         let platform = format!("binaries/{}/", platform_dir());
         let wanted = |name: &str| name.starts_with(&platform) || name.starts_with("resources/");
-        unzip::extract(
-            &mut archive,
-            dir.path(),
-            &wanted,
-            limits.unpacked_bytes,
-            limits.unpacked_bytes,
-        )
-        .map_err(|cause| match cause {
-            cause @ unzip::UnzipError::TooLarge { .. } => ImportError::TooLarge {
-                path: path.clone(),
-                cause,
-                variable: ENV_MAX_UNPACKED_BYTES,
-            },
-            cause => ImportError::Unpack {
-                path: path.clone(),
-                reason: cause.to_string(),
-            },
-        })?;
+        let unpacked = match (cache_dir, key) {
+            (Some((dir, _)), Some(key)) => Unpacked::Cached(cache::unpack_cached(
+                &path,
+                &mut archive,
+                &key,
+                &dir,
+                platform_dir(),
+                &wanted,
+                &limits,
+            )?),
+            // A temporary directory is removed by its Drop on every return path.
+            _ => Unpacked::Temp(unpack_temp(&path, &mut archive, opts, &wanted, &limits)?),
+        };
         preload(&path, &opts.preload)?;
-        let library = Library::load(&path, dir, &cs.model_identifier)?;
+        let library = Library::load(&path, unpacked, &cs.model_identifier)?;
         // SAFETY: a resolved FMI 2.0 function without arguments returning a static string.
         let version = unsafe { (library.functions().fmi2GetVersion)() };
         let version = if version.is_null() {
