@@ -5,6 +5,8 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 export CARGO_TERM_COLOR=never
+# The tests' FMU unpack cache inside the repository (not ~/.cache), unless one is given.
+export NSA_FMU_CACHE="${NSA_FMU_CACHE:-$root/target/fmu-cache}"
 
 echo "== cargo fmt --check"
 cargo fmt --all --check

@@ -76,6 +76,7 @@ fn start(sys: &Path, out: &Path, tmp: &Path) -> Child {
         .arg("--out")
         .arg(out)
         .env("TMPDIR", tmp)
+        .env("NSA_FMU_CACHE", "off") // the clean-up guarantee of the uncached temporary unpack
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

@@ -391,6 +391,7 @@ fn run_cosim(args: &[&str], tmp: &Path) -> std::process::Output {
         .arg("cosim")
         .args(args)
         .env("TMPDIR", tmp)
+        .env("NSA_FMU_CACHE", "off") // these tests check the uncached temporary unpack
         .output()
         .expect("run nsa-cosim cosim")
 }

@@ -358,3 +358,16 @@ impl ModelDescription {
             .and_then(|t| t.unit.clone())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::BaseType;
+
+    #[test]
+    fn an_enumeration_travels_as_an_integer_and_every_other_type_as_itself() {
+        use BaseType::*;
+        let all = [Real, Integer, Boolean, String, Enumeration];
+        let c: Vec<BaseType> = all.iter().map(|b| b.c_type()).collect();
+        assert_eq!(c, vec![Real, Integer, Boolean, String, Integer]);
+    }
+}
