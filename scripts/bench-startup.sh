@@ -7,7 +7,9 @@
 #   off   NSA_FMU_CACHE=off: each run unpacks both FMUs into a temporary directory (as before);
 #   cold  a new, empty cache directory per run: unpack into the cache, then load;
 #   warm  one cache directory reused by every run: hash, stat, load.
-# Usage: bash scripts/bench-startup.sh [N]   (builds the CLI and the FMUs first if needed)
+# Usage: bash scripts/bench-startup.sh [N]   (builds the CLI and the FMUs first if needed;
+# with `perf` installed it also prints the CPU time per run, which the load of the machine does
+# not inflate)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -28,12 +30,12 @@ run() { # mode -> elapsed ms
   esac
   local t0 t1
   t0=$(date +%s%N)
-  NSA_FMU_CACHE="$cache" "$bin" cosim "$sys" --stop 0.001 --out "$work/run.csv" >/dev/null
+  NSA_FMU_CACHE="$cache" "$bin" cosim "$sys" --stop 0.001 --out "$work/run.csv" >/dev/null 2>&1
   t1=$(date +%s%N)
   [ "$1" = cold ] && rm -rf "$cache"
   echo $(( (t1 - t0) / 1000 ))
 }
-NSA_FMU_CACHE="$warm" "$bin" cosim "$sys" --stop 0.001 --out "$work/run.csv" >/dev/null # fill
+NSA_FMU_CACHE="$warm" "$bin" cosim "$sys" --stop 0.001 --out "$work/run.csv" >/dev/null 2>&1 # fill
 declare -A all
 for _ in $(seq "$n"); do
   for m in off cold warm; do all[$m]+="$(run $m) "; done
@@ -44,4 +46,14 @@ for m in off cold warm; do
   printf '%s\n' ${all[$m]} | sort -n | awk -v m="$m" '{v[NR]=$1} END {
     printf "  %-4s median %6.1f ms   min %6.1f   max %6.1f\n", m, v[int((NR+1)/2)]/1000, v[1]/1000, v[NR]/1000 }'
 done
+# CPU time (task-clock) is what the process itself costs, whatever the load on the machine.
+if command -v perf >/dev/null 2>&1; then
+  echo "CPU time of the whole process (perf stat task-clock, mean of $n):"
+  for m in off warm; do
+    cache="$warm"; [ "$m" = off ] && cache=off
+    ms=$(NSA_FMU_CACHE="$cache" perf stat -x, -r "$n" -e task-clock \
+      "$bin" cosim "$sys" --stop 0.001 --out "$work/run.csv" 2>&1 >/dev/null | grep task-clock | cut -d, -f1)
+    printf '  %-4s %6.1f ms\n' "$m" "$ms"
+  done
+fi
 echo "(machine: $(nproc) cores, $(uname -m), load average $(cut -d' ' -f1-3 /proc/loadavg); $(date -u +%F))"
