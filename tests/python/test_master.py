@@ -67,6 +67,7 @@ def run_cli(cli, args, tmpdir=None, check=True):
     env = dict(os.environ)
     if tmpdir is not None:
         env["TMPDIR"] = str(tmpdir)
+        env["NSA_FMU_CACHE"] = "off"  # these runs check the uncached temporary unpack
     p = subprocess.run(
         [str(cli), "cosim", *map(str, args)], capture_output=True, text=True, env=env
     )
