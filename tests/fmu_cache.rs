@@ -70,7 +70,14 @@ fn concurrent_processes_share_one_cache_entry_and_write_the_same_results() {
     // A third run reuses the entry (a marker inside it survives) and writes the same results.
     std::fs::write(cache.join(key).join("marker"), b"x").expect("marker");
     let out = start("c.csv").wait_with_output().expect("wait");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_eq!(read("c.csv"), read("a.csv"));
-    assert!(cache.join(key).join("marker").exists(), "the entry was reused");
+    assert!(
+        cache.join(key).join("marker").exists(),
+        "the entry was reused"
+    );
 }
