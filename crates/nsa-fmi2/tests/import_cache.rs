@@ -297,3 +297,32 @@ fn eviction_removes_the_least_recently_used_entries_but_none_in_use() {
         "nothing left aside"
     );
 }
+
+#[test]
+fn an_fmu_instantiable_once_per_process_gets_its_own_temporary_copy_per_open() {
+    let env = Env::new();
+    let spec = LinearFmu::integrator("CacheH");
+    let so = env.work.path().join("CacheH.so");
+    nsa_fmi2_testing::fixture::compile(env.work.path(), &spec.guid, false, &so).expect("cc");
+    let xml = spec.model_description().replace(
+        "canBeInstantiatedOnlyOncePerProcess=\"false\"",
+        "canBeInstantiatedOnlyOncePerProcess=\"true\"",
+    );
+    assert!(xml.contains("OncePerProcess=\"true\""));
+    let fmu = env.work.path().join("CacheH.fmu");
+    nsa_fmi2_testing::fixture::write_fmu(
+        &fmu,
+        &[
+            ("modelDescription.xml", xml.into_bytes()),
+            (
+                &format!("binaries/{}/CacheH.so", nsa_fmi2::import::platform_dir()),
+                std::fs::read(&so).expect("so"),
+            ),
+        ],
+    )
+    .expect("zip");
+    let (a, b) = (env.open(&fmu), env.open(&fmu));
+    assert!(!a.library().is_cached() && !b.library().is_cached());
+    assert_ne!(a.library().unpacked_dir(), b.library().unpacked_dir());
+    assert!(env.names().is_empty(), "{:?}", env.names());
+}
