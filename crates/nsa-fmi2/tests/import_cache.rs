@@ -288,6 +288,16 @@ fn eviction_removes_the_least_recently_used_entries_but_none_in_use() {
     drop(in_use);
     cache::evict(cache.path(), &key('e'), 2);
     assert!(!cache.path().join(key('a')).exists(), "evicted once free");
+    // The lock files of evicted entries, and of one removed by hand, go too.
+    std::fs::write(cache.path().join(format!("{}.lock", key('f'))), b"").expect("orphan");
+    cache::evict(cache.path(), &key('e'), 2);
+    let locks: Vec<String> = std::fs::read_dir(cache.path())
+        .expect("ls")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".lock"))
+        .collect();
+    assert!(locks.is_empty(), "{locks:?}");
     assert!(cache.path().join(key('d')).exists() && cache.path().join(key('e')).exists());
     assert!(
         std::fs::read_dir(cache.path())
@@ -325,4 +335,24 @@ fn an_fmu_instantiable_once_per_process_gets_its_own_temporary_copy_per_open() {
     assert!(!a.library().is_cached() && !b.library().is_cached());
     assert_ne!(a.library().unpacked_dir(), b.library().unpacked_dir());
     assert!(env.names().is_empty(), "{:?}", env.names());
+}
+
+#[test]
+fn a_cache_directory_writable_by_others_is_refused() {
+    use std::os::unix::fs::PermissionsExt;
+    let env = Env::new();
+    let fmu = env.build(&LinearFmu::integrator("CacheI"));
+    std::fs::set_permissions(env.cache.path(), std::fs::Permissions::from_mode(0o777))
+        .expect("chmod");
+    let msg = Fmu::open_with(&fmu, &env.opts())
+        .expect_err("a world-writable cache")
+        .to_string();
+    assert!(
+        msg.contains("writable by others") && msg.contains(&env.cache.path().display().to_string()),
+        "{msg}"
+    );
+    assert!(env.names().is_empty(), "{:?}", env.names());
+    std::fs::set_permissions(env.cache.path(), std::fs::Permissions::from_mode(0o700))
+        .expect("chmod");
+    assert!(env.open(&fmu).library().is_cached());
 }

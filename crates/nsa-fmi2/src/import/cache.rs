@@ -18,6 +18,8 @@
 //!   unpack the same FMU at the same time; a loaded FMU then holds a shared lock on it for as
 //!   long as its library is loaded, and the eviction below skips any entry whose lock it cannot
 //!   take exclusively (an entry in use is never removed);
+//! - the cache directory must belong to this user and be writable by no one else (it decides
+//!   which binary is loaded), else opening is an error naming it;
 //! - the cache is bounded: after a new entry is written, the least recently used entries past
 //!   [`ENV_FMU_CACHE_ENTRIES`] (`NSA_FMU_CACHE_ENTRIES`, default
 //!   [`DEFAULT_MAX_ENTRIES`]) are removed.
@@ -257,6 +259,7 @@ pub fn unpack_cached(
         reason: format!("FMU cache {}: {what}: {e}", cache.display()),
     };
     create_private_dir(cache).map_err(|e| err("cannot create it", &e))?;
+    check_private(cache).map_err(|e| err("refused", &e))?;
     let entry = cache.join(key);
     // Bounded: another run's eviction may remove the entry between the two locks below.
     for _ in 0..LOCK_ATTEMPTS {
@@ -375,6 +378,7 @@ pub fn evict(cache: &Path, keep: &str, max: usize) {
             Some((used, name))
         })
         .collect();
+    remove_orphan_locks(cache);
     // `keep` counts as one.
     let mut excess = (entries.len() + 1).saturating_sub(max);
     entries.sort();
@@ -399,6 +403,49 @@ pub fn evict(cache: &Path, keep: &str, max: usize) {
             // Still holding the lock: waiters see the file replaced and lock again.
             let _ = std::fs::remove_file(&path);
             excess -= 1;
+        }
+    }
+}
+
+/// A cache directory must belong to this process's user and be writable by no one else:
+/// whoever can write into it decides which binary a later run loads.
+fn check_private(dir: &Path) -> std::io::Result<()> {
+    use std::os::unix::fs::MetadataExt;
+    let meta = std::fs::metadata(dir)?;
+    let me = std::fs::metadata("/proc/self")?.uid();
+    if meta.uid() != me {
+        return Err(std::io::Error::other(format!(
+            "owned by user {}, not by this process's user {me}",
+            meta.uid()
+        )));
+    }
+    if meta.mode() & 0o022 != 0 {
+        return Err(std::io::Error::other(format!(
+            "writable by others (mode {:o}); make it private with chmod 700",
+            meta.mode() & 0o7777
+        )));
+    }
+    Ok(())
+}
+
+/// Removes the lock files of entries that no longer exist (removed by hand), unless locked.
+fn remove_orphan_locks(cache: &Path) {
+    let Ok(rd) = std::fs::read_dir(cache) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(key) = name.strip_suffix(".lock").filter(|k| is_key(k)) else {
+            continue;
+        };
+        if cache.join(key).exists() {
+            continue;
+        }
+        let Ok(f) = File::options().write(true).open(e.path()) else {
+            continue;
+        };
+        if f.try_lock().is_ok() && !cache.join(key).exists() {
+            let _ = std::fs::remove_file(e.path());
         }
     }
 }
