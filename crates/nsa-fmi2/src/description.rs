@@ -120,6 +120,16 @@ impl BaseType {
             Self::Enumeration => "Enumeration",
         }
     }
+
+    /// The C type that carries a value of this type through the FMI 2.0 API: an Enumeration
+    /// is read and written with `fmi2GetInteger`/`fmi2SetInteger` (FMI 2.0 §2.2.7, §2.1.7),
+    /// every other base type is its own C type.
+    pub fn c_type(self) -> BaseType {
+        match self {
+            Self::Enumeration => Self::Integer,
+            t => t,
+        }
+    }
 }
 
 /// The type element of a ScalarVariable with its attributes.
@@ -346,5 +356,18 @@ impl ModelDescription {
             .iter()
             .find(|t| t.name == declared)
             .and_then(|t| t.unit.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::BaseType;
+
+    #[test]
+    fn an_enumeration_travels_as_an_integer_and_every_other_type_as_itself() {
+        use BaseType::*;
+        let all = [Real, Integer, Boolean, String, Enumeration];
+        let c: Vec<BaseType> = all.iter().map(|b| b.c_type()).collect();
+        assert_eq!(c, vec![Real, Integer, Boolean, String, Integer]);
     }
 }
