@@ -33,6 +33,8 @@ enum Command {
     Verify(cmd::verify::Args),
     /// Run a robustness campaign (sampled mismatch, disturbance, noise and faults) from a spec.
     Campaign(cmd::campaign::Args),
+    /// Merge the partial results of `campaign --shard K/N` or `verify --shard K/N`.
+    Merge(cmd::merge::Args),
     /// Reproduce the paper end to end through the FMUs and write a report (the default).
     Reproduce(cmd::reproduce::Args),
 }
@@ -46,6 +48,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Verify(a)) => cmd::verify::run(a),
         Some(Command::Reproduce(a)) => cmd::reproduce::run(a),
         Some(Command::Campaign(a)) => cmd::campaign::run(a),
+        Some(Command::Merge(a)) => cmd::merge::run(a),
         None => cmd::reproduce::run(cmd::reproduce::Args::default()),
     };
     match result {

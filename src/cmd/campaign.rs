@@ -1,5 +1,5 @@
 //! `nsa-cosim campaign SPEC.toml [--json] [--out DIR] [--cases N] [--seed S] [--threads K]
-//! [--through fmu|monolithic]`: a robustness campaign (the engine is the `nsa-campaign`
+//! [--through fmu|monolithic] [--shard K/N]`: a robustness campaign (the engine is the `nsa-campaign`
 //! crate; the spec format is documented there and in the README).
 //!
 //! Without `--json` it prints a table of quantiles per controller, the win counts and the
@@ -8,6 +8,9 @@
 //! `summary.json` and the plots. Through the FMUs (the spec's default) the FMUs are packaged
 //! first (into `DIR/fmu`, or `target/fmu` without `--out`), unless `--fmus DIR` names a
 //! directory that already holds `NsaController.fmu` and `NsaRobot.fmu`.
+//!
+//! `--shard K/N` runs only the cases with index mod N = K and produces the partial result of
+//! [`crate::cmd::shard`] instead; `nsa-cosim merge` turns the N partials into this output.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -40,6 +43,10 @@ pub struct Args {
     /// Use the FMUs already packaged in DIR instead of packaging them.
     #[arg(long)]
     pub fmus: Option<PathBuf>,
+    /// Run shard K of N only (the cases with index mod N = K) and produce its partial result
+    /// (`--json` prints it, `--out DIR` writes DIR/partial-K-of-N.json) for `nsa-cosim merge`.
+    #[arg(long, value_name = "K/N", value_parser = crate::cmd::shard::parse_shard)]
+    pub shard: Option<crate::cmd::shard::Shard>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -72,20 +79,73 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Some(FmuPaths::in_dir(&dir))
         }
     };
-    let results = run_campaign(&campaign, through, threads, fmus, !args.json)?;
-    let doc = campaign.document(through, &results);
-    if let Some(out) = &args.out {
-        write_outputs(&campaign, through, &results, &doc, out)?;
+    if let Some(shard) = args.shard {
+        let cases = nsa_campaign::shard::indices(campaign.cases.len(), shard.k, shard.n);
+        let opts = RunOptions {
+            threads,
+            through,
+            fmus,
+        };
+        let nc = campaign.laws.len();
+        let show = |done: usize, total: usize| {
+            if !args.json && (done.is_multiple_of(50) || done == total) {
+                eprintln!("campaign: shard {shard}: {done}/{total} runs");
+            }
+        };
+        let results = campaign.run_cases(&opts, &cases, &show)?;
+        debug_assert_eq!(results.len(), cases.len() * nc);
+        let doc = crate::cmd::shard::document(
+            "campaign",
+            identity(&campaign, through)?,
+            shard,
+            campaign.cases.len(),
+            &cases,
+            nsa_campaign::shard::results_json(&results),
+        );
+        crate::cmd::shard::emit(&doc, shard, args.json, args.out.as_deref())?;
+        return Ok(ExitCode::SUCCESS);
     }
-    if args.json {
+    let results = run_campaign(&campaign, through, threads, fmus, !args.json)?;
+    emit(&campaign, through, &results, args.json, args.out.as_deref())?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// What a campaign's results depend on (the `identity` of its partial results): the spec as
+/// the document states it (seed and case counts included) and the SHA-256 of the spec and
+/// experiment files.
+pub fn identity(campaign: &Campaign, through: Through) -> anyhow::Result<serde_json::Value> {
+    let mut spec = campaign.spec_json();
+    spec["through"] = serde_json::json!(through);
+    Ok(serde_json::json!({
+        "spec": spec,
+        "cases_total": campaign.cases.len(),
+        "spec_sha256": crate::cmd::shard::file_sha256(&campaign.spec.path)?,
+        "experiment_sha256": crate::cmd::shard::file_sha256(&campaign.spec.experiment)?,
+    }))
+}
+
+/// The output of a finished campaign (the unsharded run's and the merge's): the JSON document
+/// (`json`) or the table and findings on stdout, and with `out` the files of [`write_outputs`].
+pub fn emit(
+    campaign: &Campaign,
+    through: Through,
+    results: &[CaseResult],
+    json: bool,
+    out: Option<&Path>,
+) -> anyhow::Result<()> {
+    let doc = campaign.document(through, results);
+    if let Some(out) = out {
+        write_outputs(campaign, through, results, &doc, out)?;
+    }
+    if json {
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
-        print!("{}", crate::report::campaign::table(&campaign, &doc));
-        for line in crate::report::campaign::findings(&campaign, &results, &doc) {
+        print!("{}", crate::report::campaign::table(campaign, &doc));
+        for line in crate::report::campaign::findings(campaign, results, &doc) {
             println!("- {line}");
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
 
 /// Runs the campaign with a progress line on stderr (if `progress`).

@@ -5,6 +5,8 @@ pub mod cosim;
 pub mod experiment;
 pub mod fmu;
 pub mod interrupt;
+pub mod merge;
 pub mod progress;
 pub mod reproduce;
+pub mod shard;
 pub mod verify;

@@ -1,4 +1,4 @@
-//! `nsa-cosim verify [--cases N] [--json] [--out DIR] [--strict] [--junit FILE]`: checks the
+//! `nsa-cosim verify [--cases N] [--json] [--out DIR] [--strict] [--junit FILE] [--shard K/N]`: checks the
 //! closed loop against the Lyapunov predictions and writes the claims table.
 //!
 //! 1. packages both FMUs into `DIR/fmu/` (`cmd::fmu::package_all`); if that fails (or with
@@ -12,7 +12,11 @@
 //! 4. with `--certify`, the interval certificates of `nsa_verification::certify` (the reduced
 //!    sampled loop over parameter boxes): their rows `cert-*` join the claims table,
 //!    `DIR/certificates.json` holds them with their times apart, and `--json` gets a
-//!    `"certificates"` key (and `"certificate_timing"`).
+//!    `"certificates"` key; the wall times are in `DIR/timing.json`, never in the `--json`
+//!    document (which is deterministic: the same bytes on every run and machine);
+//! 5. with `--shard K/N`, only the generated cases with index mod N = K, written as a partial
+//!    result ([`super::shard`]); `nsa-cosim merge` folds the N partials into the summary of all
+//!    cases and runs steps 1 to 4 with it.
 //!
 //! Exit status 1 if any check whose expected verdict is "holds" / "holds after correction"
 //! fails (or a claim we expect to refute is not refuted); with `--strict` also if any row that
@@ -62,6 +66,11 @@ pub struct Args {
     /// Write JUnit XML (one testcase per check) to FILE.
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
+    /// Check shard K of N of the generated cases only (index mod N = K) and produce its
+    /// partial result (`--json` prints it, DIR/partial-K-of-N.json is written) for
+    /// `nsa-cosim merge`, which runs the traces and builds the table.
+    #[arg(long, value_name = "K/N", value_parser = super::shard::parse_shard)]
+    pub shard: Option<super::shard::Shard>,
 }
 
 impl Default for Args {
@@ -77,6 +86,7 @@ impl Default for Args {
             certify: false,
             strict: false,
             junit: None,
+            shard: None,
         }
     }
 }
@@ -147,7 +157,56 @@ fn certificates(
     Ok((timed, path))
 }
 
+/// What the result of `verify` depends on (the `identity` of its partial results).
+pub fn identity(args: &Args) -> serde_json::Value {
+    serde_json::json!({
+        "cases": args.cases,
+        "seed": args.seed,
+        "monolithic": args.monolithic,
+        "no_robot": args.no_robot,
+        "certify": args.certify,
+        "strict": args.strict,
+    })
+}
+
+/// `--shard K/N`: the shard's generated cases, as a partial result.
+fn run_shard(args: &Args, shard: super::shard::Shard) -> anyhow::Result<ExitCode> {
+    let cases = nsa_verification::shard::indices(args.cases, shard.k, shard.n);
+    eprintln!(
+        "verify: shard {shard}: {} of the {} reduced-loop cases",
+        cases.len(),
+        args.cases
+    );
+    let progress = super::progress::StageProgress::new("verify").verification_hook();
+    let outcomes =
+        nsa_verification::property::run_indices(&cases, args.seed, args.threads, &progress)
+            .context("verification")?;
+    let indices: Vec<usize> = cases.iter().map(|&i| i as usize).collect();
+    let doc = super::shard::document(
+        "verify",
+        identity(args),
+        shard,
+        args.cases,
+        &indices,
+        nsa_verification::shard::outcomes_json(&outcomes),
+    );
+    super::shard::emit(&doc, shard, args.json, Some(&args.out))?;
+    Ok(ExitCode::SUCCESS)
+}
+
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if let Some(shard) = args.shard {
+        return run_shard(&args, shard);
+    }
+    run_with(args, None)
+}
+
+/// `verify` with the generated cases' summary `cases` already computed (by `nsa-cosim merge`
+/// of the shards), or computed here (None).
+pub fn run_with(
+    args: Args,
+    cases: Option<nsa_verification::property::PropertySummary>,
+) -> anyhow::Result<ExitCode> {
     let mut fallback = None;
     let fmu_paths = if args.monolithic {
         None
@@ -184,7 +243,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "the monolithic loop"
         }
     );
-    let mut report = claims::verify(&opts).context("verification")?;
+    let mut report = match cases {
+        Some(prop) => claims::verify_with_cases(&opts, prop),
+        None => claims::verify(&opts),
+    }
+    .context("verification")?;
     if let Some(n) = fallback {
         report.notes.push(n);
     }
@@ -194,15 +257,22 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         None
     };
     let mut written = claims::write(&report, &args.out)?;
-    if let Some((_, path)) = &certs {
+    if let Some((timed, path)) = &certs {
         written.push(path.clone());
+        let tp = args.out.join("timing.json");
+        let t = serde_json::json!({"certificates": certify::json(timed)["timing"]});
+        std::fs::write(&tp, serde_json::to_string_pretty(&t)?)
+            .with_context(|| format!("writing {}", tp.display()))?;
+        written.push(tp);
     }
     if args.json {
         let mut j = claims::json(&report);
         if let (Some((timed, _)), Some(obj)) = (&certs, j.as_object_mut()) {
-            let c = certify::json(timed);
-            obj.insert("certificates".into(), c["certificates"].clone());
-            obj.insert("certificate_timing".into(), c["timing"].clone());
+            // The wall times stay out of the (deterministic) JSON: DIR/timing.json has them.
+            obj.insert(
+                "certificates".into(),
+                certify::json(timed)["certificates"].clone(),
+            );
         }
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {

@@ -306,6 +306,16 @@ fn window_max(tr: &JointTrace, a: f64, b: f64) -> f64 {
 
 /// Run everything and build the table.
 pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
+    let prop = run_cases_with_progress(opts.cases, opts.seed, opts.threads, &opts.progress)?;
+    verify_with_cases(opts, prop)
+}
+
+/// [`verify`] with the generated cases' summary `prop` already computed (the merge of shards,
+/// [`crate::shard`]); everything else runs as in [`verify`].
+pub fn verify_with_cases(
+    opts: &VerifyOptions,
+    prop: PropertySummary,
+) -> Result<ClaimsReport, VerifyError> {
     let mut notes = vec![
         "A-priori basis: every predicted number is computed before the run from declared \
          quantities only (gains, T, the parameter box, disturbance, friction and hysteresis \
@@ -344,7 +354,6 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
     let mut reports = Vec::new();
 
     // ---------------------------------------------------------------- reduced loop properties
-    let prop = run_cases_with_progress(opts.cases, opts.seed, opts.threads, &opts.progress)?;
     let lp = ReducedLoop::nominal()?;
 
     // ---------------------------------------------------------------- single joint traces

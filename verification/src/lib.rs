@@ -12,6 +12,7 @@
 //! * [`property`]: generated cases (quickcheck `Arbitrary` with shrinking) and the parallel
 //!   runner that reports a minimal counterexample.
 //! * [`progress`]: the progress hook of the long stages.
+//! * [`shard`]: shard K of N of the generated cases and their bit-exact partial results.
 //! * [`mutation`]: the injected bugs the unit tests prove `verify` catches (inert otherwise).
 //! * [`traces`]: the same checks on traces of the full NSA joint (FMU co-simulation through
 //!   nsa-master, or the monolithic loop).
@@ -27,6 +28,7 @@ pub mod predictions;
 pub mod progress;
 pub mod property;
 pub mod reduced;
+pub mod shard;
 pub mod traces;
 
 pub use error::VerifyError;

@@ -354,7 +354,117 @@ pub fn run_cases_with_progress(
     threads: usize,
     progress: &Progress,
 ) -> Result<PropertySummary, VerifyError> {
+    let outcomes = run_indices(&(0..n as u64).collect::<Vec<_>>(), seed, threads, progress)?;
+    summarize(n, seed, &outcomes)
+}
+
+/// What the summary needs of one generated case: the case's index and how it came out, with
+/// the numbers of its [`CaseReport`] that [`summarize`] folds (a shard's partial result carries
+/// these; `crate::shard` writes them bit-exactly).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaseOutcome {
+    /// Index of the case (`case_at(seed, index)`).
+    pub index: u64,
+    /// Every check held.
+    pub holds: bool,
+    /// Not covered by the a-priori analysis (neither a pass nor a violation).
+    pub uncovered: bool,
+    /// The report's numbers (None for an uncovered case, or a violated one whose run erred).
+    pub stats: Option<CaseStats>,
+}
+
+/// The numbers of one [`CaseReport`] the summary folds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaseStats {
+    /// The case's spring-torque lag \[s\].
+    pub lag: f64,
+    /// The case's disturbance amplitude \[N·m\].
+    pub dist_amplitude: f64,
+    /// The case's α.
+    pub alpha: f64,
+    /// The checks violated, in the report's order.
+    pub violations: Vec<CheckKind>,
+    /// [`crate::reduced::Checks::reaching_conclusive`].
+    pub reaching_conclusive: bool,
+    /// s at the first sample.
+    pub s0: f64,
+    /// The band's target.
+    pub band_target: f64,
+    /// Measured reaching time.
+    pub reach_measured: Option<f64>,
+    /// Predicted latest reaching time.
+    pub reach_predicted: f64,
+    /// Predicted earliest reaching time.
+    pub reach_lower: f64,
+    /// max |s| after reaching.
+    pub s_max_after: Option<f64>,
+    /// d'_max.
+    pub d_max: f64,
+    /// max |d̄| measured.
+    pub d_measured_max: f64,
+    /// The sliding-rate fit: (rate, predicted, lo, hi).
+    pub rate: Option<[f64; 4]>,
+}
+
+impl CaseStats {
+    fn of(rep: &CaseReport) -> Self {
+        let c = &rep.checks;
+        CaseStats {
+            lag: rep.case.lag,
+            dist_amplitude: rep.case.dist_amplitude,
+            alpha: rep.case.tsm.alpha,
+            violations: c.violations.iter().map(|v| v.check).collect(),
+            reaching_conclusive: c.reaching_conclusive(),
+            s0: c.s0,
+            band_target: c.band.target,
+            reach_measured: c.reach_measured,
+            reach_predicted: c.reach_predicted,
+            reach_lower: c.reach_lower,
+            s_max_after: c.s_max_after,
+            d_max: c.bound.d_max,
+            d_measured_max: c.d_measured_max,
+            rate: c.rate.map(|f| [f.rate, f.predicted, f.lo, f.hi]),
+        }
+    }
+}
+
+/// Case `index` of `seed`, checked (the unit of work of [`run_indices`]).
+pub fn outcome(lp: &ReducedLoop, seed: u64, index: u64) -> CaseOutcome {
+    let c = case_at(seed, index);
+    match check_case(lp, &c) {
+        Ok(rep) => CaseOutcome {
+            index,
+            holds: true,
+            uncovered: false,
+            stats: Some(CaseStats::of(&rep)),
+        },
+        Err(s) if s.starts_with(NOT_COVERED) => CaseOutcome {
+            index,
+            holds: false,
+            uncovered: true,
+            stats: None,
+        },
+        Err(_) => CaseOutcome {
+            index,
+            holds: false,
+            uncovered: false,
+            stats: lp.check(&c).ok().map(|r| CaseStats::of(&r)),
+        },
+    }
+}
+
+/// Check the cases `indices` of `seed` on `threads` threads (0: all cores), reporting
+/// `("reduced-loop cases", done, indices.len())`; the outcomes sorted by index. Each case's
+/// inputs depend on the seed and its index only, so any split of the indices (threads,
+/// shards) gives the same outcomes.
+pub fn run_indices(
+    indices: &[u64],
+    seed: u64,
+    threads: usize,
+    progress: &Progress,
+) -> Result<Vec<CaseOutcome>, VerifyError> {
     let lp = ReducedLoop::nominal()?;
+    let n = indices.len();
     let threads = if threads == 0 {
         std::thread::available_parallelism().map_or(1, |x| x.get())
     } else {
@@ -365,7 +475,7 @@ pub fn run_cases_with_progress(
     let next = std::sync::atomic::AtomicUsize::new(0);
     let done = std::sync::atomic::AtomicUsize::new(0);
     let mutant = crate::mutation::current();
-    let mut results: Vec<(u64, Result<CaseReport, String>)> = std::thread::scope(|sc| {
+    let mut results: Vec<CaseOutcome> = std::thread::scope(|sc| {
         let handles: Vec<_> = (0..threads)
             .map(|_| {
                 let (lp, next, done) = (&lp, &next, &done);
@@ -373,12 +483,11 @@ pub fn run_cases_with_progress(
                     crate::mutation::set(mutant);
                     let mut out = Vec::new();
                     loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        if i >= n {
+                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if k >= n {
                             break out;
                         }
-                        let c = case_at(seed, i as u64);
-                        out.push((i as u64, check_case(lp, &c)));
+                        out.push(outcome(lp, seed, indices[k]));
                         let d = 1 + done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                         progress.report("reduced-loop cases", d, n);
                     }
@@ -390,9 +499,22 @@ pub fn run_cases_with_progress(
             .flat_map(|h| h.join().unwrap_or_default())
             .collect()
     });
-    results.sort_by_key(|(i, _)| *i);
+    results.sort_by_key(|o| o.index);
+    Ok(results)
+}
+
+/// The summary of `n` cases of `seed` from their outcomes (sorted by index; a case missing
+/// from `outcomes`, e.g. lost with a panicked worker, counts as an error and a violation),
+/// shrinking the first failure. The fold runs in index order, so the summary is bitwise the
+/// same however the outcomes were computed.
+pub fn summarize(
+    n: usize,
+    seed: u64,
+    outcomes: &[CaseOutcome],
+) -> Result<PropertySummary, VerifyError> {
+    let lp = ReducedLoop::nominal()?;
     // A worker that panicked lost its cases: they count as errors (and violations).
-    let lost = n.saturating_sub(results.len());
+    let lost = n.saturating_sub(outcomes.len());
     let mut sum = PropertySummary {
         cases: n,
         violations: lost,
@@ -404,44 +526,39 @@ pub fn run_cases_with_progress(
     let mut by: Vec<(CheckKind, usize)> = Vec::new();
     let (mut h_d, mut h_reach, mut h_lower, mut h_band, mut h_rate) =
         (vec![], vec![], vec![], vec![], vec![]);
-    for (i, r) in &results {
-        let rep = match r {
-            Ok(rep) => Some(rep.clone()),
-            Err(s) if s.starts_with(NOT_COVERED) => {
-                sum.uncovered += 1;
-                continue;
-            }
-            Err(_) => {
-                sum.violations += 1;
-                first_fail = Some(first_fail.map_or(*i, |f| f.min(*i)));
-                lp.check(&case_at(seed, *i)).ok()
-            }
-        };
-        let Some(rep) = rep else {
+    for o in outcomes {
+        let i = &o.index;
+        if o.uncovered {
+            sum.uncovered += 1;
+            continue;
+        }
+        if !o.holds {
+            sum.violations += 1;
+            first_fail = Some(first_fail.map_or(*i, |f| f.min(*i)));
+        }
+        let Some(rep) = &o.stats else {
             sum.errors += 1;
             continue;
         };
-        let case = rep.case;
-        let rep = rep.checks;
-        if case.lag > 0.0 {
+        if rep.lag > 0.0 {
             sum.covered_with_lag += 1;
         }
-        if case.dist_amplitude > 0.1 {
+        if rep.dist_amplitude > 0.1 {
             sum.covered_with_large_disturbance += 1;
         }
-        if case.tsm.alpha >= 40.0 {
+        if rep.alpha >= 40.0 {
             sum.covered_with_alpha_ge_40 += 1;
         }
         for v in &rep.violations {
-            match by.iter_mut().find(|(k, _)| *k == v.check) {
+            match by.iter_mut().find(|(k, _)| k == v) {
                 Some((_, c)) => *c += 1,
-                None => by.push((v.check, 1)),
+                None => by.push((*v, 1)),
             }
         }
-        if rep.reaching_conclusive() {
+        if rep.reaching_conclusive {
             sum.reaching_conclusive += 1;
         }
-        let nontrivial = rep.s0.abs() > rep.band.target;
+        let nontrivial = rep.s0.abs() > rep.band_target;
         if nontrivial {
             sum.reaching_nontrivial += 1;
         }
@@ -457,20 +574,20 @@ pub fn run_cases_with_progress(
             }
         }
         if let Some(sm) = rep.s_max_after {
-            sum.worst_band_ratio = sum.worst_band_ratio.max(sm / rep.band.target);
+            sum.worst_band_ratio = sum.worst_band_ratio.max(sm / rep.band_target);
             if nontrivial {
-                h_band.push(sm / rep.band.target);
+                h_band.push(sm / rep.band_target);
             }
         }
-        if rep.bound.d_max > 0.0 {
-            let q = rep.d_measured_max / rep.bound.d_max;
+        if rep.d_max > 0.0 {
+            let q = rep.d_measured_max / rep.d_max;
             sum.worst_d_ratio = sum.worst_d_ratio.max(q);
             h_d.push(q);
         }
-        if let Some(f) = rep.rate {
+        if let Some([rate, predicted, lo, hi]) = rep.rate {
             sum.rate_windows += 1;
-            let q = f.rate / f.predicted;
-            h_rate.push((f.rate - f.lo) / (f.hi - f.lo));
+            let q = rate / predicted;
+            h_rate.push((rate - lo) / (hi - lo));
             sum.rate_ratio_range = [
                 sum.rate_ratio_range[0].min(q),
                 sum.rate_ratio_range[1].max(q),

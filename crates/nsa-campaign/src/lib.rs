@@ -6,7 +6,8 @@
 //! cases, [`Campaign::run`] runs every case with every controller, monolithically
 //! (`nsa_experiment::Experiment::run`) or through the FMU pair ([`fmu`], instances reused),
 //! on K threads, and [`metrics`] turns each run into the campaign's metrics beside the case's
-//! a-priori bound on |s| ([`predict`]). [`summary`] gives the quantiles and the win counts.
+//! a-priori bound on |s| ([`predict`]). [`summary`] gives the quantiles and the win counts;
+//! [`shard`] carries a shard's results bit-exactly to the merge.
 //!
 //! **Determinism.** A case's values depend on the seed and its index only; every run starts
 //! from the case's initial state (a fresh plant and controller, or `fmi2Reset` instances);
@@ -20,6 +21,7 @@ pub mod cases;
 pub mod fmu;
 pub mod metrics;
 pub mod predict;
+pub mod shard;
 pub mod spec;
 pub mod summary;
 
@@ -344,8 +346,29 @@ impl Campaign {
         opts: &RunOptions,
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Result<Vec<CaseResult>, CampaignError> {
+        let all: Vec<usize> = (0..self.cases.len()).collect();
+        self.run_cases(opts, &all, progress)
+    }
+
+    /// [`Self::run`] for the cases `cases` only (indices into [`Self::cases`], ascending; a
+    /// shard's, see [`shard`]): every one with every controller, ordered by case, then
+    /// controller. Each result is the one the whole campaign has for that case, bitwise.
+    pub fn run_cases(
+        &self,
+        opts: &RunOptions,
+        cases: &[usize],
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Result<Vec<CaseResult>, CampaignError> {
         let nc = self.laws.len();
-        let total = self.cases.len() * nc;
+        if let Some(&bad) = cases.iter().find(|&&i| i >= self.cases.len()) {
+            return Err(CampaignError::Case {
+                spec: self.spec.path.display().to_string(),
+                case: bad,
+                controller: self.laws[0].0.clone(),
+                reason: format!("no such case: the campaign has {}", self.cases.len()),
+            });
+        }
+        let total = cases.len() * nc;
         let next = AtomicUsize::new(0);
         let done = AtomicUsize::new(0);
         let stop = AtomicBool::new(false);
@@ -372,7 +395,7 @@ impl Campaign {
                         if job >= total {
                             return;
                         }
-                        let (i, c) = (job / nc, job % nc);
+                        let (i, c) = (cases[job / nc], job % nc);
                         let traced = match opts.through {
                             Through::Monolithic => self.trace_monolithic(i, c),
                             Through::Fmu => {
@@ -414,7 +437,7 @@ impl Campaign {
         if out.len() != total {
             return Err(CampaignError::Case {
                 spec: self.spec.path.display().to_string(),
-                case: out.len() / nc,
+                case: cases[out.len() / nc],
                 controller: self.laws[out.len() % nc].0.clone(),
                 reason: "not run: the campaign stopped at an earlier error".into(),
             });

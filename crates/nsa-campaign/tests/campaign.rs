@@ -277,3 +277,50 @@ fn the_predicted_bound_uses_the_declared_factors_not_the_run() {
         nsa_campaign::predict::predicted_s_bound(&exp, &c.laws[1].1, &c.reference_bounds).is_none()
     );
 }
+
+/// Three shards (i mod 3 = K), their results through JSON text and back (floats as bits), put
+/// together by case: the unsharded results and document, byte for byte; a damaged entry is
+/// named.
+#[test]
+fn merged_shards_equal_the_unsharded_run() {
+    use nsa_campaign::shard::{indices, results_from_json, results_json};
+    let c = short_campaign().with_cases(5, None, None);
+    let opts = RunOptions {
+        threads: 2,
+        through: Through::Monolithic,
+        fmus: None,
+    };
+    let whole = c.run(&opts, &|_, _| {}).unwrap();
+    let mut merged = Vec::new();
+    for k in 0..3 {
+        let part = c
+            .run_cases(&opts, &indices(c.cases.len(), k, 3), &|_, _| {})
+            .unwrap();
+        assert!(part.iter().all(|r| r.case % 3 == k));
+        let text = serde_json::to_string(&results_json(&part)).unwrap();
+        let back = results_from_json(&c, &serde_json::from_str(&text).unwrap()).unwrap();
+        assert_eq!(
+            serde_json::to_string(&back).unwrap(),
+            serde_json::to_string(&part).unwrap()
+        );
+        merged.extend(back);
+    }
+    merged.sort_by_key(|r| r.case);
+    let doc = |r: &[nsa_campaign::CaseResult]| {
+        serde_json::to_string_pretty(&c.document(Through::Monolithic, r)).unwrap()
+    };
+    assert_eq!(doc(&merged), doc(&whole));
+    for (a, b) in merged.iter().zip(&whole) {
+        assert_eq!(a.metrics.rms_error.len(), b.metrics.rms_error.len());
+        for (x, y) in a.metrics.rms_error.iter().zip(&b.metrics.rms_error) {
+            assert_eq!(x.to_bits(), y.to_bits());
+        }
+    }
+    let mut bad = results_json(&whole[..1]);
+    bad[0]["rms_error"] = serde_json::json!([0.5]);
+    let e = results_from_json(&c, &bad).unwrap_err();
+    assert!(e.contains("case 0") && e.contains("rms_error"), "{e}");
+    bad[0]["case"] = serde_json::json!(99);
+    let e = results_from_json(&c, &bad).unwrap_err();
+    assert!(e.contains("not a case of the campaign"), "{e}");
+}
