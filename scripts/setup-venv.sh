@@ -8,7 +8,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 venv="$root/.venv"
 req="$root/tests/python/requirements.txt"
 stamp="$venv/.requirements.sha256"
-want=$(sha256sum "$req" | cut -d' ' -f1)
+want=$(cat "$req" "$root/python/pyproject.toml" | sha256sum | cut -d' ' -f1)
 if [ -x "$venv/bin/python" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
   exit 0
 fi
@@ -21,4 +21,5 @@ if ! python3 -m venv "$venv" 2>/dev/null; then
 fi
 "$venv/bin/python" -m pip install -q --upgrade pip
 "$venv/bin/python" -m pip install -q -r "$req"
+"$venv/bin/python" -m pip install -q --no-deps -e "$root/python"
 echo "$want" > "$stamp"

@@ -118,8 +118,8 @@ fn verify_with_the_default_output_directory() {
 }
 
 /// `verify --certify`: the interval certificates join the claims table as `cert-*` rows, are
-/// written to `certificates.json` (times apart) and appear under `"certificates"` in `--json`;
-/// without the flag there are none.
+/// written to `certificates.json` (times apart) and appear under `"certificates"` in `--json`
+/// (their wall times only in `timing.json`); without the flag there are none.
 #[test]
 fn verify_certify_adds_the_certificates() {
     let (out, dir) = verify(&[
@@ -148,7 +148,13 @@ fn verify_certify_adds_the_certificates() {
         .find(|c| c["spec"]["name"] == "too-large-60pct")
         .unwrap();
     assert_ne!(big["verdict"], "certified");
-    assert!(j["certificate_timing"][0]["seconds"].as_f64().is_some());
+    // Wall times are no part of the (deterministic) JSON: DIR/timing.json has them.
+    assert!(j.get("certificate_timing").is_none(), "wall times in --json");
+    let timing: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("timing.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(timing["certificates"][0]["seconds"].as_f64().is_some());
     let rows: Vec<&serde_json::Value> = j["checks"]
         .as_array()
         .unwrap()
