@@ -170,10 +170,13 @@ def _needs_fmus(command, rest, cwd):
         return True
 
 
-def run(command, argv, log=sys.stderr):
+def run(command, argv, log=None):
     """Run `command` (campaign or verify) sharded on Ray; returns (exit status, stdout bytes).
-    Uses the Ray connection already made (`ray.init`) if there is one."""
+    Uses the Ray connection already made (`ray.init`) if there is one. Progress goes to `log`
+    (default: sys.stderr)."""
     import ray
+
+    log = log or sys.stderr
 
     if command not in ("campaign", "verify"):
         raise SystemExit(f"nsa_cosim_ray: unknown command {command!r} (campaign or verify)")
