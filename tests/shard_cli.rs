@@ -123,7 +123,15 @@ fn merged_verify_shards_equal_the_unsharded_run() {
     let mut parts = Vec::new();
     for k in 0..4 {
         let sh = format!("{k}/4");
-        let mut a = vec!["verify", "--shard", &sh, "--threads", "1", "--out", s(&pdir)];
+        let mut a = vec![
+            "verify",
+            "--shard",
+            &sh,
+            "--threads",
+            "1",
+            "--out",
+            s(&pdir),
+        ];
         a.extend(base);
         ok(&a);
         parts.push(pdir.join(format!("partial-{k}-of-4.json")));
@@ -189,7 +197,10 @@ fn partials_that_do_not_belong_together_are_refused() {
         s(&v),
     ]);
     let e = merge(&[&a[0], &v.join("partial-1-of-3.json"), &a[2]]);
-    assert!(e.contains("of `campaign`") && e.contains("of `verify`"), "{e}");
+    assert!(
+        e.contains("of `campaign`") && e.contains("of `verify`"),
+        "{e}"
+    );
     // A case lost from a partial (edited or truncated).
     let mut doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&a[1]).unwrap()).unwrap();
@@ -208,18 +219,30 @@ fn partials_that_do_not_belong_together_are_refused() {
     let bad = dir.path().join("bad.json");
     std::fs::write(&bad, doc.to_string()).unwrap();
     let e = merge(&[&a[0], &bad, &a[2]]);
-    assert!(e.contains("bad.json (shard 1/3)") && e.contains("rms_error"), "{e}");
+    assert!(
+        e.contains("bad.json (shard 1/3)") && e.contains("rms_error"),
+        "{e}"
+    );
     // Not a partial at all.
     let e = merge(&[&dir.path().join("spec-11.toml")]);
-    assert!(e.contains("spec-11.toml") && e.contains("not a partial result"), "{e}");
+    assert!(
+        e.contains("spec-11.toml") && e.contains("not a partial result"),
+        "{e}"
+    );
     let e = merge(&[&dir.path().join("nothing.json")]);
-    assert!(e.contains("nothing.json") && e.contains("cannot read"), "{e}");
+    assert!(
+        e.contains("nothing.json") && e.contains("cannot read"),
+        "{e}"
+    );
     // The spec changed since the shards ran.
     // The seed-12 shards alone are a run of their own.
     ok(&["merge", s(&b[0]), s(&b[1]), s(&b[2])]);
     std::fs::write(&sp, std::fs::read_to_string(&sp).unwrap() + "# edited\n").unwrap();
     let e = merge(&[&a[0], &a[1], &a[2]]);
-    assert!(e.contains("not what the shards ran") && e.contains("spec_sha256"), "{e}");
+    assert!(
+        e.contains("not what the shards ran") && e.contains("spec_sha256"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -230,7 +253,12 @@ fn bad_shard_arguments_are_refused() {
         ("a/2", "not a number"),
         ("2", "not K/N"),
     ] {
-        let e = fails(&["campaign", "models/campaigns/single-joint.toml", "--shard", arg]);
+        let e = fails(&[
+            "campaign",
+            "models/campaigns/single-joint.toml",
+            "--shard",
+            arg,
+        ]);
         assert!(e.contains(want), "--shard {arg}: {e}");
         let e = fails(&["verify", "--shard", arg]);
         assert!(e.contains(want), "verify --shard {arg}: {e}");

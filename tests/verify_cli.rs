@@ -149,11 +149,13 @@ fn verify_certify_adds_the_certificates() {
         .unwrap();
     assert_ne!(big["verdict"], "certified");
     // Wall times are no part of the (deterministic) JSON: DIR/timing.json has them.
-    assert!(j.get("certificate_timing").is_none(), "wall times in --json");
-    let timing: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("timing.json")).unwrap(),
-    )
-    .unwrap();
+    assert!(
+        j.get("certificate_timing").is_none(),
+        "wall times in --json"
+    );
+    let timing: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("timing.json")).unwrap())
+            .unwrap();
     assert!(timing["certificates"][0]["seconds"].as_f64().is_some());
     let rows: Vec<&serde_json::Value> = j["checks"]
         .as_array()

@@ -168,7 +168,9 @@ pub fn load(path: &Path) -> anyhow::Result<Partial> {
             .map(|x| x as usize)
             .with_context(|| format!("{p}: \"{key}\" is missing or not a whole number"))
     };
-    let sh = v.get("shard").context(format!("{p}: \"shard\" is missing"))?;
+    let sh = v
+        .get("shard")
+        .context(format!("{p}: \"shard\" is missing"))?;
     let shard = parse_shard(&format!("{}/{}", u(sh, "k")?, u(sh, "n")?))
         .map_err(|e| anyhow::anyhow!("{p}: \"shard\": {e}"))?;
     let indices = v

@@ -91,8 +91,7 @@ pub fn outcomes_json(outcomes: &[CaseOutcome]) -> Value {
 }
 
 fn field<'a>(v: &'a Value, key: &str, at: &str) -> Result<&'a Value, String> {
-    v.get(key)
-        .ok_or_else(|| format!("{at}: missing \"{key}\""))
+    v.get(key).ok_or_else(|| format!("{at}: missing \"{key}\""))
 }
 
 fn f(v: &Value, key: &str, at: &str) -> Result<f64, String> {
@@ -223,7 +222,10 @@ mod tests {
             serde_json::to_string(&merged).unwrap(),
             serde_json::to_string(&whole).unwrap()
         );
-        assert_eq!(merged.worst_d_ratio.to_bits(), whole.worst_d_ratio.to_bits());
+        assert_eq!(
+            merged.worst_d_ratio.to_bits(),
+            whole.worst_d_ratio.to_bits()
+        );
     }
 
     fn sample() -> CaseOutcome {

@@ -166,7 +166,9 @@ pub fn results_from_json(campaign: &Campaign, v: &Value) -> Result<Vec<CaseResul
                 .get("limit_cycle_joints")?
                 .as_array()
                 .and_then(|a| a.iter().map(Value::as_bool).collect::<Option<Vec<_>>>())
-                .ok_or_else(|| format!("{}: \"limit_cycle_joints\" is not a list of flags", e.at))?;
+                .ok_or_else(|| {
+                    format!("{}: \"limit_cycle_joints\" is not a list of flags", e.at)
+                })?;
             let metrics = CaseMetrics {
                 max_abs_error: e.floats("max_abs_error")?,
                 rms_error: e.floats("rms_error")?,
