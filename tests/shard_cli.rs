@@ -263,4 +263,6 @@ fn bad_shard_arguments_are_refused() {
         let e = fails(&["verify", "--shard", arg]);
         assert!(e.contains(want), "verify --shard {arg}: {e}");
     }
+    let e = fails(&["verify", "--shard", "0/2", "--junit", "x.xml"]);
+    assert!(e.contains("--junit with --shard"), "{e}");
 }

@@ -171,6 +171,12 @@ pub fn identity(args: &Args) -> serde_json::Value {
 
 /// `--shard K/N`: the shard's generated cases, as a partial result.
 fn run_shard(args: &Args, shard: super::shard::Shard) -> anyhow::Result<ExitCode> {
+    if args.junit.is_some() {
+        anyhow::bail!(
+            "--junit with --shard: a shard has no claims table (nsa-cosim merge of the shards \
+             writes claims.json and claims.md)"
+        );
+    }
     let cases = nsa_verification::shard::indices(args.cases, shard.k, shard.n);
     eprintln!(
         "verify: shard {shard}: {} of the {} reduced-loop cases",
