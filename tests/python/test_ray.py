@@ -99,7 +99,7 @@ def test_a_killed_worker_is_retried_and_the_result_is_identical(binary, local_ra
                 pids = [a.name.split(".pid-")[1] for a in attempts.iterdir()
                         if a.name.startswith("shard-1-of-2.")]
                 if pids:
-                    time.sleep(0.3)
+                    time.sleep(0.1)  # the shard runs for seconds: this is mid-run
                     os.kill(int(pids[0]), signal.SIGKILL)
                     killed.append(int(pids[0]))
                     return
