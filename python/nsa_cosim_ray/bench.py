@@ -13,7 +13,9 @@ per task.
   1-CPU cluster and `--shards 4` on a 2-CPU cluster (4 shards balance uneven case lengths),
   against `nsa-cosim campaign --threads 1` and `--threads 2` in one process. The time of the
   shards is Ray's submit-to-last-result (the driver's timing record); the merge is timed
-  apart.
+  apart. The CPU seconds (user + system) of nsa-cosim per case are reported too: on a machine
+  shared with other work the wall-time speed-up shows the cores that were free, the CPU time
+  per case what a free core costs.
 
 Prints a table and writes the numbers as JSON to FILE (default target/nsa-cosim-ray/bench.json).
 """
@@ -21,6 +23,7 @@ Prints a table and writes the numbers as JSON to FILE (default target/nsa-cosim-
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -69,12 +72,17 @@ def overhead(ray, binary):
     }
 
 
+def _children_cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def one_process(binary, args, threads):
-    t = time.perf_counter()
+    t, c = time.perf_counter(), _children_cpu()
     p = subprocess.run([binary, *args, "--threads", str(threads), "--json"], capture_output=True)
     if p.returncode != 0:
         raise SystemExit(p.stderr.decode())
-    return time.perf_counter() - t, p.stdout
+    return time.perf_counter() - t, _children_cpu() - c, p.stdout
 
 
 def through_ray(ray, binary, args, cpus, shards, work):
@@ -91,7 +99,8 @@ def through_ray(ray, binary, args, cpus, shards, work):
         raise SystemExit(f"the Ray run failed ({code})")
     with open(os.path.join(work, "timing.json")) as f:
         timing = json.load(f)
-    return timing["shards_seconds"], timing["merge_seconds"], total, out
+    cpu = sum(x["cpu_seconds"] for x in timing["shards"])
+    return timing["shards_seconds"], timing["merge_seconds"], total, cpu, out
 
 
 def main(argv=None):
@@ -109,11 +118,11 @@ def main(argv=None):
         fmus = os.path.join(d, "fmu")
         subprocess.run([binary, "fmu", "--out", fmus], check=True, stdout=subprocess.DEVNULL)
         args = ["campaign", a.spec, "--cases", str(a.cases), "--fmus", fmus]
-        t1, ref = one_process(binary, args, 1)
-        t2, ref2 = one_process(binary, args, 2)
+        t1, c1, ref = one_process(binary, args, 1)
+        t2, c2, ref2 = one_process(binary, args, 2)
         cases = json.loads(ref)["cases"]
-        s1, m1, w1, out1 = through_ray(ray, binary, args, 1, 1, os.path.join(d, "r1"))
-        s2, m2, w2, out2 = through_ray(ray, binary, args, 2, 4, os.path.join(d, "r2"))
+        s1, m1, w1, rc1, out1 = through_ray(ray, binary, args, 1, 1, os.path.join(d, "r1"))
+        s2, m2, w2, rc2, out2 = through_ray(ray, binary, args, 2, 4, os.path.join(d, "r2"))
     if not (ref == ref2 == out1 == out2):
         raise SystemExit("the outputs differ: not bitwise the single-process run")
     res["campaign"] = {
@@ -125,6 +134,12 @@ def main(argv=None):
         "speedup_ray_2_over_1": s1 / s2,
         "cases_per_s_one_process_1": cases / t1, "cases_per_s_one_process_2": cases / t2,
         "identical_output": True,
+        # CPU seconds per case (user + system of nsa-cosim): what the machine's load does not
+        # change, and what the cluster estimate scales.
+        "cpu_s_per_case_one_process_1": c1 / cases, "cpu_s_per_case_one_process_2": c2 / cases,
+        "cpu_s_per_case_ray_1": rc1 / cases, "cpu_s_per_case_ray_2": rc2 / cases,
+        "busy_cores_ray_1": rc1 / s1, "busy_cores_ray_2": rc2 / s2,
+        "load_average_1min_at_end": os.getloadavg()[0],
     }
     o = res["overhead"]
     c = res["campaign"]
@@ -137,6 +152,9 @@ def main(argv=None):
     print(f"  Ray shards:   1 worker {s1:.1f} s ({c['cases_per_s_ray_1']:.2f} cases/s), "
           f"2 workers {s2:.1f} s ({c['cases_per_s_ray_2']:.2f} cases/s, {s1 / s2:.2f}x); "
           f"merge {m2:.2f} s")
+    print(f"  CPU per case: one process {c1 / cases:.3f} s (1 thread), {c2 / cases:.3f} s (2); "
+          f"Ray {rc1 / cases:.3f} s (1 worker), {rc2 / cases:.3f} s (2); cores busy: Ray 1 worker "
+          f"{rc1 / s1:.2f}, 2 workers {rc2 / s2:.2f} (load average {os.getloadavg()[0]:.1f})")
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     with open(a.out, "w") as f:
         json.dump(res, f, indent=1)

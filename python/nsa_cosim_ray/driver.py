@@ -32,6 +32,7 @@ writes the unsharded run's files.
 import argparse
 import json
 import os
+import resource
 import shutil
 import signal
 import socket
@@ -94,11 +95,13 @@ def _die_with_parent():
 
 def shard_task(binary, cwd, argv, k, n, attempts_dir):
     """One shard: `nsa-cosim ARGV --shard K/N --json` in `cwd`; returns its stdout (the
-    partial result), the host and the seconds. Records the attempt (worker pid) first."""
+    partial result), the host, the wall seconds and the CPU seconds of nsa-cosim. Records the
+    attempt (worker pid) first."""
     os.makedirs(attempts_dir, exist_ok=True)
     with open(os.path.join(attempts_dir, f"shard-{k}-of-{n}.pid-{os.getpid()}"), "w") as f:
         f.write(f"{socket.gethostname()}\n")
     t0 = time.monotonic()
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.Popen(
         [binary, *argv, "--shard", f"{k}/{n}", "--json"],
         cwd=cwd,
@@ -111,7 +114,9 @@ def shard_task(binary, cwd, argv, k, n, attempts_dir):
         raise ShardKilled(f"shard {k}/{n}: nsa-cosim killed by signal {-proc.returncode}")
     if proc.returncode != 0:
         raise ShardFailed(f"{k}/{n}", proc.returncode, err.decode(errors="replace"))
-    return out, socket.gethostname(), time.monotonic() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return out, socket.gethostname(), time.monotonic() - t0, cpu
 
 
 def split_args(argv):
@@ -237,7 +242,7 @@ def run(command, argv, log=None):
             for ref in done:
                 k = pending.pop(ref)
                 try:
-                    out, host, secs = ray.get(ref)
+                    out, host, secs, cpu = ray.get(ref)
                 except ray.exceptions.RayTaskError as e:
                     for r in pending:
                         ray.cancel(r, force=True)
@@ -261,7 +266,9 @@ def run(command, argv, log=None):
                     f.write(out)
                 partials[k] = path
                 tries = len([a for a in os.listdir(attempts) if a.startswith(f"shard-{k}-of-{n}.")])
-                timing.append({"shard": k, "host": host, "seconds": secs, "attempts": tries})
+                timing.append(
+                    {"shard": k, "host": host, "seconds": secs, "cpu_seconds": cpu, "attempts": tries}
+                )
                 retried = f", attempt {tries}" if tries > 1 else ""
                 print(
                     f"nsa_cosim_ray: shard {k}/{n} done ({len(partials)}/{n} shards, "
