@@ -6,6 +6,8 @@ pub mod experiment;
 pub mod fmu;
 pub mod install;
 pub mod interrupt;
+pub mod merge;
 pub mod progress;
 pub mod reproduce;
+pub mod shard;
 pub mod verify;
