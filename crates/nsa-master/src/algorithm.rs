@@ -421,6 +421,7 @@ impl Probe {
             .collect();
         let mut cols = Columns {
             instance_names: sys.instances.iter().map(|i| i.name.clone()).collect(),
+            system_file: Some(sys.file.clone()),
             ..Default::default()
         };
         for (j, r) in sys.recorded.iter().enumerate() {
@@ -441,6 +442,9 @@ impl Probe {
             }
             cols.names.push(r.name.clone());
             cols.instance_of.push(r.instance);
+            let desc = &sys.instances[r.instance].description;
+            let var = desc.model_variables.get(r.var_index);
+            cols.units.push(var.and_then(|v| desc.unit_of(v)));
         }
         let max = per_instance
             .iter()

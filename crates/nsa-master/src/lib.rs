@@ -8,6 +8,7 @@
 pub mod algorithm;
 pub mod check;
 pub mod graph;
+pub mod provenance;
 pub mod record;
 pub mod run;
 pub mod ssp;

@@ -25,7 +25,24 @@ pub struct Columns {
     pub names: Vec<String>,
     pub instance_of: Vec<usize>,
     pub instance_names: Vec<String>,
+    /// `units[i]`: the unit of `names[i]` from its FMU's modelDescription.xml (FMI 2.0 §2.2.2
+    /// `UnitDefinitions`, §2.2.7 `unit`, else its `declaredType`'s), if it has one; empty when
+    /// not known. Written to the MCAP metadata record [`MCAP_UNITS`].
+    pub units: Vec<Option<String>>,
+    /// The system file the recording is a run of; its text goes to the MCAP metadata record
+    /// [`MCAP_SYSTEM`].
+    pub system_file: Option<PathBuf>,
 }
+
+/// MCAP metadata record: version, commit, date and machine ([`crate::provenance`]).
+pub const MCAP_PROVENANCE: &str = "provenance";
+/// MCAP metadata record: `instance.variable` → unit, for every recorded variable with a unit.
+pub const MCAP_UNITS: &str = "units";
+/// MCAP metadata record: `path` and `text` of the system file (`text` only for a UTF-8 file of
+/// at most [`MCAP_SYSTEM_MAX_BYTES`]; otherwise, e.g. an SSP archive, its size as `bytes`).
+pub const MCAP_SYSTEM: &str = "system";
+/// The largest system file copied into the recording.
+pub const MCAP_SYSTEM_MAX_BYTES: u64 = 1 << 20;
 
 /// Recorded samples in memory (row-major: `values[k * width + j]`).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -269,6 +286,9 @@ impl McapRecorder {
                 .map_err(|e| werr(file, e))?;
             channels.push((cid, col_idx, vars));
         }
+        for m in mcap_metadata(cols) {
+            writer.write_metadata(&m).map_err(|e| werr(file, e))?;
+        }
         Ok(Self {
             file: file.to_path_buf(),
             writer: Some(writer),
@@ -277,6 +297,56 @@ impl McapRecorder {
             buf: String::new(),
         })
     }
+}
+
+/// The metadata records of a recording: [`MCAP_PROVENANCE`], [`MCAP_UNITS`] and, when the
+/// system file is known, [`MCAP_SYSTEM`].
+fn mcap_metadata(cols: &Columns) -> Vec<mcap::records::Metadata> {
+    use std::collections::BTreeMap;
+    let mut out = vec![mcap::records::Metadata {
+        name: MCAP_PROVENANCE.into(),
+        metadata: crate::provenance::Provenance::current().to_map(),
+    }];
+    let units: BTreeMap<String, String> = cols
+        .names
+        .iter()
+        .zip(&cols.units)
+        .filter_map(|(n, u)| Some((n.clone(), u.clone()?)))
+        .collect();
+    out.push(mcap::records::Metadata {
+        name: MCAP_UNITS.into(),
+        metadata: units,
+    });
+    if let Some(path) = &cols.system_file {
+        let mut m = BTreeMap::from([("path".to_string(), path.display().to_string())]);
+        let size = std::fs::metadata(path).map(|m| m.len());
+        match size {
+            Ok(n) if n <= MCAP_SYSTEM_MAX_BYTES => match std::fs::read(path) {
+                Ok(bytes) => match String::from_utf8(bytes) {
+                    Ok(text) => {
+                        m.insert("text".into(), text);
+                    }
+                    Err(e) => {
+                        m.insert("bytes".into(), e.as_bytes().len().to_string());
+                    }
+                },
+                Err(e) => {
+                    m.insert("error".into(), e.to_string());
+                }
+            },
+            Ok(n) => {
+                m.insert("bytes".into(), n.to_string());
+            }
+            Err(e) => {
+                m.insert("error".into(), e.to_string());
+            }
+        }
+        out.push(mcap::records::Metadata {
+            name: MCAP_SYSTEM.into(),
+            metadata: m,
+        });
+    }
+    out
 }
 
 impl Recorder for McapRecorder {
