@@ -8,7 +8,8 @@
 use clap::{Parser, Subcommand};
 
 mod cmd;
-mod report;
+/// The report library, under its old path (`crate::report::...`).
+use nsa_report as report;
 
 #[derive(Parser)]
 #[command(
@@ -35,6 +36,8 @@ enum Command {
     Campaign(cmd::campaign::Args),
     /// Reproduce the paper end to end through the FMUs and write a report (the default).
     Reproduce(cmd::reproduce::Args),
+    /// Plot recorded variables of a run (RUN.csv or RUN.mcap from `cosim --out`) to a PNG.
+    Plot(cmd::plot::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -46,6 +49,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Verify(a)) => cmd::verify::run(a),
         Some(Command::Reproduce(a)) => cmd::reproduce::run(a),
         Some(Command::Campaign(a)) => cmd::campaign::run(a),
+        Some(Command::Plot(a)) => cmd::plot::run(a),
         None => cmd::reproduce::run(cmd::reproduce::Args::default()),
     };
     match result {

@@ -1,6 +1,9 @@
 //! `nsa-cosim reproduce --quick --out <tmp>` end to end: the report has every section with
 //! numbers in it, summary.json has the expected keys and agrees with the exit status, the plots
-//! are real PNGs, the recordings are complete; and a run that fails early leaves no report.
+//! are real PNGs, the recordings are complete, the provenance is there; the deterministic
+//! outputs (summary.json without provenance and wall times, every run's CSV) are bitwise those
+//! recorded in `tests/digests/reproduce-quick.sha256`; and a run that fails early leaves no
+//! report.
 
 use std::process::Command;
 
@@ -278,6 +281,89 @@ fn quick_reproduction_writes_a_complete_report() {
     }
     // The verification's scratch files are not left behind.
     assert!(!out.join("verify/scratch").exists());
+
+    check_provenance(&summary, &report);
+    check_digests(&out, &summary_text);
+}
+
+/// Version, commit, date and machine in summary.json's `provenance` and in report.md.
+fn check_provenance(summary: &serde_json::Value, report: &str) {
+    let p = get(summary, "provenance");
+    assert_eq!(p["version"], env!("CARGO_PKG_VERSION"), "{p}");
+    let commit = p["commit"].as_str().expect("commit is a string");
+    assert!(
+        commit == "unknown"
+            || (commit.len() == 40 && commit.chars().all(|c| c.is_ascii_hexdigit())),
+        "commit {commit:?}"
+    );
+    let date = p["date"].as_str().expect("date is a string");
+    assert!(
+        date.len() == 20 && date.starts_with("20") && date.ends_with('Z') && &date[10..11] == "T",
+        "date {date:?}"
+    );
+    assert_eq!(p["machine"]["os"], std::env::consts::OS, "{p}");
+    assert_eq!(p["machine"]["arch"], std::env::consts::ARCH, "{p}");
+    assert!(p["machine"]["cpus"].as_u64().unwrap_or(0) >= 1, "{p}");
+    let section = report
+        .split("## Provenance")
+        .nth(1)
+        .expect("report.md has a Provenance section");
+    for needle in [
+        commit,
+        date,
+        std::env::consts::ARCH,
+        env!("CARGO_PKG_VERSION"),
+    ] {
+        assert!(
+            section.contains(needle),
+            "Provenance section lacks {needle:?}:\n{section}"
+        );
+    }
+}
+
+/// The run's digests are the recorded ones, and they are what the files hold: each CSV's
+/// SHA-256 recomputed here from its bytes, the summary's from its deterministic part.
+fn check_digests(out: &std::path::Path, summary_text: &str) {
+    use nsa_report::digest;
+    let recorded_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/digests/reproduce-quick.sha256");
+    let recorded = std::fs::read_to_string(&recorded_path).expect("recorded digests");
+    let written = std::fs::read_to_string(out.join(digest::FILE)).expect("digests.sha256 written");
+    let lines: Vec<(&str, &str)> = written
+        .lines()
+        .map(|l| {
+            l.split_once("  ")
+                .unwrap_or_else(|| panic!("digest line {l:?}"))
+        })
+        .collect();
+    // 8 runs (4 controllers x 2 experiments) + the summary.
+    assert_eq!(lines.len(), 9, "{written}");
+    for (hex, name) in &lines {
+        let actual = if *name == digest::SUMMARY {
+            digest::sha256_hex(
+                digest::deterministic_summary(summary_text)
+                    .expect("summary parses")
+                    .as_bytes(),
+            )
+        } else {
+            assert!(
+                name.starts_with("runs/") && name.ends_with(".csv"),
+                "{name}"
+            );
+            digest::sha256_hex(&std::fs::read(out.join(name)).expect("csv"))
+        };
+        assert_eq!(
+            *hex, actual,
+            "{name}: digests.sha256 does not match the file"
+        );
+    }
+    assert!(
+        written == recorded,
+        "the deterministic outputs of `reproduce --quick` changed (a simulation result, metric, \
+         verification or campaign number). If that is intended, record the new digests in \
+         {}:\n--- recorded\n{recorded}--- this run\n{written}",
+        recorded_path.display()
+    );
 }
 
 #[test]

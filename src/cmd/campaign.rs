@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use nsa_campaign::{Campaign, CaseResult, FmuPaths, RunOptions, Through};
+use nsa_campaign::{Campaign, CaseResult, FmuPaths, Through};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -96,17 +96,7 @@ pub fn run_campaign(
     fmus: Option<FmuPaths>,
     progress: bool,
 ) -> anyhow::Result<Vec<CaseResult>> {
-    let opts = RunOptions {
-        threads,
-        through,
-        fmus,
-    };
-    let show = |done: usize, total: usize| {
-        if progress && (done.is_multiple_of(50) || done == total) {
-            eprintln!("campaign: {done}/{total} runs");
-        }
-    };
-    Ok(campaign.run(&opts, &show)?)
+    nsa_report::campaign::run_campaign(campaign, through, threads, fmus, progress)
 }
 
 /// results.csv, summary.json and the plots in `out`.
@@ -117,26 +107,5 @@ pub fn write_outputs(
     doc: &serde_json::Value,
     out: &Path,
 ) -> anyhow::Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let csv = out.join("results.csv");
-    std::fs::write(&csv, crate::report::campaign::csv(campaign, results))
-        .with_context(|| format!("writing {}", csv.display()))?;
-    let summary = serde_json::json!({
-        "spec": doc["spec"],
-        "through": through,
-        "controllers": doc["controllers"],
-        "cases": doc["cases"],
-        "summary": doc["summary"],
-        "wins": doc["wins"],
-        "influence": nsa_campaign::summary::influence(campaign, results)
-            .into_iter()
-            .map(|(f, r)| serde_json::json!({"factor": f, "abs_correlation": r}))
-            .collect::<Vec<_>>(),
-        "findings": crate::report::campaign::findings(campaign, results, doc),
-    });
-    let sj = out.join("summary.json");
-    std::fs::write(&sj, serde_json::to_string_pretty(&summary)?)
-        .with_context(|| format!("writing {}", sj.display()))?;
-    crate::report::campaign::plots(campaign, results, &out.join("plots"))?;
-    Ok(())
+    nsa_report::campaign::write_outputs(campaign, through, results, doc, out)
 }

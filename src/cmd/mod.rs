@@ -5,6 +5,7 @@ pub mod cosim;
 pub mod experiment;
 pub mod fmu;
 pub mod interrupt;
+pub mod plot;
 pub mod progress;
 pub mod reproduce;
 pub mod verify;

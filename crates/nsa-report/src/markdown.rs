@@ -50,6 +50,8 @@ pub struct ReportInputs<'a> {
     pub ssps: &'a [PathBuf],
     /// Experiment files used.
     pub experiment_files: &'a [PathBuf],
+    /// The directory the experiment files are shown relative to (the workspace root).
+    pub root: &'a Path,
     /// Master settings line, e.g. "Gauss–Seidel, h = 1 ms".
     pub master: String,
     pub timings_s: &'a [(String, f64)],
@@ -57,6 +59,8 @@ pub struct ReportInputs<'a> {
     pub sliding_text: Vec<String>,
     /// The Robustness section (`report::campaign::markdown`), already rendered.
     pub robustness: String,
+    /// Version, commit, date and machine of the run.
+    pub provenance: &'a crate::provenance::Provenance,
 }
 
 fn fmt_num(x: f64) -> String {
@@ -239,12 +243,27 @@ fn yes_no(b: bool) -> &'static str {
 }
 
 /// The report text.
+/// The report text: one section after the other, each written by its own step.
 pub fn render(inp: &ReportInputs<'_>) -> String {
     let mut o = String::new();
-    let (st, sp) = inp.single;
-    let (ct, cp) = inp.circle;
-    let w = |r: &RunData| r.metrics.steady_state_window_s;
+    title(&mut o, inp);
+    at_a_glance(&mut o, inp);
+    single_joint(&mut o, inp);
+    circle(&mut o, inp);
+    sliding_variable(&mut o, inp);
+    claims_table(&mut o, inp);
+    cosim_vs_monolithic(&mut o, inp);
+    o.push_str(&inp.robustness);
+    let _ = writeln!(o, "## Where we differ from the paper, and why\n");
+    notes(&mut o, inp);
+    files(&mut o, inp);
+    timings(&mut o, inp);
+    provenance_section(&mut o, inp);
+    o
+}
 
+/// The title, what computed the report, and its status.
+fn title(o: &mut String, inp: &ReportInputs<'_>) {
     let _ = writeln!(
         o,
         "# Reproduction report: TSM control of a compliant robot with nonlinear stiffness actuators\n"
@@ -273,8 +292,12 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
             inp.verification.cases
         );
     }
+}
 
-    // ---------------------------------------------------------------- summary
+/// "Results at a glance": ours beside the paper's, the baselines, the verification in one line.
+fn at_a_glance(o: &mut String, inp: &ReportInputs<'_>) {
+    let (st, sp) = inp.single;
+    let (ct, cp) = inp.circle;
     let _ = writeln!(o, "## Results at a glance\n");
     let _ = writeln!(
         o,
@@ -350,8 +373,13 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         inp.verification.cases - inp.verification.uncovered,
         inp.verification.violations
     );
+}
 
-    // ---------------------------------------------------------------- single joint
+/// The single joint (paper §5.2, Figures 5–6).
+fn single_joint(o: &mut String, inp: &ReportInputs<'_>) {
+    let (st, sp) = inp.single;
+    let w = |r: &RunData| r.metrics.steady_state_window_s;
+    let (jt, jp) = (st.metrics.max_abs_error[0], sp.metrics.max_abs_error[0]);
     let _ = writeln!(
         o,
         "## Single joint: sine tracking (paper §5.2, Figures 5–6)\n"
@@ -408,8 +436,12 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         yes_no(jp < paper::SINGLE_JOINT_PD_MAX_RAD),
         jp / paper::SINGLE_JOINT_PD_MAX_RAD
     );
+}
 
-    // ---------------------------------------------------------------- circle
+/// The 3-DOF robot on the Cartesian circle (paper §5.3, Figures 7–10, Eq. (35)).
+fn circle(o: &mut String, inp: &ReportInputs<'_>) {
+    let (ct, cp) = inp.circle;
+    let w = |r: &RunData| r.metrics.steady_state_window_s;
     let _ = writeln!(
         o,
         "## 3-DOF robot: Cartesian circle (paper §5.3, Figures 7–10)\n"
@@ -510,8 +542,10 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
                 .all(|(t, p)| t < p)
         )
     );
+}
 
-    // ---------------------------------------------------------------- sliding variable
+/// The sliding variable Eq. (13) against the Lyapunov predictions (§4, Eq. (13)–(34)).
+fn sliding_variable(o: &mut String, inp: &ReportInputs<'_>) {
     let _ = writeln!(
         o,
         "## Sliding variable and the Lyapunov predictions (§4, Eq. (13)–(34))\n"
@@ -521,8 +555,10 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         let _ = writeln!(o, "- {l}");
     }
     let _ = writeln!(o);
+}
 
-    // ---------------------------------------------------------------- claims
+/// The verification's claims table and its notes.
+fn claims_table(o: &mut String, inp: &ReportInputs<'_>) {
     let _ = writeln!(o, "## Claims table (verification)\n");
     let _ = writeln!(
         o,
@@ -548,8 +584,10 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
         let _ = writeln!(o, "- {l}");
     }
     let _ = writeln!(o);
+}
 
-    // ---------------------------------------------------------------- cosim vs monolithic
+/// The co-simulation against the monolithic loop, run by run.
+fn cosim_vs_monolithic(o: &mut String, inp: &ReportInputs<'_>) {
     let _ = writeln!(o, "## Co-simulation vs the monolithic loop\n");
     let _ = writeln!(
         o,
@@ -615,15 +653,10 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
              equally valid but different noisy runs; compare the metrics columns.\n"
         );
     }
+}
 
-    // ---------------------------------------------------------------- robustness
-    o.push_str(&inp.robustness);
-
-    // ---------------------------------------------------------------- differences
-    let _ = writeln!(o, "## Where we differ from the paper, and why\n");
-    notes(&mut o, inp);
-
-    // ---------------------------------------------------------------- files
+/// Links to every file the run wrote, and the experiment files it read.
+fn files(o: &mut String, inp: &ReportInputs<'_>) {
     let _ = writeln!(o, "## Files\n");
     let list = |o: &mut String, title: &str, v: &[PathBuf]| {
         let _ = writeln!(
@@ -632,20 +665,16 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
             v.iter().map(|p| link(p)).collect::<Vec<_>>().join(", ")
         );
     };
-    list(&mut o, "FMUs (FMI 2.0 Co-Simulation)", inp.fmus);
+    list(o, "FMUs (FMI 2.0 Co-Simulation)", inp.fmus);
     list(
-        &mut o,
+        o,
         "system files (run with `nsa-cosim cosim FILE`)",
         inp.systems,
     );
-    list(
-        &mut o,
-        "SSP exports (for OMSimulator or any SSP tool)",
-        inp.ssps,
-    );
+    list(o, "SSP exports (for OMSimulator or any SSP tool)", inp.ssps);
     for r in super::runs_in_order(inp.single, inp.circle, inp.optimised, inp.cascade).into_iter() {
         list(
-            &mut o,
+            o,
             &format!(
                 "recordings {}/{} (CSV and MCAP, every sample)",
                 r.experiment, r.controller
@@ -653,9 +682,9 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
             &r.recordings,
         );
     }
-    list(&mut o, "plots", inp.plots);
+    list(o, "plots", inp.plots);
     list(
-        &mut o,
+        o,
         "verification (claims table, JSON, s(t) traces)",
         inp.verification_files,
     );
@@ -665,23 +694,118 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     );
     let _ = writeln!(
         o,
+        "- SHA-256 of the deterministic outputs (summary.json without provenance and wall \
+         times, every run's CSV): [`{f}`]({f})",
+        f = crate::digest::FILE
+    );
+    let _ = writeln!(
+        o,
         "- experiment files: {}",
         inp.experiment_files
             .iter()
             .map(|p| {
-                let short = p.strip_prefix(env!("CARGO_MANIFEST_DIR")).unwrap_or(p);
+                let short = p.strip_prefix(inp.root).unwrap_or(p);
                 format!("`{}`", short.display())
             })
             .collect::<Vec<_>>()
             .join(", ")
     );
     let _ = writeln!(o);
+}
+
+/// The wall time of each stage.
+fn timings(o: &mut String, inp: &ReportInputs<'_>) {
     let _ = writeln!(o, "## Timings\n");
     let _ = writeln!(o, "| stage | wall time [s] |\n|---|---|");
     for (k, v) in inp.timings_s {
         let _ = writeln!(o, "| {k} | {v:.2} |");
     }
-    o
+}
+
+/// Where this report comes from: version, commit, date, machine (also the `provenance` object
+/// of summary.json and the MCAP metadata).
+fn provenance_section(o: &mut String, inp: &ReportInputs<'_>) {
+    let p = inp.provenance;
+    let _ = writeln!(o, "\n## Provenance\n");
+    let _ = writeln!(o, "| | |\n|---|---|");
+    let _ = writeln!(o, "| nsa-cosim version | {} |", p.version);
+    let _ = writeln!(o, "| git commit | `{}` |", p.commit);
+    let _ = writeln!(o, "| date (UTC) | {} |", p.date);
+    let _ = writeln!(
+        o,
+        "| machine | {} {}, {} CPUs |",
+        p.machine.os, p.machine.arch, p.machine.cpus
+    );
+}
+
+/// The note on one experiment file: its leading comment, the comments above its sections, the
+/// inline comments of its timing keys, and how many values of its plant file are the paper's.
+fn experiment_note(o: &mut String, path: &Path) {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        let _ = writeln!(o, "- `{}`: could not be read for this note", path.display());
+        return;
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let head = comment_block(&text, None);
+    let inl = inline_comments(
+        &text,
+        &[
+            "duration",
+            "steady_state_window",
+            "centre",
+            "radius",
+            "period",
+            "ramp_time",
+            "ts",
+        ],
+    );
+    let _ = writeln!(o, "- `{name}`:");
+    let para = paragraph(&head);
+    if !para.is_empty() {
+        let _ = writeln!(o, "  - {para}");
+    }
+    for (section, block) in section_comments(&text) {
+        let para = paragraph(&block);
+        if !para.is_empty() {
+            let _ = writeln!(o, "  - `{section}`: {para}");
+        }
+    }
+    for l in inl {
+        let _ = writeln!(o, "  - {l}");
+    }
+    // The plant file it uses: how many values are the paper's and how many assumed.
+    let plant = text.lines().find_map(|l| {
+        let (k, v) = l.split_once('=')?;
+        (k.trim() == "plant").then(|| {
+            v.split('#')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .trim_matches('"')
+                .to_string()
+        })
+    });
+    if let Some(pf) = plant {
+        let pp = path.parent().unwrap_or(Path::new(".")).join(&pf);
+        match std::fs::read_to_string(&pp) {
+            Ok(pt) => {
+                let (n, paper_n, lit, assumed) = provenance(&pt);
+                let head = paragraph(&comment_block(&pt, None));
+                let _ = writeln!(
+                    o,
+                    "  - plant file `{pf}`: of its {n} values, {paper_n} are marked as the \
+                     paper's, {lit} as literature values and {assumed} as assumed (each value's \
+                     comment says which). {head}"
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(o, "  - plant file `{pf}`: could not be read ({e})");
+            }
+        }
+    }
 }
 
 fn notes(o: &mut String, inp: &ReportInputs<'_>) {
@@ -719,71 +843,7 @@ fn notes(o: &mut String, inp: &ReportInputs<'_>) {
          comments of the experiment files):\n"
     );
     for path in inp.experiment_files {
-        let Ok(text) = std::fs::read_to_string(path) else {
-            let _ = writeln!(o, "- `{}`: could not be read for this note", path.display());
-            continue;
-        };
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().to_string())
-            .unwrap_or_default();
-        let head = comment_block(&text, None);
-        let inl = inline_comments(
-            &text,
-            &[
-                "duration",
-                "steady_state_window",
-                "centre",
-                "radius",
-                "period",
-                "ramp_time",
-                "ts",
-            ],
-        );
-        let _ = writeln!(o, "- `{name}`:");
-        let para = paragraph(&head);
-        if !para.is_empty() {
-            let _ = writeln!(o, "  - {para}");
-        }
-        for (section, block) in section_comments(&text) {
-            let para = paragraph(&block);
-            if !para.is_empty() {
-                let _ = writeln!(o, "  - `{section}`: {para}");
-            }
-        }
-        for l in inl {
-            let _ = writeln!(o, "  - {l}");
-        }
-        // The plant file it uses: how many values are the paper's and how many assumed.
-        let plant = text.lines().find_map(|l| {
-            let (k, v) = l.split_once('=')?;
-            (k.trim() == "plant").then(|| {
-                v.split('#')
-                    .next()
-                    .unwrap_or("")
-                    .trim()
-                    .trim_matches('"')
-                    .to_string()
-            })
-        });
-        if let Some(pf) = plant {
-            let pp = path.parent().unwrap_or(Path::new(".")).join(&pf);
-            match std::fs::read_to_string(&pp) {
-                Ok(pt) => {
-                    let (n, paper_n, lit, assumed) = provenance(&pt);
-                    let head = paragraph(&comment_block(&pt, None));
-                    let _ = writeln!(
-                        o,
-                        "  - plant file `{pf}`: of its {n} values, {paper_n} are marked as the \
-                         paper's, {lit} as literature values and {assumed} as assumed (each value's \
-                         comment says which). {head}"
-                    );
-                }
-                Err(e) => {
-                    let _ = writeln!(o, "  - plant file `{pf}`: could not be read ({e})");
-                }
-            }
-        }
+        experiment_note(o, path);
     }
     let _ = writeln!(o);
 

@@ -63,8 +63,14 @@ fn num(x: f64) -> String {
 }
 
 /// Runs the verification with the packaged FMUs; `out` is the output directory of
-/// `reproduce` (files go to `out/verify/`).
-pub fn run(models: &Path, fmus: FmuPaths, out: &Path, quick: bool) -> anyhow::Result<Outcome> {
+/// `reproduce` (files go to `out/verify/`), `progress` where its stages are shown.
+pub fn run(
+    models: &Path,
+    fmus: FmuPaths,
+    out: &Path,
+    quick: bool,
+    progress: nsa_verification::Progress,
+) -> anyhow::Result<Outcome> {
     let dir = out.join("verify");
     let opts = VerifyOptions {
         cases: if quick { CASES_QUICK } else { CASES_FULL },
@@ -74,7 +80,7 @@ pub fn run(models: &Path, fmus: FmuPaths, out: &Path, quick: bool) -> anyhow::Re
         fmus: Some(fmus),
         scratch: dir.join("scratch"),
         robot: true,
-        progress: crate::cmd::progress::StageProgress::new("reproduce: verify").verification_hook(),
+        progress,
     };
     let r = claims::verify(&opts).context("running the verification (claims::verify)")?;
     let written = claims::write(&r, &dir).context("writing the verification's files")?;

@@ -35,7 +35,7 @@ mod tests {
     use std::path::Path;
 
     fn models() -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("models")
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
     }
 
     #[test]

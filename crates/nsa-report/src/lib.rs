@@ -1,6 +1,8 @@
-//! The report of `reproduce`: the runs in one shape ([`RunData`]), the paper's numbers
-//! ([`paper`]), the figures ([`figures`], drawn by [`plots`]), `report.md` ([`markdown`]) and
-//! `summary.json` ([`summary`]).
+//! The reproduction of the paper as a library: the pipeline behind `nsa-cosim reproduce`
+//! ([`reproduce`]), the runs in one shape ([`RunData`]), the paper's numbers ([`paper`]), the
+//! figures ([`figures`], drawn by [`plots`]), `report.md` ([`markdown`]), `summary.json`
+//! ([`summary`]) with its [`provenance`], the digests of the deterministic outputs
+//! ([`digest`]), and plots of a user's own recordings ([`plot_run`], `nsa-cosim plot`).
 //!
 //! A run comes either from the co-simulation of the two FMUs through the master
 //! ([`RunData::from_cosim`], what `reproduce` reports) or from the monolithic loop of
@@ -9,13 +11,21 @@
 //! (`nsa_experiment::metrics::MetricsAccumulator`, Eq. (35) with its missing square restored),
 //! so the two are comparable number for number.
 
+#![forbid(unsafe_code)]
+
 pub mod campaign;
+pub mod digest;
 pub mod figures;
 pub mod markdown;
+pub mod plot_run;
 pub mod plots;
+pub mod reproduce;
 pub mod summary;
 pub mod systems;
 pub mod verification;
+
+/// Version, commit, date and machine of a run (shared with the master's MCAP metadata).
+pub use nsa_master::provenance;
 
 use nsa_experiment::metrics::MetricsAccumulator;
 use nsa_experiment::{Experiment, RunMetrics};
@@ -337,6 +347,7 @@ mod tests {
 
     fn experiment(name: &str) -> Experiment {
         let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
             .join("models")
             .join(format!("{name}.toml"));
         Experiment::load(&p).expect("experiment file")

@@ -395,6 +395,60 @@ fn log10(x: f64) -> f64 {
     }
 }
 
+/// Runs the campaign with a progress line on stderr every 50 runs (if `progress`).
+pub fn run_campaign(
+    campaign: &Campaign,
+    through: nsa_campaign::Through,
+    threads: usize,
+    fmus: Option<nsa_campaign::FmuPaths>,
+    progress: bool,
+) -> anyhow::Result<Vec<CaseResult>> {
+    let opts = nsa_campaign::RunOptions {
+        threads,
+        through,
+        fmus,
+    };
+    let show = |done: usize, total: usize| {
+        if progress && (done.is_multiple_of(50) || done == total) {
+            eprintln!("campaign: {done}/{total} runs");
+        }
+    };
+    Ok(campaign.run(&opts, &show)?)
+}
+
+/// `results.csv`, `summary.json` (spec, controllers, cases, quantiles, wins, factor influence,
+/// findings) and the plots of a finished campaign in `out`.
+pub fn write_outputs(
+    campaign: &Campaign,
+    through: nsa_campaign::Through,
+    results: &[CaseResult],
+    doc: &Value,
+    out: &Path,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let csv_path = out.join("results.csv");
+    std::fs::write(&csv_path, csv(campaign, results))
+        .with_context(|| format!("writing {}", csv_path.display()))?;
+    let summary = serde_json::json!({
+        "spec": doc["spec"],
+        "through": through,
+        "controllers": doc["controllers"],
+        "cases": doc["cases"],
+        "summary": doc["summary"],
+        "wins": doc["wins"],
+        "influence": nsa_campaign::summary::influence(campaign, results)
+            .into_iter()
+            .map(|(f, r)| serde_json::json!({"factor": f, "abs_correlation": r}))
+            .collect::<Vec<_>>(),
+        "findings": findings(campaign, results, doc),
+    });
+    let sj = out.join("summary.json");
+    std::fs::write(&sj, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", sj.display()))?;
+    plots(campaign, results, &out.join("plots"))?;
+    Ok(())
+}
+
 /// The plots of a campaign in `dir`: the CDF of max |e| per joint and controller, the
 /// robustness map over the two most influential factors, the worst cases' error traces, and
 /// max |s| against its a-priori bound. Returns the files written.

@@ -28,9 +28,15 @@
 //!   "verification": {"checks": n, "violations": k, "cases": n, "unexpected_failures": [..]},
 //!   "runs": [{"experiment", "controller", "source", "metrics": {...}, "recordings": [..], "wall_s",
 //!            "step_probe": {"step", "overshoot", "damping_ratio", "saturation_fraction", "failure"}}],
-//!   "timings_s": {"stage": seconds, ..., "total": seconds}
+//!   "timings_s": {"stage": seconds, ..., "total": seconds},
+//!   "provenance": {"version", "commit", "date", "machine": {"os", "arch", "cpus"}}
 //! }
 //! ```
+//!
+//! What measures the machine rather than the model (`provenance`, `timings_s`, the `wall_s`
+//! of each run and campaign, a campaign's `threads`) is left out of the digest
+//! ([`crate::digest::deterministic_summary`]); everything else is bitwise the same on every
+//! machine.
 
 use super::{paper, RunData};
 use serde::Serialize;
@@ -102,6 +108,8 @@ pub struct Summary {
     /// The shipped robustness campaigns (`report::campaign::Robustness::json`).
     pub robustness: Vec<serde_json::Value>,
     pub timings_s: BTreeMap<String, f64>,
+    /// Version, commit, date and machine of this run.
+    pub provenance: crate::provenance::Provenance,
 }
 
 fn joint_run(r: &RunData) -> JointRun {
@@ -139,6 +147,7 @@ pub struct Inputs<'a> {
     pub verification: VerificationSummary,
     pub robustness: Vec<serde_json::Value>,
     pub timings_s: BTreeMap<String, f64>,
+    pub provenance: crate::provenance::Provenance,
 }
 
 /// Builds the summary (TSM first in each pair).
@@ -205,5 +214,6 @@ pub fn build(inp: Inputs<'_>) -> Summary {
         runs,
         robustness: inp.robustness,
         timings_s: inp.timings_s,
+        provenance: inp.provenance,
     }
 }
