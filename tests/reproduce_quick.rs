@@ -229,6 +229,8 @@ fn quick_reproduction_writes_a_complete_report() {
     // Plots: linked from the report, valid PNGs of real size.
     for name in [
         "single_joint_tracking",
+        // Linked from the report always; once looked up under the label "pd" and never drawn.
+        "single_joint_nsa_characteristic",
         "sliding_surface",
         "circle_cartesian",
         "circle_joint_errors",

@@ -569,9 +569,11 @@ fn draw_plots(
         figures::circle_joint_errors(c_tsm, c_pd, &plot_dir)?,
         figures::circle_motor_torques(c_tsm, c_pd, &crate::torque_limits(&exps[1]), &plot_dir)?,
     ];
-    if let (Some(t), Some(p), nsa_plant::PlantParams::SingleJoint(sj)) =
-        (nsa_loops.get("tsm"), nsa_loops.get("pd"), &exps[0].actual)
-    {
+    if let (Some(t), Some(p), nsa_plant::PlantParams::SingleJoint(sj)) = (
+        nsa_loops.get("tsm"),
+        nsa_loops.get("pd-paper"),
+        &exps[0].actual,
+    ) {
         plots.push(figures::nsa_characteristic(
             &[
                 ("PD", crate::plots::palette::PD, &p.0, &p.1),
