@@ -425,6 +425,7 @@ mod disk_full_tests {
             names: vec!["a.x".into()],
             instance_of: vec![0],
             instance_names: vec!["a".into()],
+            ..Default::default()
         };
         let mut err = None;
         match McapRecorder::create(&file, &cols) {

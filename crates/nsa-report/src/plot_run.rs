@@ -306,12 +306,9 @@ pub fn plot(file: &Path, ys: &[String], out: &Path) -> Result<PathBuf, PlotRunEr
         .collect::<Vec<_>>();
     let rows = panels.len();
     let fig = Figure {
-        title: format!(
-            "{}",
-            file.file_name().map_or(file.display().to_string(), |n| n
-                .to_string_lossy()
-                .to_string())
-        ),
+        title: file.file_name().map_or(file.display().to_string(), |n| {
+            n.to_string_lossy().to_string()
+        }),
         width: 1400,
         height: (120 + 320 * rows as u32).min(4000),
         rows,
