@@ -196,3 +196,14 @@ def test_mcap_reads_back(reproduced, exp, ctrl):
             seen[topic] += 1
     assert seen == {"controller": SAMPLES, "plant": SAMPLES}
     assert last["plant"] == 12_000_000_000
+    # Metadata, read by an independent MCAP reader: provenance, units, the system file.
+    with open(path, "rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    assert set(meta) == {"provenance", "units", "system"}, meta.keys()
+    summary = json.loads((out / "summary.json").read_text())
+    assert meta["provenance"]["commit"] == summary["provenance"]["commit"]
+    assert meta["provenance"]["version"] == summary["provenance"]["version"]
+    assert meta["units"]["plant.q_l[1]"] == "rad"
+    assert meta["units"]["controller.tau_m[1]"] == "N.m"
+    system = out / "systems" / f"{exp}-{ctrl}.toml"
+    assert meta["system"]["text"] == system.read_text()
