@@ -5,7 +5,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use std::fmt::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use nsa_campaign::spec::{Factor, FactorKind, FACTORS};
@@ -99,6 +99,35 @@ fn pct(x: f64) -> String {
 /// cycles, saturation, chattering, the a-priori bound; then who wins where.
 pub fn findings(c: &Campaign, results: &[CaseResult], doc: &Value) -> Vec<String> {
     let mut out = Vec::new();
+    for (name, _) in &c.laws {
+        out.extend(controller_findings(c, results, doc, name));
+    }
+    out.extend(win_findings(c, results));
+    let sname = score_name(c);
+    let infl = nsa_campaign::summary::influence(c, results);
+    if !infl.is_empty() {
+        out.push(format!(
+            "The factors that move the worse of the controllers' {sname} most (abs. correlation with its log over the cases): {}.",
+            infl.iter()
+                .take(4)
+                .map(|(f, r)| format!("{f} {r:.2}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    out.extend(listed_factor_findings(c, results));
+    out
+}
+
+/// The findings on one controller: its score quantiles, divergences, limit cycles, saturation,
+/// chattering and the a-priori bound on abs(s).
+fn controller_findings(
+    c: &Campaign,
+    results: &[CaseResult],
+    doc: &Value,
+    name: &String,
+) -> Vec<String> {
+    let mut out = Vec::new();
     let n = c.base.n_joints();
     let units = c.base.error_units();
     let limits = match &c.base.nominal {
@@ -111,120 +140,126 @@ pub fn findings(c: &Campaign, results: &[CaseResult], doc: &Value) -> Vec<String
     };
     let fault = nsa_campaign::spec::factor_index("first_sample_fault").expect("a factor");
     let sname = score_name(c);
-    for (name, _) in &c.laws {
-        let rs: Vec<&CaseResult> = results.iter().filter(|r| &r.controller == name).collect();
-        let total = rs.len();
-        let s = &doc["summary"][name];
-        let key = if n == 3 {
-            "cartesian_rmse_mm"
-        } else {
-            "rms_error"
-        };
+    let rs: Vec<&CaseResult> = results.iter().filter(|r| &r.controller == name).collect();
+    let total = rs.len();
+    let s = &doc["summary"][name];
+    let key = if n == 3 {
+        "cartesian_rmse_mm"
+    } else {
+        "rms_error"
+    };
+    out.push(format!(
+        "{name}: {sname} p50 {}, p95 {}, max {} ({}) over {total} cases.",
+        f(&s[key]["p50"]),
+        f(&s[key]["p95"]),
+        f(&s[key]["max"]),
+        if n == 3 { "mm" } else { units[0] },
+    ));
+    let div: Vec<&&CaseResult> = rs.iter().filter(|r| r.metrics.diverged).collect();
+    if !div.is_empty() {
         out.push(format!(
-            "{name}: {sname} p50 {}, p95 {}, max {} ({}) over {total} cases.",
-            f(&s[key]["p50"]),
-            f(&s[key]["p95"]),
-            f(&s[key]["max"]),
-            if n == 3 { "mm" } else { units[0] },
+            "{name} diverged in {} of {total} cases (first: case {}, at t = {:.3} s: {}).",
+            div.len(),
+            div[0].case,
+            div[0].metrics.diverged_at.unwrap_or(f64::NAN),
+            div[0].metrics.failure.clone().unwrap_or_default()
         ));
-        let div: Vec<&&CaseResult> = rs.iter().filter(|r| r.metrics.diverged).collect();
-        if !div.is_empty() {
-            out.push(format!(
-                "{name} diverged in {} of {total} cases (first: case {}, at t = {:.3} s: {}).",
-                div.len(),
-                div[0].case,
-                div[0].metrics.diverged_at.unwrap_or(f64::NAN),
-                div[0].metrics.failure.clone().unwrap_or_default()
-            ));
-        }
-        let lc: Vec<&&CaseResult> = rs.iter().filter(|r| r.metrics.limit_cycle).collect();
-        if lc.is_empty() {
-            out.push(format!(
-                "{name}: no limit cycle (sustained periodic error above {} over the last {} s) in any case.",
-                c.spec.limit_cycle_threshold, c.spec.limit_cycle_window_s
-            ));
-        } else {
-            let with_fault = lc
-                .iter()
-                .filter(|r| c.cases[r.case].values[fault] != 0.0)
-                .count();
-            let amp = lc
-                .iter()
-                .flat_map(|r| r.metrics.limit_cycle_amplitude.iter().copied())
-                .fold(0.0f64, f64::max);
-            let per_joint: Vec<String> = (0..n)
-                .filter_map(|j| {
-                    let mut f: Vec<f64> = lc
-                        .iter()
-                        .filter(|r| r.metrics.limit_cycle_joints[j])
-                        .map(|r| r.metrics.limit_cycle_frequency_hz[j])
-                        .collect();
-                    if f.is_empty() {
-                        return None;
-                    }
-                    f.sort_by(|a, b| a.total_cmp(b));
-                    let sat: Vec<f64> = lc
-                        .iter()
-                        .filter(|r| r.metrics.limit_cycle_joints[j])
-                        .map(|r| r.metrics.saturation_fraction[j])
-                        .collect();
-                    let mean_sat = sat.iter().sum::<f64>() / sat.len() as f64;
-                    Some(format!(
-                        "joint {} in {} (median {:.1} Hz, its motor saturated {} of the window on average)",
-                        j + 1,
-                        f.len(),
-                        f[f.len() / 2],
-                        pct(mean_sat)
-                    ))
-                })
-                .collect();
-            out.push(format!(
-                "{name}: limit cycle (sustained periodic error above {} over the last {} s) in {} of {total} cases, {with_fault} of them with the first-sample fault; {}; largest peak abs(e) {amp:.3e}; first: case {}.",
-                c.spec.limit_cycle_threshold,
-                c.spec.limit_cycle_window_s,
-                lc.len(),
-                per_joint.join(", "),
-                lc[0].case
-            ));
-        }
-        for j in 0..n {
-            let sat: Vec<f64> = rs
-                .iter()
-                .map(|r| r.metrics.saturation_fraction[j])
-                .collect();
-            let over = sat.iter().filter(|x| **x > SATURATION_FINDING).count();
-            let max = sat.iter().copied().fold(0.0f64, f64::max);
-            if over > 0 {
-                out.push(format!(
-                    "{name} saturates the motor of joint {} more than {} of the window in {over} of {total} cases (worst {}).",
+    }
+    let lc: Vec<&&CaseResult> = rs.iter().filter(|r| r.metrics.limit_cycle).collect();
+    if lc.is_empty() {
+        out.push(format!(
+            "{name}: no limit cycle (sustained periodic error above {} over the last {} s) in any case.",
+            c.spec.limit_cycle_threshold, c.spec.limit_cycle_window_s
+        ));
+    } else {
+        let with_fault = lc
+            .iter()
+            .filter(|r| c.cases[r.case].values[fault] != 0.0)
+            .count();
+        let amp = lc
+            .iter()
+            .flat_map(|r| r.metrics.limit_cycle_amplitude.iter().copied())
+            .fold(0.0f64, f64::max);
+        let per_joint: Vec<String> = (0..n)
+            .filter_map(|j| {
+                let mut f: Vec<f64> = lc
+                    .iter()
+                    .filter(|r| r.metrics.limit_cycle_joints[j])
+                    .map(|r| r.metrics.limit_cycle_frequency_hz[j])
+                    .collect();
+                if f.is_empty() {
+                    return None;
+                }
+                f.sort_by(|a, b| a.total_cmp(b));
+                let sat: Vec<f64> = lc
+                    .iter()
+                    .filter(|r| r.metrics.limit_cycle_joints[j])
+                    .map(|r| r.metrics.saturation_fraction[j])
+                    .collect();
+                let mean_sat = sat.iter().sum::<f64>() / sat.len() as f64;
+                Some(format!(
+                    "joint {} in {} (median {:.1} Hz, its motor saturated {} of the window on average)",
                     j + 1,
-                    pct(SATURATION_FINDING),
-                    pct(max)
-                ));
-            }
-            let hf: Vec<f64> = rs.iter().map(|r| r.metrics.torque_hf_rms[j]).collect();
-            let chat = hf
-                .iter()
-                .filter(|x| **x > CHATTER_FINDING * limits[j])
-                .count();
-            let hmax = hf.iter().copied().fold(0.0f64, f64::max);
-            if chat > 0 {
-                out.push(format!(
-                    "{name} chatters on joint {}: torque above the cut-off has an RMS over {} of the torque limit in {chat} of {total} cases (worst {hmax:.3e} N.m against a limit of {} N.m).",
-                    j + 1,
-                    pct(CHATTER_FINDING),
-                    limits[j]
-                ));
-            }
-        }
-        let with_bound = rs.iter().filter(|r| r.predicted_s_bound.is_some()).count();
-        if with_bound > 0 {
+                    f.len(),
+                    f[f.len() / 2],
+                    pct(mean_sat)
+                ))
+            })
+            .collect();
+        out.push(format!(
+            "{name}: limit cycle (sustained periodic error above {} over the last {} s) in {} of {total} cases, {with_fault} of them with the first-sample fault; {}; largest peak abs(e) {amp:.3e}; first: case {}.",
+            c.spec.limit_cycle_threshold,
+            c.spec.limit_cycle_window_s,
+            lc.len(),
+            per_joint.join(", "),
+            lc[0].case
+        ));
+    }
+    for j in 0..n {
+        let sat: Vec<f64> = rs
+            .iter()
+            .map(|r| r.metrics.saturation_fraction[j])
+            .collect();
+        let over = sat.iter().filter(|x| **x > SATURATION_FINDING).count();
+        let max = sat.iter().copied().fold(0.0f64, f64::max);
+        if over > 0 {
             out.push(format!(
-                "{name}: max|s| after the transient exceeded its a-priori bound in {} of {with_bound} cases (the bound leaves out the error's own terms, estimation noise and, on the robot, coupling and the gravity-model error).",
-                rs.iter().filter(|r| exceeded(r)).count()
+                "{name} saturates the motor of joint {} more than {} of the window in {over} of {total} cases (worst {}).",
+                j + 1,
+                pct(SATURATION_FINDING),
+                pct(max)
+            ));
+        }
+        let hf: Vec<f64> = rs.iter().map(|r| r.metrics.torque_hf_rms[j]).collect();
+        let chat = hf
+            .iter()
+            .filter(|x| **x > CHATTER_FINDING * limits[j])
+            .count();
+        let hmax = hf.iter().copied().fold(0.0f64, f64::max);
+        if chat > 0 {
+            out.push(format!(
+                "{name} chatters on joint {}: torque above the cut-off has an RMS over {} of the torque limit in {chat} of {total} cases (worst {hmax:.3e} N.m against a limit of {} N.m).",
+                j + 1,
+                pct(CHATTER_FINDING),
+                limits[j]
             ));
         }
     }
+    let with_bound = rs.iter().filter(|r| r.predicted_s_bound.is_some()).count();
+    if with_bound > 0 {
+        out.push(format!(
+            "{name}: max|s| after the transient exceeded its a-priori bound in {} of {with_bound} cases (the bound leaves out the error's own terms, estimation noise and, on the robot, coupling and the gravity-model error).",
+            rs.iter().filter(|r| exceeded(r)).count()
+        ));
+    }
+    out
+}
+
+/// Per controller: in how many cases it has the lowest score, and the factor its wins depend on
+/// most.
+fn win_findings(c: &Campaign, results: &[CaseResult]) -> Vec<String> {
+    let mut out = Vec::new();
+    let sname = score_name(c);
     let w = winners(c, results);
     let cases = w.len();
     for (k, (name, _)) in c.laws.iter().enumerate() {
@@ -273,18 +308,12 @@ pub fn findings(c: &Campaign, results: &[CaseResult], doc: &Value) -> Vec<String
         line.push('.');
         out.push(line);
     }
-    let infl = nsa_campaign::summary::influence(c, results);
-    if !infl.is_empty() {
-        out.push(format!(
-            "The factors that move the worse of the controllers' {sname} most (abs. correlation with its log over the cases): {}.",
-            infl.iter()
-                .take(4)
-                .map(|(f, r)| format!("{f} {r:.2}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
-    }
-    // Every factor drawn from a list: limit cycles and divergences per value.
+    out
+}
+
+/// Every factor drawn from a list: limit cycles and divergences per value, per controller.
+fn listed_factor_findings(c: &Campaign, results: &[CaseResult]) -> Vec<String> {
+    let mut out = Vec::new();
     for fi in FACTORS.iter() {
         let Some(Factor::Values(vals)) = c.spec.factors.get(fi.name) else {
             continue;
@@ -458,10 +487,17 @@ pub fn plots(
     dir: &Path,
 ) -> anyhow::Result<Vec<std::path::PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut written = vec![cdf_plot(c, results, dir)?];
+    written.extend(robustness_map(c, results, dir)?);
+    written.push(worst_cases_plot(c, results, dir)?);
+    written.extend(s_vs_bound_plot(c, results, dir)?);
+    Ok(written)
+}
+
+/// The CDF of max abs(e) per joint, one line per controller: `cdf_max_abs_error.png`.
+fn cdf_plot(c: &Campaign, results: &[CaseResult], dir: &Path) -> anyhow::Result<PathBuf> {
     let n = c.base.n_joints();
     let units = c.base.error_units();
-    let mut written = Vec::new();
-    // 1. CDF of max |e|.
     let mut panels = Vec::new();
     for j in 0..n {
         let mut p = Panel {
@@ -503,8 +539,16 @@ pub fn plots(
         },
         &path,
     )?;
-    written.push(path);
-    // 2. Robustness map.
+    Ok(path)
+}
+
+/// The robustness map over the two most influential range factors: `robustness_map.png`
+/// (none when fewer than two range factors vary).
+fn robustness_map(
+    c: &Campaign,
+    results: &[CaseResult],
+    dir: &Path,
+) -> anyhow::Result<Option<PathBuf>> {
     // The map's axes: the two most influential *range* factors (a list factor has only a few
     // values to draw; summary.json's `influence` ranks every varied factor).
     let infl: Vec<(&str, f64)> = nsa_campaign::summary::influence(c, results)
@@ -585,9 +629,15 @@ pub fn plots(
             },
             &path,
         )?;
-        written.push(path);
+        return Ok(Some(path));
     }
-    // 3. The worst case of each controller, re-run monolithically for its trace.
+    Ok(None)
+}
+
+/// The worst case of each controller, re-run monolithically for its trace: `worst_cases.png`.
+fn worst_cases_plot(c: &Campaign, results: &[CaseResult], dir: &Path) -> anyhow::Result<PathBuf> {
+    let n = c.base.n_joints();
+    let units = c.base.error_units();
     let mut panels = Vec::new();
     for (k, (name, _)) in c.laws.iter().enumerate() {
         let Some(worst) = results
@@ -630,8 +680,17 @@ pub fn plots(
         },
         &path,
     )?;
-    written.push(path);
-    // 4. max |s| against its a-priori bound.
+    Ok(path)
+}
+
+/// max abs(s) after the transient against its a-priori bound, every case and joint:
+/// `s_vs_bound.png` (none when no case has a bound).
+fn s_vs_bound_plot(
+    c: &Campaign,
+    results: &[CaseResult],
+    dir: &Path,
+) -> anyhow::Result<Option<PathBuf>> {
+    let n = c.base.n_joints();
     let mut p = Panel {
         title: "max |s| after the transient against its a-priori bound".into(),
         x_label: "log10 predicted bound".into(),
@@ -686,9 +745,9 @@ pub fn plots(
             },
             &path,
         )?;
-        written.push(path);
+        return Ok(Some(path));
     }
-    Ok(written)
+    Ok(None)
 }
 
 /// One campaign as `reproduce` ran it, for report.md and summary.json.

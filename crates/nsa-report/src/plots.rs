@@ -286,15 +286,12 @@ fn tick(v: f64, span: f64) -> String {
     }
 }
 
-/// Draws the figure to `path` (PNG).
-pub fn render(fig: &Figure, path: &Path) -> Result<(), PlotError> {
-    ensure_font()?;
-    let derr = |e: &dyn std::fmt::Display| PlotError::Draw {
-        file: path.to_path_buf(),
-        message: e.to_string(),
-    };
-    // Resolve ranges before drawing anything so that an empty panel is an error, not a PNG
-    // with a blank hole.
+/// The x and y range of a panel.
+type Ranges = ((f64, f64), (f64, f64));
+
+/// The axis ranges of every panel: fixed, or from the data with room for the legend; a panel
+/// with nothing finite to draw is an error.
+fn panel_ranges(fig: &Figure, path: &Path) -> Result<Vec<Ranges>, PlotError> {
     let mut ranges = Vec::with_capacity(fig.panels.len());
     for p in &fig.panels {
         let data = data_ranges(p);
@@ -319,6 +316,19 @@ pub fn render(fig: &Figure, path: &Path) -> Result<(), PlotError> {
         };
         ranges.push((x, y));
     }
+    Ok(ranges)
+}
+
+/// Draws the figure to `path` (PNG).
+pub fn render(fig: &Figure, path: &Path) -> Result<(), PlotError> {
+    ensure_font()?;
+    let derr = |e: &dyn std::fmt::Display| PlotError::Draw {
+        file: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    // Resolve ranges before drawing anything so that an empty panel is an error, not a PNG
+    // with a blank hole.
+    let ranges = panel_ranges(fig, path)?;
 
     let full = BitMapBackend::new(path, (fig.width, fig.height)).into_drawing_area();
     full.fill(&WHITE).map_err(|e| derr(&e))?;

@@ -99,8 +99,34 @@ pub fn run(
 }
 
 fn outcome(r: &ClaimsReport, files: Vec<PathBuf>) -> anyhow::Result<Outcome> {
-    let claims = r
+    let claims = claim_rows(r);
+    let unexpected: Vec<String> = r
         .checks
+        .iter()
+        .filter(|c| c.failed)
+        .map(|c| c.id.clone())
+        .collect();
+    let notes = notes(r);
+    let (sliding_text, sliding) = sliding(r)?;
+    Ok(Outcome {
+        claims,
+        summary: VerificationSummary {
+            checks: r.checks.len(),
+            violations: r.violations,
+            cases: r.cases,
+            uncovered: r.property.uncovered,
+            unexpected_failures: unexpected,
+        },
+        notes,
+        sliding,
+        sliding_text,
+        files,
+    })
+}
+
+/// The claims table's rows, one per check.
+fn claim_rows(r: &ClaimsReport) -> Vec<ClaimRow> {
+    r.checks
         .iter()
         .map(|c| ClaimRow {
             id: c.id.clone(),
@@ -134,13 +160,11 @@ fn outcome(r: &ClaimsReport, files: Vec<PathBuf>) -> anyhow::Result<Outcome> {
                 }
             ),
         })
-        .collect();
-    let unexpected: Vec<String> = r
-        .checks
-        .iter()
-        .filter(|c| c.failed)
-        .map(|c| c.id.clone())
-        .collect();
+        .collect()
+}
+
+/// The verification's notes, the histograms of the generated cases, and each check's detail.
+fn notes(r: &ClaimsReport) -> Vec<String> {
     let mut notes: Vec<String> = r.notes.clone();
     for h in &r.property.histograms {
         notes.push(format!(
@@ -161,7 +185,12 @@ fn outcome(r: &ClaimsReport, files: Vec<PathBuf>) -> anyhow::Result<Outcome> {
             .filter(|c| !c.detail.is_empty())
             .map(|c| format!("**{}**: {}", c.id, c.detail)),
     );
+    notes
+}
 
+/// The s(t) trace of the single joint: the lines of the report on it (predicted reaching time,
+/// band and ultimate bound against what was measured) and the marks of its figure.
+fn sliding(r: &ClaimsReport) -> anyhow::Result<(Vec<String>, SlidingMarks)> {
     let tr = r
         .traces
         .iter()
@@ -269,18 +298,5 @@ fn outcome(r: &ClaimsReport, files: Vec<PathBuf>) -> anyhow::Result<Outcome> {
             }
         ),
     };
-    Ok(Outcome {
-        claims,
-        summary: VerificationSummary {
-            checks: r.checks.len(),
-            violations: r.violations,
-            cases: r.cases,
-            uncovered: r.property.uncovered,
-            unexpected_failures: unexpected,
-        },
-        notes,
-        sliding,
-        sliding_text,
-        files,
-    })
+    Ok((sliding_text, sliding))
 }
