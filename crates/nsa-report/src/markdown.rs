@@ -258,7 +258,7 @@ pub fn render(inp: &ReportInputs<'_>) -> String {
     notes(&mut o, inp);
     files(&mut o, inp);
     timings(&mut o, inp);
-    provenance_section(&mut o, inp);
+    provenance_section(&mut o, inp.provenance);
     o
 }
 
@@ -724,8 +724,7 @@ fn timings(o: &mut String, inp: &ReportInputs<'_>) {
 
 /// Where this report comes from: version, commit, date, machine (also the `provenance` object
 /// of summary.json and the MCAP metadata).
-fn provenance_section(o: &mut String, inp: &ReportInputs<'_>) {
-    let p = inp.provenance;
+fn provenance_section(o: &mut String, p: &crate::provenance::Provenance) {
     let _ = writeln!(o, "\n## Provenance\n");
     let _ = writeln!(o, "| | |\n|---|---|");
     let _ = writeln!(o, "| nsa-cosim version | {} |", p.version);
@@ -913,6 +912,31 @@ mod tests {
         assert_eq!(s.len(), 1);
         assert_eq!(s[0].0, "[[controllers]] tsm");
         assert_eq!(s[0].1, vec!["tsm gains"]);
+    }
+
+    #[test]
+    fn the_provenance_section_names_version_commit_date_and_machine() {
+        let p = crate::provenance::Provenance {
+            version: "9.8.7".into(),
+            commit: "0123456789abcdef0123456789abcdef01234567".into(),
+            date: "2026-12-15T03:04:05Z".into(),
+            machine: crate::provenance::Machine {
+                os: "linux".into(),
+                arch: "riscv64".into(),
+                cpus: 12,
+            },
+        };
+        let mut o = String::new();
+        provenance_section(&mut o, &p);
+        assert!(o.contains("\n## Provenance\n"), "{o}");
+        for row in [
+            "| nsa-cosim version | 9.8.7 |",
+            "| git commit | `0123456789abcdef0123456789abcdef01234567` |",
+            "| date (UTC) | 2026-12-15T03:04:05Z |",
+            "| machine | linux riscv64, 12 CPUs |",
+        ] {
+            assert!(o.lines().any(|l| l == row), "no row {row:?} in\n{o}");
+        }
     }
 
     #[test]
