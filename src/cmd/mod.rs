@@ -7,6 +7,7 @@ pub mod fmu;
 pub mod install;
 pub mod interrupt;
 pub mod merge;
+pub mod plot;
 pub mod progress;
 pub mod reproduce;
 pub mod shard;
