@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use nsa_campaign::{Campaign, CaseResult, FmuPaths, Through};
+use nsa_campaign::{Campaign, CaseResult, FmuPaths, RunOptions, Through};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
