@@ -59,6 +59,29 @@
 use crate::Experiment;
 use nsa_control::{ControlError, OuterLaw, OuterLawSpec, ReachingLaw, ReferenceSpec, TsmMode};
 use nsa_plant::PlantParams;
+use nsa_vocab::names as n;
+use nsa_vocab::{Configuration, Law, Reaching, Reference as RefKind};
+
+/// The experiment file both FMUs run when no start value is set (their defaults, issue
+/// 14.2): `models/single-joint-sine.toml` as compiled into nsa-vocab, whose controller
+/// [`nsa_vocab::DEFAULT_CONTROLLER`] gives the controller FMU's gains and whose mismatch
+/// factors are the plant FMU's. A build-time constant (the test
+/// `the_fmu_default_experiment_parses` guards it).
+pub fn fmu_default_experiment() -> (crate::ExperimentFile, crate::ControllerEntry) {
+    let file: crate::ExperimentFile = match toml::from_str(nsa_vocab::SINGLE_JOINT_SINE_TOML) {
+        Ok(f) => f,
+        Err(e) => panic!("models/single-joint-sine.toml does not parse: {e}"),
+    };
+    let entry = file
+        .controllers
+        .iter()
+        .find(|c| c.name == nsa_vocab::DEFAULT_CONTROLLER)
+        .cloned();
+    match entry {
+        Some(c) => (file, c),
+        None => panic!("models/single-joint-sine.toml has no controller 'tsm'"),
+    }
+}
 
 /// Instance name of the controller in every system file (and so in the CSV/MCAP columns).
 pub const CONTROLLER: &str = "controller";
@@ -417,16 +440,15 @@ pub fn start_values(
             });
         }
     }
-    let robot = matches!(exp.nominal, PlantParams::Robot3dof(_));
-    let configuration = i32::from(robot);
+    let configuration = Configuration::of(&exp.nominal).code();
 
     let mut c = Starts::new(name, CONTROLLER);
     c.int(
-        "configuration",
+        n::CONFIGURATION,
         configuration,
         Some("set first: selects the nominal model"),
     );
-    c.real("Ts", f.ts)?;
+    c.real(n::TS, f.ts)?;
     match law {
         OuterLawSpec::Tsm {
             joints,
@@ -434,48 +456,68 @@ pub fn start_values(
             reaching,
         } => {
             if *mode == TsmMode::PaperLiteral {
-                c.int("law", 2, Some("TSM with Eq. (15) as printed"));
+                c.int(
+                    n::LAW,
+                    Law::TsmPaperLiteral.code(),
+                    Some("TSM with Eq. (15) as printed"),
+                );
             } else {
-                c.int("law", 0, Some("TSM, Eq. (13)-(16)"));
+                c.int(n::LAW, Law::Tsm.code(), Some("TSM, Eq. (13)-(16)"));
             }
             if *reaching == ReachingLaw::Power {
-                c.int("reaching", 1, Some("power sig(s)^rho, Eq. (14)"));
+                c.int(
+                    n::REACHING,
+                    Reaching::Power.code(),
+                    Some("power sig(s)^rho, Eq. (14)"),
+                );
             } else {
-                c.int("reaching", 0, Some("saturated sat(s/delta), Eq. (16)"));
+                c.int(
+                    n::REACHING,
+                    Reaching::Saturated.code(),
+                    Some("saturated sat(s/delta), Eq. (16)"),
+                );
             }
             for (j, p) in joints.iter().enumerate() {
                 let k = j + 1;
                 for (v, x) in [
-                    ("alpha", p.alpha),
-                    ("beta", p.beta),
-                    ("chi", p.chi),
-                    ("gamma", p.gamma),
-                    ("alpha_t", p.alpha_t),
-                    ("beta_t", p.beta_t),
-                    ("rho", p.rho),
-                    ("delta", p.delta),
+                    (n::ALPHA, p.alpha),
+                    (n::BETA, p.beta),
+                    (n::CHI, p.chi),
+                    (n::GAMMA, p.gamma),
+                    (n::ALPHA_T, p.alpha_t),
+                    (n::BETA_T, p.beta_t),
+                    (n::RHO, p.rho),
+                    (n::DELTA, p.delta),
                 ] {
-                    c.real(format!("{v}[{k}]"), x)?;
+                    c.real(n::at(v, k), x)?;
                 }
             }
         }
         OuterLawSpec::Pd { joints } | OuterLawSpec::PdPaper { joints } => {
             if matches!(law, OuterLawSpec::PdPaper { .. }) {
-                c.int("law", 3, Some("pd-paper: PD straight to the motor torque"));
+                c.int(
+                    n::LAW,
+                    Law::PdPaper.code(),
+                    Some("pd-paper: PD straight to the motor torque"),
+                );
             } else {
-                c.int("law", 1, Some("pd-cascade: PD through the inner loop"));
+                c.int(
+                    n::LAW,
+                    Law::PdCascade.code(),
+                    Some("pd-cascade: PD through the inner loop"),
+                );
             }
             for (j, g) in joints.iter().enumerate() {
-                c.real(format!("kp[{}]", j + 1), g.kp)?;
-                c.real(format!("kd[{}]", j + 1), g.kd)?;
+                c.real(n::at(n::KP, j + 1), g.kp)?;
+                c.real(n::at(n::KD, j + 1), g.kd)?;
             }
         }
     }
-    c.real("inner_bandwidth", f.inner.bandwidth)?;
-    c.real("inner_damping_ratio", f.inner.damping_ratio)?;
-    c.real("deflection_rate_cutoff", f.inner.deflection_rate_cutoff_hz)?;
-    c.real("link_velocity_cutoff", f.estimator.link_cutoff_hz)?;
-    c.real("motor_velocity_cutoff", f.estimator.motor_cutoff_hz)?;
+    c.real(n::INNER_BANDWIDTH, f.inner.bandwidth)?;
+    c.real(n::INNER_DAMPING_RATIO, f.inner.damping_ratio)?;
+    c.real(n::DEFLECTION_RATE_CUTOFF, f.inner.deflection_rate_cutoff_hz)?;
+    c.real(n::LINK_VELOCITY_CUTOFF, f.estimator.link_cutoff_hz)?;
+    c.real(n::MOTOR_VELOCITY_CUTOFF, f.estimator.motor_cutoff_hz)?;
     match &f.reference {
         ReferenceSpec::JointSine {
             amplitude,
@@ -483,14 +525,14 @@ pub fn start_values(
             phase,
             offset,
         } => {
-            c.int("reference", 0, Some("joint sines"));
+            c.int(n::REFERENCE, RefKind::JointSine.code(), Some("joint sines"));
             for j in 0..n {
                 let k = j + 1;
                 let at = |v: &Vec<f64>| v.get(j).copied().unwrap_or(0.0);
-                c.real(format!("ref_amplitude[{k}]"), at(amplitude))?;
-                c.real(format!("ref_omega[{k}]"), at(omega))?;
-                c.real(format!("ref_phase[{k}]"), at(phase))?;
-                c.real(format!("ref_offset[{k}]"), at(offset))?;
+                c.real(n::at(n::REF_AMPLITUDE, k), at(amplitude))?;
+                c.real(n::at(n::REF_OMEGA, k), at(omega))?;
+                c.real(n::at(n::REF_PHASE, k), at(phase))?;
+                c.real(n::at(n::REF_OFFSET, k), at(offset))?;
             }
         }
         ReferenceSpec::CartesianCircle {
@@ -502,17 +544,21 @@ pub fn start_values(
             start_angle,
             ramp_time,
         } => {
-            c.int("reference", 1, Some("Cartesian circle"));
+            c.int(
+                n::REFERENCE,
+                RefKind::Circle.code(),
+                Some("Cartesian circle"),
+            );
             for j in 0..3 {
                 let k = j + 1;
-                c.real(format!("circle_centre[{k}]"), centre[j])?;
-                c.real(format!("circle_u[{k}]"), u[j])?;
-                c.real(format!("circle_v[{k}]"), v[j])?;
+                c.real(n::at(n::CIRCLE_CENTRE, k), centre[j])?;
+                c.real(n::at(n::CIRCLE_U, k), u[j])?;
+                c.real(n::at(n::CIRCLE_V, k), v[j])?;
             }
-            c.real("circle_radius", *radius)?;
-            c.real("circle_period", *period)?;
-            c.real("circle_start_angle", *start_angle)?;
-            c.real("circle_ramp_time", *ramp_time)?;
+            c.real(n::CIRCLE_RADIUS, *radius)?;
+            c.real(n::CIRCLE_PERIOD, *period)?;
+            c.real(n::CIRCLE_START_ANGLE, *start_angle)?;
+            c.real(n::CIRCLE_RAMP_TIME, *ramp_time)?;
         }
     }
     // Every input the configuration does not use gets its value (the FMU's own start value,
@@ -520,11 +566,11 @@ pub fn start_values(
     // "not connected" finding to report: FMI 2.0 has no way to mark an input unused, and a
     // checker that guessed would also hide a forgotten connection.
     for j in n + 1..=nsa_plant::MAX_JOINTS {
-        for v in ["enc_l", "enc_m"] {
+        for v in [n::ENC_L, n::ENC_M] {
             c.real_c(format!("{v}[{j}]"), 0.0, Some(UNUSED_JOINT))?;
         }
     }
-    for v in ["q_ref", "qd_ref", "qdd_ref"] {
+    for v in [n::Q_REF, n::QD_REF, n::QDD_REF] {
         for j in 1..=nsa_plant::MAX_JOINTS {
             c.real_c(
                 format!("{v}[{j}]"),
@@ -545,7 +591,7 @@ pub fn start_values(
         .q;
     let m = f.mismatch;
     let mut p = Starts::new(name, PLANT);
-    p.int("configuration", configuration, None);
+    p.int(n::CONFIGURATION, configuration, None);
     match &over.q0 {
         Some(q) => {
             for (j, q) in q.iter().enumerate() {
@@ -562,17 +608,17 @@ pub fn start_values(
             }
         }
     }
-    p.real("mismatch_link_inertia", m.link_inertia)?;
-    p.real("mismatch_link_damping", m.link_damping)?;
-    p.real("mismatch_stiffness", m.stiffness)?;
-    p.real("mismatch_motor_inertia", m.motor_inertia)?;
+    p.real(n::MISMATCH_LINK_INERTIA, m.link_inertia)?;
+    p.real(n::MISMATCH_LINK_DAMPING, m.link_damping)?;
+    p.real(n::MISMATCH_STIFFNESS, m.stiffness)?;
+    p.real(n::MISMATCH_MOTOR_INERTIA, m.motor_inertia)?;
     // The plant-only factors of the campaigns: written only when set, so the committed system
     // files of the experiments (all 1) do not change.
     for (name, v) in [
-        ("mismatch_friction", m.friction),
-        ("mismatch_hysteresis", m.hysteresis),
-        ("mismatch_encoder_noise", m.encoder_noise),
-        ("mismatch_payload", m.payload),
+        (n::MISMATCH_FRICTION, m.friction),
+        (n::MISMATCH_HYSTERESIS, m.hysteresis),
+        (n::MISMATCH_ENCODER_NOISE, m.encoder_noise),
+        (n::MISMATCH_PAYLOAD, m.payload),
     ] {
         if v != 1.0 {
             p.real(name, v)?;
@@ -592,7 +638,7 @@ pub fn start_values(
         p.real_c(format!("tau_ext[{j}]"), 0.0, Some(comment))?;
     }
     for j in n + 1..=nsa_plant::MAX_JOINTS {
-        for v in ["tau_m", "tau_ext"] {
+        for v in [n::TAU_M, n::TAU_EXT] {
             p.real_c(format!("{v}[{j}]"), 0.0, Some(UNUSED_JOINT))?;
         }
     }
@@ -867,6 +913,13 @@ mod tests {
 
     fn load(file: &str) -> Experiment {
         Experiment::load(&models().join(file)).expect("experiment")
+    }
+
+    #[test]
+    fn the_fmu_default_experiment_parses() {
+        let (file, tsm) = fmu_default_experiment();
+        assert_eq!(file, load("single-joint-sine.toml").file);
+        assert_eq!(tsm.name, "tsm");
     }
 
     fn opts() -> SystemFileOptions {

@@ -56,24 +56,22 @@ use nsa_fmi2::export::{
 };
 use nsa_plant::{EncoderReadings, PlantParams, RobotParams, SingleJointParams, MAX_JOINTS};
 
-/// The plant-model parameters shared with the plant FMU (one file, compiled into both).
-#[path = "../../plant/src/plant_params.rs"]
-mod plant_params;
+use nsa_vocab::names as n;
+use nsa_vocab::plant_params;
+pub use nsa_vocab::{
+    default_params, Configuration, Law, Reaching, Reference as RefKind, ROBOT_TOML,
+    SINGLE_JOINT_TOML,
+};
 
-/// `models/nsa-joint.toml`, compiled in.
-pub const SINGLE_JOINT_TOML: &str = include_str!("../../../models/nsa-joint.toml");
-/// `models/robot-3dof.toml`, compiled in.
-pub const ROBOT_TOML: &str = include_str!("../../../models/robot-3dof.toml");
-
-/// `law` values.
-pub const LAW_TSM: i32 = 0;
-pub const LAW_PD: i32 = 1;
-pub const LAW_TSM_PAPER_LITERAL: i32 = 2;
+/// `law` values (the codes of [`Law`]).
+pub const LAW_TSM: i32 = Law::Tsm.code();
+pub const LAW_PD: i32 = Law::PdCascade.code();
+pub const LAW_TSM_PAPER_LITERAL: i32 = Law::TsmPaperLiteral.code();
 /// `law` = 3: the paper's PD (`pd-paper`), τ_m = K_p e + K_d ė straight to the motor.
-pub const LAW_PD_PAPER: i32 = 3;
-/// `reference` values.
-pub const REF_JOINT_SINE: i32 = 0;
-pub const REF_CIRCLE: i32 = 1;
+pub const LAW_PD_PAPER: i32 = Law::PdPaper.code();
+/// `reference` values (the codes of [`RefKind`]).
+pub const REF_JOINT_SINE: i32 = RefKind::JointSine.code();
+pub const REF_CIRCLE: i32 = RefKind::Circle.code();
 
 /// Relative (to Ts) tolerance for recognising a communication point as a sample instant; also
 /// the tolerance of `fmi2DoStep`'s communication point check: `SAMPLE_TOL * Ts` seconds.
@@ -87,19 +85,6 @@ pub const MIN_TS: f64 = 1e-6;
 /// controller's own clock to the communication point); a step that needs more is refused with
 /// `fmi2Error` (FMI 2.0 §4.2.2), so every call does bounded work.
 pub const MAX_SAMPLES_PER_STEP: u64 = 1_000_000;
-
-fn default_params() -> (SingleJointParams, RobotParams) {
-    let rig = match PlantParams::from_toml_str(SINGLE_JOINT_TOML, "models/nsa-joint.toml") {
-        Ok(PlantParams::SingleJoint(p)) => p,
-        // A build-time constant, guarded by the unit test `compiled_in_model_files_parse`.
-        other => panic!("models/nsa-joint.toml is not a single-joint file: {other:?}"),
-    };
-    let robot = match PlantParams::from_toml_str(ROBOT_TOML, "models/robot-3dof.toml") {
-        Ok(PlantParams::Robot3dof(p)) => p,
-        other => panic!("models/robot-3dof.toml is not a robot file: {other:?}"),
-    };
-    (rig, robot)
-}
 
 /// Built-in circle parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,17 +101,17 @@ pub struct Circle {
 /// The FMU model.
 #[derive(Debug, Clone)]
 pub struct ControllerFmu {
-    pub configuration: i32,
+    pub configuration: Configuration,
     rig: SingleJointParams,
     robot: RobotParams,
-    pub law: i32,
-    pub reaching: i32,
+    pub law: Law,
+    pub reaching: Reaching,
     pub ts: f64,
     pub tsm: [TsmParams; MAX_JOINTS],
     pub pd: [PdGains; MAX_JOINTS],
     pub inner: InnerGains,
     pub estimator: EstimatorParams,
-    pub reference: i32,
+    pub reference: RefKind,
     pub amplitude: [f64; 3],
     pub omega: [f64; 3],
     pub phase: [f64; 3],
@@ -171,9 +156,13 @@ struct PendingSample {
 }
 
 impl Default for ControllerFmu {
+    /// With no start values the FMU is the controller `tsm` of the paper's first experiment
+    /// (models/single-joint-sine.toml: the rig, T_s, the TSM gains, inner loop, estimator and
+    /// the reference 0.5 sin 2t). Joints 2 and 3 (robot only) keep this adapter's own gains.
     fn default() -> Self {
         let (rig, robot) = default_params();
-        let tsm = TsmParams {
+        let (exp, entry) = nsa_experiment::system_file::fmu_default_experiment();
+        let robot_tsm = TsmParams {
             alpha: 20.0,
             beta: 1.0,
             chi: 0.1,
@@ -183,29 +172,56 @@ impl Default for ControllerFmu {
             rho: 0.5,
             delta: 0.05,
         };
+        let mut tsm = [robot_tsm; 3];
+        let mut reaching = Reaching::Saturated;
+        if let OuterLawSpec::Tsm {
+            joints,
+            reaching: r,
+            ..
+        } = &entry.law
+        {
+            for (t, j) in tsm.iter_mut().zip(joints) {
+                *t = *j;
+            }
+            reaching = match r {
+                ReachingLaw::Saturated => Reaching::Saturated,
+                ReachingLaw::Power => Reaching::Power,
+            };
+        }
+        let mut amplitude = [0.5, 0.3, 0.05];
+        let mut omega = [2.0, 2.0, 2.0];
+        let mut phase = [0.0; 3];
+        let mut offset = [0.0, 0.0, 0.1];
+        if let ReferenceSpec::JointSine {
+            amplitude: a,
+            omega: w,
+            phase: p,
+            offset: o,
+        } = &exp.reference
+        {
+            for j in 0..a.len().min(3) {
+                amplitude[j] = a[j];
+                omega[j] = w.get(j).copied().unwrap_or(omega[j]);
+                phase[j] = p.get(j).copied().unwrap_or(0.0);
+                offset[j] = o.get(j).copied().unwrap_or(0.0);
+            }
+        }
         ControllerFmu {
-            configuration: 1,
+            configuration: Configuration::SingleJoint,
             rig,
             robot,
-            law: LAW_TSM,
-            reaching: 0,
-            ts: 1e-3,
-            tsm: [tsm; 3],
+            law: Law::Tsm,
+            reaching,
+            ts: exp.ts,
+            tsm,
             pd: [PdGains { kp: 20.0, kd: 1.0 }; 3],
-            inner: InnerGains {
-                bandwidth: 200.0,
-                damping_ratio: 1.0,
-                deflection_rate_cutoff_hz: 50.0,
-            },
-            estimator: EstimatorParams {
-                link_cutoff_hz: 50.0,
-                motor_cutoff_hz: 100.0,
-            },
-            reference: REF_JOINT_SINE,
-            amplitude: [0.5, 0.3, 0.05],
-            omega: [2.0, 2.0, 2.0],
-            phase: [0.0; 3],
-            offset: [0.0, 0.0, 0.1],
+            inner: exp.inner,
+            estimator: exp.estimator,
+            reference: RefKind::JointSine,
+            amplitude,
+            omega,
+            phase,
+            offset,
             circle: Circle {
                 centre: [0.35, 0.0, 0.35],
                 radius: 0.05,
@@ -248,15 +264,11 @@ fn sine_through(t: f64, q: f64, qd: f64, qdd: f64) -> (f64, f64, f64) {
 
 impl ControllerFmu {
     fn n(&self) -> usize {
-        if self.configuration == 0 {
-            1
-        } else {
-            3
-        }
+        self.configuration.n_joints()
     }
 
     fn plant_params(&self) -> PlantParams {
-        if self.configuration == 0 {
+        if self.configuration == Configuration::SingleJoint {
             PlantParams::SingleJoint(self.rig)
         } else {
             PlantParams::Robot3dof(self.robot)
@@ -266,23 +278,22 @@ impl ControllerFmu {
     fn config(&self) -> Result<ControllerConfig, ModelError> {
         let n = self.n();
         let spec = match self.law {
-            LAW_PD => OuterLawSpec::Pd {
+            Law::PdCascade => OuterLawSpec::Pd {
                 joints: self.pd[..n].to_vec(),
             },
-            LAW_PD_PAPER => OuterLawSpec::PdPaper {
+            Law::PdPaper => OuterLawSpec::PdPaper {
                 joints: self.pd[..n].to_vec(),
             },
-            l => OuterLawSpec::Tsm {
+            l @ (Law::Tsm | Law::TsmPaperLiteral) => OuterLawSpec::Tsm {
                 joints: self.tsm[..n].to_vec(),
-                mode: if l == LAW_TSM_PAPER_LITERAL {
+                mode: if l == Law::TsmPaperLiteral {
                     TsmMode::PaperLiteral
                 } else {
                     TsmMode::Corrected
                 },
-                reaching: if self.reaching == 1 {
-                    ReachingLaw::Power
-                } else {
-                    ReachingLaw::Saturated
+                reaching: match self.reaching {
+                    Reaching::Power => ReachingLaw::Power,
+                    Reaching::Saturated => ReachingLaw::Saturated,
                 },
             },
         };
@@ -296,7 +307,7 @@ impl ControllerFmu {
 
     fn reference_spec(&self) -> ReferenceSpec {
         let n = self.n();
-        if self.reference == REF_CIRCLE {
+        if self.reference == RefKind::Circle {
             let c = self.circle;
             ReferenceSpec::CartesianCircle {
                 centre: c.centre,
@@ -424,106 +435,9 @@ impl ControllerFmu {
     }
 }
 
-// ---- accessors: const generic joint index so that each is a plain fn pointer ----
-
-type Get = fn(&ControllerFmu) -> f64;
-type Set = fn(&mut ControllerFmu, f64) -> SetResult;
-
-macro_rules! array_param {
-    ($get:ident, $set:ident, |$m:ident| $place:expr) => {
-        fn $get<const J: usize>($m: &ControllerFmu) -> f64 {
-            $place[J]
-        }
-        fn $set<const J: usize>($m: &mut ControllerFmu, v: f64) -> SetResult {
-            $place[J] = v;
-            $m.touch()
-        }
-    };
-}
-macro_rules! joint_field {
-    ($get:ident, $set:ident, $arr:ident . $field:ident) => {
-        fn $get<const J: usize>(m: &ControllerFmu) -> f64 {
-            m.$arr[J].$field
-        }
-        fn $set<const J: usize>(m: &mut ControllerFmu, v: f64) -> SetResult {
-            m.$arr[J].$field = v;
-            m.touch()
-        }
-    };
-}
-macro_rules! input {
-    ($get:ident, $set:ident, $arr:ident) => {
-        fn $get<const J: usize>(m: &ControllerFmu) -> f64 {
-            m.$arr[J]
-        }
-        fn $set<const J: usize>(m: &mut ControllerFmu, v: f64) -> SetResult {
-            m.$arr[J] = v;
-            m.inputs_fresh = true;
-            Ok(())
-        }
-    };
-}
-macro_rules! three {
-    ($g:ident, $s:ident) => {
-        [($g::<0>, $s::<0>), ($g::<1>, $s::<1>), ($g::<2>, $s::<2>)] as [(Get, Set); 3]
-    };
-    ($g:ident) => {
-        [$g::<0>, $g::<1>, $g::<2>] as [Get; 3]
-    };
-}
-
-joint_field!(alpha, set_alpha, tsm.alpha);
-joint_field!(beta, set_beta, tsm.beta);
-joint_field!(chi, set_chi, tsm.chi);
-joint_field!(gamma, set_gamma, tsm.gamma);
-joint_field!(alpha_t, set_alpha_t, tsm.alpha_t);
-joint_field!(beta_t, set_beta_t, tsm.beta_t);
-joint_field!(rho, set_rho, tsm.rho);
-joint_field!(delta, set_delta, tsm.delta);
-joint_field!(kp, set_kp, pd.kp);
-joint_field!(kd, set_kd, pd.kd);
-array_param!(amp, set_amp, |m| m.amplitude);
-array_param!(omg, set_omg, |m| m.omega);
-array_param!(phs, set_phs, |m| m.phase);
-array_param!(ofs, set_ofs, |m| m.offset);
-array_param!(centre, set_centre, |m| m.circle.centre);
-array_param!(cu, set_cu, |m| m.circle.u);
-array_param!(cv, set_cv, |m| m.circle.v);
-input!(enc_l, set_enc_l, enc_l);
-input!(enc_m, set_enc_m, enc_m);
-input!(q_ref, set_q_ref, q_ref);
-input!(qd_ref, set_qd_ref, qd_ref);
-input!(qdd_ref, set_qdd_ref, qdd_ref);
-
-fn tau_m<const J: usize>(m: &ControllerFmu) -> f64 {
-    m.out.motor_torque[J]
-}
-macro_rules! diag {
-    ($get:ident, $field:ident) => {
-        fn $get<const J: usize>(m: &ControllerFmu) -> f64 {
-            m.out.diagnostics.$field[J]
-        }
-    };
-}
-diag!(e, e);
-diag!(e_dot, e_dot);
-diag!(s, s);
-diag!(tau_k_star, tau_k_star);
-fn q_exp<const J: usize>(m: &ControllerFmu) -> f64 {
-    m.out.diagnostics.reference.q[J]
-}
-
-fn unit3(j: usize, revolute: &'static str, prismatic: &'static str) -> &'static str {
-    if j == 2 {
-        prismatic
-    } else {
-        revolute
-    }
-}
-
 impl plant_params::HasPlantParams for ControllerFmu {
     fn configuration(&self) -> i32 {
-        self.configuration
+        self.configuration.code()
     }
     fn rig(&self) -> &SingleJointParams {
         &self.rig
@@ -542,23 +456,8 @@ impl plant_params::HasPlantParams for ControllerFmu {
     }
 }
 
-const INPUTS: [&str; 15] = [
-    "enc_l[1]",
-    "enc_l[2]",
-    "enc_l[3]",
-    "enc_m[1]",
-    "enc_m[2]",
-    "enc_m[3]",
-    "q_ref[1]",
-    "q_ref[2]",
-    "q_ref[3]",
-    "qd_ref[1]",
-    "qd_ref[2]",
-    "qd_ref[3]",
-    "qdd_ref[1]",
-    "qdd_ref[2]",
-    "qdd_ref[3]",
-];
+/// The inputs, element by element (every output depends on all of them directly).
+const INPUT_ARRAYS: [&str; 5] = [n::ENC_L, n::ENC_M, n::Q_REF, n::QD_REF, n::QDD_REF];
 
 impl CoSimModel for ControllerFmu {
     fn info() -> ModelInfo {
@@ -571,7 +470,7 @@ impl CoSimModel for ControllerFmu {
             license: "MIT OR Apache-2.0".into(),
             default_experiment: DefaultExperiment {
                 start_time: Some(0.0),
-                stop_time: Some(2.0),
+                stop_time: Some(12.0),
                 tolerance: None,
                 step_size: Some(1e-3),
             },
@@ -581,32 +480,44 @@ impl CoSimModel for ControllerFmu {
 
     fn variables(t: &mut TableBuilder<Self>) {
         t.documentation(include_str!("../documentation.html"));
-        t.integer("configuration", "0 = single-joint rig (1 joint), 1 = 3-DOF robot (3 joints); selects the nominal model from models/*.toml")
-            .parameter()
-            .min(0)
-            .max(1)
-            .access(|m| m.configuration, |m, v| {
-                m.configuration = v;
+        t.integer(
+            n::CONFIGURATION,
+            "0 = single-joint rig (1 joint), 1 = 3-DOF robot (3 joints); selects the nominal model from models/*.toml",
+        )
+        .parameter()
+        .min(Configuration::MIN)
+        .max(Configuration::MAX)
+        .access(
+            |m| m.configuration.code(),
+            |m, v| {
+                m.configuration = Configuration::try_from(v).map_err(|e| e.to_string())?;
                 m.touch()
-            });
-        t.integer("law", "0 = TSM (re-derived Eq. (13)-(16)), 1 = PD-CASCADE (PD through the inner spring-torque loop, alias pd), 2 = PAPER-LITERAL TSM (Eq. (15) as printed; expected to fail), 3 = PD-PAPER (the paper's PD on the link error straight to the motor torque; gains kp, kd)")
+            },
+        );
+        t.integer(n::LAW, Law::ALLOWED)
             .parameter()
-            .min(0)
-            .max(3)
-            .access(|m| m.law, |m, v| {
-                m.law = v;
-                m.touch()
-            });
-        t.integer("reaching", "TSM reaching law: 0 = saturated psi = sat(s/delta) (Eq. (16)), 1 = power sig(s)^rho (Eq. (14))")
+            .min(Law::MIN)
+            .max(Law::MAX)
+            .access(
+                |m| m.law.code(),
+                |m, v| {
+                    m.law = Law::try_from(v).map_err(|e| e.to_string())?;
+                    m.touch()
+                },
+            );
+        t.integer(n::REACHING, Reaching::ALLOWED)
             .parameter()
-            .min(0)
-            .max(1)
-            .access(|m| m.reaching, |m, v| {
-                m.reaching = v;
-                m.touch()
-            });
+            .min(Reaching::MIN)
+            .max(Reaching::MAX)
+            .access(
+                |m| m.reaching.code(),
+                |m, v| {
+                    m.reaching = Reaching::try_from(v).map_err(|e| e.to_string())?;
+                    m.touch()
+                },
+            );
         t.real(
-            "Ts",
+            n::TS,
             "Sample period (outputs are held between sample instants)",
         )
         .parameter()
@@ -622,247 +533,250 @@ impl CoSimModel for ControllerFmu {
                 m.touch()
             },
         );
-        type Tsm = (&'static str, &'static str, &'static str, [(Get, Set); 3]);
-        let tsm: [Tsm; 8] = [
-            (
-                "alpha",
-                "TSM alpha > 0, Eq. (13)",
-                "1",
-                three!(alpha, set_alpha),
-            ),
-            (
-                "beta",
-                "TSM beta > 0, Eq. (13)",
-                "s",
-                three!(beta, set_beta),
-            ),
-            ("chi", "TSM chi > 0, Eq. (13)", "1", three!(chi, set_chi)),
-            (
-                "gamma",
-                "TSM 1 < gamma < 2, Eq. (13)",
-                "1",
-                three!(gamma, set_gamma),
-            ),
-            (
-                "alpha_t",
-                "TSM reaching gain alpha~ > 0, Eq. (14)",
-                "1",
-                three!(alpha_t, set_alpha_t),
-            ),
-            (
-                "beta_t",
-                "TSM reaching gain beta~ > 0, Eq. (14)",
-                "1",
-                three!(beta_t, set_beta_t),
-            ),
-            (
-                "rho",
-                "TSM 0 < rho < 1, Eq. (14)",
-                "1",
-                three!(rho, set_rho),
-            ),
-            (
-                "delta",
-                "TSM boundary layer delta > 0, Eq. (16)",
-                "1",
-                three!(delta, set_delta),
-            ),
-        ];
-        for (name, desc, _unit, acc) in tsm {
-            for (j, (g, s)) in acc.into_iter().enumerate() {
-                t.real(&format!("{name}[{}]", j + 1), desc)
+        // One array declaration per gain: name, unit and bounds in the one chain that both
+        // the XML and fmi2SetReal read. The theory's bounds (Eq. (13)-(16)) are strict.
+        macro_rules! gain {
+            ($name:expr, $desc:literal, $unit:literal, $arr:ident . $f:ident $(, $bound:ident($b:expr))*) => {
+                t.real_array($name, 3, $desc)
                     .parameter()
-                    .access(g, s);
-            }
+                    .unit($unit)
+                    $(.$bound($b))*
+                    .access(
+                        |m, j| m.$arr[j].$f,
+                        |m, j, v| {
+                            m.$arr[j].$f = v;
+                            m.touch()
+                        },
+                    )
+            };
         }
-        for (j, (g, s)) in three!(kp, set_kp).into_iter().enumerate() {
-            t.real(&format!("kp[{}]", j + 1), "PD proportional gain K_p > 0")
-                .parameter()
-                .unit(unit3(j, "N.m/rad", "N/m"))
-                .access(g, s);
+        gain!(
+            n::ALPHA,
+            "TSM alpha > 0, Eq. (13)",
+            "1",
+            tsm.alpha,
+            min_excluded(0.0)
+        );
+        gain!(
+            n::BETA,
+            "TSM beta > 0, Eq. (13)",
+            "s",
+            tsm.beta,
+            min_excluded(0.0)
+        );
+        gain!(
+            n::CHI,
+            "TSM chi > 0, Eq. (13)",
+            "1",
+            tsm.chi,
+            min_excluded(0.0)
+        );
+        gain!(
+            n::GAMMA,
+            "TSM 1 < gamma < 2, Eq. (13)",
+            "1",
+            tsm.gamma,
+            min_excluded(1.0),
+            max_excluded(2.0)
+        );
+        gain!(
+            n::ALPHA_T,
+            "TSM reaching gain alpha~ > 0, Eq. (14)",
+            "1",
+            tsm.alpha_t,
+            min_excluded(0.0)
+        );
+        gain!(
+            n::BETA_T,
+            "TSM reaching gain beta~ > 0, Eq. (14)",
+            "1",
+            tsm.beta_t,
+            min_excluded(0.0)
+        );
+        gain!(
+            n::RHO,
+            "TSM 0 < rho < 1, Eq. (14)",
+            "1",
+            tsm.rho,
+            min_excluded(0.0),
+            max_excluded(1.0)
+        );
+        gain!(
+            n::DELTA,
+            "TSM boundary layer delta > 0, Eq. (16)",
+            "1",
+            tsm.delta,
+            min_excluded(0.0)
+        );
+        t.real_array(n::KP, 3, "PD proportional gain K_p > 0")
+            .parameter()
+            .units(&["N.m/rad", "N.m/rad", "N/m"])
+            .min_excluded(0.0)
+            .access(
+                |m, j| m.pd[j].kp,
+                |m, j, v| {
+                    m.pd[j].kp = v;
+                    m.touch()
+                },
+            );
+        t.real_array(n::KD, 3, "PD derivative gain K_d >= 0")
+            .parameter()
+            .units(&["N.m.s/rad", "N.m.s/rad", "N.s/m"])
+            .min(0.0)
+            .access(
+                |m, j| m.pd[j].kd,
+                |m, j, v| {
+                    m.pd[j].kd = v;
+                    m.touch()
+                },
+            );
+        macro_rules! positive {
+            ($name:expr, $desc:literal, $unit:literal, $($f:ident).+) => {
+                t.real($name, $desc)
+                    .parameter()
+                    .unit($unit)
+                    .min_excluded(0.0)
+                    .access(
+                        |m| m.$($f).+,
+                        |m, v| {
+                            m.$($f).+ = v;
+                            m.touch()
+                        },
+                    )
+            };
         }
-        for (j, (g, s)) in three!(kd, set_kd).into_iter().enumerate() {
-            t.real(&format!("kd[{}]", j + 1), "PD derivative gain K_d >= 0")
-                .parameter()
-                .unit(unit3(j, "N.m.s/rad", "N.s/m"))
-                .access(g, s);
-        }
-        t.real(
-            "inner_bandwidth",
+        positive!(
+            n::INNER_BANDWIDTH,
             "Inner motor-position loop bandwidth omega_m",
-        )
-        .parameter()
-        .unit("rad/s")
-        .access(
-            |m| m.inner.bandwidth,
-            |m, v| {
-                m.inner.bandwidth = v;
-                m.touch()
-            },
+            "rad/s",
+            inner.bandwidth
         );
-        t.real("inner_damping_ratio", "Inner loop damping ratio zeta")
-            .parameter()
-            .access(
-                |m| m.inner.damping_ratio,
-                |m, v| {
-                    m.inner.damping_ratio = v;
-                    m.touch()
-                },
-            );
-        t.real("deflection_rate_cutoff", "Cut-off of the phi* rate filter")
-            .parameter()
-            .unit("Hz")
-            .access(
-                |m| m.inner.deflection_rate_cutoff_hz,
-                |m, v| {
-                    m.inner.deflection_rate_cutoff_hz = v;
-                    m.touch()
-                },
-            );
-        t.real(
-            "link_velocity_cutoff",
+        positive!(
+            n::INNER_DAMPING_RATIO,
+            "Inner loop damping ratio zeta",
+            "1",
+            inner.damping_ratio
+        );
+        positive!(
+            n::DEFLECTION_RATE_CUTOFF,
+            "Cut-off of the phi* rate filter",
+            "Hz",
+            inner.deflection_rate_cutoff_hz
+        );
+        positive!(
+            n::LINK_VELOCITY_CUTOFF,
             "Cut-off of the link velocity estimator",
-        )
-        .parameter()
-        .unit("Hz")
-        .access(
-            |m| m.estimator.link_cutoff_hz,
-            |m, v| {
-                m.estimator.link_cutoff_hz = v;
-                m.touch()
-            },
+            "Hz",
+            estimator.link_cutoff_hz
         );
-        t.real(
-            "motor_velocity_cutoff",
+        positive!(
+            n::MOTOR_VELOCITY_CUTOFF,
             "Cut-off of the motor velocity estimator",
-        )
-        .parameter()
-        .unit("Hz")
-        .access(
-            |m| m.estimator.motor_cutoff_hz,
-            |m, v| {
-                m.estimator.motor_cutoff_hz = v;
-                m.touch()
-            },
+            "Hz",
+            estimator.motor_cutoff_hz
         );
         // The nominal plant model the law uses (same names as in the plant FMU).
         plant_params::declare(t);
         // Reference.
-        t.integer(
-            "reference",
-            "Built-in reference: 0 = joint sines, 1 = Cartesian circle through IK",
-        )
-        .parameter()
-        .min(0)
-        .max(1)
-        .access(
-            |m| m.reference,
-            |m, v| {
-                m.reference = v;
-                m.touch()
-            },
-        );
-        type Arr = (&'static str, &'static str, [(Get, Set); 3]);
-        let sines: [Arr; 4] = [
-            (
-                "ref_amplitude",
-                "Joint sine amplitude A",
-                three!(amp, set_amp),
-            ),
-            (
-                "ref_omega",
-                "Joint sine angular frequency omega",
-                three!(omg, set_omg),
-            ),
-            ("ref_phase", "Joint sine phase phi", three!(phs, set_phs)),
-            ("ref_offset", "Joint sine offset o", three!(ofs, set_ofs)),
-        ];
-        for (name, desc, acc) in sines {
-            for (j, (g, s)) in acc.into_iter().enumerate() {
-                let unit = match name {
-                    "ref_omega" => "rad/s",
-                    "ref_phase" => "rad",
-                    _ => unit3(j, "rad", "m"),
-                };
-                t.real(&format!("{name}[{}]", j + 1), desc)
+        t.integer(n::REFERENCE, RefKind::ALLOWED)
+            .parameter()
+            .min(RefKind::MIN)
+            .max(RefKind::MAX)
+            .access(
+                |m| m.reference.code(),
+                |m, v| {
+                    m.reference = RefKind::try_from(v).map_err(|e| e.to_string())?;
+                    m.touch()
+                },
+            );
+        macro_rules! array {
+            ($name:expr, $desc:literal, [$($u:literal),+], $($f:ident).+) => {
+                t.real_array($name, 3, $desc)
                     .parameter()
-                    .unit(unit)
-                    .access(g, s);
-            }
+                    .units(&[$($u),+])
+                    .access(
+                        |m, j| m.$($f).+[j],
+                        |m, j, v| {
+                            m.$($f).+[j] = v;
+                            m.touch()
+                        },
+                    )
+            };
         }
-        let circle: [Arr; 3] = [
-            (
-                "circle_centre",
-                "Circle centre c",
-                three!(centre, set_centre),
-            ),
-            (
-                "circle_u",
-                "Circle first in-plane unit vector u",
-                three!(cu, set_cu),
-            ),
-            (
-                "circle_v",
-                "Circle second in-plane unit vector v",
-                three!(cv, set_cv),
-            ),
-        ];
-        for (name, desc, acc) in circle {
-            for (j, (g, s)) in acc.into_iter().enumerate() {
-                let p = t.real(&format!("{name}[{}]", j + 1), desc).parameter();
-                let p = if name == "circle_centre" {
-                    p.unit("m")
-                } else {
-                    p
-                };
-                p.access(g, s);
-            }
+        array!(
+            n::REF_AMPLITUDE,
+            "Joint sine amplitude A",
+            ["rad", "rad", "m"],
+            amplitude
+        );
+        array!(
+            n::REF_OMEGA,
+            "Joint sine angular frequency omega",
+            ["rad/s", "rad/s", "rad/s"],
+            omega
+        );
+        array!(
+            n::REF_PHASE,
+            "Joint sine phase phi",
+            ["rad", "rad", "rad"],
+            phase
+        );
+        array!(
+            n::REF_OFFSET,
+            "Joint sine offset o",
+            ["rad", "rad", "m"],
+            offset
+        );
+        array!(
+            n::CIRCLE_CENTRE,
+            "Circle centre c",
+            ["m", "m", "m"],
+            circle.centre
+        );
+        array!(
+            n::CIRCLE_U,
+            "Circle first in-plane unit vector u",
+            ["1", "1", "1"],
+            circle.u
+        );
+        array!(
+            n::CIRCLE_V,
+            "Circle second in-plane unit vector v",
+            ["1", "1", "1"],
+            circle.v
+        );
+        macro_rules! scalar {
+            ($name:expr, $desc:literal, $unit:literal, $($f:ident).+) => {
+                t.real($name, $desc).parameter().unit($unit).access(
+                    |m| m.$($f).+,
+                    |m, v| {
+                        m.$($f).+ = v;
+                        m.touch()
+                    },
+                )
+            };
         }
-        t.real("circle_radius", "Circle radius R")
-            .parameter()
-            .unit("m")
-            .access(
-                |m| m.circle.radius,
-                |m, v| {
-                    m.circle.radius = v;
-                    m.touch()
-                },
-            );
-        t.real("circle_period", "Circle period 2 pi / Omega")
-            .parameter()
-            .unit("s")
-            .access(
-                |m| m.circle.period,
-                |m, v| {
-                    m.circle.period = v;
-                    m.touch()
-                },
-            );
-        t.real("circle_start_angle", "Circle phase at t = 0")
-            .parameter()
-            .unit("rad")
-            .access(
-                |m| m.circle.start_angle,
-                |m, v| {
-                    m.circle.start_angle = v;
-                    m.touch()
-                },
-            );
-        t.real(
-            "circle_ramp_time",
+        scalar!(n::CIRCLE_RADIUS, "Circle radius R", "m", circle.radius);
+        scalar!(
+            n::CIRCLE_PERIOD,
+            "Circle period 2 pi / Omega",
+            "s",
+            circle.period
+        );
+        scalar!(
+            n::CIRCLE_START_ANGLE,
+            "Circle phase at t = 0",
+            "rad",
+            circle.start_angle
+        );
+        scalar!(
+            n::CIRCLE_RAMP_TIME,
             "Smooth-start ramp time T_r of the circle",
-        )
-        .parameter()
-        .unit("s")
-        .access(
-            |m| m.circle.ramp_time,
-            |m, v| {
-                m.circle.ramp_time = v;
-                m.touch()
-            },
+            "s",
+            circle.ramp_time
         );
         t.boolean(
-            "use_external_reference",
+            n::USE_EXTERNAL_REFERENCE,
             "Use the inputs q_ref, qd_ref, qdd_ref instead of the built-in reference",
         )
         .parameter()
@@ -874,115 +788,104 @@ impl CoSimModel for ControllerFmu {
             },
         );
         // Inputs.
-        type In = (
-            &'static str,
-            &'static str,
-            &'static str,
-            &'static str,
-            [(Get, Set); 3],
-        );
-        let inputs: [In; 5] = [
-            (
-                "enc_l",
-                "Measured link position (link encoder)",
-                "rad",
-                "m",
-                three!(enc_l, set_enc_l),
-            ),
-            (
-                "enc_m",
-                "Measured motor position (motor encoder, rotor side)",
-                "rad",
-                "rad",
-                three!(enc_m, set_enc_m),
-            ),
-            (
-                "q_ref",
-                "External reference position (if use_external_reference)",
-                "rad",
-                "m",
-                three!(q_ref, set_q_ref),
-            ),
-            (
-                "qd_ref",
-                "External reference velocity",
-                "rad/s",
-                "m/s",
-                three!(qd_ref, set_qd_ref),
-            ),
-            (
-                "qdd_ref",
-                "External reference acceleration",
-                "rad/s2",
-                "m/s2",
-                three!(qdd_ref, set_qdd_ref),
-            ),
-        ];
-        for (name, desc, ru, pu, acc) in inputs {
-            for (j, (g, s)) in acc.into_iter().enumerate() {
-                t.real(&format!("{name}[{}]", j + 1), desc)
+        macro_rules! input {
+            ($name:expr, $desc:literal, [$($u:literal),+], $f:ident) => {
+                t.real_array($name, 3, $desc)
                     .input()
-                    .unit(unit3(j, ru, pu))
-                    .access(g, s);
-            }
+                    .units(&[$($u),+])
+                    .access(
+                        |m, j| m.$f[j],
+                        |m, j, v| {
+                            m.$f[j] = v;
+                            m.inputs_fresh = true;
+                            Ok(())
+                        },
+                    )
+            };
         }
+        input!(
+            n::ENC_L,
+            "Measured link position (link encoder)",
+            ["rad", "rad", "m"],
+            enc_l
+        );
+        input!(
+            n::ENC_M,
+            "Measured motor position (motor encoder, rotor side)",
+            ["rad", "rad", "rad"],
+            enc_m
+        );
+        input!(
+            n::Q_REF,
+            "External reference position (if use_external_reference)",
+            ["rad", "rad", "m"],
+            q_ref
+        );
+        input!(
+            n::QD_REF,
+            "External reference velocity",
+            ["rad/s", "rad/s", "m/s"],
+            qd_ref
+        );
+        input!(
+            n::QDD_REF,
+            "External reference acceleration",
+            ["rad/s2", "rad/s2", "m/s2"],
+            qdd_ref
+        );
         // Outputs: all depend directly on the inputs at the sample instant, and are held
         // (discrete) between samples.
-        type Out = (
-            &'static str,
-            &'static str,
-            &'static str,
-            &'static str,
-            [Get; 3],
-        );
-        let outs: [Out; 6] = [
-            (
-                "tau_m",
-                "Motor torque command (rotor side, saturated, held over the sample period)",
-                "N.m",
-                "N.m",
-                three!(tau_m),
-            ),
-            ("e", "Tracking error e = q_exp - q", "rad", "m", three!(e)),
-            (
-                "e_dot",
-                "Tracking error rate",
-                "rad/s",
-                "m/s",
-                three!(e_dot),
-            ),
-            (
-                "s",
-                "Sliding variable s, Eq. (13) (0 for PD)",
-                "rad",
-                "m",
-                three!(s),
-            ),
-            (
-                "tau_k_star",
-                "Commanded spring torque tau_k* (0 in paper-literal mode)",
-                "N.m",
-                "N",
-                three!(tau_k_star),
-            ),
-            (
-                "q_exp",
-                "Reference position q_exp",
-                "rad",
-                "m",
-                three!(q_exp),
-            ),
-        ];
-        for (name, desc, ru, pu, gets) in outs {
-            for (j, g) in gets.into_iter().enumerate() {
-                t.real(&format!("{name}[{}]", j + 1), desc)
+        let inputs: Vec<String> = INPUT_ARRAYS
+            .iter()
+            .flat_map(|a| (1..=3).map(move |j| n::at(a, j)))
+            .collect();
+        let inputs: Vec<&str> = inputs.iter().map(String::as_str).collect();
+        macro_rules! output {
+            ($name:expr, $desc:literal, [$($u:literal),+], |$m:ident, $j:ident| $e:expr) => {
+                t.real_array($name, 3, $desc)
                     .output()
                     .discrete()
-                    .unit(unit3(j, ru, pu))
-                    .depends_on(&INPUTS)
-                    .get(g);
-            }
+                    .units(&[$($u),+])
+                    .depends_on(&inputs)
+                    .get(|$m: &ControllerFmu, $j| $e)
+            };
         }
+        output!(
+            n::TAU_M,
+            "Motor torque command (rotor side, saturated, held over the sample period)",
+            ["N.m", "N.m", "N.m"],
+            |m, j| m.out.motor_torque[j]
+        );
+        output!(
+            n::E,
+            "Tracking error e = q_exp - q",
+            ["rad", "rad", "m"],
+            |m, j| m.out.diagnostics.e[j]
+        );
+        output!(
+            n::E_DOT,
+            "Tracking error rate",
+            ["rad/s", "rad/s", "m/s"],
+            |m, j| m.out.diagnostics.e_dot[j]
+        );
+        output!(
+            n::S,
+            "Sliding variable s, Eq. (13) (0 for PD)",
+            ["rad", "rad", "m"],
+            |m, j| m.out.diagnostics.s[j]
+        );
+        output!(
+            n::TAU_K_STAR,
+            "Commanded spring torque tau_k* (0 in paper-literal mode)",
+            ["N.m", "N.m", "N"],
+            |m, j| m.out.diagnostics.tau_k_star[j]
+        );
+        output!(
+            n::Q_EXP,
+            "Reference position q_exp",
+            ["rad", "rad", "m"],
+            |m, j| m.out.diagnostics.reference.q[j]
+        );
     }
 
     fn enter_initialization(&mut self, start_time: f64) -> Result<(), ModelError> {
@@ -1147,11 +1050,38 @@ mod tests {
     }
 
     #[test]
+    fn defaults_are_the_tsm_of_the_single_joint_experiment() {
+        let m = ControllerFmu::default();
+        let exp = nsa_experiment::Experiment::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../models/single-joint-sine.toml"
+        )))
+        .expect("experiment");
+        let tsm = &exp
+            .file
+            .controllers
+            .iter()
+            .find(|c| c.name == "tsm")
+            .expect("tsm")
+            .law;
+        let OuterLawSpec::Tsm { joints, .. } = tsm else {
+            panic!("tsm is not a TSM law")
+        };
+        assert_eq!(m.configuration, Configuration::SingleJoint);
+        assert_eq!(m.law, Law::Tsm);
+        assert_eq!(m.tsm[0], joints[0]);
+        assert_eq!(m.ts, exp.file.ts);
+        assert_eq!(m.inner, exp.file.inner);
+        assert_eq!(m.estimator, exp.file.estimator);
+        assert_eq!((m.amplitude[0], m.omega[0]), (0.5, 2.0));
+    }
+
+    #[test]
     fn defaults_build_a_controller_for_every_law_and_configuration() {
-        for configuration in [0, 1] {
-            for law in [LAW_TSM, LAW_PD, LAW_TSM_PAPER_LITERAL, LAW_PD_PAPER] {
-                for reference in [REF_JOINT_SINE, REF_CIRCLE] {
-                    if configuration == 0 && reference == REF_CIRCLE {
+        for &configuration in Configuration::ALL {
+            for &law in Law::ALL {
+                for &reference in RefKind::ALL {
+                    if configuration == Configuration::SingleJoint && reference == RefKind::Circle {
                         continue;
                     }
                     let mut m = ControllerFmu {
@@ -1161,10 +1091,89 @@ mod tests {
                         ..Default::default()
                     };
                     m.build().unwrap_or_else(|e| {
-                        panic!("config {configuration} law {law} ref {reference}: {e}")
+                        panic!("config {configuration:?} law {law:?} ref {reference:?}: {e}")
                     });
                 }
             }
+        }
+    }
+
+    /// Every unit, min, max and description the table declares is in the XML, variable by
+    /// variable (read back with the import side's parser); before the array builder the TSM
+    /// table's unit column (`beta` in s) never reached it.
+    #[test]
+    fn every_declared_unit_and_bound_reaches_the_xml() {
+        use nsa_fmi2::description::VariableType;
+        let t = build_table::<ControllerFmu>().expect("valid table");
+        let md = nsa_fmi2::xml_read::parse_model_description(t.xml()).expect("XML parses");
+        assert_eq!(md.model_variables.len(), t.variables().len());
+        for (v, x) in t.variables().iter().zip(&md.model_variables) {
+            assert_eq!(v.name, x.name);
+            assert_eq!(
+                Some(v.description.as_str()),
+                x.description.as_deref(),
+                "{}",
+                v.name
+            );
+            let (unit, min, max) = match &x.kind {
+                VariableType::Real { unit, min, max, .. } => (unit.clone(), *min, *max),
+                VariableType::Integer { min, max, .. } => {
+                    (None, min.map(f64::from), max.map(f64::from))
+                }
+                _ => (None, None, None),
+            };
+            assert_eq!(v.unit, unit, "{}: unit", v.name);
+            assert_eq!(v.min, min, "{}: min", v.name);
+            assert_eq!(v.max, max, "{}: max", v.name);
+        }
+        let unit = |name: &str| t.by_name(name).and_then(|v| v.unit.clone());
+        assert_eq!(unit("beta[1]").as_deref(), Some("s"));
+        assert_eq!(unit("kp[3]").as_deref(), Some("N/m"));
+        assert_eq!(unit("alpha[2]").as_deref(), Some("1"));
+        let rho = t.by_name("rho[1]").expect("rho[1]");
+        assert_eq!((rho.min, rho.max), (Some(0.0), Some(1.0)));
+        assert!(
+            rho.description.contains("0 and 1 themselves are refused"),
+            "{}",
+            rho.description
+        );
+    }
+
+    /// A strict theory bound refuses its endpoint at set time, naming the FMU variable as the
+    /// user wrote it (`rho[2]`, not `tsm.joints[1].rho`); the codes of the enumerations too.
+    #[test]
+    fn strict_bounds_and_bad_codes_are_refused_naming_the_fmu_variable() {
+        use nsa_fmi2::export::table::Accessor;
+        let t = build_table::<ControllerFmu>().expect("valid table");
+        let mut m = ControllerFmu::default();
+        let set_real = |m: &mut ControllerFmu, name: &str, x: f64| match &t
+            .by_name(name)
+            .expect(name)
+            .accessor
+        {
+            Accessor::Real { set: Some(s), .. } => s(m, x),
+            _ => panic!("{name} is not a settable Real"),
+        };
+        for (name, bad, good) in [
+            ("rho[2]", 1.0, 0.5),
+            ("rho[2]", 0.0, 0.5),
+            ("gamma[1]", 2.0, 1.5),
+            ("gamma[1]", 1.0, 1.2),
+            ("alpha[3]", 0.0, 3.0),
+            ("kp[1]", 0.0, 1.0),
+        ] {
+            let e = set_real(&mut m, name, bad).expect_err(name);
+            assert!(e.starts_with(&format!("{name} = {bad} is refused")), "{e}");
+            set_real(&mut m, name, good).expect(name);
+        }
+        assert_eq!(m.tsm[1].rho, 0.5);
+        assert_eq!(m.tsm[0].gamma, 1.2);
+        match &t.by_name("law").expect("law").accessor {
+            Accessor::Integer { set: Some(s), .. } => {
+                let e = s(&mut m, 4).expect_err("law 4");
+                assert!(e.starts_with("law = 4 is not one of"), "{e}");
+            }
+            _ => panic!("law is not a settable Integer"),
         }
     }
 
@@ -1200,7 +1209,7 @@ mod tests {
     #[test]
     fn do_step_commits_the_computed_sample_only_for_the_same_inputs() {
         let mut fresh = ControllerFmu {
-            configuration: 0,
+            configuration: Configuration::SingleJoint,
             ..Default::default()
         };
         fresh.enter_initialization(0.0).expect("init");

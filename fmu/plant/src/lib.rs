@@ -23,14 +23,14 @@ use nsa_fmi2::export::{
     CoSimModel, Exported, ModelError, ModelInfo, SetResult, StateError, StateReader, StateWriter,
     TableBuilder,
 };
-pub mod plant_params;
+use nsa_vocab::names as n;
+pub use nsa_vocab::plant_params;
+pub use nsa_vocab::{default_params, Configuration, ROBOT_TOML, SINGLE_JOINT_TOML};
 
 use nsa_plant::integrate::Integrator;
 use nsa_plant::mismatch::{apply_mismatch, Mismatch};
 use nsa_plant::{Plant, PlantInputs, PlantOutputs, PlantParams, RobotParams, SingleJointParams};
 
-/// `models/nsa-joint.toml`, compiled in.
-pub const SINGLE_JOINT_TOML: &str = include_str!("../../../models/nsa-joint.toml");
 /// The smallest `max_substep` the FMU accepts (declared as its `min`).
 pub const MIN_SUBSTEP: f64 = 1e-6;
 
@@ -39,27 +39,10 @@ pub const MIN_SUBSTEP: f64 = 1e-6;
 /// bounded work.
 pub const MAX_SUBSTEPS_PER_STEP: u64 = 1_000_000;
 
-/// `models/robot-3dof.toml`, compiled in.
-pub const ROBOT_TOML: &str = include_str!("../../../models/robot-3dof.toml");
-
 /// `configuration` value of the single-joint rig.
-pub const CONFIG_SINGLE_JOINT: i32 = 0;
+pub const CONFIG_SINGLE_JOINT: i32 = Configuration::SingleJoint.code();
 /// `configuration` value of the 3-DOF robot.
-pub const CONFIG_ROBOT: i32 = 1;
-
-/// The default parameter sets (the compiled-in model files).
-pub fn default_params() -> (SingleJointParams, RobotParams) {
-    let rig = match PlantParams::from_toml_str(SINGLE_JOINT_TOML, "models/nsa-joint.toml") {
-        Ok(PlantParams::SingleJoint(p)) => p,
-        // A build-time constant: the unit test `compiled_in_model_files_parse` guards it.
-        other => panic!("models/nsa-joint.toml is not a single-joint file: {other:?}"),
-    };
-    let robot = match PlantParams::from_toml_str(ROBOT_TOML, "models/robot-3dof.toml") {
-        Ok(PlantParams::Robot3dof(p)) => p,
-        other => panic!("models/robot-3dof.toml is not a robot file: {other:?}"),
-    };
-    (rig, robot)
-}
+pub const CONFIG_ROBOT: i32 = Configuration::Robot.code();
 
 /// The FMU model: parameters, inputs held over the step, the plant and its cached outputs.
 #[derive(Debug, Clone)]
@@ -84,17 +67,20 @@ pub struct RobotFmu {
 impl Default for RobotFmu {
     fn default() -> Self {
         let (rig, robot) = default_params();
-        let max_substep = match robot.integrator {
+        let max_substep = match rig.integrator {
             Integrator::Rk4 { max_substep } => max_substep,
             Integrator::Dopri5 { max_step, .. } => max_step,
         };
+        // With no start values the FMU is the real plant of the paper's first experiment
+        // (models/single-joint-sine.toml: the rig with that file's mismatch factors).
+        let (experiment, _) = nsa_experiment::system_file::fmu_default_experiment();
         RobotFmu {
-            configuration: CONFIG_ROBOT,
+            configuration: CONFIG_SINGLE_JOINT,
             rig,
             robot,
             q0: [0.0, 0.0, 0.1],
             max_substep,
-            mismatch: Mismatch::default(),
+            mismatch: experiment.mismatch,
             t0: 0.0,
             inputs: PlantInputs::default(),
             plant: None,
@@ -202,60 +188,6 @@ fn finite_positive(name: &str, v: f64) -> SetResult {
     }
 }
 
-// ---- per-joint accessors (const generic joint index, so each is a plain fn pointer) ----
-
-fn tau_m<const J: usize>(m: &RobotFmu) -> f64 {
-    m.inputs.motor_torque[J]
-}
-fn set_tau_m<const J: usize>(m: &mut RobotFmu, v: f64) -> SetResult {
-    m.inputs.motor_torque[J] = v;
-    Ok(())
-}
-fn tau_ext<const J: usize>(m: &RobotFmu) -> f64 {
-    m.inputs.external[J]
-}
-fn set_tau_ext<const J: usize>(m: &mut RobotFmu, v: f64) -> SetResult {
-    m.inputs.external[J] = v;
-    Ok(())
-}
-fn q0<const J: usize>(m: &RobotFmu) -> f64 {
-    m.q0[J]
-}
-fn set_q0<const J: usize>(m: &mut RobotFmu, v: f64) -> SetResult {
-    m.q0[J] = v;
-    m.touch()
-}
-macro_rules! joint_output {
-    ($fn:ident, $field:ident) => {
-        fn $fn<const J: usize>(m: &RobotFmu) -> f64 {
-            m.out.joints[J].$field
-        }
-    };
-}
-joint_output!(q_l, link_position);
-joint_output!(qd_l, link_velocity);
-joint_output!(q_m, motor_position);
-joint_output!(qd_m, motor_velocity);
-joint_output!(phi, deflection);
-joint_output!(tau_k, spring_torque);
-joint_output!(enc_l, link_encoder);
-joint_output!(enc_m, motor_encoder);
-fn p_ee<const J: usize>(m: &RobotFmu) -> f64 {
-    m.out.end_effector[J]
-}
-
-type Get = fn(&RobotFmu) -> f64;
-type Set = fn(&mut RobotFmu, f64) -> SetResult;
-
-/// Link-side unit of joint j (joint 3 is prismatic).
-fn link_unit(j: usize, revolute: &'static str, prismatic: &'static str) -> &'static str {
-    if j == 2 {
-        prismatic
-    } else {
-        revolute
-    }
-}
-
 impl CoSimModel for RobotFmu {
     fn info() -> ModelInfo {
         ModelInfo {
@@ -267,7 +199,7 @@ impl CoSimModel for RobotFmu {
             license: "MIT OR Apache-2.0".into(),
             default_experiment: DefaultExperiment {
                 start_time: Some(0.0),
-                stop_time: Some(2.0),
+                stop_time: Some(12.0),
                 tolerance: None,
                 step_size: Some(1e-3),
             },
@@ -277,255 +209,193 @@ impl CoSimModel for RobotFmu {
 
     fn variables(t: &mut TableBuilder<Self>) {
         t.documentation(include_str!("../documentation.html"));
-        t.integer(
-            "configuration",
-            "0 = single-joint rig (models/nsa-joint.toml), 1 = 3-DOF robot (models/robot-3dof.toml)",
-        )
-        .parameter()
-        .min(0)
-        .max(1)
-        .access(
-            |m| m.configuration,
-            |m, v| {
-                m.configuration = v;
-                m.touch()
-            },
-        );
-        let q0s: [(Get, Set); 3] = [
-            (q0::<0>, set_q0::<0>),
-            (q0::<1>, set_q0::<1>),
-            (q0::<2>, set_q0::<2>),
-        ];
-        for (j, (g, s)) in q0s.into_iter().enumerate() {
-            t.real(
-                &format!("q0[{}]", j + 1),
-                "Initial link position (at rest, springs in equilibrium with gravity)",
-            )
+        t.integer(n::CONFIGURATION, Configuration::ALLOWED)
             .parameter()
-            .unit(link_unit(j, "rad", "m"))
-            .access(g, s);
-        }
-        t.real("max_substep", "Largest RK4 substep of the plant integrator")
-            .parameter()
-            .unit("s")
-            .min(MIN_SUBSTEP)
+            .min(Configuration::MIN)
+            .max(Configuration::MAX)
             .access(
-                |m| m.max_substep,
+                |m| m.configuration,
                 |m, v| {
-                    finite_positive("max_substep", v)?;
-                    if v < MIN_SUBSTEP {
-                        return Err(format!("max_substep = {v} must be >= {MIN_SUBSTEP} s"));
-                    }
-                    m.max_substep = v;
+                    Configuration::try_from(v).map_err(|e| e.to_string())?;
+                    m.configuration = v;
                     m.touch()
                 },
             );
+        t.real_array(
+            n::Q0,
+            3,
+            "Initial link position (at rest, springs in equilibrium with gravity)",
+        )
+        .parameter()
+        .units(&["rad", "rad", "m"])
+        .access(
+            |m, j| m.q0[j],
+            |m, j, v| {
+                m.q0[j] = v;
+                m.touch()
+            },
+        );
+        t.real(
+            n::MAX_SUBSTEP,
+            "Largest RK4 substep of the plant integrator",
+        )
+        .parameter()
+        .unit("s")
+        .min(MIN_SUBSTEP)
+        .access(
+            |m| m.max_substep,
+            |m, v| {
+                finite_positive(n::MAX_SUBSTEP, v)?;
+                if v < MIN_SUBSTEP {
+                    return Err(format!("max_substep = {v} must be >= {MIN_SUBSTEP} s"));
+                }
+                m.max_substep = v;
+                m.touch()
+            },
+        );
         plant_params::declare(t);
-        type Factor = (&'static str, &'static str, Get, Set);
-        let factors: [Factor; 4] = [
-            (
-                "mismatch_link_inertia",
-                "Real/nominal factor on the link inertia (robot: all link masses and inertias)",
-                |m| m.mismatch.link_inertia,
-                |m, v| {
-                    finite_positive("mismatch_link_inertia", v)?;
-                    m.mismatch.link_inertia = v;
-                    m.touch()
-                },
-            ),
-            (
-                "mismatch_link_damping",
-                "Real/nominal factor on the link viscous damping",
-                |m| m.mismatch.link_damping,
-                |m, v| {
-                    finite_positive("mismatch_link_damping", v)?;
-                    m.mismatch.link_damping = v;
-                    m.touch()
-                },
-            ),
-            (
-                "mismatch_stiffness",
-                "Real/nominal factor on the spring curves (k1, k3) and the cable stiffness",
-                |m| m.mismatch.stiffness,
-                |m, v| {
-                    finite_positive("mismatch_stiffness", v)?;
-                    m.mismatch.stiffness = v;
-                    m.touch()
-                },
-            ),
-            (
-                "mismatch_motor_inertia",
-                "Real/nominal factor on the motor-side inertias of Eq. (6)",
-                |m| m.mismatch.motor_inertia,
-                |m, v| {
-                    finite_positive("mismatch_motor_inertia", v)?;
-                    m.mismatch.motor_inertia = v;
-                    m.touch()
-                },
-            ),
-        ];
-        for (name, desc, g, s) in factors {
-            t.real(name, desc).parameter().min(1e-9).access(g, s);
+        plant_params::declare_plant_only(t);
+        macro_rules! factor {
+            ($name:expr, $desc:literal, $f:ident) => {
+                t.real($name, $desc)
+                    .parameter()
+                    .unit("1")
+                    .min_excluded(0.0)
+                    .access(
+                        |m| m.mismatch.$f,
+                        |m, v| {
+                            m.mismatch.$f = v;
+                            m.touch()
+                        },
+                    )
+            };
         }
+        factor!(
+            n::MISMATCH_LINK_INERTIA,
+            "Real/nominal factor on the link inertia (robot: all link masses and inertias)",
+            link_inertia
+        );
+        factor!(
+            n::MISMATCH_LINK_DAMPING,
+            "Real/nominal factor on the link viscous damping",
+            link_damping
+        );
+        factor!(
+            n::MISMATCH_STIFFNESS,
+            "Real/nominal factor on the spring curves (k1, k3) and the cable stiffness",
+            stiffness
+        );
+        factor!(
+            n::MISMATCH_MOTOR_INERTIA,
+            "Real/nominal factor on the motor-side inertias of Eq. (6)",
+            motor_inertia
+        );
         // Plant-only factors of the robustness campaigns (`nsa-campaign`): no counterpart in
         // the controller's model at all, so they are not plant_params.
-        let plant_only: [Factor; 4] = [
-            (
-                "mismatch_friction",
-                "Real/nominal factor on every friction level (motor drives and link bearings)",
-                |m| m.mismatch.friction,
-                |m, v| {
-                    finite_positive("mismatch_friction", v)?;
-                    m.mismatch.friction = v;
-                    m.touch()
-                },
-            ),
-            (
-                "mismatch_hysteresis",
-                "Real/nominal factor on the Bouc-Wen hysteresis stiffness k_h of the NSA springs",
-                |m| m.mismatch.hysteresis,
-                |m, v| {
-                    finite_positive("mismatch_hysteresis", v)?;
-                    m.mismatch.hysteresis = v;
-                    m.touch()
-                },
-            ),
-            (
-                "mismatch_encoder_noise",
-                "Real/nominal factor on the encoder reading jitter (noise_counts)",
-                |m| m.mismatch.encoder_noise,
-                |m, v| {
-                    finite_positive("mismatch_encoder_noise", v)?;
-                    m.mismatch.encoder_noise = v;
-                    m.touch()
-                },
-            ),
-            (
-                "mismatch_payload",
-                "Robot: real/nominal factor on the slider (tool) mass and inertias; must be 1 on the single-joint rig",
-                |m| m.mismatch.payload,
-                |m, v| {
-                    finite_positive("mismatch_payload", v)?;
-                    m.mismatch.payload = v;
-                    m.touch()
-                },
-            ),
-        ];
-        for (name, desc, g, s) in plant_only {
-            t.real(name, desc).parameter().min(1e-9).access(g, s);
-        }
-        let taus: [(Get, Set); 3] = [
-            (tau_m::<0>, set_tau_m::<0>),
-            (tau_m::<1>, set_tau_m::<1>),
-            (tau_m::<2>, set_tau_m::<2>),
-        ];
-        for (j, (g, s)) in taus.into_iter().enumerate() {
-            t.real(
-                &format!("tau_m[{}]", j + 1),
-                "Motor torque command (rotor side, held over the step, saturated at torque_limit)",
-            )
-            .input()
-            .unit("N.m")
-            .access(g, s);
-        }
-        let exts: [(Get, Set); 3] = [
-            (tau_ext::<0>, set_tau_ext::<0>),
-            (tau_ext::<1>, set_tau_ext::<1>),
-            (tau_ext::<2>, set_tau_ext::<2>),
-        ];
-        for (j, (g, s)) in exts.into_iter().enumerate() {
-            t.real(
-                &format!("tau_ext[{}]", j + 1),
-                "External disturbance torque (force for joint 3) on the link, Eq. (8)",
-            )
-            .input()
-            .unit(link_unit(j, "N.m", "N"))
-            .access(g, s);
-        }
-        type Out = (
-            &'static str,
-            &'static str,
-            &'static str,
-            &'static str,
-            [Get; 3],
+        factor!(
+            n::MISMATCH_FRICTION,
+            "Real/nominal factor on every friction level (motor drives and link bearings)",
+            friction
         );
-        let outs: [Out; 8] = [
-            (
-                "q_l",
-                "Link position",
-                "rad",
-                "m",
-                [q_l::<0>, q_l::<1>, q_l::<2>],
-            ),
-            (
-                "qd_l",
-                "Link velocity",
-                "rad/s",
-                "m/s",
-                [qd_l::<0>, qd_l::<1>, qd_l::<2>],
-            ),
-            (
-                "q_m",
-                "Motor position (rotor side, before the gears)",
-                "rad",
-                "rad",
-                [q_m::<0>, q_m::<1>, q_m::<2>],
-            ),
-            (
-                "qd_m",
-                "Motor velocity (rotor side)",
-                "rad/s",
-                "rad/s",
-                [qd_m::<0>, qd_m::<1>, qd_m::<2>],
-            ),
-            (
-                "enc_l",
-                "Link encoder reading (quantised, with noise)",
-                "rad",
-                "m",
-                [enc_l::<0>, enc_l::<1>, enc_l::<2>],
-            ),
-            (
-                "enc_m",
-                "Motor encoder reading (quantised, with noise)",
-                "rad",
-                "rad",
-                [enc_m::<0>, enc_m::<1>, enc_m::<2>],
-            ),
-            (
-                "phi",
-                "Spring deflection (cable stretch for joint 3)",
-                "rad",
-                "m",
-                [phi::<0>, phi::<1>, phi::<2>],
-            ),
-            (
-                "tau_k",
-                "Elastic torque of the joint (cable force for joint 3)",
-                "N.m",
-                "N",
-                [tau_k::<0>, tau_k::<1>, tau_k::<2>],
-            ),
-        ];
-        for (name, desc, ru, pu, gets) in outs {
-            for (j, g) in gets.into_iter().enumerate() {
-                t.real(&format!("{name}[{}]", j + 1), desc)
+        factor!(
+            n::MISMATCH_HYSTERESIS,
+            "Real/nominal factor on the Bouc-Wen hysteresis stiffness k_h of the NSA springs",
+            hysteresis
+        );
+        factor!(
+            n::MISMATCH_ENCODER_NOISE,
+            "Real/nominal factor on the encoder reading jitter (noise_counts)",
+            encoder_noise
+        );
+        factor!(n::MISMATCH_PAYLOAD, "Robot: real/nominal factor on the slider (tool) mass and inertias; must be 1 on the single-joint rig", payload);
+        t.real_array(
+            n::TAU_M,
+            3,
+            "Motor torque command (rotor side, held over the step, saturated at torque_limit)",
+        )
+        .input()
+        .unit("N.m")
+        .access(
+            |m, j| m.inputs.motor_torque[j],
+            |m, j, v| {
+                m.inputs.motor_torque[j] = v;
+                Ok(())
+            },
+        );
+        t.real_array(
+            n::TAU_EXT,
+            3,
+            "External disturbance torque (force for joint 3) on the link, Eq. (8)",
+        )
+        .input()
+        .units(&["N.m", "N.m", "N"])
+        .access(
+            |m, j| m.inputs.external[j],
+            |m, j, v| {
+                m.inputs.external[j] = v;
+                Ok(())
+            },
+        );
+        macro_rules! joint_output {
+            ($name:expr, $desc:literal, [$($u:literal),+], $field:ident) => {
+                t.real_array($name, 3, $desc)
                     .output()
-                    .unit(link_unit(j, ru, pu))
-                    .get(g);
-            }
+                    .units(&[$($u),+])
+                    .get(|m, j| m.out.joints[j].$field)
+            };
         }
-        let pee: [Get; 3] = [p_ee::<0>, p_ee::<1>, p_ee::<2>];
-        for (j, g) in pee.into_iter().enumerate() {
-            t.real(
-                &format!("p_ee[{}]", j + 1),
-                "End-effector position by forward kinematics (x, y, z; 0 for the rig)",
-            )
-            .output()
-            .unit("m")
-            .get(g);
-        }
-        t.real("energy", "Mechanical energy (kinetic + elastic + gravity)")
+        joint_output!(n::Q_L, "Link position", ["rad", "rad", "m"], link_position);
+        joint_output!(
+            n::QD_L,
+            "Link velocity",
+            ["rad/s", "rad/s", "m/s"],
+            link_velocity
+        );
+        joint_output!(
+            n::Q_M,
+            "Motor position (rotor side, before the gears)",
+            ["rad", "rad", "rad"],
+            motor_position
+        );
+        joint_output!(
+            n::QD_M,
+            "Motor velocity (rotor side)",
+            ["rad/s", "rad/s", "rad/s"],
+            motor_velocity
+        );
+        joint_output!(
+            n::ENC_L,
+            "Link encoder reading (quantised, with noise)",
+            ["rad", "rad", "m"],
+            link_encoder
+        );
+        joint_output!(
+            n::ENC_M,
+            "Motor encoder reading (quantised, with noise)",
+            ["rad", "rad", "rad"],
+            motor_encoder
+        );
+        joint_output!(
+            n::PHI,
+            "Spring deflection (cable stretch for joint 3)",
+            ["rad", "rad", "m"],
+            deflection
+        );
+        joint_output!(
+            n::TAU_K,
+            "Elastic torque of the joint (cable force for joint 3)",
+            ["N.m", "N.m", "N"],
+            spring_torque
+        );
+        t.real_array(
+            n::P_EE,
+            3,
+            "End-effector position by forward kinematics (x, y, z; 0 for the rig)",
+        )
+        .output()
+        .unit("m")
+        .get(|m, j| m.out.end_effector[j]);
+        t.real(n::ENERGY, "Mechanical energy (kinetic + elastic + gravity)")
             .output()
             .unit("J")
             .get(|m| m.energy);
@@ -637,13 +507,6 @@ nsa_fmi2::export_fmu!(RobotFmu);
 mod tests {
     use super::*;
     use nsa_fmi2::export::build_table;
-
-    #[test]
-    fn compiled_in_model_files_parse() {
-        let (rig, robot) = default_params();
-        assert!(rig.link_inertia > 0.0);
-        assert!(robot.masses.gravity > 0.0);
-    }
 
     #[test]
     fn table_builds_and_outputs_do_not_depend_on_inputs() {

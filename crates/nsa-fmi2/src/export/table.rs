@@ -23,19 +23,25 @@ use crate::xml_write::{write_model_description, XmlWriteError};
 /// The value returned by a setter that rejects a value (the message names the reason).
 pub type SetResult = Result<(), String>;
 
+/// A getter of one variable: a closure, so that one declaration can cover an array
+/// (`alpha[1..n]`, each element's getter capturing its index) without a helper per element.
+pub type Getter<M, T> = Box<dyn Fn(&M) -> T + Send + Sync>;
+/// A setter of one variable, see [`Getter`].
+pub type Setter<M, T> = Box<dyn Fn(&mut M, T) -> SetResult + Send + Sync>;
+
 /// How the layer reads and writes one variable of a model `M`.
 pub enum Accessor<M> {
     Real {
-        get: fn(&M) -> f64,
-        set: Option<fn(&mut M, f64) -> SetResult>,
+        get: Getter<M, f64>,
+        set: Option<Setter<M, f64>>,
     },
     Integer {
-        get: fn(&M) -> i32,
-        set: Option<fn(&mut M, i32) -> SetResult>,
+        get: Getter<M, i32>,
+        set: Option<Setter<M, i32>>,
     },
     Boolean {
-        get: fn(&M) -> bool,
-        set: Option<fn(&mut M, bool) -> SetResult>,
+        get: Getter<M, bool>,
+        set: Option<Setter<M, bool>>,
     },
 }
 
@@ -57,15 +63,15 @@ impl<M> Accessor<M> {
 }
 
 /// A scalar type the table can hold: `f64` (Real), `i32` (Integer), `bool` (Boolean).
-pub trait Scalar: Copy + 'static {
+pub trait Scalar: Copy + Send + Sync + 'static {
     const BASE: BaseType;
-    fn accessor<M>(get: fn(&M) -> Self, set: Option<fn(&mut M, Self) -> SetResult>) -> Accessor<M>;
+    fn accessor<M>(get: Getter<M, Self>, set: Option<Setter<M, Self>>) -> Accessor<M>;
     fn to_f64(self) -> f64;
 }
 
 impl Scalar for f64 {
     const BASE: BaseType = BaseType::Real;
-    fn accessor<M>(get: fn(&M) -> f64, set: Option<fn(&mut M, f64) -> SetResult>) -> Accessor<M> {
+    fn accessor<M>(get: Getter<M, f64>, set: Option<Setter<M, f64>>) -> Accessor<M> {
         Accessor::Real { get, set }
     }
     fn to_f64(self) -> f64 {
@@ -74,7 +80,7 @@ impl Scalar for f64 {
 }
 impl Scalar for i32 {
     const BASE: BaseType = BaseType::Integer;
-    fn accessor<M>(get: fn(&M) -> i32, set: Option<fn(&mut M, i32) -> SetResult>) -> Accessor<M> {
+    fn accessor<M>(get: Getter<M, i32>, set: Option<Setter<M, i32>>) -> Accessor<M> {
         Accessor::Integer { get, set }
     }
     fn to_f64(self) -> f64 {
@@ -83,7 +89,7 @@ impl Scalar for i32 {
 }
 impl Scalar for bool {
     const BASE: BaseType = BaseType::Boolean;
-    fn accessor<M>(get: fn(&M) -> bool, set: Option<fn(&mut M, bool) -> SetResult>) -> Accessor<M> {
+    fn accessor<M>(get: Getter<M, bool>, set: Option<Setter<M, bool>>) -> Accessor<M> {
         Accessor::Boolean { get, set }
     }
     fn to_f64(self) -> f64 {
@@ -198,18 +204,59 @@ pub struct TableBuilder<M> {
     documentation: String,
 }
 
-/// The pending spec of one variable; finished by [`VarBuilder::get`] (read-only) or
-/// [`VarBuilder::access`] (read-write).
-pub struct VarBuilder<'a, M, T: Scalar> {
-    table: &'a mut TableBuilder<M>,
-    name: String,
+/// What one declaration says about its variable(s) besides the name and the accessor: the
+/// one record that both the XML ([`describe`]) and the dispatch (the bounds checked by
+/// `fmi2SetXXX`, the setter wrapper refusing excluded endpoints) read, so a declared unit,
+/// bound or description cannot be lost between them.
+struct Spec<T> {
     description: String,
     causality: Causality,
     variability: Option<Variability>,
     unit: Option<String>,
     min: Option<T>,
     max: Option<T>,
+    /// `min` itself is refused (a strict bound `x > min`, declared as the inclusive FMI
+    /// `min` plus a refusal at set time).
+    min_excluded: bool,
+    /// `max` itself is refused, see `min_excluded`.
+    max_excluded: bool,
     depends_on: Vec<String>,
+}
+
+impl<T> Spec<T> {
+    fn new(description: &str) -> Self {
+        Spec {
+            description: description.to_string(),
+            causality: Causality::Local,
+            variability: None,
+            unit: None,
+            min: None,
+            max: None,
+            min_excluded: false,
+            max_excluded: false,
+            depends_on: Vec::new(),
+        }
+    }
+}
+
+/// The pending spec of one variable; finished by [`VarBuilder::get`] (read-only) or
+/// [`VarBuilder::access`] (read-write).
+pub struct VarBuilder<'a, M, T: Scalar> {
+    table: &'a mut TableBuilder<M>,
+    name: String,
+    spec: Spec<T>,
+}
+
+/// The pending spec of an array `name[1..n]` (one declaration, n variables in the table, in
+/// index order); finished by [`ArrayBuilder::get`] or [`ArrayBuilder::access`], whose
+/// accessors take the 0-based element index.
+pub struct ArrayBuilder<'a, M, T: Scalar> {
+    table: &'a mut TableBuilder<M>,
+    name: String,
+    n: usize,
+    spec: Spec<T>,
+    /// Per-element units (e.g. rad for the revolute joints, m for the prismatic one).
+    units: Option<Vec<String>>,
 }
 
 impl<M> TableBuilder<M> {
@@ -246,13 +293,42 @@ impl<M> TableBuilder<M> {
         VarBuilder {
             table: self,
             name: name.to_string(),
-            description: description.to_string(),
-            causality: Causality::Local,
-            variability: None,
-            unit: None,
-            min: None,
-            max: None,
-            depends_on: Vec::new(),
+            spec: Spec::new(description),
+        }
+    }
+
+    /// A Real array `name[1]` .. `name[n]`: one declaration, one accessor taking the element
+    /// index (0-based), n variables in the table.
+    pub fn real_array(
+        &mut self,
+        name: &str,
+        n: usize,
+        description: &str,
+    ) -> ArrayBuilder<'_, M, f64> {
+        self.array(name, n, description)
+    }
+    /// An Integer array, see [`Self::real_array`].
+    pub fn integer_array(
+        &mut self,
+        name: &str,
+        n: usize,
+        description: &str,
+    ) -> ArrayBuilder<'_, M, i32> {
+        self.array(name, n, description)
+    }
+
+    fn array<T: Scalar>(
+        &mut self,
+        name: &str,
+        n: usize,
+        description: &str,
+    ) -> ArrayBuilder<'_, M, T> {
+        ArrayBuilder {
+            table: self,
+            name: name.to_string(),
+            n,
+            spec: Spec::new(description),
+            units: None,
         }
     }
 
@@ -332,80 +408,210 @@ impl<M> TableBuilder<M> {
     }
 }
 
-impl<'a, M, T: Scalar> VarBuilder<'a, M, T> {
-    /// `causality="parameter" variability="fixed"` (set before initialization only).
-    pub fn parameter(mut self) -> Self {
-        self.causality = Causality::Parameter;
-        self.variability = Some(Variability::Fixed);
-        self
-    }
-    /// `causality="parameter" variability="tunable"` (may also be set between steps).
-    pub fn tunable(mut self) -> Self {
-        self.causality = Causality::Parameter;
-        self.variability = Some(Variability::Tunable);
-        self
-    }
-    /// `causality="input"`.
-    pub fn input(mut self) -> Self {
-        self.causality = Causality::Input;
-        self
-    }
-    /// `causality="output"`.
-    pub fn output(mut self) -> Self {
-        self.causality = Causality::Output;
-        self
-    }
-    /// `causality="local"` (the default).
-    pub fn local(mut self) -> Self {
-        self.causality = Causality::Local;
-        self
-    }
-    /// `variability="discrete"` (e.g. a sampled output that changes only at sample instants).
-    pub fn discrete(mut self) -> Self {
-        self.variability = Some(Variability::Discrete);
-        self
-    }
-    /// The unit (must be one of [`crate::export::units::KNOWN_UNITS`]).
-    pub fn unit(mut self, unit: &str) -> Self {
-        self.unit = Some(unit.to_string());
-        self
-    }
-    pub fn min(mut self, v: T) -> Self {
-        self.min = Some(v);
-        self
-    }
-    pub fn max(mut self, v: T) -> Self {
-        self.max = Some(v);
-        self
-    }
-    /// The inputs this output depends on directly (ModelStructure `dependencies`). An output
-    /// that declares none depends on no input directly.
-    pub fn depends_on(mut self, inputs: &[&str]) -> Self {
-        self.depends_on = inputs.iter().map(|s| s.to_string()).collect();
-        self
-    }
+/// The modifiers shared by [`VarBuilder`] and [`ArrayBuilder`] (they write the [`Spec`]).
+macro_rules! spec_modifiers {
+    () => {
+        /// `causality="parameter" variability="fixed"` (set before initialization only).
+        pub fn parameter(mut self) -> Self {
+            self.spec.causality = Causality::Parameter;
+            self.spec.variability = Some(Variability::Fixed);
+            self
+        }
+        /// `causality="parameter" variability="tunable"` (may also be set between steps).
+        pub fn tunable(mut self) -> Self {
+            self.spec.causality = Causality::Parameter;
+            self.spec.variability = Some(Variability::Tunable);
+            self
+        }
+        /// `causality="input"`.
+        pub fn input(mut self) -> Self {
+            self.spec.causality = Causality::Input;
+            self
+        }
+        /// `causality="output"`.
+        pub fn output(mut self) -> Self {
+            self.spec.causality = Causality::Output;
+            self
+        }
+        /// `causality="local"` (the default).
+        pub fn local(mut self) -> Self {
+            self.spec.causality = Causality::Local;
+            self
+        }
+        /// `variability="discrete"` (e.g. a sampled output that changes only at sample
+        /// instants).
+        pub fn discrete(mut self) -> Self {
+            self.spec.variability = Some(Variability::Discrete);
+            self
+        }
+        /// The unit (must be one of [`crate::export::units::KNOWN_UNITS`]; `"1"` is a
+        /// dimensionless quantity and is written as such).
+        pub fn unit(mut self, unit: &str) -> Self {
+            self.spec.unit = Some(unit.to_string());
+            self
+        }
+        /// The inclusive lower bound (FMI 2.0 §2.2.7 `min`), checked by `fmi2SetXXX`.
+        pub fn min(mut self, v: T) -> Self {
+            self.spec.min = Some(v);
+            self.spec.min_excluded = false;
+            self
+        }
+        /// The inclusive upper bound, see [`Self::min`].
+        pub fn max(mut self, v: T) -> Self {
+            self.spec.max = Some(v);
+            self.spec.max_excluded = false;
+            self
+        }
+        /// The inputs this output depends on directly (ModelStructure `dependencies`). An
+        /// output that declares none depends on no input directly.
+        pub fn depends_on(mut self, inputs: &[&str]) -> Self {
+            self.spec.depends_on = inputs.iter().map(|s| s.to_string()).collect();
+            self
+        }
+    };
+}
+
+/// The strict bounds, Real only (a theory bound such as 0 < rho < 1).
+macro_rules! strict_modifiers {
+    () => {
+        /// A strict lower bound `x > v`. FMI 2.0 `min` is inclusive (§2.2.7), so `min = v` is
+        /// declared, the description says that `v` itself is refused, and the setter refuses
+        /// it with an error naming the variable.
+        pub fn min_excluded(mut self, v: f64) -> Self {
+            self.spec.min = Some(v);
+            self.spec.min_excluded = true;
+            self
+        }
+        /// A strict upper bound `x < v`, see [`Self::min_excluded`].
+        pub fn max_excluded(mut self, v: f64) -> Self {
+            self.spec.max = Some(v);
+            self.spec.max_excluded = true;
+            self
+        }
+    };
+}
+
+impl<'a, M: 'static, T: Scalar> VarBuilder<'a, M, T> {
+    spec_modifiers!();
 
     /// Finishes a read-only variable.
-    pub fn get(self, get: fn(&M) -> T) {
-        self.push(T::accessor(get, None));
+    pub fn get(self, get: impl Fn(&M) -> T + Send + Sync + 'static) {
+        let Self { table, name, spec } = self;
+        table.push(name, spec, Box::new(get), None);
     }
     /// Finishes a read-write variable.
-    pub fn access(self, get: fn(&M) -> T, set: fn(&mut M, T) -> SetResult) {
-        self.push(T::accessor(get, Some(set)));
+    pub fn access(
+        self,
+        get: impl Fn(&M) -> T + Send + Sync + 'static,
+        set: impl Fn(&mut M, T) -> SetResult + Send + Sync + 'static,
+    ) {
+        let Self { table, name, spec } = self;
+        table.push(name, spec, Box::new(get), Some(Box::new(set)));
+    }
+}
+
+impl<'a, M: 'static> VarBuilder<'a, M, f64> {
+    strict_modifiers!();
+}
+
+impl<'a, M: 'static, T: Scalar> ArrayBuilder<'a, M, T> {
+    spec_modifiers!();
+
+    /// One unit per element (`units.len()` must be the array's length), for arrays whose
+    /// elements differ in kind (the prismatic joint 3 of the robot: m where the revolute
+    /// joints have rad).
+    pub fn units(mut self, units: &[&str]) -> Self {
+        self.units = Some(units.iter().map(|s| s.to_string()).collect());
+        self
     }
 
-    fn push(self, accessor: Accessor<M>) {
+    /// Finishes a read-only array; `get(m, j)` reads element j (0-based).
+    pub fn get(self, get: impl Fn(&M, usize) -> T + Send + Sync + 'static) {
+        let get = std::sync::Arc::new(get);
+        self.finish_each(|j| {
+            let g = get.clone();
+            (Box::new(move |m: &M| g(m, j)), None)
+        });
+    }
+    /// Finishes a read-write array; `get(m, j)` / `set(m, j, v)` for element j (0-based).
+    pub fn access(
+        self,
+        get: impl Fn(&M, usize) -> T + Send + Sync + 'static,
+        set: impl Fn(&mut M, usize, T) -> SetResult + Send + Sync + 'static,
+    ) {
+        let get = std::sync::Arc::new(get);
+        let set = std::sync::Arc::new(set);
+        self.finish_each(|j| {
+            let (g, s) = (get.clone(), set.clone());
+            (
+                Box::new(move |m: &M| g(m, j)),
+                Some(Box::new(move |m: &mut M, v: T| s(m, j, v))),
+            )
+        });
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn finish_each(self, each: impl Fn(usize) -> (Getter<M, T>, Option<Setter<M, T>>)) {
         let Self {
             table,
             name,
-            description,
+            n,
+            spec,
+            units,
+        } = self;
+        if let Some(u) = &units {
+            if u.len() != n {
+                table.fail(TableError::Invalid {
+                    name,
+                    reason: format!("{} units given for an array of {n}", u.len()),
+                });
+                return;
+            }
+        }
+        for j in 0..n {
+            let (g, s) = each(j);
+            let spec = Spec {
+                description: spec.description.clone(),
+                causality: spec.causality,
+                variability: spec.variability,
+                unit: units
+                    .as_ref()
+                    .map_or_else(|| spec.unit.clone(), |u| Some(u[j].clone())),
+                min: spec.min,
+                max: spec.max,
+                min_excluded: spec.min_excluded,
+                max_excluded: spec.max_excluded,
+                depends_on: spec.depends_on.clone(),
+            };
+            table.push(format!("{name}[{}]", j + 1), spec, g, s);
+        }
+    }
+}
+
+impl<'a, M: 'static> ArrayBuilder<'a, M, f64> {
+    strict_modifiers!();
+}
+
+impl<M: 'static> TableBuilder<M> {
+    fn push<T: Scalar>(
+        &mut self,
+        name: String,
+        spec: Spec<T>,
+        get: Getter<M, T>,
+        set: Option<Setter<M, T>>,
+    ) {
+        let Spec {
+            mut description,
             causality,
             variability,
             unit,
             min,
             max,
+            min_excluded,
+            max_excluded,
             depends_on,
-        } = self;
+        } = spec;
+        let table = self;
         let discrete_only = T::BASE != BaseType::Real;
         let variability = variability.unwrap_or(if discrete_only {
             Variability::Discrete
@@ -437,7 +643,7 @@ impl<'a, M, T: Scalar> VarBuilder<'a, M, T> {
                 return;
             }
         }
-        let settable = accessor.is_settable();
+        let settable = set.is_some();
         let (initial, must_set) = match causality {
             Causality::Parameter => (Some(Initial::Exact), true),
             Causality::Input => (None, true),
@@ -458,6 +664,46 @@ impl<'a, M, T: Scalar> VarBuilder<'a, M, T> {
                 return;
             }
         }
+        // Strict bounds: the description says so (FMI min/max are inclusive), the setter
+        // refuses the endpoint with the variable's name (fmi2SetReal, and a restored state).
+        let lo = min.filter(|_| min_excluded);
+        let hi = max.filter(|_| max_excluded);
+        let set = match (lo, hi, set) {
+            (None, None, s) => s,
+            (_, _, None) => None,
+            (lo, hi, Some(s)) => {
+                let refused: Vec<String> =
+                    lo.iter().chain(hi.iter()).map(|x| format!("{x}")).collect();
+                let said = format!(
+                    "{} refused (FMI min/max are inclusive)",
+                    if refused.len() == 1 {
+                        format!("the bound {} itself is", refused[0])
+                    } else {
+                        format!("the bounds {} themselves are", refused.join(" and "))
+                    }
+                );
+                description = if description.is_empty() {
+                    said
+                } else {
+                    format!("{description}; {said}")
+                };
+                let var = name.clone();
+                let wrapped: Setter<M, T> = Box::new(move |m: &mut M, v: T| {
+                    let x = v.to_f64();
+                    if lo.is_some_and(|l| x <= l) || hi.is_some_and(|h| x >= h) {
+                        let rel = match (lo, hi) {
+                            (Some(l), Some(h)) => format!("{l} < {var} < {h}"),
+                            (Some(l), None) => format!("{var} > {l}"),
+                            (None, h) => format!("{var} < {}", h.unwrap_or(f64::INFINITY)),
+                        };
+                        return Err(format!("{var} = {x} is refused: needs {rel}"));
+                    }
+                    s(m, v)
+                });
+                Some(wrapped)
+            }
+        };
+        let accessor = T::accessor(get, set);
         let vr = table.vars.len() as u32;
         table.vars.push(Variable {
             name,

@@ -37,6 +37,7 @@ pub const KNOWN_UNITS: &[(&str, BaseUnit)] = &[
     ("N.m", base(1, 2, -2, 0)),
     ("J", base(1, 2, -2, 0)),
     ("rad", base(0, 0, 0, 1)),
+    ("1/rad", base(0, 0, 0, -1)),
     ("rad/s", base(0, 0, -1, 1)),
     ("rad/s2", base(0, 0, -2, 1)),
     ("N.m/rad", base(1, 2, -2, -1)),
