@@ -51,3 +51,46 @@ def test_fmpy_closed_loop_is_bitwise_nsa_master(fmu_dir, tmp_path, system):
     assert len(r1) == len(r2) == 101
     for k, (a, b) in enumerate(zip(r1, r2)):
         assert a == b, f"{system}: row {k} differs (t = {struct.unpack('<d', a[0])[0]})"
+
+
+def test_fmpy_with_no_start_values_runs_the_single_joint_experiment_bitwise(fmu_dir, tmp_path):
+    """The FMU defaults run the paper (issue 14.2): the FMPy example on a system file with the
+    connections and no start value at all gives, over the full 12 s, bitwise the CSV that
+    `nsa-cosim cosim` writes for the committed single-joint TSM system (every start value set,
+    bitwise the monolithic loop: tests/master_models.rs)."""
+    import tomllib
+
+    src = ROOT / "models" / "single-joint-tsm.system.toml"
+    text = src.read_text()
+    system = tomllib.loads(text)
+    assert system["instances"]["controller"]["start"], "the committed system sets start values"
+    bare = tmp_path / "defaults.system.toml"
+    lines = ["connections = ["] + [f'  "{c}",' for c in system["connections"]] + ["]", ""]
+    for name, inst in system["instances"].items():
+        lines += [f"[instances.{name}]", f'fmu = "{fmu_dir}/{pathlib.Path(inst["fmu"]).name}"', ""]
+    sim = system["simulation"]
+    lines += ["[simulation]", f"start = {sim['start']!r}", f"stop = {sim['stop']!r}",
+              f"step = {sim['step']!r}", f"output_interval = {sim['output_interval']!r}",
+              "record = ["] + [f'  "{r}",' for r in sim["record"]] + ["]", ""]
+    bare.write_text("\n".join(lines))
+    assert "start]" not in bare.read_text()
+    ours = tmp_path / "fmpy-defaults.csv"
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "fmpy_closed_loop.py"), str(bare),
+         "--out", str(ours)],
+        capture_output=True, text=True,
+    )
+    assert out.returncode == 0, out.stderr
+    sysfile = tmp_path / "single-joint-tsm.system.toml"
+    sysfile.write_text(text.replace("../target/fmu/", f"{fmu_dir}/"))
+    master = tmp_path / "master.csv"
+    subprocess.run(
+        [CARGO, "run", "--release", "--", "cosim", str(sysfile), "--out", str(master)],
+        cwd=ROOT, check=True, capture_output=True,
+    )
+    h1, r1 = read(ours)
+    h2, r2 = read(master)
+    assert h1 == h2
+    assert len(r1) == len(r2) == 1201
+    for k, (a, b) in enumerate(zip(r1, r2)):
+        assert a == b, f"row {k} differs (t = {struct.unpack('<d', a[0])[0]})"

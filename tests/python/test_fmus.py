@@ -145,6 +145,7 @@ def test_plant_robot_yaw_torque_turns_the_yaw_joint(fmu_dir):
     r = simulate_fmu(
         str(fmu_dir / "NsaRobot.fmu"),
         fmi_type="CoSimulation",
+        start_values={"configuration": 1},  # the default is the single-joint rig
         stop_time=0.3,
         step_size=1e-3,
         output_interval=1e-3,
@@ -211,6 +212,6 @@ def test_documentation_inside_the_fmu_explains_and_its_example_runs(fmu_dir, tmp
     exec(compile(code, f"{name}/documentation/index.html", "exec"), scope)
     if name == "NsaController":
         e = scope["c"].getReal([scope["cv"]["e[1]"]])[0]
-        assert 1e-4 < abs(e) < 2e-3, e  # "about -7e-4 rad"
+        assert 5e-4 < abs(e) < 2e-3, e  # "about -1e-3 rad"
     else:
-        assert abs(scope["res"]["q_l[1]"][-1] - 31.67) < 0.01  # "about 31.67 rad"
+        assert abs(scope["res"]["q_l[1]"][-1] - 29.88) < 0.01  # "about 29.88 rad"
