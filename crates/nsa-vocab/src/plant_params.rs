@@ -8,7 +8,8 @@
 //! Friction, hysteresis and encoder parameters are plant-only ([`declare_plant_only`], declared
 //! by the plant FMU alone): the controller's model does not contain them.
 //!
-//! Both FMU crates call this one declaration, so the two cannot differ. Every per-joint
+//! Both FMU crates call this one declaration (it lives in nsa-vocab, feature `table`), so the
+//! two cannot differ. Every per-joint
 //! parameter is one array declaration (`J_r[1..3]`) whose accessors take the joint index.
 
 use crate::names;

@@ -40,9 +40,11 @@
 //! Every gain, the sample period, the reference parameters and the nominal plant-model
 //! parameters the law uses (drive inertias, damping and ratios, torque limits, springs, link
 //! damping, masses, geometry, cable: `plant_params`, the same declaration as the plant FMU),
-//! with defaults from the compiled-in `models/*.toml`. The gain defaults
-//! are this adapter's choice (no experiment file held them when it was written); experiments
-//! set their own values through the parameters.
+//! with defaults from the compiled-in `models/*.toml` (nsa-vocab). With no start value set the
+//! FMU is the controller `tsm` of `models/single-joint-sine.toml` (the paper's first
+//! experiment: the rig, T_s, the TSM gains, inner loop, estimator, 0.5 sin 2t; issue 14.2);
+//! joints 2 and 3 keep this adapter's own gains. The theory's bounds are declared (strict ones
+//! refused at set time, naming the variable), the enumeration codes are those of nsa-vocab.
 
 use nsa_control::{
     ControlModel, ControlOutput, Controller, ControllerConfig, ControllerState, EstimatorParams,

@@ -81,12 +81,22 @@ fn controller_rejects_bad_parameters_at_initialization() {
     let s = unsafe { (controller().api.fmi2SetInteger)(c.c, law.as_ptr(), 1, [7].as_ptr()) };
     assert_eq!(s, fmi2Error);
     c.log.expect("outside [0, 3]");
-    c.set("gamma[1]", 2.5); // violates 1 < gamma < 2 (Eq. (13)): found when the law is built
+    // 1 < gamma < 2 (Eq. (13)) is declared: outside [min, max] and at an excluded endpoint
+    // refused at set time, naming the FMU variable as written.
+    let gamma = [controller().vr("gamma[1]")];
+    assert_eq!(c.set_reals(&gamma, &[2.5]), fmi2Error);
+    c.log.expect("gamma[1]");
+    assert_eq!(c.set_reals(&gamma, &[2.0]), fmi2Error);
+    c.log
+        .expect("gamma[1] = 2 is refused: needs 1 < gamma[1] < 2");
+    // A combination only the build can judge: the Cartesian circle on the single-joint rig
+    // (the default configuration), found at initialization end.
+    c.set_int("reference", 1);
     c.setup(0.0);
     c.enter();
     let s = unsafe { (controller().api.fmi2ExitInitializationMode)(c.c) };
     assert_eq!(s, fmi2Error);
-    c.log.expect("gamma");
+    c.log.expect("reference");
     assert_eq!(c.step(0.0, 1e-3), fmi2Error);
     c.log.expect("not allowed in state error");
     assert_eq!(unsafe { (controller().api.fmi2Reset)(c.c) }, fmi2OK);
@@ -225,6 +235,15 @@ fn plant_model_parameters_reach_the_physics() {
         p.set("mismatch_link_inertia", 2.0);
     });
     let by_name = rig_run(|p| {
+        // The defaults are the single-joint experiment's factors (1.10, 0.95, 1.05): the
+        // named parameters carry the x2 here instead.
+        for f in [
+            "mismatch_stiffness",
+            "mismatch_motor_inertia",
+            "mismatch_link_inertia",
+        ] {
+            p.set(f, 1.0);
+        }
         for name in [
             "k1[1]",
             "k3[1]",

@@ -1,14 +1,17 @@
 //! `NsaRobot`: the plant of nsa-plant as an FMI 2.0 Co-Simulation FMU.
 //!
-//! One FMU for both experiments: the Integer parameter `configuration` selects the 3-DOF robot
-//! (1, `models/robot-3dof.toml`, the default) or the single-joint rig of the paper's first
-//! experiment (0, `models/nsa-joint.toml`). Both files are compiled into the binary, so the
-//! FMU needs no resources; their values are the defaults. FMU parameters, whose XML start
-//! values are read from those files: the drive, spring, link-damping, mass, geometry and cable parameters
-//! of [`plant_params`] (the same names as in the controller FMU), the initial configuration,
-//! the RK4 substep and the mismatch factors (`mismatch_*`: the four of the experiments and
-//! the plant-only friction, hysteresis, encoder-noise and payload factors of the robustness
-//! campaigns). Friction, hysteresis and encoder parameters are otherwise the file's values.
+//! One FMU for both experiments: the Integer parameter `configuration` selects the single-joint
+//! rig of the paper's first experiment (0, `models/nsa-joint.toml`, the default) or the 3-DOF
+//! robot (1, `models/robot-3dof.toml`). Both files are compiled in (nsa-vocab), so the FMU
+//! needs no resources; their values are the defaults, and the mismatch factors default to
+//! those of `models/single-joint-sine.toml`, so that with no start value set the FMU is the
+//! real plant of that experiment (issue 14.2). FMU parameters, whose XML start values are read
+//! from those files: the drive, spring, link-damping, mass, geometry and cable parameters of
+//! [`plant_params::declare`] (the same names as in the controller FMU), the plant-only
+//! friction, hysteresis and encoder parameters of [`plant_params::declare_plant_only`], the
+//! initial configuration, the RK4 substep and the mismatch factors (`mismatch_*`: the four of
+//! the experiments and the plant-only friction, hysteresis, encoder-noise and payload factors
+//! of the robustness campaigns).
 //!
 //! Per-joint variables are arrays `name[j]`, j = 1..3. In the single-joint configuration only
 //! j = 1 is meaningful (the rest read 0). Joint 3 of the robot is prismatic: its link
@@ -507,6 +510,43 @@ nsa_fmi2::export_fmu!(RobotFmu);
 mod tests {
     use super::*;
     use nsa_fmi2::export::build_table;
+
+    /// Every unit, min, max and description the table declares is in the XML (read back with
+    /// the import side's parser), the non-idealities included.
+    #[test]
+    fn every_declared_unit_and_bound_reaches_the_xml() {
+        use nsa_fmi2::description::VariableType;
+        let t = build_table::<RobotFmu>().expect("valid table");
+        let md = nsa_fmi2::xml_read::parse_model_description(t.xml()).expect("XML parses");
+        assert_eq!(md.model_variables.len(), t.variables().len());
+        for (v, x) in t.variables().iter().zip(&md.model_variables) {
+            assert_eq!(v.name, x.name);
+            assert_eq!(
+                Some(v.description.as_str()),
+                x.description.as_deref(),
+                "{}",
+                v.name
+            );
+            let (unit, min, max) = match &x.kind {
+                VariableType::Real { unit, min, max, .. } => (unit.clone(), *min, *max),
+                VariableType::Integer { min, max, .. } => {
+                    (None, min.map(f64::from), max.map(f64::from))
+                }
+                _ => (None, None, None),
+            };
+            assert_eq!(v.unit, unit, "{}: unit", v.name);
+            assert_eq!((v.min, v.max), (min, max), "{}: bounds", v.name);
+        }
+        let unit = |name: &str| t.by_name(name).and_then(|v| v.unit.clone());
+        assert_eq!(unit("link_friction_coulomb[3]").as_deref(), Some("N"));
+        assert_eq!(unit("hysteresis_beta[2]").as_deref(), Some("1/rad"));
+        assert_eq!(unit("R1[1]").as_deref(), Some("1"));
+        assert!(t.by_name("encoder_seed[3]").is_some());
+        assert!(
+            t.by_name("hysteresis_k_h[3]").is_none(),
+            "joint 3 has a cable, no NSA"
+        );
+    }
 
     #[test]
     fn table_builds_and_outputs_do_not_depend_on_inputs() {

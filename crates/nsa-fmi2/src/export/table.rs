@@ -2,6 +2,15 @@
 //! [`crate::description`] and [`crate::xml_write`]) and its value-reference dispatch, so the
 //! two can never disagree.
 //!
+//! A variable is one declaration: `t.real("Ts", "…").parameter().unit("s").min(1e-6)
+//! .access(get, set)`, or for an array `t.real_array("alpha", 3, "…")…access(|m, j| …,
+//! |m, j, v| …)`, which declares `alpha[1]` .. `alpha[3]` with accessors that take the element
+//! index (closures, so no helper per element). Name, description, unit, bounds and causality
+//! go into one record (`Spec`) that both the XML and the dispatch read: a declared unit or
+//! bound cannot be left out of the modelDescription.xml. A strict bound (`min_excluded`,
+//! `max_excluded`: 0 < ρ < 1) is declared as the inclusive FMI `min`/`max` (FMI 2.0 §2.2.7),
+//! said in the description, and refused at set time with an error naming the variable.
+//!
 //! Value references are the positions in the table (0, 1, 2, ...), unique across all base
 //! types. Start values in the XML are read from the model's `Default` value through the same
 //! getter that `fmi2GetXXX` uses, so the XML start values are exactly what a fresh instance
