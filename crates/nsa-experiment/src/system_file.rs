@@ -12,9 +12,11 @@
 //! names of the two FMUs of this workspace, `NsaController` (fmu/controller) and `NsaRobot`
 //! (fmu/plant): `configuration`, `Ts`, `law`, `reaching`, the per-joint gains `alpha[i]` ...
 //! `kd[i]`, the inner-loop, estimator and reference parameters, `q0[i]`, `mismatch_*`, the
-//! encoders `enc_l[i]`/`enc_m[i]` and the torque `tau_m[i]`. A rename in either FMU must be
-//! made here too (the round trip through nsa-master in tests/master_models.rs fails otherwise,
-//! as the master's check names unknown variables). nsa-master itself stays generic.
+//! encoders `enc_l[i]`/`enc_m[i]` and the torque `tau_m[i]`. Names and enumeration codes come
+//! from nsa-vocab (`nsa_vocab::names`, `Law`, `Reaching`, `Reference`, `Configuration`), the
+//! crate the FMUs declare their variables with, so a rename is one edit there (and the round
+//! trip through nsa-master in tests/master_models.rs checks the result, as the master's check
+//! names unknown variables). nsa-master itself stays generic.
 //!
 //! Each system couples one `NsaController` and one `NsaRobot` instance:
 //!
@@ -712,9 +714,11 @@ pub fn system_file_with(
 
     let mut connections = Vec::new();
     for i in 1..=n {
-        connections.push(format!("{PLANT}.enc_l[{i}] -> {CONTROLLER}.enc_l[{i}]"));
-        connections.push(format!("{PLANT}.enc_m[{i}] -> {CONTROLLER}.enc_m[{i}]"));
-        connections.push(format!("{CONTROLLER}.tau_m[{i}] -> {PLANT}.tau_m[{i}]"));
+        for (from, v) in [(PLANT, n::ENC_L), (PLANT, n::ENC_M), (CONTROLLER, n::TAU_M)] {
+            let to = if from == PLANT { CONTROLLER } else { PLANT };
+            let x = n::at(v, i);
+            connections.push(format!("{from}.{x} -> {to}.{x}"));
+        }
     }
     let mut record = Vec::new();
     if let Some(r) = &over.record {

@@ -3,7 +3,7 @@
 //! files and their parsed defaults ([`default_params`]), the FMU variable names ([`names`]),
 //! the integer codes of the enumeration parameters ([`Configuration`], [`Law`], [`Reaching`],
 //! [`Reference`], each with `TryFrom<i32>` naming the FMU variable and the bad value), and
-//! (feature `table`) the plant-parameter declaration both FMUs share ([`plant_params`]).
+//! (feature `table`) the plant-parameter declaration both FMUs share (`plant_params`).
 //!
 //! The FMUs declare their variables with these names and decode their Integer parameters with
 //! these enums; the system-file generator of nsa-experiment writes start values and
