@@ -1037,3 +1037,110 @@ fn describe<M>(
         },
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Default)]
+    struct M {
+        gain: [f64; 3],
+        y: [f64; 3],
+    }
+
+    fn info() -> ModelInfo {
+        ModelInfo {
+            model_name: "T".into(),
+            model_identifier: "T".into(),
+            description: "table test".into(),
+            author: "a".into(),
+            version: "0".into(),
+            license: "MIT".into(),
+            default_experiment: DefaultExperiment {
+                start_time: Some(0.0),
+                stop_time: Some(1.0),
+                tolerance: None,
+                step_size: Some(1e-3),
+            },
+            variable_step: true,
+        }
+    }
+
+    fn table(units: &[&str]) -> Result<VariableTable<M>, TableError> {
+        let mut t = TableBuilder::<M>::new(info());
+        t.real_array("rho", 3, "a gain, 0 < rho < 1")
+            .parameter()
+            .units(units)
+            .min_excluded(0.0)
+            .max_excluded(1.0)
+            .access(
+                |m, j| m.gain[j],
+                |m, j, v| {
+                    m.gain[j] = v;
+                    Ok(())
+                },
+            );
+        t.real_array("y", 3, "an output")
+            .output()
+            .unit("m")
+            .get(|m, j| m.y[j]);
+        let reference = M {
+            gain: [0.5, 0.25, 0.125],
+            y: [0.0; 3],
+        };
+        t.finish(&reference)
+    }
+
+    #[test]
+    fn one_array_declaration_gives_every_element_its_accessor_unit_and_bounds() {
+        let t = table(&["1", "1", "s"]).expect("table");
+        let names: Vec<&str> = t.variables().iter().map(|v| v.name.as_str()).collect();
+        assert_eq!(
+            names,
+            ["rho[1]", "rho[2]", "rho[3]", "y[1]", "y[2]", "y[3]"]
+        );
+        assert!(t.xml().contains(r#"name="rho[3]""#));
+        let rho3 = t.by_name("rho[3]").expect("rho[3]");
+        assert_eq!(rho3.unit.as_deref(), Some("s"));
+        assert_eq!((rho3.min, rho3.max), (Some(0.0), Some(1.0)));
+        assert!(
+            rho3.description.ends_with(
+                "; the bounds 0 and 1 themselves are refused (FMI min/max are inclusive)"
+            ),
+            "{}",
+            rho3.description
+        );
+        let mut m = M::default();
+        let Accessor::Real {
+            get,
+            set: Some(set),
+        } = &rho3.accessor
+        else {
+            panic!("rho[3] is not a settable Real")
+        };
+        set(&mut m, 0.75).expect("inside");
+        assert_eq!((m.gain, get(&m)), ([0.0, 0.0, 0.75], 0.75));
+        for bad in [0.0, 1.0] {
+            let e = set(&mut m, bad).expect_err("endpoint");
+            assert_eq!(
+                e,
+                format!("rho[3] = {bad} is refused: needs 0 < rho[3] < 1")
+            );
+        }
+        assert_eq!(m.gain[2], 0.75, "a refused value is not stored");
+        // The start values are the reference model's, element by element.
+        assert!(t.xml().contains(r#"start="0.125""#));
+    }
+
+    #[test]
+    fn an_array_with_the_wrong_number_of_units_is_an_error_naming_it() {
+        let e = table(&["1", "s"]).err().expect("refused");
+        assert_eq!(
+            e,
+            TableError::Invalid {
+                name: "rho".into(),
+                reason: "2 units given for an array of 3".into()
+            }
+        );
+    }
+}
