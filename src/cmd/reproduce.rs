@@ -61,7 +61,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let models = models_dir()?;
     // Paths in the report are shown relative to the tree that holds `models/` (the source
     // tree, or the installed share directory).
-    let root = models.parent().map(Path::to_path_buf).unwrap_or_else(|| models.clone());
+    let root = models
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| models.clone());
     let opts = nsa_report::reproduce::Options {
         out: args.out,
         quick: args.quick,
