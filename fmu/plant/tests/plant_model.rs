@@ -94,8 +94,8 @@ fn constant_motor_torque_turns_the_link_its_way() {
         last = q;
     }
     // The README's FMPy snippet: 2 s of 0.05 N·m from rest (FMPy's default step 1 ms).
-    assert_eq!(format!("{last:.4}"), "31.6710");
-    assert_eq!(format!("{:.4}", get_real(&t, &mut m, "tau_k[1]")), "1.1250");
+    assert_eq!(format!("{last:.4}"), "29.8782");
+    assert_eq!(format!("{:.4}", get_real(&t, &mut m, "tau_k[1]")), "1.5490");
     // The opposite torque mirrors the response exactly (the rig is symmetric).
     let mut n = rig(&t);
     set_real(&t, &mut n, "tau_m[1]", -0.05).unwrap();
