@@ -43,6 +43,8 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
+    // The commit this binary was built from (build.rs), for the provenance of every output.
+    nsa_master::provenance::set_commit(env!("NSA_GIT_COMMIT"));
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Experiment(a)) => cmd::experiment::run(a),

@@ -202,6 +202,10 @@ def test_mcap_reads_back(reproduced, exp, ctrl):
     assert set(meta) == {"provenance", "units", "system"}, meta.keys()
     summary = json.loads((out / "summary.json").read_text())
     assert meta["provenance"]["commit"] == summary["provenance"]["commit"]
+    # The binary was built in this checkout, so it names its HEAD (not "unknown").
+    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
+    if head.returncode == 0:
+        assert summary["provenance"]["commit"] == head.stdout.strip()
     assert meta["provenance"]["version"] == summary["provenance"]["version"]
     assert meta["units"]["plant.q_l[1]"] == "rad"
     assert meta["units"]["controller.tau_m[1]"] == "N.m"

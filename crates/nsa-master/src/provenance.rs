@@ -6,6 +6,16 @@
 
 use serde::Serialize;
 use std::collections::BTreeMap;
+use std::sync::OnceLock;
+
+static COMMIT: OnceLock<String> = OnceLock::new();
+
+/// Sets the git commit that [`Provenance::current`] reports (the CLI calls it first thing with
+/// the commit its build script recorded); without it the commit is "unknown". Only the first
+/// call counts.
+pub fn set_commit(commit: &str) {
+    let _ = COMMIT.set(commit.to_string());
+}
 
 /// The machine a run ran on.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -23,7 +33,8 @@ pub struct Machine {
 pub struct Provenance {
     /// The workspace version (`CARGO_PKG_VERSION`).
     pub version: String,
-    /// `git rev-parse HEAD` at build time, or "unknown" (built outside a git checkout).
+    /// `git rev-parse HEAD` at the CLI's build time (see [`set_commit`]), or "unknown" (built
+    /// outside a git checkout, or a library user that did not set it).
     pub commit: String,
     /// The date and time of the run, UTC, ISO 8601 (`2026-12-15T03:04:05Z`).
     pub date: String,
@@ -38,7 +49,7 @@ impl Provenance {
             .map_or(0, |d| d.as_secs());
         Provenance {
             version: env!("CARGO_PKG_VERSION").to_string(),
-            commit: env!("NSA_GIT_COMMIT").to_string(),
+            commit: COMMIT.get().map_or("unknown", String::as_str).to_string(),
             date: iso8601_utc(secs),
             machine: Machine {
                 os: std::env::consts::OS.to_string(),

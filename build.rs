@@ -1,5 +1,6 @@
-//! Records the git commit the crate is built from as `NSA_GIT_COMMIT` (for
-//! `provenance::Provenance`): `$NSA_GIT_COMMIT` if set (a build outside a checkout, e.g. a wheel
+//! Records the git commit the CLI is built from as `NSA_GIT_COMMIT`, which `main` hands to
+//! `nsa_master::provenance::set_commit` (a build script here, in the leaf crate, rather than in
+//! nsa-master: a new commit then rebuilds only the CLI, not every crate above nsa-master): `$NSA_GIT_COMMIT` if set (a build outside a checkout, e.g. a wheel
 //! built from an sdist), else `git rev-parse HEAD`, else "unknown". Rebuilt when HEAD moves.
 
 use std::path::Path;
