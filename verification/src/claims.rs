@@ -334,14 +334,8 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         TraceSource::Cosimulation => "co-simulation (2 FMUs, nsa-master)",
         TraceSource::Monolithic => "monolithic (nsa-experiment)",
     };
-    let runner = Runner {
-        opts,
-        source,
-        runs: std::cell::Cell::new(0),
-    };
     let mut checks = Vec::new();
     let mut plots = Vec::new();
-    let mut reports = Vec::new();
 
     // ---------------------------------------------------------------- reduced loop properties
     let prop = run_cases_with_progress(opts.cases, opts.seed, opts.threads, &opts.progress)?;
@@ -350,6 +344,96 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
     // ---------------------------------------------------------------- single joint traces
     let exp_path = opts.models.join("single-joint-sine.toml");
     let exp = Experiment::load(&exp_path).map_err(|e| VerifyError::Setup(format!("{e}")))?;
+    let ctx = Ctx {
+        opts,
+        runner: Runner {
+            opts,
+            source,
+            runs: std::cell::Cell::new(0),
+        },
+        source,
+        src,
+        prop,
+        lp,
+        exp,
+    };
+    let runs = single_joint_runs(&ctx, &mut notes, &mut plots)?;
+    checks.extend(cosim_check(&ctx, &runs)?);
+    eq15_checks(&ctx, &runs, &mut checks)?;
+    reaching_checks(&ctx, &runs, &mut checks)?;
+    eq23_cases_check(&ctx, &mut checks)?;
+    boundary_layer_and_sliding_checks(&ctx, &runs, &mut checks)?;
+    robustness_checks(&ctx, &mut checks)?;
+    full_plant_trace_checks(&ctx, &runs, &mut checks);
+    let reports = vec![runs.rep_sat, runs.rep_pow, runs.rep_slide];
+    exp1_checks(&ctx, &mut checks)?;
+    if opts.robot {
+        exp2_checks(&ctx, &mut checks)?;
+    }
+    let prop = ctx.prop;
+    let failed = checks.iter().filter(|c| c.failed).count();
+    let strict_failures = checks
+        .iter()
+        .filter(|c| c.own_prediction && c.verdict == Verdict::DoesNotHold)
+        .map(|c| c.id.clone())
+        .collect();
+    Ok(ClaimsReport {
+        strict_failures,
+        cases: prop.cases,
+        violations: prop.violations,
+        failed_checks: failed,
+        property: prop,
+        checks,
+        trace_source: source,
+        trace_reports: reports,
+        notes,
+        traces: plots,
+    })
+}
+
+/// What the steps of [`verify`] share: the options, the trace runner, the generated
+/// reduced-loop cases and the single-joint experiment `single-joint-sine.toml`.
+struct Ctx<'a> {
+    opts: &'a VerifyOptions,
+    runner: Runner<'a>,
+    source: TraceSource,
+    /// The traces' source as the table's `source` column spells it.
+    src: &'static str,
+    prop: PropertySummary,
+    lp: ReducedLoop,
+    exp: Experiment,
+}
+
+/// The single-joint runs several checks read (TSM from a 0.1 rad offset, 3 s).
+struct JointRuns {
+    tsm_spec: RunSpec,
+    /// Saturated law, its trace checks.
+    tr_sat: JointTrace,
+    rep_sat: TraceReport,
+    /// Power law sig(s)^rho, its trace checks and actuator settle time \[s\].
+    tr_pow: JointTrace,
+    rep_pow: TraceReport,
+    settle_pow: f64,
+    /// Sliding-phase run (alpha = 10 beta), its trace checks.
+    rep_slide: TraceReport,
+    /// The printed Eq. (15) as a literal motor-torque law.
+    tr_lit: JointTrace,
+}
+
+/// Step 1: the single-joint traces (saturated, power, sliding, printed Eq. (15)); their plots
+/// and the actuator-transient note.
+fn single_joint_runs(
+    ctx: &Ctx,
+    notes: &mut Vec<String>,
+    plots: &mut Vec<PlotTrace>,
+) -> Result<JointRuns, VerifyError> {
+    let Ctx {
+        runner,
+        source,
+        exp,
+        ..
+    } = ctx;
+    let source = *source;
     let tsm_spec = RunSpec {
         law: "tsm".into(),
         reaching: None,
@@ -357,17 +441,17 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         duration: 3.0,
         tsm: None,
     };
-    let tr_sat = runner.run(&exp, &tsm_spec)?;
+    let tr_sat = runner.run(exp, &tsm_spec)?;
     let settle = crate::traces::actuator_settle_time(&tr_sat);
-    let rep_sat = check_trace(&exp, &tsm_spec, &tr_sat, source, settle)?;
+    let rep_sat = check_trace(exp, &tsm_spec, &tr_sat, source, settle)?;
     plots.push(plot("tsm-saturated-offset", &rep_sat, &tr_sat));
     let pow_spec = RunSpec {
         reaching: Some(Psi::Power),
         ..tsm_spec.clone()
     };
-    let tr_pow = runner.run(&exp, &pow_spec)?;
+    let tr_pow = runner.run(exp, &pow_spec)?;
     let settle_pow = crate::traces::actuator_settle_time(&tr_pow);
-    let rep_pow = check_trace(&exp, &pow_spec, &tr_pow, source, settle_pow)?;
+    let rep_pow = check_trace(exp, &pow_spec, &tr_pow, source, settle_pow)?;
     notes.push(format!(
         "Trace checks start after the actuator transient (spring-torque error below 10 % of its peak for good): t_w = {settle:.3} s (saturated law), {settle_pow:.3} s (power law). Before it the inner loop cannot deliver the torque step the reaching law asks for (peak error {:.2} N·m), which the theorem does not cover.",
         tr_sat.tau_k.iter().zip(&tr_sat.tau_k_star).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
@@ -396,43 +480,75 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         tsm: slide_gains,
         ..tsm_spec.clone()
     };
-    let tr_slide = runner.run(&exp, &slide_spec)?;
+    let tr_slide = runner.run(exp, &slide_spec)?;
     let settle_slide = crate::traces::actuator_settle_time(&tr_slide);
-    let rep_slide = check_trace(&exp, &slide_spec, &tr_slide, source, settle_slide)?;
+    let rep_slide = check_trace(exp, &slide_spec, &tr_slide, source, settle_slide)?;
     plots.push(plot(
         "tsm-sliding-alpha-over-beta-10",
         &rep_slide,
         &tr_slide,
     ));
-    let tr_lit = runner.run(&exp, &lit_spec)?;
+    let tr_lit = runner.run(exp, &lit_spec)?;
+    Ok(JointRuns {
+        tsm_spec,
+        tr_sat,
+        rep_sat,
+        tr_pow,
+        rep_pow,
+        settle_pow,
+        rep_slide,
+        tr_lit,
+    })
+}
 
+/// Step 2: the co-simulation equals the monolithic loop (only with FMUs).
+fn cosim_check(ctx: &Ctx, runs: &JointRuns) -> Result<Option<Check>, VerifyError> {
+    let Ctx {
+        source, src, exp, ..
+    } = ctx;
+    let source = *source;
+    let src = *src;
+    let JointRuns {
+        tsm_spec, tr_sat, ..
+    } = runs;
     // The co-simulation reproduces the monolithic loop (the traces below are the loop's).
-    if source == TraceSource::Cosimulation {
-        let mono = monolithic(&exp, &tsm_spec)?;
-        let n = mono.q.len().min(tr_sat.q.len());
-        let dq = (0..n).fold(0.0f64, |m, k| m.max((mono.q[k] - tr_sat.q[k]).abs()));
-        let scale = mono.q.iter().fold(1e-6f64, |m, q| m.max(q.abs()));
-        checks.push(
-            check(
-                "cosim-equals-monolithic",
-                "The FMU co-simulation (Jacobi, nsa-master) is the monolithic closed loop",
-                "(not a paper claim: precondition of every trace check)",
-                format!("max |q_cosim - q_mono| over {n} samples of the single-joint TSM run, tolerance 1e-9 x max |q|"),
-                1e-9 * scale,
-                dq,
-                src,
-                if dq <= 1e-9 * scale && n + 1 >= mono.q.len() {
-                    Verdict::Holds
-                } else {
-                    Verdict::DoesNotHold
-                },
-                Some(Verdict::Holds),
-                "the system file couples the two FMUs with Jacobi steps, which is the monolithic loop's own order (controller samples the encoders of t_k, the plant advances with the torque of t_k); the co-simulation is expected to be bitwise equal".into(),
-            )
-            .a_priori(dq / (1e-9 * scale), "rad", None),
-        );
+    if source != TraceSource::Cosimulation {
+        return Ok(None);
     }
+    let mono = monolithic(exp, tsm_spec)?;
+    let n = mono.q.len().min(tr_sat.q.len());
+    let dq = (0..n).fold(0.0f64, |m, k| m.max((mono.q[k] - tr_sat.q[k]).abs()));
+    let scale = mono.q.iter().fold(1e-6f64, |m, q| m.max(q.abs()));
+    Ok(Some(
+        check(
+            "cosim-equals-monolithic",
+            "The FMU co-simulation (Jacobi, nsa-master) is the monolithic closed loop",
+            "(not a paper claim: precondition of every trace check)",
+            format!("max |q_cosim - q_mono| over {n} samples of the single-joint TSM run, tolerance 1e-9 x max |q|"),
+            1e-9 * scale,
+            dq,
+            src,
+            if dq <= 1e-9 * scale && n + 1 >= mono.q.len() {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            },
+            Some(Verdict::Holds),
+            "the system file couples the two FMUs with Jacobi steps, which is the monolithic loop's own order (controller samples the encoders of t_k, the plant advances with the torque of t_k); the co-simulation is expected to be bitwise equal".into(),
+        )
+        .a_priori(dq / (1e-9 * scale), "rad", None),
+    ))
+}
 
+/// Step 3: Eq. (15) as printed (own sign convention; literal motor torque) and corrected.
+fn eq15_checks(ctx: &Ctx, runs: &JointRuns, checks: &mut Vec<Check>) -> Result<(), VerifyError> {
+    let Ctx {
+        src, prop, lp, exp, ..
+    } = ctx;
+    let src = *src;
+    let JointRuns {
+        rep_sat, tr_lit, ..
+    } = runs;
     // Eq. (15) as printed, two separate questions.
     // (a) The printed bracket in its own sign convention, as an acceleration command through
     //     the lagged spring torque (the inner loop's first-order equivalent 2ζ/ω_n).
@@ -529,12 +645,28 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             format!(
                 "{covered} of {} cases covered a priori; full plant: {}",
                 prop.cases,
-                trace_model_text(&rep_sat)
+                trace_model_text(rep_sat)
             ),
         )
         .a_priori(prop.worst_d_ratio, "rad/s^2 (ratio of s-accelerations)", Some(0.25)),
     );
+    Ok(())
+}
 
+/// Step 4: Eq. (17)-(22) reaching time and the printed Eq. (23) on the nominal case.
+fn reaching_checks(
+    ctx: &Ctx,
+    runs: &JointRuns,
+    checks: &mut Vec<Check>,
+) -> Result<(), VerifyError> {
+    let Ctx { lp, .. } = ctx;
+    let JointRuns {
+        tr_pow,
+        rep_pow,
+        settle_pow,
+        ..
+    } = runs;
+    let settle_pow = *settle_pow;
     // Eq. (17)–(22): finite-time reaching with the corrected lemma constant.
     let nom = ReducedCase {
         reaching: Psi::Power,
@@ -584,7 +716,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             .position(|s| s.abs() <= small)
             .map_or(f64::INFINITY, |k| tr.t[k]);
     let exact_holds = t_small <= exact + TS;
-    let t_full = full_plant_time_to(&tr_pow, settle_pow, 0.02);
+    let t_full = full_plant_time_to(tr_pow, settle_pow, 0.02);
     let plaw = ReachingLaw::new(rep_pow.tsm.alpha_t, rep_pow.tsm.beta_t, rep_pow.tsm.rho)?;
     let (printed_full, exact_full) = (
         plaw.paper_eq23_time(rep_pow.checks.s0)?,
@@ -624,7 +756,12 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         )
         .refutation("s"),
     );
+    Ok(())
+}
 
+/// Step 5: the printed Eq. (23) over generated gains.
+fn eq23_cases_check(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyError> {
+    let Ctx { opts, .. } = ctx;
     let eq23 = crate::property::eq23_cases(opts.cases.clamp(1, 500), opts.seed)?;
     checks.push(
         check(
@@ -653,7 +790,20 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         )
         .refutation("cases"),
     );
+    Ok(())
+}
 
+/// Step 6: Eq. (16) boundary layer and the sliding phase (reduced loop, nominal case).
+fn boundary_layer_and_sliding_checks(
+    ctx: &Ctx,
+    runs: &JointRuns,
+    checks: &mut Vec<Check>,
+) -> Result<(), VerifyError> {
+    let Ctx { src, prop, lp, .. } = ctx;
+    let src = *src;
+    let JointRuns {
+        rep_sat, rep_slide, ..
+    } = runs;
     // Eq. (16): boundary layer, on the reduced loop's nominal case (exact model).
     let sat_case = ReducedCase::nominal();
     let sat_rep = lp.check(&sat_case)?;
@@ -693,7 +843,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
                 sat_meas,
                 sc.reach_predicted,
                 violations_of(&sc.violations),
-                trace_model_text(&rep_sat)
+                trace_model_text(rep_sat)
             ),
         )
         .a_priori(sat_meas / sc.reach_predicted, "s", Some(0.25)),
@@ -749,7 +899,14 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         )
         .a_priori(rate_meas / rate_pred, "1/s", Some(0.9)),
     );
+    Ok(())
+}
 
+/// Step 7: Eq. (24)-(34) over the generated cases, the equilibria under a constant
+/// disturbance, and the controller's validation.
+fn robustness_checks(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyError> {
+    let Ctx { prop, lp, .. } = ctx;
+    let covered = ctx.prop.cases - ctx.prop.uncovered;
     // Eq. (24)–(34): robustness over the generated cases.
     let cover_ok = covered > 0 && prop.reaching_nontrivial > 0;
     let factors_ok = prop.worst_reach_ratio >= 0.25
@@ -797,7 +954,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         ("eq24-34-equilibrium-sat-layer", Psi::Saturated, 0.01),
         ("eq24-34-equilibrium-power", Psi::Power, 0.2),
     ] {
-        let (pred, meas) = equilibrium(&lp, psi, tau)?;
+        let (pred, meas) = equilibrium(lp, psi, tau)?;
         let ratio = meas / pred;
         checks.push(
             check(
@@ -851,7 +1008,17 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         )
         .a_priori(refused as f64 / bad as f64, "parameter sets", Some(1.0)),
     );
+    Ok(())
+}
 
+/// Step 8: the full-plant trace rows (a priori where the analysis covers the joint) and the
+/// perturbation mapping.
+fn full_plant_trace_checks(ctx: &Ctx, runs: &JointRuns, checks: &mut Vec<Check>) {
+    let Ctx { src, .. } = ctx;
+    let src = *src;
+    let JointRuns {
+        rep_sat, rep_pow, ..
+    } = runs;
     // Full-plant traces: predictions only where the a-priori analysis covers the joint.
     for (id, rep, kind, pred, meas, what, units) in [
         (
@@ -919,7 +1086,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             "D: inertia/damping changes, elastic-element losses, external torque (Eq. (25))",
             format!(
                 "crate::perturbation with the declared full-plant quantities; {}",
-                trace_model_text(&rep_sat)
+                trace_model_text(rep_sat)
             ),
             rep_sat.formula_d_max,
             rep_sat.checks.d_measured_max,
@@ -941,20 +1108,27 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         .informational("rad/s^2")
         .own(),
     );
-    reports.push(rep_sat);
-    reports.push(rep_pow);
-    reports.push(rep_slide);
-    // ---------------------------------------------------------------- experiment 1 vs paper
-    let full = |law: &str| RunSpec {
+}
+
+/// The full-length run of `law` on the single-joint experiment.
+fn full_run_spec(exp: &Experiment, law: &str) -> RunSpec {
+    RunSpec {
         law: law.into(),
         reaching: None,
         offset: 0.0,
         duration: exp.file.duration,
         tsm: None,
-    };
+    }
+}
+
+/// Step 9: experiment 1 (single joint, theta_exp = 0.5 sin(2t)) against our predictions and
+/// the paper.
+fn exp1_checks(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyError> {
+    let Ctx { runner, exp, .. } = ctx;
+    let full = |law: &str| full_run_spec(exp, law);
     let [a, b] = exp.file.steady_state_window;
-    let tr_tsm = runner.run(&exp, &full("tsm"))?;
-    let tr_pd = runner.run(&exp, &full("pd-cascade"))?;
+    let tr_tsm = runner.run(exp, &full("tsm"))?;
+    let tr_pd = runner.run(exp, &full("pd-cascade"))?;
     let (e_tsm, e_pd) = (window_max(&tr_tsm, a, b), window_max(&tr_pd, a, b));
     // A priori: the declared model of the joint (the reduced loop with the file's mismatch,
     // the inner loop's lag 2ζ/ω_n, the link friction and the spring-curve error), predicting
@@ -966,7 +1140,7 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         .iter()
         .any(|c| c.name == "tsm-optimised");
     let tr_opt = if has_opt {
-        Some(runner.run(&exp, &full("tsm-optimised"))?)
+        Some(runner.run(exp, &full("tsm-optimised"))?)
     } else {
         None
     };
@@ -992,9 +1166,24 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             t.failure.clone(),
         ));
     }
-    for (id, law, e_meas, fail) in predicted_rows {
+    exp1_predicted_checks(ctx, predicted_rows, checks)?;
+    exp1_variants_check(ctx, checks)?;
+    exp1_paper_checks(ctx, &tr_tsm, &tr_pd, tr_opt.as_ref(), checks);
+    Ok(())
+}
+
+/// Step 9a: each law's steady-state error against the declared model's prediction.
+fn exp1_predicted_checks(
+    ctx: &Ctx,
+    rows: Vec<(&str, &str, f64, Option<String>)>,
+    checks: &mut Vec<Check>,
+) -> Result<(), VerifyError> {
+    let Ctx { src, exp, .. } = ctx;
+    let src = *src;
+    let [a, b] = ctx.exp.file.steady_state_window;
+    for (id, law, e_meas, fail) in rows {
         let fail = &fail;
-        let (e_model, model_text) = crate::traces::declared_model_error(&exp, law)?;
+        let (e_model, model_text) = crate::traces::declared_model_error(exp, law)?;
         let ratio = e_meas / e_model;
         checks.push(
             check(
@@ -1019,6 +1208,17 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             .a_priori(ratio, "rad", Some(1.0 / 3.0)),
         );
     }
+    Ok(())
+}
+
+/// Step 9b: the full joint over gains and mismatch boxes, each predicted before it runs.
+fn exp1_variants_check(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyError> {
+    let Ctx {
+        runner, src, exp, ..
+    } = ctx;
+    let src = *src;
+    let full = |law: &str| full_run_spec(exp, law);
+    let [a, b] = exp.file.steady_state_window;
     // The full joint for a subset of cases: the file's TSM with alpha in {20, 40, 75} and two
     // declared mismatch boxes, each predicted by the declared model before it runs.
     let p_file = match exp
@@ -1095,6 +1295,21 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
         .informational("factor (max of ratio, 1/ratio)")
         .own(),
     );
+    Ok(())
+}
+
+/// Step 9c: the paper's numbers for experiment 1 (informational).
+fn exp1_paper_checks(
+    ctx: &Ctx,
+    tr_tsm: &JointTrace,
+    tr_pd: &JointTrace,
+    tr_opt: Option<&JointTrace>,
+    checks: &mut Vec<Check>,
+) {
+    let Ctx { src, exp, .. } = ctx;
+    let src = *src;
+    let [a, b] = exp.file.steady_state_window;
+    let (e_tsm, e_pd) = (window_max(tr_tsm, a, b), window_max(tr_pd, a, b));
     checks.push(check(
         "exp1-tsm-error",
         "Single joint, theta_exp = 0.5 sin(2t): TSM stabilised error about 0.001 rad (paper §5.2, Figure 6)",
@@ -1172,133 +1387,119 @@ pub fn verify(opts: &VerifyOptions) -> Result<ClaimsReport, VerifyError> {
             ),
         ).informational("ratio"));
     }
-
-    // ---------------------------------------------------------------- experiment 2 vs paper
-    if opts.robot {
-        let rp = opts.models.join("robot-circle.toml");
-        let rexp = Experiment::load(&rp).map_err(|e| VerifyError::Setup(format!("{e}")))?;
-        let run = |name: &str| -> Result<crate::traces::CosimMetrics, VerifyError> {
-            if let (Some(f), TraceSource::Cosimulation) = (&opts.fmus, source) {
-                return crate::traces::cosim_metrics(&rexp, name, f, &opts.scratch);
-            }
-            let law = rexp
-                .law(name)
-                .map_err(|e| VerifyError::Setup(format!("{e}")))?;
-            let m = rexp
-                .run(name, law, false)
-                .map_err(|e| VerifyError::Run {
-                    run: name.into(),
-                    detail: e.to_string(),
-                })?
-                .metrics;
-            Ok(crate::traces::CosimMetrics {
-                rms_error: m.rms_error,
-                max_abs_error: m.max_abs_error,
-                cartesian_rmse_mm: m.cartesian_rmse_mm,
-                failure: m.failure,
-            })
-        };
-        let (mt, mp) = (run("tsm")?, run("pd-cascade")?);
-        let (ct, cp) = (
-            mt.cartesian_rmse_mm.unwrap_or(f64::NAN),
-            mp.cartesian_rmse_mm.unwrap_or(f64::NAN),
-        );
-        checks.push(check(
-            "exp2-rmse",
-            "3-DOF circle: Cartesian RMSE TSM 1.23 mm vs PD 2.37 mm (paper §5.3, Figure 9)",
-            "TSM 1.23 mm, PD 2.37 mm (ratio 0.52)",
-            format!("RMSE (with the square Eq. (35) omits) over the window; TSM {ct:.3} mm, PD {cp:.3} mm"),
-            1.23 / 2.37,
-            ct / cp,
-            src,
-            if ct < cp {
-                Verdict::Holds
-            } else {
-                Verdict::DoesNotHold
-            },
-            None,
-            format!(
-                "informational; failures: tsm {}, pd {}",
-                failure_text(&mt.failure),
-                failure_text(&mp.failure)
-            ),
-        ).informational("ratio"));
-        if rexp
-            .file
-            .controllers
-            .iter()
-            .any(|c| c.name == "tsm-optimised")
-        {
-            let mo = run("tsm-optimised")?;
-            let co = mo.cartesian_rmse_mm.unwrap_or(f64::NAN);
-            checks.push(check(
-                "exp2-rmse-optimised",
-                "3-DOF circle: TSM (optimised gains) RMSE below the optimised PD's (paper §5.3: 1.23 vs 2.37 mm)",
-                "TSM 1.23 mm, PD 2.37 mm (ratio 0.52)",
-                format!("TSM-optimised {co:.3} mm, PD {cp:.3} mm"),
-                1.23 / 2.37,
-                co / cp,
-                src,
-                if co < cp {
-                    Verdict::Holds
-                } else {
-                    Verdict::DoesNotHold
-                },
-                None,
-                format!("informational; failure: {}", failure_text(&mo.failure)),
-            ).informational("ratio"));
-        }
-        let better = (0..mt.rms_error.len().min(mp.rms_error.len()))
-            .filter(|&i| mt.rms_error[i] < mp.rms_error[i])
-            .count();
-        checks.push(check(
-            "exp2-joints",
-            "3-DOF: TSM joint errors below PD's on every joint; joints 1-2 below 0.002 rad (paper §5.3, Figure 10)",
-            "joints 1, 2 mean error < 0.002 rad; TSM < PD on all three",
-            format!(
-                "RMS joint errors TSM {:?}, PD {:?}",
-                mt.rms_error
-                    .iter()
-                    .map(|x| format!("{x:.2e}"))
-                    .collect::<Vec<_>>(),
-                mp.rms_error
-                    .iter()
-                    .map(|x| format!("{x:.2e}"))
-                    .collect::<Vec<_>>()
-            ),
-            3.0,
-            better as f64,
-            src,
-            if better == 3 && mt.rms_error.iter().take(2).all(|e| *e < 0.002) {
-                Verdict::Holds
-            } else {
-                Verdict::DoesNotHold
-            },
-            None,
-            "informational: measured = number of joints where TSM beats PD".into(),
-        ).informational("joints"));
-    }
-    let failed = checks.iter().filter(|c| c.failed).count();
-    let strict_failures = checks
-        .iter()
-        .filter(|c| c.own_prediction && c.verdict == Verdict::DoesNotHold)
-        .map(|c| c.id.clone())
-        .collect();
-    Ok(ClaimsReport {
-        strict_failures,
-        cases: prop.cases,
-        violations: prop.violations,
-        failed_checks: failed,
-        property: prop,
-        checks,
-        trace_source: source,
-        trace_reports: reports,
-        notes,
-        traces: plots,
-    })
 }
 
-/// First time after `from` (relative to the first sample) at which |s| ≤ `frac`·|s(from)|,
+/// Step 10: experiment 2 (3-DOF circle) against the paper (informational).
+fn exp2_checks(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyError> {
+    let Ctx {
+        opts, source, src, ..
+    } = ctx;
+    let source = *source;
+    let src = *src;
+    let rp = opts.models.join("robot-circle.toml");
+    let rexp = Experiment::load(&rp).map_err(|e| VerifyError::Setup(format!("{e}")))?;
+    let run = |name: &str| -> Result<crate::traces::CosimMetrics, VerifyError> {
+        if let (Some(f), TraceSource::Cosimulation) = (&opts.fmus, source) {
+            return crate::traces::cosim_metrics(&rexp, name, f, &opts.scratch);
+        }
+        let law = rexp
+            .law(name)
+            .map_err(|e| VerifyError::Setup(format!("{e}")))?;
+        let m = rexp
+            .run(name, law, false)
+            .map_err(|e| VerifyError::Run {
+                run: name.into(),
+                detail: e.to_string(),
+            })?
+            .metrics;
+        Ok(crate::traces::CosimMetrics {
+            rms_error: m.rms_error,
+            max_abs_error: m.max_abs_error,
+            cartesian_rmse_mm: m.cartesian_rmse_mm,
+            failure: m.failure,
+        })
+    };
+    let (mt, mp) = (run("tsm")?, run("pd-cascade")?);
+    let (ct, cp) = (
+        mt.cartesian_rmse_mm.unwrap_or(f64::NAN),
+        mp.cartesian_rmse_mm.unwrap_or(f64::NAN),
+    );
+    checks.push(check(
+        "exp2-rmse",
+        "3-DOF circle: Cartesian RMSE TSM 1.23 mm vs PD 2.37 mm (paper §5.3, Figure 9)",
+        "TSM 1.23 mm, PD 2.37 mm (ratio 0.52)",
+        format!("RMSE (with the square Eq. (35) omits) over the window; TSM {ct:.3} mm, PD {cp:.3} mm"),
+        1.23 / 2.37,
+        ct / cp,
+        src,
+        if ct < cp {
+            Verdict::Holds
+        } else {
+            Verdict::DoesNotHold
+        },
+        None,
+        format!(
+            "informational; failures: tsm {}, pd {}",
+            failure_text(&mt.failure),
+            failure_text(&mp.failure)
+        ),
+    ).informational("ratio"));
+    if rexp
+        .file
+        .controllers
+        .iter()
+        .any(|c| c.name == "tsm-optimised")
+    {
+        let mo = run("tsm-optimised")?;
+        let co = mo.cartesian_rmse_mm.unwrap_or(f64::NAN);
+        checks.push(check(
+            "exp2-rmse-optimised",
+            "3-DOF circle: TSM (optimised gains) RMSE below the optimised PD's (paper §5.3: 1.23 vs 2.37 mm)",
+            "TSM 1.23 mm, PD 2.37 mm (ratio 0.52)",
+            format!("TSM-optimised {co:.3} mm, PD {cp:.3} mm"),
+            1.23 / 2.37,
+            co / cp,
+            src,
+            if co < cp {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            },
+            None,
+            format!("informational; failure: {}", failure_text(&mo.failure)),
+        ).informational("ratio"));
+    }
+    let better = (0..mt.rms_error.len().min(mp.rms_error.len()))
+        .filter(|&i| mt.rms_error[i] < mp.rms_error[i])
+        .count();
+    checks.push(check(
+        "exp2-joints",
+        "3-DOF: TSM joint errors below PD's on every joint; joints 1-2 below 0.002 rad (paper §5.3, Figure 10)",
+        "joints 1, 2 mean error < 0.002 rad; TSM < PD on all three",
+        format!(
+            "RMS joint errors TSM {:?}, PD {:?}",
+            mt.rms_error
+                .iter()
+                .map(|x| format!("{x:.2e}"))
+                .collect::<Vec<_>>(),
+            mp.rms_error
+                .iter()
+                .map(|x| format!("{x:.2e}"))
+                .collect::<Vec<_>>()
+        ),
+        3.0,
+        better as f64,
+        src,
+        if better == 3 && mt.rms_error.iter().take(2).all(|e| *e < 0.002) {
+            Verdict::Holds
+        } else {
+            Verdict::DoesNotHold
+        },
+        None,
+        "informational: measured = number of joints where TSM beats PD".into(),
+    ).informational("joints"));
+    Ok(())
+}
 /// measured from `from` \[s\] (infinite if never).
 fn full_plant_time_to(tr: &JointTrace, from: f64, frac: f64) -> f64 {
     let Some(&t0) = tr.t.first() else {
