@@ -159,6 +159,12 @@ fn verify_certify_adds_the_certificates() {
     assert!(rows
         .iter()
         .any(|r| r["id"] == "cert-single-joint-tsm-10pct" && r["verdict"] == "holds"));
+    // Tracking the experiment's sine, certified with its residual as a bounded disturbance.
+    assert!(rows
+        .iter()
+        .any(|r| r["id"] == "cert-single-joint-tsm-10pct-tracking-sine"
+            && r["verdict"] == "holds"
+            && r["failed"] == false));
     let file: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.path().join("certificates.json")).unwrap(),
     )

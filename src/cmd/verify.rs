@@ -134,7 +134,11 @@ fn certificates(
     eprintln!("verify: interval certificates of the reduced sampled loop");
     let tsm = certify::experiment_gains(&models_dir(), "single-joint-sine.toml", "tsm")?;
     let lp = ReducedLoop::nominal()?;
-    let timed = certify::run(&certify::standard_boxes(tsm), &lp).context("certificates")?;
+    let mut boxes = certify::standard_boxes(tsm);
+    // Tracking the experiment's sine, its residual a bounded disturbance (declared quantities).
+    let (amp, omega) = certify::experiment_sine(&models_dir(), "single-joint-sine.toml")?;
+    boxes.insert(1, certify::tracking_box(&boxes[0], &lp, amp, omega)?);
+    let timed = certify::run(&boxes, &lp).context("certificates")?;
     let certs: Vec<_> = timed.iter().map(|t| t.certificate.clone()).collect();
     let rows = certify::rows(&certs);
     report.failed_checks += rows.iter().filter(|r| r.failed).count();

@@ -11,6 +11,9 @@
 //! same formula written over [`interval::Num`]. The true plant has J = f_J Ĵ, b = f_b b̂ with
 //! f_J ∈ \[1 − μ_J, 1 + μ_J\], f_b ∈ \[1 − μ_b, 1 + μ_b\], and |τ_d(t)| ≤ D (any measurable τ_d).
 //! Only the saturated reaching law ψ(s) = sat(s/δ) (the controller's default) is certified.
+//! Tracking a sine θ_exp = A sin(ωt) is certified through the same loop: in error coordinates
+//! the reference leaves a residual bounded from declared quantities ([`reference_disturbance`]),
+//! added to D ([`tracking_box`]).
 //!
 //! # The exact sampled map
 //! Over one sample the held torque gives a linear ODE, solved in closed form: with
@@ -57,6 +60,10 @@
 //! (its inertia-error term ε α Ė and the intersample terms scale with Ė ≥ S0/β), so the
 //! predicted band is a fixed fraction of S0 at best: at ±30 % inertia error it exceeds every
 //! region tried, even without disturbance, and nothing can be certified against it.
+//! Tracking the single-joint experiment's 0.5 sin(2t) with the ±10 % box (D_ref = 0.0122 N·m on
+//! top of D = 0.01 N·m) is certified too (N_cert = 41 of N_pred = 42); its band is 1.43× the
+//! regulation band, and the RK4 reduced loop at the box's corners stays at |s| ≤ 0.33 × the
+//! target after 1 s.
 
 pub mod interval;
 
@@ -653,6 +660,95 @@ pub fn standard_boxes(tsm: TsmParams) -> Vec<CertBox> {
             ..base
         },
     ]
+}
+
+/// The sine θ_exp = A sin(ωt + φ) + o of joint 1 of an experiment file: (A \[rad\], ω \[rad/s\]).
+pub fn experiment_sine(models: &Path, file: &str) -> Result<(f64, f64), VerifyError> {
+    let path = models.join(file);
+    let exp = Experiment::load(&path).map_err(|e| VerifyError::Setup(format!("{e}")))?;
+    match &exp.file.reference {
+        nsa_control::ReferenceSpec::JointSine {
+            amplitude, omega, ..
+        } => match (amplitude.first(), omega.first()) {
+            (Some(a), Some(w)) => Ok((*a, *w)),
+            _ => Err(VerifyError::Setup(format!(
+                "{}: [reference] has no joint-1 amplitude or omega",
+                path.display()
+            ))),
+        },
+        _ => Err(VerifyError::Setup(format!(
+            "{}: [reference] is not a joint sine",
+            path.display()
+        ))),
+    }
+}
+
+/// The bound D_ref \[N·m\] on the equivalent disturbance of tracking θ_exp = A sin(ωt) with
+/// the real law (Eq. (13), (16), the corrected law τ* = Ĵ(θ̈_exp − ë*) + b̂ θ̇_l held over T).
+///
+/// In the error coordinates e = θ_exp − θ_l the plant J θ̈_l = τ*_k − b θ̇_l + τ_d (Eq. (26))
+/// reads −J ë = −Ĵ ë*_k − b̂ ė_k + b ė + τ_d + r(t), the regulation loop this module certifies
+/// (θ_l ↦ −e), with the reference's residual
+/// r = (Ĵ − J) θ̈_exp(t) + Ĵ (θ̈_exp(t_k) − θ̈_exp(t)) + (b̂ − b) θ̇_exp(t) + b̂ (θ̇_exp(t_k) − θ̇_exp(t)).
+/// With |θ̇_exp| ≤ Aω, |θ̈_exp| ≤ Aω², |θ⃛_exp| ≤ Aω³ and |t − t_k| ≤ T:
+/// |r| ≤ μ_J Ĵ Aω² + Ĵ T Aω³ + μ_b b̂ Aω + b̂ T Aω² = D_ref, declared quantities only. So a
+/// certificate of regulation with |τ_d| ≤ D + D_ref covers tracking with |τ_d| ≤ D (τ_d + r is
+/// measurable and bounded, which is all the enclosure needs). Rounded up by a relative 1e-12.
+pub fn reference_disturbance(
+    j_nom: f64,
+    b_nom: f64,
+    inertia_rel_error: f64,
+    damping_rel_error: f64,
+    amplitude: f64,
+    omega: f64,
+) -> f64 {
+    let (a1, a2, a3) = (
+        amplitude.abs() * omega.abs(),
+        amplitude.abs() * omega * omega,
+        amplitude.abs() * omega.abs().powi(3),
+    );
+    let d = inertia_rel_error * j_nom * a2
+        + j_nom * TS * a3
+        + damping_rel_error * b_nom * a1
+        + b_nom * TS * a2;
+    d * (1.0 + 1e-12)
+}
+
+/// `base` turned into a tracking certificate of θ_exp = A sin(ωt): the same gains, parameter
+/// box and region, the disturbance bound raised by [`reference_disturbance`] (so the row's D is
+/// the declared D plus D_ref), named `<base>-tracking-sine`.
+pub fn tracking_box(
+    base: &CertBox,
+    lp: &ReducedLoop,
+    amplitude: f64,
+    omega: f64,
+) -> Result<CertBox, VerifyError> {
+    if !(amplitude.is_finite() && omega.is_finite()) {
+        return Err(setup(
+            &base.name,
+            format!("the reference amplitude and omega must be finite (got {amplitude}, {omega})"),
+        ));
+    }
+    let d_ref = |mu_j: f64, mu_b: f64| {
+        reference_disturbance(
+            lp.inertia_nominal(),
+            lp.damping_nominal(),
+            mu_j,
+            mu_b,
+            amplitude,
+            omega,
+        )
+    };
+    Ok(CertBox {
+        name: format!("{}-tracking-sine", base.name),
+        disturbance_max: base.disturbance_max
+            + d_ref(base.inertia_rel_error, base.damping_rel_error),
+        predicted_for: base.predicted_for.map(|pb| ParamBox {
+            disturbance_max: pb.disturbance_max + d_ref(pb.inertia_rel_error, pb.damping_rel_error),
+            ..pb
+        }),
+        ..base.clone()
+    })
 }
 
 fn setup(name: &str, msg: impl std::fmt::Display) -> VerifyError {

@@ -360,3 +360,66 @@ fn a_region_whose_wall_the_loop_crosses_is_refuted() {
     assert!(x.e_next.lo > b.e_max || x.e_next.hi < -b.e_max, "{x:?}");
     assert!(x.resimulated_e_next.abs() > b.e_max);
 }
+
+#[test]
+fn tracking_the_sine_is_certified_as_a_bounded_disturbance() {
+    let lp = lp();
+    let base = certify::standard_boxes(gains())[0].clone();
+    let (a, w) = certify::experiment_sine(&models(), "single-joint-sine.toml").unwrap();
+    assert_eq!((a, w), (0.5, 2.0));
+    let t = certify::tracking_box(&base, &lp, a, w).unwrap();
+    // D_ref from declared quantities only: μ_J Ĵ Aω² + Ĵ T Aω³ + μ_b b̂ Aω + b̂ T Aω².
+    let (j, b) = (lp.inertia_nominal(), lp.damping_nominal());
+    let want = 0.1 * j * 2.0 + j * 1e-3 * 4.0 + 0.1 * b * 1.0 + b * 1e-3 * 2.0;
+    let d_ref = t.disturbance_max - base.disturbance_max;
+    assert!((d_ref - want).abs() <= 1e-9 * want, "{d_ref} vs {want}");
+    assert_eq!(t.name, "single-joint-tsm-10pct-tracking-sine");
+    let c = certify::certify(&t, &lp).unwrap();
+    assert_eq!(c.verdict, CertVerdict::Certified, "{}", c.note);
+    assert!(c.prediction.target < t.s_max && c.undecided == 0);
+    let reg = certify::certify(&base, &lp).unwrap();
+    assert!(c.prediction.target > reg.prediction.target);
+    // The certified claim on the tracking loop itself (RK4 with substeps, the sine reference,
+    // the box's corners, a constant disturbance ±D): from |s| = S0 the band is reached within
+    // the predicted samples and never left; from inside the band it is never left.
+    let n_pred = c.prediction.samples_predicted.unwrap();
+    for (fj, fb, d) in [
+        (1.1, 0.9, 0.01),
+        (0.9, 1.1, -0.01),
+        (1.1, 1.1, -0.01),
+        (0.9, 0.9, 0.01),
+    ] {
+        for (e0, ed0) in [
+            (0.8 * t.e_max, 0.0),
+            (-0.8 * t.e_max, 0.0),
+            (0.0, 0.5 * c.prediction.target / t.tsm.beta),
+        ] {
+            let case = nsa_verification::reduced::ReducedCase {
+                tsm: t.tsm,
+                reaching: ReachingLaw::Saturated,
+                e0,
+                e_dot0: ed0,
+                ref_amplitude: a,
+                ref_omega: w,
+                dist_amplitude: d.abs(),
+                dist_freq_hz: 0.0,
+                dist_phase: std::f64::consts::FRAC_PI_2.copysign(d),
+                inertia_factor: fj,
+                damping_factor: fb,
+                lag: 0.0,
+            };
+            let tr = lp.simulate(&case, 3.0).unwrap();
+            let k_in =
+                tr.s.iter()
+                    .position(|s| s.abs() <= c.prediction.target)
+                    .expect("band reached");
+            assert!(k_in <= n_pred, "{fj} {fb} {d} {e0}: {k_in} > {n_pred}");
+            let after = tr.s[k_in..].iter().fold(0.0f64, |m, s| m.max(s.abs()));
+            assert!(
+                after <= c.prediction.target,
+                "{after} > {}",
+                c.prediction.target
+            );
+        }
+    }
+}
