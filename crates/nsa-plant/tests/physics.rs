@@ -496,3 +496,219 @@ fn last_bit_time_differences_snap_and_index_the_same_noise_period() {
     assert_eq!(noise_index(12.0005, 1e-3), 12_000, "held within the period");
     assert_eq!(noise_index(12.001 - 1e-15, 1e-3), 12_001);
 }
+
+/// The robot's joints 1 (NSA) and 3 (cable) from the shipped model.
+fn robot_joints() -> (
+    nsa_plant::joint::NsaJointParams,
+    nsa_plant::joint::CableJointParams,
+) {
+    match robot_params() {
+        PlantParams::Robot3dof(r) => (r.joint1, r.joint3),
+        _ => panic!("robot file is not a robot"),
+    }
+}
+
+/// Eq. (6)-(7) and the drive/link formulas of `joint.rs` against values computed by hand here
+/// (caught mutants of the mutation benchmark: `ratio` with + for *, `j_eq` constant,
+/// `validate` returning Ok).
+#[test]
+fn motor_drive_and_joint_formulas_match_eq_6_7_by_hand() {
+    use nsa_plant::joint::{Joint, MotorDrive};
+    let m = MotorDrive {
+        rotor_inertia: 2.0,
+        reducer_inertia: 9.0,
+        drum_inertia: 450.0,
+        rotor_damping: 0.5,
+        reducer_damping: 18.0,
+        drum_damping: 675.0,
+        r1: 3.0,
+        r2: 5.0,
+        torque_limit: 1.5,
+        friction: Friction::NONE,
+    };
+    assert_eq!(m.ratio(), 15.0);
+    // J_eq = 2 + 9/9 + 450/225 = 5, b_eq = 0.5 + 18/9 + 675/225 = 5.5.
+    assert_eq!(m.j_eq(), 5.0);
+    assert_eq!(m.b_eq(), 5.5);
+    assert_eq!(
+        [m.saturate(2.0), m.saturate(-2.0), m.saturate(0.25)],
+        [1.5, -1.5, 0.25]
+    );
+    m.validate("m").unwrap();
+    for (field, bad) in [
+        (
+            "rotor_inertia",
+            MotorDrive {
+                rotor_inertia: 0.0,
+                ..m
+            },
+        ),
+        (
+            "reducer_inertia",
+            MotorDrive {
+                reducer_inertia: -1.0,
+                ..m
+            },
+        ),
+        (
+            "drum_inertia",
+            MotorDrive {
+                drum_inertia: f64::NAN,
+                ..m
+            },
+        ),
+        (
+            "rotor_damping",
+            MotorDrive {
+                rotor_damping: -1.0,
+                ..m
+            },
+        ),
+        (
+            "reducer_damping",
+            MotorDrive {
+                reducer_damping: -1.0,
+                ..m
+            },
+        ),
+        (
+            "drum_damping",
+            MotorDrive {
+                drum_damping: -1.0,
+                ..m
+            },
+        ),
+        ("r1", MotorDrive { r1: 0.0, ..m }),
+        ("r2", MotorDrive { r2: -2.0, ..m }),
+        (
+            "torque_limit",
+            MotorDrive {
+                torque_limit: 0.0,
+                ..m
+            },
+        ),
+    ] {
+        let e = bad.validate("m").unwrap_err().to_string();
+        assert!(e.contains(&format!("`m.{field}`")), "{field}: {e}");
+    }
+
+    let (nsa, cab) = robot_joints();
+    let mut p = nsa;
+    p.motor = m;
+    let j = Joint::from_nsa(&p, "j1").unwrap();
+    assert!(!j.prismatic);
+    assert_eq!(j.coupling.lever(), 1.0);
+    assert_eq!(j.drive_factor(), 1.0 / 15.0);
+    assert_eq!(j.deflection(30.0, 0.5), 1.5);
+    // (sat(2) - b_eq 2 - 0 - tau_k/15)/J_eq with tau_k = 15: (1.5 - 11 - 1)/5.
+    assert_eq!(j.motor_acceleration(2.0, 2.0, 15.0), -2.1);
+    let v = 0.3;
+    assert_eq!(
+        j.link_dissipation(v),
+        p.link_damping * v + p.link_friction.force(v)
+    );
+    let (phi, phi_dot, z) = (0.05, 0.4, 0.2);
+    let s = p.spring;
+    assert_eq!(
+        j.coupling.torque(phi, phi_dot, z),
+        s.k1 * phi + s.k3 * phi * phi * phi + s.damping * phi_dot + p.hysteresis.k_h * z
+    );
+    assert_eq!(j.coupling.static_torque(phi), s.torque(phi));
+    assert_eq!(j.coupling.stiffness(phi), s.k1 + 3.0 * s.k3 * phi * phi);
+    assert_eq!(j.coupling.energy(phi), s.energy(phi));
+    assert_eq!(
+        j.coupling.hysteresis_rate(z, phi_dot),
+        p.hysteresis.rate(z, phi_dot)
+    );
+    assert!(
+        (j.coupling
+            .static_torque(j.coupling.deflection_for_torque(3.0))
+            - 3.0)
+            .abs()
+            < 1e-12
+    );
+    for (what, bad) in [
+        ("j1.spring.k1", {
+            let mut b = p;
+            b.spring.k1 = 0.0;
+            b
+        }),
+        ("j1.motor.r2", {
+            let mut b = p;
+            b.motor.r2 = 0.0;
+            b
+        }),
+        ("j1.link_damping", {
+            let mut b = p;
+            b.link_damping = -1.0;
+            b
+        }),
+    ] {
+        let e = Joint::from_nsa(&bad, "j1").unwrap_err().to_string();
+        assert!(e.contains(what), "{what}: {e}");
+    }
+
+    let jc = Joint::from_cable(&cab, "j3").unwrap();
+    assert!(jc.prismatic);
+    let r = cab.cable.pulley_radius;
+    assert_eq!(jc.coupling.lever(), r);
+    assert_eq!(jc.drive_factor(), r / cab.motor.ratio());
+    assert_eq!(jc.coupling.hysteresis_rate(0.3, 1.0), 0.0);
+    assert_eq!(
+        jc.coupling.torque(0.001, 0.1, 0.7),
+        cab.cable.force_with_damping(0.001, 0.1)
+    );
+    assert_eq!(jc.coupling.static_torque(0.001), cab.cable.force(0.001));
+    assert_eq!(jc.coupling.stiffness(0.001), cab.cable.stiffness_at(0.001));
+    assert_eq!(jc.coupling.energy(0.001), cab.cable.energy(0.001));
+    let f = jc.coupling.deflection_for_torque(10.0);
+    assert!((cab.cable.force(f) - 10.0).abs() < 1e-9);
+    let mut bc = cab;
+    bc.cable.stiffness = 0.0;
+    let e = Joint::from_cable(&bc, "j3").unwrap_err().to_string();
+    assert!(e.contains("j3.cable"), "{e}");
+}
+
+/// The spring of `spring.rs` against hand values (k1 = 2, k3 = 8).
+#[test]
+fn spring_formulas_match_by_hand() {
+    let s = NonlinearSpring {
+        k1: 2.0,
+        k3: 8.0,
+        damping: 0.25,
+    };
+    // φ = 0.5: τ = 1 + 1 = 2, k = 2 + 6 = 8, U = 0.25 + 0.125 = 0.375.
+    assert_eq!(s.torque(0.5), 2.0);
+    assert_eq!(s.torque(-0.5), -2.0);
+    assert_eq!(s.stiffness(0.5), 8.0);
+    assert_eq!(s.stiffness(-0.5), 8.0);
+    assert_eq!(s.energy(0.5), 0.375);
+    assert_eq!(s.torque_with_damping(0.5, 4.0), 3.0);
+    for tau in [2.0, -2.0, 1e-9, 0.0, 123.0] {
+        let phi = s.deflection_for_torque(tau);
+        assert!(
+            (s.torque(phi) - tau).abs() <= 1e-14 * (1.0 + tau.abs()),
+            "{tau}: {phi}"
+        );
+    }
+    assert_eq!(s.deflection_for_torque(2.0), 0.5);
+    let lin = NonlinearSpring { k3: 0.0, ..s };
+    assert_eq!(lin.deflection_for_torque(3.0), 1.5);
+    assert_eq!(s.deflection_for_torque(f64::INFINITY), f64::INFINITY);
+    assert!(s.deflection_for_torque(f64::NAN).is_nan());
+    s.validate("sp").unwrap();
+    for (field, bad) in [
+        ("k1", NonlinearSpring { k1: 0.0, ..s }),
+        ("k3", NonlinearSpring { k3: -1.0, ..s }),
+        (
+            "damping",
+            NonlinearSpring {
+                damping: f64::NAN,
+                ..s
+            },
+        ),
+    ] {
+        let e = bad.validate("sp").unwrap_err().to_string();
+        assert!(e.contains(&format!("`sp.{field}`")), "{field}: {e}");
+    }
+}
