@@ -34,9 +34,13 @@ fn model_path(name: &str) -> std::path::PathBuf {
 fn tsm_parameter_validation_names_the_parameter() {
     assert!(tsm().validate("tsm").is_ok());
     type Mutation = (&'static str, fn(&mut TsmParams));
-    let cases: [Mutation; 10] = [
+    // The boundary 0 of every "> 0" (the mutation benchmark's missed `> with >=`).
+    let cases: [Mutation; 13] = [
         ("alpha", |p| p.alpha = 0.0),
         ("beta", |p| p.beta = -1.0),
+        ("beta", |p| p.beta = 0.0),
+        ("beta_t", |p| p.beta_t = 0.0),
+        ("chi", |p| p.chi = -0.0),
         ("chi", |p| p.chi = 0.0),
         ("gamma", |p| p.gamma = 1.0),
         ("gamma", |p| p.gamma = 2.0),
@@ -394,4 +398,45 @@ fn guarded_estimator_restarts_on_an_implausible_jump() {
     // A later glitch keeps the velocity estimate.
     let e3 = e2.update_guarded(5.0, ts, lam, max);
     assert_eq!((e3.vel, e3.acc, e3.prev), (e2.vel, e2.acc, 5.0));
+}
+
+/// Eq. (13), (14), (16) against hand values (the mutation benchmark's missed `sat -> -1.0`).
+#[test]
+fn saturated_and_power_reaching_laws_match_hand_values() {
+    use nsa_control::tsm::sat;
+    assert_eq!(
+        [sat(0.5), sat(2.0), sat(-3.0), sat(0.0)],
+        [0.5, 1.0, -1.0, 0.0]
+    );
+    let p = TsmParams {
+        alpha: 2.0,
+        beta: 1.0,
+        chi: 0.5,
+        gamma: 1.5,
+        alpha_t: 4.0,
+        beta_t: 2.0,
+        rho: 0.5,
+        delta: 0.5,
+    };
+    // e = 0.25, ė = 1: s = 0.5 + 1 + 0.5 = 2, G = 1 + 0.75 = 1.75.
+    assert_eq!(p.surface(0.25, 1.0), 2.0);
+    assert_eq!(p.surface(-0.25, -1.0), -2.0);
+    assert_eq!(p.surface_gain(1.0), 1.75);
+    assert_eq!(p.surface_gain(-4.0), 2.5);
+    // Saturated: ψ(2) = sat(4) = 1, ψ(0.125) = 0.25; power: ψ(4) = 2.
+    assert_eq!(p.psi(2.0, ReachingLaw::Saturated), 1.0);
+    assert_eq!(p.psi(-2.0, ReachingLaw::Saturated), -1.0);
+    assert_eq!(p.psi(0.125, ReachingLaw::Saturated), 0.25);
+    assert_eq!(p.psi(4.0, ReachingLaw::Power), 2.0);
+    assert_eq!(p.psi(-4.0, ReachingLaw::Power), -2.0);
+    assert_eq!(p.reaching_rate(2.0, ReachingLaw::Saturated), -10.0);
+    assert_eq!(p.reaching_rate(4.0, ReachingLaw::Power), -20.0);
+    // ë* = (−10 − 2·1)/1.75.
+    assert_eq!(
+        p.required_error_acceleration(0.25, 1.0, ReachingLaw::Saturated),
+        -12.0 / 1.75
+    );
+    // Printed bracket: −4·2 − 2·√2 + 3 − 2·1/1.75.
+    let want = -8.0 - 2.0 * 2f64.sqrt() + 3.0 - 2.0 / 1.75;
+    assert!((p.paper_literal_acceleration(0.25, 1.0, 3.0) - want).abs() < 1e-14);
 }
