@@ -405,6 +405,73 @@ pub fn bound(
 mod tests {
     use super::*;
 
+    /// `state_bounds` at a point where every step is computed by hand (the mutation
+    /// benchmark's missed `*` → `+` / `/` in the Hölder and estimator terms).
+    #[test]
+    fn state_bounds_match_hand_values() {
+        let g = SurfaceGains {
+            alpha: 2.0,
+            beta: 1.0,
+            chi: 1.0,
+            gamma: 1.5,
+        };
+        let law = ReachingShape::Saturated {
+            a: 1.0,
+            b: 1.0,
+            delta: 1.0,
+        };
+        let mut a = AprioriBounds {
+            ts: 0.01,
+            inertia_nominal: 1.0,
+            inertia_rel_error: 0.0,
+            damping_abs_error: 0.0,
+            damping_max: 1.0,
+            disturbance_max: 1.0,
+            ref_vel_max: 0.0,
+            ref_acc_max: 0.0,
+            ref_jerk_max: 0.0,
+            torque_lag: 0.0,
+            torque_error_floor: 0.0,
+            torque_rel_error: 0.0,
+            encoder_quantum: 0.0,
+            estimator_gain: 0.0,
+        };
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * y.abs().max(1.0);
+        // S = 1: E = S/alpha = 0.5, Edot = root of x + x^1.5 = 2, i.e. 1; sup R = 2,
+        // edd* = (2 + 2)/1 = 4, U = 4 + 1 = 5, qdd = (5 + 1 + 1)/1 = 7; dS = T(2 + 2.5 * 7),
+        // dE = 7T, d edd* = 2 dS + 4 * 1.5 * dE^0.5 + 2 dE, dU = d edd* + T * 7.
+        let st = state_bounds(&g, &law, &a, 1.0, 0.0, 0.0);
+        assert!(close(st.e, 0.5) && close(st.e_dot, 1.0), "{st:?}");
+        assert!(close(st.required_error_acc, 4.0) && close(st.link_acceleration, 7.0));
+        let (t, ds): (f64, f64) = (0.01, 0.01 * (2.0 + 2.5 * 7.0));
+        let de = 7.0 * t;
+        let d_edd = 2.0 * ds + 6.0 * de.sqrt() + 2.0 * de;
+        assert!(close(st.command_step, d_edd + t * 7.0), "{st:?}");
+        assert_eq!((st.velocity_error, st.torque_error), (0.0, 0.0));
+        // The estimator: V = T Edd/2 + 2q/T, W = V + T Edd/lambda, dW = 2 lambda V + 2 T Edd,
+        // G_W = 1 + 1.5 (1 + W)^0.5, W_s = 2q + G_W W,
+        // dU_cmd = (2 W_s + 4 * 1.5 W^0.5 + 2 W) + W.
+        a.estimator_gain = 0.5;
+        a.encoder_quantum = 0.001;
+        let st = state_bounds(&g, &law, &a, 1.0, 0.0, 0.0);
+        let v = 0.5 * t * 7.0 + 2.0 * 0.001 / t;
+        let w = v + t * 7.0 / 0.5;
+        let dw = 2.0 * 0.5 * v + 2.0 * t * 7.0;
+        let g_w = 1.0 + 1.5 * (1.0 + w).sqrt();
+        let w_s = 2.0 * 0.001 + g_w * w;
+        let d_cmd = 2.0 * w_s + 6.0 * w.sqrt() + 2.0 * w + w;
+        assert!(
+            close(st.velocity_error, w) && close(st.surface_error, w_s),
+            "{st:?}"
+        );
+        assert!(close(st.torque_error, d_cmd), "{st:?}");
+        assert!(close(st.command_step, d_edd + t * 7.0 + 2.0 * d_cmd));
+        assert!(close(
+            st.measurement_rate,
+            (2.0 * 2.0 * 0.001 + g_w * dw) / t
+        ));
+    }
+
     fn gains() -> SurfaceGains {
         SurfaceGains {
             alpha: 10.0,
