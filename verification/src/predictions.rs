@@ -449,6 +449,23 @@ fn integrate_log(g: impl Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// Hand values (the mutation benchmark's missed mutants of `paper_eq23_time`,
+    /// `ultimate_bound` and `quasi_sliding_band`).
+    #[test]
+    fn power_law_closed_forms_match_hand_values() {
+        let l = ReachingLaw::new(1.0, 1.0, 0.5).unwrap();
+        // Eq. (23) as printed, s0 = 2: V0 = 2, exponent 1/4: ln((2 2^(1/4) + 2)/2)/(1/2).
+        let want = 2.0 * (1.0 + 2f64.powf(0.25)).ln();
+        assert!((l.paper_eq23_time(2.0).unwrap() - want).abs() < 1e-14);
+        // s* of x + x^(1/2) = 6 is 4 (the bracket d/a = 6 must reach past it).
+        assert!((l.ultimate_bound(6.0).unwrap() - 4.0).abs() < 1e-12);
+        // Quasi-sliding band: x - bT x^(1/2) - T d = 0 with b = 1, T = 1/4, d = 3 at x = 1;
+        // with a = 10 the ultimate bound (10x + x^(1/2) = 3) lies below it.
+        let l = ReachingLaw::new(10.0, 1.0, 0.5).unwrap();
+        assert!(l.ultimate_bound(3.0).unwrap() < 0.3);
+        assert!((l.quasi_sliding_band(0.25, 3.0).unwrap() - 1.0).abs() < 1e-12);
+    }
+
     fn law() -> ReachingLaw {
         ReachingLaw::new(5.0, 2.0, 0.5).unwrap()
     }
