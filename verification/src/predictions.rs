@@ -464,6 +464,9 @@ mod tests {
         let l = ReachingLaw::new(10.0, 1.0, 0.5).unwrap();
         assert!(l.ultimate_bound(3.0).unwrap() < 0.3);
         assert!((l.quasi_sliding_band(0.25, 3.0).unwrap() - 1.0).abs() < 1e-12);
+        // bT = 4 > 1: the root of x - 4 x^(1/2) = 0 is 16, inside the bracket 2 (bT)^(1/(1-rho)).
+        let l = ReachingLaw::new(1.0, 8.0, 0.5).unwrap();
+        assert!((l.quasi_sliding_band(0.5, 0.0).unwrap() - 16.0).abs() < 1e-9);
     }
 
     fn law() -> ReachingLaw {
