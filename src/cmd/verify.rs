@@ -146,7 +146,7 @@ fn certificates(
     let lp = ReducedLoop::nominal()?;
     let mut boxes = certify::standard_boxes(tsm);
     // Tracking the experiment's sine, its residual a bounded disturbance (declared quantities).
-    let (amp, omega) = certify::experiment_sine(&models_dir(), "single-joint-sine.toml")?;
+    let (amp, omega) = certify::experiment_sine(&models_dir()?, "single-joint-sine.toml")?;
     boxes.insert(1, certify::tracking_box(&boxes[0], &lp, amp, omega)?);
     let timed = certify::run(&boxes, &lp).context("certificates")?;
     let certs: Vec<_> = timed.iter().map(|t| t.certificate.clone()).collect();
