@@ -192,6 +192,14 @@ impl VariableType {
             _ => None,
         }
     }
+
+    /// The `displayUnit` attribute of a Real (FMI 2.0 §2.2.7).
+    pub fn display_unit(&self) -> Option<&str> {
+        match self {
+            Self::Real { display_unit, .. } => display_unit.as_deref(),
+            _ => None,
+        }
+    }
 }
 
 /// One `<ScalarVariable>`.
@@ -261,11 +269,37 @@ pub struct BaseUnit {
     pub offset: f64,
 }
 
+/// `<DisplayUnit>` of a `<Unit>` (FMI 2.0 §2.2.2): a value shown in this unit is
+/// `factor * value_unit + offset`; the FMI API always carries the value in the unit itself
+/// (display units are for display only). The XSD defaults are factor 1, offset 0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DisplayUnit {
+    pub name: String,
+    pub factor: f64,
+    pub offset: f64,
+}
+
+impl DisplayUnit {
+    /// The value `x` (in the unit) as shown in this display unit (FMI 2.0 §2.2.2).
+    pub fn display(&self, x: f64) -> f64 {
+        self.factor * x + self.offset
+    }
+}
+
 /// `<Unit>` of `<UnitDefinitions>`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Unit {
     pub name: String,
     pub base_unit: Option<BaseUnit>,
+    /// Its `<DisplayUnit>`s, in file order.
+    pub display_units: Vec<DisplayUnit>,
+}
+
+impl Unit {
+    /// The display unit of this unit with this name, if any.
+    pub fn display_unit(&self, name: &str) -> Option<&DisplayUnit> {
+        self.display_units.iter().find(|d| d.name == name)
+    }
 }
 
 /// `<Item>` of an Enumeration `<SimpleType>` (FMI 2.0 section 2.2.3: name and value).

@@ -3,14 +3,14 @@
 //! Our own small reader on `quick-xml` rather than `fmi-schema` 0.8 (see the crate README for
 //! why): the document is first read into a tiny element tree that remembers the line of every
 //! element, then walked. Elements and attributes that the data model does not keep (vendor
-//! annotations, `<Annotations>` of a variable, `<LogCategories>`, `<SourceFiles>`, display
-//! units, ...) are accepted and skipped, as the standard allows arbitrary XML in annotations.
+//! annotations, `<Annotations>` of a variable, `<LogCategories>`, `<SourceFiles>`, ...) are
+//! accepted and skipped, as the standard allows arbitrary XML in annotations.
 //! Every error names the element and the line it is on.
 
 use crate::description::{
-    BaseType, BaseUnit, Causality, CoSimulation, DefaultExperiment, EnumerationItem, Initial,
-    ModelDescription, ModelExchange, ModelStructure, ScalarVariable, SimpleType, Unit, Unknown,
-    Variability, VariableType,
+    BaseType, BaseUnit, Causality, CoSimulation, DefaultExperiment, DisplayUnit, EnumerationItem,
+    Initial, ModelDescription, ModelExchange, ModelStructure, ScalarVariable, SimpleType, Unit,
+    Unknown, Variability, VariableType,
 };
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::reader::Reader;
@@ -396,7 +396,9 @@ pub fn parse_model_description(text: &str) -> Result<ModelDescription, XmlError>
             message: "required element <ModelVariables> is missing".into(),
         })?;
     for v in vars.children_named("ScalarVariable") {
-        md.model_variables.push(read_variable(v)?);
+        let var = read_variable(v)?;
+        check_display_unit(&md, &var, v)?;
+        md.model_variables.push(var);
     }
     let ms = root
         .child("ModelStructure")
@@ -503,10 +505,65 @@ fn read_unit(u: &Elem) -> Result<Unit, XmlError> {
             })
         }
     };
+    let mut display_units = Vec::new();
+    for d in u.children_named("DisplayUnit") {
+        display_units.push(DisplayUnit {
+            name: d.required("name")?.to_string(),
+            factor: d.real("factor")?.unwrap_or(1.0),
+            offset: d.real("offset")?.unwrap_or(0.0),
+        });
+    }
     Ok(Unit {
         name: u.required("name")?.to_string(),
         base_unit,
+        display_units,
     })
+}
+
+/// FMI 2.0 §2.2.7: the `displayUnit` of a Real must be one of the `<DisplayUnit>`s that
+/// `<UnitDefinitions>` gives its unit (its own `unit`, else its declared type's, §2.2.3); a
+/// `displayUnit` without a unit, or naming no DisplayUnit of the unit, is refused with the
+/// variable, the unit and the display unit named.
+fn check_display_unit(
+    md: &ModelDescription,
+    var: &ScalarVariable,
+    el: &Elem,
+) -> Result<(), XmlError> {
+    let Some(display) = var.kind.display_unit() else {
+        return Ok(());
+    };
+    let invalid = |message: String| {
+        XmlError::Invalid {
+        line: el.line,
+        element: el.name.clone(),
+        message: format!(
+            "variable '{}': {message} (FMI 2.0 §2.2.7: a displayUnit names a <DisplayUnit> of the variable's unit in <UnitDefinitions>)",
+            var.name
+        ),
+    }
+    };
+    let Some(unit) = md.unit_of(var) else {
+        return Err(invalid(format!(
+            "displayUnit=\"{display}\" is given but the variable has no unit"
+        )));
+    };
+    match md.unit_definition(&unit) {
+        None => Err(invalid(format!(
+            "displayUnit=\"{display}\": unit '{unit}' has no <Unit> definition"
+        ))),
+        Some(u) if u.display_unit(display).is_none() => {
+            let known: Vec<&str> = u.display_units.iter().map(|d| d.name.as_str()).collect();
+            Err(invalid(format!(
+                "displayUnit=\"{display}\" is not a display unit of unit '{unit}' (it has {})",
+                if known.is_empty() {
+                    "none".to_string()
+                } else {
+                    known.join(", ")
+                }
+            )))
+        }
+        Some(_) => Ok(()),
+    }
 }
 
 const TYPE_ELEMENTS: [(&str, BaseType); 5] = [

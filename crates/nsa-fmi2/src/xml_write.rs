@@ -176,35 +176,48 @@ pub fn write_model_description(
         for u in &md.unit_definitions {
             let mut e = BytesStart::new("Unit");
             e.push_attribute(("name", u.name.as_str()));
-            match &u.base_unit {
-                None => w.empty(e)?,
-                Some(bu) => {
-                    w.start(e)?;
-                    let mut be = BytesStart::new("BaseUnit");
-                    for (k, v) in [
-                        ("kg", bu.kg),
-                        ("m", bu.m),
-                        ("s", bu.s),
-                        ("A", bu.a),
-                        ("K", bu.k),
-                        ("mol", bu.mol),
-                        ("cd", bu.cd),
-                        ("rad", bu.rad),
-                    ] {
-                        if v != 0 {
-                            be.push_attribute((k, v.to_string().as_str()));
-                        }
-                    }
-                    if bu.factor != 1.0 {
-                        be.push_attribute(("factor", xml_f64(bu.factor).as_str()));
-                    }
-                    if bu.offset != 0.0 {
-                        be.push_attribute(("offset", xml_f64(bu.offset).as_str()));
-                    }
-                    w.empty(be)?;
-                    w.end("Unit")?;
-                }
+            if u.base_unit.is_none() && u.display_units.is_empty() {
+                w.empty(e)?;
+                continue;
             }
+            w.start(e)?;
+            if let Some(bu) = &u.base_unit {
+                let mut be = BytesStart::new("BaseUnit");
+                for (k, v) in [
+                    ("kg", bu.kg),
+                    ("m", bu.m),
+                    ("s", bu.s),
+                    ("A", bu.a),
+                    ("K", bu.k),
+                    ("mol", bu.mol),
+                    ("cd", bu.cd),
+                    ("rad", bu.rad),
+                ] {
+                    if v != 0 {
+                        be.push_attribute((k, v.to_string().as_str()));
+                    }
+                }
+                if bu.factor != 1.0 {
+                    be.push_attribute(("factor", xml_f64(bu.factor).as_str()));
+                }
+                if bu.offset != 0.0 {
+                    be.push_attribute(("offset", xml_f64(bu.offset).as_str()));
+                }
+                w.empty(be)?;
+            }
+            // FMI 2.0 §2.2.2: <DisplayUnit name factor offset> follow the <BaseUnit>.
+            for d in &u.display_units {
+                let mut de = BytesStart::new("DisplayUnit");
+                de.push_attribute(("name", d.name.as_str()));
+                if d.factor != 1.0 {
+                    de.push_attribute(("factor", xml_f64(d.factor).as_str()));
+                }
+                if d.offset != 0.0 {
+                    de.push_attribute(("offset", xml_f64(d.offset).as_str()));
+                }
+                w.empty(de)?;
+            }
+            w.end("Unit")?;
         }
         w.end("UnitDefinitions")?;
     }

@@ -692,10 +692,11 @@ impl CoSimModel for ControllerFmu {
                 },
             );
         macro_rules! array {
-            ($name:expr, $desc:literal, [$($u:literal),+], $($f:ident).+) => {
+            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $($f:ident).+) => {
                 t.real_array($name, 3, $desc)
                     .parameter()
                     .units(&[$($u),+])
+                    $(.display_units(&[$($d),+]))?
                     .access(
                         |m, j| m.$($f).+[j],
                         |m, j, v| {
@@ -708,7 +709,7 @@ impl CoSimModel for ControllerFmu {
         array!(
             n::REF_AMPLITUDE,
             "Joint sine amplitude A",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             amplitude
         );
         array!(
@@ -720,19 +721,19 @@ impl CoSimModel for ControllerFmu {
         array!(
             n::REF_PHASE,
             "Joint sine phase phi",
-            ["rad", "rad", "rad"],
+            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
             phase
         );
         array!(
             n::REF_OFFSET,
             "Joint sine offset o",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             offset
         );
         array!(
             n::CIRCLE_CENTRE,
             "Circle centre c",
-            ["m", "m", "m"],
+            ["m", "m", "m"] => ["mm", "mm", "mm"],
             circle.centre
         );
         array!(
@@ -748,8 +749,8 @@ impl CoSimModel for ControllerFmu {
             circle.v
         );
         macro_rules! scalar {
-            ($name:expr, $desc:literal, $unit:literal, $($f:ident).+) => {
-                t.real($name, $desc).parameter().unit($unit).access(
+            ($name:expr, $desc:literal, $unit:literal $(=> $d:literal)?, $($f:ident).+) => {
+                t.real($name, $desc).parameter().unit($unit)$(.display_unit($d))?.access(
                     |m| m.$($f).+,
                     |m, v| {
                         m.$($f).+ = v;
@@ -758,7 +759,7 @@ impl CoSimModel for ControllerFmu {
                 )
             };
         }
-        scalar!(n::CIRCLE_RADIUS, "Circle radius R", "m", circle.radius);
+        scalar!(n::CIRCLE_RADIUS, "Circle radius R", "m" => "mm", circle.radius);
         scalar!(
             n::CIRCLE_PERIOD,
             "Circle period 2 pi / Omega",
@@ -768,7 +769,7 @@ impl CoSimModel for ControllerFmu {
         scalar!(
             n::CIRCLE_START_ANGLE,
             "Circle phase at t = 0",
-            "rad",
+            "rad" => "deg",
             circle.start_angle
         );
         scalar!(
@@ -791,10 +792,11 @@ impl CoSimModel for ControllerFmu {
         );
         // Inputs.
         macro_rules! input {
-            ($name:expr, $desc:literal, [$($u:literal),+], $f:ident) => {
+            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $f:ident) => {
                 t.real_array($name, 3, $desc)
                     .input()
                     .units(&[$($u),+])
+                    $(.display_units(&[$($d),+]))?
                     .access(
                         |m, j| m.$f[j],
                         |m, j, v| {
@@ -808,25 +810,25 @@ impl CoSimModel for ControllerFmu {
         input!(
             n::ENC_L,
             "Measured link position (link encoder)",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             enc_l
         );
         input!(
             n::ENC_M,
             "Measured motor position (motor encoder, rotor side)",
-            ["rad", "rad", "rad"],
+            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
             enc_m
         );
         input!(
             n::Q_REF,
             "External reference position (if use_external_reference)",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             q_ref
         );
         input!(
             n::QD_REF,
             "External reference velocity",
-            ["rad/s", "rad/s", "m/s"],
+            ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
             qd_ref
         );
         input!(
@@ -843,11 +845,12 @@ impl CoSimModel for ControllerFmu {
             .collect();
         let inputs: Vec<&str> = inputs.iter().map(String::as_str).collect();
         macro_rules! output {
-            ($name:expr, $desc:literal, [$($u:literal),+], |$m:ident, $j:ident| $e:expr) => {
+            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, |$m:ident, $j:ident| $e:expr) => {
                 t.real_array($name, 3, $desc)
                     .output()
                     .discrete()
                     .units(&[$($u),+])
+                    $(.display_units(&[$($d),+]))?
                     .depends_on(&inputs)
                     .get(|$m: &ControllerFmu, $j| $e)
             };
@@ -861,13 +864,13 @@ impl CoSimModel for ControllerFmu {
         output!(
             n::E,
             "Tracking error e = q_exp - q",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             |m, j| m.out.diagnostics.e[j]
         );
         output!(
             n::E_DOT,
             "Tracking error rate",
-            ["rad/s", "rad/s", "m/s"],
+            ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
             |m, j| m.out.diagnostics.e_dot[j]
         );
         output!(
@@ -885,7 +888,7 @@ impl CoSimModel for ControllerFmu {
         output!(
             n::Q_EXP,
             "Reference position q_exp",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             |m, j| m.out.diagnostics.reference.q[j]
         );
     }

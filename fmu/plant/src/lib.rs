@@ -231,6 +231,7 @@ impl CoSimModel for RobotFmu {
         )
         .parameter()
         .units(&["rad", "rad", "m"])
+        .display_units(&["deg", "deg", "mm"])
         .access(
             |m, j| m.q0[j],
             |m, j, v| {
@@ -340,48 +341,54 @@ impl CoSimModel for RobotFmu {
             },
         );
         macro_rules! joint_output {
-            ($name:expr, $desc:literal, [$($u:literal),+], $field:ident) => {
+            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $field:ident) => {
                 t.real_array($name, 3, $desc)
                     .output()
                     .units(&[$($u),+])
+                    $(.display_units(&[$($d),+]))?
                     .get(|m, j| m.out.joints[j].$field)
             };
         }
-        joint_output!(n::Q_L, "Link position", ["rad", "rad", "m"], link_position);
+        joint_output!(
+            n::Q_L,
+            "Link position",
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
+            link_position
+        );
         joint_output!(
             n::QD_L,
             "Link velocity",
-            ["rad/s", "rad/s", "m/s"],
+            ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
             link_velocity
         );
         joint_output!(
             n::Q_M,
             "Motor position (rotor side, before the gears)",
-            ["rad", "rad", "rad"],
+            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
             motor_position
         );
         joint_output!(
             n::QD_M,
             "Motor velocity (rotor side)",
-            ["rad/s", "rad/s", "rad/s"],
+            ["rad/s", "rad/s", "rad/s"] => ["deg/s", "deg/s", "deg/s"],
             motor_velocity
         );
         joint_output!(
             n::ENC_L,
             "Link encoder reading (quantised, with noise)",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             link_encoder
         );
         joint_output!(
             n::ENC_M,
             "Motor encoder reading (quantised, with noise)",
-            ["rad", "rad", "rad"],
+            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
             motor_encoder
         );
         joint_output!(
             n::PHI,
             "Spring deflection (cable stretch for joint 3)",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             deflection
         );
         joint_output!(
@@ -397,6 +404,7 @@ impl CoSimModel for RobotFmu {
         )
         .output()
         .unit("m")
+        .display_unit("mm")
         .get(|m, j| m.out.end_effector[j]);
         t.real(n::ENERGY, "Mechanical energy (kinetic + elastic + gravity)")
             .output()

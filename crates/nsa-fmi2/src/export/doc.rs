@@ -1,7 +1,7 @@
 //! The `documentation/index.html` page of an FMU, generated from the same model description
 //! as the XML (so from the same variable table).
 
-use crate::description::{ModelDescription, VariableType};
+use crate::description::{ModelDescription, ScalarVariable, VariableType};
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -34,7 +34,7 @@ pub fn documentation_html(md: &ModelDescription, extra: &str) -> String {
     }
     s.push_str(".</p>\n");
     s.push_str(extra);
-    s.push_str("\n<h2>Variables</h2>\n<table border=\"1\">\n<tr><th>vr</th><th>name</th><th>type</th><th>causality</th><th>variability</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n");
+    s.push_str("\n<h2>Variables</h2>\n<table border=\"1\">\n<tr><th>vr</th><th>name</th><th>type</th><th>causality</th><th>variability</th><th>unit</th><th>display unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n");
     for v in &md.model_variables {
         let (start, min, max) = match &v.kind {
             VariableType::Real {
@@ -55,13 +55,14 @@ pub fn documentation_html(md: &ModelDescription, extra: &str) -> String {
             _ => (String::new(), String::new(), String::new()),
         };
         s.push_str(&format!(
-            "<tr><td>{}</td><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            "<tr><td>{}</td><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             v.value_reference,
             esc(&v.name),
             v.kind.base_type().as_str(),
             v.causality.as_str(),
             v.variability.as_str(),
             esc(v.kind.unit().unwrap_or("")),
+            esc(&display_unit_cell(md, v)),
             esc(&start),
             esc(&min),
             esc(&max),
@@ -70,4 +71,21 @@ pub fn documentation_html(md: &ModelDescription, extra: &str) -> String {
     }
     s.push_str("</table>\n</body></html>\n");
     s
+}
+
+/// The display-unit cell of a variable: its `displayUnit` with the conversion the
+/// `<DisplayUnit>` gives (FMI 2.0 §2.2.2: shown = factor · value + offset), e.g.
+/// `deg (= 57.29577951308232 · rad)`; empty without a display unit.
+fn display_unit_cell(md: &ModelDescription, v: &ScalarVariable) -> String {
+    let Some(d) = v.kind.display_unit() else {
+        return String::new();
+    };
+    let unit = md.unit_of(v).unwrap_or_default();
+    match md.unit_definition(&unit).and_then(|u| u.display_unit(d)) {
+        Some(du) if du.offset != 0.0 => {
+            format!("{d} (= {} · {unit} + {})", du.factor, du.offset)
+        }
+        Some(du) => format!("{d} (= {} · {unit})", du.factor),
+        None => d.to_string(),
+    }
 }

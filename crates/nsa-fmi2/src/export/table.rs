@@ -16,17 +16,17 @@
 //! getter that `fmi2GetXXX` uses, so the XML start values are exactly what a fresh instance
 //! holds.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::ffi::CString;
 
 use sha2::{Digest, Sha256};
 
 use crate::description::{
-    BaseType, Causality, CoSimulation, DefaultExperiment, Initial, ModelDescription,
+    BaseType, Causality, CoSimulation, DefaultExperiment, DisplayUnit, Initial, ModelDescription,
     ModelStructure, ScalarVariable, Unit, Unknown, Variability, VariableType,
 };
 use crate::export::log::declared_categories;
-use crate::export::units::base_unit_of;
+use crate::export::units::{base_unit_of, display_unit_of};
 use crate::xml_write::{write_model_description, XmlWriteError};
 
 /// The value returned by a setter that rejects a value (the message names the reason).
@@ -120,6 +120,10 @@ pub struct Variable<M> {
     /// The effective `initial` (the XSD default made explicit), `None` for inputs.
     pub initial: Option<Initial>,
     pub unit: Option<String>,
+    /// The `displayUnit` (FMI 2.0 §2.2.7), one of the unit's
+    /// [`crate::export::units::KNOWN_DISPLAY_UNITS`]; for display only, the FMI API carries
+    /// the value in `unit`.
+    pub display_unit: Option<String>,
     /// Bounds as f64 (exact for i32); checked by `fmi2SetXXX` before the setter is called.
     pub min: Option<f64>,
     pub max: Option<f64>,
@@ -199,6 +203,12 @@ pub enum TableError {
     BadDependency { name: String, dep: String },
     #[error("variable '{name}' uses unit '{unit}', which has no base-unit definition")]
     UnknownUnit { name: String, unit: String },
+    #[error("variable '{name}': displayUnit '{display_unit}' is not a known display unit of unit '{unit}'")]
+    UnknownDisplayUnit {
+        name: String,
+        unit: String,
+        display_unit: String,
+    },
     #[error("model identifier '{0}' is not a valid C identifier")]
     BadIdentifier(String),
     #[error("writing the XML: {0}")]
@@ -222,6 +232,7 @@ struct Spec<T> {
     causality: Causality,
     variability: Option<Variability>,
     unit: Option<String>,
+    display_unit: Option<String>,
     min: Option<T>,
     max: Option<T>,
     /// `min` itself is refused (a strict bound `x > min`, declared as the inclusive FMI
@@ -239,6 +250,7 @@ impl<T> Spec<T> {
             causality: Causality::Local,
             variability: None,
             unit: None,
+            display_unit: None,
             min: None,
             max: None,
             min_excluded: false,
@@ -266,6 +278,8 @@ pub struct ArrayBuilder<'a, M, T: Scalar> {
     spec: Spec<T>,
     /// Per-element units (e.g. rad for the revolute joints, m for the prismatic one).
     units: Option<Vec<String>>,
+    /// Per-element display units (deg for the revolute joints, mm for the prismatic one).
+    display_units: Option<Vec<String>>,
 }
 
 impl<M> TableBuilder<M> {
@@ -338,6 +352,7 @@ impl<M> TableBuilder<M> {
             n,
             spec: Spec::new(description),
             units: None,
+            display_units: None,
         }
     }
 
@@ -459,6 +474,14 @@ macro_rules! spec_modifiers {
             self.spec.unit = Some(unit.to_string());
             self
         }
+        /// The display unit (FMI 2.0 §2.2.7 `displayUnit`; written with its `<DisplayUnit>`
+        /// under the unit's `<Unit>`, §2.2.2). It must be one of the unit's
+        /// [`crate::export::units::KNOWN_DISPLAY_UNITS`], else the table fails to build. For
+        /// display only: `fmi2GetReal`/`fmi2SetReal` carry the value in the unit.
+        pub fn display_unit(mut self, display_unit: &str) -> Self {
+            self.spec.display_unit = Some(display_unit.to_string());
+            self
+        }
         /// The inclusive lower bound (FMI 2.0 §2.2.7 `min`), checked by `fmi2SetXXX`.
         pub fn min(mut self, v: T) -> Self {
             self.spec.min = Some(v);
@@ -534,6 +557,13 @@ impl<'a, M: 'static, T: Scalar> ArrayBuilder<'a, M, T> {
         self
     }
 
+    /// One display unit per element, for arrays declared with [`Self::units`] (deg, deg, mm
+    /// for rad, rad, m); `displays.len()` must be the array's length.
+    pub fn display_units(mut self, displays: &[&str]) -> Self {
+        self.display_units = Some(displays.iter().map(|s| s.to_string()).collect());
+        self
+    }
+
     /// Finishes a read-only array; `get(m, j)` reads element j (0-based).
     pub fn get(self, get: impl Fn(&M, usize) -> T + Send + Sync + 'static) {
         let get = std::sync::Arc::new(get);
@@ -567,14 +597,17 @@ impl<'a, M: 'static, T: Scalar> ArrayBuilder<'a, M, T> {
             n,
             spec,
             units,
+            display_units,
         } = self;
-        if let Some(u) = &units {
-            if u.len() != n {
-                table.fail(TableError::Invalid {
-                    name,
-                    reason: format!("{} units given for an array of {n}", u.len()),
-                });
-                return;
+        for (what, list) in [("units", &units), ("display units", &display_units)] {
+            if let Some(u) = list {
+                if u.len() != n {
+                    table.fail(TableError::Invalid {
+                        name,
+                        reason: format!("{} {what} given for an array of {n}", u.len()),
+                    });
+                    return;
+                }
             }
         }
         for j in 0..n {
@@ -586,6 +619,9 @@ impl<'a, M: 'static, T: Scalar> ArrayBuilder<'a, M, T> {
                 unit: units
                     .as_ref()
                     .map_or_else(|| spec.unit.clone(), |u| Some(u[j].clone())),
+                display_unit: display_units
+                    .as_ref()
+                    .map_or_else(|| spec.display_unit.clone(), |d| Some(d[j].clone())),
                 min: spec.min,
                 max: spec.max,
                 min_excluded: spec.min_excluded,
@@ -614,6 +650,7 @@ impl<M: 'static> TableBuilder<M> {
             causality,
             variability,
             unit,
+            display_unit,
             min,
             max,
             min_excluded,
@@ -648,6 +685,17 @@ impl<M: 'static> TableBuilder<M> {
                 table.fail(TableError::UnknownUnit {
                     name: name.clone(),
                     unit: u.clone(),
+                });
+                return;
+            }
+        }
+        if let Some(d) = &display_unit {
+            let known = unit.as_deref().and_then(|u| display_unit_of(u, d));
+            if known.is_none() {
+                table.fail(TableError::UnknownDisplayUnit {
+                    name: name.clone(),
+                    unit: unit.clone().unwrap_or_default(),
+                    display_unit: d.clone(),
                 });
                 return;
             }
@@ -722,6 +770,7 @@ impl<M: 'static> TableBuilder<M> {
             variability,
             initial,
             unit,
+            display_unit,
             min,
             max,
             depends_on,
@@ -900,7 +949,7 @@ fn describe<M>(
                     declared_type: None,
                     quantity: None,
                     unit: v.unit.clone(),
-                    display_unit: None,
+                    display_unit: v.display_unit.clone(),
                     relative_quantity: None,
                     min: v.min,
                     max: v.max,
@@ -991,12 +1040,26 @@ fn describe<M>(
             dependencies_kind: None,
         });
     }
-    let units: BTreeSet<&str> = vars.iter().filter_map(|v| v.unit.as_deref()).collect();
+    // Every unit used, with the display units its variables use (FMI 2.0 §2.2.2), sorted by
+    // name so that the XML does not depend on the declaration order.
+    let mut units: BTreeMap<&str, BTreeSet<&str>> = BTreeMap::new();
+    for v in vars {
+        if let Some(u) = v.unit.as_deref() {
+            let shown = units.entry(u).or_default();
+            if let Some(d) = v.display_unit.as_deref() {
+                shown.insert(d);
+            }
+        }
+    }
     let unit_definitions = units
         .into_iter()
-        .map(|u| Unit {
+        .map(|(u, shown)| Unit {
             name: u.to_string(),
             base_unit: base_unit_of(u),
+            display_units: shown
+                .into_iter()
+                .filter_map(|d| display_unit_of(u, d))
+                .collect::<Vec<DisplayUnit>>(),
         })
         .collect();
     Ok(ModelDescription {

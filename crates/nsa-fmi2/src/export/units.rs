@@ -2,7 +2,7 @@
 //! `<UnitDefinitions>` can be collected automatically from the units that appear in a
 //! variable table (every `<Unit>` gets its `<BaseUnit>` exponents).
 
-use crate::description::BaseUnit;
+use crate::description::{BaseUnit, DisplayUnit};
 
 const fn base(kg: i32, m: i32, s: i32, rad: i32) -> BaseUnit {
     BaseUnit {
@@ -54,4 +54,27 @@ pub fn base_unit_of(name: &str) -> Option<BaseUnit> {
         .iter()
         .find(|(n, _)| *n == name)
         .map(|(_, b)| *b)
+}
+
+/// The display units (FMI 2.0 §2.2.2 `<DisplayUnit>`) a variable of the table may declare:
+/// `(unit, display unit, factor, offset)`, the value shown being `factor * value + offset`.
+/// Angles in degrees (factor 180/π), lengths in millimetres.
+pub const KNOWN_DISPLAY_UNITS: &[(&str, &str, f64, f64)] = &[
+    ("rad", "deg", 180.0 / std::f64::consts::PI, 0.0),
+    ("rad/s", "deg/s", 180.0 / std::f64::consts::PI, 0.0),
+    ("rad/s2", "deg/s2", 180.0 / std::f64::consts::PI, 0.0),
+    ("m", "mm", 1000.0, 0.0),
+    ("m/s", "mm/s", 1000.0, 0.0),
+];
+
+/// The display unit `display` of the unit `unit`, if it is one of [`KNOWN_DISPLAY_UNITS`].
+pub fn display_unit_of(unit: &str, display: &str) -> Option<DisplayUnit> {
+    KNOWN_DISPLAY_UNITS
+        .iter()
+        .find(|(u, d, _, _)| *u == unit && *d == display)
+        .map(|&(_, d, factor, offset)| DisplayUnit {
+            name: d.to_string(),
+            factor,
+            offset,
+        })
 }
