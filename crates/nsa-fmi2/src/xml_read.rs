@@ -953,6 +953,81 @@ mod tests {
     }
 
     #[test]
+    fn reads_display_units_and_a_display_unit_of_the_declared_types_unit() {
+        let md = parse_model_description(FULL).expect("valid");
+        let rad = md.unit_definition("rad").expect("rad");
+        assert_eq!(
+            rad.display_units,
+            [DisplayUnit {
+                name: "deg".into(),
+                factor: 57.29577951308232,
+                offset: 0.0
+            }]
+        );
+        assert!(md
+            .unit_definition("N.m")
+            .expect("N.m")
+            .display_units
+            .is_empty());
+        // q's unit comes from its declared type Angle (rad), which has deg.
+        let text = variant(
+            r#"<Real declaredType="Angle" start="0.5"/>"#,
+            r#"<Real declaredType="Angle" displayUnit="deg" start="0.5"/>"#,
+        );
+        let md = parse_model_description(&text).expect("deg is a display unit of rad");
+        let q = md.variable("q").expect("q");
+        assert_eq!(q.kind.display_unit(), Some("deg"));
+        let shown = md
+            .unit_definition("rad")
+            .and_then(|u| u.display_unit("deg"))
+            .map(|d| d.display(std::f64::consts::FRAC_PI_2));
+        assert_eq!(shown, Some(90.0));
+    }
+
+    #[test]
+    fn a_display_unit_the_unit_does_not_define_is_refused_naming_variable_and_unit() {
+        let e = refused(&variant(
+            r#"<Real declaredType="Angle" start="0.5"/>"#,
+            r#"<Real declaredType="Angle" displayUnit="grad" start="0.5"/>"#,
+        ));
+        assert!(
+            e.contains("variable 'q'")
+                && e.contains(
+                    r#"displayUnit="grad" is not a display unit of unit 'rad' (it has deg)"#
+                )
+                && e.contains("§2.2.7"),
+            "{e}"
+        );
+        let e = refused(&variant(
+            r#"<Real unit="N.m" start="0"/>"#,
+            r#"<Real unit="N.m" displayUnit="deg" start="0"/>"#,
+        ));
+        assert!(
+            e.contains("variable 'tau'")
+                && e.contains(
+                    r#"displayUnit="deg" is not a display unit of unit 'N.m' (it has none)"#
+                ),
+            "{e}"
+        );
+        let e = refused(&variant(
+            r#"<Real max="INF"/>"#,
+            r#"<Real displayUnit="deg" max="INF"/>"#,
+        ));
+        assert!(
+            e.contains("variable 'big'") && e.contains("the variable has no unit"),
+            "{e}"
+        );
+        let e = refused(&variant(
+            r#"<Real unit="N.m" start="0"/>"#,
+            r#"<Real unit="mm" displayUnit="um" start="0"/>"#,
+        ));
+        assert!(
+            e.contains("variable 'tau'") && e.contains("unit 'mm' has no <Unit> definition"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn accepts_annotations_optional_attributes_and_empty_sections() {
         let md = parse_model_description(FULL).expect("valid FMI 2.0 description");
         assert_eq!(md.guid, "{abc}");

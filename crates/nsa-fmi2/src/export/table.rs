@@ -1195,6 +1195,111 @@ mod tests {
         assert!(t.xml().contains(r#"start="0.125""#));
     }
 
+    /// A table with display units: a scalar `.display_unit` and per-element
+    /// `.display_units` for an array of mixed units (rad, rad, m).
+    fn shown(angle: &str, lengths: &[&str]) -> Result<VariableTable<M>, TableError> {
+        let mut t = TableBuilder::<M>::new(info());
+        t.real("angle", "an angle")
+            .parameter()
+            .unit("rad")
+            .display_unit(angle)
+            .access(
+                |m| m.gain[0],
+                |m, v| {
+                    m.gain[0] = v;
+                    Ok(())
+                },
+            );
+        t.real_array("y", 3, "joint positions")
+            .output()
+            .units(&["rad", "rad", "m"])
+            .display_units(lengths)
+            .get(|m, j| m.y[j]);
+        t.finish(&M::default())
+    }
+
+    #[test]
+    fn a_declared_display_unit_reaches_the_xml_and_reads_back() {
+        let t = shown("deg", &["deg", "deg", "mm"]).expect("table");
+        let xml = t.xml();
+        assert!(
+            xml.contains(
+                "<Unit name=\"rad\">\n      <BaseUnit rad=\"1\"/>\n      <DisplayUnit name=\"deg\" factor=\"57.29577951308232\"/>\n    </Unit>"
+            ),
+            "{xml}"
+        );
+        assert!(
+            xml.contains(
+                "<Unit name=\"m\">\n      <BaseUnit m=\"1\"/>\n      <DisplayUnit name=\"mm\" factor=\"1000.0\"/>\n    </Unit>"
+            ),
+            "{xml}"
+        );
+        assert!(xml.contains(r#"unit="m" displayUnit="mm""#), "{xml}");
+        let y3 = t.by_name("y[3]").expect("y[3]");
+        assert_eq!(
+            (y3.unit.as_deref(), y3.display_unit.as_deref()),
+            (Some("m"), Some("mm"))
+        );
+        // The round trip write -> read keeps every display unit and its factor.
+        let back = crate::xml_read::parse_model_description(xml).expect("reads back");
+        assert_eq!(&back, t.model_description());
+        let rad = back.unit_definition("rad").expect("rad");
+        assert_eq!(rad.display_units.len(), 1, "deg once, though four use it");
+        assert_eq!(
+            back.variable("angle").and_then(|v| v.kind.display_unit()),
+            Some("deg")
+        );
+    }
+
+    #[test]
+    fn a_display_unit_the_unit_does_not_have_fails_the_table() {
+        let e = shown("mm", &["deg", "deg", "mm"]).err().expect("refused");
+        assert_eq!(
+            e,
+            TableError::UnknownDisplayUnit {
+                name: "angle".into(),
+                unit: "rad".into(),
+                display_unit: "mm".into()
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "variable 'angle': displayUnit 'mm' is not a known display unit of unit 'rad'"
+        );
+        let e = shown("deg", &["deg", "deg", "deg"]).err().expect("refused");
+        assert_eq!(
+            e,
+            TableError::UnknownDisplayUnit {
+                name: "y[3]".into(),
+                unit: "m".into(),
+                display_unit: "deg".into()
+            }
+        );
+        let e = shown("deg", &["deg", "mm"]).err().expect("refused");
+        assert_eq!(
+            e,
+            TableError::Invalid {
+                name: "y".into(),
+                reason: "2 display units given for an array of 3".into()
+            }
+        );
+        // A display unit without a unit.
+        let mut t = TableBuilder::<M>::new(info());
+        t.real("x", "no unit")
+            .output()
+            .display_unit("deg")
+            .get(|m| m.y[0]);
+        let e = t.finish(&M::default()).err().expect("refused");
+        assert_eq!(
+            e,
+            TableError::UnknownDisplayUnit {
+                name: "x".into(),
+                unit: String::new(),
+                display_unit: "deg".into()
+            }
+        );
+    }
+
     #[test]
     fn an_array_with_the_wrong_number_of_units_is_an_error_naming_it() {
         let e = table(&["1", "s"]).err().expect("refused");
