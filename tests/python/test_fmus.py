@@ -15,7 +15,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from fmpy import simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 from lxml import etree
 
@@ -66,6 +66,18 @@ def fixture_xml():
 @pytest.mark.parametrize("name", NAMES)
 def test_fmpy_validate_reports_no_problem(fmu_dir, name):
     assert validate_fmu(str(fmu_dir / f"{name}.fmu")) == []
+    # FMPy reads the display units (FMI 2.0 section 2.2.2): deg of rad, mm of m, the factor
+    # that shows a value of the unit in the display unit; the variables name them.
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    shown = {
+        u.name: {d.name: (d.factor, d.offset) for d in u.displayUnits} for u in md.unitDefinitions
+    }
+    assert shown["rad"] == {"deg": (180 / np.pi, 0.0)}, shown
+    assert shown["m"] == {"mm": (1000.0, 0.0)}, shown
+    assert shown["N.m"] == {}, shown
+    by_name = {v.name: v for v in md.modelVariables}
+    assert (by_name["enc_l[1]"].unit, by_name["enc_l[1]"].displayUnit) == ("rad", "deg")
+    assert (by_name["enc_l[3]"].unit, by_name["enc_l[3]"].displayUnit) == ("m", "mm")
 
 
 @pytest.mark.parametrize("name", NAMES)
