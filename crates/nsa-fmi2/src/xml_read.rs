@@ -3,14 +3,14 @@
 //! Our own small reader on `quick-xml` rather than `fmi-schema` 0.8 (see the crate README for
 //! why): the document is first read into a tiny element tree that remembers the line of every
 //! element, then walked. Elements and attributes that the data model does not keep (vendor
-//! annotations, `<Annotations>` of a variable, `<LogCategories>`, `<SourceFiles>`, display
-//! units, ...) are accepted and skipped, as the standard allows arbitrary XML in annotations.
+//! annotations, `<Annotations>` of a variable, `<LogCategories>`, `<SourceFiles>`, ...) are
+//! accepted and skipped, as the standard allows arbitrary XML in annotations.
 //! Every error names the element and the line it is on.
 
 use crate::description::{
-    BaseType, BaseUnit, Causality, CoSimulation, DefaultExperiment, EnumerationItem, Initial,
-    ModelDescription, ModelExchange, ModelStructure, ScalarVariable, SimpleType, Unit, Unknown,
-    Variability, VariableType,
+    BaseType, BaseUnit, Causality, CoSimulation, DefaultExperiment, DisplayUnit, EnumerationItem,
+    Initial, ModelDescription, ModelExchange, ModelStructure, ScalarVariable, SimpleType, Unit,
+    Unknown, Variability, VariableType,
 };
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::reader::Reader;
@@ -396,7 +396,9 @@ pub fn parse_model_description(text: &str) -> Result<ModelDescription, XmlError>
             message: "required element <ModelVariables> is missing".into(),
         })?;
     for v in vars.children_named("ScalarVariable") {
-        md.model_variables.push(read_variable(v)?);
+        let var = read_variable(v)?;
+        check_display_unit(&md, &var, v)?;
+        md.model_variables.push(var);
     }
     let ms = root
         .child("ModelStructure")
@@ -503,10 +505,65 @@ fn read_unit(u: &Elem) -> Result<Unit, XmlError> {
             })
         }
     };
+    let mut display_units = Vec::new();
+    for d in u.children_named("DisplayUnit") {
+        display_units.push(DisplayUnit {
+            name: d.required("name")?.to_string(),
+            factor: d.real("factor")?.unwrap_or(1.0),
+            offset: d.real("offset")?.unwrap_or(0.0),
+        });
+    }
     Ok(Unit {
         name: u.required("name")?.to_string(),
         base_unit,
+        display_units,
     })
+}
+
+/// FMI 2.0 §2.2.7: the `displayUnit` of a Real must be one of the `<DisplayUnit>`s that
+/// `<UnitDefinitions>` gives its unit (its own `unit`, else its declared type's, §2.2.3); a
+/// `displayUnit` without a unit, or naming no DisplayUnit of the unit, is refused with the
+/// variable, the unit and the display unit named.
+fn check_display_unit(
+    md: &ModelDescription,
+    var: &ScalarVariable,
+    el: &Elem,
+) -> Result<(), XmlError> {
+    let Some(display) = var.kind.display_unit() else {
+        return Ok(());
+    };
+    let invalid = |message: String| {
+        XmlError::Invalid {
+        line: el.line,
+        element: el.name.clone(),
+        message: format!(
+            "variable '{}': {message} (FMI 2.0 §2.2.7: a displayUnit names a <DisplayUnit> of the variable's unit in <UnitDefinitions>)",
+            var.name
+        ),
+    }
+    };
+    let Some(unit) = md.unit_of(var) else {
+        return Err(invalid(format!(
+            "displayUnit=\"{display}\" is given but the variable has no unit"
+        )));
+    };
+    match md.unit_definition(&unit) {
+        None => Err(invalid(format!(
+            "displayUnit=\"{display}\": unit '{unit}' has no <Unit> definition"
+        ))),
+        Some(u) if u.display_unit(display).is_none() => {
+            let known: Vec<&str> = u.display_units.iter().map(|d| d.name.as_str()).collect();
+            Err(invalid(format!(
+                "displayUnit=\"{display}\" is not a display unit of unit '{unit}' (it has {})",
+                if known.is_empty() {
+                    "none".to_string()
+                } else {
+                    known.join(", ")
+                }
+            )))
+        }
+        Some(_) => Ok(()),
+    }
 }
 
 const TYPE_ELEMENTS: [(&str, BaseType); 5] = [
@@ -892,6 +949,81 @@ mod tests {
         assert!(
             t.contains("'tau'") && t.contains("causality=\"input\""),
             "{t}"
+        );
+    }
+
+    #[test]
+    fn reads_display_units_and_a_display_unit_of_the_declared_types_unit() {
+        let md = parse_model_description(FULL).expect("valid");
+        let rad = md.unit_definition("rad").expect("rad");
+        assert_eq!(
+            rad.display_units,
+            [DisplayUnit {
+                name: "deg".into(),
+                factor: 57.29577951308232,
+                offset: 0.0
+            }]
+        );
+        assert!(md
+            .unit_definition("N.m")
+            .expect("N.m")
+            .display_units
+            .is_empty());
+        // q's unit comes from its declared type Angle (rad), which has deg.
+        let text = variant(
+            r#"<Real declaredType="Angle" start="0.5"/>"#,
+            r#"<Real declaredType="Angle" displayUnit="deg" start="0.5"/>"#,
+        );
+        let md = parse_model_description(&text).expect("deg is a display unit of rad");
+        let q = md.variable("q").expect("q");
+        assert_eq!(q.kind.display_unit(), Some("deg"));
+        let shown = md
+            .unit_definition("rad")
+            .and_then(|u| u.display_unit("deg"))
+            .map(|d| d.display(std::f64::consts::FRAC_PI_2));
+        assert_eq!(shown, Some(90.0));
+    }
+
+    #[test]
+    fn a_display_unit_the_unit_does_not_define_is_refused_naming_variable_and_unit() {
+        let e = refused(&variant(
+            r#"<Real declaredType="Angle" start="0.5"/>"#,
+            r#"<Real declaredType="Angle" displayUnit="grad" start="0.5"/>"#,
+        ));
+        assert!(
+            e.contains("variable 'q'")
+                && e.contains(
+                    r#"displayUnit="grad" is not a display unit of unit 'rad' (it has deg)"#
+                )
+                && e.contains("§2.2.7"),
+            "{e}"
+        );
+        let e = refused(&variant(
+            r#"<Real unit="N.m" start="0"/>"#,
+            r#"<Real unit="N.m" displayUnit="deg" start="0"/>"#,
+        ));
+        assert!(
+            e.contains("variable 'tau'")
+                && e.contains(
+                    r#"displayUnit="deg" is not a display unit of unit 'N.m' (it has none)"#
+                ),
+            "{e}"
+        );
+        let e = refused(&variant(
+            r#"<Real max="INF"/>"#,
+            r#"<Real displayUnit="deg" max="INF"/>"#,
+        ));
+        assert!(
+            e.contains("variable 'big'") && e.contains("the variable has no unit"),
+            "{e}"
+        );
+        let e = refused(&variant(
+            r#"<Real unit="N.m" start="0"/>"#,
+            r#"<Real unit="mm" displayUnit="um" start="0"/>"#,
+        ));
+        assert!(
+            e.contains("variable 'tau'") && e.contains("unit 'mm' has no <Unit> definition"),
+            "{e}"
         );
     }
 

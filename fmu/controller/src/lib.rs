@@ -692,10 +692,11 @@ impl CoSimModel for ControllerFmu {
                 },
             );
         macro_rules! array {
-            ($name:expr, $desc:literal, [$($u:literal),+], $($f:ident).+) => {
+            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $($f:ident).+) => {
                 t.real_array($name, 3, $desc)
                     .parameter()
                     .units(&[$($u),+])
+                    $(.display_units(&[$($d),+]))?
                     .access(
                         |m, j| m.$($f).+[j],
                         |m, j, v| {
@@ -708,7 +709,7 @@ impl CoSimModel for ControllerFmu {
         array!(
             n::REF_AMPLITUDE,
             "Joint sine amplitude A",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             amplitude
         );
         array!(
@@ -720,19 +721,19 @@ impl CoSimModel for ControllerFmu {
         array!(
             n::REF_PHASE,
             "Joint sine phase phi",
-            ["rad", "rad", "rad"],
+            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
             phase
         );
         array!(
             n::REF_OFFSET,
             "Joint sine offset o",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             offset
         );
         array!(
             n::CIRCLE_CENTRE,
             "Circle centre c",
-            ["m", "m", "m"],
+            ["m", "m", "m"] => ["mm", "mm", "mm"],
             circle.centre
         );
         array!(
@@ -748,8 +749,8 @@ impl CoSimModel for ControllerFmu {
             circle.v
         );
         macro_rules! scalar {
-            ($name:expr, $desc:literal, $unit:literal, $($f:ident).+) => {
-                t.real($name, $desc).parameter().unit($unit).access(
+            ($name:expr, $desc:literal, $unit:literal $(=> $d:literal)?, $($f:ident).+) => {
+                t.real($name, $desc).parameter().unit($unit)$(.display_unit($d))?.access(
                     |m| m.$($f).+,
                     |m, v| {
                         m.$($f).+ = v;
@@ -758,7 +759,7 @@ impl CoSimModel for ControllerFmu {
                 )
             };
         }
-        scalar!(n::CIRCLE_RADIUS, "Circle radius R", "m", circle.radius);
+        scalar!(n::CIRCLE_RADIUS, "Circle radius R", "m" => "mm", circle.radius);
         scalar!(
             n::CIRCLE_PERIOD,
             "Circle period 2 pi / Omega",
@@ -768,7 +769,7 @@ impl CoSimModel for ControllerFmu {
         scalar!(
             n::CIRCLE_START_ANGLE,
             "Circle phase at t = 0",
-            "rad",
+            "rad" => "deg",
             circle.start_angle
         );
         scalar!(
@@ -791,10 +792,11 @@ impl CoSimModel for ControllerFmu {
         );
         // Inputs.
         macro_rules! input {
-            ($name:expr, $desc:literal, [$($u:literal),+], $f:ident) => {
+            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $f:ident) => {
                 t.real_array($name, 3, $desc)
                     .input()
                     .units(&[$($u),+])
+                    $(.display_units(&[$($d),+]))?
                     .access(
                         |m, j| m.$f[j],
                         |m, j, v| {
@@ -808,25 +810,25 @@ impl CoSimModel for ControllerFmu {
         input!(
             n::ENC_L,
             "Measured link position (link encoder)",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             enc_l
         );
         input!(
             n::ENC_M,
             "Measured motor position (motor encoder, rotor side)",
-            ["rad", "rad", "rad"],
+            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
             enc_m
         );
         input!(
             n::Q_REF,
             "External reference position (if use_external_reference)",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             q_ref
         );
         input!(
             n::QD_REF,
             "External reference velocity",
-            ["rad/s", "rad/s", "m/s"],
+            ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
             qd_ref
         );
         input!(
@@ -843,11 +845,12 @@ impl CoSimModel for ControllerFmu {
             .collect();
         let inputs: Vec<&str> = inputs.iter().map(String::as_str).collect();
         macro_rules! output {
-            ($name:expr, $desc:literal, [$($u:literal),+], |$m:ident, $j:ident| $e:expr) => {
+            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, |$m:ident, $j:ident| $e:expr) => {
                 t.real_array($name, 3, $desc)
                     .output()
                     .discrete()
                     .units(&[$($u),+])
+                    $(.display_units(&[$($d),+]))?
                     .depends_on(&inputs)
                     .get(|$m: &ControllerFmu, $j| $e)
             };
@@ -861,13 +864,13 @@ impl CoSimModel for ControllerFmu {
         output!(
             n::E,
             "Tracking error e = q_exp - q",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             |m, j| m.out.diagnostics.e[j]
         );
         output!(
             n::E_DOT,
             "Tracking error rate",
-            ["rad/s", "rad/s", "m/s"],
+            ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
             |m, j| m.out.diagnostics.e_dot[j]
         );
         output!(
@@ -885,7 +888,7 @@ impl CoSimModel for ControllerFmu {
         output!(
             n::Q_EXP,
             "Reference position q_exp",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             |m, j| m.out.diagnostics.reference.q[j]
         );
     }
@@ -1098,6 +1101,58 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The display units (FMI 2.0 §2.2.2, §2.2.7) the table declares reach the XML: each
+    /// variable's `displayUnit`, read back by the import side's parser (which refuses a
+    /// displayUnit its unit does not define), with the `<DisplayUnit>` factor under the unit;
+    /// and the documentation page shows them. Values stay in the unit (display only).
+    #[test]
+    fn angles_are_shown_in_deg_and_lengths_in_mm() {
+        let t = build_table::<ControllerFmu>().expect("valid table");
+        let md = nsa_fmi2::xml_read::parse_model_description(t.xml()).expect("XML parses");
+        for (v, x) in t.variables().iter().zip(&md.model_variables) {
+            assert_eq!(
+                v.display_unit.as_deref(),
+                x.kind.display_unit(),
+                "{}",
+                v.name
+            );
+        }
+        let shown = |name: &str| {
+            let v = md.variable(name).unwrap_or_else(|| panic!("{name}"));
+            (
+                md.unit_of(v).unwrap_or_default(),
+                v.kind.display_unit().map(str::to_string),
+            )
+        };
+        let pair = |u: &str, d: Option<&str>| (u.to_string(), d.map(str::to_string));
+        assert_eq!(shown("enc_l[1]"), pair("rad", Some("deg")));
+        assert_eq!(shown("enc_l[3]"), pair("m", Some("mm")));
+        assert_eq!(shown("enc_m[3]"), pair("rad", Some("deg")));
+        assert_eq!(shown("e[2]"), pair("rad", Some("deg")));
+        assert_eq!(shown("e_dot[3]"), pair("m/s", Some("mm/s")));
+        assert_eq!(shown("q_exp[1]"), pair("rad", Some("deg")));
+        assert_eq!(shown("ref_amplitude[3]"), pair("m", Some("mm")));
+        assert_eq!(shown("circle_radius"), pair("m", Some("mm")));
+        assert_eq!(shown("circle_start_angle"), pair("rad", Some("deg")));
+        assert_eq!(shown("tau_m[1]"), pair("N.m", None));
+        assert_eq!(shown("beta[1]"), pair("s", None));
+        let deg = md
+            .unit_definition("rad")
+            .and_then(|u| u.display_unit("deg"))
+            .expect("rad has deg");
+        assert_eq!(deg.factor, 180.0 / std::f64::consts::PI);
+        assert_eq!(deg.display(std::f64::consts::PI), 180.0);
+        let mm = md
+            .unit_definition("m")
+            .and_then(|u| u.display_unit("mm"))
+            .expect("m has mm");
+        assert_eq!((mm.factor, mm.offset), (1000.0, 0.0));
+        let html = t.html_c().to_str().expect("UTF-8");
+        assert!(html.contains("<th>display unit</th>"), "{html}");
+        assert!(html.contains("deg (= 57.29577951308232 · rad)"), "{html}");
+        assert!(html.contains("mm (= 1000 · m)"), "{html}");
     }
 
     /// Every unit, min, max and description the table declares is in the XML, variable by

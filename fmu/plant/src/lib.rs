@@ -231,6 +231,7 @@ impl CoSimModel for RobotFmu {
         )
         .parameter()
         .units(&["rad", "rad", "m"])
+        .display_units(&["deg", "deg", "mm"])
         .access(
             |m, j| m.q0[j],
             |m, j, v| {
@@ -340,48 +341,54 @@ impl CoSimModel for RobotFmu {
             },
         );
         macro_rules! joint_output {
-            ($name:expr, $desc:literal, [$($u:literal),+], $field:ident) => {
+            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $field:ident) => {
                 t.real_array($name, 3, $desc)
                     .output()
                     .units(&[$($u),+])
+                    $(.display_units(&[$($d),+]))?
                     .get(|m, j| m.out.joints[j].$field)
             };
         }
-        joint_output!(n::Q_L, "Link position", ["rad", "rad", "m"], link_position);
+        joint_output!(
+            n::Q_L,
+            "Link position",
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
+            link_position
+        );
         joint_output!(
             n::QD_L,
             "Link velocity",
-            ["rad/s", "rad/s", "m/s"],
+            ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
             link_velocity
         );
         joint_output!(
             n::Q_M,
             "Motor position (rotor side, before the gears)",
-            ["rad", "rad", "rad"],
+            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
             motor_position
         );
         joint_output!(
             n::QD_M,
             "Motor velocity (rotor side)",
-            ["rad/s", "rad/s", "rad/s"],
+            ["rad/s", "rad/s", "rad/s"] => ["deg/s", "deg/s", "deg/s"],
             motor_velocity
         );
         joint_output!(
             n::ENC_L,
             "Link encoder reading (quantised, with noise)",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             link_encoder
         );
         joint_output!(
             n::ENC_M,
             "Motor encoder reading (quantised, with noise)",
-            ["rad", "rad", "rad"],
+            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
             motor_encoder
         );
         joint_output!(
             n::PHI,
             "Spring deflection (cable stretch for joint 3)",
-            ["rad", "rad", "m"],
+            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
             deflection
         );
         joint_output!(
@@ -397,6 +404,7 @@ impl CoSimModel for RobotFmu {
         )
         .output()
         .unit("m")
+        .display_unit("mm")
         .get(|m, j| m.out.end_effector[j]);
         t.real(n::ENERGY, "Mechanical energy (kinetic + elastic + gravity)")
             .output()
@@ -546,6 +554,57 @@ mod tests {
             t.by_name("hysteresis_k_h[3]").is_none(),
             "joint 3 has a cable, no NSA"
         );
+    }
+
+    /// The display units (FMI 2.0 §2.2.2, §2.2.7) the table declares reach the XML: each
+    /// variable's `displayUnit`, read back by the import side's parser (which refuses a
+    /// displayUnit its unit does not define), with the `<DisplayUnit>` factor under the unit;
+    /// and the documentation page shows them. Values stay in the unit (display only).
+    #[test]
+    fn angles_are_shown_in_deg_and_lengths_in_mm() {
+        let t = build_table::<RobotFmu>().expect("valid table");
+        let md = nsa_fmi2::xml_read::parse_model_description(t.xml()).expect("XML parses");
+        for (v, x) in t.variables().iter().zip(&md.model_variables) {
+            assert_eq!(
+                v.display_unit.as_deref(),
+                x.kind.display_unit(),
+                "{}",
+                v.name
+            );
+        }
+        let shown = |name: &str| {
+            let v = md.variable(name).unwrap_or_else(|| panic!("{name}"));
+            (
+                md.unit_of(v).unwrap_or_default(),
+                v.kind.display_unit().map(str::to_string),
+            )
+        };
+        let pair = |u: &str, d: Option<&str>| (u.to_string(), d.map(str::to_string));
+        assert_eq!(shown("q_l[1]"), pair("rad", Some("deg")));
+        assert_eq!(shown("q_l[3]"), pair("m", Some("mm")));
+        assert_eq!(shown("qd_l[2]"), pair("rad/s", Some("deg/s")));
+        assert_eq!(shown("qd_l[3]"), pair("m/s", Some("mm/s")));
+        assert_eq!(shown("q_m[3]"), pair("rad", Some("deg")));
+        assert_eq!(shown("enc_m[1]"), pair("rad", Some("deg")));
+        assert_eq!(shown("enc_l[3]"), pair("m", Some("mm")));
+        assert_eq!(shown("q0[1]"), pair("rad", Some("deg")));
+        assert_eq!(shown("p_ee[2]"), pair("m", Some("mm")));
+        assert_eq!(shown("tau_m[1]"), pair("N.m", None));
+        let deg = md
+            .unit_definition("rad")
+            .and_then(|u| u.display_unit("deg"))
+            .expect("rad has deg");
+        assert_eq!(deg.factor, 180.0 / std::f64::consts::PI);
+        assert_eq!(deg.display(std::f64::consts::PI), 180.0);
+        let mm = md
+            .unit_definition("m")
+            .and_then(|u| u.display_unit("mm"))
+            .expect("m has mm");
+        assert_eq!((mm.factor, mm.offset), (1000.0, 0.0));
+        let html = t.html_c().to_str().expect("UTF-8");
+        assert!(html.contains("<th>display unit</th>"), "{html}");
+        assert!(html.contains("deg (= 57.29577951308232 · rad)"), "{html}");
+        assert!(html.contains("mm (= 1000 · m)"), "{html}");
     }
 
     #[test]
