@@ -99,7 +99,7 @@ def test_fmpy_with_no_start_values_runs_the_single_joint_experiment_bitwise(fmu_
     """The FMU defaults run the paper (issue 14.2): the FMPy example on a system file with the
     connections and no start value at all gives, over the full 12 s, bitwise the CSV that
     `nsa-cosim cosim` writes for the committed single-joint TSM system (every start value set,
-    bitwise the monolithic loop: tests/master_models.rs)."""
+    bitwise the monolithic loop: tests/cosim/master_models.rs)."""
     import tomllib
 
     src = ROOT / "models" / "single-joint-tsm.system.toml"

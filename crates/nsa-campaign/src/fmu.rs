@@ -15,7 +15,7 @@
 //! torque goes to the plant with the disturbance τ_ext(t_k) of
 //! `nsa_experiment::Experiment::disturbance`, then both step from t_k by T_s. With
 //! `first_sample_fault` the controller's encoder inputs at k = 0 are 0, as in the monolithic
-//! hook. The result is sample by sample the monolithic loop (tests/campaign_cli.rs checks it).
+//! hook. The result is sample by sample the monolithic loop (tests/cosim/campaign_cli.rs checks it).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};

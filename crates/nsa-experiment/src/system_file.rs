@@ -5,7 +5,7 @@
 //! The experiment file (`models/single-joint-sine.toml`, `models/robot-circle.toml`) is the one
 //! source of truth for a run: the same file drives the monolithic loop of this crate, so the
 //! system file is generated from it rather than kept by hand beside it (where the two could
-//! drift apart; tests/master_models.rs checks that the committed files are exactly what
+//! drift apart; tests/cosim/master_models.rs checks that the committed files are exactly what
 //! [`model_system_files`] writes, and that they reproduce the monolithic runs).
 //!
 //! **Coupling to the FMU pair.** This module knows the variable names, enumerations and file
@@ -15,7 +15,7 @@
 //! encoders `enc_l[i]`/`enc_m[i]` and the torque `tau_m[i]`. Names and enumeration codes come
 //! from nsa-vocab (`nsa_vocab::names`, `Law`, `Reaching`, `Reference`, `Configuration`), the
 //! crate the FMUs declare their variables with, so a rename is one edit there (and the round
-//! trip through nsa-master in tests/master_models.rs checks the result, as the master's check
+//! trip through nsa-master in tests/cosim/master_models.rs checks the result, as the master's check
 //! names unknown variables). nsa-master itself stays generic.
 //!
 //! Each system couples one `NsaController` and one `NsaRobot` instance:

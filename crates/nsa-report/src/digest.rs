@@ -2,7 +2,7 @@
 //! measures the machine rather than the model, and every run's CSV, byte for byte.
 //!
 //! `reproduce` writes them to `DIR/digests.sha256` ([`FILE`]); the digests of the quick mode are
-//! recorded in `tests/digests/reproduce-quick.sha256` (checked by `tests/reproduce_quick.rs`),
+//! recorded in `tests/digests/reproduce-quick.sha256` (checked by `tests/cosim/reproduce_quick.rs`),
 //! those of the full run in `tests/digests/reproduce-full.sha256` (checked by
 //! `scripts/check-reproduce-digest.sh`). A change of any simulation result, any metric, any
 //! verification or campaign number changes a digest.
