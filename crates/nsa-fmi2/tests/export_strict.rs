@@ -5,6 +5,7 @@
 //! instance working. A test binary of its own: the variable is read by every fmi2Instantiate
 //! of the process.
 
+#[path = "fmi2/export_support/mod.rs"]
 mod export_support;
 
 use export_support::*;

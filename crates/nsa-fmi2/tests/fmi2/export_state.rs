@@ -1,11 +1,9 @@
 //! FMU states of the fixture: get/set and serialize/deserialize give bitwise identical
 //! continuations; bytes that are not ours are refused with a reason.
 
-mod export_support;
-
 use std::ptr::null_mut;
 
-use export_support::*;
+use crate::export_support::*;
 use nsa_fmi2::types::status::*;
 use nsa_fmi2::types::*;
 

@@ -7,17 +7,15 @@
 //!
 //! In CI a bounded number of sequences runs (`NSA_FUZZ_SEQUENCES`, default 3 000). The longer
 //! campaign behind the README's figures is the same test with a larger count:
-//! `NSA_FUZZ_SEQUENCES=200000 cargo test --release -p nsa-fmi2 --test export_sequences --
+//! `NSA_FUZZ_SEQUENCES=200000 cargo test --release -p nsa-fmi2 --test fmi2 -- export_sequences::
 //! --nocapture`. A watchdog fails the test (instead of hanging CI) if the run takes too long.
-
-mod export_support;
 
 use std::ptr::null_mut;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use export_support::*;
+use crate::export_support::*;
 use nsa_fmi2::types::status::*;
 use nsa_fmi2::types::*;
 use quickcheck::{Arbitrary, Gen, QuickCheck, TestResult};

@@ -1,9 +1,7 @@
 //! Instances are independent: two instances with different parameters stepped in two threads
 //! give exactly the results of the same two runs one after the other.
 
-mod export_support;
-
-use export_support::*;
+use crate::export_support::*;
 use nsa_fmi2::types::status::*;
 
 fn trajectory(name: &str, k: f64, n: usize) -> Vec<u64> {

@@ -1,12 +1,10 @@
 //! Misuse of the fixture FMU through its C functions: every call below must return the
 //! status the FMI 2.0 standard asks for, log why, and not crash.
 
-mod export_support;
-
 use std::ffi::CString;
 use std::ptr::{null, null_mut};
 
-use export_support::*;
+use crate::export_support::*;
 use nsa_fmi2::types::status::*;
 use nsa_fmi2::types::*;
 

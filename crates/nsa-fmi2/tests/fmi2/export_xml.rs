@@ -1,8 +1,6 @@
 //! The model description the export layer generates: structural invariants of the fixture's
 //! XML (parsed back with quick-xml), and the checks of the table builder.
 
-mod export_support;
-
 use std::collections::{HashMap, HashSet};
 
 use nsa_fmi2::description::DefaultExperiment;
@@ -54,7 +52,7 @@ fn elements(xml: &str) -> Vec<(String, HashMap<String, String>)> {
 
 #[test]
 fn fixture_xml_structural_invariants() {
-    let xml = export_support::xml();
+    let xml = crate::export_support::xml();
     let els = elements(&xml);
     let root = &els[0];
     assert_eq!(root.0, "fmiModelDescription");
@@ -362,7 +360,7 @@ fn xml_escapes_and_guid_tracks_the_interface() {
 
 #[test]
 fn the_fixture_description_passes_the_structural_check_after_a_round_trip_through_xml() {
-    let md = nsa_fmi2::xml_read::parse_model_description(&export_support::xml()).unwrap();
+    let md = nsa_fmi2::xml_read::parse_model_description(&crate::export_support::xml()).unwrap();
     assert_eq!(
         nsa_fmi2::export::check_model_description(&md),
         Vec::<String>::new()
