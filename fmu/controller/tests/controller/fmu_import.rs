@@ -3,9 +3,7 @@
 //! FMUs load, their description parses, and the coupled loop gives bitwise the same result as
 //! driving the built libraries directly.
 
-mod fmu_support;
-
-use fmu_support::*;
+use crate::fmu_support::*;
 use nsa_fmi2::export::package::package_library;
 use nsa_fmi2::import::{Fmu, InstanceOptions};
 

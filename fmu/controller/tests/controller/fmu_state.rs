@@ -2,9 +2,7 @@
 //! serialized into fresh instances) continues bitwise identically; two pairs in two threads
 //! give the results of the same two runs one after the other.
 
-mod fmu_support;
-
-use fmu_support::*;
+use crate::fmu_support::*;
 use nsa_fmi2::types::status::*;
 
 fn run(c: &Inst, p: &Inst, n: usize, t0: f64, ts: f64, k0: usize, steps: usize) -> Vec<Vec<u64>> {

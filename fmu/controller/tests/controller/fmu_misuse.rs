@@ -1,9 +1,7 @@
 //! Misuse of the real FMUs through their C functions, and the controller's sampling
 //! semantics (compute at get, commit at step, hold between samples).
 
-mod fmu_support;
-
-use fmu_support::*;
+use crate::fmu_support::*;
 use nsa_fmi2::types::status::*;
 use nsa_fmi2::types::*;
 

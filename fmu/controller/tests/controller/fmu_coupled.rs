@@ -3,9 +3,7 @@
 //! same torque commands, same link motion, same diagnostics, to 1e-9 relative, for TSM and PD
 //! on every experiment file in models/ whose plant the FMUs carry (2 s horizon).
 
-mod fmu_support;
-
-use fmu_support::*;
+use crate::fmu_support::*;
 use nsa_experiment::Experiment;
 
 const HORIZON: f64 = 2.0;

@@ -5,9 +5,7 @@
 //! noise at 0 give, bitwise, the monolithic loop with those switched off in its plant model.
 //! With the robot configuration set, the defaults still form a stable tracking loop.
 
-mod fmu_support;
-
-use fmu_support::*;
+use crate::fmu_support::*;
 use nsa_experiment::Experiment;
 use nsa_plant::PlantParams;
 

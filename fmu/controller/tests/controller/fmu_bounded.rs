@@ -4,12 +4,10 @@
 //! NaN are refused with `fmi2Error` and a reason, instead of hanging. Each call runs under a
 //! watchdog, so a regression fails the test instead of hanging CI.
 
-mod fmu_support;
-
 use std::sync::mpsc;
 use std::time::Duration;
 
-use fmu_support::*;
+use crate::fmu_support::*;
 use nsa_fmi2::export::serialize::{frame, unframe};
 use nsa_fmi2::types::status::*;
 
