@@ -345,7 +345,7 @@ fn export_refuses_instance_names_that_sanitise_to_the_same_identifier() {
 /// A model description with every FMI 2.0 type, an Enumeration type and units with and
 /// without a BaseUnit (no binary: the export only reads the description).
 pub const TYPES_MD: &str =
-    include_str!("../../../tests/python/fixtures/AllTypes/modelDescription.xml");
+    include_str!("../../../../tests/python/fixtures/AllTypes/modelDescription.xml");
 
 fn types_fmu(dir: &Path) -> PathBuf {
     let p = dir.join("AllTypes.fmu");
