@@ -1110,15 +1110,7 @@ mod tests {
     #[test]
     fn angles_are_shown_in_deg_and_lengths_in_mm() {
         let t = build_table::<ControllerFmu>().expect("valid table");
-        let md = nsa_fmi2::xml_read::parse_model_description(t.xml()).expect("XML parses");
-        for (v, x) in t.variables().iter().zip(&md.model_variables) {
-            assert_eq!(
-                v.display_unit.as_deref(),
-                x.kind.display_unit(),
-                "{}",
-                v.name
-            );
-        }
+        let md = nsa_fmi2_testing::assert_declarations_reach_xml(&t);
         let shown = |name: &str| {
             let v = md.variable(name).unwrap_or_else(|| panic!("{name}"));
             (
@@ -1160,29 +1152,8 @@ mod tests {
     /// table's unit column (`beta` in s) never reached it.
     #[test]
     fn every_declared_unit_and_bound_reaches_the_xml() {
-        use nsa_fmi2::description::VariableType;
         let t = build_table::<ControllerFmu>().expect("valid table");
-        let md = nsa_fmi2::xml_read::parse_model_description(t.xml()).expect("XML parses");
-        assert_eq!(md.model_variables.len(), t.variables().len());
-        for (v, x) in t.variables().iter().zip(&md.model_variables) {
-            assert_eq!(v.name, x.name);
-            assert_eq!(
-                Some(v.description.as_str()),
-                x.description.as_deref(),
-                "{}",
-                v.name
-            );
-            let (unit, min, max) = match &x.kind {
-                VariableType::Real { unit, min, max, .. } => (unit.clone(), *min, *max),
-                VariableType::Integer { min, max, .. } => {
-                    (None, min.map(f64::from), max.map(f64::from))
-                }
-                _ => (None, None, None),
-            };
-            assert_eq!(v.unit, unit, "{}: unit", v.name);
-            assert_eq!(v.min, min, "{}: min", v.name);
-            assert_eq!(v.max, max, "{}: max", v.name);
-        }
+        nsa_fmi2_testing::assert_declarations_reach_xml(&t);
         let unit = |name: &str| t.by_name(name).and_then(|v| v.unit.clone());
         assert_eq!(unit("beta[1]").as_deref(), Some("s"));
         assert_eq!(unit("kp[3]").as_deref(), Some("N/m"));

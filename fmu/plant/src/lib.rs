@@ -523,28 +523,8 @@ mod tests {
     /// the import side's parser), the non-idealities included.
     #[test]
     fn every_declared_unit_and_bound_reaches_the_xml() {
-        use nsa_fmi2::description::VariableType;
         let t = build_table::<RobotFmu>().expect("valid table");
-        let md = nsa_fmi2::xml_read::parse_model_description(t.xml()).expect("XML parses");
-        assert_eq!(md.model_variables.len(), t.variables().len());
-        for (v, x) in t.variables().iter().zip(&md.model_variables) {
-            assert_eq!(v.name, x.name);
-            assert_eq!(
-                Some(v.description.as_str()),
-                x.description.as_deref(),
-                "{}",
-                v.name
-            );
-            let (unit, min, max) = match &x.kind {
-                VariableType::Real { unit, min, max, .. } => (unit.clone(), *min, *max),
-                VariableType::Integer { min, max, .. } => {
-                    (None, min.map(f64::from), max.map(f64::from))
-                }
-                _ => (None, None, None),
-            };
-            assert_eq!(v.unit, unit, "{}: unit", v.name);
-            assert_eq!((v.min, v.max), (min, max), "{}: bounds", v.name);
-        }
+        nsa_fmi2_testing::assert_declarations_reach_xml(&t);
         let unit = |name: &str| t.by_name(name).and_then(|v| v.unit.clone());
         assert_eq!(unit("link_friction_coulomb[3]").as_deref(), Some("N"));
         assert_eq!(unit("hysteresis_beta[2]").as_deref(), Some("1/rad"));
@@ -563,15 +543,7 @@ mod tests {
     #[test]
     fn angles_are_shown_in_deg_and_lengths_in_mm() {
         let t = build_table::<RobotFmu>().expect("valid table");
-        let md = nsa_fmi2::xml_read::parse_model_description(t.xml()).expect("XML parses");
-        for (v, x) in t.variables().iter().zip(&md.model_variables) {
-            assert_eq!(
-                v.display_unit.as_deref(),
-                x.kind.display_unit(),
-                "{}",
-                v.name
-            );
-        }
+        let md = nsa_fmi2_testing::assert_declarations_reach_xml(&t);
         let shown = |name: &str| {
             let v = md.variable(name).unwrap_or_else(|| panic!("{name}"));
             (

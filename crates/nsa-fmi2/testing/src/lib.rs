@@ -233,3 +233,41 @@ pub fn oscillator_fmu() -> &'static Path {
     })
     .1
 }
+
+/// Checks that every declaration of an FMU's variable table (name, description, unit,
+/// display unit, min, max) is in its `modelDescription.xml` as the import side reads it back
+/// (the property the table builder guarantees by construction, checked for each FMU's own
+/// table); returns the parsed description for the FMU's own assertions.
+pub fn assert_declarations_reach_xml<M>(
+    table: &nsa_fmi2::export::table::VariableTable<M>,
+) -> nsa_fmi2::description::ModelDescription {
+    use nsa_fmi2::description::VariableType;
+    let md = nsa_fmi2::xml_read::parse_model_description(table.xml()).expect("XML parses");
+    assert_eq!(md.model_variables.len(), table.variables().len());
+    for (v, x) in table.variables().iter().zip(&md.model_variables) {
+        assert_eq!(v.name, x.name);
+        assert_eq!(
+            Some(v.description.as_str()),
+            x.description.as_deref(),
+            "{}",
+            v.name
+        );
+        let (unit, min, max) = match &x.kind {
+            VariableType::Real { unit, min, max, .. } => (unit.clone(), *min, *max),
+            VariableType::Integer { min, max, .. } => {
+                (None, min.map(f64::from), max.map(f64::from))
+            }
+            _ => (None, None, None),
+        };
+        assert_eq!(v.unit, unit, "{}: unit", v.name);
+        assert_eq!(v.min, min, "{}: min", v.name);
+        assert_eq!(v.max, max, "{}: max", v.name);
+        assert_eq!(
+            v.display_unit.as_deref(),
+            x.kind.display_unit(),
+            "{}: display unit",
+            v.name
+        );
+    }
+    md
+}
