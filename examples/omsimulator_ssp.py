@@ -2,7 +2,8 @@
 and optionally compare its result with the CSV `nsa-cosim cosim` wrote for the same system.
 
 UNTESTED IN CI: OMSimulator is not installable on the project's machines (its PyPI package is a
-source distribution that does not build there), so this script has never run against a real
+source distribution whose build downloads the binaries from build.openmodelica.org, which those
+machines cannot reach), so this script has never run against a real
 OMSimulator in our CI. `tests/python/test_examples.py` checks only what can be checked without
 it: the script reads the exported SSD (model, system and component names, step, stop) and, with
 no OMSimulator installed, exits with status 2 and says so.
