@@ -110,7 +110,7 @@ impl Basis {
 impl Check {
     /// Our own a-priori prediction with its tightness, units and stated factor (the check then
     /// also fails when its prediction is looser than that).
-    fn a_priori(mut self, tightness: f64, units: &str, min: Option<f64>) -> Check {
+    pub(crate) fn a_priori(mut self, tightness: f64, units: &str, min: Option<f64>) -> Check {
         self.basis = Basis::APriori;
         self.tightness = tightness;
         self.units = units.into();
@@ -249,7 +249,7 @@ impl Runner<'_> {
 
 // One positional argument per column of the table: a row reads like the table it fills.
 #[allow(clippy::too_many_arguments)]
-fn check(
+pub(crate) fn check(
     id: &str,
     claim: &str,
     paper: &str,
@@ -378,6 +378,12 @@ pub fn verify_with_cases(
     exp1_checks(&ctx, &mut checks)?;
     if opts.robot {
         exp2_checks(&ctx, &mut checks)?;
+        checks.extend(crate::robot::rows(
+            &opts.models,
+            opts.seed,
+            opts.threads,
+            crate::robot::CASES_PER_JOINT,
+        )?);
     }
     let prop = ctx.prop;
     let failed = checks.iter().filter(|c| c.failed).count();

@@ -11,6 +11,8 @@
 //!   outer TSM law of `nsa_control`, and the five checks of one case.
 //! * [`property`]: generated cases (quickcheck `Arbitrary` with shrinking) and the parallel
 //!   runner that reports a minimal counterexample.
+//! * [`robot`]: each joint of the 3-DOF robot as a reduced loop (inertia factor box and
+//!   coupling bound from the model files), generated cases per joint.
 //! * [`progress`]: the progress hook of the long stages.
 //! * [`shard`]: shard K of N of the generated cases and their bit-exact partial results.
 //! * [`mutation`]: the injected bugs the unit tests prove `verify` catches (inert otherwise).
@@ -28,6 +30,7 @@ pub mod predictions;
 pub mod progress;
 pub mod property;
 pub mod reduced;
+pub mod robot;
 pub mod shard;
 pub mod traces;
 

@@ -23,6 +23,8 @@ pub enum Mutant {
     FlippedAlphaS,
     /// The closed-form reaching time 5 % too short.
     ReachingTimeShort,
+    /// The robot joint's true inertia half of what the declared inertia factor box allows.
+    RobotInertiaOutsideBox,
 }
 
 #[cfg(test)]
