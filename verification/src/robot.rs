@@ -622,6 +622,38 @@ pub struct RobotPrediction {
 
 /// The a-priori prediction of `case` (nothing of the run enters it).
 pub fn predict_case(setup: &RobotSetup, case: &RobotCase) -> Result<RobotPrediction, VerifyError> {
+    predict_with(setup, case, false, false)
+}
+
+/// Why a case is not covered: the first of the coupling bound, the inertia error μ and the
+/// initial error whose removal (in this order, cumulatively) lets the prediction close, or
+/// "the gains and the reference alone".
+pub fn uncovered_cause(setup: &RobotSetup, case: &RobotCase) -> &'static str {
+    if predict_with(setup, case, true, false).is_ok() {
+        return "coupling bound (gravity/Coriolis mismatch)";
+    }
+    if predict_with(setup, case, true, true).is_ok() {
+        return "inertia error mu";
+    }
+    let c0 = RobotCase {
+        e0: 0.0,
+        e_dot0: 0.0,
+        dist_amplitude: 0.0,
+        ..*case
+    };
+    if predict_with(setup, &c0, true, true).is_ok() {
+        "initial error or disturbance"
+    } else {
+        "the gains and the reference alone"
+    }
+}
+
+fn predict_with(
+    setup: &RobotSetup,
+    case: &RobotCase,
+    no_coupling: bool,
+    no_mu: bool,
+) -> Result<RobotPrediction, VerifyError> {
     case.tsm
         .validate("case.tsm")
         .map_err(|e| VerifyError::Case(e.to_string()))?;
@@ -636,7 +668,13 @@ pub fn predict_case(setup: &RobotSetup, case: &RobotCase) -> Result<RobotPredict
     for it in 1..=40 {
         let mut v = vref;
         v[i] = v_own;
-        let jb = joint_box(setup, case, &truth, e_own, v);
+        let mut jb = joint_box(setup, case, &truth, e_own, v);
+        if no_coupling {
+            jb.coupling = 0.0;
+        }
+        if no_mu {
+            jb.mu = 0.0;
+        }
         if jb.mu.is_nan() || jb.mu >= 1.0 {
             return Err(VerifyError::NotCovered(format!(
                 "inertia factor box [{:.3}, {:.3}] (eta {:.1e}) gives mu = {:.3} >= 1",
@@ -815,6 +853,8 @@ pub struct RobotCaseReport {
     pub case: RobotCase,
     pub prediction: RobotPrediction,
     pub checks: Checks,
+    /// max |s_k| over the last quarter of the samples (rad/s or m/s).
+    pub tail_s_max: f64,
 }
 
 /// Predict (a priori), simulate and check `case`.
@@ -831,10 +871,12 @@ pub fn check_case(setup: &RobotSetup, case: &RobotCase) -> Result<RobotCaseRepor
         EXACT_STATE_FLOOR,
         None,
     );
+    let tail = &tr.s[tr.s.len() * 3 / 4..];
     Ok(RobotCaseReport {
         case: *case,
         prediction: pred,
         checks,
+        tail_s_max: tail.iter().fold(0.0f64, |m, x| m.max(x.abs())),
     })
 }
 
@@ -850,8 +892,13 @@ pub struct JointSummary {
     pub uncovered: Vec<(String, usize)>,
     /// Covered cases starting outside their target band (reaching tests).
     pub reaching_nontrivial: usize,
-    /// Covered cases with the deployed gains exactly / with α ≥ half the deployed α.
+    /// Cases with the deployed gains exactly, and those of them covered.
+    pub deployed_cases: usize,
     pub covered_deployed: usize,
+    /// Cases with the experiment file's own mismatch factors, and those of them covered.
+    pub file_mismatch_cases: usize,
+    pub covered_file_mismatch: usize,
+    /// Covered cases with α ≥ half the deployed α.
     pub covered_alpha_ge_half_deployed: usize,
     /// Covered cases with a disturbance above half the range's maximum.
     pub covered_large_disturbance: usize,
@@ -873,7 +920,9 @@ pub struct JointSummary {
     pub mu_max: f64,
     /// Largest coupling bound τ̄_c over covered cases (N·m or N).
     pub coupling_max: f64,
-    /// measured/predicted: d̄ mapping, reaching time (measured/latest), band (max|s|/target).
+    /// measured/predicted: d̄ mapping, reaching time (measured/latest), band (max|s| after
+    /// reaching/target: usually the entry sample), ultimate band (max|s| over the last quarter
+    /// of the run/target, where reached).
     pub histograms: Vec<Histogram>,
     /// First violation: case index and what failed.
     pub first_violation: Option<(u64, String)>,
@@ -939,10 +988,24 @@ pub fn run_joint(
     sum.violations = sum.errors;
     let (mut hd, mut hr, mut hb) = (Vec::new(), Vec::new(), Vec::new());
     let mut by: Vec<(CheckKind, usize)> = Vec::new();
+    let is_file_mismatch = |c: &RobotCase| {
+        c.link_inertia == setup.mismatch.link_inertia
+            && c.payload == setup.mismatch.payload
+            && c.damping_factor == setup.mismatch.link_damping
+    };
+    let is_deployed = |c: &RobotCase| setup.deployed.iter().any(|d| d[joint] == c.tsm);
+    let mut ht = Vec::new();
     for (k, o) in &out {
+        let c = case_at(setup, joint, seed, *k as u64);
+        sum.deployed_cases += usize::from(is_deployed(&c));
+        sum.file_mismatch_cases += usize::from(is_file_mismatch(&c));
         match o {
             Err(VerifyError::NotCovered(r)) => {
-                let key: String = r.split([':', '(']).next().unwrap_or(r).trim().to_string();
+                let head = r.split([':', '(']).next().unwrap_or(r).trim();
+                let key = format!(
+                    "{head}; removing first closes it: {}",
+                    uncovered_cause(setup, &c)
+                );
                 match sum.uncovered.iter_mut().find(|(s, _)| *s == key) {
                     Some(e) => e.1 += 1,
                     None => sum.uncovered.push((key, 1)),
@@ -963,9 +1026,8 @@ pub fn run_joint(
                     .iter()
                     .map(|d| d[joint])
                     .fold(0.0f64, |m, d| m.max(d.alpha));
-                if setup.deployed.iter().any(|d| d[joint] == rep.case.tsm) {
-                    sum.covered_deployed += 1;
-                }
+                sum.covered_deployed += usize::from(is_deployed(&rep.case));
+                sum.covered_file_mismatch += usize::from(is_file_mismatch(&rep.case));
                 if rep.case.tsm.alpha >= 0.5 * dep {
                     sum.covered_alpha_ge_half_deployed += 1;
                 }
@@ -1003,6 +1065,10 @@ pub fn run_joint(
                     let r = sm / c.band.target;
                     sum.worst_band_ratio = sum.worst_band_ratio.max(r);
                     hb.push(r);
+                    // Where the run reached the band before its last quarter: the tail.
+                    if c.reach_measured.is_some_and(|t| t < 0.75 * c.duration) {
+                        ht.push(rep.tail_s_max / c.band.target);
+                    }
                 }
                 if !c.violations.is_empty() {
                     sum.violations += 1;
@@ -1024,6 +1090,7 @@ pub fn run_joint(
         Histogram::of("mapping: max|d_bar| / d'_max", hd),
         Histogram::of("reaching: measured / latest (+T)", hr),
         Histogram::of("band: max|s| after reaching / target", hb),
+        Histogram::of("ultimate band: max|s| over the last quarter / target", ht),
     ];
     Ok(sum)
 }
@@ -1072,19 +1139,19 @@ pub fn rows(
             .map(|(r, k)| format!("{k} {r}"))
             .collect::<Vec<_>>()
             .join(", ");
-        let deployed_total = (0..n as u64)
-            .filter(|&k| {
-                let c = case_at(&setup, joint, seed, k);
-                setup.deployed.iter().any(|d| d[joint] == c.tsm)
-            })
-            .count();
         let detail = format!(
-            "joint {j} ({u}); {n} cases: {cov} covered a priori, {uncovered} not covered ({reasons}); {nt} covered reaching tests (starting outside the band); deployed gains exactly: {cd} of {deployed_total} covered; alpha >= half the deployed: {ca}; disturbance above half the range: {cl}; payload != 1 (box not a point): {cp}; violations {v} {by:?}{first}; sliding-rate windows {rw}; inertia factor boxes within [{r0:.4}, {r1:.4}], mu <= {mu:.4}, coupling bound <= {cm:.4e} {tu}; worst measured/latest reaching {wr:.3}, earliest/measured {wl:.3}, max|s| after/band {wb:.4}; {h}; reference: c_j + lambda A_j sin(w t + phi_j) fitted to the circle, residual {res:.2e} {pu}",
+            "joint {j} ({u}); {n} cases: {cov} covered a priori, {uncovered} not covered ({reasons}); {nt} covered reaching tests (starting outside the band); deployed gains exactly: {cd} of {dt} covered; the file's own mismatch (link inertia {fi}, payload {fp}, damping {fd}): {cf} of {ft} covered; alpha >= half the deployed: {ca}; disturbance above half the range: {cl}; payload != 1 (box not a point): {cp}; violations {v} {by:?}{first}; sliding-rate windows {rw}; inertia factor boxes within [{r0:.4}, {r1:.4}], mu <= {mu:.4}, coupling bound <= {cm:.4e} {tu}; worst measured/latest reaching {wr:.3}, earliest/measured {wl:.3}, max|s| after/band {wb:.4}; {h}; reference: c_j + lambda A_j sin(w t + phi_j) fitted to the circle, residual {res:.2e} {pu}",
             j = joint + 1,
             u = units(joint),
             cov = s.covered,
             nt = s.reaching_nontrivial,
             cd = s.covered_deployed,
+            dt = s.deployed_cases,
+            fi = setup.mismatch.link_inertia,
+            fp = setup.mismatch.payload,
+            fd = setup.mismatch.link_damping,
+            cf = s.covered_file_mismatch,
+            ft = s.file_mismatch_cases,
             ca = s.covered_alpha_ge_half_deployed,
             cl = s.covered_large_disturbance,
             cp = s.covered_with_payload,
