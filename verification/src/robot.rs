@@ -627,13 +627,13 @@ pub fn predict_case(setup: &RobotSetup, case: &RobotCase) -> Result<RobotPredict
 
 /// Why a case is not covered: the first of the coupling bound, the inertia error μ and the
 /// initial error whose removal (in this order, cumulatively) lets the prediction close, or
-/// "the gains and the reference alone".
+/// "does not close even then (gains and reference alone)".
 pub fn uncovered_cause(setup: &RobotSetup, case: &RobotCase) -> &'static str {
     if predict_with(setup, case, true, false).is_ok() {
-        return "coupling bound (gravity/Coriolis mismatch)";
+        return "closes without the coupling bound (gravity/Coriolis mismatch)";
     }
     if predict_with(setup, case, true, true).is_ok() {
-        return "inertia error mu";
+        return "closes only without the coupling bound and with mu = 0 (inertia error)";
     }
     let c0 = RobotCase {
         e0: 0.0,
@@ -642,9 +642,9 @@ pub fn uncovered_cause(setup: &RobotSetup, case: &RobotCase) -> &'static str {
         ..*case
     };
     if predict_with(setup, &c0, true, true).is_ok() {
-        "initial error or disturbance"
+        "closes only without coupling, mu, initial error and disturbance"
     } else {
-        "the gains and the reference alone"
+        "does not close even then (gains and reference alone)"
     }
 }
 
@@ -1002,10 +1002,7 @@ pub fn run_joint(
         match o {
             Err(VerifyError::NotCovered(r)) => {
                 let head = r.split([':', '(']).next().unwrap_or(r).trim();
-                let key = format!(
-                    "{head}; removing first closes it: {}",
-                    uncovered_cause(setup, &c)
-                );
+                let key = format!("{head}, {}", uncovered_cause(setup, &c));
                 match sum.uncovered.iter_mut().find(|(s, _)| *s == key) {
                     Some(e) => e.1 += 1,
                     None => sum.uncovered.push((key, 1)),
