@@ -146,7 +146,7 @@ impl Check {
     }
 
     /// Informational: never fails the run.
-    fn informational(mut self, units: &str) -> Check {
+    pub(crate) fn informational(mut self, units: &str) -> Check {
         self.basis = Basis::Informational;
         self.tightness = self.measured / self.predicted;
         self.units = units.into();
@@ -384,6 +384,7 @@ pub fn verify_with_cases(
             opts.threads,
             crate::robot::CASES_PER_JOINT,
         )?);
+        checks.extend(crate::robot::full_robot_rows(&opts.models)?);
     }
     let prop = ctx.prop;
     let failed = checks.iter().filter(|c| c.failed).count();

@@ -1206,6 +1206,189 @@ pub fn rows(
     Ok(out)
 }
 
+/// The declared full-plant quantities of robot joint `joint` added to a reduced-loop bound
+/// `ap` (as `crate::traces::full_plant_apriori` does for the single joint): the inner loop as
+/// the first-order lag 2ζ/ω_n, the Bouc–Wen half-height k_h A/(β + γ) (NSA joints) as a torque
+/// error floor, the spring/cable stiffness mismatch as a relative torque error, the link's
+/// static friction level as disturbance, the link encoder's quantum plus 5σ of its noise and
+/// the velocity filter's smoothing.
+fn full_plant_bounds(exp: &Experiment, joint: usize, ap: &AprioriBounds) -> AprioriBounds {
+    let PlantParams::Robot3dof(r) = exp.nominal else {
+        return *ap;
+    };
+    let (fric, hyst, enc, prismatic) = match joint {
+        0 | 1 => {
+            let j = if joint == 0 { &r.joint1 } else { &r.joint2 };
+            let h = &j.hysteresis;
+            let hb = if h.k_h == 0.0 {
+                0.0
+            } else {
+                (h.k_h * h.a / (h.beta + h.gamma)).abs()
+            };
+            (j.link_friction.static_level.abs(), hb, j.encoder, false)
+        }
+        _ => (
+            r.joint3.link_friction.static_level.abs(),
+            0.0,
+            r.joint3.encoder,
+            true,
+        ),
+    };
+    let inner = &exp.file.inner;
+    AprioriBounds {
+        disturbance_max: ap.disturbance_max + fric,
+        torque_lag: 2.0 * inner.damping_ratio / inner.bandwidth,
+        torque_error_floor: hyst,
+        torque_rel_error: (exp.file.mismatch.stiffness - 1.0).abs(),
+        encoder_quantum: enc.link_resolution(prismatic) * (1.0 + 5.0 * enc.noise_counts.abs()),
+        estimator_gain: nsa_control::estimator::smoothing(
+            exp.file.estimator.link_cutoff_hz,
+            exp.file.ts,
+        ),
+        ..*ap
+    }
+}
+
+/// Item 3 of issue 10: the full 3-DOF robot (monolithic loop of nsa-experiment, the "tsm"
+/// controller of models/robot-circle.toml, 12 s, with and without an initial offset), per joint
+/// the controller's s over the steady-state window against the per-joint a-priori prediction:
+/// the full declared plant's ([`full_plant_bounds`]) where its fixed point closes (then an
+/// a-priori row that fails when max|s| leaves the band), otherwise informational, with the
+/// reason, the reduced loop's band for comparison (not a prediction of the full plant).
+pub fn full_robot_rows(models: &std::path::Path) -> Result<Vec<crate::claims::Check>, VerifyError> {
+    use crate::claims::{check, Verdict};
+    let path = models.join("robot-circle.toml");
+    let exp = Experiment::load(&path).map_err(|e| VerifyError::Setup(format!("{e}")))?;
+    let setup = RobotSetup::from_experiment(&exp)?;
+    let (params, reaching) = match exp.law("tsm") {
+        Ok(nsa_control::OuterLaw::Tsm {
+            params, reaching, ..
+        }) => (params, reaching),
+        _ => {
+            return Err(VerifyError::Setup(format!(
+                "{}: no TSM controller named tsm",
+                path.display()
+            )))
+        }
+    };
+    let [w0, w1] = exp.file.steady_state_window;
+    let mut out = Vec::new();
+    for (tag, offset) in [("", [0.0; 3]), ("-offset", [0.02, 0.02, 0.005])] {
+        let mut e = exp.clone();
+        e.initial_offset = offset;
+        let law = e
+            .law("tsm")
+            .map_err(|err| VerifyError::Setup(format!("{err}")))?;
+        let run = e.run("tsm", law, true).map_err(|err| VerifyError::Run {
+            run: format!("robot-circle tsm{tag}"),
+            detail: err.to_string(),
+        })?;
+        let tr = run.traces.ok_or_else(|| VerifyError::Run {
+            run: format!("robot-circle tsm{tag}"),
+            detail: "no traces recorded".into(),
+        })?;
+        for joint in 0..3 {
+            let a = setup.amplitude[joint];
+            // The fitted sinusoid, widened to cover the circle's range (its residual).
+            let case = RobotCase {
+                joint,
+                tsm: params[joint],
+                reaching,
+                e0: -offset[joint],
+                e_dot0: 0.0,
+                ref_scale: 1.0 + setup.fit_residual[joint] / a,
+                omega: setup.omega,
+                dist_amplitude: 0.0,
+                dist_freq_hz: 1.0,
+                dist_phase: 0.0,
+                link_inertia: exp.file.mismatch.link_inertia,
+                payload: exp.file.mismatch.payload,
+                damping_factor: exp.file.mismatch.link_damping,
+            };
+            let reduced = predict_case(&setup, &case);
+            let full = reduced.as_ref().map_err(|e| e.to_string()).and_then(|p| {
+                let ap = full_plant_bounds(&exp, joint, &p.apriori);
+                predict(
+                    &case.tsm,
+                    reaching,
+                    &ap,
+                    case.tsm.surface(case.e0, 0.0),
+                    case.e0,
+                )
+                .map_err(|e| e.to_string())
+            });
+            let (mut s_max, mut e_max) = (0.0f64, 0.0f64);
+            for (k, t) in tr.t.iter().enumerate() {
+                if *t >= w0 - 1e-12 && *t <= w1 + 1e-12 {
+                    s_max = s_max.max(tr.s[k][joint].abs());
+                    e_max = e_max.max((tr.q_ref[k][joint] - tr.q[k][joint]).abs());
+                }
+            }
+            let (su, eu) = if joint == 2 {
+                ("m/s", "m")
+            } else {
+                ("rad/s", "rad")
+            };
+            let id = format!("robot-joint{}-full-trace{tag}", joint + 1);
+            let claim = format!(
+                "Joint {} of the full 3-DOF robot (circle{}): s stays in the predicted band (Eq. (24)-(34))",
+                joint + 1,
+                if tag.is_empty() { "" } else { ", initial offset" }
+            );
+            let paper = "the TSM law on the 3-DOF robot (§5.3, Figure 9)";
+            let src = "monolithic (nsa-experiment), robot-circle.toml, controller tsm: max |s| (controller's) over the steady-state window";
+            let reduced_text = match &reduced {
+                Ok(p) => format!(
+                    "reduced loop of the joint (exact state, ideal spring): band {:.4e} {su}",
+                    p.prediction.band.target
+                ),
+                Err(e) => format!("reduced loop of the joint: {e}"),
+            };
+            let c = match &full {
+                Ok(p) => {
+                    // The band plus what measuring s adds (the controller's s).
+                    let band = p.band.target + p.bound.states.surface_error;
+                    check(
+                        &id,
+                        &claim,
+                        paper,
+                        format!("a priori, full declared plant (inner-loop lag, hysteresis, friction, encoder, estimator): band {band:.4e} {su}; {reduced_text}"),
+                        band,
+                        s_max,
+                        src,
+                        if s_max <= band {
+                            Verdict::HoldsAfterCorrection
+                        } else {
+                            Verdict::DoesNotHold
+                        },
+                        Some(Verdict::HoldsAfterCorrection),
+                        format!("max |e_true| over the window {e_max:.4e} {eu}"),
+                    )
+                    .a_priori(s_max / band, su, None)
+                }
+                Err(reason) => check(
+                    &id,
+                    &claim,
+                    paper,
+                    format!("no a-priori prediction for the full declared plant of this joint: {reason}; {reduced_text} (for comparison only: it omits the inner loop, the encoder and the estimator)"),
+                    reduced.as_ref().map_or(f64::NAN, |p| p.prediction.band.target),
+                    s_max,
+                    src,
+                    Verdict::NoPrediction,
+                    None,
+                    format!(
+                        "informational: measured max |s| {s_max:.4e} {su}, max |e_true| {e_max:.4e} {eu} over [{w0}, {w1}] s; units {}",
+                        units(joint)
+                    ),
+                )
+                .informational(su),
+            };
+            out.push(c);
+        }
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1213,6 +1396,22 @@ mod tests {
     fn setup() -> RobotSetup {
         setup_from_models(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models"))
             .expect("robot-circle.toml")
+    }
+
+    /// The full robot's rows: no joint's full declared plant closes a priori (the inner-loop
+    /// lag and the estimator each break the fixed point, see the README), so all six are
+    /// informational with finite measurements; a prediction that starts closing turns its row
+    /// a-priori and this test must then be revisited.
+    #[test]
+    fn the_full_robot_rows_are_measured_and_informational() {
+        let r = full_robot_rows(&models()).unwrap();
+        assert_eq!(r.len(), 6);
+        for c in &r {
+            assert!(c.measured.is_finite() && c.measured > 0.0, "{c:?}");
+            assert_eq!(c.basis, crate::claims::Basis::Informational, "{c:?}");
+            assert_eq!(c.verdict, crate::claims::Verdict::NoPrediction, "{c:?}");
+            assert!(!c.failed);
+        }
     }
 
     #[test]
