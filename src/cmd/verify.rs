@@ -53,7 +53,8 @@ pub struct Args {
     /// Use the monolithic loop for the traces instead of the FMU co-simulation.
     #[arg(long)]
     pub monolithic: bool,
-    /// Skip the 3-DOF experiment comparison.
+    /// Skip the 3-DOF robot rows (the experiment comparison, the per-joint generated cases and
+    /// the full-robot traces).
     #[arg(long)]
     pub no_robot: bool,
     /// Also prove the interval certificates of the reduced sampled loop (band invariance and

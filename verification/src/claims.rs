@@ -213,7 +213,8 @@ pub struct VerifyOptions {
     pub fmus: Option<FmuPaths>,
     /// Scratch directory (system files, unpacked FMUs).
     pub scratch: PathBuf,
-    /// Run the 3-DOF experiment comparison (12 s of the robot, two controllers).
+    /// Run the 3-DOF robot rows: the experiment comparison (12 s of the robot, two
+    /// controllers), the per-joint generated cases of [`crate::robot`] and the full-robot traces.
     pub robot: bool,
     /// Progress of the long stages (nothing by default).
     pub progress: crate::Progress,
