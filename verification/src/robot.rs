@@ -1252,9 +1252,10 @@ fn full_plant_bounds(exp: &Experiment, joint: usize, ap: &AprioriBounds) -> Apri
 /// Item 3 of issue 10: the full 3-DOF robot (monolithic loop of nsa-experiment, the "tsm"
 /// controller of models/robot-circle.toml, 12 s, with and without an initial offset), per joint
 /// the controller's s over the steady-state window against the per-joint a-priori prediction:
-/// the full declared plant's ([`full_plant_bounds`]) where its fixed point closes (then an
-/// a-priori row that fails when max|s| leaves the band), otherwise informational, with the
-/// reason, the reduced loop's band for comparison (not a prediction of the full plant).
+/// the full declared plant's (`full_plant_bounds`: lag, hysteresis, friction, encoder,
+/// estimator) where its fixed point closes (then an a-priori row that fails when max|s|
+/// leaves the band), otherwise informational, with the reason, the reduced loop's band for
+/// comparison (not a prediction of the full plant).
 pub fn full_robot_rows(models: &std::path::Path) -> Result<Vec<crate::claims::Check>, VerifyError> {
     use crate::claims::{check, Verdict};
     let path = models.join("robot-circle.toml");
@@ -1412,6 +1413,19 @@ mod tests {
             assert_eq!(c.verdict, crate::claims::Verdict::NoPrediction, "{c:?}");
             assert!(!c.failed);
         }
+    }
+
+    /// Bitwise the same summary on 1 and 2 threads (every case depends on seed, joint and
+    /// index only; the fold runs in index order).
+    #[test]
+    fn the_summary_does_not_depend_on_the_thread_count() {
+        let s = setup();
+        for joint in 0..3 {
+            let a = run_joint(&s, joint, 24, 11, 1).unwrap();
+            let b = run_joint(&s, joint, 24, 11, 2).unwrap();
+            assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        }
+        assert!(run_joint(&s, 3, 1, 1, 1).is_err());
     }
 
     #[test]
