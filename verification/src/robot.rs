@@ -1297,7 +1297,11 @@ pub fn full_robot_rows(models: &std::path::Path) -> Result<Vec<crate::claims::Ch
                 reaching,
                 e0: -offset[joint],
                 e_dot0: 0.0,
-                ref_scale: 1.0 + setup.fit_residual[joint] / a,
+                ref_scale: if a > 0.0 {
+                    1.0 + setup.fit_residual[joint] / a
+                } else {
+                    1.0
+                },
                 omega: setup.omega,
                 dist_amplitude: 0.0,
                 dist_freq_hz: 1.0,
