@@ -273,9 +273,10 @@ fn uni(g: &mut Gen, lo: f64, hi: f64) -> f64 {
 /// ρ ∈ [0.3, 0.7]; ψ = sat (the robot's) in 3 of 4 cases, sig^ρ otherwise. e(0) up to
 /// ±0.1 rad (±0.02 m for joint 3), ė(0) up to ±0.2 rad/s (±0.04 m/s), both 0 in 1 of 8;
 /// λ = 1 in a quarter, 0 in a quarter, else [0.5, 2]; ω = 2π/4 s in half, else × [0.5, 2];
-/// disturbance A_d ∈ [0, 0.1] N·m (joint 3: [0, 1] N, the guide's friction level 0.5–0.8 N),
+/// disturbance A_d ∈ [0, 0.3] N·m (joint 3: [0, 1] N, the guide's friction level 0.5–0.8 N),
 /// 0 in a quarter, f_d ∈ [0.1, 20] Hz; mismatch the file's own (1.10, payload 1, damping 1.5)
-/// in a quarter, else f ∈ [0.8, 1.25], p ∈ [0.7, 1.5] (1 in half), b/b̂ ∈ [0.5, 2].
+/// in a quarter, else f ∈ [0.8, 1.3], p ∈ [0.7, 3] (1 in half), b/b̂ ∈ [0.5, 2]: the ranges of
+/// models/campaigns/robot-circle.toml (link inertia 0.8–1.3, payload 1–3, 0.3 N·m or N).
 pub fn case_at(setup: &RobotSetup, joint: usize, seed: u64, index: u64) -> RobotCase {
     let salt = (joint as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03);
     let mut g =
@@ -310,7 +311,7 @@ pub fn case_at(setup: &RobotSetup, joint: usize, seed: u64, index: u64) -> Robot
     let (e_max, ed_max, d_max) = if joint == 2 {
         (0.02, 0.04, 1.0)
     } else {
-        (0.1, 0.2, 0.1)
+        (0.1, 0.2, 0.3)
     };
     // Magnitudes log-uniform over three decades (the a-priori state bounds hold |e| ≤ |e(0)|
     // for the whole run, so coverage depends on the scale of the initial error).
@@ -350,11 +351,11 @@ pub fn case_at(setup: &RobotSetup, joint: usize, seed: u64, index: u64) -> Robot
             setup.mismatch.link_damping,
         )
     } else {
-        let f = uni(&mut g, 0.8, 1.25);
+        let f = uni(&mut g, 0.8, 1.3);
         let p = if unit(&mut g) < 0.5 {
             1.0
         } else {
-            uni(&mut g, 0.7, 1.5)
+            uni(&mut g, 0.7, 3.0)
         };
         (f, p, uni(&mut g, 0.5, 2.0))
     };
@@ -677,7 +678,7 @@ fn predict_with(
         }
         if jb.mu.is_nan() || jb.mu >= 1.0 {
             return Err(VerifyError::NotCovered(format!(
-                "inertia factor box [{:.3}, {:.3}] (eta {:.1e}) gives mu = {:.3} >= 1",
+                "mu >= 1 for the inertia factor box [{:.3}, {:.3}] (eta {:.1e}, mu = {:.3})",
                 jb.ratio[0], jb.ratio[1], jb.eta, jb.mu
             )));
         }
@@ -697,7 +698,14 @@ fn predict_with(
             encoder_quantum: 0.0,
             estimator_gain: 0.0,
         };
-        let pred = predict(&case.tsm, case.reaching, &ap, s0, case.e0)?;
+        // Outside a closed form's conditions (e.g. T k_max λ > 1 for a wide box: the sampled
+        // map overshoots) is outside what the analysis covers, not a violation.
+        let pred = predict(&case.tsm, case.reaching, &ap, s0, case.e0).map_err(|e| match e {
+            VerifyError::Prediction(p) => {
+                VerifyError::NotCovered(format!("outside the conditions of the prediction: {p}"))
+            }
+            e => e,
+        })?;
         let st = pred.bound.states;
         if st.e <= e_own && st.link_velocity <= v_own {
             return Ok(RobotPrediction {
@@ -1001,7 +1009,7 @@ pub fn run_joint(
         sum.file_mismatch_cases += usize::from(is_file_mismatch(&c));
         match o {
             Err(VerifyError::NotCovered(r)) => {
-                let head = r.split([':', '(']).next().unwrap_or(r).trim();
+                let head = r.split([':', '(', '[']).next().unwrap_or(r).trim();
                 let key = format!("{head}, {}", uncovered_cause(setup, &c));
                 match sum.uncovered.iter_mut().find(|(s, _)| *s == key) {
                     Some(e) => e.1 += 1,
@@ -1028,7 +1036,7 @@ pub fn run_joint(
                 if rep.case.tsm.alpha >= 0.5 * dep {
                     sum.covered_alpha_ge_half_deployed += 1;
                 }
-                let dmax = if joint == 2 { 1.0 } else { 0.1 };
+                let dmax = if joint == 2 { 1.0 } else { 0.3 };
                 if rep.case.dist_amplitude > 0.5 * dmax {
                     sum.covered_large_disturbance += 1;
                 }
