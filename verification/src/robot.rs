@@ -68,7 +68,10 @@
 //! [`crate::reduced::predict`], and accepts when the predicted E and Θ̇ are within the
 //! assumed ones (then, by the continuity argument of `predict`, |e| ≤ E and |q̇_i| ≤ V_i hold
 //! for all t, hence |τ_c| ≤ τ̄_c, hence the bound). Otherwise it enlarges them by 10 % (at most
-//! 40 times) and a case that does not close is *not covered*, with the reason.
+//! 40 times) and a case that does not close is *not covered*, with the reason; so is a case
+//! outside a closed form's conditions (μ ≥ 1, or T k_max λ > 1 for the saturated law's sampled
+//! band), which [`uncovered_cause`] diagnoses by dropping the coupling, μ, then the initial
+//! error and the disturbance.
 //!
 //! # Checks and coverage
 //! The five checks of [`crate::reduced`] (Eq. (24)–(34) mapping, two-sided reaching time,
