@@ -110,7 +110,7 @@ impl Basis {
 impl Check {
     /// Our own a-priori prediction with its tightness, units and stated factor (the check then
     /// also fails when its prediction is looser than that).
-    fn a_priori(mut self, tightness: f64, units: &str, min: Option<f64>) -> Check {
+    pub(crate) fn a_priori(mut self, tightness: f64, units: &str, min: Option<f64>) -> Check {
         self.basis = Basis::APriori;
         self.tightness = tightness;
         self.units = units.into();
@@ -146,7 +146,7 @@ impl Check {
     }
 
     /// Informational: never fails the run.
-    fn informational(mut self, units: &str) -> Check {
+    pub(crate) fn informational(mut self, units: &str) -> Check {
         self.basis = Basis::Informational;
         self.tightness = self.measured / self.predicted;
         self.units = units.into();
@@ -213,7 +213,8 @@ pub struct VerifyOptions {
     pub fmus: Option<FmuPaths>,
     /// Scratch directory (system files, unpacked FMUs).
     pub scratch: PathBuf,
-    /// Run the 3-DOF experiment comparison (12 s of the robot, two controllers).
+    /// Run the 3-DOF robot rows: the experiment comparison (12 s of the robot, two
+    /// controllers), the per-joint generated cases of [`crate::robot`] and the full-robot traces.
     pub robot: bool,
     /// Progress of the long stages (nothing by default).
     pub progress: crate::Progress,
@@ -249,7 +250,7 @@ impl Runner<'_> {
 
 // One positional argument per column of the table: a row reads like the table it fills.
 #[allow(clippy::too_many_arguments)]
-fn check(
+pub(crate) fn check(
     id: &str,
     claim: &str,
     paper: &str,
@@ -378,6 +379,13 @@ pub fn verify_with_cases(
     exp1_checks(&ctx, &mut checks)?;
     if opts.robot {
         exp2_checks(&ctx, &mut checks)?;
+        checks.extend(crate::robot::rows(
+            &opts.models,
+            opts.seed,
+            opts.threads,
+            crate::robot::CASES_PER_JOINT,
+        )?);
+        checks.extend(crate::robot::full_robot_rows(&opts.models)?);
     }
     let prop = ctx.prop;
     let failed = checks.iter().filter(|c| c.failed).count();
