@@ -22,6 +22,7 @@
 pub mod certify;
 pub mod claims;
 pub mod error;
+pub mod full_joint;
 pub mod mutation;
 pub mod perturbation;
 pub mod predictions;

@@ -56,6 +56,23 @@
 //! * Inner-loop lag τ̇_k = (τ*_k − τ_k)/T_lag (starting settled, τ_k(0) = τ*_0): the error
 //!   ε_k = τ_k(t_k) − τ*_k obeys ε_{k+1} = qε_k + (τ*_k − τ*_{k+1}), q = e^(−T/T_lag), and
 //!   within a sample |τ_k − τ*_k| decays, so ē_τ ≤ ΔU/(1 − q) + the declared floor.
+//!
+//! # The velocity estimator and the command noise (full plant)
+//! The link encoder reads x̃_k = θ_k + ε_k with |ε_k| ≤ q (quantum plus the declared noise), the
+//! estimator y_k = y_{k−1} + λ((x̃_k − x̃_{k−1})/T − y_{k−1}) starts at y_0 = 0 on a link at rest.
+//! * Smooth part (ε = 0): the error r_k = y_k − θ̇_k obeys
+//!   r_k = (1 − λ)r_{k−1} − (1 − λ)(θ̇_k − θ̇_{k−1}) + λ(v_k − θ̇_k), v_k the mean of θ̇ over the
+//!   sample, so |r| ≤ ((1 − λ)TΘ̈ + λTΘ̈/2)/λ = TΘ̈(1/λ − 1/2).
+//! * Quantisation part: y^q_k = Σ_j λ(1 − λ)^j (ε_{k−j} − ε_{k−j−1})/T; the weights of the ε's
+//!   are λ, −λ²(1 − λ)^(j−1), …, −λ(1 − λ)^(k−1): zero sum, ℓ1 norm 2λ, so |y^q| ≤ 2λq/T
+//!   (the worst case of one difference, 2q/T, is smoothed by the filter's gain λ).
+//! * W = TΘ̈(1/λ − 1/2) + 2λq/T; per sample |r_k − r_{k−1}| ≤ λ|v_k − θ̇_{k−1}| + |Δθ̇| + λW
+//!   + 2λq/T ≤ ΔW = 2TΘ̈ + 2λ(1 + λ)q/T.
+//! * The command computed from the estimates differs from the true-state command by
+//!   |n| ≤ δU. The lag acts on τ*_true + n: τ_k − τ*_true = [lag(τ*_true) − τ*_true] + lag(n),
+//!   and a first-order lag (DC gain 1, positive impulse response) keeps |lag(n)| ≤ δU, so
+//!   ē_τ = ΔU_true/(1 − q) + δU + floor + relative error × U: the noise is not accumulated
+//!   by the lag (the measured command's step ΔU_true + 2δU is reported as `command_step`).
 
 use serde::Serialize;
 
@@ -193,15 +210,16 @@ pub fn state_bounds(
     let d_edd_star = law.increment(ds) / g.beta
         + (r_sup + g.alpha * e_dot) * g.chi * g.gamma * de.powf(g.gamma - 1.0) / (g.beta * g.beta)
         + g.alpha * de / g.beta;
-    // Measurement: finite differences of the quantised position err by at most
-    // V = TË/2 + 2q/T; the first-order filter y⁺ = y + λ(v − y) then keeps |y − ė| ≤
-    // W = V + TË/λ and changes its error by at most 2λV + 2TË per sample.
+    // Measurement (module docs, "The velocity estimator"): the filter of the exact differences
+    // keeps |y − θ̇| ≤ TΘ̈(1/λ − 1/2); the filter of the quantisation error's differences has
+    // zero-sum weights of ℓ1 norm 2λ, so it adds at most 2λq/T. Per sample the error changes
+    // by at most 2TΘ̈ + 2λ(1 + λ)q/T.
     let q = ap.encoder_quantum;
     let (w, dw) = if ap.estimator_gain > 0.0 {
-        let v = 0.5 * t * e_ddot + 2.0 * q / t;
+        let lam = ap.estimator_gain;
         (
-            v + t * e_ddot / ap.estimator_gain,
-            2.0 * ap.estimator_gain * v + 2.0 * t * e_ddot,
+            t * qdd * (1.0 / lam - 0.5) + 2.0 * lam * q / t,
+            2.0 * t * qdd + 2.0 * lam * (1.0 + lam) * q / t,
         )
     } else {
         (0.0, 0.0)
@@ -219,10 +237,14 @@ pub fn state_bounds(
     } else {
         0.0
     };
-    let du =
-        ap.inertia_nominal * (t * ap.ref_jerk_max + d_edd_star) + b_nom * t * qdd + 2.0 * d_cmd;
+    // The command step of the true state; the measured command's step adds 2δU.
+    let du_true = ap.inertia_nominal * (t * ap.ref_jerk_max + d_edd_star) + b_nom * t * qdd;
+    let du = du_true + 2.0 * d_cmd;
+    // The lag acts on τ*_true + n with |n| ≤ δU: the error to τ*_true is
+    // [lag(τ*_true) − τ*_true] + lag(n), and a lag of DC gain 1 keeps |lag(n)| ≤ δU, so only
+    // the true command's steps accumulate (module docs).
     let lag = if ap.torque_lag > 0.0 {
-        du / (1.0 - (-t / ap.torque_lag).exp())
+        du_true / (1.0 - (-t / ap.torque_lag).exp())
     } else {
         0.0
     };
@@ -238,7 +260,12 @@ pub fn state_bounds(
         command_step: du,
         velocity_error: w,
         surface_error: w_s,
-        measurement_rate: (2.0 * g.alpha * q + g_w * dw) / t,
+        // Per sample: α·2q from e, G_W·ΔW from ė, and the change of the secant slope of
+        // βx + χ sig(x)^γ along the sample (Hölder, |Δė| + ΔW) times W.
+        measurement_rate: (2.0 * g.alpha * q
+            + g_w * dw
+            + g.chi * g.gamma * (de + dw).powf(g.gamma - 1.0) * w)
+            / t,
     }
 }
 
@@ -448,15 +475,15 @@ mod tests {
         let d_edd = 2.0 * ds + 6.0 * de.sqrt() + 2.0 * de;
         assert!(close(st.command_step, d_edd + t * 7.0), "{st:?}");
         assert_eq!((st.velocity_error, st.torque_error), (0.0, 0.0));
-        // The estimator: V = T Edd/2 + 2q/T, W = V + T Edd/lambda, dW = 2 lambda V + 2 T Edd,
-        // G_W = 1 + 1.5 (1 + W)^0.5, W_s = 2q + G_W W,
-        // dU_cmd = (2 W_s + 4 * 1.5 W^0.5 + 2 W) + W.
+        // The estimator (Theta_dd = 7 here): W = T Theta_dd (1/lambda - 1/2) + 2 lambda q/T,
+        // dW = 2 T Theta_dd + 2 lambda (1 + lambda) q/T, G_W = 1 + 1.5 (1 + W)^0.5,
+        // W_s = 2q + G_W W, dU_cmd = (2 W_s + 4 * 1.5 W^0.5 + 2 W) + W, and the measuring rate
+        // (2 alpha q + G_W dW + chi gamma (dE + dW)^0.5 W)/T.
         a.estimator_gain = 0.5;
         a.encoder_quantum = 0.001;
         let st = state_bounds(&g, &law, &a, 1.0, 0.0, 0.0);
-        let v = 0.5 * t * 7.0 + 2.0 * 0.001 / t;
-        let w = v + t * 7.0 / 0.5;
-        let dw = 2.0 * 0.5 * v + 2.0 * t * 7.0;
+        let w = t * 7.0 * (1.0 / 0.5 - 0.5) + 2.0 * 0.5 * 0.001 / t;
+        let dw = 2.0 * t * 7.0 + 2.0 * 0.5 * 1.5 * 0.001 / t;
         let g_w = 1.0 + 1.5 * (1.0 + w).sqrt();
         let w_s = 2.0 * 0.001 + g_w * w;
         let d_cmd = 2.0 * w_s + 6.0 * w.sqrt() + 2.0 * w + w;
@@ -468,8 +495,86 @@ mod tests {
         assert!(close(st.command_step, d_edd + t * 7.0 + 2.0 * d_cmd));
         assert!(close(
             st.measurement_rate,
-            (2.0 * 2.0 * 0.001 + g_w * dw) / t
+            (2.0 * 2.0 * 0.001 + g_w * dw + 1.5 * (de + dw).sqrt() * w) / t
         ));
+        // With a lag only the true command's steps accumulate; the noise adds dU_cmd once.
+        a.torque_lag = 0.02;
+        let st = state_bounds(&g, &law, &a, 1.0, 0.0, 0.0);
+        let ql = (-0.5f64).exp();
+        assert!(
+            close(st.torque_error, (d_edd + t * 7.0) / (1.0 - ql) + d_cmd),
+            "{st:?}"
+        );
+    }
+
+    /// The estimator bounds hold on the estimator itself: the real
+    /// `nsa_control::estimator` on a quantised (floor, plus a bounded dither) reading of a
+    /// motion with |θ̈| ≤ Θ̈, starting at rest, never errs by more than W nor changes its error
+    /// by more than ΔW per sample, and W is attained to within a factor 2 by the worst
+    /// quantisation pattern (tightness).
+    #[test]
+    fn estimator_bound_holds_on_the_real_filter() {
+        use nsa_control::estimator::{smoothing, VelocityEstimator};
+        let (t, res) = (1e-3, std::f64::consts::TAU / 131072.0);
+        let q = 2.0 * res;
+        let lam = smoothing(25.0, t);
+        for (acc, w) in [(0.0, 0.0), (5.0, 3.0), (50.0, 1.0), (200.0, 7.0)] {
+            let a = AprioriBounds {
+                ts: t,
+                inertia_nominal: 1.0,
+                inertia_rel_error: 0.0,
+                damping_abs_error: 0.0,
+                damping_max: 0.0,
+                disturbance_max: 0.0,
+                ref_vel_max: 0.0,
+                ref_acc_max: 0.0,
+                ref_jerk_max: 0.0,
+                torque_lag: 0.0,
+                torque_error_floor: 0.0,
+                torque_rel_error: 0.0,
+                encoder_quantum: q,
+                estimator_gain: lam,
+            };
+            let g = SurfaceGains {
+                alpha: 1.0,
+                beta: 1.0,
+                chi: 0.0,
+                gamma: 1.5,
+            };
+            let law = ReachingShape::Saturated {
+                a: 0.0,
+                b: 0.0,
+                delta: 1.0,
+            };
+            // State bounds whose Theta_dd is `acc`: the disturbance alone drives it.
+            let a = AprioriBounds {
+                disturbance_max: acc,
+                ..a
+            };
+            let st = state_bounds(&g, &law, &a, 0.0, 0.0, 0.0);
+            assert!((st.link_acceleration - acc).abs() < 1e-12, "{st:?}");
+            // θ(t) = (acc/w²)(1 − cos wt): at rest at 0, |θ̈| ≤ acc; worst-case quantisation:
+            // floor plus a dither alternating between 0 and +1 count (|ε| ≤ 2 counts = q).
+            let theta = |x: f64| if w > 0.0 { acc / (w * w) * (1.0 - (w * x).cos()) } else { 0.0 };
+            let theta_dot = |x: f64| if w > 0.0 { acc / w * (w * x).sin() } else { 0.0 };
+            let (mut est, mut worst, mut worst_step, mut prev) =
+                (VelocityEstimator::default(), 0.0f64, 0.0f64, 0.0f64);
+            for k in 0..20_000 {
+                let x = k as f64 * t;
+                let dither = if (k / 3) % 2 == 0 { 0.0 } else { 1.0 };
+                let read = res * (theta(x) / res + dither).floor();
+                est = est.update(read, t, lam);
+                let err = est.vel - theta_dot(x);
+                worst = worst.max(err.abs());
+                if k > 0 {
+                    worst_step = worst_step.max((err - prev).abs());
+                }
+                prev = err;
+            }
+            assert!(worst <= st.velocity_error, "{worst} > {}", st.velocity_error);
+            assert!(worst_step <= 2.0 * t * acc + 2.0 * lam * (1.0 + lam) * q / t);
+            assert!(worst >= 0.2 * st.velocity_error, "{worst} vs {}", st.velocity_error);
+        }
     }
 
     fn gains() -> SurfaceGains {
