@@ -34,10 +34,12 @@
 //!   P_n = Σ_{j<n} T p_j ≤ T G_max U_0/(J_min(1 − q_l)).
 //! * **Comparison with kicks.** Above the fold point the comparison maps f (slowest, k_min,
 //!   +d) and g (fastest, k_max, −d) are nondecreasing with slope ≤ 1, so f^n(a + b) ≤ f^n(a) + b
-//!   and g^n(a − b) ≥ g^n(a) − b for b ≥ 0; by induction g^n(|s_0|) − P_n ≤ |s_n| ≤
-//!   f^n(|s_0|) + P_n before reaching. The reaching time lies between the first n with
-//!   g^n(|s_0|) − P_n ≤ S_t and the first n with f^n(|s_0|) + P_n ≤ S_t (infinite if that never
-//!   happens), and after reaching at k_r every S ≥ band being invariant gives
+//!   and g^n(a − b) ≥ g^n(a) − b for b ≥ 0. Before reaching, |s_{n+1}| ≤ f(|s_n|) + T p_n and
+//!   |s_{n+1}| ≥ g(|s_n|) − T p_n, so by induction (f, g nondecreasing) y_n ≤ |s_n| ≤ z_n for
+//!   the worst sequences z_{n+1} = f(z_n) + T p_n, y_{n+1} = g(y_n) − T p_n from |s_0|
+//!   (z_n ≤ f^n(|s_0|) + P_n). The reaching time lies between the first n with y_n ≤ S_t and
+//!   the first n with z_n ≤ S_t (infinite if that never happens), and after reaching at k_r
+//!   every S ≥ band being invariant gives
 //!   |s_k| ≤ S_t + Σ_{j≥k_r} T p_j = S_t + T p_0 q_l^{k_r}/(1 − q_l). The fixed point needs
 //!   S ≥ max(|s_0|, S_t) + P_∞ + T(k_max ψ̃ + d'_max) at that level.
 //!
@@ -101,6 +103,9 @@ pub struct FullJointCase {
     pub reaching: Psi,
     /// e(0): the link starts at rest at q_exp(0) − offset \[rad\].
     pub offset: f64,
+    /// κ > 0: [`case_for`] sets e(0) so that α|e(0)| = κ S_t (S_t the target band predicted for
+    /// the case at e(0) ≈ 0; 0: the drawn offset is kept).
+    pub reach_factor: f64,
     /// Reference A sin(ωt): A \[rad\], ω \[rad/s\].
     pub ref_amplitude: f64,
     pub ref_omega: f64,
@@ -114,6 +119,8 @@ pub struct FullJointCase {
     pub stiffness_factor: f64,
     /// Inner-loop bandwidth ω_n \[rad/s\] (ζ = 0.9 as shipped).
     pub inner_bandwidth: f64,
+    /// Cut-off of the link velocity filter \[Hz\] (25 as shipped).
+    pub estimator_cutoff_hz: f64,
     /// Run length \[s\].
     pub duration: f64,
 }
@@ -165,12 +172,18 @@ pub fn experiment_gains(name: &str) -> Option<TsmParams> {
 /// Case `index` of `seed` (a function of the two only).
 ///
 /// Ranges: one case in eight each with the `tsm` and `tsm-optimised` gains (saturated law), the
-/// rest α ∈ [1, 100] log-uniform, β ∈ [0.5, 2], χ ∈ [0.005, 0.2], γ ∈ [1.1, 1.9],
-/// α̃ ∈ [0.5, 20] log-uniform, β̃ ∈ [0.05, 2], layer rate λ = α̃ + β̃/δ with λT ∈ [0.003, 0.05]
-/// (δ ≤ 0.5), ρ ∈ [0.3, 0.7], ψ = sat in 3 of 4; e(0) ∈ ±[0.005, 0.1] rad; A ∈ [0, 0.3] rad
+/// rest α ∈ [1, 20] log-uniform, β ∈ [0.5, 2], χ ∈ [0.001, 0.05], γ ∈ [1.5, 1.9] (the
+/// Hölder bound χγ(TË)^(γ−1) of the surface gain's change is poor for γ near 1), the layer
+/// rate λ = α̃ + β̃/δ ∈ [3, 20] 1/s with α̃ ∈ [0.4, 0.9]λ (above the layer only α̃ rejects a
+/// growing perturbation, while the command's Lipschitz bound is λ) and β̃ ∈ [5, 15]
+/// log-uniform (β̃ must exceed the constant part of the perturbation: hysteresis, friction
+/// and command noise over J, ≈ 5–10 rad/s²), so δ = β̃/(λ − α̃) ≥ 0.25,
+/// ρ ∈ [0.3, 0.7], ψ = sat in 3 of 4; |e(0)| ∈ [0.002, 0.5] rad log-uniform; A ∈ [0, 0.3] rad
 /// (0 in half), ω ∈ [0.5, 2] rad/s; bias ∈ [0, 0.05] and A_d ∈ [0, 0.1] N·m (0 in half),
-/// f_d ∈ [0.2, 5] Hz; J/Ĵ ∈ [0.9, 1.1], b/b̂ ∈ [0.5, 1.5], stiffness ∈ [0.95, 1.05];
-/// ω_n = 250 rad/s in half, else ∈ [250, 500] rad/s. Run length 3 s.
+/// f_d ∈ [0.2, 5] Hz; J/Ĵ ∈ [0.9, 1.1], b/b̂ ∈ [0.5, 1.5], stiffness ∈ [0.95, 1.05]; the
+/// shipped inner loop and estimator (ω_n = 250 rad/s, f_c = 25 Hz) in one case in four, else
+/// ω_n ∈ [250, 400] rad/s and f_c ∈ [25, 60] Hz. Run length 3 s. Every plant parameter not
+/// named (friction, hysteresis, encoders, motor, torque limit) is that of models/nsa-joint.toml.
 pub fn case_at(seed: u64, index: u64) -> FullJointCase {
     let mut d = Draw(splitmix(seed ^ splitmix(index ^ 0x6675_6c6c_6a6f_696e)));
     let pick = d.unit();
@@ -183,14 +196,14 @@ pub fn case_at(seed: u64, index: u64) -> FullJointCase {
             Psi::Saturated,
         )
     } else {
-        let alpha = 100f64.powf(d.unit());
+        let alpha = 20f64.powf(d.unit());
         let beta = d.uni(0.5, 2.0);
-        let chi = d.uni(0.005, 0.2);
-        let gamma = d.uni(1.1, 1.9);
-        let alpha_t = 0.5 * 40f64.powf(d.unit());
-        let beta_t = d.uni(0.05, 2.0);
+        let chi = d.uni(0.001, 0.05);
+        let gamma = d.uni(1.5, 1.9);
+        let lambda = d.uni(0.003, 0.02) / 1e-3;
+        let alpha_t = lambda * d.uni(0.4, 0.9);
+        let beta_t = 5.0 * 3f64.powf(d.unit());
         let rho = d.uni(0.3, 0.7);
-        let lambda = (d.uni(0.003, 0.05) / 1e-3).max(1.01 * (alpha_t + 2.0 * beta_t));
         let delta = beta_t / (lambda - alpha_t);
         let reaching = if d.unit() < 0.75 {
             Psi::Saturated
@@ -213,12 +226,9 @@ pub fn case_at(seed: u64, index: u64) -> FullJointCase {
         )
     };
     let sign = if d.unit() < 0.5 { -1.0 } else { 1.0 };
-    let offset = sign * d.uni(0.005, 0.1);
-    let ref_amplitude = if d.unit() < 0.5 {
-        0.0
-    } else {
-        d.uni(0.0, 0.3)
-    };
+    let offset = sign * 0.002 * 250f64.powf(d.unit());
+    let reach_factor = if d.unit() < 0.5 { d.uni(1.5, 4.0) } else { 0.0 };
+    let ref_amplitude = if d.unit() < 0.5 { 0.0 } else { d.uni(0.0, 0.3) };
     let ref_omega = d.uni(0.5, 2.0);
     let disturbed = d.unit() < 0.5;
     let dist_bias = d.uni(0.0, 0.05);
@@ -227,10 +237,16 @@ pub fn case_at(seed: u64, index: u64) -> FullJointCase {
     let inertia_factor = d.uni(0.9, 1.1);
     let damping_factor = d.uni(0.5, 1.5);
     let stiffness_factor = d.uni(0.95, 1.05);
-    let inner_bandwidth = if d.unit() < 0.5 {
+    let shipped_loops = d.unit() < 0.25;
+    let inner_bandwidth = if shipped_loops {
         250.0
     } else {
-        d.uni(250.0, 500.0)
+        d.uni(250.0, 400.0)
+    };
+    let estimator_cutoff_hz = if shipped_loops {
+        25.0
+    } else {
+        d.uni(25.0, 60.0)
     };
     FullJointCase {
         index,
@@ -248,6 +264,7 @@ pub fn case_at(seed: u64, index: u64) -> FullJointCase {
         }),
         reaching,
         offset,
+        reach_factor,
         ref_amplitude,
         ref_omega,
         dist_bias: if disturbed { dist_bias } else { 0.0 },
@@ -257,8 +274,44 @@ pub fn case_at(seed: u64, index: u64) -> FullJointCase {
         damping_factor,
         stiffness_factor,
         inner_bandwidth,
+        estimator_cutoff_hz,
         duration: 3.0,
     }
+}
+
+/// [`case_at`] with the reaching tests placed a priori: where `reach_factor` κ > 0 and the case
+/// at e(0) = ±0.002 rad is covered with target S_t, e(0) = ±κ S_t/α, repeated with the target
+/// of that start (at most four rounds, |e(0)| ≤ 1 rad), so that the case starts outside its
+/// band (a reaching test) unless the larger start leaves the coverage. Uses
+/// declared quantities only (no run), so case i still depends on (seed, i) and `base` only.
+pub fn case_for(base: &Experiment, seed: u64, index: u64) -> FullJointCase {
+    let mut c = case_at(seed, index);
+    if c.reach_factor > 0.0 {
+        let sign = c.offset.signum();
+        let target = |c: &FullJointCase| {
+            experiment_for(base, c)
+                .and_then(|e| apriori(&e, c))
+                .and_then(|ap| predict(c, &ap))
+                .map(|p| (p.band.target, p.s0.abs()))
+        };
+        let mut probe = FullJointCase {
+            offset: 0.002 * sign,
+            ..c
+        };
+        // The band grows with the start (the state bounds do): up to four a-priori rounds
+        // of e(0) = κ S_t(e(0))/α.
+        for _ in 0..4 {
+            let Ok((t, s0)) = target(&probe) else {
+                break;
+            };
+            if s0 > 1.2 * t && probe.offset != 0.002 * sign {
+                break;
+            }
+            probe.offset = (c.reach_factor * t / c.tsm.alpha).min(1.0) * sign;
+            c.offset = probe.offset;
+        }
+    }
+    c
 }
 
 /// The experiment of `case`: `base` (models/single-joint-sine.toml) with the case's reference,
@@ -280,6 +333,7 @@ pub fn experiment_for(base: &Experiment, case: &FullJointCase) -> Result<Experim
     file.mismatch.link_damping = case.damping_factor;
     file.mismatch.stiffness = case.stiffness_factor;
     file.inner.bandwidth = case.inner_bandwidth;
+    file.estimator.link_cutoff_hz = case.estimator_cutoff_hz;
     file.t0 = 0.0;
     file.duration = case.duration;
     file.steady_state_window = [0.0, case.duration];
@@ -290,7 +344,9 @@ pub fn experiment_for(base: &Experiment, case: &FullJointCase) -> Result<Experim
 /// The declared (a-priori) quantities of `case` on `exp` (= [`experiment_for`]).
 pub fn apriori(exp: &Experiment, case: &FullJointCase) -> Result<AprioriBounds, VerifyError> {
     let PlantParams::SingleJoint(nom) = &exp.nominal else {
-        return Err(VerifyError::Setup("full-joint cases need the single joint".into()));
+        return Err(VerifyError::Setup(
+            "full-joint cases need the single joint".into(),
+        ));
     };
     full_plant_apriori(
         exp,
@@ -384,22 +440,22 @@ fn reach_with_kicks(
 ) -> (f64, f64) {
     let (slow, fast) = (shapes(p, psi, b.k_min), shapes(p, psi, b.k_max));
     let d = b.d_max;
-    let count = |step: &dyn Fn(f64) -> f64, sign: f64| -> f64 {
-        let (mut x, mut kick_sum, mut pk, mut n) = (s0.abs(), 0.0, kick, 0u64);
-        while x + sign * kick_sum > target {
-            let nx = step(x);
-            if nx.is_nan() || n >= 10_000_000 || (sign > 0.0 && nx >= x && pk * ts < 1e-300) {
+    // The worst sequences themselves: z ↦ f(z) + T p_n and y ↦ g(y) − T p_n (module docs).
+    let count = |step: &dyn Fn(f64, f64) -> f64, upper: bool| -> f64 {
+        let (mut x, mut pk, mut n) = (s0.abs(), kick, 0u64);
+        while x > target {
+            let nx = step(x, ts * pk);
+            if nx.is_nan() || n >= 10_000_000 || (upper && nx >= x && ts * pk <= 1e-12 * x) {
                 return f64::INFINITY;
             }
             x = nx;
-            kick_sum += ts * pk;
             pk *= q_l;
             n += 1;
         }
         n as f64 * ts
     };
-    let lo = count(&|y| y - ts * (fast.sup(y) + d), -1.0);
-    let hi = count(&|x| (x - ts * (slow.sup(x) - d)).max(0.0), 1.0);
+    let lo = count(&|y, k| y - ts * (fast.sup(y) + d) - k, false);
+    let hi = count(&|x, k| x - ts * (slow.sup(x) - d) + k, true);
     (lo, hi)
 }
 
@@ -422,8 +478,12 @@ pub fn predict(
     let j_min = ap.inertia_nominal * (1.0 - ap.inertia_rel_error);
     let (mut s_sup, mut e_tau) = (s0.abs(), ap.torque_error_floor);
     for it in 1..=10_000 {
-        let bound = bound_at(p, psi, ap, case.offset, s_sup, e_tau, u0)?;
-        let band = SampledBand::new(p, psi, &bound)?;
+        let bound = bound_at(p, psi, ap, case.offset, s_sup, e_tau, u0).map_err(|e| {
+            VerifyError::NotCovered(format!("the state bounds have no fixed point ({e})"))
+        })?;
+        let band = SampledBand::new(p, psi, &bound).map_err(|e| {
+            VerifyError::NotCovered(format!("the band leaves the theorem's conditions ({e})"))
+        })?;
         let g_max = p.beta + p.chi * p.gamma * bound.states.e_dot.powf(p.gamma - 1.0);
         let kick = g_max * u0 / j_min;
         let total = ts * kick / (1.0 - q_l);
@@ -471,6 +531,9 @@ pub struct Diagnosis {
     pub rejection: f64,
     /// ē_τ at S \[N·m\], ΔU \[N·m\], 1/(1 − q_l), the estimator bound W \[rad/s\].
     pub torque_error: f64,
+    /// ē_τ's parts \[N·m\]: the lag's ΔU_true/(1 − q_l), the declared floor (hysteresis), the
+    /// spring-curve error × U, the command noise δU (estimation and quantisation).
+    pub torque_parts: [f64; 4],
     /// ∂ē_τ(out)/∂ē_τ(in): the torque error's own loop (through Θ̈ and ΔU) \[-\].
     pub torque_self_gain: f64,
     pub command_step: f64,
@@ -501,7 +564,18 @@ pub fn diagnose(
     } else {
         0.0
     };
+    let st = &b1.states;
+    let u = ap.inertia_nominal * (ap.ref_acc_max + st.required_error_acc)
+        + (ap.damping_max - ap.damping_abs_error).max(0.0) * st.link_velocity;
+    let lag_gain = 1.0 / (1.0 - q_l);
+    let rel = ap.torque_rel_error * u;
+    // ē_τ = ΔU_true L + floor + rel + δU and ΔU = ΔU_true + 2δU (L = 1/(1 − q_l), or 0).
+    let l = if ap.torque_lag > 0.0 { lag_gain } else { 0.0 };
+    let d_cmd =
+        (st.torque_error - ap.torque_error_floor - rel - l * st.command_step) / (1.0 - 2.0 * l);
+    let lag_part = l * (st.command_step - 2.0 * d_cmd);
     Ok(Diagnosis {
+        torque_parts: [lag_part, ap.torque_error_floor, rel, d_cmd],
         s,
         d_max: b1.d_max,
         terms,
@@ -513,11 +587,410 @@ pub fn diagnose(
             - b1.states.torque_error)
             / 1e-3,
         command_step: b1.states.command_step,
-        lag_gain: 1.0 / (1.0 - q_l),
+        lag_gain,
         velocity_error: b1.states.velocity_error,
     })
 }
 
+/// Which full-joint check a violation belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FullJointCheck {
+    /// |d̄_k| ≤ d'_max + p_k on the true s.
+    PerturbationMapping,
+    /// The first |s_k| ≤ S_t between the earliest and latest sample of the comparison.
+    ReachingTime,
+    /// After reaching, |s_k| ≤ S_t + the remaining kicks.
+    BandAfterReaching,
+    /// The declared inner-loop model: |τ_k − τ*_true,k| ≤ ē_τ + U_0 q_l^k.
+    InnerLoopModel,
+    /// The run diverged or failed although the prediction bounds it.
+    Run,
+}
+
+/// One failed check of a case.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FullJointViolation {
+    pub check: FullJointCheck,
+    pub detail: String,
+}
+
+/// The outcome of one case.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FullJointOutcome {
+    pub case: FullJointCase,
+    /// The prediction (None: not covered, see `not_covered`).
+    pub prediction: Option<FullJointPrediction>,
+    /// Why the case is not covered a priori.
+    pub not_covered: Option<String>,
+    /// The case starts outside its target band (a reaching test).
+    pub reaching_test: bool,
+    /// Measured first time |s_k| ≤ S_t \[s\].
+    pub reach_measured: Option<f64>,
+    /// max_k |d̄_k|/(d'_max + p_k) \[-\].
+    pub d_ratio: f64,
+    /// measured/latest and earliest/measured reaching time (NaN unless a reached reaching test).
+    pub reach_ratio: f64,
+    pub lower_ratio: f64,
+    /// max |s| after reaching / its allowed bound \[-\].
+    pub band_ratio: f64,
+    /// max_k |τ_k − τ*_true,k|/(ē_τ + U_0 q_l^k) \[-\].
+    pub torque_ratio: f64,
+    pub violations: Vec<FullJointViolation>,
+}
+
+/// Run and check `case` on `base` (module docs). An uncovered case is not run.
+pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutcome, VerifyError> {
+    let nan = f64::NAN;
+    let mut out = FullJointOutcome {
+        case: *case,
+        prediction: None,
+        not_covered: None,
+        reaching_test: false,
+        reach_measured: None,
+        d_ratio: nan,
+        reach_ratio: nan,
+        lower_ratio: nan,
+        band_ratio: nan,
+        torque_ratio: nan,
+        violations: Vec::new(),
+    };
+    let exp = experiment_for(base, case)?;
+    let ap = apriori(&exp, case)?;
+    let mut pred = match predict(case, &ap) {
+        Ok(p) => p,
+        Err(e @ VerifyError::NotCovered(_)) => {
+            out.not_covered = Some(e.to_string());
+            return Ok(out);
+        }
+        Err(VerifyError::Prediction(e)) => {
+            out.not_covered = Some(format!("outside the theorem's conditions: {e}"));
+            return Ok(out);
+        }
+        Err(e) => return Err(e),
+    };
+    if crate::mutation::active(crate::mutation::Mutant::FullJointHalfBound) {
+        // Injected bug: the prediction's d'_max halved (band and reaching times with it).
+        pred.bound.d_max *= 0.5;
+        let (p, psi) = (&case.tsm, case.reaching);
+        pred.band = SampledBand::new(p, psi, &pred.bound)?;
+        let (lo, hi) = reach_with_kicks(
+            p,
+            psi,
+            &pred.bound,
+            pred.band.target,
+            pred.s0,
+            pred.kick_rate,
+            pred.lag_ratio,
+            ap.ts,
+        );
+        pred.reach_lower = lo;
+        pred.reach_upper = hi;
+    }
+    let (p, psi) = (case.tsm, case.reaching);
+    let spec = RunSpec {
+        law: "tsm".into(),
+        reaching: Some(psi),
+        offset: case.offset,
+        duration: case.duration,
+        tsm: Some(p),
+    };
+    let tr = monolithic(&exp, &spec)?;
+    if let Some(f) = &tr.failure {
+        out.violations.push(FullJointViolation {
+            check: FullJointCheck::Run,
+            detail: f.clone(),
+        });
+    }
+    let n = tr.t.len();
+    let ts = ap.ts;
+    // True e, ė, s and the true-state command τ*_true = Ĵ(θ̈_exp − ë*) + b̂ θ̇ (what the
+    // command would be without estimation).
+    let b_nom = (ap.damping_max - ap.damping_abs_error).max(0.0);
+    let mut s_true = Vec::with_capacity(n);
+    let mut tau_true = Vec::with_capacity(n);
+    for k in 0..n {
+        let r = exp
+            .reference
+            .sample(tr.t[k])
+            .map_err(|e| VerifyError::Setup(format!("reference: {e}")))?;
+        let (e, ed) = (tr.e_true[k], r.qd[0] - tr.qd[k]);
+        s_true.push(p.surface(e, ed));
+        let edd = p.required_error_acceleration(e, ed, psi);
+        tau_true.push(ap.inertia_nominal * (r.qdd[0] - edd) + b_nom * tr.qd[k]);
+    }
+    let (d, q_l, p0) = (pred.bound.d_max, pred.lag_ratio, pred.kick_rate);
+    let tol = |x: f64| x * (1.0 + 1e-9) + 1e-12;
+    // 1. mapping.
+    let k_true = 1.0 / case.inertia_factor;
+    let mut d_ratio = 0.0f64;
+    let mut pk = p0;
+    for k in 0..n.saturating_sub(1) {
+        let db = (s_true[k + 1] - s_true[k]) / ts - k_true * p.reaching_rate(s_true[k], psi);
+        let allowed = d + pk;
+        d_ratio = d_ratio.max(db.abs() / allowed);
+        if db.abs() > tol(allowed)
+            && !out
+                .violations
+                .iter()
+                .any(|v| v.check == FullJointCheck::PerturbationMapping)
+        {
+            out.violations.push(FullJointViolation {
+                check: FullJointCheck::PerturbationMapping,
+                detail: format!(
+                    "|d_bar| = {:.4e} > {allowed:.4e} rad/s² at t = {:.4} s",
+                    db.abs(),
+                    tr.t[k]
+                ),
+            });
+        }
+        pk *= q_l;
+    }
+    out.d_ratio = d_ratio;
+    // 2. reaching, 3. band.
+    let target = pred.band.target;
+    out.reaching_test = s_true.first().is_some_and(|s| s.abs() > target);
+    let k_r = s_true.iter().position(|s| s.abs() <= target);
+    out.reach_measured = k_r.map(|k| k as f64 * ts);
+    let duration = n as f64 * ts;
+    if out.reaching_test {
+        match out.reach_measured {
+            Some(t) => {
+                out.reach_ratio = t / pred.reach_upper;
+                out.lower_ratio = pred.reach_lower / t;
+                if t > pred.reach_upper + 1e-9 || t < pred.reach_lower - 1e-9 {
+                    out.violations.push(FullJointViolation {
+                        check: FullJointCheck::ReachingTime,
+                        detail: format!(
+                            "reached |s| <= {target:.4e} rad/s at {t:.4} s, predicted in [{:.4}, {:.4}] s",
+                            pred.reach_lower, pred.reach_upper
+                        ),
+                    });
+                }
+            }
+            None if pred.reach_upper <= duration && tr.failure.is_none() => {
+                out.violations.push(FullJointViolation {
+                    check: FullJointCheck::ReachingTime,
+                    detail: format!(
+                        "never reached |s| <= {target:.4e} rad/s in {duration:.3} s, predicted by {:.4} s",
+                        pred.reach_upper
+                    ),
+                })
+            }
+            None => {}
+        }
+    }
+    if let Some(k) = k_r {
+        let allowed = target + ts * p0 * q_l.powi(k as i32) / (1.0 - q_l);
+        let sm = s_true[k..].iter().fold(0.0f64, |m, s| m.max(s.abs()));
+        out.band_ratio = sm / allowed;
+        if sm > tol(allowed) {
+            out.violations.push(FullJointViolation {
+                check: FullJointCheck::BandAfterReaching,
+                detail: format!("max |s| after reaching {sm:.4e} > {allowed:.4e} rad/s"),
+            });
+        }
+    }
+    // 4. the declared inner-loop model.
+    let e_tau = pred.bound.states.torque_error;
+    let (mut torque_ratio, mut uk) = (0.0f64, pred.first_command);
+    for k in 0..n {
+        let allowed = e_tau + uk;
+        let err = (tr.tau_k[k] - tau_true[k]).abs();
+        torque_ratio = torque_ratio.max(err / allowed);
+        if err > tol(allowed)
+            && !out
+                .violations
+                .iter()
+                .any(|v| v.check == FullJointCheck::InnerLoopModel)
+        {
+            out.violations.push(FullJointViolation {
+                check: FullJointCheck::InnerLoopModel,
+                detail: format!(
+                    "|tau_k - tau*_true| = {err:.4e} > {allowed:.4e} N·m at t = {:.4} s",
+                    tr.t[k]
+                ),
+            });
+        }
+        uk *= q_l;
+    }
+    out.torque_ratio = torque_ratio;
+    out.prediction = Some(pred);
+    Ok(out)
+}
+
+/// Counts, coverage by gain class and tightness over a batch of full-joint cases.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct FullJointSummary {
+    pub seed: u64,
+    pub cases: usize,
+    /// Cases with an a-priori prediction.
+    pub covered: usize,
+    /// Covered cases that start outside their target band.
+    pub reaching_tests: usize,
+    /// Covered cases with at least one violation.
+    pub violations: usize,
+    /// Violations per check.
+    pub by_check: Vec<(FullJointCheck, usize)>,
+    /// (class, cases, covered): "tsm", "tsm-optimised", "alpha < 5", "5 <= alpha < 15",
+    /// "alpha >= 15" (generated gains), "shipped inner loop and estimator".
+    pub coverage: Vec<(String, usize, usize)>,
+    /// Measured/predicted over the covered cases.
+    pub histograms: Vec<Histogram>,
+    /// The first violation (case index and text).
+    pub first_violation: Option<(u64, String)>,
+    /// The first reason a case is not covered (case index and text).
+    pub first_not_covered: Option<(u64, String)>,
+}
+
+/// Fold outcomes (in index order) into the summary.
+pub fn summarise(seed: u64, outs: &[FullJointOutcome]) -> FullJointSummary {
+    let mut s = FullJointSummary {
+        seed,
+        cases: outs.len(),
+        ..Default::default()
+    };
+    let kinds = [
+        FullJointCheck::PerturbationMapping,
+        FullJointCheck::ReachingTime,
+        FullJointCheck::BandAfterReaching,
+        FullJointCheck::InnerLoopModel,
+        FullJointCheck::Run,
+    ];
+    s.by_check = kinds.iter().map(|k| (*k, 0)).collect();
+    let class = |o: &FullJointOutcome| -> &'static str {
+        match o.case.gains {
+            "tsm" => "tsm",
+            "tsm-optimised" => "tsm-optimised",
+            _ if o.case.tsm.alpha < 5.0 => "alpha < 5",
+            _ if o.case.tsm.alpha < 15.0 => "5 <= alpha < 15",
+            _ => "alpha >= 15",
+        }
+    };
+    let names = [
+        "tsm",
+        "tsm-optimised",
+        "alpha < 5",
+        "5 <= alpha < 15",
+        "alpha >= 15",
+    ];
+    let mut cov: Vec<(String, usize, usize)> =
+        names.iter().map(|n| (n.to_string(), 0, 0)).collect();
+    cov.push(("shipped inner loop and estimator".into(), 0, 0));
+    let (mut hd, mut hr, mut hl, mut hb, mut ht) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for o in outs {
+        let covered = o.prediction.is_some();
+        let c = names.iter().position(|n| *n == class(o)).unwrap_or(0);
+        cov[c].1 += 1;
+        cov[c].2 += usize::from(covered);
+        if o.case.inner_bandwidth == 250.0 && o.case.estimator_cutoff_hz == 25.0 {
+            cov[5].1 += 1;
+            cov[5].2 += usize::from(covered);
+        }
+        if !covered {
+            if s.first_not_covered.is_none() {
+                s.first_not_covered =
+                    Some((o.case.index, o.not_covered.clone().unwrap_or_default()));
+            }
+            continue;
+        }
+        s.covered += 1;
+        s.reaching_tests += usize::from(o.reaching_test);
+        if !o.violations.is_empty() {
+            s.violations += 1;
+            if s.first_violation.is_none() {
+                s.first_violation = Some((
+                    o.case.index,
+                    o.violations
+                        .iter()
+                        .map(|v| format!("{:?}: {}", v.check, v.detail))
+                        .collect::<Vec<_>>()
+                        .join("; "),
+                ));
+            }
+        }
+        for v in &o.violations {
+            if let Some(e) = s.by_check.iter_mut().find(|(k, _)| *k == v.check) {
+                e.1 += 1;
+            }
+        }
+        let push = |h: &mut Vec<f64>, x: f64| {
+            if x.is_finite() {
+                h.push(x)
+            }
+        };
+        push(&mut hd, o.d_ratio);
+        push(&mut hr, o.reach_ratio);
+        push(&mut hl, o.lower_ratio);
+        push(&mut hb, o.band_ratio);
+        push(&mut ht, o.torque_ratio);
+    }
+    s.coverage = cov;
+    s.histograms = vec![
+        Histogram::of("perturbation mapping: max |d_bar| / (d'_max + p_k)", hd),
+        Histogram::of("reaching: measured / latest", hr),
+        Histogram::of("reaching: earliest / measured", hl),
+        Histogram::of("band after reaching: max |s| / allowed", hb),
+        Histogram::of("inner-loop model: max |tau_k - tau*_true| / bound", ht),
+    ];
+    s
+}
+
+/// Cases 0..`n` of `seed` on `threads` threads (0: all cores), results in index order (bitwise
+/// independent of the thread count: case i depends on (seed, i) only).
+pub fn run_cases(
+    base: &Experiment,
+    n: usize,
+    seed: u64,
+    threads: usize,
+) -> Result<FullJointSummary, VerifyError> {
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |x| x.get())
+    } else {
+        threads
+    }
+    .clamp(1, n.max(1));
+    let mutant = crate::mutation::current();
+    let mut slots: Vec<Option<Result<FullJointOutcome, VerifyError>>> =
+        (0..n).map(|_| None).collect();
+    std::thread::scope(|sc| {
+        let handles: Vec<_> = (0..threads)
+            .map(|w| {
+                sc.spawn(move || {
+                    crate::mutation::set(mutant);
+                    (w..n)
+                        .step_by(threads)
+                        .map(|i| (i, run_case(base, &case_for(base, seed, i as u64))))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        for h in handles {
+            match h.join() {
+                Ok(v) => {
+                    for (i, r) in v {
+                        slots[i] = Some(r);
+                    }
+                }
+                Err(_) => {}
+            }
+        }
+    });
+    let mut outs = Vec::with_capacity(n);
+    for (i, s) in slots.into_iter().enumerate() {
+        match s {
+            Some(Ok(o)) => outs.push(o),
+            Some(Err(e)) => return Err(e),
+            None => {
+                return Err(VerifyError::Case(format!(
+                    "full-joint case {i}: its worker thread panicked"
+                )))
+            }
+        }
+    }
+    Ok(summarise(seed, &outs))
+}
 
 #[cfg(test)]
 mod tests {
@@ -543,6 +1016,7 @@ mod tests {
             tsm: experiment_gains(gains).unwrap(),
             reaching: Psi::Saturated,
             offset: 0.1,
+            reach_factor: 0.0,
             ref_amplitude: a,
             ref_omega: w,
             dist_bias: 0.0,
@@ -552,8 +1026,133 @@ mod tests {
             damping_factor: e.file.mismatch.link_damping,
             stiffness_factor: e.file.mismatch.stiffness,
             inner_bandwidth: e.file.inner.bandwidth,
+            estimator_cutoff_hz: e.file.estimator.link_cutoff_hz,
             duration: 3.0,
         }
+    }
+
+    /// The shipped experiment is not covered, and the diagnosis names the spring-torque
+    /// tracking error as the term that blocks: at e(0) = 0 and |s| ≤ 0.05 rad/s it is the largest
+    /// term, and it alone grows with S faster than the reaching law rejects (fails if the
+    /// torque-error term were dropped from the bound, or the shipped case became covered).
+    #[test]
+    fn the_shipped_gains_are_blocked_by_the_torque_error() {
+        let b = base();
+        for g in ["tsm", "tsm-optimised"] {
+            let c = shipped_case(g);
+            let exp = experiment_for(&b, &c).unwrap();
+            let ap = apriori(&exp, &c).unwrap();
+            assert!(
+                matches!(predict(&c, &ap), Err(VerifyError::NotCovered(_))),
+                "{g}"
+            );
+            let d = diagnose(&c.tsm, c.reaching, &ap, 0.0, 0.05).unwrap();
+            let (name, v, growth) = d
+                .terms
+                .iter()
+                .copied()
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap();
+            assert!(name.starts_with("spring-torque"), "{g}: {name}");
+            assert!(v > 0.5 * d.d_max && growth > d.rejection, "{g}: {d:?}");
+            // Its own loop (ē_τ → Θ̈ → W, ΔU → ē_τ) has gain above 1 already.
+            assert!(d.torque_self_gain > 1.0, "{g}: {d:?}");
+        }
+    }
+
+    /// Case i depends on (seed, i) only.
+    #[test]
+    fn cases_are_functions_of_seed_and_index() {
+        assert_eq!(case_at(3, 7), case_at(3, 7));
+        assert_ne!(case_at(3, 7), case_at(4, 7));
+        assert_ne!(case_at(3, 7), case_at(3, 8));
+        let b = base();
+        assert_eq!(case_for(&b, 1, 15), case_for(&b, 1, 15));
+    }
+
+    /// The comparison with kicks: without a kick it is the exact sampled interval of
+    /// `SampledBand::reach_interval`; with one, the worst-case sequences (slowest map plus every
+    /// kick, fastest map minus every kick) reach the target inside the interval.
+    #[test]
+    fn reach_interval_with_kicks_holds_for_the_worst_sequences() {
+        let p = TsmParams {
+            alpha: 2.0,
+            beta: 1.0,
+            chi: 0.01,
+            gamma: 1.7,
+            alpha_t: 8.0,
+            beta_t: 6.0,
+            rho: 0.5,
+            delta: 1.0,
+        };
+        let b = PerturbationBound {
+            k_min: 0.9,
+            k_max: 1.1,
+            d_max: 3.0,
+            terms: Vec::new(),
+            states: Default::default(),
+        };
+        let band = SampledBand::new(&p, Psi::Saturated, &b).unwrap();
+        let ts = 1e-3;
+        let s0 = 6.0;
+        let exact = band.reach_interval(s0, b.d_max);
+        let none = reach_with_kicks(&p, Psi::Saturated, &b, band.target, s0, 0.0, 0.9, ts);
+        assert_eq!(none, exact);
+        let (kick, q) = (200.0, 0.95);
+        let (lo, hi) = reach_with_kicks(&p, Psi::Saturated, &b, band.target, s0, kick, q, ts);
+        assert!(
+            lo <= exact.0 && hi > exact.1 && hi.is_finite(),
+            "{lo} {hi} {exact:?}"
+        );
+        // The real sampled map s ↦ s + T(k R(s) + d̄_k) with k in [k_min, k_max] and any
+        // |d̄_k| ≤ d + p_k (extremes and pseudo-random mixtures) reaches inside [lo, hi].
+        let mut seed = 7u64;
+        for trial in 0..200 {
+            let (mut x, mut pk, mut n) = (s0, kick, 0u64);
+            while x.abs() > band.target && n < 100_000 {
+                seed = splitmix(seed);
+                let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+                let (k, w) = match trial {
+                    0 => (0.9, 1.0),
+                    1 => (1.1, -1.0),
+                    _ => (0.9 + 0.2 * u, 2.0 * ((seed >> 7) & 1) as f64 - 1.0),
+                };
+                x += ts * (k * p.reaching_rate(x, Psi::Saturated) + w * (b.d_max + pk));
+                pk *= q;
+                n += 1;
+            }
+            let t = n as f64 * ts;
+            assert!(
+                t >= lo - 1e-12 && t <= hi + 1e-12,
+                "trial {trial}: {t} not in [{lo}, {hi}]"
+            );
+        }
+    }
+
+    /// Generated cases: bitwise the same on one and two threads; some are covered and none of
+    /// the covered ones violates a check.
+    #[test]
+    fn generated_cases_hold_and_do_not_depend_on_threads() {
+        let b = base();
+        let one = run_cases(&b, 48, 1, 1).unwrap();
+        let two = run_cases(&b, 48, 1, 2).unwrap();
+        assert_eq!(
+            serde_json::to_string(&one).unwrap(),
+            serde_json::to_string(&two).unwrap()
+        );
+        assert!(one.covered >= 2, "{one:?}");
+        assert_eq!(one.violations, 0, "{:?}", one.first_violation);
+    }
+
+    /// A deliberately wrong prediction (d'_max halved) shows violations on covered cases.
+    #[test]
+    fn a_halved_bound_is_caught() {
+        let b = base();
+        crate::mutation::set(crate::mutation::Mutant::FullJointHalfBound);
+        let s = run_cases(&b, 48, 1, 2);
+        crate::mutation::set(crate::mutation::Mutant::None);
+        let s = s.unwrap();
+        assert!(s.covered >= 2 && s.violations >= 1, "{s:?}");
     }
 
     #[test]
@@ -566,7 +1165,7 @@ mod tests {
             for (e0, s) in [(0.0, 0.01), (0.0, 0.05), (0.0, 0.2), (0.1, 0.2)] {
                 println!("e0 = {e0}");
                 let d = diagnose(&c.tsm, c.reaching, &ap, e0, s).unwrap();
-                println!("{g} S={s}: d={:.3} rej={:.2} e_tau={:.4} self={:.3} dU={:.4} lag={:.2} W={:.4}", d.d_max, d.rejection, d.torque_error, d.torque_self_gain, d.command_step, d.lag_gain, d.velocity_error);
+                println!("{g} S={s}: d={:.3} rej={:.2} e_tau={:.4} {:?} self={:.3} dU={:.4} lag={:.2} W={:.4}", d.d_max, d.rejection, d.torque_error, d.torque_parts, d.torque_self_gain, d.command_step, d.lag_gain, d.velocity_error);
                 for (n, v, gr) in &d.terms {
                     println!("   {n:70} {v:10.3} {gr:10.2}");
                 }

@@ -555,8 +555,20 @@ mod tests {
             assert!((st.link_acceleration - acc).abs() < 1e-12, "{st:?}");
             // θ(t) = (acc/w²)(1 − cos wt): at rest at 0, |θ̈| ≤ acc; worst-case quantisation:
             // floor plus a dither alternating between 0 and +1 count (|ε| ≤ 2 counts = q).
-            let theta = |x: f64| if w > 0.0 { acc / (w * w) * (1.0 - (w * x).cos()) } else { 0.0 };
-            let theta_dot = |x: f64| if w > 0.0 { acc / w * (w * x).sin() } else { 0.0 };
+            let theta = |x: f64| {
+                if w > 0.0 {
+                    acc / (w * w) * (1.0 - (w * x).cos())
+                } else {
+                    0.0
+                }
+            };
+            let theta_dot = |x: f64| {
+                if w > 0.0 {
+                    acc / w * (w * x).sin()
+                } else {
+                    0.0
+                }
+            };
             let (mut est, mut worst, mut worst_step, mut prev) =
                 (VelocityEstimator::default(), 0.0f64, 0.0f64, 0.0f64);
             for k in 0..20_000 {
@@ -571,9 +583,17 @@ mod tests {
                 }
                 prev = err;
             }
-            assert!(worst <= st.velocity_error, "{worst} > {}", st.velocity_error);
+            assert!(
+                worst <= st.velocity_error,
+                "{worst} > {}",
+                st.velocity_error
+            );
             assert!(worst_step <= 2.0 * t * acc + 2.0 * lam * (1.0 + lam) * q / t);
-            assert!(worst >= 0.2 * st.velocity_error, "{worst} vs {}", st.velocity_error);
+            assert!(
+                worst >= 0.2 * st.velocity_error,
+                "{worst} vs {}",
+                st.velocity_error
+            );
         }
     }
 
