@@ -374,6 +374,7 @@ pub fn verify_with_cases(
     boundary_layer_and_sliding_checks(&ctx, &runs, &mut checks)?;
     robustness_checks(&ctx, &mut checks)?;
     full_plant_trace_checks(&ctx, &runs, &mut checks);
+    full_joint_checks(&ctx, &mut checks)?;
     let reports = vec![runs.rep_sat, runs.rep_pow, runs.rep_slide];
     exp1_checks(&ctx, &mut checks)?;
     if opts.robot {
@@ -1016,6 +1017,72 @@ fn robustness_checks(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyErr
             },
         )
         .a_priori(refused as f64 / bad as f64, "parameter sets", Some(1.0)),
+    );
+    Ok(())
+}
+
+/// The generated full-joint cases of [`crate::full_joint`] (real plant, a-priori prediction
+/// or "not covered"): one row, violations fail.
+fn full_joint_checks(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyError> {
+    use crate::full_joint::{run_cases, DEFAULT_CASES};
+    let o = ctx.opts;
+    let sum = run_cases(&ctx.exp, DEFAULT_CASES, o.seed, o.threads)?;
+    let q = |i: usize| {
+        let h = &sum.histograms[i];
+        format!(
+            "median {} max {} (n = {})",
+            num(h.quantiles[2]),
+            num(h.quantiles[4]),
+            h.n()
+        )
+    };
+    let worst = sum.histograms[0].quantiles[4];
+    let coverage = sum
+        .coverage
+        .iter()
+        .map(|(c, n, k)| format!("{c}: {k}/{n}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    checks.push(
+        check(
+            "full-joint-generated",
+            "Under bounded parameter error, disturbance, friction, hysteresis, quantisation and estimation the full NSA joint's s obeys the perturbation mapping and stays in its band (Eq. (24)-(34), full plant)",
+            "bounded D is rejected to a neighbourhood of s = 0 (Eq. (34))",
+            format!(
+                "{} generated cases of the real single joint (monolithic loop; seed {}): a-priori d'_max, band and reaching interval on the true s from declared quantities only (crate::full_joint), or not covered",
+                sum.cases, sum.seed
+            ),
+            0.0,
+            sum.violations as f64,
+            "full joint (monolithic): covered cases violating a check",
+            if sum.violations == 0 && sum.covered > 0 {
+                Verdict::HoldsAfterCorrection
+            } else {
+                Verdict::DoesNotHold
+            },
+            Some(Verdict::HoldsAfterCorrection),
+            format!(
+                "{} of {} covered a priori (by gains: {coverage}); {} covered cases start outside their band (reaching tests); violations by check {:?}; tightness measured/predicted: mapping max|d_bar|/(d'_max + p_k) [rad/s^2] {}, band max|s|/allowed [rad/s] {}, reaching measured/latest {}, earliest/measured {}, inner-loop model |tau_k - tau*_true|/bound [N·m] {}{}{}",
+                sum.covered,
+                sum.cases,
+                sum.reaching_tests,
+                sum.by_check,
+                q(0),
+                q(3),
+                q(1),
+                q(2),
+                q(4),
+                sum.first_not_covered
+                    .as_ref()
+                    .map(|(i, r)| format!("; e.g. case {i} not covered: {r}"))
+                    .unwrap_or_default(),
+                sum.first_violation
+                    .as_ref()
+                    .map(|(i, r)| format!("; first violation (case {i}): {r}"))
+                    .unwrap_or_default()
+            ),
+        )
+        .a_priori(worst, "cases", None),
     );
     Ok(())
 }

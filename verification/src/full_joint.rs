@@ -28,7 +28,14 @@
 //!   Ĵ(|θ̈_exp(0)| + (ψ̃(|s_0| + αq) + α|θ̇_exp(0)|)/β) (the estimator starts at zero velocity,
 //!   so ė_ctrl(0) = θ̇_exp(0) exactly; e_ctrl(0) is e(0) up to one quantum q). For the lag
 //!   model τ̇_k = (τ*_k − τ_k)/T_lag the error ε_k = τ_k(t_k) − τ*_k is the settled-start part
-//!   (bounded by ē_τ as before) plus q_l^k ε_0, q_l = e^(−T/T_lag). Hence
+//!   (bounded by ē_τ as before) plus q_l^k ε_0. The linear lag e^(−T/T_lag) holds only for
+//!   small errors: the inner loop clamps its motor position error at τ_max/K_p (anti-windup),
+//!   and a first command of ~1 N·m is far beyond that range (k₁f τ_max/K_p ≈ 0.03 N·m), so the
+//!   motor then follows the velocity feed-forward, the deflection-rate filter's smoothed rate of
+//!   φ* (cut-off f_φ = 5 Hz, a 32 ms time constant; measured on the runs: the spring torque
+//!   rises towards a 0.9 N·m first command by ≈ 6 mN·m per ms). The declared kick therefore
+//!   decays with q_l = max(e^(−T/T_lag), e^(−2πf_φT)) (a model of the loop, not a proof; the
+//!   inner-loop check below tests it on every run). Hence
 //!   |d̄_k| ≤ d'_max + p_k, p_k = G_max U_0 q_l^k / J_min. A bound U_0 enters d'_max as a
 //!   constant only through Θ̈ (the state bounds); the rest is this summable kick
 //!   P_n = Σ_{j<n} T p_j ≤ T G_max U_0/(J_min(1 − q_l)).
@@ -44,25 +51,30 @@
 //!   S ≥ max(|s_0|, S_t) + P_∞ + T(k_max ψ̃ + d'_max) at that level.
 //!
 //! The inner loop itself is the declared model τ̇_k = (τ*_k − τ_k)/T_lag, T_lag = 2ζ/ω_n (the
-//! first-order equivalent of the designed second-order response: the same ramp-following error;
-//! for ζ = 0.9 the ℓ1 norm Σ|h_k| of the sampled second-order error response to a unit command
-//! step is within a few per cent of the first-order 1/(1 − q_l), see [`second_order_l1`]).
-//! Whether the real inner loop obeys it is checked on every run: the measured
-//! |τ_k − τ*_k| must stay below ē_τ + δU + U_0 q_l^k (check "inner-loop model").
+//! first-order equivalent of the designed second-order response: the same ramp-following error).
+//! Replacing 1/(1 − q_l) by the ℓ1 norm Σ|h_k| of the sampled second-order error response
+//! would not help: that error g (g(0) = 1, flat start, undershoot e^(−πζ/√(1−ζ²)) = 0.15 % at
+//! ζ = 0.9) has ∫|g| ≈ ∫g = 2ζ/ω_n = T_lag, so Σ|h_k| ≈ T_lag/T + 1/2 ≈ 1/(1 − q_l) (7.7 at
+//! ω_n = 250 rad/s); it was not implemented. Whether the real inner loop obeys the model is
+//! checked on every run: the measured |τ_k − τ*_true,k| must stay below ē_τ + U_0 q_l^k (check
+//! "inner-loop model"; τ*_true is the law evaluated on the plant's true state).
 //!
-//! # Why the shipped experiment is not covered (measured by [`diagnose`], in the tests)
+//! # Why the shipped experiment is not covered (numbers from [`diagnose`])
 //! For the shipped `tsm` gains (α = 40, α̃ = 20, β̃ = 1, δ = 0.05: layer rate λ = α̃ + β̃/δ = 40
-//! 1/s) with ω_n = 250 rad/s (T_lag = 7.2 ms, 1/(1 − q_l) = 7.7), the perturbation grows with
-//! the bound S on |s| about five times faster than the reaching law rejects it. Per unit of S
-//! (rad/s² per rad/s, from [`diagnose`] at the first iterate; numbers in the README): the
-//! spring-torque tracking error term G_max ē_τ/J_min dominates; ē_τ = ΔU/(1 − q_l) where
-//! ΔU, the worst command step per sample, is itself Ĵ times the slope of ë* along one sample,
-//! (α̃ + β̃/δ)|Δs|/β + αTË/β + the Hölder term, each ∝ S. That product is the small-gain
-//! product λ·T_lag/(1 − q_l)·(outer rates): it is not an artefact of one loose step (the exact
-//! ℓ1 norm of the second-order inner loop gives the same factor), it is the structure of the
-//! argument (the inner loop's tracking error treated as a disturbance of s), so no tightening of
-//! the individual steps closes it at α = 40 and ω_n = 250 rad/s. It closes for slower outer
-//! loops and faster inner loops; the generated cases report which.
+//! 1/s) with ω_n = 250 rad/s (T_lag = 7.2 ms, 1/(1 − q_l) = 7.7) and f_c = 25 Hz, at e(0) = 0 and
+//! |s| ≤ 0.05 rad/s: d'_max = 32.7 rad/s², of which the spring-torque tracking error term
+//! G_max ē_τ/J_min is 30.2 (92 %); ē_τ = 1.24 N·m = 0.62 (lag, ΔU_true/(1 − q_l)) + 0.10
+//! (hysteresis floor) + 0.02 (spring-curve error) + 0.50 (command noise δU from the estimator
+//! and the encoder). Between S and 2S that term grows by 280 rad/s² per rad/s while the reaching
+//! law rejects k_min ψ̃(S)/S = 36 1/s, and ē_τ's own loop (ē_τ → Θ̈ → W and ΔU → ē_τ) has gain
+//! 1.42 > 1 before S enters at all. Both paths are small-gain products of the outer loop's rates
+//! (λ + α ≈ 80 1/s) with the lags of the loop: the estimator's T(1/λ_f − 1/2) = 6.4 ms (f_c =
+//! 25 Hz) and the inner loop's T/(1 − q_l) = 7.7 ms. At `tsm-optimised` (α = 76.3) the gain is
+//! 1.9. That is the structure of the argument (lags treated as disturbances of s), not one loose
+//! step: no tightening of the individual steps closes it at these gains. It closes for slower
+//! outer loops (α ≲ 5, λ ≲ 20 1/s) with β̃ above the constant part of the perturbation
+//! (hysteresis 0.1 N·m and friction 0.03 N·m over J: ≈ 3 rad/s², plus the command noise); the
+//! generated cases report where.
 //!
 //! # Tightened steps (in [`crate::perturbation::state_bounds`], tested there)
 //! * The velocity estimator: the filter y_k = y_{k−1} + λ(v_k − y_{k−1}) applied to the
@@ -291,7 +303,7 @@ pub fn case_for(base: &Experiment, seed: u64, index: u64) -> FullJointCase {
         let target = |c: &FullJointCase| {
             experiment_for(base, c)
                 .and_then(|e| apriori(&e, c))
-                .and_then(|ap| predict(c, &ap))
+                .and_then(|ap| predict(c, &ap, base.file.inner.deflection_rate_cutoff_hz))
                 .map(|p| (p.band.target, p.s0.abs()))
         };
         let mut probe = FullJointCase {
@@ -337,7 +349,7 @@ pub fn experiment_for(base: &Experiment, case: &FullJointCase) -> Result<Experim
     file.t0 = 0.0;
     file.duration = case.duration;
     file.steady_state_window = [0.0, case.duration];
-    Experiment::from_parts(file, base.path.clone(), base.nominal.clone())
+    Experiment::from_parts(file, base.path.clone(), base.nominal)
         .map_err(|e| VerifyError::Case(format!("full-joint case {}: {e}", case.index)))
 }
 
@@ -368,7 +380,7 @@ pub struct FullJointPrediction {
     pub first_command: f64,
     /// p_0 = G_max U_0/J_min \[rad/s²\]; the kick at sample k is p_0 q_l^k.
     pub kick_rate: f64,
-    /// q_l = e^(−T/T_lag).
+    /// The kick's decay per sample, max(e^(−T/T_lag), e^(−2π f_φ T)).
     pub lag_ratio: f64,
     /// Fixed-point iterations.
     pub iterations: usize,
@@ -434,8 +446,7 @@ fn reach_with_kicks(
     b: &PerturbationBound,
     target: f64,
     s0: f64,
-    kick: f64,
-    q_l: f64,
+    (kick, q_l): (f64, f64),
     ts: f64,
 ) -> (f64, f64) {
     let (slow, fast) = (shapes(p, psi, b.k_min), shapes(p, psi, b.k_max));
@@ -460,19 +471,30 @@ fn reach_with_kicks(
 }
 
 /// The fixed point of the module docs for `case` with declared quantities `ap`.
+///
+/// `kick_cutoff_hz` is the inner loop's deflection-rate filter cut-off f_φ
+/// (`[inner] deflection_rate_cutoff_hz`): the initial error decays as the slower of the lag and
+/// that filter (module docs).
 pub fn predict(
     case: &FullJointCase,
     ap: &AprioriBounds,
+    kick_cutoff_hz: f64,
 ) -> Result<FullJointPrediction, VerifyError> {
     let (p, psi) = (&case.tsm, case.reaching);
     p.validate("case.tsm")
         .map_err(|e| VerifyError::Case(e.to_string()))?;
+    if !(kick_cutoff_hz.is_finite() && kick_cutoff_hz > 0.0) {
+        return Err(VerifyError::Case(format!(
+            "deflection-rate cut-off must be > 0 Hz (got {kick_cutoff_hz})"
+        )));
+    }
     let ts = ap.ts;
-    let q_l = if ap.torque_lag > 0.0 {
+    let q_lag = if ap.torque_lag > 0.0 {
         (-ts / ap.torque_lag).exp()
     } else {
         0.0
     };
+    let q_l = q_lag.max((-std::f64::consts::TAU * kick_cutoff_hz * ts).exp());
     let (s0, u0) = start(p, psi, ap, case);
     let fast = shapes(p, psi, 1.0 / (1.0 - ap.inertia_rel_error));
     let j_min = ap.inertia_nominal * (1.0 - ap.inertia_rel_error);
@@ -497,7 +519,7 @@ pub fn predict(
         }
         if need <= s_sup * (1.0 + 1e-9) && e_new <= e_tau * (1.0 + 1e-9) + 1e-15 {
             let (reach_lower, reach_upper) =
-                reach_with_kicks(p, psi, &bound, band.target, s0, kick, q_l, ts);
+                reach_with_kicks(p, psi, &bound, band.target, s0, (kick, q_l), ts);
             return Ok(FullJointPrediction {
                 bound,
                 band,
@@ -657,7 +679,7 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
     };
     let exp = experiment_for(base, case)?;
     let ap = apriori(&exp, case)?;
-    let mut pred = match predict(case, &ap) {
+    let mut pred = match predict(case, &ap, exp.file.inner.deflection_rate_cutoff_hz) {
         Ok(p) => p,
         Err(e @ VerifyError::NotCovered(_)) => {
             out.not_covered = Some(e.to_string());
@@ -670,8 +692,10 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         Err(e) => return Err(e),
     };
     if crate::mutation::active(crate::mutation::Mutant::FullJointHalfBound) {
-        // Injected bug: the prediction's d'_max halved (band and reaching times with it).
+        // Injected bug: the prediction's bound on |d̄_k|, d'_max + p_k, halved (band and
+        // reaching times with it).
         pred.bound.d_max *= 0.5;
+        pred.kick_rate *= 0.5;
         let (p, psi) = (&case.tsm, case.reaching);
         pred.band = SampledBand::new(p, psi, &pred.bound)?;
         let (lo, hi) = reach_with_kicks(
@@ -680,8 +704,7 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
             &pred.bound,
             pred.band.target,
             pred.s0,
-            pred.kick_rate,
-            pred.lag_ratio,
+            (pred.kick_rate, pred.lag_ratio),
             ap.ts,
         );
         pred.reach_lower = lo;
@@ -794,9 +817,9 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
     // 4. the declared inner-loop model.
     let e_tau = pred.bound.states.torque_error;
     let (mut torque_ratio, mut uk) = (0.0f64, pred.first_command);
-    for k in 0..n {
+    for (k, (tau, tau_t)) in tr.tau_k.iter().zip(&tau_true).enumerate() {
         let allowed = e_tau + uk;
-        let err = (tr.tau_k[k] - tau_true[k]).abs();
+        let err = (tau - tau_t).abs();
         torque_ratio = torque_ratio.max(err / allowed);
         if err > tol(allowed)
             && !out
@@ -967,13 +990,11 @@ pub fn run_cases(
             })
             .collect();
         for h in handles {
-            match h.join() {
-                Ok(v) => {
-                    for (i, r) in v {
-                        slots[i] = Some(r);
-                    }
+            // A panicked worker leaves its slots empty: reported below.
+            if let Ok(v) = h.join() {
+                for (i, r) in v {
+                    slots[i] = Some(r);
                 }
-                Err(_) => {}
             }
         }
     });
@@ -1043,7 +1064,10 @@ mod tests {
             let exp = experiment_for(&b, &c).unwrap();
             let ap = apriori(&exp, &c).unwrap();
             assert!(
-                matches!(predict(&c, &ap), Err(VerifyError::NotCovered(_))),
+                matches!(
+                    predict(&c, &ap, exp.file.inner.deflection_rate_cutoff_hz),
+                    Err(VerifyError::NotCovered(_))
+                ),
                 "{g}"
             );
             let d = diagnose(&c.tsm, c.reaching, &ap, 0.0, 0.05).unwrap();
@@ -1096,10 +1120,10 @@ mod tests {
         let ts = 1e-3;
         let s0 = 6.0;
         let exact = band.reach_interval(s0, b.d_max);
-        let none = reach_with_kicks(&p, Psi::Saturated, &b, band.target, s0, 0.0, 0.9, ts);
+        let none = reach_with_kicks(&p, Psi::Saturated, &b, band.target, s0, (0.0, 0.9), ts);
         assert_eq!(none, exact);
         let (kick, q) = (200.0, 0.95);
-        let (lo, hi) = reach_with_kicks(&p, Psi::Saturated, &b, band.target, s0, kick, q, ts);
+        let (lo, hi) = reach_with_kicks(&p, Psi::Saturated, &b, band.target, s0, (kick, q), ts);
         assert!(
             lo <= exact.0 && hi > exact.1 && hi.is_finite(),
             "{lo} {hi} {exact:?}"
@@ -1134,8 +1158,8 @@ mod tests {
     #[test]
     fn generated_cases_hold_and_do_not_depend_on_threads() {
         let b = base();
-        let one = run_cases(&b, 48, 1, 1).unwrap();
-        let two = run_cases(&b, 48, 1, 2).unwrap();
+        let one = run_cases(&b, 48, 2022, 1).unwrap();
+        let two = run_cases(&b, 48, 2022, 2).unwrap();
         assert_eq!(
             serde_json::to_string(&one).unwrap(),
             serde_json::to_string(&two).unwrap()
@@ -1149,28 +1173,9 @@ mod tests {
     fn a_halved_bound_is_caught() {
         let b = base();
         crate::mutation::set(crate::mutation::Mutant::FullJointHalfBound);
-        let s = run_cases(&b, 48, 1, 2);
+        let s = run_cases(&b, 48, 2022, 2);
         crate::mutation::set(crate::mutation::Mutant::None);
         let s = s.unwrap();
         assert!(s.covered >= 2 && s.violations >= 1, "{s:?}");
-    }
-
-    #[test]
-    fn print_diagnosis() {
-        let b = base();
-        for g in ["tsm", "tsm-optimised"] {
-            let c = shipped_case(g);
-            let exp = experiment_for(&b, &c).unwrap();
-            let ap = apriori(&exp, &c).unwrap();
-            for (e0, s) in [(0.0, 0.01), (0.0, 0.05), (0.0, 0.2), (0.1, 0.2)] {
-                println!("e0 = {e0}");
-                let d = diagnose(&c.tsm, c.reaching, &ap, e0, s).unwrap();
-                println!("{g} S={s}: d={:.3} rej={:.2} e_tau={:.4} {:?} self={:.3} dU={:.4} lag={:.2} W={:.4}", d.d_max, d.rejection, d.torque_error, d.torque_parts, d.torque_self_gain, d.command_step, d.lag_gain, d.velocity_error);
-                for (n, v, gr) in &d.terms {
-                    println!("   {n:70} {v:10.3} {gr:10.2}");
-                }
-            }
-            println!("{g}: {:?}", predict(&c, &ap).map(|p| p.bound.d_max));
-        }
     }
 }

@@ -23,7 +23,8 @@ pub enum Mutant {
     FlippedAlphaS,
     /// The closed-form reaching time 5 % too short.
     ReachingTimeShort,
-    /// The full-joint prediction's d'_max halved (`crate::full_joint`).
+    /// The full-joint prediction's bound on |d̄_k| (d'_max and the initial kick) halved
+    /// (`crate::full_joint`).
     FullJointHalfBound,
 }
 
