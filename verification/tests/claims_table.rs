@@ -74,6 +74,12 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
         assert!(by(id).predicted.is_nan() || by(id).predicted.is_infinite());
         assert_eq!(by(id).expected, None);
     }
+    // Issue 10 item 3: generated cases of the full joint, checked a priori where covered.
+    let fj = by("full-joint-generated");
+    assert_eq!(fj.verdict, Verdict::HoldsAfterCorrection, "{fj:?}");
+    assert_eq!(fj.basis, claims::Basis::APriori);
+    assert_eq!(fj.measured, 0.0, "{fj:?}");
+    assert!(fj.tightness > 0.0 && fj.tightness <= 1.0, "{fj:?}");
     // Every a-priori row reports its tightness and units; the tight ones are tight.
     for c in r
         .checks
