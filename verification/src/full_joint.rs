@@ -1084,6 +1084,25 @@ mod tests {
         }
     }
 
+    /// The declared levels follow the plant's friction, hysteresis and encoder-noise factors
+    /// (a box that ignored them would be wrong for a plant with worn gears).
+    #[test]
+    fn declared_levels_follow_the_plant_factors() {
+        let c = shipped_case("tsm");
+        let mut exp = experiment_for(&base(), &c).unwrap();
+        let a1 = apriori(&exp, &c).unwrap();
+        exp.file.mismatch.friction = 2.0;
+        exp.file.mismatch.hysteresis = 3.0;
+        exp.file.mismatch.encoder_noise = 2.0;
+        let a2 = apriori(&exp, &c).unwrap();
+        let res = std::f64::consts::TAU / 131072.0;
+        assert_eq!(a1.disturbance_max, 0.03);
+        assert!((a2.disturbance_max - 0.06).abs() < 1e-15, "{a2:?}");
+        assert!((a2.torque_error_floor - 3.0 * a1.torque_error_floor).abs() < 1e-15);
+        assert!((a1.encoder_quantum - 2.0 * res).abs() < 1e-15, "{a1:?}");
+        assert!((a2.encoder_quantum - 3.0 * res).abs() < 1e-15, "{a2:?}");
+    }
+
     /// Case i depends on (seed, i) only.
     #[test]
     fn cases_are_functions_of_seed_and_index() {

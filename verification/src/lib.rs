@@ -14,6 +14,8 @@
 //! * [`progress`]: the progress hook of the long stages.
 //! * [`shard`]: shard K of N of the generated cases and their bit-exact partial results.
 //! * [`mutation`]: the injected bugs the unit tests prove `verify` catches (inert otherwise).
+//! * [`full_joint`]: generated cases of the full NSA single joint (real plant), each with an
+//!   a-priori prediction on the true s or "not covered" with the reason; `full-joint-generated`.
 //! * [`traces`]: the same checks on traces of the full NSA joint (FMU co-simulation through
 //!   nsa-master, or the monolithic loop).
 

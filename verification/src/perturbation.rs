@@ -510,8 +510,9 @@ mod tests {
     /// The estimator bounds hold on the estimator itself: the real
     /// `nsa_control::estimator` on a quantised (floor, plus a bounded dither) reading of a
     /// motion with |θ̈| ≤ Θ̈, starting at rest, never errs by more than W nor changes its error
-    /// by more than ΔW per sample, and W is attained to within a factor 2 by the worst
-    /// quantisation pattern (tightness).
+    /// by more than ΔW per sample, and W is not loose by more than 5× (measured/bound: 0.25 for
+    /// quantisation alone with this dither, 0.68 / 0.94 / 0.98 with the motions; the former
+    /// 2q/T would give 0.04 for quantisation alone and fail here).
     #[test]
     fn estimator_bound_holds_on_the_real_filter() {
         use nsa_control::estimator::{smoothing, VelocityEstimator};

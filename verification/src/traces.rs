@@ -549,7 +549,8 @@ pub fn full_plant_apriori(
     let m = exp.file.mismatch;
     let b_nom = nom.joint.link_damping;
     let enc = &nom.joint.encoder;
-    let q = enc.link_resolution(false) * (1.0 + 5.0 * enc.noise_counts.abs());
+    // The plant's factors apply to the declared levels too (all 1 in the shipped files).
+    let q = enc.link_resolution(false) * (1.0 + 5.0 * (enc.noise_counts * m.encoder_noise).abs());
     let inner = &exp.file.inner;
     Ok(AprioriBounds {
         ts: exp.file.ts,
@@ -558,12 +559,12 @@ pub fn full_plant_apriori(
         damping_abs_error: b_nom * (m.link_damping - 1.0).abs(),
         damping_max: b_nom * m.link_damping.max(1.0),
         // Disturbance plus the link's Coulomb/Stribeck friction (not in the model).
-        disturbance_max: dist + nom.joint.link_friction.static_level.abs(),
+        disturbance_max: dist + (nom.joint.link_friction.static_level * m.friction).abs(),
         ref_vel_max: ref_amp * ref_omega,
         ref_acc_max: ref_amp * ref_omega * ref_omega,
         ref_jerk_max: ref_amp * ref_omega * ref_omega * ref_omega,
         torque_lag: 2.0 * inner.damping_ratio / inner.bandwidth,
-        torque_error_floor: hysteresis_bound(&nom.joint.hysteresis),
+        torque_error_floor: hysteresis_bound(&nom.joint.hysteresis) * m.hysteresis.abs(),
         torque_rel_error: (m.stiffness - 1.0).abs(),
         encoder_quantum: q,
         estimator_gain: nsa_control::estimator::smoothing(
