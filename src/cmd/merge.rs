@@ -157,6 +157,10 @@ fn verify(parts: &[Partial], args: &Args) -> anyhow::Result<ExitCode> {
         no_robot: flag("no_robot")?,
         certify: flag("certify")?,
         strict: flag("strict")?,
+        // Partials written before the flag existed ran the default.
+        full_joint_cases: id["full_joint_cases"]
+            .as_u64()
+            .map_or(nsa_verification::full_joint::DEFAULT_CASES, |n| n as usize),
         ..Default::default()
     };
     if let Some(o) = &args.out {

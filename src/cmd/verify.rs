@@ -44,6 +44,10 @@ pub struct Args {
     /// Threads for the cases (0: all cores; at most 1024).
     #[arg(long, default_value_t = 0, value_parser = parse_threads)]
     pub threads: usize,
+    /// Number of generated full-joint cases (`full-joint-generated`: the real single joint,
+    /// a priori where covered; at least 1).
+    #[arg(long, default_value_t = nsa_verification::full_joint::DEFAULT_CASES, value_parser = parse_cases)]
+    pub full_joint_cases: usize,
     /// Print the JSON document on stdout.
     #[arg(long)]
     pub json: bool,
@@ -79,6 +83,7 @@ impl Default for Args {
             cases: 300,
             seed: 2022,
             threads: 0,
+            full_joint_cases: nsa_verification::full_joint::DEFAULT_CASES,
             json: false,
             out: PathBuf::from("out/verify"),
             monolithic: false,
@@ -166,6 +171,7 @@ pub fn identity(args: &Args) -> serde_json::Value {
     serde_json::json!({
         "cases": args.cases,
         "seed": args.seed,
+        "full_joint_cases": args.full_joint_cases,
         "monolithic": args.monolithic,
         "no_robot": args.no_robot,
         "certify": args.certify,
@@ -242,6 +248,7 @@ pub fn run_with(
         fmus: fmu_paths,
         scratch: args.out.join("scratch"),
         robot: !args.no_robot,
+        full_joint_cases: args.full_joint_cases,
         progress: super::progress::StageProgress::new("verify").verification_hook(),
     };
     eprintln!(

@@ -14,6 +14,7 @@ fn main() {
         fmus: None,
         scratch: dir.join("scratch"),
         robot: false,
+        full_joint_cases: nsa_verification::full_joint::DEFAULT_CASES,
         progress: Default::default(),
     };
     match nsa_verification::claims::verify(&opts) {

@@ -215,6 +215,9 @@ pub struct VerifyOptions {
     pub scratch: PathBuf,
     /// Run the 3-DOF experiment comparison (12 s of the robot, two controllers).
     pub robot: bool,
+    /// Generated full-joint cases of `full-joint-generated` (`crate::full_joint`; at least 1,
+    /// [`crate::full_joint::DEFAULT_CASES`] by default).
+    pub full_joint_cases: usize,
     /// Progress of the long stages (nothing by default).
     pub progress: crate::Progress,
 }
@@ -1024,9 +1027,13 @@ fn robustness_checks(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyErr
 /// The generated full-joint cases of [`crate::full_joint`] (real plant, a-priori prediction
 /// or "not covered"): one row, violations fail.
 fn full_joint_checks(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyError> {
-    use crate::full_joint::{run_cases, DEFAULT_CASES};
     let o = ctx.opts;
-    let sum = run_cases(&ctx.exp, DEFAULT_CASES, o.seed, o.threads)?;
+    if o.full_joint_cases == 0 {
+        return Err(VerifyError::Setup(
+            "0 full-joint cases would check nothing (a vacuous pass): give at least 1".into(),
+        ));
+    }
+    let sum = crate::full_joint::run_cases(&ctx.exp, o.full_joint_cases, o.seed, o.threads)?;
     let q = |i: usize| {
         let h = &sum.histograms[i];
         format!(
@@ -1942,6 +1949,7 @@ mod tests {
             fmus: None,
             scratch: dir.join("scratch"),
             robot: false,
+            full_joint_cases: crate::full_joint::DEFAULT_CASES,
             progress: Default::default(),
         };
         mutation::set(m);

@@ -25,6 +25,7 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
         fmus: None,
         scratch: dir.path().join("scratch"),
         robot: false,
+        full_joint_cases: nsa_verification::full_joint::DEFAULT_CASES,
         progress: Default::default(),
     };
     let r = claims::verify(&opts).unwrap();

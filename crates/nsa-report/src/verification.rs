@@ -68,6 +68,7 @@ pub fn run(
         fmus: Some(fmus),
         scratch: dir.join("scratch"),
         robot: true,
+        full_joint_cases: nsa_verification::full_joint::DEFAULT_CASES,
         progress,
     };
     let r = claims::verify(&opts).context("running the verification (claims::verify)")?;
