@@ -1069,7 +1069,7 @@ fn full_joint_checks(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyErr
             },
             Some(Verdict::HoldsAfterCorrection),
             format!(
-                "{} of {} covered a priori (by gains: {coverage}); {} covered cases start outside their band (reaching tests); violations by check {:?}; tightness measured/predicted: mapping max|d_bar|/(d'_max + p_k) [rad/s^2] {}, band max|s|/allowed [rad/s] {}, reaching measured/latest {}, earliest/measured {}, inner-loop model |tau_k - tau*_true|/bound [N·m] {}{}{}",
+                "{} of {} covered a priori (by gains: {coverage}); {} covered cases start outside their band (reaching tests); violations by check {:?}; tightness measured/predicted: mapping max|d_bar|/(d'_max + p_k) [rad/s^2] {}, band max|s|/allowed [rad/s] {}, reaching measured/latest {}, earliest/measured {}, inner-loop model |tau_k - tau*_true|/bound [N·m] {}, estimator |e_dot_ctrl - e_dot|/W [rad/s] {}{}{}",
                 sum.covered,
                 sum.cases,
                 sum.reaching_tests,
@@ -1079,6 +1079,7 @@ fn full_joint_checks(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyErr
                 q(1),
                 q(2),
                 q(4),
+                q(5),
                 sum.first_not_covered
                     .as_ref()
                     .map(|(i, r)| format!("; e.g. case {i} not covered: {r}"))

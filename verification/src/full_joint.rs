@@ -57,7 +57,9 @@
 //! ζ = 0.9) has ∫|g| ≈ ∫g = 2ζ/ω_n = T_lag, so Σ|h_k| ≈ T_lag/T + 1/2 ≈ 1/(1 − q_l) (7.7 at
 //! ω_n = 250 rad/s); it was not implemented. Whether the real inner loop obeys the model is
 //! checked on every run: the measured |τ_k − τ*_true,k| must stay below ē_τ + U_0 q_l^k (check
-//! "inner-loop model"; τ*_true is the law evaluated on the plant's true state).
+//! "inner-loop model"; τ*_true is the law evaluated on the plant's true state), and so are the
+//! estimator's bounds |ė_ctrl − ė| ≤ W, |s_ctrl − s| ≤ W_s (check "measurement"; the encoder
+//! noise enters at 5σ, a declared level, not a hard bound of a Gaussian).
 //!
 //! # Why the shipped experiment is not covered (numbers from [`diagnose`])
 //! For the shipped `tsm` gains (α = 40, α̃ = 20, β̃ = 1, δ = 0.05: layer rate λ = α̃ + β̃/δ = 40
@@ -626,6 +628,8 @@ pub enum FullJointCheck {
     BandAfterReaching,
     /// The declared inner-loop model: |τ_k − τ*_true,k| ≤ ē_τ + U_0 q_l^k.
     InnerLoopModel,
+    /// The estimator bounds: |ė_ctrl − ė| ≤ W and |s_ctrl − s| ≤ W_s.
+    Measurement,
     /// The run diverged or failed although the prediction bounds it.
     Run,
 }
@@ -658,6 +662,8 @@ pub struct FullJointOutcome {
     pub band_ratio: f64,
     /// max_k |τ_k − τ*_true,k|/(ē_τ + U_0 q_l^k) \[-\].
     pub torque_ratio: f64,
+    /// max_k |ė_ctrl − ė|/W \[-\].
+    pub velocity_ratio: f64,
     pub violations: Vec<FullJointViolation>,
 }
 
@@ -675,6 +681,7 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         lower_ratio: nan,
         band_ratio: nan,
         torque_ratio: nan,
+        velocity_ratio: nan,
         violations: Vec::new(),
     };
     let exp = experiment_for(base, case)?;
@@ -731,6 +738,7 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
     // command would be without estimation).
     let b_nom = (ap.damping_max - ap.damping_abs_error).max(0.0);
     let mut s_true = Vec::with_capacity(n);
+    let mut ed_true = Vec::with_capacity(n);
     let mut tau_true = Vec::with_capacity(n);
     for k in 0..n {
         let r = exp
@@ -739,6 +747,7 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
             .map_err(|e| VerifyError::Setup(format!("reference: {e}")))?;
         let (e, ed) = (tr.e_true[k], r.qd[0] - tr.qd[k]);
         s_true.push(p.surface(e, ed));
+        ed_true.push(ed);
         let edd = p.required_error_acceleration(e, ed, psi);
         tau_true.push(ap.inertia_nominal * (r.qdd[0] - edd) + b_nom * tr.qd[k]);
     }
@@ -838,6 +847,31 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         uk *= q_l;
     }
     out.torque_ratio = torque_ratio;
+    // 5. the estimator's bounds (W, W_s of the state bounds) on the controller's ė and s.
+    let st = &pred.bound.states;
+    let mut velocity_ratio = 0.0f64;
+    for k in 0..n {
+        let (dv, ds) = (
+            (tr.e_dot[k] - ed_true[k]).abs(),
+            (tr.s[k] - s_true[k]).abs(),
+        );
+        velocity_ratio = velocity_ratio.max(dv / st.velocity_error);
+        if (dv > tol(st.velocity_error) || ds > tol(st.surface_error))
+            && !out
+                .violations
+                .iter()
+                .any(|v| v.check == FullJointCheck::Measurement)
+        {
+            out.violations.push(FullJointViolation {
+                check: FullJointCheck::Measurement,
+                detail: format!(
+                    "|e_dot_ctrl - e_dot| = {dv:.4e} (W = {:.4e}) or |s_ctrl - s| = {ds:.4e} (W_s = {:.4e}) at t = {:.4} s",
+                    st.velocity_error, st.surface_error, tr.t[k]
+                ),
+            });
+        }
+    }
+    out.velocity_ratio = velocity_ratio;
     out.prediction = Some(pred);
     Ok(out)
 }
@@ -878,6 +912,7 @@ pub fn summarise(seed: u64, outs: &[FullJointOutcome]) -> FullJointSummary {
         FullJointCheck::ReachingTime,
         FullJointCheck::BandAfterReaching,
         FullJointCheck::InnerLoopModel,
+        FullJointCheck::Measurement,
         FullJointCheck::Run,
     ];
     s.by_check = kinds.iter().map(|k| (*k, 0)).collect();
@@ -900,8 +935,14 @@ pub fn summarise(seed: u64, outs: &[FullJointOutcome]) -> FullJointSummary {
     let mut cov: Vec<(String, usize, usize)> =
         names.iter().map(|n| (n.to_string(), 0, 0)).collect();
     cov.push(("shipped inner loop and estimator".into(), 0, 0));
-    let (mut hd, mut hr, mut hl, mut hb, mut ht) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut hd, mut hr, mut hl, mut hb, mut ht, mut hv) = (
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+    );
     for o in outs {
         let covered = o.prediction.is_some();
         let c = names.iter().position(|n| *n == class(o)).unwrap_or(0);
@@ -948,6 +989,7 @@ pub fn summarise(seed: u64, outs: &[FullJointOutcome]) -> FullJointSummary {
         push(&mut hl, o.lower_ratio);
         push(&mut hb, o.band_ratio);
         push(&mut ht, o.torque_ratio);
+        push(&mut hv, o.velocity_ratio);
     }
     s.coverage = cov;
     s.histograms = vec![
@@ -956,6 +998,7 @@ pub fn summarise(seed: u64, outs: &[FullJointOutcome]) -> FullJointSummary {
         Histogram::of("reaching: earliest / measured", hl),
         Histogram::of("band after reaching: max |s| / allowed", hb),
         Histogram::of("inner-loop model: max |tau_k - tau*_true| / bound", ht),
+        Histogram::of("estimator: max |e_dot_ctrl - e_dot| / W", hv),
     ];
     s
 }
