@@ -496,7 +496,12 @@ pub fn predict(
     } else {
         0.0
     };
-    let q_l = q_lag.max((-std::f64::consts::TAU * kick_cutoff_hz * ts).exp());
+    let q_l = if crate::mutation::active(crate::mutation::Mutant::FullJointLagOnlyKick) {
+        // Injected bug: the linear lag's decay for a step far outside its linear range.
+        q_lag
+    } else {
+        q_lag.max((-std::f64::consts::TAU * kick_cutoff_hz * ts).exp())
+    };
     let (s0, u0) = start(p, psi, ap, case);
     let fast = shapes(p, psi, 1.0 / (1.0 - ap.inertia_rel_error));
     let j_min = ap.inertia_nominal * (1.0 - ap.inertia_rel_error);
@@ -1230,7 +1235,26 @@ mod tests {
         assert_eq!(one.violations, 0, "{:?}", one.first_violation);
     }
 
-    /// A deliberately wrong prediction (d'_max halved) shows violations on covered cases.
+    /// The inner-loop check can fail: with the first command's error decaying at the linear
+    /// lag's rate (what the runs refuted) the measured spring torque leaves the declared model.
+    #[test]
+    fn the_lag_only_kick_is_refuted_by_the_inner_loop_check() {
+        let b = base();
+        crate::mutation::set(crate::mutation::Mutant::FullJointLagOnlyKick);
+        let s = run_cases(&b, 48, 2022, 2);
+        crate::mutation::set(crate::mutation::Mutant::None);
+        let s = s.unwrap();
+        let inner = s
+            .by_check
+            .iter()
+            .find(|(k, _)| *k == FullJointCheck::InnerLoopModel)
+            .map_or(0, |x| x.1);
+        assert!(inner >= 1, "{s:?}");
+    }
+
+    /// A deliberately wrong prediction (the bound d'_max + p_k halved) shows violations on
+    /// covered cases (seed 2022: one perturbation-mapping violation among 7 covered cases; the
+    /// band check alone would not catch it, its worst tightness there is 0.91).
     #[test]
     fn a_halved_bound_is_caught() {
         let b = base();

@@ -26,6 +26,9 @@ pub enum Mutant {
     /// The full-joint prediction's bound on |d̄_k| (d'_max and the initial kick) halved
     /// (`crate::full_joint`).
     FullJointHalfBound,
+    /// The full-joint prediction's initial kick decaying with the linear lag alone (the
+    /// deflection-rate filter's slower decay ignored, `crate::full_joint`).
+    FullJointLagOnlyKick,
 }
 
 #[cfg(test)]
