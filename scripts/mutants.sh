@@ -8,21 +8,25 @@
 #   bash scripts/mutants.sh nsa-control     # one target: nsa-control | verification | nsa-plant
 #   MUTANTS_ARGS="--re tsm" bash scripts/mutants.sh nsa-control   # extra cargo-mutants flags
 #   MUTANTS_SHARD=0/4 bash scripts/mutants.sh nsa-plant   # a round-robin sample: every 4th mutant
+#   MUTANTS_PROFILE=release MUTANTS_JOBS=1 bash scripts/mutants.sh nsa-plant   # override defaults
 #
-# The tree is copied with its target/ (--copy-target), so a warm release build is reused; the
-# baseline run is skipped (the suite is green on main) and --timeout bounds a mutant that makes
-# a test loop. Each mutant rebuilds the mutated crate and the test package in release mode.
+# The tree is copied with its target/ (--copy-target), so a warm build is reused; the baseline
+# run is skipped (the suite is green on main) and --timeout bounds a mutant that makes a test
+# loop. Each mutant rebuilds the mutated crate and the test package incrementally, in the
+# fastest profile that still runs the real tests: `dev` for nsa-control and nsa-plant (their
+# tests are short even unoptimized) and `mutants` (root Cargo.toml: release with incremental
+# builds and 16 codegen units) for the verification crate, whose tests need optimized code.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 MUTANTS_VERSION=27.1.0
 cargo=${CARGO:-cargo}
-if ! cargo-mutants --version 2>/dev/null | grep -q "$MUTANTS_VERSION"; then
+if ! "$cargo" mutants --version 2>/dev/null | grep -q "$MUTANTS_VERSION"; then
   "$cargo" install --locked --version "$MUTANTS_VERSION" cargo-mutants
 fi
 cd "$root"
 targets=("$@")
 [ ${#targets[@]} -eq 0 ] && targets=(nsa-control verification nsa-plant)
-jobs=${MUTANTS_JOBS:-1}
+jobs=${MUTANTS_JOBS:-2}
 timeout=${MUTANTS_TIMEOUT:-120}
 shard=()
 [ -n "${MUTANTS_SHARD:-}" ] && shard=(--shard "$MUTANTS_SHARD" --sharding round-robin)
@@ -30,20 +34,20 @@ for t in "${targets[@]}"; do
   case "$t" in
     nsa-control)
       files=(-f 'crates/nsa-control/src/*.rs')
-      tests=(--test-package nsa-control) ;;
+      tests=(--test-package nsa-control); profile=dev ;;
     verification)
       files=(-f verification/src/predictions.rs -f verification/src/perturbation.rs)
-      tests=(--test-package nsa-verification) ;;
+      tests=(--test-package nsa-verification); profile=mutants ;;
     nsa-plant)
       files=(-f crates/nsa-plant/src/spring.rs -f crates/nsa-plant/src/joint.rs)
-      tests=(--test-package nsa-plant) ;;
+      tests=(--test-package nsa-plant); profile=dev ;;
     *) echo "unknown target '$t' (nsa-control | verification | nsa-plant)" >&2; exit 2 ;;
   esac
   out="$root/target/mutants/$t"
   mkdir -p "$out"
   # shellcheck disable=SC2086
   cargo mutants --workspace --no-shuffle -j "$jobs" --timeout "$timeout" --build-timeout 900 \
-    --copy-target true --baseline skip --profile release --output "$out" "${shard[@]}" \
+    --copy-target true --baseline skip --profile "${MUTANTS_PROFILE:-$profile}" --output "$out" "${shard[@]}" \
     "${files[@]}" "${tests[@]}" ${MUTANTS_ARGS:-} || true
   m="$out/mutants.out"
   printf '%s: caught %s, missed %s, timeout %s, unviable %s\n' "$t" \
