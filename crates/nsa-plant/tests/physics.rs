@@ -849,6 +849,10 @@ fn spring_formulas_match_by_hand() {
     assert_eq!(s.deflection_for_torque(2.0), 0.5);
     let lin = NonlinearSpring { k3: 0.0, ..s };
     assert_eq!(lin.deflection_for_torque(3.0), 1.5);
+    // A torque near the top of the f64 range still has the finite deflection τ/k1 (a start
+    // τ·k1 for the Newton steps would overflow to ∞ and end in NaN).
+    assert_eq!(lin.deflection_for_torque(1e308), 5e307);
+    assert_eq!(lin.deflection_for_torque(-1e308), -5e307);
     assert_eq!(s.deflection_for_torque(f64::INFINITY), f64::INFINITY);
     assert!(s.deflection_for_torque(f64::NAN).is_nan());
     s.validate("sp").unwrap();
