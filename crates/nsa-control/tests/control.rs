@@ -440,3 +440,593 @@ fn saturated_and_power_reaching_laws_match_hand_values() {
     let want = -8.0 - 2.0 * 2f64.sqrt() + 3.0 - 2.0 / 1.75;
     assert!((p.paper_literal_acceleration(0.25, 1.0, 3.0) - want).abs() < 1e-14);
 }
+
+/// The single-joint model's drive with round numbers (f = 1/2, J_eq = 2, b_eq = 3, τ_max = 100)
+/// and a linear spring k1 = 2, for hand values of the inner loop.
+fn round_drive() -> nsa_control::model::DriveModel {
+    use nsa_plant::joint::Coupling;
+    let params = PlantParams::load(&model_path("nsa-joint.toml")).expect("joint");
+    let mut dr = ControlModel::from_params(&params).expect("model").drives[0];
+    dr.drive_factor = 0.5;
+    dr.j_eq = 2.0;
+    dr.b_eq = 3.0;
+    dr.torque_limit = 100.0;
+    match &mut dr.coupling {
+        Coupling::Spring { spring, .. } => {
+            spring.k1 = 2.0;
+            spring.k3 = 0.0;
+        }
+        Coupling::Cable(_) => panic!("the single joint is an NSA"),
+    }
+    dr
+}
+
+/// Step 3 of the inner loop (module docs of `inner`) term by term against hand values, with the
+/// anti-windup clamp of the position error on both sides, and the inner gains' validation.
+#[test]
+fn inner_loop_motor_torque_matches_hand_values() {
+    use nsa_control::inner::{desired_deflection, motor_torque, JointSignals};
+    let dr = round_drive();
+    // Linear spring k1 = 2: φ* = τ_k*/2.
+    assert_eq!(desired_deflection(&dr, 4.0), 2.0);
+    assert_eq!(desired_deflection(&dr, -1.0), -0.5);
+    // ω_m = 10, ζ = 1/2: K_p = J_eq ω_m² = 200, K_d = 2ζω_m J_eq = 20, e_max = τ_max/K_p = 1/2.
+    let g = InnerGains {
+        bandwidth: 10.0,
+        damping_ratio: 0.5,
+        deflection_rate_cutoff_hz: 5.0,
+    };
+    let y = |theta_r: f64| JointSignals {
+        q: 0.125,
+        qd: 0.25,
+        theta_r,
+        omega_r: 0.5,
+        alpha_r: 7.0,
+    };
+    // θ_r* = (0.125 + 0.125)/0.5 = 0.5, θ̇_r* = (0.25 + 0.25)/0.5 = 1;
+    // τ_m = f τ_k* + J_eq θ̈_ff/f + b_eq θ̇_r* + K_p (θ_r* − θ_r) + K_d (θ̇_r* − θ̇_r)
+    //     = 0.5·4 + 2·0.5/0.5 + 3·1 + 200·0.125 + 20·0.5 = 2 + 2 + 3 + 25 + 10 = 42.
+    let o = motor_torque(&dr, &g, &y(0.375), 4.0, 0.125, 0.25, 0.5);
+    assert_eq!((o.tau_m, o.phi_star, o.theta_r_star), (42.0, 0.125, 0.5));
+    // Position error clamped to ±e_max = ±0.5: 200·(±0.5) = ±100.
+    let lo = motor_torque(&dr, &g, &y(-10.0), 4.0, 0.125, 0.25, 0.5);
+    assert_eq!(lo.tau_m, 2.0 + 2.0 + 3.0 + 100.0 + 10.0);
+    let hi = motor_torque(&dr, &g, &y(10.0), 4.0, 0.125, 0.25, 0.5);
+    assert_eq!(hi.tau_m, 2.0 + 2.0 + 3.0 - 100.0 + 10.0);
+    // Just inside the clamp: error 0.25 → 50.
+    let mid = motor_torque(&dr, &g, &y(0.25), 4.0, 0.125, 0.25, 0.5);
+    assert_eq!(mid.tau_m, 2.0 + 2.0 + 3.0 + 50.0 + 10.0);
+
+    assert!(g.validate().is_ok());
+    type Mutation = (&'static str, fn(&mut InnerGains));
+    let cases: [Mutation; 4] = [
+        ("inner.bandwidth", |g| g.bandwidth = 0.0),
+        ("inner.damping_ratio", |g| g.damping_ratio = 0.0),
+        ("inner.deflection_rate_cutoff_hz", |g| {
+            g.deflection_rate_cutoff_hz = 0.0
+        }),
+        ("inner.damping_ratio", |g| g.damping_ratio = f64::NAN),
+    ];
+    for (name, f) in cases {
+        let mut b = g;
+        f(&mut b);
+        match b.validate() {
+            Err(ControlError::InvalidParameter { name: n, .. }) => assert_eq!(n, name),
+            other => panic!("{name}: {other:?}"),
+        }
+    }
+}
+
+/// The estimator's filter (module docs of `estimator`) against hand values: λ, one step of the
+/// velocity and acceleration filters, the first sample, the guard's boundary, the validation.
+#[test]
+fn estimator_filters_match_hand_values() {
+    use nsa_control::estimator::smoothing;
+    // λ = 1 − exp(−2π f_c T_s); f_c T_s = 1/2: 1 − e^(−π), e^π = 23.140692632779269.
+    let lam = smoothing(0.5, 1.0);
+    assert!(
+        (lam - (1.0 - 1.0 / 23.140_692_632_779_27)).abs() < 1e-15,
+        "{lam}"
+    );
+    assert!((smoothing(25.0, 1e-3) - 0.145_364_000_846_766_6).abs() < 1e-15);
+    let first = VelocityEstimator::default().update(1.5, 0.5, 0.5);
+    assert_eq!(
+        first,
+        VelocityEstimator {
+            initialised: true,
+            prev: 1.5,
+            vel: 0.0,
+            acc: 0.0
+        }
+    );
+    // prev 1, v 2, a 3; x = 1.5, T_s = 1/2, λ = 1/2: raw 1, v = 2 + (1 − 2)/2 = 1.5,
+    // a = 3 + ((1.5 − 2)/0.5 − 3)/2 = 1.
+    let e = VelocityEstimator {
+        initialised: true,
+        prev: 1.0,
+        vel: 2.0,
+        acc: 3.0,
+    };
+    let n = e.update(1.5, 0.5, 0.5);
+    assert_eq!((n.prev, n.vel, n.acc), (1.5, 1.5, 1.0));
+    // A step of exactly max_step is "not more than" max_step: differentiated.
+    assert_eq!(e.update_guarded(1.5, 0.5, 0.5, 0.5), n);
+    assert_eq!(e.update_guarded(1.5, 0.5, 0.5, 0.25).vel, 2.0);
+    // The guard on the first sample initialises like `update`.
+    assert_eq!(
+        VelocityEstimator::default().update_guarded(9.0, 0.5, 0.5, 0.25),
+        VelocityEstimator::default().update(9.0, 0.5, 0.5)
+    );
+
+    let p = EstimatorParams {
+        link_cutoff_hz: 25.0,
+        motor_cutoff_hz: 150.0,
+    };
+    assert!(p.validate().is_ok());
+    for (name, b) in [
+        (
+            "estimator.link_cutoff_hz",
+            EstimatorParams {
+                link_cutoff_hz: 0.0,
+                ..p
+            },
+        ),
+        (
+            "estimator.motor_cutoff_hz",
+            EstimatorParams {
+                motor_cutoff_hz: 0.0,
+                ..p
+            },
+        ),
+    ] {
+        match b.validate() {
+            Err(ControlError::InvalidParameter { name: n, .. }) => assert_eq!(n, name),
+            other => panic!("{name}: {other:?}"),
+        }
+    }
+}
+
+/// Joint sines (phases, offsets, defaults, several joints) and their validation, against hand
+/// values: θ = A sin(ωt + φ) + o, θ̇ = Aω cos(ωt + φ), θ̈ = −Aω² sin(ωt + φ).
+#[test]
+fn joint_sine_reference_matches_hand_values_and_checks_its_vectors() {
+    let spec = |amplitude: Vec<f64>, omega: Vec<f64>, phase: Vec<f64>, offset: Vec<f64>| {
+        ReferenceSpec::JointSine {
+            amplitude,
+            omega,
+            phase,
+            offset,
+        }
+    };
+    let r = Reference::new(
+        &spec(
+            vec![2.0, 0.5],
+            vec![3.0, 1.0],
+            vec![0.5, 0.0],
+            vec![1.0, -1.0],
+        ),
+        2,
+        None,
+    )
+    .expect("reference");
+    let a = r.sample(0.5).expect("sample");
+    // Joint 0: ωt + φ = 2; joint 1: 0.5.
+    assert_eq!(a.q[0], 2.0 * 2f64.sin() + 1.0);
+    assert_eq!(a.qd[0], 6.0 * 2f64.cos());
+    assert_eq!(a.qdd[0], -18.0 * 2f64.sin());
+    assert_eq!(a.q[1], 0.5 * 0.5f64.sin() - 1.0);
+    assert_eq!(a.qd[1], 0.5 * 0.5f64.cos());
+    assert_eq!(a.qdd[1], -0.5 * 0.5f64.sin());
+    assert_eq!((a.q[2], a.qd[2], a.qdd[2], a.p), (0.0, 0.0, 0.0, None));
+    // Phases and offsets default to 0.
+    let d = Reference::new(&spec(vec![2.0], vec![3.0], vec![], vec![]), 1, None)
+        .expect("reference")
+        .sample(0.5)
+        .expect("sample");
+    assert_eq!(d.q[0], 2.0 * 1.5f64.sin());
+    // Wrong lengths and non-finite entries are named.
+    let err = |s: ReferenceSpec, n: usize| Reference::new(&s, n, None).unwrap_err();
+    assert!(matches!(
+        err(spec(vec![1.0], vec![1.0], vec![], vec![]), 2),
+        ControlError::JointCount {
+            what: "reference.amplitude",
+            got: 1,
+            expected: 2
+        }
+    ));
+    assert!(matches!(
+        err(spec(vec![1.0, 1.0], vec![1.0], vec![], vec![]), 2),
+        ControlError::JointCount {
+            what: "reference vector",
+            got: 1,
+            expected: 2
+        }
+    ));
+    match err(
+        spec(vec![1.0, 1.0], vec![1.0, 1.0], vec![0.0, f64::NAN], vec![]),
+        2,
+    ) {
+        ControlError::InvalidParameter { name, .. } => assert_eq!(name, "reference.phase[1]"),
+        other => panic!("{other:?}"),
+    }
+}
+
+/// The circle's phase with the smoothstep ramp (module docs of `reference`) against hand values
+/// at a ramp time T_r = 2 (T_r = 1 hides a `/` for `*`): p from ϕ, ṗ = J q̇ from ϕ̇ and
+/// p̈ = J q̈ + J̇ q̇ from ϕ̈; and the circle's validation.
+#[test]
+fn circle_reference_phase_matches_hand_values() {
+    use std::f64::consts::PI;
+    let params = PlantParams::load(&model_path("robot-3dof.toml")).expect("robot");
+    let model = ControlModel::from_params(&params).expect("model");
+    let kin = *model.kinematics().expect("kinematics");
+    let (c, rad, u, v) = ([0.42, 0.0, 0.36], 0.05, [1.0, 0.0, 0.0], [0.0, 0.6, 0.8]);
+    let circle = |period: f64, ramp_time: f64| ReferenceSpec::CartesianCircle {
+        centre: c,
+        radius: rad,
+        period,
+        u,
+        v,
+        start_angle: 0.3,
+        ramp_time,
+    };
+    let r = Reference::new(&circle(4.0, 2.0), 3, Some(&kin)).expect("reference");
+    let omega = PI / 2.0;
+    // (t, ϕ, ϕ̇, ϕ̈): x = t/T_r = 1/4 gives ϕ = ϕ0 + ΩT_r(x³ − x⁴/2) = ϕ0 + π·0.013671875,
+    // ϕ̇ = Ω(3x² − 2x³) = 0.15625 Ω, ϕ̈ = 6Ωx(1 − x)/T_r = 0.5625 Ω; after the ramp
+    // ϕ = ϕ0 + Ω(T_r/2 + t − T_r) = ϕ0 + 2Ω at t = 3; before t = 0 at rest.
+    for (t, ph, phd, phdd) in [
+        (0.5, 0.3 + PI * 0.013671875, 0.15625 * omega, 0.5625 * omega),
+        (3.0, 0.3 + PI, omega, 0.0),
+        (0.0, 0.3, 0.0, 0.0),
+        (-1.0, 0.3, 0.0, 0.0),
+    ] {
+        let a = r.sample(t).expect("sample");
+        let (s, co) = ph.sin_cos();
+        let jac = kin.jacobian(&a.q);
+        let qd = nalgebra::Vector3::from(a.qd);
+        let pd = jac * qd;
+        let pdd = jac * nalgebra::Vector3::from(a.qdd) + kin.jacobian_dot(&a.q, &a.qd) * qd;
+        let p = a.p.expect("cartesian");
+        for i in 0..3 {
+            let want_p = c[i] + rad * (co * u[i] + s * v[i]);
+            let want_pd = rad * phd * (-s * u[i] + co * v[i]);
+            let want_pdd =
+                rad * phdd * (-s * u[i] + co * v[i]) - rad * phd * phd * (co * u[i] + s * v[i]);
+            assert!((p[i] - want_p).abs() < 1e-15, "p[{i}] at {t}");
+            assert!((pd[i] - want_pd).abs() < 1e-12, "pd[{i}] at {t}");
+            assert!((pdd[i] - want_pdd).abs() < 1e-12, "pdd[{i}] at {t}");
+        }
+    }
+    // Without a ramp the circle starts at full speed RΩ.
+    let r0 = Reference::new(&circle(4.0, 0.0), 3, Some(&kin)).expect("reference");
+    let a = r0.sample(0.0).expect("sample");
+    let pd = kin.jacobian(&a.q) * nalgebra::Vector3::from(a.qd);
+    assert!((pd.norm() - rad * omega).abs() < 1e-12, "{}", pd.norm());
+    // Validation names the field.
+    let bad = |s: ReferenceSpec| match Reference::new(&s, 3, Some(&kin)) {
+        Err(ControlError::InvalidParameter { name, .. }) => name,
+        other => panic!("{other:?}"),
+    };
+    let with = |f: fn(&mut ReferenceSpec)| {
+        let mut s = circle(4.0, 2.0);
+        f(&mut s);
+        s
+    };
+    type Edit = (&'static str, fn(&mut ReferenceSpec));
+    let edits: [Edit; 6] = [
+        ("reference.radius", |s| {
+            if let ReferenceSpec::CartesianCircle { radius, .. } = s {
+                *radius = 0.0
+            }
+        }),
+        ("reference.period", |s| {
+            if let ReferenceSpec::CartesianCircle { period, .. } = s {
+                *period = 0.0
+            }
+        }),
+        ("reference.ramp_time", |s| {
+            if let ReferenceSpec::CartesianCircle { ramp_time, .. } = s {
+                *ramp_time = -1.0
+            }
+        }),
+        ("reference.u", |s| {
+            if let ReferenceSpec::CartesianCircle { u, .. } = s {
+                *u = [2.0, 0.0, 0.0]
+            }
+        }),
+        ("reference.v", |s| {
+            if let ReferenceSpec::CartesianCircle { v, .. } = s {
+                *v = [0.0, 0.0, 0.5]
+            }
+        }),
+        ("reference.u.v", |s| {
+            if let ReferenceSpec::CartesianCircle { v, .. } = s {
+                *v = [0.6, 0.0, 0.8]
+            }
+        }),
+    ];
+    for (name, f) in edits {
+        assert_eq!(bad(with(f)), name);
+    }
+    // A ramp time of 0 is allowed.
+    assert!(Reference::new(&circle(4.0, 0.0), 3, Some(&kin)).is_ok());
+    assert!(matches!(
+        Reference::new(&circle(4.0, 2.0), 1, None),
+        Err(ControlError::JointCount { expected: 3, .. })
+    ));
+}
+
+/// The controller's nominal model (module docs of `model`): per joint the plant's drive data,
+/// and the link model's inverse dynamics M a + C q̇ + g + B q̇, composed from the plant's own
+/// (separately tested) M, C, g.
+#[test]
+fn control_model_composes_the_plant_terms() {
+    let single = PlantParams::load(&model_path("nsa-joint.toml")).expect("joint");
+    let m = ControlModel::from_params(&single).expect("model");
+    let PlantParams::SingleJoint(s) = &single else {
+        panic!("not a single joint")
+    };
+    assert_eq!(m.n, 1);
+    assert!(m.kinematics().is_none());
+    let dr = m.drives[0];
+    assert_eq!(dr.j_eq, s.joint.motor.j_eq());
+    assert_eq!(dr.b_eq, s.joint.motor.b_eq());
+    assert_eq!(dr.drive_factor, 1.0 / s.joint.motor.ratio());
+    assert_eq!(dr.torque_limit, s.joint.motor.torque_limit);
+    assert_eq!(dr.link_damping, s.joint.link_damping);
+    assert_eq!(m.drives[2], dr);
+    let (q, qd, a) = ([0.3, 0.0, 0.0], [0.7, 0.0, 0.0], [2.0, 0.0, 0.0]);
+    let want = s.link_inertia * 2.0 + dr.link_damping * 0.7;
+    assert_eq!(m.inverse_dynamics(&q, &qd, &a), [want, 0.0, 0.0]);
+    assert_eq!(m.inertia_and_damping(&q, &qd, &a), [want, 0.0, 0.0]);
+    assert_eq!(m.gravity(&q), [0.0; 3]);
+
+    let robot = PlantParams::load(&model_path("robot-3dof.toml")).expect("robot");
+    let m = ControlModel::from_params(&robot).expect("model");
+    let PlantParams::Robot3dof(r) = &robot else {
+        panic!("not a robot")
+    };
+    assert_eq!(m.n, 3);
+    assert_eq!(m.kinematics(), Some(&r.kinematics));
+    let joints = [r.joint1.motor, r.joint2.motor, r.joint3.motor];
+    let damping = [
+        r.joint1.link_damping,
+        r.joint2.link_damping,
+        r.joint3.link_damping,
+    ];
+    for i in 0..3 {
+        assert_eq!(m.drives[i].j_eq, joints[i].j_eq(), "{i}");
+        assert_eq!(m.drives[i].b_eq, joints[i].b_eq(), "{i}");
+        assert_eq!(m.drives[i].link_damping, damping[i], "{i}");
+    }
+    assert_eq!(
+        m.drives[2].drive_factor,
+        r.joint3.cable.pulley_radius / joints[2].ratio()
+    );
+    let (q, qd, a) = ([0.2, -0.4, 0.05], [0.3, -0.6, 0.1], [1.5, 2.0, -0.5]);
+    let mm = r.masses.mass_matrix(&q) * nalgebra::Vector3::from(a);
+    let cc = r.masses.coriolis(&q, &qd) * nalgebra::Vector3::from(qd);
+    let g = r.masses.gravity_vector(&q);
+    let id = m.inverse_dynamics(&q, &qd, &a);
+    let ia = m.inertia_and_damping(&q, &qd, &a);
+    let gm = m.gravity(&q);
+    for i in 0..3 {
+        let b = damping[i] * qd[i];
+        assert!((id[i] - (mm[i] + cc[i] + g[i] + b)).abs() < 1e-12, "{i}");
+        assert!((ia[i] - (mm[i] + b)).abs() < 1e-12, "{i}");
+        assert_eq!(gm[i], g[i]);
+    }
+}
+
+/// The flat controller state's layout (module docs of `controller`: samples, then per joint
+/// link estimator, motor estimator, φ*_{k−1}, φ̂̇*), written out by hand, and its refusals.
+#[test]
+fn controller_state_layout_matches_hand_layout() {
+    use nsa_control::CONTROLLER_STATE_LEN;
+    assert_eq!(CONTROLLER_STATE_LEN, 31);
+    let est = |b: f64, init: bool| VelocityEstimator {
+        initialised: init,
+        prev: b + 1.0,
+        vel: b + 2.0,
+        acc: b + 3.0,
+    };
+    let mut s = ControllerState {
+        samples: 7,
+        ..Default::default()
+    };
+    for i in 0..3 {
+        let b = 100.0 * (i + 1) as f64;
+        s.link[i] = est(b, i != 1);
+        s.motor[i] = est(b + 10.0, i != 2);
+        s.phi_star_prev[i] = b + 50.0;
+        s.phi_star_rate[i] = b + 60.0;
+    }
+    let mut want = vec![7.0];
+    for i in 0..3 {
+        let b = 100.0 * (i + 1) as f64;
+        let (li, mi) = (f64::from(u8::from(i != 1)), f64::from(u8::from(i != 2)));
+        want.extend_from_slice(&[li, b + 1.0, b + 2.0, b + 3.0]);
+        want.extend_from_slice(&[mi, b + 11.0, b + 12.0, b + 13.0]);
+        want.extend_from_slice(&[b + 50.0, b + 60.0]);
+    }
+    assert_eq!(s.to_vec(), want);
+    assert_eq!(ControllerState::from_slice(&want).expect("state"), s);
+    let mut nan = want.clone();
+    nan[17] = f64::NAN;
+    assert!(matches!(
+        ControllerState::from_slice(&nan),
+        Err(ControlError::NonFiniteInput { index: 17, .. })
+    ));
+    assert!(matches!(
+        ControllerState::from_slice(&want[..30]),
+        Err(ControlError::JointCount {
+            got: 30,
+            expected: 31,
+            ..
+        })
+    ));
+}
+
+/// The controller's guards and accessors, the law table's validation, and the φ* rate filter
+/// (zero on the first sample, λ_φ-filtered backward difference after, kept on an estimator
+/// restart) checked against its equation with the diagnostics' φ*.
+#[test]
+fn controller_guards_and_deflection_rate_filter() {
+    use nsa_control::estimator::smoothing;
+    use nsa_control::RefSample;
+    let g = PdGains { kp: 2.0, kd: 0.1 };
+    let law = OuterLaw::from_spec(&OuterLawSpec::Pd { joints: vec![g] }, 1).expect("law");
+    let c = single_joint_controller(law);
+    assert_eq!(c.n_joints(), 1);
+    assert_eq!(c.config().ts, 1e-3);
+    assert_eq!(c.config().law, law);
+    assert_eq!(c.model().n, 1);
+    assert!(matches!(c.reference(), Reference::Sine { n: 1, .. }));
+    // Bad configurations are named.
+    let cfg = *c.config();
+    let new = |cfg: ControllerConfig| match Controller::new(
+        cfg,
+        c.model().clone(),
+        c.reference().clone(),
+    ) {
+        Err(ControlError::InvalidParameter { name, .. }) => name,
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(new(ControllerConfig { ts: 0.0, ..cfg }), "ts");
+    let mut b = cfg;
+    b.inner.bandwidth = 0.0;
+    assert_eq!(new(b), "inner.bandwidth");
+    let mut b = cfg;
+    b.estimator.motor_cutoff_hz = 0.0;
+    assert_eq!(new(b), "estimator.motor_cutoff_hz");
+    // Non-finite time and reference values are refused with their names.
+    let y = EncoderReadings {
+        n_joints: 1,
+        ..Default::default()
+    };
+    assert!(matches!(
+        c.compute(f64::NAN, &y),
+        Err(ControlError::NonFiniteInput { name: "t", .. })
+    ));
+    let r = RefSample {
+        qdd: [f64::INFINITY, 0.0, 0.0],
+        ..Default::default()
+    };
+    assert!(matches!(
+        c.compute_with_reference(0.0, &y, &r),
+        Err(ControlError::NonFiniteInput {
+            name: "reference qdd",
+            ..
+        })
+    ));
+    assert!(matches!(
+        c.compute_with_reference(f64::NAN, &y, &RefSample::default()),
+        Err(ControlError::NonFiniteInput { name: "t", .. })
+    ));
+    let mut ym = y;
+    ym.motor[0] = f64::NAN;
+    assert!(matches!(
+        c.compute(0.0, &ym),
+        Err(ControlError::NonFiniteInput {
+            name: "motor encoder",
+            ..
+        })
+    ));
+    // Law table: wrong joint counts and invalid gains are named.
+    let tsm_spec = |joints: Vec<TsmParams>| OuterLawSpec::Tsm {
+        joints,
+        mode: Default::default(),
+        reaching: Default::default(),
+    };
+    assert!(matches!(
+        OuterLaw::from_spec(&tsm_spec(vec![tsm()]), 2),
+        Err(ControlError::JointCount {
+            what: "tsm.joints",
+            ..
+        })
+    ));
+    let mut bad = tsm();
+    bad.delta = 0.0;
+    match OuterLaw::from_spec(&tsm_spec(vec![tsm(), bad]), 2) {
+        Err(ControlError::InvalidParameter { name, .. }) => {
+            assert_eq!(name, "tsm.joints[1].delta")
+        }
+        other => panic!("{other:?}"),
+    }
+    let names = |s: OuterLawSpec| match OuterLaw::from_spec(&s, 1) {
+        Err(ControlError::InvalidParameter { name, .. }) => name,
+        other => panic!("{other:?}"),
+    };
+    let kd0 = PdGains { kp: 1.0, kd: 0.0 };
+    assert!(OuterLaw::from_spec(&OuterLawSpec::Pd { joints: vec![kd0] }, 1).is_ok());
+    let neg = PdGains { kp: 1.0, kd: -0.5 };
+    assert_eq!(
+        names(OuterLawSpec::Pd { joints: vec![neg] }),
+        "pd-cascade.joints[0].kd"
+    );
+    let kp0 = PdGains { kp: 0.0, kd: 1.0 };
+    assert_eq!(
+        names(OuterLawSpec::PdPaper { joints: vec![kp0] }),
+        "pd-paper.joints[0].kp"
+    );
+    assert!(matches!(
+        OuterLaw::from_spec(&OuterLawSpec::PdPaper { joints: vec![g] }, 2),
+        Err(ControlError::JointCount {
+            what: "pd-paper.joints",
+            ..
+        })
+    ));
+    let literal = OuterLaw::from_spec(
+        &OuterLawSpec::Tsm {
+            joints: vec![tsm()],
+            mode: nsa_control::TsmMode::PaperLiteral,
+            reaching: Default::default(),
+        },
+        1,
+    )
+    .expect("law");
+    assert_eq!(literal.name(), "tsm-paper-literal");
+    assert_eq!(
+        OuterLaw::from_spec(&tsm_spec(vec![tsm()]), 1)
+            .expect("law")
+            .name(),
+        "tsm"
+    );
+
+    // φ* rate filter, λ_φ = smoothing(5 Hz, 1 ms).
+    let lam = smoothing(5.0, 1e-3);
+    let mut c = single_joint_controller(law);
+    let mut y = y;
+    let o0 = c.sample(0.0, &y).expect("sample");
+    assert_eq!(c.state().samples, 1);
+    assert_eq!(c.state().phi_star_rate[0], 0.0);
+    assert_eq!(c.state().phi_star_prev[0], o0.diagnostics.phi_star[0]);
+    y.link[0] = 0.004;
+    let o1 = c.sample(1e-3, &y).expect("sample");
+    let rate1 = lam * ((o1.diagnostics.phi_star[0] - o0.diagnostics.phi_star[0]) / 1e-3);
+    assert!(rate1.abs() > 1e-3);
+    assert!((c.state().phi_star_rate[0] - rate1).abs() <= 1e-12 * rate1.abs());
+    y.link[0] = 0.006;
+    let o2 = c.sample(2e-3, &y).expect("sample");
+    let rate2 =
+        rate1 + lam * ((o2.diagnostics.phi_star[0] - o1.diagnostics.phi_star[0]) / 1e-3 - rate1);
+    assert!((c.state().phi_star_rate[0] - rate2).abs() <= 1e-12 * rate2.abs());
+    // A jump of 0.5 rad in 1 ms (> MAX_LINK_RATE T_s): the estimator restarts, the rate is kept.
+    y.link[0] = 0.506;
+    let o3 = c.sample(3e-3, &y).expect("sample");
+    assert_eq!(c.state().phi_star_rate[0], rate2);
+    assert_eq!(c.state().phi_star_prev[0], o3.diagnostics.phi_star[0]);
+    assert_eq!(c.state().link[0].prev, 0.506);
+    // The saturation flag is |τ_m| > τ_max and the output is clipped to ±τ_max.
+    let lim = c.model().drives[0].torque_limit;
+    assert!(o3.diagnostics.tau_m_unsaturated[0].abs() > lim);
+    assert!(o3.diagnostics.saturated[0]);
+    assert_eq!(o3.motor_torque[0].abs(), lim);
+    assert!(!o0.diagnostics.saturated[0] || o0.diagnostics.tau_m_unsaturated[0].abs() > lim);
+    // set_state restores.
+    let s = *c.state();
+    c.sample(4e-3, &y).expect("sample");
+    c.set_state(s);
+    assert_eq!(*c.state(), s);
+}
