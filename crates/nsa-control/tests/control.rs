@@ -1024,9 +1024,138 @@ fn controller_guards_and_deflection_rate_filter() {
     assert!(o3.diagnostics.saturated[0]);
     assert_eq!(o3.motor_torque[0].abs(), lim);
     assert!(!o0.diagnostics.saturated[0] || o0.diagnostics.tau_m_unsaturated[0].abs() > lim);
+    // The robot's controller has three joints.
+    let robot = PlantParams::load(&model_path("robot-3dof.toml")).expect("robot");
+    let rm = ControlModel::from_params(&robot).expect("model");
+    let kin = *rm.kinematics().expect("kinematics");
+    let circle = ReferenceSpec::CartesianCircle {
+        centre: [0.42, 0.0, 0.36],
+        radius: 0.05,
+        period: 4.0,
+        u: [1.0, 0.0, 0.0],
+        v: [0.0, 1.0, 0.0],
+        start_angle: 0.0,
+        ramp_time: 1.0,
+    };
+    let rr = Reference::new(&circle, 3, Some(&kin)).expect("reference");
+    let law3 = OuterLaw::from_spec(&OuterLawSpec::Pd { joints: vec![g; 3] }, 3).expect("law");
+    let cr = Controller::new(ControllerConfig { law: law3, ..cfg }, rm, rr).expect("controller");
+    assert_eq!(cr.n_joints(), 3);
     // set_state restores.
     let s = *c.state();
     c.sample(4e-3, &y).expect("sample");
     c.set_state(s);
     assert_eq!(*c.state(), s);
+}
+
+/// Nelder–Mead step by step against a trace worked out by hand on a 1-D cost given as a table
+/// (it visits every branch: expansion refused, outside contraction, inside contraction, shrink,
+/// a NaN cost read as f64::MAX), the ftol stop, and the grid search's order and hand-over.
+#[test]
+fn nelder_mead_follows_the_hand_trace() {
+    let table = |x: f64| match x {
+        0.0 => 9.0,
+        1.0 => 4.0,
+        2.0 => 1.0,
+        3.0 => 2.0,
+        2.5 => 1.5,
+        1.5 => 5.0,
+        2.25 => 7.0,
+        1.75 => f64::NAN,
+        2.125 => 0.5,
+        _ => panic!("unexpected point {x}"),
+    };
+    let mut seen = Vec::new();
+    let r = nelder_mead(
+        |x: &[f64]| {
+            seen.push(x[0]);
+            table(x[0])
+        },
+        &[0.0],
+        &[1.0],
+        11,
+        0.0,
+    );
+    // Start {0: 9, 1: 4}. Best 1, worst 0, centroid 1:
+    //  1. reflect 2 (1 < 4), expand 3 (2, not < 1): keep 2.            {1: 4, 2: 1}
+    //  2. centroid 2, reflect 3 (2: between 1 and 4): outside 2.5 (1.5 < 2): keep. {2: 1, 2.5: 1.5}
+    //  3. centroid 2, reflect 1.5 (5 ≥ 1.5): inside 2.25 (7 ≥ 1.5): shrink 2.5 → 2.25 (7).
+    //  4. centroid 2, reflect 1.75 (NaN → MAX): inside 2.125 (0.5 < 7): keep; 11 evaluations.
+    assert_eq!(
+        seen,
+        [0.0, 1.0, 2.0, 3.0, 3.0, 2.5, 1.5, 2.25, 2.25, 1.75, 2.125]
+    );
+    assert_eq!((r.best, r.cost, r.evaluations), (vec![2.125], 0.5, 11));
+    // Equal values stop at once (|f_worst − f_best| ≤ ftol (|f_best| + 1e-30) with ftol = 0).
+    let flat = nelder_mead(|_: &[f64]| 5.0, &[0.0, 0.0], &[1.0, 1.0], 100, 0.0);
+    assert_eq!((flat.evaluations, flat.cost), (3, 5.0));
+    // 2-D start simplex: x0, then x0 + step along each axis.
+    let mut pts = Vec::new();
+    nelder_mead(
+        |x: &[f64]| {
+            pts.push(x.to_vec());
+            x[0] + 2.0 * x[1]
+        },
+        &[1.0, 2.0],
+        &[0.5, 0.25],
+        3,
+        0.0,
+    );
+    assert_eq!(pts, [vec![1.0, 2.0], vec![1.5, 2.0], vec![1.0, 2.25]]);
+
+    // Grid: the first coordinate varies fastest; the best finite cost (the first of equal ones)
+    // starts Nelder–Mead in log space with steps 0.3.
+    let grid = [vec![1.0, 2.0], vec![10.0, 20.0, 40.0]];
+    let costs = [7.0, f64::NAN, 3.0, 3.0, 5.0, 9.0];
+    let mut calls: Vec<Vec<f64>> = Vec::new();
+    let t = tune_positive(
+        |x: &[f64]| {
+            calls.push(x.to_vec());
+            costs.get(calls.len() - 1).copied().unwrap_or(4.0)
+        },
+        &grid,
+        3,
+    );
+    let g: Vec<Vec<f64>> = calls[..6].to_vec();
+    assert_eq!(
+        g,
+        [
+            vec![1.0, 10.0],
+            vec![2.0, 10.0],
+            vec![1.0, 20.0],
+            vec![2.0, 20.0],
+            vec![1.0, 40.0],
+            vec![2.0, 40.0]
+        ]
+    );
+    // Nelder–Mead's start simplex around (1, 20): (1, 20), (e^0.3, 20), (1, 20 e^0.3).
+    let near = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * y);
+    assert_eq!(calls.len(), 9);
+    assert!(near(&calls[6], &[1.0, 20.0]), "{:?}", calls[6]);
+    assert!(near(&calls[7], &[0.3f64.exp(), 20.0]), "{:?}", calls[7]);
+    assert!(
+        near(&calls[8], &[1.0, 20.0 * 0.3f64.exp()]),
+        "{:?}",
+        calls[8]
+    );
+    assert_eq!(t.evaluations, 9);
+    assert_eq!(t.cost, 4.0);
+    assert!(near(&t.best, &[1.0, 20.0]), "{:?}", t.best);
+    // No finite grid cost: start from the first grid values; an empty axis reads 1.
+    let mut first = Vec::new();
+    tune_positive(
+        |x: &[f64]| {
+            first.push(x.to_vec());
+            f64::NAN
+        },
+        &[vec![3.0, 4.0], vec![]],
+        3,
+    );
+    assert_eq!(first[..2], [vec![3.0, 1.0], vec![4.0, 1.0]]);
+    assert!(near(&first[2], &[3.0, 1.0]), "{:?}", first[2]);
+    // PD's spring torque K_p e + K_d ė + g.
+    assert_eq!(
+        PdGains { kp: 2.0, kd: 0.5 }.spring_torque(0.25, 2.0, 3.0),
+        4.5
+    );
 }
