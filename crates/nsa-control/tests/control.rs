@@ -1159,3 +1159,74 @@ fn nelder_mead_follows_the_hand_trace() {
         4.5
     );
 }
+
+/// What `compute` reports and commands, composed from its (separately tested) parts: e = r − θ̃_l
+/// and ė = ṙ − θ̂̇_l with the estimator's velocity, s of Eq. (13), the corrected law's
+/// a = θ̈_exp − ë* and τ_k* = Ĵ a + b̂ θ̂̇_l, and the printed Eq. (15)'s motor torque
+/// (1/R1R2)(Ĵ a + b̂ θ̂̇_l) + J_eq θ̂̈_r + b_eq θ̂̇_r.
+#[test]
+fn controller_outputs_compose_the_law_terms() {
+    let near = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1e-300);
+    for mode in [
+        nsa_control::TsmMode::Corrected,
+        nsa_control::TsmMode::PaperLiteral,
+    ] {
+        let law = OuterLaw::from_spec(
+            &OuterLawSpec::Tsm {
+                joints: vec![tsm()],
+                mode,
+                reaching: ReachingLaw::Saturated,
+            },
+            1,
+        )
+        .expect("law");
+        let mut c = single_joint_controller(law);
+        let mut y = EncoderReadings {
+            n_joints: 1,
+            ..Default::default()
+        };
+        for k in 0..4 {
+            y.link[0] = 1e-3 * (k * k) as f64;
+            y.motor[0] = 0.05 * (k * k * k) as f64;
+            c.sample(k as f64 * 1e-3, &y).expect("sample");
+        }
+        let t = 4e-3;
+        y.link[0] = 0.017;
+        y.motor[0] = 3.3;
+        let (o, next) = c.compute(t, &y).expect("compute");
+        let r = c.reference().sample(t).expect("reference");
+        let d = o.diagnostics;
+        assert_eq!(o.n_joints, 1);
+        assert_eq!(d.reference, r);
+        let (qd, wr, ar) = (next.link[0].vel, next.motor[0].vel, next.motor[0].acc);
+        assert!(qd != 0.0 && wr != 0.0 && ar != 0.0);
+        assert_eq!(d.e[0], r.q[0] - 0.017);
+        assert_eq!(d.e_dot[0], r.qd[0] - qd);
+        let p = tsm();
+        assert_eq!(d.s[0], p.surface(d.e[0], d.e_dot[0]));
+        let m = c.model();
+        let dr = m.drives[0];
+        let tl = m.inverse_dynamics(&[0.017, 0.0, 0.0], &[qd, 0.0, 0.0], &d.a)[0];
+        match mode {
+            nsa_control::TsmMode::Corrected => {
+                let want_a = r.qdd[0]
+                    - p.required_error_acceleration(d.e[0], d.e_dot[0], ReachingLaw::Saturated);
+                assert_eq!(d.a[0], want_a);
+                assert!(near(d.tau_k_star[0], tl), "{} vs {tl}", d.tau_k_star[0]);
+            }
+            nsa_control::TsmMode::PaperLiteral => {
+                assert_eq!(
+                    d.a[0],
+                    p.paper_literal_acceleration(d.e[0], d.e_dot[0], r.qdd[0])
+                );
+                let want = dr.drive_factor * tl + dr.j_eq * ar + dr.b_eq * wr;
+                assert!(
+                    near(d.tau_m_unsaturated[0], want),
+                    "{} vs {want}",
+                    d.tau_m_unsaturated[0]
+                );
+                assert_eq!(d.tau_k_star[0], 0.0);
+            }
+        }
+    }
+}
