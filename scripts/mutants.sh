@@ -14,8 +14,8 @@
 # run is skipped (the suite is green on main) and --timeout bounds a mutant that makes a test
 # loop. Each mutant rebuilds the mutated crate and the test package incrementally, in the
 # fastest profile that still runs the real tests: `dev` for nsa-control and nsa-plant (their
-# tests are short even unoptimized) and `mutants` (root Cargo.toml: release with incremental
-# builds and 16 codegen units) for the verification crate, whose tests need optimized code.
+# tests are short even unoptimized) and `release` for the verification crate, whose tests need
+# optimized code (a separate incremental release profile would start cold: README).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 MUTANTS_VERSION=27.1.0
@@ -37,7 +37,7 @@ for t in "${targets[@]}"; do
       tests=(--test-package nsa-control); profile=dev ;;
     verification)
       files=(-f verification/src/predictions.rs -f verification/src/perturbation.rs)
-      tests=(--test-package nsa-verification); profile=mutants ;;
+      tests=(--test-package nsa-verification); profile=release ;;
     nsa-plant)
       files=(-f crates/nsa-plant/src/spring.rs -f crates/nsa-plant/src/joint.rs)
       tests=(--test-package nsa-plant); profile=dev ;;

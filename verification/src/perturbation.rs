@@ -576,4 +576,179 @@ mod tests {
         m2.e_dot = -1.0;
         assert!(bound(&gains(), &ap(0.1, 0.0), &m2).is_err());
     }
+
+    /// Every term of `bound` (Eq. (34) re-derived, module docs) at a point computed by hand, with
+    /// no factor equal to 1 (μ = 0.2: k_max = 1.25, ε̄ = 0.25, J_min = 3.2; G_max = 1 + 2·1.5·√4
+    /// = 7; TË = 0.25), and the refusal of a zero sample period or inertia.
+    #[test]
+    fn bound_terms_match_hand_values() {
+        let g = SurfaceGains {
+            alpha: 2.0,
+            beta: 1.0,
+            chi: 2.0,
+            gamma: 1.5,
+        };
+        let a = AprioriBounds {
+            ts: 0.01,
+            inertia_nominal: 4.0,
+            inertia_rel_error: 0.2,
+            damping_abs_error: 0.5,
+            damping_max: 3.0,
+            disturbance_max: 4.0,
+            ref_vel_max: 1.0,
+            ref_acc_max: 5.0,
+            ref_jerk_max: 6.0,
+            torque_lag: 0.0,
+            torque_error_floor: 0.0,
+            torque_rel_error: 0.0,
+            encoder_quantum: 0.0,
+            estimator_gain: 0.0,
+        };
+        let m = StateBounds {
+            e_dot: 4.0,
+            e_ddot: 25.0,
+            link_velocity: 7.0,
+            link_acceleration: 100.0,
+            required_error_acc: 8.0,
+            torque_error: 9.0,
+            measurement_rate: 11.0,
+            ..Default::default()
+        };
+        let b = bound(&g, &a, &m).unwrap();
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * y.abs().max(1.0);
+        assert!(close(b.k_min, 1.0 / 1.2) && close(b.k_max, 1.25), "{b:?}");
+        // αTË, ε̄αĖ, k_max χγ (TË)^(γ−1) |ë*|, G T jerk, G ε̄ Ä, G |Δb| Θ̇/J, G b T Θ̈/J, G τ̄/J,
+        // G ē_τ/J, measurement rate.
+        let want = [
+            0.5, 2.0, 15.0, 0.42, 8.75, 7.65625, 6.5625, 8.75, 19.6875, 11.0,
+        ];
+        assert_eq!(b.terms.len(), want.len());
+        for ((name, v), w) in b.terms.iter().zip(want) {
+            assert!(close(*v, w), "{name}: {v} vs {w}");
+        }
+        assert!(close(b.d_max, 80.32625), "{}", b.d_max);
+        assert_eq!(b.states, m);
+        for (what, bad) in [
+            ("sample period", AprioriBounds { ts: 0.0, ..a }),
+            (
+                "nominal inertia",
+                AprioriBounds {
+                    inertia_nominal: 0.0,
+                    ..a
+                },
+            ),
+        ] {
+            assert!(
+                matches!(
+                    bound(&g, &bad, &m),
+                    Err(PredictionError::NotPositive { name, .. }) if name == what
+                ),
+                "{what}"
+            );
+        }
+        assert!(bound(&g, &AprioriBounds { inertia_rel_error: -0.1, ..a }, &m).is_err());
+        // A zero entry is allowed, a negative one named.
+        assert!(bound(&g, &AprioriBounds { damping_abs_error: 0.0, ..a }, &m).is_ok());
+        assert!(matches!(
+            bound(&g, &AprioriBounds { ref_jerk_max: -1.0, ..a }, &m),
+            Err(PredictionError::OutOfRange { name: "reference jerk max", .. })
+        ));
+    }
+
+    /// The reaching-law shapes' sup and increment against hand values, the maxima's merge, and
+    /// `state_bounds` with every a priori input non-zero (reference bounds, damping error,
+    /// inertia error, torque-error input and relative error) computed step by step by hand.
+    #[test]
+    fn shapes_merge_and_full_state_bounds_match_hand_values() {
+        let sat = ReachingShape::Saturated {
+            a: 2.0,
+            b: 3.0,
+            delta: 0.5,
+        };
+        assert_eq!(sat.sup(0.25), 0.5 + 1.5);
+        assert_eq!(sat.sup(1.0), 2.0 + 3.0);
+        assert_eq!(sat.increment(0.125), (2.0 + 6.0) * 0.125);
+        let pow = ReachingShape::Power {
+            a: 2.0,
+            b: 3.0,
+            rho: 0.5,
+        };
+        assert_eq!(pow.sup(4.0), 8.0 + 6.0);
+        assert!((pow.increment(4.0) - (8.0 + 6.0 * 2f64.sqrt())).abs() < 1e-14);
+
+        let mut mm = MeasuredMaxima {
+            e_dot: 1.0,
+            e_ddot: 5.0,
+            link_velocity: 1.0,
+            link_acceleration: 5.0,
+            required_error_acc: 1.0,
+            torque_error: 5.0,
+        };
+        mm.merge(&MeasuredMaxima {
+            e_dot: 2.0,
+            e_ddot: 3.0,
+            link_velocity: 2.0,
+            link_acceleration: 3.0,
+            required_error_acc: 2.0,
+            torque_error: 3.0,
+        });
+        assert_eq!(
+            mm,
+            MeasuredMaxima {
+                e_dot: 2.0,
+                e_ddot: 5.0,
+                link_velocity: 2.0,
+                link_acceleration: 5.0,
+                required_error_acc: 2.0,
+                torque_error: 5.0,
+            }
+        );
+
+        let g = SurfaceGains {
+            alpha: 2.0,
+            beta: 1.0,
+            chi: 1.0,
+            gamma: 1.5,
+        };
+        let law = ReachingShape::Saturated {
+            a: 1.0,
+            b: 1.0,
+            delta: 1.0,
+        };
+        let a = AprioriBounds {
+            ts: 0.01,
+            inertia_nominal: 1.0,
+            inertia_rel_error: 0.5,
+            damping_abs_error: 0.5,
+            damping_max: 1.0,
+            disturbance_max: 1.0,
+            ref_vel_max: 0.5,
+            ref_acc_max: 1.0,
+            ref_jerk_max: 2.0,
+            torque_lag: 0.0,
+            torque_error_floor: 0.0,
+            torque_rel_error: 0.1,
+            encoder_quantum: 0.0,
+            estimator_gain: 0.0,
+        };
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * y.abs().max(1.0);
+        // S = 1, e0 = 0.3 < S/α: E = 0.5, Ė = 1 (x + x^1.5 = 2), sup R = 2, ë* = 4;
+        // Θ̇ = 1 + 0.5; b̂ = 1 − 0.5; U = 1·(1 + 4) + 0.5·1.5 = 5.75; J_min = 0.5;
+        // Θ̈ = (5.75 + 1·1.5 + 1 + ē_τ = 1)/0.5 = 18.5; Ë = 1 + 18.5; G_max = 2.5;
+        // ΔS = T(2 + 2.5·19.5), ΔE = 19.5 T, Δë* = 2ΔS + 4·1.5·ΔE^0.5 + 2ΔE,
+        // ΔU = T·2 + Δë* + 0.5·T·18.5; torque error = 0.1·U.
+        let st = state_bounds(&g, &law, &a, 1.0, 0.3, 1.0);
+        let t = 0.01;
+        let (ds, de) = (t * (2.0 + 2.5 * 19.5), t * 19.5);
+        let d_edd = 2.0 * ds + 6.0 * de.sqrt() + 2.0 * de;
+        assert!(close(st.e, 0.5) && close(st.e_dot, 1.0), "{st:?}");
+        assert!(close(st.required_error_acc, 4.0), "{st:?}");
+        assert!(close(st.link_velocity, 1.5) && close(st.link_acceleration, 18.5));
+        assert!(close(st.e_ddot, 19.5), "{st:?}");
+        assert!(close(st.command_step, t * 2.0 + d_edd + 0.5 * t * 18.5), "{st:?}");
+        assert!(close(st.torque_error, 0.575), "{st:?}");
+        assert_eq!(st.s, 1.0);
+        // |e(0)| above S/α: E = |e(0)|.
+        assert_eq!(state_bounds(&g, &law, &a, 1.0, -0.7, 1.0).e, 0.7);
+    }
 }
