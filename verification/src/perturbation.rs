@@ -646,12 +646,38 @@ mod tests {
                 "{what}"
             );
         }
-        assert!(bound(&g, &AprioriBounds { inertia_rel_error: -0.1, ..a }, &m).is_err());
+        assert!(bound(
+            &g,
+            &AprioriBounds {
+                inertia_rel_error: -0.1,
+                ..a
+            },
+            &m
+        )
+        .is_err());
         // A zero entry is allowed, a negative one named.
-        assert!(bound(&g, &AprioriBounds { damping_abs_error: 0.0, ..a }, &m).is_ok());
+        assert!(bound(
+            &g,
+            &AprioriBounds {
+                damping_abs_error: 0.0,
+                ..a
+            },
+            &m
+        )
+        .is_ok());
         assert!(matches!(
-            bound(&g, &AprioriBounds { ref_jerk_max: -1.0, ..a }, &m),
-            Err(PredictionError::OutOfRange { name: "reference jerk max", .. })
+            bound(
+                &g,
+                &AprioriBounds {
+                    ref_jerk_max: -1.0,
+                    ..a
+                },
+                &m
+            ),
+            Err(PredictionError::OutOfRange {
+                name: "reference jerk max",
+                ..
+            })
         ));
     }
 
@@ -738,14 +764,17 @@ mod tests {
         // ΔS = T(2 + 2.5·19.5), ΔE = 19.5 T, Δë* = 2ΔS + 4·1.5·ΔE^0.5 + 2ΔE,
         // ΔU = T·2 + Δë* + 0.5·T·18.5; torque error = 0.1·U.
         let st = state_bounds(&g, &law, &a, 1.0, 0.3, 1.0);
-        let t = 0.01;
+        let t: f64 = 0.01;
         let (ds, de) = (t * (2.0 + 2.5 * 19.5), t * 19.5);
         let d_edd = 2.0 * ds + 6.0 * de.sqrt() + 2.0 * de;
         assert!(close(st.e, 0.5) && close(st.e_dot, 1.0), "{st:?}");
         assert!(close(st.required_error_acc, 4.0), "{st:?}");
         assert!(close(st.link_velocity, 1.5) && close(st.link_acceleration, 18.5));
         assert!(close(st.e_ddot, 19.5), "{st:?}");
-        assert!(close(st.command_step, t * 2.0 + d_edd + 0.5 * t * 18.5), "{st:?}");
+        assert!(
+            close(st.command_step, t * 2.0 + d_edd + 0.5 * t * 18.5),
+            "{st:?}"
+        );
         assert!(close(st.torque_error, 0.575), "{st:?}");
         assert_eq!(st.s, 1.0);
         // |e(0)| above S/α: E = |e(0)|.
