@@ -684,4 +684,127 @@ mod tests {
         assert!(slope(xm * 1.01) > 0.0 && slope(xm * 0.99) < 0.0);
         assert!(l.scaled(2.0).unwrap().monotone_threshold(ts).unwrap() > xm);
     }
+
+    /// The power law's rate, exact reaching time and solution, its time to a band (closed form
+    /// with y = √x: ∫ 2y dy/(a y² + b y − d) by partial fractions), `scaled` and the monotone
+    /// threshold, against hand values.
+    #[test]
+    fn power_law_time_solution_and_band_match_hand_values() {
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * y.abs().max(1.0);
+        let l = ReachingLaw::new(2.0, 3.0, 0.5).unwrap();
+        assert_eq!((l.rate(4.0), l.rate(-4.0), l.rate(0.0)), (-14.0, 14.0, 0.0));
+        // t_r = ln(1 + a|s0|^(1−ρ)/b)/(a(1−ρ)) = ln(1 + 4/3) at s0 = 4.
+        assert!(close(l.reaching_time(4.0).unwrap(), (7.0f64 / 3.0).ln()));
+        assert!(close(l.reaching_time(-4.0).unwrap(), (7.0f64 / 3.0).ln()));
+        // z = (2 + 3/2) e^(−t) − 3/2 = 3/2 at t = ln(7/6): s = z² = 2.25 with the sign of s0.
+        let t = (7.0f64 / 6.0).ln();
+        assert!(close(l.solution(4.0, t), 2.25), "{}", l.solution(4.0, t));
+        assert!(close(l.solution(-4.0, t), -2.25));
+        assert_eq!(l.solution(4.0, 2.0), 0.0);
+        assert!(l.reaching_time(f64::NAN).is_err() && l.lemma_time(f64::INFINITY).is_err());
+        assert!(l.paper_eq23_time(f64::NAN).is_err());
+        // Unperturbed: ∫_1^4 dx/(2x + 3√x) = ∫_1^2 2 dy/(2y + 3) = ln(7/5).
+        assert!(close(l.time_to_band(4.0, 0.0, 1.0).unwrap(), 1.4f64.ln()));
+        assert_eq!(l.time_to_band(0.5, 0.0, 1.0).unwrap(), 0.0);
+        assert_eq!(l.time_to_band(-1.0, 0.0, 1.0).unwrap(), 0.0);
+        assert_eq!(l.ultimate_bound(0.0).unwrap(), 0.0);
+        assert_eq!(l.ultimate_bound(-1.0).unwrap(), 0.0);
+        // a = b = 1, d = 2: y² + y − 2 = (y + 2)(y − 1), s* = 1;
+        // ∫_4^16 = (4/3) ln(6/4) + (2/3) ln(3/1).
+        let u = ReachingLaw::new(1.0, 1.0, 0.5).unwrap();
+        assert!(close(u.ultimate_bound(2.0).unwrap(), 1.0));
+        let want = 4.0 / 3.0 * 1.5f64.ln() + 2.0 / 3.0 * 3f64.ln();
+        let got = u.time_to_band(16.0, 2.0, 4.0).unwrap();
+        assert!((got - want).abs() < 1e-10, "{got} vs {want}");
+        assert!(matches!(
+            u.time_to_band(16.0, 2.0, 0.5),
+            Err(PredictionError::TargetBelowBound { .. })
+        ));
+        let k = l.scaled(2.0).unwrap();
+        assert_eq!((k.a, k.b, k.rho), (4.0, 6.0, 0.5));
+        assert!(l.scaled(0.0).is_err());
+        // ((ρ b T)/(1 − aT))^(1/(1−ρ)) = (0.015/0.98)² for a = 20, b = 30, T = 1 ms.
+        let m = ReachingLaw::new(20.0, 30.0, 0.5).unwrap();
+        assert!(close(
+            m.monotone_threshold(1e-3).unwrap(),
+            (0.015f64 / 0.98).powi(2)
+        ));
+        assert_eq!(m.monotone_threshold(0.1).unwrap(), f64::INFINITY);
+        assert!(ReachingLaw::new(1.0, 1.0, 0.0).is_err());
+    }
+
+    /// The saturated law's layer time, decay rate, ultimate bound (both branches and their
+    /// meeting point d = (a + b/δ)δ), time to a band across the layer and sampled band (the
+    /// monotonicity limit T k λ = 1 itself allowed) against hand values.
+    #[test]
+    fn saturated_law_closed_forms_match_hand_values() {
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * y.abs().max(1.0);
+        let l = SaturatedLaw::new(4.0, 3.0, 0.05).unwrap();
+        assert!(close(l.layer_decay_rate(), 64.0));
+        assert!(close(
+            l.time_to_layer(2.0).unwrap(),
+            (11.0f64 / 3.2).ln() / 4.0
+        ));
+        assert!(close(
+            l.time_to_layer(-2.0).unwrap(),
+            (11.0f64 / 3.2).ln() / 4.0
+        ));
+        assert_eq!(l.time_to_layer(0.05).unwrap(), 0.0);
+        assert_eq!(l.ultimate_bound(0.0).unwrap(), 0.0);
+        assert!(close(l.ultimate_bound(1.0).unwrap(), 1.0 / 64.0));
+        assert!(close(l.ultimate_bound(10.0).unwrap(), 1.75));
+        assert!(close(l.ultimate_bound(3.3).unwrap(), 0.075));
+        assert!(close(l.ultimate_bound(3.2).unwrap(), 0.05));
+        // s0 = 2 → δ: ln((8 + 3 − 1)/(0.2 + 3 − 1))/4; δ → 0.02 inside: ln((3.2 − 1)/(1.28 − 1))/64.
+        let want = (10.0f64 / 2.2).ln() / 4.0 + (2.2f64 / 0.28).ln() / 64.0;
+        assert!(close(l.time_to_band(2.0, 1.0, 0.02).unwrap(), want));
+        // Starting inside the layer: only the exponential part, from |s0|.
+        let want = (64.0f64 * 0.04 - 1.0).ln() / 64.0 - (64.0f64 * 0.02 - 1.0).ln() / 64.0;
+        assert!(close(l.time_to_band(-0.04, 1.0, 0.02).unwrap(), want));
+        // Target above the layer: only the linear part.
+        let want = (10.0f64 / (0.4 + 2.0)).ln() / 4.0;
+        assert!(close(l.time_to_band(2.0, 1.0, 0.1).unwrap(), want));
+        assert_eq!(l.time_to_band(0.01, 1.0, 0.02).unwrap(), 0.0);
+        let k = l.scaled(0.5).unwrap();
+        assert_eq!((k.a, k.b, k.delta), (2.0, 1.5, 0.05));
+        // a = b = δ = 1: λ = 2, k_max = 2, T = 1/4: T k λ = 1 exactly, allowed; the band is
+        // the ultimate bound of the law scaled by k_min: d/(k a + k b/δ) = 0.5/(0.5 + 0.5).
+        let u = SaturatedLaw::new(1.0, 1.0, 1.0).unwrap();
+        assert!(close(u.sampled_band(0.25, 0.5, 2.0, 0.5).unwrap(), 0.5));
+        // k_max below k_min counts as k_min.
+        assert!(close(u.sampled_band(0.25, 2.0, 1.0, 0.5).unwrap(), 0.125));
+        assert!(matches!(
+            u.sampled_band(0.25, 0.5, 2.5, 0.5),
+            Err(PredictionError::SampledMapNotMonotone { .. })
+        ));
+        assert!(SaturatedLaw::new(1.0, 1.0, 0.0).is_err());
+    }
+
+    /// The surface of Eq. (13), its sliding rate and envelope, the ė on a level set and the
+    /// error bound against hand values.
+    #[test]
+    fn surface_formulas_match_hand_values() {
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * y.abs().max(1.0);
+        let s = Surface::new(2.0, 1.0, 0.5, 1.5).unwrap();
+        // s = αe + βė + χ sig(ė)^γ: 0.5 + 4 + 0.5·8 and 0.5 − 4 − 4.
+        assert_eq!((s.s(0.25, 4.0), s.s(0.25, -4.0)), (8.5, -7.5));
+        assert_eq!(s.sliding_rate(), 2.0);
+        assert!(close(s.sliding_lower_envelope(-0.5, 0.5 * 2f64.ln()), 0.25));
+        assert_eq!(s.error_bound(3.0), 1.5);
+        // χ = 1: βx + x^1.5 = |σ − αe| = 2 at x = 1, with the sign of σ − αe.
+        let s = Surface::new(2.0, 1.0, 1.0, 1.5).unwrap();
+        assert!(
+            close(s.de_on_level(0.5, 3.0), 1.0),
+            "{}",
+            s.de_on_level(0.5, 3.0)
+        );
+        assert!(close(s.de_on_level(0.5, -1.0), -1.0));
+        assert!(matches!(
+            Surface::new(0.0, 1.0, 1.0, 1.5),
+            Err(PredictionError::NotPositive { name: "alpha", .. })
+        ));
+        assert!(Surface::new(1.0, 0.0, 1.0, 1.5).is_err());
+        assert!(Surface::new(1.0, 1.0, 0.0, 1.5).is_err());
+        assert!(Surface::new(1.0, 1.0, 1.0, 1.0).is_err());
+    }
 }
