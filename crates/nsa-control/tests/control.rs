@@ -1086,6 +1086,38 @@ fn nelder_mead_follows_the_hand_trace() {
         [0.0, 1.0, 2.0, 3.0, 3.0, 2.5, 1.5, 2.25, 2.25, 1.75, 2.125]
     );
     assert_eq!((r.best, r.cost, r.evaluations), (vec![2.125], 0.5, 11));
+    // Ties: a reflection equal to the best is not expanded and not kept (outside contraction
+    // instead); an expansion equal to the reflection is not taken.
+    let trace = |t: &[(f64, f64)], max_evals: usize| {
+        let mut seen = Vec::new();
+        let r = nelder_mead(
+            |x: &[f64]| {
+                seen.push(x[0]);
+                t.iter()
+                    .find(|(p, _)| *p == x[0])
+                    .unwrap_or_else(|| panic!("unexpected point {}", x[0]))
+                    .1
+            },
+            &[0.0],
+            &[1.0],
+            max_evals,
+            0.0,
+        );
+        (seen, r.best, r.cost)
+    };
+    let tie = [(0.0, 9.0), (1.0, 4.0), (2.0, 4.0), (1.5, 3.0)];
+    assert_eq!(trace(&tie, 4), (vec![0.0, 1.0, 2.0, 1.5], vec![1.5], 3.0));
+    let tie = [(0.0, 9.0), (1.0, 4.0), (2.0, 1.0), (3.0, 1.0)];
+    assert_eq!(trace(&tie, 4), (vec![0.0, 1.0, 2.0, 3.0], vec![2.0], 1.0));
+    // Near a zero best the tolerance is absolute, 1e-30·ftol: a spread of 1e-31 stops.
+    let tiny = nelder_mead(
+        |x: &[f64]| if x == [0.0, 0.0] { 0.0 } else { 1e-31 },
+        &[0.0, 0.0],
+        &[1.0, 1.0],
+        100,
+        1.0,
+    );
+    assert_eq!(tiny.evaluations, 3);
     // Equal values stop at once (|f_worst − f_best| ≤ ftol (|f_best| + 1e-30) with ftol = 0).
     let flat = nelder_mead(|_: &[f64]| 5.0, &[0.0, 0.0], &[1.0, 1.0], 100, 0.0);
     assert_eq!((flat.evaluations, flat.cost), (3, 5.0));
