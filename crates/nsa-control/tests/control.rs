@@ -1109,6 +1109,15 @@ fn nelder_mead_follows_the_hand_trace() {
     assert_eq!(trace(&tie, 4), (vec![0.0, 1.0, 2.0, 1.5], vec![1.5], 3.0));
     let tie = [(0.0, 9.0), (1.0, 4.0), (2.0, 1.0), (3.0, 1.0)];
     assert_eq!(trace(&tie, 4), (vec![0.0, 1.0, 2.0, 3.0], vec![2.0], 1.0));
+    // A reflection equal to the worst contracts inside; a contraction equal to the better of
+    // worst and reflection is refused (shrink: 0 → 1 + (0 − 1)/2).
+    let tie = [(0.0, 9.0), (1.0, 4.0), (2.0, 9.0), (0.5, 1.0)];
+    assert_eq!(trace(&tie, 4), (vec![0.0, 1.0, 2.0, 0.5], vec![0.5], 1.0));
+    let tie = [(0.0, 9.0), (1.0, 4.0), (2.0, 4.0), (1.5, 4.0), (0.5, 5.0)];
+    assert_eq!(
+        trace(&tie, 5),
+        (vec![0.0, 1.0, 2.0, 1.5, 0.5], vec![1.0], 4.0)
+    );
     // Near a zero best the tolerance is absolute, 1e-30·ftol: a spread of 1e-31 stops.
     let tiny = nelder_mead(
         |x: &[f64]| if x == [0.0, 0.0] { 0.0 } else { 1e-31 },
