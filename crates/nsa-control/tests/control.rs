@@ -1018,6 +1018,15 @@ fn controller_guards_and_deflection_rate_filter() {
     assert_eq!(c.state().phi_star_rate[0], rate2);
     assert_eq!(c.state().phi_star_prev[0], o3.diagnostics.phi_star[0]);
     assert_eq!(c.state().link[0].prev, 0.506);
+    // A small step away from zero is a motion again (the guard compares the difference of the
+    // readings, not their sum): the rate filter takes the new difference.
+    let rate3 = c.state().phi_star_rate[0];
+    y.link[0] = 0.507;
+    let o4 = c.sample(4e-3, &y).expect("sample");
+    let rate4 =
+        rate3 + lam * ((o4.diagnostics.phi_star[0] - o3.diagnostics.phi_star[0]) / 1e-3 - rate3);
+    assert_ne!(rate4, rate3);
+    assert!((c.state().phi_star_rate[0] - rate4).abs() <= 1e-12 * rate4.abs());
     // The saturation flag is |τ_m| > τ_max and the output is clipped to ±τ_max.
     let lim = c.model().drives[0].torque_limit;
     assert!(o3.diagnostics.tau_m_unsaturated[0].abs() > lim);
