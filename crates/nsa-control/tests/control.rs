@@ -885,11 +885,7 @@ fn controller_guards_and_deflection_rate_filter() {
     assert!(matches!(c.reference(), Reference::Sine { n: 1, .. }));
     // Bad configurations are named.
     let cfg = *c.config();
-    let new = |cfg: ControllerConfig| match Controller::new(
-        cfg,
-        c.model().clone(),
-        c.reference().clone(),
-    ) {
+    let new = |cfg: ControllerConfig| match Controller::new(cfg, *c.model(), *c.reference()) {
         Err(ControlError::InvalidParameter { name, .. }) => name,
         other => panic!("{other:?}"),
     };
