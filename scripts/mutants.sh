@@ -12,9 +12,9 @@
 #
 # The tree is copied with its target/ (--copy-target), so a warm build is reused; the baseline
 # run is skipped (the suite is green on main) and --timeout bounds a mutant that makes a test
-# loop. Each mutant rebuilds the mutated crate and the test package incrementally, in the
-# fastest profile that still runs the real tests: `dev` for nsa-control and nsa-plant (their
-# tests are short even unoptimized) and `release` for the verification crate, whose tests need
+# loop. Each mutant rebuilds the mutated crate and the test package in the fastest profile
+# that still runs the real tests: `dev` (incremental) for nsa-control and nsa-plant, whose tests
+# are short even unoptimized, and `release` for the verification crate, whose tests need
 # optimized code (a separate incremental release profile would start cold: README).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
