@@ -779,5 +779,15 @@ mod tests {
         assert_eq!(st.s, 1.0);
         // |e(0)| above S/α: E = |e(0)|.
         assert_eq!(state_bounds(&g, &law, &a, 1.0, -0.7, 1.0).e, 0.7);
+        // β < 1: the root of 0.5x + x^1.5 = S + αE = 0.75 + 0.75 is 1, inside [0, rhs/β] = [0, 3]
+        // (a bracket rhs·β = 0.75 would miss it).
+        let g = SurfaceGains {
+            alpha: 1.0,
+            beta: 0.5,
+            chi: 1.0,
+            gamma: 1.5,
+        };
+        let st = state_bounds(&g, &law, &a, 0.75, 0.0, 1.0);
+        assert!(close(st.e_dot, 1.0), "{st:?}");
     }
 }
