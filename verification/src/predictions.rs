@@ -791,6 +791,11 @@ mod tests {
         assert_eq!(s.sliding_rate(), 2.0);
         assert!(close(s.sliding_lower_envelope(-0.5, 0.5 * 2f64.ln()), 0.25));
         assert_eq!(s.error_bound(3.0), 1.5);
+        // β ≠ 1: α/β = 0.5.
+        assert_eq!(
+            Surface::new(2.0, 4.0, 0.5, 1.5).unwrap().sliding_rate(),
+            0.5
+        );
         // χ = 1: βx + x^1.5 = |σ − αe| = 2 at x = 1, with the sign of σ − αe.
         let s = Surface::new(2.0, 1.0, 1.0, 1.5).unwrap();
         assert!(
