@@ -917,7 +917,8 @@ mod tests {
         assert!(close(st.e_dot, 1.0), "{st:?}");
         // With the estimator (β = 0.5, so no division by β is hidden): sup R = 1.5,
         // ë* = (1.5 + 1)/0.5 = 5, U = 6 + 0.75, Θ̈ = (6.75 + 1.5 + 1 + 1)/0.5 = 20.5, Ë = 21.5;
-        // V = TË/2 + 2q/T, W = V + TË/λ, G_W = β + χγ(Ė + W)^0.5, W_s = αq + G_W W,
+        // W = TΘ̈(1/λ − 1/2) + 2λq/T (module docs, "The velocity estimator"),
+        // G_W = β + χγ(Ė + W)^0.5, W_s = αq + G_W W,
         // δë* = 2 W_s/β + (sup R + αĖ) χγ W^0.5/β² + αW/β, δU = Ĵ δë* + b̂ W.
         let a = AprioriBounds {
             estimator_gain: 0.5,
@@ -925,8 +926,7 @@ mod tests {
             ..a
         };
         let st = state_bounds(&g, &law, &a, 0.75, 0.0, 1.0);
-        let v = 0.5 * t * 21.5 + 2.0 * 0.001 / t;
-        let w = v + t * 21.5 / 0.5;
+        let w = t * 20.5 * (1.0 / 0.5 - 0.5) + 2.0 * 0.5 * 0.001 / t;
         let g_w = 0.5 + 1.5 * (1.0 + w).sqrt();
         let w_s = 0.001 + g_w * w;
         let de_star = 2.0 * w_s / 0.5 + 2.5 * 1.5 * w.sqrt() / 0.25 + w / 0.5;
