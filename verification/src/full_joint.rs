@@ -94,6 +94,7 @@ use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
 use nsa_control::ReferenceSpec;
 use nsa_experiment::config::Disturbance;
 use nsa_experiment::Experiment;
+use nsa_plant::encoder::splitmix64 as splitmix;
 use nsa_plant::PlantParams;
 use serde::Serialize;
 
@@ -137,14 +138,6 @@ pub struct FullJointCase {
     pub estimator_cutoff_hz: f64,
     /// Run length \[s\].
     pub duration: f64,
-}
-
-fn splitmix(mut x: u64) -> u64 {
-    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = x;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// Deterministic uniform draws of one case.

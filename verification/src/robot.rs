@@ -47,8 +47,8 @@
 //! (below). The box in (θ2, d3) (M and C do not depend on θ1) is split into 16 × 16 cells and
 //! each quantity evaluated in interval arithmetic on each cell (sin, cos of intervals from the
 //! endpoints and the interior extrema; s₂², c₂², s₂c₂ as (1 ∓ cos 2θ₂)/2 and sin 2θ₂/2 to
-//! avoid dependency; plain f64 with a relative widening of 1e-12, far above the rounding of
-//! these few operations): an *interval evaluation*, not samples. Write M_ii = A(q) + B(q)
+//! avoid dependency; the crate's outward-rounded intervals of `crate::certify::interval`,
+//! sin and cos moved outward by two ulps): an *interval evaluation*, not samples. Write M_ii = A(q) + B(q)
 //! with B the slider's part; the mismatch (link_inertia f, payload p) gives the true
 //! M_ii = f(A + pB), so M_ii/M̂_ii = f(1 + (p − 1)w), w = B/(A + B) ∈
 //! [B_lo/(A_hi + B_lo), B_hi/(A_lo + B_hi)] per cell: the box [r_lo, r_hi] of J_i/Ĵ_i.
@@ -87,6 +87,7 @@ use nsa_plant::{Mismatch, PlantParams};
 use quickcheck::{Arbitrary, Gen};
 use serde::Serialize;
 
+use crate::certify::interval::Interval;
 use crate::error::VerifyError;
 use crate::perturbation::{AprioriBounds, MeasuredMaxima};
 use crate::predictions::{ReachingLaw, SaturatedLaw};
@@ -381,63 +382,20 @@ pub fn case_at(setup: &RobotSetup, joint: usize, seed: u64, index: u64) -> Robot
 
 // ------------------------------------------------------------------ interval evaluation
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Iv {
-    lo: f64,
-    hi: f64,
+/// The crate's outward-rounded intervals (`crate::certify::interval`): every operation
+/// encloses its exact result. The scalar steps after the interval evaluation (the weights of
+/// the inertia ratio, the sums of the coupling bound) are plain f64, a relative error of order
+/// 1e-15 against bounds with far more slack.
+type Iv = Interval;
+
+fn pt(x: f64) -> Iv {
+    Interval::point(x)
 }
 
-impl Iv {
-    fn new(lo: f64, hi: f64) -> Self {
-        Iv { lo, hi }
-    }
-    fn pt(x: f64) -> Self {
-        Iv { lo: x, hi: x }
-    }
-    fn add(self, o: Iv) -> Iv {
-        Iv::new(self.lo + o.lo, self.hi + o.hi)
-    }
-    fn mul(self, o: Iv) -> Iv {
-        let p = [
-            self.lo * o.lo,
-            self.lo * o.hi,
-            self.hi * o.lo,
-            self.hi * o.hi,
-        ];
-        Iv::new(
-            p.iter().copied().fold(f64::INFINITY, f64::min),
-            p.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        )
-    }
-    fn scale(self, c: f64) -> Iv {
-        self.mul(Iv::pt(c))
-    }
-    fn mag(self) -> f64 {
-        self.lo.abs().max(self.hi.abs())
-    }
-    /// Relative outward widening covering the rounding of the few operations above.
-    fn widen(self) -> Iv {
-        let w = 1e-12 * self.mag() + 1e-300;
-        Iv::new(self.lo - w, self.hi + w)
-    }
-    /// sin over [lo, hi]: endpoints and the interior extrema π/2 + 2kπ, −π/2 + 2kπ.
-    fn sin(self) -> Iv {
-        use std::f64::consts::{FRAC_PI_2, TAU};
-        if self.hi - self.lo >= TAU {
-            return Iv::new(-1.0, 1.0);
-        }
-        let (a, b) = (self.lo.sin(), self.hi.sin());
-        let hits = |c: f64| ((self.lo - c) / TAU).ceil() * TAU + c <= self.hi;
-        Iv::new(
-            if hits(-FRAC_PI_2) { -1.0 } else { a.min(b) },
-            if hits(FRAC_PI_2) { 1.0 } else { a.max(b) },
-        )
-        .widen()
-    }
-    fn cos(self) -> Iv {
-        let h = std::f64::consts::FRAC_PI_2;
-        Iv::new(self.lo + h, self.hi + h).sin()
-    }
+/// \[lo, hi\] of ends computed exactly or already ordered; an inverted pair (a bug) gives
+/// the whole line rather than a too-small box.
+fn span(lo: f64, hi: f64) -> Iv {
+    Interval::new(lo, hi).unwrap_or_else(Interval::entire)
 }
 
 /// The mass-property fields the formulas need, as intervals over a cell.
@@ -454,20 +412,21 @@ struct Cell {
 
 impl Cell {
     fn new(m: &MassProperties, th: Iv, d3: Iv) -> Self {
-        let c2t = Iv::new(2.0 * th.lo, 2.0 * th.hi).cos();
-        let s2t = Iv::new(2.0 * th.lo, 2.0 * th.hi).sin();
-        let r3 = Iv::new(m.slider_com + d3.lo, m.slider_com + d3.hi);
+        let c2t = (pt(2.0) * th).cos();
+        let s2t = (pt(2.0) * th).sin();
+        let r3 = pt(m.slider_com) + d3;
         let r3sq = if r3.lo >= 0.0 {
-            Iv::new(r3.lo * r3.lo, r3.hi * r3.hi)
+            let sq = r3 * r3;
+            span(sq.lo.max(0.0), sq.hi)
         } else {
-            r3.mul(r3)
+            r3 * r3
         };
         Cell {
             s: th.sin(),
             c: th.cos(),
-            s2: Iv::new((1.0 - c2t.hi) * 0.5, (1.0 - c2t.lo) * 0.5).widen(),
-            c2: Iv::new((1.0 + c2t.lo) * 0.5, (1.0 + c2t.hi) * 0.5).widen(),
-            sc: s2t.scale(0.5),
+            s2: (pt(1.0) - c2t) * pt(0.5),
+            c2: (pt(1.0) + c2t) * pt(0.5),
+            sc: s2t * pt(0.5),
             r3,
             r3sq,
         }
@@ -476,29 +435,26 @@ impl Cell {
     /// M_ii = A + B (B: the slider's part) of masses `m` on this cell.
     fn split(&self, m: &MassProperties, i: usize) -> (Iv, Iv) {
         let p_arm = m.arm_inertia_perp + m.arm_mass * m.arm_com * m.arm_com;
-        let p_sl = Iv::pt(m.slider_inertia_perp).add(self.r3sq.scale(m.slider_mass));
+        let p_sl = pt(m.slider_inertia_perp) + self.r3sq * pt(m.slider_mass);
         match i {
             0 => (
-                Iv::pt(m.turret_inertia)
-                    .add(self.s2.scale(m.arm_inertia_axial))
-                    .add(self.c2.scale(p_arm)),
-                self.s2.scale(m.slider_inertia_axial).add(self.c2.mul(p_sl)),
+                pt(m.turret_inertia) + self.s2 * pt(m.arm_inertia_axial) + self.c2 * pt(p_arm),
+                self.s2 * pt(m.slider_inertia_axial) + self.c2 * p_sl,
             ),
-            1 => (Iv::pt(p_arm), p_sl),
-            _ => (Iv::pt(0.0), Iv::pt(m.slider_mass)),
+            1 => (pt(p_arm), p_sl),
+            _ => (pt(0.0), pt(m.slider_mass)),
         }
     }
 
     /// The Christoffel coefficients a = 2sc(Ia − P), b = 2m₃r₃c², d = 2m₃r₃ of masses `m`.
     fn abd(&self, m: &MassProperties) -> (Iv, Iv, Iv) {
         let ia = m.arm_inertia_axial + m.slider_inertia_axial;
-        let p =
-            Iv::pt(m.arm_inertia_perp + m.slider_inertia_perp + m.arm_mass * m.arm_com * m.arm_com)
-                .add(self.r3sq.scale(m.slider_mass));
-        let a = self.sc.scale(2.0).mul(Iv::pt(ia).add(p.scale(-1.0)));
-        let b = self.r3.scale(2.0 * m.slider_mass).mul(self.c2);
-        let d = self.r3.scale(2.0 * m.slider_mass);
-        (a.widen(), b.widen(), d.widen())
+        let p = pt(m.arm_inertia_perp + m.slider_inertia_perp + m.arm_mass * m.arm_com * m.arm_com)
+            + self.r3sq * pt(m.slider_mass);
+        let a = self.sc * pt(2.0) * (pt(ia) - p);
+        let b = self.r3 * pt(2.0 * m.slider_mass) * self.c2;
+        let d = self.r3 * pt(2.0 * m.slider_mass);
+        (a, b, d)
     }
 }
 
@@ -529,7 +485,7 @@ fn joint_box(
     let nom = &setup.masses;
     let range = |j: usize| {
         let w = setup.amplitude[j] * case.ref_scale + if j == i { e_own } else { 0.0 };
-        Iv::new(setup.centre[j] - w, setup.centre[j] + w)
+        pt(setup.centre[j]) + Interval::symmetric(w)
     };
     let (th, d3) = (range(1), range(2));
     let delta = MassProperties {
@@ -552,11 +508,10 @@ fn joint_box(
         for b in 0..CELLS {
             let sub = |r: Iv, k: usize| {
                 let h = (r.hi - r.lo) / CELLS as f64;
-                Iv::new(r.lo + h * k as f64, r.lo + h * (k + 1) as f64)
+                span(r.lo + h * k as f64, r.lo + h * (k + 1) as f64)
             };
             let cell = Cell::new(nom, sub(th, a), sub(d3, b));
             let (aa, bb) = cell.split(nom, i);
-            let (aa, bb) = (aa.widen(), bb.widen());
             let den_lo = aa.lo + bb.lo;
             let w_lo = if bb.lo <= 0.0 {
                 0.0
@@ -584,11 +539,10 @@ fn joint_box(
             let tc = match i {
                 0 => da.mag() * v[0] * v[1] + db.mag() * v[0] * v[2],
                 1 => {
-                    let gm = Iv::pt(delta.arm_mass * delta.arm_com)
-                        .add(cell.r3.scale(delta.slider_mass))
-                        .mul(cell.c)
-                        .scale(grav);
-                    0.5 * da.mag() * v[0] * v[0] + dd.mag() * v[1] * v[2] + gm.widen().mag()
+                    let gm = (pt(delta.arm_mass * delta.arm_com) + cell.r3 * pt(delta.slider_mass))
+                        * cell.c
+                        * pt(grav);
+                    0.5 * da.mag() * v[0] * v[0] + dd.mag() * v[1] * v[2] + gm.mag()
                 }
                 _ => {
                     0.5 * db.mag() * v[0] * v[0]
@@ -1452,15 +1406,26 @@ mod tests {
             (3.0, 9.0),
             (0.1, 0.1),
         ] {
-            let iv = Iv::new(lo, hi).sin();
+            let (is, ic) = (span(lo, hi).sin(), span(lo, hi).cos());
             for k in 0..=200 {
                 let x = lo + (hi - lo) * k as f64 / 200.0;
-                assert!(iv.lo <= x.sin() && x.sin() <= iv.hi, "{lo} {hi} {x}");
+                assert!(is.lo <= x.sin() && x.sin() <= is.hi, "sin {lo} {hi} {x}");
+                assert!(ic.lo <= x.cos() && x.cos() <= ic.hi, "cos {lo} {hi} {x}");
             }
         }
         // Tight where monotone: a bug returning [-1, 1] everywhere fails here.
-        let iv = Iv::new(0.1, 0.2).sin();
+        let iv = span(0.1, 0.2).sin();
         assert!((iv.lo - 0.1f64.sin()).abs() < 1e-12 && (iv.hi - 0.2f64.sin()).abs() < 1e-12);
+        let iv = span(0.1, 0.2).cos();
+        assert!((iv.lo - 0.2f64.cos()).abs() < 1e-12 && (iv.hi - 0.1f64.cos()).abs() < 1e-12);
+        // The extrema inside: cos over [−0.1, 3.2] holds 0 and π.
+        assert_eq!(
+            (span(-0.1, 3.2).cos().lo, span(-0.1, 3.2).cos().hi),
+            (-1.0, 1.0)
+        );
+        // Outward: the enclosure of a point is not the bare rounded value.
+        let p = span(1.0, 1.0).sin();
+        assert!(p.lo < 1f64.sin() && 1f64.sin() < p.hi);
     }
 
     #[test]

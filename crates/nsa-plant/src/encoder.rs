@@ -53,8 +53,11 @@ pub fn noise_index(t: f64, period: f64) -> i64 {
     (t / period + 1e-6).floor() as i64
 }
 
+/// The SplitMix64 mixing function (Steele, Lea, Flood 2014): one step of the generator
+/// applied to `x`. The encoder noise hashes with it, and the verification's case generators
+/// draw with it, so every random number of the project is a pure function of its seed.
 #[inline]
-fn splitmix64(mut x: u64) -> u64 {
+pub fn splitmix64(mut x: u64) -> u64 {
     x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
     let mut z = x;
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);

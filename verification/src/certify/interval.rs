@@ -31,6 +31,10 @@ use serde::Serialize;
 /// Ulps by which a `powf` result is moved outward (the platform's pow: error below 1 ulp).
 pub const POW_ULPS: u32 = 2;
 
+/// Ulps by which a `sin` or `cos` result is moved outward (the platform's sin/cos: error below
+/// 1 ulp).
+pub const TRIG_ULPS: u32 = 2;
+
 /// The next f64 above `x` (`f64::next_up`, which needs Rust 1.86; the workspace's MSRV is 1.85).
 pub fn next_up(x: f64) -> f64 {
     if x.is_nan() || x == f64::INFINITY {
@@ -124,6 +128,51 @@ impl Interval {
         Interval {
             lo: self.lo.min(o.lo),
             hi: self.hi.max(o.hi),
+        }
+    }
+
+    /// sin over the interval: the endpoints' values, and ±1 where the interval holds an
+    /// extremum π/2 + 2kπ or −π/2 + 2kπ, moved outward by [`TRIG_ULPS`] (the platform's
+    /// `sin` is not correctly rounded; glibc documents an error below 1 ulp) and kept in
+    /// \[−1, 1\]. (An extremum within rounding of an endpoint may be missed; sin is flat
+    /// there, so the error is of the order of the square of that rounding, far below one ulp.)
+    pub fn sin(self) -> Interval {
+        use std::f64::consts::{FRAC_PI_2, TAU};
+        if self.lo.is_nan() || self.hi.is_nan() || self.hi - self.lo >= TAU {
+            return Interval { lo: -1.0, hi: 1.0 };
+        }
+        let (a, b) = (self.lo.sin(), self.hi.sin());
+        let hits = |c: f64| ((self.lo - c) / TAU).ceil() * TAU + c <= self.hi;
+        let mut lo = a.min(b);
+        let mut hi = a.max(b);
+        for _ in 0..TRIG_ULPS {
+            lo = next_down(lo);
+            hi = next_up(hi);
+        }
+        Interval {
+            lo: if hits(-FRAC_PI_2) { -1.0 } else { lo.max(-1.0) },
+            hi: if hits(FRAC_PI_2) { 1.0 } else { hi.min(1.0) },
+        }
+    }
+
+    /// cos over the interval: the endpoints' values, and ±1 where it holds an extremum 2kπ or
+    /// π + 2kπ, moved outward as [`Interval::sin`].
+    pub fn cos(self) -> Interval {
+        use std::f64::consts::{PI, TAU};
+        if self.lo.is_nan() || self.hi.is_nan() || self.hi - self.lo >= TAU {
+            return Interval { lo: -1.0, hi: 1.0 };
+        }
+        let (a, b) = (self.lo.cos(), self.hi.cos());
+        let hits = |c: f64| ((self.lo - c) / TAU).ceil() * TAU + c <= self.hi;
+        let mut lo = a.min(b);
+        let mut hi = a.max(b);
+        for _ in 0..TRIG_ULPS {
+            lo = next_down(lo);
+            hi = next_up(hi);
+        }
+        Interval {
+            lo: if hits(PI) { -1.0 } else { lo.max(-1.0) },
+            hi: if hits(0.0) { 1.0 } else { hi.min(1.0) },
         }
     }
 
