@@ -639,6 +639,20 @@ pub struct FullJointViolation {
     pub detail: String,
 }
 
+/// Records the first violation of `check` in a case; later ones of the same check add nothing.
+fn flag_first(
+    violations: &mut Vec<FullJointViolation>,
+    check: FullJointCheck,
+    detail: impl FnOnce() -> String,
+) {
+    if !violations.iter().any(|v| v.check == check) {
+        violations.push(FullJointViolation {
+            check,
+            detail: detail(),
+        });
+    }
+}
+
 /// The outcome of one case.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FullJointOutcome {
@@ -759,20 +773,18 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         let db = (s_true[k + 1] - s_true[k]) / ts - k_true * p.reaching_rate(s_true[k], psi);
         let allowed = d + pk;
         d_ratio = d_ratio.max(db.abs() / allowed);
-        if db.abs() > tol(allowed)
-            && !out
-                .violations
-                .iter()
-                .any(|v| v.check == FullJointCheck::PerturbationMapping)
-        {
-            out.violations.push(FullJointViolation {
-                check: FullJointCheck::PerturbationMapping,
-                detail: format!(
-                    "|d_bar| = {:.4e} > {allowed:.4e} rad/s² at t = {:.4} s",
-                    db.abs(),
-                    tr.t[k]
-                ),
-            });
+        if db.abs() > tol(allowed) {
+            flag_first(
+                &mut out.violations,
+                FullJointCheck::PerturbationMapping,
+                || {
+                    format!(
+                        "|d_bar| = {:.4e} > {allowed:.4e} rad/s² at t = {:.4} s",
+                        db.abs(),
+                        tr.t[k]
+                    )
+                },
+            );
         }
         pk *= q_l;
     }
@@ -828,18 +840,12 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         let allowed = e_tau + uk;
         let err = (tau - tau_t).abs();
         torque_ratio = torque_ratio.max(err / allowed);
-        if err > tol(allowed)
-            && !out
-                .violations
-                .iter()
-                .any(|v| v.check == FullJointCheck::InnerLoopModel)
-        {
-            out.violations.push(FullJointViolation {
-                check: FullJointCheck::InnerLoopModel,
-                detail: format!(
+        if err > tol(allowed) {
+            flag_first(&mut out.violations, FullJointCheck::InnerLoopModel, || {
+                format!(
                     "|tau_k - tau*_true| = {err:.4e} > {allowed:.4e} N·m at t = {:.4} s",
                     tr.t[k]
-                ),
+                )
             });
         }
         uk *= q_l;
@@ -854,18 +860,12 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
             (tr.s[k] - s_true[k]).abs(),
         );
         velocity_ratio = velocity_ratio.max(dv / st.velocity_error);
-        if (dv > tol(st.velocity_error) || ds > tol(st.surface_error))
-            && !out
-                .violations
-                .iter()
-                .any(|v| v.check == FullJointCheck::Measurement)
-        {
-            out.violations.push(FullJointViolation {
-                check: FullJointCheck::Measurement,
-                detail: format!(
+        if (dv > tol(st.velocity_error) || ds > tol(st.surface_error)) {
+            flag_first(&mut out.violations, FullJointCheck::Measurement, || {
+                format!(
                     "|e_dot_ctrl - e_dot| = {dv:.4e} (W = {:.4e}) or |s_ctrl - s| = {ds:.4e} (W_s = {:.4e}) at t = {:.4} s",
                     st.velocity_error, st.surface_error, tr.t[k]
-                ),
+                )
             });
         }
     }
