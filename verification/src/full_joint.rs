@@ -860,7 +860,7 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
             (tr.s[k] - s_true[k]).abs(),
         );
         velocity_ratio = velocity_ratio.max(dv / st.velocity_error);
-        if (dv > tol(st.velocity_error) || ds > tol(st.surface_error)) {
+        if dv > tol(st.velocity_error) || ds > tol(st.surface_error) {
             flag_first(&mut out.violations, FullJointCheck::Measurement, || {
                 format!(
                     "|e_dot_ctrl - e_dot| = {dv:.4e} (W = {:.4e}) or |s_ctrl - s| = {ds:.4e} (W_s = {:.4e}) at t = {:.4} s",
