@@ -137,42 +137,33 @@ impl Interval {
     /// \[−1, 1\]. (An extremum within rounding of an endpoint may be missed; sin is flat
     /// there, so the error is of the order of the square of that rounding, far below one ulp.)
     pub fn sin(self) -> Interval {
-        use std::f64::consts::{FRAC_PI_2, TAU};
-        if self.lo.is_nan() || self.hi.is_nan() || self.hi - self.lo >= TAU {
-            return Interval { lo: -1.0, hi: 1.0 };
-        }
-        let (a, b) = (self.lo.sin(), self.hi.sin());
-        let hits = |c: f64| ((self.lo - c) / TAU).ceil() * TAU + c <= self.hi;
-        let mut lo = a.min(b);
-        let mut hi = a.max(b);
-        for _ in 0..TRIG_ULPS {
-            lo = next_down(lo);
-            hi = next_up(hi);
-        }
-        Interval {
-            lo: if hits(-FRAC_PI_2) { -1.0 } else { lo.max(-1.0) },
-            hi: if hits(FRAC_PI_2) { 1.0 } else { hi.min(1.0) },
-        }
+        use std::f64::consts::FRAC_PI_2;
+        self.periodic(f64::sin, -FRAC_PI_2, FRAC_PI_2)
     }
 
-    /// cos over the interval: the endpoints' values, and ±1 where it holds an extremum 2kπ or
-    /// π + 2kπ, moved outward as [`Interval::sin`].
+    /// cos over the interval: the endpoints' values, and ±1 where it holds an extremum π + 2kπ
+    /// or 2kπ, moved outward as [`Interval::sin`].
     pub fn cos(self) -> Interval {
-        use std::f64::consts::{PI, TAU};
+        self.periodic(f64::cos, std::f64::consts::PI, 0.0)
+    }
+
+    /// The range of a 2π-periodic `f` with values in \[−1, 1\], minimum −1 at `min_at` + 2kπ and
+    /// maximum 1 at `max_at` + 2kπ, monotone between them.
+    fn periodic(self, f: fn(f64) -> f64, min_at: f64, max_at: f64) -> Interval {
+        use std::f64::consts::TAU;
         if self.lo.is_nan() || self.hi.is_nan() || self.hi - self.lo >= TAU {
             return Interval { lo: -1.0, hi: 1.0 };
         }
-        let (a, b) = (self.lo.cos(), self.hi.cos());
+        let (a, b) = (f(self.lo), f(self.hi));
         let hits = |c: f64| ((self.lo - c) / TAU).ceil() * TAU + c <= self.hi;
-        let mut lo = a.min(b);
-        let mut hi = a.max(b);
+        let (mut lo, mut hi) = (a.min(b), a.max(b));
         for _ in 0..TRIG_ULPS {
             lo = next_down(lo);
             hi = next_up(hi);
         }
         Interval {
-            lo: if hits(PI) { -1.0 } else { lo.max(-1.0) },
-            hi: if hits(0.0) { 1.0 } else { hi.min(1.0) },
+            lo: if hits(min_at) { -1.0 } else { lo.max(-1.0) },
+            hi: if hits(max_at) { 1.0 } else { hi.min(1.0) },
         }
     }
 
