@@ -42,6 +42,21 @@ use crate::perturbation::{
 };
 use crate::predictions::{ReachingLaw, SaturatedLaw};
 
+/// Run length of a generated case: twice the nominal reaching time from `s0` plus eight
+/// sliding time constants β/α, clamped to \[0.5, `max`\] s (1 s stands in for a reaching time
+/// the closed forms refuse).
+pub fn run_length(p: &TsmParams, reaching: Psi, s0: f64, max: f64) -> f64 {
+    let tr = match reaching {
+        Psi::Saturated => SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)
+            .and_then(|l| l.time_to_layer(s0))
+            .unwrap_or(1.0),
+        Psi::Power => ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)
+            .and_then(|l| l.reaching_time(s0))
+            .unwrap_or(1.0),
+    };
+    (2.0 * tr + 8.0 * p.beta / p.alpha).clamp(0.5, max)
+}
+
 /// Sample period of the loop \[s\] (1 kHz, as the paper's DSP).
 pub const TS: f64 = 1e-3;
 /// RK4 substeps per sample.
@@ -121,17 +136,7 @@ impl ReducedCase {
     /// Run length: twice the nominal reaching time plus eight sliding time constants β/α,
     /// clamped to [0.5, 6] s.
     pub fn duration(&self) -> f64 {
-        let p = &self.tsm;
-        let s0 = self.s0();
-        let tr = match self.reaching {
-            Psi::Saturated => SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)
-                .and_then(|l| l.time_to_layer(s0))
-                .unwrap_or(1.0),
-            Psi::Power => ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)
-                .and_then(|l| l.reaching_time(s0))
-                .unwrap_or(1.0),
-        };
-        (2.0 * tr + 8.0 * p.beta / p.alpha).clamp(0.5, 6.0)
+        run_length(&self.tsm, self.reaching, self.s0(), 6.0)
     }
 
     fn reference(&self, t: f64) -> [f64; 4] {

@@ -90,7 +90,6 @@ use serde::Serialize;
 use crate::certify::interval::Interval;
 use crate::error::VerifyError;
 use crate::perturbation::{AprioriBounds, MeasuredMaxima};
-use crate::predictions::{ReachingLaw, SaturatedLaw};
 use crate::property::Histogram;
 use crate::reduced::{
     evaluate_trace, predict, CheckKind, Checks, ReducedTrace, EXACT_STATE_FLOOR, SUBSTEPS, TS,
@@ -682,17 +681,8 @@ fn predict_with(
 
 /// Run length: twice the nominal reaching time plus eight sliding time constants, in [0.5, 4] s.
 pub fn duration(case: &RobotCase) -> f64 {
-    let p = &case.tsm;
     let s0 = case.tsm.surface(case.e0, case.e_dot0);
-    let tr = match case.reaching {
-        Psi::Saturated => SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)
-            .and_then(|l| l.time_to_layer(s0))
-            .unwrap_or(1.0),
-        Psi::Power => ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)
-            .and_then(|l| l.reaching_time(s0))
-            .unwrap_or(1.0),
-    };
-    (2.0 * tr + 8.0 * p.beta / p.alpha).clamp(0.5, 4.0)
+    crate::reduced::run_length(&case.tsm, case.reaching, s0, 4.0)
 }
 
 /// Simulate the reduced loop of `case` for `duration` s (module docs): the real TSM law and
