@@ -153,18 +153,21 @@ impl Draw {
     }
 }
 
+/// The `tsm` gains of models/single-joint-sine.toml (a test compares them with the file).
+const TSM_GAINS: TsmParams = TsmParams {
+    alpha: 40.0,
+    beta: 1.0,
+    chi: 0.2,
+    gamma: 1.5,
+    alpha_t: 20.0,
+    beta_t: 1.0,
+    rho: 0.5,
+    delta: 0.05,
+};
+
 /// The experiments' gains (models/single-joint-sine.toml).
 pub fn experiment_gains(name: &str) -> Option<TsmParams> {
-    let base = TsmParams {
-        alpha: 40.0,
-        beta: 1.0,
-        chi: 0.2,
-        gamma: 1.5,
-        alpha_t: 20.0,
-        beta_t: 1.0,
-        rho: 0.5,
-        delta: 0.05,
-    };
+    let base = TSM_GAINS;
     match name {
         "tsm" => Some(base),
         "tsm-optimised" => Some(TsmParams {
@@ -259,16 +262,7 @@ pub fn case_at(seed: u64, index: u64) -> FullJointCase {
         index,
         gains,
         // The experiments' gains always exist.
-        tsm: tsm.unwrap_or(TsmParams {
-            alpha: 40.0,
-            beta: 1.0,
-            chi: 0.2,
-            gamma: 1.5,
-            alpha_t: 20.0,
-            beta_t: 1.0,
-            rho: 0.5,
-            delta: 0.05,
-        }),
+        tsm: tsm.unwrap_or(TSM_GAINS),
         reaching,
         offset,
         reach_factor,
@@ -1062,6 +1056,19 @@ mod tests {
     fn base() -> Experiment {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/single-joint-sine.toml");
         Experiment::load(&p).expect("experiment")
+    }
+
+    /// The generator's copy of the experiments' gains is the file's: re-tuning
+    /// models/single-joint-sine.toml without updating [`experiment_gains`] fails here.
+    #[test]
+    fn experiment_gains_are_those_of_the_model_file() {
+        let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+        for name in ["tsm", "tsm-optimised"] {
+            let file =
+                crate::certify::experiment_gains(&models, "single-joint-sine.toml", name).unwrap();
+            assert_eq!(experiment_gains(name), Some(file), "{name}");
+        }
+        assert_eq!(experiment_gains("pd-paper"), None);
     }
 
     fn shipped_case(gains: &str) -> FullJointCase {
