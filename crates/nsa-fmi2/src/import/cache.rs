@@ -14,10 +14,12 @@
 //! - on reuse the stamp is read and every listed file's size checked (cheap: one `stat` each);
 //!   an entry without a stamp, with another format or platform, or with a missing or resized
 //!   file is never used: it is moved aside and unpacked again;
-//! - all of that happens under an exclusive `flock` of `<cache>/<sha>.lock`, so two runs never
-//!   unpack the same FMU at the same time; a loaded FMU then holds a shared lock on it for as
-//!   long as its library is loaded, and the eviction below skips any entry whose lock it cannot
-//!   take exclusively (an entry in use is never removed);
+//! - a complete entry is reused under a shared `flock` of `<cache>/<sha>.lock`, which the
+//!   loaded FMU holds for as long as its library is loaded (so loads of one FMU by several
+//!   threads or processes run side by side); unpacking, or replacing an incomplete entry,
+//!   happens under the exclusive lock, so two runs never unpack the same FMU at the same
+//!   time; the eviction below skips any entry whose lock it cannot take exclusively (an entry
+//!   in use is never removed);
 //! - the cache directory must belong to this user and be writable by no one else (it decides
 //!   which binary is loaded), else opening is an error naming it;
 //! - the cache is bounded: after a new entry is written, the least recently used entries past
@@ -290,6 +292,23 @@ fn unpack_locked(
     };
     let key = key.to_string();
     let entry = cache.join(&key);
+    // Reuse of a complete entry needs only the shared lock that keeps it from eviction. It
+    // must not wait for the exclusive one: every loaded FMU holds a shared lock on its entry,
+    // and flock locks of two open files conflict even inside one process, so an exclusive
+    // request would wait until every other loader of the same FMU (the other threads of a
+    // campaign, the other shards on the machine) has unloaded it.
+    let shared = lock_entry(cache, &key, false).map_err(|e| err("cannot lock the entry", &e))?;
+    if entry_is_complete(&entry, platform) {
+        // Least recently used first: a reuse refreshes the stamp's modification time.
+        if let Ok(f) = File::options().write(true).open(entry.join(STAMP)) {
+            let _ = f.set_modified(std::time::SystemTime::now());
+        }
+        return Ok(Some(CachedDir {
+            dir: entry,
+            _lock: shared,
+        }));
+    }
+    drop(shared);
     let lock = lock_entry(cache, &key, true).map_err(|e| err("cannot lock the entry", &e))?;
     let fresh = if entry_is_complete(&entry, platform) {
         false

@@ -356,3 +356,36 @@ fn a_cache_directory_writable_by_others_is_refused() {
         .expect("chmod");
     assert!(env.open(&fmu).library().is_cached());
 }
+
+/// A loaded FMU holds a shared lock on its entry; a second open of the same FMU while the
+/// first is loaded must reuse the entry under a shared lock too, not wait for an exclusive
+/// one (which, flock locks of two open files conflicting even in one process, waited until
+/// the first was unloaded: a campaign's worker threads ran one after the other). The second
+/// open runs on another thread; the bound below only guards against that wait, which
+/// otherwise lasts as long as the first FMU stays loaded (here: for ever).
+#[test]
+fn a_loaded_fmu_does_not_block_another_open_of_it() {
+    let env = Env::new();
+    let fmu = env.build(&LinearFmu::integrator("CacheShared"));
+    let first = env.open(&fmu);
+    assert_eq!(integrate(&first, "first", 4), 2.0);
+    let (tx, rx) = std::sync::mpsc::channel();
+    let (opts, path) = (env.opts(), fmu.clone());
+    let worker = std::thread::spawn(move || {
+        let second = Fmu::open_with(&path, &opts).map(|f| {
+            let y = integrate(&f, "second", 4);
+            (f.library().unpacked_dir().to_path_buf(), y)
+        });
+        let _ = tx.send(second.map_err(|e| e.to_string()));
+    });
+    let got = rx.recv_timeout(std::time::Duration::from_secs(120));
+    // Unload the first before any assertion, so that a blocked second open ends too.
+    let first_dir = first.library().unpacked_dir().to_path_buf();
+    drop(first);
+    let (dir, y) = got
+        .expect("the second open waited while the first FMU was loaded")
+        .unwrap_or_else(|e| panic!("{e}"));
+    worker.join().expect("worker");
+    assert_eq!(dir, first_dir, "the same entry");
+    assert_eq!(y, 2.0);
+}
