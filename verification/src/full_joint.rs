@@ -379,21 +379,6 @@ pub struct FullJointPrediction {
     pub reach_lower: f64,
 }
 
-fn shapes(p: &TsmParams, psi: Psi, k: f64) -> ReachingShape {
-    match psi {
-        Psi::Saturated => ReachingShape::Saturated {
-            a: p.alpha_t * k,
-            b: p.beta_t * k,
-            delta: p.delta,
-        },
-        Psi::Power => ReachingShape::Power {
-            a: p.alpha_t * k,
-            b: p.beta_t * k,
-            rho: p.rho,
-        },
-    }
-}
-
 /// The state bounds and d'_max (without the measuring term) at |s| ≤ `s_sup`, ē_τ ≤ `e_tau`,
 /// with the first command's bound `u0` in the link acceleration.
 fn bound_at(
@@ -411,8 +396,14 @@ fn bound_at(
         chi: p.chi,
         gamma: p.gamma,
     };
-    let mut st =
-        perturbation::state_bounds(&gains, &shapes(p, psi, 1.0), ap, s_sup, e0, e_tau + u0);
+    let mut st = perturbation::state_bounds(
+        &gains,
+        &ReachingShape::scaled(p, psi, 1.0),
+        ap,
+        s_sup,
+        e0,
+        e_tau + u0,
+    );
     // The checks are on the true s: measuring s adds nothing to its map (module docs).
     st.measurement_rate = 0.0;
     Ok(perturbation::bound(&gains, ap, &st)?)
@@ -422,7 +413,7 @@ fn bound_at(
 fn start(p: &TsmParams, psi: Psi, ap: &AprioriBounds, case: &FullJointCase) -> (f64, f64) {
     let v0 = case.ref_amplitude * case.ref_omega;
     let s0 = p.surface(case.offset, v0);
-    let psi_sup = shapes(p, psi, 1.0).sup(s0.abs() + p.alpha * ap.encoder_quantum);
+    let psi_sup = ReachingShape::scaled(p, psi, 1.0).sup(s0.abs() + p.alpha * ap.encoder_quantum);
     let u0 = ap.inertia_nominal * (psi_sup + p.alpha * v0.abs()) / p.beta;
     (s0, u0)
 }
@@ -438,7 +429,10 @@ fn reach_with_kicks(
     (kick, q_l): (f64, f64),
     ts: f64,
 ) -> (f64, f64) {
-    let (slow, fast) = (shapes(p, psi, b.k_min), shapes(p, psi, b.k_max));
+    let (slow, fast) = (
+        ReachingShape::scaled(p, psi, b.k_min),
+        ReachingShape::scaled(p, psi, b.k_max),
+    );
     let d = b.d_max;
     // The worst sequences themselves: z ↦ f(z) + T p_n and y ↦ g(y) − T p_n (module docs).
     let count = |step: &dyn Fn(f64, f64) -> f64, upper: bool| -> f64 {
@@ -490,7 +484,7 @@ pub fn predict(
         q_lag.max((-std::f64::consts::TAU * kick_cutoff_hz * ts).exp())
     };
     let (s0, u0) = start(p, psi, ap, case);
-    let fast = shapes(p, psi, 1.0 / (1.0 - ap.inertia_rel_error));
+    let fast = ReachingShape::scaled(p, psi, 1.0 / (1.0 - ap.inertia_rel_error));
     let j_min = ap.inertia_nominal * (1.0 - ap.inertia_rel_error);
     let (mut s_sup, mut e_tau) = (s0.abs(), ap.torque_error_floor);
     for it in 1..=10_000 {
@@ -595,7 +589,7 @@ pub fn diagnose(
         s,
         d_max: b1.d_max,
         terms,
-        rejection: shapes(p, psi, k_min).sup(s) / s,
+        rejection: ReachingShape::scaled(p, psi, k_min).sup(s) / s,
         torque_error: b1.states.torque_error,
         torque_self_gain: (bound_at(p, psi, ap, e0, s, ap.torque_error_floor + 1e-3, 0.0)?
             .states

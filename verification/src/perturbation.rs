@@ -153,6 +153,27 @@ pub enum ReachingShape {
 }
 
 impl ReachingShape {
+    /// The reaching law of `p` with ψ = `psi`, its gains α̃, β̃ scaled by `k` (the inertia
+    /// error's factor k = Ĵ/J; 1 for the commanded law).
+    pub fn scaled(
+        p: &nsa_control::tsm::TsmParams,
+        psi: nsa_control::tsm::ReachingLaw,
+        k: f64,
+    ) -> Self {
+        match psi {
+            nsa_control::tsm::ReachingLaw::Saturated => ReachingShape::Saturated {
+                a: p.alpha_t * k,
+                b: p.beta_t * k,
+                delta: p.delta,
+            },
+            nsa_control::tsm::ReachingLaw::Power => ReachingShape::Power {
+                a: p.alpha_t * k,
+                b: p.beta_t * k,
+                rho: p.rho,
+            },
+        }
+    }
+
     /// ψ̃(x) = α̃x + β̃ψ(x) for x ≥ 0: the largest |R| on |s| ≤ x.
     pub fn sup(&self, x: f64) -> f64 {
         match *self {

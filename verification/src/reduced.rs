@@ -437,31 +437,9 @@ pub fn predict(
     };
     let mu = ap.inertia_rel_error;
     let k_max = 1.0 / (1.0 - mu);
-    let shape = match psi {
-        Psi::Saturated => ReachingShape::Saturated {
-            a: p.alpha_t * k_max,
-            b: p.beta_t * k_max,
-            delta: p.delta,
-        },
-        Psi::Power => ReachingShape::Power {
-            a: p.alpha_t * k_max,
-            b: p.beta_t * k_max,
-            rho: p.rho,
-        },
-    };
-    // The commanded law itself (k = 1) bounds ë*; the fastest |ṡ| uses k_max.
-    let cmd = match psi {
-        Psi::Saturated => ReachingShape::Saturated {
-            a: p.alpha_t,
-            b: p.beta_t,
-            delta: p.delta,
-        },
-        Psi::Power => ReachingShape::Power {
-            a: p.alpha_t,
-            b: p.beta_t,
-            rho: p.rho,
-        },
-    };
+    let shape = ReachingShape::scaled(p, psi, k_max);
+    // The commanded law itself (k = 1, α̃·1 = α̃ exactly) bounds ë*; the fastest |ṡ| uses k_max.
+    let cmd = ReachingShape::scaled(p, psi, 1.0);
     let s0 = s0.abs();
     let (mut s_sup, mut e_tau) = (s0, ap.torque_error_floor);
     for it in 1..=10_000 {
