@@ -543,40 +543,21 @@ mod tests {
     #[test]
     fn angles_are_shown_in_deg_and_lengths_in_mm() {
         let t = build_table::<RobotFmu>().expect("valid table");
-        let md = nsa_fmi2_testing::assert_declarations_reach_xml(&t);
-        let shown = |name: &str| {
-            let v = md.variable(name).unwrap_or_else(|| panic!("{name}"));
-            (
-                md.unit_of(v).unwrap_or_default(),
-                v.kind.display_unit().map(str::to_string),
-            )
-        };
-        let pair = |u: &str, d: Option<&str>| (u.to_string(), d.map(str::to_string));
-        assert_eq!(shown("q_l[1]"), pair("rad", Some("deg")));
-        assert_eq!(shown("q_l[3]"), pair("m", Some("mm")));
-        assert_eq!(shown("qd_l[2]"), pair("rad/s", Some("deg/s")));
-        assert_eq!(shown("qd_l[3]"), pair("m/s", Some("mm/s")));
-        assert_eq!(shown("q_m[3]"), pair("rad", Some("deg")));
-        assert_eq!(shown("enc_m[1]"), pair("rad", Some("deg")));
-        assert_eq!(shown("enc_l[3]"), pair("m", Some("mm")));
-        assert_eq!(shown("q0[1]"), pair("rad", Some("deg")));
-        assert_eq!(shown("p_ee[2]"), pair("m", Some("mm")));
-        assert_eq!(shown("tau_m[1]"), pair("N.m", None));
-        let deg = md
-            .unit_definition("rad")
-            .and_then(|u| u.display_unit("deg"))
-            .expect("rad has deg");
-        assert_eq!(deg.factor, 180.0 / std::f64::consts::PI);
-        assert_eq!(deg.display(std::f64::consts::PI), 180.0);
-        let mm = md
-            .unit_definition("m")
-            .and_then(|u| u.display_unit("mm"))
-            .expect("m has mm");
-        assert_eq!((mm.factor, mm.offset), (1000.0, 0.0));
-        let html = t.html_c().to_str().expect("UTF-8");
-        assert!(html.contains("<th>display unit</th>"), "{html}");
-        assert!(html.contains("deg (= 57.29577951308232 · rad)"), "{html}");
-        assert!(html.contains("mm (= 1000 · m)"), "{html}");
+        nsa_fmi2_testing::assert_deg_and_mm_display_units(
+            &t,
+            &[
+                ("q_l[1]", "rad", Some("deg")),
+                ("q_l[3]", "m", Some("mm")),
+                ("qd_l[2]", "rad/s", Some("deg/s")),
+                ("qd_l[3]", "m/s", Some("mm/s")),
+                ("q_m[3]", "rad", Some("deg")),
+                ("enc_m[1]", "rad", Some("deg")),
+                ("enc_l[3]", "m", Some("mm")),
+                ("q0[1]", "rad", Some("deg")),
+                ("p_ee[2]", "m", Some("mm")),
+                ("tau_m[1]", "N.m", None),
+            ],
+        );
     }
 
     #[test]

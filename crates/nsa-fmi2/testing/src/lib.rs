@@ -271,3 +271,40 @@ pub fn assert_declarations_reach_xml<M>(
     }
     md
 }
+
+/// The display-unit checks both NSA FMUs share (FMI 2.0 §2.2.2, §2.2.7): every declaration
+/// reaches the XML ([`assert_declarations_reach_xml`]); each `(variable, unit, display unit)`
+/// of `expected` is what the XML declares; the XML defines deg = 180/π · rad and
+/// mm = 1000 · m; and the documentation page shows both.
+pub fn assert_deg_and_mm_display_units<M>(
+    table: &nsa_fmi2::export::table::VariableTable<M>,
+    expected: &[(&str, &str, Option<&str>)],
+) {
+    let md = assert_declarations_reach_xml(table);
+    for &(name, unit, display) in expected {
+        let v = md.variable(name).unwrap_or_else(|| panic!("{name}"));
+        assert_eq!(
+            (
+                md.unit_of(v).unwrap_or_default(),
+                v.kind.display_unit().map(str::to_string)
+            ),
+            (unit.to_string(), display.map(str::to_string)),
+            "{name}"
+        );
+    }
+    let deg = md
+        .unit_definition("rad")
+        .and_then(|u| u.display_unit("deg"))
+        .expect("rad has deg");
+    assert_eq!(deg.factor, 180.0 / std::f64::consts::PI);
+    assert_eq!(deg.display(std::f64::consts::PI), 180.0);
+    let mm = md
+        .unit_definition("m")
+        .and_then(|u| u.display_unit("mm"))
+        .expect("m has mm");
+    assert_eq!((mm.factor, mm.offset), (1000.0, 0.0));
+    let html = table.html_c().to_str().expect("UTF-8");
+    assert!(html.contains("<th>display unit</th>"), "{html}");
+    assert!(html.contains("deg (= 57.29577951308232 · rad)"), "{html}");
+    assert!(html.contains("mm (= 1000 · m)"), "{html}");
+}
