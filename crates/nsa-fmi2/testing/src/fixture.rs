@@ -116,6 +116,15 @@ impl LinearFmu {
         )
     }
 
+    /// Compiles the binary into `dir` and writes the FMU to `dir/<modelIdentifier>.fmu`,
+    /// returning its path; panics naming the fixture if that fails (for tests).
+    pub fn build_in(&self, dir: &Path) -> std::path::PathBuf {
+        let out = dir.join(format!("{}.fmu", self.model_identifier));
+        self.build(dir, &out)
+            .unwrap_or_else(|e| panic!("building fixture FMU {}: {e}", self.model_identifier));
+        out
+    }
+
     /// Compiles the binary into `work` and writes the FMU to `out`.
     pub fn build(&self, work: &Path, out: &Path) -> Result<(), String> {
         let so = work.join(format!("{}.so", self.model_identifier));

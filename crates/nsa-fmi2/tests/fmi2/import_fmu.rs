@@ -18,13 +18,7 @@ impl Env {
         }
     }
     fn build(&self, spec: &LinearFmu) -> PathBuf {
-        let out = self
-            .work
-            .path()
-            .join(format!("{}.fmu", spec.model_identifier));
-        spec.build(self.work.path(), &out)
-            .expect("build fixture FMU");
-        out
+        spec.build_in(self.work.path())
     }
     fn opts(&self) -> OpenOptions {
         OpenOptions {

@@ -20,12 +20,7 @@ impl Env {
         }
     }
     fn fmu(&self, spec: &LinearFmu) -> PathBuf {
-        let out = self
-            .dir
-            .path()
-            .join(format!("{}.fmu", spec.model_identifier));
-        spec.build(self.dir.path(), &out).expect("build FMU");
-        out
+        spec.build_in(self.dir.path())
     }
     fn system(&self, name: &str, text: &str) -> PathBuf {
         let p = self.dir.path().join(name);

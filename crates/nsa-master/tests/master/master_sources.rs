@@ -18,11 +18,7 @@ impl Env {
             dir: tempfile::tempdir().expect("tempdir"),
         };
         for spec in [LinearFmu::integrator("I"), LinearFmu::gain("G", 2.0)] {
-            let out = env
-                .dir
-                .path()
-                .join(format!("{}.fmu", spec.model_identifier));
-            spec.build(env.dir.path(), &out).expect("build FMU");
+            spec.build_in(env.dir.path());
         }
         env
     }
