@@ -31,24 +31,19 @@ def split_ref(ref):
     return inst, var
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("system", type=Path, help="a models/*.system.toml file")
-    ap.add_argument("--fmu-dir", type=Path, help="where the .fmu files are (default: as the system file says)")
-    ap.add_argument("--out", type=Path, required=True, help="CSV to write")
-    ap.add_argument("--stop", type=float, help="stop time (default: the system file's)")
-    args = ap.parse_args(argv)
-
-    system = tomllib.loads(args.system.read_text())
-    sim = system["simulation"]
-    t0, h = float(sim.get("start", 0.0)), float(sim["step"])
-    stop = args.stop if args.stop is not None else float(sim["stop"])
-    every = max(1, round(float(sim.get("output_interval", h)) / h))
-
-    fmus, unpacked, feedthrough = {}, [], {}
+def open_system(system, system_dir, fmu_dir, t0, unpacked=None):
+    """Instantiates and initialises every instance of a parsed system file with FMPy's
+    FMU2Slave (start values in the file's order: configuration first, it selects the nominal
+    model the other parameters belong to). Returns the instances {name: (fmu, variables)}, the
+    unpack directories (appended to `unpacked` as they are made, so that a caller can remove
+    them even when a later instance fails; the caller removes them), the connections as ((src, vr), (dst, vr))
+    pairs in propagation order (sources without direct feedthrough first, per the FMUs'
+    ModelStructure), and vr(ref): "instance.variable" -> (fmu, value reference)."""
+    fmus, feedthrough = {}, {}
+    unpacked = [] if unpacked is None else unpacked
     for name, inst in system["instances"].items():
         path = Path(inst["fmu"])
-        path = args.fmu_dir / path.name if args.fmu_dir else (args.system.parent / path)
+        path = fmu_dir / path.name if fmu_dir else (system_dir / path)
         md = read_model_description(str(path))
         vars_ = {v.name: v for v in md.modelVariables}
         feedthrough[name] = {u.variable.name for u in md.outputs if u.dependencies}
@@ -58,8 +53,6 @@ def main(argv=None):
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         fmu.instantiate()
         fmu.setupExperiment(startTime=t0)
-        # Start values in the order the file gives them (configuration first: it selects the
-        # nominal model the other parameters belong to).
         for var, value in inst.get("start", {}).items():
             v = vars_[var]
             if v.type == "Real":
@@ -77,10 +70,26 @@ def main(argv=None):
         fmu, vars_ = fmus[inst]
         return fmu, vars_[var].valueReference
 
-    # Outputs without direct feedthrough first, then those that depend on inputs directly.
     conns = [tuple(side.strip() for side in c.split("->")) for c in system.get("connections", [])]
     conns.sort(key=lambda c: split_ref(c[0])[1] in feedthrough[split_ref(c[0])[0]])
-    connections = [(vr(a), vr(b)) for a, b in conns]
+    return fmus, unpacked, [(vr(a), vr(b)) for a, b in conns], vr
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("system", type=Path, help="a models/*.system.toml file")
+    ap.add_argument("--fmu-dir", type=Path, help="where the .fmu files are (default: as the system file says)")
+    ap.add_argument("--out", type=Path, required=True, help="CSV to write")
+    ap.add_argument("--stop", type=float, help="stop time (default: the system file's)")
+    args = ap.parse_args(argv)
+
+    system = tomllib.loads(args.system.read_text())
+    sim = system["simulation"]
+    t0, h = float(sim.get("start", 0.0)), float(sim["step"])
+    stop = args.stop if args.stop is not None else float(sim["stop"])
+    every = max(1, round(float(sim.get("output_interval", h)) / h))
+
+    fmus, unpacked, connections, vr = open_system(system, args.system.parent, args.fmu_dir, t0)
     record = system["simulation"].get("record", [])
     columns = [vr(r) for r in record]
 

@@ -37,53 +37,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def split_ref(ref):
-    inst, var = ref.strip().split(".", 1)
-    return inst, var
-
-
 def fmpy_loop(system_path, stop=None):
-    """One co-simulation with FMPy's FMU2Slave, nothing recorded; returns the steps taken."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
+    """One co-simulation with FMPy's FMU2Slave, nothing recorded; returns the steps taken.
+    The instances and connections are set up by examples/fmpy_closed_loop.py's open_system."""
+    sys.path.insert(0, str(ROOT / "examples"))
+    from fmpy_closed_loop import open_system
 
     system = tomllib.loads(system_path.read_text())
     sim = system["simulation"]
     t0, h = float(sim.get("start", 0.0)), float(sim["step"])
     stop = float(sim["stop"]) if stop is None else stop
-    fmus, unpacked, feedthrough = {}, [], {}
+    unpacked = []
     try:
-        for name, inst in system["instances"].items():
-            path = system_path.parent / inst["fmu"]
-            md = read_model_description(str(path))
-            vars_ = {v.name: v for v in md.modelVariables}
-            feedthrough[name] = {u.variable.name for u in md.outputs if u.dependencies}
-            d = extract(str(path))
-            unpacked.append(d)
-            fmu = FMU2Slave(guid=md.guid, unzipDirectory=d,
-                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-            fmu.instantiate()
-            fmu.setupExperiment(startTime=t0)
-            for var, value in inst.get("start", {}).items():
-                v = vars_[var]
-                if v.type == "Real":
-                    fmu.setReal([v.valueReference], [float(value)])
-                elif v.type in ("Integer", "Enumeration"):
-                    fmu.setInteger([v.valueReference], [int(value)])
-                elif v.type == "Boolean":
-                    fmu.setBoolean([v.valueReference], [bool(value)])
-            fmu.enterInitializationMode()
-            fmu.exitInitializationMode()
-            fmus[name] = (fmu, vars_)
-
-        def vr(ref):
-            inst, var = split_ref(ref)
-            fmu, vars_ = fmus[inst]
-            return fmu, vars_[var].valueReference
-
-        conns = [tuple(s.strip() for s in c.split("->")) for c in system.get("connections", [])]
-        conns.sort(key=lambda c: split_ref(c[0])[1] in feedthrough[split_ref(c[0])[0]])
-        connections = [(vr(a), vr(b)) for a, b in conns]
+        fmus, _, connections, _ = open_system(system, system_path.parent, None, t0, unpacked)
         instances = [fmu for fmu, _ in fmus.values()]
         n = round((stop - t0) / h)
         for k in range(n):
