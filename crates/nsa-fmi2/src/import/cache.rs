@@ -299,10 +299,7 @@ fn unpack_locked(
     // campaign, the other shards on the machine) has unloaded it.
     let shared = lock_entry(cache, &key, false).map_err(|e| err("cannot lock the entry", &e))?;
     if entry_is_complete(&entry, platform) {
-        // Least recently used first: a reuse refreshes the stamp's modification time.
-        if let Ok(f) = File::options().write(true).open(entry.join(STAMP)) {
-            let _ = f.set_modified(std::time::SystemTime::now());
-        }
+        touch_stamp(&entry);
         return Ok(Some(CachedDir {
             dir: entry,
             _lock: shared,
@@ -350,11 +347,8 @@ fn unpack_locked(
         let _ = tmp.keep();
         true
     };
-    // Least recently used first: a reuse refreshes the stamp's modification time.
     if !fresh {
-        if let Ok(f) = File::options().write(true).open(entry.join(STAMP)) {
-            let _ = f.set_modified(std::time::SystemTime::now());
-        }
+        touch_stamp(&entry);
     }
     // Keep the entry from eviction while it is loaded: shared from now on. Converting an
     // flock is not atomic, so the entry is checked again under the shared lock.
@@ -370,6 +364,14 @@ fn unpack_locked(
         dir: entry,
         _lock: shared,
     }))
+}
+
+/// Marks a reused entry as used now: eviction removes the least recently used first, by the
+/// stamp's modification time.
+fn touch_stamp(entry: &Path) {
+    if let Ok(f) = File::options().write(true).open(entry.join(STAMP)) {
+        let _ = f.set_modified(std::time::SystemTime::now());
+    }
 }
 
 fn max_entries() -> usize {
