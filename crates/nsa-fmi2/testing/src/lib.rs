@@ -308,3 +308,70 @@ pub fn assert_deg_and_mm_display_units<M>(
     assert!(html.contains("deg (= 57.29577951308232 · rad)"), "{html}");
     assert!(html.contains("mm (= 1000 · m)"), "{html}");
 }
+
+/// Set to `1`, [`assert_generated_page`] writes the rendered page instead of comparing it.
+pub const WRITE_DOCS_ENV: &str = "NSA_WRITE_DOCS";
+
+/// The first line in which `committed` and `rendered` differ, as text naming the line and
+/// quoting both; `None` when the two are the same text.
+pub fn first_line_difference(committed: &str, rendered: &str) -> Option<String> {
+    if committed == rendered {
+        return None;
+    }
+    let (mut a, mut b) = (committed.split('\n'), rendered.split('\n'));
+    for line in 1.. {
+        match (a.next(), b.next()) {
+            (Some(x), Some(y)) if x == y => {}
+            (x, y) => {
+                return Some(format!(
+                    "line {line}: committed {:?}, rendered {:?}",
+                    x.unwrap_or("<end of file>"),
+                    y.unwrap_or("<end of file>")
+                ))
+            }
+        }
+    }
+    unreachable!("two different texts differ in some line")
+}
+
+/// Checks that the committed generated page at `path` (relative to the workspace root) is
+/// `rendered`, so that a generated page cannot drift from its source; with
+/// `NSA_WRITE_DOCS=1` ([`WRITE_DOCS_ENV`]) writes `rendered` there instead.
+pub fn assert_generated_page(rendered: &str, path: &str) {
+    let file = workspace_root().join(path);
+    if std::env::var(WRITE_DOCS_ENV).as_deref() == Ok("1") {
+        std::fs::write(&file, rendered).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+        return;
+    }
+    let committed = std::fs::read_to_string(&file)
+        .unwrap_or_else(|e| panic!("{}: {e} (write it with {WRITE_DOCS_ENV}=1)", file.display()));
+    if let Some(d) = first_line_difference(&committed, rendered) {
+        panic!(
+            "{path} is not what the variable table renders ({d}); if the table is right, \
+             rewrite the page with {WRITE_DOCS_ENV}=1 and commit it"
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_line_difference;
+
+    #[test]
+    fn a_changed_added_or_removed_line_is_a_difference() {
+        let page = "# P\n\n| a | rad |\n";
+        assert_eq!(first_line_difference(page, page), None);
+        let d = first_line_difference(page, "# P\n\n| a | deg |\n").expect("changed");
+        assert!(
+            d.starts_with("line 3:") && d.contains("rad") && d.contains("deg"),
+            "{d}"
+        );
+        let d = first_line_difference(page, "# P\n\n| a | rad |\n| b | m |\n").expect("added");
+        assert!(
+            d.contains("<end of file>") && d.contains("| b | m |"),
+            "{d}"
+        );
+        let d = first_line_difference(page, "# P\n\n| a | rad |").expect("no final newline");
+        assert!(d.starts_with("line 3:") || d.starts_with("line 4:"), "{d}");
+    }
+}
