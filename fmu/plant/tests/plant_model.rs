@@ -1,8 +1,8 @@
 //! The plant FMU's model at the Rust level (no C boundary; the FMI functions are tested in
 //! fmu/controller/tests): the step response of the single-joint rig, a state written with
 //! `write_state` and read back into a fresh model continuing bitwise as the original, and
-//! parameter validation naming the FMU variable. Variables are reached by their FMU names
-//! through the model's own variable table.
+//! parameter validation naming the FMU variable, and the book's page of the variables.
+//! Variables are reached by their FMU names through the model's own variable table.
 
 use nsa_fmi2::export::table::Accessor;
 use nsa_fmi2::export::{build_table, CoSimModel, StateReader, StateWriter, VariableTable};
@@ -170,4 +170,13 @@ fn invalid_parameters_are_errors_naming_the_variable() {
             assert!(e.contains("inertia"), "{e}");
         }
     }
+}
+
+/// The book's page of the plant's variables is what the variable table renders (the same model
+/// description the FMU's XML is written from), so the committed page cannot drift.
+#[test]
+fn variables_page_is_the_committed_one() {
+    let page = nsa_fmi2::export::doc::variables_markdown(table().model_description());
+    assert!(page.contains("`tau_m[1]`") && page.contains("## Inputs"));
+    nsa_fmi2_testing::assert_generated_page(&page, "docs/src/reference/variables/NsaRobot.md");
 }

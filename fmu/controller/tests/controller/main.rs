@@ -13,3 +13,4 @@ mod fmu_defaults;
 mod fmu_import;
 mod fmu_misuse;
 mod fmu_state;
+mod variables_page;
