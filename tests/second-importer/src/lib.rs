@@ -90,6 +90,20 @@ fn split_ref(r: &str) -> Result<(&str, &str), Error> {
         .ok_or_else(|| err(format!("'{r}' is not 'instance.variable'")))
 }
 
+/// The strings of the array `key` of `table` (none when the key is absent).
+fn strings<'a>(table: &'a toml::Table, key: &str) -> Result<Vec<&'a str>, Error> {
+    table
+        .get(key)
+        .and_then(|v| v.as_array())
+        .into_iter()
+        .flatten()
+        .map(|v| {
+            v.as_str()
+                .ok_or_else(|| err(format!("an entry of '{key}' is not a string")))
+        })
+        .collect()
+}
+
 fn open(name: &str, fmu: &Path, start: Option<&toml::Table>, t0: f64) -> Result<Slave, Error> {
     let import: Fmi2Import = fmi::import::from_path(fmu).map_err(|e| {
         err(format!(
@@ -223,15 +237,7 @@ pub fn run_system(system: &Path, stop: Option<f64>) -> Result<Recording, Error> 
         ))
     };
     let mut connections = Vec::new();
-    for c in doc
-        .get("connections")
-        .and_then(|c| c.as_array())
-        .into_iter()
-        .flatten()
-    {
-        let c = c
-            .as_str()
-            .ok_or_else(|| err("a connection is not a string"))?;
+    for c in strings(&doc, "connections")? {
         let (from, to) = c
             .split_once("->")
             .ok_or_else(|| err(format!("connection '{c}' has no '->'")))?;
@@ -243,15 +249,7 @@ pub fn run_system(system: &Path, stop: Option<f64>) -> Result<Recording, Error> 
     connections.sort_by_key(|c| c.0);
     let mut header = vec!["time".to_string()];
     let mut columns = Vec::new();
-    for r in sim
-        .get("record")
-        .and_then(|r| r.as_array())
-        .into_iter()
-        .flatten()
-    {
-        let r = r
-            .as_str()
-            .ok_or_else(|| err("a record entry is not a string"))?;
+    for r in strings(sim, "record")? {
         let (i, vr, _) = find(&slaves, r)?;
         header.push(r.to_string());
         columns.push((i, vr));
