@@ -15,7 +15,8 @@
 # loop. Each mutant rebuilds the mutated crate and the test package in the fastest profile
 # that still runs the real tests: `dev` (incremental) for nsa-control and nsa-plant, whose tests
 # are short even unoptimized, and `release` for the verification crate, whose tests need
-# optimized code (a separate incremental release profile would start cold: README).
+# optimized code (a separate incremental release profile would start cold:
+# docs/src/development/mutants.md).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 MUTANTS_VERSION=27.1.0

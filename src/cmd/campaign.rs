@@ -1,6 +1,6 @@
 //! `nsa-cosim campaign SPEC.toml [--json] [--out DIR] [--cases N] [--seed S] [--threads K]
 //! [--through fmu|monolithic] [--shard K/N]`: a robustness campaign (the engine is the `nsa-campaign`
-//! crate; the spec format is documented there and in the README).
+//! crate; the spec format is documented there and in the book, `docs/src/guide/campaigns.md`).
 //!
 //! Without `--json` it prints a table of quantiles per controller, the win counts and the
 //! findings in words; with `--json` the document `{"spec", "controllers", "cases", "results",

@@ -1,5 +1,5 @@
 //! Where `nsa-cosim` finds the FMU libraries and the model files it runs with, so that an
-//! installed binary (the pip wheel, see README "Install with pip") works without the source
+//! installed binary (the pip wheel, see `docs/src/getting-started/wheel.md`) works without the source
 //! tree and without `cargo`:
 //!
 //! 1. `NSA_COSIM_FMU_DIR` / `NSA_COSIM_MODELS_DIR`, when set (an error if they name no such

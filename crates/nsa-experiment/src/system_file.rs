@@ -102,7 +102,7 @@ pub const MODEL_CONTROLLERS: [&str; 3] = ["tsm", "pd-cascade", "pd-paper"];
 pub const MODEL_OUTPUT_EVERY: u32 = 10;
 
 /// Experiments whose committed system files use a shorter stem than the experiment name (the
-/// names cited in the READMEs and the benchmark); any other experiment uses its name.
+/// names cited in the book and the benchmark); any other experiment uses its name.
 const MODEL_STEMS: [(&str, &str); 1] = [("single-joint-sine", "single-joint")];
 
 /// Why a system file could not be written for an experiment.
@@ -854,7 +854,7 @@ pub struct ModelSystemFile {
 
 /// The name of the committed system file of `controller` in experiment `experiment`:
 /// `<stem>-<controller>.system.toml`, with the stem the experiment name (`single-joint` for
-/// `single-joint-sine`, the name the READMEs and the benchmark cite).
+/// `single-joint-sine`, the name the book and the benchmark cite).
 pub fn model_system_file_name(experiment: &str, controller: &str) -> String {
     let stem = MODEL_STEMS
         .iter()

@@ -6,7 +6,8 @@
 //! quickcheck shrinks a failing sequence to a minimal one.
 //!
 //! In CI a bounded number of sequences runs (`NSA_FUZZ_SEQUENCES`, default 3 000). The longer
-//! campaign behind the README's figures is the same test with a larger count:
+//! campaign behind the book's figures (`docs/src/development/fuzzing.md`) is the same test with a
+//! larger count:
 //! `NSA_FUZZ_SEQUENCES=200000 cargo test --release -p nsa-fmi2 --test fmi2 -- export_sequences::
 //! --nocapture`. A watchdog fails the test (instead of hanging CI) if the run takes too long.
 

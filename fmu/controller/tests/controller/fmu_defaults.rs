@@ -136,8 +136,8 @@ fn non_idealities_switched_off_by_start_values_match_the_monolithic_ablation_bit
 fn robot_defaults_give_a_stable_tracking_loop() {
     // TSM: small steady error; PD (default gains, not tuned): bounded, no divergence. Joint 1
     // and the inner loop have the rig experiment's values (the defaults run that experiment),
-    // which on the robot leave about 1.3e-2 rad after 2 s (5e-3 with the robot-oriented
-    // defaults these FMUs had before): the README says so.
+    // which on the robot leave about 1.3e-2 rad after 2 s, as the book says
+    // (docs/src/reference/fmu-variables.md, "Defaults run the paper").
     for (law, bound) in [(0, 2e-2), (1, 0.2)] {
         let c = Inst::new(controller(), "c");
         let p = Inst::new(plant(), "p");
