@@ -5,6 +5,7 @@
 //! directory) is shared between the modules.
 
 mod campaign_cli;
+mod cli_reference;
 mod cosim_guards;
 mod experiment_cli;
 mod fmu_cache;
