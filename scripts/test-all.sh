@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The whole test suite: formatting, lints, rustdoc, every Rust test of the workspace, and the
-# Python interop tests (FMPy, XSD, pythonfmu, mcap) in the project's own venv.
+# The whole test suite: formatting, lints, rustdoc, the book (built, its internal links
+# checked), every Rust test of the workspace, the Python interop tests (FMPy, XSD, pythonfmu,
+# mcap) in the project's own venv, and the fmi crate as a second importer of both FMUs.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -10,6 +11,9 @@ export NSA_FMU_CACHE="${NSA_FMU_CACHE:-$root/target/fmu-cache}"
 
 echo "== cargo fmt --check"
 cargo fmt --all --check
+# The second importer is a crate of its own outside the workspace (tests/second-importer).
+second_importer=(--manifest-path tests/second-importer/Cargo.toml)
+cargo fmt "${second_importer[@]}" --check
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets --release -- -D warnings
 echo "== cargo doc (rustdoc warnings are errors)"
@@ -18,6 +22,8 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release
 # built for glibc 2.17 (cargo-zigbuild + zig), as users get them.
 echo "== python venv, zig and cargo-zigbuild"
 bash scripts/setup-zig.sh
+echo "== the book: mdbook build, internal links and anchors"
+bash scripts/build-book.sh
 # One codegen build of everything (libraries, the CLI, both FMU cdylibs, every test target),
 # in the feature resolution of the whole workspace; the tests, the FMU packager and the tests'
 # own FMU builds (`cargo build --release --workspace --lib`) then find it all fresh.
@@ -29,3 +35,10 @@ if [ -d tests/python ] && ls tests/python/test_*.py >/dev/null 2>&1; then
   echo "== pytest"
   "$root/.venv/bin/python" -m pytest -q tests/python
 fi
+# After the workspace's tests: it runs the release nsa-cosim built above. Its own lock file and
+# target directory, so bindgen (which needs libclang) is never part of the workspace's build.
+echo "== the fmi crate as a second importer (tests/second-importer)"
+bash scripts/setup-libclang.sh
+cargo clippy "${second_importer[@]}" --release --all-targets --locked \
+  --target-dir target/second-importer -- -D warnings
+cargo test "${second_importer[@]}" --release --locked --target-dir target/second-importer
