@@ -1,6 +1,8 @@
 //! `nsa-cosim verify`: writes the claims table (markdown + JSON of the documented shape) and
 //! exits 0 when every check meets its expectation; the traces come from the two FMUs through
-//! nsa-master (default) or the monolithic loop (`--monolithic`).
+//! nsa-master (default) or the monolithic loop (`--monolithic`). The outputs of the default run
+//! and of `verify --certify` are bitwise those recorded in `tests/digests/verify.sha256` and
+//! `tests/digests/verify-certify.sha256`.
 
 use std::process::Command;
 
@@ -257,4 +259,36 @@ fn verify_refuses_zero_cases_and_absurd_thread_counts_without_running() {
         err.contains("--threads") && err.contains("limit of 1024") && !err.contains("panicked"),
         "{err}"
     );
+}
+
+/// The default `verify --json` and `verify --certify --json` (300 reduced-loop cases, the
+/// robot rows, traces through the FMUs): `claims.md`, `claims.json`, the JSON on stdout and
+/// `certificates.json` without its wall times are bitwise the recorded digests
+/// (`nsa_report::digest::verify_digests`). Any change of a row, a number or its formatting
+/// changes one.
+#[test]
+fn verify_outputs_are_the_recorded_digests() {
+    for (args, recorded) in [
+        (&["--json"][..], "verify.sha256"),
+        (&["--certify", "--json"][..], "verify-certify.sha256"),
+    ] {
+        let (out, dir) = verify(args);
+        assert!(
+            out.status.success(),
+            "verify {args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let actual = nsa_report::digest::verify_digests(dir.path(), &out.stdout).unwrap();
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/digests")
+            .join(recorded);
+        let expected = std::fs::read_to_string(&path).unwrap_or_default();
+        assert!(
+            actual == expected,
+            "the outputs of `verify {args:?}` changed (a row, a number or its formatting). If \
+             that is intended, record the new digests in {}:\n--- recorded\n{expected}--- this \
+             run\n{actual}",
+            path.display()
+        );
+    }
 }

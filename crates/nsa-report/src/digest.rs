@@ -9,6 +9,12 @@
 //!
 //! One line per file, `<64 hex digits>  <name>`, sorted by name, as `sha256sum` prints them;
 //! the summary's line is named [`SUMMARY`].
+//!
+//! The outputs of `nsa-cosim verify --json --out DIR` are digested the same way
+//! ([`verify_digests`]): `claims.md`, `claims.json`, the JSON printed on stdout ([`STDOUT`]) and,
+//! with `--certify`, `certificates.json` without its wall times ([`CERTIFICATES`]). Those of the
+//! default run are recorded in `tests/digests/verify.sha256`, those of `verify --certify` in
+//! `tests/digests/verify-certify.sha256` (both checked by `tests/cosim/verify_cli.rs`).
 
 use anyhow::Context;
 use sha2::{Digest, Sha256};
@@ -25,6 +31,12 @@ pub const VOLATILE_TOP: [&str; 2] = ["provenance", "timings_s"];
 /// Keys left out of each entry of `runs` (wall time of the stepping loop) and of `robustness`
 /// (wall time, and the thread count, which the results do not depend on).
 pub const VOLATILE_ENTRY: [&str; 2] = ["wall_s", "threads"];
+
+/// The name of the line of `verify --json`'s standard output.
+pub const STDOUT: &str = "stdout:--json";
+/// The name of the line of `certificates.json`: the digest is of the file without its
+/// top-level `timing` (the certificates' wall times).
+pub const CERTIFICATES: &str = "certificates.json:deterministic";
 
 /// Lowercase hex SHA-256 of `bytes`.
 pub fn sha256_hex(bytes: &[u8]) -> String {
@@ -68,6 +80,45 @@ pub fn digests(summary_json: &str, csvs: &[(String, PathBuf)]) -> anyhow::Result
     for (name, path) in csvs {
         let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
         lines.push((name.clone(), sha256_hex(&bytes)));
+    }
+    lines.sort();
+    Ok(lines
+        .iter()
+        .map(|(name, hex)| format!("{hex}  {name}\n"))
+        .collect())
+}
+
+/// `text` (a JSON object) without the top-level keys `volatile`, pretty-printed.
+fn without_top_keys(text: &str, volatile: &[&str], what: &str) -> anyhow::Result<String> {
+    let mut v: serde_json::Value =
+        serde_json::from_str(text).with_context(|| format!("{what} is not valid JSON"))?;
+    let top = v
+        .as_object_mut()
+        .with_context(|| format!("{what} is not a JSON object"))?;
+    for k in volatile {
+        top.remove(*k);
+    }
+    Ok(serde_json::to_string_pretty(&v)? + "\n")
+}
+
+/// The digest lines of a `verify --json --out dir` run: `claims.md`, `claims.json`, the
+/// standard output `stdout` ([`STDOUT`]) and, if the directory has one (`--certify`),
+/// `certificates.json` without its `timing` ([`CERTIFICATES`]).
+pub fn verify_digests(dir: &Path, stdout: &[u8]) -> anyhow::Result<String> {
+    let read = |name: &str| {
+        let p = dir.join(name);
+        std::fs::read(&p).with_context(|| format!("reading {}", p.display()))
+    };
+    let mut lines = vec![
+        (STDOUT.to_string(), sha256_hex(stdout)),
+        ("claims.md".to_string(), sha256_hex(&read("claims.md")?)),
+        ("claims.json".to_string(), sha256_hex(&read("claims.json")?)),
+    ];
+    if dir.join("certificates.json").exists() {
+        let text = String::from_utf8(read("certificates.json")?)
+            .context("certificates.json is not UTF-8")?;
+        let det = without_top_keys(&text, &["timing"], "certificates.json")?;
+        lines.push((CERTIFICATES.to_string(), sha256_hex(det.as_bytes())));
     }
     lines.sort();
     Ok(lines
@@ -154,5 +205,37 @@ mod tests {
         std::fs::remove_file(&p2).unwrap();
         let err = digests("{}", &[("runs/a.csv".into(), p2)]).unwrap_err();
         assert!(format!("{err:#}").contains("a.csv"), "{err:#}");
+    }
+
+    #[test]
+    fn verify_digests_leave_out_the_certificates_wall_times_only() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("claims.md"), "abc").unwrap();
+        std::fs::write(dir.path().join("claims.json"), "{}").unwrap();
+        let plain = verify_digests(dir.path(), b"{}\n").unwrap();
+        let names: Vec<&str> = plain.lines().map(|l| &l[66..]).collect();
+        assert_eq!(names, ["claims.json", "claims.md", STDOUT]);
+        assert!(plain.starts_with(
+            "44136fa355b3678a1146ad16f7e8649e94fb4fc21fe77e8310c060f61caaff8a  claims.json\n\
+             ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad  claims.md\n"
+        ));
+        assert_ne!(plain, verify_digests(dir.path(), b"{ }\n").unwrap());
+        let cert = |timing: f64, verdict: &str| {
+            let text = format!(
+                r#"{{"certificates":[{{"verdict":"{verdict}"}}],"timing":[{{"seconds":{timing}}}]}}"#
+            );
+            std::fs::write(dir.path().join("certificates.json"), text).unwrap();
+            verify_digests(dir.path(), b"{}\n").unwrap()
+        };
+        let a = cert(1.5, "certified");
+        assert_eq!(a.lines().count(), 4);
+        assert!(a.contains(&format!("  {CERTIFICATES}\n")));
+        assert_eq!(a, cert(7.25, "certified"));
+        assert_ne!(a, cert(1.5, "refuted"));
+        std::fs::write(dir.path().join("certificates.json"), "[1]").unwrap();
+        assert!(verify_digests(dir.path(), b"").is_err());
+        std::fs::remove_file(dir.path().join("claims.md")).unwrap();
+        let err = verify_digests(dir.path(), b"").unwrap_err();
+        assert!(format!("{err:#}").contains("claims.md"), "{err:#}");
     }
 }
