@@ -70,7 +70,7 @@ pub mod interval;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+use nsa_control::tsm::{ReachingLaw, TsmParams};
 use nsa_control::OuterLawSpec;
 use nsa_experiment::Experiment;
 use serde::Serialize;
@@ -338,7 +338,7 @@ impl Plant {
         let v = -e_dot;
         // The real outer law, as Controller::compute and ReducedLoop::simulate call it:
         // a = θ̈_exp − ë* with θ̈_exp = 0, τ* = Ĵ a + b̂ θ̇ (ControlModel::inverse_dynamics).
-        let edd = required_error_acceleration(&self.p, e, e_dot, Psi::Saturated);
+        let edd = required_error_acceleration(&self.p, e, e_dot, ReachingLaw::Saturated);
         let a = T::c(0.0) - edd;
         let u = T::c(self.j_nom) * a + T::c(self.b_nom) * v;
         let j = T::c(self.j_nom) * fj;
@@ -395,7 +395,7 @@ impl Claim {
 
     /// ψ̃(x) = −R(x) = α̃x + β̃ sat(x/δ) of the law (the same formula as `reaching_rate`).
     fn psi_tilde(&self, x: Interval) -> Interval {
-        -interval::reaching_rate(&self.plant.p, x, Psi::Saturated)
+        -interval::reaching_rate(&self.plant.p, x, ReachingLaw::Saturated)
     }
 
     /// T (k_min ψ̃(x) − d'_max): the guaranteed decrease of the comparison map G.
@@ -806,7 +806,7 @@ fn apriori_maxima(plant: &Plant, cb: &CertBox, edr: f64, params: [Interval; 3]) 
             if surface(p, e, ed).intersect(&region).is_none() {
                 continue;
             }
-            let edd = required_error_acceleration(p, e, ed, Psi::Saturated);
+            let edd = required_error_acceleration(p, e, ed, ReachingLaw::Saturated);
             // The state at any time within the sample: the flow over [0, t], t ≤ T.
             let st = plant.step(e, ed, fj, fb, tau, t);
             let v = -st.e_dot_next; // θ̇(t)
@@ -908,7 +908,7 @@ fn predict(cb: &CertBox, plant: &Plant) -> Result<(Prediction, Option<usize>), V
         gamma: p.gamma,
     };
     let bound = perturbation::bound(&gains, &ap, &maxima)?;
-    let sb = SampledBand::new(p, Psi::Saturated, &bound)?;
+    let sb = SampledBand::new(p, ReachingLaw::Saturated, &bound)?;
     let target = cb.band_factor * sb.target;
     let reach_time = if cb.band_factor == 1.0 {
         sb.time_to_target(cb.s_max, bound.d_max).ok()
@@ -979,7 +979,7 @@ fn resimulate(
 ) -> Result<([f64; 2], f64, f64), VerifyError> {
     let case = ReducedCase {
         tsm: *tsm,
-        reaching: Psi::Saturated,
+        reaching: ReachingLaw::Saturated,
         e0: pt[0],
         e_dot0: pt[1],
         ref_amplitude: 0.0,

@@ -17,12 +17,12 @@
 
 use std::path::{Path, PathBuf};
 
-use nsa_control::tsm::ReachingLaw as Psi;
+use nsa_control::tsm::ReachingLaw;
 use nsa_experiment::Experiment;
 use serde::Serialize;
 
 use crate::error::VerifyError;
-use crate::predictions::{ReachingLaw, SaturatedLaw};
+use crate::predictions::{PowerLaw, SaturatedLaw};
 use crate::property::{run_cases_with_progress, PropertySummary};
 use crate::reduced::{OuterVariant, ReducedCase, ReducedLoop, TS};
 use crate::traces::{
@@ -467,7 +467,7 @@ fn single_joint_runs(
     let rep_sat = check_trace(exp, &tsm_spec, &tr_sat, source, settle)?;
     plots.push(plot("tsm-saturated-offset", &rep_sat, &tr_sat));
     let pow_spec = RunSpec {
-        reaching: Some(Psi::Power),
+        reaching: Some(ReachingLaw::Power),
         ..tsm_spec.clone()
     };
     let tr_pow = runner.run(exp, &pow_spec)?;
@@ -575,7 +575,7 @@ fn eq15_checks(ctx: &Ctx, runs: &JointRuns, checks: &mut Vec<Check>) -> Result<(
     //     the lagged spring torque (the inner loop's first-order equivalent 2ζ/ω_n).
     let inner_lag = 2.0 * exp.file.inner.damping_ratio / exp.file.inner.bandwidth;
     let printed_case = ReducedCase {
-        reaching: Psi::Power,
+        reaching: ReachingLaw::Power,
         lag: inner_lag,
         ..ReducedCase::nominal()
     };
@@ -690,10 +690,10 @@ fn reaching_checks(
     let settle_pow = *settle_pow;
     // Eq. (17)–(22): finite-time reaching with the corrected lemma constant.
     let nom = ReducedCase {
-        reaching: Psi::Power,
+        reaching: ReachingLaw::Power,
         ..ReducedCase::nominal()
     };
-    let law = ReachingLaw::new(nom.tsm.alpha_t, nom.tsm.beta_t, nom.tsm.rho)?;
+    let law = PowerLaw::new(nom.tsm.alpha_t, nom.tsm.beta_t, nom.tsm.rho)?;
     let s0 = nom.s0();
     let exact = law.reaching_time(s0)?;
     let lemma = law.lemma_time(s0)?;
@@ -738,7 +738,7 @@ fn reaching_checks(
             .map_or(f64::INFINITY, |k| tr.t[k]);
     let exact_holds = t_small <= exact + TS;
     let t_full = full_plant_time_to(tr_pow, settle_pow, 0.02);
-    let plaw = ReachingLaw::new(rep_pow.tsm.alpha_t, rep_pow.tsm.beta_t, rep_pow.tsm.rho)?;
+    let plaw = PowerLaw::new(rep_pow.tsm.alpha_t, rep_pow.tsm.beta_t, rep_pow.tsm.rho)?;
     let (printed_full, exact_full) = (
         plaw.paper_eq23_time(rep_pow.checks.s0)?,
         plaw.reaching_time(rep_pow.checks.s0)?,
@@ -971,9 +971,13 @@ fn robustness_checks(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyErr
 
     // Eq. (24)–(34): the ultimate bound against the equilibrium under a constant disturbance.
     for (id, psi, tau) in [
-        ("eq24-34-equilibrium-sat", Psi::Saturated, 0.2),
-        ("eq24-34-equilibrium-sat-layer", Psi::Saturated, 0.01),
-        ("eq24-34-equilibrium-power", Psi::Power, 0.2),
+        ("eq24-34-equilibrium-sat", ReachingLaw::Saturated, 0.2),
+        (
+            "eq24-34-equilibrium-sat-layer",
+            ReachingLaw::Saturated,
+            0.01,
+        ),
+        ("eq24-34-equilibrium-power", ReachingLaw::Power, 0.2),
     ] {
         let (pred, meas) = equilibrium(lp, psi, tau)?;
         let ratio = meas / pred;
@@ -985,8 +989,8 @@ fn robustness_checks(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<(), VerifyErr
                 format!(
                     "{} law, exact model, constant disturbance {tau} N·m: at the equilibrium e_dot = 0, G = b, d = b tau/J, so |s| -> s*(d), the root of a~x + b~psi(x) = d; two-sided: measured within 2 %",
                     match psi {
-                        Psi::Saturated => "saturated",
-                        Psi::Power => "power",
+                        ReachingLaw::Saturated => "saturated",
+                        ReachingLaw::Power => "power",
                     }
                 ),
                 pred,
@@ -1647,7 +1651,7 @@ fn trace_model_text(r: &TraceReport) -> String {
 /// Mean |s| over the last 0.5 s of a 4 s reduced-loop run with a constant disturbance `tau`
 /// \[N·m\] (exact model, no reference), and the predicted equilibrium s*(β τ/J): at rest ė = 0,
 /// so G = β and d' = −β τ/J exactly (module docs of `crate::perturbation`).
-fn equilibrium(lp: &ReducedLoop, psi: Psi, tau: f64) -> Result<(f64, f64), VerifyError> {
+fn equilibrium(lp: &ReducedLoop, psi: ReachingLaw, tau: f64) -> Result<(f64, f64), VerifyError> {
     let c = ReducedCase {
         reaching: psi,
         e0: 0.0,
@@ -1659,8 +1663,10 @@ fn equilibrium(lp: &ReducedLoop, psi: Psi, tau: f64) -> Result<(f64, f64), Verif
     let p = c.tsm;
     let d = p.beta * tau / lp.inertia_nominal();
     let pred = match psi {
-        Psi::Saturated => SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)?.ultimate_bound(d)?,
-        Psi::Power => ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)?.ultimate_bound(d)?,
+        ReachingLaw::Saturated => {
+            SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)?.ultimate_bound(d)?
+        }
+        ReachingLaw::Power => PowerLaw::new(p.alpha_t, p.beta_t, p.rho)?.ultimate_bound(d)?,
     };
     let tr = lp.simulate(&c, 4.0)?;
     let tail = &tr.s[tr.s.len() - 500..];

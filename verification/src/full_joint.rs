@@ -90,7 +90,7 @@
 //! Not checked here: the tracking-error envelope and the sliding-phase rate (checks 4–5 of
 //! [`crate::reduced`]); the co-simulation (the monolithic loop equals it to 1e-9).
 
-use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+use nsa_control::tsm::{ReachingLaw, TsmParams};
 use nsa_control::ReferenceSpec;
 use nsa_experiment::config::Disturbance;
 use nsa_experiment::Experiment;
@@ -115,7 +115,7 @@ pub struct FullJointCase {
     /// Which gains: "tsm", "tsm-optimised" (the experiments') or "generated".
     pub gains: &'static str,
     pub tsm: TsmParams,
-    pub reaching: Psi,
+    pub reaching: ReachingLaw,
     /// e(0): the link starts at rest at q_exp(0) − offset \[rad\].
     pub offset: f64,
     /// κ > 0: [`case_for`] sets e(0) so that α|e(0)| = κ S_t (S_t the target band predicted for
@@ -198,12 +198,12 @@ pub fn case_at(seed: u64, index: u64) -> FullJointCase {
     let mut d = Draw(splitmix(seed ^ splitmix(index ^ 0x6675_6c6c_6a6f_696e)));
     let pick = d.unit();
     let (gains, tsm, reaching) = if pick < 0.125 {
-        ("tsm", experiment_gains("tsm"), Psi::Saturated)
+        ("tsm", experiment_gains("tsm"), ReachingLaw::Saturated)
     } else if pick < 0.25 {
         (
             "tsm-optimised",
             experiment_gains("tsm-optimised"),
-            Psi::Saturated,
+            ReachingLaw::Saturated,
         )
     } else {
         let alpha = 20f64.powf(d.unit());
@@ -216,9 +216,9 @@ pub fn case_at(seed: u64, index: u64) -> FullJointCase {
         let rho = d.uni(0.3, 0.7);
         let delta = beta_t / (lambda - alpha_t);
         let reaching = if d.unit() < 0.75 {
-            Psi::Saturated
+            ReachingLaw::Saturated
         } else {
-            Psi::Power
+            ReachingLaw::Power
         };
         (
             "generated",
@@ -383,7 +383,7 @@ pub struct FullJointPrediction {
 /// with the first command's bound `u0` in the link acceleration.
 fn bound_at(
     p: &TsmParams,
-    psi: Psi,
+    psi: ReachingLaw,
     ap: &AprioriBounds,
     e0: f64,
     s_sup: f64,
@@ -410,7 +410,7 @@ fn bound_at(
 }
 
 /// The first command's bound U_0 and the true s(0) of `case` (module docs).
-fn start(p: &TsmParams, psi: Psi, ap: &AprioriBounds, case: &FullJointCase) -> (f64, f64) {
+fn start(p: &TsmParams, psi: ReachingLaw, ap: &AprioriBounds, case: &FullJointCase) -> (f64, f64) {
     let v0 = case.ref_amplitude * case.ref_omega;
     let s0 = p.surface(case.offset, v0);
     let psi_sup = ReachingShape::scaled(p, psi, 1.0).sup(s0.abs() + p.alpha * ap.encoder_quantum);
@@ -422,7 +422,7 @@ fn start(p: &TsmParams, psi: Psi, ap: &AprioriBounds, case: &FullJointCase) -> (
 /// as times, infinite where the latest never comes within 10⁷ samples.
 fn reach_with_kicks(
     p: &TsmParams,
-    psi: Psi,
+    psi: ReachingLaw,
     b: &PerturbationBound,
     target: f64,
     s0: f64,
@@ -555,7 +555,7 @@ pub struct Diagnosis {
 /// at its declared floor (the first iterate).
 pub fn diagnose(
     p: &TsmParams,
-    psi: Psi,
+    psi: ReachingLaw,
     ap: &AprioriBounds,
     e0: f64,
     s: f64,
@@ -1077,7 +1077,7 @@ mod tests {
             index: 0,
             gains: "tsm",
             tsm: experiment_gains(gains).unwrap(),
-            reaching: Psi::Saturated,
+            reaching: ReachingLaw::Saturated,
             offset: 0.1,
             reach_factor: 0.0,
             ref_amplitude: a,
@@ -1177,14 +1177,30 @@ mod tests {
             terms: Vec::new(),
             states: Default::default(),
         };
-        let band = SampledBand::new(&p, Psi::Saturated, &b).unwrap();
+        let band = SampledBand::new(&p, ReachingLaw::Saturated, &b).unwrap();
         let ts = 1e-3;
         let s0 = 6.0;
         let exact = band.reach_interval(s0, b.d_max);
-        let none = reach_with_kicks(&p, Psi::Saturated, &b, band.target, s0, (0.0, 0.9), ts);
+        let none = reach_with_kicks(
+            &p,
+            ReachingLaw::Saturated,
+            &b,
+            band.target,
+            s0,
+            (0.0, 0.9),
+            ts,
+        );
         assert_eq!(none, exact);
         let (kick, q) = (200.0, 0.95);
-        let (lo, hi) = reach_with_kicks(&p, Psi::Saturated, &b, band.target, s0, (kick, q), ts);
+        let (lo, hi) = reach_with_kicks(
+            &p,
+            ReachingLaw::Saturated,
+            &b,
+            band.target,
+            s0,
+            (kick, q),
+            ts,
+        );
         assert!(
             lo <= exact.0 && hi > exact.1 && hi.is_finite(),
             "{lo} {hi} {exact:?}"
@@ -1202,7 +1218,7 @@ mod tests {
                     1 => (1.1, -1.0),
                     _ => (0.9 + 0.2 * u, 2.0 * ((seed >> 7) & 1) as f64 - 1.0),
                 };
-                x += ts * (k * p.reaching_rate(x, Psi::Saturated) + w * (b.d_max + pk));
+                x += ts * (k * p.reaching_rate(x, ReachingLaw::Saturated) + w * (b.d_max + pk));
                 pk *= q;
                 n += 1;
             }

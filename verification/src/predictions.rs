@@ -9,9 +9,9 @@
 //!   ρ ≥ 1 the solution decays exponentially and never reaches 0).
 //! * Eq. (21): sig(s)^ρ·s = |s|^(1+ρ) = (2V)^((1+ρ)/2), so the constant on V^((1+ρ)/2) is
 //!   2^((1+ρ)/2) β̃, not 2β̃. With the correct constant the lemma (Eq. (17)–(18)) gives exactly
-//!   the reaching time of [`ReachingLaw::reaching_time`].
+//!   the reaching time of [`PowerLaw::reaching_time`].
 //! * Eq. (23) swaps α̃ and β̃ (the lemma's α1 multiplies V, α2 multiplies V^((1+ρ)/2)).
-//!   [`ReachingLaw::paper_eq23_time`] evaluates the formula as printed so the verification can show, on
+//!   [`PowerLaw::paper_eq23_time`] evaluates the formula as printed so the verification can show, on
 //!   simulation, that it is violated.
 //! * On s = 0 (Eq. (13) with s = 0) the error obeys αe + βė + χ sig(ė)^γ = 0; for 1 < γ < 2
 //!   the χ term is of higher order near ė = 0, so ė ≈ −(α/β) e: exponential convergence with
@@ -63,15 +63,17 @@ fn finite(name: &'static str, value: f64) -> Result<f64, PredictionError> {
     }
 }
 
-/// The parameters of the reaching law Eq. (14), checked: α̃ > 0, β̃ > 0, 0 < ρ < 1.
+/// The power reaching law of Eq. (14), ψ(s) = sig(s)^ρ (the saturated one of Eq. (16) is
+/// [`SaturatedLaw`]; the controller's choice between them is `nsa_control::tsm::ReachingLaw`):
+/// its parameters, checked: α̃ > 0, β̃ > 0, 0 < ρ < 1.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ReachingLaw {
+pub struct PowerLaw {
     pub a: f64,
     pub b: f64,
     pub rho: f64,
 }
 
-impl ReachingLaw {
+impl PowerLaw {
     pub fn new(alpha_t: f64, beta_t: f64, rho: f64) -> Result<Self, PredictionError> {
         let a = positive("alpha_tilde", alpha_t)?;
         let b = positive("beta_tilde", beta_t)?;
@@ -196,7 +198,7 @@ impl ReachingLaw {
     }
 }
 
-impl ReachingLaw {
+impl PowerLaw {
     /// The law with both gains multiplied by `k` > 0 (a relative inertia error multiplies the
     /// whole commanded reaching law, see `crate::perturbation`).
     pub fn scaled(&self, k: f64) -> Result<Self, PredictionError> {
@@ -453,7 +455,7 @@ mod tests {
     /// `ultimate_bound` and `quasi_sliding_band`).
     #[test]
     fn power_law_closed_forms_match_hand_values() {
-        let l = ReachingLaw::new(1.0, 1.0, 0.5).unwrap();
+        let l = PowerLaw::new(1.0, 1.0, 0.5).unwrap();
         // Eq. (23) as printed, s0 = 2: V0 = 2, exponent 1/4: ln((2 2^(1/4) + 2)/2)/(1/2).
         let want = 2.0 * (1.0 + 2f64.powf(0.25)).ln();
         assert!((l.paper_eq23_time(2.0).unwrap() - want).abs() < 1e-14);
@@ -461,16 +463,16 @@ mod tests {
         assert!((l.ultimate_bound(6.0).unwrap() - 4.0).abs() < 1e-12);
         // Quasi-sliding band: x - bT x^(1/2) - T d = 0 with b = 1, T = 1/4, d = 3 at x = 1;
         // with a = 10 the ultimate bound (10x + x^(1/2) = 3) lies below it.
-        let l = ReachingLaw::new(10.0, 1.0, 0.5).unwrap();
+        let l = PowerLaw::new(10.0, 1.0, 0.5).unwrap();
         assert!(l.ultimate_bound(3.0).unwrap() < 0.3);
         assert!((l.quasi_sliding_band(0.25, 3.0).unwrap() - 1.0).abs() < 1e-12);
         // bT = 4 > 1: the root of x - 4 x^(1/2) = 0 is 16, inside the bracket 2 (bT)^(1/(1-rho)).
-        let l = ReachingLaw::new(1.0, 8.0, 0.5).unwrap();
+        let l = PowerLaw::new(1.0, 8.0, 0.5).unwrap();
         assert!((l.quasi_sliding_band(0.5, 0.0).unwrap() - 16.0).abs() < 1e-9);
     }
 
-    fn law() -> ReachingLaw {
-        ReachingLaw::new(5.0, 2.0, 0.5).unwrap()
+    fn law() -> PowerLaw {
+        PowerLaw::new(5.0, 2.0, 0.5).unwrap()
     }
 
     /// Integrates ṡ = f(s) with small RK4 steps until |s| ≤ tol; returns the time.
@@ -490,15 +492,15 @@ mod tests {
     #[test]
     fn conditions_are_checked() {
         assert_eq!(
-            ReachingLaw::new(1.0, 1.0, 1.0),
+            PowerLaw::new(1.0, 1.0, 1.0),
             Err(PredictionError::RhoOutOfRange(1.0))
         );
         assert!(matches!(
-            ReachingLaw::new(0.0, 1.0, 0.5),
+            PowerLaw::new(0.0, 1.0, 0.5),
             Err(PredictionError::NotPositive { .. })
         ));
         assert!(matches!(
-            ReachingLaw::new(1.0, f64::NAN, 0.5),
+            PowerLaw::new(1.0, f64::NAN, 0.5),
             Err(PredictionError::NotFinite { .. })
         ));
         assert_eq!(
@@ -532,7 +534,7 @@ mod tests {
 
     #[test]
     fn paper_eq23_differs_from_the_exact_time_when_gains_differ() {
-        let l = ReachingLaw::new(20.0, 2.0, 0.5).unwrap();
+        let l = PowerLaw::new(20.0, 2.0, 0.5).unwrap();
         let exact = l.reaching_time(1.0).unwrap();
         let printed = l.paper_eq23_time(1.0).unwrap();
         assert!(printed < 0.5 * exact, "printed {printed} exact {exact}");
@@ -575,7 +577,7 @@ mod tests {
 
     #[test]
     fn quasi_sliding_band_is_invariant_for_the_sampled_map() {
-        let l = ReachingLaw::new(20.0, 30.0, 0.6).unwrap();
+        let l = PowerLaw::new(20.0, 30.0, 0.6).unwrap();
         let (ts, d) = (1e-3, 5.0);
         let band = l.quasi_sliding_band(ts, d).unwrap();
         let mut s: f64 = 0.8;
@@ -677,7 +679,7 @@ mod tests {
 
     #[test]
     fn monotone_threshold_is_where_the_sampled_power_map_folds() {
-        let l = ReachingLaw::new(20.0, 30.0, 0.6).unwrap();
+        let l = PowerLaw::new(20.0, 30.0, 0.6).unwrap();
         let ts = 1e-3;
         let xm = l.monotone_threshold(ts).unwrap();
         let slope = |x: f64| 1.0 - ts * (l.a + l.rho * l.b * x.powf(l.rho - 1.0));
@@ -691,7 +693,7 @@ mod tests {
     #[test]
     fn power_law_time_solution_and_band_match_hand_values() {
         let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * y.abs().max(1.0);
-        let l = ReachingLaw::new(2.0, 3.0, 0.5).unwrap();
+        let l = PowerLaw::new(2.0, 3.0, 0.5).unwrap();
         assert_eq!((l.rate(4.0), l.rate(-4.0), l.rate(0.0)), (-14.0, 14.0, 0.0));
         // t_r = ln(1 + a|s0|^(1−ρ)/b)/(a(1−ρ)) = ln(1 + 4/3) at s0 = 4.
         assert!(close(l.reaching_time(4.0).unwrap(), (7.0f64 / 3.0).ln()));
@@ -711,7 +713,7 @@ mod tests {
         assert_eq!(l.ultimate_bound(-1.0).unwrap(), 0.0);
         // a = b = 1, d = 2: y² + y − 2 = (y + 2)(y − 1), s* = 1;
         // ∫_4^16 = (4/3) ln(6/4) + (2/3) ln(3/1).
-        let u = ReachingLaw::new(1.0, 1.0, 0.5).unwrap();
+        let u = PowerLaw::new(1.0, 1.0, 0.5).unwrap();
         assert!(close(u.ultimate_bound(2.0).unwrap(), 1.0));
         let want = 4.0 / 3.0 * 1.5f64.ln() + 2.0 / 3.0 * 3f64.ln();
         let got = u.time_to_band(16.0, 2.0, 4.0).unwrap();
@@ -724,13 +726,13 @@ mod tests {
         assert_eq!((k.a, k.b, k.rho), (4.0, 6.0, 0.5));
         assert!(l.scaled(0.0).is_err());
         // ((ρ b T)/(1 − aT))^(1/(1−ρ)) = (0.015/0.98)² for a = 20, b = 30, T = 1 ms.
-        let m = ReachingLaw::new(20.0, 30.0, 0.5).unwrap();
+        let m = PowerLaw::new(20.0, 30.0, 0.5).unwrap();
         assert!(close(
             m.monotone_threshold(1e-3).unwrap(),
             (0.015f64 / 0.98).powi(2)
         ));
         assert_eq!(m.monotone_threshold(0.1).unwrap(), f64::INFINITY);
-        assert!(ReachingLaw::new(1.0, 1.0, 0.0).is_err());
+        assert!(PowerLaw::new(1.0, 1.0, 0.0).is_err());
     }
 
     /// The saturated law's layer time, decay rate, ultimate bound (both branches and their

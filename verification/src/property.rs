@@ -30,7 +30,7 @@ use serde::Serialize;
 use crate::error::VerifyError;
 use crate::progress::Progress;
 use crate::reduced::{CaseReport, CheckKind, ReducedCase, ReducedLoop, TS};
-use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+use nsa_control::tsm::{ReachingLaw, TsmParams};
 
 fn unit(g: &mut Gen) -> f64 {
     (u64::arbitrary(g) >> 11) as f64 / (1u64 << 53) as f64
@@ -79,11 +79,11 @@ pub fn is_valid(c: &ReducedCase) -> bool {
         return false;
     }
     match c.reaching {
-        Psi::Saturated => {
+        ReachingLaw::Saturated => {
             let lambda = c.tsm.alpha_t + c.tsm.beta_t / c.tsm.delta;
             TS * lambda / (1.0 - mu) <= 1.0
         }
-        Psi::Power => TS * c.tsm.alpha_t / (1.0 - mu) < 1.0,
+        ReachingLaw::Power => TS * c.tsm.alpha_t / (1.0 - mu) < 1.0,
     }
 }
 
@@ -99,9 +99,9 @@ impl Arbitrary for ReducedCase {
         let lambda = (uni(g, 0.02, 0.75) / TS).max(1.01 * (alpha_t + 2.0 * beta_t));
         let delta = beta_t / (lambda - alpha_t);
         let reaching = if unit(g) < 0.75 {
-            Psi::Saturated
+            ReachingLaw::Saturated
         } else {
-            Psi::Power
+            ReachingLaw::Power
         };
         let ref_amplitude = if bool::arbitrary(g) {
             0.0
@@ -111,7 +111,7 @@ impl Arbitrary for ReducedCase {
         // The inner loop must be faster than the loop it serves: T_lag·λ ≤ 0.3 with λ the
         // fastest linear rate of the reaching law (α̃ + β̃/δ for sat; α̃ + β̃ for the power law
         // near |s| = 1); the experiments have 7.2 ms · 40 1/s = 0.29.
-        let fastest = if reaching == Psi::Saturated {
+        let fastest = if reaching == ReachingLaw::Saturated {
             lambda
         } else {
             alpha_t + beta_t
@@ -166,7 +166,7 @@ impl Arbitrary for ReducedCase {
             }
         };
         let mv = |a: f64, b: f64, w: f64| a + (b - a) * w;
-        push(&|x, _| x.reaching = Psi::Saturated);
+        push(&|x, _| x.reaching = ReachingLaw::Saturated);
         push(&|x, w| x.dist_amplitude = mv(c.dist_amplitude, 0.0, w));
         push(&|x, w| x.inertia_factor = mv(c.inertia_factor, 1.0, w));
         push(&|x, w| x.damping_factor = mv(c.damping_factor, 1.0, w));
@@ -639,7 +639,7 @@ pub struct Eq23Summary {
 /// Generated gains (seed `seed`, `n` cases) on the unperturbed power-law loop, measured
 /// against the printed Eq. (23) and the exact reaching time.
 pub fn eq23_cases(n: usize, seed: u64) -> Result<Eq23Summary, VerifyError> {
-    use crate::predictions::ReachingLaw;
+    use crate::predictions::PowerLaw;
     let lp = ReducedLoop::nominal()?;
     let mut sum = Eq23Summary {
         cases: n,
@@ -647,14 +647,14 @@ pub fn eq23_cases(n: usize, seed: u64) -> Result<Eq23Summary, VerifyError> {
     };
     for i in 0..n {
         let mut c = case_at(seed, i as u64);
-        c.reaching = Psi::Power;
+        c.reaching = ReachingLaw::Power;
         c.dist_amplitude = 0.0;
         c.inertia_factor = 1.0;
         c.damping_factor = 1.0;
         c.lag = 0.0;
         c.ref_amplitude = 0.0;
         let p = c.tsm;
-        let law = ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)?;
+        let law = PowerLaw::new(p.alpha_t, p.beta_t, p.rho)?;
         let s0 = c.s0();
         let printed = law.paper_eq23_time(s0)?;
         let exact = law.reaching_time(s0)?;

@@ -31,7 +31,7 @@
 //!    least-squares slope of −ln|e| (a convex combination of secant slopes) lies in
 //!    [(1−σ)α/((1+c)β), (1+σ)α/β] (σ = 0.02, c = 0.05): ≈ α/β, exponential, not finite-time.
 
-use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+use nsa_control::tsm::{ReachingLaw, TsmParams};
 use nsa_control::ControlModel;
 use nsa_plant::PlantParams;
 use serde::Serialize;
@@ -40,17 +40,17 @@ use crate::error::VerifyError;
 use crate::perturbation::{
     self, AprioriBounds, MeasuredMaxima, PerturbationBound, ReachingShape, SurfaceGains,
 };
-use crate::predictions::{ReachingLaw, SaturatedLaw};
+use crate::predictions::{PowerLaw, SaturatedLaw};
 
 /// Run length of a generated case: twice the nominal reaching time from `s0` plus eight
 /// sliding time constants β/α, clamped to \[0.5, `max`\] s (1 s stands in for a reaching time
 /// the closed forms refuse).
-pub fn run_length(p: &TsmParams, reaching: Psi, s0: f64, max: f64) -> f64 {
+pub fn run_length(p: &TsmParams, reaching: ReachingLaw, s0: f64, max: f64) -> f64 {
     let tr = match reaching {
-        Psi::Saturated => SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)
+        ReachingLaw::Saturated => SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)
             .and_then(|l| l.time_to_layer(s0))
             .unwrap_or(1.0),
-        Psi::Power => ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)
+        ReachingLaw::Power => PowerLaw::new(p.alpha_t, p.beta_t, p.rho)
             .and_then(|l| l.reaching_time(s0))
             .unwrap_or(1.0),
     };
@@ -77,7 +77,7 @@ pub struct ReducedCase {
     /// Outer TSM gains (validated by `TsmParams::validate`).
     pub tsm: TsmParams,
     /// ψ(s): sat(s/δ) (what the controller uses by default) or sig(s)^ρ.
-    pub reaching: Psi,
+    pub reaching: ReachingLaw,
     /// e(0) = θ_exp(0) − θ_l(0) \[rad\].
     pub e0: f64,
     /// ė(0) [rad/s].
@@ -114,7 +114,7 @@ impl ReducedCase {
                 rho: 0.5,
                 delta: 0.02,
             },
-            reaching: Psi::Saturated,
+            reaching: ReachingLaw::Saturated,
             e0: 0.2,
             e_dot0: 0.0,
             ref_amplitude: 0.0,
@@ -424,7 +424,7 @@ pub struct Prediction {
 /// analysis cannot cover the case, which the caller reports as such.
 pub fn predict(
     p: &TsmParams,
-    psi: Psi,
+    psi: ReachingLaw,
     ap: &AprioriBounds,
     s0: f64,
     e0: f64,
@@ -491,17 +491,21 @@ enum LawKind {
         max: SaturatedLaw,
     },
     Pow {
-        min: ReachingLaw,
-        max: ReachingLaw,
+        min: PowerLaw,
+        max: PowerLaw,
     },
 }
 
 impl SampledBand {
     /// Band, target and laws for TSM gains `p`, ψ `psi` and the bound `b`.
-    pub fn new(p: &TsmParams, psi: Psi, b: &PerturbationBound) -> Result<Self, VerifyError> {
+    pub fn new(
+        p: &TsmParams,
+        psi: ReachingLaw,
+        b: &PerturbationBound,
+    ) -> Result<Self, VerifyError> {
         let d = b.d_max;
         match psi {
-            Psi::Saturated => {
+            ReachingLaw::Saturated => {
                 let l = SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)?;
                 let band = l.sampled_band(TS, b.k_min, b.k_max, d)?;
                 let min = l.scaled(b.k_min)?;
@@ -516,8 +520,8 @@ impl SampledBand {
                     },
                 })
             }
-            Psi::Power => {
-                let l = ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)?;
+            ReachingLaw::Power => {
+                let l = PowerLaw::new(p.alpha_t, p.beta_t, p.rho)?;
                 let (min, max) = (l.scaled(b.k_min)?, l.scaled(b.k_max)?);
                 let ultimate = min.ultimate_bound(d)?;
                 let band = max.quasi_sliding_band(TS, d)?.max(ultimate);

@@ -79,7 +79,7 @@
 //! Per joint the cases are counted covered / not covered (with the reason); a case that starts
 //! inside its target band is no reaching test.
 
-use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+use nsa_control::tsm::{ReachingLaw, TsmParams};
 use nsa_control::ControlModel;
 use nsa_experiment::Experiment;
 use nsa_plant::dynamics::MassProperties;
@@ -239,7 +239,7 @@ impl RobotSetup {
 pub struct RobotCase {
     pub joint: usize,
     pub tsm: TsmParams,
-    pub reaching: Psi,
+    pub reaching: ReachingLaw,
     /// e_i(0) (rad or m).
     pub e0: f64,
     /// ė_i(0) (rad/s or m/s).
@@ -307,9 +307,9 @@ pub fn case_at(setup: &RobotSetup, joint: usize, seed: u64, index: u64) -> Robot
         }
     };
     let reaching = if unit(&mut g) < 0.25 {
-        Psi::Power
+        ReachingLaw::Power
     } else {
-        Psi::Saturated
+        ReachingLaw::Saturated
     };
     let (e_max, ed_max, d_max) = if joint == 2 {
         (0.02, 0.04, 1.0)

@@ -17,7 +17,7 @@
 
 use std::path::{Path, PathBuf};
 
-use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+use nsa_control::tsm::{ReachingLaw, TsmParams};
 use nsa_control::{OuterLaw, OuterLawSpec, ReferenceSpec};
 use nsa_experiment::system_file::{system_file_with, SystemFileOptions, SystemOverrides};
 use nsa_experiment::Experiment;
@@ -72,7 +72,7 @@ pub struct RunSpec {
     /// Controller label in the experiment file.
     pub law: String,
     /// Replace the outer law's reaching function (None: as in the file).
-    pub reaching: Option<Psi>,
+    pub reaching: Option<ReachingLaw>,
     /// Initial error: q0 = q_exp(t0) − offset, in rad.
     pub offset: f64,
     /// Run length, in s.
@@ -249,8 +249,8 @@ fn system_file(
 fn variant(spec: &RunSpec) -> Vec<String> {
     let mut v = Vec::new();
     match spec.reaching {
-        Some(Psi::Power) => v.push("power reaching law".to_string()),
-        Some(Psi::Saturated) => v.push("saturated reaching law".to_string()),
+        Some(ReachingLaw::Power) => v.push("power reaching law".to_string()),
+        Some(ReachingLaw::Saturated) => v.push("saturated reaching law".to_string()),
         None => {}
     }
     if spec.tsm.is_some() {
@@ -279,8 +279,8 @@ fn run_master(
         exp.file.name,
         spec.law,
         match spec.reaching {
-            Some(Psi::Power) => "power",
-            Some(Psi::Saturated) => "sat",
+            Some(ReachingLaw::Power) => "power",
+            Some(ReachingLaw::Saturated) => "sat",
             None => "file",
         },
         spec.offset,
@@ -478,7 +478,7 @@ pub enum PredictionModel {
 pub struct TraceReport {
     pub source: TraceSource,
     pub law: String,
-    pub reaching: Psi,
+    pub reaching: ReachingLaw,
     pub tsm: TsmParams,
     /// The a priori bounds used.
     pub apriori: AprioriBounds,
@@ -642,7 +642,7 @@ pub fn declared_model_error_with(
             (
                 crate::reduced::OuterVariant::Pd(gains[0]),
                 tsm,
-                Psi::Saturated,
+                ReachingLaw::Saturated,
             )
         }
         // The paper's PD commands the motor torque directly, without the inner spring-torque
@@ -948,7 +948,7 @@ mod tests {
         gains.alpha *= 3.0;
         let spec = RunSpec {
             law: "tsm".into(),
-            reaching: Some(Psi::Power),
+            reaching: Some(ReachingLaw::Power),
             offset: 0.25,
             duration: 2.5,
             tsm: Some(gains),

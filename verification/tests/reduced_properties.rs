@@ -2,8 +2,8 @@
 //! dynamics of Eq. (26)) against the predictions: a few hundred generated cases here,
 //! `nsa-cosim verify --cases N` for more.
 
-use nsa_control::tsm::ReachingLaw as Psi;
-use nsa_verification::predictions::ReachingLaw;
+use nsa_control::tsm::ReachingLaw;
+use nsa_verification::predictions::PowerLaw;
 use nsa_verification::property::{case_at, check_case, run_cases, shrink_failure, NOT_COVERED};
 use nsa_verification::reduced::{ReducedCase, ReducedLoop, TS};
 use quickcheck::{QuickCheck, TestResult};
@@ -69,9 +69,9 @@ fn printed_eq23_is_refuted_and_shrunk_to_a_minimal_counterexample() {
     // Holds iff the measured time to |s| <= 1e-3 is below the printed Eq. (23) value + T.
     let eq23_holds = |c: &ReducedCase| -> bool {
         let mut c = *c;
-        c.reaching = Psi::Power;
+        c.reaching = ReachingLaw::Power;
         let p = c.tsm;
-        let Ok(law) = ReachingLaw::new(p.alpha_t, p.beta_t, p.rho) else {
+        let Ok(law) = PowerLaw::new(p.alpha_t, p.beta_t, p.rho) else {
             return true;
         };
         let Ok(printed) = law.paper_eq23_time(c.s0()) else {
@@ -105,10 +105,10 @@ fn printed_eq23_is_refuted_and_shrunk_to_a_minimal_counterexample() {
 fn unperturbed_power_law_reaches_at_the_closed_form_time() {
     let lp = ReducedLoop::nominal().unwrap();
     let mut c = ReducedCase::nominal();
-    c.reaching = Psi::Power;
+    c.reaching = ReachingLaw::Power;
     c.tsm.alpha_t = 8.0;
     c.tsm.beta_t = 2.0;
-    let law = ReachingLaw::new(8.0, 2.0, c.tsm.rho).unwrap();
+    let law = PowerLaw::new(8.0, 2.0, c.tsm.rho).unwrap();
     let exact = law.reaching_time(c.s0()).unwrap();
     let tr = lp.simulate(&c, 2.0).unwrap();
     let band = law.quasi_sliding_band(TS, 0.0).unwrap().max(1e-3);

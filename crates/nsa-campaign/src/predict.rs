@@ -18,18 +18,18 @@
 //! enough that the error's own terms (intersample change of αė, the surface-gain change, the
 //! inner loop's spring-torque error) are negligible. The bound then is
 //! `SaturatedLaw::sampled_band` (Eq. (16), the reaching law we implement) with the gain
-//! interval [k_min, k_max] of the mapping, or `ReachingLaw::quasi_sliding_band` for the power
+//! interval [k_min, k_max] of the mapping, or `PowerLaw::quasi_sliding_band` for the power
 //! law of Eq. (14). Neither the robot's coupling nor the gravity-model error of a mass
 //! mismatch, nor velocity-estimation and quantisation noise, is in it: a case whose max |s|
 //! exceeds it shows what those omitted terms are worth (the report counts them). A law or a
 //! case outside the closed forms' conditions (paper-literal mode, μ ≥ 1, a sampled map that is
 //! not monotone) has no bound: null.
 
-use nsa_control::{OuterLaw, ReachingLaw as Reaching, TsmMode};
+use nsa_control::{OuterLaw, ReachingLaw, TsmMode};
 use nsa_experiment::Experiment;
 use nsa_plant::PlantParams;
 use nsa_verification::perturbation::{self, AprioriBounds, StateBounds, SurfaceGains};
-use nsa_verification::predictions::{ReachingLaw, SaturatedLaw};
+use nsa_verification::predictions::{PowerLaw, SaturatedLaw};
 
 /// Bounds of the reference over the run, per joint: (max|q̇|, max|q̈|, max|q⃛|).
 pub fn reference_bounds(exp: &Experiment) -> Vec<(f64, f64, f64)> {
@@ -158,10 +158,10 @@ pub fn predicted_s_bound(
         };
         let b = perturbation::bound(&gains, &ap, &on_reference).ok()?;
         let band = match reaching {
-            Reaching::Saturated => SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)
+            ReachingLaw::Saturated => SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)
                 .and_then(|l| l.sampled_band(exp.file.ts, b.k_min, b.k_max, b.d_max))
                 .ok()?,
-            Reaching::Power => ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)
+            ReachingLaw::Power => PowerLaw::new(p.alpha_t, p.beta_t, p.rho)
                 .and_then(|l| l.scaled(b.k_min))
                 .and_then(|l| l.quasi_sliding_band(exp.file.ts, b.d_max))
                 .ok()?,
