@@ -28,7 +28,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use nsa_verification::certify;
-use nsa_verification::claims::{self, VerifyOptions};
+use nsa_verification::claims::{self, render, VerifyOptions};
 use nsa_verification::reduced::ReducedLoop;
 use nsa_verification::traces::FmuPaths;
 
@@ -156,10 +156,8 @@ fn certificates(
     boxes.insert(1, certify::tracking_box(&boxes[0], &lp, amp, omega)?);
     let timed = certify::run(&boxes, &lp).context("certificates")?;
     let certs: Vec<_> = timed.iter().map(|t| t.certificate.clone()).collect();
-    let rows = certify::rows(&certs);
-    report.failed_checks += rows.iter().filter(|r| r.failed).count();
-    report.checks.extend(rows);
-    let j = certify::json(&timed);
+    claims::add_certificates(report, &certs);
+    let j = render::certificates_json(&timed);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let path = dir.join("certificates.json");
     std::fs::write(&path, serde_json::to_string_pretty(&j)?)
@@ -274,29 +272,29 @@ pub fn run_with(
     } else {
         None
     };
-    let mut written = claims::write(&report, &args.out)?;
+    let mut written = render::write(&report, &args.out)?;
     if let Some((timed, path)) = &certs {
         written.push(path.clone());
         let tp = args.out.join("timing.json");
-        let t = serde_json::json!({"certificates": certify::json(timed)["timing"]});
+        let t = serde_json::json!({"certificates": render::certificates_json(timed)["timing"]});
         std::fs::write(&tp, serde_json::to_string_pretty(&t)?)
             .with_context(|| format!("writing {}", tp.display()))?;
         written.push(tp);
     }
     if args.json {
-        let mut j = claims::json(&report);
+        let mut j = render::json(&report);
         if let (Some((timed, _)), Some(obj)) = (&certs, j.as_object_mut()) {
             // The wall times stay out of the (deterministic) JSON: DIR/timing.json has them.
             obj.insert(
                 "certificates".into(),
-                certify::json(timed)["certificates"].clone(),
+                render::certificates_json(timed)["certificates"].clone(),
             );
         }
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
-        print!("{}", claims::markdown(&report));
+        print!("{}", render::markdown(&report));
         if let Some((timed, _)) = &certs {
-            print!("{}", certify::summary(timed));
+            print!("{}", render::certificates_markdown(timed));
         }
     }
     for p in &written {
@@ -307,7 +305,7 @@ pub fn run_with(
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("creating the directory of {}", path.display()))?;
         }
-        std::fs::write(path, claims::junit(&report, args.strict))
+        std::fs::write(path, render::junit(&report, args.strict))
             .with_context(|| format!("writing the JUnit file {}", path.display()))?;
         eprintln!("wrote {}", path.display());
     }

@@ -413,6 +413,121 @@ pub struct Prediction {
     pub iterations: usize,
 }
 
+impl ReducedLoop {
+    /// Mean |s| over the last 0.5 s of a 4 s reduced-loop run with a constant disturbance `tau`
+    /// \[N·m\] (exact model, no reference), and the predicted equilibrium s*(β τ/J): at rest ė = 0,
+    /// so G = β and d' = −β τ/J exactly (module docs of `crate::perturbation`).
+    /// Returns (predicted, measured).
+    pub fn equilibrium(&self, psi: ReachingLaw, tau: f64) -> Result<(f64, f64), VerifyError> {
+        let c = ReducedCase {
+            reaching: psi,
+            e0: 0.0,
+            dist_amplitude: tau,
+            dist_freq_hz: 0.0,
+            dist_phase: std::f64::consts::FRAC_PI_2,
+            ..ReducedCase::nominal()
+        };
+        let p = c.tsm;
+        let d = p.beta * tau / self.inertia_nominal();
+        let pred = match psi {
+            ReachingLaw::Saturated => {
+                SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)?.ultimate_bound(d)?
+            }
+            ReachingLaw::Power => PowerLaw::new(p.alpha_t, p.beta_t, p.rho)?.ultimate_bound(d)?,
+        };
+        let tr = self.simulate(&c, 4.0)?;
+        let tail = &tr.s[tr.s.len() - 500..];
+        let meas = tail.iter().map(|s| s.abs()).sum::<f64>() / tail.len() as f64;
+        Ok((pred, meas))
+    }
+}
+
+/// The controller's validation probed on parameter sets outside the theorem's conditions.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ValidationProbe {
+    /// Parameter sets probed (each violates one condition).
+    pub probed: usize,
+    /// How many `TsmParams::validate` refused.
+    pub refused: usize,
+    /// The ones it accepted, named by the condition they violate.
+    pub accepted: Vec<String>,
+}
+
+/// Every prediction assumes 0 < ρ < 1, 1 < γ < 2 and positive gains: `TsmParams::validate`
+/// on the nominal case's gains with one of them moved outside (ρ ∈ {1, 1.1, 1.2, 0},
+/// γ ∈ {1, 2}, each gain 0 or negative).
+pub fn validation_probe() -> ValidationProbe {
+    let base = ReducedCase::nominal().tsm;
+    let mut bad = Vec::new();
+    for rho in [1.0, 1.1, 1.2, 0.0] {
+        bad.push((
+            format!("rho = {rho}"),
+            nsa_control::tsm::TsmParams { rho, ..base },
+        ));
+    }
+    for gamma in [1.0, 2.0] {
+        bad.push((
+            format!("gamma = {gamma}"),
+            nsa_control::tsm::TsmParams { gamma, ..base },
+        ));
+    }
+    bad.push((
+        "alpha = 0".into(),
+        nsa_control::tsm::TsmParams { alpha: 0.0, ..base },
+    ));
+    bad.push((
+        "beta = 0".into(),
+        nsa_control::tsm::TsmParams { beta: 0.0, ..base },
+    ));
+    bad.push((
+        "chi = 0".into(),
+        nsa_control::tsm::TsmParams { chi: 0.0, ..base },
+    ));
+    bad.push((
+        "alpha~ = -1".into(),
+        nsa_control::tsm::TsmParams {
+            alpha_t: -1.0,
+            ..base
+        },
+    ));
+    bad.push((
+        "beta~ = 0".into(),
+        nsa_control::tsm::TsmParams {
+            beta_t: 0.0,
+            ..base
+        },
+    ));
+    bad.push((
+        "delta = 0".into(),
+        nsa_control::tsm::TsmParams { delta: 0.0, ..base },
+    ));
+    let accepts = |p: &nsa_control::tsm::TsmParams| {
+        if crate::mutation::active(crate::mutation::Mutant::RhoUpTo1_2) {
+            // Injected bug: the validation with rho allowed up to 1.2.
+            let q = nsa_control::tsm::TsmParams {
+                rho: if p.rho > 0.0 && p.rho <= 1.2 {
+                    0.5
+                } else {
+                    p.rho
+                },
+                ..*p
+            };
+            return q.validate("probe").is_ok();
+        }
+        p.validate("probe").is_ok()
+    };
+    let accepted: Vec<String> = bad
+        .iter()
+        .filter(|(_, p)| accepts(p))
+        .map(|(n, _)| n.clone())
+        .collect();
+    ValidationProbe {
+        probed: bad.len(),
+        refused: bad.len() - accepted.len(),
+        accepted,
+    }
+}
+
 /// The fixed point of the module docs of [`crate::perturbation`]: start from S = |s0|, derive
 /// the state bounds, d'_max, the band; S must cover |s0| plus one sample's growth and the band
 /// plus one sample's growth (|s(t) − s_k| ≤ T(k_max ψ̃(|s_k|) + d'_max) between samples), and

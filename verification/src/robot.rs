@@ -1054,111 +1054,20 @@ pub fn setup_from_models(models: &std::path::Path) -> Result<RobotSetup, VerifyE
     RobotSetup::from_experiment(&exp)
 }
 
-fn quantiles(h: &Histogram) -> String {
-    let q = h.quantiles;
-    format!(
-        "{} [n {}: min {:.3}, p10 {:.3}, median {:.3}, p90 {:.3}, max {:.3}]",
-        h.name,
-        h.n(),
-        q[0],
-        q[1],
-        q[2],
-        q[3],
-        q[4]
-    )
-}
-
-/// The `verify` rows `robot-joint{1,2,3}-generated`: `n` generated cases per joint of `seed`,
-/// a priori (the prediction of every covered case from the model files and the case's
-/// declared quantities only). A violation fails the row, and so does a mapping bound looser
-/// than the stated factor 0.25 in every covered case, or no covered reaching test.
-pub fn rows(
+/// The generated cases of the three joints of models/robot-circle.toml: `n` per joint of
+/// `seed` on `threads` threads, each predicted a priori from the model files and the case's
+/// declared quantities only; the setup they were drawn from and one summary per joint.
+pub fn run_joints(
     models: &std::path::Path,
     seed: u64,
     threads: usize,
     n: usize,
-) -> Result<Vec<crate::claims::Check>, VerifyError> {
-    use crate::claims::{check, Verdict};
+) -> Result<(RobotSetup, Vec<JointSummary>), VerifyError> {
     let setup = setup_from_models(models)?;
-    let mut out = Vec::new();
-    for joint in 0..3 {
-        let s = run_joint(&setup, joint, n, seed, threads)?;
-        let ok = s.violations == 0 && s.covered > 0 && s.reaching_nontrivial > 0;
-        let uncovered: usize = s.uncovered.iter().map(|(_, k)| k).sum();
-        let reasons = s
-            .uncovered
-            .iter()
-            .map(|(r, k)| format!("{k} {r}"))
-            .collect::<Vec<_>>()
-            .join(", ");
-        let detail = format!(
-            "joint {j} ({u}); {n} cases: {cov} covered a priori, {uncovered} not covered ({reasons}); {nt} covered reaching tests (starting outside the band); deployed gains exactly: {cd} of {dt} covered; the file's own mismatch (link inertia {fi}, payload {fp}, damping {fd}): {cf} of {ft} covered; alpha >= half the deployed: {ca}; disturbance above half the range: {cl}; payload != 1 (box not a point): {cp}; violations {v} {by:?}{first}; sliding-rate windows {rw}; inertia factor boxes within [{r0:.4}, {r1:.4}], mu <= {mu:.4}, coupling bound <= {cm:.4e} {tu}; worst measured/latest reaching {wr:.3}, earliest/measured {wl:.3}, max|s| after/band {wb:.4}; {h}; reference: c_j + lambda A_j sin(w t + phi_j) fitted to the circle, residual {res:.2e} {pu}",
-            j = joint + 1,
-            u = units(joint),
-            cov = s.covered,
-            nt = s.reaching_nontrivial,
-            cd = s.covered_deployed,
-            dt = s.deployed_cases,
-            fi = setup.mismatch.link_inertia,
-            fp = setup.mismatch.payload,
-            fd = setup.mismatch.link_damping,
-            cf = s.covered_file_mismatch,
-            ft = s.file_mismatch_cases,
-            ca = s.covered_alpha_ge_half_deployed,
-            cl = s.covered_large_disturbance,
-            cp = s.covered_with_payload,
-            v = s.violations,
-            by = s.by_check,
-            first = s
-                .first_violation
-                .as_ref()
-                .map(|(k, d)| format!(" (first: case {k}: {d})"))
-                .unwrap_or_default(),
-            rw = s.rate_windows,
-            r0 = s.ratio_range[0],
-            r1 = s.ratio_range[1],
-            mu = s.mu_max,
-            cm = s.coupling_max,
-            tu = if joint == 2 { "N" } else { "N·m" },
-            wr = s.worst_reach_ratio,
-            wl = s.worst_lower_ratio,
-            wb = s.worst_band_ratio,
-            h = s.histograms.iter().map(quantiles).collect::<Vec<_>>().join("; "),
-            res = setup.fit_residual[joint],
-            pu = if joint == 2 { "m" } else { "rad" },
-        );
-        out.push(
-            check(
-                &format!("robot-joint{}-generated", joint + 1),
-                &format!(
-                    "Joint {} of the 3-DOF robot under the TSM law: bounded model error and disturbance are rejected to a band (Eq. (24)-(34))",
-                    joint + 1
-                ),
-                "each joint of the 3-DOF robot tracks under the TSM law (§5.3, Figure 9), robust by Eq. (24)-(34)",
-                "row i of M(q)q_dd + C q_dot + g = tau with the controller's M^(q)a + C^ q_dot + g^ + B^ q_dot: J_i(q) q_dd_i = J^_i a_i + (b^_i - b_i) q_dot_i + tau_d,i (Eq. (26)), M diagonal; inertia factor box M_ii/M^_ii over the workspace by interval evaluation on 16x16 cells, with the ZOH change of M^_ii; coupling (C q_dot + g) - (C^ q_dot + g^) bounded on the box from the reference's velocities and the predicted |e|, |q_dot| (outer fixed point); then the a-priori d'_max, band and two-sided reaching time of crate::reduced::predict and the five checks; stated factor: the mapping bound approached within 4x by the tightest covered case".into(),
-                1.0,
-                s.worst_d_ratio,
-                "reduced loop of each robot joint (generated cases): max measured |d_bar|/d'_max",
-                if ok {
-                    Verdict::HoldsAfterCorrection
-                } else {
-                    Verdict::DoesNotHold
-                },
-                Some(Verdict::HoldsAfterCorrection),
-                detail,
-            )
-            .a_priori(
-                s.worst_d_ratio,
-                if joint == 2 {
-                    "m/s^2 (ratio of s-accelerations; joint 3: m, m/s, N)"
-                } else {
-                    "rad/s^2 (ratio of s-accelerations; joints 1-2: rad, rad/s, N·m)"
-                },
-                Some(0.25),
-            ),
-        );
-    }
-    Ok(out)
+    let joints = (0..3)
+        .map(|joint| run_joint(&setup, joint, n, seed, threads))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((setup, joints))
 }
 
 /// The declared full-plant quantities of robot joint `joint` added to a reduced-loop bound
@@ -1204,15 +1113,33 @@ fn full_plant_bounds(exp: &Experiment, joint: usize, ap: &AprioriBounds) -> Apri
     }
 }
 
-/// Item 3 of issue 10: the full 3-DOF robot (monolithic loop of nsa-experiment, the "tsm"
-/// controller of models/robot-circle.toml, 12 s, with and without an initial offset), per joint
-/// the controller's s over the steady-state window against the per-joint a-priori prediction:
-/// the full declared plant's (`full_plant_bounds`: lag, hysteresis, friction, encoder,
-/// estimator) where its fixed point closes (then an a-priori row that fails when max|s|
-/// leaves the band), otherwise informational, with the reason, the reduced loop's band for
-/// comparison (not a prediction of the full plant).
-pub fn full_robot_rows(models: &std::path::Path) -> Result<Vec<crate::claims::Check>, VerifyError> {
-    use crate::claims::{check, Verdict};
+/// One joint of the full 3-DOF robot's run on the circle, with the a-priori predictions of its
+/// band.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FullRobotJoint {
+    /// 0-based joint number.
+    pub joint: usize,
+    /// Started with an initial offset (else on the reference).
+    pub offset: bool,
+    /// The full declared plant's band on the controller's s (the band of the prediction plus
+    /// what measuring s adds) \[rad/s or m/s\], or why it has none.
+    pub full_band: Result<f64, String>,
+    /// The reduced loop's band of the joint (exact state, ideal spring; for comparison only),
+    /// or why it has none.
+    pub reduced_band: Result<f64, String>,
+    /// Measured over the steady-state window: max |s| (the controller's) and max |e_true|.
+    pub s_max: f64,
+    pub e_max: f64,
+    /// The steady-state window \[s\].
+    pub window: [f64; 2],
+}
+
+/// The full 3-DOF robot (monolithic loop of nsa-experiment, the "tsm" controller of
+/// models/robot-circle.toml, 12 s, with and without an initial offset): per joint the
+/// controller's s over the steady-state window and the a-priori prediction of its band, that
+/// of the full declared plant (`full_plant_bounds`: lag, hysteresis, friction, encoder,
+/// estimator) where its fixed point closes, and the reduced loop's for comparison.
+pub fn full_robot_traces(models: &std::path::Path) -> Result<Vec<FullRobotJoint>, VerifyError> {
     let path = models.join("robot-circle.toml");
     let exp = Experiment::load(&path).map_err(|e| VerifyError::Setup(format!("{e}")))?;
     let setup = RobotSetup::from_experiment(&exp)?;
@@ -1284,66 +1211,19 @@ pub fn full_robot_rows(models: &std::path::Path) -> Result<Vec<crate::claims::Ch
                     e_max = e_max.max((tr.q_ref[k][joint] - tr.q[k][joint]).abs());
                 }
             }
-            let (su, eu) = if joint == 2 {
-                ("m/s", "m")
-            } else {
-                ("rad/s", "rad")
-            };
-            let id = format!("robot-joint{}-full-trace{tag}", joint + 1);
-            let claim = format!(
-                "Joint {} of the full 3-DOF robot (circle{}): s stays in the predicted band (Eq. (24)-(34))",
-                joint + 1,
-                if tag.is_empty() { "" } else { ", initial offset" }
-            );
-            let paper = "the TSM law on the 3-DOF robot (§5.3, Figure 9)";
-            let src = "monolithic (nsa-experiment), robot-circle.toml, controller tsm: max |s| (controller's) over the steady-state window";
-            let reduced_text = match &reduced {
-                Ok(p) => format!(
-                    "reduced loop of the joint (exact state, ideal spring): band {:.4e} {su}",
-                    p.prediction.band.target
-                ),
-                Err(e) => format!("reduced loop of the joint: {e}"),
-            };
-            let c = match &full {
-                Ok(p) => {
-                    // The band plus what measuring s adds (the controller's s).
-                    let band = p.band.target + p.bound.states.surface_error;
-                    check(
-                        &id,
-                        &claim,
-                        paper,
-                        format!("a priori, full declared plant (inner-loop lag, hysteresis, friction, encoder, estimator): band {band:.4e} {su}; {reduced_text}"),
-                        band,
-                        s_max,
-                        src,
-                        if s_max <= band {
-                            Verdict::HoldsAfterCorrection
-                        } else {
-                            Verdict::DoesNotHold
-                        },
-                        Some(Verdict::HoldsAfterCorrection),
-                        format!("max |e_true| over the window {e_max:.4e} {eu}"),
-                    )
-                    .a_priori(s_max / band, su, None)
-                }
-                Err(reason) => check(
-                    &id,
-                    &claim,
-                    paper,
-                    format!("no a-priori prediction for the full declared plant of this joint: {reason}; {reduced_text} (for comparison only: it omits the inner loop, the encoder and the estimator)"),
-                    reduced.as_ref().map_or(f64::NAN, |p| p.prediction.band.target),
-                    s_max,
-                    src,
-                    Verdict::NoPrediction,
-                    None,
-                    format!(
-                        "informational: measured max |s| {s_max:.4e} {su}, max |e_true| {e_max:.4e} {eu} over [{w0}, {w1}] s; units {}",
-                        units(joint)
-                    ),
-                )
-                .informational(su),
-            };
-            out.push(c);
+            out.push(FullRobotJoint {
+                joint,
+                offset: !tag.is_empty(),
+                // The band plus what measuring s adds (the controller's s).
+                full_band: full.map(|p| p.band.target + p.bound.states.surface_error),
+                reduced_band: reduced
+                    .as_ref()
+                    .map(|p| p.prediction.band.target)
+                    .map_err(|e| e.to_string()),
+                s_max,
+                e_max,
+                window: [w0, w1],
+            });
         }
     }
     Ok(out)
@@ -1356,22 +1236,6 @@ mod tests {
     fn setup() -> RobotSetup {
         setup_from_models(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models"))
             .expect("robot-circle.toml")
-    }
-
-    /// The full robot's rows: no joint's full declared plant closes a priori (the inner-loop
-    /// lag and the estimator each break the fixed point, see the README), so all six are
-    /// informational with finite measurements; a prediction that starts closing turns its row
-    /// a-priori and this test must then be revisited.
-    #[test]
-    fn the_full_robot_rows_are_measured_and_informational() {
-        let r = full_robot_rows(&models()).unwrap();
-        assert_eq!(r.len(), 6);
-        for c in &r {
-            assert!(c.measured.is_finite() && c.measured > 0.0, "{c:?}");
-            assert_eq!(c.basis, crate::claims::Basis::Informational, "{c:?}");
-            assert_eq!(c.verdict, crate::claims::Verdict::NoPrediction, "{c:?}");
-            assert!(!c.failed);
-        }
     }
 
     /// Bitwise the same summary on 1 and 2 threads (every case depends on seed, joint and
@@ -1505,38 +1369,6 @@ mod tests {
             assert!(sum.covered >= 15, "{sum:?}");
             assert!(sum.reaching_nontrivial >= 3, "{sum:?}");
             assert!(sum.worst_d_ratio > 0.05, "{sum:?}");
-        }
-    }
-
-    fn models() -> std::path::PathBuf {
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models")
-    }
-
-    #[test]
-    fn the_rows_hold_without_a_mutant() {
-        let r = rows(&models(), 5, 0, CASES_PER_JOINT).unwrap();
-        assert_eq!(r.len(), 3);
-        for c in &r {
-            assert!(!c.failed, "{c:?}");
-            assert_eq!(c.basis, crate::claims::Basis::APriori);
-            assert!(c.tightness >= 0.25 && c.tightness <= 1.0, "{c:?}");
-        }
-    }
-
-    /// Each row fails (so `verify` exits 1) when the plant's inertia leaves the declared box
-    /// (1.5 x) and when the law's alpha_t s term has its sign flipped.
-    #[test]
-    fn injected_bugs_make_each_row_fail() {
-        for m in [
-            crate::mutation::Mutant::RobotInertiaOutsideBox,
-            crate::mutation::Mutant::FlippedAlphaS,
-        ] {
-            crate::mutation::set(m);
-            let r = rows(&models(), 5, 0, CASES_PER_JOINT);
-            crate::mutation::set(crate::mutation::Mutant::None);
-            for c in r.unwrap() {
-                assert!(c.failed, "{m:?}: {} did not fail: {}", c.id, c.detail);
-            }
         }
     }
 }

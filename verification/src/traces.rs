@@ -501,6 +501,30 @@ pub struct TraceReport {
     pub e_true_tail_max: f64,
 }
 
+/// Max |e_true| over samples with t in [a, b].
+pub fn window_max(tr: &JointTrace, a: f64, b: f64) -> f64 {
+    tr.t.iter()
+        .zip(&tr.e_true)
+        .filter(|(t, _)| **t >= a - 1e-12 && **t <= b + 1e-12)
+        .fold(0.0f64, |m, (_, e)| m.max(e.abs()))
+}
+
+/// The time from `from` \[s after the first sample\] until |s| first falls to `frac` × its value
+/// at `from`, measured from `from` \[s\] (infinite if never).
+pub fn time_to_fraction(tr: &JointTrace, from: f64, frac: f64) -> f64 {
+    let Some(&t0) = tr.t.first() else {
+        return f64::INFINITY;
+    };
+    let Some(k0) = tr.t.iter().position(|t| *t - t0 >= from - 1e-12) else {
+        return f64::INFINITY;
+    };
+    let lim = frac * tr.s[k0].abs();
+    tr.s[k0..]
+        .iter()
+        .position(|s| s.abs() <= lim)
+        .map_or(f64::INFINITY, |k| tr.t[k0 + k] - tr.t[k0])
+}
+
 /// The start of the checked window: the end of the actuator transient, i.e. the first sample
 /// after which the spring-torque error |τ_k − τ*_k| never again exceeds 10 % of its largest
 /// value. The theorem assumes the commanded torque is delivered up to a bounded error; at the

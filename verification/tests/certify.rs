@@ -7,6 +7,7 @@ use std::path::Path;
 use nsa_control::tsm::{ReachingLaw, TsmParams};
 use nsa_verification::certify::interval::{self, Interval, Num};
 use nsa_verification::certify::{self, CertBox, CertVerdict, ClaimPart};
+use nsa_verification::claims;
 use nsa_verification::reduced::ReducedLoop;
 use num_rational::BigRational;
 
@@ -251,7 +252,7 @@ fn the_too_large_box_is_not_certified() {
         assert!(x.inertia_factor < 0.9 || x.inertia_factor > 1.1 || x.disturbance.abs() > 0.01);
     }
     // It is listed as informational in the claims rows, the others as "holds".
-    let rows = certify::rows(std::slice::from_ref(&c));
+    let rows = claims::certificate_rows(std::slice::from_ref(&c));
     assert_eq!(rows[0].expected, None);
     assert!(!rows[0].failed);
 }
@@ -283,7 +284,7 @@ fn a_band_ten_times_too_small_yields_a_confirmed_counterexample() {
     // integrators of the same sample).
     assert!((x.s_next.mid() - x.resimulated_s[1]).abs() < 1e-9 * x.s_next.mid().abs());
     // In the claims rows an expected-to-hold claim with a counterexample fails.
-    let rows = certify::rows(std::slice::from_ref(&c));
+    let rows = claims::certificate_rows(std::slice::from_ref(&c));
     assert!(rows[0].failed);
 }
 
@@ -311,12 +312,13 @@ fn invalid_boxes_are_refused_naming_the_field() {
 fn json_keeps_the_time_apart() {
     let b = certify::standard_boxes(gains());
     let t = certify::run(&b[..1], &lp()).unwrap();
-    let j = certify::json(&t);
+    let j = claims::render::certificates_json(&t);
     assert_eq!(j["certificates"][0]["verdict"], "certified");
     assert!(j["certificates"][0].get("time").is_none());
     assert_eq!(j["timing"][0]["name"], "single-joint-tsm-10pct");
     assert!(j["timing"][0]["seconds"].as_f64().unwrap() >= 0.0);
-    assert!(certify::summary(&t).contains("| single-joint-tsm-10pct | certified |"));
+    assert!(claims::render::certificates_markdown(&t)
+        .contains("| single-joint-tsm-10pct | certified |"));
 }
 
 #[test]
@@ -344,7 +346,7 @@ fn a_spent_budget_is_undecided_not_certified() {
     let c = certify::certify(&b, &lp()).unwrap();
     assert_eq!(c.verdict, CertVerdict::Undecided, "{}", c.note);
     assert!(c.undecided > 0 && c.sub_boxes <= 3);
-    assert!(certify::rows(std::slice::from_ref(&c))[0].failed);
+    assert!(claims::certificate_rows(std::slice::from_ref(&c))[0].failed);
 }
 
 #[test]

@@ -99,11 +99,11 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
         let t = by(id).tightness;
         assert!((0.9..=1.1).contains(&t), "{id}: tightness {t}");
     }
-    assert_eq!(r.failed_checks, 0, "{}", claims::markdown(&r));
+    assert_eq!(r.failed_checks, 0, "{}", claims::render::markdown(&r));
     assert_eq!(r.cases, 40);
     assert_eq!(r.violations, 0);
     // JSON shape of the issue.
-    let j = claims::json(&r);
+    let j = claims::render::json(&r);
     assert_eq!(j["cases"], 40);
     assert_eq!(j["violations"], 0);
     let first = &j["checks"][0];
@@ -112,7 +112,7 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
     }
     // Files.
     let out = dir.path().join("out");
-    let files = claims::write(&r, &out).unwrap();
+    let files = claims::render::write(&r, &out).unwrap();
     assert_eq!(files.len(), 3);
     let md = std::fs::read_to_string(out.join("claims.md")).unwrap();
     assert!(md.contains("| eq23-printed |") && md.contains("does not hold"));

@@ -8,7 +8,8 @@ use super::markdown::ClaimRow;
 use super::plots::palette;
 use super::summary::VerificationSummary;
 use anyhow::Context;
-use nsa_verification::claims::{self, num, ClaimsReport, Verdict, VerifyOptions};
+use nsa_verification::claims::text::num;
+use nsa_verification::claims::{self, ClaimsReport, Verdict, VerifyOptions};
 use nsa_verification::traces::{FmuPaths, TraceSource};
 use std::path::{Path, PathBuf};
 
@@ -31,15 +32,6 @@ pub const SEED: u64 = 2022;
 /// The trace of the s(t) figure: the single-joint TSM (saturated law) run started with an
 /// initial error.
 pub const SLIDING_TRACE: &str = "tsm-saturated-offset";
-
-fn verdict(v: Verdict) -> &'static str {
-    match v {
-        Verdict::Holds => "holds",
-        Verdict::HoldsAfterCorrection => "holds after correction",
-        Verdict::DoesNotHold => "does not hold",
-        Verdict::NoPrediction => "no prediction",
-    }
-}
 
 /// A number with its units.
 fn with_units(x: f64, units: &str) -> String {
@@ -72,7 +64,7 @@ pub fn run(
         progress,
     };
     let r = claims::verify(&opts).context("running the verification (claims::verify)")?;
-    let written = claims::write(&r, &dir).context("writing the verification's files")?;
+    let written = claims::render::write(&r, &dir).context("writing the verification's files")?;
     // The scratch directory (system files and unpacked FMUs of the verification's runs) is
     // not a result.
     let _ = std::fs::remove_dir_all(&opts.scratch);
@@ -127,16 +119,13 @@ fn claim_rows(r: &ClaimsReport) -> Vec<ClaimRow> {
             source: c.source.clone(),
             verdict: format!(
                 "**{}**{}",
-                verdict(c.verdict),
+                c.verdict.text(),
                 if c.failed { " (UNEXPECTED)" } else { "" }
             ),
             expected: format!(
                 "{}; {}{}",
-                c.expected.map_or("informational", verdict),
-                match c.basis {
-                    claims::Basis::APriori => "a-priori",
-                    claims::Basis::Informational => "informational",
-                },
+                c.expected.map_or("informational", Verdict::text),
+                c.basis.text(),
                 if c.tightness.is_finite() {
                     format!(
                         ", tightness {}{}",
