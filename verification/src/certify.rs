@@ -1000,6 +1000,19 @@ fn resimulate(
     Ok(([tr.s[0], tr.s[1]], tr.e[1], tr.e_dot[1]))
 }
 
+/// What the branch and bound over a certificate's box found.
+struct Search {
+    /// Sub-boxes examined, leaves proved, outside R and left undecided.
+    sub_boxes: usize,
+    proved: usize,
+    outside: usize,
+    undecided: usize,
+    /// Candidate points whose violation the re-simulation did not confirm.
+    unconfirmed: usize,
+    /// The first confirmed counterexample (the search stops there).
+    cex: Option<Counterexample>,
+}
+
 /// Compute one certificate.
 pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyError> {
     let plant = Plant {
@@ -1009,6 +1022,32 @@ pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyErro
     };
     let (pred, n_cert) = predict(cb, &plant)?;
     let claim = claim_of(cb, &plant, &pred);
+    let found = search(cb, lp, &claim, &pred)?;
+    let (verdict, note) = verdict_and_note(cb, &pred, n_cert, &found);
+    Ok(Certificate {
+        spec: cb.clone(),
+        prediction: pred,
+        verdict,
+        sub_boxes: found.sub_boxes,
+        proved: found.proved,
+        outside: found.outside,
+        undecided: found.undecided,
+        samples_certified: n_cert,
+        counterexample: found.cex,
+        note,
+        tightness: None,
+    })
+}
+
+/// The branch and bound: each sub-box is proved, outside R, or tested at its centre, corners
+/// and edge points for a proved violation (then re-simulated), else bisected, until a
+/// confirmed counterexample, the depth limit or the budget of sub-boxes.
+fn search(
+    cb: &CertBox,
+    lp: &ReducedLoop,
+    claim: &Claim,
+    pred: &Prediction,
+) -> Result<Search, VerifyError> {
     let [fj, fb, tau] = param_box(&ParamBox {
         inertia_rel_error: cb.inertia_rel_error,
         damping_rel_error: cb.damping_rel_error,
@@ -1022,65 +1061,37 @@ pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyErro
         tau,
     ];
     let mut stack: Vec<(Bx, usize)> = vec![(root, 0)];
-    let (mut sub_boxes, mut proved, mut outside, mut undecided) = (1usize, 0, 0, 0);
-    let mut cex: Option<Counterexample> = None;
-    let mut unconfirmed = 0usize;
+    let mut found = Search {
+        sub_boxes: 1,
+        proved: 0,
+        outside: 0,
+        undecided: 0,
+        unconfirmed: 0,
+        cex: None,
+    };
     while let Some((b, depth)) = stack.pop() {
         match claim.check(&b).0 {
             Outcome::Proved => {
-                proved += 1;
+                found.proved += 1;
                 continue;
             }
             Outcome::Outside => {
-                outside += 1;
+                found.outside += 1;
                 continue;
             }
             Outcome::Failed => {}
         }
-        // Look for a proved violation at the centre and the corners.
-        let mut found = None;
-        let centre = b.map(|i| i.mid());
-        let corners = (0..32u32).map(|m| {
-            std::array::from_fn::<f64, 5, _>(|k| if m >> k & 1 == 1 { b[k].hi } else { b[k].lo })
-        });
-        let edges = claim.edge_points(&b);
-        for pt in std::iter::once(centre).chain(corners).chain(edges) {
-            if let Some(v) = claim.proved_violation(&pt) {
-                found = Some((pt, v));
+        if let Some(c) = point_violation(cb, lp, claim, pred, &b)? {
+            if c.confirmed {
+                found.cex = Some(c);
                 break;
             }
+            found.unconfirmed += 1;
         }
-        if let Some((pt, f)) = found {
-            let (rs, re, red) = resimulate(lp, &cb.tsm, &pt)?;
-            let confirmed =
-                rs[1].abs() > f.bound || re.abs() > cb.e_max || red.abs() > pred.e_dot_region;
-            let c = Counterexample {
-                part: f.part,
-                e: pt[0],
-                e_dot: pt[1],
-                inertia_factor: pt[2],
-                damping_factor: pt[3],
-                disturbance: pt[4],
-                s: f.s,
-                s_next: f.s_next,
-                e_next: f.e_next,
-                e_dot_next: f.e_dot_next,
-                bound: f.bound,
-                resimulated_s: rs,
-                resimulated_e_next: re,
-                resimulated_e_dot_next: red,
-                confirmed,
-            };
-            if confirmed {
-                cex = Some(c);
-                break;
-            }
-            unconfirmed += 1;
-        }
-        if depth >= MAX_DEPTH || sub_boxes + 2 > cb.max_boxes {
-            undecided += 1;
-            if sub_boxes + 2 > cb.max_boxes {
-                undecided += stack.len();
+        if depth >= MAX_DEPTH || found.sub_boxes + 2 > cb.max_boxes {
+            found.undecided += 1;
+            if found.sub_boxes + 2 > cb.max_boxes {
+                found.undecided += stack.len();
                 break;
             }
             continue;
@@ -1092,10 +1103,70 @@ pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyErro
         bh[k] = h;
         stack.push((bh, depth + 1));
         stack.push((bl, depth + 1));
-        sub_boxes += 2;
+        found.sub_boxes += 2;
     }
+    Ok(found)
+}
+
+/// A proved violation at the centre, a corner or an edge point of the sub-box `b` (the first
+/// found), re-simulated with plain f64; `confirmed` says whether the re-simulation shows it.
+fn point_violation(
+    cb: &CertBox,
+    lp: &ReducedLoop,
+    claim: &Claim,
+    pred: &Prediction,
+    b: &Bx,
+) -> Result<Option<Counterexample>, VerifyError> {
+    let centre = b.map(|i| i.mid());
+    let corners = (0..32u32).map(|m| {
+        std::array::from_fn::<f64, 5, _>(|k| if m >> k & 1 == 1 { b[k].hi } else { b[k].lo })
+    });
+    let edges = claim.edge_points(b);
+    let Some((pt, f)) = std::iter::once(centre)
+        .chain(corners)
+        .chain(edges)
+        .find_map(|pt| claim.proved_violation(&pt).map(|v| (pt, v)))
+    else {
+        return Ok(None);
+    };
+    let (rs, re, red) = resimulate(lp, &cb.tsm, &pt)?;
+    let confirmed = rs[1].abs() > f.bound || re.abs() > cb.e_max || red.abs() > pred.e_dot_region;
+    Ok(Some(Counterexample {
+        part: f.part,
+        e: pt[0],
+        e_dot: pt[1],
+        inertia_factor: pt[2],
+        damping_factor: pt[3],
+        disturbance: pt[4],
+        s: f.s,
+        s_next: f.s_next,
+        e_next: f.e_next,
+        e_dot_next: f.e_dot_next,
+        bound: f.bound,
+        resimulated_s: rs,
+        resimulated_e_next: re,
+        resimulated_e_dot_next: red,
+        confirmed,
+    }))
+}
+
+/// The verdict of a certificate and what it rests on, in words.
+fn verdict_and_note(
+    cb: &CertBox,
+    pred: &Prediction,
+    n_cert: Option<usize>,
+    found: &Search,
+) -> (CertVerdict, String) {
+    let Search {
+        sub_boxes,
+        proved,
+        outside,
+        undecided,
+        unconfirmed,
+        ref cex,
+    } = *found;
     let reaching_ok = matches!((n_cert, pred.samples_predicted), (Some(c), Some(p)) if c <= p);
-    let (verdict, note) = if pred.target >= cb.s_max && cex.is_none() {
+    if pred.target >= cb.s_max && cex.is_none() {
         (
             CertVerdict::Undecided,
             format!(
@@ -1167,20 +1238,7 @@ pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyErro
                 outside
             ),
         )
-    };
-    Ok(Certificate {
-        spec: cb.clone(),
-        prediction: pred,
-        verdict,
-        sub_boxes,
-        proved,
-        outside,
-        undecided,
-        samples_certified: n_cert,
-        counterexample: cex,
-        note,
-        tightness: None,
-    })
+    }
 }
 
 /// The tightness of `cb`'s band (module docs of [`Tightness`]): bisection on the band factor

@@ -102,7 +102,7 @@ use crate::error::VerifyError;
 use crate::perturbation::{self, AprioriBounds, PerturbationBound, ReachingShape, SurfaceGains};
 use crate::property::Histogram;
 use crate::reduced::SampledBand;
-use crate::traces::{full_plant_apriori, monolithic, RunSpec};
+use crate::traces::{full_plant_apriori, monolithic, JointTrace, RunSpec};
 
 /// Default number of generated full-joint cases of `verify`.
 pub const DEFAULT_CASES: usize = 48;
@@ -667,6 +667,11 @@ pub struct FullJointOutcome {
     pub violations: Vec<FullJointViolation>,
 }
 
+/// `x` with the rounding allowance of the checks.
+fn tol(x: f64) -> f64 {
+    x * (1.0 + 1e-9) + 1e-12
+}
+
 /// Run and check `case` on `base` (module docs). An uncovered case is not run.
 pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutcome, VerifyError> {
     let nan = f64::NAN;
@@ -686,15 +691,47 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
     };
     let exp = experiment_for(base, case)?;
     let ap = apriori(&exp, case)?;
-    let mut pred = match predict(case, &ap, exp.file.inner.deflection_rate_cutoff_hz) {
+    let pred = match prediction_of(&exp, case, &ap)? {
         Ok(p) => p,
-        Err(e @ VerifyError::NotCovered(_)) => {
-            out.not_covered = Some(e.to_string());
+        Err(reason) => {
+            out.not_covered = Some(reason);
             return Ok(out);
         }
+    };
+    let spec = RunSpec {
+        law: "tsm".into(),
+        reaching: Some(case.reaching),
+        offset: case.offset,
+        duration: case.duration,
+        tsm: Some(case.tsm),
+    };
+    let tr = monolithic(&exp, &spec)?;
+    if let Some(f) = &tr.failure {
+        out.violations.push(FullJointViolation {
+            check: FullJointCheck::Run,
+            detail: f.clone(),
+        });
+    }
+    let truth = true_state(&exp, &tr, case, &ap)?;
+    check_mapping(&mut out, &pred, &tr, &truth, ap.ts);
+    check_reaching_and_band(&mut out, &pred, &tr, &truth.s, ap.ts);
+    check_inner_loop(&mut out, &pred, &tr, &truth.tau);
+    check_measurement(&mut out, &pred, &tr, &truth);
+    out.prediction = Some(pred);
+    Ok(out)
+}
+
+/// The a-priori prediction of `case`, or why it is not covered.
+fn prediction_of(
+    exp: &Experiment,
+    case: &FullJointCase,
+    ap: &AprioriBounds,
+) -> Result<Result<FullJointPrediction, String>, VerifyError> {
+    let mut pred = match predict(case, ap, exp.file.inner.deflection_rate_cutoff_hz) {
+        Ok(p) => p,
+        Err(e @ VerifyError::NotCovered(_)) => return Ok(Err(e.to_string())),
         Err(VerifyError::Prediction(e)) => {
-            out.not_covered = Some(format!("outside the theorem's conditions: {e}"));
-            return Ok(out);
+            return Ok(Err(format!("outside the theorem's conditions: {e}")))
         }
         Err(e) => return Err(e),
     };
@@ -717,47 +754,62 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         pred.reach_lower = lo;
         pred.reach_upper = hi;
     }
+    Ok(Ok(pred))
+}
+
+/// The true e, ė, s of a run and the true-state command τ*_true = Ĵ(θ̈_exp − ë*) + b̂ θ̇ (what
+/// the command would be without estimation), per sample.
+struct TrueState {
+    s: Vec<f64>,
+    e_dot: Vec<f64>,
+    tau: Vec<f64>,
+}
+
+fn true_state(
+    exp: &Experiment,
+    tr: &JointTrace,
+    case: &FullJointCase,
+    ap: &AprioriBounds,
+) -> Result<TrueState, VerifyError> {
     let (p, psi) = (case.tsm, case.reaching);
-    let spec = RunSpec {
-        law: "tsm".into(),
-        reaching: Some(psi),
-        offset: case.offset,
-        duration: case.duration,
-        tsm: Some(p),
-    };
-    let tr = monolithic(&exp, &spec)?;
-    if let Some(f) = &tr.failure {
-        out.violations.push(FullJointViolation {
-            check: FullJointCheck::Run,
-            detail: f.clone(),
-        });
-    }
     let n = tr.t.len();
-    let ts = ap.ts;
-    // True e, ė, s and the true-state command τ*_true = Ĵ(θ̈_exp − ë*) + b̂ θ̇ (what the
-    // command would be without estimation).
     let b_nom = (ap.damping_max - ap.damping_abs_error).max(0.0);
-    let mut s_true = Vec::with_capacity(n);
-    let mut ed_true = Vec::with_capacity(n);
-    let mut tau_true = Vec::with_capacity(n);
+    let mut truth = TrueState {
+        s: Vec::with_capacity(n),
+        e_dot: Vec::with_capacity(n),
+        tau: Vec::with_capacity(n),
+    };
     for k in 0..n {
         let r = exp
             .reference
             .sample(tr.t[k])
             .map_err(|e| VerifyError::Setup(format!("reference: {e}")))?;
         let (e, ed) = (tr.e_true[k], r.qd[0] - tr.qd[k]);
-        s_true.push(p.surface(e, ed));
-        ed_true.push(ed);
+        truth.s.push(p.surface(e, ed));
+        truth.e_dot.push(ed);
         let edd = p.required_error_acceleration(e, ed, psi);
-        tau_true.push(ap.inertia_nominal * (r.qdd[0] - edd) + b_nom * tr.qd[k]);
+        truth
+            .tau
+            .push(ap.inertia_nominal * (r.qdd[0] - edd) + b_nom * tr.qd[k]);
     }
+    Ok(truth)
+}
+
+/// Check 1, the perturbation mapping: |d̄_k| ≤ d'_max + p_k on the true s.
+fn check_mapping(
+    out: &mut FullJointOutcome,
+    pred: &FullJointPrediction,
+    tr: &JointTrace,
+    truth: &TrueState,
+    ts: f64,
+) {
+    let (p, psi) = (out.case.tsm, out.case.reaching);
+    let s_true = &truth.s;
     let (d, q_l, p0) = (pred.bound.d_max, pred.lag_ratio, pred.kick_rate);
-    let tol = |x: f64| x * (1.0 + 1e-9) + 1e-12;
-    // 1. mapping.
-    let k_true = 1.0 / case.inertia_factor;
+    let k_true = 1.0 / out.case.inertia_factor;
     let mut d_ratio = 0.0f64;
     let mut pk = p0;
-    for k in 0..n.saturating_sub(1) {
+    for k in 0..s_true.len().saturating_sub(1) {
         let db = (s_true[k + 1] - s_true[k]) / ts - k_true * p.reaching_rate(s_true[k], psi);
         let allowed = d + pk;
         d_ratio = d_ratio.max(db.abs() / allowed);
@@ -777,7 +829,19 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         pk *= q_l;
     }
     out.d_ratio = d_ratio;
-    // 2. reaching, 3. band.
+}
+
+/// Checks 2 and 3: the two-sided reaching time to the band on the true s, and the band kept
+/// after reaching (with the decaying kicks).
+fn check_reaching_and_band(
+    out: &mut FullJointOutcome,
+    pred: &FullJointPrediction,
+    tr: &JointTrace,
+    s_true: &[f64],
+    ts: f64,
+) {
+    let (q_l, p0) = (pred.lag_ratio, pred.kick_rate);
+    let n = s_true.len();
     let target = pred.band.target;
     out.reaching_test = s_true.first().is_some_and(|s| s.abs() > target);
     let k_r = s_true.iter().position(|s| s.abs() <= target);
@@ -821,10 +885,19 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
             });
         }
     }
-    // 4. the declared inner-loop model.
+}
+
+/// Check 4, the declared inner-loop model: |τ_k − τ*_true,k| ≤ ē_τ + U_0 q_l^k.
+fn check_inner_loop(
+    out: &mut FullJointOutcome,
+    pred: &FullJointPrediction,
+    tr: &JointTrace,
+    tau_true: &[f64],
+) {
+    let q_l = pred.lag_ratio;
     let e_tau = pred.bound.states.torque_error;
     let (mut torque_ratio, mut uk) = (0.0f64, pred.first_command);
-    for (k, (tau, tau_t)) in tr.tau_k.iter().zip(&tau_true).enumerate() {
+    for (k, (tau, tau_t)) in tr.tau_k.iter().zip(tau_true).enumerate() {
         let allowed = e_tau + uk;
         let err = (tau - tau_t).abs();
         torque_ratio = torque_ratio.max(err / allowed);
@@ -839,7 +912,17 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         uk *= q_l;
     }
     out.torque_ratio = torque_ratio;
-    // 5. the estimator's bounds (W, W_s of the state bounds) on the controller's ė and s.
+}
+
+/// Check 5, the estimator's bounds (W, W_s of the state bounds) on the controller's ė and s.
+fn check_measurement(
+    out: &mut FullJointOutcome,
+    pred: &FullJointPrediction,
+    tr: &JointTrace,
+    truth: &TrueState,
+) {
+    let (s_true, ed_true) = (&truth.s, &truth.e_dot);
+    let n = s_true.len();
     let st = &pred.bound.states;
     let mut velocity_ratio = 0.0f64;
     for k in 0..n {
@@ -858,8 +941,6 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         }
     }
     out.velocity_ratio = velocity_ratio;
-    out.prediction = Some(pred);
-    Ok(out)
 }
 
 /// Counts, coverage by gain class and tightness over a batch of full-joint cases.

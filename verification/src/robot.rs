@@ -221,6 +221,18 @@ impl RobotSetup {
         self.model.drives[i].link_damping
     }
 
+    /// `c` has the experiment file's own mismatch factors.
+    pub fn has_file_mismatch(&self, c: &RobotCase) -> bool {
+        c.link_inertia == self.mismatch.link_inertia
+            && c.payload == self.mismatch.payload
+            && c.damping_factor == self.mismatch.link_damping
+    }
+
+    /// `c` has the deployed gains of joint `joint` exactly.
+    pub fn has_deployed_gains(&self, joint: usize, c: &RobotCase) -> bool {
+        self.deployed.iter().any(|d| d[joint] == c.tsm)
+    }
+
     fn true_masses(&self, f: f64, p: f64) -> MassProperties {
         let m = Mismatch {
             link_inertia: f,
@@ -901,35 +913,7 @@ pub fn run_joint(
             "robot joint {joint} (0-based) does not exist"
         )));
     }
-    let threads = if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |x| x.get())
-    } else {
-        threads
-    };
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let mutant = crate::mutation::current();
-    let mut out: Vec<(usize, Outcome)> = std::thread::scope(|sc| {
-        let hs: Vec<_> = (0..threads)
-            .map(|_| {
-                let next = &next;
-                sc.spawn(move || {
-                    crate::mutation::set(mutant);
-                    let mut v = Vec::new();
-                    loop {
-                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        if k >= n {
-                            break v;
-                        }
-                        let c = case_at(setup, joint, seed, k as u64);
-                        v.push((k, check_case(setup, &c)));
-                    }
-                })
-            })
-            .collect();
-        hs.into_iter()
-            .flat_map(|h| h.join().unwrap_or_default())
-            .collect()
-    });
+    let mut out = run_cases(setup, joint, n, seed, threads);
     out.sort_by_key(|(k, _)| *k);
     let mut sum = JointSummary {
         joint: joint + 1,
@@ -941,15 +925,11 @@ pub fn run_joint(
     // A lost case (panicked worker) counts as an error.
     sum.errors = n - out.len();
     sum.violations = sum.errors;
-    let (mut hd, mut hr, mut hb) = (Vec::new(), Vec::new(), Vec::new());
+    // Ratios for the histograms: mapping, reaching, band, ultimate band.
+    let mut hists: [Vec<f64>; 4] = Default::default();
     let mut by: Vec<(CheckKind, usize)> = Vec::new();
-    let is_file_mismatch = |c: &RobotCase| {
-        c.link_inertia == setup.mismatch.link_inertia
-            && c.payload == setup.mismatch.payload
-            && c.damping_factor == setup.mismatch.link_damping
-    };
-    let is_deployed = |c: &RobotCase| setup.deployed.iter().any(|d| d[joint] == c.tsm);
-    let mut ht = Vec::new();
+    let is_file_mismatch = |c: &RobotCase| setup.has_file_mismatch(c);
+    let is_deployed = |c: &RobotCase| setup.has_deployed_gains(joint, c);
     for (k, o) in &out {
         let c = case_at(setup, joint, seed, *k as u64);
         sum.deployed_cases += usize::from(is_deployed(&c));
@@ -970,74 +950,11 @@ pub fn run_joint(
                     sum.first_violation = Some((*k as u64, e.to_string()));
                 }
             }
-            Ok(rep) => {
-                sum.covered += 1;
-                let c = &rep.checks;
-                let dep = setup
-                    .deployed
-                    .iter()
-                    .map(|d| d[joint])
-                    .fold(0.0f64, |m, d| m.max(d.alpha));
-                sum.covered_deployed += usize::from(is_deployed(&rep.case));
-                sum.covered_file_mismatch += usize::from(is_file_mismatch(&rep.case));
-                if rep.case.tsm.alpha >= 0.5 * dep {
-                    sum.covered_alpha_ge_half_deployed += 1;
-                }
-                let dmax = if joint == 2 { 1.0 } else { 0.3 };
-                if rep.case.dist_amplitude > 0.5 * dmax {
-                    sum.covered_large_disturbance += 1;
-                }
-                if rep.case.payload != 1.0 {
-                    sum.covered_with_payload += 1;
-                }
-                let jb = &rep.prediction.joint_box;
-                sum.ratio_range[0] = sum.ratio_range[0].min(jb.ratio[0]);
-                sum.ratio_range[1] = sum.ratio_range[1].max(jb.ratio[1]);
-                sum.mu_max = sum.mu_max.max(jb.mu);
-                sum.coupling_max = sum.coupling_max.max(jb.coupling);
-                if c.rate.is_some() {
-                    sum.rate_windows += 1;
-                }
-                let dr = c.d_measured_max / c.bound.d_max;
-                sum.worst_d_ratio = sum.worst_d_ratio.max(dr);
-                hd.push(dr);
-                let nontrivial = c.s0.abs() > c.band.target;
-                if nontrivial {
-                    sum.reaching_nontrivial += 1;
-                    if let Some(t) = c.reach_measured {
-                        let r = t / (c.reach_predicted + TS);
-                        sum.worst_reach_ratio = sum.worst_reach_ratio.max(r);
-                        hr.push(r);
-                        if t > 0.0 {
-                            sum.worst_lower_ratio = sum.worst_lower_ratio.max(c.reach_lower / t);
-                        }
-                    }
-                }
-                if let Some(sm) = c.s_max_after {
-                    let r = sm / c.band.target;
-                    sum.worst_band_ratio = sum.worst_band_ratio.max(r);
-                    hb.push(r);
-                    // Where the run reached the band before its last quarter: the tail.
-                    if c.reach_measured.is_some_and(|t| t < 0.75 * c.duration) {
-                        ht.push(rep.tail_s_max / c.band.target);
-                    }
-                }
-                if !c.violations.is_empty() {
-                    sum.violations += 1;
-                    for v in &c.violations {
-                        match by.iter_mut().find(|(k, _)| *k == v.check) {
-                            Some(e) => e.1 += 1,
-                            None => by.push((v.check, 1)),
-                        }
-                    }
-                    if sum.first_violation.is_none() {
-                        sum.first_violation = Some((*k as u64, c.violations[0].detail.clone()));
-                    }
-                }
-            }
+            Ok(rep) => add_covered(&mut sum, setup, *k as u64, rep, &mut by, &mut hists),
         }
     }
     sum.by_check = by;
+    let [hd, hr, hb, ht] = hists;
     sum.histograms = vec![
         Histogram::of("mapping: max|d_bar| / d'_max", hd),
         Histogram::of("reaching: measured / latest (+T)", hr),
@@ -1045,6 +962,124 @@ pub fn run_joint(
         Histogram::of("ultimate band: max|s| over the last quarter / target", ht),
     ];
     Ok(sum)
+}
+
+/// Cases 0..`n` of joint `joint` for `seed`, checked on `threads` threads (0: all cores), with
+/// their indices (in the order the workers finished them).
+fn run_cases(
+    setup: &RobotSetup,
+    joint: usize,
+    n: usize,
+    seed: u64,
+    threads: usize,
+) -> Vec<(usize, Outcome)> {
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |x| x.get())
+    } else {
+        threads
+    };
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mutant = crate::mutation::current();
+    std::thread::scope(|sc| {
+        let hs: Vec<_> = (0..threads)
+            .map(|_| {
+                let next = &next;
+                sc.spawn(move || {
+                    crate::mutation::set(mutant);
+                    let mut v = Vec::new();
+                    loop {
+                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if k >= n {
+                            break v;
+                        }
+                        let c = case_at(setup, joint, seed, k as u64);
+                        v.push((k, check_case(setup, &c)));
+                    }
+                })
+            })
+            .collect();
+        hs.into_iter()
+            .flat_map(|h| h.join().unwrap_or_default())
+            .collect()
+    })
+}
+
+/// Fold the covered case `index` (its report `rep`) into the joint's summary `sum`, its
+/// violations by check `by` and the ratios of the histograms `hists`.
+fn add_covered(
+    sum: &mut JointSummary,
+    setup: &RobotSetup,
+    index: u64,
+    rep: &RobotCaseReport,
+    by: &mut Vec<(CheckKind, usize)>,
+    hists: &mut [Vec<f64>; 4],
+) {
+    let joint = sum.joint - 1;
+    let is_file_mismatch = |c: &RobotCase| setup.has_file_mismatch(c);
+    let is_deployed = |c: &RobotCase| setup.has_deployed_gains(joint, c);
+    sum.covered += 1;
+    let c = &rep.checks;
+    let dep = setup
+        .deployed
+        .iter()
+        .map(|d| d[joint])
+        .fold(0.0f64, |m, d| m.max(d.alpha));
+    sum.covered_deployed += usize::from(is_deployed(&rep.case));
+    sum.covered_file_mismatch += usize::from(is_file_mismatch(&rep.case));
+    if rep.case.tsm.alpha >= 0.5 * dep {
+        sum.covered_alpha_ge_half_deployed += 1;
+    }
+    let dmax = if joint == 2 { 1.0 } else { 0.3 };
+    if rep.case.dist_amplitude > 0.5 * dmax {
+        sum.covered_large_disturbance += 1;
+    }
+    if rep.case.payload != 1.0 {
+        sum.covered_with_payload += 1;
+    }
+    let jb = &rep.prediction.joint_box;
+    sum.ratio_range[0] = sum.ratio_range[0].min(jb.ratio[0]);
+    sum.ratio_range[1] = sum.ratio_range[1].max(jb.ratio[1]);
+    sum.mu_max = sum.mu_max.max(jb.mu);
+    sum.coupling_max = sum.coupling_max.max(jb.coupling);
+    if c.rate.is_some() {
+        sum.rate_windows += 1;
+    }
+    let dr = c.d_measured_max / c.bound.d_max;
+    sum.worst_d_ratio = sum.worst_d_ratio.max(dr);
+    hists[0].push(dr);
+    let nontrivial = c.s0.abs() > c.band.target;
+    if nontrivial {
+        sum.reaching_nontrivial += 1;
+        if let Some(t) = c.reach_measured {
+            let r = t / (c.reach_predicted + TS);
+            sum.worst_reach_ratio = sum.worst_reach_ratio.max(r);
+            hists[1].push(r);
+            if t > 0.0 {
+                sum.worst_lower_ratio = sum.worst_lower_ratio.max(c.reach_lower / t);
+            }
+        }
+    }
+    if let Some(sm) = c.s_max_after {
+        let r = sm / c.band.target;
+        sum.worst_band_ratio = sum.worst_band_ratio.max(r);
+        hists[2].push(r);
+        // Where the run reached the band before its last quarter: the tail.
+        if c.reach_measured.is_some_and(|t| t < 0.75 * c.duration) {
+            hists[3].push(rep.tail_s_max / c.band.target);
+        }
+    }
+    if !c.violations.is_empty() {
+        sum.violations += 1;
+        for v in &c.violations {
+            match by.iter_mut().find(|(k, _)| *k == v.check) {
+                Some(e) => e.1 += 1,
+                None => by.push((v.check, 1)),
+            }
+        }
+        if sum.first_violation.is_none() {
+            sum.first_violation = Some((index, c.violations[0].detail.clone()));
+        }
+    }
 }
 
 /// Load models/robot-circle.toml from `models`.

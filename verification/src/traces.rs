@@ -66,6 +66,25 @@ pub struct JointTrace {
     pub failure: Option<String>,
 }
 
+impl JointTrace {
+    /// The trace from sample `k0` on (the run's failure kept).
+    pub fn from_sample(&self, k0: usize) -> JointTrace {
+        let cut = |v: &Vec<f64>| v.get(k0..).map(<[f64]>::to_vec).unwrap_or_default();
+        JointTrace {
+            t: cut(&self.t),
+            s: cut(&self.s),
+            e: cut(&self.e),
+            e_dot: cut(&self.e_dot),
+            q: cut(&self.q),
+            qd: cut(&self.qd),
+            tau_k: cut(&self.tau_k),
+            tau_k_star: cut(&self.tau_k_star),
+            e_true: cut(&self.e_true),
+            failure: self.failure.clone(),
+        }
+    }
+}
+
 /// A single-joint run with an initial error.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSpec {
@@ -748,19 +767,7 @@ pub fn check_trace(
     from: f64,
 ) -> Result<TraceReport, VerifyError> {
     let k0 = ((from / exp.file.ts).round().max(0.0) as usize).min(full.t.len());
-    let cut = |v: &Vec<f64>| v.get(k0..).map(<[f64]>::to_vec).unwrap_or_default();
-    let tr = &JointTrace {
-        t: cut(&full.t),
-        s: cut(&full.s),
-        e: cut(&full.e),
-        e_dot: cut(&full.e_dot),
-        q: cut(&full.q),
-        qd: cut(&full.qd),
-        tau_k: cut(&full.tau_k),
-        tau_k_star: cut(&full.tau_k_star),
-        e_true: cut(&full.e_true),
-        failure: full.failure.clone(),
-    };
+    let tr = &full.from_sample(k0);
     let (law, _) = law_of(exp, spec)?;
     let OuterLaw::Tsm {
         params, reaching, ..
@@ -792,41 +799,12 @@ pub fn check_trace(
     }
     let ts = exp.file.ts;
     let m = exp.file.mismatch;
-    let (amp, om) = match &exp.file.reference {
-        ReferenceSpec::JointSine {
-            amplitude, omega, ..
-        } => (
-            amplitude.first().copied().unwrap_or(0.0).abs(),
-            omega.first().copied().unwrap_or(0.0).abs(),
-        ),
-        ReferenceSpec::CartesianCircle { .. } => (0.0, 0.0),
-    };
-    let dist = exp.file.disturbance.as_ref().map_or(0.0, |d| {
-        d.bias.first().copied().unwrap_or(0.0).abs()
-            + d.amplitude.first().copied().unwrap_or(0.0).abs()
-    });
+    let (amp, om, dist) = declared_reference_and_disturbance(exp);
     let ap = full_plant_apriori(exp, &nom, amp, om, dist)?;
     let n = tr.t.len();
     let maxabs = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-    let diffmax = |v: &[f64]| {
-        v.windows(2)
-            .fold(0.0f64, |a, w| a.max(((w[1] - w[0]) / ts).abs()))
-    };
     // Measured maxima: reported beside the a-priori state bounds, never used in them.
-    let measured = MeasuredMaxima {
-        e_dot: maxabs(&tr.e_dot),
-        e_ddot: diffmax(&tr.e_dot),
-        link_velocity: maxabs(&tr.qd),
-        link_acceleration: diffmax(&tr.qd),
-        required_error_acc: tr.e.iter().zip(&tr.e_dot).fold(0.0f64, |a, (e, ed)| {
-            a.max(p.required_error_acceleration(*e, *ed, reaching).abs())
-        }),
-        torque_error: tr
-            .tau_k
-            .iter()
-            .zip(&tr.tau_k_star)
-            .fold(0.0f64, |a, (x, y)| a.max((x - y).abs())),
-    };
+    let measured = measured_maxima(tr, &p, reaching, ts);
     // The prediction starts from the state at the window start (its initial condition);
     // every bound after that is a priori. Where the declared plant's bounds have no fixed
     // point there is no prediction, and the checks say so instead of fitting one.
@@ -842,18 +820,7 @@ pub fn check_trace(
         tr.s.windows(2)
             .map(|w| (w[1] - w[0]) / ts - k_true * p.reaching_rate(w[0], reaching))
             .collect();
-    // True e, ė, s (from the plant's link state and the analytic reference).
-    let mut e_dot_true = Vec::with_capacity(n);
-    let mut s_true = Vec::with_capacity(n);
-    for k in 0..n {
-        let r = exp
-            .reference
-            .sample(tr.t[k])
-            .map_err(|e| VerifyError::Setup(format!("reference: {e}")))?;
-        let ed = r.qd[0] - tr.qd[k];
-        e_dot_true.push(ed);
-        s_true.push(p.surface(tr.e_true[k], ed));
-    }
+    let (e_dot_true, s_true) = true_surface(exp, tr, &p)?;
     // Measured |s_true − s_ctrl| (reported); the checks use its a-priori bound W_s.
     let w_max = s_true
         .iter()
@@ -905,6 +872,75 @@ pub fn check_trace(
         window_start: from,
         e_true_tail_max: maxabs(tail),
     })
+}
+
+/// The single joint's declared reference amplitude and frequency and disturbance level (bias +
+/// amplitude), the inputs of the a-priori bounds.
+fn declared_reference_and_disturbance(exp: &Experiment) -> (f64, f64, f64) {
+    let (amp, om) = match &exp.file.reference {
+        ReferenceSpec::JointSine {
+            amplitude, omega, ..
+        } => (
+            amplitude.first().copied().unwrap_or(0.0).abs(),
+            omega.first().copied().unwrap_or(0.0).abs(),
+        ),
+        ReferenceSpec::CartesianCircle { .. } => (0.0, 0.0),
+    };
+    let dist = exp.file.disturbance.as_ref().map_or(0.0, |d| {
+        d.bias.first().copied().unwrap_or(0.0).abs()
+            + d.amplitude.first().copied().unwrap_or(0.0).abs()
+    });
+    (amp, om, dist)
+}
+
+/// The maxima measured on the trace `tr` (sample period `ts`).
+fn measured_maxima(
+    tr: &JointTrace,
+    p: &TsmParams,
+    reaching: ReachingLaw,
+    ts: f64,
+) -> MeasuredMaxima {
+    let maxabs = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let diffmax = |v: &[f64]| {
+        v.windows(2)
+            .fold(0.0f64, |a, w| a.max(((w[1] - w[0]) / ts).abs()))
+    };
+    MeasuredMaxima {
+        e_dot: maxabs(&tr.e_dot),
+        e_ddot: diffmax(&tr.e_dot),
+        link_velocity: maxabs(&tr.qd),
+        link_acceleration: diffmax(&tr.qd),
+        required_error_acc: tr.e.iter().zip(&tr.e_dot).fold(0.0f64, |a, (e, ed)| {
+            a.max(p.required_error_acceleration(*e, *ed, reaching).abs())
+        }),
+        torque_error: tr
+            .tau_k
+            .iter()
+            .zip(&tr.tau_k_star)
+            .fold(0.0f64, |a, (x, y)| a.max((x - y).abs())),
+    }
+}
+
+/// The true ė and s per sample of `tr` (from the plant's link state and the analytic
+/// reference).
+fn true_surface(
+    exp: &Experiment,
+    tr: &JointTrace,
+    p: &TsmParams,
+) -> Result<(Vec<f64>, Vec<f64>), VerifyError> {
+    let n = tr.t.len();
+    let mut e_dot_true = Vec::with_capacity(n);
+    let mut s_true = Vec::with_capacity(n);
+    for k in 0..n {
+        let r = exp
+            .reference
+            .sample(tr.t[k])
+            .map_err(|e| VerifyError::Setup(format!("reference: {e}")))?;
+        let ed = r.qd[0] - tr.qd[k];
+        e_dot_true.push(ed);
+        s_true.push(p.surface(tr.e_true[k], ed));
+    }
+    Ok((e_dot_true, s_true))
 }
 
 #[cfg(test)]

@@ -1,5 +1,6 @@
 //! The crate's layout, checked on its source text: no module imports one that (directly or
-//! through others) imports it.
+//! through others) imports it, and no function outside the tests is longer than
+//! [`MAX_FN_LINES`] lines.
 //!
 //! A module is a file of `src/` (`src/a/b.rs` is `a::b`, `src/a/mod.rs` and `src/a.rs` are
 //! `a`). Module `m` depends on module `n` where the code of `m` (comments and string literals
@@ -11,6 +12,9 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+
+/// The longest a function outside the tests may be (its `fn` line to its closing brace).
+const MAX_FN_LINES: usize = 150;
 
 /// `src` with comments and the contents of string and char literals replaced by spaces
 /// (newlines kept, so line numbers stay).
@@ -452,4 +456,99 @@ fn the_cycle_check_sees_groups_super_and_child_paths_and_nothing_else() {
         .filter(|(m, _)| m != &vec!["e".to_string()])
         .collect();
     assert!(cycle(&without).is_none());
+}
+
+/// `(name, first line, lines)` of every function with a body in `code`, before line `until`
+/// (0: to the end).
+fn functions(code: &str, until: usize) -> Vec<(String, usize, usize)> {
+    let c: Vec<char> = code.chars().collect();
+    let mut line = 1;
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < c.len() {
+        if c[i] == '\n' {
+            line += 1;
+        }
+        let boundary = i == 0 || !(c[i - 1].is_alphanumeric() || c[i - 1] == '_');
+        if boundary && c[i..].starts_with(&['f', 'n', ' ']) {
+            let (fname, _) = ident(&c, skip_ws(&c, i + 3));
+            if until > 0 && line >= until {
+                break;
+            }
+            // The body: the first `{` before a `;` (a declaration has none).
+            let mut k = i + 3;
+            while k < c.len() && c[k] != '{' && c[k] != ';' {
+                k += 1;
+            }
+            if !fname.is_empty() && c.get(k) == Some(&'{') {
+                let mut depth = 0;
+                let mut end = k;
+                while end < c.len() {
+                    match c[end] {
+                        '{' => depth += 1,
+                        '}' => {
+                            depth -= 1;
+                            if depth == 0 {
+                                break;
+                            }
+                        }
+                        _ => {}
+                    }
+                    end += 1;
+                }
+                let lines = c[i..=end.min(c.len() - 1)]
+                    .iter()
+                    .filter(|x| **x == '\n')
+                    .count()
+                    + 1;
+                out.push((fname, line, lines));
+            }
+        }
+        i += 1;
+    }
+    out
+}
+
+#[test]
+fn no_function_outside_the_tests_is_longer_than_the_limit() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut sources: Vec<(PathBuf, String, usize)> = crate_files()
+        .into_iter()
+        .map(|f| (f.path, f.code, f.tests_from))
+        .collect();
+    for e in std::fs::read_dir(root.join("examples")).unwrap() {
+        let p = e.unwrap().path();
+        let code = code_only(&std::fs::read_to_string(&p).unwrap());
+        sources.push((p, code, 0));
+    }
+    let mut long = Vec::new();
+    let mut seen = 0;
+    for (path, code, tests_from) in &sources {
+        for (name, line, lines) in functions(code, *tests_from) {
+            seen += 1;
+            if lines > MAX_FN_LINES {
+                long.push(format!(
+                    "{}:{line} fn {name}: {lines} lines",
+                    path.display()
+                ));
+            }
+        }
+    }
+    assert!(seen > 200, "only {seen} functions found");
+    assert!(
+        long.is_empty(),
+        "functions longer than {MAX_FN_LINES} lines:\n{}",
+        long.join("\n")
+    );
+}
+
+#[test]
+fn function_lengths_are_counted_from_fn_to_its_closing_brace() {
+    let code = code_only(
+        "fn a() {\n    let s = \"}\";\n}\ntrait T { fn d(&self); }\nfn b() -> u8 { 1 }\n#[cfg(test)]\nmod tests {\n fn c() {}\n}\n",
+    );
+    assert_eq!(
+        functions(&code, 6),
+        [("a".to_string(), 1, 3), ("b".to_string(), 5, 1)]
+    );
 }
