@@ -13,12 +13,14 @@
 //! `identity` is everything the results depend on (for a campaign the spec as the JSON
 //! document states it, with the seed and case counts, and the SHA-256 of the spec and
 //! experiment files; for `verify` its options); `results` are the command's per-case records,
-//! floats as their IEEE-754 bits (`nsa_campaign::shard`, `nsa_verification::shard`). [`check`]
+//! floats as their IEEE-754 bits (`nsa_verification::shard`, the helpers every sharded
+//! command uses, and `nsa_campaign::shard`). [`check`]
 //! refuses partials that do not belong together, naming the files.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
+use nsa_verification::shard::indices;
 use serde_json::{json, Value};
 
 /// The `format` of a partial result.
@@ -298,7 +300,7 @@ pub fn check(parts: &mut [Partial]) -> anyhow::Result<()> {
     if !missing.is_empty() {
         let cases: Vec<usize> = missing
             .iter()
-            .flat_map(|&k| (k..first.total).step_by(n))
+            .flat_map(|&k| indices(first.total, k, n))
             .collect();
         bail!(
             "incomplete: shard(s) {} of {n} missing (given: {}), so {} of the {} cases are missing{}",
@@ -321,7 +323,7 @@ pub fn check(parts: &mut [Partial]) -> anyhow::Result<()> {
         );
     }
     for p in parts.iter() {
-        let want: Vec<usize> = (p.shard.k..p.total).step_by(n).collect();
+        let want = indices(p.total, p.shard.k, n);
         if p.indices != want {
             let lost: Vec<usize> = want
                 .iter()

@@ -186,7 +186,8 @@ fn run_shard(args: &Args, shard: super::shard::Shard) -> anyhow::Result<ExitCode
              writes claims.json and claims.md)"
         );
     }
-    let cases = nsa_verification::shard::indices(args.cases, shard.k, shard.n);
+    let indices = nsa_verification::shard::indices(args.cases, shard.k, shard.n);
+    let cases: Vec<u64> = indices.iter().map(|&i| i as u64).collect();
     eprintln!(
         "verify: shard {shard}: {} of the {} reduced-loop cases",
         cases.len(),
@@ -196,7 +197,6 @@ fn run_shard(args: &Args, shard: super::shard::Shard) -> anyhow::Result<ExitCode
     let outcomes =
         nsa_verification::property::run_indices(&cases, args.seed, args.threads, &progress)
             .context("verification")?;
-    let indices: Vec<usize> = cases.iter().map(|&i| i as usize).collect();
     let doc = super::shard::document(
         "verify",
         identity(args),

@@ -1,21 +1,110 @@
-//! Shards of the generated cases: shard K of N checks exactly the cases whose index i has
-//! i mod N = K ([`indices`]); its outcomes travel bit-exactly as JSON ([`outcomes_json`],
-//! [`outcomes_from_json`]: every f64 as the integer of its IEEE-754 bits, so NaN, ±∞ and −0
-//! survive and no decimal round trip is involved), and the merge folds all shards' outcomes
-//! in index order ([`crate::property::summarize`]), which gives the summary of the unsharded
-//! run bit for bit. The case inputs depend on the seed and the index only
-//! ([`crate::property::case_at`]), never on which other cases run.
+//! Shards of generated cases and their bit-exact partial results, for every command that
+//! shards (`verify`, `campaign`): shard K of N runs exactly the cases whose index i has
+//! i mod N = K ([`indices`]); results travel as JSON with every f64 as the integer of its
+//! IEEE-754 bits ([`bits`], [`bits_list`]; read back through [`Fields`]), so NaN, ±∞ and −0
+//! survive and no decimal round trip is involved.
+//!
+//! The reduced-loop cases of `verify`: their outcomes go out with [`outcomes_json`] and come
+//! back with [`outcomes_from_json`]; the merge folds all shards' outcomes in index order
+//! ([`crate::property::summarize`]), which gives the summary of the unsharded run bit for bit.
+//! The case inputs depend on the seed and the index only ([`crate::property::case_at`]), never
+//! on which other cases run. (The campaign's results: `nsa_campaign::shard`.)
 
 use crate::property::{CaseOutcome, CaseStats};
 use crate::reduced::CheckKind;
 use serde_json::{json, Value};
 
-/// The indices of shard `k` of `n` among `total` cases: i < total with i mod n = k.
-pub fn indices(total: usize, k: usize, n: usize) -> Vec<u64> {
+/// The indices of shard `k` of `n` among `total` cases: i < total with i mod n = k (none for
+/// n = 0).
+pub fn indices(total: usize, k: usize, n: usize) -> Vec<usize> {
     if n == 0 {
         return Vec::new();
     }
-    (k..total).step_by(n).map(|i| i as u64).collect()
+    (k..total).step_by(n).collect()
+}
+
+/// An f64 as the integer of its bits.
+pub fn bits(x: f64) -> Value {
+    json!(x.to_bits())
+}
+
+/// An optional f64 as its bits, or null.
+pub fn opt_bits(x: Option<f64>) -> Value {
+    x.map_or(Value::Null, bits)
+}
+
+/// A list of f64 as the integers of their bits.
+pub fn bits_list(v: &[f64]) -> Value {
+    json!(v.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+}
+
+/// An optional list of f64 as their bits, or null.
+pub fn opt_bits_list(v: Option<&[f64]>) -> Value {
+    v.map_or(Value::Null, bits_list)
+}
+
+/// The fields of one JSON entry of a partial result, read back; an error names the entry
+/// (`at`) and the key.
+pub struct Fields<'a> {
+    pub v: &'a Value,
+    pub at: String,
+}
+
+impl Fields<'_> {
+    pub fn get(&self, key: &str) -> Result<&Value, String> {
+        self.v
+            .get(key)
+            .ok_or_else(|| format!("{}: missing \"{key}\"", self.at))
+    }
+
+    /// An f64 from its bits ([`bits`]).
+    pub fn float(&self, key: &str) -> Result<f64, String> {
+        self.get(key)?.as_u64().map(f64::from_bits).ok_or_else(|| {
+            format!(
+                "{}: \"{key}\" is not the bits of a float (an unsigned integer)",
+                self.at
+            )
+        })
+    }
+
+    /// An optional f64 ([`opt_bits`]).
+    pub fn opt_float(&self, key: &str) -> Result<Option<f64>, String> {
+        match self.get(key)? {
+            Value::Null => Ok(None),
+            _ => self.float(key).map(Some),
+        }
+    }
+
+    /// A list of f64 from their bits ([`bits_list`]).
+    pub fn floats(&self, key: &str) -> Result<Vec<f64>, String> {
+        self.get(key)?
+            .as_array()
+            .and_then(|a| {
+                a.iter()
+                    .map(|x| x.as_u64().map(f64::from_bits))
+                    .collect::<Option<Vec<_>>>()
+            })
+            .ok_or_else(|| {
+                format!(
+                    "{}: \"{key}\" is not a list of float bits (unsigned integers)",
+                    self.at
+                )
+            })
+    }
+
+    /// An optional list of f64 ([`opt_bits_list`]).
+    pub fn opt_floats(&self, key: &str) -> Result<Option<Vec<f64>>, String> {
+        match self.get(key)? {
+            Value::Null => Ok(None),
+            _ => self.floats(key).map(Some),
+        }
+    }
+
+    pub fn flag(&self, key: &str) -> Result<bool, String> {
+        self.get(key)?
+            .as_bool()
+            .ok_or_else(|| format!("{}: \"{key}\" is not true or false", self.at))
+    }
 }
 
 fn kind_name(k: CheckKind) -> &'static str {
@@ -35,14 +124,6 @@ const KINDS: [CheckKind; 5] = [
     CheckKind::ErrorEnvelope,
     CheckKind::SlidingRate,
 ];
-
-fn bits(x: f64) -> Value {
-    json!(x.to_bits())
-}
-
-fn opt_bits(x: Option<f64>) -> Value {
-    x.map_or(Value::Null, bits)
-}
 
 /// The outcomes as a JSON array, one object per case; floats as their bits.
 pub fn outcomes_json(outcomes: &[CaseOutcome]) -> Value {
@@ -90,30 +171,6 @@ pub fn outcomes_json(outcomes: &[CaseOutcome]) -> Value {
     )
 }
 
-fn field<'a>(v: &'a Value, key: &str, at: &str) -> Result<&'a Value, String> {
-    v.get(key).ok_or_else(|| format!("{at}: missing \"{key}\""))
-}
-
-fn f(v: &Value, key: &str, at: &str) -> Result<f64, String> {
-    field(v, key, at)?
-        .as_u64()
-        .map(f64::from_bits)
-        .ok_or_else(|| format!("{at}: \"{key}\" is not the bits of a float (an unsigned integer)"))
-}
-
-fn opt_f(v: &Value, key: &str, at: &str) -> Result<Option<f64>, String> {
-    match field(v, key, at)? {
-        Value::Null => Ok(None),
-        _ => f(v, key, at).map(Some),
-    }
-}
-
-fn flag(v: &Value, key: &str, at: &str) -> Result<bool, String> {
-    field(v, key, at)?
-        .as_bool()
-        .ok_or_else(|| format!("{at}: \"{key}\" is not true or false"))
-}
-
 /// The outcomes back from [`outcomes_json`]; an error names the entry and the key.
 pub fn outcomes_from_json(v: &Value) -> Result<Vec<CaseOutcome>, String> {
     let arr = v
@@ -122,15 +179,28 @@ pub fn outcomes_from_json(v: &Value) -> Result<Vec<CaseOutcome>, String> {
     arr.iter()
         .enumerate()
         .map(|(n, o)| {
-            let at = format!("outcome {n}");
-            let index = field(o, "index", &at)?
+            let e = Fields {
+                v: o,
+                at: format!("outcome {n}"),
+            };
+            let index = e
+                .get("index")?
                 .as_u64()
-                .ok_or_else(|| format!("{at}: \"index\" is not an unsigned integer"))?;
+                .ok_or_else(|| format!("{}: \"index\" is not an unsigned integer", e.at))?;
             let at = format!("outcome {n} (case {index})");
-            let stats = match field(o, "stats", &at)? {
+            let e = Fields {
+                v: o,
+                at: at.clone(),
+            };
+            let stats = match e.get("stats")? {
                 Value::Null => None,
                 s => {
-                    let violations = field(s, "violations", &at)?
+                    let s = Fields {
+                        v: s,
+                        at: at.clone(),
+                    };
+                    let violations = s
+                        .get("violations")?
                         .as_array()
                         .ok_or_else(|| format!("{at}: \"violations\" is not an array"))?
                         .iter()
@@ -142,7 +212,7 @@ pub fn outcomes_from_json(v: &Value) -> Result<Vec<CaseOutcome>, String> {
                                 .ok_or_else(|| format!("{at}: unknown check {k}"))
                         })
                         .collect::<Result<Vec<_>, _>>()?;
-                    let rate = match field(s, "rate", &at)? {
+                    let rate = match s.get("rate")? {
                         Value::Null => None,
                         r => {
                             let r: Vec<f64> = r
@@ -157,27 +227,27 @@ pub fn outcomes_from_json(v: &Value) -> Result<Vec<CaseOutcome>, String> {
                         }
                     };
                     Some(CaseStats {
-                        lag: f(s, "lag", &at)?,
-                        dist_amplitude: f(s, "dist_amplitude", &at)?,
-                        alpha: f(s, "alpha", &at)?,
+                        lag: s.float("lag")?,
+                        dist_amplitude: s.float("dist_amplitude")?,
+                        alpha: s.float("alpha")?,
                         violations,
-                        reaching_conclusive: flag(s, "reaching_conclusive", &at)?,
-                        s0: f(s, "s0", &at)?,
-                        band_target: f(s, "band_target", &at)?,
-                        reach_measured: opt_f(s, "reach_measured", &at)?,
-                        reach_predicted: f(s, "reach_predicted", &at)?,
-                        reach_lower: f(s, "reach_lower", &at)?,
-                        s_max_after: opt_f(s, "s_max_after", &at)?,
-                        d_max: f(s, "d_max", &at)?,
-                        d_measured_max: f(s, "d_measured_max", &at)?,
+                        reaching_conclusive: s.flag("reaching_conclusive")?,
+                        s0: s.float("s0")?,
+                        band_target: s.float("band_target")?,
+                        reach_measured: s.opt_float("reach_measured")?,
+                        reach_predicted: s.float("reach_predicted")?,
+                        reach_lower: s.float("reach_lower")?,
+                        s_max_after: s.opt_float("s_max_after")?,
+                        d_max: s.float("d_max")?,
+                        d_measured_max: s.float("d_measured_max")?,
                         rate,
                     })
                 }
             };
             Ok(CaseOutcome {
                 index,
-                holds: flag(o, "holds", &at)?,
-                uncovered: flag(o, "uncovered", &at)?,
+                holds: e.flag("holds")?,
+                uncovered: e.flag("uncovered")?,
                 stats,
             })
         })
@@ -192,14 +262,14 @@ mod tests {
 
     #[test]
     fn shard_indices_partition_the_cases() {
-        let all: Vec<u64> = {
-            let mut v: Vec<u64> = (0..3).flat_map(|k| indices(10, k, 3)).collect();
+        let all: Vec<usize> = {
+            let mut v: Vec<usize> = (0..3).flat_map(|k| indices(10, k, 3)).collect();
             v.sort();
             v
         };
-        assert_eq!(all, (0..10).collect::<Vec<u64>>());
+        assert_eq!(all, (0..10).collect::<Vec<usize>>());
         assert_eq!(indices(10, 1, 3), vec![1, 4, 7]);
-        assert_eq!(indices(2, 3, 4), Vec::<u64>::new());
+        assert_eq!(indices(2, 3, 4), Vec::<usize>::new());
     }
 
     /// Three shards, their outcomes through JSON text, merged: the summary of the unsharded
@@ -210,7 +280,8 @@ mod tests {
         let whole = run_cases(n, seed, 2).unwrap();
         let mut all = Vec::new();
         for k in 0..3 {
-            let o = run_indices(&indices(n, k, 3), seed, 1, &Progress::default()).unwrap();
+            let cases: Vec<u64> = indices(n, k, 3).into_iter().map(|i| i as u64).collect();
+            let o = run_indices(&cases, seed, 1, &Progress::default()).unwrap();
             let text = serde_json::to_string(&outcomes_json(&o)).unwrap();
             let back = outcomes_from_json(&serde_json::from_str(&text).unwrap()).unwrap();
             assert_eq!(back, o);

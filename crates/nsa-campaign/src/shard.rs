@@ -2,7 +2,7 @@
 //! ([`indices`], with [`crate::Campaign::run_cases`]); its results travel bit-exactly as JSON
 //! ([`results_json`], [`results_from_json`]: every f64 of the metrics and the prediction as the
 //! integer of its IEEE-754 bits, so NaN, ±∞ and −0 survive and no decimal round trip is
-//! involved). A case's values depend on the seed and its index only (see [`crate::cases`]), and
+//! involved; the helpers are those of every sharded command, `nsa_verification::shard`). A case's values depend on the seed and its index only (see [`crate::cases`]), and
 //! each run starts from the case's own initial state, so the merged results are the unsharded
 //! results bit for bit. The case's factors and corner flag are not carried: the merge takes
 //! them from its own [`crate::Campaign`], which draws the same cases.
@@ -11,20 +11,13 @@ use serde_json::{json, Value};
 
 use crate::{Campaign, CaseMetrics, CaseResult};
 
-/// The case indices of shard `k` of `n` in a campaign of `total` cases: i mod n = k.
-pub fn indices(total: usize, k: usize, n: usize) -> Vec<usize> {
-    if n == 0 {
-        return Vec::new();
-    }
-    (k..total).step_by(n).collect()
-}
+pub use nsa_verification::shard::indices;
+use nsa_verification::shard::{bits_list as bits, opt_bits_list, Fields};
 
-fn bits(v: &[f64]) -> Value {
-    json!(v.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
-}
-
-fn opt_bits(v: &Option<Vec<f64>>) -> Value {
-    v.as_deref().map_or(Value::Null, bits)
+/// An optional f64 as a list of none or one float's bits (the encoding of the partial-result
+/// format for the metrics' optional numbers).
+fn opt_one(x: Option<f64>) -> Value {
+    opt_bits_list(x.as_ref().map(std::slice::from_ref))
 }
 
 /// The results as a JSON array (one object per result; floats as their bits).
@@ -53,71 +46,30 @@ pub fn results_json(results: &[CaseResult]) -> Value {
                     "controller": r.controller,
                     "max_abs_error": bits(max_abs_error),
                     "rms_error": bits(rms_error),
-                    "cartesian_rmse_mm": opt_bits(&cartesian_rmse_mm.map(|x| vec![x])),
+                    "cartesian_rmse_mm": opt_one(*cartesian_rmse_mm),
                     "saturation_fraction": bits(saturation_fraction),
                     "torque_hf_rms": bits(torque_hf_rms),
                     "diverged": diverged,
-                    "diverged_at": opt_bits(&diverged_at.map(|x| vec![x])),
+                    "diverged_at": opt_one(*diverged_at),
                     "limit_cycle": limit_cycle,
                     "limit_cycle_joints": limit_cycle_joints,
                     "limit_cycle_amplitude": bits(limit_cycle_amplitude),
                     "limit_cycle_frequency_hz": bits(limit_cycle_frequency_hz),
-                    "max_abs_s": opt_bits(max_abs_s),
+                    "max_abs_s": opt_bits_list(max_abs_s.as_deref()),
                     "failure": failure,
-                    "predicted_s_bound": opt_bits(&r.predicted_s_bound),
+                    "predicted_s_bound": opt_bits_list(r.predicted_s_bound.as_deref()),
                 })
             })
             .collect(),
     )
 }
 
-struct Entry<'a> {
-    v: &'a Value,
-    at: String,
-}
-
-impl Entry<'_> {
-    fn get(&self, key: &str) -> Result<&Value, String> {
-        self.v
-            .get(key)
-            .ok_or_else(|| format!("{}: missing \"{key}\"", self.at))
-    }
-
-    fn floats(&self, key: &str) -> Result<Vec<f64>, String> {
-        self.get(key)?
-            .as_array()
-            .and_then(|a| {
-                a.iter()
-                    .map(|x| x.as_u64().map(f64::from_bits))
-                    .collect::<Option<Vec<_>>>()
-            })
-            .ok_or_else(|| {
-                format!(
-                    "{}: \"{key}\" is not a list of float bits (unsigned integers)",
-                    self.at
-                )
-            })
-    }
-
-    fn opt_floats(&self, key: &str) -> Result<Option<Vec<f64>>, String> {
-        match self.get(key)? {
-            Value::Null => Ok(None),
-            _ => self.floats(key).map(Some),
-        }
-    }
-
-    fn opt_float(&self, key: &str) -> Result<Option<f64>, String> {
-        match self.opt_floats(key)? {
-            None => Ok(None),
-            Some(v) if v.len() == 1 => Ok(Some(v[0])),
-            Some(_) => Err(format!("{}: \"{key}\" is not one float", self.at)),
-        }
-    }
-
-    fn flag(&self, key: &str) -> Result<bool, String> {
-        self.get(key)?
-            .as_bool()
-            .ok_or_else(|| format!("{}: \"{key}\" is not true or false", self.at))
+/// An optional f64 written by [`opt_one`].
+fn opt_one_back(e: &Fields, key: &str) -> Result<Option<f64>, String> {
+    match e.opt_floats(key)? {
+        None => Ok(None),
+        Some(v) if v.len() == 1 => Ok(Some(v[0])),
+        Some(_) => Err(format!("{}: \"{key}\" is not one float", e.at)),
     }
 }
 
@@ -131,7 +83,7 @@ pub fn results_from_json(campaign: &Campaign, v: &Value) -> Result<Vec<CaseResul
     arr.iter()
         .enumerate()
         .map(|(n, v)| {
-            let e = Entry {
+            let e = Fields {
                 v,
                 at: format!("result {n}"),
             };
@@ -153,7 +105,7 @@ pub fn results_from_json(campaign: &Campaign, v: &Value) -> Result<Vec<CaseResul
                 .filter(|c| campaign.laws.iter().any(|(n, _)| n == c))
                 .ok_or_else(|| format!("{}: \"controller\" is not one of the spec's", e.at))?
                 .to_string();
-            let e = Entry {
+            let e = Fields {
                 v,
                 at: format!("result {n} (case {case}, {controller})"),
             };
@@ -172,11 +124,11 @@ pub fn results_from_json(campaign: &Campaign, v: &Value) -> Result<Vec<CaseResul
             let metrics = CaseMetrics {
                 max_abs_error: e.floats("max_abs_error")?,
                 rms_error: e.floats("rms_error")?,
-                cartesian_rmse_mm: e.opt_float("cartesian_rmse_mm")?,
+                cartesian_rmse_mm: opt_one_back(&e, "cartesian_rmse_mm")?,
                 saturation_fraction: e.floats("saturation_fraction")?,
                 torque_hf_rms: e.floats("torque_hf_rms")?,
                 diverged: e.flag("diverged")?,
-                diverged_at: e.opt_float("diverged_at")?,
+                diverged_at: opt_one_back(&e, "diverged_at")?,
                 limit_cycle: e.flag("limit_cycle")?,
                 limit_cycle_joints,
                 limit_cycle_amplitude: e.floats("limit_cycle_amplitude")?,
