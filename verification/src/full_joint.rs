@@ -94,7 +94,7 @@ use nsa_control::tsm::{ReachingLaw, TsmParams};
 use nsa_control::ReferenceSpec;
 use nsa_experiment::config::Disturbance;
 use nsa_experiment::Experiment;
-use nsa_plant::encoder::splitmix64 as splitmix;
+use nsa_plant::encoder::{splitmix64, uniform, unit};
 use nsa_plant::PlantParams;
 use serde::Serialize;
 
@@ -144,12 +144,18 @@ pub struct FullJointCase {
 struct Draw(u64);
 
 impl Draw {
+    /// The next 64 bits: the state is iterated through splitmix64 (x ← splitmix64(x)), not
+    /// advanced by the golden gamma as in `nsa_plant::encoder::SplitMix64`; the generated
+    /// cases are those of this stream.
+    fn next(&mut self) -> u64 {
+        self.0 = splitmix64(self.0);
+        self.0
+    }
     fn unit(&mut self) -> f64 {
-        self.0 = splitmix(self.0);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        unit(self.next())
     }
     fn uni(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
+        uniform(self.next(), lo, hi)
     }
 }
 
@@ -195,7 +201,7 @@ pub fn experiment_gains(name: &str) -> Option<TsmParams> {
 /// ω_n ∈ [250, 400] rad/s and f_c ∈ [25, 60] Hz. Run length 3 s. Every plant parameter not
 /// named (friction, hysteresis, encoders, motor, torque limit) is that of models/nsa-joint.toml.
 pub fn case_at(seed: u64, index: u64) -> FullJointCase {
-    let mut d = Draw(splitmix(seed ^ splitmix(index ^ 0x6675_6c6c_6a6f_696e)));
+    let mut d = Draw(splitmix64(seed ^ splitmix64(index ^ 0x6675_6c6c_6a6f_696e)));
     let pick = d.unit();
     let (gains, tsm, reaching) = if pick < 0.125 {
         ("tsm", experiment_gains("tsm"), ReachingLaw::Saturated)
@@ -1292,8 +1298,8 @@ mod tests {
         for trial in 0..200 {
             let (mut x, mut pk, mut n) = (s0, kick, 0u64);
             while x.abs() > band.target && n < 100_000 {
-                seed = splitmix(seed);
-                let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+                seed = splitmix64(seed);
+                let u = unit(seed);
                 let (k, w) = match trial {
                     0 => (0.9, 1.0),
                     1 => (1.1, -1.0),

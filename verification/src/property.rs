@@ -32,12 +32,16 @@ use crate::progress::Progress;
 use crate::reduced::{CaseReport, CheckKind, ReducedCase, ReducedLoop, TS};
 use nsa_control::tsm::{ReachingLaw, TsmParams};
 
-fn unit(g: &mut Gen) -> f64 {
-    (u64::arbitrary(g) >> 11) as f64 / (1u64 << 53) as f64
+/// Uniform in [0, 1) from the next 64 bits of `g` (`nsa_plant::encoder::unit`). The bits are
+/// quickcheck's `u64::arbitrary`, which returns one of its edge values (0, 1, u64::MAX, …) one
+/// time in ten: the generated cases meet the edges of their ranges more often than uniformly.
+pub(crate) fn unit(g: &mut Gen) -> f64 {
+    nsa_plant::encoder::unit(u64::arbitrary(g))
 }
 
-fn uni(g: &mut Gen, lo: f64, hi: f64) -> f64 {
-    lo + (hi - lo) * unit(g)
+/// Uniform in [lo, hi) from the next 64 bits of `g` ([`unit`]).
+pub(crate) fn uni(g: &mut Gen, lo: f64, hi: f64) -> f64 {
+    nsa_plant::encoder::uniform(u64::arbitrary(g), lo, hi)
 }
 
 /// All fields within 1e-3 relative of each other (so shrinking by halving terminates).

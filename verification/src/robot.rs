@@ -90,7 +90,7 @@ use serde::Serialize;
 use crate::certify::interval::Interval;
 use crate::error::VerifyError;
 use crate::perturbation::{AprioriBounds, MeasuredMaxima};
-use crate::property::Histogram;
+use crate::property::{uni, unit, Histogram};
 use crate::reduced::{
     evaluate_trace, predict, CheckKind, Checks, ReducedTrace, EXACT_STATE_FLOOR, SUBSTEPS, TS,
 };
@@ -270,14 +270,6 @@ pub struct RobotCase {
     pub payload: f64,
     /// b_i/b̂_i.
     pub damping_factor: f64,
-}
-
-fn unit(g: &mut Gen) -> f64 {
-    (u64::arbitrary(g) >> 11) as f64 / (1u64 << 53) as f64
-}
-
-fn uni(g: &mut Gen, lo: f64, hi: f64) -> f64 {
-    lo + (hi - lo) * unit(g)
 }
 
 /// Case `index` of joint `joint` for `seed` (deterministic from the three).

@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use nsa_control::tsm::{ReachingLaw, TsmParams};
+use nsa_plant::encoder::SplitMix64;
 use nsa_verification::certify::interval::{self, Interval, Num};
 use nsa_verification::certify::{self, CertBox, CertVerdict, ClaimPart};
 use nsa_verification::claims;
@@ -27,20 +28,17 @@ fn encloses(i: &Interval, exact: &BigRational) -> bool {
     q(i.lo) <= *exact && *exact <= q(i.hi)
 }
 
-/// SplitMix64: a small deterministic generator for the test values.
-struct Rng(u64);
+/// SplitMix64 (`nsa_plant::encoder::SplitMix64`): a small deterministic generator for the test
+/// values.
+struct Rng(SplitMix64);
 
 impl Rng {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     /// Uniform in [lo, hi).
     fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * ((self.next() >> 11) as f64 / (1u64 << 53) as f64)
+        self.0.uniform(lo, hi)
     }
     /// Uniform integer in [lo, hi).
     fn int(&mut self, lo: i32, hi: i32) -> i32 {
@@ -62,7 +60,7 @@ fn sample_interval(rng: &mut Rng) -> Interval {
 
 #[test]
 fn arithmetic_encloses_the_exact_rational_result() {
-    let mut rng = Rng(10);
+    let mut rng = Rng(SplitMix64(10));
     for _ in 0..4000 {
         let (x, y) = (sample_interval(&mut rng), sample_interval(&mut rng));
         // The range of a rational operation over a box is attained at its corners
@@ -95,7 +93,7 @@ fn arithmetic_encloses_the_exact_rational_result() {
 #[test]
 fn powers_enclose_the_exact_root_by_integer_comparison() {
     // y = x^(3/2) exactly iff y² = x³; y = x^(1/2) iff y² = x. Both sides are dyadic rationals.
-    let mut rng = Rng(11);
+    let mut rng = Rng(SplitMix64(11));
     for _ in 0..4000 {
         let x = sample(&mut rng).abs();
         let xi = Interval::point(x);
@@ -171,7 +169,7 @@ fn phi_series_enclose_the_exact_rational_series() {
 
 #[test]
 fn interval_law_at_points_is_the_f64_law_of_nsa_control() {
-    let mut rng = Rng(12);
+    let mut rng = Rng(SplitMix64(12));
     let p = gains();
     let laws = [ReachingLaw::Saturated, ReachingLaw::Power];
     for _ in 0..5000 {

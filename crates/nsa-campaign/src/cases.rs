@@ -18,6 +18,7 @@
 //! encoder sample read 0 ([`nsa_experiment::Experiment::first_sample_fault`]).
 
 use nsa_experiment::{Disturbance, Experiment, ExperimentError};
+use nsa_plant::encoder::SplitMix64;
 use nsa_plant::PlantParams;
 use serde::Serialize;
 
@@ -57,25 +58,6 @@ impl Case {
     }
 }
 
-/// SplitMix64 (Steele, Lea, Flood 2014): a small, fully specified generator, so the cases of
-/// a seed are the same on every platform and in every version of the dependencies.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1) with 53 random bits.
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-}
-
 /// Every case of the spec: corners (if asked) then `spec.cases` sampled ones.
 pub fn generate(spec: &CampaignSpec) -> Vec<Case> {
     let ranges = spec.range_factors();
@@ -86,7 +68,11 @@ pub fn generate(spec: &CampaignSpec) -> Vec<Case> {
     };
     (0..n_corners + spec.cases)
         .map(|index| {
-            let mut rng = SplitMix(spec.seed ^ (index as u64).wrapping_mul(0xD1B5_4A32_D192_ED03));
+            // SplitMix64 (Steele, Lea, Flood 2014): a small, fully specified generator, so the
+            // cases of a seed are the same on every platform and in every version of the
+            // dependencies.
+            let mut rng =
+                SplitMix64(spec.seed ^ (index as u64).wrapping_mul(0xD1B5_4A32_D192_ED03));
             let mut values = [0.0; FACTORS.len()];
             for (k, f) in FACTORS.iter().enumerate() {
                 let u = rng.unit();

@@ -65,13 +65,50 @@ pub fn splitmix64(mut x: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The 53 high bits of `bits` as a number in [0, 1): the one uniform draw of the project's
+/// generators (the campaign's cases, the verification's generated cases, the encoder noise).
+#[inline]
+pub fn unit(bits: u64) -> f64 {
+    (bits >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// `bits` as a uniform number in [lo, hi) ([`unit`]).
+#[inline]
+pub fn uniform(bits: u64, lo: f64, hi: f64) -> f64 {
+    lo + (hi - lo) * unit(bits)
+}
+
+/// The SplitMix64 generator: each draw is [`splitmix64`] of the state, which then advances by
+/// the golden gamma 0x9E3779B97F4A7C15 (the reference generator of Steele, Lea and Flood).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SplitMix64(pub u64);
+
+impl SplitMix64 {
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        let x = splitmix64(self.0);
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        x
+    }
+
+    /// Uniform in [0, 1) ([`unit`]).
+    pub fn unit(&mut self) -> f64 {
+        unit(self.next_u64())
+    }
+
+    /// Uniform in [lo, hi) ([`uniform`]).
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        uniform(self.next_u64(), lo, hi)
+    }
+}
+
 /// Standard normal sample, a pure function of (seed, channel, index of the noise period).
 pub fn gaussian(seed: u64, channel: u64, k: i64) -> f64 {
     let h1 = splitmix64(seed ^ splitmix64(channel ^ splitmix64(k as u64)));
     let h2 = splitmix64(h1);
     // Uniforms in (0, 1].
     let u1 = ((h1 >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
-    let u2 = (h2 >> 11) as f64 / (1u64 << 53) as f64;
+    let u2 = unit(h2);
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
@@ -129,5 +166,21 @@ impl Encoder {
     /// Link reading at time t.
     pub fn read_link(&self, q: f64, prismatic: bool, t: f64, joint: usize) -> f64 {
         self.quantise(q, self.link_resolution(prismatic), 2 * joint as u64 + 1, t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The reference SplitMix64 stream of seed 0, and the draws in [0, 1) and [lo, hi).
+    #[test]
+    fn splitmix64_is_the_reference_generator() {
+        let mut g = SplitMix64(0);
+        assert_eq!(g.next_u64(), 0xE220_A839_7B1D_CDAF);
+        assert_eq!(g.next_u64(), 0x6E78_9E6A_A1B9_65F4);
+        assert_eq!(unit(0), 0.0);
+        assert_eq!(unit(u64::MAX), 1.0 - 2f64.powi(-53));
+        assert_eq!(uniform(1 << 63, -1.0, 3.0), 1.0);
     }
 }
