@@ -13,7 +13,10 @@ pub mod export;
 #[cfg(feature = "import")]
 pub mod import;
 pub mod types;
+mod xml_escape;
 #[cfg(feature = "import")]
 pub mod xml_read;
 #[cfg(feature = "export")]
 pub mod xml_write;
+
+pub use xml_escape::escape_xml;

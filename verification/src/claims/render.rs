@@ -4,6 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
+use nsa_fmi2::escape_xml;
+
 use super::model::{Check, ClaimsReport, Verdict};
 use super::text::{count, num};
 use crate::certify::{Certificate, Timed};
@@ -83,14 +85,6 @@ pub fn markdown(r: &ClaimsReport) -> String {
     o
 }
 
-fn xml(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-        .replace('\'', "&apos;")
-}
-
 /// JUnit XML: one testcase per check (classname = its basis). A check that failed its
 /// expectation is a `<failure>`; with `strict`, so is any own prediction that does not hold;
 /// a row without a prediction is `<skipped>`.
@@ -114,7 +108,7 @@ pub fn junit(r: &ClaimsReport, strict: bool) -> String {
             o,
             "  <testcase classname=\"claims.{}\" name=\"{}\">",
             c.basis.text(),
-            xml(&c.id)
+            escape_xml(&c.id)
         );
         let summary = format!(
             "verdict {}, expected {}; predicted {} {u}, measured {} {u}, tightness {}",
@@ -129,16 +123,16 @@ pub fn junit(r: &ClaimsReport, strict: bool) -> String {
             let _ = write!(
                 o,
                 "<failure message=\"{}\">{}</failure>",
-                xml(&summary),
-                xml(&c.detail)
+                escape_xml(&summary),
+                escape_xml(&c.detail)
             );
         } else if c.verdict == Verdict::NoPrediction {
-            let _ = write!(o, "<skipped message=\"{}\"/>", xml(&summary));
+            let _ = write!(o, "<skipped message=\"{}\"/>", escape_xml(&summary));
         }
         let _ = writeln!(
             o,
             "<system-out>{}</system-out></testcase>",
-            xml(&format!("{}: {}; {summary}", c.claim, c.computed))
+            escape_xml(&format!("{}: {}; {summary}", c.claim, c.computed))
         );
     }
     o.push_str("</testsuite></testsuites>\n");
