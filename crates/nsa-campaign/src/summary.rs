@@ -64,14 +64,6 @@ pub fn quantile(col: ArrayView1<f64>, p: f64) -> f64 {
     v[lo] + (h - lo as f64) * (v[hi] - v[lo])
 }
 
-fn num(x: f64) -> Value {
-    if x.is_finite() {
-        json!(x)
-    } else {
-        Value::Null
-    }
-}
-
 /// The score of a run for the win counts (lower is better).
 pub fn score(r: &CaseResult) -> f64 {
     if r.metrics.diverged {
@@ -112,7 +104,8 @@ pub fn summary(c: &Campaign, results: &[CaseResult]) -> Value {
                 let v: Vec<Value> = t
                     .columns()
                     .into_iter()
-                    .map(|col| num(quantile(col, p)))
+                    // serde_json writes a non-finite f64 as null.
+                    .map(|col| json!(quantile(col, p)))
                     .collect();
                 if metric == "cartesian_rmse_mm" {
                     v[0].clone()

@@ -10,8 +10,9 @@ fn esc(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
+/// A start, min or max as `modelDescription.xml` writes it ([`crate::xml_write::xml_f64`]).
 fn num(x: Option<f64>) -> String {
-    x.map(|v| format!("{v:?}")).unwrap_or_default()
+    x.map(crate::xml_write::xml_f64).unwrap_or_default()
 }
 
 /// The page: model metadata, the model's own documentation (`extra`, an HTML fragment from
