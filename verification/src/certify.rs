@@ -1,6 +1,7 @@
 //! Certificates, not samples: the quasi-sliding band and the reaching-time bound of the reduced
 //! sampled loop proved with interval arithmetic over a branch-and-bound subdivision of a state
-//! and parameter box (issue 10, item 5).
+//! and parameter box, so the band and the reaching time hold for every point of the box, not
+//! only for the sampled cases.
 //!
 //! # The loop certified
 //! The reduced loop of [`crate::reduced`] in regulation (θ_exp ≡ 0, so e = −θ_l, ė = −θ̇_l),

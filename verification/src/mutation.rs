@@ -1,4 +1,5 @@
-//! Injected bugs for the tests that prove `verify` catches them (issue 10's list).
+//! Injected bugs for the tests that prove `verify` catches them: each names a defect a check
+//! must detect (a wrong bound, a law with a flipped sign, a plant outside its declared box).
 //!
 //! In a normal build nothing here can be switched on: [`active`] is `false` and [`set`] does
 //! nothing. Only the crate's own unit tests (`cfg(test)`) set a mutant, per thread; the parallel
