@@ -1,6 +1,7 @@
 //! Certificates, not samples: the quasi-sliding band and the reaching-time bound of the reduced
 //! sampled loop proved with interval arithmetic over a branch-and-bound subdivision of a state
-//! and parameter box (issue 10, item 5).
+//! and parameter box, so the band and the reaching time hold for every point of the box, not
+//! only for the sampled cases.
 //!
 //! # The loop certified
 //! The reduced loop of [`crate::reduced`] in regulation (θ_exp ≡ 0, so e = −θ_l, ė = −θ̇_l),
@@ -70,12 +71,11 @@ pub mod interval;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+use nsa_control::tsm::{ReachingLaw, TsmParams};
 use nsa_control::OuterLawSpec;
 use nsa_experiment::Experiment;
 use serde::Serialize;
 
-use crate::claims::{Basis, Check, Verdict};
 use crate::error::VerifyError;
 use crate::perturbation::{self, AprioriBounds, StateBounds, SurfaceGains};
 use crate::reduced::{ReducedCase, ReducedLoop, SampledBand, TS};
@@ -338,7 +338,7 @@ impl Plant {
         let v = -e_dot;
         // The real outer law, as Controller::compute and ReducedLoop::simulate call it:
         // a = θ̈_exp − ë* with θ̈_exp = 0, τ* = Ĵ a + b̂ θ̇ (ControlModel::inverse_dynamics).
-        let edd = required_error_acceleration(&self.p, e, e_dot, Psi::Saturated);
+        let edd = required_error_acceleration(&self.p, e, e_dot, ReachingLaw::Saturated);
         let a = T::c(0.0) - edd;
         let u = T::c(self.j_nom) * a + T::c(self.b_nom) * v;
         let j = T::c(self.j_nom) * fj;
@@ -395,7 +395,7 @@ impl Claim {
 
     /// ψ̃(x) = −R(x) = α̃x + β̃ sat(x/δ) of the law (the same formula as `reaching_rate`).
     fn psi_tilde(&self, x: Interval) -> Interval {
-        -interval::reaching_rate(&self.plant.p, x, Psi::Saturated)
+        -interval::reaching_rate(&self.plant.p, x, ReachingLaw::Saturated)
     }
 
     /// T (k_min ψ̃(x) − d'_max): the guaranteed decrease of the comparison map G.
@@ -806,7 +806,7 @@ fn apriori_maxima(plant: &Plant, cb: &CertBox, edr: f64, params: [Interval; 3]) 
             if surface(p, e, ed).intersect(&region).is_none() {
                 continue;
             }
-            let edd = required_error_acceleration(p, e, ed, Psi::Saturated);
+            let edd = required_error_acceleration(p, e, ed, ReachingLaw::Saturated);
             // The state at any time within the sample: the flow over [0, t], t ≤ T.
             let st = plant.step(e, ed, fj, fb, tau, t);
             let v = -st.e_dot_next; // θ̇(t)
@@ -908,7 +908,7 @@ fn predict(cb: &CertBox, plant: &Plant) -> Result<(Prediction, Option<usize>), V
         gamma: p.gamma,
     };
     let bound = perturbation::bound(&gains, &ap, &maxima)?;
-    let sb = SampledBand::new(p, Psi::Saturated, &bound)?;
+    let sb = SampledBand::new(p, ReachingLaw::Saturated, &bound)?;
     let target = cb.band_factor * sb.target;
     let reach_time = if cb.band_factor == 1.0 {
         sb.time_to_target(cb.s_max, bound.d_max).ok()
@@ -979,7 +979,7 @@ fn resimulate(
 ) -> Result<([f64; 2], f64, f64), VerifyError> {
     let case = ReducedCase {
         tsm: *tsm,
-        reaching: Psi::Saturated,
+        reaching: ReachingLaw::Saturated,
         e0: pt[0],
         e_dot0: pt[1],
         ref_amplitude: 0.0,
@@ -1001,6 +1001,19 @@ fn resimulate(
     Ok(([tr.s[0], tr.s[1]], tr.e[1], tr.e_dot[1]))
 }
 
+/// What the branch and bound over a certificate's box found.
+struct Search {
+    /// Sub-boxes examined, leaves proved, outside R and left undecided.
+    sub_boxes: usize,
+    proved: usize,
+    outside: usize,
+    undecided: usize,
+    /// Candidate points whose violation the re-simulation did not confirm.
+    unconfirmed: usize,
+    /// The first confirmed counterexample (the search stops there).
+    cex: Option<Counterexample>,
+}
+
 /// Compute one certificate.
 pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyError> {
     let plant = Plant {
@@ -1010,6 +1023,32 @@ pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyErro
     };
     let (pred, n_cert) = predict(cb, &plant)?;
     let claim = claim_of(cb, &plant, &pred);
+    let found = search(cb, lp, &claim, &pred)?;
+    let (verdict, note) = verdict_and_note(cb, &pred, n_cert, &found);
+    Ok(Certificate {
+        spec: cb.clone(),
+        prediction: pred,
+        verdict,
+        sub_boxes: found.sub_boxes,
+        proved: found.proved,
+        outside: found.outside,
+        undecided: found.undecided,
+        samples_certified: n_cert,
+        counterexample: found.cex,
+        note,
+        tightness: None,
+    })
+}
+
+/// The branch and bound: each sub-box is proved, outside R, or tested at its centre, corners
+/// and edge points for a proved violation (then re-simulated), else bisected, until a
+/// confirmed counterexample, the depth limit or the budget of sub-boxes.
+fn search(
+    cb: &CertBox,
+    lp: &ReducedLoop,
+    claim: &Claim,
+    pred: &Prediction,
+) -> Result<Search, VerifyError> {
     let [fj, fb, tau] = param_box(&ParamBox {
         inertia_rel_error: cb.inertia_rel_error,
         damping_rel_error: cb.damping_rel_error,
@@ -1023,65 +1062,37 @@ pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyErro
         tau,
     ];
     let mut stack: Vec<(Bx, usize)> = vec![(root, 0)];
-    let (mut sub_boxes, mut proved, mut outside, mut undecided) = (1usize, 0, 0, 0);
-    let mut cex: Option<Counterexample> = None;
-    let mut unconfirmed = 0usize;
+    let mut found = Search {
+        sub_boxes: 1,
+        proved: 0,
+        outside: 0,
+        undecided: 0,
+        unconfirmed: 0,
+        cex: None,
+    };
     while let Some((b, depth)) = stack.pop() {
         match claim.check(&b).0 {
             Outcome::Proved => {
-                proved += 1;
+                found.proved += 1;
                 continue;
             }
             Outcome::Outside => {
-                outside += 1;
+                found.outside += 1;
                 continue;
             }
             Outcome::Failed => {}
         }
-        // Look for a proved violation at the centre and the corners.
-        let mut found = None;
-        let centre = b.map(|i| i.mid());
-        let corners = (0..32u32).map(|m| {
-            std::array::from_fn::<f64, 5, _>(|k| if m >> k & 1 == 1 { b[k].hi } else { b[k].lo })
-        });
-        let edges = claim.edge_points(&b);
-        for pt in std::iter::once(centre).chain(corners).chain(edges) {
-            if let Some(v) = claim.proved_violation(&pt) {
-                found = Some((pt, v));
+        if let Some(c) = point_violation(cb, lp, claim, pred, &b)? {
+            if c.confirmed {
+                found.cex = Some(c);
                 break;
             }
+            found.unconfirmed += 1;
         }
-        if let Some((pt, f)) = found {
-            let (rs, re, red) = resimulate(lp, &cb.tsm, &pt)?;
-            let confirmed =
-                rs[1].abs() > f.bound || re.abs() > cb.e_max || red.abs() > pred.e_dot_region;
-            let c = Counterexample {
-                part: f.part,
-                e: pt[0],
-                e_dot: pt[1],
-                inertia_factor: pt[2],
-                damping_factor: pt[3],
-                disturbance: pt[4],
-                s: f.s,
-                s_next: f.s_next,
-                e_next: f.e_next,
-                e_dot_next: f.e_dot_next,
-                bound: f.bound,
-                resimulated_s: rs,
-                resimulated_e_next: re,
-                resimulated_e_dot_next: red,
-                confirmed,
-            };
-            if confirmed {
-                cex = Some(c);
-                break;
-            }
-            unconfirmed += 1;
-        }
-        if depth >= MAX_DEPTH || sub_boxes + 2 > cb.max_boxes {
-            undecided += 1;
-            if sub_boxes + 2 > cb.max_boxes {
-                undecided += stack.len();
+        if depth >= MAX_DEPTH || found.sub_boxes + 2 > cb.max_boxes {
+            found.undecided += 1;
+            if found.sub_boxes + 2 > cb.max_boxes {
+                found.undecided += stack.len();
                 break;
             }
             continue;
@@ -1093,10 +1104,70 @@ pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyErro
         bh[k] = h;
         stack.push((bh, depth + 1));
         stack.push((bl, depth + 1));
-        sub_boxes += 2;
+        found.sub_boxes += 2;
     }
+    Ok(found)
+}
+
+/// A proved violation at the centre, a corner or an edge point of the sub-box `b` (the first
+/// found), re-simulated with plain f64; `confirmed` says whether the re-simulation shows it.
+fn point_violation(
+    cb: &CertBox,
+    lp: &ReducedLoop,
+    claim: &Claim,
+    pred: &Prediction,
+    b: &Bx,
+) -> Result<Option<Counterexample>, VerifyError> {
+    let centre = b.map(|i| i.mid());
+    let corners = (0..32u32).map(|m| {
+        std::array::from_fn::<f64, 5, _>(|k| if m >> k & 1 == 1 { b[k].hi } else { b[k].lo })
+    });
+    let edges = claim.edge_points(b);
+    let Some((pt, f)) = std::iter::once(centre)
+        .chain(corners)
+        .chain(edges)
+        .find_map(|pt| claim.proved_violation(&pt).map(|v| (pt, v)))
+    else {
+        return Ok(None);
+    };
+    let (rs, re, red) = resimulate(lp, &cb.tsm, &pt)?;
+    let confirmed = rs[1].abs() > f.bound || re.abs() > cb.e_max || red.abs() > pred.e_dot_region;
+    Ok(Some(Counterexample {
+        part: f.part,
+        e: pt[0],
+        e_dot: pt[1],
+        inertia_factor: pt[2],
+        damping_factor: pt[3],
+        disturbance: pt[4],
+        s: f.s,
+        s_next: f.s_next,
+        e_next: f.e_next,
+        e_dot_next: f.e_dot_next,
+        bound: f.bound,
+        resimulated_s: rs,
+        resimulated_e_next: re,
+        resimulated_e_dot_next: red,
+        confirmed,
+    }))
+}
+
+/// The verdict of a certificate and what it rests on, in words.
+fn verdict_and_note(
+    cb: &CertBox,
+    pred: &Prediction,
+    n_cert: Option<usize>,
+    found: &Search,
+) -> (CertVerdict, String) {
+    let Search {
+        sub_boxes,
+        proved,
+        outside,
+        undecided,
+        unconfirmed,
+        ref cex,
+    } = *found;
     let reaching_ok = matches!((n_cert, pred.samples_predicted), (Some(c), Some(p)) if c <= p);
-    let (verdict, note) = if pred.target >= cb.s_max && cex.is_none() {
+    if pred.target >= cb.s_max && cex.is_none() {
         (
             CertVerdict::Undecided,
             format!(
@@ -1168,20 +1239,7 @@ pub fn certify(cb: &CertBox, lp: &ReducedLoop) -> Result<Certificate, VerifyErro
                 outside
             ),
         )
-    };
-    Ok(Certificate {
-        spec: cb.clone(),
-        prediction: pred,
-        verdict,
-        sub_boxes,
-        proved,
-        outside,
-        undecided,
-        samples_certified: n_cert,
-        counterexample: cex,
-        note,
-        tightness: None,
-    })
+    }
 }
 
 /// The tightness of `cb`'s band (module docs of [`Tightness`]): bisection on the band factor
@@ -1242,144 +1300,4 @@ pub fn run(boxes: &[CertBox], lp: &ReducedLoop) -> Result<Vec<Timed>, VerifyErro
             })
         })
         .collect()
-}
-
-/// The claims-table rows of the certificates: `cert-<name>`, expected "holds" for boxes with
-/// `expect_certified` (the others are informational).
-pub fn rows(certs: &[Certificate]) -> Vec<Check> {
-    certs
-        .iter()
-        .map(|c| {
-            let informational = !c.spec.expect_certified;
-            let verdict = if c.verdict == CertVerdict::Certified {
-                Verdict::Holds
-            } else {
-                Verdict::DoesNotHold
-            };
-            let expected = (!informational).then_some(Verdict::Holds);
-            Check {
-                id: format!("cert-{}", c.spec.name),
-                claim: format!(
-                    "interval certificate: quasi-sliding band invariant and reached within the \
-                     predicted samples, |J/J^-1| <= {}, |b/b^-1| <= {}, |tau_d| <= {} N m, \
-                     |e| <= {} rad, |s| <= {} rad/s",
-                    c.spec.inertia_rel_error,
-                    c.spec.damping_rel_error,
-                    c.spec.disturbance_max,
-                    c.spec.e_max,
-                    c.spec.s_max
-                ),
-                paper: "Eq. (24)-(34): bounded perturbation, the sliding variable converges to a \
-                        neighbourhood of s = 0 in finite time"
-                    .into(),
-                computed: format!(
-                    "{}a priori d'_max = {:.4e} rad/s^2, band {:.4e} rad/s, target {:.4e} rad/s, \
-                     N_pred = {} samples; {}: {} sub-boxes",
-                    c.spec.predicted_for.map_or(String::new(), |pb| format!(
-                        "prediction made for the smaller box |J/J^-1| <= {}, |b/b^-1| <= {}, \
-                         |tau_d| <= {} N m: ",
-                        pb.inertia_rel_error, pb.damping_rel_error, pb.disturbance_max
-                    )),
-                    c.prediction.d_max,
-                    c.prediction.band,
-                    c.prediction.target,
-                    opt(c.prediction.samples_predicted),
-                    c.verdict.text(),
-                    c.sub_boxes
-                ),
-                predicted: c
-                    .prediction
-                    .samples_predicted
-                    .map_or(f64::NAN, |n| n as f64),
-                measured: c.samples_certified.map_or(f64::NAN, |n| n as f64),
-                source: "interval arithmetic over the reduced sampled loop (predicted: N_pred, \
-                         measured: N_cert samples)"
-                    .into(),
-                verdict,
-                failed: expected.is_some_and(|e| e != verdict),
-                expected,
-                detail: match c.tightness {
-                    Some(t) => format!(
-                        "{}; tightness: the band x {:.3} has a confirmed counterexample, x {:.3} \
-                         none ({} probes), so the prediction is loose by at most {:.2}x",
-                        c.note,
-                        t.refuted,
-                        t.not_refuted,
-                        t.probes,
-                        1.0 / t.refuted
-                    ),
-                    None => c.note.clone(),
-                },
-                // A proof over the whole box of a prediction made before it: a priori. The
-                // reaching count is two-sided by construction (N_cert ≤ N_pred is what is
-                // proved); its tightness is N_cert / N_pred.
-                basis: if informational {
-                    Basis::Informational
-                } else {
-                    Basis::APriori
-                },
-                tightness: match (c.samples_certified, c.prediction.samples_predicted) {
-                    (Some(m), Some(p)) if p > 0 => m as f64 / p as f64,
-                    _ => f64::NAN,
-                },
-                units: "samples".into(),
-                min_tightness: None,
-                own_prediction: true,
-            }
-        })
-        .collect()
-}
-
-/// The deterministic JSON of the certificates (`"certificates"`), and the times apart
-/// (`"timing"`, seconds per certificate).
-pub fn json(certs: &[Timed]) -> serde_json::Value {
-    let c: Vec<&Certificate> = certs.iter().map(|t| &t.certificate).collect();
-    let timing: Vec<serde_json::Value> = certs
-        .iter()
-        .map(|t| {
-            serde_json::json!({
-                "name": t.certificate.spec.name,
-                "seconds": t.time.as_secs_f64(),
-            })
-        })
-        .collect();
-    serde_json::json!({
-        "certificates": serde_json::to_value(c).unwrap_or_else(|e| serde_json::json!({"error": e.to_string()})),
-        "timing": timing,
-    })
-}
-
-/// One line per certificate for the human output.
-pub fn summary(certs: &[Timed]) -> String {
-    use std::fmt::Write;
-    let mut o = String::from("\n## Certificates (interval arithmetic, reduced sampled loop)\n\n");
-    let _ = writeln!(
-        o,
-        "| box | verdict | sub-boxes | N_cert | N_pred | band [rad/s] | refuted at band x | time [s] |"
-    );
-    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|");
-    for t in certs {
-        let c = &t.certificate;
-        let _ = writeln!(
-            o,
-            "| {} | {} | {} | {} | {} | {:.4e} | {} | {:.2} |",
-            c.spec.name,
-            c.verdict.text(),
-            c.sub_boxes,
-            opt(c.samples_certified),
-            opt(c.prediction.samples_predicted),
-            c.prediction.target,
-            c.tightness
-                .map_or("-".to_string(), |t| format!("{:.3}", t.refuted)),
-            t.time.as_secs_f64()
-        );
-    }
-    for t in certs {
-        let _ = writeln!(
-            o,
-            "\n- **{}**: {}",
-            t.certificate.spec.name, t.certificate.note
-        );
-    }
-    o
 }

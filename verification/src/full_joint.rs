@@ -90,11 +90,11 @@
 //! Not checked here: the tracking-error envelope and the sliding-phase rate (checks 4–5 of
 //! [`crate::reduced`]); the co-simulation (the monolithic loop equals it to 1e-9).
 
-use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+use nsa_control::tsm::{ReachingLaw, TsmParams};
 use nsa_control::ReferenceSpec;
 use nsa_experiment::config::Disturbance;
 use nsa_experiment::Experiment;
-use nsa_plant::encoder::splitmix64 as splitmix;
+use nsa_plant::encoder::{splitmix64, uniform, unit};
 use nsa_plant::PlantParams;
 use serde::Serialize;
 
@@ -102,7 +102,7 @@ use crate::error::VerifyError;
 use crate::perturbation::{self, AprioriBounds, PerturbationBound, ReachingShape, SurfaceGains};
 use crate::property::Histogram;
 use crate::reduced::SampledBand;
-use crate::traces::{full_plant_apriori, monolithic, RunSpec};
+use crate::traces::{full_plant_apriori, monolithic, JointTrace, RunSpec};
 
 /// Default number of generated full-joint cases of `verify`.
 pub const DEFAULT_CASES: usize = 48;
@@ -115,7 +115,7 @@ pub struct FullJointCase {
     /// Which gains: "tsm", "tsm-optimised" (the experiments') or "generated".
     pub gains: &'static str,
     pub tsm: TsmParams,
-    pub reaching: Psi,
+    pub reaching: ReachingLaw,
     /// e(0): the link starts at rest at q_exp(0) − offset \[rad\].
     pub offset: f64,
     /// κ > 0: [`case_for`] sets e(0) so that α|e(0)| = κ S_t (S_t the target band predicted for
@@ -144,12 +144,18 @@ pub struct FullJointCase {
 struct Draw(u64);
 
 impl Draw {
+    /// The next 64 bits: the state is iterated through splitmix64 (x ← splitmix64(x)), not
+    /// advanced by the golden gamma as in `nsa_plant::encoder::SplitMix64`; the generated
+    /// cases are those of this stream.
+    fn next(&mut self) -> u64 {
+        self.0 = splitmix64(self.0);
+        self.0
+    }
     fn unit(&mut self) -> f64 {
-        self.0 = splitmix(self.0);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        unit(self.next())
     }
     fn uni(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
+        uniform(self.next(), lo, hi)
     }
 }
 
@@ -195,15 +201,15 @@ pub fn experiment_gains(name: &str) -> Option<TsmParams> {
 /// ω_n ∈ [250, 400] rad/s and f_c ∈ [25, 60] Hz. Run length 3 s. Every plant parameter not
 /// named (friction, hysteresis, encoders, motor, torque limit) is that of models/nsa-joint.toml.
 pub fn case_at(seed: u64, index: u64) -> FullJointCase {
-    let mut d = Draw(splitmix(seed ^ splitmix(index ^ 0x6675_6c6c_6a6f_696e)));
+    let mut d = Draw(splitmix64(seed ^ splitmix64(index ^ 0x6675_6c6c_6a6f_696e)));
     let pick = d.unit();
     let (gains, tsm, reaching) = if pick < 0.125 {
-        ("tsm", experiment_gains("tsm"), Psi::Saturated)
+        ("tsm", experiment_gains("tsm"), ReachingLaw::Saturated)
     } else if pick < 0.25 {
         (
             "tsm-optimised",
             experiment_gains("tsm-optimised"),
-            Psi::Saturated,
+            ReachingLaw::Saturated,
         )
     } else {
         let alpha = 20f64.powf(d.unit());
@@ -216,9 +222,9 @@ pub fn case_at(seed: u64, index: u64) -> FullJointCase {
         let rho = d.uni(0.3, 0.7);
         let delta = beta_t / (lambda - alpha_t);
         let reaching = if d.unit() < 0.75 {
-            Psi::Saturated
+            ReachingLaw::Saturated
         } else {
-            Psi::Power
+            ReachingLaw::Power
         };
         (
             "generated",
@@ -383,7 +389,7 @@ pub struct FullJointPrediction {
 /// with the first command's bound `u0` in the link acceleration.
 fn bound_at(
     p: &TsmParams,
-    psi: Psi,
+    psi: ReachingLaw,
     ap: &AprioriBounds,
     e0: f64,
     s_sup: f64,
@@ -410,7 +416,7 @@ fn bound_at(
 }
 
 /// The first command's bound U_0 and the true s(0) of `case` (module docs).
-fn start(p: &TsmParams, psi: Psi, ap: &AprioriBounds, case: &FullJointCase) -> (f64, f64) {
+fn start(p: &TsmParams, psi: ReachingLaw, ap: &AprioriBounds, case: &FullJointCase) -> (f64, f64) {
     let v0 = case.ref_amplitude * case.ref_omega;
     let s0 = p.surface(case.offset, v0);
     let psi_sup = ReachingShape::scaled(p, psi, 1.0).sup(s0.abs() + p.alpha * ap.encoder_quantum);
@@ -422,7 +428,7 @@ fn start(p: &TsmParams, psi: Psi, ap: &AprioriBounds, case: &FullJointCase) -> (
 /// as times, infinite where the latest never comes within 10⁷ samples.
 fn reach_with_kicks(
     p: &TsmParams,
-    psi: Psi,
+    psi: ReachingLaw,
     b: &PerturbationBound,
     target: f64,
     s0: f64,
@@ -555,7 +561,7 @@ pub struct Diagnosis {
 /// at its declared floor (the first iterate).
 pub fn diagnose(
     p: &TsmParams,
-    psi: Psi,
+    psi: ReachingLaw,
     ap: &AprioriBounds,
     e0: f64,
     s: f64,
@@ -667,6 +673,11 @@ pub struct FullJointOutcome {
     pub violations: Vec<FullJointViolation>,
 }
 
+/// `x` with the rounding allowance of the checks.
+fn tol(x: f64) -> f64 {
+    x * (1.0 + 1e-9) + 1e-12
+}
+
 /// Run and check `case` on `base` (module docs). An uncovered case is not run.
 pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutcome, VerifyError> {
     let nan = f64::NAN;
@@ -686,15 +697,47 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
     };
     let exp = experiment_for(base, case)?;
     let ap = apriori(&exp, case)?;
-    let mut pred = match predict(case, &ap, exp.file.inner.deflection_rate_cutoff_hz) {
+    let pred = match prediction_of(&exp, case, &ap)? {
         Ok(p) => p,
-        Err(e @ VerifyError::NotCovered(_)) => {
-            out.not_covered = Some(e.to_string());
+        Err(reason) => {
+            out.not_covered = Some(reason);
             return Ok(out);
         }
+    };
+    let spec = RunSpec {
+        law: "tsm".into(),
+        reaching: Some(case.reaching),
+        offset: case.offset,
+        duration: case.duration,
+        tsm: Some(case.tsm),
+    };
+    let tr = monolithic(&exp, &spec)?;
+    if let Some(f) = &tr.failure {
+        out.violations.push(FullJointViolation {
+            check: FullJointCheck::Run,
+            detail: f.clone(),
+        });
+    }
+    let truth = true_state(&exp, &tr, case, &ap)?;
+    check_mapping(&mut out, &pred, &tr, &truth, ap.ts);
+    check_reaching_and_band(&mut out, &pred, &tr, &truth.s, ap.ts);
+    check_inner_loop(&mut out, &pred, &tr, &truth.tau);
+    check_measurement(&mut out, &pred, &tr, &truth);
+    out.prediction = Some(pred);
+    Ok(out)
+}
+
+/// The a-priori prediction of `case`, or why it is not covered.
+fn prediction_of(
+    exp: &Experiment,
+    case: &FullJointCase,
+    ap: &AprioriBounds,
+) -> Result<Result<FullJointPrediction, String>, VerifyError> {
+    let mut pred = match predict(case, ap, exp.file.inner.deflection_rate_cutoff_hz) {
+        Ok(p) => p,
+        Err(e @ VerifyError::NotCovered(_)) => return Ok(Err(e.to_string())),
         Err(VerifyError::Prediction(e)) => {
-            out.not_covered = Some(format!("outside the theorem's conditions: {e}"));
-            return Ok(out);
+            return Ok(Err(format!("outside the theorem's conditions: {e}")))
         }
         Err(e) => return Err(e),
     };
@@ -717,47 +760,62 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         pred.reach_lower = lo;
         pred.reach_upper = hi;
     }
+    Ok(Ok(pred))
+}
+
+/// The true e, ė, s of a run and the true-state command τ*_true = Ĵ(θ̈_exp − ë*) + b̂ θ̇ (what
+/// the command would be without estimation), per sample.
+struct TrueState {
+    s: Vec<f64>,
+    e_dot: Vec<f64>,
+    tau: Vec<f64>,
+}
+
+fn true_state(
+    exp: &Experiment,
+    tr: &JointTrace,
+    case: &FullJointCase,
+    ap: &AprioriBounds,
+) -> Result<TrueState, VerifyError> {
     let (p, psi) = (case.tsm, case.reaching);
-    let spec = RunSpec {
-        law: "tsm".into(),
-        reaching: Some(psi),
-        offset: case.offset,
-        duration: case.duration,
-        tsm: Some(p),
-    };
-    let tr = monolithic(&exp, &spec)?;
-    if let Some(f) = &tr.failure {
-        out.violations.push(FullJointViolation {
-            check: FullJointCheck::Run,
-            detail: f.clone(),
-        });
-    }
     let n = tr.t.len();
-    let ts = ap.ts;
-    // True e, ė, s and the true-state command τ*_true = Ĵ(θ̈_exp − ë*) + b̂ θ̇ (what the
-    // command would be without estimation).
     let b_nom = (ap.damping_max - ap.damping_abs_error).max(0.0);
-    let mut s_true = Vec::with_capacity(n);
-    let mut ed_true = Vec::with_capacity(n);
-    let mut tau_true = Vec::with_capacity(n);
+    let mut truth = TrueState {
+        s: Vec::with_capacity(n),
+        e_dot: Vec::with_capacity(n),
+        tau: Vec::with_capacity(n),
+    };
     for k in 0..n {
         let r = exp
             .reference
             .sample(tr.t[k])
             .map_err(|e| VerifyError::Setup(format!("reference: {e}")))?;
         let (e, ed) = (tr.e_true[k], r.qd[0] - tr.qd[k]);
-        s_true.push(p.surface(e, ed));
-        ed_true.push(ed);
+        truth.s.push(p.surface(e, ed));
+        truth.e_dot.push(ed);
         let edd = p.required_error_acceleration(e, ed, psi);
-        tau_true.push(ap.inertia_nominal * (r.qdd[0] - edd) + b_nom * tr.qd[k]);
+        truth
+            .tau
+            .push(ap.inertia_nominal * (r.qdd[0] - edd) + b_nom * tr.qd[k]);
     }
+    Ok(truth)
+}
+
+/// Check 1, the perturbation mapping: |d̄_k| ≤ d'_max + p_k on the true s.
+fn check_mapping(
+    out: &mut FullJointOutcome,
+    pred: &FullJointPrediction,
+    tr: &JointTrace,
+    truth: &TrueState,
+    ts: f64,
+) {
+    let (p, psi) = (out.case.tsm, out.case.reaching);
+    let s_true = &truth.s;
     let (d, q_l, p0) = (pred.bound.d_max, pred.lag_ratio, pred.kick_rate);
-    let tol = |x: f64| x * (1.0 + 1e-9) + 1e-12;
-    // 1. mapping.
-    let k_true = 1.0 / case.inertia_factor;
+    let k_true = 1.0 / out.case.inertia_factor;
     let mut d_ratio = 0.0f64;
     let mut pk = p0;
-    for k in 0..n.saturating_sub(1) {
+    for k in 0..s_true.len().saturating_sub(1) {
         let db = (s_true[k + 1] - s_true[k]) / ts - k_true * p.reaching_rate(s_true[k], psi);
         let allowed = d + pk;
         d_ratio = d_ratio.max(db.abs() / allowed);
@@ -777,7 +835,19 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         pk *= q_l;
     }
     out.d_ratio = d_ratio;
-    // 2. reaching, 3. band.
+}
+
+/// Checks 2 and 3: the two-sided reaching time to the band on the true s, and the band kept
+/// after reaching (with the decaying kicks).
+fn check_reaching_and_band(
+    out: &mut FullJointOutcome,
+    pred: &FullJointPrediction,
+    tr: &JointTrace,
+    s_true: &[f64],
+    ts: f64,
+) {
+    let (q_l, p0) = (pred.lag_ratio, pred.kick_rate);
+    let n = s_true.len();
     let target = pred.band.target;
     out.reaching_test = s_true.first().is_some_and(|s| s.abs() > target);
     let k_r = s_true.iter().position(|s| s.abs() <= target);
@@ -821,10 +891,19 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
             });
         }
     }
-    // 4. the declared inner-loop model.
+}
+
+/// Check 4, the declared inner-loop model: |τ_k − τ*_true,k| ≤ ē_τ + U_0 q_l^k.
+fn check_inner_loop(
+    out: &mut FullJointOutcome,
+    pred: &FullJointPrediction,
+    tr: &JointTrace,
+    tau_true: &[f64],
+) {
+    let q_l = pred.lag_ratio;
     let e_tau = pred.bound.states.torque_error;
     let (mut torque_ratio, mut uk) = (0.0f64, pred.first_command);
-    for (k, (tau, tau_t)) in tr.tau_k.iter().zip(&tau_true).enumerate() {
+    for (k, (tau, tau_t)) in tr.tau_k.iter().zip(tau_true).enumerate() {
         let allowed = e_tau + uk;
         let err = (tau - tau_t).abs();
         torque_ratio = torque_ratio.max(err / allowed);
@@ -839,7 +918,17 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         uk *= q_l;
     }
     out.torque_ratio = torque_ratio;
-    // 5. the estimator's bounds (W, W_s of the state bounds) on the controller's ė and s.
+}
+
+/// Check 5, the estimator's bounds (W, W_s of the state bounds) on the controller's ė and s.
+fn check_measurement(
+    out: &mut FullJointOutcome,
+    pred: &FullJointPrediction,
+    tr: &JointTrace,
+    truth: &TrueState,
+) {
+    let (s_true, ed_true) = (&truth.s, &truth.e_dot);
+    let n = s_true.len();
     let st = &pred.bound.states;
     let mut velocity_ratio = 0.0f64;
     for k in 0..n {
@@ -858,8 +947,6 @@ pub fn run_case(base: &Experiment, case: &FullJointCase) -> Result<FullJointOutc
         }
     }
     out.velocity_ratio = velocity_ratio;
-    out.prediction = Some(pred);
-    Ok(out)
 }
 
 /// Counts, coverage by gain class and tightness over a batch of full-joint cases.
@@ -1077,7 +1164,7 @@ mod tests {
             index: 0,
             gains: "tsm",
             tsm: experiment_gains(gains).unwrap(),
-            reaching: Psi::Saturated,
+            reaching: ReachingLaw::Saturated,
             offset: 0.1,
             reach_factor: 0.0,
             ref_amplitude: a,
@@ -1177,14 +1264,30 @@ mod tests {
             terms: Vec::new(),
             states: Default::default(),
         };
-        let band = SampledBand::new(&p, Psi::Saturated, &b).unwrap();
+        let band = SampledBand::new(&p, ReachingLaw::Saturated, &b).unwrap();
         let ts = 1e-3;
         let s0 = 6.0;
         let exact = band.reach_interval(s0, b.d_max);
-        let none = reach_with_kicks(&p, Psi::Saturated, &b, band.target, s0, (0.0, 0.9), ts);
+        let none = reach_with_kicks(
+            &p,
+            ReachingLaw::Saturated,
+            &b,
+            band.target,
+            s0,
+            (0.0, 0.9),
+            ts,
+        );
         assert_eq!(none, exact);
         let (kick, q) = (200.0, 0.95);
-        let (lo, hi) = reach_with_kicks(&p, Psi::Saturated, &b, band.target, s0, (kick, q), ts);
+        let (lo, hi) = reach_with_kicks(
+            &p,
+            ReachingLaw::Saturated,
+            &b,
+            band.target,
+            s0,
+            (kick, q),
+            ts,
+        );
         assert!(
             lo <= exact.0 && hi > exact.1 && hi.is_finite(),
             "{lo} {hi} {exact:?}"
@@ -1195,14 +1298,14 @@ mod tests {
         for trial in 0..200 {
             let (mut x, mut pk, mut n) = (s0, kick, 0u64);
             while x.abs() > band.target && n < 100_000 {
-                seed = splitmix(seed);
-                let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+                seed = splitmix64(seed);
+                let u = unit(seed);
                 let (k, w) = match trial {
                     0 => (0.9, 1.0),
                     1 => (1.1, -1.0),
                     _ => (0.9 + 0.2 * u, 2.0 * ((seed >> 7) & 1) as f64 - 1.0),
                 };
-                x += ts * (k * p.reaching_rate(x, Psi::Saturated) + w * (b.d_max + pk));
+                x += ts * (k * p.reaching_rate(x, ReachingLaw::Saturated) + w * (b.d_max + pk));
                 pk *= q;
                 n += 1;
             }

@@ -31,7 +31,7 @@
 //!    least-squares slope of −ln|e| (a convex combination of secant slopes) lies in
 //!    [(1−σ)α/((1+c)β), (1+σ)α/β] (σ = 0.02, c = 0.05): ≈ α/β, exponential, not finite-time.
 
-use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+use nsa_control::tsm::{ReachingLaw, TsmParams};
 use nsa_control::ControlModel;
 use nsa_plant::PlantParams;
 use serde::Serialize;
@@ -40,17 +40,17 @@ use crate::error::VerifyError;
 use crate::perturbation::{
     self, AprioriBounds, MeasuredMaxima, PerturbationBound, ReachingShape, SurfaceGains,
 };
-use crate::predictions::{ReachingLaw, SaturatedLaw};
+use crate::predictions::{PowerLaw, SaturatedLaw};
 
 /// Run length of a generated case: twice the nominal reaching time from `s0` plus eight
 /// sliding time constants β/α, clamped to \[0.5, `max`\] s (1 s stands in for a reaching time
 /// the closed forms refuse).
-pub fn run_length(p: &TsmParams, reaching: Psi, s0: f64, max: f64) -> f64 {
+pub fn run_length(p: &TsmParams, reaching: ReachingLaw, s0: f64, max: f64) -> f64 {
     let tr = match reaching {
-        Psi::Saturated => SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)
+        ReachingLaw::Saturated => SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)
             .and_then(|l| l.time_to_layer(s0))
             .unwrap_or(1.0),
-        Psi::Power => ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)
+        ReachingLaw::Power => PowerLaw::new(p.alpha_t, p.beta_t, p.rho)
             .and_then(|l| l.reaching_time(s0))
             .unwrap_or(1.0),
     };
@@ -77,7 +77,7 @@ pub struct ReducedCase {
     /// Outer TSM gains (validated by `TsmParams::validate`).
     pub tsm: TsmParams,
     /// ψ(s): sat(s/δ) (what the controller uses by default) or sig(s)^ρ.
-    pub reaching: Psi,
+    pub reaching: ReachingLaw,
     /// e(0) = θ_exp(0) − θ_l(0) \[rad\].
     pub e0: f64,
     /// ė(0) [rad/s].
@@ -114,7 +114,7 @@ impl ReducedCase {
                 rho: 0.5,
                 delta: 0.02,
             },
-            reaching: Psi::Saturated,
+            reaching: ReachingLaw::Saturated,
             e0: 0.2,
             e_dot0: 0.0,
             ref_amplitude: 0.0,
@@ -413,6 +413,121 @@ pub struct Prediction {
     pub iterations: usize,
 }
 
+impl ReducedLoop {
+    /// Mean |s| over the last 0.5 s of a 4 s reduced-loop run with a constant disturbance `tau`
+    /// \[N·m\] (exact model, no reference), and the predicted equilibrium s*(β τ/J): at rest ė = 0,
+    /// so G = β and d' = −β τ/J exactly (module docs of `crate::perturbation`).
+    /// Returns (predicted, measured).
+    pub fn equilibrium(&self, psi: ReachingLaw, tau: f64) -> Result<(f64, f64), VerifyError> {
+        let c = ReducedCase {
+            reaching: psi,
+            e0: 0.0,
+            dist_amplitude: tau,
+            dist_freq_hz: 0.0,
+            dist_phase: std::f64::consts::FRAC_PI_2,
+            ..ReducedCase::nominal()
+        };
+        let p = c.tsm;
+        let d = p.beta * tau / self.inertia_nominal();
+        let pred = match psi {
+            ReachingLaw::Saturated => {
+                SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)?.ultimate_bound(d)?
+            }
+            ReachingLaw::Power => PowerLaw::new(p.alpha_t, p.beta_t, p.rho)?.ultimate_bound(d)?,
+        };
+        let tr = self.simulate(&c, 4.0)?;
+        let tail = &tr.s[tr.s.len() - 500..];
+        let meas = tail.iter().map(|s| s.abs()).sum::<f64>() / tail.len() as f64;
+        Ok((pred, meas))
+    }
+}
+
+/// The controller's validation probed on parameter sets outside the theorem's conditions.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ValidationProbe {
+    /// Parameter sets probed (each violates one condition).
+    pub probed: usize,
+    /// How many `TsmParams::validate` refused.
+    pub refused: usize,
+    /// The ones it accepted, named by the condition they violate.
+    pub accepted: Vec<String>,
+}
+
+/// Every prediction assumes 0 < ρ < 1, 1 < γ < 2 and positive gains: `TsmParams::validate`
+/// on the nominal case's gains with one of them moved outside (ρ ∈ {1, 1.1, 1.2, 0},
+/// γ ∈ {1, 2}, each gain 0 or negative).
+pub fn validation_probe() -> ValidationProbe {
+    let base = ReducedCase::nominal().tsm;
+    let mut bad = Vec::new();
+    for rho in [1.0, 1.1, 1.2, 0.0] {
+        bad.push((
+            format!("rho = {rho}"),
+            nsa_control::tsm::TsmParams { rho, ..base },
+        ));
+    }
+    for gamma in [1.0, 2.0] {
+        bad.push((
+            format!("gamma = {gamma}"),
+            nsa_control::tsm::TsmParams { gamma, ..base },
+        ));
+    }
+    bad.push((
+        "alpha = 0".into(),
+        nsa_control::tsm::TsmParams { alpha: 0.0, ..base },
+    ));
+    bad.push((
+        "beta = 0".into(),
+        nsa_control::tsm::TsmParams { beta: 0.0, ..base },
+    ));
+    bad.push((
+        "chi = 0".into(),
+        nsa_control::tsm::TsmParams { chi: 0.0, ..base },
+    ));
+    bad.push((
+        "alpha~ = -1".into(),
+        nsa_control::tsm::TsmParams {
+            alpha_t: -1.0,
+            ..base
+        },
+    ));
+    bad.push((
+        "beta~ = 0".into(),
+        nsa_control::tsm::TsmParams {
+            beta_t: 0.0,
+            ..base
+        },
+    ));
+    bad.push((
+        "delta = 0".into(),
+        nsa_control::tsm::TsmParams { delta: 0.0, ..base },
+    ));
+    let accepts = |p: &nsa_control::tsm::TsmParams| {
+        if crate::mutation::active(crate::mutation::Mutant::RhoUpTo1_2) {
+            // Injected bug: the validation with rho allowed up to 1.2.
+            let q = nsa_control::tsm::TsmParams {
+                rho: if p.rho > 0.0 && p.rho <= 1.2 {
+                    0.5
+                } else {
+                    p.rho
+                },
+                ..*p
+            };
+            return q.validate("probe").is_ok();
+        }
+        p.validate("probe").is_ok()
+    };
+    let accepted: Vec<String> = bad
+        .iter()
+        .filter(|(_, p)| accepts(p))
+        .map(|(n, _)| n.clone())
+        .collect();
+    ValidationProbe {
+        probed: bad.len(),
+        refused: bad.len() - accepted.len(),
+        accepted,
+    }
+}
+
 /// The fixed point of the module docs of [`crate::perturbation`]: start from S = |s0|, derive
 /// the state bounds, d'_max, the band; S must cover |s0| plus one sample's growth and the band
 /// plus one sample's growth (|s(t) − s_k| ≤ T(k_max ψ̃(|s_k|) + d'_max) between samples), and
@@ -424,7 +539,7 @@ pub struct Prediction {
 /// analysis cannot cover the case, which the caller reports as such.
 pub fn predict(
     p: &TsmParams,
-    psi: Psi,
+    psi: ReachingLaw,
     ap: &AprioriBounds,
     s0: f64,
     e0: f64,
@@ -491,17 +606,21 @@ enum LawKind {
         max: SaturatedLaw,
     },
     Pow {
-        min: ReachingLaw,
-        max: ReachingLaw,
+        min: PowerLaw,
+        max: PowerLaw,
     },
 }
 
 impl SampledBand {
     /// Band, target and laws for TSM gains `p`, ψ `psi` and the bound `b`.
-    pub fn new(p: &TsmParams, psi: Psi, b: &PerturbationBound) -> Result<Self, VerifyError> {
+    pub fn new(
+        p: &TsmParams,
+        psi: ReachingLaw,
+        b: &PerturbationBound,
+    ) -> Result<Self, VerifyError> {
         let d = b.d_max;
         match psi {
-            Psi::Saturated => {
+            ReachingLaw::Saturated => {
                 let l = SaturatedLaw::new(p.alpha_t, p.beta_t, p.delta)?;
                 let band = l.sampled_band(TS, b.k_min, b.k_max, d)?;
                 let min = l.scaled(b.k_min)?;
@@ -516,8 +635,8 @@ impl SampledBand {
                     },
                 })
             }
-            Psi::Power => {
-                let l = ReachingLaw::new(p.alpha_t, p.beta_t, p.rho)?;
+            ReachingLaw::Power => {
+                let l = PowerLaw::new(p.alpha_t, p.beta_t, p.rho)?;
                 let (min, max) = (l.scaled(b.k_min)?, l.scaled(b.k_max)?);
                 let ultimate = min.ultimate_bound(d)?;
                 let band = max.quasi_sliding_band(TS, d)?.max(ultimate);

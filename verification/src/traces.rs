@@ -17,7 +17,7 @@
 
 use std::path::{Path, PathBuf};
 
-use nsa_control::tsm::{ReachingLaw as Psi, TsmParams};
+use nsa_control::tsm::{ReachingLaw, TsmParams};
 use nsa_control::{OuterLaw, OuterLawSpec, ReferenceSpec};
 use nsa_experiment::system_file::{system_file_with, SystemFileOptions, SystemOverrides};
 use nsa_experiment::Experiment;
@@ -66,13 +66,32 @@ pub struct JointTrace {
     pub failure: Option<String>,
 }
 
+impl JointTrace {
+    /// The trace from sample `k0` on (the run's failure kept).
+    pub fn from_sample(&self, k0: usize) -> JointTrace {
+        let cut = |v: &Vec<f64>| v.get(k0..).map(<[f64]>::to_vec).unwrap_or_default();
+        JointTrace {
+            t: cut(&self.t),
+            s: cut(&self.s),
+            e: cut(&self.e),
+            e_dot: cut(&self.e_dot),
+            q: cut(&self.q),
+            qd: cut(&self.qd),
+            tau_k: cut(&self.tau_k),
+            tau_k_star: cut(&self.tau_k_star),
+            e_true: cut(&self.e_true),
+            failure: self.failure.clone(),
+        }
+    }
+}
+
 /// A single-joint run with an initial error.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSpec {
     /// Controller label in the experiment file.
     pub law: String,
     /// Replace the outer law's reaching function (None: as in the file).
-    pub reaching: Option<Psi>,
+    pub reaching: Option<ReachingLaw>,
     /// Initial error: q0 = q_exp(t0) − offset, in rad.
     pub offset: f64,
     /// Run length, in s.
@@ -249,8 +268,8 @@ fn system_file(
 fn variant(spec: &RunSpec) -> Vec<String> {
     let mut v = Vec::new();
     match spec.reaching {
-        Some(Psi::Power) => v.push("power reaching law".to_string()),
-        Some(Psi::Saturated) => v.push("saturated reaching law".to_string()),
+        Some(ReachingLaw::Power) => v.push("power reaching law".to_string()),
+        Some(ReachingLaw::Saturated) => v.push("saturated reaching law".to_string()),
         None => {}
     }
     if spec.tsm.is_some() {
@@ -279,8 +298,8 @@ fn run_master(
         exp.file.name,
         spec.law,
         match spec.reaching {
-            Some(Psi::Power) => "power",
-            Some(Psi::Saturated) => "sat",
+            Some(ReachingLaw::Power) => "power",
+            Some(ReachingLaw::Saturated) => "sat",
             None => "file",
         },
         spec.offset,
@@ -478,7 +497,7 @@ pub enum PredictionModel {
 pub struct TraceReport {
     pub source: TraceSource,
     pub law: String,
-    pub reaching: Psi,
+    pub reaching: ReachingLaw,
     pub tsm: TsmParams,
     /// The a priori bounds used.
     pub apriori: AprioriBounds,
@@ -499,6 +518,30 @@ pub struct TraceReport {
     pub window_start: f64,
     /// Largest |true e| over the last quarter of the run.
     pub e_true_tail_max: f64,
+}
+
+/// Max |e_true| over samples with t in [a, b].
+pub fn window_max(tr: &JointTrace, a: f64, b: f64) -> f64 {
+    tr.t.iter()
+        .zip(&tr.e_true)
+        .filter(|(t, _)| **t >= a - 1e-12 && **t <= b + 1e-12)
+        .fold(0.0f64, |m, (_, e)| m.max(e.abs()))
+}
+
+/// The time from `from` \[s after the first sample\] until |s| first falls to `frac` × its value
+/// at `from`, measured from `from` \[s\] (infinite if never).
+pub fn time_to_fraction(tr: &JointTrace, from: f64, frac: f64) -> f64 {
+    let Some(&t0) = tr.t.first() else {
+        return f64::INFINITY;
+    };
+    let Some(k0) = tr.t.iter().position(|t| *t - t0 >= from - 1e-12) else {
+        return f64::INFINITY;
+    };
+    let lim = frac * tr.s[k0].abs();
+    tr.s[k0..]
+        .iter()
+        .position(|s| s.abs() <= lim)
+        .map_or(f64::INFINITY, |k| tr.t[k0 + k] - tr.t[k0])
 }
 
 /// The start of the checked window: the end of the actuator transient, i.e. the first sample
@@ -642,7 +685,7 @@ pub fn declared_model_error_with(
             (
                 crate::reduced::OuterVariant::Pd(gains[0]),
                 tsm,
-                Psi::Saturated,
+                ReachingLaw::Saturated,
             )
         }
         // The paper's PD commands the motor torque directly, without the inner spring-torque
@@ -724,19 +767,7 @@ pub fn check_trace(
     from: f64,
 ) -> Result<TraceReport, VerifyError> {
     let k0 = ((from / exp.file.ts).round().max(0.0) as usize).min(full.t.len());
-    let cut = |v: &Vec<f64>| v.get(k0..).map(<[f64]>::to_vec).unwrap_or_default();
-    let tr = &JointTrace {
-        t: cut(&full.t),
-        s: cut(&full.s),
-        e: cut(&full.e),
-        e_dot: cut(&full.e_dot),
-        q: cut(&full.q),
-        qd: cut(&full.qd),
-        tau_k: cut(&full.tau_k),
-        tau_k_star: cut(&full.tau_k_star),
-        e_true: cut(&full.e_true),
-        failure: full.failure.clone(),
-    };
+    let tr = &full.from_sample(k0);
     let (law, _) = law_of(exp, spec)?;
     let OuterLaw::Tsm {
         params, reaching, ..
@@ -768,41 +799,12 @@ pub fn check_trace(
     }
     let ts = exp.file.ts;
     let m = exp.file.mismatch;
-    let (amp, om) = match &exp.file.reference {
-        ReferenceSpec::JointSine {
-            amplitude, omega, ..
-        } => (
-            amplitude.first().copied().unwrap_or(0.0).abs(),
-            omega.first().copied().unwrap_or(0.0).abs(),
-        ),
-        ReferenceSpec::CartesianCircle { .. } => (0.0, 0.0),
-    };
-    let dist = exp.file.disturbance.as_ref().map_or(0.0, |d| {
-        d.bias.first().copied().unwrap_or(0.0).abs()
-            + d.amplitude.first().copied().unwrap_or(0.0).abs()
-    });
+    let (amp, om, dist) = declared_reference_and_disturbance(exp);
     let ap = full_plant_apriori(exp, &nom, amp, om, dist)?;
     let n = tr.t.len();
     let maxabs = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-    let diffmax = |v: &[f64]| {
-        v.windows(2)
-            .fold(0.0f64, |a, w| a.max(((w[1] - w[0]) / ts).abs()))
-    };
     // Measured maxima: reported beside the a-priori state bounds, never used in them.
-    let measured = MeasuredMaxima {
-        e_dot: maxabs(&tr.e_dot),
-        e_ddot: diffmax(&tr.e_dot),
-        link_velocity: maxabs(&tr.qd),
-        link_acceleration: diffmax(&tr.qd),
-        required_error_acc: tr.e.iter().zip(&tr.e_dot).fold(0.0f64, |a, (e, ed)| {
-            a.max(p.required_error_acceleration(*e, *ed, reaching).abs())
-        }),
-        torque_error: tr
-            .tau_k
-            .iter()
-            .zip(&tr.tau_k_star)
-            .fold(0.0f64, |a, (x, y)| a.max((x - y).abs())),
-    };
+    let measured = measured_maxima(tr, &p, reaching, ts);
     // The prediction starts from the state at the window start (its initial condition);
     // every bound after that is a priori. Where the declared plant's bounds have no fixed
     // point there is no prediction, and the checks say so instead of fitting one.
@@ -818,18 +820,7 @@ pub fn check_trace(
         tr.s.windows(2)
             .map(|w| (w[1] - w[0]) / ts - k_true * p.reaching_rate(w[0], reaching))
             .collect();
-    // True e, ė, s (from the plant's link state and the analytic reference).
-    let mut e_dot_true = Vec::with_capacity(n);
-    let mut s_true = Vec::with_capacity(n);
-    for k in 0..n {
-        let r = exp
-            .reference
-            .sample(tr.t[k])
-            .map_err(|e| VerifyError::Setup(format!("reference: {e}")))?;
-        let ed = r.qd[0] - tr.qd[k];
-        e_dot_true.push(ed);
-        s_true.push(p.surface(tr.e_true[k], ed));
-    }
+    let (e_dot_true, s_true) = true_surface(exp, tr, &p)?;
     // Measured |s_true − s_ctrl| (reported); the checks use its a-priori bound W_s.
     let w_max = s_true
         .iter()
@@ -881,6 +872,75 @@ pub fn check_trace(
         window_start: from,
         e_true_tail_max: maxabs(tail),
     })
+}
+
+/// The single joint's declared reference amplitude and frequency and disturbance level (bias +
+/// amplitude), the inputs of the a-priori bounds.
+fn declared_reference_and_disturbance(exp: &Experiment) -> (f64, f64, f64) {
+    let (amp, om) = match &exp.file.reference {
+        ReferenceSpec::JointSine {
+            amplitude, omega, ..
+        } => (
+            amplitude.first().copied().unwrap_or(0.0).abs(),
+            omega.first().copied().unwrap_or(0.0).abs(),
+        ),
+        ReferenceSpec::CartesianCircle { .. } => (0.0, 0.0),
+    };
+    let dist = exp.file.disturbance.as_ref().map_or(0.0, |d| {
+        d.bias.first().copied().unwrap_or(0.0).abs()
+            + d.amplitude.first().copied().unwrap_or(0.0).abs()
+    });
+    (amp, om, dist)
+}
+
+/// The maxima measured on the trace `tr` (sample period `ts`).
+fn measured_maxima(
+    tr: &JointTrace,
+    p: &TsmParams,
+    reaching: ReachingLaw,
+    ts: f64,
+) -> MeasuredMaxima {
+    let maxabs = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let diffmax = |v: &[f64]| {
+        v.windows(2)
+            .fold(0.0f64, |a, w| a.max(((w[1] - w[0]) / ts).abs()))
+    };
+    MeasuredMaxima {
+        e_dot: maxabs(&tr.e_dot),
+        e_ddot: diffmax(&tr.e_dot),
+        link_velocity: maxabs(&tr.qd),
+        link_acceleration: diffmax(&tr.qd),
+        required_error_acc: tr.e.iter().zip(&tr.e_dot).fold(0.0f64, |a, (e, ed)| {
+            a.max(p.required_error_acceleration(*e, *ed, reaching).abs())
+        }),
+        torque_error: tr
+            .tau_k
+            .iter()
+            .zip(&tr.tau_k_star)
+            .fold(0.0f64, |a, (x, y)| a.max((x - y).abs())),
+    }
+}
+
+/// The true ė and s per sample of `tr` (from the plant's link state and the analytic
+/// reference).
+fn true_surface(
+    exp: &Experiment,
+    tr: &JointTrace,
+    p: &TsmParams,
+) -> Result<(Vec<f64>, Vec<f64>), VerifyError> {
+    let n = tr.t.len();
+    let mut e_dot_true = Vec::with_capacity(n);
+    let mut s_true = Vec::with_capacity(n);
+    for k in 0..n {
+        let r = exp
+            .reference
+            .sample(tr.t[k])
+            .map_err(|e| VerifyError::Setup(format!("reference: {e}")))?;
+        let ed = r.qd[0] - tr.qd[k];
+        e_dot_true.push(ed);
+        s_true.push(p.surface(tr.e_true[k], ed));
+    }
+    Ok((e_dot_true, s_true))
 }
 
 #[cfg(test)]
@@ -948,7 +1008,7 @@ mod tests {
         gains.alpha *= 3.0;
         let spec = RunSpec {
             law: "tsm".into(),
-            reaching: Some(Psi::Power),
+            reaching: Some(ReachingLaw::Power),
             offset: 0.25,
             duration: 2.5,
             tsm: Some(gains),

@@ -35,7 +35,7 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
             .find(|c| c.id == id)
             .unwrap_or_else(|| panic!("no check {id}"))
     };
-    // Issue 10 separates the two defects of the printed Eq. (15): read in its own sign
+    // Two rows for the two defects of the printed Eq. (15): read in its own sign
     // convention through the inner loop it tracks (its reaching gains are only rescaled by G);
     // as the literal motor-torque law it diverges.
     assert_eq!(by("eq15-printed").verdict, Verdict::Holds);
@@ -63,7 +63,7 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
             by(id)
         );
     }
-    // Issue 10: the full-joint rows no longer fit a bound to the run they check; the a-priori
+    // The full-joint rows fit no bound to the run they check; the a-priori
     // analysis has no fixed point for the full joint, so they carry no prediction and no verdict.
     for id in [
         "eq24-34-trace-band",
@@ -75,7 +75,7 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
         assert!(by(id).predicted.is_nan() || by(id).predicted.is_infinite());
         assert_eq!(by(id).expected, None);
     }
-    // Issue 10 item 3: generated cases of the full joint, checked a priori where covered.
+    // Generated cases of the full joint, checked a priori where covered.
     let fj = by("full-joint-generated");
     assert_eq!(fj.verdict, Verdict::HoldsAfterCorrection, "{fj:?}");
     assert_eq!(fj.basis, claims::Basis::APriori);
@@ -99,11 +99,11 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
         let t = by(id).tightness;
         assert!((0.9..=1.1).contains(&t), "{id}: tightness {t}");
     }
-    assert_eq!(r.failed_checks, 0, "{}", claims::markdown(&r));
+    assert_eq!(r.failed_checks, 0, "{}", claims::render::markdown(&r));
     assert_eq!(r.cases, 40);
     assert_eq!(r.violations, 0);
     // JSON shape of the issue.
-    let j = claims::json(&r);
+    let j = claims::render::json(&r);
     assert_eq!(j["cases"], 40);
     assert_eq!(j["violations"], 0);
     let first = &j["checks"][0];
@@ -112,7 +112,7 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
     }
     // Files.
     let out = dir.path().join("out");
-    let files = claims::write(&r, &out).unwrap();
+    let files = claims::render::write(&r, &out).unwrap();
     assert_eq!(files.len(), 3);
     let md = std::fs::read_to_string(out.join("claims.md")).unwrap();
     assert!(md.contains("| eq23-printed |") && md.contains("does not hold"));
@@ -138,7 +138,7 @@ fn full_joint_trace_with_initial_error_has_no_fitted_prediction() {
     let tw = actuator_settle_time(&tr);
     assert!(tw > 0.0 && tw < 1.0, "settle time {tw}");
     let r = check_trace(&exp, &spec, &tr, TraceSource::Monolithic, tw).unwrap();
-    // Issue 10: no bound is fitted to the trace. The declared full plant (inner-loop lag,
+    // No bound is fitted to the trace. The declared full plant (inner-loop lag,
     // estimation, quantisation, hysteresis, friction) has no a-priori fixed point, so there is
     // no prediction and nothing is claimed to hold.
     assert!(
