@@ -11,6 +11,7 @@ mod fmu_cache;
 mod installed_binary;
 mod interrupt;
 mod master_models;
+mod output_digests;
 mod plot_cli;
 mod reproduce_quick;
 mod shard_cli;

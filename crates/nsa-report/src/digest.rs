@@ -7,8 +7,16 @@
 //! `scripts/check-reproduce-digest.sh`). A change of any simulation result, any metric, any
 //! verification or campaign number changes a digest.
 //!
+//! The same digests record the outputs of the `campaign` and `cosim` commands:
+//! `tests/digests/campaign.sha256` (both shipped campaign specs, one sampled case plus the
+//! corners, through the FMUs and monolithically: the `--json` document, `results.csv` and
+//! `summary.json`) and `tests/digests/cosim.sha256` (every committed `models/*.system.toml`:
+//! the CSV recording, the `--json` result without its wall time, the exported
+//! `SystemStructure.ssd`), both checked by `tests/cosim/output_digests.rs`.
+//!
 //! One line per file, `<64 hex digits>  <name>`, sorted by name, as `sha256sum` prints them;
-//! the summary's line is named [`SUMMARY`].
+//! the summary's line is named [`SUMMARY`], a JSON document's digest of its deterministic part
+//! ([`deterministic_json`]) is named `<file>:deterministic`.
 
 use anyhow::Context;
 use sha2::{Digest, Sha256};
@@ -26,6 +34,10 @@ pub const VOLATILE_TOP: [&str; 2] = ["provenance", "timings_s"];
 /// (wall time, and the thread count, which the results do not depend on).
 pub const VOLATILE_ENTRY: [&str; 2] = ["wall_s", "threads"];
 
+/// Top-level keys of the `cosim --json` result left out of its digest: the wall time of the
+/// run and the step rate computed from it.
+pub const VOLATILE_COSIM: [&str; 2] = ["wall_s", "steps_per_s"];
+
 /// Lowercase hex SHA-256 of `bytes`.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     let d = Sha256::digest(bytes);
@@ -39,8 +51,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 /// `summary.json` without the volatile keys ([`VOLATILE_TOP`], [`VOLATILE_ENTRY`] in `runs` and
 /// `robustness`), pretty-printed: the same bytes for the same results on any machine.
 pub fn deterministic_summary(summary_json: &str) -> anyhow::Result<String> {
-    let mut v: serde_json::Value =
-        serde_json::from_str(summary_json).context("summary.json is not valid JSON")?;
+    let mut v = json_object(summary_json, "summary.json")?;
     let top = v
         .as_object_mut()
         .context("summary.json is not a JSON object")?;
@@ -59,21 +70,47 @@ pub fn deterministic_summary(summary_json: &str) -> anyhow::Result<String> {
     Ok(serde_json::to_string_pretty(&v)? + "\n")
 }
 
+/// A JSON document (`what` names it in errors) that must be an object.
+fn json_object(text: &str, what: &str) -> anyhow::Result<serde_json::Value> {
+    let v: serde_json::Value =
+        serde_json::from_str(text).with_context(|| format!("{what} is not valid JSON"))?;
+    anyhow::ensure!(v.is_object(), "{what} is not a JSON object");
+    Ok(v)
+}
+
+/// A JSON object without its top-level keys `volatile`, pretty-printed: what a `campaign`
+/// document or a `cosim --json` result ([`VOLATILE_COSIM`]) depends on, the same bytes for the
+/// same results on any machine.
+pub fn deterministic_json(text: &str, volatile: &[&str]) -> anyhow::Result<String> {
+    let mut v = json_object(text, "the document")?;
+    if let Some(top) = v.as_object_mut() {
+        for k in volatile {
+            top.remove(*k);
+        }
+    }
+    Ok(serde_json::to_string_pretty(&v)? + "\n")
+}
+
+/// Digest lines `<hex>  <name>` of `(name, hex)` pairs, sorted by name (then digest).
+pub fn lines(mut digests: Vec<(String, String)>) -> String {
+    digests.sort();
+    digests
+        .iter()
+        .map(|(name, hex)| format!("{hex}  {name}\n"))
+        .collect()
+}
+
 /// The digest lines of a summary's text and the CSVs `(name, path)`.
 pub fn digests(summary_json: &str, csvs: &[(String, PathBuf)]) -> anyhow::Result<String> {
-    let mut lines = vec![(
+    let mut digests = vec![(
         SUMMARY.to_string(),
         sha256_hex(deterministic_summary(summary_json)?.as_bytes()),
     )];
     for (name, path) in csvs {
         let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-        lines.push((name.clone(), sha256_hex(&bytes)));
+        digests.push((name.clone(), sha256_hex(&bytes)));
     }
-    lines.sort();
-    Ok(lines
-        .iter()
-        .map(|(name, hex)| format!("{hex}  {name}\n"))
-        .collect())
+    Ok(lines(digests))
 }
 
 /// The digest lines of an existing output directory: its `summary.json` and `runs/*.csv`.
@@ -130,6 +167,23 @@ mod tests {
         assert_ne!(da, deterministic_summary(&d).unwrap());
         assert!(deterministic_summary("[1]").is_err());
         assert!(deterministic_summary("{").is_err());
+    }
+
+    #[test]
+    fn only_the_named_top_level_keys_leave_a_json_digest() {
+        let a = r#"{"steps":10,"wall_s":0.5,"steps_per_s":20.0,"outputs":{"y":1.5,"wall_s":2}}"#;
+        let b = a.replace("0.5", "0.7").replace("20.0", "14.2");
+        let d = deterministic_json(a, &VOLATILE_COSIM).unwrap();
+        assert_eq!(d, deterministic_json(&b, &VOLATILE_COSIM).unwrap());
+        assert!(
+            d.contains("\"steps\"") && d.contains("\"wall_s\": 2"),
+            "{d}"
+        );
+        assert!(!d.contains("steps_per_s") && !d.contains("0.5"), "{d}");
+        let c = a.replace("1.5", "1.6");
+        assert_ne!(d, deterministic_json(&c, &VOLATILE_COSIM).unwrap());
+        assert!(deterministic_json("[1]", &[]).is_err());
+        assert!(deterministic_json("{", &[]).is_err());
     }
 
     #[test]
