@@ -65,18 +65,15 @@ fn parse_set(s: &str) -> anyhow::Result<(String, StartValue)> {
     Ok((k.trim().to_string(), StartValue::parse_cli(v)))
 }
 
-/// Checks the system (printing its warnings before the run starts), then runs it.
+/// Reads and checks the system (printing its warnings before the run starts), then runs it.
 fn check_and_run(
     path: &std::path::Path,
     opts: &RunOptions,
     progress: &mut dyn FnMut(f64),
 ) -> anyhow::Result<nsa_master::RunResult> {
     // --step/--stop go in while the file is read: an .ssp from another tool may lack them.
-    let mut spec = nsa_master::SystemSpec::load_overriding(path, opts.setting_overrides())?;
-    if let Some(a) = opts.algorithm {
-        spec.simulation.algorithm = a;
-    }
-    let sys = nsa_master::check::check(&spec, &opts.overrides)?;
+    let spec = nsa_master::load(path, &opts.spec_overrides())?;
+    let sys = nsa_master::check(&spec)?;
     for w in &sys.warnings {
         eprintln!("warning: {w}");
     }
@@ -101,22 +98,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .iter()
         .map(|s| parse_set(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    if let Some(ssp) = &args.export_ssp {
-        let settings = nsa_master::system::SettingOverrides {
-            step: args.step,
-            stop: args.stop,
-        };
-        let mut spec = nsa_master::SystemSpec::load_overriding(&args.system, settings)?;
-        if let Some(a) = algorithm {
-            spec.simulation.algorithm = a;
-        }
-        nsa_master::ssp::apply_overrides(&mut spec, &overrides)?;
-        nsa_master::check::check(&spec, &[])?;
-        nsa_master::ssp::export_ssp(&spec, ssp)?;
-        println!("{}", ssp.display());
-        return Ok(ExitCode::SUCCESS);
-    }
-    let opts = RunOptions {
+    let mut opts = RunOptions {
         stop: args.stop,
         step: args.step,
         algorithm,
@@ -128,8 +110,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         preload: args.preload.clone(),
         allow_step_mismatch: args.allow_step_mismatch,
         divergence_limit: args.divergence_limit,
-        interrupt: super::interrupt::flag(),
+        interrupt: None,
     };
+    if let Some(ssp) = &args.export_ssp {
+        let spec = nsa_master::load(&args.system, &opts.spec_overrides())?;
+        nsa_master::check(&spec)?;
+        nsa_master::ssp::export_ssp(&spec, ssp)?;
+        println!("{}", ssp.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    // From here on SIGINT/SIGTERM end the run at the next communication point (an export
+    // ends at once, as any command without handlers).
+    opts.interrupt = super::interrupt::flag();
 
     // Progress bar: only on a terminal, and only once the run has taken about a second.
     let bar = indicatif::ProgressBar::hidden();

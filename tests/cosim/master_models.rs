@@ -134,7 +134,7 @@ fn system_files_reproduce_the_monolithic_experiments() {
 
         // The Gauss–Seidel stepping order: the controller first, whatever the file order.
         let gs = spec(system, Algorithm::GaussSeidel);
-        let checked = nsa_master::check::check(&gs, &[]).expect("check");
+        let checked = nsa_master::check::check(&gs).expect("check");
         let order: Vec<&str> = nsa_master::graph::gauss_seidel_order(&checked)
             .into_iter()
             .map(|i| checked.instances[i].name.as_str())

@@ -49,11 +49,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let name = inst.fmu.file_name().ok_or("fmu path")?.to_owned();
             inst.fmu = fmu_dir.join(name);
         }
-        let sys = nsa_master::check::check(&spec, &[])?;
+        let sys = nsa_master::check::check(&spec)?;
         // Timing without recording (the monolithic loop records nothing either).
         let mut bare = spec.clone();
         bare.simulation.record = Some(Vec::new());
-        let bare = nsa_master::check::check(&bare, &[])?;
+        let bare = nsa_master::check::check(&bare)?;
         let exp = Experiment::load(&root.join(format!("models/{experiment}.toml")))?;
         let law = exp.law(label)?;
         let opts = nsa_master::RunOptions {

@@ -6,7 +6,7 @@
 #![allow(clippy::result_large_err)]
 
 use crate::system::{
-    split_connection, split_ref, Algorithm, Settings, Signal, StartValue, SystemSpec,
+    split_connection, split_ref, Algorithm, Settings, Signal, SourceSpec, StartValue, SystemSpec,
 };
 use nsa_fmi2::description::{BaseType, Causality, ModelDescription, Variability};
 use nsa_fmi2::import::{DescribedFmu, ImportError};
@@ -257,16 +257,14 @@ fn typed(base: BaseType, v: &StartValue) -> Result<TypedValue, String> {
 /// so the check refuses it, naming the file and the setting.
 pub const MAX_MACRO_STEPS: f64 = 1e9;
 
-/// Reads every FMU's model description and checks the system. `overrides` are
-/// `instance.variable = value` settings from the command line (they win over the file).
+/// Reads every FMU's model description and checks the system, its
+/// [`SystemSpec::start_overrides`] (the command line's `--set`, which win over the file)
+/// included.
 ///
 /// The steps, in the order their errors are reported: `describe_instances` (names and model
 /// descriptions), `check_settings`, `check_connections`, `check_sources`, `check_starts`,
 /// then the warnings of `unconnected_inputs` and the list of `recorded_variables`.
-pub fn check(
-    spec: &SystemSpec,
-    overrides: &[(String, StartValue)],
-) -> Result<CheckedSystem, CheckError> {
+pub fn check(spec: &SystemSpec) -> Result<CheckedSystem, CheckError> {
     let file = spec.source.clone();
     let (names, descs_owned) = describe_instances(spec)?;
     let ctx = Ctx {
@@ -278,7 +276,7 @@ pub fn check(
     check_settings(&file, &spec.simulation)?;
     let connections = check_connections(&ctx, &spec.connections, &mut warnings)?;
     let sources = check_sources(&ctx, &spec.sources, &connections)?;
-    let all_starts = check_starts(&ctx, spec, overrides)?;
+    let all_starts = check_starts(&ctx, spec)?;
     warnings.extend(unconnected_inputs(
         &ctx,
         &connections,
@@ -467,7 +465,7 @@ fn check_connections(
 /// valid signal.
 fn check_sources(
     ctx: &Ctx<'_>,
-    specs: &[crate::system::SourceSpec],
+    specs: &[SourceSpec],
     connections: &[Connection],
 ) -> Result<Vec<CheckedSource>, CheckError> {
     let file = &ctx.file;
@@ -529,7 +527,6 @@ fn check_sources(
 fn check_starts(
     ctx: &Ctx<'_>,
     spec: &SystemSpec,
-    overrides: &[(String, StartValue)],
 ) -> Result<Vec<Vec<(usize, TypedValue)>>, CheckError> {
     let mut all_starts: Vec<Vec<(usize, TypedValue)>> = vec![Vec::new(); ctx.names.len()];
     let mut given: Vec<(String, StartValue, String)> = Vec::new();
@@ -551,7 +548,7 @@ fn check_starts(
             ));
         }
     }
-    for (r, v) in overrides {
+    for (r, v) in &spec.start_overrides {
         given.push((r.clone(), v.clone(), format!("--set {r}")));
     }
     for (text, value, context) in &given {

@@ -6,8 +6,9 @@ use crate::algorithm::{
 };
 use crate::check::{check, CheckError, CheckedSystem, TypedValue};
 use crate::graph::{gauss_seidel_order, propagation_order, AlgebraicLoop};
+use crate::load::load;
 use crate::record::{self, Columns, MemoryRecorder, RecordError, Recorder, Traces};
-use crate::system::{Algorithm, SettingOverrides, StartValue, SystemError, SystemSpec};
+use crate::system::{Algorithm, Overrides, StartValue, SystemError, SystemSpec};
 use nsa_fmi2::import::{Fmu, ImportError, Instance, InstanceOptions, OpenOptions};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -89,11 +90,14 @@ pub struct RunOptions {
 }
 
 impl RunOptions {
-    /// The `stop` and `step` overrides, for [`SystemSpec::load_overriding`].
-    pub fn setting_overrides(&self) -> SettingOverrides {
-        SettingOverrides {
+    /// The `stop`, `step`, `algorithm` and start-value overrides, for [`load`] and
+    /// [`SystemSpec::apply`].
+    pub fn spec_overrides(&self) -> Overrides {
+        Overrides {
             step: self.step,
             stop: self.stop,
+            algorithm: self.algorithm,
+            starts: self.overrides.clone(),
         }
     }
 }
@@ -317,27 +321,18 @@ pub fn run_file(
     opts: &RunOptions,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunResult, MasterError> {
-    let spec = SystemSpec::load_overriding(path, opts.setting_overrides())?;
-    run_spec(spec, opts, progress)
+    let spec = load(path, &opts.spec_overrides())?;
+    run_checked(&check(&spec)?, opts, progress)
 }
 
-/// Checks and runs a parsed system.
+/// Checks and runs a system, with the overrides of `opts` put into it first.
 pub fn run_spec(
     mut spec: SystemSpec,
     opts: &RunOptions,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunResult, MasterError> {
-    if let Some(s) = opts.stop {
-        spec.simulation.stop = s;
-    }
-    if let Some(h) = opts.step {
-        spec.simulation.step = h;
-    }
-    if let Some(a) = opts.algorithm {
-        spec.simulation.algorithm = a;
-    }
-    let sys = check(&spec, &opts.overrides)?;
-    run_checked(&sys, opts, progress)
+    spec.apply(&opts.spec_overrides());
+    run_checked(&check(&spec)?, opts, progress)
 }
 
 /// Loaded FMUs and initialised instances of a checked system.

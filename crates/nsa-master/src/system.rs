@@ -1,4 +1,8 @@
-//! The system file: which FMUs, their start values, how they are connected, how to simulate.
+//! The system: which FMUs, their start values, how they are connected, how to simulate — the
+//! one [`SystemSpec`] that reading a TOML or SSP file produces ([`crate::load`]) and that
+//! checking ([`crate::check`]), running ([`crate::run`]) and exporting as SSP
+//! ([`crate::ssp`]) take. Plain data: this module reads no file and imports no other module
+//! of the crate. The TOML form of a system file:
 //!
 //! ```toml
 //! [instances.controller]
@@ -55,6 +59,7 @@
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// A start value as written in the file; converted to the variable's type by `check`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -370,7 +375,7 @@ impl Signal {
     }
 }
 
-/// A parsed system file, names unresolved (see `check` for the resolved form).
+/// A system as read from its file, names unresolved (see `check` for the resolved form).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SystemSpec {
@@ -381,26 +386,44 @@ pub struct SystemSpec {
     #[serde(default)]
     pub sources: Vec<SourceSpec>,
     pub simulation: Settings,
+    /// Start values `instance.variable = value` given outside the file (the CLI's `--set`),
+    /// applied after the file's; errors about them name them as `--set instance.variable`.
+    #[serde(skip)]
+    pub start_overrides: Vec<(String, StartValue)>,
     /// The file it was read from (set by the loader; FMU paths are relative to its folder).
     #[serde(skip)]
     pub source: PathBuf,
     /// For a spec read from an `.ssp`: the unpacked archive its FMU paths point into.
     #[serde(skip)]
-    pub unpacked: crate::ssp::Unpacked,
+    pub unpacked: Unpacked,
 }
 
-/// Simulation settings the caller gives outside the file (the CLI's `--step` / `--stop`); they
-/// win over the file's. For an `.ssp` they are applied while it is read, so a file written by
-/// another tool that lacks them can still run (see `ssp`, "Import").
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct SettingOverrides {
+/// Keeps an unpacked `.ssp` alive as long as a spec refers to its FMUs.
+#[derive(Debug, Clone, Default)]
+pub struct Unpacked(pub Option<Arc<tempfile::TempDir>>);
+
+impl PartialEq for Unpacked {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+/// What the caller gives outside the file (the CLI's `--step`, `--stop`, `--algorithm` and
+/// `--set`); it wins over the file. For an `.ssp` the step and stop time are applied while it
+/// is read, so a file written by another tool that lacks them can still run (see `ssp`,
+/// "Import").
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
     pub step: Option<f64>,
     pub stop: Option<f64>,
+    pub algorithm: Option<Algorithm>,
+    /// `instance.variable = value`, applied after the file's start values.
+    pub starts: Vec<(String, StartValue)>,
 }
 
-impl SettingOverrides {
-    /// Puts the given settings into `s`.
-    pub fn apply(&self, s: &mut Settings) {
+impl Overrides {
+    /// Puts the given step and stop time into `s`.
+    pub fn apply_settings(&self, s: &mut Settings) {
         if let Some(h) = self.step {
             s.step = h;
         }
@@ -427,47 +450,31 @@ pub enum SystemError {
 }
 
 impl SystemSpec {
-    /// Reads a `.toml` or `.ssp` system file.
-    pub fn load(path: &Path) -> Result<Self, SystemError> {
-        match path.extension().and_then(|e| e.to_str()) {
-            Some("toml") => Self::load_toml(path),
-            Some("ssp") => crate::ssp::import_ssp(path),
-            _ => Err(SystemError::Extension {
-                file: path.to_path_buf(),
-            }),
+    /// Puts the caller's settings, algorithm and start values into the spec.
+    pub fn apply(&mut self, o: &Overrides) {
+        o.apply_settings(&mut self.simulation);
+        if let Some(a) = o.algorithm {
+            self.simulation.algorithm = a;
         }
+        self.start_overrides.extend(o.starts.iter().cloned());
     }
 
-    /// Reads a `.toml` or `.ssp` system file with the caller's step and stop time, which win
-    /// over the file's (an `.ssp` lacking them is then accepted).
-    pub fn load_overriding(path: &Path, overrides: SettingOverrides) -> Result<Self, SystemError> {
-        match path.extension().and_then(|e| e.to_str()) {
-            Some("ssp") => crate::ssp::import_ssp_with(path, overrides),
-            _ => {
-                let mut spec = Self::load(path)?;
-                overrides.apply(&mut spec.simulation);
-                Ok(spec)
+    /// The start values of instance `name` as they apply: the file's, in file order, with
+    /// [`Self::start_overrides`] on top (replacing a value in its place, or appended).
+    pub fn start_values(&self, name: &str) -> StartValues {
+        let mut starts = self
+            .instances
+            .get(name)
+            .map(|i| i.start.clone())
+            .unwrap_or_default();
+        for (r, v) in &self.start_overrides {
+            if let Some((i, var)) = split_ref(r) {
+                if i == name {
+                    starts.insert(var.to_string(), v.clone());
+                }
             }
         }
-    }
-
-    /// Reads a TOML system file.
-    pub fn load_toml(path: &Path) -> Result<Self, SystemError> {
-        let text = std::fs::read_to_string(path).map_err(|cause| SystemError::Io {
-            file: path.to_path_buf(),
-            cause,
-        })?;
-        Self::from_toml(&text, path)
-    }
-
-    /// Parses TOML text; `source` is the path FMU paths are relative to.
-    pub fn from_toml(text: &str, source: &Path) -> Result<Self, SystemError> {
-        let mut spec: SystemSpec = toml::from_str(text).map_err(|e| SystemError::Toml {
-            file: source.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        spec.source = source.to_path_buf();
-        Ok(spec)
+        starts
     }
 
     /// The FMU path of an instance, resolved against the system file's folder.

@@ -9,3 +9,4 @@ mod master_guards;
 mod master_hardening;
 mod master_sources;
 mod master_ssp;
+mod module_graph;

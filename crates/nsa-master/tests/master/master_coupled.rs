@@ -541,7 +541,7 @@ record = ["plant.y", "controller.y"]
         ),
     );
     let spec = nsa_master::SystemSpec::load(&sys).expect("system");
-    let checked = nsa_master::check::check(&spec, &[]).expect("check");
+    let checked = nsa_master::check::check(&spec).expect("check");
     let order: Vec<&str> = nsa_master::graph::gauss_seidel_order(&checked)
         .into_iter()
         .map(|i| checked.instances[i].name.as_str())

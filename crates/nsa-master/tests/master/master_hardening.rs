@@ -43,7 +43,7 @@ fn each_description_is_parsed_once_per_run_and_each_fmu_unpacked_once() {
 
     // One unpacked copy for the three instances.
     let spec = SystemSpec::load(&sys).expect("spec");
-    let checked = nsa_master::check::check(&spec, &[]).expect("check");
+    let checked = nsa_master::check::check(&spec).expect("check");
     let unpack = tempfile::tempdir().expect("unpack dir");
     let opts = RunOptions {
         unpack_in: Some(unpack.path().to_path_buf()),
@@ -139,7 +139,7 @@ fn ssp_component_sources_stay_inside_the_archive_and_are_percent_decoded() {
     let spec = nsa_master::ssp::import_ssp(&spaced).expect("a source with %20 loads");
     let inst = &spec.instances["osc"];
     assert!(spec.fmu_path(inst).ends_with("resources/my osc.fmu"));
-    nsa_master::check::check(&spec, &[]).expect("and checks");
+    nsa_master::check::check(&spec).expect("and checks");
 
     // Outside the archive: refused, naming the file, the component and the source.
     let outside = oscillator_fmu().display().to_string();
