@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Mutation benchmark (issue 10.6): installs cargo-mutants from crates.io at a pinned version and
+# Mutation benchmark: installs cargo-mutants from crates.io at a pinned version and
 # runs it over nsa-control, the verification crate and nsa-plant's spring and joint. A benchmark,
 # not part of the CI suite: it takes tens of minutes on two cores. Results land in
 # target/mutants/<crate>/mutants.out (caught.txt, missed.txt, timeout.txt, unviable.txt).

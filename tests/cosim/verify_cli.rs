@@ -47,7 +47,7 @@ fn check_json(text: &str, cases: u64) -> serde_json::Value {
             .map(|c| c["verdict"].as_str().unwrap_or("").to_string())
             .unwrap_or_default()
     };
-    // Issue 10: the printed Eq. (15) in its own sign convention through the inner loop tracks;
+    // The printed Eq. (15) in its own sign convention through the inner loop tracks;
     // as a literal motor-torque law it diverges (two verdicts, one per defect).
     assert_eq!(verdict("eq15-printed"), "holds");
     assert_eq!(verdict("eq15-printed-motor-torque"), "does-not-hold");

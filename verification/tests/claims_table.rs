@@ -35,7 +35,7 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
             .find(|c| c.id == id)
             .unwrap_or_else(|| panic!("no check {id}"))
     };
-    // Issue 10 separates the two defects of the printed Eq. (15): read in its own sign
+    // The two defects of the printed Eq. (15) get a verdict each: read in its own sign
     // convention through the inner loop it tracks (its reaching gains are only rescaled by G);
     // as the literal motor-torque law it diverges.
     assert_eq!(by("eq15-printed").verdict, Verdict::Holds);
@@ -63,8 +63,9 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
             by(id)
         );
     }
-    // Issue 10: the full-joint rows no longer fit a bound to the run they check; the a-priori
-    // analysis has no fixed point for the full joint, so they carry no prediction and no verdict.
+    // A prediction never uses the run it predicts: the full-joint rows fit no bound to their
+    // run, and the a-priori analysis has no fixed point for the full joint, so they carry no
+    // prediction and no verdict.
     for id in [
         "eq24-34-trace-band",
         "eq24-34-trace-error",
@@ -75,7 +76,7 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
         assert!(by(id).predicted.is_nan() || by(id).predicted.is_infinite());
         assert_eq!(by(id).expected, None);
     }
-    // Issue 10 item 3: generated cases of the full joint, checked a priori where covered.
+    // Generated cases of the full joint, checked a priori where covered.
     let fj = by("full-joint-generated");
     assert_eq!(fj.verdict, Verdict::HoldsAfterCorrection, "{fj:?}");
     assert_eq!(fj.basis, claims::Basis::APriori);
@@ -138,7 +139,7 @@ fn full_joint_trace_with_initial_error_has_no_fitted_prediction() {
     let tw = actuator_settle_time(&tr);
     assert!(tw > 0.0 && tw < 1.0, "settle time {tw}");
     let r = check_trace(&exp, &spec, &tr, TraceSource::Monolithic, tw).unwrap();
-    // Issue 10: no bound is fitted to the trace. The declared full plant (inner-loop lag,
+    // No bound is fitted to the trace. The declared full plant (inner-loop lag,
     // estimation, quantisation, hysteresis, friction) has no a-priori fixed point, so there is
     // no prediction and nothing is claimed to hold.
     assert!(

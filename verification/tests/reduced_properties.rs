@@ -36,7 +36,7 @@ fn parallel_runner_finds_no_violation_and_the_checks_bite() {
     assert_eq!(s.cases, n);
     assert_eq!(s.violations, 0, "{:?}", s.counterexample);
     assert!(s.counterexample.is_none());
-    // Issue 10: the bounds are a priori, and a case they do not cover is counted as such. On
+    // The bounds are a priori, and a case they do not cover is counted as such. On
     // this seed about half the cases are covered (the global state bounds have no fixed point
     // for large initial |s|, large disturbances or a slow inner loop); among the covered ones
     // every reaching check is decided and most start outside their band (non-trivial).
@@ -126,11 +126,11 @@ fn unperturbed_power_law_reaches_at_the_closed_form_time() {
     assert!((law.lemma_time(c.s0()).unwrap() - exact).abs() < 1e-12);
 }
 
-/// Issue 10: the bound is a priori. Two cases with the same declared quantities (gains, box,
+/// The bound is a priori. Two cases with the same declared quantities (gains, box,
 /// disturbance amplitude, initial state) but a different disturbance phase and frequency run
 /// differently (different measured maxima and |d_bar|) yet get the identical d'_max, band and
-/// reaching-time bounds: nothing of either run enters its prediction. (Before, d'_max was
-/// built from each run's own maxima and differed.)
+/// reaching-time bounds: nothing of either run enters its prediction (a d'_max built from
+/// each run's own maxima would differ).
 #[test]
 fn the_prediction_depends_on_declared_quantities_only() {
     let lp = ReducedLoop::nominal().unwrap();

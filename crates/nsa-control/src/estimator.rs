@@ -14,7 +14,7 @@
 //! estimator restarts from it, keeping its velocity and acceleration estimates. A master that
 //! hands the controller a wrong first sample (0 instead of q0) otherwise makes the first
 //! difference (q0 − 0)/T_s a velocity spike of λ q0/T_s (18 rad/s on robot joint 2), which threw
-//! the 3-DOF TSM loop into a sustained saturated limit cycle (issue 11; see the README).
+//! the 3-DOF TSM loop into a sustained saturated limit cycle on joint 2.
 
 use serde::{Deserialize, Serialize};
 

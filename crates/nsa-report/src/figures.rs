@@ -527,7 +527,7 @@ pub fn circle_joint_errors(tsm: &RunData, pd: &RunData, out: &Path) -> Result<Pa
 }
 
 #[allow(clippy::needless_range_loop)] // joint i indexes the runs' per-joint lists and the limits
-/// Item 5 of issue 11, the actuator: the circle's motor torques τ_m of the three joints over
+/// The actuator, where it saturates or chatters: the circle's motor torques τ_m of the three joints over
 /// the whole run with the torque limit, TSM and PD side by side on shared axes.
 pub fn circle_motor_torques(
     tsm: &RunData,
@@ -588,7 +588,7 @@ pub fn circle_motor_torques(
 }
 
 #[allow(clippy::needless_range_loop)] // joint i indexes the traces' columns and the gains
-/// Item 5 of issue 11, the inner loop and the sliding variable of one TSM run (monolithic
+/// Whether the inner loop and the sliding variable of one TSM run behave as assumed (monolithic
 /// traces, which are bitwise the co-simulation's): (a) the spring torque τ_k against its
 /// command τ_k* over two seconds of the window, per joint; (b) the phase portrait (e, ė) with
 /// the surface s = 0 of Eq. (13), e = −(β ė + χ sig(ė)^γ)/α, and the boundary layer s = ±δ of
@@ -700,7 +700,7 @@ pub fn tsm_inner_loop_and_surface(
     Ok(path)
 }
 
-/// Item 5 of issue 11: the NSA characteristic of the single joint, spring torque τ_k against
+/// The NSA characteristic of the single joint, spring torque τ_k against
 /// deflection φ as the co-simulation traced it (the Bouc–Wen hysteresis opens the loop around
 /// the static curve), TSM and PD on shared axes, with the real plant's static curve
 /// k1 φ + k3 φ³ (`NonlinearSpring::torque`, Eq. (9)).

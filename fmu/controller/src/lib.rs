@@ -42,7 +42,7 @@
 //! damping, masses, geometry, cable: `plant_params`, the same declaration as the plant FMU),
 //! with defaults from the compiled-in `models/*.toml` (nsa-vocab). With no start value set the
 //! FMU is the controller `tsm` of `models/single-joint-sine.toml` (the paper's first
-//! experiment: the rig, T_s, the TSM gains, inner loop, estimator, 0.5 sin 2t; issue 14.2);
+//! experiment: the rig, T_s, the TSM gains, inner loop, estimator, 0.5 sin 2t);
 //! joints 2 and 3 keep this adapter's own gains. The theory's bounds are declared (strict ones
 //! refused at set time, naming the variable), the enumeration codes are those of nsa-vocab.
 

@@ -5,7 +5,7 @@
 //! robot (1, `models/robot-3dof.toml`). Both files are compiled in (nsa-vocab), so the FMU
 //! needs no resources; their values are the defaults, and the mismatch factors default to
 //! those of `models/single-joint-sine.toml`, so that with no start value set the FMU is the
-//! real plant of that experiment (issue 14.2). FMU parameters, whose XML start values are read
+//! real plant of that experiment. FMU parameters, whose XML start values are read
 //! from those files: the drive, spring, link-damping, mass, geometry and cable parameters of
 //! [`plant_params::declare`] (the same names as in the controller FMU), the plant-only
 //! friction, hysteresis and encoder parameters of [`plant_params::declare_plant_only`], the

@@ -289,10 +289,10 @@ fn one_tuning_cost_for_every_law_with_a_damping_penalty() {
     assert!(with.cost > 1.5 * without.cost);
 }
 
-/// Issue 11, item 6: a wrong first encoder sample (0 instead of q0, as a third-party master
-/// handed the controller) must not throw the 3-DOF TSM loop into its saturated limit cycle on
-/// joint 2 (before the fix: max |e2| = 6.0e-2 rad and 25 % of the window saturated, for the
-/// whole run). The faulted runs end within a few percent of the normal ones.
+/// A wrong first encoder sample (0 instead of q0, as a third-party master may hand the
+/// controller) must not throw the 3-DOF TSM loop into a saturated limit cycle on joint 2 (an
+/// estimator that differentiates it gives max |e2| = 6.0e-2 rad and 25 % of the window
+/// saturated, for the whole run). The faulted runs end within a few percent of the normal ones.
 #[test]
 fn a_wrong_first_encoder_sample_does_not_start_a_limit_cycle() {
     let mut exp = Experiment::load(&model("robot-circle.toml")).expect("experiment");

@@ -1,6 +1,6 @@
-//! Model files refuse values outside their range (issue 12, item 6), naming the file, the key
-//! and the allowed range: `ts`, `duration` in an experiment file, `integrator.max_substep` in
-//! a plant file.
+//! Model files refuse values outside their range (so that no file makes a run loop for ever
+//! or take unbounded memory), naming the file, the key and the allowed range: `ts`,
+//! `duration` in an experiment file, `integrator.max_substep` in a plant file.
 
 use nsa_experiment::{Experiment, ExperimentError};
 use std::path::PathBuf;

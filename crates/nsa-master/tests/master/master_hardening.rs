@@ -1,4 +1,4 @@
-//! Hardening of the master's import side (issue 12): each FMU's model description is parsed
+//! The master's import side does bounded work per FMU: each FMU's model description is parsed
 //! once per run and its archive unpacked once, however many instances it has.
 
 use nsa_master::run::load_and_initialize;

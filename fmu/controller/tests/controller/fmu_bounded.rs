@@ -1,4 +1,4 @@
-//! Every call of the real FMUs does bounded work (issue 12, item 1): steps that would need
+//! Every call of the real FMUs does bounded work: steps that would need
 //! more than a million RK4 substeps or controller samples, periods below the declared minimum,
 //! communication points far from the FMU time and restored states whose clock is far away or
 //! NaN are refused with `fmi2Error` and a reason, instead of hanging. Each call runs under a
@@ -151,13 +151,14 @@ fn controller_refuses_to_catch_up_a_far_restored_clock() {
 fn a_restored_nan_time_does_not_bypass_the_communication_point_check() {
     let c = initialized(controller(), "c", 0.0);
     let bytes = state_with_time(&c, f64::NAN);
-    // Refused when deserialized (item 4); fmi2DoStep refuses a non-finite FMU time as well.
+    // Refused when deserialized (a restored state is validated as fmi2Set* validates its
+    // values); fmi2DoStep refuses a non-finite FMU time as well.
     assert_eq!(deserialize(&c, &bytes), Err(fmi2Error));
     c.log.expect("the time NaN is not finite");
 }
 
 // ---------------------------------------------------------------------------------------------
-// Issue 12, item 4: a deserialized FMU state is validated as fmi2Set* would validate it.
+// A deserialized FMU state is validated as fmi2Set* would validate it.
 // ---------------------------------------------------------------------------------------------
 
 /// The byte offset of the settable variable `name` in the model payload (the settable

@@ -1,7 +1,7 @@
-//! The FMU defaults run the paper (issue 14.2): with no start value set, the two FMUs coupled
+//! The FMU defaults run the paper: with no start value set, the two FMUs coupled
 //! at T_s are the monolithic single-joint experiment (models/single-joint-sine.toml,
 //! controller `tsm`), bitwise, over its full 12 s. And the plant's non-idealities can be
-//! switched off through start values alone (issue 14.3): friction, hysteresis and encoder
+//! switched off through start values alone: friction, hysteresis and encoder
 //! noise at 0 give, bitwise, the monolithic loop with those switched off in its plant model.
 //! With the robot configuration set, the defaults still form a stable tracking loop.
 
