@@ -461,6 +461,437 @@ impl plant_params::HasPlantParams for ControllerFmu {
 /// The inputs, element by element (every output depends on all of them directly).
 const INPUT_ARRAYS: [&str; 5] = [n::ENC_L, n::ENC_M, n::Q_REF, n::QD_REF, n::QDD_REF];
 
+/// The structural parameters: the nominal model (configuration), the law, the reaching law
+/// and the sample period.
+fn declare_modes(t: &mut TableBuilder<ControllerFmu>) {
+    t.integer(
+        n::CONFIGURATION,
+        "0 = single-joint rig (1 joint), 1 = 3-DOF robot (3 joints); selects the nominal model from models/*.toml",
+    )
+    .parameter()
+    .min(Configuration::MIN)
+    .max(Configuration::MAX)
+    .access(
+        |m| m.configuration.code(),
+        |m, v| {
+            m.configuration = Configuration::try_from(v).map_err(|e| e.to_string())?;
+            m.touch()
+        },
+    );
+    t.integer(n::LAW, Law::ALLOWED)
+        .parameter()
+        .min(Law::MIN)
+        .max(Law::MAX)
+        .access(
+            |m| m.law.code(),
+            |m, v| {
+                m.law = Law::try_from(v).map_err(|e| e.to_string())?;
+                m.touch()
+            },
+        );
+    t.integer(n::REACHING, Reaching::ALLOWED)
+        .parameter()
+        .min(Reaching::MIN)
+        .max(Reaching::MAX)
+        .access(
+            |m| m.reaching.code(),
+            |m, v| {
+                m.reaching = Reaching::try_from(v).map_err(|e| e.to_string())?;
+                m.touch()
+            },
+        );
+    t.real(
+        n::TS,
+        "Sample period (outputs are held between sample instants)",
+    )
+    .parameter()
+    .unit("s")
+    .min(MIN_TS)
+    .access(
+        |m| m.ts,
+        |m, v| {
+            if !(v.is_finite() && v >= MIN_TS) {
+                return Err(format!("Ts = {v} must be a finite period >= {MIN_TS} s"));
+            }
+            m.ts = v;
+            m.touch()
+        },
+    );
+}
+
+/// The TSM gains of Eq. (13)-(16), one array per gain (element j for joint j).
+fn declare_tsm_gains(t: &mut TableBuilder<ControllerFmu>) {
+    // One array declaration per gain: name, unit and bounds in the one chain that both
+    // the XML and fmi2SetReal read. The theory's bounds (Eq. (13)-(16)) are strict.
+    macro_rules! gain {
+        ($name:expr, $desc:literal, $unit:literal, $arr:ident . $f:ident $(, $bound:ident($b:expr))*) => {
+            t.real_array($name, 3, $desc)
+                .parameter()
+                .unit($unit)
+                $(.$bound($b))*
+                .access(
+                    |m, j| m.$arr[j].$f,
+                    |m, j, v| {
+                        m.$arr[j].$f = v;
+                        m.touch()
+                    },
+                )
+        };
+    }
+    gain!(
+        n::ALPHA,
+        "TSM alpha > 0, Eq. (13)",
+        "1",
+        tsm.alpha,
+        min_excluded(0.0)
+    );
+    gain!(
+        n::BETA,
+        "TSM beta > 0, Eq. (13)",
+        "s",
+        tsm.beta,
+        min_excluded(0.0)
+    );
+    gain!(
+        n::CHI,
+        "TSM chi > 0, Eq. (13)",
+        "1",
+        tsm.chi,
+        min_excluded(0.0)
+    );
+    gain!(
+        n::GAMMA,
+        "TSM 1 < gamma < 2, Eq. (13)",
+        "1",
+        tsm.gamma,
+        min_excluded(1.0),
+        max_excluded(2.0)
+    );
+    gain!(
+        n::ALPHA_T,
+        "TSM reaching gain alpha~ > 0, Eq. (14)",
+        "1",
+        tsm.alpha_t,
+        min_excluded(0.0)
+    );
+    gain!(
+        n::BETA_T,
+        "TSM reaching gain beta~ > 0, Eq. (14)",
+        "1",
+        tsm.beta_t,
+        min_excluded(0.0)
+    );
+    gain!(
+        n::RHO,
+        "TSM 0 < rho < 1, Eq. (14)",
+        "1",
+        tsm.rho,
+        min_excluded(0.0),
+        max_excluded(1.0)
+    );
+    gain!(
+        n::DELTA,
+        "TSM boundary layer delta > 0, Eq. (16)",
+        "1",
+        tsm.delta,
+        min_excluded(0.0)
+    );
+}
+
+/// The PD gains, the inner motor-position loop and the estimators' cut-offs.
+fn declare_pd_gains_and_filters(t: &mut TableBuilder<ControllerFmu>) {
+    t.real_array(n::KP, 3, "PD proportional gain K_p > 0")
+        .parameter()
+        .units(&["N.m/rad", "N.m/rad", "N/m"])
+        .min_excluded(0.0)
+        .access(
+            |m, j| m.pd[j].kp,
+            |m, j, v| {
+                m.pd[j].kp = v;
+                m.touch()
+            },
+        );
+    t.real_array(n::KD, 3, "PD derivative gain K_d >= 0")
+        .parameter()
+        .units(&["N.m.s/rad", "N.m.s/rad", "N.s/m"])
+        .min(0.0)
+        .access(
+            |m, j| m.pd[j].kd,
+            |m, j, v| {
+                m.pd[j].kd = v;
+                m.touch()
+            },
+        );
+    macro_rules! positive {
+        ($name:expr, $desc:literal, $unit:literal, $($f:ident).+) => {
+            t.real($name, $desc)
+                .parameter()
+                .unit($unit)
+                .min_excluded(0.0)
+                .access(
+                    |m| m.$($f).+,
+                    |m, v| {
+                        m.$($f).+ = v;
+                        m.touch()
+                    },
+                )
+        };
+    }
+    positive!(
+        n::INNER_BANDWIDTH,
+        "Inner motor-position loop bandwidth omega_m",
+        "rad/s",
+        inner.bandwidth
+    );
+    positive!(
+        n::INNER_DAMPING_RATIO,
+        "Inner loop damping ratio zeta",
+        "1",
+        inner.damping_ratio
+    );
+    positive!(
+        n::DEFLECTION_RATE_CUTOFF,
+        "Cut-off of the phi* rate filter",
+        "Hz",
+        inner.deflection_rate_cutoff_hz
+    );
+    positive!(
+        n::LINK_VELOCITY_CUTOFF,
+        "Cut-off of the link velocity estimator",
+        "Hz",
+        estimator.link_cutoff_hz
+    );
+    positive!(
+        n::MOTOR_VELOCITY_CUTOFF,
+        "Cut-off of the motor velocity estimator",
+        "Hz",
+        estimator.motor_cutoff_hz
+    );
+}
+
+/// The built-in reference (joint sines or the Cartesian circle) and the switch to the
+/// external one.
+fn declare_reference(t: &mut TableBuilder<ControllerFmu>) {
+    t.integer(n::REFERENCE, RefKind::ALLOWED)
+        .parameter()
+        .min(RefKind::MIN)
+        .max(RefKind::MAX)
+        .access(
+            |m| m.reference.code(),
+            |m, v| {
+                m.reference = RefKind::try_from(v).map_err(|e| e.to_string())?;
+                m.touch()
+            },
+        );
+    macro_rules! array {
+        ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $($f:ident).+) => {
+            t.real_array($name, 3, $desc)
+                .parameter()
+                .units(&[$($u),+])
+                $(.display_units(&[$($d),+]))?
+                .access(
+                    |m, j| m.$($f).+[j],
+                    |m, j, v| {
+                        m.$($f).+[j] = v;
+                        m.touch()
+                    },
+                )
+        };
+    }
+    array!(
+        n::REF_AMPLITUDE,
+        "Joint sine amplitude A",
+        ["rad", "rad", "m"] => ["deg", "deg", "mm"],
+        amplitude
+    );
+    array!(
+        n::REF_OMEGA,
+        "Joint sine angular frequency omega",
+        ["rad/s", "rad/s", "rad/s"],
+        omega
+    );
+    array!(
+        n::REF_PHASE,
+        "Joint sine phase phi",
+        ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
+        phase
+    );
+    array!(
+        n::REF_OFFSET,
+        "Joint sine offset o",
+        ["rad", "rad", "m"] => ["deg", "deg", "mm"],
+        offset
+    );
+    array!(
+        n::CIRCLE_CENTRE,
+        "Circle centre c",
+        ["m", "m", "m"] => ["mm", "mm", "mm"],
+        circle.centre
+    );
+    array!(
+        n::CIRCLE_U,
+        "Circle first in-plane unit vector u",
+        ["1", "1", "1"],
+        circle.u
+    );
+    array!(
+        n::CIRCLE_V,
+        "Circle second in-plane unit vector v",
+        ["1", "1", "1"],
+        circle.v
+    );
+    macro_rules! scalar {
+        ($name:expr, $desc:literal, $unit:literal $(=> $d:literal)?, $($f:ident).+) => {
+            t.real($name, $desc).parameter().unit($unit)$(.display_unit($d))?.access(
+                |m| m.$($f).+,
+                |m, v| {
+                    m.$($f).+ = v;
+                    m.touch()
+                },
+            )
+        };
+    }
+    scalar!(n::CIRCLE_RADIUS, "Circle radius R", "m" => "mm", circle.radius);
+    scalar!(
+        n::CIRCLE_PERIOD,
+        "Circle period 2 pi / Omega",
+        "s",
+        circle.period
+    );
+    scalar!(
+        n::CIRCLE_START_ANGLE,
+        "Circle phase at t = 0",
+        "rad" => "deg",
+        circle.start_angle
+    );
+    scalar!(
+        n::CIRCLE_RAMP_TIME,
+        "Smooth-start ramp time T_r of the circle",
+        "s",
+        circle.ramp_time
+    );
+    t.boolean(
+        n::USE_EXTERNAL_REFERENCE,
+        "Use the inputs q_ref, qd_ref, qdd_ref instead of the built-in reference",
+    )
+    .parameter()
+    .access(
+        |m| m.use_external_reference,
+        |m, v| {
+            m.use_external_reference = v;
+            m.touch()
+        },
+    );
+}
+
+/// The inputs: the two encoders and the external reference, per joint.
+fn declare_inputs(t: &mut TableBuilder<ControllerFmu>) {
+    macro_rules! input {
+        ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $f:ident) => {
+            t.real_array($name, 3, $desc)
+                .input()
+                .units(&[$($u),+])
+                $(.display_units(&[$($d),+]))?
+                .access(
+                    |m, j| m.$f[j],
+                    |m, j, v| {
+                        m.$f[j] = v;
+                        m.inputs_fresh = true;
+                        Ok(())
+                    },
+                )
+        };
+    }
+    input!(
+        n::ENC_L,
+        "Measured link position (link encoder)",
+        ["rad", "rad", "m"] => ["deg", "deg", "mm"],
+        enc_l
+    );
+    input!(
+        n::ENC_M,
+        "Measured motor position (motor encoder, rotor side)",
+        ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
+        enc_m
+    );
+    input!(
+        n::Q_REF,
+        "External reference position (if use_external_reference)",
+        ["rad", "rad", "m"] => ["deg", "deg", "mm"],
+        q_ref
+    );
+    input!(
+        n::QD_REF,
+        "External reference velocity",
+        ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
+        qd_ref
+    );
+    input!(
+        n::QDD_REF,
+        "External reference acceleration",
+        ["rad/s2", "rad/s2", "m/s2"],
+        qdd_ref
+    );
+}
+
+/// The outputs, held over the sample period.
+fn declare_outputs(t: &mut TableBuilder<ControllerFmu>) {
+    // Outputs: all depend directly on the inputs at the sample instant, and are held
+    // (discrete) between samples.
+    let inputs: Vec<String> = INPUT_ARRAYS
+        .iter()
+        .flat_map(|a| (1..=3).map(move |j| n::at(a, j)))
+        .collect();
+    let inputs: Vec<&str> = inputs.iter().map(String::as_str).collect();
+    macro_rules! output {
+        ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, |$m:ident, $j:ident| $e:expr) => {
+            t.real_array($name, 3, $desc)
+                .output()
+                .discrete()
+                .units(&[$($u),+])
+                $(.display_units(&[$($d),+]))?
+                .depends_on(&inputs)
+                .get(|$m: &ControllerFmu, $j| $e)
+        };
+    }
+    output!(
+        n::TAU_M,
+        "Motor torque command (rotor side, saturated, held over the sample period)",
+        ["N.m", "N.m", "N.m"],
+        |m, j| m.out.motor_torque[j]
+    );
+    output!(
+        n::E,
+        "Tracking error e = q_exp - q",
+        ["rad", "rad", "m"] => ["deg", "deg", "mm"],
+        |m, j| m.out.diagnostics.e[j]
+    );
+    output!(
+        n::E_DOT,
+        "Tracking error rate",
+        ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
+        |m, j| m.out.diagnostics.e_dot[j]
+    );
+    output!(
+        n::S,
+        "Sliding variable s, Eq. (13) (0 for PD)",
+        ["rad", "rad", "m"],
+        |m, j| m.out.diagnostics.s[j]
+    );
+    output!(
+        n::TAU_K_STAR,
+        "Commanded spring torque tau_k* (0 in paper-literal mode)",
+        ["N.m", "N.m", "N"],
+        |m, j| m.out.diagnostics.tau_k_star[j]
+    );
+    output!(
+        n::Q_EXP,
+        "Reference position q_exp",
+        ["rad", "rad", "m"] => ["deg", "deg", "mm"],
+        |m, j| m.out.diagnostics.reference.q[j]
+    );
+}
+
 impl CoSimModel for ControllerFmu {
     fn info() -> ModelInfo {
         ModelInfo {
@@ -482,415 +913,14 @@ impl CoSimModel for ControllerFmu {
 
     fn variables(t: &mut TableBuilder<Self>) {
         t.documentation(include_str!("../documentation.html"));
-        t.integer(
-            n::CONFIGURATION,
-            "0 = single-joint rig (1 joint), 1 = 3-DOF robot (3 joints); selects the nominal model from models/*.toml",
-        )
-        .parameter()
-        .min(Configuration::MIN)
-        .max(Configuration::MAX)
-        .access(
-            |m| m.configuration.code(),
-            |m, v| {
-                m.configuration = Configuration::try_from(v).map_err(|e| e.to_string())?;
-                m.touch()
-            },
-        );
-        t.integer(n::LAW, Law::ALLOWED)
-            .parameter()
-            .min(Law::MIN)
-            .max(Law::MAX)
-            .access(
-                |m| m.law.code(),
-                |m, v| {
-                    m.law = Law::try_from(v).map_err(|e| e.to_string())?;
-                    m.touch()
-                },
-            );
-        t.integer(n::REACHING, Reaching::ALLOWED)
-            .parameter()
-            .min(Reaching::MIN)
-            .max(Reaching::MAX)
-            .access(
-                |m| m.reaching.code(),
-                |m, v| {
-                    m.reaching = Reaching::try_from(v).map_err(|e| e.to_string())?;
-                    m.touch()
-                },
-            );
-        t.real(
-            n::TS,
-            "Sample period (outputs are held between sample instants)",
-        )
-        .parameter()
-        .unit("s")
-        .min(MIN_TS)
-        .access(
-            |m| m.ts,
-            |m, v| {
-                if !(v.is_finite() && v >= MIN_TS) {
-                    return Err(format!("Ts = {v} must be a finite period >= {MIN_TS} s"));
-                }
-                m.ts = v;
-                m.touch()
-            },
-        );
-        // One array declaration per gain: name, unit and bounds in the one chain that both
-        // the XML and fmi2SetReal read. The theory's bounds (Eq. (13)-(16)) are strict.
-        macro_rules! gain {
-            ($name:expr, $desc:literal, $unit:literal, $arr:ident . $f:ident $(, $bound:ident($b:expr))*) => {
-                t.real_array($name, 3, $desc)
-                    .parameter()
-                    .unit($unit)
-                    $(.$bound($b))*
-                    .access(
-                        |m, j| m.$arr[j].$f,
-                        |m, j, v| {
-                            m.$arr[j].$f = v;
-                            m.touch()
-                        },
-                    )
-            };
-        }
-        gain!(
-            n::ALPHA,
-            "TSM alpha > 0, Eq. (13)",
-            "1",
-            tsm.alpha,
-            min_excluded(0.0)
-        );
-        gain!(
-            n::BETA,
-            "TSM beta > 0, Eq. (13)",
-            "s",
-            tsm.beta,
-            min_excluded(0.0)
-        );
-        gain!(
-            n::CHI,
-            "TSM chi > 0, Eq. (13)",
-            "1",
-            tsm.chi,
-            min_excluded(0.0)
-        );
-        gain!(
-            n::GAMMA,
-            "TSM 1 < gamma < 2, Eq. (13)",
-            "1",
-            tsm.gamma,
-            min_excluded(1.0),
-            max_excluded(2.0)
-        );
-        gain!(
-            n::ALPHA_T,
-            "TSM reaching gain alpha~ > 0, Eq. (14)",
-            "1",
-            tsm.alpha_t,
-            min_excluded(0.0)
-        );
-        gain!(
-            n::BETA_T,
-            "TSM reaching gain beta~ > 0, Eq. (14)",
-            "1",
-            tsm.beta_t,
-            min_excluded(0.0)
-        );
-        gain!(
-            n::RHO,
-            "TSM 0 < rho < 1, Eq. (14)",
-            "1",
-            tsm.rho,
-            min_excluded(0.0),
-            max_excluded(1.0)
-        );
-        gain!(
-            n::DELTA,
-            "TSM boundary layer delta > 0, Eq. (16)",
-            "1",
-            tsm.delta,
-            min_excluded(0.0)
-        );
-        t.real_array(n::KP, 3, "PD proportional gain K_p > 0")
-            .parameter()
-            .units(&["N.m/rad", "N.m/rad", "N/m"])
-            .min_excluded(0.0)
-            .access(
-                |m, j| m.pd[j].kp,
-                |m, j, v| {
-                    m.pd[j].kp = v;
-                    m.touch()
-                },
-            );
-        t.real_array(n::KD, 3, "PD derivative gain K_d >= 0")
-            .parameter()
-            .units(&["N.m.s/rad", "N.m.s/rad", "N.s/m"])
-            .min(0.0)
-            .access(
-                |m, j| m.pd[j].kd,
-                |m, j, v| {
-                    m.pd[j].kd = v;
-                    m.touch()
-                },
-            );
-        macro_rules! positive {
-            ($name:expr, $desc:literal, $unit:literal, $($f:ident).+) => {
-                t.real($name, $desc)
-                    .parameter()
-                    .unit($unit)
-                    .min_excluded(0.0)
-                    .access(
-                        |m| m.$($f).+,
-                        |m, v| {
-                            m.$($f).+ = v;
-                            m.touch()
-                        },
-                    )
-            };
-        }
-        positive!(
-            n::INNER_BANDWIDTH,
-            "Inner motor-position loop bandwidth omega_m",
-            "rad/s",
-            inner.bandwidth
-        );
-        positive!(
-            n::INNER_DAMPING_RATIO,
-            "Inner loop damping ratio zeta",
-            "1",
-            inner.damping_ratio
-        );
-        positive!(
-            n::DEFLECTION_RATE_CUTOFF,
-            "Cut-off of the phi* rate filter",
-            "Hz",
-            inner.deflection_rate_cutoff_hz
-        );
-        positive!(
-            n::LINK_VELOCITY_CUTOFF,
-            "Cut-off of the link velocity estimator",
-            "Hz",
-            estimator.link_cutoff_hz
-        );
-        positive!(
-            n::MOTOR_VELOCITY_CUTOFF,
-            "Cut-off of the motor velocity estimator",
-            "Hz",
-            estimator.motor_cutoff_hz
-        );
+        declare_modes(t);
+        declare_tsm_gains(t);
+        declare_pd_gains_and_filters(t);
         // The nominal plant model the law uses (same names as in the plant FMU).
         plant_params::declare(t);
-        // Reference.
-        t.integer(n::REFERENCE, RefKind::ALLOWED)
-            .parameter()
-            .min(RefKind::MIN)
-            .max(RefKind::MAX)
-            .access(
-                |m| m.reference.code(),
-                |m, v| {
-                    m.reference = RefKind::try_from(v).map_err(|e| e.to_string())?;
-                    m.touch()
-                },
-            );
-        macro_rules! array {
-            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $($f:ident).+) => {
-                t.real_array($name, 3, $desc)
-                    .parameter()
-                    .units(&[$($u),+])
-                    $(.display_units(&[$($d),+]))?
-                    .access(
-                        |m, j| m.$($f).+[j],
-                        |m, j, v| {
-                            m.$($f).+[j] = v;
-                            m.touch()
-                        },
-                    )
-            };
-        }
-        array!(
-            n::REF_AMPLITUDE,
-            "Joint sine amplitude A",
-            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
-            amplitude
-        );
-        array!(
-            n::REF_OMEGA,
-            "Joint sine angular frequency omega",
-            ["rad/s", "rad/s", "rad/s"],
-            omega
-        );
-        array!(
-            n::REF_PHASE,
-            "Joint sine phase phi",
-            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
-            phase
-        );
-        array!(
-            n::REF_OFFSET,
-            "Joint sine offset o",
-            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
-            offset
-        );
-        array!(
-            n::CIRCLE_CENTRE,
-            "Circle centre c",
-            ["m", "m", "m"] => ["mm", "mm", "mm"],
-            circle.centre
-        );
-        array!(
-            n::CIRCLE_U,
-            "Circle first in-plane unit vector u",
-            ["1", "1", "1"],
-            circle.u
-        );
-        array!(
-            n::CIRCLE_V,
-            "Circle second in-plane unit vector v",
-            ["1", "1", "1"],
-            circle.v
-        );
-        macro_rules! scalar {
-            ($name:expr, $desc:literal, $unit:literal $(=> $d:literal)?, $($f:ident).+) => {
-                t.real($name, $desc).parameter().unit($unit)$(.display_unit($d))?.access(
-                    |m| m.$($f).+,
-                    |m, v| {
-                        m.$($f).+ = v;
-                        m.touch()
-                    },
-                )
-            };
-        }
-        scalar!(n::CIRCLE_RADIUS, "Circle radius R", "m" => "mm", circle.radius);
-        scalar!(
-            n::CIRCLE_PERIOD,
-            "Circle period 2 pi / Omega",
-            "s",
-            circle.period
-        );
-        scalar!(
-            n::CIRCLE_START_ANGLE,
-            "Circle phase at t = 0",
-            "rad" => "deg",
-            circle.start_angle
-        );
-        scalar!(
-            n::CIRCLE_RAMP_TIME,
-            "Smooth-start ramp time T_r of the circle",
-            "s",
-            circle.ramp_time
-        );
-        t.boolean(
-            n::USE_EXTERNAL_REFERENCE,
-            "Use the inputs q_ref, qd_ref, qdd_ref instead of the built-in reference",
-        )
-        .parameter()
-        .access(
-            |m| m.use_external_reference,
-            |m, v| {
-                m.use_external_reference = v;
-                m.touch()
-            },
-        );
-        // Inputs.
-        macro_rules! input {
-            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $f:ident) => {
-                t.real_array($name, 3, $desc)
-                    .input()
-                    .units(&[$($u),+])
-                    $(.display_units(&[$($d),+]))?
-                    .access(
-                        |m, j| m.$f[j],
-                        |m, j, v| {
-                            m.$f[j] = v;
-                            m.inputs_fresh = true;
-                            Ok(())
-                        },
-                    )
-            };
-        }
-        input!(
-            n::ENC_L,
-            "Measured link position (link encoder)",
-            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
-            enc_l
-        );
-        input!(
-            n::ENC_M,
-            "Measured motor position (motor encoder, rotor side)",
-            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
-            enc_m
-        );
-        input!(
-            n::Q_REF,
-            "External reference position (if use_external_reference)",
-            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
-            q_ref
-        );
-        input!(
-            n::QD_REF,
-            "External reference velocity",
-            ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
-            qd_ref
-        );
-        input!(
-            n::QDD_REF,
-            "External reference acceleration",
-            ["rad/s2", "rad/s2", "m/s2"],
-            qdd_ref
-        );
-        // Outputs: all depend directly on the inputs at the sample instant, and are held
-        // (discrete) between samples.
-        let inputs: Vec<String> = INPUT_ARRAYS
-            .iter()
-            .flat_map(|a| (1..=3).map(move |j| n::at(a, j)))
-            .collect();
-        let inputs: Vec<&str> = inputs.iter().map(String::as_str).collect();
-        macro_rules! output {
-            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, |$m:ident, $j:ident| $e:expr) => {
-                t.real_array($name, 3, $desc)
-                    .output()
-                    .discrete()
-                    .units(&[$($u),+])
-                    $(.display_units(&[$($d),+]))?
-                    .depends_on(&inputs)
-                    .get(|$m: &ControllerFmu, $j| $e)
-            };
-        }
-        output!(
-            n::TAU_M,
-            "Motor torque command (rotor side, saturated, held over the sample period)",
-            ["N.m", "N.m", "N.m"],
-            |m, j| m.out.motor_torque[j]
-        );
-        output!(
-            n::E,
-            "Tracking error e = q_exp - q",
-            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
-            |m, j| m.out.diagnostics.e[j]
-        );
-        output!(
-            n::E_DOT,
-            "Tracking error rate",
-            ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
-            |m, j| m.out.diagnostics.e_dot[j]
-        );
-        output!(
-            n::S,
-            "Sliding variable s, Eq. (13) (0 for PD)",
-            ["rad", "rad", "m"],
-            |m, j| m.out.diagnostics.s[j]
-        );
-        output!(
-            n::TAU_K_STAR,
-            "Commanded spring torque tau_k* (0 in paper-literal mode)",
-            ["N.m", "N.m", "N"],
-            |m, j| m.out.diagnostics.tau_k_star[j]
-        );
-        output!(
-            n::Q_EXP,
-            "Reference position q_exp",
-            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
-            |m, j| m.out.diagnostics.reference.q[j]
-        );
+        declare_reference(t);
+        declare_inputs(t);
+        declare_outputs(t);
     }
 
     fn enter_initialization(&mut self, start_time: f64) -> Result<(), ModelError> {
