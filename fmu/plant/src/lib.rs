@@ -191,6 +191,219 @@ fn finite_positive(name: &str, v: f64) -> SetResult {
     }
 }
 
+/// The configuration, the initial link positions and the RK4 substep.
+fn declare_setup(t: &mut TableBuilder<RobotFmu>) {
+    t.integer(n::CONFIGURATION, Configuration::ALLOWED)
+        .parameter()
+        .min(Configuration::MIN)
+        .max(Configuration::MAX)
+        .access(
+            |m| m.configuration,
+            |m, v| {
+                Configuration::try_from(v).map_err(|e| e.to_string())?;
+                m.configuration = v;
+                m.touch()
+            },
+        );
+    t.real_array(
+        n::Q0,
+        3,
+        "Initial link position (at rest, springs in equilibrium with gravity)",
+    )
+    .parameter()
+    .units(&["rad", "rad", "m"])
+    .display_units(&["deg", "deg", "mm"])
+    .access(
+        |m, j| m.q0[j],
+        |m, j, v| {
+            m.q0[j] = v;
+            m.touch()
+        },
+    );
+    t.real(
+        n::MAX_SUBSTEP,
+        "Largest RK4 substep of the plant integrator",
+    )
+    .parameter()
+    .unit("s")
+    .min(MIN_SUBSTEP)
+    .access(
+        |m| m.max_substep,
+        |m, v| {
+            finite_positive(n::MAX_SUBSTEP, v)?;
+            if v < MIN_SUBSTEP {
+                return Err(format!("max_substep = {v} must be >= {MIN_SUBSTEP} s"));
+            }
+            m.max_substep = v;
+            m.touch()
+        },
+    );
+}
+
+/// The real/nominal factors (`mismatch_*`) that make the real plant differ from the
+/// nominal one.
+fn declare_mismatch(t: &mut TableBuilder<RobotFmu>) {
+    macro_rules! factor {
+        ($name:expr, $desc:literal, $f:ident) => {
+            t.real($name, $desc)
+                .parameter()
+                .unit("1")
+                .min_excluded(0.0)
+                .access(
+                    |m| m.mismatch.$f,
+                    |m, v| {
+                        m.mismatch.$f = v;
+                        m.touch()
+                    },
+                )
+        };
+    }
+    factor!(
+        n::MISMATCH_LINK_INERTIA,
+        "Real/nominal factor on the link inertia (robot: all link masses and inertias)",
+        link_inertia
+    );
+    factor!(
+        n::MISMATCH_LINK_DAMPING,
+        "Real/nominal factor on the link viscous damping",
+        link_damping
+    );
+    factor!(
+        n::MISMATCH_STIFFNESS,
+        "Real/nominal factor on the spring curves (k1, k3) and the cable stiffness",
+        stiffness
+    );
+    factor!(
+        n::MISMATCH_MOTOR_INERTIA,
+        "Real/nominal factor on the motor-side inertias of Eq. (6)",
+        motor_inertia
+    );
+    // Plant-only factors of the robustness campaigns (`nsa-campaign`): no counterpart in
+    // the controller's model at all, so they are not plant_params.
+    factor!(
+        n::MISMATCH_FRICTION,
+        "Real/nominal factor on every friction level (motor drives and link bearings)",
+        friction
+    );
+    factor!(
+        n::MISMATCH_HYSTERESIS,
+        "Real/nominal factor on the Bouc-Wen hysteresis stiffness k_h of the NSA springs",
+        hysteresis
+    );
+    factor!(
+        n::MISMATCH_ENCODER_NOISE,
+        "Real/nominal factor on the encoder reading jitter (noise_counts)",
+        encoder_noise
+    );
+    factor!(n::MISMATCH_PAYLOAD, "Robot: real/nominal factor on the slider (tool) mass and inertias; must be 1 on the single-joint rig", payload);
+}
+
+/// The inputs: motor torque commands and external disturbances, per joint.
+fn declare_inputs(t: &mut TableBuilder<RobotFmu>) {
+    t.real_array(
+        n::TAU_M,
+        3,
+        "Motor torque command (rotor side, held over the step, saturated at torque_limit)",
+    )
+    .input()
+    .unit("N.m")
+    .access(
+        |m, j| m.inputs.motor_torque[j],
+        |m, j, v| {
+            m.inputs.motor_torque[j] = v;
+            Ok(())
+        },
+    );
+    t.real_array(
+        n::TAU_EXT,
+        3,
+        "External disturbance torque (force for joint 3) on the link, Eq. (8)",
+    )
+    .input()
+    .units(&["N.m", "N.m", "N"])
+    .access(
+        |m, j| m.inputs.external[j],
+        |m, j, v| {
+            m.inputs.external[j] = v;
+            Ok(())
+        },
+    );
+}
+
+/// The outputs: per-joint states and encoder readings, the end effector, the energy.
+fn declare_outputs(t: &mut TableBuilder<RobotFmu>) {
+    macro_rules! joint_output {
+        ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $field:ident) => {
+            t.real_array($name, 3, $desc)
+                .output()
+                .units(&[$($u),+])
+                $(.display_units(&[$($d),+]))?
+                .get(|m, j| m.out.joints[j].$field)
+        };
+    }
+    joint_output!(
+        n::Q_L,
+        "Link position",
+        ["rad", "rad", "m"] => ["deg", "deg", "mm"],
+        link_position
+    );
+    joint_output!(
+        n::QD_L,
+        "Link velocity",
+        ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
+        link_velocity
+    );
+    joint_output!(
+        n::Q_M,
+        "Motor position (rotor side, before the gears)",
+        ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
+        motor_position
+    );
+    joint_output!(
+        n::QD_M,
+        "Motor velocity (rotor side)",
+        ["rad/s", "rad/s", "rad/s"] => ["deg/s", "deg/s", "deg/s"],
+        motor_velocity
+    );
+    joint_output!(
+        n::ENC_L,
+        "Link encoder reading (quantised, with noise)",
+        ["rad", "rad", "m"] => ["deg", "deg", "mm"],
+        link_encoder
+    );
+    joint_output!(
+        n::ENC_M,
+        "Motor encoder reading (quantised, with noise)",
+        ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
+        motor_encoder
+    );
+    joint_output!(
+        n::PHI,
+        "Spring deflection (cable stretch for joint 3)",
+        ["rad", "rad", "m"] => ["deg", "deg", "mm"],
+        deflection
+    );
+    joint_output!(
+        n::TAU_K,
+        "Elastic torque of the joint (cable force for joint 3)",
+        ["N.m", "N.m", "N"],
+        spring_torque
+    );
+    t.real_array(
+        n::P_EE,
+        3,
+        "End-effector position by forward kinematics (x, y, z; 0 for the rig)",
+    )
+    .output()
+    .unit("m")
+    .display_unit("mm")
+    .get(|m, j| m.out.end_effector[j]);
+    t.real(n::ENERGY, "Mechanical energy (kinetic + elastic + gravity)")
+        .output()
+        .unit("J")
+        .get(|m| m.energy);
+}
+
 impl CoSimModel for RobotFmu {
     fn info() -> ModelInfo {
         ModelInfo {
@@ -212,204 +425,12 @@ impl CoSimModel for RobotFmu {
 
     fn variables(t: &mut TableBuilder<Self>) {
         t.documentation(include_str!("../documentation.html"));
-        t.integer(n::CONFIGURATION, Configuration::ALLOWED)
-            .parameter()
-            .min(Configuration::MIN)
-            .max(Configuration::MAX)
-            .access(
-                |m| m.configuration,
-                |m, v| {
-                    Configuration::try_from(v).map_err(|e| e.to_string())?;
-                    m.configuration = v;
-                    m.touch()
-                },
-            );
-        t.real_array(
-            n::Q0,
-            3,
-            "Initial link position (at rest, springs in equilibrium with gravity)",
-        )
-        .parameter()
-        .units(&["rad", "rad", "m"])
-        .display_units(&["deg", "deg", "mm"])
-        .access(
-            |m, j| m.q0[j],
-            |m, j, v| {
-                m.q0[j] = v;
-                m.touch()
-            },
-        );
-        t.real(
-            n::MAX_SUBSTEP,
-            "Largest RK4 substep of the plant integrator",
-        )
-        .parameter()
-        .unit("s")
-        .min(MIN_SUBSTEP)
-        .access(
-            |m| m.max_substep,
-            |m, v| {
-                finite_positive(n::MAX_SUBSTEP, v)?;
-                if v < MIN_SUBSTEP {
-                    return Err(format!("max_substep = {v} must be >= {MIN_SUBSTEP} s"));
-                }
-                m.max_substep = v;
-                m.touch()
-            },
-        );
+        declare_setup(t);
         plant_params::declare(t);
         plant_params::declare_plant_only(t);
-        macro_rules! factor {
-            ($name:expr, $desc:literal, $f:ident) => {
-                t.real($name, $desc)
-                    .parameter()
-                    .unit("1")
-                    .min_excluded(0.0)
-                    .access(
-                        |m| m.mismatch.$f,
-                        |m, v| {
-                            m.mismatch.$f = v;
-                            m.touch()
-                        },
-                    )
-            };
-        }
-        factor!(
-            n::MISMATCH_LINK_INERTIA,
-            "Real/nominal factor on the link inertia (robot: all link masses and inertias)",
-            link_inertia
-        );
-        factor!(
-            n::MISMATCH_LINK_DAMPING,
-            "Real/nominal factor on the link viscous damping",
-            link_damping
-        );
-        factor!(
-            n::MISMATCH_STIFFNESS,
-            "Real/nominal factor on the spring curves (k1, k3) and the cable stiffness",
-            stiffness
-        );
-        factor!(
-            n::MISMATCH_MOTOR_INERTIA,
-            "Real/nominal factor on the motor-side inertias of Eq. (6)",
-            motor_inertia
-        );
-        // Plant-only factors of the robustness campaigns (`nsa-campaign`): no counterpart in
-        // the controller's model at all, so they are not plant_params.
-        factor!(
-            n::MISMATCH_FRICTION,
-            "Real/nominal factor on every friction level (motor drives and link bearings)",
-            friction
-        );
-        factor!(
-            n::MISMATCH_HYSTERESIS,
-            "Real/nominal factor on the Bouc-Wen hysteresis stiffness k_h of the NSA springs",
-            hysteresis
-        );
-        factor!(
-            n::MISMATCH_ENCODER_NOISE,
-            "Real/nominal factor on the encoder reading jitter (noise_counts)",
-            encoder_noise
-        );
-        factor!(n::MISMATCH_PAYLOAD, "Robot: real/nominal factor on the slider (tool) mass and inertias; must be 1 on the single-joint rig", payload);
-        t.real_array(
-            n::TAU_M,
-            3,
-            "Motor torque command (rotor side, held over the step, saturated at torque_limit)",
-        )
-        .input()
-        .unit("N.m")
-        .access(
-            |m, j| m.inputs.motor_torque[j],
-            |m, j, v| {
-                m.inputs.motor_torque[j] = v;
-                Ok(())
-            },
-        );
-        t.real_array(
-            n::TAU_EXT,
-            3,
-            "External disturbance torque (force for joint 3) on the link, Eq. (8)",
-        )
-        .input()
-        .units(&["N.m", "N.m", "N"])
-        .access(
-            |m, j| m.inputs.external[j],
-            |m, j, v| {
-                m.inputs.external[j] = v;
-                Ok(())
-            },
-        );
-        macro_rules! joint_output {
-            ($name:expr, $desc:literal, [$($u:literal),+] $(=> [$($d:literal),+])?, $field:ident) => {
-                t.real_array($name, 3, $desc)
-                    .output()
-                    .units(&[$($u),+])
-                    $(.display_units(&[$($d),+]))?
-                    .get(|m, j| m.out.joints[j].$field)
-            };
-        }
-        joint_output!(
-            n::Q_L,
-            "Link position",
-            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
-            link_position
-        );
-        joint_output!(
-            n::QD_L,
-            "Link velocity",
-            ["rad/s", "rad/s", "m/s"] => ["deg/s", "deg/s", "mm/s"],
-            link_velocity
-        );
-        joint_output!(
-            n::Q_M,
-            "Motor position (rotor side, before the gears)",
-            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
-            motor_position
-        );
-        joint_output!(
-            n::QD_M,
-            "Motor velocity (rotor side)",
-            ["rad/s", "rad/s", "rad/s"] => ["deg/s", "deg/s", "deg/s"],
-            motor_velocity
-        );
-        joint_output!(
-            n::ENC_L,
-            "Link encoder reading (quantised, with noise)",
-            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
-            link_encoder
-        );
-        joint_output!(
-            n::ENC_M,
-            "Motor encoder reading (quantised, with noise)",
-            ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
-            motor_encoder
-        );
-        joint_output!(
-            n::PHI,
-            "Spring deflection (cable stretch for joint 3)",
-            ["rad", "rad", "m"] => ["deg", "deg", "mm"],
-            deflection
-        );
-        joint_output!(
-            n::TAU_K,
-            "Elastic torque of the joint (cable force for joint 3)",
-            ["N.m", "N.m", "N"],
-            spring_torque
-        );
-        t.real_array(
-            n::P_EE,
-            3,
-            "End-effector position by forward kinematics (x, y, z; 0 for the rig)",
-        )
-        .output()
-        .unit("m")
-        .display_unit("mm")
-        .get(|m, j| m.out.end_effector[j]);
-        t.real(n::ENERGY, "Mechanical energy (kinetic + elastic + gravity)")
-            .output()
-            .unit("J")
-            .get(|m| m.energy);
+        declare_mismatch(t);
+        declare_inputs(t);
+        declare_outputs(t);
     }
 
     fn enter_initialization(&mut self, start_time: f64) -> Result<(), ModelError> {
