@@ -67,7 +67,7 @@ use crate::check::CheckedSystem;
 use crate::record::{Columns, Recorder};
 use crate::system::Algorithm;
 use nsa_fmi2::description::BaseType;
-use nsa_fmi2::import::{ImportError, Instance, StepStatus};
+use nsa_fmi2::import::{FmuState, ImportError, Instance, StepStatus};
 
 /// Errors while running.
 #[derive(Debug, thiserror::Error)]
@@ -585,6 +585,15 @@ pub struct Ended {
 /// signals (angles in rad, torques in N·m, encoder counts as angles) stay below 1e3.
 pub const DEFAULT_DIVERGENCE_LIMIT: f64 = 1e6;
 
+/// What became of an adaptive step in which an FMU ended the simulation.
+enum AfterEnd {
+    /// Every FMU is at the end: the run is over.
+    Over,
+    /// Every FMU is back at the step's start; the run goes on to the new stop time `end`
+    /// (with half the step if a later FMU discarded it: `later_discard`).
+    StopAt { end: f64, later_discard: bool },
+}
+
 /// Everything the stepping loop needs.
 pub struct Stepper<'a> {
     pub sys: &'a CheckedSystem,
@@ -1048,7 +1057,6 @@ impl Stepper<'_> {
         let mut last_reject: Option<(f64, f64)> = None;
         // (instance, time) of an FMU that ended the simulation inside a step (stop = time).
         let mut pending: Option<(usize, f64)> = None;
-        let n = self.instances.len();
         while t < stop {
             self.check_interrupt(t)?;
             let next_out = (t0 + j as f64 * output_interval).min(stop);
@@ -1084,106 +1092,26 @@ impl Stepper<'_> {
                     "propagating outputs",
                 ))?;
             }
-            let tol = time_tol(t, dt);
             if let Some((k, x, tx)) = ended_by {
-                let mut ended = vec![false; n];
-                ended[x] = true;
-                // Where it ended: the end of the step (then the others step as well), inside
-                // it, or at its start.
-                let mut end = tx;
-                // A later FMU that discarded the step to t_next without ending the simulation.
-                let mut later_discard = false;
-                if (tx - t_next).abs() <= tol {
-                    end = t_next;
-                    self.bus.propagate_from(self.instances, x).map_err(fmu_err(
-                        self.sys,
-                        t_next,
-                        "propagating outputs",
-                    ))?;
-                    for kk in k + 1..self.gs_order.len() {
-                        let i = self.gs_order[kk];
-                        if self.step_one(i, t, dt, false)? {
-                            self.bus.propagate_from(self.instances, i).map_err(fmu_err(
-                                self.sys,
-                                t_next,
-                                "propagating outputs",
-                            ))?;
-                            continue;
+                let step = (t, dt, t_next);
+                match self.adaptive_ended(k, x, tx, step, &states, &mut stats, rec)? {
+                    AfterEnd::Over => return Ok(stats),
+                    AfterEnd::StopAt { end, later_discard } => {
+                        last_reject = None;
+                        // Ended inside the step: every FMU steps on to `end`, the new stop time.
+                        stop = end;
+                        pending = Some((x, end));
+                        if later_discard {
+                            h = (0.5 * dt).max(h_min);
                         }
-                        match self.termination(i, t)? {
-                            // It ended the simulation at t_next too.
-                            Some(ti) if (ti - t_next).abs() <= tol => ended[i] = true,
-                            // Earlier: every FMU is rolled back and steps to that time.
-                            Some(ti) => {
-                                end = ti.min(t_next);
-                                break;
-                            }
-                            // Rolled back and retried with half the step, up to t_next.
-                            None => {
-                                later_discard = true;
-                                break;
-                            }
-                        }
+                        continue;
                     }
                 }
-                if end == t_next && !later_discard {
-                    // Every FMU is at t_next: the last communication point.
-                    stats.steps += 1;
-                    stats.min_step = stats.min_step.min(dt);
-                    stats.max_step = stats.max_step.max(dt);
-                    stats.end_time = t_next;
-                    self.communicate_but(t_next, &ended)?;
-                    self.check_coupling(t_next)?;
-                    self.record(t_next, rec)?;
-                    stats.terminated = Some(Termination {
-                        instance: self.name(x),
-                        time: t_next,
-                        last_sample: t_next,
-                        elsewhere: Vec::new(),
-                    });
-                    return Ok(stats);
-                }
-                for (i, (inst, s)) in self.instances.iter().zip(&states).enumerate() {
-                    inst.set_state(s)
-                        .map_err(|e| fmu_err(self.sys, t, "fmi2SetFMUstate (rollback)")((i, e)))?;
-                }
-                self.communicate(t)?;
-                stats.rejected += 1;
-                last_reject = None;
-                if end <= t + tol {
-                    // It cannot go past t: t is the end.
-                    if self.probe.last_t != t {
-                        self.record(t, rec)?;
-                    }
-                    stats.end_time = t;
-                    stats.terminated = Some(Termination {
-                        instance: self.name(x),
-                        time: t,
-                        last_sample: t,
-                        elsewhere: Vec::new(),
-                    });
-                    return Ok(stats);
-                }
-                // Ended inside the step: every FMU steps on to `end`, the new stop time.
-                stop = end;
-                pending = Some((x, end));
-                if later_discard {
-                    h = (0.5 * dt).max(h_min);
-                }
-                continue;
             }
             let err = if discarded.is_some() {
                 f64::INFINITY
             } else {
-                self.communicate(t_next)?;
-                self.bus.coupling_values(&mut after);
-                before
-                    .iter()
-                    .zip(&after)
-                    .zip(&self.bus.in_estimate)
-                    .filter(|(_, &c)| c)
-                    .map(|((a, b), _)| (b - a).abs() / (atol + rtol * a.abs().max(b.abs())))
-                    .fold(0.0, f64::max)
+                self.coupling_error(t_next, &before, &mut after, (rtol, atol))?
             };
             // A coupling signal that jumps (a sampled controller's held output) changes by the
             // same amount however small the step: if a retry with a smaller step did not
@@ -1225,11 +1153,7 @@ impl Stepper<'_> {
                         min_step: h_min,
                     });
                 }
-                for (i, (inst, s)) in self.instances.iter().zip(&states).enumerate() {
-                    inst.set_state(s)
-                        .map_err(|e| fmu_err(self.sys, t, "fmi2SetFMUstate (rollback)")((i, e)))?;
-                }
-                self.communicate(t)?;
+                self.roll_back(&states, t)?;
                 stats.rejected += 1;
                 last_reject = Some((dt, err));
                 let factor = if err.is_finite() {
@@ -1250,5 +1174,129 @@ impl Stepper<'_> {
             });
         }
         Ok(stats)
+    }
+
+    /// The rest of an adaptive step in which instance `x` (at position `k` of the
+    /// Gauss–Seidel order) ended the simulation at `tx`: if that is the end of the step from
+    /// `t` by `dt` to `t_next`, the other FMUs take the step too and, unless one of them ends or
+    /// discards it earlier, the run is over there; else every FMU is rolled back to `t`
+    /// (`states`) and the run is over at `t` or goes on to the new stop time.
+    #[allow(clippy::too_many_arguments)]
+    fn adaptive_ended(
+        &mut self,
+        k: usize,
+        x: usize,
+        tx: f64,
+        (t, dt, t_next): (f64, f64, f64),
+        states: &[FmuState<'_>],
+        stats: &mut Stats,
+        rec: &mut dyn Recorder,
+    ) -> Result<AfterEnd, RunError> {
+        let tol = time_tol(t, dt);
+        let mut ended = vec![false; self.instances.len()];
+        ended[x] = true;
+        // Where it ended: the end of the step (then the others step as well), inside
+        // it, or at its start.
+        let mut end = tx;
+        // A later FMU that discarded the step to t_next without ending the simulation.
+        let mut later_discard = false;
+        if (tx - t_next).abs() <= tol {
+            end = t_next;
+            self.bus.propagate_from(self.instances, x).map_err(fmu_err(
+                self.sys,
+                t_next,
+                "propagating outputs",
+            ))?;
+            for kk in k + 1..self.gs_order.len() {
+                let i = self.gs_order[kk];
+                if self.step_one(i, t, dt, false)? {
+                    self.bus.propagate_from(self.instances, i).map_err(fmu_err(
+                        self.sys,
+                        t_next,
+                        "propagating outputs",
+                    ))?;
+                    continue;
+                }
+                match self.termination(i, t)? {
+                    // It ended the simulation at t_next too.
+                    Some(ti) if (ti - t_next).abs() <= tol => ended[i] = true,
+                    // Earlier: every FMU is rolled back and steps to that time.
+                    Some(ti) => {
+                        end = ti.min(t_next);
+                        break;
+                    }
+                    // Rolled back and retried with half the step, up to t_next.
+                    None => {
+                        later_discard = true;
+                        break;
+                    }
+                }
+            }
+        }
+        if end == t_next && !later_discard {
+            // Every FMU is at t_next: the last communication point.
+            stats.steps += 1;
+            stats.min_step = stats.min_step.min(dt);
+            stats.max_step = stats.max_step.max(dt);
+            stats.end_time = t_next;
+            self.communicate_but(t_next, &ended)?;
+            self.check_coupling(t_next)?;
+            self.record(t_next, rec)?;
+            stats.terminated = Some(Termination {
+                instance: self.name(x),
+                time: t_next,
+                last_sample: t_next,
+                elsewhere: Vec::new(),
+            });
+            return Ok(AfterEnd::Over);
+        }
+        self.roll_back(states, t)?;
+        stats.rejected += 1;
+        if end <= t + tol {
+            // It cannot go past t: t is the end.
+            if self.probe.last_t != t {
+                self.record(t, rec)?;
+            }
+            stats.end_time = t;
+            stats.terminated = Some(Termination {
+                instance: self.name(x),
+                time: t,
+                last_sample: t,
+                elsewhere: Vec::new(),
+            });
+            return Ok(AfterEnd::Over);
+        }
+        Ok(AfterEnd::StopAt { end, later_discard })
+    }
+
+    /// The error estimate of a step to `t_next`: the largest change of a coupling signal the
+    /// estimate watches from `before` (at the step's start) to its value at `t_next` (into
+    /// `after`), relative to `atol + rtol·max(|before|, |after|)`.
+    fn coupling_error(
+        &mut self,
+        t_next: f64,
+        before: &[f64],
+        after: &mut Vec<f64>,
+        (rtol, atol): (f64, f64),
+    ) -> Result<f64, RunError> {
+        self.communicate(t_next)?;
+        self.bus.coupling_values(after);
+        Ok(before
+            .iter()
+            .zip(after.iter())
+            .zip(&self.bus.in_estimate)
+            .filter(|(_, &c)| c)
+            .map(|((a, b), _)| (b - a).abs() / (atol + rtol * a.abs().max(b.abs())))
+            .fold(0.0, f64::max))
+    }
+
+    /// Every instance back to its state of `t` (`states`), and the communication point `t`
+    /// set up again.
+    fn roll_back(&mut self, states: &[FmuState<'_>], t: f64) -> Result<(), RunError> {
+        for (i, (inst, s)) in self.instances.iter().zip(states).enumerate() {
+            inst.set_state(s)
+                .map_err(|e| fmu_err(self.sys, t, "fmi2SetFMUstate (rollback)")((i, e)))?;
+        }
+        self.communicate(t)
     }
 }
