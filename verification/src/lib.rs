@@ -2,6 +2,8 @@
 //!
 //! * [`certify`]: interval-arithmetic certificates of the reduced sampled loop (band
 //!   invariance and reaching time over a parameter box), `nsa-cosim verify --certify`.
+//! * [`deployed`]: the deployed loop (full joint with its inner loop, estimators, quantised
+//!   encoders and torque limit) over a parameter box, by affine-arithmetic reachability.
 //! * [`claims`]: the claims table (`nsa-cosim verify`), [`claims::verify`] is the library entry.
 //! * [`predictions`]: the closed forms (reaching time, lemma bound, the printed Eq. (23),
 //!   boundary layer, ultimate bound, sliding-phase rate, quasi-sliding band), each with the
@@ -25,6 +27,7 @@
 
 pub mod certify;
 pub mod claims;
+pub mod deployed;
 pub mod error;
 pub mod full_joint;
 pub mod mutation;

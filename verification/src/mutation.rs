@@ -31,6 +31,11 @@ pub enum Mutant {
     /// The full-joint prediction's initial kick decaying with the linear lag alone (the
     /// deflection-rate filter's slower decay ignored, `crate::full_joint`).
     FullJointLagOnlyKick,
+    /// The affine product without the new symbol that carries its quadratic rest
+    /// (`crate::deployed::affine`).
+    AffineProductWithoutRest,
+    /// The affine arithmetic without its rounding terms (internal and the program's).
+    AffineWithoutRounding,
 }
 
 #[cfg(test)]

@@ -17,7 +17,8 @@
 //! exponents 1/2 and 3/2 by exact comparison y² ≶ x³).
 //!
 //! # One formula for both
-//! [`Num`] is implemented by `f64` and by [`Interval`]; [`required_error_acceleration`],
+//! [`Num`] is implemented by `f64`, by [`Interval`] and by the affine forms of
+//! [`crate::deployed::affine`]; [`required_error_acceleration`],
 //! [`surface`] and the plant map of `certify` are written once over `Num`. At `f64` they are
 //! the formulas of `nsa_control::tsm` operation for operation (the tests compare them bit for
 //! bit); at [`Interval`] they are their natural interval extensions, which enclose the range of
@@ -34,6 +35,12 @@ pub const POW_ULPS: u32 = 2;
 /// Ulps by which a `sin` or `cos` result is moved outward (the platform's sin/cos: error below
 /// 1 ulp).
 pub const TRIG_ULPS: u32 = 2;
+
+/// Ulps by which an `exp`, `tanh` or `cbrt` result is moved outward. glibc's tables of
+/// measured maximal errors on x86_64 list at most 4 ulps for these three in double precision
+/// (`cbrt` the largest); that bound, like [`POW_ULPS`], is the one assumption on the platform's
+/// libm (`sqrt` is correctly rounded by IEEE 754).
+pub const LIBM_ULPS: u32 = 4;
 
 /// The next f64 above `x` (`f64::next_up`, which needs Rust 1.86; the workspace's MSRV is 1.85).
 pub fn next_up(x: f64) -> f64 {
@@ -260,6 +267,26 @@ pub trait Num:
     fn sat(self) -> Self;
     /// sig(x)^p = |x|^p sgn(x), exactly as `nsa_control::tsm::sig`: `x.abs().powf(p).copysign(x)`.
     fn sig(self, p: f64) -> Self;
+    /// e^x (`f64::exp`).
+    fn exp(self) -> Self;
+    /// tanh x (`f64::tanh`).
+    fn tanh(self) -> Self;
+    /// √x for x ≥ 0 (`f64::sqrt`; an enclosure reaching below 0 gives "anything").
+    fn sqrt(self) -> Self;
+    /// ∛x (`f64::cbrt`).
+    fn cbrt(self) -> Self;
+    /// ⌊x⌋ (`f64::floor`).
+    fn floor(self) -> Self;
+    /// x clipped to \[lo, hi\] (`f64::clamp`; constant bounds lo ≤ hi).
+    fn clamp(self, lo: f64, hi: f64) -> Self;
+    /// Whether x > c where the arithmetic decides it: always for f64; for an enclosure, when it
+    /// lies wholly above c (true) or wholly at or below it (false), else `None`.
+    fn decide_gt(self, c: f64) -> Option<bool>;
+    /// Whether the value is finite (for an enclosure: both ends).
+    fn finite(self) -> bool;
+    /// Names the element of the model the operations that follow belong to (the affine
+    /// arithmetic books the error symbols it creates under that name); no effect otherwise.
+    fn site(_name: &'static str) {}
 }
 
 impl Num for f64 {
@@ -277,6 +304,58 @@ impl Num for f64 {
     }
     fn sig(self, p: f64) -> Self {
         nsa_control::tsm::sig(self, p)
+    }
+    fn exp(self) -> Self {
+        f64::exp(self)
+    }
+    fn tanh(self) -> Self {
+        f64::tanh(self)
+    }
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    fn cbrt(self) -> Self {
+        f64::cbrt(self)
+    }
+    fn floor(self) -> Self {
+        f64::floor(self)
+    }
+    fn clamp(self, lo: f64, hi: f64) -> Self {
+        f64::clamp(self, lo, hi)
+    }
+    fn decide_gt(self, c: f64) -> Option<bool> {
+        Some(self > c)
+    }
+    fn finite(self) -> bool {
+        self.is_finite()
+    }
+}
+
+/// `x` moved `n` ulps down.
+pub fn down_ulps(mut x: f64, n: u32) -> f64 {
+    for _ in 0..n {
+        x = next_down(x);
+    }
+    x
+}
+
+/// `x` moved `n` ulps up.
+pub fn up_ulps(mut x: f64, n: u32) -> f64 {
+    for _ in 0..n {
+        x = next_up(x);
+    }
+    x
+}
+
+/// The enclosure of an increasing library function `f` over \[lo, hi\]: its values at the ends
+/// moved outward by `ulps`, kept in \[floor, ceil\] (the function's range).
+fn increasing(x: Interval, f: fn(f64) -> f64, ulps: u32, floor: f64, ceil: f64) -> Interval {
+    if x.lo.is_nan() || x.hi.is_nan() {
+        return Interval::entire();
+    }
+    Interval {
+        lo: down_ulps(f(x.lo), ulps).max(floor),
+        hi: up_ulps(f(x.hi), ulps).min(ceil),
     }
 }
 
@@ -345,6 +424,54 @@ impl Num for Interval {
             -pow_down(-self.hi, p)
         };
         Interval { lo, hi }
+    }
+    fn exp(self) -> Self {
+        increasing(self, f64::exp, LIBM_ULPS, 0.0, f64::INFINITY)
+    }
+    fn tanh(self) -> Self {
+        increasing(self, f64::tanh, LIBM_ULPS, -1.0, 1.0)
+    }
+    fn sqrt(self) -> Self {
+        if self.lo < 0.0 || self.lo.is_nan() {
+            return Interval::entire();
+        }
+        increasing(self, f64::sqrt, 1, 0.0, f64::INFINITY)
+    }
+    fn cbrt(self) -> Self {
+        let inf = f64::INFINITY;
+        increasing(self, f64::cbrt, LIBM_ULPS, -inf, inf)
+    }
+    /// Exact: floor of an f64 is an f64.
+    fn floor(self) -> Self {
+        if self.lo.is_nan() || self.hi.is_nan() {
+            return Interval::entire();
+        }
+        Interval {
+            lo: self.lo.floor(),
+            hi: self.hi.floor(),
+        }
+    }
+    /// Monotone, and exact on f64 ends.
+    fn clamp(self, lo: f64, hi: f64) -> Self {
+        if self.lo.is_nan() || self.hi.is_nan() {
+            return Interval { lo, hi };
+        }
+        Interval {
+            lo: self.lo.clamp(lo, hi),
+            hi: self.hi.clamp(lo, hi),
+        }
+    }
+    fn decide_gt(self, c: f64) -> Option<bool> {
+        if self.lo > c {
+            Some(true)
+        } else if self.hi <= c {
+            Some(false)
+        } else {
+            None
+        }
+    }
+    fn finite(self) -> bool {
+        self.lo.is_finite() && self.hi.is_finite()
     }
 }
 
