@@ -284,6 +284,8 @@ pub trait Num:
     fn decide_gt(self, c: f64) -> Option<bool>;
     /// Whether the value is finite (for an enclosure: both ends).
     fn finite(self) -> bool;
+    /// The interval the value lies in (a point for f64).
+    fn enclosure(self) -> Interval;
     /// Names the element of the model the operations that follow belong to (the affine
     /// arithmetic books the error symbols it creates under that name); no effect otherwise.
     fn site(_name: &'static str) {}
@@ -328,6 +330,9 @@ impl Num for f64 {
     }
     fn finite(self) -> bool {
         self.is_finite()
+    }
+    fn enclosure(self) -> Interval {
+        Interval::point(self)
     }
 }
 
@@ -472,6 +477,9 @@ impl Num for Interval {
     }
     fn finite(self) -> bool {
         self.lo.is_finite() && self.hi.is_finite()
+    }
+    fn enclosure(self) -> Interval {
+        self
     }
 }
 

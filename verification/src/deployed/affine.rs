@@ -1298,6 +1298,9 @@ impl Num for Affine {
     fn finite(self) -> bool {
         self.range().finite()
     }
+    fn enclosure(self) -> Interval {
+        self.range()
+    }
     fn site(name: &'static str) {
         with(|t| t.set_site(name));
     }
