@@ -87,3 +87,76 @@ fn the_f64_transcription_is_the_deployed_loop_bit_for_bit() {
         }
     }
 }
+
+use nsa_verification::deployed::reach::Options;
+use nsa_verification::deployed::refute::{prove, Case, Wave};
+use nsa_verification::deployed::rows::{analyse, single_joint_rows, Settings, Verdict};
+
+/// Both rows are decided the same on one and on two threads (the JSON without the wall
+/// times is equal), and neither is certified nor refuted: the reason names the torque limit
+/// and the controller's torque per link count, proved at least half of τ_max, while the real
+/// plant over the box stays within 2 mrad and never diverges.
+#[test]
+fn the_single_joint_rows_are_undecided_for_the_reason_that_binds() {
+    let exp = experiment();
+    for row in single_joint_rows() {
+        let one = analyse(&exp, &row, &Settings::default()).unwrap();
+        let two = analyse(
+            &exp,
+            &row,
+            &Settings {
+                threads: 2,
+                ..Settings::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(
+            serde_json::to_string(&one).unwrap(),
+            serde_json::to_string(&two).unwrap(),
+            "{}: thread count changed the result",
+            row.name
+        );
+        let Verdict::Undecided { reason } = &one.verdict else {
+            panic!("{}: {:?}", row.name, one.verdict);
+        };
+        assert!(reason.contains("torque limit is reachable"), "{reason}");
+        assert!(
+            one.count_gain.link.mag() >= 0.5 * one.count_gain.torque_limit
+                && one.count_gain.link.width() < 1e-9,
+            "{:?}",
+            one.count_gain
+        );
+        assert!(one.simulated.failed.is_empty());
+        assert!(one.simulated.worst.band < 2e-3, "{:?}", one.simulated.worst);
+        assert!(one.simulated.saturated_cases > 0);
+        assert_eq!(one.attempts.len(), Settings::default().attempts.len());
+        assert!(one
+            .probes
+            .iter()
+            .all(|p| p.end != nsa_verification::deployed::reach::End::Completed));
+    }
+}
+
+/// The point run proves a violation where the loop really is outside the claimed band (the
+/// start transient, |e(0.1 s)| ≈ 62 mrad) and proves nothing where it is inside.
+#[test]
+fn the_point_run_proves_a_violation_only_where_there_is_one() {
+    let exp = experiment();
+    let law = exp.law("tsm").unwrap();
+    let lp = SingleJoint::new(&exp, &law).unwrap();
+    let case = Case {
+        inertia: lp.inertia,
+        damping: lp.link_damping,
+        seed: 1,
+        disturbance: Wave::Constant { value: 0.0 },
+        offset: 0.0,
+        fault: false,
+    };
+    let opt = Options::default();
+    let hit = prove(&exp, &law, &case, 100, 0.05, &opt).unwrap();
+    let e = hit.e.expect("the point run reaches 0.1 s");
+    // Tight to a few 1e-8 rad (rounding grown through the law's √|ė| near ė = 0), far below the margin.
+    assert!(hit.proved && e.lo > 0.05 && e.width() < 1e-6, "{hit:?}");
+    let miss = prove(&exp, &law, &case, 100, 0.07, &opt).unwrap();
+    assert!(!miss.proved && miss.e.unwrap().hi < 0.07, "{miss:?}");
+}

@@ -114,12 +114,19 @@ fn sum_up(xs: impl Iterator<Item = f64>, extra: f64) -> f64 {
         s += x;
         n += 1.0;
     }
+    if s == 0.0 {
+        // A sum of non-negative terms is 0 only if all are.
+        return 0.0;
+    }
     next_up(s + s * (n * U))
 }
 
 fn range_of(c: f64, r: f64) -> Interval {
     if !(c.is_finite() && r.is_finite()) {
         return Interval::entire();
+    }
+    if r == 0.0 {
+        return Interval::point(c);
     }
     Interval {
         lo: next_down(c - r),
@@ -332,6 +339,24 @@ impl Tape {
         self.len[i] == 0 && self.err[i] == 0.0
     }
 
+    /// Whether a is the exact constant 0.
+    fn is_zero(&self, a: Affine) -> bool {
+        self.is_const(a) && self.c[self.check(a)] == 0.0
+    }
+
+    /// −a (exact: every coefficient changes sign).
+    fn negate(&mut self, a: Affine) -> Affine {
+        let ia = self.check(a);
+        let (s, e) = self.span(a);
+        let start = self.begin();
+        for k in s..e {
+            let (sym, c) = (self.sym[k], self.coef[k]);
+            self.push(sym, -c);
+        }
+        let (c, err) = (-self.c[ia], self.err[ia]);
+        self.finish(start, c, err)
+    }
+
     /// Σ|aᵢ| + r of a form, rounded up.
     fn radius(&self, a: Affine) -> f64 {
         let (s, e) = self.span(a);
@@ -420,6 +445,13 @@ impl Tape {
     /// sx·x + sy·y for signs sx, sy ∈ {1, −1} (exact sign changes), with the program's
     /// rounding of the sum.
     fn add_signed(&mut self, x: Affine, y: Affine, sy: f64) -> Affine {
+        // x ± 0 and 0 + y are exact in IEEE arithmetic (up to the sign of a zero).
+        if self.is_zero(y) {
+            return x;
+        }
+        if self.is_zero(x) {
+            return if sy > 0.0 { y } else { self.negate(y) };
+        }
         let (ix, iy) = (self.check(x), self.check(y));
         let (mut i, xe) = self.span(x);
         let (mut j, ye) = self.span(y);
@@ -459,6 +491,16 @@ impl Tape {
 
     /// k·x with the program's rounding of the product.
     fn scale(&mut self, x: Affine, k: f64) -> Affine {
+        // 0·x, 1·x and −1·x are exact.
+        if k == 0.0 || self.is_zero(x) {
+            return self.constant(0.0);
+        }
+        if k == 1.0 {
+            return x;
+        }
+        if k == -1.0 {
+            return self.negate(x);
+        }
         let ix = self.check(x);
         let (s, e) = self.span(x);
         let start = self.begin();
@@ -481,6 +523,13 @@ impl Tape {
 
     /// x/k for a constant k ≠ 0, with the program's rounding.
     fn div_const(&mut self, x: Affine, k: f64) -> Affine {
+        // 0/k and x/1 are exact.
+        if self.is_zero(x) {
+            return self.constant(0.0);
+        }
+        if k == 1.0 {
+            return x;
+        }
         let ix = self.check(x);
         let (s, e) = self.span(x);
         let start = self.begin();
@@ -1058,7 +1107,11 @@ impl Affine {
             let old = t.site;
             t.set_site(site);
             let c = x.mid();
-            let r = next_up((x.hi - c).max(c - x.lo));
+            let r = if x.lo == x.hi {
+                0.0
+            } else {
+                next_up((x.hi - c).max(c - x.lo))
+            };
             let s = t.begin();
             if r > 0.0 {
                 match t.new_symbol() {
@@ -1150,18 +1203,29 @@ impl Affine {
             }
             let (a, b) = (r.lo, r.hi);
             let (fa, fb) = (a.clamp(lo, hi), b.clamp(lo, hi));
-            let alpha = (fb - fa) / (b - a);
-            let g = |x: f64| {
-                Interval::point(x.clamp(lo, hi)) - Interval::point(alpha) * Interval::point(x)
-            };
-            let mut gi = g(a).hull(&g(b));
-            for k in [lo, hi] {
-                if a < k && k < b {
-                    gi = gi.hull(&g(k));
+            let rad = t.radius(self);
+            // Candidate slopes: the secant (Chebyshev), 0 (the clamp's range as a box: the
+            // result stays within [lo, hi]) and 1; the one giving the narrowest result is taken.
+            let mut best: Option<(f64, f64, f64, f64)> = None;
+            let secant = (fb - fa) / (b - a);
+            for alpha in [secant, 0.0, 1.0] {
+                let g = |x: f64| {
+                    Interval::point(x.clamp(lo, hi)) - Interval::point(alpha) * Interval::point(x)
+                };
+                let mut gi = g(a).hull(&g(b));
+                for k in [lo, hi] {
+                    if a < k && k < b {
+                        gi = gi.hull(&g(k));
+                    }
+                }
+                let zeta = 0.5 * gi.lo + 0.5 * gi.hi;
+                let delta = next_up((gi.hi - zeta).max(zeta - gi.lo));
+                let width = alpha.abs() * rad + delta;
+                if best.is_none_or(|b| width < b.3) {
+                    best = Some((alpha, zeta, delta, width));
                 }
             }
-            let zeta = 0.5 * gi.lo + 0.5 * gi.hi;
-            let delta = next_up((gi.hi - zeta).max(zeta - gi.lo));
+            let (alpha, zeta, delta, _) = best.unwrap_or((0.0, 0.0, f64::INFINITY, 0.0));
             t.affine_map(self, alpha, zeta, delta)
         })
     }
@@ -1188,18 +1252,7 @@ impl Sub for Affine {
 impl Neg for Affine {
     type Output = Affine;
     fn neg(self) -> Affine {
-        // Exact: every coefficient changes sign.
-        with(|t| {
-            let ix = t.check(self);
-            let (s, e) = t.span(self);
-            let start = t.begin();
-            for k in s..e {
-                let (sym, c) = (t.sym[k], t.coef[k]);
-                t.push(sym, -c);
-            }
-            let (c, err) = (-t.c[ix], t.err[ix]);
-            t.finish(start, c, err)
-        })
+        with(|t| t.negate(self))
     }
 }
 

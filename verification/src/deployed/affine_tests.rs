@@ -372,3 +372,41 @@ fn a_handle_from_before_a_reset_is_refused() {
     s.reset();
     let _ = x + x;
 }
+
+/// The interval extensions the trait gained (exp, tanh, √, ∛, ⌊⌋, clamp) hold the program's
+/// value at points and over ranges (√ and ∛ checked exactly: y² ≶ x, y³ ≶ x in rationals).
+#[test]
+fn interval_library_functions_enclose_the_program_values() {
+    let mut x = 0.3f64;
+    for i in 0..4000 {
+        x = (x * 7.31 + 0.17).fract() * 40.0 - 20.0;
+        let p = Interval::point(x);
+        for (f, v) in [
+            (p.exp(), x.exp()),
+            (p.tanh(), x.tanh()),
+            (p.cbrt(), x.cbrt()),
+            (p.floor(), x.floor()),
+            (p.clamp(-3.0, 2.0), x.clamp(-3.0, 2.0)),
+        ] {
+            assert!(f.contains(v), "{i}: {f:?} does not hold {v}");
+        }
+        let c = p.cbrt();
+        let cube = |y: f64| q(y) * q(y) * q(y);
+        assert!(cube(c.lo) <= q(x) && q(x) <= cube(c.hi), "cbrt({x})");
+        let a = x.abs();
+        let s = Interval::point(a).sqrt();
+        assert!(
+            q(s.lo) * q(s.lo) <= q(a) && q(a) <= q(s.hi) * q(s.hi),
+            "sqrt({a})"
+        );
+        let r = Interval { lo: x, hi: x + 1.5 };
+        for t in [x, x + 0.7, x + 1.5] {
+            assert!(r.exp().contains(t.exp()) && r.tanh().contains(t.tanh()));
+            assert!(r.cbrt().contains(t.cbrt()) && r.floor().contains(t.floor()));
+        }
+    }
+    assert_eq!(Interval { lo: -1.0, hi: 1.0 }.sqrt(), Interval::entire());
+    assert_eq!(Interval { lo: 0.2, hi: 0.9 }.decide_gt(0.1), Some(true));
+    assert_eq!(Interval { lo: 0.2, hi: 0.9 }.decide_gt(0.9), Some(false));
+    assert_eq!(Interval { lo: 0.2, hi: 0.9 }.decide_gt(0.5), None);
+}

@@ -198,6 +198,16 @@ impl SingleJoint {
         Ok((t, r))
     }
 
+    /// The sample index of time t (the k with t0 + k T_s nearest to t).
+    pub fn reference_index(&self, t: f64) -> usize {
+        ((t - self.t0) / self.ts).round().max(0.0) as usize
+    }
+
+    /// The jump guard's threshold MAX_LINK_RATE·T_s \[rad\].
+    pub fn max_step(&self) -> f64 {
+        self.max_step
+    }
+
     /// The state at the experiment's start: plant at rest at θ_l = q0 (spring relaxed: the
     /// single joint has no gravity), controller fresh (`Plant::set_rest_configuration`).
     pub fn initial_state<T: Num>(&self, q0: T) -> State<T> {
