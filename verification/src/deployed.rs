@@ -1,10 +1,39 @@
 //! The deployed loop, proved or refuted a priori: rigorous affine-arithmetic reachability of
-//! the exact sampled map of the controller and the plant as shipped.
+//! the exact sampled map of the controller and the plant as shipped (single joint, experiment 1).
 //!
 //! * [`affine`]: the affine arithmetic (outward rounded, on [`crate::certify::interval::Num`]).
 //! * [`plant`], [`controller`]: the plant's and the controller's arithmetic over `Num`,
 //!   operation for operation.
-//! * [`single_joint`]: the experiment-1 loop's sample as one generic step.
+//! * [`single_joint`]: the experiment-1 loop's sample as one generic step; at f64 it is
+//!   `Plant` + `Controller` (and `Experiment::run`) bit for bit over 12 s (tested).
+//! * [`reduce`], [`reach`]: the reachability over the horizon (order reduction, bookkeeping of
+//!   which element makes an enclosure wide, the limits met).
+//! * [`refute`]: the real plant over a box, and violations proved by point runs.
+//! * [`gain`]: the controller's torque change per encoder count, proved at a state.
+//! * [`rows`]: the rows `deployed-single-joint-tsm` and `-tsm-optimised`: declared box,
+//!   verdict, two-sided comparison. Library entry [`rows::analyse`]; `cargo run --release -p
+//!   nsa-verification --example deployed` prints both.
+//!
+//! # What the analysis shows for the shipped single-joint laws
+//! Neither row is certified or refuted; both are undecided, for one reason the analysis
+//! measures: one count of the 2^17 link encoder moves the motor torque command by 0.18 N m
+//! (`tsm`) and 0.20 N m (`tsm-optimised`), 61 % and 67 % of τ_max (proved with point
+//! enclosures at the nominal run's state at t = 2 s): the count changes ė by λ_l Δ_l/T_s, the
+//! TSM law's gain on ė inside the boundary layer ((α̃ + β̃/δ)β + α)/β ≈ 80 (109) turns it into
+//! τ_k*, the inverse spring curve into φ*, the drive's 1/f = R1R2 = 200 into θ_r*, and K_p into
+//! torque. Under any sound model of the encoder (reading = x + Δ[w − 1, w], |w| ≤ 8.572σ, and
+//! even for w = 0, the quantisation alone), the reachable motor states therefore span the
+//! torque limit and the inner loop's clamp within a few samples of any state, and no affine
+//! enclosure of the saturated, clamped motor side stays bounded: from the experiment's start
+//! the enclosure stops at t ≈ 0.03–0.09 s whatever the reduction (keep 60/200 symbols, axis or
+//! principal-axes box); from the nominal state at t = 2 s taken as a point it stops after 2–17
+//! samples, and even a point run with the experiment's own noise (rounding only) stops after
+//! 150–200 samples, because the law's surface gain β + χγ|ė|^(γ−1) has an infinite slope at
+//! ė = 0 (a width w of ė becomes ~χγ√w) and quantiser straddles then cascade. The real plant
+//! over the box (its corners × seeds 1–3 × ±D constant and square waves, 73 cases) stays at
+//! |e| ≤ 1.4 mrad (`tsm`) and 1.3 mrad (`tsm-optimised`) in the window and never diverges,
+//! so there is no counterexample either; `tsm` meets the torque limit in the window in 33 of
+//! the cases, `tsm-optimised` in all 73, with the inner clamp active in 60.
 
 pub mod affine;
 pub mod controller;

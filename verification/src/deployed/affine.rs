@@ -27,7 +27,10 @@
 //! δ bounded rigorously: on a piece where f is convex, f − αx is convex, its maximum is at an
 //! end and its minimum is at least g(û) − |g'(û)| max(û − a, b − û) at any point û (the
 //! tangent point, where g' ≈ 0); concave pieces mirror; odd functions are split at 0; piecewise
-//! linear ones (|x|, clamp, ⌊x⌋) are evaluated at the ends and kinks. Each new symbol is booked
+//! linear ones (|x|, clamp) are evaluated at the ends and kinks (a clamp takes the narrowest of
+//! the secant, slope 0 and slope 1, so that a wide input does not leave the clamp's range by
+//! much); ⌊x⌋ is exact when the range lies in one unit cell and x − 1/2 ± 1/2 otherwise. Exact
+//! cases stay exact: x ± 0, 0·x, ±1·x, 0/k, x/1 add no rounding. Each new symbol is booked
 //! under the current [`Num::site`], so an analysis can say which element made an enclosure wide.
 //!
 //! # Where the forms live
@@ -502,15 +505,7 @@ impl Tape {
             return self.negate(x);
         }
         let ix = self.check(x);
-        let (s, e) = self.span(x);
-        let start = self.begin();
-        let mut rounding = 0.0;
-        for t in s..e {
-            let v = k * self.coef[t];
-            rounding += v.abs();
-            let sym = self.sym[t];
-            self.push(sym, v);
-        }
+        let (start, rounding) = self.map_terms(x, |v| k * v);
         let c = k * self.c[ix];
         let n = (self.sym.len() - start) as f64;
         let mut err = mul_up(k.abs(), self.err[ix]);
@@ -519,6 +514,20 @@ impl Tape {
         let rad = sum_up(self.coef[start..].iter().map(|v| v.abs()), err);
         err = add_up(err, rnd(c.abs() + rad));
         self.finish(start, c, err)
+    }
+
+    /// Begin a form whose terms are f of x's (each one rounded): its start and Σ|f(aᵢ)|.
+    fn map_terms(&mut self, x: Affine, f: impl Fn(f64) -> f64) -> (usize, f64) {
+        let (s, e) = self.span(x);
+        let start = self.begin();
+        let mut rounding = 0.0;
+        for t in s..e {
+            let v = f(self.coef[t]);
+            rounding += v.abs();
+            let sym = self.sym[t];
+            self.push(sym, v);
+        }
+        (start, rounding)
     }
 
     /// x/k for a constant k ≠ 0, with the program's rounding.
@@ -531,15 +540,7 @@ impl Tape {
             return x;
         }
         let ix = self.check(x);
-        let (s, e) = self.span(x);
-        let start = self.begin();
-        let mut rounding = 0.0;
-        for t in s..e {
-            let v = self.coef[t] / k;
-            rounding += v.abs();
-            let sym = self.sym[t];
-            self.push(sym, v);
-        }
+        let (start, rounding) = self.map_terms(x, |v| v / k);
         let c = self.c[ix] / k;
         let n = (self.sym.len() - start) as f64;
         // |err/k| rounded up: err/|k| computed, then one ulp.
@@ -554,15 +555,7 @@ impl Tape {
     /// α·x + ζ + δ ε_new (δ ≥ 0 already rigorous; the new symbol is booked at the current site).
     fn affine_map(&mut self, x: Affine, alpha: f64, zeta: f64, delta: f64) -> Affine {
         let ix = self.check(x);
-        let (s, e) = self.span(x);
-        let start = self.begin();
-        let mut rounding = 0.0;
-        for t in s..e {
-            let v = alpha * self.coef[t];
-            rounding += v.abs();
-            let sym = self.sym[t];
-            self.push(sym, v);
-        }
+        let (start, rounding) = self.map_terms(x, |v| alpha * v);
         let ax = alpha * self.c[ix];
         let c = ax + zeta;
         let n = (self.sym.len() - start) as f64;
