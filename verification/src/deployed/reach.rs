@@ -126,6 +126,30 @@ impl Reachable {
     }
 }
 
+/// Where the enclosures meet the loop's limits.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct LimitsMet {
+    /// The motor torque limit, the inner loop's position-error clamp (in the window).
+    pub saturation: Reachable,
+    pub clamp: Reachable,
+    /// The same before the window.
+    pub saturation_transient: Reachable,
+    pub clamp_transient: Reachable,
+    /// The largest jump |θ̃_l − θ̃_l,prev| the guard saw, over its threshold (< 1: never).
+    pub guard_ratio: f64,
+}
+
+impl LimitsMet {
+    /// The union of two runs' findings.
+    pub fn merge(&mut self, o: &LimitsMet) {
+        self.saturation.merge(&o.saturation);
+        self.clamp.merge(&o.clamp);
+        self.saturation_transient.merge(&o.saturation_transient);
+        self.clamp_transient.merge(&o.clamp_transient);
+        self.guard_ratio = self.guard_ratio.max(o.guard_ratio);
+    }
+}
+
 /// How the run ended.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(rename_all = "kebab-case", tag = "kind")]
@@ -157,14 +181,8 @@ pub struct Reach {
     /// max |e| over the steady window's samples and over the samples before it \[rad\].
     pub band: f64,
     pub transient: f64,
-    /// The motor torque limit, the inner loop's position-error clamp (in the window).
-    pub saturation: Reachable,
-    pub clamp: Reachable,
-    /// The same before the window.
-    pub saturation_transient: Reachable,
-    pub clamp_transient: Reachable,
-    /// The largest jump |θ̃_l − θ̃_l,prev| the guard saw, over its threshold (< 1: never).
-    pub guard_ratio: f64,
+    /// Where the loop's limits can be met.
+    pub limits: LimitsMet,
     /// The sites making up the width of e where it is largest in the window (or where the run
     /// stopped), widest first.
     pub widest: Vec<Share>,
@@ -218,11 +236,7 @@ pub fn reach_from(
         e: Vec::with_capacity(n_samples),
         band: 0.0,
         transient: 0.0,
-        saturation: Reachable::default(),
-        clamp: Reachable::default(),
-        saturation_transient: Reachable::default(),
-        clamp_transient: Reachable::default(),
-        guard_ratio: 0.0,
+        limits: LimitsMet::default(),
         widest: Vec::new(),
         symbols: 0,
         max_terms: 0,
@@ -292,16 +306,21 @@ pub fn reach_from(
                 widest_form = Some(s.e.form());
             }
             out.band = out.band.max(e.mag());
-            out.saturation.add(t, s.tau_m_unsaturated.range(), lim);
-            out.clamp.add(t, s.pos_err.range(), s.e_max);
+            out.limits
+                .saturation
+                .add(t, s.tau_m_unsaturated.range(), lim);
+            out.limits.clamp.add(t, s.pos_err.range(), s.e_max);
         } else {
             out.transient = out.transient.max(e.mag());
-            out.saturation_transient
+            out.limits
+                .saturation_transient
                 .add(t, s.tau_m_unsaturated.range(), lim);
-            out.clamp_transient.add(t, s.pos_err.range(), s.e_max);
+            out.limits
+                .clamp_transient
+                .add(t, s.pos_err.range(), s.e_max);
         }
         if let Some(j) = s.jump {
-            out.guard_ratio = out.guard_ratio.max(j.range().mag() / lp.max_step());
+            out.limits.guard_ratio = out.limits.guard_ratio.max(j.range().mag() / lp.max_step());
         }
         if e.mag() > opt.blowup {
             out.end = End::Stopped {

@@ -25,7 +25,7 @@ use nsa_experiment::Experiment;
 use crate::certify::interval::Interval;
 use crate::deployed::gain::{count_gain, nominal_state, CountGain};
 use crate::deployed::parallel_map;
-use crate::deployed::reach::{reach, BoxSpec, End, InputModel, Options, Reach, Reachable, Share};
+use crate::deployed::reach::{reach, BoxSpec, End, InputModel, LimitsMet, Options, Reach, Share};
 use crate::deployed::reduce::Basis;
 use crate::deployed::refute::{corner_cases, prove, simulate_all, Case, Outcome, Proof, Wave};
 use crate::deployed::single_joint::SingleJoint;
@@ -124,11 +124,7 @@ pub struct Attempt {
     /// Samples enclosed (the fewest of the sub-boxes).
     pub samples: usize,
     /// The limits, over all sub-boxes.
-    pub saturation: Reachable,
-    pub clamp: Reachable,
-    pub saturation_transient: Reachable,
-    pub clamp_transient: Reachable,
-    pub guard_ratio: f64,
+    pub limits: LimitsMet,
     /// The sites of the width of e where the first stopped sub-box stopped (or where the
     /// widest one is widest).
     pub widest: Vec<Share>,
@@ -425,11 +421,7 @@ fn merge(opt: &Options, runs: &[Reach], seconds: f64) -> Attempt {
         band: 0.0,
         transient: 0.0,
         samples: usize::MAX,
-        saturation: Reachable::default(),
-        clamp: Reachable::default(),
-        saturation_transient: Reachable::default(),
-        clamp_transient: Reachable::default(),
-        guard_ratio: 0.0,
+        limits: LimitsMet::default(),
         widest: Vec::new(),
         symbols: 0,
         max_terms: 0,
@@ -443,15 +435,7 @@ fn merge(opt: &Options, runs: &[Reach], seconds: f64) -> Attempt {
         a.band = a.band.max(r.band);
         a.transient = a.transient.max(r.transient);
         a.samples = a.samples.min(r.samples);
-        for (m, x) in [
-            (&mut a.saturation, &r.saturation),
-            (&mut a.clamp, &r.clamp),
-            (&mut a.saturation_transient, &r.saturation_transient),
-            (&mut a.clamp_transient, &r.clamp_transient),
-        ] {
-            m.merge(x);
-        }
-        a.guard_ratio = a.guard_ratio.max(r.guard_ratio);
+        a.limits.merge(&r.limits);
         a.symbols += u64::from(r.symbols);
         a.max_terms = a.max_terms.max(r.max_terms);
     }
@@ -552,11 +536,11 @@ fn undecided_reason(
         })
         .unwrap_or_default();
     let limit = first
-        .and_then(|a| a.saturation_transient.first_s)
+        .and_then(|a| a.limits.saturation_transient.first_s)
         .map(|t| format!("; the torque limit is reachable from t = {t:.3} s"))
         .unwrap_or_default();
     let clamp = first
-        .and_then(|a| a.clamp_transient.first_s)
+        .and_then(|a| a.limits.clamp_transient.first_s)
         .map(|t| format!(", the inner clamp from t = {t:.3} s"))
         .unwrap_or_default();
     let sites: Vec<String> = first
