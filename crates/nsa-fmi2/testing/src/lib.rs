@@ -367,11 +367,16 @@ mod tests {
             "{d}"
         );
         let d = first_line_difference(page, "# P\n\n| a | rad |\n| b | m |\n").expect("added");
+        assert!(d.starts_with("line 4:") && d.contains("| b | m |"), "{d}");
+        let d = first_line_difference(page, "# P\n").expect("removed");
         assert!(
-            d.contains("<end of file>") && d.contains("| b | m |"),
+            d.starts_with("line 3:") && d.contains("<end of file>"),
             "{d}"
         );
         let d = first_line_difference(page, "# P\n\n| a | rad |").expect("no final newline");
-        assert!(d.starts_with("line 3:") || d.starts_with("line 4:"), "{d}");
+        assert!(
+            d.starts_with("line 4:") && d.contains("<end of file>"),
+            "{d}"
+        );
     }
 }
