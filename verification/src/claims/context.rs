@@ -17,7 +17,7 @@ use crate::traces::{
     FmuPaths, JointTrace, RunSpec, TraceReport, TraceSource,
 };
 
-/// Options of [`verify`].
+/// Options of [`super::verify`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct VerifyOptions {
     /// Generated reduced-loop cases.

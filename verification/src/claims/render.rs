@@ -1,5 +1,5 @@
 //! The renderers of the claims table: markdown (`claims.md`), JSON (`claims.json`, `verify
-//! --json`), JUnit XML (`verify --junit`) and the files `verify` writes ([`write`]); and those
+//! --json`), JUnit XML (`verify --junit`) and the files `verify` writes ([`write()`]); and those
 //! of the interval certificates (`certificates.json`, the human summary of `verify --certify`).
 
 use std::path::{Path, PathBuf};
