@@ -10,11 +10,7 @@ fn main() {
     };
     for alpha in [20.0, 40.0, 75.0] {
         for (jf, bf, kf) in [(1.0, 1.0, 1.0), (1.1, 1.5, 0.95), (1.2, 0.8, 1.05)] {
-            let mut exp = base.clone();
-            exp.file.mismatch.link_inertia = jf;
-            exp.file.mismatch.link_damping = bf;
-            exp.file.mismatch.stiffness = kf;
-            exp.actual = nsa_experiment::apply_mismatch(&exp.nominal, &exp.file.mismatch);
+            let exp = with_mismatch(&base, jf, bf, kf);
             let g = nsa_control::tsm::TsmParams { alpha, ..p0 };
             let spec = RunSpec {
                 law: "tsm".into(),

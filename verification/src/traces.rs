@@ -520,6 +520,17 @@ pub struct TraceReport {
     pub e_true_tail_max: f64,
 }
 
+/// The experiment `exp` with the declared mismatch factors link inertia `jf`, link damping
+/// `bf` and spring stiffness `kf`, its actual plant rebuilt from them.
+pub fn with_mismatch(exp: &Experiment, jf: f64, bf: f64, kf: f64) -> Experiment {
+    let mut ev = exp.clone();
+    ev.file.mismatch.link_inertia = jf;
+    ev.file.mismatch.link_damping = bf;
+    ev.file.mismatch.stiffness = kf;
+    ev.actual = nsa_experiment::apply_mismatch(&ev.nominal, &ev.file.mismatch);
+    ev
+}
+
 /// Max |e_true| over samples with t in [a, b].
 pub fn window_max(tr: &JointTrace, a: f64, b: f64) -> f64 {
     tr.t.iter()

@@ -10,7 +10,7 @@ use nsa_experiment::Experiment;
 
 use crate::claims::catalogue::Claim;
 use crate::claims::text::{failure_text, num};
-use crate::traces::{window_max, JointTrace, RunSpec};
+use crate::traces::{window_max, with_mismatch, JointTrace, RunSpec};
 
 /// The full-length run of `law` on the single-joint experiment.
 pub(crate) fn full_run_spec(exp: &Experiment, law: &str) -> RunSpec {
@@ -139,11 +139,7 @@ pub(crate) fn exp1_variants_check(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<
             ),
             (1.2, 0.8, 1.05),
         ] {
-            let mut ev = exp.clone();
-            ev.file.mismatch.link_inertia = jf;
-            ev.file.mismatch.link_damping = bf;
-            ev.file.mismatch.stiffness = kf;
-            ev.actual = nsa_experiment::apply_mismatch(&ev.nominal, &ev.file.mismatch);
+            let ev = with_mismatch(exp, jf, bf, kf);
             let g = nsa_control::tsm::TsmParams { alpha, ..p_file };
             let (pred, _) = crate::traces::declared_model_error_with(&ev, "tsm", Some(g))?;
             let tv = runner.run(
