@@ -9,6 +9,7 @@
 //! * [`reduce`], [`reach`]: the reachability over the horizon (order reduction, bookkeeping of
 //!   which element makes an enclosure wide, the limits met).
 //! * [`refute`]: the real plant over a box, and violations proved by point runs.
+//! * [`wave`]: the held disturbance sequences of point runs and simulations.
 //! * [`gain`]: the controller's torque change per encoder count, proved at a state.
 //! * [`rows`]: the rows `deployed-single-joint-tsm` and `-tsm-optimised`: declared box,
 //!   verdict, two-sided comparison. Library entry [`rows::analyse`]; `cargo run --release -p
@@ -44,6 +45,7 @@ pub mod reduce;
 pub mod refute;
 pub mod rows;
 pub mod single_joint;
+pub mod wave;
 
 /// `f` over `items` on up to `threads` threads (each takes the next item; scoped threads, no
 /// pool), results in the items' order: the same whatever the thread count.

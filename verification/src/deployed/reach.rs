@@ -24,8 +24,8 @@ use crate::certify::interval::Interval;
 use crate::deployed::affine::{Affine, Form, Limits, Scope};
 use crate::deployed::controller::Estimator;
 use crate::deployed::reduce::{self, Basis};
-use crate::deployed::refute::Wave;
-use crate::deployed::single_joint::{Inputs, Params, SingleJoint, State, StepFailure};
+use crate::deployed::single_joint::{Inputs, Params, Sample, SingleJoint, State, StepFailure};
+use crate::deployed::wave::Wave;
 use crate::error::VerifyError;
 
 /// Site names of the inputs.
@@ -242,7 +242,6 @@ pub fn reach_from(
         max_terms: 0,
     };
     let mut widest_form: Option<Form> = None;
-    let lim = lp.drive.torque_limit;
     for k in k0..n_samples {
         let (t, r) = lp.reference_at(k)?;
         scope.reset();
@@ -251,42 +250,12 @@ pub fn reach_from(
             inertia: Affine::from_form(&p_forms[0]),
             link_damping: Affine::from_form(&p_forms[1]),
         };
-        let inp = match b.inputs {
-            InputModel::Bounded { noise, disturbance } => {
-                let w = Interval::symmetric(noise);
-                Inputs {
-                    w_link: Affine::uncertain(w, site::NOISE),
-                    w_motor: Affine::uncertain(w, site::NOISE),
-                    external: Affine::uncertain(
-                        Interval::symmetric(disturbance),
-                        site::DISTURBANCE,
-                    ),
-                }
-            }
-            InputModel::Point { wave } => {
-                let (wl, wm) = lp.noise(st.t_plant);
-                Inputs {
-                    w_link: Affine::constant(wl),
-                    w_motor: Affine::constant(wm),
-                    external: Affine::constant(wave.at(k)),
-                }
-            }
-        };
+        let inp = sample_inputs(lp, b, k, &st);
         let stepped = lp.step(k, &r, &st, &inp, &p, b.fault);
         let (next, s) = match stepped {
             Ok(x) => x,
             Err(f) => {
-                let reason = match f {
-                    StepFailure::Branch(u) => format!(
-                        "{} undecided (enclosure [{:e}, {:e}])",
-                        u.what, u.range.0, u.range.1
-                    ),
-                    StepFailure::NonFinite(w) => format!("{w}: non-finite enclosure"),
-                };
-                let reason = match scope.failure() {
-                    Some(why) => format!("{reason}; first failure: {why}"),
-                    None => reason,
-                };
+                let reason = failure_reason(&f, &scope);
                 out.end = End::Stopped { t, reason };
                 out.widest = shares(&st.x[2].form(), &scope, &origin);
                 break;
@@ -300,24 +269,8 @@ pub fn reach_from(
         let e = s.e.range();
         out.e.push(e);
         out.samples = k + 1 - k0;
-        let in_window = t >= lp.window[0] - 1e-9 && t <= lp.window[1] + 1e-9;
-        if in_window {
-            if e.mag() > out.band || widest_form.is_none() {
-                widest_form = Some(s.e.form());
-            }
-            out.band = out.band.max(e.mag());
-            out.limits
-                .saturation
-                .add(t, s.tau_m_unsaturated.range(), lim);
-            out.limits.clamp.add(t, s.pos_err.range(), s.e_max);
-        } else {
-            out.transient = out.transient.max(e.mag());
-            out.limits
-                .saturation_transient
-                .add(t, s.tau_m_unsaturated.range(), lim);
-            out.limits
-                .clamp_transient
-                .add(t, s.pos_err.range(), s.e_max);
+        if record_sample(&mut out, lp, t, &s, e) || widest_form.is_none() {
+            widest_form = Some(s.e.form());
         }
         if let Some(j) = s.jump {
             out.limits.guard_ratio = out.limits.guard_ratio.max(j.range().mag() / lp.max_step());
@@ -366,6 +319,76 @@ pub fn reach_from(
     }
     out.symbols = scope.symbols();
     Ok(out)
+}
+
+/// The inputs of sample k: bounded noise and disturbance as fresh symbols, or a point run's
+/// own noise and held wave.
+fn sample_inputs(lp: &SingleJoint, b: &BoxSpec, k: usize, st: &State<Affine>) -> Inputs<Affine> {
+    match b.inputs {
+        InputModel::Bounded { noise, disturbance } => {
+            let w = Interval::symmetric(noise);
+            Inputs {
+                w_link: Affine::uncertain(w, site::NOISE),
+                w_motor: Affine::uncertain(w, site::NOISE),
+                external: Affine::uncertain(Interval::symmetric(disturbance), site::DISTURBANCE),
+            }
+        }
+        InputModel::Point { wave } => {
+            let (wl, wm) = lp.noise(st.t_plant);
+            Inputs {
+                w_link: Affine::constant(wl),
+                w_motor: Affine::constant(wm),
+                external: Affine::constant(wave.at(k)),
+            }
+        }
+    }
+}
+
+/// Why a step could not be enclosed: the undecided branch or the non-finite enclosure, and the
+/// scope's first failure.
+fn failure_reason(f: &StepFailure, scope: &Scope) -> String {
+    let reason = match f {
+        StepFailure::Branch(u) => format!(
+            "{} undecided (enclosure [{:e}, {:e}])",
+            u.what, u.range.0, u.range.1
+        ),
+        StepFailure::NonFinite(w) => format!("{w}: non-finite enclosure"),
+    };
+    match scope.failure() {
+        Some(why) => format!("{reason}; first failure: {why}"),
+        None => reason,
+    }
+}
+
+/// Books sample t's enclosure of e and of the limits into the window's or the transient's
+/// figures; true when it is the widest |e| of the window so far.
+fn record_sample(
+    out: &mut Reach,
+    lp: &SingleJoint,
+    t: f64,
+    s: &Sample<Affine>,
+    e: Interval,
+) -> bool {
+    let lim = lp.drive.torque_limit;
+    let in_window = t >= lp.window[0] - 1e-9 && t <= lp.window[1] + 1e-9;
+    if in_window {
+        let widest = e.mag() > out.band;
+        out.band = out.band.max(e.mag());
+        out.limits
+            .saturation
+            .add(t, s.tau_m_unsaturated.range(), lim);
+        out.limits.clamp.add(t, s.pos_err.range(), s.e_max);
+        widest
+    } else {
+        out.transient = out.transient.max(e.mag());
+        out.limits
+            .saturation_transient
+            .add(t, s.tau_m_unsaturated.range(), lim);
+        out.limits
+            .clamp_transient
+            .add(t, s.pos_err.range(), s.e_max);
+        false
+    }
 }
 
 /// A state off the tape: its forms in a fixed order and its concrete parts.

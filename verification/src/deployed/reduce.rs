@@ -52,36 +52,7 @@ pub fn reduce(
     scope: &Scope,
 ) -> Result<Vec<(u32, Origin)>, String> {
     let n = forms.len();
-    // Columns by symbol.
-    let mut syms: Vec<u32> = forms
-        .iter()
-        .flat_map(|f| f.terms.iter().map(|t| t.0))
-        .filter(|&s| s >= persistent)
-        .collect();
-    syms.sort_unstable();
-    syms.dedup();
-    let index = |s: u32| syms.binary_search(&s).ok();
-    let mut gens: Vec<Gen> = syms
-        .iter()
-        .map(|&s| Gen {
-            sym: Some(s),
-            col: vec![0.0; n],
-        })
-        .collect();
-    for (i, f) in forms.iter().enumerate() {
-        for &(s, c) in &f.terms {
-            if let Some(j) = index(s) {
-                gens[j].col[i] = c;
-            }
-        }
-    }
-    for (i, f) in forms.iter().enumerate() {
-        if f.err > 0.0 {
-            let mut col = vec![0.0; n];
-            col[i] = f.err;
-            gens.push(Gen { sym: None, col });
-        }
-    }
+    let gens = generators(forms, persistent);
     let scale: Vec<f64> = forms
         .iter()
         .map(|f| {
@@ -129,32 +100,7 @@ pub fn reduce(
         return Ok(Vec::new());
     }
     // The basis T (columns) and its inverse applied to a generator.
-    let (t, tinv): (DMatrix<f64>, DMatrix<f64>) = match basis {
-        Basis::Raw => (DMatrix::identity(n, n), DMatrix::identity(n, n)),
-        Basis::Pca => {
-            let mut s = DMatrix::<f64>::zeros(n, n);
-            for g in &dropped {
-                let w: Vec<f64> = g.col.iter().zip(&scale).map(|(v, s)| v / s).collect();
-                for a in 0..n {
-                    for b in 0..n {
-                        s[(a, b)] += w[a] * w[b];
-                    }
-                }
-            }
-            let eig = SymmetricEigen::new(s);
-            let u = eig.eigenvectors;
-            let mut t = DMatrix::zeros(n, n);
-            let mut tinv = DMatrix::zeros(n, n);
-            for a in 0..n {
-                for b in 0..n {
-                    t[(a, b)] = scale[a] * u[(a, b)];
-                    // T⁻¹ = Uᵀ W (U orthogonal up to rounding; the residual covers the rest).
-                    tinv[(b, a)] = u[(a, b)] / scale[a];
-                }
-            }
-            (t, tinv)
-        }
-    };
+    let (t, tinv) = basis_matrices(basis, &dropped, &scale);
     let gamma = (n as f64 + 2.0) * U * 1.01;
     let mut radius = vec![0.0f64; n];
     let mut residual = vec![0.0f64; n];
@@ -222,6 +168,74 @@ pub fn reduce(
         f.err = next_up(residual[k] * (1.0 + (m + 2.0 * n as f64) * U) + 1e-300);
     }
     Ok(created)
+}
+
+/// The generators of `forms`: one column per non-persistent symbol (ordered by symbol), then
+/// one per non-zero private radius.
+fn generators(forms: &[Form], persistent: u32) -> Vec<Gen> {
+    let n = forms.len();
+    let mut syms: Vec<u32> = forms
+        .iter()
+        .flat_map(|f| f.terms.iter().map(|t| t.0))
+        .filter(|&s| s >= persistent)
+        .collect();
+    syms.sort_unstable();
+    syms.dedup();
+    let index = |s: u32| syms.binary_search(&s).ok();
+    let mut gens: Vec<Gen> = syms
+        .iter()
+        .map(|&s| Gen {
+            sym: Some(s),
+            col: vec![0.0; n],
+        })
+        .collect();
+    for (i, f) in forms.iter().enumerate() {
+        for &(s, c) in &f.terms {
+            if let Some(j) = index(s) {
+                gens[j].col[i] = c;
+            }
+        }
+    }
+    for (i, f) in forms.iter().enumerate() {
+        if f.err > 0.0 {
+            let mut col = vec![0.0; n];
+            col[i] = f.err;
+            gens.push(Gen { sym: None, col });
+        }
+    }
+    gens
+}
+
+/// The basis T of the new box's directions (columns, scaled by each component's radius) and
+/// its approximate inverse (the residual of the reduction covers the approximation).
+fn basis_matrices(basis: Basis, dropped: &[&Gen], scale: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = scale.len();
+    match basis {
+        Basis::Raw => (DMatrix::identity(n, n), DMatrix::identity(n, n)),
+        Basis::Pca => {
+            let mut s = DMatrix::<f64>::zeros(n, n);
+            for g in dropped {
+                let w: Vec<f64> = g.col.iter().zip(scale).map(|(v, s)| v / s).collect();
+                for a in 0..n {
+                    for b in 0..n {
+                        s[(a, b)] += w[a] * w[b];
+                    }
+                }
+            }
+            let eig = SymmetricEigen::new(s);
+            let u = eig.eigenvectors;
+            let mut t = DMatrix::zeros(n, n);
+            let mut tinv = DMatrix::zeros(n, n);
+            for a in 0..n {
+                for b in 0..n {
+                    t[(a, b)] = scale[a] * u[(a, b)];
+                    // T⁻¹ = Uᵀ W (U orthogonal up to rounding; the residual covers the rest).
+                    tinv[(b, a)] = u[(a, b)] / scale[a];
+                }
+            }
+            (t, tinv)
+        }
+    }
 }
 
 /// The discarded generators' shares of a new symbol: (symbol, None for a private radius;

@@ -19,44 +19,8 @@ use nsa_plant::{Plant, PlantInputs, PlantParams};
 use crate::certify::interval::Interval;
 use crate::deployed::reach::{reach, BoxSpec, End, InputModel, Options};
 use crate::deployed::single_joint::SingleJoint;
+pub use crate::deployed::wave::Wave;
 use crate::error::VerifyError;
-
-/// A held external torque sequence |τ_ext| ≤ D.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-#[serde(rename_all = "kebab-case", tag = "kind")]
-pub enum Wave {
-    /// τ_ext = value.
-    Constant { value: f64 },
-    /// ±amplitude, the sign switching every `half_period` samples.
-    Square { amplitude: f64, half_period: usize },
-}
-
-impl Wave {
-    /// τ_ext at sample k.
-    pub fn at(&self, k: usize) -> f64 {
-        match *self {
-            Wave::Constant { value } => value,
-            Wave::Square {
-                amplitude,
-                half_period,
-            } => {
-                if (k / half_period.max(1)) & 1 == 0 {
-                    amplitude
-                } else {
-                    -amplitude
-                }
-            }
-        }
-    }
-
-    /// The largest |τ_ext| of the wave.
-    pub fn bound(&self) -> f64 {
-        match *self {
-            Wave::Constant { value } => value.abs(),
-            Wave::Square { amplitude, .. } => amplitude.abs(),
-        }
-    }
-}
 
 /// One simulated point of a box.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
