@@ -101,16 +101,8 @@ fn unknowns(w: &mut W, tag: &str, list: &[Unknown]) -> Result<(), XmlWriteError>
     w.end(tag)
 }
 
-/// Writes `md` as `modelDescription.xml`. `log_categories` are the `(name, description)` pairs
-/// of `<LogCategories>` (not part of [`ModelDescription`], which only the export side needs).
-pub fn write_model_description(
-    md: &ModelDescription,
-    log_categories: &[(String, String)],
-) -> Result<String, XmlWriteError> {
-    let mut w = W {
-        w: Writer::new_with_indent(Vec::new(), b' ', 2),
-    };
-    w.ev(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
+/// The root element with the description's attributes.
+fn root_element(md: &ModelDescription) -> BytesStart<'_> {
     let mut root = BytesStart::new("fmiModelDescription");
     root.push_attribute(("fmiVersion", md.fmi_version.as_str()));
     root.push_attribute(("modelName", md.model_name.as_str()));
@@ -134,8 +126,11 @@ pub fn write_model_description(
     if let Some(n) = md.number_of_event_indicators {
         root.push_attribute(("numberOfEventIndicators", n.to_string().as_str()));
     }
-    w.start(root)?;
+    root
+}
 
+/// The `<ModelExchange>` and `<CoSimulation>` elements the description has.
+fn write_kinds(w: &mut W, md: &ModelDescription) -> Result<(), XmlWriteError> {
     if let Some(me) = &md.model_exchange {
         let mut e = BytesStart::new("ModelExchange");
         e.push_attribute(("modelIdentifier", me.model_identifier.as_str()));
@@ -171,6 +166,11 @@ pub fn write_model_description(
         ));
         w.empty(e)?;
     }
+    Ok(())
+}
+
+/// `<UnitDefinitions>`: each unit with its `<BaseUnit>` and `<DisplayUnit>`s.
+fn write_units(w: &mut W, md: &ModelDescription) -> Result<(), XmlWriteError> {
     if !md.unit_definitions.is_empty() {
         w.start(BytesStart::new("UnitDefinitions"))?;
         for u in &md.unit_definitions {
@@ -221,6 +221,11 @@ pub fn write_model_description(
         }
         w.end("UnitDefinitions")?;
     }
+    Ok(())
+}
+
+/// `<TypeDefinitions>`: each simple type, an Enumeration with its items.
+fn write_types(w: &mut W, md: &ModelDescription) -> Result<(), XmlWriteError> {
     if !md.type_definitions.is_empty() {
         w.start(BytesStart::new("TypeDefinitions"))?;
         for t in &md.type_definitions {
@@ -251,6 +256,15 @@ pub fn write_model_description(
         }
         w.end("TypeDefinitions")?;
     }
+    Ok(())
+}
+
+/// `<LogCategories>` and `<DefaultExperiment>`.
+fn write_log_categories_and_experiment(
+    w: &mut W,
+    md: &ModelDescription,
+    log_categories: &[(String, String)],
+) -> Result<(), XmlWriteError> {
     if !log_categories.is_empty() {
         w.start(BytesStart::new("LogCategories"))?;
         for (name, desc) in log_categories {
@@ -270,6 +284,11 @@ pub fn write_model_description(
         w.empty(e)?;
     }
 
+    Ok(())
+}
+
+/// `<ModelVariables>`: one `<ScalarVariable>` per variable, with its index as a comment.
+fn write_variables(w: &mut W, md: &ModelDescription) -> Result<(), XmlWriteError> {
     w.start(BytesStart::new("ModelVariables"))?;
     for (i, v) in md.model_variables.iter().enumerate() {
         w.ev(Event::Comment(quick_xml::events::BytesText::new(&format!(
@@ -291,92 +310,116 @@ pub fn write_model_description(
             v.can_handle_multiple_set_per_time_instant,
         );
         w.start(e)?;
-        let te = match &v.kind {
-            VariableType::Real {
-                declared_type,
-                quantity,
-                unit,
-                display_unit,
-                relative_quantity,
-                min,
-                max,
-                nominal,
-                unbounded,
-                start,
-                derivative,
-                reinit,
-            } => {
-                let mut te = BytesStart::new("Real");
-                opt(&mut te, "declaredType", declared_type);
-                opt(&mut te, "quantity", quantity);
-                opt(&mut te, "unit", unit);
-                opt(&mut te, "displayUnit", display_unit);
-                optb(&mut te, "relativeQuantity", *relative_quantity);
-                optf(&mut te, "min", *min);
-                optf(&mut te, "max", *max);
-                optf(&mut te, "nominal", *nominal);
-                optb(&mut te, "unbounded", *unbounded);
-                optf(&mut te, "start", *start);
-                if let Some(d) = derivative {
-                    te.push_attribute(("derivative", d.to_string().as_str()));
-                }
-                optb(&mut te, "reinit", *reinit);
-                te
-            }
-            VariableType::Integer {
-                declared_type,
-                quantity,
-                min,
-                max,
-                start,
-            } => {
-                let mut te = BytesStart::new("Integer");
-                opt(&mut te, "declaredType", declared_type);
-                opt(&mut te, "quantity", quantity);
-                opti(&mut te, "min", *min);
-                opti(&mut te, "max", *max);
-                opti(&mut te, "start", *start);
-                te
-            }
-            VariableType::Boolean {
-                declared_type,
-                start,
-            } => {
-                let mut te = BytesStart::new("Boolean");
-                opt(&mut te, "declaredType", declared_type);
-                optb(&mut te, "start", *start);
-                te
-            }
-            VariableType::String {
-                declared_type,
-                start,
-            } => {
-                let mut te = BytesStart::new("String");
-                opt(&mut te, "declaredType", declared_type);
-                opt(&mut te, "start", start);
-                te
-            }
-            VariableType::Enumeration {
-                declared_type,
-                quantity,
-                min,
-                max,
-                start,
-            } => {
-                let mut te = BytesStart::new("Enumeration");
-                te.push_attribute(("declaredType", declared_type.as_str()));
-                opt(&mut te, "quantity", quantity);
-                opti(&mut te, "min", *min);
-                opti(&mut te, "max", *max);
-                opti(&mut te, "start", *start);
-                te
-            }
-        };
+        let te = type_element(&v.kind);
         w.empty(te)?;
         w.end("ScalarVariable")?;
     }
     w.end("ModelVariables")?;
 
+    Ok(())
+}
+
+/// The type element (`<Real .../>`, ...) of a variable of kind `kind`.
+fn type_element(kind: &VariableType) -> BytesStart<'static> {
+    match kind {
+        VariableType::Real {
+            declared_type,
+            quantity,
+            unit,
+            display_unit,
+            relative_quantity,
+            min,
+            max,
+            nominal,
+            unbounded,
+            start,
+            derivative,
+            reinit,
+        } => {
+            let mut te = BytesStart::new("Real");
+            opt(&mut te, "declaredType", declared_type);
+            opt(&mut te, "quantity", quantity);
+            opt(&mut te, "unit", unit);
+            opt(&mut te, "displayUnit", display_unit);
+            optb(&mut te, "relativeQuantity", *relative_quantity);
+            optf(&mut te, "min", *min);
+            optf(&mut te, "max", *max);
+            optf(&mut te, "nominal", *nominal);
+            optb(&mut te, "unbounded", *unbounded);
+            optf(&mut te, "start", *start);
+            if let Some(d) = derivative {
+                te.push_attribute(("derivative", d.to_string().as_str()));
+            }
+            optb(&mut te, "reinit", *reinit);
+            te
+        }
+        VariableType::Integer {
+            declared_type,
+            quantity,
+            min,
+            max,
+            start,
+        } => {
+            let mut te = BytesStart::new("Integer");
+            opt(&mut te, "declaredType", declared_type);
+            opt(&mut te, "quantity", quantity);
+            opti(&mut te, "min", *min);
+            opti(&mut te, "max", *max);
+            opti(&mut te, "start", *start);
+            te
+        }
+        VariableType::Boolean {
+            declared_type,
+            start,
+        } => {
+            let mut te = BytesStart::new("Boolean");
+            opt(&mut te, "declaredType", declared_type);
+            optb(&mut te, "start", *start);
+            te
+        }
+        VariableType::String {
+            declared_type,
+            start,
+        } => {
+            let mut te = BytesStart::new("String");
+            opt(&mut te, "declaredType", declared_type);
+            opt(&mut te, "start", start);
+            te
+        }
+        VariableType::Enumeration {
+            declared_type,
+            quantity,
+            min,
+            max,
+            start,
+        } => {
+            let mut te = BytesStart::new("Enumeration");
+            te.push_attribute(("declaredType", declared_type.as_str()));
+            opt(&mut te, "quantity", quantity);
+            opti(&mut te, "min", *min);
+            opti(&mut te, "max", *max);
+            opti(&mut te, "start", *start);
+            te
+        }
+    }
+}
+
+/// Writes `md` as `modelDescription.xml`. `log_categories` are the `(name, description)` pairs
+/// of `<LogCategories>` (not part of [`ModelDescription`], which only the export side needs).
+pub fn write_model_description(
+    md: &ModelDescription,
+    log_categories: &[(String, String)],
+) -> Result<String, XmlWriteError> {
+    let mut w = W {
+        w: Writer::new_with_indent(Vec::new(), b' ', 2),
+    };
+    w.ev(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
+    w.start(root_element(md))?;
+    write_kinds(&mut w, md)?;
+    write_units(&mut w, md)?;
+    write_types(&mut w, md)?;
+    write_log_categories_and_experiment(&mut w, md, log_categories)?;
+    write_variables(&mut w, md)?;
     w.start(BytesStart::new("ModelStructure"))?;
     unknowns(&mut w, "Outputs", &md.model_structure.outputs)?;
     unknowns(&mut w, "Derivatives", &md.model_structure.derivatives)?;
