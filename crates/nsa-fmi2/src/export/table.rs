@@ -933,6 +933,54 @@ fn describe<M>(
     guid: &str,
     reference: &M,
 ) -> Result<ModelDescription, TableError> {
+    let model_variables = scalar_variables(vars, reference)?;
+    let (outputs, initial_unknowns) = output_dependencies(vars, by_name);
+    let unit_definitions = unit_definitions(vars);
+    Ok(ModelDescription {
+        fmi_version: "2.0".into(),
+        model_name: info.model_name.clone(),
+        guid: guid.to_string(),
+        description: Some(info.description.clone()),
+        author: Some(info.author.clone()),
+        version: Some(info.version.clone()),
+        copyright: None,
+        license: Some(info.license.clone()),
+        generation_tool: Some(format!("nsa-fmi2 {}", env!("CARGO_PKG_VERSION"))),
+        generation_date_and_time: None,
+        variable_naming_convention: Some("structured".into()),
+        number_of_event_indicators: Some(0),
+        co_simulation: Some(CoSimulation {
+            model_identifier: info.model_identifier.clone(),
+            needs_execution_tool: false,
+            can_handle_variable_communication_step_size: info.variable_step,
+            can_interpolate_inputs: false,
+            max_output_derivative_order: 0,
+            can_run_asynchronuously: false,
+            can_be_instantiated_only_once_per_process: false,
+            can_not_use_memory_management_functions: true,
+            can_get_and_set_fmu_state: true,
+            can_serialize_fmu_state: true,
+            provides_directional_derivative: false,
+        }),
+        model_exchange: None,
+        unit_definitions,
+        type_definitions: Vec::new(),
+        default_experiment: Some(info.default_experiment),
+        model_variables,
+        model_structure: ModelStructure {
+            outputs,
+            derivatives: Vec::new(),
+            initial_unknowns,
+        },
+    })
+}
+
+/// The `ScalarVariable`s of the table, with the start values `reference` (the model with its
+/// defaults) holds; a start value that is not finite or lies outside `[min, max]` is an error.
+fn scalar_variables<M>(
+    vars: &[Variable<M>],
+    reference: &M,
+) -> Result<Vec<ScalarVariable>, TableError> {
     let mut model_variables = Vec::with_capacity(vars.len());
     for v in vars {
         let has_start = v.causality == Causality::Input || v.initial != Some(Initial::Calculated);
@@ -996,6 +1044,15 @@ fn describe<M>(
             kind,
         });
     }
+    Ok(model_variables)
+}
+
+/// The `Outputs` and `InitialUnknowns` of the model structure: each output with the inputs it
+/// depends on directly, and in Initialization Mode on the parameters as well.
+fn output_dependencies<M>(
+    vars: &[Variable<M>],
+    by_name: &HashMap<String, usize>,
+) -> (Vec<Unknown>, Vec<Unknown>) {
     let index = |name: &str| by_name.get(name).map(|&i| i + 1).unwrap_or(0);
     // The knowns of Initialization Mode that an output may depend on besides its direct
     // inputs: every parameter (FMI 2.0.3, 2.2.8: in Initialization Mode the knowns are the
@@ -1040,6 +1097,11 @@ fn describe<M>(
             dependencies_kind: None,
         });
     }
+    (outputs, initial_unknowns)
+}
+
+/// The `UnitDefinitions`: every unit the variables use, with their display units.
+fn unit_definitions<M>(vars: &[Variable<M>]) -> Vec<Unit> {
     // Every unit used, with the display units its variables use (FMI 2.0 §2.2.2), sorted by
     // name so that the XML does not depend on the declaration order.
     let mut units: BTreeMap<&str, BTreeSet<&str>> = BTreeMap::new();
@@ -1051,7 +1113,7 @@ fn describe<M>(
             }
         }
     }
-    let unit_definitions = units
+    units
         .into_iter()
         .map(|(u, shown)| Unit {
             name: u.to_string(),
@@ -1061,44 +1123,7 @@ fn describe<M>(
                 .filter_map(|d| display_unit_of(u, d))
                 .collect::<Vec<DisplayUnit>>(),
         })
-        .collect();
-    Ok(ModelDescription {
-        fmi_version: "2.0".into(),
-        model_name: info.model_name.clone(),
-        guid: guid.to_string(),
-        description: Some(info.description.clone()),
-        author: Some(info.author.clone()),
-        version: Some(info.version.clone()),
-        copyright: None,
-        license: Some(info.license.clone()),
-        generation_tool: Some(format!("nsa-fmi2 {}", env!("CARGO_PKG_VERSION"))),
-        generation_date_and_time: None,
-        variable_naming_convention: Some("structured".into()),
-        number_of_event_indicators: Some(0),
-        co_simulation: Some(CoSimulation {
-            model_identifier: info.model_identifier.clone(),
-            needs_execution_tool: false,
-            can_handle_variable_communication_step_size: info.variable_step,
-            can_interpolate_inputs: false,
-            max_output_derivative_order: 0,
-            can_run_asynchronuously: false,
-            can_be_instantiated_only_once_per_process: false,
-            can_not_use_memory_management_functions: true,
-            can_get_and_set_fmu_state: true,
-            can_serialize_fmu_state: true,
-            provides_directional_derivative: false,
-        }),
-        model_exchange: None,
-        unit_definitions,
-        type_definitions: Vec::new(),
-        default_experiment: Some(info.default_experiment),
-        model_variables,
-        model_structure: ModelStructure {
-            outputs,
-            derivatives: Vec::new(),
-            initial_unknowns,
-        },
-    })
+        .collect()
 }
 
 #[cfg(test)]
