@@ -333,6 +333,13 @@ pub fn declare<M: HasPlantParams>(t: &mut TableBuilder<M>) {
 /// resolutions, noise σ and seeds. Each is an array over the joints (hysteresis: joints 1–2,
 /// the NSA joints); 0 switches the friction, hysteresis and noise off.
 pub fn declare_plant_only<M: HasPlantParams>(t: &mut TableBuilder<M>) {
+    declare_friction(t);
+    declare_hysteresis(t);
+    declare_encoders(t);
+}
+
+/// The motor and link friction of every joint (Coulomb, static, Stribeck velocity, viscous).
+fn declare_friction<M: HasPlantParams>(t: &mut TableBuilder<M>) {
     per_joint!(
         t,
         names::MOTOR_COULOMB,
@@ -421,6 +428,10 @@ pub fn declare_plant_only<M: HasPlantParams>(t: &mut TableBuilder<M>) {
         viscous,
         min(0.0)
     );
+}
+
+/// The Bouc–Wen hysteresis of the NSA springs (joints 1–2).
+fn declare_hysteresis<M: HasPlantParams>(t: &mut TableBuilder<M>) {
     per_joint!(
         t,
         names::HYSTERESIS_K_H,
@@ -462,6 +473,10 @@ pub fn declare_plant_only<M: HasPlantParams>(t: &mut TableBuilder<M>) {
         with_nsa,
         hysteresis.gamma
     );
+}
+
+/// The encoders: resolutions, the reading noise σ and its seeds.
+fn declare_encoders<M: HasPlantParams>(t: &mut TableBuilder<M>) {
     per_joint!(
         t,
         names::MOTOR_COUNTS_PER_REV,
