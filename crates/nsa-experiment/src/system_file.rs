@@ -451,6 +451,25 @@ pub fn start_values(
         Some("set first: selects the nominal model"),
     );
     c.real(n::TS, f.ts)?;
+    law_starts(&mut c, law)?;
+    c.real(n::INNER_BANDWIDTH, f.inner.bandwidth)?;
+    c.real(n::INNER_DAMPING_RATIO, f.inner.damping_ratio)?;
+    c.real(n::DEFLECTION_RATE_CUTOFF, f.inner.deflection_rate_cutoff_hz)?;
+    c.real(n::LINK_VELOCITY_CUTOFF, f.estimator.link_cutoff_hz)?;
+    c.real(n::MOTOR_VELOCITY_CUTOFF, f.estimator.motor_cutoff_hz)?;
+    reference_starts(&mut c, &f.reference, n)?;
+    unused_controller_inputs(&mut c, n)?;
+
+    let p = plant_starts(exp, over, configuration)?;
+    Ok(StartValues {
+        controller: c.items,
+        plant: p.items,
+    })
+}
+
+/// The controller's outer law and its gains: TSM (Eq. (13)-(16), its mode and reaching law)
+/// or one of the two PDs.
+fn law_starts(c: &mut Starts<'_>, law: &OuterLawSpec) -> Result<(), SystemFileError> {
     match law {
         OuterLawSpec::Tsm {
             joints,
@@ -515,12 +534,16 @@ pub fn start_values(
             }
         }
     }
-    c.real(n::INNER_BANDWIDTH, f.inner.bandwidth)?;
-    c.real(n::INNER_DAMPING_RATIO, f.inner.damping_ratio)?;
-    c.real(n::DEFLECTION_RATE_CUTOFF, f.inner.deflection_rate_cutoff_hz)?;
-    c.real(n::LINK_VELOCITY_CUTOFF, f.estimator.link_cutoff_hz)?;
-    c.real(n::MOTOR_VELOCITY_CUTOFF, f.estimator.motor_cutoff_hz)?;
-    match &f.reference {
+    Ok(())
+}
+
+/// The controller's built-in reference for `n` joints: joint sines or the Cartesian circle.
+fn reference_starts(
+    c: &mut Starts<'_>,
+    reference: &ReferenceSpec,
+    n: usize,
+) -> Result<(), SystemFileError> {
+    match reference {
         ReferenceSpec::JointSine {
             amplitude,
             omega,
@@ -563,6 +586,11 @@ pub fn start_values(
             c.real(n::CIRCLE_RAMP_TIME, *ramp_time)?;
         }
     }
+    Ok(())
+}
+
+/// The value 0 of every controller input a configuration of `n` joints does not use.
+fn unused_controller_inputs(c: &mut Starts<'_>, n: usize) -> Result<(), SystemFileError> {
     // Every input the configuration does not use gets its value (the FMU's own start value,
     // 0) here, so that the system gives every input a value and the master's check has no
     // "not connected" finding to report: FMI 2.0 has no way to mark an input unused, and a
@@ -581,7 +609,19 @@ pub fn start_values(
             )?;
         }
     }
+    Ok(())
+}
 
+/// The plant's start values: configuration, initial position (the reference at t0 unless
+/// `over.q0`), mismatch factors, `tau_ext[i]` = 0, and 0 for the joints it does not have.
+fn plant_starts<'a>(
+    exp: &'a Experiment,
+    over: &SystemOverrides,
+    configuration: i32,
+) -> Result<Starts<'a>, SystemFileError> {
+    let f = &exp.file;
+    let name = f.name.as_str();
+    let n = exp.n_joints();
     let q0 = exp
         .reference
         .sample(f.t0)
@@ -644,10 +684,7 @@ pub fn start_values(
             p.real_c(format!("{v}[{j}]"), 0.0, Some(UNUSED_JOINT))?;
         }
     }
-    Ok(StartValues {
-        controller: c.items,
-        plant: p.items,
-    })
+    Ok(p)
 }
 
 /// [`system_file`] for a variant of the experiment's run (see [`SystemOverrides`]). The start
