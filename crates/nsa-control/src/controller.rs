@@ -364,50 +364,11 @@ impl Controller {
     ) -> Result<(ControlOutput, ControllerState), ControlError> {
         let r = *r;
         let n = self.model.n;
-        if !t.is_finite() {
-            return Err(ControlError::NonFiniteInput {
-                name: "t",
-                index: 0,
-                value: t,
-            });
-        }
-        if y.n_joints != n {
-            return Err(ControlError::JointCount {
-                what: "encoder readings",
-                got: y.n_joints,
-                expected: n,
-            });
-        }
-        for i in 0..n {
-            for (name, v) in [("link encoder", y.link[i]), ("motor encoder", y.motor[i])] {
-                if !v.is_finite() {
-                    return Err(ControlError::NonFiniteInput {
-                        name,
-                        index: i,
-                        value: v,
-                    });
-                }
-            }
-        }
+        self.check_inputs(t, y, &r)?;
         let ts = self.config.ts;
         let lam_l = smoothing(self.config.estimator.link_cutoff_hz, ts);
         let lam_m = smoothing(self.config.estimator.motor_cutoff_hz, ts);
         let lam_phi = smoothing(self.config.inner.deflection_rate_cutoff_hz, ts);
-        for i in 0..n {
-            for (name, v) in [
-                ("reference q", r.q[i]),
-                ("reference qd", r.qd[i]),
-                ("reference qdd", r.qdd[i]),
-            ] {
-                if !v.is_finite() {
-                    return Err(ControlError::NonFiniteInput {
-                        name,
-                        index: i,
-                        value: v,
-                    });
-                }
-            }
-        }
         let mut next = self.state;
         next.samples += 1;
         let mut sig = [JointSignals::default(); MAX_JOINTS];
@@ -447,58 +408,7 @@ impl Controller {
         };
         // `direct`: the law gives the motor torque itself (paper-literal TSM, paper PD) and the
         // inner spring-torque loop is not used.
-        let direct = match self.config.law {
-            OuterLaw::Tsm {
-                params,
-                mode,
-                reaching,
-            } => {
-                for i in 0..n {
-                    let p = &params[i];
-                    d.s[i] = p.surface(d.e[i], d.e_dot[i]);
-                    d.a[i] = match mode {
-                        TsmMode::Corrected => {
-                            r.qdd[i] - p.required_error_acceleration(d.e[i], d.e_dot[i], reaching)
-                        }
-                        TsmMode::PaperLiteral => {
-                            p.paper_literal_acceleration(d.e[i], d.e_dot[i], r.qdd[i])
-                        }
-                    };
-                }
-                match mode {
-                    TsmMode::Corrected => {
-                        d.tau_k_star = self.model.inverse_dynamics(&q, &qd, &d.a);
-                        false
-                    }
-                    TsmMode::PaperLiteral => {
-                        // Eq. (15) as printed: τ_m = (1/R1R2)(J_e a + b_e θ̇_e) + J_eq θ̈_r + b_eq θ̇_r.
-                        let tl = self.model.inertia_and_damping(&q, &qd, &d.a);
-                        for i in 0..n {
-                            let dr = &self.model.drives[i];
-                            d.tau_m_unsaturated[i] = dr.drive_factor * tl[i]
-                                + dr.j_eq * sig[i].alpha_r
-                                + dr.b_eq * sig[i].omega_r;
-                        }
-                        true
-                    }
-                }
-            }
-            OuterLaw::Pd { gains } => {
-                let g = self.model.gravity(&q);
-                for i in 0..n {
-                    d.a[i] = r.qdd[i];
-                    d.tau_k_star[i] = gains[i].spring_torque(d.e[i], d.e_dot[i], g[i]);
-                }
-                false
-            }
-            OuterLaw::PdPaper { gains } => {
-                for i in 0..n {
-                    d.a[i] = r.qdd[i];
-                    d.tau_m_unsaturated[i] = gains[i].spring_torque(d.e[i], d.e_dot[i], 0.0);
-                }
-                true
-            }
-        };
+        let direct = self.outer_law(&q, &qd, &sig, &r, &mut d);
         for i in 0..n {
             let dr = &self.model.drives[i];
             if !direct {
@@ -535,5 +445,118 @@ impl Controller {
         }
         out.diagnostics = d;
         Ok((out, next))
+    }
+
+    /// The time, the encoder readings (as many as the model has joints) and the reference
+    /// sample must be finite.
+    fn check_inputs(&self, t: f64, y: &EncoderReadings, r: &RefSample) -> Result<(), ControlError> {
+        let n = self.model.n;
+        if !t.is_finite() {
+            return Err(ControlError::NonFiniteInput {
+                name: "t",
+                index: 0,
+                value: t,
+            });
+        }
+        if y.n_joints != n {
+            return Err(ControlError::JointCount {
+                what: "encoder readings",
+                got: y.n_joints,
+                expected: n,
+            });
+        }
+        for i in 0..n {
+            for (name, v) in [("link encoder", y.link[i]), ("motor encoder", y.motor[i])] {
+                if !v.is_finite() {
+                    return Err(ControlError::NonFiniteInput {
+                        name,
+                        index: i,
+                        value: v,
+                    });
+                }
+            }
+        }
+        for i in 0..n {
+            for (name, v) in [
+                ("reference q", r.q[i]),
+                ("reference qd", r.qd[i]),
+                ("reference qdd", r.qdd[i]),
+            ] {
+                if !v.is_finite() {
+                    return Err(ControlError::NonFiniteInput {
+                        name,
+                        index: i,
+                        value: v,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The outer law at the sample: the sliding variable and required acceleration (TSM) and
+    /// the commanded spring torque τ_k* or, for a law that gives the motor torque itself
+    /// (paper-literal TSM, paper PD; then `true`), the unsaturated motor torque, into `d`.
+    fn outer_law(
+        &self,
+        q: &[f64; 3],
+        qd: &[f64; 3],
+        sig: &[JointSignals; MAX_JOINTS],
+        r: &RefSample,
+        d: &mut Diagnostics,
+    ) -> bool {
+        let n = self.model.n;
+        match self.config.law {
+            OuterLaw::Tsm {
+                params,
+                mode,
+                reaching,
+            } => {
+                for i in 0..n {
+                    let p = &params[i];
+                    d.s[i] = p.surface(d.e[i], d.e_dot[i]);
+                    d.a[i] = match mode {
+                        TsmMode::Corrected => {
+                            r.qdd[i] - p.required_error_acceleration(d.e[i], d.e_dot[i], reaching)
+                        }
+                        TsmMode::PaperLiteral => {
+                            p.paper_literal_acceleration(d.e[i], d.e_dot[i], r.qdd[i])
+                        }
+                    };
+                }
+                match mode {
+                    TsmMode::Corrected => {
+                        d.tau_k_star = self.model.inverse_dynamics(q, qd, &d.a);
+                        false
+                    }
+                    TsmMode::PaperLiteral => {
+                        // Eq. (15) as printed: τ_m = (1/R1R2)(J_e a + b_e θ̇_e) + J_eq θ̈_r + b_eq θ̇_r.
+                        let tl = self.model.inertia_and_damping(q, qd, &d.a);
+                        for i in 0..n {
+                            let dr = &self.model.drives[i];
+                            d.tau_m_unsaturated[i] = dr.drive_factor * tl[i]
+                                + dr.j_eq * sig[i].alpha_r
+                                + dr.b_eq * sig[i].omega_r;
+                        }
+                        true
+                    }
+                }
+            }
+            OuterLaw::Pd { gains } => {
+                let g = self.model.gravity(q);
+                for i in 0..n {
+                    d.a[i] = r.qdd[i];
+                    d.tau_k_star[i] = gains[i].spring_torque(d.e[i], d.e_dot[i], g[i]);
+                }
+                false
+            }
+            OuterLaw::PdPaper { gains } => {
+                for i in 0..n {
+                    d.a[i] = r.qdd[i];
+                    d.tau_m_unsaturated[i] = gains[i].spring_torque(d.e[i], d.e_dot[i], 0.0);
+                }
+                true
+            }
+        }
     }
 }
