@@ -67,7 +67,7 @@ type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
 /// (ns per macro step, heap allocations during the loop)
 fn master_ns(spec: &SystemSpec, steps: u64) -> Res<(f64, u64)> {
-    let sys = check(spec, &[])?;
+    let sys = check(spec)?;
     let loaded = load_and_initialize(&sys, &RunOptions::default())?;
     let order = propagation_order(&sys)?;
     let (probe, _) = Probe::new(&sys);
@@ -103,7 +103,7 @@ fn master_ns(spec: &SystemSpec, steps: u64) -> Res<(f64, u64)> {
 
 /// The same calls as the master makes for the integrator/gain loop, by hand.
 fn direct_ns(spec: &SystemSpec, steps: u64) -> Res<f64> {
-    let sys = check(spec, &[])?;
+    let sys = check(spec)?;
     let loaded = load_and_initialize(&sys, &RunOptions::default())?;
     let (p, g) = (&loaded.instances[0], &loaded.instances[1]);
     let (y, u) = ([1u32], [0u32]);
@@ -146,7 +146,7 @@ fn main() -> Res<()> {
     }
     if let Some(path) = system {
         let spec = SystemSpec::load(&path)?;
-        let sys = check(&spec, &[])?;
+        let sys = check(&spec)?;
         for w in &sys.warnings {
             eprintln!("warning: {w}");
         }
@@ -187,7 +187,7 @@ step = 1e-3
 "#;
     let spec = SystemSpec::from_toml(text, &dir.path().join("bench.toml"))?;
     // BTreeMap order: g before p; the direct loop indexes [0] = g?  Make sure of the order.
-    let sys = check(&spec, &[])?;
+    let sys = check(&spec)?;
     if sys.instances[0].name != "g" {
         return Err("unexpected instance order".into());
     }
