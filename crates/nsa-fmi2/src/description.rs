@@ -269,6 +269,23 @@ pub struct BaseUnit {
     pub offset: f64,
 }
 
+impl BaseUnit {
+    /// The SI exponents by their attribute names, in the XSD's order (kg, m, s, A, K, mol, cd,
+    /// rad): what the writers of `<BaseUnit>` (and of SSP's `ssc:BaseUnit`) iterate over.
+    pub fn exponents(&self) -> [(&'static str, i32); 8] {
+        [
+            ("kg", self.kg),
+            ("m", self.m),
+            ("s", self.s),
+            ("A", self.a),
+            ("K", self.k),
+            ("mol", self.mol),
+            ("cd", self.cd),
+            ("rad", self.rad),
+        ]
+    }
+}
+
 /// `<DisplayUnit>` of a `<Unit>` (FMI 2.0 §2.2.2): a value shown in this unit is
 /// `factor * value_unit + offset`; the FMI API always carries the value in the unit itself
 /// (display units are for display only). The XSD defaults are factor 1, offset 0.

@@ -183,16 +183,7 @@ fn write_units(w: &mut W, md: &ModelDescription) -> Result<(), XmlWriteError> {
             w.start(e)?;
             if let Some(bu) = &u.base_unit {
                 let mut be = BytesStart::new("BaseUnit");
-                for (k, v) in [
-                    ("kg", bu.kg),
-                    ("m", bu.m),
-                    ("s", bu.s),
-                    ("A", bu.a),
-                    ("K", bu.k),
-                    ("mol", bu.mol),
-                    ("cd", bu.cd),
-                    ("rad", bu.rad),
-                ] {
+                for (k, v) in bu.exponents() {
                     if v != 0 {
                         be.push_attribute((k, v.to_string().as_str()));
                     }

@@ -110,16 +110,7 @@ fn type_element(
 /// offset 0).
 fn base_unit_attrs(b: &BaseUnit) -> String {
     let mut a = String::new();
-    for (k, v) in [
-        ("kg", b.kg),
-        ("m", b.m),
-        ("s", b.s),
-        ("A", b.a),
-        ("K", b.k),
-        ("mol", b.mol),
-        ("cd", b.cd),
-        ("rad", b.rad),
-    ] {
+    for (k, v) in b.exponents() {
         if v != 0 {
             let _ = write!(a, r#" {k}="{v}""#);
         }
