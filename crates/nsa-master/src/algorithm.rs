@@ -1242,12 +1242,7 @@ impl Stepper<'_> {
             self.communicate_but(t_next, &ended)?;
             self.check_coupling(t_next)?;
             self.record(t_next, rec)?;
-            stats.terminated = Some(Termination {
-                instance: self.name(x),
-                time: t_next,
-                last_sample: t_next,
-                elsewhere: Vec::new(),
-            });
+            stats.terminated = Some(self.ended_at(x, t_next));
             return Ok(AfterEnd::Over);
         }
         self.roll_back(states, t)?;
@@ -1258,12 +1253,7 @@ impl Stepper<'_> {
                 self.record(t, rec)?;
             }
             stats.end_time = t;
-            stats.terminated = Some(Termination {
-                instance: self.name(x),
-                time: t,
-                last_sample: t,
-                elsewhere: Vec::new(),
-            });
+            stats.terminated = Some(self.ended_at(x, t));
             return Ok(AfterEnd::Over);
         }
         Ok(AfterEnd::StopAt { end, later_discard })
@@ -1288,6 +1278,16 @@ impl Stepper<'_> {
             .filter(|(_, &c)| c)
             .map(|((a, b), _)| (b - a).abs() / (atol + rtol * a.abs().max(b.abs())))
             .fold(0.0, f64::max))
+    }
+
+    /// The termination by instance `x` of a run whose last communication point is `t`.
+    fn ended_at(&self, x: usize, t: f64) -> Termination {
+        Termination {
+            instance: self.name(x),
+            time: t,
+            last_sample: t,
+            elsewhere: Vec::new(),
+        }
     }
 
     /// Every instance back to its state of `t` (`states`), and the communication point `t`
