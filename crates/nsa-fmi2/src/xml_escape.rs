@@ -1,14 +1,14 @@
 //! The one XML escaper of the workspace, for the XML written by hand rather than through
-//! [`crate::xml_write`] (whose quick-xml writer escapes its attribute values itself): the SSD
-//! of `nsa_master::ssp`, and any other report written as XML.
+//! `xml_write` (feature `export`, whose quick-xml writer escapes its attribute values itself):
+//! the SSD of `nsa_master::ssp`, and any other report written as XML.
 
 use std::borrow::Cow;
 
 /// `text` with `&`, `<`, `>`, `"` and `'` written as `&amp;`, `&lt;`, `&gt;`, `&quot;` and
 /// `&apos;` (and a carriage return as `&#13;`, which XML's end-of-line normalisation would
 /// otherwise read as a line feed): safe in element text and in attribute values of either
-/// quote. quick-xml's `escape`, the library [`crate::xml_write`] writes with; borrowed when
-/// there is nothing to escape.
+/// quote. quick-xml's `escape`, the library `xml_write` writes with; borrowed when there is
+/// nothing to escape.
 pub fn xml_escape(text: &str) -> Cow<'_, str> {
     quick_xml::escape::escape(text)
 }

@@ -3,8 +3,8 @@
 //! One module per role, each importing only the ones before it in this list: [`system`] (the
 //! [`SystemSpec`]: instances, start values, connections, sources, settings; plain data),
 //! [`ssp`] (reading an `.ssp` into a `SystemSpec`, exporting a `SystemSpec` as one),
-//! [`load`] (reading any system file, TOML or SSP, into one `SystemSpec` with the caller's
-//! overrides), [`check`] (a `SystemSpec` against the FMUs' model descriptions, before
+//! [`load`](mod@load) (reading any system file, TOML or SSP, into one `SystemSpec` with the caller's
+//! overrides), [`check`](mod@check) (a `SystemSpec` against the FMUs' model descriptions, before
 //! anything runs), [`graph`] (feedthrough order, algebraic loops, Gauss–Seidel order),
 //! [`provenance`], [`record`] (CSV, MCAP, memory), [`algorithm`] (Jacobi, Gauss–Seidel,
 //! variable step with rollback), [`run`] (the runner the CLI and other crates call).

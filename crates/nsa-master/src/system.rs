@@ -1,6 +1,6 @@
 //! The system: which FMUs, their start values, how they are connected, how to simulate — the
-//! one [`SystemSpec`] that reading a TOML or SSP file produces ([`crate::load`]) and that
-//! checking ([`crate::check`]), running ([`crate::run`]) and exporting as SSP
+//! one [`SystemSpec`] that reading a TOML or SSP file produces ([`crate::load`](mod@crate::load)) and that
+//! checking ([`crate::check`](mod@crate::check)), running ([`crate::run`]) and exporting as SSP
 //! ([`crate::ssp`]) take. Plain data: this module reads no file and imports no other module
 //! of the crate. The TOML form of a system file:
 //!

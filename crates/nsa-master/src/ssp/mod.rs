@@ -1,6 +1,6 @@
 //! SSP (System Structure and Parameterization, schemas in `tests/schemas/ssp/`): reading an
 //! `.ssp` into a [`SystemSpec`](crate::system::SystemSpec) ([`read`], which
-//! [`crate::load`] calls) and exporting a `SystemSpec` as one ([`write`]); [`common`] holds
+//! [`crate::load`](mod@crate::load) calls) and exporting a `SystemSpec` as one ([`write`](mod@write)); [`common`] holds
 //! the vocabulary both share.
 //!
 //! Export writes an `.ssp` zip with `SystemStructure.ssd` (SSD version 1.0, valid against

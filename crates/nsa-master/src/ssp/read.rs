@@ -1,4 +1,4 @@
-//! Import: an `.ssp` archive ([`import_ssp_with`], which [`crate::load`] calls) or
+//! Import: an `.ssp` archive ([`import_ssp_with`], which [`crate::load`](mod@crate::load) calls) or
 //! `SystemStructure.ssd` text ([`parse_ssd_with`]) as a [`SystemSpec`]; what is read and the
 //! precedence of the settings are described in [`crate::ssp`].
 
