@@ -96,7 +96,7 @@ def test_omsimulator_script_refuses_a_non_ssp(tmp_path):
 
 
 def test_fmpy_with_no_start_values_runs_the_single_joint_experiment_bitwise(fmu_dir, tmp_path):
-    """The FMU defaults run the paper (issue 14.2): the FMPy example on a system file with the
+    """With no start values the FMUs run the paper's single-joint experiment: the FMPy example on a system file with the
     connections and no start value at all gives, over the full 12 s, bitwise the CSV that
     `nsa-cosim cosim` writes for the committed single-joint TSM system (every start value set,
     bitwise the monolithic loop: tests/cosim/master_models.rs)."""
