@@ -40,6 +40,9 @@ enum Command {
     Reproduce(cmd::reproduce::Args),
     /// Plot recorded variables of a run (RUN.csv or RUN.mcap from `cosim --out`) to a PNG.
     Plot(cmd::plot::Args),
+    /// Why a joint limit-cycles: the instrumented loop from an offset, one ablation at a time,
+    /// the harmonic-balance prediction; writes limit_cycle.png and the tables.
+    Mechanism(cmd::mechanism::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -55,6 +58,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Campaign(a)) => cmd::campaign::run(a),
         Some(Command::Merge(a)) => cmd::merge::run(a),
         Some(Command::Plot(a)) => cmd::plot::run(a),
+        Some(Command::Mechanism(a)) => cmd::mechanism::run(a),
         None => cmd::reproduce::run(cmd::reproduce::Args::default()),
     };
     match result {

@@ -6,6 +6,7 @@ pub mod experiment;
 pub mod fmu;
 pub mod install;
 pub mod interrupt;
+pub mod mechanism;
 pub mod merge;
 pub mod plot;
 pub mod progress;

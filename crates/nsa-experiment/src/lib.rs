@@ -19,8 +19,11 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod config;
+pub mod describing;
 pub mod error;
+pub mod mechanism;
 pub mod metrics;
+pub mod probe;
 pub mod system_file;
 pub mod tune;
 
@@ -306,6 +309,11 @@ impl Experiment {
             }
         }
         d
+    }
+
+    /// The controller model's motor torque limit of joint `i` \[N·m\].
+    pub fn nominal_torque_limit(&self, i: usize) -> Result<f64, ExperimentError> {
+        Ok(ControlModel::from_params(&self.nominal)?.drives[i.min(2)].torque_limit)
     }
 
     /// Error units per joint.

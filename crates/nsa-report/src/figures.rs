@@ -55,8 +55,20 @@ fn max_abs_in(t: &[f64], y: &[f64], a: f64, b: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The curve s(e, ė) = level of Eq. (13) in the phase plane, e = (level − β ė − χ sig(ė)^γ)/α
+/// for ė in [−ė_max, ė_max].
+pub(crate) fn surface_curve(p: &nsa_control::TsmParams, level: f64, edmax: f64) -> Vec<(f64, f64)> {
+    (0..=200)
+        .map(|k| {
+            let v = -edmax + 2.0 * edmax * k as f64 / 200.0;
+            let sig = v.abs().powf(p.gamma) * v.signum();
+            ((level - p.beta * v - p.chi * sig) / p.alpha, v)
+        })
+        .collect()
+}
+
 /// Points of a series restricted to t in [a, b].
-fn window(t: &[f64], y: &[f64], a: f64, b: f64) -> Vec<(f64, f64)> {
+pub(crate) fn window(t: &[f64], y: &[f64], a: f64, b: f64) -> Vec<(f64, f64)> {
     t.iter()
         .zip(y)
         .filter(|(t, _)| **t >= a && **t <= b)
@@ -642,15 +654,7 @@ pub fn tsm_inner_loop_and_surface(
         let every = pts.len().div_ceil(3000).max(1);
         let pts: Vec<(f64, f64)> = pts.into_iter().step_by(every).collect();
         let edmax = pts.iter().fold(0.0f64, |m, p| m.max(p.1.abs())).max(1e-9) * 1.2;
-        let curve = |level: f64| -> Vec<(f64, f64)> {
-            (0..=200)
-                .map(|k| {
-                    let v = -edmax + 2.0 * edmax * k as f64 / 200.0;
-                    let sig = v.abs().powf(p.gamma) * v.signum();
-                    ((level - p.beta * v - p.chi * sig) / p.alpha, v)
-                })
-                .collect()
-        };
+        let curve = |level: f64| surface_curve(&p, level, edmax);
         let emax = pts.iter().fold(0.0f64, |m, q| m.max(q.0.abs())).max(1e-9) * 1.5;
         panels.push(Panel {
             title: format!("(b) joint {}: phase portrait over [{a}, {b}] s", i + 1),

@@ -17,6 +17,7 @@ pub mod campaign;
 pub mod digest;
 pub mod figures;
 pub mod markdown;
+pub mod mechanism;
 pub mod plot_run;
 pub mod plots;
 pub mod reproduce;

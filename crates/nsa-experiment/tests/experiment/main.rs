@@ -3,6 +3,8 @@
 //! monolithic runs are pure functions of their inputs: no environment variable, global cache
 //! or current directory is shared between the modules.
 
+mod describing;
 mod experiments;
 mod integrator_accuracy;
 mod model_ranges;
+mod probe;
