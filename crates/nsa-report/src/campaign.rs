@@ -542,6 +542,30 @@ fn cdf_plot(c: &Campaign, results: &[CaseResult], dir: &Path) -> anyhow::Result<
     Ok(path)
 }
 
+/// Colours of the robustness map's shared scale.
+const SCALE_BINS: usize = 12;
+
+/// A sequential colour scale (dark blue → green → yellow), u in [0, 1].
+fn scale_colour(u: f64) -> RGBColor {
+    const STOPS: [(f64, (f64, f64, f64)); 5] = [
+        (0.0, (40.0, 30.0, 120.0)),
+        (0.25, (40.0, 110.0, 170.0)),
+        (0.5, (30.0, 160.0, 130.0)),
+        (0.75, (140.0, 200.0, 60.0)),
+        (1.0, (250.0, 220.0, 30.0)),
+    ];
+    let u = u.clamp(0.0, 1.0);
+    let k = STOPS.iter().position(|s| s.0 >= u).unwrap_or(4).max(1);
+    let (a, b) = (STOPS[k - 1], STOPS[k]);
+    let w = (u - a.0) / (b.0 - a.0);
+    let mix = |x: f64, y: f64| (x + w * (y - x)).round() as u8;
+    RGBColor(
+        mix(a.1 .0, b.1 .0),
+        mix(a.1 .1, b.1 .1),
+        mix(a.1 .2, b.1 .2),
+    )
+}
+
 /// The robustness map over the two most influential range factors: `robustness_map.png`
 /// (none when fewer than two range factors vary).
 fn robustness_map(
@@ -561,59 +585,92 @@ fn robustness_map(
             nsa_campaign::spec::factor_index(fx).expect("a factor"),
             nsa_campaign::spec::factor_index(fy).expect("a factor"),
         );
+        // One absolute colour scale for every controller: log10 of the score in its display
+        // unit (mm for the robot's Cartesian RMSE, mrad for the rig's RMS error), from the
+        // lowest to the highest finite score of the whole campaign, in SCALE_BINS colours.
+        let (unit, factor) = if c.base.n_joints() == 3 {
+            ("mm", 1.0)
+        } else {
+            ("mrad", 1e3)
+        };
+        let logs: Vec<f64> = results
+            .iter()
+            .map(|r| (factor * score(r)).log10())
+            .filter(|x| x.is_finite())
+            .collect();
+        let lo = logs.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let (lo, hi) = if lo.is_finite() && hi > lo {
+            (lo.floor(), hi.ceil())
+        } else {
+            (0.0, 1.0)
+        };
+        let bin = |x: f64| -> usize {
+            (((x - lo) / (hi - lo) * SCALE_BINS as f64) as usize).min(SCALE_BINS - 1)
+        };
         let mut panels = Vec::new();
         for (name, _) in &c.laws {
             let rs: Vec<&CaseResult> = results.iter().filter(|r| &r.controller == name).collect();
-            let mut sc: Vec<f64> = rs
-                .iter()
-                .map(|r| score(r))
-                .filter(|x| x.is_finite())
-                .collect();
-            sc.sort_by(|a, b| a.total_cmp(b));
-            let q = |p: f64| {
-                sc.get(((sc.len().max(1) - 1) as f64 * p) as usize)
-                    .copied()
-                    .unwrap_or(0.0)
-            };
-            let (q1, q2, q3) = (q(0.25), q(0.5), q(0.75));
-            let bins: [(&str, RGBColor); 5] = [
-                ("best quarter", RGBColor(30, 150, 60)),
-                ("2nd quarter", RGBColor(160, 190, 40)),
-                ("3rd quarter", RGBColor(240, 170, 30)),
-                ("worst quarter", RGBColor(220, 60, 30)),
-                ("diverged", RGBColor(0, 0, 0)),
-            ];
-            let mut pts: Vec<Vec<(f64, f64)>> = vec![Vec::new(); 5];
+            let mut pts: Vec<Vec<(f64, f64)>> = vec![Vec::new(); SCALE_BINS + 1];
             for r in &rs {
-                let s = score(r);
-                let b = if !s.is_finite() {
-                    4
-                } else if s <= q1 {
-                    0
-                } else if s <= q2 {
-                    1
-                } else if s <= q3 {
-                    2
-                } else {
-                    3
-                };
+                let x = (factor * score(r)).log10();
+                let b = if x.is_finite() { bin(x) } else { SCALE_BINS };
                 let v = &c.cases[r.case].values;
                 pts[b].push((v[ix], v[iy]));
             }
             let mut p = Panel {
-                title: format!("{name}: {} by quarter of its cases", score_name(c)),
+                title: format!("{name}: {} [{unit}], shared scale", score_name(c)),
                 x_label: fx.into(),
                 y_label: fy.into(),
                 ..Default::default()
             };
-            for (b, (label, col)) in bins.iter().enumerate() {
-                if !pts[b].is_empty() {
-                    p.series.push(Series::dots(*label, *col, pts[b].clone()));
+            for (b, pts) in pts.into_iter().enumerate() {
+                if pts.is_empty() {
+                    continue;
                 }
+                let (label, col) = if b == SCALE_BINS {
+                    ("diverged".to_string(), RGBColor(0, 0, 0))
+                } else {
+                    (
+                        String::new(),
+                        scale_colour((b as f64 + 0.5) / SCALE_BINS as f64),
+                    )
+                };
+                p.series.push(Series::dots(label, col, pts));
             }
             panels.push(p);
         }
-        let cols = c.laws.len();
+        // The colour bar: one thick bar per colour at its log10 value, ticks in the unit.
+        let mut bar = Panel {
+            title: format!("colour scale: {} [{unit}]", score_name(c)),
+            x_label: String::new(),
+            y_label: format!("log10 {} [{unit}]", score_name(c)),
+            x_range: Some((0.0, 1.0)),
+            y_range: Some((lo, hi)),
+            ..Default::default()
+        };
+        for b in 0..SCALE_BINS {
+            let y = lo + (hi - lo) * (b as f64 + 0.5) / SCALE_BINS as f64;
+            let mut s = Series::line(
+                "",
+                scale_colour((b as f64 + 0.5) / SCALE_BINS as f64),
+                vec![(0.3, y), (0.7, y)],
+            );
+            s.width = 40;
+            bar.series.push(s);
+        }
+        let mut decade = lo;
+        while decade <= hi + 1e-9 {
+            bar.markers.push(Marker::HLine {
+                y: decade,
+                label: format!("{} {unit}", 10f64.powf(decade)),
+                color: palette::GREY,
+            });
+            decade += 1.0;
+        }
+        bar.legend = LegendPos::UpperRight;
+        panels.push(bar);
+        let cols = c.laws.len() + 1;
         let path = dir.join("robustness_map.png");
         render(
             &Figure {
