@@ -24,10 +24,10 @@ pub struct Args {
     /// Joint studied (1-based).
     #[arg(long, default_value_t = 2)]
     pub joint: usize,
-    /// Initial offset of the revolute joints in the failing case [rad].
+    /// Initial offset of the revolute joints in the failing case, in rad.
     #[arg(long, default_value_t = 0.02)]
     pub offset: f64,
-    /// When the ablations of the "sustains" column are switched on [s].
+    /// When the ablations of the "sustains" column are switched on, in s.
     #[arg(long, default_value_t = 6.0)]
     pub switch_at: f64,
     /// Output directory.

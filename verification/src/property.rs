@@ -39,7 +39,7 @@ pub(crate) fn unit(g: &mut Gen) -> f64 {
     nsa_plant::encoder::unit(u64::arbitrary(g))
 }
 
-/// Uniform in [lo, hi) from the next 64 bits of `g` ([`unit`]).
+/// Uniform in [lo, hi) from the next 64 bits of `g` ([`unit()`]).
 pub(crate) fn uni(g: &mut Gen, lo: f64, hi: f64) -> f64 {
     nsa_plant::encoder::uniform(u64::arbitrary(g), lo, hi)
 }

@@ -72,7 +72,7 @@ pub fn unit(bits: u64) -> f64 {
     (bits >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// `bits` as a uniform number in [lo, hi) ([`unit`]).
+/// `bits` as a uniform number in [lo, hi) ([`unit()`]).
 #[inline]
 pub fn uniform(bits: u64, lo: f64, hi: f64) -> f64 {
     lo + (hi - lo) * unit(bits)
@@ -91,7 +91,7 @@ impl SplitMix64 {
         x
     }
 
-    /// Uniform in [0, 1) ([`unit`]).
+    /// Uniform in [0, 1) ([`unit()`]).
     pub fn unit(&mut self) -> f64 {
         unit(self.next_u64())
     }
