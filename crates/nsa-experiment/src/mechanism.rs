@@ -114,6 +114,14 @@ pub struct Ablation {
 /// The standard list: each removes one mechanism or widens one limit.
 pub fn standard_ablations() -> Vec<Ablation> {
     let k = Knobs::default();
+    let mut v = limit_and_filter_ablations(k);
+    v.extend(model_ablations(k));
+    v
+}
+
+/// The first half of [`standard_ablations`]: the shipped loop, the torque limit, the inner loop
+/// and the filters.
+fn limit_and_filter_ablations(k: Knobs) -> Vec<Ablation> {
     let a = |name, what, knobs| Ablation { name, what, knobs };
     vec![
         a("shipped", "nothing changed", k),
@@ -213,6 +221,14 @@ pub fn standard_ablations() -> Vec<Ablation> {
                 ..k
             },
         ),
+    ]
+}
+
+/// The second half of [`standard_ablations`]: the models, the hysteresis, the friction and
+/// the encoders, each alone and all at once.
+fn model_ablations(k: Knobs) -> Vec<Ablation> {
+    let a = |name, what, knobs| Ablation { name, what, knobs };
+    vec![
         a(
             "exact encoders",
             "controller reads true positions (no quantisation, no noise)",

@@ -271,6 +271,227 @@ fn ablated_plant(actual: &PlantParams, k: &Knobs, tangents: &[(f64, f64); 3]) ->
     p
 }
 
+/// Records sample t of the trace, stops a diverged run (|e| above `abort_error`), and advances
+/// the plant over the sample with the held motor torque; the failure's text when the run ends.
+fn record_and_advance(
+    exp: &Experiment,
+    plant: &mut Plant,
+    tr: &mut ProbeTrace,
+    t: f64,
+    r: &nsa_control::RefSample,
+    mut d: ProbeSample,
+    po: &nsa_plant::PlantOutputs,
+) -> Result<(), String> {
+    let (n, big, ts) = (tr.n, exp.file.abort_error, exp.file.ts);
+    if let Some(p) = r.p {
+        d.cart_err2 = (0..3).map(|j| (po.end_effector[j] - p[j]).powi(2)).sum();
+    }
+    tr.t.push(t);
+    tr.samples.push(d);
+    let e_true: [f64; 3] = std::array::from_fn(|i| r.q[i] - d.q[i]);
+    if let Some(i) = (0..n).find(|&i| e_true[i].is_nan() || e_true[i].abs() > big) {
+        return Err(format!(
+            "diverged: |e[{i}]| = {:.3e} exceeds abort_error = {big} at t = {t}",
+            e_true[i].abs()
+        ));
+    }
+    let inputs = PlantInputs {
+        motor_torque: d.tau_m,
+        external: exp.disturbance(t),
+    };
+    plant
+        .advance(ts, &inputs)
+        .map_err(|err| format!("plant error at t = {t}: {err}"))
+}
+
+/// The estimators of one sample, exactly as `Controller::compute_with_reference`, with the
+/// knobs' exact velocities; the true and the used signals into `d`. Returns the next controller
+/// state (estimators only) and which link estimators restarted at a jump.
+fn estimate(
+    st: &ControllerState,
+    y: &EncoderReadings,
+    po: &nsa_plant::PlantOutputs,
+    kn: &Knobs,
+    (lam_l, lam_m, ts): (f64, f64, f64),
+    n: usize,
+    d: &mut ProbeSample,
+) -> (ControllerState, [bool; 3]) {
+    let r = (d.q_ref, d.qd_ref);
+    let mut next = *st;
+    next.samples += 1;
+    let mut restarted = [false; 3];
+    for i in 0..n {
+        let max_step = MAX_LINK_RATE * ts;
+        let prev = &st.link[i];
+        restarted[i] = prev.initialised && (y.link[i] - prev.prev).abs() > max_step;
+        next.link[i] = prev.update_guarded(y.link[i], ts, lam_l, max_step);
+        next.motor[i] = st.motor[i].update(y.motor[i], ts, lam_m);
+        d.q[i] = po.joints[i].link_position;
+        d.qd[i] = po.joints[i].link_velocity;
+        d.theta_r[i] = po.joints[i].motor_position;
+        d.omega_r[i] = po.joints[i].motor_velocity;
+        d.tau_k[i] = po.joints[i].spring_torque;
+        d.phi[i] = po.joints[i].deflection;
+        d.q_used[i] = y.link[i];
+        d.qd_used[i] = next.link[i].vel;
+        d.omega_r_used[i] = next.motor[i].vel;
+        if kn.exact_link_velocity {
+            d.qd_used[i] = po.joints[i].link_velocity;
+        }
+        if kn.exact_motor_velocity {
+            d.omega_r_used[i] = po.joints[i].motor_velocity;
+        }
+        d.e[i] = r.0[i] - d.q_used[i];
+        d.e_dot[i] = r.1[i] - d.qd_used[i];
+        d.surface_gain[i] = 1.0;
+    }
+    (next, restarted)
+}
+
+/// The inner loop of `nsa_control::inner::motor_torque` term by term for joint i, with the
+/// knobs' changes, and the φ* rate filter it reads; into `d` and `next`.
+#[allow(clippy::too_many_arguments)]
+fn inner_loop(
+    i: usize,
+    dr: &nsa_control::model::DriveModel,
+    kn: &Knobs,
+    inner: &nsa_control::inner::InnerGains,
+    kp: f64,
+    e_max: f64,
+    lam_phi: f64,
+    ts: f64,
+    (st, next): (&ControllerState, &mut ControllerState),
+    restarted: bool,
+    y: &EncoderReadings,
+    qdd_ref: f64,
+    d: &mut ProbeSample,
+) {
+    let phi_star = desired_deflection(dr, d.tau_k_star[i]);
+    if st.samples == 0 {
+        next.phi_star_rate[i] = 0.0;
+    } else if restarted {
+        next.phi_star_rate[i] = st.phi_star_rate[i];
+    } else {
+        let raw = (phi_star - st.phi_star_prev[i]) / ts;
+        next.phi_star_rate[i] = st.phi_star_rate[i] + lam_phi * (raw - st.phi_star_rate[i]);
+    }
+    next.phi_star_prev[i] = phi_star;
+    let rate = if kn.no_deflection_rate {
+        0.0
+    } else {
+        next.phi_star_rate[i]
+    };
+    // The inner loop of `nsa_control::inner::motor_torque`, term by term.
+    let f = dr.drive_factor;
+    let kd = 2.0 * inner.damping_ratio * inner.bandwidth * dr.j_eq;
+    let theta_r_star = (y.link[i] + phi_star) / f;
+    let omega_r_star = (d.qd_used[i] + rate) / f;
+    let raw_err = theta_r_star - y.motor[i];
+    let pos_err = raw_err.clamp(-e_max, e_max);
+    d.tau_m_unsat[i] = f * d.tau_k_star[i]
+        + dr.j_eq * qdd_ref / f
+        + dr.b_eq * omega_r_star
+        + kp * pos_err
+        + kd * (omega_r_star - d.omega_r_used[i]);
+    d.tau_feedforward[i] = f * d.tau_k_star[i] + dr.j_eq * qdd_ref / f + dr.b_eq * omega_r_star;
+    d.tau_position[i] = kp * pos_err;
+    d.tau_speed[i] = kd * (omega_r_star - d.omega_r_used[i]);
+    d.phi_star[i] = phi_star;
+    d.phi_star_rate[i] = rate;
+    d.theta_r_star[i] = theta_r_star;
+    d.pos_err[i] = raw_err;
+    d.clamped[i] = raw_err.abs() > e_max;
+}
+
+/// The controller's model with the knobs' model changes: the true rigid body, the true
+/// springs, or linear springs at the tangents.
+fn ablated_model(
+    knobs: &Knobs,
+    nominal: &ControlModel,
+    truth: &ControlModel,
+    tangents: &[(f64, f64); 3],
+    n: usize,
+) -> ControlModel {
+    let mut ablated_model = *nominal;
+    if knobs.exact_rigid_body {
+        ablated_model.link = truth.link;
+    }
+    if knobs.exact_spring {
+        for i in 0..n {
+            ablated_model.drives[i].coupling = truth.drives[i].coupling;
+        }
+    }
+    if knobs.linear_spring_model {
+        for i in 0..n {
+            if let nsa_plant::joint::Coupling::Spring { spring, .. } =
+                &mut ablated_model.drives[i].coupling
+            {
+                linearised(spring, tangents[i].1);
+            }
+        }
+    }
+    ablated_model
+}
+
+/// The outer law of the sample (the corrected TSM with the knobs' changes, or a PD), into
+/// `d`'s a, τ_k* or direct motor torque; true when the law gives the motor torque itself.
+fn outer_law(
+    law: &OuterLaw,
+    kn: &Knobs,
+    model: &ControlModel,
+    d: &mut ProbeSample,
+    r: &nsa_control::RefSample,
+    n: usize,
+) -> bool {
+    let (q, qd) = (d.q_used, d.qd_used);
+    let direct = match law {
+        OuterLaw::Tsm {
+            params, reaching, ..
+        } => {
+            for i in 0..n {
+                let p = &params[i];
+                d.s[i] = p.surface(d.e[i], d.e_dot[i]);
+                d.surface_gain[i] = if kn.no_gamma_gain {
+                    p.beta
+                } else {
+                    p.surface_gain(d.e_dot[i])
+                };
+                let edd = if kn.no_gamma_gain {
+                    (p.reaching_rate(d.s[i], *reaching) - p.alpha * d.e_dot[i]) / p.beta
+                } else {
+                    p.required_error_acceleration(d.e[i], d.e_dot[i], *reaching)
+                };
+                d.a[i] = r.qdd[i] - edd;
+            }
+            d.tau_k_star = model.inverse_dynamics(&q, &qd, &d.a);
+            false
+        }
+        OuterLaw::Pd { gains } => {
+            for i in 0..n {
+                d.a[i] = r.qdd[i];
+                d.tau_k_star[i] = gains[i].spring_torque(d.e[i], d.e_dot[i], d.g_model[i]);
+            }
+            false
+        }
+        OuterLaw::PdPaper { gains } => {
+            for i in 0..n {
+                d.a[i] = r.qdd[i];
+                d.tau_m_unsat[i] = gains[i].spring_torque(d.e[i], d.e_dot[i], 0.0);
+            }
+            d.g_model = [0.0; 3];
+            true
+        }
+    };
+    if kn.exact_gravity && !direct {
+        if let LinkModel::Robot { .. } = model.link {
+            for i in 0..n {
+                d.tau_k_star[i] += d.g_true[i] - d.g_model[i];
+            }
+        }
+    }
+    direct
+}
+
 /// Run the experiment's controller `law` through the instrumented twin with `knobs`, from
 /// the experiment's initial state (its `initial_offset` and `first_sample_fault` included).
 pub fn run(exp: &Experiment, law: &OuterLaw, knobs: &Knobs) -> Result<ProbeTrace, ExperimentError> {
@@ -290,25 +511,8 @@ pub fn run(exp: &Experiment, law: &OuterLaw, knobs: &Knobs) -> Result<ProbeTrace
     let ts = exp.file.ts;
     let nominal = ControlModel::from_params(&exp.nominal)?;
     let truth = ControlModel::from_params(&exp.actual)?;
-    let mut ablated_model = nominal;
-    if knobs.exact_rigid_body {
-        ablated_model.link = truth.link;
-    }
-    if knobs.exact_spring {
-        for i in 0..n {
-            ablated_model.drives[i].coupling = truth.drives[i].coupling;
-        }
-    }
     let tangents = tangent_springs(exp)?;
-    if knobs.linear_spring_model {
-        for i in 0..n {
-            if let nsa_plant::joint::Coupling::Spring { spring, .. } =
-                &mut ablated_model.drives[i].coupling
-            {
-                linearised(spring, tangents[i].1);
-            }
-        }
-    }
+    let ablated_model = ablated_model(knobs, &nominal, &truth, &tangents, n);
     let shipped = Knobs::default();
     let plant_side = knobs.torque_limit != 1.0
         || knobs.plant_no_friction
@@ -349,7 +553,6 @@ pub fn run(exp: &Experiment, law: &OuterLaw, knobs: &Knobs) -> Result<ProbeTrace
     };
     (tr.torque_limit, tr.anti_windup_range) = limits(knobs);
     let mut st = ControllerState::default();
-    let big = exp.file.abort_error;
     for k in 0..exp.n_samples() {
         let t = exp.file.t0 + k as f64 * ts;
         let on = t >= knobs.from_t;
@@ -396,124 +599,29 @@ pub fn run(exp: &Experiment, law: &OuterLaw, knobs: &Knobs) -> Result<ProbeTrace
             ..Default::default()
         };
         // Estimators, exactly as `Controller::compute_with_reference`.
-        let mut next = st;
-        next.samples += 1;
-        let mut restarted = [false; 3];
-        for i in 0..n {
-            let max_step = MAX_LINK_RATE * ts;
-            let prev = &st.link[i];
-            restarted[i] = prev.initialised && (y.link[i] - prev.prev).abs() > max_step;
-            next.link[i] = prev.update_guarded(y.link[i], ts, lam_l, max_step);
-            next.motor[i] = st.motor[i].update(y.motor[i], ts, lam_m);
-            d.q[i] = po.joints[i].link_position;
-            d.qd[i] = po.joints[i].link_velocity;
-            d.theta_r[i] = po.joints[i].motor_position;
-            d.omega_r[i] = po.joints[i].motor_velocity;
-            d.tau_k[i] = po.joints[i].spring_torque;
-            d.phi[i] = po.joints[i].deflection;
-            d.q_used[i] = y.link[i];
-            d.qd_used[i] = next.link[i].vel;
-            d.omega_r_used[i] = next.motor[i].vel;
-            if kn.exact_link_velocity {
-                d.qd_used[i] = po.joints[i].link_velocity;
-            }
-            if kn.exact_motor_velocity {
-                d.omega_r_used[i] = po.joints[i].motor_velocity;
-            }
-            d.e[i] = r.q[i] - d.q_used[i];
-            d.e_dot[i] = r.qd[i] - d.qd_used[i];
-            d.surface_gain[i] = 1.0;
-        }
-        let (q, qd) = (d.q_used, d.qd_used);
+        let (mut next, restarted) = estimate(&st, &y, &po, kn, (lam_l, lam_m, ts), n, &mut d);
+        let q = d.q_used;
         d.g_model = model.gravity(&q);
         d.g_true = truth.gravity(&q);
-        let direct = match law {
-            OuterLaw::Tsm {
-                params, reaching, ..
-            } => {
-                for i in 0..n {
-                    let p = &params[i];
-                    d.s[i] = p.surface(d.e[i], d.e_dot[i]);
-                    d.surface_gain[i] = if kn.no_gamma_gain {
-                        p.beta
-                    } else {
-                        p.surface_gain(d.e_dot[i])
-                    };
-                    let edd = if kn.no_gamma_gain {
-                        (p.reaching_rate(d.s[i], *reaching) - p.alpha * d.e_dot[i]) / p.beta
-                    } else {
-                        p.required_error_acceleration(d.e[i], d.e_dot[i], *reaching)
-                    };
-                    d.a[i] = r.qdd[i] - edd;
-                }
-                d.tau_k_star = model.inverse_dynamics(&q, &qd, &d.a);
-                false
-            }
-            OuterLaw::Pd { gains } => {
-                for i in 0..n {
-                    d.a[i] = r.qdd[i];
-                    d.tau_k_star[i] = gains[i].spring_torque(d.e[i], d.e_dot[i], d.g_model[i]);
-                }
-                false
-            }
-            OuterLaw::PdPaper { gains } => {
-                for i in 0..n {
-                    d.a[i] = r.qdd[i];
-                    d.tau_m_unsat[i] = gains[i].spring_torque(d.e[i], d.e_dot[i], 0.0);
-                }
-                d.g_model = [0.0; 3];
-                true
-            }
-        };
-        if kn.exact_gravity && !direct {
-            if let LinkModel::Robot { .. } = model.link {
-                for i in 0..n {
-                    d.tau_k_star[i] += d.g_true[i] - d.g_model[i];
-                }
-            }
-        }
+        let direct = outer_law(law, kn, &model, &mut d, &r, n);
         for i in 0..n {
             let dr = &model.drives[i];
             if !direct {
-                let phi_star = desired_deflection(dr, d.tau_k_star[i]);
-                if st.samples == 0 {
-                    next.phi_star_rate[i] = 0.0;
-                } else if restarted[i] {
-                    next.phi_star_rate[i] = st.phi_star_rate[i];
-                } else {
-                    let raw = (phi_star - st.phi_star_prev[i]) / ts;
-                    next.phi_star_rate[i] =
-                        st.phi_star_rate[i] + lam_phi * (raw - st.phi_star_rate[i]);
-                }
-                next.phi_star_prev[i] = phi_star;
-                let rate = if kn.no_deflection_rate {
-                    0.0
-                } else {
-                    next.phi_star_rate[i]
-                };
-                // The inner loop of `nsa_control::inner::motor_torque`, term by term.
-                let f = dr.drive_factor;
-                let kp = kp_of(i);
-                let kd = 2.0 * inner.damping_ratio * inner.bandwidth * dr.j_eq;
-                let theta_r_star = (y.link[i] + phi_star) / f;
-                let omega_r_star = (qd[i] + rate) / f;
-                let e_max = anti_windup_range[i];
-                let raw_err = theta_r_star - y.motor[i];
-                let pos_err = raw_err.clamp(-e_max, e_max);
-                d.tau_m_unsat[i] = f * d.tau_k_star[i]
-                    + dr.j_eq * r.qdd[i] / f
-                    + dr.b_eq * omega_r_star
-                    + kp * pos_err
-                    + kd * (omega_r_star - d.omega_r_used[i]);
-                d.tau_feedforward[i] =
-                    f * d.tau_k_star[i] + dr.j_eq * r.qdd[i] / f + dr.b_eq * omega_r_star;
-                d.tau_position[i] = kp * pos_err;
-                d.tau_speed[i] = kd * (omega_r_star - d.omega_r_used[i]);
-                d.phi_star[i] = phi_star;
-                d.phi_star_rate[i] = rate;
-                d.theta_r_star[i] = theta_r_star;
-                d.pos_err[i] = raw_err;
-                d.clamped[i] = raw_err.abs() > e_max;
+                inner_loop(
+                    i,
+                    dr,
+                    kn,
+                    &inner,
+                    kp_of(i),
+                    anti_windup_range[i],
+                    lam_phi,
+                    ts,
+                    (&st, &mut next),
+                    restarted[i],
+                    &y,
+                    r.qdd[i],
+                    &mut d,
+                );
             }
             let u = d.tau_m_unsat[i];
             if !u.is_finite() {
@@ -528,25 +636,8 @@ pub fn run(exp: &Experiment, law: &OuterLaw, knobs: &Knobs) -> Result<ProbeTrace
             break;
         }
         st = next;
-        if let Some(p) = r.p {
-            d.cart_err2 = (0..3).map(|j| (po.end_effector[j] - p[j]).powi(2)).sum();
-        }
-        tr.t.push(t);
-        tr.samples.push(d);
-        let e_true: [f64; 3] = std::array::from_fn(|i| r.q[i] - d.q[i]);
-        if let Some(i) = (0..n).find(|&i| e_true[i].is_nan() || e_true[i].abs() > big) {
-            tr.failure = Some(format!(
-                "diverged: |e[{i}]| = {:.3e} exceeds abort_error = {big} at t = {t}",
-                e_true[i].abs()
-            ));
-            break;
-        }
-        let inputs = PlantInputs {
-            motor_torque: d.tau_m,
-            external: exp.disturbance(t),
-        };
-        if let Err(err) = plant.advance(ts, &inputs) {
-            tr.failure = Some(format!("plant error at t = {t}: {err}"));
+        if let Err(why) = record_and_advance(exp, &mut plant, &mut tr, t, &r, d, &po) {
+            tr.failure = Some(why);
             break;
         }
     }

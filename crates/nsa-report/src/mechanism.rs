@@ -151,22 +151,7 @@ pub fn figure(
         y_range: Some((-edmax, edmax)),
         ..Default::default()
     });
-    let colours = [palette::PAPER, palette::PD, palette::TSM, palette::GREY];
-    let mut offsets = Panel {
-        title: format!("(f) joint {}: true error from each initial offset", j + 1),
-        x_label: "time t [s]".into(),
-        y_label: "e [mrad]".into(),
-        legend: LegendPos::UpperRight,
-        ..Default::default()
-    };
-    for (k, (off, run)) in study.others.iter().enumerate() {
-        offsets.series.push(Series::line(
-            format!("{:.0} mrad", 1e3 * off),
-            colours[k % colours.len()],
-            Series::xy(&run.t, &col(run, |s| 1e3 * (s.q_ref[j] - s.q[j]))),
-        ));
-    }
-    panels.push(offsets);
+    panels.push(offsets_panel(study));
     let fig = Figure {
         title: format!(
             "{}, {}: joint {} from a {off_mrad:.0} mrad initial offset (panels a–d: {a}–{b} s)",
@@ -206,6 +191,27 @@ fn verdict(o: &Outcome, j: usize) -> String {
     } else {
         format!("settles (±{} mrad)", mrad(o.half_swing[j]))
     }
+}
+
+/// Panel (f): the studied joint's true error from each initial offset of the study.
+fn offsets_panel(study: &Study) -> Panel {
+    let j = study.joint;
+    let colours = [palette::PAPER, palette::PD, palette::TSM, palette::GREY];
+    let mut offsets = Panel {
+        title: format!("(f) joint {}: true error from each initial offset", j + 1),
+        x_label: "time t [s]".into(),
+        y_label: "e [mrad]".into(),
+        legend: LegendPos::UpperRight,
+        ..Default::default()
+    };
+    for (k, (off, run)) in study.others.iter().enumerate() {
+        offsets.series.push(Series::line(
+            format!("{:.0} mrad", 1e3 * off),
+            colours[k % colours.len()],
+            Series::xy(&run.t, &col(run, |s| 1e3 * (s.q_ref[j] - s.q[j]))),
+        ));
+    }
+    offsets
 }
 
 /// The study's tables.
