@@ -835,6 +835,12 @@ fn g_bounds(f: &Fun, a: f64, b: f64, alpha: f64, shape: Shape) -> Interval {
     }
     let gu = g_at(f, u, alpha);
     let tilt = Interval::point(slope(u).mag()) * Interval::point(reach(a, u, b));
+    tangent_point_bound(shape, gu, tilt, ends)
+}
+
+/// The error range of a secant over a convex (concave) piece: the ends' range, widened below
+/// (above) to the tangent point's value g(u) ∓ tilt, the slope bound times the distance reach.
+fn tangent_point_bound(shape: Shape, gu: Interval, tilt: Interval, ends: Interval) -> Interval {
     match shape {
         Shape::Convex => Interval {
             lo: (gu - tilt).lo.min(ends.lo),
@@ -1054,16 +1060,7 @@ impl PowFun {
         }
         let gu = self.g_at(u, alpha);
         let tilt = Interval::point(slope(u).mag()) * Interval::point(reach(a, u, b));
-        match shape {
-            Shape::Convex => Interval {
-                lo: (gu - tilt).lo.min(ends.lo),
-                hi: ends.hi,
-            },
-            Shape::Concave => Interval {
-                lo: ends.lo,
-                hi: (gu + tilt).hi.max(ends.hi),
-            },
-        }
+        tangent_point_bound(shape, gu, tilt, ends)
     }
 }
 
