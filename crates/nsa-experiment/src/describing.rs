@@ -646,6 +646,19 @@ fn elements(
     .with_table())
 }
 
+/// The studied joint's TSM gains, or the experiment file's error naming the law.
+fn law_params(
+    exp: &Experiment,
+    law: &OuterLaw,
+    joint: usize,
+) -> Result<TsmParams, ExperimentError> {
+    tsm_params(law, joint).map_err(|reason| ExperimentError::Invalid {
+        path: exp.path.display().to_string(),
+        name: "law".into(),
+        reason,
+    })
+}
+
 /// Solve the harmonic balance for `joint` of the experiment's controller `law` at `q0`.
 pub fn predict(
     exp: &Experiment,
@@ -654,11 +667,7 @@ pub fn predict(
     q0: [f64; 3],
     opts: &DfOptions,
 ) -> Result<DfPrediction, ExperimentError> {
-    let p = tsm_params(law, joint).map_err(|reason| ExperimentError::Invalid {
-        path: exp.path.display().to_string(),
-        name: "law".into(),
-        reason,
-    })?;
+    let p = law_params(exp, law, joint)?;
     let lin = linearise(exp, joint, q0)?;
     let el = elements(&lin, exp, opts)?;
     let ts = exp.file.ts;
@@ -828,11 +837,7 @@ pub fn reduced_run(
     duration: f64,
     opts: &DfOptions,
 ) -> Result<Vec<[f64; 4]>, ExperimentError> {
-    let p = tsm_params(law, joint).map_err(|reason| ExperimentError::Invalid {
-        path: exp.path.display().to_string(),
-        name: "law".into(),
-        reason,
-    })?;
+    let p = law_params(exp, law, joint)?;
     let lin = linearise(exp, joint, q0)?;
     let el = elements(&lin, exp, opts)?;
     let l = build_loop(exp.file.ts, &lin, &p, (p.beta, p.beta), filters(exp, opts));
@@ -895,11 +900,7 @@ pub fn modes(
     gains: &[[f64; 3]],
     opts: &DfOptions,
 ) -> Result<Vec<Mode>, ExperimentError> {
-    let p = tsm_params(law, joint).map_err(|reason| ExperimentError::Invalid {
-        path: exp.path.display().to_string(),
-        name: "law".into(),
-        reason,
-    })?;
+    let p = law_params(exp, law, joint)?;
     let lin = linearise(exp, joint, q0)?;
     let l = build_loop(exp.file.ts, &lin, &p, (p.beta, p.beta), filters(exp, opts));
     Ok(gains
