@@ -1,7 +1,8 @@
 //! The per-case table of `campaign --shard K/N --parquet` (one row per case and controller, in
 //! case order, the controllers in the spec's order; the file format is [`super::table`]) and
-//! the streaming merge of such partials ([`nsa_campaign::fold::streamed`]): the summary, wins
-//! and influence of the JSON merge, bit for bit, from a few thousand rows per shard at a time.
+//! the streaming merge of such partials ([`nsa_campaign::fold::streamed`] and
+//! [`nsa_campaign::findings::tally`]): the summary, wins, influence and findings of the JSON
+//! merge, bit for bit, from a few thousand rows per shard at a time.
 //!
 //! Columns: the inputs (`case`, `seed`, `controller`, `corner`, every factor of
 //! [`nsa_campaign::spec::FACTORS`] with its unit, flags as booleans), per joint j = 1..n the
@@ -277,11 +278,11 @@ pub fn decode(
 }
 
 /// The summary, wins and influence of campaign `c` from its Parquet partials `parts`
-/// (checked, sorted by K), streamed.
+/// (checked, sorted by K), streamed, and the counts behind its findings.
 pub fn summarize(
     c: &Campaign,
     parts: &[super::shard::Partial],
-) -> anyhow::Result<nsa_campaign::fold::Streamed> {
+) -> anyhow::Result<(nsa_campaign::fold::Streamed, nsa_campaign::findings::Tally)> {
     let cols = columns(c);
     let nc = c.laws.len();
     let dec = |b: &RecordBatch, at: &dyn Fn(usize) -> String| decode(c, b, at);
@@ -312,5 +313,7 @@ pub fn summarize(
             })
             .map_err(|e| format!("{e:#}"))
     };
-    nsa_campaign::fold::streamed(c, &mut pass).map_err(|e| anyhow::anyhow!(e))
+    let streamed = nsa_campaign::fold::streamed(c, &mut pass).map_err(|e| anyhow::anyhow!(e))?;
+    let tally = nsa_campaign::findings::tally(c, &mut pass).map_err(|e| anyhow::anyhow!(e))?;
+    Ok((streamed, tally))
 }

@@ -133,8 +133,8 @@ fn campaign(parts: &[Partial], args: &Args) -> anyhow::Result<ExitCode> {
 }
 
 /// The merge of Parquet campaign partials: the summary document (spec, controllers, cases,
-/// summary, wins, influence; the per-case findings, results.csv and the plots need every
-/// result in memory and are left to the JSON merge or to the reader of the Parquet files).
+/// summary, wins, influence, findings; results.csv and the plots need every result in memory
+/// and are left to the JSON merge or to the reader of the Parquet files).
 fn streamed_campaign(
     c: &Campaign,
     through: Through,
@@ -147,7 +147,7 @@ fn streamed_campaign(
         parts.len(),
         c.cases.len()
     );
-    let s = super::campaign_table::summarize(c, parts)?;
+    let (s, tally) = super::campaign_table::summarize(c, parts)?;
     let mut spec = c.spec_json();
     spec["through"] = serde_json::json!(through);
     let doc = serde_json::json!({
@@ -162,11 +162,14 @@ fn streamed_campaign(
             .map(|(f, r)| serde_json::json!({"factor": f, "abs_correlation": r}))
             .collect::<Vec<_>>(),
     });
+    let findings = crate::report::campaign::findings_from(c, &tally, &doc, &s.influence);
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         let sj = out.join("summary.json");
         let tmp = out.join("summary.json.tmp");
-        std::fs::write(&tmp, serde_json::to_string_pretty(&doc)?)
+        let mut summary = doc.clone();
+        summary["findings"] = serde_json::json!(findings);
+        std::fs::write(&tmp, serde_json::to_string_pretty(&summary)?)
             .with_context(|| format!("writing {}", tmp.display()))?;
         std::fs::rename(&tmp, &sj).with_context(|| format!("writing {}", sj.display()))?;
     }
@@ -174,6 +177,9 @@ fn streamed_campaign(
         crate::outln!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         crate::out!("{}", crate::report::campaign::table(c, &doc));
+        for line in findings {
+            crate::outln!("- {line}");
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -224,14 +224,32 @@ fn the_streamed_campaign_summary_equals_the_json_merge() {
     let read = |p: &Path| -> serde_json::Value {
         serde_json::from_slice(&std::fs::read(p.join("summary.json")).unwrap()).unwrap()
     };
-    let mut want = read(&jd);
-    want.as_object_mut().unwrap().remove("findings");
-    let have = read(&pd);
+    let want = read(&jd);
+    let mut have = read(&pd);
     assert_eq!(have.to_string(), want.to_string());
+    let findings = have.as_object_mut().unwrap().remove("findings").unwrap();
     assert_eq!(
         serde_json::from_slice::<serde_json::Value>(&streamed.stdout).unwrap(),
         have,
-        "--json prints the summary document"
+        "--json prints the summary document (without the findings in words)"
     );
     assert!(want["influence"].as_array().unwrap().len() >= 2);
+    // The findings exercise the limit cycles (with their median frequency), the listed factor
+    // and the wins by factor half: a streamed fold that dropped any of them would differ above.
+    let text = findings.to_string();
+    for part in ["limit cycle (", "Hz", "by encoder_noise", "depends most on"] {
+        assert!(text.contains(part), "no {part:?} in the findings: {text}");
+    }
+    // The text output (table and findings) of the two merges is the same too.
+    let plain = |parts: &[PathBuf]| -> Vec<u8> {
+        let mut a = vec!["merge"];
+        a.extend(parts.iter().map(|p| s(p)));
+        ok(&a).stdout
+    };
+    let (a, b) = (plain(&shards(2, false)), plain(&shards(3, true)));
+    assert_eq!(String::from_utf8_lossy(&b), String::from_utf8_lossy(&a));
+    assert!(
+        String::from_utf8_lossy(&a).contains("\n- "),
+        "the findings are printed"
+    );
 }

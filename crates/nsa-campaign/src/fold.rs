@@ -70,8 +70,9 @@ fn worst(runs: &[CaseResult]) -> f64 {
     }
 }
 
-/// The winner of a case's runs (as [`crate::summary::winners`]).
-fn winner(runs: &[CaseResult]) -> Option<usize> {
+/// The winner of a case's runs (as [`crate::summary::winners`]): `None` for a tie or when no
+/// run has a finite score.
+pub(crate) fn winner(runs: &[CaseResult]) -> Option<usize> {
     let scores: Vec<f64> = runs.iter().map(score).collect();
     let best = scores.iter().copied().fold(f64::INFINITY, f64::min);
     let at_best: Vec<usize> = (0..runs.len()).filter(|&k| scores[k] == best).collect();

@@ -19,6 +19,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod cases;
+pub mod findings;
 pub mod fmu;
 pub mod fold;
 pub mod metrics;

@@ -9,17 +9,15 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use nsa_campaign::spec::{Factor, FactorKind, FACTORS};
-use nsa_campaign::summary::{exceeded, score, score_name, winners};
+use nsa_campaign::summary::{score, score_name};
 use nsa_campaign::{Campaign, CaseResult};
 use plotters::style::RGBColor;
 use serde_json::Value;
 
 use super::plots::{palette, render, Figure, LegendPos, Marker, Panel, Series};
 
-/// Saturation above this fraction of the window is a finding (the tuner's own limit).
-pub const SATURATION_FINDING: f64 = 0.02;
-/// Torque above the cut-off with an RMS above this fraction of τ_max is chattering.
-pub const CHATTER_FINDING: f64 = 0.1;
+use nsa_campaign::findings::{ControllerTally, Tally};
+pub use nsa_campaign::findings::{CHATTER_FINDING, SATURATION_FINDING};
 
 fn colour(k: usize, name: &str) -> RGBColor {
     if name.starts_with("tsm") && k == 0 {
@@ -95,27 +93,40 @@ fn pct(x: f64) -> String {
     format!("{:.1} %", 100.0 * x)
 }
 
-/// The findings in words: per controller the quantiles of the score, divergence, limit
-/// cycles, saturation, chattering, the a-priori bound; then who wins where.
+/// The findings in words of results in memory (case-major, as `Campaign::run` and the JSON
+/// merge give them): [`findings_from`] of their [`nsa_campaign::findings::tally`].
 pub fn findings(c: &Campaign, results: &[CaseResult], doc: &Value) -> Vec<String> {
+    let t = nsa_campaign::findings::tally_results(c, results)
+        .expect("a tally of results in memory reads nothing that can fail");
+    findings_from(c, &t, doc, &nsa_campaign::summary::influence(c, results))
+}
+
+/// The findings in words: per controller the quantiles of the score (from `doc`'s summary),
+/// divergence, limit cycles, saturation, chattering, the a-priori bound; then who wins where,
+/// the factors that move the score most (`influence`) and the listed factors' values.
+pub fn findings_from(
+    c: &Campaign,
+    t: &Tally,
+    doc: &Value,
+    influence: &[(&'static str, f64)],
+) -> Vec<String> {
     let mut out = Vec::new();
-    for (name, _) in &c.laws {
-        out.extend(controller_findings(c, results, doc, name));
+    for ((name, _), ct) in c.laws.iter().zip(&t.controllers) {
+        out.extend(controller_findings(c, ct, doc, name));
     }
-    out.extend(win_findings(c, results));
+    out.extend(win_findings(c, t));
     let sname = score_name(c);
-    let infl = nsa_campaign::summary::influence(c, results);
-    if !infl.is_empty() {
+    if !influence.is_empty() {
         out.push(format!(
             "The factors that move the worse of the controllers' {sname} most (abs. correlation with its log over the cases): {}.",
-            infl.iter()
+            influence.iter()
                 .take(4)
                 .map(|(f, r)| format!("{f} {r:.2}"))
                 .collect::<Vec<_>>()
                 .join(", ")
         ));
     }
-    out.extend(listed_factor_findings(c, results));
+    out.extend(listed_factor_findings(c, t));
     out
 }
 
@@ -123,25 +134,16 @@ pub fn findings(c: &Campaign, results: &[CaseResult], doc: &Value) -> Vec<String
 /// chattering and the a-priori bound on abs(s).
 fn controller_findings(
     c: &Campaign,
-    results: &[CaseResult],
+    t: &ControllerTally,
     doc: &Value,
     name: &String,
 ) -> Vec<String> {
     let mut out = Vec::new();
     let n = c.base.n_joints();
     let units = c.base.error_units();
-    let limits = match &c.base.nominal {
-        nsa_plant::PlantParams::SingleJoint(s) => vec![s.joint.motor.torque_limit],
-        nsa_plant::PlantParams::Robot3dof(r) => vec![
-            r.joint1.motor.torque_limit,
-            r.joint2.motor.torque_limit,
-            r.joint3.motor.torque_limit,
-        ],
-    };
-    let fault = nsa_campaign::spec::factor_index("first_sample_fault").expect("a factor");
+    let limits = nsa_campaign::findings::torque_limits(c);
     let sname = score_name(c);
-    let rs: Vec<&CaseResult> = results.iter().filter(|r| &r.controller == name).collect();
-    let total = rs.len();
+    let total = t.runs;
     let s = &doc["summary"][name];
     let key = if n == 3 {
         "cartesian_rmse_mm"
@@ -155,73 +157,47 @@ fn controller_findings(
         f(&s[key]["max"]),
         if n == 3 { "mm" } else { units[0] },
     ));
-    let div: Vec<&&CaseResult> = rs.iter().filter(|r| r.metrics.diverged).collect();
-    if !div.is_empty() {
+    if let Some((case, at, failure)) = &t.first_divergence {
         out.push(format!(
-            "{name} diverged in {} of {total} cases (first: case {}, at t = {:.3} s: {}).",
-            div.len(),
-            div[0].case,
-            div[0].metrics.diverged_at.unwrap_or(f64::NAN),
-            div[0].metrics.failure.clone().unwrap_or_default()
+            "{name} diverged in {} of {total} cases (first: case {case}, at t = {:.3} s: {}).",
+            t.diverged,
+            at.unwrap_or(f64::NAN),
+            failure.clone().unwrap_or_default()
         ));
     }
-    let lc: Vec<&&CaseResult> = rs.iter().filter(|r| r.metrics.limit_cycle).collect();
-    if lc.is_empty() {
+    if let Some(first) = t.first_limit_cycle {
+        let per_joint: Vec<String> = t
+            .cycle_joints
+            .iter()
+            .enumerate()
+            .filter(|(_, cj)| cj.cases > 0)
+            .map(|(j, cj)| {
+                format!(
+                    "joint {} in {} (median {:.1} Hz, its motor saturated {} of the window on average)",
+                    j + 1,
+                    cj.cases,
+                    cj.median_frequency_hz,
+                    pct(cj.saturation_sum / cj.cases as f64)
+                )
+            })
+            .collect();
+        out.push(format!(
+            "{name}: limit cycle (sustained periodic error above {} over the last {} s) in {} of {total} cases, {} of them with the first-sample fault; {}; largest peak abs(e) {:.3e}; first: case {first}.",
+            c.spec.limit_cycle_threshold,
+            c.spec.limit_cycle_window_s,
+            t.limit_cycles,
+            t.limit_cycles_with_fault,
+            per_joint.join(", "),
+            t.largest_amplitude,
+        ));
+    } else {
         out.push(format!(
             "{name}: no limit cycle (sustained periodic error above {} over the last {} s) in any case.",
             c.spec.limit_cycle_threshold, c.spec.limit_cycle_window_s
         ));
-    } else {
-        let with_fault = lc
-            .iter()
-            .filter(|r| c.cases[r.case].values[fault] != 0.0)
-            .count();
-        let amp = lc
-            .iter()
-            .flat_map(|r| r.metrics.limit_cycle_amplitude.iter().copied())
-            .fold(0.0f64, f64::max);
-        let per_joint: Vec<String> = (0..n)
-            .filter_map(|j| {
-                let mut f: Vec<f64> = lc
-                    .iter()
-                    .filter(|r| r.metrics.limit_cycle_joints[j])
-                    .map(|r| r.metrics.limit_cycle_frequency_hz[j])
-                    .collect();
-                if f.is_empty() {
-                    return None;
-                }
-                f.sort_by(|a, b| a.total_cmp(b));
-                let sat: Vec<f64> = lc
-                    .iter()
-                    .filter(|r| r.metrics.limit_cycle_joints[j])
-                    .map(|r| r.metrics.saturation_fraction[j])
-                    .collect();
-                let mean_sat = sat.iter().sum::<f64>() / sat.len() as f64;
-                Some(format!(
-                    "joint {} in {} (median {:.1} Hz, its motor saturated {} of the window on average)",
-                    j + 1,
-                    f.len(),
-                    f[f.len() / 2],
-                    pct(mean_sat)
-                ))
-            })
-            .collect();
-        out.push(format!(
-            "{name}: limit cycle (sustained periodic error above {} over the last {} s) in {} of {total} cases, {with_fault} of them with the first-sample fault; {}; largest peak abs(e) {amp:.3e}; first: case {}.",
-            c.spec.limit_cycle_threshold,
-            c.spec.limit_cycle_window_s,
-            lc.len(),
-            per_joint.join(", "),
-            lc[0].case
-        ));
     }
     for j in 0..n {
-        let sat: Vec<f64> = rs
-            .iter()
-            .map(|r| r.metrics.saturation_fraction[j])
-            .collect();
-        let over = sat.iter().filter(|x| **x > SATURATION_FINDING).count();
-        let max = sat.iter().copied().fold(0.0f64, f64::max);
+        let (over, max) = t.saturated[j];
         if over > 0 {
             out.push(format!(
                 "{name} saturates the motor of joint {} more than {} of the window in {over} of {total} cases (worst {}).",
@@ -230,12 +206,7 @@ fn controller_findings(
                 pct(max)
             ));
         }
-        let hf: Vec<f64> = rs.iter().map(|r| r.metrics.torque_hf_rms[j]).collect();
-        let chat = hf
-            .iter()
-            .filter(|x| **x > CHATTER_FINDING * limits[j])
-            .count();
-        let hmax = hf.iter().copied().fold(0.0f64, f64::max);
+        let (chat, hmax) = t.chattering[j];
         if chat > 0 {
             out.push(format!(
                 "{name} chatters on joint {}: torque above the cut-off has an RMS over {} of the torque limit in {chat} of {total} cases (worst {hmax:.3e} N.m against a limit of {} N.m).",
@@ -245,11 +216,10 @@ fn controller_findings(
             ));
         }
     }
-    let with_bound = rs.iter().filter(|r| r.predicted_s_bound.is_some()).count();
-    if with_bound > 0 {
+    if t.with_bound > 0 {
         out.push(format!(
-            "{name}: max|s| after the transient exceeded its a-priori bound in {} of {with_bound} cases (the bound leaves out the error's own terms, estimation noise and, on the robot, coupling and the gravity-model error).",
-            rs.iter().filter(|r| exceeded(r)).count()
+            "{name}: max|s| after the transient exceeded its a-priori bound in {} of {} cases (the bound leaves out the error's own terms, estimation noise and, on the robot, coupling and the gravity-model error).",
+            t.bound_exceeded, t.with_bound
         ));
     }
     out
@@ -257,96 +227,42 @@ fn controller_findings(
 
 /// Per controller: in how many cases it has the lowest score, and the factor its wins depend on
 /// most.
-fn win_findings(c: &Campaign, results: &[CaseResult]) -> Vec<String> {
-    let mut out = Vec::new();
+fn win_findings(c: &Campaign, t: &Tally) -> Vec<String> {
     let sname = score_name(c);
-    let w = winners(c, results);
-    let cases = w.len();
-    for (k, (name, _)) in c.laws.iter().enumerate() {
-        let won = w.iter().filter(|x| **x == Some(k)).count();
-        let mut line = format!("{name} has the lowest {sname} in {won} of {cases} cases");
-        // Where it wins most and least: the range factor whose halves differ most.
-        let mut best: Option<(f64, &str, usize, usize, usize, usize)> = None;
-        for fi in FACTORS.iter() {
-            let (lo, hi) = match c.spec.factors.get(fi.name) {
-                Some(Factor::Range([lo, hi])) => (*lo, *hi),
-                Some(Factor::Values(v)) => (
-                    v.iter().copied().fold(f64::INFINITY, f64::min),
-                    v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-                ),
-                _ => continue,
-            };
-            if lo >= hi {
-                continue;
+    c.laws
+        .iter()
+        .zip(t.wins.iter().zip(&t.wins_depend_most_on))
+        .map(|((name, _), (won, most))| {
+            let mut line = format!("{name} has the lowest {sname} in {won} of {} cases", t.cases);
+            if let Some((fname, wl, nl, wh, nh)) = most {
+                let _ = write!(
+                    line,
+                    "; it depends most on {fname}: {wl} of {nl} with {fname} in the lower half of its values, {wh} of {nh} in the upper half"
+                );
             }
-            let mid = 0.5 * (lo + hi);
-            let idx = nsa_campaign::spec::factor_index(fi.name).expect("a factor");
-            let (mut wl, mut nl, mut wh, mut nh) = (0, 0, 0, 0);
-            for (i, x) in w.iter().enumerate() {
-                if c.cases[i].values[idx] < mid {
-                    nl += 1;
-                    wl += usize::from(*x == Some(k));
-                } else {
-                    nh += 1;
-                    wh += usize::from(*x == Some(k));
-                }
-            }
-            if nl == 0 || nh == 0 {
-                continue;
-            }
-            let d = (wh as f64 / nh as f64 - wl as f64 / nl as f64).abs();
-            if best.is_none_or(|b| d > b.0) {
-                best = Some((d, fi.name, wl, nl, wh, nh));
-            }
-        }
-        if let Some((_, fname, wl, nl, wh, nh)) = best {
-            let _ = write!(
-                line,
-                "; it depends most on {fname}: {wl} of {nl} with {fname} in the lower half of its values, {wh} of {nh} in the upper half"
-            );
-        }
-        line.push('.');
-        out.push(line);
-    }
-    out
+            line.push('.');
+            line
+        })
+        .collect()
 }
 
 /// Every factor drawn from a list: limit cycles and divergences per value, per controller.
-fn listed_factor_findings(c: &Campaign, results: &[CaseResult]) -> Vec<String> {
+fn listed_factor_findings(c: &Campaign, t: &Tally) -> Vec<String> {
     let mut out = Vec::new();
-    for fi in FACTORS.iter() {
-        let Some(Factor::Values(vals)) = c.spec.factors.get(fi.name) else {
-            continue;
-        };
-        let mut distinct: Vec<f64> = vals.clone();
-        distinct.sort_by(|a, b| a.total_cmp(b));
-        distinct.dedup();
-        if distinct.len() < 2 {
-            continue;
-        }
-        let k = nsa_campaign::spec::factor_index(fi.name).expect("a factor");
-        for (name, _) in &c.laws {
-            let parts: Vec<String> = distinct
+    for (fname, kind, per_controller) in &t.listed {
+        for ((name, _), values) in c.laws.iter().zip(per_controller) {
+            let parts: Vec<String> = values
                 .iter()
-                .map(|v| {
-                    let rs: Vec<&CaseResult> = results
-                        .iter()
-                        .filter(|r| &r.controller == name && c.cases[r.case].values[k] == *v)
-                        .collect();
-                    let bad = rs
-                        .iter()
-                        .filter(|r| r.metrics.limit_cycle || r.metrics.diverged)
-                        .count();
-                    let shown = match fi.kind {
+                .map(|(v, bad, runs)| {
+                    let shown = match kind {
                         FactorKind::Flag => (*v != 0.0).to_string(),
                         _ => format!("{v}"),
                     };
-                    format!("{bad} of {} with {} = {shown}", rs.len(), fi.name)
+                    format!("{bad} of {runs} with {fname} = {shown}")
                 })
                 .collect();
             out.push(format!(
-                "{name}, limit cycle or divergence by {}: {}.",
-                fi.name,
+                "{name}, limit cycle or divergence by {fname}: {}.",
                 parts.join("; ")
             ));
         }
