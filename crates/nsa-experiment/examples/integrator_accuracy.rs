@@ -1,23 +1,26 @@
-//! Accuracy of the plant's integrators on the 3-DOF robot circle (TSM, 12 s at 1 ms), and
-//! which part of the model limits the step.
+//! Accuracy and cost of the plant's integrators on both experiments (TSM, 12 s at 1 ms), the
+//! stiffest eigenvalue of the plant along the run, and which part of the model limits the step.
 //!
-//! `cargo run --release -p nsa-experiment --example integrator_accuracy`
+//! `cargo run --release -p nsa-experiment --example integrator_accuracy [-- --variants]`
 //!
-//! Reference: RK4 with a 10× finer substep than today's (25 µs). For each candidate
-//! integrator: (a) closed loop — the whole experiment run again, max |q − q_ref| of the link
-//! positions over all 12 000 samples; (b) open loop — the reference run's motor-torque
-//! sequence replayed into a plant with the candidate integrator (no encoder feedback, so no
-//! quantisation flips), same max error. The study is repeated with parts of the model switched
-//! off (friction of the links or motors, hysteresis, cable slack smoothing) to see which mode
-//! limits the step. Prints numbers only.
+//! Reference: RK4 with a 10× finer substep than the 4 substeps per 1 ms of `Integrator::Rk4`
+//! in the model files (25 µs). For each candidate integrator: (a) closed loop — the whole
+//! experiment run again, max |q − q_ref| of the link positions over all 12 000 samples, and
+//! the run's own max |e| and RMSE (steady-state window) beside the reference's; (b) open loop —
+//! the reference run's motor-torque sequence replayed into a plant with the candidate
+//! integrator (no encoder feedback, so no quantisation flips), same max error, and the
+//! right-hand-side evaluations, events and fallbacks per 1 ms step. With `--variants` the
+//! robot study is repeated with parts of the model switched off (friction of the links or
+//! motors, hysteresis) to see which part limits the step. Prints numbers only.
 
 use std::path::PathBuf;
 
-use nsa_experiment::Experiment;
+use nalgebra::SMatrix;
+use nsa_experiment::{Experiment, Traces};
 use nsa_plant::friction::Friction;
 use nsa_plant::hysteresis::BoucWen;
 use nsa_plant::integrate::Integrator;
-use nsa_plant::{PlantInputs, PlantParams};
+use nsa_plant::{Plant, PlantInputs, PlantParams};
 
 fn rk4(n: usize) -> Integrator {
     Integrator::Rk4 {
@@ -25,53 +28,181 @@ fn rk4(n: usize) -> Integrator {
     }
 }
 
-fn fmt(v: [f64; 3]) -> String {
-    format!("{:.2e} {:.2e} {:.2e}", v[0], v[1], v[2])
+fn events(segments: usize, band: f64, band_substeps: usize) -> Integrator {
+    let Integrator::Rk4Events {
+        max_events,
+        fallback_substeps,
+        ..
+    } = Integrator::RK4_EVENTS
+    else {
+        unreachable!()
+    };
+    Integrator::Rk4Events {
+        max_step: 1e-3 / segments as f64,
+        max_events,
+        fallback_substeps,
+        band,
+        band_substeps,
+    }
 }
 
-fn study(label: &str, exp: &mut Experiment) -> Result<(), Box<dyn std::error::Error>> {
+fn fmt(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:.2e}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Open-loop replay of the reference's torques: max |q − q_ref| per joint and the mean
+/// evaluations, events and fallbacks per step.
+fn open_loop(
+    exp: &Experiment,
+    r: &Traces,
+    integ: Integrator,
+) -> Result<([f64; 3], [f64; 3]), Box<dyn std::error::Error>> {
+    let mut exp = exp.clone();
+    exp.actual.set_integrator(integ);
+    let mut plant = exp.plant()?;
+    let n = exp.n_joints();
+    let mut open = [0.0f64; 3];
+    let mut cost = [0.0f64; 3];
+    for (k, tau) in r.tau_m.iter().enumerate() {
+        let q = plant.outputs();
+        for (j, o) in open.iter_mut().enumerate().take(n) {
+            *o = o.max((q.joints[j].link_position - r.q[k][j]).abs());
+        }
+        let inputs = PlantInputs {
+            motor_torque: *tau,
+            external: exp.disturbance(r.t[k]),
+        };
+        let s = plant.advance_with_stats(exp.file.ts, &inputs)?;
+        cost[0] += s.evaluations as f64;
+        cost[1] += s.events as f64;
+        cost[2] += s.fallbacks as f64;
+    }
+    let steps = r.tau_m.len() as f64;
+    Ok((open, [cost[0] / steps, cost[1] / steps, cost[2]]))
+}
+
+/// The eigenvalues of ∂f/∂x (central differences) at every 10th state of the reference
+/// replay: the largest |λ|, the most negative and the largest Re λ (positive where the
+/// Stribeck friction's falling branch is a negative damping), and the largest |R(λh)| over the
+/// modes with Re λ ≤ 0 of RK4's stability function R(z) = 1 + z + z²/2 + z³/6 + z⁴/24 at
+/// h = 1 ms (≤ 1: one RK4 step per 1 ms is stable on every decaying mode).
+fn stiffness(exp: &Experiment, r: &Traces) -> Result<[f64; 4], Box<dyn std::error::Error>> {
+    let mut plant: Plant = exp.plant()?;
+    let (mut big, mut re_min, mut re_max, mut amp) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let h = exp.file.ts;
+    for (k, tau) in r.tau_m.iter().enumerate() {
+        let inputs = PlantInputs {
+            motor_torque: *tau,
+            external: exp.disturbance(r.t[k]),
+        };
+        if k % 10 == 0 {
+            let mut x = [0.0; 15];
+            x[..plant.state_len() - 1].copy_from_slice(&plant.state()[1..]);
+            let nx = plant.state_len() - 1;
+            let mut jac = SMatrix::<f64, 15, 15>::zeros();
+            for c in 0..nx {
+                let d = 1e-7 * (1.0 + x[c].abs());
+                let (mut xp, mut xm) = (x, x);
+                xp[c] += d;
+                xm[c] -= d;
+                let (mut fp, mut fm) = ([0.0; 15], [0.0; 15]);
+                plant.derivative(&xp, &inputs, &mut fp);
+                plant.derivative(&xm, &inputs, &mut fm);
+                for row in 0..nx {
+                    jac[(row, c)] = (fp[row] - fm[row]) / (2.0 * d);
+                }
+            }
+            for l in jac.complex_eigenvalues().iter() {
+                big = big.max(l.norm());
+                re_min = re_min.min(l.re);
+                let z = *l * h;
+                let rz = 1.0 + z + z * z / 2.0 + z * z * z / 6.0 + z * z * z * z / 24.0;
+                if l.re <= 0.0 {
+                    amp = amp.max(rz.norm());
+                }
+                re_max = re_max.max(l.re);
+            }
+        }
+        plant.advance(h, &inputs)?;
+    }
+    Ok([big, re_min, re_max, amp])
+}
+
+fn study(
+    label: &str,
+    exp: &mut Experiment,
+    candidates: &[(&str, Integrator)],
+    eigen: bool,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let n = exp.n_joints();
     let law = exp.law("tsm")?;
     exp.actual.set_integrator(rk4(40));
-    let reference = exp.run("tsm", law, true)?.traces.ok_or("traces")?;
+    let reference = exp.run("tsm", law, true)?;
+    let rm = reference.metrics;
+    let reference = reference.traces.ok_or("traces")?;
     println!("{label}");
-    for (name, integ) in [
-        ("rk4 n=4 (today)", rk4(4)),
-        ("rk4 n=2", rk4(2)),
-        ("rk4 n=1", rk4(1)),
-    ] {
-        exp.actual.set_integrator(integ);
-        let tr = exp.run("tsm", law, true)?.traces.ok_or("traces")?;
+    println!(
+        "  reference RK4 n=40: max|e| {}  RMSE {}",
+        fmt(&rm.max_abs_error),
+        fmt(&rm.rms_error)
+    );
+    if eigen {
+        let [big, re, re_max, amp] = stiffness(exp, &reference)?;
+        println!(
+            "  stiffest eigenvalue |λ| = {big:.0} 1/s (Re λ from {re:.0} to {re_max:.0} 1/s), max |R(λh)| of RK4 at 1 ms over Re λ <= 0: {amp:.4}"
+        );
+    }
+    for (name, integ) in candidates {
+        exp.actual.set_integrator(*integ);
+        let run = exp.run("tsm", law, true)?;
+        let tr = run.traces.ok_or("traces")?;
         let mut closed = [0.0f64; 3];
         for (a, b) in tr.q.iter().zip(&reference.q) {
-            for j in 0..3 {
+            for j in 0..n {
                 closed[j] = closed[j].max((a[j] - b[j]).abs());
             }
         }
-        let mut plant = exp.plant()?;
-        let mut open = [0.0f64; 3];
-        for (k, tau) in reference.tau_m.iter().enumerate() {
-            let q = plant.outputs();
-            for (j, o) in open.iter_mut().enumerate() {
-                *o = o.max((q.joints[j].link_position - reference.q[k][j]).abs());
-            }
-            let inputs = PlantInputs {
-                motor_torque: *tau,
-                external: exp.disturbance(reference.t[k]),
-            };
-            plant.advance(exp.file.ts, &inputs)?;
-        }
-        println!("  {name:16} closed {}   open {}", fmt(closed), fmt(open));
+        let (open, cost) = open_loop(exp, &reference, *integ)?;
+        println!(
+            "  {name:22} closed {}  open {}  rhs/step {:.2} events/step {:.3} fallbacks {}  max|e| {}  RMSE {}",
+            fmt(&closed[..n]),
+            fmt(&open[..n]),
+            cost[0],
+            cost[1],
+            cost[2],
+            fmt(&run.metrics.max_abs_error),
+            fmt(&run.metrics.rms_error),
+        );
     }
     Ok(())
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let base = Experiment::load(&root.join("models/robot-circle.toml"))?;
+    let variants_too = std::env::args().any(|a| a == "--variants");
     println!("max |q - q_ref| over 12 000 samples, joints 1, 2 [rad], 3 [m]; reference RK4 n = 40");
+    let candidates = [
+        ("rk4 n=4", rk4(4)),
+        ("rk4 n=2", rk4(2)),
+        ("rk4 n=1", rk4(1)),
+        ("rk4-events (default)", Integrator::RK4_EVENTS),
+        ("rk4-events, no band", events(1, 0.0, 1)),
+        ("rk4-events, band 2/2", events(1, 2.0, 2)),
+        ("rk4-events, band 1/4", events(1, 1.0, 4)),
+    ];
+    for file in ["models/single-joint-sine.toml", "models/robot-circle.toml"] {
+        let mut exp = Experiment::load(&root.join(file))?;
+        study(file, &mut exp, &candidates, true)?;
+    }
+    if !variants_too {
+        return Ok(());
+    }
+    let base = Experiment::load(&root.join("models/robot-circle.toml"))?;
     type Change = fn(&mut nsa_plant::RobotParams);
-    let variants: [(&str, Change); 5] = [
-        ("the model as it is", |_| {}),
+    let variants: [(&str, Change); 4] = [
         ("no link friction", |p| {
             p.joint1.link_friction = Friction::NONE;
             p.joint2.link_friction = Friction::NONE;
@@ -106,7 +237,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if let PlantParams::Robot3dof(p) = &mut exp.actual {
             change(p);
         }
-        study(label, &mut exp)?;
+        study(label, &mut exp, &candidates, false)?;
     }
     Ok(())
 }

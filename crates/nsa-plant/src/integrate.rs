@@ -4,6 +4,9 @@
 //!   substeps (so any h > 0 is integrated exactly the same way, whatever the caller's step).
 //! * [`dopri5`]: Dormand–Prince 5(4) with embedded error estimate, PI-free standard step-size
 //!   control, ending exactly at t + h (the last step is clipped).
+//! * [`rk4_events`]: RK4 that stops at the sign changes of switching functions g(x) (the
+//!   instants where f is not smooth) and restarts there, so that each step between two events
+//!   integrates a smooth right-hand side and keeps RK4's order.
 
 use serde::{Deserialize, Serialize};
 
@@ -16,6 +19,25 @@ pub enum Integrator {
         /// Largest allowed substep \[s\].
         max_substep: f64,
     },
+    /// RK4 with the non-smooth instants located as events ([`rk4_events`]): each macro step
+    /// is split into n = ⌈h / max_step⌉ equal segments, each integrated by one RK4 step that
+    /// is cut at the first sign change of a switching function and restarted there.
+    Rk4Events {
+        /// Largest segment between two restarts \[s\].
+        max_step: f64,
+        /// Most events one segment locates; after that its rest is integrated by
+        /// `fallback_substeps` equal RK4 substeps per segment length, without events.
+        max_events: usize,
+        /// RK4 substeps per segment length of the fallback.
+        fallback_substeps: usize,
+        /// Half-width of the band about zero motor velocity, in multiples of the motor
+        /// friction's smoothing velocity ε, in which its smoothed sgn is steep: its edges are
+        /// events, and inside it the steps are at most a `band_substeps`-th of a segment
+        /// (0: no band, zero motor velocity is the event).
+        band: f64,
+        /// Steps per segment length inside the band.
+        band_substeps: usize,
+    },
     /// Adaptive Dormand–Prince 5(4).
     Dopri5 {
         /// Relative tolerance.
@@ -25,6 +47,19 @@ pub enum Integrator {
         /// Largest allowed internal step \[s\].
         max_step: f64,
     },
+}
+
+impl Integrator {
+    /// The event-locating RK4 ([`rk4_events`]) with one RK4 step per 1 ms between events, at
+    /// most [`MAX_EVENTS_PER_SEGMENT`] events per segment, and the fallback of today's
+    /// 4 substeps.
+    pub const RK4_EVENTS: Integrator = Integrator::Rk4Events {
+        max_step: 1e-3,
+        max_events: MAX_EVENTS_PER_SEGMENT,
+        fallback_substeps: 4,
+        band: 1.0,
+        band_substeps: 2,
+    };
 }
 
 impl Default for Integrator {
@@ -259,4 +294,271 @@ where
         }
     }
     Ok(stats)
+}
+
+/// Events one segment of [`rk4_events`] locates at most (the [`Integrator::RK4_EVENTS`]
+/// setting); more switching in one segment (a velocity chattering about zero) falls back to
+/// substepped RK4.
+pub const MAX_EVENTS_PER_SEGMENT: usize = 8;
+/// The largest `max_events` an integrator setting may ask for.
+pub const MAX_EVENTS_LIMIT: usize = 64;
+/// Illinois iterations per located event (each one evaluation of the dense output, no
+/// right-hand side); the bracket is then narrower than [`EVENT_TOLERANCE`] in all cases met.
+pub const MAX_ROOT_ITERATIONS: usize = 60;
+/// Width of the bracket, as a fraction of the segment, at which the Illinois iteration stops.
+pub const EVENT_TOLERANCE: f64 = 1e-12;
+
+/// Why a segment of [`rk4_events`] was finished by substepped RK4 instead.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fallback {
+    /// More sign changes than `max_events` in one segment.
+    TooManyEvents,
+}
+
+/// What one call of [`rk4_events`] did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EventStats {
+    /// Right-hand-side evaluations.
+    pub evaluations: usize,
+    /// Events located (and restarted at).
+    pub events: usize,
+    /// Segments finished by the substepped fallback, and why (the last reason).
+    pub fallbacks: usize,
+    /// The reason of the last fallback.
+    pub fallback: Option<Fallback>,
+    /// Time of the first event located, if any.
+    pub first_event: Option<f64>,
+}
+
+#[inline]
+fn sign(v: f64) -> i8 {
+    if v > 0.0 {
+        1
+    } else if v < 0.0 {
+        -1
+    } else {
+        0
+    }
+}
+
+/// RK4's continuous extension of order 3 at θ ∈ [0, 1] of a step of length dt from x0 with
+/// stages k (no extra evaluation): x0 + dt (b1 k1 + b2 k2 + b3 k3 + b4 k4) with
+/// b1 = θ − 3θ²/2 + 2θ³/3, b2 = b3 = θ² − 2θ³/3, b4 = −θ²/2 + 2θ³/3 (Hairer, Nørsett and
+/// Wanner, Solving ODEs I, §II.6). At θ = 1 it is the RK4 step.
+#[inline]
+pub fn rk4_dense<const N: usize>(
+    x0: &[f64; N],
+    k: &[[f64; N]; 4],
+    dt: f64,
+    theta: f64,
+) -> [f64; N] {
+    let t2 = theta * theta;
+    let t3 = t2 * theta;
+    let b1 = theta - 1.5 * t2 + 2.0 / 3.0 * t3;
+    let b23 = t2 - 2.0 / 3.0 * t3;
+    let b4 = -0.5 * t2 + 2.0 / 3.0 * t3;
+    std::array::from_fn(|j| x0[j] + dt * (b1 * k[0][j] + b23 * (k[1][j] + k[2][j]) + b4 * k[3][j]))
+}
+
+/// The root of φ on [a, b] with φ(a) = fa and φ(b) = fb of opposite signs, by the Illinois
+/// variant of regula falsi, at most `max_iter` evaluations of φ. Returns the end of the final
+/// bracket on b's side (the first point found past the root), so a restart there is past the
+/// switching instant.
+pub fn illinois(
+    mut phi: impl FnMut(f64) -> f64,
+    mut a: f64,
+    mut fa: f64,
+    mut b: f64,
+    mut fb: f64,
+    tol: f64,
+    max_iter: usize,
+) -> f64 {
+    let mut last = 0i8;
+    for _ in 0..max_iter {
+        if (b - a).abs() <= tol {
+            break;
+        }
+        let mut c = (a * fb - b * fa) / (fb - fa);
+        if !(c > a.min(b) && c < a.max(b)) {
+            c = 0.5 * (a + b);
+        }
+        let fc = phi(c);
+        if fc == 0.0 {
+            return c;
+        }
+        if sign(fc) == sign(fb) {
+            b = c;
+            fb = fc;
+            if last == -1 {
+                fa *= 0.5;
+            }
+            last = -1;
+        } else {
+            a = c;
+            fa = fc;
+            if last == 1 {
+                fb *= 0.5;
+            }
+            last = 1;
+        }
+    }
+    b
+}
+
+/// One classical RK4 step of length dt from (t, x) whose first stage k\[0\] = f(t, x) is
+/// given: fills k\[1..4\] and returns the new state.
+#[inline]
+fn rk4_stages<const N: usize, F>(
+    f: &mut F,
+    t: f64,
+    x: &[f64; N],
+    dt: f64,
+    k: &mut [[f64; N]; 4],
+) -> [f64; N]
+where
+    F: FnMut(f64, &[f64; N], &mut [f64; N]),
+{
+    let mut tmp = [0.0; N];
+    for j in 0..N {
+        tmp[j] = x[j] + 0.5 * dt * k[0][j];
+    }
+    f(t + 0.5 * dt, &tmp, &mut k[1]);
+    for j in 0..N {
+        tmp[j] = x[j] + 0.5 * dt * k[1][j];
+    }
+    f(t + 0.5 * dt, &tmp, &mut k[2]);
+    for j in 0..N {
+        tmp[j] = x[j] + dt * k[2][j];
+    }
+    f(t + dt, &tmp, &mut k[3]);
+    std::array::from_fn(|j| x[j] + dt / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]))
+}
+
+/// The settings of one [`rk4_events`] call.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventSettings {
+    /// Equal segments the step is cut into (at least 1).
+    pub segments: usize,
+    /// Most events one segment locates.
+    pub max_events: usize,
+    /// RK4 substeps per segment length of the fallback.
+    pub fallback_substeps: usize,
+    /// Steps per segment length while `fine(x)` holds.
+    pub fine_substeps: usize,
+}
+
+/// RK4 over [t0, t0 + h] in `segments` equal segments, each integrated by RK4 steps that stop
+/// at the non-smooth instants of f and restart there, in place.
+///
+/// `g(x)` returns the switching functions: f is smooth wherever no g_j(x) changes sign (a
+/// kink of f at g_j = 0, such as |v|, or the edge of a band where f is steep). A step from t to
+/// the segment's end t_e (or, while `fine(x)` holds at its start, of at most a
+/// `fine_substeps`-th of the segment) is tried with one RK4 step; if some g_j has strictly
+/// opposite signs at its two ends, the first such instant is located on RK4's continuous
+/// extension of order 3 (no extra evaluation) by at most [`MAX_ROOT_ITERATIONS`] Illinois
+/// steps, and the step is redone from t to just past that instant (reusing f(t, x)) and
+/// restarted there. The function that has just switched is not watched on the next step (so
+/// a restart that rounding puts on the old side cannot trigger it again). A sign change that
+/// goes and comes back within one step (a graze) is integrated through, as fixed-step RK4 does.
+///
+/// Every call is bounded: after `max_events` events in one segment, or more trial steps than
+/// its events and fine steps can need, the segment's rest is integrated by
+/// ⌈fallback_substeps · rest / segment⌉ equal RK4 substeps without events
+/// ([`Fallback::TooManyEvents`]).
+pub fn rk4_events<const N: usize, const S: usize, F, G, B>(
+    mut f: F,
+    g: G,
+    fine: B,
+    t0: f64,
+    x: &mut [f64; N],
+    h: f64,
+    set: EventSettings,
+) -> EventStats
+where
+    F: FnMut(f64, &[f64; N], &mut [f64; N]),
+    G: Fn(&[f64; N]) -> [f64; S],
+    B: Fn(&[f64; N]) -> bool,
+{
+    let segments = set.segments.max(1);
+    let seg = h / segments as f64;
+    let fine_dt = seg / set.fine_substeps.max(1) as f64;
+    let max_trials = 2 * (set.max_events + set.fine_substeps.max(1) + 2);
+    let mut stats = EventStats::default();
+    let mut k = [[0.0; N]; 4];
+    for i in 0..segments {
+        let mut t = t0 + seg * i as f64;
+        let t_end = t0 + seg * (i + 1) as f64;
+        let mut events = 0usize;
+        let mut muted: Option<usize> = None;
+        f(t, x, &mut k[0]);
+        stats.evaluations += 1;
+        for trial in 0.. {
+            let rest = t_end - t;
+            let (dt, last) = if fine(x) && fine_dt < rest - 1e-9 * seg {
+                (fine_dt, false)
+            } else {
+                (rest, true)
+            };
+            let x1 = rk4_stages(&mut f, t, x, dt, &mut k);
+            stats.evaluations += 3;
+            let g0 = g(x);
+            let g1 = g(&x1);
+            // The earliest sign change (θ in (0, 1]) over the watched functions; NaN: one
+            // more than the segment may locate.
+            let mut first: Option<(f64, usize)> = None;
+            for j in 0..S {
+                if Some(j) == muted || sign(g0[j]) * sign(g1[j]) >= 0 {
+                    continue;
+                }
+                if events == set.max_events || trial >= max_trials {
+                    first = Some((f64::NAN, j));
+                    break;
+                }
+                let theta = illinois(
+                    |th| g(&rk4_dense(x, &k, dt, th))[j],
+                    0.0,
+                    g0[j],
+                    1.0,
+                    g1[j],
+                    EVENT_TOLERANCE,
+                    MAX_ROOT_ITERATIONS,
+                );
+                if first.is_none_or(|(f, _)| theta < f) {
+                    first = Some((theta, j));
+                }
+            }
+            match first {
+                Some((theta, _)) if theta.is_nan() => {
+                    let n =
+                        ((set.fallback_substeps.max(1) as f64 * rest / seg).ceil() as usize).max(1);
+                    rk4(&mut f, t, x, rest, n);
+                    stats.evaluations += 4 * n;
+                    stats.fallbacks += 1;
+                    stats.fallback = Some(Fallback::TooManyEvents);
+                    break;
+                }
+                Some((theta, j)) if theta < 1.0 => {
+                    let de = theta * dt;
+                    *x = rk4_stages(&mut f, t, x, de, &mut k);
+                    t += de;
+                    stats.evaluations += 3;
+                    events += 1;
+                    stats.events += 1;
+                    stats.first_event.get_or_insert(t);
+                    muted = Some(j);
+                }
+                _ => {
+                    *x = x1;
+                    if last {
+                        break;
+                    }
+                    t += dt;
+                    muted = None;
+                }
+            }
+            f(t, x, &mut k[0]);
+            stats.evaluations += 1;
+        }
+    }
+    stats
 }

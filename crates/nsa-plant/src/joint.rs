@@ -305,6 +305,26 @@ impl Joint {
             / self.motor.j_eq()
     }
 
+    /// Where this joint's right-hand side is not smooth, in the order (θ̇_r, θ̇_l, φ̇, z) (see
+    /// [`crate::plant::Plant::switching_functions`]): at zero motor or link velocity if that
+    /// friction law has a Coulomb or static level, at φ̇ = 0 and z = 0 if the Bouc–Wen law
+    /// has β or γ (only the NSA spring has hysteresis).
+    pub fn switching_watch(&self) -> [bool; 4] {
+        let kinked = |f: &Friction| f.coulomb != 0.0 || f.static_level != 0.0;
+        let hysteretic = match &self.coupling {
+            Coupling::Spring { hysteresis, .. } => {
+                hysteresis.beta != 0.0 || hysteresis.gamma != 0.0
+            }
+            Coupling::Cable(_) => false,
+        };
+        [
+            kinked(&self.motor.friction),
+            kinked(&self.link_friction),
+            hysteretic,
+            hysteretic,
+        ]
+    }
+
     /// Link-side dissipative force b_l θ̇_l + τ_fric,l(θ̇_l).
     #[inline]
     pub fn link_dissipation(&self, v: f64) -> f64 {

@@ -9,7 +9,9 @@
 //!
 //! # Stepping
 //! `advance(h, inputs)` integrates [t, t+h] with the motor torques held constant (zero-order
-//! hold), by RK4 with n = ⌈h/max_substep⌉ equal substeps, or by adaptive Dormand–Prince 5(4).
+//! hold), by RK4 with n = ⌈h/max_substep⌉ equal substeps, by RK4 restarted at the non-smooth
+//! instants of the right-hand side ([`Plant::switching_functions`],
+//! [`crate::integrate::rk4_events`]), or by adaptive Dormand–Prince 5(4).
 //! Any h > 0 is accepted. Non-finite inputs are rejected with an error; a non-finite state after
 //! the step (diverged closed loop) is reported as [`PlantError::Diverged`] and the state is left
 //! unchanged.
@@ -18,7 +20,10 @@ use nalgebra::Vector3;
 
 use crate::dynamics::MassProperties;
 use crate::error::{positive, PlantError};
-use crate::integrate::{dopri5, rk4, rk4_substeps, Integrator, IntegratorFailure};
+use crate::integrate::{
+    dopri5, rk4, rk4_events, rk4_substeps, EventSettings, EventStats, Integrator,
+    IntegratorFailure, MAX_EVENTS_LIMIT,
+};
 use crate::joint::Joint;
 use crate::kinematics::Kinematics;
 use crate::params::PlantParams;
@@ -28,6 +33,10 @@ pub const MAX_JOINTS: usize = 3;
 /// State entries per joint.
 pub const STATE_PER_JOINT: usize = 5;
 const NX: usize = MAX_JOINTS * STATE_PER_JOINT;
+/// Switching functions per joint ([`Plant::switching_functions`]).
+pub const SWITCHING_PER_JOINT: usize = 4;
+/// Length of [`Plant::switching_functions`]' result.
+pub const N_SWITCHING: usize = MAX_JOINTS * SWITCHING_PER_JOINT;
 
 /// Inputs held over one step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -119,6 +128,11 @@ struct JointConstants {
     b_eq: f64,
     /// J_eq of Eq. (7), [`crate::joint::MotorDrive::j_eq`].
     j_eq: f64,
+    /// Which of the joint's switching functions (θ̇_r, θ̇_l, φ̇, z) mark a non-smooth instant
+    /// of its right-hand side ([`Plant::switching_functions`]).
+    watch: [bool; 4],
+    /// The smoothing velocity ε of the motor friction.
+    eps_motor: f64,
 }
 
 impl JointConstants {
@@ -127,6 +141,8 @@ impl JointConstants {
             drive: j.drive_factor(),
             b_eq: j.motor.b_eq(),
             j_eq: j.motor.j_eq(),
+            watch: j.switching_watch(),
+            eps_motor: j.motor.friction.smoothing_velocity,
         }
     }
 }
@@ -349,11 +365,78 @@ impl Plant {
         }
     }
 
+    /// The switching functions at state x of the event-locating RK4, for a band of `band`
+    /// times the motor friction's smoothing velocity ε_m: per joint (θ̇_r − bε_m, θ̇_r + bε_m,
+    /// θ̇_l, z) (θ̇_r in place of the first for b = 0), with +1 in place of those that mark
+    /// nothing for that joint.
+    ///
+    /// [`Plant::derivative`] is smooth (C^∞) in x except where one of these changes sign:
+    /// * the motor velocity θ̇_r and the link velocity θ̇_l, where the friction's smoothed
+    ///   sgn, tanh(v/ε), is steepest (slope F_s/ε), for a friction law with a Coulomb or
+    ///   static level. On the links (ε = 2–5 mm/s or mrad/s) the whole rise of tanh takes far
+    ///   less than a 1 ms step: it is a kink at v = 0, located. On the motors (ε = 0.5 rad/s,
+    ///   F_s/(ε J_eq) ≈ 500 s⁻¹) the rise lasts over several steps: the edges of the band
+    ///   |θ̇_r| < bε_m are located, and inside it the steps are shorter;
+    /// * the hysteretic state z (|z| in the Bouc–Wen rate), for a Bouc–Wen law with β or γ.
+    ///
+    /// Not located: the deflection rate φ̇ (|φ̇| in the Bouc–Wen rate) is a kink too, but a
+    /// weak one (it makes z̈, not ż, jump, by 2β z φ̈) that the chattering motor velocity
+    /// crosses every few steps; locating it made the robot circle's open-loop replay 2× more
+    /// accurate for 3.3 more evaluations per step (docs/src/development/benchmarks.md). The
+    /// other branches of f are not instants of non-smoothness: the cable's smooth maximum is
+    /// C^∞, the friction law's two shortcuts return the exact values of the smooth formula (see
+    /// [`crate::friction::Friction::force`]), and the motor torque's saturation acts on an
+    /// input held constant over the step.
+    pub fn switching_functions(&self, x: &[f64; NX], band: f64) -> [f64; N_SWITCHING] {
+        let mut g = [1.0; N_SWITCHING];
+        for i in 0..self.n {
+            let c = &self.constants[i];
+            let b = STATE_PER_JOINT * i;
+            let w = x[b + 1];
+            let bm = band * c.eps_motor;
+            let gi = &mut g[SWITCHING_PER_JOINT * i..SWITCHING_PER_JOINT * (i + 1)];
+            if c.watch[0] {
+                if bm > 0.0 {
+                    gi[0] = w - bm;
+                    gi[1] = w + bm;
+                } else {
+                    gi[0] = w;
+                }
+            }
+            if c.watch[1] {
+                gi[2] = x[b + 3];
+            }
+            if c.watch[3] {
+                gi[3] = x[b + 4];
+            }
+        }
+        g
+    }
+
+    /// Whether some motor velocity with friction lies inside its band |θ̇_r| < band·ε_m at x.
+    pub fn in_friction_band(&self, x: &[f64; NX], band: f64) -> bool {
+        (0..self.n).any(|i| {
+            let c = &self.constants[i];
+            c.watch[0] && x[STATE_PER_JOINT * i + 1].abs() < band * c.eps_motor
+        })
+    }
+
     /// Integrate over [t, t+h] with inputs held constant. The step and the new time are
     /// snapped to whole nanoseconds when they are within 10 ps of one
     /// ([`crate::integrate::snap_time`]), so that masters whose time arithmetic differs in
     /// the last bits integrate the same plant bit for bit.
     pub fn advance(&mut self, h: f64, inputs: &PlantInputs) -> Result<(), PlantError> {
+        self.advance_with_stats(h, inputs).map(|_| ())
+    }
+
+    /// [`Plant::advance`], returning what the integrator did: right-hand-side evaluations,
+    /// events located and fallbacks (for RK4, 4 evaluations per substep; for Dormand–Prince,
+    /// 7 per accepted or rejected step).
+    pub fn advance_with_stats(
+        &mut self,
+        h: f64,
+        inputs: &PlantInputs,
+    ) -> Result<EventStats, PlantError> {
         if !(h.is_finite() && h > 0.0) {
             return Err(PlantError::InvalidStep(h));
         }
@@ -378,16 +461,41 @@ impl Plant {
         let mut x = [0.0; NX];
         x.copy_from_slice(&self.s[1..]);
         let rhs = |_t: f64, x: &[f64; NX], dx: &mut [f64; NX]| self.derivative(x, inputs, dx);
+        let mut stats = EventStats::default();
         match self.integrator {
             Integrator::Rk4 { max_substep } => {
-                rk4(rhs, t0, &mut x, h, rk4_substeps(h, max_substep));
+                let n = rk4_substeps(h, max_substep);
+                rk4(rhs, t0, &mut x, h, n);
+                stats.evaluations = 4 * n;
+            }
+            Integrator::Rk4Events {
+                max_step,
+                max_events,
+                fallback_substeps,
+                band,
+                band_substeps,
+            } => {
+                stats = rk4_events(
+                    rhs,
+                    |x| self.switching_functions(x, band),
+                    |x| band > 0.0 && self.in_friction_band(x, band),
+                    t0,
+                    &mut x,
+                    h,
+                    EventSettings {
+                        segments: rk4_substeps(h, max_step),
+                        max_events,
+                        fallback_substeps,
+                        fine_substeps: band_substeps,
+                    },
+                );
             }
             Integrator::Dopri5 {
                 rtol,
                 atol,
                 max_step,
             } => {
-                dopri5(rhs, t0, &mut x, h, rtol, atol, max_step, None).map_err(|e| {
+                let s = dopri5(rhs, t0, &mut x, h, rtol, atol, max_step, None).map_err(|e| {
                     PlantError::Integrator {
                         t: t0,
                         reason: match e {
@@ -397,6 +505,7 @@ impl Plant {
                         },
                     }
                 })?;
+                stats.evaluations = 1 + 6 * (s.accepted + s.rejected);
             }
         }
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
@@ -407,7 +516,7 @@ impl Plant {
         }
         self.s[1..].copy_from_slice(&x);
         self.s[0] = crate::integrate::snap_time(t0 + h);
-        Ok(())
+        Ok(stats)
     }
 
     /// Link configuration q (padded to 3).
@@ -510,6 +619,51 @@ fn validate_integrator(i: &Integrator) -> Result<(), PlantError> {
                     name: "integrator.max_substep".into(),
                     value: max_substep,
                     reason: "is below the allowed range [1e-6, inf) s",
+                });
+            }
+            Ok(())
+        }
+        Integrator::Rk4Events {
+            max_step,
+            max_events,
+            fallback_substeps,
+            band,
+            band_substeps,
+        } => {
+            if !(band.is_finite() && band >= 0.0) {
+                return Err(PlantError::InvalidParameter {
+                    name: "integrator.band".into(),
+                    value: band,
+                    reason: "must be finite and >= 0",
+                });
+            }
+            if !(1..=1000).contains(&band_substeps) {
+                return Err(PlantError::InvalidParameter {
+                    name: "integrator.band_substeps".into(),
+                    value: band_substeps as f64,
+                    reason: "is outside the allowed range [1, 1000]",
+                });
+            }
+            positive("integrator.max_step", max_step)?;
+            if max_step < MIN_MAX_SUBSTEP {
+                return Err(PlantError::InvalidParameter {
+                    name: "integrator.max_step".into(),
+                    value: max_step,
+                    reason: "is below the allowed range [1e-6, inf) s",
+                });
+            }
+            if max_events > MAX_EVENTS_LIMIT {
+                return Err(PlantError::InvalidParameter {
+                    name: "integrator.max_events".into(),
+                    value: max_events as f64,
+                    reason: "is above the allowed range [0, 64]",
+                });
+            }
+            if !(1..=1000).contains(&fallback_substeps) {
+                return Err(PlantError::InvalidParameter {
+                    name: "integrator.fallback_substeps".into(),
+                    value: fallback_substeps as f64,
+                    reason: "is outside the allowed range [1, 1000]",
                 });
             }
             Ok(())

@@ -72,7 +72,9 @@ impl Default for RobotFmu {
         let (rig, robot) = default_params();
         let max_substep = match rig.integrator {
             Integrator::Rk4 { max_substep } => max_substep,
-            Integrator::Dopri5 { max_step, .. } => max_step,
+            Integrator::Rk4Events { max_step, .. } | Integrator::Dopri5 { max_step, .. } => {
+                max_step
+            }
         };
         // With no start values the FMU is the real plant of the paper's first experiment
         // (models/single-joint-sine.toml: the rig with that file's mismatch factors).
