@@ -305,6 +305,8 @@ pub const MAX_EVENTS_LIMIT: usize = 64;
 /// Illinois iterations per located event (each one evaluation of the dense output, no
 /// right-hand side); the bracket is then narrower than [`EVENT_TOLERANCE`] in all cases met.
 pub const MAX_ROOT_ITERATIONS: usize = 60;
+/// Newton corrections of a located event along the trajectory (each one evaluation).
+pub const NEWTON_CORRECTIONS: usize = 2;
 /// Width of the bracket, as a fraction of the segment, at which the Illinois iteration stops.
 pub const EVENT_TOLERANCE: f64 = 1e-12;
 
@@ -313,6 +315,8 @@ pub const EVENT_TOLERANCE: f64 = 1e-12;
 pub enum Fallback {
     /// More sign changes than `max_events` in one segment.
     TooManyEvents,
+    /// More trial steps in one segment than its events and band steps can need.
+    TooManyTrials,
 }
 
 /// What one call of [`rk4_events`] did.
@@ -447,6 +451,32 @@ pub struct EventSettings {
     pub fine_substeps: usize,
 }
 
+/// The most right-hand-side evaluations one segment of [`rk4_events`] takes with settings
+/// `set`: 1 + (7 + [`NEWTON_CORRECTIONS`]) T + 4 fallback_substeps,
+/// T = 2 (max_events + fine_substeps + 2).
+pub fn max_evaluations(set: &EventSettings) -> usize {
+    let trials = 2 * (set.max_events + set.fine_substeps.max(1) + 2);
+    1 + (7 + NEWTON_CORRECTIONS) * trials + 4 * set.fallback_substeps.max(1)
+}
+
+/// The rest of a segment by ⌈substeps · rest / seg⌉ equal RK4 substeps; returns the
+/// evaluations.
+fn fallback<const N: usize, F>(
+    f: &mut F,
+    t: f64,
+    x: &mut [f64; N],
+    rest: f64,
+    seg: f64,
+    substeps: usize,
+) -> usize
+where
+    F: FnMut(f64, &[f64; N], &mut [f64; N]),
+{
+    let n = ((substeps.max(1) as f64 * rest / seg).ceil() as usize).clamp(1, substeps.max(1));
+    rk4(f, t, x, rest, n);
+    4 * n
+}
+
 /// RK4 over [t0, t0 + h] in `segments` equal segments, each integrated by RK4 steps that stop
 /// at the non-smooth instants of f and restart there, in place.
 ///
@@ -456,18 +486,26 @@ pub struct EventSettings {
 /// `fine_substeps`-th of the segment) is tried with one RK4 step; if some g_j has strictly
 /// opposite signs at its two ends, the first such instant is located on RK4's continuous
 /// extension of order 3 (no extra evaluation) by at most [`MAX_ROOT_ITERATIONS`] Illinois
-/// steps, and the step is redone from t to just past that instant (reusing f(t, x)) and
-/// restarted there. The function that has just switched is not watched on the next step (so
+/// steps, the step is redone from t to that instant (reusing f(t, x)), the instant of a
+/// kink (`kinks[j]`) is refined by at most [`NEWTON_CORRECTIONS`] Newton steps on g_j along
+/// the trajectory (the extension's stages straddle the kink, so it is only O(dt²) accurate
+/// there), and the integration restarts there. A function that is not a kink (the edge of a
+/// band where f is steep but smooth, after which only the step length changes) is not
+/// refined: there the extension is accurate to its order, and an Euler move along a stiff
+/// mode would not be. The function that has just switched is not watched on the next step (so
 /// a restart that rounding puts on the old side cannot trigger it again). A sign change that
 /// goes and comes back within one step (a graze) is integrated through, as fixed-step RK4 does.
 ///
-/// Every call is bounded: after `max_events` events in one segment, or more trial steps than
-/// its events and fine steps can need, the segment's rest is integrated by
-/// ⌈fallback_substeps · rest / segment⌉ equal RK4 substeps without events
-/// ([`Fallback::TooManyEvents`]).
+/// Every call is bounded: after `max_events` events in one segment
+/// ([`Fallback::TooManyEvents`]), or after T = 2 (max_events + fine_substeps + 2) trial steps
+/// ([`Fallback::TooManyTrials`]; events and band steps need fewer), the segment's rest is
+/// integrated by ⌈fallback_substeps · rest / segment⌉ equal RK4 substeps without events. A
+/// segment so costs at most 1 + (7 + [`NEWTON_CORRECTIONS`]) T + 4 fallback_substeps
+/// evaluations ([`max_evaluations`]).
 pub fn rk4_events<const N: usize, const S: usize, F, G, B>(
     mut f: F,
     g: G,
+    kinks: [bool; S],
     fine: B,
     t0: f64,
     x: &mut [f64; N],
@@ -494,6 +532,12 @@ where
         stats.evaluations += 1;
         for trial in 0.. {
             let rest = t_end - t;
+            if trial >= max_trials {
+                stats.evaluations += fallback(&mut f, t, x, rest, seg, set.fallback_substeps);
+                stats.fallbacks += 1;
+                stats.fallback = Some(Fallback::TooManyTrials);
+                break;
+            }
             let (dt, last) = if fine(x) && fine_dt < rest - 1e-9 * seg {
                 (fine_dt, false)
             } else {
@@ -510,7 +554,7 @@ where
                 if Some(j) == muted || sign(g0[j]) * sign(g1[j]) >= 0 {
                     continue;
                 }
-                if events == set.max_events || trial >= max_trials {
+                if events == set.max_events {
                     first = Some((f64::NAN, j));
                     break;
                 }
@@ -538,14 +582,43 @@ where
                     break;
                 }
                 Some((theta, j)) if theta < 1.0 => {
+                    let t_start = t;
                     let de = theta * dt;
                     *x = rk4_stages(&mut f, t, x, de, &mut k);
                     t += de;
                     stats.evaluations += 3;
+                    f(t, x, &mut k[0]);
+                    stats.evaluations += 1;
+                    // The continuous extension of a step across the kink is only O(dt²)
+                    // accurate there: Newton on g_j along the trajectory, ġ_j = ∇g_j · f from
+                    // the f(t, x) the next step needs anyway, each correction an Euler move
+                    // of δ = −g_j/ġ_j (error O(δ²)).
+                    let corrections = if kinks[j] { NEWTON_CORRECTIONS } else { 0 };
+                    for _ in 0..corrections {
+                        let gj = g(x)[j];
+                        let tau = 1e-3 * dt;
+                        let probe: [f64; N] = std::array::from_fn(|m| x[m] + tau * k[0][m]);
+                        let slope = (g(&probe)[j] - gj) / tau;
+                        let delta = -gj / slope;
+                        if !(delta.is_finite()
+                            && delta.abs() > EVENT_TOLERANCE * dt
+                            && t + delta > t_start
+                            && t + delta < t_end)
+                        {
+                            break;
+                        }
+                        for m in 0..N {
+                            x[m] += delta * k[0][m];
+                        }
+                        t += delta;
+                        f(t, x, &mut k[0]);
+                        stats.evaluations += 1;
+                    }
                     events += 1;
                     stats.events += 1;
                     stats.first_event.get_or_insert(t);
                     muted = Some(j);
+                    continue;
                 }
                 _ => {
                     *x = x1;

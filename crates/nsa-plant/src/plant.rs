@@ -413,6 +413,17 @@ impl Plant {
         g
     }
 
+    /// Which of [`Plant::switching_functions`] are kinks of f (their instants are refined):
+    /// zero link velocity and z = 0, and zero motor velocity when there is no band (the band
+    /// edges are not kinks).
+    pub fn kinks(band: f64) -> [bool; N_SWITCHING] {
+        std::array::from_fn(|j| match j % SWITCHING_PER_JOINT {
+            0 => !(band > 0.0),
+            1 => false,
+            _ => true,
+        })
+    }
+
     /// Whether some motor velocity with friction lies inside its band |θ̇_r| < band·ε_m at x.
     pub fn in_friction_band(&self, x: &[f64; NX], band: f64) -> bool {
         (0..self.n).any(|i| {
@@ -478,6 +489,7 @@ impl Plant {
                 stats = rk4_events(
                     rhs,
                     |x| self.switching_functions(x, band),
+                    Self::kinks(band),
                     |x| band > 0.0 && self.in_friction_band(x, band),
                     t0,
                     &mut x,
