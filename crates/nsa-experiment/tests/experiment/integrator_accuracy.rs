@@ -92,3 +92,53 @@ fn configured_integrator_is_at_least_as_accurate_as_rk4_with_4_substeps() {
         );
     }
 }
+
+/// The event-locating RK4 (`Integrator::RK4_EVENTS`, one RK4 step per 1 ms between the
+/// located reversals) against the same reference, on both experiments: in the open-loop replay
+/// at least as accurate, joint by joint, as RK4 with 4 substeps, with fewer than 12 (robot)
+/// and 6 (single joint) right-hand-side evaluations per step on average (9.8 and 4.2 measured,
+/// 16 for RK4 n = 4). That the test can tell: the same integrator without the motor-friction
+/// band (`band = 0`, only zero motor velocity located) is 9× less accurate on joint 1 of the
+/// robot and fails it.
+#[test]
+fn event_integrator_is_at_least_as_accurate_as_rk4_with_4_substeps_and_cheaper() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    for (file, max_rhs) in [
+        ("models/robot-circle.toml", 12.0),
+        ("models/single-joint-sine.toml", 6.0),
+    ] {
+        let mut exp = Experiment::load(&root.join(file)).expect("load");
+        let n = exp.n_joints();
+        let r = reference(&mut exp);
+        let today = open_loop_error(&exp, &r, rk4(4));
+        let new = open_loop_error(&exp, &r, Integrator::RK4_EVENTS);
+        for j in 0..n {
+            assert!(
+                new[j] <= today[j],
+                "{file} joint {}: rk4-events {:e}, RK4 n = 4 {:e}",
+                j + 1,
+                new[j],
+                today[j]
+            );
+        }
+        let mut e = exp.clone();
+        e.actual.set_integrator(Integrator::RK4_EVENTS);
+        let mut plant = e.plant().expect("plant");
+        let mut evaluations = 0;
+        for (k, tau) in r.tau_m.iter().enumerate() {
+            let inputs = PlantInputs {
+                motor_torque: *tau,
+                external: e.disturbance(r.t[k]),
+            };
+            evaluations += plant
+                .advance_with_stats(e.file.ts, &inputs)
+                .expect("advance")
+                .evaluations;
+        }
+        let per_step = evaluations as f64 / r.tau_m.len() as f64;
+        assert!(
+            per_step < max_rhs,
+            "{file}: {per_step} evaluations per step"
+        );
+    }
+}
