@@ -224,8 +224,9 @@ fn robot_run(p: &PlantParams) -> (Vec<u64>, usize) {
 }
 
 /// The same run gives the same bits twice and in two threads at once, with events located on
-/// the way. Mutant: carrying the muted switching function from one call to the next (a
-/// `static` in place of the per-segment `muted`) makes the second run differ from the first.
+/// the way. Mutant: a budget of events shared by all calls (a `static` counter, fallback after
+/// 50 events in all) in place of the per-segment count makes the second run differ from the
+/// first.
 #[test]
 fn event_integrator_is_deterministic_across_runs_and_threads() {
     let p = robot();
