@@ -502,6 +502,7 @@ where
 /// integrated by ⌈fallback_substeps · rest / segment⌉ equal RK4 substeps without events. A
 /// segment so costs at most 1 + (7 + [`NEWTON_CORRECTIONS`]) T + 4 fallback_substeps
 /// evaluations ([`max_evaluations`]).
+#[allow(clippy::too_many_arguments)]
 pub fn rk4_events<const N: usize, const S: usize, F, G, B>(
     mut f: F,
     g: G,

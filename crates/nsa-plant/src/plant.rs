@@ -418,7 +418,7 @@ impl Plant {
     /// edges are not kinks).
     pub fn kinks(band: f64) -> [bool; N_SWITCHING] {
         std::array::from_fn(|j| match j % SWITCHING_PER_JOINT {
-            0 => !(band > 0.0),
+            0 => band <= 0.0,
             1 => false,
             _ => true,
         })

@@ -2,9 +2,7 @@
 //! between events, where it puts the events, that every call is bounded, and that it is
 //! deterministic. Each test names the injected bug that makes it fail.
 
-use nsa_plant::integrate::{
-    max_evaluations, rk4, rk4_events, EventSettings, Fallback, Integrator, EVENT_TOLERANCE,
-};
+use nsa_plant::integrate::{max_evaluations, rk4, rk4_events, EventSettings, Fallback, Integrator};
 use nsa_plant::{Plant, PlantInputs, PlantParams};
 
 const ONE: EventSettings = EventSettings {
@@ -102,7 +100,6 @@ fn event_is_located_at_the_switching_instant() {
             (located - exact).abs() / dt
         );
     }
-    assert!(EVENT_TOLERANCE <= 1e-9);
 }
 
 /// Adversarial inputs end, within the stated bound of evaluations: a velocity that touches
@@ -158,7 +155,11 @@ fn every_call_is_bounded_on_adversarial_inputs() {
     let calls = std::cell::Cell::new(0u64);
     let flip = |_: &[f64; 1]| {
         calls.set(calls.get() + 1);
-        let v = if calls.get() % 2 == 0 { 1.0 } else { -1.0 };
+        let v = if calls.get().is_multiple_of(2) {
+            1.0
+        } else {
+            -1.0
+        };
         [v, v]
     };
     let mut x = [0.002];
