@@ -622,6 +622,19 @@ impl Plant {
 /// below it one 1 ms sample would take more than 1000 substeps.
 pub const MIN_MAX_SUBSTEP: f64 = 1e-6;
 
+/// A count of substeps in [1, 1000].
+fn substeps_in_range(name: &str, n: usize) -> Result<(), PlantError> {
+    if (1..=1000).contains(&n) {
+        Ok(())
+    } else {
+        Err(PlantError::InvalidParameter {
+            name: name.into(),
+            value: n as f64,
+            reason: "is outside the allowed range [1, 1000]",
+        })
+    }
+}
+
 fn validate_integrator(i: &Integrator) -> Result<(), PlantError> {
     match *i {
         Integrator::Rk4 { max_substep } => {
@@ -649,13 +662,7 @@ fn validate_integrator(i: &Integrator) -> Result<(), PlantError> {
                     reason: "must be finite and >= 0",
                 });
             }
-            if !(1..=1000).contains(&band_substeps) {
-                return Err(PlantError::InvalidParameter {
-                    name: "integrator.band_substeps".into(),
-                    value: band_substeps as f64,
-                    reason: "is outside the allowed range [1, 1000]",
-                });
-            }
+            substeps_in_range("integrator.band_substeps", band_substeps)?;
             positive("integrator.max_step", max_step)?;
             if max_step < MIN_MAX_SUBSTEP {
                 return Err(PlantError::InvalidParameter {
@@ -671,13 +678,7 @@ fn validate_integrator(i: &Integrator) -> Result<(), PlantError> {
                     reason: "is above the allowed range [0, 64]",
                 });
             }
-            if !(1..=1000).contains(&fallback_substeps) {
-                return Err(PlantError::InvalidParameter {
-                    name: "integrator.fallback_substeps".into(),
-                    value: fallback_substeps as f64,
-                    reason: "is outside the allowed range [1, 1000]",
-                });
-            }
+            substeps_in_range("integrator.fallback_substeps", fallback_substeps)?;
             Ok(())
         }
         Integrator::Dopri5 {
