@@ -3,6 +3,8 @@
 //! FMI 2.0 plant), writes byte for byte the CSV of the FMI 2.0 pair, with Jacobi, Gauss–Seidel
 //! and the adaptive algorithm (which rolls back through fmi3GetFMUState/SetFMUState). The FMI
 //! 3.0 archives carry only `binaries/x86_64-linux/`, so nothing of FMI 2.0 is called for them.
+//! The two experiments as committed (single joint and robot circle, 12 s, Jacobi) give the FMI
+//! 2.0 pair's CSV byte for byte on the FMI 3.0 pair as well.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -23,8 +25,14 @@ fn run_ok(cmd: &mut Command, what: &str) {
 /// The system file of models/single-joint-tsm.system.toml with the controller and plant
 /// archives taken from `controller` and `plant`.
 fn system(dir: &Path, name: &str, controller: &Path, plant: &Path) -> PathBuf {
+    system_of("single-joint-tsm", dir, name, controller, plant)
+}
+
+/// The system file models/`model`.system.toml with the controller and plant archives taken
+/// from `controller` and `plant`.
+fn system_of(model: &str, dir: &Path, name: &str, controller: &Path, plant: &Path) -> PathBuf {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("models/single-joint-tsm.system.toml"))
+    let text = std::fs::read_to_string(root.join(format!("models/{model}.system.toml")))
         .expect("read the system file");
     let text = text
         .replace(
@@ -44,21 +52,28 @@ fn system(dir: &Path, name: &str, controller: &Path, plant: &Path) -> PathBuf {
     path
 }
 
-#[test]
-fn fmi3_and_mixed_pairs_write_the_fmi2_csv_bitwise() {
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let fmus = tmp.path().join("fmu");
+/// `nsa-cosim fmu --fmi-version both` into `dir/fmu`: the FMI 2.0 controller and plant, then
+/// the FMI 3.0 ones.
+fn package_both(dir: &Path) -> [PathBuf; 4] {
+    let fmus = dir.join("fmu");
     run_ok(
         cli()
             .args(["fmu", "--fmi-version", "both", "--out"])
             .arg(&fmus),
         "nsa-cosim fmu",
     );
-    let (c2, p2) = (fmus.join("NsaController.fmu"), fmus.join("NsaRobot.fmu"));
-    let (c3, p3) = (
+    [
+        fmus.join("NsaController.fmu"),
+        fmus.join("NsaRobot.fmu"),
         fmus.join("fmi3/NsaController.fmu"),
         fmus.join("fmi3/NsaRobot.fmu"),
-    );
+    ]
+}
+
+#[test]
+fn fmi3_and_mixed_pairs_write_the_fmi2_csv_bitwise() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let [c2, p2, c3, p3] = package_both(tmp.path());
     let md = |p: &Path| {
         let f = std::fs::File::open(p).expect("open the FMU");
         let mut z = zip::ZipArchive::new(f).expect("zip");
@@ -116,5 +131,32 @@ fn fmi3_and_mixed_pairs_write_the_fmi2_csv_bitwise() {
                 "{algorithm}: the {name} CSV differs from the FMI 2.0 one"
             );
         }
+    }
+}
+
+#[test]
+fn both_experiments_over_12_s_on_the_fmi3_pair_write_the_fmi2_csv_bitwise() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let [c2, p2, c3, p3] = package_both(tmp.path());
+    for model in ["single-joint-tsm", "robot-circle-tsm"] {
+        let csv: Vec<Vec<u8>> = [("2", &c2, &p2), ("3", &c3, &p3)]
+            .iter()
+            .map(|(v, c, p)| {
+                let sys = system_of(model, tmp.path(), &format!("{model}-{v}.toml"), c, p);
+                let out = tmp.path().join(format!("{model}-{v}.csv"));
+                run_ok(
+                    cli().arg("cosim").arg(&sys).arg("--out").arg(&out),
+                    &format!("cosim {model} FMI {v}"),
+                );
+                std::fs::read(&out).expect("read the CSV")
+            })
+            .collect();
+        let rows = csv[0].iter().filter(|&&b| b == b'\n').count();
+        // 12 s every 10 ms, the header and t = 0.
+        assert_eq!(rows, 1202, "{model}: the FMI 2.0 CSV has {rows} lines");
+        assert!(
+            csv[1] == csv[0],
+            "{model}: the FMI 3.0 pair's CSV differs from the FMI 2.0 pair's"
+        );
     }
 }

@@ -99,8 +99,8 @@ impl Initial {
     }
 }
 
-/// The base type of a variable, as the four FMI 2.0 C types see it (Enumeration is an
-/// Integer on the C side).
+/// The base type of a variable: FMI 2.0's five (Real is FMI 3.0's Float64, Integer its Int32),
+/// then the types only FMI 3.0 has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BaseType {
     Real,
@@ -108,6 +108,24 @@ pub enum BaseType {
     Boolean,
     String,
     Enumeration,
+    /// FMI 3.0 only.
+    Float32,
+    /// FMI 3.0 only.
+    Int8,
+    /// FMI 3.0 only.
+    UInt8,
+    /// FMI 3.0 only.
+    Int16,
+    /// FMI 3.0 only.
+    UInt16,
+    /// FMI 3.0 only.
+    UInt32,
+    /// FMI 3.0 only (and the C type of an FMI 3.0 Enumeration, [`BaseType::c_type3`]).
+    Int64,
+    /// FMI 3.0 only.
+    UInt64,
+    /// FMI 3.0 only: a byte string.
+    Binary,
 }
 
 impl BaseType {
@@ -118,17 +136,60 @@ impl BaseType {
             Self::Boolean => "Boolean",
             Self::String => "String",
             Self::Enumeration => "Enumeration",
+            Self::Float32 => "Float32",
+            Self::Int8 => "Int8",
+            Self::UInt8 => "UInt8",
+            Self::Int16 => "Int16",
+            Self::UInt16 => "UInt16",
+            Self::UInt32 => "UInt32",
+            Self::Int64 => "Int64",
+            Self::UInt64 => "UInt64",
+            Self::Binary => "Binary",
         }
     }
 
     /// The C type that carries a value of this type through the FMI 2.0 API: an Enumeration
     /// is read and written with `fmi2GetInteger`/`fmi2SetInteger` (FMI 2.0 §2.2.7, §2.1.7),
-    /// every other base type is its own C type.
+    /// every other base type is its own C type. Connections match on it.
     pub fn c_type(self) -> BaseType {
         match self {
             Self::Enumeration => Self::Integer,
             t => t,
         }
+    }
+
+    /// The C type that carries a value of this type through the FMI 3.0 API: an Enumeration
+    /// is read and written with `fmi3GetInt64`/`fmi3SetInt64` (FMI 3.0 §2.4.7.5), every other
+    /// base type with the functions of its own name (Real: Float64, Integer: Int32).
+    pub fn c_type3(self) -> BaseType {
+        match self {
+            Self::Enumeration => Self::Int64,
+            t => t,
+        }
+    }
+
+    /// [`Self::c_type3`] for an FMI 3.0 FMU, else [`Self::c_type`].
+    pub fn c_type_in(self, fmi3: bool) -> BaseType {
+        if fmi3 {
+            self.c_type3()
+        } else {
+            self.c_type()
+        }
+    }
+
+    /// The range of an integer type (`None` for the others): Integer is 32-bit.
+    pub fn int_range(self) -> Option<(i128, i128)> {
+        Some(match self {
+            Self::Integer | Self::Enumeration => (i32::MIN as i128, i32::MAX as i128),
+            Self::Int8 => (i8::MIN as i128, i8::MAX as i128),
+            Self::UInt8 => (0, u8::MAX as i128),
+            Self::Int16 => (i16::MIN as i128, i16::MAX as i128),
+            Self::UInt16 => (0, u16::MAX as i128),
+            Self::UInt32 => (0, u32::MAX as i128),
+            Self::Int64 => (i64::MIN as i128, i64::MAX as i128),
+            Self::UInt64 => (0, u64::MAX as i128),
+            _ => return None,
+        })
     }
 }
 
@@ -172,6 +233,34 @@ pub enum VariableType {
         max: Option<i32>,
         start: Option<i32>,
     },
+    /// FMI 3.0's `<Float32>` (the attributes of a Real; `start` is a 32-bit float).
+    Float32 {
+        declared_type: Option<String>,
+        quantity: Option<String>,
+        unit: Option<String>,
+        display_unit: Option<String>,
+        min: Option<f64>,
+        max: Option<f64>,
+        nominal: Option<f64>,
+        start: Option<f32>,
+    },
+    /// FMI 3.0's integer types other than Int32 (`ty`: Int8, UInt8, Int16, UInt16, UInt32,
+    /// Int64 or UInt64), their values widened to `i128`, which holds every one exactly.
+    Int {
+        ty: BaseType,
+        declared_type: Option<String>,
+        quantity: Option<String>,
+        min: Option<i128>,
+        max: Option<i128>,
+        start: Option<i128>,
+    },
+    /// FMI 3.0's `<Binary>`: a byte string (start written in hex, FMI 3.0 §2.4.7.7).
+    Binary {
+        declared_type: Option<String>,
+        mime_type: Option<String>,
+        max_size: Option<u64>,
+        start: Option<Vec<u8>>,
+    },
 }
 
 impl VariableType {
@@ -182,21 +271,39 @@ impl VariableType {
             Self::Boolean { .. } => BaseType::Boolean,
             Self::String { .. } => BaseType::String,
             Self::Enumeration { .. } => BaseType::Enumeration,
+            Self::Float32 { .. } => BaseType::Float32,
+            Self::Int { ty, .. } => *ty,
+            Self::Binary { .. } => BaseType::Binary,
         }
     }
 
-    /// The unit of a Real (its own, not the declared type's).
+    /// Whether the variable has a `start` value.
+    pub fn has_start(&self) -> bool {
+        match self {
+            Self::Real { start, .. } => start.is_some(),
+            Self::Integer { start, .. } | Self::Enumeration { start, .. } => start.is_some(),
+            Self::Boolean { start, .. } => start.is_some(),
+            Self::String { start, .. } => start.is_some(),
+            Self::Float32 { start, .. } => start.is_some(),
+            Self::Int { start, .. } => start.is_some(),
+            Self::Binary { start, .. } => start.is_some(),
+        }
+    }
+
+    /// The unit of a Real or Float32 (its own, not the declared type's).
     pub fn unit(&self) -> Option<&str> {
         match self {
-            Self::Real { unit, .. } => unit.as_deref(),
+            Self::Real { unit, .. } | Self::Float32 { unit, .. } => unit.as_deref(),
             _ => None,
         }
     }
 
-    /// The `displayUnit` attribute of a Real (FMI 2.0 §2.2.7).
+    /// The `displayUnit` attribute of a Real or Float32 (FMI 2.0 §2.2.7).
     pub fn display_unit(&self) -> Option<&str> {
         match self {
-            Self::Real { display_unit, .. } => display_unit.as_deref(),
+            Self::Real { display_unit, .. } | Self::Float32 { display_unit, .. } => {
+                display_unit.as_deref()
+            }
             _ => None,
         }
     }
@@ -400,7 +507,8 @@ impl ModelDescription {
             return Some(u.to_string());
         }
         let declared = match &var.kind {
-            VariableType::Real { declared_type, .. } => declared_type.as_deref()?,
+            VariableType::Real { declared_type, .. }
+            | VariableType::Float32 { declared_type, .. } => declared_type.as_deref()?,
             _ => return None,
         };
         self.type_definitions

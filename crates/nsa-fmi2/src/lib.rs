@@ -1,5 +1,5 @@
 //! One FMI layer for the whole workspace, serving FMI 2.0 and FMI 3.0 (the export side emits
-//! both APIs from one library; the import side reads FMI 2.0): the C types ([`types`], FMI
+//! both APIs from one library; the import side reads both): the C types ([`types`], FMI
 //! 3.0's in [`types3`]), the model description
 //! data model ([`description`]), the export side that the FMU crates build on (feature
 //! `export`), and the import side that the master uses (feature `import`); the packager

@@ -346,28 +346,10 @@ pub fn parse_model_description(text: &str) -> Result<ModelDescription, XmlError>
             "this importer reads FMI 2.0 and FMI 3.0 model descriptions",
         ));
     }
-    let mut md = ModelDescription {
-        fmi_version,
-        model_name: root.required("modelName")?.to_string(),
-        guid: root.required("guid")?.to_string(),
-        description: root.attr("description").map(str::to_string),
-        author: root.attr("author").map(str::to_string),
-        version: root.attr("version").map(str::to_string),
-        copyright: root.attr("copyright").map(str::to_string),
-        license: root.attr("license").map(str::to_string),
-        generation_tool: root.attr("generationTool").map(str::to_string),
-        generation_date_and_time: root.attr("generationDateAndTime").map(str::to_string),
-        variable_naming_convention: root.attr("variableNamingConvention").map(str::to_string),
-        number_of_event_indicators: root.parsed("numberOfEventIndicators", "an unsigned int")?,
-        ..Default::default()
-    };
+    let mut md = read_header(&root, fmi_version, "guid")?;
+    md.number_of_event_indicators = root.parsed("numberOfEventIndicators", "an unsigned int")?;
     if let Some(cs) = root.child("CoSimulation") {
         md.co_simulation = Some(read_co_simulation(cs)?);
-    }
-    if let Some(me) = root.child("ModelExchange") {
-        md.model_exchange = Some(ModelExchange {
-            model_identifier: me.required("modelIdentifier")?.to_string(),
-        });
     }
     if md.co_simulation.is_none() && md.model_exchange.is_none() {
         return Err(XmlError::Invalid {
@@ -376,23 +358,10 @@ pub fn parse_model_description(text: &str) -> Result<ModelDescription, XmlError>
             message: "neither <CoSimulation> nor <ModelExchange> is present".into(),
         });
     }
-    if let Some(units) = root.child("UnitDefinitions") {
-        for u in units.children_named("Unit") {
-            md.unit_definitions.push(read_unit(u)?);
-        }
-    }
     if let Some(types) = root.child("TypeDefinitions") {
         for t in types.children_named("SimpleType") {
             md.type_definitions.push(read_simple_type(t)?);
         }
-    }
-    if let Some(de) = root.child("DefaultExperiment") {
-        md.default_experiment = Some(DefaultExperiment {
-            start_time: de.real("startTime")?,
-            stop_time: de.real("stopTime")?,
-            tolerance: de.real("tolerance")?,
-            step_size: de.real("stepSize")?,
-        });
     }
     let vars = root
         .child("ModelVariables")
@@ -421,6 +390,76 @@ pub fn parse_model_description(text: &str) -> Result<ModelDescription, XmlError>
     };
     check_outputs_listed(&md, ms)?;
     Ok(md)
+}
+
+/// What FMI 2.0 and FMI 3.0 write alike: the root's attributes (the GUID in `guid_attr`:
+/// FMI 2.0's `guid`, FMI 3.0's `instantiationToken`), `<ModelExchange>`, `<UnitDefinitions>`
+/// and `<DefaultExperiment>`.
+fn read_header(
+    root: &Elem,
+    fmi_version: String,
+    guid_attr: &str,
+) -> Result<ModelDescription, XmlError> {
+    let text = |k: &str| root.attr(k).map(str::to_string);
+    let mut md = ModelDescription {
+        fmi_version,
+        model_name: root.required("modelName")?.to_string(),
+        guid: root.required(guid_attr)?.to_string(),
+        description: text("description"),
+        author: text("author"),
+        version: text("version"),
+        copyright: text("copyright"),
+        license: text("license"),
+        generation_tool: text("generationTool"),
+        generation_date_and_time: text("generationDateAndTime"),
+        variable_naming_convention: text("variableNamingConvention"),
+        ..Default::default()
+    };
+    if let Some(me) = root.child("ModelExchange") {
+        md.model_exchange = Some(ModelExchange {
+            model_identifier: me.required("modelIdentifier")?.to_string(),
+        });
+    }
+    if let Some(units) = root.child("UnitDefinitions") {
+        for u in units.children_named("Unit") {
+            md.unit_definitions.push(read_unit(u)?);
+        }
+    }
+    if let Some(de) = root.child("DefaultExperiment") {
+        md.default_experiment = Some(DefaultExperiment {
+            start_time: de.real("startTime")?,
+            stop_time: de.real("stopTime")?,
+            tolerance: de.real("tolerance")?,
+            step_size: de.real("stepSize")?,
+        });
+    }
+    Ok(md)
+}
+
+/// An `<Unknown>` (FMI 2.0) or `<Output>`-like element (FMI 3.0) with its `dependenciesKind`,
+/// which must have as many entries as `dependencies` when both are given.
+fn unknown(u: &Elem, index: usize, dependencies: Option<Vec<usize>>) -> Result<Unknown, XmlError> {
+    let dependencies_kind = u
+        .attr("dependenciesKind")
+        .map(|k| k.split_whitespace().map(str::to_string).collect::<Vec<_>>());
+    if let (Some(d), Some(k)) = (&dependencies, &dependencies_kind) {
+        if d.len() != k.len() {
+            return Err(XmlError::Invalid {
+                line: u.line,
+                element: u.name.clone(),
+                message: format!(
+                    "dependencies has {} entries but dependenciesKind has {}",
+                    d.len(),
+                    k.len()
+                ),
+            });
+        }
+    }
+    Ok(Unknown {
+        index,
+        dependencies,
+        dependencies_kind,
+    })
 }
 
 /// FMI 2.0.3 §2.2.8: `<ModelStructure><Outputs>` lists exactly the variables with
@@ -662,9 +701,39 @@ fn read_variable(v: &Elem) -> Result<ScalarVariable, XmlError> {
     })
 }
 
+/// An integer attribute of the integer type `ty`, checked against its range.
+fn int_attr(el: &Elem, key: &str, ty: BaseType) -> Result<Option<i128>, XmlError> {
+    let Some(v) = el.attr(key) else {
+        return Ok(None);
+    };
+    let (lo, hi) = ty.int_range().unwrap_or((i128::MIN, i128::MAX));
+    match v.trim().parse::<i128>() {
+        Ok(x) if (lo..=hi).contains(&x) => Ok(Some(x)),
+        _ => Err(el.invalid(
+            key,
+            v,
+            format!("expected an integer of type {} ({lo}..={hi})", ty.as_str()),
+        )),
+    }
+}
+
+/// A hex-encoded byte string (FMI 3.0's Binary start, `xs:hexBinary`).
+fn hex_bytes(el: &Elem, text: &str) -> Result<Vec<u8>, XmlError> {
+    let t = text.trim();
+    let bad = || el.invalid("value", text, "expected an even number of hex digits");
+    if t.len() % 2 != 0 || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(bad());
+    }
+    (0..t.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&t[i..i + 2], 16).map_err(|_| bad()))
+        .collect()
+}
+
 /// The type attributes of a variable: on FMI 2.0's type element (`<Real .../>`), on FMI 3.0's
-/// variable element itself (the same attribute names); a String's start is given, as the two
-/// versions write it differently.
+/// variable element itself (the same attribute names); a String's (or Binary's) start is
+/// given, as the two versions write it differently (FMI 3.0: a `<Start value="..."/>` child,
+/// hex digits for a Binary).
 fn read_kind(
     el: &Elem,
     base: BaseType,
@@ -672,6 +741,41 @@ fn read_kind(
 ) -> Result<VariableType, XmlError> {
     let declared_type = el.attr("declaredType").map(str::to_string);
     Ok(match base {
+        BaseType::Float32 => VariableType::Float32 {
+            declared_type,
+            quantity: el.attr("quantity").map(str::to_string),
+            unit: el.attr("unit").map(str::to_string),
+            display_unit: el.attr("displayUnit").map(str::to_string),
+            min: el.real("min")?,
+            max: el.real("max")?,
+            nominal: el.real("nominal")?,
+            start: match el.attr("start") {
+                None => None,
+                Some(v) => Some(v.trim().parse::<f32>().map_err(|_| {
+                    el.invalid("start", v, "expected a 32-bit floating-point number")
+                })?),
+            },
+        },
+        ty @ (BaseType::Int8
+        | BaseType::UInt8
+        | BaseType::Int16
+        | BaseType::UInt16
+        | BaseType::UInt32
+        | BaseType::Int64
+        | BaseType::UInt64) => VariableType::Int {
+            ty,
+            declared_type,
+            quantity: el.attr("quantity").map(str::to_string),
+            min: int_attr(el, "min", ty)?,
+            max: int_attr(el, "max", ty)?,
+            start: int_attr(el, "start", ty)?,
+        },
+        BaseType::Binary => VariableType::Binary {
+            declared_type,
+            mime_type: el.attr("mimeType").map(str::to_string),
+            max_size: el.parsed("maxSize", "an unsigned int")?,
+            start: string_start.map(|t| hex_bytes(el, &t)).transpose()?,
+        },
         BaseType::Real => VariableType::Real {
             declared_type,
             quantity: el.attr("quantity").map(str::to_string),
@@ -762,14 +866,7 @@ fn check_initial_and_start(
         VariableType::Real { start, .. } => Some(*start),
         _ => None,
     };
-    let has_start = match kind {
-        VariableType::Real { start, .. } => start.is_some(),
-        VariableType::Integer { start, .. } | VariableType::Enumeration { start, .. } => {
-            start.is_some()
-        }
-        VariableType::Boolean { start, .. } => start.is_some(),
-        VariableType::String { start, .. } => start.is_some(),
-    };
+    let has_start = kind.has_start();
     if needs_start && !has_start {
         return Err(invalid(format!(
             "causality=\"{}\"{} requires a start value, and there is none",
@@ -823,27 +920,7 @@ fn read_unknowns(ms: &Elem, section: &str, n: usize) -> Result<Vec<Unknown>, Xml
             return Err(u.invalid("index", text, format!("outside 1..={n} (ModelVariables)")));
         }
         let dependencies = index_list(u, "dependencies", n)?;
-        let dependencies_kind = u
-            .attr("dependenciesKind")
-            .map(|k| k.split_whitespace().map(str::to_string).collect::<Vec<_>>());
-        if let (Some(d), Some(k)) = (&dependencies, &dependencies_kind) {
-            if d.len() != k.len() {
-                return Err(XmlError::Invalid {
-                    line: u.line,
-                    element: u.name.clone(),
-                    message: format!(
-                        "dependencies has {} entries but dependenciesKind has {}",
-                        d.len(),
-                        k.len()
-                    ),
-                });
-            }
-        }
-        out.push(Unknown {
-            index,
-            dependencies,
-            dependencies_kind,
-        });
+        out.push(unknown(u, index, dependencies)?);
     }
     Ok(out)
 }

@@ -7,7 +7,7 @@
 use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
 use quick_xml::Writer;
 
-use crate::description::{ModelDescription, Unknown, VariableType};
+use crate::description::{BaseType, ModelDescription, Unknown, VariableType};
 
 /// Writing failed (only possible for a description the XSD cannot express).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -233,7 +233,7 @@ fn write_types(w: &mut W, md: &ModelDescription) -> Result<(), XmlWriteError> {
             w.start(e)?;
             let mut te = BytesStart::new(t.base_type.as_str());
             opt(&mut te, "unit", &t.unit);
-            if t.base_type == crate::description::BaseType::Enumeration {
+            if t.base_type == BaseType::Enumeration {
                 if t.items.is_empty() {
                     return Err(XmlWriteError::Invalid {
                         what: format!("SimpleType '{}'", t.name),
@@ -294,6 +294,13 @@ fn write_variables(w: &mut W, md: &ModelDescription) -> Result<(), XmlWriteError
             " index {} ",
             i + 1
         ))))?;
+        let b = v.kind.base_type();
+        if fmi3_only(b) {
+            return Err(XmlWriteError::Invalid {
+                what: format!("variable '{}'", v.name),
+                reason: format!("{} is an FMI 3.0 type, which FMI 2.0 has not", b.as_str()),
+            });
+        }
         let mut e = BytesStart::new("ScalarVariable");
         e.push_attribute(("name", v.name.as_str()));
         e.push_attribute(("valueReference", v.value_reference.to_string().as_str()));
@@ -412,7 +419,68 @@ fn type_attributes(
             opti(e, "max", *max);
             opti(e, "start", *start);
         }
+        VariableType::Float32 {
+            declared_type,
+            quantity,
+            unit,
+            display_unit,
+            min,
+            max,
+            nominal,
+            start,
+        } => {
+            opt(e, "declaredType", declared_type);
+            opt(e, "quantity", quantity);
+            opt(e, "unit", unit);
+            opt(e, "displayUnit", display_unit);
+            optf(e, "min", *min);
+            optf(e, "max", *max);
+            optf(e, "nominal", *nominal);
+            if let Some(x) = start {
+                e.push_attribute(("start", format!("{x:?}").as_str()));
+            }
+        }
+        VariableType::Int {
+            declared_type,
+            quantity,
+            min,
+            max,
+            start,
+            ..
+        } => {
+            opt(e, "declaredType", declared_type);
+            opt(e, "quantity", quantity);
+            for (k, v) in [("min", min), ("max", max), ("start", start)] {
+                if let Some(v) = v {
+                    e.push_attribute((k, v.to_string().as_str()));
+                }
+            }
+        }
+        VariableType::Binary {
+            declared_type,
+            mime_type,
+            max_size,
+            ..
+        } => {
+            opt(e, "declaredType", declared_type);
+            opt(e, "mimeType", mime_type);
+            if let Some(m) = max_size {
+                e.push_attribute(("maxSize", m.to_string().as_str()));
+            }
+        }
     }
+}
+
+/// Whether `b` exists in FMI 3.0 only (Float32, the integers other than Int32, Binary).
+fn fmi3_only(b: BaseType) -> bool {
+    !matches!(
+        b,
+        BaseType::Real
+            | BaseType::Integer
+            | BaseType::Boolean
+            | BaseType::String
+            | BaseType::Enumeration
+    )
 }
 
 /// Writes `md` as `modelDescription.xml`. `log_categories` are the `(name, description)` pairs
@@ -451,16 +519,13 @@ pub fn write_model_description(
 // FMI 3.0 (`fmi3ModelDescription.xsd`): the same data model written in FMI 3.0's form.
 // ---------------------------------------------------------------------------------------------
 
-/// The FMI 3.0 element name of a variable or type of base type `b`: Float64, Int32, Boolean,
-/// String, Enumeration (the C types of FMI 2.0's Real and Integer).
-pub fn fmi3_type_name(b: crate::description::BaseType) -> &'static str {
-    use crate::description::BaseType;
+/// The FMI 3.0 element name of a variable or type of base type `b`: Float64 and Int32 for FMI
+/// 2.0's Real and Integer, every other type its own name.
+pub fn fmi3_type_name(b: BaseType) -> &'static str {
     match b {
         BaseType::Real => "Float64",
         BaseType::Integer => "Int32",
-        BaseType::Boolean => "Boolean",
-        BaseType::String => "String",
-        BaseType::Enumeration => "Enumeration",
+        b => b.as_str(),
     }
 }
 
@@ -507,7 +572,6 @@ fn write_co_simulation3(w: &mut W, md: &ModelDescription) -> Result<(), XmlWrite
 /// `<TypeDefinitions>` of FMI 3.0: `<Float64Type>`, `<Int32Type>`, `<EnumerationType>` with its
 /// items, ... (no `<SimpleType>` wrapper).
 fn write_types3(w: &mut W, md: &ModelDescription) -> Result<(), XmlWriteError> {
-    use crate::description::BaseType;
     if md.type_definitions.is_empty() {
         return Ok(());
     }
@@ -576,6 +640,9 @@ fn variable3(
     type_attributes(&mut e, &v.kind, derivative, false);
     let string_start = match &v.kind {
         VariableType::String { start, .. } => start.clone(),
+        VariableType::Binary {
+            start: Some(bytes), ..
+        } => Some(bytes.iter().map(|b| format!("{b:02x}")).collect()),
         _ => None,
     };
     (e, string_start)

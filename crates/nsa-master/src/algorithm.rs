@@ -54,6 +54,10 @@
 //!   the last sample is the last communication point recorded, and
 //!   [`Termination::elsewhere`] lists who is where.
 //!
+//! An FMI 3.0 FMU says the same through `fmi3DoStep`'s `terminateSimulation` (with `fmi3OK`:
+//! it completed the step up to `lastSuccessfulTime`), handled alike (FMI 3.0 §4.2.1); an
+//! `earlyReturn`, which the master does not allow, is a discard.
+//!
 //! A discard without `fmi2Terminated` stays an error (fixed step) or a retry (adaptive).
 //!
 //! **Divergence:** after every macro step (and at `t0`) the connected Real outputs, and at
@@ -117,17 +121,53 @@ fn diverged_reason(value: f64, limit: f64) -> String {
     }
 }
 
+/// How a batch carries its values from the source's getter to the target's setter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Lane {
+    /// FMI 2.0's Real, FMI 3.0's Float64.
+    Real,
+    /// FMI 2.0's Integer (and Enumeration), FMI 3.0's Int32, on both sides.
+    Integer,
+    Boolean,
+    String,
+    Float32,
+    Binary,
+    /// Any other pair of integer C types (source, target): FMI 3.0's 8-, 16- and 64-bit and
+    /// unsigned integers, and an FMI 3.0 Enumeration (Int64) on either side. The values are
+    /// widened to `i128` (exact for every type) and range-checked by the target's setter.
+    Int(BaseType, BaseType),
+}
+
+impl Lane {
+    /// The lane of a connection between variables of the C types `from` and `to` (which
+    /// [`crate::check`] has matched).
+    fn of(from: BaseType, to: BaseType) -> Self {
+        match (from, to) {
+            (BaseType::Real, BaseType::Real) => Self::Real,
+            (BaseType::Integer, BaseType::Integer) => Self::Integer,
+            (BaseType::Boolean, BaseType::Boolean) => Self::Boolean,
+            (BaseType::String, BaseType::String) => Self::String,
+            (BaseType::Float32, BaseType::Float32) => Self::Float32,
+            (BaseType::Binary, BaseType::Binary) => Self::Binary,
+            (a, b) => Self::Int(a, b),
+        }
+    }
+}
+
 /// One get/set batch: consecutive connections (in propagation order) with the same source,
-/// target and C type. Buffers are allocated once.
+/// target and [`Lane`]. Buffers are allocated once (String and Binary values are copied out
+/// of the FMU at every propagation).
 #[derive(Debug)]
 struct Batch {
     src: usize,
     dst: usize,
-    ty: BaseType,
+    lane: Lane,
     src_vrs: Vec<u32>,
     dst_vrs: Vec<u32>,
     reals: Vec<f64>,
     ints: Vec<i32>,
+    f32s: Vec<f32>,
+    wides: Vec<i128>,
     /// Real batches: the index into [`CheckedSystem::connections`] of each value (for the
     /// divergence message only).
     conns: Vec<usize>,
@@ -157,23 +197,25 @@ impl Bus {
         let mut in_estimate = Vec::new();
         for &ci in order {
             let c = &sys.connections[ci];
-            let ty = c.from.base.c_type();
-            let extend = batches
-                .last()
-                .is_some_and(|b| b.src == c.from.instance && b.dst == c.to.instance && b.ty == ty);
+            let lane = Lane::of(c.from.ctype, c.to.ctype);
+            let extend = batches.last().is_some_and(|b| {
+                b.src == c.from.instance && b.dst == c.to.instance && b.lane == lane
+            });
             if !extend {
                 batches.push(Batch {
                     src: c.from.instance,
                     dst: c.to.instance,
-                    ty,
+                    lane,
                     src_vrs: Vec::new(),
                     dst_vrs: Vec::new(),
                     reals: Vec::new(),
                     ints: Vec::new(),
+                    f32s: Vec::new(),
+                    wides: Vec::new(),
                     conns: Vec::new(),
                 });
             }
-            if ty == BaseType::Real {
+            if lane == Lane::Real {
                 let var =
                     &sys.instances[c.from.instance].description.model_variables[c.from.var_index];
                 in_estimate.push(var.variability != nsa_fmi2::description::Variability::Constant);
@@ -181,11 +223,13 @@ impl Bus {
             if let Some(b) = batches.last_mut() {
                 b.src_vrs.push(c.from.vr);
                 b.dst_vrs.push(c.to.vr);
-                match ty {
-                    BaseType::Real => {
+                match lane {
+                    Lane::Real => {
                         b.reals.push(0.0);
                         b.conns.push(ci);
                     }
+                    Lane::Float32 => b.f32s.push(0.0),
+                    Lane::Int(..) => b.wides.push(0),
                     _ => b.ints.push(0),
                 }
             }
@@ -223,26 +267,42 @@ impl Bus {
 
     fn run_batch(b: &mut Batch, inst: &[Instance]) -> Result<(), (usize, ImportError)> {
         let (src, dst) = (&inst[b.src], &inst[b.dst]);
-        match b.ty {
-            BaseType::Real => {
+        match b.lane {
+            Lane::Real => {
                 src.get_real(&b.src_vrs, &mut b.reals)
                     .map_err(|e| (b.src, e))?;
                 dst.set_real(&b.dst_vrs, &b.reals).map_err(|e| (b.dst, e))
             }
-            BaseType::Integer => {
+            Lane::Integer => {
                 src.get_integer(&b.src_vrs, &mut b.ints)
                     .map_err(|e| (b.src, e))?;
                 dst.set_integer(&b.dst_vrs, &b.ints).map_err(|e| (b.dst, e))
             }
-            BaseType::Boolean => {
+            Lane::Boolean => {
                 src.get_boolean(&b.src_vrs, &mut b.ints)
                     .map_err(|e| (b.src, e))?;
                 dst.set_boolean(&b.dst_vrs, &b.ints).map_err(|e| (b.dst, e))
             }
-            _ => {
+            Lane::Float32 => {
+                src.get_float32(&b.src_vrs, &mut b.f32s)
+                    .map_err(|e| (b.src, e))?;
+                dst.set_float32(&b.dst_vrs, &b.f32s).map_err(|e| (b.dst, e))
+            }
+            Lane::Int(from, to) => {
+                src.get_int(from, &b.src_vrs, &mut b.wides)
+                    .map_err(|e| (b.src, e))?;
+                dst.set_int(to, &b.dst_vrs, &b.wides)
+                    .map_err(|e| (b.dst, e))
+            }
+            Lane::String => {
                 let v = src.get_string(&b.src_vrs).map_err(|e| (b.src, e))?;
                 let refs: Vec<&str> = v.iter().map(String::as_str).collect();
                 dst.set_string(&b.dst_vrs, &refs).map_err(|e| (b.dst, e))
+            }
+            Lane::Binary => {
+                let v = src.get_binary(&b.src_vrs).map_err(|e| (b.src, e))?;
+                let refs: Vec<&[u8]> = v.iter().map(Vec::as_slice).collect();
+                dst.set_binary(&b.dst_vrs, &refs).map_err(|e| (b.dst, e))
             }
         }
     }
@@ -405,6 +465,8 @@ struct ProbeGroup {
     int_cols: Vec<usize>,
     bool_vrs: Vec<u32>,
     bool_cols: Vec<usize>,
+    /// FMI 3.0's Float32 and other integer types: (C type, vr, column), read one by one.
+    other: Vec<(BaseType, u32, usize)>,
 }
 
 impl Probe {
@@ -419,7 +481,7 @@ impl Probe {
         };
         for (j, r) in sys.recorded.iter().enumerate() {
             let g = &mut per_instance[r.instance];
-            match r.base.c_type() {
+            match r.ctype {
                 BaseType::Real => {
                     g.real_vrs.push(r.vr);
                     g.real_cols.push(j);
@@ -428,10 +490,12 @@ impl Probe {
                     g.int_vrs.push(r.vr);
                     g.int_cols.push(j);
                 }
-                _ => {
+                BaseType::Boolean => {
                     g.bool_vrs.push(r.vr);
                     g.bool_cols.push(j);
                 }
+                // Float32 and the integers (check.rs records no String or Binary).
+                t => g.other.push((t, r.vr, j)),
             }
             cols.names.push(r.name.clone());
             cols.instance_of.push(r.instance);
@@ -456,13 +520,14 @@ impl Probe {
         )
     }
 
-    /// The first Real column of `self.row` that is not finite or exceeds `limit` in magnitude:
-    /// `(column, value)`. Integer and Boolean columns are not checked (a step counter may
-    /// exceed any limit). No allocation.
+    /// The first Real (or Float32) column of `self.row` that is not finite or exceeds `limit`
+    /// in magnitude: `(column, value)`. Integer and Boolean columns are not checked (a step
+    /// counter may exceed any limit). No allocation.
     #[inline]
     pub fn diverged(&self, limit: f64) -> Option<(usize, f64)> {
         for g in &self.per_instance {
-            for &c in &g.real_cols {
+            let f32_cols = g.other.iter().filter(|o| o.0 == BaseType::Float32);
+            for c in g.real_cols.iter().copied().chain(f32_cols.map(|o| o.2)) {
                 let v = self.row[c];
                 if !v.is_finite() || v.abs() > limit {
                     return Some((c, v));
@@ -502,9 +567,37 @@ impl Probe {
                     self.row[c] = if self.ints[k] != 0 { 1.0 } else { 0.0 };
                 }
             }
+            for &(ty, vr, c) in &g.other {
+                self.row[c] = read_other(&inst[i], ty, vr).map_err(|e| (i, e))?;
+            }
         }
         Ok(())
     }
+}
+
+/// A recorded FMI 3.0 Float32 (exactly, as an f64) or integer of C type `ty`: an integer the
+/// recording's f64 cannot hold exactly (beyond 2^53 in magnitude, as a 64-bit one can be) is
+/// refused, naming it, rather than rounded.
+fn read_other(inst: &Instance, ty: BaseType, vr: u32) -> Result<f64, ImportError> {
+    if ty == BaseType::Float32 {
+        let mut f = [0f32];
+        inst.get_float32(&[vr], &mut f)?;
+        return Ok(f64::from(f[0]));
+    }
+    let mut v = [0i128];
+    inst.get_int(ty, &[vr], &mut v)?;
+    let x = v[0] as f64;
+    if x as i128 != v[0] {
+        return Err(ImportError::Usage {
+            instance: inst.name().to_string(),
+            message: format!(
+                "the {} value {} of value reference {vr} has no exact f64, which the recording holds (it is exact up to 2^53 in magnitude); record another variable",
+                ty.as_str(),
+                v[0]
+            ),
+        });
+    }
+    Ok(x)
 }
 
 /// What a run did.
@@ -523,9 +616,10 @@ pub struct Stats {
     pub terminated: Option<Termination>,
 }
 
-/// An FMU ended the simulation (FMI 2.0 §4.2.2–4.2.3): its `fmi2DoStep` returned
-/// `fmi2Discard` and `fmi2GetBooleanStatus(fmi2Terminated)` was `fmi2True`; the run stops at its
-/// `fmi2LastSuccessfulTime` ([`Termination::time`]) and is a success.
+/// An FMU ended the simulation (FMI 2.0 §4.2.2–4.2.3: its `fmi2DoStep` returned
+/// `fmi2Discard` and `fmi2GetBooleanStatus(fmi2Terminated)` was `fmi2True`; FMI 3.0 §4.2.1:
+/// its `fmi3DoStep` returned `terminateSimulation = true`, whatever the status); the run stops
+/// at its last successful time ([`Termination::time`]) and is a success.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Termination {
     /// The instance that ended the simulation.
@@ -539,14 +633,28 @@ pub struct Termination {
     /// sample at `time` is recorded, since it would mix times (empty in the usual cases: a
     /// single FMU, the adaptive algorithm, or an FMU that ends its step at `t + h`).
     pub elsewhere: Vec<(String, f64)>,
+    /// Whether the instance is an FMI 3.0 one (it said so through `fmi3DoStep`'s
+    /// `terminateSimulation` and `lastSuccessfulTime`).
+    pub fmi3: bool,
 }
 
 impl Termination {
     /// One line for the user: who ended the run, when, and what the last sample is.
     pub fn note(&self) -> String {
+        let how = if self.fmi3 {
+            format!(
+                "its fmi3DoStep returned terminateSimulation = true and lastSuccessfulTime = {}",
+                self.time
+            )
+        } else {
+            format!(
+                "its fmi2DoStep returned fmi2Discard with fmi2Terminated = true and fmi2LastSuccessfulTime = {}",
+                self.time
+            )
+        };
         let mut s = format!(
-            "terminated by instance '{}' at t = {} (its fmi2DoStep returned fmi2Discard with fmi2Terminated = true and fmi2LastSuccessfulTime = {})",
-            self.instance, self.time, self.time
+            "terminated by instance '{}' at t = {} ({how})",
+            self.instance, self.time
         );
         if self.elsewhere.is_empty() {
             s.push_str(&format!("; the last sample is at t = {}", self.time));
@@ -922,6 +1030,7 @@ impl Stepper<'_> {
             },
             last_sample: self.probe.last_t,
             elsewhere,
+            fmi3: self.instances[e.instance].is_fmi3(),
         })
     }
 
@@ -1171,6 +1280,7 @@ impl Stepper<'_> {
                 time: end,
                 last_sample: self.probe.last_t,
                 elsewhere: Vec::new(),
+                fmi3: self.instances[x].is_fmi3(),
             });
         }
         Ok(stats)
@@ -1287,6 +1397,7 @@ impl Stepper<'_> {
             time: t,
             last_sample: t,
             elsewhere: Vec::new(),
+            fmi3: self.instances[x].is_fmi3(),
         }
     }
 

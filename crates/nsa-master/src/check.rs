@@ -22,6 +22,9 @@ pub struct VarRef {
     pub var_index: usize,
     pub vr: u32,
     pub base: BaseType,
+    /// The C type its value is read and written with: [`BaseType::c_type`] for an FMI 2.0
+    /// FMU, [`BaseType::c_type3`] for an FMI 3.0 one (whose Enumerations travel as Int64).
+    pub ctype: BaseType,
     /// `instance.variable`.
     pub name: String,
 }
@@ -40,13 +43,20 @@ pub struct CheckedSource {
     pub signal: Signal,
 }
 
-/// A start value converted to its variable's type.
+/// A start value converted to its variable's C type ([`VarRef::ctype`]).
 #[derive(Debug, Clone, PartialEq)]
 pub enum TypedValue {
     Real(f64),
+    /// FMI 2.0's Integer and Enumeration, FMI 3.0's Int32.
     Integer(i32),
     Boolean(bool),
     String(String),
+    /// FMI 3.0's Float32.
+    Float32(f32),
+    /// FMI 3.0's other integer types (the C type, an Enumeration's being Int64), in range.
+    Int(BaseType, i128),
+    /// FMI 3.0's Binary.
+    Binary(Vec<u8>),
 }
 
 /// One instance with its description and typed start values.
@@ -205,14 +215,22 @@ impl Ctx<'_> {
                 variable: var.to_string(),
                 context: context.to_string(),
             })?;
+        Ok(self.var_ref(i, idx))
+    }
+
+    /// The reference to variable `idx` (0-based) of instance `i`.
+    fn var_ref(&self, i: usize, idx: usize) -> VarRef {
+        let md = self.descs[i];
         let v = &md.model_variables[idx];
-        Ok(VarRef {
+        let base = v.kind.base_type();
+        VarRef {
             instance: i,
             var_index: idx,
             vr: v.value_reference,
-            base: v.kind.base_type(),
-            name: format!("{inst}.{var}"),
-        })
+            base,
+            ctype: base.c_type_in(md.fmi_version.starts_with("3.")),
+            name: format!("{}.{}", self.names[i], v.name),
+        }
     }
 
     fn var(&self, r: &VarRef) -> &nsa_fmi2::description::ScalarVariable {
@@ -231,25 +249,77 @@ impl Ctx<'_> {
     }
 }
 
-fn typed(base: BaseType, v: &StartValue) -> Result<TypedValue, String> {
-    Ok(match (base.c_type(), v) {
+/// `v` as a value of the C type `ctype` (of a variable of base type `base`). An integer type's
+/// value must be in its range; a UInt64 above the range of a TOML integer is written as a
+/// string of digits, a Binary as a string of hex digits (as FMI 3.0's `<Start>` writes it).
+fn typed(base: BaseType, ctype: BaseType, v: &StartValue) -> Result<TypedValue, String> {
+    let int = |i: i128| -> Result<TypedValue, String> {
+        let (lo, hi) = ctype.int_range().unwrap_or((0, -1));
+        if !(lo..=hi).contains(&i) {
+            return Err(format!(
+                "{i} is outside the range of {} ({lo}..={hi})",
+                base.as_str()
+            ));
+        }
+        Ok(match ctype {
+            BaseType::Integer => TypedValue::Integer(i as i32),
+            t => TypedValue::Int(t, i),
+        })
+    };
+    Ok(match (ctype, v) {
         (BaseType::Real, StartValue::Float(x)) => TypedValue::Real(*x),
         (BaseType::Real, StartValue::Int(i)) => TypedValue::Real(*i as f64),
-        (BaseType::Integer, StartValue::Int(i)) => TypedValue::Integer(
-            i32::try_from(*i).map_err(|_| format!("{i} does not fit a 32-bit Integer"))?,
-        ),
+        (BaseType::Float32, StartValue::Float(x)) => float32(*x)?,
+        (BaseType::Float32, StartValue::Int(i)) => float32(*i as f64)?,
+        (t, StartValue::Int(i)) if t.int_range().is_some() => int(*i as i128)?,
+        (t, StartValue::Str(s)) if t.int_range().is_some() && !s.is_empty() => {
+            match s.trim().parse::<i128>() {
+                Ok(i) => int(i)?,
+                Err(_) => {
+                    return Err(format!(
+                        "a {} variable cannot take the value {v}",
+                        base.as_str()
+                    ))
+                }
+            }
+        }
         (BaseType::Boolean, StartValue::Bool(b)) => TypedValue::Boolean(*b),
         (BaseType::Boolean, StartValue::Int(i)) if *i == 0 || *i == 1 => {
             TypedValue::Boolean(*i == 1)
         }
         (BaseType::String, StartValue::Str(s)) => TypedValue::String(s.clone()),
-        (t, v) => {
+        (BaseType::Binary, StartValue::Str(s)) => TypedValue::Binary(hex(s)?),
+        (_, v) => {
             return Err(format!(
                 "a {} variable cannot take the value {v}",
-                t.as_str()
+                base.as_str()
             ))
         }
     })
+}
+
+/// A Float32 start value: the nearest 32-bit float (as FMI 3.0's XML start does), refused
+/// when it overflows.
+fn float32(x: f64) -> Result<TypedValue, String> {
+    let f = x as f32;
+    if x.is_finite() && !f.is_finite() {
+        return Err(format!("{x:?} is outside the range of Float32"));
+    }
+    Ok(TypedValue::Float32(f))
+}
+
+/// A Binary start value written as hex digits (two per byte).
+fn hex(s: &str) -> Result<Vec<u8>, String> {
+    let t = s.trim();
+    if t.len() % 2 != 0 || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(format!(
+            "a Binary value is written as an even number of hex digits, not {s:?}"
+        ));
+    }
+    Ok((0..t.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&t[i..i + 2], 16).unwrap_or(0))
+        .collect())
 }
 
 /// The most macro steps a system file may ask for, `(stop - start) / step` (and the same for
@@ -426,6 +496,8 @@ fn check_connections(
         if ctx.var(&to).causality != Causality::Input {
             return Err(ctx.causality_error(&to, "'input' (a connection's target)", &context));
         }
+        // FMI 2.0 matches C types (an Enumeration feeds an Integer), FMI 3.0 types by name
+        // (Float32 feeds Float32 only); c_type does both, as FMI 3.0's own types are theirs.
         if from.base.c_type() != to.base.c_type() {
             return Err(CheckError::TypeMismatch {
                 file: file.clone(),
@@ -570,7 +642,7 @@ fn check_starts(
                 var.variability.as_str()
             )));
         }
-        let tv = typed(r.base, value).map_err(start_err)?;
+        let tv = typed(r.base, r.ctype, value).map_err(start_err)?;
         let list = &mut all_starts[r.instance];
         list.retain(|(i, _)| *i != r.var_index);
         list.push((r.var_index, tv));
@@ -618,18 +690,23 @@ fn unconnected_inputs(
     warnings
 }
 
-/// The recorded variables: the `record` list as written (numbers only), else every
-/// non-String output of every instance.
+/// The recorded variables: the `record` list as written (numbers only), else every output
+/// of every instance that is a number (no String, no Binary), an FMI 3.0 `<Alias>` (a
+/// variable with the value reference and type of one listed before it) left out.
 fn recorded_variables(ctx: &Ctx<'_>, record: Option<&[String]>) -> Result<Vec<VarRef>, CheckError> {
+    let number = |b: BaseType| !matches!(b, BaseType::String | BaseType::Binary);
     let mut out = Vec::new();
     match record {
         Some(list) => {
             for text in list {
                 let r = ctx.resolve(text, "[simulation] record")?;
-                if r.base == BaseType::String {
+                if !number(r.base) {
                     return Err(CheckError::Settings {
                         file: ctx.file.clone(),
-                        message: format!("record: {text} is a String (only numbers are recorded)"),
+                        message: format!(
+                            "record: {text} is a {} (only numbers are recorded)",
+                            r.base.as_str()
+                        ),
                     });
                 }
                 out.push(r);
@@ -637,19 +714,58 @@ fn recorded_variables(ctx: &Ctx<'_>, record: Option<&[String]>) -> Result<Vec<Va
         }
         None => {
             for (i, md) in ctx.descs.iter().enumerate() {
+                let fmi3 = md.fmi_version.starts_with("3.");
+                let mut seen = std::collections::HashSet::new();
                 for (vi, v) in md.model_variables.iter().enumerate() {
-                    if v.causality == Causality::Output && v.kind.base_type() != BaseType::String {
-                        out.push(VarRef {
-                            instance: i,
-                            var_index: vi,
-                            vr: v.value_reference,
-                            base: v.kind.base_type(),
-                            name: format!("{}.{}", ctx.names[i], v.name),
-                        });
+                    let base = v.kind.base_type();
+                    let alias = fmi3 && !seen.insert((v.value_reference, base));
+                    if v.causality == Causality::Output && number(base) && !alias {
+                        out.push(ctx.var_ref(i, vi));
                     }
                 }
             }
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn start_values_of_fmi3_types_are_typed_and_range_checked() {
+        use BaseType as B;
+        let t = |base: B, v: StartValue| typed(base, base.c_type3(), &v);
+        assert_eq!(
+            t(B::UInt64, StartValue::Str("18446744073709551615".into())),
+            Ok(TypedValue::Int(B::UInt64, u64::MAX as i128))
+        );
+        assert_eq!(
+            t(B::Int8, StartValue::Int(-128)),
+            Ok(TypedValue::Int(B::Int8, -128))
+        );
+        let e = t(B::UInt8, StartValue::Int(256)).expect_err("out of range");
+        assert!(e.contains("256 is outside the range of UInt8"), "{e}");
+        // An FMI 3.0 Enumeration travels as Int64, an FMI 2.0 one as Integer.
+        assert_eq!(
+            t(B::Enumeration, StartValue::Int(2)),
+            Ok(TypedValue::Int(B::Int64, 2))
+        );
+        assert_eq!(
+            typed(B::Enumeration, B::Enumeration.c_type(), &StartValue::Int(2)),
+            Ok(TypedValue::Integer(2))
+        );
+        assert_eq!(
+            t(B::Float32, StartValue::Float(0.1)),
+            Ok(TypedValue::Float32(0.1f32))
+        );
+        assert!(t(B::Float32, StartValue::Float(1e300)).is_err());
+        assert_eq!(
+            t(B::Binary, StartValue::Str("00fF".into())),
+            Ok(TypedValue::Binary(vec![0, 255]))
+        );
+        assert!(t(B::Binary, StartValue::Str("abc".into())).is_err());
+        assert!(t(B::Int16, StartValue::Str("many".into())).is_err());
+    }
 }

@@ -348,6 +348,9 @@ fn set_start(inst: &Instance, vr: u32, v: &TypedValue) -> Result<(), ImportError
         TypedValue::Integer(i) => inst.set_integer(&[vr], &[*i]),
         TypedValue::Boolean(b) => inst.set_boolean(&[vr], &[*b as i32]),
         TypedValue::String(s) => inst.set_string(&[vr], &[s.as_str()]),
+        TypedValue::Float32(x) => inst.set_float32(&[vr], &[*x]),
+        TypedValue::Int(ty, i) => inst.set_int(*ty, &[vr], &[*i]),
+        TypedValue::Binary(b) => inst.set_binary(&[vr], &[b.as_slice()]),
     }
 }
 

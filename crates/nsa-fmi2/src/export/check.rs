@@ -85,13 +85,7 @@ pub fn check_model_description(md: &ModelDescription) -> Vec<String> {
         if v.causality == C::Parameter && !matches!(v.initial, None | Some(Initial::Exact)) {
             errs.push(format!("{who}: a parameter must have initial exact"));
         }
-        let has_start = match &v.kind {
-            VariableType::Real { start, .. } => start.is_some(),
-            VariableType::Integer { start, .. } => start.is_some(),
-            VariableType::Boolean { start, .. } => start.is_some(),
-            VariableType::String { start, .. } => start.is_some(),
-            VariableType::Enumeration { start, .. } => start.is_some(),
-        };
+        let has_start = v.kind.has_start();
         let needs_start = matches!(v.causality, C::Input | C::Parameter)
             || v.initial == Some(Initial::Exact)
             || v.initial == Some(Initial::Approx);

@@ -82,6 +82,23 @@ fn start_min_max(v: &ScalarVariable) -> (String, String, String) {
             String::new(),
             String::new(),
         ),
+        VariableType::Float32 {
+            start, min, max, ..
+        } => (num(start.map(f64::from)), num(*min), num(*max)),
+        VariableType::Int {
+            start, min, max, ..
+        } => {
+            let int = |x: &Option<i128>| x.map(|x| x.to_string()).unwrap_or_default();
+            (int(start), int(min), int(max))
+        }
+        VariableType::Binary { start, .. } => (
+            start
+                .as_ref()
+                .map(|b| b.iter().map(|x| format!("{x:02x}")).collect())
+                .unwrap_or_default(),
+            String::new(),
+            String::new(),
+        ),
     }
 }
 

@@ -3,7 +3,7 @@
 use super::library::{Api, Functions, Functions3, Library};
 use super::logger::{nsa_fmi2_logger, nsa_fmi3_log_message, LogRecord, LogSink};
 use super::{Fmu, ImportError};
-use crate::description::ModelDescription;
+use crate::description::{BaseType, ModelDescription};
 use crate::types::*;
 use crate::types3::{FMI3_FALSE, FMI3_TRUE};
 use std::cell::Cell;
@@ -17,6 +17,9 @@ extern "C" {
     fn calloc(nobj: usize, size: usize) -> *mut c_void;
     fn free(obj: *mut c_void);
 }
+
+/// The longest Binary value [`Instance::get_binary`] copies out of an FMU: 64 MiB.
+pub const MAX_BINARY_BYTES: usize = 64 << 20;
 
 /// How an instance is created.
 #[derive(Debug, Clone)]
@@ -538,58 +541,251 @@ impl Instance {
         self.check(f, s).map(|_| ())
     }
 
-    fn v2(&self, what: &str) -> Result<&Functions, ImportError> {
+    fn v3(&self, what: &str) -> Result<&Functions3, ImportError> {
         match &self.fns {
-            Fns::V2(t) => Ok(t),
-            Fns::V3(_) => Err(self.usage(format!(
-                "{what} is not supported for FMI 3.0 FMUs by this importer"
+            Fns::V3(t) => Ok(t),
+            Fns::V2(_) => Err(self.usage(format!(
+                "{what} is an FMI 3.0 type; this FMU is an FMI 2.0 one"
             ))),
         }
     }
 
-    /// `fmi2GetString` (copied out: the FMU's buffers are only valid until its next call);
-    /// FMI 3.0 strings are refused.
+    /// `fmi2GetString` / `fmi3GetString` (copied out: the FMU's buffers are only valid until
+    /// its next call).
     pub fn get_string(&self, vrs: &[u32]) -> Result<Vec<String>, ImportError> {
-        let t = self.v2("String access")?;
-        let mut ptrs: Vec<fmi2String> = vec![std::ptr::null(); vrs.len()];
-        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
-        // !Sync keep one caller at a time); `vrs` and `ptrs` have `vrs.len()` elements, `ptrs`
-        // writable.
-        let s = unsafe { (t.fmi2GetString)(self.comp, vrs.as_ptr(), vrs.len(), ptrs.as_mut_ptr()) };
-        self.check("fmi2GetString", s)?;
+        let n = vrs.len();
+        let mut ptrs: Vec<fmi2String> = vec![std::ptr::null(); n];
+        // SAFETY: `self.comp` is live (from the instantiate function, freed only in Drop;
+        // `&self` and !Sync keep one caller at a time); `vrs` and `ptrs` have `n` elements,
+        // `ptrs` writable; scalars: nValues = n.
+        let (f, s) = unsafe {
+            match &self.fns {
+                Fns::V2(t) => (
+                    "fmi2GetString",
+                    (t.fmi2GetString)(self.comp, vrs.as_ptr(), n, ptrs.as_mut_ptr()),
+                ),
+                Fns::V3(t) => (
+                    "fmi3GetString",
+                    (t.fmi3GetString)(self.comp, vrs.as_ptr(), n, ptrs.as_mut_ptr(), n),
+                ),
+            }
+        };
+        self.check(f, s)?;
         Ok(ptrs
             .iter()
             .map(|&p| {
                 if p.is_null() {
                     String::new()
                 } else {
-                    // SAFETY: `p` is a non-null string the FMU returned from fmi2GetString,
-                    // valid until its next call into this instance (FMI 2.0 §2.1.7), which
-                    // cannot come before this copy.
+                    // SAFETY: `p` is a non-null string the FMU returned from its GetString,
+                    // valid until its next call into this instance (FMI 2.0 §2.1.7, FMI 3.0
+                    // §2.2.6.2), which cannot come before this copy.
                     unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
                 }
             })
             .collect())
     }
 
-    /// `fmi2SetString`; FMI 3.0 strings are refused.
+    /// `fmi2SetString` / `fmi3SetString`.
     pub fn set_string(&self, vrs: &[u32], values: &[&str]) -> Result<(), ImportError> {
-        self.same_len("fmi2SetString", vrs.len(), values.len())?;
-        let t = self.v2("String access")?;
+        self.same_len("SetString", vrs.len(), values.len())?;
         let owned: Vec<CString> = values
             .iter()
             .map(|v| CString::new(*v).map_err(|_| self.usage("string value contains NUL")))
             .collect::<Result<_, _>>()?;
         let ptrs: Vec<fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
-        // SAFETY: `self.comp` is live (from fmi2Instantiate, freed only in Drop; `&self` and
-        // !Sync keep one caller at a time); `vrs` and `ptrs` have the same length (same_len
-        // checked it), each a NUL-terminated string owned by `owned`, alive across the call.
-        let s = unsafe { (t.fmi2SetString)(self.comp, vrs.as_ptr(), vrs.len(), ptrs.as_ptr()) };
-        self.check("fmi2SetString", s).map(|_| ())
+        let n = vrs.len();
+        // SAFETY: `self.comp` is live (from the instantiate function, freed only in Drop;
+        // `&self` and !Sync keep one caller at a time); `vrs` and `ptrs` have the same length
+        // (same_len checked it), each a NUL-terminated string owned by `owned`, alive across
+        // the call.
+        let (f, s) = unsafe {
+            match &self.fns {
+                Fns::V2(t) => (
+                    "fmi2SetString",
+                    (t.fmi2SetString)(self.comp, vrs.as_ptr(), n, ptrs.as_ptr()),
+                ),
+                Fns::V3(t) => (
+                    "fmi3SetString",
+                    (t.fmi3SetString)(self.comp, vrs.as_ptr(), n, ptrs.as_ptr(), n),
+                ),
+            }
+        };
+        self.check(f, s).map(|_| ())
+    }
+
+    /// `fmi3GetFloat32` (FMI 3.0 only).
+    pub fn get_float32(&self, vrs: &[u32], out: &mut [f32]) -> Result<(), ImportError> {
+        self.same_len("fmi3GetFloat32", vrs.len(), out.len())?;
+        let t = self.v3("Float32")?;
+        let n = vrs.len();
+        // SAFETY: `self.comp` is live (from fmi3InstantiateCoSimulation, freed only in Drop;
+        // `&self` and !Sync keep one caller at a time); `vrs` and `out` are valid for `n`
+        // elements (same_len checked it), `out` writable; scalars: nValues = n.
+        let s = unsafe { (t.fmi3GetFloat32)(self.comp, vrs.as_ptr(), n, out.as_mut_ptr(), n) };
+        self.check("fmi3GetFloat32", s).map(|_| ())
+    }
+
+    /// `fmi3SetFloat32` (FMI 3.0 only).
+    pub fn set_float32(&self, vrs: &[u32], values: &[f32]) -> Result<(), ImportError> {
+        self.same_len("fmi3SetFloat32", vrs.len(), values.len())?;
+        let t = self.v3("Float32")?;
+        let n = vrs.len();
+        // SAFETY: as in get_float32, `values` readable for `n` elements.
+        let s = unsafe { (t.fmi3SetFloat32)(self.comp, vrs.as_ptr(), n, values.as_ptr(), n) };
+        self.check("fmi3SetFloat32", s).map(|_| ())
+    }
+
+    /// The integer variables `vrs` of the C type `ty` into `out`, widened to `i128` (which
+    /// holds every integer type exactly): `ty` is Integer (`fmi2GetInteger`, or FMI 3.0's
+    /// `fmi3GetInt32`), or one of FMI 3.0's Int8, UInt8, Int16, UInt16, UInt32, Int64 (an FMI
+    /// 3.0 Enumeration's C type), UInt64, each read with the getter of its own name.
+    pub fn get_int(&self, ty: BaseType, vrs: &[u32], out: &mut [i128]) -> Result<(), ImportError> {
+        self.same_len("GetInt", vrs.len(), out.len())?;
+        if ty == BaseType::Integer {
+            let mut buf = vec![0i32; vrs.len()];
+            self.get_integer(vrs, &mut buf)?;
+            for (o, v) in out.iter_mut().zip(&buf) {
+                *o = *v as i128;
+            }
+            return Ok(());
+        }
+        let t = self.v3(ty.as_str())?;
+        let n = vrs.len();
+        macro_rules! get {
+            ($f:ident, $c:ty) => {{
+                let mut buf: Vec<$c> = vec![0; n];
+                // SAFETY: `self.comp` is live (from fmi3InstantiateCoSimulation, freed only
+                // in Drop; `&self` and !Sync keep one caller at a time); `vrs` and `buf` are
+                // valid for `n` elements, `buf` writable; scalars: nValues = n.
+                let s = unsafe { (t.$f)(self.comp, vrs.as_ptr(), n, buf.as_mut_ptr(), n) };
+                self.check(stringify!($f), s)?;
+                for (o, v) in out.iter_mut().zip(&buf) {
+                    *o = *v as i128;
+                }
+                Ok(())
+            }};
+        }
+        match ty {
+            BaseType::Int8 => get!(fmi3GetInt8, i8),
+            BaseType::UInt8 => get!(fmi3GetUInt8, u8),
+            BaseType::Int16 => get!(fmi3GetInt16, i16),
+            BaseType::UInt16 => get!(fmi3GetUInt16, u16),
+            BaseType::UInt32 => get!(fmi3GetUInt32, u32),
+            BaseType::Int64 => get!(fmi3GetInt64, i64),
+            BaseType::UInt64 => get!(fmi3GetUInt64, u64),
+            other => Err(self.usage(format!("get_int: {} is no integer C type", other.as_str()))),
+        }
+    }
+
+    /// Sets the integer variables `vrs` of the C type `ty` (see [`Self::get_int`]); a value
+    /// outside the range of `ty` is refused, naming it, before anything is called.
+    pub fn set_int(&self, ty: BaseType, vrs: &[u32], values: &[i128]) -> Result<(), ImportError> {
+        self.same_len("SetInt", vrs.len(), values.len())?;
+        let (lo, hi) = ty
+            .int_range()
+            .ok_or_else(|| self.usage(format!("set_int: {} is no integer C type", ty.as_str())))?;
+        if let Some((vr, v)) = vrs
+            .iter()
+            .zip(values)
+            .find(|(_, v)| !(lo..=hi).contains(*v))
+        {
+            return Err(self.usage(format!(
+                "value {v} for value reference {vr} is outside the range of {} ({lo}..={hi})",
+                ty.as_str()
+            )));
+        }
+        if ty == BaseType::Integer {
+            let buf: Vec<i32> = values.iter().map(|&v| v as i32).collect();
+            return self.set_integer(vrs, &buf);
+        }
+        let t = self.v3(ty.as_str())?;
+        let n = vrs.len();
+        macro_rules! set {
+            ($f:ident, $c:ty) => {{
+                // In range (checked above), so the cast is exact.
+                let buf: Vec<$c> = values.iter().map(|&v| v as $c).collect();
+                // SAFETY: `self.comp` is live (as in get_int); `vrs` and `buf` are valid for
+                // `n` elements; scalars: nValues = n.
+                let s = unsafe { (t.$f)(self.comp, vrs.as_ptr(), n, buf.as_ptr(), n) };
+                self.check(stringify!($f), s).map(|_| ())
+            }};
+        }
+        match ty {
+            BaseType::Int8 => set!(fmi3SetInt8, i8),
+            BaseType::UInt8 => set!(fmi3SetUInt8, u8),
+            BaseType::Int16 => set!(fmi3SetInt16, i16),
+            BaseType::UInt16 => set!(fmi3SetUInt16, u16),
+            BaseType::UInt32 => set!(fmi3SetUInt32, u32),
+            BaseType::Int64 => set!(fmi3SetInt64, i64),
+            BaseType::UInt64 => set!(fmi3SetUInt64, u64),
+            other => Err(self.usage(format!("set_int: {} is no integer C type", other.as_str()))),
+        }
+    }
+
+    /// `fmi3GetBinary` (FMI 3.0 only), copied out (the FMU's buffers are valid until its next
+    /// call); a value longer than [`MAX_BINARY_BYTES`] is refused.
+    pub fn get_binary(&self, vrs: &[u32]) -> Result<Vec<Vec<u8>>, ImportError> {
+        let t = self.v3("Binary")?;
+        let n = vrs.len();
+        let mut sizes = vec![0usize; n];
+        let mut ptrs: Vec<*const u8> = vec![std::ptr::null(); n];
+        // SAFETY: `self.comp` is live (from fmi3InstantiateCoSimulation, freed only in Drop;
+        // `&self` and !Sync keep one caller at a time); `vrs`, `sizes` and `ptrs` have `n`
+        // elements, the latter two writable; scalars: nValues = n.
+        let s = unsafe {
+            (t.fmi3GetBinary)(
+                self.comp,
+                vrs.as_ptr(),
+                n,
+                sizes.as_mut_ptr(),
+                ptrs.as_mut_ptr(),
+                n,
+            )
+        };
+        self.check("fmi3GetBinary", s)?;
+        let mut out = Vec::with_capacity(n);
+        for ((vr, &size), &p) in vrs.iter().zip(&sizes).zip(&ptrs) {
+            if size > MAX_BINARY_BYTES {
+                return Err(self.usage(format!(
+                    "fmi3GetBinary: value reference {vr} has {size} bytes, more than {MAX_BINARY_BYTES}"
+                )));
+            }
+            if size == 0 {
+                out.push(Vec::new());
+            } else if p.is_null() {
+                return Err(self.usage(format!(
+                    "fmi3GetBinary: value reference {vr} has {size} bytes at NULL"
+                )));
+            } else {
+                // SAFETY: the FMU returned `size` bytes at the non-null `p`, valid until its
+                // next call into this instance (FMI 3.0 §2.2.6.2), which cannot come before
+                // this copy.
+                out.push(unsafe { std::slice::from_raw_parts(p, size) }.to_vec());
+            }
+        }
+        Ok(out)
+    }
+
+    /// `fmi3SetBinary` (FMI 3.0 only).
+    pub fn set_binary(&self, vrs: &[u32], values: &[&[u8]]) -> Result<(), ImportError> {
+        self.same_len("fmi3SetBinary", vrs.len(), values.len())?;
+        let t = self.v3("Binary")?;
+        let n = vrs.len();
+        let sizes: Vec<usize> = values.iter().map(|v| v.len()).collect();
+        let ptrs: Vec<*const u8> = values.iter().map(|v| v.as_ptr()).collect();
+        // SAFETY: `self.comp` is live (as in get_binary); `vrs`, `sizes` and `ptrs` have `n`
+        // elements, each pointer readable for its size (borrowed from `values` across the
+        // call); scalars: nValues = n.
+        let s = unsafe {
+            (t.fmi3SetBinary)(self.comp, vrs.as_ptr(), n, sizes.as_ptr(), ptrs.as_ptr(), n)
+        };
+        self.check("fmi3SetBinary", s).map(|_| ())
     }
 
     /// `fmi2DoStep(t, h, noSetFMUStatePriorToCurrentPoint)`, or `fmi3DoStep`, whose outputs
-    /// map to the same status: `earlyReturn` (the step ended before `t + h`) is
+    /// map to the same status: `earlyReturn` (the step ended before `t + h`) or
+    /// `terminateSimulation` (the FMU ends the simulation, also with `fmi3OK`) is
     /// [`StepStatus::Discard`], with `lastSuccessfulTime` and `terminateSimulation` kept for
     /// [`Self::last_successful_time`] and [`Self::terminated_status`].
     #[inline]
@@ -650,10 +846,13 @@ impl Instance {
             flag(early, "earlyReturn")?,
         );
         self.last_step.set((terminate, last));
+        // An FMU that asks to end the simulation has ended its step (at lastSuccessfulTime,
+        // FMI 3.0 §4.2.1) whatever the status says: no further fmi3DoStep may follow, as after
+        // FMI 2.0's fmi2Discard with fmi2Terminated.
+        let ended = early || terminate;
         match s {
-            fmi2Status::fmi2OK if early => Ok(StepStatus::Discard),
+            fmi2Status::fmi2OK | fmi2Status::fmi2Warning if ended => Ok(StepStatus::Discard),
             fmi2Status::fmi2OK => Ok(StepStatus::Ok),
-            fmi2Status::fmi2Warning if early => Ok(StepStatus::Discard),
             fmi2Status::fmi2Warning => Ok(StepStatus::Warning),
             fmi2Status::fmi2Discard => Ok(StepStatus::Discard),
             _ => Err(self.call_error("fmi3DoStep", s)),

@@ -104,8 +104,9 @@ function_table! {
 }
 
 function_table! {
-    /// The FMI 3.0 co-simulation functions the importer calls (scalar Float64, Int32 and
-    /// Boolean access, FMU state, one step): what an FMI 3.0 binary must export to be imported.
+    /// The FMI 3.0 co-simulation functions the importer calls (scalar access to every type but
+    /// Clock, FMU state, one step): what an FMI 3.0 binary must export to be imported (the
+    /// standard requires every one of them; an FMU without a type returns an error there).
     Functions3, "FMI 3.0";
     fmi3GetVersion: fmi3GetVersionTYPE,
     fmi3SetDebugLogging: fmi3SetDebugLoggingTYPE,
@@ -121,6 +122,26 @@ function_table! {
     fmi3SetFloat64: fmi3SetFloat64TYPE,
     fmi3SetInt32: fmi3SetInt32TYPE,
     fmi3SetBoolean: fmi3SetBooleanTYPE,
+    fmi3GetFloat32: fmi3GetFloat32TYPE,
+    fmi3SetFloat32: fmi3SetFloat32TYPE,
+    fmi3GetInt8: fmi3GetInt8TYPE,
+    fmi3SetInt8: fmi3SetInt8TYPE,
+    fmi3GetUInt8: fmi3GetUInt8TYPE,
+    fmi3SetUInt8: fmi3SetUInt8TYPE,
+    fmi3GetInt16: fmi3GetInt16TYPE,
+    fmi3SetInt16: fmi3SetInt16TYPE,
+    fmi3GetUInt16: fmi3GetUInt16TYPE,
+    fmi3SetUInt16: fmi3SetUInt16TYPE,
+    fmi3GetUInt32: fmi3GetUInt32TYPE,
+    fmi3SetUInt32: fmi3SetUInt32TYPE,
+    fmi3GetInt64: fmi3GetInt64TYPE,
+    fmi3SetInt64: fmi3SetInt64TYPE,
+    fmi3GetUInt64: fmi3GetUInt64TYPE,
+    fmi3SetUInt64: fmi3SetUInt64TYPE,
+    fmi3GetString: fmi3GetStringTYPE,
+    fmi3SetString: fmi3SetStringTYPE,
+    fmi3GetBinary: fmi3GetBinaryTYPE,
+    fmi3SetBinary: fmi3SetBinaryTYPE,
     fmi3GetFMUState: fmi3GetFMUStateTYPE,
     fmi3SetFMUState: fmi3SetFMUStateTYPE,
     fmi3FreeFMUState: fmi3FreeFMUStateTYPE,

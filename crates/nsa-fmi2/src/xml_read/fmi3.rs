@@ -2,28 +2,37 @@
 //! ([`ModelDescription`], `fmi_version` "3.0", the instantiation token as `guid`): what the
 //! packager checks its own FMI 3.0 output with, and the first piece of FMI 3.0 import.
 //!
-//! The data model has FMI 2.0's types, so `Float64`/`Float32` variables and types become Real,
-//! `Int32` Integer, and Boolean, String, Enumeration stay; the other FMI 3.0 types (the 8-, 16-
-//! and 64-bit and unsigned integers, Binary, Clock), arrays (`<Dimension>`) and aliases are
-//! refused with the variable and the reason. ModelStructure's value references become FMI
-//! 2.0's 1-based indices; the independent variable is kept (causality `independent`).
+//! Every FMI 3.0 scalar type but Clock is held: `Float64` is FMI 2.0's Real, `Int32` its
+//! Integer, Boolean, String and Enumeration stay, and `Float32`, the 8-, 16- and 64-bit and
+//! unsigned integers and `Binary` have their own [`VariableType`]s. A Clock variable and arrays
+//! (`<Dimension>`) are refused with the variable and the reason. An `<Alias>` becomes a
+//! variable of its own name with the value reference, type and causality of the variable it
+//! aliases (its own description and display unit), listed after all the others.
+//! ModelStructure's value references become FMI 2.0's 1-based indices; the independent
+//! variable is kept (causality `independent`).
 
 use super::*;
 
 /// FMI 3.0's variable (and `<...Type>`) element names the data model holds.
-const TYPES3: [(&str, BaseType); 6] = [
+const TYPES3: [(&str, BaseType); 14] = [
     ("Float64", BaseType::Real),
-    ("Float32", BaseType::Real),
+    ("Float32", BaseType::Float32),
+    ("Int8", BaseType::Int8),
+    ("UInt8", BaseType::UInt8),
+    ("Int16", BaseType::Int16),
+    ("UInt16", BaseType::UInt16),
     ("Int32", BaseType::Integer),
+    ("UInt32", BaseType::UInt32),
+    ("Int64", BaseType::Int64),
+    ("UInt64", BaseType::UInt64),
     ("Boolean", BaseType::Boolean),
     ("String", BaseType::String),
+    ("Binary", BaseType::Binary),
     ("Enumeration", BaseType::Enumeration),
 ];
 
-/// The other FMI 3.0 variable elements (refused with their name).
-const OTHER_TYPES3: [&str; 9] = [
-    "Int8", "UInt8", "Int16", "UInt16", "UInt32", "Int64", "UInt64", "Binary", "Clock",
-];
+/// The FMI 3.0 variable element the data model does not hold (refused with the variable).
+const CLOCK: &str = "Clock";
 
 fn base3(name: &str) -> Option<BaseType> {
     TYPES3.iter().find(|(n, _)| *n == name).map(|(_, b)| *b)
@@ -52,12 +61,16 @@ fn read_type3(t: &Elem) -> Result<Option<SimpleType>, XmlError> {
     let Some(kind) = t.name.strip_suffix("Type") else {
         return Ok(None);
     };
+    if kind == CLOCK {
+        // Not held; a variable of this type is refused by name (read_variable3).
+        return Ok(None);
+    }
     let Some(base_type) = base3(kind) else {
         return Err(XmlError::Invalid {
             line: t.line,
             element: t.name.clone(),
             message: format!(
-                "type '{}': {kind} is not among the types this reader holds (Float64, Float32, Int32, Boolean, String, Enumeration)",
+                "type '{}': {kind} is not an FMI 3.0 type",
                 t.attr("name").unwrap_or("?")
             ),
         });
@@ -92,15 +105,12 @@ fn read_variable3(v: &Elem) -> Result<ScalarVariable, XmlError> {
     };
     let base = base3(&v.name).ok_or_else(|| {
         refuse(format!(
-            "type {} is not among the types this reader holds (Float64, Float32, Int32, Boolean, String, Enumeration)",
+            "{} variables are not supported (clocks need event mode and scheduled execution, which this importer does not provide)",
             v.name
         ))
     })?;
     if v.child("Dimension").is_some() {
         return Err(refuse("arrays (<Dimension>) are not supported".into()));
-    }
-    if v.child("Alias").is_some() {
-        return Err(refuse("aliases (<Alias>) are not supported".into()));
     }
     let vr_text = v.required("valueReference")?;
     let value_reference = vr_text
@@ -121,7 +131,7 @@ fn read_variable3(v: &Elem) -> Result<ScalarVariable, XmlError> {
         Some(c) => Some(Initial::parse(c).ok_or_else(|| v.invalid("initial", c, "unknown"))?),
     };
     // FMI 3.0: a Float64's `derivative` is a value reference (mapped to FMI 2.0's index by
-    // the caller); a String's start is a <Start value="..."/> child.
+    // the caller); a String's or Binary's start is a <Start value="..."/> child.
     let string_start = v
         .child("Start")
         .and_then(|s| s.attr("value"))
@@ -139,6 +149,29 @@ fn read_variable3(v: &Elem) -> Result<ScalarVariable, XmlError> {
             .boolean("canHandleMultipleSetPerTimeInstant")?,
         kind,
     })
+}
+
+/// The variable an `<Alias>` of `of` names: `of` with the alias's name, description and
+/// display unit (FMI 3.0 §2.4.7.1).
+fn alias(of: &ScalarVariable, a: &Elem) -> Result<ScalarVariable, XmlError> {
+    let mut var = of.clone();
+    var.name = a.required("name")?.to_string();
+    var.description = a.attr("description").map(str::to_string);
+    let du = a.attr("displayUnit").map(str::to_string);
+    match &mut var.kind {
+        VariableType::Real { display_unit, .. } | VariableType::Float32 { display_unit, .. } => {
+            *display_unit = du
+        }
+        _ if du.is_some() => {
+            return Err(a.invalid(
+                "displayUnit",
+                du.as_deref().unwrap_or_default(),
+                format!("alias of '{}', which is not a float", of.name),
+            ))
+        }
+        _ => {}
+    }
+    Ok(var)
 }
 
 /// `<Output>`, `<ContinuousStateDerivative>` or `<InitialUnknown>` entries, value references
@@ -172,27 +205,7 @@ fn read_unknowns3(
                     .collect::<Result<Vec<_>, _>>()?,
             ),
         };
-        let dependencies_kind = u
-            .attr("dependenciesKind")
-            .map(|k| k.split_whitespace().map(str::to_string).collect::<Vec<_>>());
-        if let (Some(d), Some(k)) = (&dependencies, &dependencies_kind) {
-            if d.len() != k.len() {
-                return Err(XmlError::Invalid {
-                    line: u.line,
-                    element: u.name.clone(),
-                    message: format!(
-                        "dependencies has {} entries but dependenciesKind has {}",
-                        d.len(),
-                        k.len()
-                    ),
-                });
-            }
-        }
-        out.push(Unknown {
-            index: at,
-            dependencies,
-            dependencies_kind,
-        });
+        out.push(unknown(u, at, dependencies)?);
     }
     Ok(out)
 }
@@ -211,32 +224,9 @@ pub fn parse_model_description3(text: &str) -> Result<ModelDescription, XmlError
             "this reader reads FMI 3.0 model descriptions",
         ));
     }
-    let mut md = ModelDescription {
-        fmi_version,
-        model_name: root.required("modelName")?.to_string(),
-        guid: root.required("instantiationToken")?.to_string(),
-        description: root.attr("description").map(str::to_string),
-        author: root.attr("author").map(str::to_string),
-        version: root.attr("version").map(str::to_string),
-        copyright: root.attr("copyright").map(str::to_string),
-        license: root.attr("license").map(str::to_string),
-        generation_tool: root.attr("generationTool").map(str::to_string),
-        generation_date_and_time: root.attr("generationDateAndTime").map(str::to_string),
-        variable_naming_convention: root.attr("variableNamingConvention").map(str::to_string),
-        ..Default::default()
-    };
+    let mut md = read_header(&root, fmi_version, "instantiationToken")?;
     if let Some(cs) = root.child("CoSimulation") {
         md.co_simulation = Some(read_co_simulation3(cs)?);
-    }
-    if let Some(me) = root.child("ModelExchange") {
-        md.model_exchange = Some(ModelExchange {
-            model_identifier: me.required("modelIdentifier")?.to_string(),
-        });
-    }
-    if let Some(units) = root.child("UnitDefinitions") {
-        for u in units.children_named("Unit") {
-            md.unit_definitions.push(read_unit(u)?);
-        }
     }
     if let Some(types) = root.child("TypeDefinitions") {
         for t in &types.children {
@@ -244,14 +234,6 @@ pub fn parse_model_description3(text: &str) -> Result<ModelDescription, XmlError
                 md.type_definitions.push(st);
             }
         }
-    }
-    if let Some(de) = root.child("DefaultExperiment") {
-        md.default_experiment = Some(DefaultExperiment {
-            start_time: de.real("startTime")?,
-            stop_time: de.real("stopTime")?,
-            tolerance: de.real("tolerance")?,
-            step_size: de.real("stepSize")?,
-        });
     }
     let missing = |what: &str| XmlError::Invalid {
         line: root.line,
@@ -262,11 +244,15 @@ pub fn parse_model_description3(text: &str) -> Result<ModelDescription, XmlError
         .child("ModelVariables")
         .ok_or_else(|| missing("ModelVariables"))?;
     let mut index = std::collections::HashMap::new();
+    let mut aliases = Vec::new();
     for v in &vars.children {
-        if base3(&v.name).is_none() && !OTHER_TYPES3.contains(&v.name.as_str()) {
+        if base3(&v.name).is_none() && v.name != CLOCK {
             continue; // annotations and the like
         }
         let var = read_variable3(v)?;
+        for a in v.children_named("Alias") {
+            aliases.push((a, alias(&var, a)?));
+        }
         check_display_unit(&md, &var, v)?;
         if index
             .insert(var.value_reference, md.model_variables.len() + 1)
@@ -278,6 +264,10 @@ pub fn parse_model_description3(text: &str) -> Result<ModelDescription, XmlError
                 "used by another variable (FMI 3.0 value references are unique)",
             ));
         }
+        md.model_variables.push(var);
+    }
+    for (a, var) in aliases {
+        check_display_unit(&md, &var, a)?;
         md.model_variables.push(var);
     }
     for var in &mut md.model_variables {
@@ -298,4 +288,88 @@ pub fn parse_model_description3(text: &str) -> Result<ModelDescription, XmlError
         initial_unknowns: read_unknowns3(ms, "InitialUnknown", &index)?,
     };
     Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MD: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="T" instantiationToken="{t}">
+  <CoSimulation modelIdentifier="T"/>
+  <TypeDefinitions>
+    <EnumerationType name="E"><Item name="a" value="1"/></EnumerationType>
+    <ClockType name="C"/>
+  </TypeDefinitions>
+  <ModelVariables>
+    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>
+    <Float32 name="f" valueReference="1" causality="input" start="0.1"/>
+    <Int8 name="i8" valueReference="2" causality="input" start="-128"/>
+    <UInt64 name="u64" valueReference="3" causality="input" start="18446744073709551615"/>
+    <Binary name="b" valueReference="4" causality="input"><Start value="666f6F"/></Binary>
+    <Enumeration name="e" valueReference="5" causality="input" declaredType="E" start="1"/>
+    <Float64 name="h" valueReference="6" causality="output">
+      <Alias name="h_alias" description="the same"/>
+    </Float64>
+  </ModelVariables>
+  <ModelStructure><Output valueReference="6"/></ModelStructure>
+</fmiModelDescription>
+"#;
+
+    #[test]
+    fn every_scalar_type_but_clock_is_read_with_its_start_value_and_aliases_become_variables() {
+        let md = parse_model_description3(MD).expect("parses");
+        let kind = |n: &str| md.variable(n).expect(n).kind.clone();
+        assert!(matches!(kind("f"), VariableType::Float32 { start: Some(x), .. } if x == 0.1f32));
+        assert!(matches!(
+            kind("i8"),
+            VariableType::Int {
+                ty: BaseType::Int8,
+                start: Some(-128),
+                ..
+            }
+        ));
+        assert!(matches!(
+            kind("u64"),
+            VariableType::Int { ty: BaseType::UInt64, start: Some(s), .. } if s == u64::MAX as i128
+        ));
+        assert!(matches!(kind("b"), VariableType::Binary { start: Some(s), .. } if s == b"foo"));
+        assert_eq!(kind("e").base_type().c_type3(), BaseType::Int64);
+        let alias = md.variable("h_alias").expect("alias");
+        assert_eq!(alias.value_reference, 6);
+        assert_eq!(alias.causality, Causality::Output);
+        assert_eq!(alias.description.as_deref(), Some("the same"));
+        // The alias comes after the variables; ModelStructure points at `h`.
+        assert_eq!(
+            md.model_variables.last().map(|v| v.name.as_str()),
+            Some("h_alias")
+        );
+        assert_eq!(
+            md.model_structure.outputs[0].index,
+            md.index_of("h").expect("h")
+        );
+    }
+
+    #[test]
+    fn a_clock_an_out_of_range_start_and_a_bad_hex_are_refused_naming_the_variable() {
+        let clock = MD.replace(
+            r#"<Float64 name="h""#,
+            r#"<Clock name="tick" valueReference="7" causality="input" declaredType="C" intervalVariability="constant"/>
+    <Float64 name="h""#,
+        );
+        let e = parse_model_description3(&clock)
+            .expect_err("a clock")
+            .to_string();
+        assert!(e.contains("variable 'tick'") && e.contains("Clock"), "{e}");
+        let wide = MD.replace(r#"start="-128""#, r#"start="-129""#);
+        let e = parse_model_description3(&wide)
+            .expect_err("out of range")
+            .to_string();
+        assert!(e.contains("-129") && e.contains("Int8"), "{e}");
+        let hex = MD.replace("666f6F", "666f6");
+        let e = parse_model_description3(&hex)
+            .expect_err("odd hex")
+            .to_string();
+        assert!(e.contains("hex"), "{e}");
+    }
 }

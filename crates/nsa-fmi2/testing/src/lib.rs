@@ -224,15 +224,28 @@ impl Lib {
 /// directory kept for the whole test binary.
 pub fn oscillator_fmu() -> &'static Path {
     static FMU: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
-    &FMU.get_or_init(|| {
-        let so = build_release(&["nsa-fmi2-fixture-oscillator"])
-            .join("libnsa_fmi2_fixture_oscillator.so");
-        let dir = tempfile::tempdir().expect("tempdir");
-        let fmu = nsa_fmi2::export::package::package_library(&so, dir.path())
-            .unwrap_or_else(|e| panic!("{e}"));
-        (dir, fmu)
-    })
-    .1
+    &FMU.get_or_init(|| package_oscillator(nsa_fmi2::export::package::FmiVersion::V2))
+        .1
+}
+
+/// The oscillator fixture packaged as an FMI 3.0 archive (`Oscillator.fmu` with
+/// `binaries/x86_64-linux/`; the same library, built once), in its own directory kept for the
+/// whole test binary.
+pub fn oscillator_fmu3() -> &'static Path {
+    static FMU: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    &FMU.get_or_init(|| package_oscillator(nsa_fmi2::export::package::FmiVersion::V3))
+        .1
+}
+
+fn package_oscillator(
+    version: nsa_fmi2::export::package::FmiVersion,
+) -> (tempfile::TempDir, PathBuf) {
+    let so =
+        build_release(&["nsa-fmi2-fixture-oscillator"]).join("libnsa_fmi2_fixture_oscillator.so");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let fmu = nsa_fmi2::export::package::package_library_as(&so, dir.path(), version)
+        .unwrap_or_else(|e| panic!("{e}"));
+    (dir, fmu)
 }
 
 /// Checks that every declaration of an FMU's variable table (name, description, unit,

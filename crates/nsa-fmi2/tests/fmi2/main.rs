@@ -18,3 +18,4 @@ mod export_xml;
 mod features;
 mod import_cache;
 mod import_fmu;
+mod import_reference;

@@ -102,6 +102,14 @@ fn type_element(
                 esc(declared_type)
             ))
         }
+        VariableType::Float32 { .. } | VariableType::Int { .. } => Err(ssp_err(
+            file,
+            format!(
+                "instance '{iname}': variable '{}' is an FMI 3.0 {}, for which SSP 1.0 has no connector type",
+                v.name,
+                v.kind.base_type().as_str()
+            ),
+        )),
         k => Ok(format!("<ssc:{}/>", k.base_type().as_str())),
     }
 }

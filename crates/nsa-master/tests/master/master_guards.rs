@@ -9,7 +9,7 @@ use nsa_master::algorithm::RunError;
 use nsa_master::{run_file, MasterError, RunOptions};
 use std::path::{Path, PathBuf};
 
-use nsa_fmi2_testing::oscillator_fmu;
+use nsa_fmi2_testing::{oscillator_fmu, oscillator_fmu3};
 
 struct Env {
     dir: tempfile::TempDir,
@@ -110,6 +110,50 @@ fn an_fmu_ends_the_run_at_its_last_successful_time_in_every_algorithm() {
         let (t, _) = last_row(&r);
         assert!((t - 0.3).abs() < 1e-12, "{alg}: last sample at {t}");
         assert!(r.traces.time.iter().all(|&x| x <= 0.3 + 1e-12), "{alg}");
+    }
+}
+
+/// FMI 3.0 §4.2.1: the oscillator's FMI 3.0 archive ends the simulation through
+/// `fmi3DoStep`'s `terminateSimulation` (with `fmi3OK` and `lastSuccessfulTime`, not a
+/// discard): the run stops there as it does for the FMI 2.0 archive, in every algorithm, with
+/// the same samples bit for bit, and the note names the FMI 3.0 outputs. (A master that reads
+/// only the status steps on and the FMU refuses the next step.)
+#[test]
+fn an_fmi3_fmu_ends_the_run_through_terminate_simulation_as_the_fmi2_one_does() {
+    let env = Env::new();
+    let fmi3 = oscillator_fmu3().display().to_string();
+    for alg in ["jacobi", "gauss-seidel", "adaptive"] {
+        for (stop_at, oi) in [(0.25, 0.1), (0.3, 0.2)] {
+            let sys2 = single(&env, alg, stop_at, 1.0, oi);
+            let text = std::fs::read_to_string(&sys2)
+                .expect("read")
+                .replace(&oscillator_fmu().display().to_string(), &fmi3);
+            let sys3 = env.system(&format!("fmi3-{alg}-{stop_at}.toml"), &text);
+            let r2 = env
+                .run(&sys2, &opts())
+                .unwrap_or_else(|e| panic!("{alg}: {e}"));
+            let r3 = env
+                .run(&sys3, &opts())
+                .unwrap_or_else(|e| panic!("{alg} FMI 3.0: {e}"));
+            let (t2, t3) = (
+                r2.terminated.as_ref().expect("FMI 2.0 terminated"),
+                r3.terminated.as_ref().expect("FMI 3.0 terminated"),
+            );
+            assert_eq!(
+                (t3.time, t3.last_sample, &t3.elsewhere),
+                (t2.time, t2.last_sample, &t2.elsewhere),
+                "{alg} {stop_at}"
+            );
+            assert_eq!(r3.traces, r2.traces, "{alg} {stop_at}");
+            assert_eq!(r3.stats.end_time, r2.stats.end_time, "{alg} {stop_at}");
+            assert!(
+                r3.notes.iter().any(|n| n.contains(
+                    "its fmi3DoStep returned terminateSimulation = true and lastSuccessfulTime"
+                )),
+                "{alg}: {:?}",
+                r3.notes
+            );
+        }
     }
 }
 

@@ -28,13 +28,7 @@ fn flag(b: fmi3Boolean) -> bool {
 
 /// The FMI 3.0 name of a base type (the variable element of `modelDescription.xml`).
 fn type_name3(b: BaseType) -> &'static str {
-    match b {
-        BaseType::Real => "Float64",
-        BaseType::Integer => "Int32",
-        BaseType::Boolean => "Boolean",
-        BaseType::String => "String",
-        BaseType::Enumeration => "Enumeration",
-    }
+    crate::xml_write::fmi3_type_name(b)
 }
 
 impl<M: Exported> Instance<M> {
