@@ -419,3 +419,63 @@ fn every_fmi3_function_is_exported() {
         .xml3
         .contains(&format!(r#"instantiationToken="{}""#, guid())));
 }
+
+/// FMI 3.0 §4.2.1: a model that ends the simulation (the fixture's `stop_at` = 0.25) inside
+/// the step 0.2 -> 0.3 makes fmi3DoStep return fmi3OK with `terminateSimulation` true and
+/// `lastSuccessfulTime` 0.25; `earlyReturn` is true only if the importer allowed early
+/// return. The instance then refuses a further step and accepts fmi3Terminate; the steps
+/// before carry no flag.
+#[test]
+fn a_model_ends_the_simulation_through_terminate_simulation() {
+    use nsa_fmi2_testing::fmi3::{logger3, Inst3};
+    use nsa_fmi2_testing::Log;
+    use std::ffi::CString;
+    let a = api3();
+    let token = CString::new(guid()).unwrap();
+    for early_allowed in [FMI3_FALSE, FMI3_TRUE] {
+        let log = Box::new(Log::default());
+        let c = unsafe {
+            (a.fmi3InstantiateCoSimulation)(
+                c"ends".as_ptr(),
+                token.as_ptr(),
+                c"".as_ptr(),
+                FMI3_FALSE,
+                FMI3_FALSE,
+                FMI3_FALSE,
+                early_allowed,
+                std::ptr::null(),
+                0,
+                &*log as *const Log as *mut std::ffi::c_void,
+                logger3(),
+                None,
+            )
+        };
+        assert!(!c.is_null());
+        let i = Inst3 { api: a, c, log };
+        assert_eq!(i.set_f64(&[vr("stop_at")], &[0.25]), fmi3OK);
+        unsafe {
+            assert_eq!(
+                (a.fmi3EnterInitializationMode)(i.c, FMI3_FALSE, 0.0, 0.0, FMI3_FALSE, 0.0),
+                fmi3OK
+            );
+            assert_eq!((a.fmi3ExitInitializationMode)(i.c), fmi3OK);
+        }
+        for t in [0.0, 0.1] {
+            let r = i.step(t, 0.1);
+            assert_eq!(
+                (r.status, r.terminate, r.early_return),
+                (fmi3OK, false, false)
+            );
+        }
+        let r = i.step(0.2, 0.1);
+        assert_eq!(r.status, fmi3OK, "{early_allowed}");
+        assert!(r.terminate, "{early_allowed}");
+        assert_eq!(r.early_return, early_allowed == FMI3_TRUE);
+        assert_eq!(r.last_successful_time, 0.25);
+        assert!(!r.event_handling_needed);
+        i.log
+            .expect("ends the simulation at t = 0.25 (terminateSimulation)");
+        assert_eq!(i.step(0.25, 0.1).status, fmi3Error);
+        assert_eq!(unsafe { (a.fmi3Terminate)(i.c) }, fmi3OK);
+    }
+}

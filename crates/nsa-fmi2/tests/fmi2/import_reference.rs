@@ -5,16 +5,20 @@
 //! getter: Float32, each integer type at the ends of its range (a UInt64 read through the Int64
 //! getter would come back negative), Enumeration as Int64, String and Binary. Without the
 //! built FMU the test says so and passes (CI has no checkout of the Reference FMUs).
+//!
+//! `Resource` reads `y.txt` from the resource path it is instantiated with, which FMI 3.0
+//! wants as a file-system path ending in `/` (it appends the file name): its output `y` is the
+//! file's first byte only if the importer passes it so.
 
 use nsa_fmi2::description::BaseType;
 use nsa_fmi2::import::{Fmu, InstanceOptions, OpenOptions};
 use std::path::PathBuf;
 
-fn feedthrough3() -> Option<PathBuf> {
+fn reference3(model: &str) -> Option<PathBuf> {
     let dir = std::env::var_os("NSA_REFERENCE_FMUS")
         .map(PathBuf::from)
         .unwrap_or_else(|| nsa_fmi2_testing::workspace_root().join("target/reference-fmus"));
-    let p = dir.join("fmi3/Feedthrough.fmu");
+    let p = dir.join(format!("fmi3/{model}.fmu"));
     if p.exists() {
         Some(p)
     } else {
@@ -28,7 +32,9 @@ fn feedthrough3() -> Option<PathBuf> {
 
 #[test]
 fn every_fmi3_type_of_the_reference_feedthrough_round_trips() {
-    let Some(path) = feedthrough3() else { return };
+    let Some(path) = reference3("Feedthrough") else {
+        return;
+    };
     let tmp = tempfile::tempdir().expect("tempdir");
     let opts = OpenOptions {
         unpack_in: Some(tmp.path().to_path_buf()),
@@ -91,4 +97,36 @@ fn every_fmi3_type_of_the_reference_feedthrough_round_trips() {
         vec![bytes.to_vec()]
     );
     inst.exit_initialization_mode().expect("exit init");
+}
+
+#[test]
+fn the_reference_resource_fmu_reads_its_file_through_the_fmi3_resource_path() {
+    let Some(path) = reference3("Resource") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let opts = OpenOptions {
+        unpack_in: Some(tmp.path().to_path_buf()),
+        ..Default::default()
+    };
+    let fmu = Fmu::open_with(&path, &opts).expect("open");
+    let location = fmu.resource_location();
+    assert!(
+        location.ends_with("/resources/") && location.starts_with('/'),
+        "{location}"
+    );
+    let y = fmu.description().variable("y").expect("y").value_reference;
+    let inst = fmu
+        .instantiate("r", &InstanceOptions::default())
+        .expect("instantiate");
+    inst.setup_experiment(None, 0.0, Some(1.0)).expect("setup");
+    inst.enter_initialization_mode().expect("init");
+    inst.exit_initialization_mode().expect("exit init");
+    let mut out = [0i32];
+    inst.get_integer(&[y], &mut out)
+        .unwrap_or_else(|e| panic!("the FMU could not read resources/y.txt: {e}"));
+    assert_eq!(
+        out[0], b'a' as i32,
+        "y is the first byte of resources/y.txt"
+    );
 }
