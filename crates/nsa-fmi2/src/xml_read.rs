@@ -721,7 +721,7 @@ fn int_attr(el: &Elem, key: &str, ty: BaseType) -> Result<Option<i128>, XmlError
 fn hex_bytes(el: &Elem, text: &str) -> Result<Vec<u8>, XmlError> {
     let t = text.trim();
     let bad = || el.invalid("value", text, "expected an even number of hex digits");
-    if t.len() % 2 != 0 || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
+    if !t.len().is_multiple_of(2) || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
         return Err(bad());
     }
     (0..t.len())

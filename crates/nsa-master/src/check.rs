@@ -311,7 +311,7 @@ fn float32(x: f64) -> Result<TypedValue, String> {
 /// A Binary start value written as hex digits (two per byte).
 fn hex(s: &str) -> Result<Vec<u8>, String> {
     let t = s.trim();
-    if t.len() % 2 != 0 || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
+    if !t.len().is_multiple_of(2) || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
         return Err(format!(
             "a Binary value is written as an even number of hex digits, not {s:?}"
         ));
