@@ -12,6 +12,7 @@
 use nsa_plant::{EncoderReadings, MAX_JOINTS};
 use serde::{Deserialize, Serialize};
 
+use crate::aware;
 use crate::error::{check, ControlError};
 use crate::estimator::{smoothing, EstimatorParams, VelocityEstimator, MAX_LINK_RATE};
 use crate::inner::{
@@ -175,14 +176,22 @@ pub struct ControllerState {
     pub phi_star_prev: [f64; MAX_JOINTS],
     /// Filtered rate of φ*.
     pub phi_star_rate: [f64; MAX_JOINTS],
+    /// `tsm-aware`: the second stage of the link velocity estimate (0 for the other laws).
+    pub law_rate: [f64; MAX_JOINTS],
+    /// `tsm-aware`: the integral torque τ_I (0 for the other laws).
+    pub integral_torque: [f64; MAX_JOINTS],
 }
 
+/// Entries per joint in [`ControllerState::to_vec`].
+const STATE_PER_JOINT: usize = 12;
+
 /// Length of [`ControllerState::to_vec`].
-pub const CONTROLLER_STATE_LEN: usize = 1 + MAX_JOINTS * 10;
+pub const CONTROLLER_STATE_LEN: usize = 1 + MAX_JOINTS * STATE_PER_JOINT;
 
 impl ControllerState {
     /// Flat form: [samples, per joint (link: init, prev, vel, acc; motor: init, prev, vel, acc;
-    /// φ*_prev; φ̇*)]. Exact (u64 sample counts below 2^53).
+    /// φ*_prev; φ̇*; the law's second velocity stage; τ_I)]. Exact (u64 sample counts below
+    /// 2^53).
     pub fn to_vec(&self) -> Vec<f64> {
         let mut v = Vec::with_capacity(CONTROLLER_STATE_LEN);
         v.push(self.samples as f64);
@@ -192,6 +201,8 @@ impl ControllerState {
             }
             v.push(self.phi_star_prev[i]);
             v.push(self.phi_star_rate[i]);
+            v.push(self.law_rate[i]);
+            v.push(self.integral_torque[i]);
         }
         v
     }
@@ -217,7 +228,7 @@ impl ControllerState {
             ..Default::default()
         };
         for i in 0..MAX_JOINTS {
-            let b = 1 + 10 * i;
+            let b = 1 + STATE_PER_JOINT * i;
             let est = |o: usize| VelocityEstimator {
                 initialised: v[b + o] != 0.0,
                 prev: v[b + o + 1],
@@ -228,6 +239,8 @@ impl ControllerState {
             s.motor[i] = est(4);
             s.phi_star_prev[i] = v[b + 8];
             s.phi_star_rate[i] = v[b + 9];
+            s.law_rate[i] = v[b + 10];
+            s.integral_torque[i] = v[b + 11];
         }
         Ok(s)
     }
@@ -330,6 +343,83 @@ impl Controller {
         self.state = s;
     }
 
+    /// The cut-off of `tsm-aware`'s second velocity stage: [`aware::SECOND_STAGE_RATIO`] × the
+    /// link filter's.
+    fn second_stage_cutoff_hz(&self) -> f64 {
+        aware::SECOND_STAGE_RATIO * self.config.estimator.link_cutoff_hz
+    }
+
+    /// One joint's count-gain inputs for the TSM laws at pose `q`, operating torque `tau_op`,
+    /// with the velocity estimate moving `lambda_law` per unit of Δ/T_s.
+    fn count_inputs(
+        &self,
+        i: usize,
+        q: &[f64; 3],
+        tau_op: f64,
+        lambda_law: f64,
+    ) -> Option<aware::CountGainInputs<'_>> {
+        let OuterLaw::Tsm {
+            params, reaching, ..
+        } = &self.config.law
+        else {
+            return None;
+        };
+        let ts = self.config.ts;
+        let drive = &self.model.drives[i];
+        Some(aware::CountGainInputs {
+            law: &params[i],
+            reaching: *reaching,
+            drive,
+            inner: &self.config.inner,
+            inertia: self.model.inertia_diagonal(q)[i],
+            phi_op: desired_deflection(drive, tau_op),
+            lambda_law,
+            lambda_phi: smoothing(self.config.inner.deflection_rate_cutoff_hz, ts),
+            ts,
+            count: drive.link_count,
+        })
+    }
+
+    /// The weights of `tsm-aware`'s second velocity stage per joint
+    /// ([`aware::second_stage_weight`]) at the operating point of the reference's
+    /// acceleration and τ_I, with the one-stage estimate `qd`.
+    fn second_stage_weights(&self, q: &[f64; 3], qd: &[f64; 3], r: &RefSample) -> [f64; 3] {
+        let lam_l = smoothing(self.config.estimator.link_cutoff_hz, self.config.ts);
+        let tau_op = self.model.inverse_dynamics(q, qd, &r.qdd);
+        let mut w = [0.0; 3];
+        for i in 0..self.model.n {
+            let op = tau_op[i] + self.state.integral_torque[i];
+            if let Some(c) = self.count_inputs(i, q, op, lam_l) {
+                w[i] = aware::second_stage_weight(&c);
+            }
+        }
+        w
+    }
+
+    /// The a priori count gain of joint `i` ([`aware::link_count_gain`]): Δτ_m for one count
+    /// more on its link encoder at a sample on the surface (e = ė = 0) at pose `q`, the
+    /// spring at the deflection of the torque `tau_op` (for `tsm-aware`, τ_I included). For
+    /// `tsm` and `tsm-aware` (whose velocity estimate moves λ_l (1 − w + w λ₂) instead of λ_l
+    /// per count, w its second stage's weight there); `None` for the other laws.
+    pub fn link_count_gain(&self, i: usize, q: &[f64; 3], tau_op: f64) -> Option<f64> {
+        let OuterLaw::Tsm { mode, .. } = &self.config.law else {
+            return None;
+        };
+        let lam_l = smoothing(self.config.estimator.link_cutoff_hz, self.config.ts);
+        let lambda_law = match mode {
+            TsmMode::Corrected => lam_l,
+            TsmMode::ActuatorAware => {
+                let w = aware::second_stage_weight(&self.count_inputs(i, q, tau_op, lam_l)?);
+                let lam2 = smoothing(self.second_stage_cutoff_hz(), self.config.ts);
+                lam_l * (1.0 - w + w * lam2)
+            }
+            TsmMode::PaperLiteral => return None,
+        };
+        Some(aware::link_count_gain(
+            &self.count_inputs(i, q, tau_op, lambda_law)?,
+        ))
+    }
+
     /// Commit the state returned by [`Controller::compute`].
     pub fn commit(&mut self, next: ControllerState) {
         self.state = next;
@@ -400,6 +490,24 @@ impl Controller {
             q[i] = y.link[i];
             qd[i] = next.link[i].vel;
         }
+        let aware = matches!(
+            self.config.law,
+            OuterLaw::Tsm {
+                mode: TsmMode::ActuatorAware,
+                ..
+            }
+        );
+        if aware {
+            // `tsm-aware` reads the link velocity partly through a second stage of the link
+            // filter (crate::aware, departure 1): the law, the model torque and the inner loop.
+            let w = self.second_stage_weights(&q, &qd, &r);
+            let lam2 = smoothing(self.second_stage_cutoff_hz(), ts);
+            for i in 0..n {
+                next.law_rate[i] = aware::second_stage(self.state.law_rate[i], qd[i], lam2);
+                qd[i] += w[i] * (next.law_rate[i] - qd[i]);
+                sig[i].qd = qd[i];
+            }
+        }
         let mut d = Diagnostics {
             reference: r,
             ..Default::default()
@@ -415,20 +523,17 @@ impl Controller {
         // `direct`: the law gives the motor torque itself (paper-literal TSM, paper PD) and the
         // inner spring-torque loop is not used.
         let direct = self.outer_law(&q, &qd, &sig, &r, &mut d);
-        let aware = matches!(
-            self.config.law,
-            OuterLaw::Tsm {
-                mode: TsmMode::ActuatorAware,
-                ..
-            }
-        );
         // The actuator-aware law's operating point: the model torque of the reference's
-        // acceleration alone (no feedback).
-        let tau_ff = if aware {
-            self.model.inverse_dynamics(&q, &qd, &r.qdd)
-        } else {
-            [0.0; 3]
-        };
+        // acceleration alone (no feedback) and the integral torque τ_I (crate::aware,
+        // departure 2), which τ_k* carries as well.
+        let mut tau_ff = [0.0; 3];
+        if aware {
+            tau_ff = self.model.inverse_dynamics(&q, &qd, &r.qdd);
+            for i in 0..n {
+                tau_ff[i] += self.state.integral_torque[i];
+                d.tau_k_star[i] += self.state.integral_torque[i];
+            }
+        }
         for i in 0..n {
             let dr = &self.model.drives[i];
             if !direct {
@@ -469,6 +574,19 @@ impl Controller {
             }
             out.motor_torque[i] = u.clamp(-dr.torque_limit, dr.torque_limit);
             d.saturated[i] = u.abs() > dr.torque_limit;
+        }
+        if let (true, OuterLaw::Tsm { params, .. }) = (aware, &self.config.law) {
+            // τ_I with conditional integration (crate::aware, departures 2 and 3).
+            let m = self.model.inertia_diagonal(&q);
+            for i in 0..n {
+                next.integral_torque[i] = aware::integrate(
+                    &params[i],
+                    &self.model.drives[i],
+                    self.state.integral_torque[i],
+                    (d.s[i], m[i], ts),
+                    d.tau_m_unsaturated[i],
+                );
+            }
         }
         out.diagnostics = d;
         Ok((out, next))

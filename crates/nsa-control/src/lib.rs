@@ -5,6 +5,7 @@
 //! * [`pd`]: the PD baselines (`pd-paper`: the paper's PD straight to the motor; `pd-cascade`:
 //!   a PD through the inner loop); [`tuner`]: the optimiser of the "optimised parameters";
 //! * [`inner`]: the spring-torque loop the TSM and `pd-cascade` share;
+//! * [`aware`]: what `tsm-aware` adds to the TSM, and the encoder count gain;
 //! * [`estimator`]: velocities from quantised encoder positions;
 //! * [`mod@reference`]: joint sine and Cartesian circle references;
 //! * [`model`]: the controller's nominal model of the plant;
@@ -14,6 +15,7 @@
 // Per-joint loops index several parallel arrays by joint number.
 #![allow(clippy::needless_range_loop)]
 
+pub mod aware;
 pub mod controller;
 pub mod error;
 pub mod estimator;

@@ -30,6 +30,8 @@ pub struct DriveModel {
     pub coupling: Coupling,
     /// Link viscous damping b_l.
     pub link_damping: f64,
+    /// One count of the link encoder Δ_l \[rad or m\] (the count gain of `crate::aware`).
+    pub link_count: f64,
 }
 
 impl DriveModel {
@@ -41,6 +43,7 @@ impl DriveModel {
             torque_limit: j.motor.torque_limit,
             coupling: j.coupling,
             link_damping: j.link_damping,
+            link_count: j.encoder.link_resolution(j.prismatic),
         }
     }
 }
@@ -125,6 +128,17 @@ impl ControlModel {
                     + masses.coriolis(q, qd) * qd_v
                     + masses.gravity_vector(q);
                 std::array::from_fn(|i| t[i] + self.drives[i].link_damping * qd[i])
+            }
+        }
+    }
+
+    /// The diagonal of M̂(q) (single joint: Ĵ_l).
+    pub fn inertia_diagonal(&self, q: &[f64; 3]) -> [f64; 3] {
+        match &self.link {
+            LinkModel::Single { inertia } => [*inertia, 0.0, 0.0],
+            LinkModel::Robot { masses, .. } => {
+                let m = masses.mass_matrix(q);
+                [m[(0, 0)], m[(1, 1)], m[(2, 2)]]
             }
         }
     }

@@ -820,11 +820,12 @@ fn control_model_composes_the_plant_terms() {
 }
 
 /// The flat controller state's layout (module docs of `controller`: samples, then per joint
-/// link estimator, motor estimator, φ*_{k−1}, φ̂̇*), written out by hand, and its refusals.
+/// link estimator, motor estimator, φ*_{k−1}, φ̂̇*, `tsm-aware`'s second velocity stage and τ_I),
+/// written out by hand, and its refusals.
 #[test]
 fn controller_state_layout_matches_hand_layout() {
     use nsa_control::CONTROLLER_STATE_LEN;
-    assert_eq!(CONTROLLER_STATE_LEN, 31);
+    assert_eq!(CONTROLLER_STATE_LEN, 37);
     let est = |b: f64, init: bool| VelocityEstimator {
         initialised: init,
         prev: b + 1.0,
@@ -841,6 +842,8 @@ fn controller_state_layout_matches_hand_layout() {
         s.motor[i] = est(b + 10.0, i != 2);
         s.phi_star_prev[i] = b + 50.0;
         s.phi_star_rate[i] = b + 60.0;
+        s.law_rate[i] = b + 70.0;
+        s.integral_torque[i] = b + 80.0;
     }
     let mut want = vec![7.0];
     for i in 0..3 {
@@ -848,7 +851,7 @@ fn controller_state_layout_matches_hand_layout() {
         let (li, mi) = (f64::from(u8::from(i != 1)), f64::from(u8::from(i != 2)));
         want.extend_from_slice(&[li, b + 1.0, b + 2.0, b + 3.0]);
         want.extend_from_slice(&[mi, b + 11.0, b + 12.0, b + 13.0]);
-        want.extend_from_slice(&[b + 50.0, b + 60.0]);
+        want.extend_from_slice(&[b + 50.0, b + 60.0, b + 70.0, b + 80.0]);
     }
     assert_eq!(s.to_vec(), want);
     assert_eq!(ControllerState::from_slice(&want).expect("state"), s);
@@ -859,10 +862,10 @@ fn controller_state_layout_matches_hand_layout() {
         Err(ControlError::NonFiniteInput { index: 17, .. })
     ));
     assert!(matches!(
-        ControllerState::from_slice(&want[..30]),
+        ControllerState::from_slice(&want[..36]),
         Err(ControlError::JointCount {
-            got: 30,
-            expected: 31,
+            got: 36,
+            expected: 37,
             ..
         })
     ));
@@ -1245,15 +1248,31 @@ fn controller_outputs_compose_the_law_terms() {
         let d = o.diagnostics;
         assert_eq!(o.n_joints, 1);
         assert_eq!(d.reference, r);
-        let (qd, wr, ar) = (next.link[0].vel, next.motor[0].vel, next.motor[0].acc);
+        let (mut qd, wr, ar) = (next.link[0].vel, next.motor[0].vel, next.motor[0].acc);
         assert!(qd != 0.0 && wr != 0.0 && ar != 0.0);
+        // tsm-aware: its velocity lies between the link filter's and its second stage's, the
+        // stage at twice the cut-off; the law carries the integral torque τ_I.
+        let mut tau_i = 0.0;
+        if mode == nsa_control::TsmMode::ActuatorAware {
+            let lam2 = nsa_control::estimator::smoothing(50.0, 1e-3);
+            let v2 = nsa_control::aware::second_stage(c.state().law_rate[0], qd, lam2);
+            assert_eq!(next.law_rate[0], v2);
+            let used = r.qd[0] - d.e_dot[0];
+            assert!(used.min(v2) >= qd.min(v2) && used.max(v2) <= qd.max(v2) + 1e-15);
+            assert!(c.state().integral_torque[0] != 0.0);
+            qd = used;
+            tau_i = c.state().integral_torque[0];
+        } else {
+            assert_eq!(next.law_rate[0], 0.0);
+            assert_eq!(next.integral_torque[0], 0.0);
+        }
         assert_eq!(d.e[0], r.q[0] - 0.017);
         assert_eq!(d.e_dot[0], r.qd[0] - qd);
         let p = tsm();
         assert_eq!(d.s[0], p.surface(d.e[0], d.e_dot[0]));
         let m = c.model();
         let dr = m.drives[0];
-        let tl = m.inverse_dynamics(&[0.017, 0.0, 0.0], &[qd, 0.0, 0.0], &d.a)[0];
+        let tl = m.inverse_dynamics(&[0.017, 0.0, 0.0], &[qd, 0.0, 0.0], &d.a)[0] + tau_i;
         match mode {
             nsa_control::TsmMode::Corrected => {
                 let want_a = r.qdd[0]
@@ -1267,10 +1286,19 @@ fn controller_outputs_compose_the_law_terms() {
                 assert_eq!(d.a[0], want_a);
                 let tau_ff =
                     m.inverse_dynamics(&[0.017, 0.0, 0.0], &[qd, 0.0, 0.0], &[r.qdd[0], 0.0, 0.0])
-                        [0];
+                        [0]
+                        + tau_i;
                 let (phi, tau) = nsa_control::inner::scheduled_deflection(&dr, tl, tau_ff);
                 assert!(near(d.phi_star[0], phi), "{} vs {phi}", d.phi_star[0]);
                 assert!(near(d.tau_k_star[0], tau), "{} vs {tau}", d.tau_k_star[0]);
+                let want = nsa_control::aware::integrate(
+                    &p,
+                    &dr,
+                    tau_i,
+                    (d.s[0], m.inertia_diagonal(&[0.017, 0.0, 0.0])[0], 1e-3),
+                    d.tau_m_unsaturated[0],
+                );
+                assert_eq!(next.integral_torque[0], want);
             }
             nsa_control::TsmMode::PaperLiteral => {
                 assert_eq!(
@@ -1287,4 +1315,130 @@ fn controller_outputs_compose_the_law_terms() {
             }
         }
     }
+}
+
+/// The robot's controller with the gains of models/robot-circle.toml's `tsm` entry and its
+/// inner loop and estimator, in `mode`.
+fn robot_controller(mode: nsa_control::TsmMode) -> (Controller, PlantParams) {
+    let params = PlantParams::load(&model_path("robot-3dof.toml")).expect("robot");
+    let model = ControlModel::from_params(&params).expect("model");
+    let j = |alpha: f64, alpha_t: f64, beta_t: f64, delta: f64| TsmParams {
+        alpha,
+        alpha_t,
+        beta_t,
+        delta,
+        ..tsm()
+    };
+    let law = OuterLaw::from_spec(
+        &OuterLawSpec::Tsm {
+            joints: vec![
+                j(40.0, 20.0, 1.0, 0.05),
+                j(60.0, 30.0, 1.0, 0.05),
+                j(80.0, 60.0, 0.2, 0.01),
+            ],
+            mode,
+            reaching: ReachingLaw::Saturated,
+        },
+        3,
+    )
+    .expect("law");
+    let reference = Reference::new(
+        &ReferenceSpec::JointSine {
+            amplitude: vec![0.0; 3],
+            omega: vec![1.0; 3],
+            phase: vec![],
+            offset: vec![],
+        },
+        3,
+        None,
+    )
+    .expect("reference");
+    let c = Controller::new(
+        ControllerConfig {
+            ts: 1e-3,
+            law,
+            inner: InnerGains {
+                bandwidth: 250.0,
+                damping_ratio: 0.9,
+                deflection_rate_cutoff_hz: 5.0,
+            },
+            estimator: EstimatorParams {
+                link_cutoff_hz: 25.0,
+                motor_cutoff_hz: 150.0,
+            },
+        },
+        model,
+        reference,
+    )
+    .expect("controller");
+    (c, params)
+}
+
+/// The a priori count gain (`nsa_control::aware::link_count_gain`) is the controller's own
+/// torque change for one link count more, at rest on the reference with the springs at the
+/// model's gravity torque (to 2 %: the gravity and Coriolis terms' change over one count and
+/// the tangent step are left out), on every joint of the robot, for `tsm` and `tsm-aware`;
+/// and `tsm-aware`'s second velocity stage brings joint 1's from beyond τ_max to below τ_max/2.
+#[test]
+fn count_gain_is_the_controllers_torque_change_per_link_count() {
+    use nsa_control::TsmMode;
+    let mut gains = Vec::new();
+    for mode in [TsmMode::Corrected, TsmMode::ActuatorAware] {
+        let (c, params) = robot_controller(mode);
+        let PlantParams::Robot3dof(rp) = &params else {
+            panic!("robot");
+        };
+        let count = [
+            rp.joint1.encoder.link_resolution(false),
+            rp.joint2.encoder.link_resolution(false),
+            rp.joint3.encoder.link_resolution(true),
+        ];
+        let q = [0.1, 0.2, 0.1];
+        let m = c.model();
+        let g = m.gravity(&q);
+        let mut y = EncoderReadings {
+            n_joints: 3,
+            ..Default::default()
+        };
+        for i in 0..3 {
+            let dr = &m.drives[i];
+            y.link[i] = q[i];
+            y.motor[i] =
+                (q[i] + nsa_control::inner::desired_deflection(dr, g[i])) / dr.drive_factor;
+        }
+        let r = nsa_control::RefSample {
+            q,
+            ..Default::default()
+        };
+        let mut c = c;
+        let (_, first) = c.compute_with_reference(0.0, &y, &r).expect("first");
+        c.commit(first);
+        let (base, _) = c.compute_with_reference(1e-3, &y, &r).expect("base");
+        let mut row = Vec::new();
+        for i in 0..3 {
+            let mut up = y;
+            up.link[i] += count[i];
+            let (o, _) = c.compute_with_reference(1e-3, &up, &r).expect("up");
+            let measured =
+                o.diagnostics.tau_m_unsaturated[i] - base.diagnostics.tau_m_unsaturated[i];
+            let predicted = c.link_count_gain(i, &q, g[i]).expect("tsm");
+            assert!(
+                (measured - predicted).abs() <= 0.02 * predicted.abs(),
+                "{mode:?} joint {}: measured {measured}, predicted {predicted}",
+                i + 1
+            );
+            row.push(predicted);
+        }
+        eprintln!("{mode:?}: count gains {row:?} N m");
+        gains.push(row);
+    }
+    // tsm: one count drives joint 1's position term into its clamp (|Δτ_m| > τ_max = 0.3);
+    // tsm-aware: below τ_max/2 on joint 1, and joints 2 and 3 (second-stage weight 0) as tsm.
+    assert!(
+        gains[0][0].abs() > 0.3 && gains[1][0].abs() < 0.15,
+        "joint 1: tsm {} against tsm-aware {}",
+        gains[0][0],
+        gains[1][0]
+    );
+    assert_eq!(gains[0][1..], gains[1][1..]);
 }
