@@ -298,6 +298,15 @@ fn title(o: &mut String, inp: &ReportInputs<'_>) {
 /// experiments have it) `pd-cascade` with the smaller |ln(ours/paper)| summed over the single
 /// joint's max |e| and the circle's RMSE. Returns (name, single-joint run, circle run).
 fn nearest_pd<'a>(inp: &ReportInputs<'a>) -> (&'static str, &'a RunData, &'a RunData) {
+    nearest_pd_of((inp.single.1, inp.circle.1), inp.cascade)
+}
+
+/// [`nearest_pd`] from the `pd-paper` runs (single joint, circle) and the `pd-cascade` ones if
+/// any: the report's headline and the reproduce command's stdout table use the same choice.
+pub(crate) fn nearest_pd_of<'a>(
+    paper_runs: (&'a RunData, &'a RunData),
+    cascade: (Option<&'a RunData>, Option<&'a RunData>),
+) -> (&'static str, &'a RunData, &'a RunData) {
     let distance = |s: &RunData, c: &RunData| {
         (s.metrics.max_abs_error[0] / paper::SINGLE_JOINT_PD_MAX_RAD)
             .ln()
@@ -306,8 +315,8 @@ fn nearest_pd<'a>(inp: &ReportInputs<'a>) -> (&'static str, &'a RunData, &'a Run
                 .ln()
                 .abs()
     };
-    let paper_pd = ("pd-paper", inp.single.1, inp.circle.1);
-    match inp.cascade {
+    let paper_pd = ("pd-paper", paper_runs.0, paper_runs.1);
+    match cascade {
         (Some(s), Some(c)) if distance(s, c) < distance(paper_pd.1, paper_pd.2) => {
             ("pd-cascade", s, c)
         }

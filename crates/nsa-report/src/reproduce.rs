@@ -784,17 +784,24 @@ fn write_csv(path: &Path, tr: &nsa_master::record::Traces) -> anyhow::Result<()>
     Ok(())
 }
 
-/// The headline numbers on stdout, ours beside the paper's.
+/// The headline numbers on stdout, ours beside the paper's, against the PD reading nearest
+/// the paper's PD figures (the report's headline choice, `markdown::nearest_pd_of`).
 fn print_table(head: &Headline<'_>, ver: &VerificationSummary) {
     use crate::paper;
-    let ((st, sp), (ct, cp)) = (head.single, head.circle);
+    let ((st, paper_single), (ct, paper_circle)) = (head.single, head.circle);
+    let (pd_name, sp, cp) =
+        crate::markdown::nearest_pd_of((paper_single, paper_circle), head.cascade);
     println!();
     println!(
-        "{:<34}{:>14}{:>14}{:>14}{:>14}",
-        "", "TSM ours", "TSM paper", "PD ours", "PD paper"
+        "{:<34}{:>14}{:>14}{:>24}{:>14}",
+        "",
+        "TSM ours",
+        "TSM paper",
+        format!("PD ours ({pd_name})"),
+        "PD paper"
     );
     println!(
-        "{:<34}{:>14.3e}{:>14}{:>14.3e}{:>14}",
+        "{:<34}{:>14.3e}{:>14}{:>24.3e}{:>14}",
         "single joint max|e| [rad]",
         st.metrics.max_abs_error[0],
         format!("~{}", paper::SINGLE_JOINT_TSM_MAX_RAD),
@@ -802,7 +809,7 @@ fn print_table(head: &Headline<'_>, ver: &VerificationSummary) {
         format!("<{}", paper::SINGLE_JOINT_PD_MAX_RAD)
     );
     println!(
-        "{:<34}{:>14.3}{:>14}{:>14.3}{:>14}",
+        "{:<34}{:>14.3}{:>14}{:>24.3}{:>14}",
         "circle Cartesian RMSE [mm]",
         ct.metrics.cartesian_rmse_mm.unwrap_or(f64::NAN),
         paper::CIRCLE_TSM_RMSE_MM,
