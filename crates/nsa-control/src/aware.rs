@@ -130,7 +130,7 @@ pub struct CountGainInputs<'a> {
 /// `c` (≥ 1: one count drives the position term of step 3 into its clamp, where it acts as a
 /// relay).
 pub fn clamp_ratio(c: &CountGainInputs<'_>) -> f64 {
-    let (dtheta, kp) = deflection_step(c);
+    let (_, _, _, dtheta, kp) = deflection_step(c);
     (dtheta * kp / c.drive.torque_limit).abs()
 }
 
@@ -141,23 +141,8 @@ pub fn second_stage_weight(one_stage: &CountGainInputs<'_>) -> f64 {
     (4.0 * clamp_ratio(one_stage) - 3.0).clamp(0.0, 1.0)
 }
 
-/// Δθ_r* of one count (unclamped) and K_p.
-fn deflection_step(c: &CountGainInputs<'_>) -> (f64, f64) {
-    let p = c.law;
-    let dr = c.drive;
-    let dq = c.count;
-    let dqd = c.lambda_law * dq / c.ts;
-    let da = -p.required_error_acceleration(-dq, -dqd, c.reaching);
-    let dtau_k = c.inertia * da + dr.link_damping * dqd;
-    let dphi = dtau_k / dr.coupling.stiffness(c.phi_op);
-    let kp = dr.j_eq * c.inner.bandwidth * c.inner.bandwidth;
-    ((dq + dphi) / dr.drive_factor, kp)
-}
-
-/// Δτ_m for one link-encoder count more, at a sample on the surface (e = ė = 0) with the
-/// motor state unchanged (see the module docs; signed: a count up lowers the command where
-/// the deflection term dominates).
-pub fn link_count_gain(c: &CountGainInputs<'_>) -> f64 {
+/// One count's steps: (Δq̇ of the estimate, Δτ_k*, Δφ*, Δθ_r* unclamped, K_p).
+fn deflection_step(c: &CountGainInputs<'_>) -> (f64, f64, f64, f64, f64) {
     let p = c.law;
     let dr = c.drive;
     let dq = c.count;
@@ -166,12 +151,19 @@ pub fn link_count_gain(c: &CountGainInputs<'_>) -> f64 {
     let da = -p.required_error_acceleration(-dq, -dqd, c.reaching);
     let dtau_k = c.inertia * da + dr.link_damping * dqd;
     let dphi = dtau_k / dr.coupling.stiffness(c.phi_op);
-    let f = dr.drive_factor;
     let kp = dr.j_eq * c.inner.bandwidth * c.inner.bandwidth;
+    (dqd, dtau_k, dphi, (dq + dphi) / dr.drive_factor, kp)
+}
+
+/// Δτ_m for one link-encoder count more, at a sample on the surface (e = ė = 0) with the
+/// motor state unchanged (see the module docs; signed: a count up lowers the command where
+/// the deflection term dominates).
+pub fn link_count_gain(c: &CountGainInputs<'_>) -> f64 {
+    let dr = c.drive;
+    let (dqd, dtau_k, dphi, dtheta, kp) = deflection_step(c);
     let kd = 2.0 * c.inner.damping_ratio * c.inner.bandwidth * dr.j_eq;
-    let dtheta = (dq + dphi) / f;
-    let domega = (dqd + c.lambda_phi * dphi / c.ts) / f;
+    let domega = (dqd + c.lambda_phi * dphi / c.ts) / dr.drive_factor;
     // The position error starts at 0 and is clamped to ±τ_max/K_p (step 3's anti-windup).
     let e_max = dr.torque_limit / kp;
-    f * dtau_k + kp * dtheta.clamp(-e_max, e_max) + (kd + dr.b_eq) * domega
+    dr.drive_factor * dtau_k + kp * dtheta.clamp(-e_max, e_max) + (kd + dr.b_eq) * domega
 }
