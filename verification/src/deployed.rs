@@ -15,14 +15,20 @@
 //!   robot over the box, from the attraction offsets and with the first-sample fault).
 //! * [`robot_step`]: the 3-DOF robot's deployed step over [`robot_step::Trig`] (bitwise the
 //!   real loop at f64, tested); [`robot_proof`]: a counterexample of the full robot proved
-//!   with point enclosures and replayed through the real plant.
+//!   with point enclosures and replayed through the real plant; [`robot_reach`]: the robot
+//!   step's box reachability from rest (where it stops).
+//! * [`theory`]: the reduced-loop certificate's band for the row's gains checked on the
+//!   deployed single joint (an exit from it proved with point enclosures and replayed).
 //! * [`rows`]: the rows `deployed-single-joint-tsm` and `-tsm-optimised`: declared box,
 //!   verdict, two-sided comparison. Library entry [`rows::analyse`]; `cargo run --release -p
 //!   nsa-verification --example deployed` prints both.
 //!
 //! # What the analysis shows for the shipped single-joint laws
-//! Neither row is certified or refuted; both are undecided, for one reason the analysis
-//! measures: one count of the 2^17 link encoder moves the motor torque command by 0.18 N m
+//! Neither row is certified; both are refuted against the theory's band ([`theory`]: the
+//! deployed loop leaves the reduced-loop certificate's |s| ≤ S_t after entering it, at
+//! t = 0.431 s for `tsm` and 0.607 s for `tsm-optimised`, proved and replayed). No band is
+//! certified for one reason the analysis measures: one count of the 2^17 link encoder moves
+//! the motor torque command by 0.18 N m
 //! (`tsm`) and 0.20 N m (`tsm-optimised`), 61 % and 67 % of τ_max (proved with point
 //! enclosures at the nominal run's state at t = 2 s): the count changes ė by λ_l Δ_l/T_s, the
 //! TSM law's gain on ė inside the boundary layer ((α̃ + β̃/δ)β + α)/β ≈ 80 (109) turns it into
@@ -38,13 +44,14 @@
 //! ė = 0 (a width w of ė becomes ~χγ√w) and quantiser straddles then cascade. The real plant
 //! over the box (its corners × seeds 1–3 × ±D constant and square waves, 73 cases) stays at
 //! |e| ≤ 1.4 mrad (`tsm`) and 1.3 mrad (`tsm-optimised`) in the window and never diverges,
-//! so there is no counterexample either; `tsm` meets the torque limit in the window in 33 of
+//! so there is no divergence; `tsm` meets the torque limit in the window in 33 of
 //! the cases, `tsm-optimised` in all 73, with the inner clamp active in 60.
 //!
 //! # What it shows for the robot's joints
 //! No band is certified (the reduced per-joint prediction has no fixed point for the shipped
-//! gains, and the robot step's reachability over a box would drown in the same count gain), so
-//! the certified region of attraction is empty. Joint 2's failure to recover from 20 mrad is
+//! gains, and the robot step's reachability over the box, [`robot_reach`], stops in its first
+//! sample at the motor friction: the readings' set spans a count, the torque command the
+//! limit), so the certified region of attraction is empty. Joint 2's failure to recover from 20 mrad is
 //! proved on the full robot ([`robot_proof`]): |e₂(0.5 s)| ∈ [9.904, 9.907] mrad > 5 mrad for
 //! a noise sequence within the encoders' bound, confirmed by the real plant (a 60 mrad cycle).
 
@@ -57,9 +64,11 @@ pub mod reduce;
 pub mod refute;
 pub mod robot_joints;
 pub mod robot_proof;
+pub mod robot_reach;
 pub mod robot_step;
 pub mod rows;
 pub mod single_joint;
+pub mod theory;
 pub mod wave;
 
 /// `f` over `items` on up to `threads` threads (each takes the next item; scoped threads, no

@@ -40,6 +40,10 @@ pub enum Mutant {
     /// The deployed robot rows claiming a region of attraction of 40 mrad (10 mm for
     /// joint 3) that no analysis certified (`crate::deployed::robot_joints`).
     DeployedRegionClaimed,
+    /// The f64 replay of a single-joint band exit reading the plant's own noisy encoders
+    /// instead of the chosen noise sequence (`crate::deployed::theory`): the confirmation
+    /// must then fail.
+    DeployedTheoryReplayOwnNoise,
 }
 
 #[cfg(test)]

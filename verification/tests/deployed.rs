@@ -93,11 +93,13 @@ use nsa_verification::deployed::refute::{prove, Case, Wave};
 use nsa_verification::deployed::rows::{analyse, single_joint_rows, Settings, Verdict};
 
 /// Both rows are decided the same on one and on two threads (the JSON without the wall
-/// times is equal), and neither is certified nor refuted: the reason names the torque limit
-/// and the controller's torque per link count, proved at least half of τ_max, while the real
-/// plant over the box stays within 2 mrad and never diverges.
+/// times is equal). Neither is certified: every reachability attempt stops (the torque per
+/// link count is proved at least half of τ_max) while the real plant over the box stays
+/// within 2 mrad and never diverges. Both are refuted against the theory's band: the
+/// deployed loop leaves the reduced-loop certificate's |s| ≤ S_t after entering it, proved
+/// by point enclosures and confirmed by the real plant.
 #[test]
-fn the_single_joint_rows_are_undecided_for_the_reason_that_binds() {
+fn the_single_joint_rows_leave_the_theorys_band() {
     let exp = experiment();
     for row in single_joint_rows() {
         let one = analyse(&exp, &row, &Settings::default()).unwrap();
@@ -116,10 +118,18 @@ fn the_single_joint_rows_are_undecided_for_the_reason_that_binds() {
             "{}: thread count changed the result",
             row.name
         );
-        let Verdict::Undecided { reason } = &one.verdict else {
+        let Verdict::TheoryRefuted { promise, exit } = &one.verdict else {
             panic!("{}: {:?}", row.name, one.verdict);
         };
-        assert!(reason.contains("torque limit is reachable"), "{reason}");
+        let (si, so) = (exit.s_in.unwrap(), exit.s_out.unwrap());
+        assert!(exit.proved && exit.consistent, "{exit:?}");
+        assert!(si.mag() <= promise.band, "{exit:?}");
+        assert!(so.lo > promise.band || so.hi < -promise.band, "{exit:?}");
+        assert!(exit.k_out > exit.k_in && exit.max_noise <= exit.noise_bound);
+        let c = exit.candidate;
+        assert!(exit.shared_inertia.contains(c.inertia) && exit.shared_damping.contains(c.damping));
+        assert!(c.disturbance.bound() <= row.disturbance);
+        assert_eq!(promise.certified, row.law == "tsm", "{promise:?}");
         assert!(
             one.count_gain.link.mag() >= 0.5 * one.count_gain.torque_limit
                 && one.count_gain.link.width() < 1e-9,
@@ -130,6 +140,10 @@ fn the_single_joint_rows_are_undecided_for_the_reason_that_binds() {
         assert!(one.simulated.worst.band < 2e-3, "{:?}", one.simulated.worst);
         assert!(one.simulated.saturated_cases > 0);
         assert_eq!(one.attempts.len(), Settings::default().attempts.len());
+        assert!(one
+            .attempts
+            .iter()
+            .all(|a| a.end != nsa_verification::deployed::reach::End::Completed));
         assert!(one
             .probes
             .iter()

@@ -392,16 +392,16 @@ fn record_sample(
 }
 
 /// A state off the tape: its forms in a fixed order and its concrete parts.
-struct Saved {
-    forms: Vec<Form>,
-    t_plant: f64,
-    samples: u64,
-    link_init: bool,
-    motor_init: bool,
+pub(crate) struct Saved {
+    pub(crate) forms: Vec<Form>,
+    pub(crate) t_plant: f64,
+    pub(crate) samples: u64,
+    pub(crate) link_init: bool,
+    pub(crate) motor_init: bool,
 }
 
 /// The order of the forms: x (5), link (prev, vel, acc), motor (prev, vel, acc), φ*_prev, φ̇*.
-fn save_forms(st: &State<Affine>) -> Vec<Form> {
+pub(crate) fn save_forms(st: &State<Affine>) -> Vec<Form> {
     let mut v: Vec<Form> = st.x.iter().map(|a| a.form()).collect();
     for e in [&st.link, &st.motor] {
         v.extend([e.prev.form(), e.vel.form(), e.acc.form()]);
@@ -411,7 +411,7 @@ fn save_forms(st: &State<Affine>) -> Vec<Form> {
     v
 }
 
-fn saved_meta(st: &State<Affine>) -> Saved {
+pub(crate) fn saved_meta(st: &State<Affine>) -> Saved {
     Saved {
         forms: Vec::new(),
         t_plant: st.t_plant,
@@ -421,14 +421,14 @@ fn saved_meta(st: &State<Affine>) -> Saved {
     }
 }
 
-fn save(st: &State<Affine>) -> Saved {
+pub(crate) fn save(st: &State<Affine>) -> Saved {
     Saved {
         forms: save_forms(st),
         ..saved_meta(st)
     }
 }
 
-fn restore(s: &Saved) -> State<Affine> {
+pub(crate) fn restore(s: &Saved) -> State<Affine> {
     let a: Vec<Affine> = s.forms.iter().map(Affine::from_form).collect();
     State {
         x: [a[0], a[1], a[2], a[3], a[4]],

@@ -33,6 +33,7 @@ use nsa_experiment::Experiment;
 
 use crate::deployed::parallel_map;
 use crate::deployed::robot_proof::{prove_offset, RobotProof};
+use crate::deployed::robot_reach::{robot_reach, RobotReach};
 use crate::error::VerifyError;
 use crate::robot::{predict_case, RobotCase, RobotSetup};
 
@@ -107,6 +108,10 @@ pub struct RobotEvidence {
     /// Per joint: the proof of the smallest offset from which the real robot does not recover
     /// (None: every tested offset recovers).
     pub proofs: Vec<Option<RobotProof>>,
+    /// The box reachability of the deployed robot step from rest (where it stops): with the
+    /// encoders' noise bound, and with the quantisation alone.
+    pub reach: RobotReach,
+    pub reach_quantisation_only: RobotReach,
 }
 
 struct Spec {
@@ -226,7 +231,11 @@ pub fn robot_evidence(
         }
         None => Ok(None),
     })?;
+    let reach = robot_reach(&exp, &law, INERTIA_REL, DAMPING_REL, 1.0)?;
+    let reach_quantisation_only = robot_reach(&exp, &law, INERTIA_REL, DAMPING_REL, 0.0)?;
     Ok(RobotEvidence {
+        reach,
+        reach_quantisation_only,
         proofs,
         certified_radius: (0..3).map(certified_radius).collect(),
         reduced_band,

@@ -63,7 +63,7 @@ fn centring(x: Interval, res: f64) -> f64 {
     m.floor() + 0.5 - m
 }
 
-fn save(st: &RobotState<Affine>) -> Vec<Form> {
+pub(crate) fn save(st: &RobotState<Affine>) -> Vec<Form> {
     let mut v: Vec<Form> = st.x.iter().map(|a| a.form()).collect();
     for i in 0..3 {
         for e in [&st.link[i], &st.motor[i]] {
@@ -75,7 +75,7 @@ fn save(st: &RobotState<Affine>) -> Vec<Form> {
     v
 }
 
-fn restore(f: &[Form], like: &RobotState<Affine>) -> RobotState<Affine> {
+pub(crate) fn restore(f: &[Form], like: &RobotState<Affine>) -> RobotState<Affine> {
     let a: Vec<Affine> = f.iter().map(Affine::from_form).collect();
     let mut st = *like;
     st.x.copy_from_slice(&a[..15]);

@@ -169,6 +169,14 @@ pub struct RobotState<T> {
     pub phi_star_rate: [T; 3],
 }
 
+/// The encoder noise of one sample (counts; \[link, motor\] per joint): given values, or
+/// numbers of the arithmetic (a set).
+#[derive(Debug, Clone, Copy)]
+pub enum Readings<'a, T> {
+    Point(&'a [[f64; 2]; 3]),
+    Set(&'a [[T; 2]; 3]),
+}
+
 /// What one sample shows besides the next state.
 #[derive(Debug, Clone, Copy)]
 pub struct RobotSample<T> {
@@ -267,14 +275,40 @@ impl RobotLoop {
         w: &[[f64; 2]; 3],
         fault: bool,
     ) -> Result<(RobotState<T>, RobotSample<T>), StepFailure> {
+        self.step_with(k, r, st, Readings::Point(w), None, fault)
+    }
+
+    /// [`RobotLoop::step`] with the readings' noise as numbers of the arithmetic (a set for an
+    /// enclosure) and the plant's parameters scaled (`box_params`: the link-mass factor φ,
+    /// which scales M(q), C(q, q̇) and g(q) together as the mismatch's `link_inertia` scales
+    /// every mass and inertia, and the link-damping factor ψ, relative to the experiment's).
+    /// At φ = ψ = 1 the scaled right-hand side is the exact-real one but not the f64
+    /// program's operation order: an enclosure with the factors encloses the exact-real loop.
+    pub fn step_with<T: Trig>(
+        &self,
+        k: usize,
+        r: &RefSample,
+        st: &RobotState<T>,
+        readings: Readings<'_, T>,
+        box_params: Option<(T, T)>,
+        fault: bool,
+    ) -> Result<(RobotState<T>, RobotSample<T>), StepFailure> {
         let mut link = [T::c(0.0); 3];
         let mut motor = [T::c(0.0); 3];
         if !(fault && k == 0) {
             for i in 0..3 {
                 let (rl, rm) = self.resolutions(i);
                 T::site(pl::site::QUANTISER);
-                link[i] = T::reading(st.x[5 * i + 2], rl, w[i][0]);
-                motor[i] = T::reading(st.x[5 * i], rm, w[i][1]);
+                (link[i], motor[i]) = match readings {
+                    Readings::Point(w) => (
+                        T::reading(st.x[5 * i + 2], rl, w[i][0]),
+                        T::reading(st.x[5 * i], rm, w[i][1]),
+                    ),
+                    Readings::Set(w) => (
+                        pl::quantise(st.x[5 * i + 2], rl, w[i][0]),
+                        pl::quantise(st.x[5 * i], rm, w[i][1]),
+                    ),
+                };
             }
         }
         if link.iter().chain(&motor).any(|v| !v.finite()) {
@@ -353,7 +387,7 @@ impl RobotLoop {
             let l = self.joints[i].motor.torque_limit;
             tau_m[i].clamp(-l, l)
         });
-        let rhs = |x: &[T; 15]| self.derivative(x, &u);
+        let rhs = |x: &[T; 15]| self.derivative(x, &u, box_params);
         pl::rk4(rhs, &mut next.x, self.h, self.substeps);
         if next.x.iter().any(|v| !v.finite()) {
             return Err(StepFailure::NonFinite("plant state"));
@@ -364,7 +398,7 @@ impl RobotLoop {
 
     /// `Plant::derivative` of the robot with the torques already saturated and no external
     /// torque.
-    fn derivative<T: Trig>(&self, x: &[T; 15], u: &[T; 3]) -> [T; 15] {
+    fn derivative<T: Trig>(&self, x: &[T; 15], u: &[T; 3], scale: Option<(T, T)>) -> [T; 15] {
         let mut dx = [T::c(0.0); 15];
         let mut tau_k = [T::c(0.0); 3];
         for i in 0..3 {
@@ -393,11 +427,19 @@ impl RobotLoop {
         }
         let q = [x[2], x[7], x[12]];
         let qd = [x[3], x[8], x[13]];
-        let (m, mut rhs) = diagonal_and_bias(&self.masses, &q, &qd);
+        let (mut m, mut rhs) = diagonal_and_bias(&self.masses, &q, &qd);
+        if let Some((phi, _)) = scale {
+            T::site(pl::site::LINK_INERTIA);
+            m = m.map(|v| phi * v);
+            rhs = rhs.map(|v| phi * v);
+        }
         for i in 0..3 {
             T::site(pl::site::LINK_FRICTION);
-            let diss = T::c(self.joints[i].link_damping) * qd[i]
-                + pl::friction(&self.joints[i].link_friction, qd[i]);
+            let b = match scale {
+                Some((_, psi)) => psi * T::c(self.joints[i].link_damping),
+                None => T::c(self.joints[i].link_damping),
+            };
+            let diss = b * qd[i] + pl::friction(&self.joints[i].link_friction, qd[i]);
             rhs[i] = rhs[i] + (tau_k[i] - diss - T::c(0.0));
         }
         T::site(pl::site::LINK_INERTIA);

@@ -29,6 +29,7 @@ use crate::deployed::reach::{reach, BoxSpec, End, InputModel, LimitsMet, Options
 use crate::deployed::reduce::Basis;
 use crate::deployed::refute::{corner_cases, prove, simulate_all, Case, Outcome, Proof, Wave};
 use crate::deployed::single_joint::SingleJoint;
+use crate::deployed::theory::{self, BandExit, Promise};
 use crate::error::VerifyError;
 
 /// D of the single-joint rows \[N m\] (see the module docs).
@@ -165,6 +166,13 @@ pub enum Verdict {
         case: Box<Outcome>,
         proof: Box<Proof>,
     },
+    /// The theory's promise for the row's gains (the reduced-loop band, [`theory`]) broken
+    /// by the deployed loop: an exit from the band proved with point enclosures at a point of
+    /// the box and confirmed by the real plant.
+    TheoryRefuted {
+        promise: Box<Promise>,
+        exit: Box<BandExit>,
+    },
     /// Neither (the reason says what binds and what was tried).
     Undecided { reason: String },
 }
@@ -291,9 +299,33 @@ pub fn analyse(exp: &Experiment, row: &Row, s: &Settings) -> Result<RowResult, V
                 case: Box::new(case),
                 proof: Box::new(proof),
             },
-            None => Verdict::Undecided {
-                reason: undecided_reason(&attempts, &probes, &simulated, &count_gain),
-            },
+            None => {
+                let promise = theory::promise(exp, &law)?;
+                let exit = theory::band_exit(
+                    exp,
+                    &law,
+                    &promise,
+                    (declared.inertia, declared.damping, declared.disturbance),
+                    theory::KEEP,
+                )?;
+                match exit {
+                    Some(x) if x.proved => Verdict::TheoryRefuted {
+                        promise: Box::new(promise),
+                        exit: Box::new(x),
+                    },
+                    x => Verdict::Undecided {
+                        reason: format!(
+                            "{}; the theory's band |s| <= {:.4e} rad/s ({}): {}",
+                            undecided_reason(&attempts, &probes, &simulated, &count_gain),
+                            promise.band,
+                            promise.certificate,
+                            x.map_or("the boxes do not meet".to_string(), |x| {
+                                x.stopped.unwrap_or_else(|| "no proved exit".into())
+                            })
+                        ),
+                    },
+                }
+            }
         },
     };
     Ok(RowResult {

@@ -101,7 +101,11 @@ pub(crate) fn single_joint_row(r: &RowResult) -> Check {
              and plant step, bitwise the shipped loop at f64): for J_l in [{}, {}] kg m^2, b_l \
              in [{}, {}] N m s/rad, encoder noise |w| <= {} counts on top of the quantisation \
              and |tau_ext| <= {} N m held per sample, from the experiment's start, |e(t_k)| \
-             stays in a certified band on the window [{}, {}] s",
+             stays in a band certified on the deployed loop on the window [{}, {}] s; at the \
+             least, where the box meets the box of the reduced-loop certificate for the same \
+             gains and the experiment's sine (J/J^, b/b^ within +-10 %, D = 0.01 N m), the \
+             deployed loop keeps that certificate's promise: once |s| <= S_t with e, e_dot in \
+             its region, |s| <= S_t at every later sample",
             r.row.law,
             num(d.inertia.lo),
             num(d.inertia.hi),
@@ -173,6 +177,18 @@ pub(crate) fn single_joint_row(r: &RowResult) -> Check {
             c.detail = format!("{proof:?}");
             c
         }
+        V::TheoryRefuted { promise, exit } => {
+            let mut c = check(
+                claim,
+                theory_text(promise, exit, &measured),
+                Verdict::DoesNotHold,
+                "rad",
+            );
+            c.detail = format!("{exit:?}");
+            // The row tests the shipped controller against the theory, not a prediction of ours.
+            c.own_prediction = false;
+            c
+        }
         V::Undecided { reason } => {
             let mut c = check(
                 claim,
@@ -191,6 +207,46 @@ pub(crate) fn single_joint_row(r: &RowResult) -> Check {
         c = c.a_priori(t, "rad", Some(f));
     }
     c
+}
+
+/// The computed text of a row whose theory's promise the deployed loop breaks.
+fn theory_text(
+    p: &crate::deployed::theory::Promise,
+    x: &crate::deployed::theory::BandExit,
+    measured: &str,
+) -> String {
+    let iv = |i: Option<crate::certify::interval::Interval>| {
+        i.map_or("-".to_string(), |i| format!("[{:.6e}, {:.6e}]", i.lo, i.hi))
+    };
+    let c = &x.candidate;
+    format!(
+        "refuted: the theory's band |s| <= {} rad/s (the reduced-loop certificate {}, {} on \
+         the reduced loop) is left by the deployed loop at J_l = {}, b_l = {}, tau_ext {:?}, \
+         link-reading bias {:?} counts (noise |w| <= {} counts, the bound {} counts): the point \
+         enclosure of s at t = {} s is {} with e, e_dot in the region, at t = {} s it is {}, \
+         above S_t; the real plant and controller with the same sequence: s = {}, {} rad/s; \
+         continued, max|s| over the window = {} S_t; {measured}",
+        num(p.band),
+        p.certificate,
+        if p.certified {
+            "certified"
+        } else {
+            "not certified"
+        },
+        num(c.inertia),
+        num(c.damping),
+        c.disturbance,
+        c.link_bias,
+        num(x.max_noise),
+        num(x.noise_bound),
+        num(x.t_in.unwrap_or(f64::NAN)),
+        iv(x.s_in),
+        num(x.t_out.unwrap_or(f64::NAN)),
+        iv(x.s_out),
+        num(x.s_real_in.unwrap_or(f64::NAN)),
+        num(x.s_real_out.unwrap_or(f64::NAN)),
+        num(x.real_window_max),
+    )
 }
 
 fn runs_text(runs: &[RobotRun], joint: usize) -> String {
@@ -228,10 +284,43 @@ pub(crate) fn robot_rows(ev: &RobotEvidence) -> Vec<Check> {
     out
 }
 
-const NO_TRANSCRIPTION: &str = "no set-valued reachability of the 3-joint deployed step over \
-     the box is attempted (the step is transcribed, deployed::robot_step, but the single joint's \
-     reachability, with the same drives and encoders, already loses its enclosure within 0.1 s \
-     because one link-encoder count moves tau_m by 61-67 % of tau_max)";
+/// What the box reachability of the robot step from rest showed.
+fn reach_text(ev: &RobotEvidence) -> String {
+    let r = &ev.reach;
+    format!(
+        "the box reachability of the 3-joint deployed step from rest (link-mass factor in [{}, \
+         {}], damping factor in [{}, {}], every reading's noise a fresh symbol within the \
+         encoders' bound, {} kept symbols) {}; it enclosed {} samples (to t = {} s), |e| <= \
+         [{}, {}, {}] there, the last enclosures {} wide; with the quantisation alone (no \
+         noise) it {}",
+        num(r.mass_factor.lo),
+        num(r.mass_factor.hi),
+        num(r.damping_factor.lo),
+        num(r.damping_factor.hi),
+        crate::deployed::robot_reach::KEEP,
+        r.stopped
+            .as_ref()
+            .map_or("encloses the whole run".to_string(), |s| format!(
+                "stops {s}"
+            )),
+        r.samples,
+        num(r.t_last),
+        num(r.e_bound[0]),
+        num(r.e_bound[1]),
+        num(r.e_bound[2]),
+        r.e_width_last
+            .iter()
+            .map(|w| num(*w))
+            .collect::<Vec<_>>()
+            .join(", "),
+        ev.reach_quantisation_only
+            .stopped
+            .as_ref()
+            .map_or("encloses the whole run".to_string(), |s| format!(
+                "stops {s}"
+            )),
+    )
+}
 
 fn robot_joint_row(ev: &RobotEvidence, joint: usize) -> Check {
     let u = units(joint);
@@ -262,8 +351,9 @@ fn robot_joint_row(ev: &RobotEvidence, joint: usize) -> Check {
     let mut c = check(
         claim,
         format!(
-            "undecided: {reduced}; {NO_TRANSCRIPTION}; the real robot over the box's corners \
+            "undecided: {reduced}; {}; the real robot over the box's corners \
              and centre: worst max|e{}| = {} {u} in the window{}",
+            reach_text(ev),
             joint + 1,
             num(worst),
             if failed.is_empty() {
@@ -346,7 +436,7 @@ fn attraction_row(ev: &RobotEvidence, joint: usize) -> Check {
             "does not recover"
         }
     );
-    let empty = format!("certified region: empty ({NO_TRANSCRIPTION})");
+    let empty = format!("certified region: empty ({})", reach_text(ev));
     let (verdict, computed) = match radius {
         None => match &ev.proofs[joint] {
             Some(p) if p.proved => (
