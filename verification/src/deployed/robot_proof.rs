@@ -58,7 +58,7 @@ pub struct RobotProof {
 }
 
 /// The chosen noise for a reading of `x` with resolution `res`: mid-count for the enclosure.
-fn centring(x: Interval, res: f64) -> f64 {
+pub(crate) fn centring(x: Interval, res: f64) -> f64 {
     let m = x.mid() / res;
     m.floor() + 0.5 - m
 }

@@ -35,6 +35,7 @@ use crate::deployed::affine::{Affine, Limits, Scope};
 use crate::deployed::reach::{failure_reason, restore, save, save_forms, saved_meta, Saved};
 use crate::deployed::reduce::{self, Basis};
 use crate::deployed::refute::{case_experiment, Case, Wave};
+use crate::deployed::robot_proof::centring;
 use crate::deployed::single_joint::{Inputs, Params, SingleJoint, State};
 use crate::error::VerifyError;
 use crate::reduced::ReducedLoop;
@@ -123,12 +124,6 @@ pub struct BandExit {
     pub stopped: Option<String>,
     /// The widest enclosure of s up to the exit \[rad/s\].
     pub max_width: f64,
-}
-
-/// The chosen noise for a reading of `x` with resolution `res`: mid-count for the enclosure.
-fn centring(x: Interval, res: f64) -> f64 {
-    let m = x.mid() / res;
-    m.floor() + 0.5 - m
 }
 
 /// s of the true state before sample k's step.
