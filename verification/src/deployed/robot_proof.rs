@@ -58,12 +58,12 @@ pub struct RobotProof {
 }
 
 /// The chosen noise for a reading of `x` with resolution `res`: mid-count for the enclosure.
-fn centring(x: Interval, res: f64) -> f64 {
+pub(crate) fn centring(x: Interval, res: f64) -> f64 {
     let m = x.mid() / res;
     m.floor() + 0.5 - m
 }
 
-fn save(st: &RobotState<Affine>) -> Vec<Form> {
+pub(crate) fn save(st: &RobotState<Affine>) -> Vec<Form> {
     let mut v: Vec<Form> = st.x.iter().map(|a| a.form()).collect();
     for i in 0..3 {
         for e in [&st.link[i], &st.motor[i]] {
@@ -75,7 +75,7 @@ fn save(st: &RobotState<Affine>) -> Vec<Form> {
     v
 }
 
-fn restore(f: &[Form], like: &RobotState<Affine>) -> RobotState<Affine> {
+pub(crate) fn restore(f: &[Form], like: &RobotState<Affine>) -> RobotState<Affine> {
     let a: Vec<Affine> = f.iter().map(Affine::from_form).collect();
     let mut st = *like;
     st.x.copy_from_slice(&a[..15]);
