@@ -179,7 +179,7 @@ fn payload_offset(lib: &Lib, name: &str) -> (usize, nsa_fmi2::description::BaseT
             BaseType::Real => 8,
             BaseType::Integer | BaseType::Enumeration => 4,
             BaseType::Boolean => 1,
-            BaseType::String => panic!("no String variables"),
+            other => panic!("{name}: the controller has no {other:?} variables"),
         };
     }
     panic!("{name} is not settable");
