@@ -275,6 +275,10 @@ pub struct Controller {
     model: ControlModel,
     reference: Reference,
     state: ControllerState,
+    /// The filters' smoothing factors λ of the link velocity, the motor velocity and the φ*
+    /// rate ([`smoothing`] of their cut-offs and T_s), which depend on the configuration only:
+    /// computed once here rather than at every sample (three `exp`), the same values.
+    lambda: [f64; 3],
 }
 
 impl Controller {
@@ -292,11 +296,17 @@ impl Controller {
         )?;
         config.inner.validate()?;
         config.estimator.validate()?;
+        let lambda = [
+            smoothing(config.estimator.link_cutoff_hz, config.ts),
+            smoothing(config.estimator.motor_cutoff_hz, config.ts),
+            smoothing(config.inner.deflection_rate_cutoff_hz, config.ts),
+        ];
         Ok(Controller {
             config,
             model,
             reference,
             state: ControllerState::default(),
+            lambda,
         })
     }
 
@@ -372,9 +382,7 @@ impl Controller {
         let n = self.model.n;
         self.check_inputs(t, y, &r)?;
         let ts = self.config.ts;
-        let lam_l = smoothing(self.config.estimator.link_cutoff_hz, ts);
-        let lam_m = smoothing(self.config.estimator.motor_cutoff_hz, ts);
-        let lam_phi = smoothing(self.config.inner.deflection_rate_cutoff_hz, ts);
+        let [lam_l, lam_m, lam_phi] = self.lambda;
         let mut next = self.state;
         next.samples += 1;
         let mut sig = [JointSignals::default(); MAX_JOINTS];

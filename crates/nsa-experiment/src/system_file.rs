@@ -68,8 +68,14 @@ use nsa_vocab::{Configuration, Law, Reaching, Reference as RefKind};
 /// 14.2): `models/single-joint-sine.toml` as compiled into nsa-vocab, whose controller
 /// [`nsa_vocab::DEFAULT_CONTROLLER`] gives the controller FMU's gains and whose mismatch
 /// factors are the plant FMU's. A build-time constant (the test
-/// `the_fmu_default_experiment_parses` guards it).
+/// `the_fmu_default_experiment_parses` guards it). Parsed once per process, then cloned.
 pub fn fmu_default_experiment() -> (crate::ExperimentFile, crate::ControllerEntry) {
+    static PARSED: std::sync::OnceLock<(crate::ExperimentFile, crate::ControllerEntry)> =
+        std::sync::OnceLock::new();
+    PARSED.get_or_init(parse_fmu_default_experiment).clone()
+}
+
+fn parse_fmu_default_experiment() -> (crate::ExperimentFile, crate::ControllerEntry) {
     let file: crate::ExperimentFile = match toml::from_str(nsa_vocab::SINGLE_JOINT_SINE_TOML) {
         Ok(f) => f,
         Err(e) => panic!("models/single-joint-sine.toml does not parse: {e}"),

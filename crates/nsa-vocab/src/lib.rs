@@ -28,7 +28,15 @@ pub const DEFAULT_CONTROLLER: &str = "tsm";
 
 /// The default plant parameter sets of both configurations (the compiled-in model files), as
 /// both FMUs use them: the plant simulates them, the controller's nominal model inverts them.
+/// Parsed once per process (every `Default` of both FMUs asks for them, about 0.8 million
+/// instructions a parse), then copied.
 pub fn default_params() -> (SingleJointParams, RobotParams) {
+    static PARSED: std::sync::OnceLock<(SingleJointParams, RobotParams)> =
+        std::sync::OnceLock::new();
+    *PARSED.get_or_init(parse_default_params)
+}
+
+fn parse_default_params() -> (SingleJointParams, RobotParams) {
     let rig = match PlantParams::from_toml_str(SINGLE_JOINT_TOML, "models/nsa-joint.toml") {
         Ok(PlantParams::SingleJoint(p)) => p,
         // A build-time constant: the unit test `compiled_in_model_files_parse` guards it.

@@ -32,7 +32,10 @@ pub use nsa_vocab::{default_params, Configuration, ROBOT_TOML, SINGLE_JOINT_TOML
 
 use nsa_plant::integrate::Integrator;
 use nsa_plant::mismatch::{apply_mismatch, Mismatch};
-use nsa_plant::{Plant, PlantInputs, PlantOutputs, PlantParams, RobotParams, SingleJointParams};
+use nsa_plant::{
+    EncoderReadings, Plant, PlantInputs, PlantOutputs, PlantParams, RobotParams, SingleJointParams,
+};
+use std::cell::OnceCell;
 
 /// The smallest `max_substep` the FMU accepts (declared as its `min`).
 pub const MIN_SUBSTEP: f64 = 1e-6;
@@ -59,12 +62,65 @@ pub struct RobotFmu {
     t0: f64,
     inputs: PlantInputs,
     plant: Option<Plant>,
-    out: PlantOutputs,
-    energy: f64,
-    /// `out` and `energy` are not those of the current plant state. No output depends on an
-    /// input, so only a step, a rebuild or a state restore makes them stale (not a set of
-    /// the inputs, after which the export layer asks for a recomputation too).
-    out_stale: bool,
+    /// The outputs of the current plant state, each group computed when first read.
+    out: OutputCache,
+}
+
+/// The outputs of the plant's current state, each group computed on its first read and kept
+/// until the state changes: the encoder readings (what the controller reads every step),
+/// the other outputs ([`Plant::outputs`], read when recorded) and the energy
+/// ([`Plant::energy`]). The values are those of the same functions on the same state, so a
+/// read gives the bits an eager computation gives. No output depends on an input: only a
+/// step, a rebuild or a state restore makes them stale ([`OutputCache::clear`]).
+#[derive(Debug, Clone, Default)]
+struct OutputCache {
+    encoders: OnceCell<EncoderReadings>,
+    all: OnceCell<PlantOutputs>,
+    energy: OnceCell<f64>,
+}
+
+impl OutputCache {
+    fn clear(&mut self) {
+        *self = Self::default();
+    }
+}
+
+/// `f(plant)`, computed on the first call after a [`OutputCache::clear`] (zero values while
+/// there is no plant; the layer builds it before every read, see
+/// [`CoSimModel::calculate_values`], and the build clears the cache).
+fn cached<'a, T: Default>(
+    cell: &'a OnceCell<T>,
+    plant: &Option<Plant>,
+    f: fn(&Plant) -> T,
+) -> &'a T {
+    cell.get_or_init(|| plant.as_ref().map_or_else(T::default, f))
+}
+
+impl RobotFmu {
+    /// Every output (the encoders' readings included, which [`Self::link_encoder`] and
+    /// [`Self::motor_encoder`] read from here once it is computed).
+    fn outputs(&self) -> &PlantOutputs {
+        cached(&self.out.all, &self.plant, Plant::outputs)
+    }
+    /// The encoder readings alone ([`Plant::encoders`], the call [`Plant::outputs`] makes).
+    fn encoders(&self) -> &EncoderReadings {
+        cached(&self.out.encoders, &self.plant, Plant::encoders)
+    }
+    fn link_encoder(&self, j: usize) -> f64 {
+        match self.out.all.get() {
+            Some(o) => o.joints[j].link_encoder,
+            None => self.encoders().link[j],
+        }
+    }
+    fn motor_encoder(&self, j: usize) -> f64 {
+        match self.out.all.get() {
+            Some(o) => o.joints[j].motor_encoder,
+            None => self.encoders().motor[j],
+        }
+    }
+    fn energy(&self) -> f64 {
+        *cached(&self.out.energy, &self.plant, Plant::energy)
+    }
 }
 
 impl Default for RobotFmu {
@@ -87,9 +143,7 @@ impl Default for RobotFmu {
             t0: 0.0,
             inputs: PlantInputs::default(),
             plant: None,
-            out: PlantOutputs::default(),
-            energy: 0.0,
-            out_stale: true,
+            out: OutputCache::default(),
         }
     }
 }
@@ -151,7 +205,7 @@ impl RobotFmu {
             .set_rest_configuration(self.t0, &self.q0[..n])
             .map_err(|e| ModelError::Error(format!("initial configuration q0: {e}")))?;
         self.plant = Some(plant);
-        self.out_stale = true;
+        self.out.clear();
         Ok(())
     }
 
@@ -338,7 +392,17 @@ fn declare_outputs(t: &mut TableBuilder<RobotFmu>) {
                 .output()
                 .units(&[$($u),+])
                 $(.display_units(&[$($d),+]))?
-                .get(|m, j| m.out.joints[j].$field)
+                .get(|m, j| m.outputs().joints[j].$field)
+        };
+    }
+    // The encoder readings from their own cache: read every step, without the rest.
+    macro_rules! encoder_output {
+        ($name:expr, $desc:literal, [$($u:literal),+] => [$($d:literal),+], $get:ident) => {
+            t.real_array($name, 3, $desc)
+                .output()
+                .units(&[$($u),+])
+                .display_units(&[$($d),+])
+                .get(|m, j| m.$get(j))
         };
     }
     joint_output!(
@@ -365,13 +429,13 @@ fn declare_outputs(t: &mut TableBuilder<RobotFmu>) {
         ["rad/s", "rad/s", "rad/s"] => ["deg/s", "deg/s", "deg/s"],
         motor_velocity
     );
-    joint_output!(
+    encoder_output!(
         n::ENC_L,
         "Link encoder reading (quantised, with noise)",
         ["rad", "rad", "m"] => ["deg", "deg", "mm"],
         link_encoder
     );
-    joint_output!(
+    encoder_output!(
         n::ENC_M,
         "Motor encoder reading (quantised, with noise)",
         ["rad", "rad", "rad"] => ["deg", "deg", "deg"],
@@ -397,11 +461,11 @@ fn declare_outputs(t: &mut TableBuilder<RobotFmu>) {
     .output()
     .unit("m")
     .display_unit("mm")
-    .get(|m, j| m.out.end_effector[j]);
+    .get(|m, j| m.outputs().end_effector[j]);
     t.real(n::ENERGY, "Mechanical energy (kinetic + elastic + gravity)")
         .output()
         .unit("J")
-        .get(|m| m.energy);
+        .get(|m| m.energy());
 }
 
 impl CoSimModel for RobotFmu {
@@ -446,14 +510,10 @@ impl CoSimModel for RobotFmu {
         Ok(())
     }
 
+    /// Builds the plant if needed; the outputs are computed when read ([`OutputCache`]).
     fn calculate_values(&mut self) -> Result<(), ModelError> {
         if self.plant.is_none() {
             self.build()?;
-        }
-        if let (true, Some(p)) = (self.out_stale, &self.plant) {
-            self.out = p.outputs();
-            self.energy = p.energy();
-            self.out_stale = false;
         }
         Ok(())
     }
@@ -480,7 +540,7 @@ impl CoSimModel for RobotFmu {
             .plant
             .as_mut()
             .ok_or_else(|| ModelError::Error("no plant".into()))?;
-        self.out_stale = true;
+        self.out.clear();
         plant
             .advance(h, &inputs)
             .map_err(|e| ModelError::Error(format!("plant: {e}")))
@@ -528,7 +588,7 @@ impl CoSimModel for RobotFmu {
                 p.set_state(&s).map_err(|e| invalid(e.to_string()))?;
             }
         }
-        self.out_stale = true;
+        self.out.clear();
         Ok(())
     }
 }
@@ -539,6 +599,8 @@ nsa_fmi2::export_fmu!(RobotFmu);
 mod tests {
     use super::*;
     use nsa_fmi2::export::build_table;
+    use nsa_fmi2::export::table::Accessor;
+    use nsa_fmi2::export::VariableTable;
 
     /// Every unit, min, max and description the table declares is in the XML (read back with
     /// the import side's parser), the non-idealities included.
@@ -579,6 +641,127 @@ mod tests {
                 ("tau_m[1]", "N.m", None),
             ],
         );
+    }
+
+    /// The eager outputs of the model's current plant, by FMU variable name.
+    fn eager(m: &RobotFmu) -> Vec<(String, f64)> {
+        let p = m.plant.as_ref().expect("a built plant");
+        let (o, mut v) = (p.outputs(), Vec::new());
+        let e = p.encoders();
+        for j in 0..3 {
+            let x = &o.joints[j];
+            for (name, val) in [
+                (n::Q_L, x.link_position),
+                (n::QD_L, x.link_velocity),
+                (n::Q_M, x.motor_position),
+                (n::QD_M, x.motor_velocity),
+                (n::ENC_L, e.link[j]),
+                (n::ENC_M, e.motor[j]),
+                (n::PHI, x.deflection),
+                (n::TAU_K, x.spring_torque),
+                (n::P_EE, o.end_effector[j]),
+            ] {
+                v.push((format!("{name}[{}]", j + 1), val));
+            }
+        }
+        v.push((n::ENERGY.to_string(), p.energy()));
+        v
+    }
+
+    /// Reads every output through the table (the path of `fmi2GetReal`, after the layer's
+    /// `calculate_values`) in the order `first` gives (encoders first, the rest first, or
+    /// the energy first) and compares each with the eager value, bit for bit.
+    fn reads_are_eager(t: &VariableTable<RobotFmu>, m: &mut RobotFmu, first: &str, at: &str) {
+        m.calculate_values().expect("calculate_values");
+        let want = eager(m);
+        let mut order: Vec<&(String, f64)> =
+            want.iter().filter(|(k, _)| k.starts_with(first)).collect();
+        order.extend(want.iter().filter(|(k, _)| !k.starts_with(first)));
+        for (name, value) in order {
+            let got = match &t.by_name(name).expect("declared").accessor {
+                Accessor::Real { get, .. } => get(m),
+                _ => panic!("{name} is not a Real"),
+            };
+            assert_eq!(
+                got.to_bits(),
+                value.to_bits(),
+                "{name} {at}: lazy {got}, eager {value}"
+            );
+        }
+    }
+
+    /// The outputs are computed when read and cached until the state changes ([`OutputCache`]):
+    /// at every point of the FMU's life (before and after initialization, after steps with
+    /// every output read, with none read and with only the encoders read, after an input
+    /// set, after a restored state, after a parameter set that rebuilds the plant), a read
+    /// of any output, whichever group is read first, gives exactly the bits of the eager
+    /// `Plant::outputs` / `Plant::encoders` / `Plant::energy` of the current plant.
+    /// Mutants that fail it: `self.out.clear()` left out of `do_step` (the outputs of the
+    /// step before), or out of `build` (after `q0` is set, the outputs of the old plant).
+    #[test]
+    fn lazy_outputs_read_the_eager_bits_at_every_point() {
+        let t = build_table::<RobotFmu>().expect("valid table");
+        let set = |m: &mut RobotFmu, name: &str, v: f64| match &t
+            .by_name(name)
+            .expect("declared")
+            .accessor
+        {
+            Accessor::Real { set: Some(s), .. } => s(m, v).expect("accepted"),
+            _ => panic!("{name} is not a settable Real"),
+        };
+        let mut m = RobotFmu::default();
+        m.configuration = CONFIG_ROBOT;
+        set(&mut m, "q0[2]", 0.12697278961407893);
+        set(&mut m, "q0[3]", 0.17381430961928535);
+        reads_are_eager(&t, &mut m, n::ENC_L, "before initialization");
+        m.enter_initialization(0.0).expect("enter");
+        m.exit_initialization().expect("exit");
+        reads_are_eager(&t, &mut m, n::Q_L, "after initialization");
+        let h = 1e-3;
+        let mut tk = 0.0;
+        let mut step = |m: &mut RobotFmu| {
+            m.do_step(tk, h).expect("step");
+            tk += h;
+        };
+        for (k, first) in [n::ENC_L, n::ENERGY, n::P_EE, n::ENC_M]
+            .into_iter()
+            .enumerate()
+        {
+            set(&mut m, "tau_m[1]", 0.02 * (k as f64 + 1.0));
+            set(&mut m, "tau_m[3]", -0.01);
+            reads_are_eager(&t, &mut m, first, &format!("after an input set, step {k}"));
+            step(&mut m);
+            reads_are_eager(&t, &mut m, first, &format!("after step {k}"));
+            step(&mut m); // nothing read
+                          // Only the encoders read (what the controller reads every step), then a step.
+            let enc = match &t.by_name("enc_l[2]").expect("declared").accessor {
+                Accessor::Real { get, .. } => get(&m),
+                _ => unreachable!(),
+            };
+            assert!(enc.is_finite());
+            step(&mut m);
+            reads_are_eager(
+                &t,
+                &mut m,
+                first,
+                &format!("after the encoders alone, step {k}"),
+            );
+        }
+        let mut w = StateWriter::new();
+        m.write_state(&mut w);
+        let saved = w.into_bytes();
+        let before: Vec<u64> = eager(&m).iter().map(|(_, v)| v.to_bits()).collect();
+        for _ in 0..3 {
+            step(&mut m);
+        }
+        reads_are_eager(&t, &mut m, n::Q_L, "three steps after the saved state");
+        let mut r = StateReader::new(&saved);
+        m.read_state(&mut r).expect("state reads back");
+        reads_are_eager(&t, &mut m, n::ENC_L, "after the restored state");
+        let restored: Vec<u64> = eager(&m).iter().map(|(_, v)| v.to_bits()).collect();
+        assert_eq!(before, restored, "the restored state is the saved one");
+        set(&mut m, "q0[2]", 0.2);
+        reads_are_eager(&t, &mut m, n::QD_L, "after q0 was set (rebuilt plant)");
     }
 
     #[test]

@@ -672,33 +672,44 @@ fn table_or_reason<M: Exported>() -> Result<&'static VariableTable<M>, String> {
     }
 }
 
-/// `nsa_fmu_model_description`: the XML (NULL if the table is invalid).
+/// One of the table's documents (written on first use, see [`VariableTable::xml`]), or why
+/// there is none; a panic while writing it is caught too.
+fn document<M: Exported>(
+    pick: fn(&'static VariableTable<M>) -> Result<&'static CString, &'static TableError>,
+) -> Result<&'static CString, String> {
+    let t = table_or_reason::<M>()?;
+    match catch_unwind(AssertUnwindSafe(|| pick(t))) {
+        Ok(Ok(c)) => Ok(c),
+        Ok(Err(e)) => Err(e.to_string()),
+        Err(p) => Err(format!(
+            "panic while writing the model description: {}",
+            panic_message(&*p)
+        )),
+    }
+}
+
+/// `nsa_fmu_model_description`: the XML (NULL if the table is invalid or the XML cannot be
+/// written).
 pub fn model_description<M: Exported>() -> *const c_char {
-    match table_or_reason::<M>() {
-        Ok(t) => t.xml_c().as_ptr(),
-        Err(_) => std::ptr::null(),
-    }
+    document::<M>(VariableTable::xml_c).map_or(std::ptr::null(), |c| c.as_ptr())
 }
 
-/// `nsa_fmu_model_description3`: the FMI 3.0 XML (NULL if the table is invalid).
+/// `nsa_fmu_model_description3`: the FMI 3.0 XML (NULL if the table is invalid or the XML
+/// cannot be written).
 pub fn model_description3<M: Exported>() -> *const c_char {
-    match table_or_reason::<M>() {
-        Ok(t) => t.xml3_c().as_ptr(),
-        Err(_) => std::ptr::null(),
-    }
+    document::<M>(VariableTable::xml3_c).map_or(std::ptr::null(), |c| c.as_ptr())
 }
 
-/// `nsa_fmu_documentation_html`: the documentation page (NULL if the table is invalid).
+/// `nsa_fmu_documentation_html`: the documentation page (NULL if the table is invalid or
+/// the documents cannot be written).
 pub fn documentation_html<M: Exported>() -> *const c_char {
-    match table_or_reason::<M>() {
-        Ok(t) => t.html_c().as_ptr(),
-        Err(_) => std::ptr::null(),
-    }
+    document::<M>(VariableTable::html_c).map_or(std::ptr::null(), |c| c.as_ptr())
 }
 
-/// `nsa_fmu_table_error`: why the table is invalid (NULL if it is valid).
+/// `nsa_fmu_table_error`: why the table is invalid or its documents cannot be written (NULL
+/// if both are fine).
 pub fn table_error<M: Exported>() -> *const c_char {
-    match table_or_reason::<M>() {
+    match document::<M>(VariableTable::html_c) {
         Ok(_) => std::ptr::null(),
         // Leaked once per call on an invalid table only (a packaging-time diagnostic).
         Err(e) => CString::new(e).unwrap_or_default().into_raw(),

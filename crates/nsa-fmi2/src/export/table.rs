@@ -18,6 +18,7 @@
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::ffi::CString;
+use std::sync::OnceLock;
 
 use sha2::{Digest, Sha256};
 
@@ -411,31 +412,55 @@ impl<M> TableBuilder<M> {
                 reason: problems.join("; "),
             });
         }
-        let xml = write_model_description(&description, &declared_categories())?;
-        let xml_c = CString::new(xml.clone()).map_err(|_| TableError::Invalid {
+        Ok(VariableTable {
+            info: self.info,
+            vars: self.vars,
+            by_name,
+            guid_c: CString::new(guid.clone()).unwrap_or_default(),
+            guid,
+            description,
+            documentation: self.documentation,
+            documents: OnceLock::new(),
+        })
+    }
+}
+
+/// What only packaging reads: the FMI 2.0 and FMI 3.0 `modelDescription.xml` and the
+/// documentation page, written from the table's (eagerly built and checked)
+/// [`ModelDescription`] on first use. `fmi2Instantiate` needs only the dispatch and the GUID,
+/// so an importer never pays for writing them (about 7 million instructions per FMU).
+struct Documents {
+    xml: String,
+    xml_c: CString,
+    xml3: String,
+    xml3_c: CString,
+    html_c: CString,
+}
+
+impl Documents {
+    /// Writes the three documents; `time_vr` is FMI 3.0's `time` (see
+    /// [`VariableTable::fmi3_time_vr`]), `documentation` the model's part of the page.
+    fn write(
+        description: &ModelDescription,
+        time_vr: u32,
+        documentation: &str,
+    ) -> Result<Self, TableError> {
+        let nul = || TableError::Invalid {
             name: "<model description>".into(),
             reason: "contains a NUL byte".into(),
-        })?;
-        let time_vr = self.vars.len() as u32;
+        };
+        let xml = write_model_description(description, &declared_categories())?;
+        let xml_c = CString::new(xml.clone()).map_err(|_| nul())?;
         // The same categories, described with FMI 3.0's status names.
         let categories3: Vec<(String, String)> = declared_categories()
             .into_iter()
             .map(|(n, d)| (n, d.replace("fmi2", "fmi3")))
             .collect();
-        let xml3 = write_model_description3(&description, time_vr, &categories3)?;
-        let xml3_c = CString::new(xml3.clone()).map_err(|_| TableError::Invalid {
-            name: "<model description>".into(),
-            reason: "contains a NUL byte".into(),
-        })?;
-        let html = crate::export::doc::documentation_html(&description, &self.documentation);
+        let xml3 = write_model_description3(description, time_vr, &categories3)?;
+        let xml3_c = CString::new(xml3.clone()).map_err(|_| nul())?;
+        let html = crate::export::doc::documentation_html(description, documentation);
         let html_c = CString::new(html).unwrap_or_default();
-        Ok(VariableTable {
-            info: self.info,
-            vars: self.vars,
-            by_name,
-            guid: guid.clone(),
-            guid_c: CString::new(guid).unwrap_or_default(),
-            description,
+        Ok(Documents {
             xml,
             xml_c,
             xml3,
@@ -801,11 +826,10 @@ pub struct VariableTable<M> {
     guid: String,
     guid_c: CString,
     description: ModelDescription,
-    xml: String,
-    xml_c: CString,
-    xml3: String,
-    xml3_c: CString,
-    html_c: CString,
+    /// The model's part of the documentation page ([`TableBuilder::documentation`]).
+    documentation: String,
+    /// Written on first use ([`Documents`]).
+    documents: OnceLock<Result<Documents, TableError>>,
 }
 
 impl<M> VariableTable<M> {
@@ -895,21 +919,31 @@ impl<M> VariableTable<M> {
     pub fn model_description(&self) -> &ModelDescription {
         &self.description
     }
-    pub fn xml(&self) -> &str {
-        &self.xml
+    /// The documents, written on the first call (see [`Documents`]).
+    fn documents(&self) -> Result<&Documents, &TableError> {
+        self.documents
+            .get_or_init(|| {
+                Documents::write(&self.description, self.fmi3_time_vr(), &self.documentation)
+            })
+            .as_ref()
+    }
+    /// The FMI 2.0 `modelDescription.xml` (written on first use, like [`Self::xml3`] and
+    /// [`Self::html_c`]; an error is one of writing it).
+    pub fn xml(&self) -> Result<&str, &TableError> {
+        self.documents().map(|d| d.xml.as_str())
     }
     /// The XML as a NUL-terminated C string (what `nsa_fmu_model_description` returns).
-    pub fn xml_c(&self) -> &CString {
-        &self.xml_c
+    pub fn xml_c(&self) -> Result<&CString, &TableError> {
+        self.documents().map(|d| &d.xml_c)
     }
     /// The FMI 3.0 `modelDescription.xml` of the same interface (see
     /// [`crate::xml_write::write_model_description3`]).
-    pub fn xml3(&self) -> &str {
-        &self.xml3
+    pub fn xml3(&self) -> Result<&str, &TableError> {
+        self.documents().map(|d| d.xml3.as_str())
     }
     /// [`Self::xml3`] as a C string (what `nsa_fmu_model_description3` returns).
-    pub fn xml3_c(&self) -> &CString {
-        &self.xml3_c
+    pub fn xml3_c(&self) -> Result<&CString, &TableError> {
+        self.documents().map(|d| &d.xml3_c)
     }
     /// The value reference of FMI 3.0's independent variable `time`: the one after the
     /// table's last variable (the table's own value references are `0..n`, the same in both
@@ -918,8 +952,8 @@ impl<M> VariableTable<M> {
         self.vars.len() as u32
     }
     /// The documentation page as a NUL-terminated C string.
-    pub fn html_c(&self) -> &CString {
-        &self.html_c
+    pub fn html_c(&self) -> Result<&CString, &TableError> {
+        self.documents().map(|d| &d.html_c)
     }
 }
 
@@ -1209,6 +1243,47 @@ mod tests {
         t.finish(&reference)
     }
 
+    /// The documents are written on first use, from the description `finish` built and
+    /// checked: the XML, the FMI 3.0 XML and the page are byte for byte those an eager write
+    /// of that description gives (with the model's own part of the page), written once (every
+    /// call returns the same text), and a table whose documents were never asked for still
+    /// dispatches. Mutant that fails it: `documentation: String::new()` in `finish` (the
+    /// page loses the model's own text).
+    #[test]
+    fn documents_are_written_on_first_use_as_an_eager_write_gives_them() {
+        let own = "<p>The model's own page.</p>";
+        let lazy = |doc: bool| {
+            let mut t = TableBuilder::<M>::new(info());
+            if doc {
+                t.documentation(own);
+            }
+            t.real("y", "an output").output().unit("m").get(|m| m.y[0]);
+            t.finish(&M::default()).expect("table")
+        };
+        let never = lazy(true);
+        assert!(never.documents.get().is_none(), "nothing written at finish");
+        assert_eq!(never.vr("y"), Some(0));
+        let t = lazy(true);
+        let md = t.model_description();
+        let xml = write_model_description(md, &declared_categories()).expect("eager");
+        assert_eq!(t.xml().expect("lazy"), xml);
+        let xml3 = t.xml3().expect("lazy").to_string();
+        assert!(xml3.contains("fmiVersion=\"3.0\""), "{xml3}");
+        let html = crate::export::doc::documentation_html(md, own);
+        assert_eq!(t.html_c().expect("lazy").to_str().expect("UTF-8"), html);
+        assert!(html.contains(own));
+        assert_eq!(t.xml_c().expect("lazy").to_str().expect("UTF-8"), xml);
+        assert_eq!(t.xml3_c().expect("lazy").to_str().expect("UTF-8"), xml3);
+        assert!(
+            std::ptr::eq(t.xml().expect("again"), t.xml().expect("again")),
+            "one write"
+        );
+        assert_ne!(
+            lazy(false).html_c().expect("lazy").to_str().expect("UTF-8"),
+            html
+        );
+    }
+
     #[test]
     fn one_array_declaration_gives_every_element_its_accessor_unit_and_bounds() {
         let t = table(&["1", "1", "s"]).expect("table");
@@ -1217,7 +1292,7 @@ mod tests {
             names,
             ["rho[1]", "rho[2]", "rho[3]", "y[1]", "y[2]", "y[3]"]
         );
-        assert!(t.xml().contains(r#"name="rho[3]""#));
+        assert!(t.xml().expect("xml").contains(r#"name="rho[3]""#));
         let rho3 = t.by_name("rho[3]").expect("rho[3]");
         assert_eq!(rho3.unit.as_deref(), Some("s"));
         assert_eq!((rho3.min, rho3.max), (Some(0.0), Some(1.0)));
@@ -1247,7 +1322,7 @@ mod tests {
         }
         assert_eq!(m.gain[2], 0.75, "a refused value is not stored");
         // The start values are the reference model's, element by element.
-        assert!(t.xml().contains(r#"start="0.125""#));
+        assert!(t.xml().expect("xml").contains(r#"start="0.125""#));
     }
 
     /// A table with display units: a scalar `.display_unit` and per-element
@@ -1277,7 +1352,8 @@ mod tests {
     fn the_fmi3_description_reads_back_as_the_fmi2_one_plus_time() {
         let t = shown("deg", &["deg", "deg", "mm"]).expect("table");
         let md2 = t.model_description();
-        let md3 = crate::xml_read::fmi3::parse_model_description3(t.xml3()).expect("reads back");
+        let md3 = crate::xml_read::fmi3::parse_model_description3(t.xml3().expect("xml3"))
+            .expect("reads back");
         assert_eq!(md3.fmi_version, "3.0");
         assert_eq!(md3.guid, md2.guid);
         let (time, vars) = md3.model_variables.split_first().expect("time first");
@@ -1315,7 +1391,7 @@ mod tests {
         let cs = md3.co_simulation.as_ref().expect("CoSimulation");
         assert!(cs.can_get_and_set_fmu_state && cs.can_serialize_fmu_state);
         // A second variable on time's value reference is refused.
-        let clash = t.xml3().replacen(
+        let clash = t.xml3().expect("xml3").replacen(
             r#"name="angle" valueReference="0""#,
             &format!(r#"name="angle" valueReference="{}""#, t.fmi3_time_vr()),
             1,
@@ -1327,7 +1403,7 @@ mod tests {
     #[test]
     fn a_declared_display_unit_reaches_the_xml_and_reads_back() {
         let t = shown("deg", &["deg", "deg", "mm"]).expect("table");
-        let xml = t.xml();
+        let xml = t.xml().expect("xml");
         assert!(
             xml.contains(
                 "<Unit name=\"rad\">\n      <BaseUnit rad=\"1\"/>\n      <DisplayUnit name=\"deg\" factor=\"57.29577951308232\"/>\n    </Unit>"

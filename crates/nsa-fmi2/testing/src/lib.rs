@@ -243,7 +243,8 @@ pub fn assert_declarations_reach_xml<M>(
     table: &nsa_fmi2::export::table::VariableTable<M>,
 ) -> nsa_fmi2::description::ModelDescription {
     use nsa_fmi2::description::VariableType;
-    let md = nsa_fmi2::xml_read::parse_model_description(table.xml()).expect("XML parses");
+    let md = nsa_fmi2::xml_read::parse_model_description(table.xml().expect("XML written"))
+        .expect("XML parses");
     assert_eq!(md.model_variables.len(), table.variables().len());
     for (v, x) in table.variables().iter().zip(&md.model_variables) {
         assert_eq!(v.name, x.name);
@@ -304,7 +305,11 @@ pub fn assert_deg_and_mm_display_units<M>(
         .and_then(|u| u.display_unit("mm"))
         .expect("m has mm");
     assert_eq!((mm.factor, mm.offset), (1000.0, 0.0));
-    let html = table.html_c().to_str().expect("UTF-8");
+    let html = table
+        .html_c()
+        .expect("page written")
+        .to_str()
+        .expect("UTF-8");
     assert!(html.contains("<th>display unit</th>"), "{html}");
     assert!(html.contains("deg (= 57.29577951308232 · rad)"), "{html}");
     assert!(html.contains("mm (= 1000 · m)"), "{html}");

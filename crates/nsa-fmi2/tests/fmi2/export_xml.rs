@@ -336,6 +336,7 @@ fn xml_escapes_and_guid_tracks_the_interface() {
     let t = build_table::<Tiny>().unwrap();
     assert!(t
         .xml()
+        .expect("xml")
         .contains("test &lt;model&gt; &amp; &quot;quotes&quot;"));
     assert_eq!(t.vr("u"), Some(0));
     assert_eq!(t.vr("y"), Some(1));
