@@ -1,12 +1,15 @@
 """Run an SSP that `nsa-cosim` exported (both NSA FMUs and their connections) in OMSimulator,
 and optionally compare its result with the CSV `nsa-cosim cosim` wrote for the same system.
 
-UNTESTED IN CI: OMSimulator is not installable on the project's machines (its PyPI package is a
-source distribution whose build downloads the binaries from build.openmodelica.org, which those
-machines cannot reach), so this script has never run against a real
-OMSimulator in our CI. `tests/python/test_examples.py` checks only what can be checked without
-it: the script reads the exported SSD (model, system and component names, step, stop) and, with
-no OMSimulator installed, exits with status 2 and says so.
+UNTESTED IN CI: OMSimulator is not installable from PyPI on the project's machines (its PyPI
+package is a source distribution whose build downloads the binaries from build.openmodelica.org,
+which those machines cannot reach). `bash scripts/build-omsimulator.sh CHECKOUT` builds it from
+an OMSimulator checkout into a cache directory (about 25 minutes on two cores); this script uses
+that build when it is there (`find_omsimulator`: $NSA_OMSIMULATOR, else the default cache),
+else an `OMSimulator` Python package on the path. `tests/python/test_examples.py` checks what
+can be checked without it: the script reads the exported SSD (model, system and component
+names, step, stop) and, with no OMSimulator, exits with status 2 and says so; with one, its
+result must agree with nsa-cosim's.
 
     cargo run --release -- cosim models/single-joint-tsm.system.toml \
         --export-ssp single_joint.ssp --out nsa.csv
@@ -14,12 +17,15 @@ no OMSimulator installed, exits with status 2 and says so.
 
 It uses OMSimulator's classic Python API (`from OMSimulator import OMSimulator`: `importFile`,
 `setResultFile`, `instantiate`, `initialize`, `simulate`, `getReal`, `terminate`, `delete`),
-which OMSimulator 2.x and 3.0 both ship. The system's step comes from the `oms:FixedStepMaster`
-annotation our exporter writes; the stop time from `ssd:DefaultExperiment`.
+which OMSimulator 2.x and 3.0 both ship (not the later releases, whose Python API is new). The
+system's step comes from the `oms:FixedStepMaster` annotation our exporter writes; the stop time
+from `ssd:DefaultExperiment`. `--no-result` records nothing (an empty result file name, which
+OMSimulator takes as no result file), for timing the simulation alone.
 """
 
 import argparse
 import csv
+import os
 import sys
 import zipfile
 import xml.etree.ElementTree as ET
@@ -51,7 +57,44 @@ def read_ssd(ssp):
             "step": step, "stop": stop}
 
 
+STAMP = ".nsa-omsimulator"
+
+
+def omsimulator_cache():
+    """The cache directory scripts/build-omsimulator.sh builds into: $NSA_OMSIMULATOR, else
+    ${XDG_CACHE_HOME:-$HOME/.cache}/nsa-cosim/omsimulator."""
+    if os.environ.get("NSA_OMSIMULATOR"):
+        return Path(os.environ["NSA_OMSIMULATOR"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "nsa-cosim" / "omsimulator"
+
+
+def find_omsimulator():
+    """(executable, directory holding the `OMSimulator` Python package, where they come from) of
+    a complete build of scripts/build-omsimulator.sh (its stamp written last), else the
+    `OMSimulator` executable on PATH and no package directory; (None, None, why) when neither."""
+    import shutil  # noqa: PLC0415
+
+    prefix = omsimulator_cache() / "install"
+    if (prefix / STAMP).is_file():
+        exe = prefix / "bin" / "OMSimulator"
+        pkg = prefix / "lib"
+        return (exe if os.access(exe, os.X_OK) else None,
+                pkg if (pkg / "OMSimulator" / "__init__.py").is_file() else None,
+                f"the build in {prefix}")
+    exe = shutil.which("OMSimulator")
+    if exe:
+        return Path(exe), None, "PATH"
+    return None, None, (f"no build in {prefix} (bash scripts/build-omsimulator.sh CHECKOUT makes "
+                        "one) and no OMSimulator executable on PATH")
+
+
 def load_omsimulator():
+    """OMSimulator's classic Python API, from the cached build if there is one, else from the
+    path; None if neither imports."""
+    _, pkg, _ = find_omsimulator()
+    if pkg is not None and str(pkg) not in sys.path:
+        sys.path.insert(0, str(pkg))
     try:
         from OMSimulator import OMSimulator  # noqa: PLC0415 (optional dependency)
     except ImportError:
@@ -89,7 +132,12 @@ def main(argv=None):
     ap.add_argument("--result", type=Path, default=Path("oms.csv"), help="OMSimulator's result CSV")
     ap.add_argument("--stop", type=float, help="stop time (default: the SSP's DefaultExperiment)")
     ap.add_argument("--compare", type=Path, help="nsa-cosim's CSV of the same system")
+    ap.add_argument("--no-result", action="store_true", help="record nothing (no result file)")
+    ap.add_argument("--interval", type=float,
+                    help="result (logging) interval in s (default: OMSimulator's)")
     args = ap.parse_args(argv)
+    if args.no_result and args.compare:
+        ap.error("--compare needs a result: drop --no-result")
 
     try:
         ssd = read_ssd(args.ssp)
@@ -101,8 +149,8 @@ def main(argv=None):
 
     oms = load_omsimulator()
     if oms is None:
-        print("OMSimulator is not installed (`from OMSimulator import OMSimulator` failed); "
-              "nothing was simulated", file=sys.stderr)
+        print("OMSimulator is not installed (`from OMSimulator import OMSimulator` failed: "
+              f"{find_omsimulator()[2]}); nothing was simulated", file=sys.stderr)
         return 2
     model, status = oms.importFile(str(args.ssp))
     if status != 0:
@@ -111,7 +159,9 @@ def main(argv=None):
     stop = args.stop if args.stop is not None else ssd["stop"]
     if stop is not None:
         oms.setStopTime(model, stop)
-    oms.setResultFile(model, str(args.result))
+    oms.setResultFile(model, "" if args.no_result else str(args.result))
+    if args.interval is not None:
+        oms.setLoggingInterval(model, args.interval)
     for call in (oms.instantiate, oms.initialize, oms.simulate):
         status = call(model)
         if status not in (0, 1):
@@ -120,7 +170,8 @@ def main(argv=None):
             return 1
     oms.terminate(model)
     oms.delete(model)
-    print(f"wrote {args.result}")
+    if not args.no_result:
+        print(f"wrote {args.result}")
     if args.compare:
         worst, n = compare(args.result, args.compare)
         print(f"max |OMSimulator - nsa-cosim| = {worst:.3e} over {n} values")

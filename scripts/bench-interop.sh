@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# Benchmark: the same system through nsa-master, an FMPy FMU2Slave loop and (where installed)
-# OMSimulator, whole process, interleaved, median of N (scripts/bench_interop.py).
+# Benchmark: the same system through nsa-master, an FMPy FMU2Slave loop and (where built by
+# scripts/build-omsimulator.sh, or on PATH) OMSimulator's command line and Python API, whole
+# process, interleaved, median of N, in two like-with-like pairs: nothing recorded, and every
+# output to CSV (scripts/bench_interop.py).
 #   bash scripts/bench-interop.sh [--system models/robot-circle-tsm.system.toml] [--runs 5]
+#                                 [--stop T]
 # Builds the CLI and the FMUs if needed and uses the project's venv (scripts/setup-venv.sh).
 # Prints numbers only; nothing here is a test.
 set -euo pipefail

@@ -85,8 +85,9 @@ def test_fmi3_pair_through_fmpy_is_bitwise_the_fmi2_pair(fmu_dir, tmp_path, syst
 
 def test_omsimulator_script_reads_our_ssp(fmu_dir, tmp_path):
     """`examples/omsimulator_ssp.py` reads the names, step and stop from an SSP we export; with
-    no OMSimulator installed (CI) it says so and exits 2; where OMSimulator is installed it runs
-    the SSP and its result must agree with nsa-cosim's CSV to 1e-9."""
+    no OMSimulator (CI) it says so and exits 2, and the test is skipped saying why; where
+    OMSimulator is there (a build of scripts/build-omsimulator.sh, or an installed Python
+    package) it runs the SSP and its result must agree with nsa-cosim's CSV to 1e-9."""
     src = ROOT / "models" / "single-joint-tsm.system.toml"
     sysfile = tmp_path / "single-joint-tsm.system.toml"
     sysfile.write_text(src.read_text().replace("../target/fmu/", f"{fmu_dir}/"))
@@ -103,12 +104,14 @@ def test_omsimulator_script_reads_our_ssp(fmu_dir, tmp_path):
     )
     assert "model single_joint_tsm, system single_joint_tsm, components controller, plant" in out.stdout, out
     assert "step 0.001 s" in out.stdout
-    try:
-        import OMSimulator  # noqa: F401
-    except ImportError:
+    sys.path.insert(0, str(ROOT / "examples"))
+    import omsimulator_ssp  # noqa: PLC0415
+
+    if omsimulator_ssp.load_omsimulator() is None:
         assert out.returncode == 2, out
         assert "OMSimulator is not installed" in out.stderr
-        return
+        pytest.skip("OMSimulator is absent, the comparison with nsa-cosim was not run: "
+                    f"{omsimulator_ssp.find_omsimulator()[2]}")
     assert out.returncode == 0, out.stderr
     worst = float(out.stdout.split("max |OMSimulator - nsa-cosim| = ")[1].split()[0])
     assert worst <= 1e-9
