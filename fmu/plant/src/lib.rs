@@ -510,7 +510,7 @@ impl CoSimModel for RobotFmu {
         Ok(())
     }
 
-    /// Builds the plant if needed; the outputs are computed when read ([`OutputCache`]).
+    /// Builds the plant if needed; the outputs are computed when they are read.
     fn calculate_values(&mut self) -> Result<(), ModelError> {
         if self.plant.is_none() {
             self.build()?;
@@ -709,8 +709,10 @@ mod tests {
             Accessor::Real { set: Some(s), .. } => s(m, v).expect("accepted"),
             _ => panic!("{name} is not a settable Real"),
         };
-        let mut m = RobotFmu::default();
-        m.configuration = CONFIG_ROBOT;
+        let mut m = RobotFmu {
+            configuration: CONFIG_ROBOT,
+            ..RobotFmu::default()
+        };
         set(&mut m, "q0[2]", 0.12697278961407893);
         set(&mut m, "q0[3]", 0.17381430961928535);
         reads_are_eager(&t, &mut m, n::ENC_L, "before initialization");
