@@ -724,7 +724,7 @@ impl Instance {
     }
 
     /// `fmi3GetBinary` (FMI 3.0 only), copied out (the FMU's buffers are valid until its next
-    /// call); a value longer than [`MAX_BINARY_BYTES`] is refused.
+    /// call); a value longer than `MAX_BINARY_BYTES` (64 MiB) is refused.
     pub fn get_binary(&self, vrs: &[u32]) -> Result<Vec<Vec<u8>>, ImportError> {
         let t = self.v3("Binary")?;
         let n = vrs.len();
