@@ -138,12 +138,6 @@ pub fn torque_limits(c: &Campaign) -> Vec<f64> {
     }
 }
 
-/// Per-case counters of [`tally`]'s first pass, beside the controllers' tallies.
-struct Halves {
-    /// Per controller and half-factor: (wins low, cases low, wins high, cases high).
-    counts: Vec<Vec<[usize; 4]>>,
-}
-
 /// Adds one run of controller `k` to its tally (everything except the median frequencies).
 fn add_run(t: &mut ControllerTally, r: &CaseResult, fault: bool, limits: &[f64]) {
     let m = &r.metrics;
@@ -204,9 +198,8 @@ pub fn tally(
     };
     let mut ctl = vec![empty; nc];
     let mut wins = vec![0usize; nc];
-    let mut h = Halves {
-        counts: vec![vec![[0; 4]; hv.len()]; nc],
-    };
+    // Per controller and half-factor: (wins low, cases low, wins high, cases high).
+    let mut half_wins = vec![vec![[0usize; 4]; hv.len()]; nc];
     let mut by_value: Vec<Vec<ByValue>> = ls
         .iter()
         .map(|(_, _, _, d)| vec![d.iter().map(|v| (*v, 0, 0)).collect(); nc])
@@ -222,7 +215,7 @@ pub fn tally(
             wins[k] += 1;
         }
         for k in 0..nc {
-            for (q, (_, f, mid)) in h.counts[k].iter_mut().zip(&hv) {
+            for (q, (_, f, mid)) in half_wins[k].iter_mut().zip(&hv) {
                 let won = usize::from(w == Some(k));
                 let i = if x[*f] < *mid { 0 } else { 2 };
                 q[i] += won;
@@ -243,7 +236,7 @@ pub fn tally(
     let wins_depend_most_on = (0..nc)
         .map(|k| {
             let mut best: Option<(f64, HalfWins)> = None;
-            for ((name, _, _), [wl, nl, wh, nh]) in hv.iter().zip(&h.counts[k]) {
+            for ((name, _, _), [wl, nl, wh, nh]) in hv.iter().zip(&half_wins[k]) {
                 if *nl == 0 || *nh == 0 {
                     continue;
                 }

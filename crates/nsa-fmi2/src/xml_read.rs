@@ -665,7 +665,20 @@ fn read_simple_type(t: &Elem) -> Result<SimpleType, XmlError> {
     })
 }
 
-fn read_variable(v: &Elem) -> Result<ScalarVariable, XmlError> {
+/// A variable element's attributes that FMI 2.0 and 3.0 share: name, value reference,
+/// causality, variability (`default_variability` when absent) and initial.
+struct VariableHead {
+    name: String,
+    value_reference: u32,
+    causality: Causality,
+    variability: Variability,
+    initial: Option<Initial>,
+}
+
+fn read_variable_head(
+    v: &Elem,
+    default_variability: Variability,
+) -> Result<VariableHead, XmlError> {
     let name = v.required("name")?.to_string();
     let vr_text = v.required("valueReference")?;
     let value_reference = vr_text
@@ -677,28 +690,49 @@ fn read_variable(v: &Elem) -> Result<ScalarVariable, XmlError> {
         Some(c) => Causality::parse(c).ok_or_else(|| v.invalid("causality", c, "unknown"))?,
     };
     let variability = match v.attr("variability") {
-        None => Variability::Continuous,
+        None => default_variability,
         Some(c) => Variability::parse(c).ok_or_else(|| v.invalid("variability", c, "unknown"))?,
     };
     let initial = match v.attr("initial") {
         None => None,
         Some(c) => Some(Initial::parse(c).ok_or_else(|| v.invalid("initial", c, "unknown"))?),
     };
-    let (el, base) = type_element(v)?;
-    let string_start = el.attr("start").map(str::to_string);
-    let kind = read_kind(el, base, string_start)?;
-    check_initial_and_start(v, &name, causality, variability, initial, &kind)?;
-    Ok(ScalarVariable {
+    Ok(VariableHead {
         name,
         value_reference,
-        description: v.attr("description").map(str::to_string),
         causality,
         variability,
         initial,
+    })
+}
+
+/// The variable of element `v` from its shared attributes and its type's `kind`, once the
+/// combination of initial and start is checked.
+fn finish_variable(
+    v: &Elem,
+    h: VariableHead,
+    kind: VariableType,
+) -> Result<ScalarVariable, XmlError> {
+    check_initial_and_start(v, &h.name, h.causality, h.variability, h.initial, &kind)?;
+    Ok(ScalarVariable {
+        name: h.name,
+        value_reference: h.value_reference,
+        description: v.attr("description").map(str::to_string),
+        causality: h.causality,
+        variability: h.variability,
+        initial: h.initial,
         can_handle_multiple_set_per_time_instant: v
             .boolean("canHandleMultipleSetPerTimeInstant")?,
         kind,
     })
+}
+
+fn read_variable(v: &Elem) -> Result<ScalarVariable, XmlError> {
+    let head = read_variable_head(v, Variability::Continuous)?;
+    let (el, base) = type_element(v)?;
+    let string_start = el.attr("start").map(str::to_string);
+    let kind = read_kind(el, base, string_start)?;
+    finish_variable(v, head, kind)
 }
 
 /// An integer attribute of the integer type `ty`, checked against its range.

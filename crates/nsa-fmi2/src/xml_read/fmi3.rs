@@ -112,24 +112,12 @@ fn read_variable3(v: &Elem) -> Result<ScalarVariable, XmlError> {
     if v.child("Dimension").is_some() {
         return Err(refuse("arrays (<Dimension>) are not supported".into()));
     }
-    let vr_text = v.required("valueReference")?;
-    let value_reference = vr_text
-        .trim()
-        .parse::<u32>()
-        .map_err(|_| v.invalid("valueReference", vr_text, "expected an unsigned int"))?;
-    let causality = match v.attr("causality") {
-        None => Causality::Local,
-        Some(c) => Causality::parse(c).ok_or_else(|| v.invalid("causality", c, "unknown"))?,
+    let default_variability = if base == BaseType::Real {
+        Variability::Continuous
+    } else {
+        Variability::Discrete
     };
-    let variability = match v.attr("variability") {
-        None if base == BaseType::Real => Variability::Continuous,
-        None => Variability::Discrete,
-        Some(c) => Variability::parse(c).ok_or_else(|| v.invalid("variability", c, "unknown"))?,
-    };
-    let initial = match v.attr("initial") {
-        None => None,
-        Some(c) => Some(Initial::parse(c).ok_or_else(|| v.invalid("initial", c, "unknown"))?),
-    };
+    let head = read_variable_head(v, default_variability)?;
     // FMI 3.0: a Float64's `derivative` is a value reference (mapped to FMI 2.0's index by
     // the caller); a String's or Binary's start is a <Start value="..."/> child.
     let string_start = v
@@ -137,18 +125,7 @@ fn read_variable3(v: &Elem) -> Result<ScalarVariable, XmlError> {
         .and_then(|s| s.attr("value"))
         .map(str::to_string);
     let kind = read_kind(v, base, string_start)?;
-    check_initial_and_start(v, &name, causality, variability, initial, &kind)?;
-    Ok(ScalarVariable {
-        name,
-        value_reference,
-        description: v.attr("description").map(str::to_string),
-        causality,
-        variability,
-        initial,
-        can_handle_multiple_set_per_time_instant: v
-            .boolean("canHandleMultipleSetPerTimeInstant")?,
-        kind,
-    })
+    finish_variable(v, head, kind)
 }
 
 /// The variable an `<Alias>` of `of` names: `of` with the alias's name, description and
