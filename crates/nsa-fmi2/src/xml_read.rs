@@ -642,21 +642,30 @@ fn type_element(parent: &Elem) -> Result<(&Elem, BaseType), XmlError> {
         })
 }
 
-fn read_simple_type(t: &Elem) -> Result<SimpleType, XmlError> {
-    let (el, base_type) = type_element(t)?;
-    let mut items = Vec::new();
-    if base_type == BaseType::Enumeration {
-        for i in el.children_named("Item") {
+/// The `<Item>` children of an enumeration type element (FMI 2.0's `<Enumeration>`, FMI 3.0's
+/// `<EnumerationType>`).
+fn enumeration_items(el: &Elem) -> Result<Vec<EnumerationItem>, XmlError> {
+    el.children_named("Item")
+        .map(|i| {
             let v = i.required("value")?;
-            items.push(EnumerationItem {
+            Ok(EnumerationItem {
                 name: i.required("name")?.to_string(),
                 value: v
                     .trim()
                     .parse()
                     .map_err(|_| i.invalid("value", v, "expected an int"))?,
-            });
-        }
-    }
+            })
+        })
+        .collect()
+}
+
+fn read_simple_type(t: &Elem) -> Result<SimpleType, XmlError> {
+    let (el, base_type) = type_element(t)?;
+    let items = if base_type == BaseType::Enumeration {
+        enumeration_items(el)?
+    } else {
+        Vec::new()
+    };
     Ok(SimpleType {
         name: t.required("name")?.to_string(),
         base_type,

@@ -75,17 +75,7 @@ fn read_type3(t: &Elem) -> Result<Option<SimpleType>, XmlError> {
             ),
         });
     };
-    let mut items = Vec::new();
-    for i in t.children_named("Item") {
-        let v = i.required("value")?;
-        items.push(EnumerationItem {
-            name: i.required("name")?.to_string(),
-            value: v
-                .trim()
-                .parse()
-                .map_err(|_| i.invalid("value", v, "expected an int"))?,
-        });
-    }
+    let items = enumeration_items(t)?;
     Ok(Some(SimpleType {
         name: t.required("name")?.to_string(),
         base_type,
