@@ -498,3 +498,153 @@ fn adaptive_step_handles_the_sampled_controller() {
         "adaptive q = {qa}, fixed q = {qf}"
     );
 }
+
+/// The plant FMU's `integrator = 1` (the event-locating RK4, `Integrator::RK4_EVENTS`) through
+/// both FMI versions: an experiment whose plant integrates with it, written by the generator
+/// (which sets `plant.integrator = 1`) and co-simulated through the FMI 2.0 pair and the FMI
+/// 3.0 pair (one variable table serves both), equals the monolithic loop with the same
+/// integrator bit for bit, at every sample of q, e, s and τ_m, for 2 s of both experiments.
+/// The default RK4 run differs from it (so a plant FMU that ignored `integrator` fails the
+/// comparison). Through `nsa-cosim cosim`, the committed system file with
+/// `--set plant.integrator=1` writes byte for byte the CSV of the generated rk4-events file,
+/// which differs from the committed one by that start value alone; `--set
+/// plant.integrator=2` is refused naming the variable and its codes.
+#[test]
+fn rk4_events_through_both_fmi_versions_equals_the_monolithic_loop() {
+    use nsa_experiment::system_file::{system_file_with, SystemFileOptions, SystemOverrides};
+    use nsa_plant::integrate::Integrator;
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let fmus = tmp.path().join("target/fmu");
+    let out = cli()
+        .args(["fmu", "--fmi-version", "both", "--out"])
+        .arg(&fmus)
+        .output()
+        .expect("run nsa-cosim fmu");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for (experiment, label, n) in [("single-joint-sine", "tsm", 1), ("robot-circle", "tsm", 3)] {
+        let mut exp = Experiment::load(&root().join("models").join(format!("{experiment}.toml")))
+            .expect("experiment");
+        exp.file.duration = 2.0;
+        let law = exp.law(label).expect("law");
+        let rk4 = exp
+            .run(label, law, true)
+            .expect("rk4 run")
+            .traces
+            .expect("traces");
+        exp.actual.set_integrator(Integrator::RK4_EVENTS);
+        let mono = exp.run(label, law, true).expect("rk4-events run");
+        assert!(mono.metrics.failure.is_none(), "{:?}", mono.metrics.failure);
+        let tr = mono.traces.expect("traces");
+        assert!(
+            tr.q.iter().zip(&rk4.q).any(|(a, b)| a != b),
+            "{experiment}: rk4-events and rk4 give the same run"
+        );
+        let mut record = Vec::new();
+        for j in 1..=n {
+            for v in [
+                "controller.tau_m",
+                "controller.e",
+                "controller.s",
+                "plant.q_l",
+            ] {
+                record.push(format!("{v}[{j}]"));
+            }
+        }
+        let over = SystemOverrides {
+            record: Some(record),
+            ..Default::default()
+        };
+        for (version, dir) in [("FMI 2.0", fmus.clone()), ("FMI 3.0", fmus.join("fmi3"))] {
+            let fmu = |f: &str| dir.join(f).to_string_lossy().into_owned();
+            let opts = SystemFileOptions {
+                controller_fmu: fmu("NsaController.fmu"),
+                plant_fmu: fmu("NsaRobot.fmu"),
+                header: vec![],
+                output_interval: None,
+            };
+            let text = system_file_with(&exp, label, &opts, &over).expect("system file");
+            assert!(text.contains("\nintegrator = 1"), "{text}");
+            let path = tmp.path().join(format!("{experiment}-events.system.toml"));
+            std::fs::write(&path, &text).expect("write");
+            let run_opts = nsa_master::RunOptions {
+                keep_traces: true,
+                ..Default::default()
+            };
+            let r = nsa_master::run_file(&path, &run_opts, &mut |_| {}).expect("co-simulation");
+            let name = format!("{experiment} rk4-events ({version})");
+            assert_eq!(r.traces.time.len(), tr.t.len() + 1, "{name}: N + 1 points");
+            let (worst, bitwise, total) = compare_with_monolithic(&name, &r, &tr, n, tr.t.len());
+            assert_eq!(
+                bitwise, total,
+                "{name}: {bitwise} of {total} values bitwise equal, largest |diff| {worst:e}"
+            );
+            eprintln!("{name}: {} steps bitwise the monolithic loop", tr.t.len());
+        }
+    }
+
+    // Through the CLI: the committed robot system file, and the generator's file for the
+    // experiment with rk4-events, both in DIR/models beside DIR/target/fmu.
+    let models = tmp.path().join("models");
+    std::fs::create_dir_all(&models).expect("mkdir");
+    let committed = std::fs::read_to_string(root().join("models/robot-circle-tsm.system.toml"))
+        .expect("committed system file");
+    let mut exp = Experiment::load(&root().join("models/robot-circle.toml")).expect("experiment");
+    exp.actual.set_integrator(Integrator::RK4_EVENTS);
+    let files = nsa_experiment::system_file::model_system_files(&exp).expect("generator");
+    let events = &files
+        .iter()
+        .find(|f| f.controller == "tsm")
+        .expect("tsm file")
+        .text;
+    let added: Vec<&str> = events
+        .lines()
+        .filter(|l| !committed.lines().any(|c| c == *l))
+        .collect();
+    assert_eq!(added.len(), 1, "{added:?}");
+    assert!(added[0].starts_with("integrator = 1"), "{added:?}");
+    assert_eq!(events.lines().count(), committed.lines().count() + 1);
+    std::fs::write(models.join("committed.system.toml"), &committed).expect("write");
+    std::fs::write(models.join("events.system.toml"), events).expect("write");
+    let csv = |file: &str, set: &[&str], out: &str| {
+        let mut c = cli();
+        c.current_dir(tmp.path()).args([
+            "cosim",
+            &format!("models/{file}"),
+            "--stop",
+            "1",
+            "--out",
+            out,
+        ]);
+        for s in set {
+            c.args(["--set", s]);
+        }
+        let o = c.output().expect("run nsa-cosim cosim");
+        (
+            o.status.success(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+            std::fs::read(tmp.path().join(out)).ok(),
+        )
+    };
+    let (ok, err, set) = csv("committed.system.toml", &["plant.integrator=1"], "set.csv");
+    assert!(ok, "{err}");
+    let (ok, err, generated) = csv("events.system.toml", &[], "generated.csv");
+    assert!(ok, "{err}");
+    let (ok, err, default) = csv("committed.system.toml", &[], "default.csv");
+    assert!(ok, "{err}");
+    assert!(
+        set.is_some() && set == generated,
+        "--set plant.integrator=1 vs the generated file"
+    );
+    assert!(set != default, "--set plant.integrator=1 changed nothing");
+    let (ok, err, _) = csv("committed.system.toml", &["plant.integrator=2"], "bad.csv");
+    assert!(!ok, "integrator = 2 accepted");
+    assert!(
+        err.contains("integrator") && !err.contains("panicked"),
+        "{err}"
+    );
+    eprintln!("--set plant.integrator=2: {}", err.trim());
+}

@@ -1,7 +1,8 @@
 //! Accuracy and cost of the plant's integrators on both experiments (TSM, 12 s at 1 ms), the
 //! stiffest eigenvalue of the plant along the run, and which part of the model limits the step.
 //!
-//! `cargo run --release -p nsa-experiment --example integrator_accuracy [-- --variants]`
+//! `cargo run --release -p nsa-experiment --example integrator_accuracy [-- --variants |
+//! --criterion [N]]`
 //!
 //! Reference: RK4 with a 10× finer substep than the 4 substeps per 1 ms of `Integrator::Rk4`
 //! in the model files (25 µs). For each candidate integrator: (a) closed loop — the whole
@@ -12,11 +13,33 @@
 //! right-hand-side evaluations, events and fallbacks per 1 ms step. With `--variants` the
 //! robot study is repeated with parts of the model switched off (friction of the links or
 //! motors, hysteresis) to see which part limits the step. Prints numbers only.
+//!
+//! **The closed-loop criterion** (`--criterion [N]`, N seeds, default 16). Column (a) compares
+//! two closed loops whose encoders turn any difference in the last bits into a whole count:
+//! from the first flipped count on, the runs differ by the loop's response to that flip, not
+//! by the integrators' errors, so (a) measures the loop's sensitivity as much as integration
+//! error. The criterion that measures integration error, fixed before it was measured:
+//!
+//! * (c) the **idealised-sensor loop**: the same experiment with every encoder's noise 0 and
+//!   its resolution 2^40 counts per revolution (a quantum of 5.7e-12 rad, 5.7e-12 · r m on
+//!   the cable joint's pulley), so that the loop is a continuous function of the plant state.
+//!   It is not the rig (whose encoders quantise and jitter); it is the loop in which a
+//!   difference of plant states stays a difference of the same size. max |q − q_ref| over the
+//!   12 000 samples against RK4 n = 40 in the same idealised loop.
+//! * (d) the **real loop over N noise seeds**: the encoder seeds replaced by N other seeds
+//!   (the reference and the candidate with the same ones), and the median over the seeds of
+//!   max |q − q_ref| (with the smallest and largest beside it): a single seed's value is one
+//!   draw of where the first flip falls.
+//!
+//! An integrator is at least as accurate as RK4 n = 4 closed loop when, in every column
+//! (experiment × joint), its (c) and its median (d) are at most RK4 n = 4's; max |e| and RMSE
+//! of the real loop are printed beside, as in (a).
 
 use std::path::PathBuf;
 
 use nalgebra::SMatrix;
 use nsa_experiment::{Experiment, Traces};
+use nsa_plant::encoder::{splitmix64, Encoder};
 use nsa_plant::friction::Friction;
 use nsa_plant::hysteresis::BoucWen;
 use nsa_plant::integrate::Integrator;
@@ -44,6 +67,120 @@ fn events(segments: usize, band: f64, band_substeps: usize) -> Integrator {
         band,
         band_substeps,
     }
+}
+
+/// Every encoder of the real plant.
+fn encoders(p: &mut PlantParams) -> Vec<&mut Encoder> {
+    match p {
+        PlantParams::SingleJoint(s) => vec![&mut s.joint.encoder],
+        PlantParams::Robot3dof(r) => vec![
+            &mut r.joint1.encoder,
+            &mut r.joint2.encoder,
+            &mut r.joint3.encoder,
+        ],
+    }
+}
+
+/// The idealised-sensor loop: no encoder noise, 2^40 counts per revolution.
+fn idealised(exp: &Experiment) -> Experiment {
+    let mut exp = exp.clone();
+    for e in encoders(&mut exp.actual) {
+        e.noise_counts = 0.0;
+        e.motor_counts_per_rev = 2f64.powi(40);
+        e.link_counts_per_rev = 2f64.powi(40);
+    }
+    exp
+}
+
+/// The real loop with the encoder seeds replaced by seeds drawn from `draw`.
+fn reseeded(exp: &Experiment, draw: u64) -> Experiment {
+    let mut exp = exp.clone();
+    for (j, e) in encoders(&mut exp.actual).into_iter().enumerate() {
+        e.seed = splitmix64(draw.wrapping_mul(31).wrapping_add(j as u64));
+    }
+    exp
+}
+
+/// The closed loop of `exp` with integrator `integ`: its link-position traces and metrics.
+fn closed_loop(
+    exp: &Experiment,
+    integ: Integrator,
+) -> Result<(Vec<[f64; 3]>, nsa_experiment::RunMetrics), Box<dyn std::error::Error>> {
+    let mut exp = exp.clone();
+    exp.actual.set_integrator(integ);
+    let run = exp.run("tsm", exp.law("tsm")?, true)?;
+    Ok((run.traces.ok_or("traces")?.q, run.metrics))
+}
+
+/// max |a − b| per joint over the samples.
+fn max_diff(a: &[[f64; 3]], b: &[[f64; 3]], n: usize) -> [f64; 3] {
+    let mut d = [0.0f64; 3];
+    for (x, y) in a.iter().zip(b) {
+        for j in 0..n {
+            d[j] = d[j].max((x[j] - y[j]).abs());
+        }
+    }
+    d
+}
+
+/// The median of `v` (the mean of the two middle values for an even count).
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 0 {
+        0.5 * (v[m - 1] + v[m])
+    } else {
+        v[m]
+    }
+}
+
+/// The closed-loop criterion of the module doc: (c) the idealised-sensor loop and (d) the
+/// real loop over `seeds` noise seeds, for RK4 n = 4 and the event-locating RK4.
+fn criterion(label: &str, exp: &Experiment, seeds: u64) -> Result<(), Box<dyn std::error::Error>> {
+    let n = exp.n_joints();
+    let candidates = [("rk4 n=4", rk4(4)), ("rk4-events", Integrator::RK4_EVENTS)];
+    println!("{label}: closed-loop criterion (reference RK4 n=40 in the same loop)");
+    let ideal = idealised(exp);
+    let (reference, rm) = closed_loop(&ideal, rk4(40))?;
+    println!(
+        "  (c) idealised sensors, reference max|e| {}  RMSE {}",
+        fmt(&rm.max_abs_error),
+        fmt(&rm.rms_error)
+    );
+    for (name, integ) in candidates {
+        let (q, m) = closed_loop(&ideal, integ)?;
+        println!(
+            "  (c) {name:12} max|dq| {}  max|e| {}  RMSE {}",
+            fmt(&max_diff(&q, &reference, n)[..n]),
+            fmt(&m.max_abs_error),
+            fmt(&m.rms_error)
+        );
+    }
+    let mut per: Vec<Vec<[f64; 3]>> = vec![Vec::new(); candidates.len()];
+    for draw in 1..=seeds {
+        let real = reseeded(exp, draw);
+        let (reference, _) = closed_loop(&real, rk4(40))?;
+        for (c, (_, integ)) in candidates.iter().enumerate() {
+            let (q, _) = closed_loop(&real, *integ)?;
+            per[c].push(max_diff(&q, &reference, n));
+        }
+    }
+    for (c, (name, _)) in candidates.iter().enumerate() {
+        let (mut med, mut lo, mut hi) = ([0.0; 3], [0.0; 3], [0.0; 3]);
+        for j in 0..n {
+            let mut v: Vec<f64> = per[c].iter().map(|d| d[j]).collect();
+            med[j] = median(&mut v);
+            lo[j] = v[0];
+            hi[j] = v[v.len() - 1];
+        }
+        println!(
+            "  (d) {name:12} over {seeds} seeds: median max|dq| {}  smallest {}  largest {}",
+            fmt(&med[..n]),
+            fmt(&lo[..n]),
+            fmt(&hi[..n])
+        );
+    }
+    Ok(())
 }
 
 fn fmt(v: &[f64]) -> String {
@@ -182,7 +319,23 @@ fn study(
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let variants_too = std::env::args().any(|a| a == "--variants");
+    let args: Vec<String> = std::env::args().collect();
+    let variants_too = args.iter().any(|a| a == "--variants");
+    if let Some(i) = args.iter().position(|a| a == "--criterion") {
+        let seeds = match args.get(i + 1) {
+            Some(s) => s
+                .parse::<u64>()
+                .map_err(|e| format!("--criterion {s}: {e}"))?,
+            None => 16,
+        };
+        if seeds == 0 {
+            return Err("--criterion needs at least 1 seed".into());
+        }
+        for file in ["models/single-joint-sine.toml", "models/robot-circle.toml"] {
+            criterion(file, &Experiment::load(&root.join(file))?, seeds)?;
+        }
+        return Ok(());
+    }
     println!("max |q - q_ref| over 12 000 samples, joints 1, 2 [rad], 3 [m]; reference RK4 n = 40");
     let candidates = [
         ("rk4 n=4", rk4(4)),

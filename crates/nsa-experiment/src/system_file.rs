@@ -60,9 +60,10 @@
 
 use crate::Experiment;
 use nsa_control::{ControlError, OuterLaw, OuterLawSpec, ReachingLaw, ReferenceSpec, TsmMode};
+use nsa_plant::integrate::Integrator;
 use nsa_plant::PlantParams;
 use nsa_vocab::names as n;
-use nsa_vocab::{Configuration, Law, Reaching, Reference as RefKind};
+use nsa_vocab::{Configuration, Law, PlantIntegrator, Reaching, Reference as RefKind};
 
 /// The experiment file both FMUs run when no start value is set (their defaults, issue
 /// 14.2): `models/single-joint-sine.toml` as compiled into nsa-vocab, whose controller
@@ -194,6 +195,16 @@ pub enum SystemFileError {
         value: f64,
         /// The experiment's sample period.
         ts: f64,
+    },
+    /// The plant's integrator has no setting of the plant FMU: the FMU runs RK4 (any
+    /// `max_substep`) or the event-locating RK4 with the settings of
+    /// [`Integrator::RK4_EVENTS`], nothing else.
+    #[error("{experiment}: the plant integrator {integrator:?} has no plant FMU setting (integrator = 0: rk4 with any max_substep; 1: rk4-events with the shipped settings)")]
+    Integrator {
+        /// Experiment name.
+        experiment: String,
+        /// The plant file's integrator.
+        integrator: Integrator,
     },
     /// A recorded variable name that cannot be written as given (empty, or with a quote,
     /// backslash or control character), or an empty record list.
@@ -622,8 +633,49 @@ fn unused_controller_inputs(c: &mut Starts<'_>, n: usize) -> Result<(), SystemFi
     Ok(())
 }
 
-/// The plant's start values: configuration, initial position (the reference at t0 unless
-/// `over.q0`), mismatch factors, `tau_ext[i]` = 0, and 0 for the joints it does not have.
+/// The plant's integrator as start values: `integrator = 1` for the event-locating RK4,
+/// `max_substep` for RK4 when it is not the compiled-in file's, nothing for the compiled-in
+/// RK4 (so the committed system files of the experiments do not change).
+fn integrator_starts(
+    p: &mut Starts<'_>,
+    exp: &Experiment,
+    configuration: Configuration,
+) -> Result<(), SystemFileError> {
+    let integrator = exp.actual.integrator();
+    let (rig, robot) = nsa_vocab::default_params();
+    let compiled_in = match configuration {
+        Configuration::SingleJoint => rig.integrator,
+        Configuration::Robot => robot.integrator,
+    };
+    match (PlantIntegrator::of(&integrator), integrator) {
+        (Some(PlantIntegrator::Rk4), Integrator::Rk4 { max_substep }) => {
+            if integrator != compiled_in {
+                p.real_c(
+                    n::MAX_SUBSTEP,
+                    max_substep,
+                    Some("the plant file's RK4 substep"),
+                )?;
+            }
+            Ok(())
+        }
+        (Some(code @ PlantIntegrator::Rk4Events), _) => {
+            p.int(
+                n::INTEGRATOR,
+                code.code(),
+                Some("rk4-events: RK4 restarted at the friction and hysteresis switching instants"),
+            );
+            Ok(())
+        }
+        _ => Err(SystemFileError::Integrator {
+            experiment: exp.file.name.clone(),
+            integrator,
+        }),
+    }
+}
+
+/// The plant's start values: configuration, the integrator unless it is the compiled-in RK4
+/// ([`integrator_starts`]), initial position (the reference at t0 unless `over.q0`), mismatch
+/// factors, `tau_ext[i]` = 0, and 0 for the joints it does not have.
 fn plant_starts<'a>(
     exp: &'a Experiment,
     over: &SystemOverrides,
@@ -644,6 +696,7 @@ fn plant_starts<'a>(
     let m = f.mismatch;
     let mut p = Starts::new(name, PLANT);
     p.int(n::CONFIGURATION, configuration, None);
+    integrator_starts(&mut p, exp, Configuration::of(&exp.nominal))?;
     match &over.q0 {
         Some(q) => {
             for (j, q) in q.iter().enumerate() {
@@ -1133,6 +1186,51 @@ mod tests {
             model_system_file_name("robot-circle", "pd-paper"),
             "robot-circle-pd-paper.system.toml"
         );
+    }
+
+    /// The plant file's integrator reaches the plant's start values: nothing for the
+    /// compiled-in RK4 (the committed files), `integrator = 1` for the event-locating RK4,
+    /// `max_substep` for another RK4 substep, and a typed error for one the FMU cannot run.
+    #[test]
+    fn the_plant_integrator_becomes_start_values() {
+        for file in ["single-joint-sine.toml", "robot-circle.toml"] {
+            let exp = load(file);
+            let plant = |e: &Experiment| -> toml::Table {
+                let text = system_file(e, "tsm", &opts()).expect("system file");
+                let doc: toml::Table = toml::from_str(&text).expect("valid TOML");
+                doc["instances"]["plant"]["start"]
+                    .as_table()
+                    .expect("plant start")
+                    .clone()
+            };
+            let start = plant(&exp);
+            assert!(!start.contains_key(n::INTEGRATOR), "{file}");
+            assert!(!start.contains_key(n::MAX_SUBSTEP), "{file}");
+
+            let mut events = exp.clone();
+            events.actual.set_integrator(Integrator::RK4_EVENTS);
+            let start = plant(&events);
+            assert_eq!(start[n::INTEGRATOR].as_integer(), Some(1), "{file}");
+            assert!(!start.contains_key(n::MAX_SUBSTEP), "{file}");
+
+            let mut finer = exp.clone();
+            finer
+                .actual
+                .set_integrator(Integrator::Rk4 { max_substep: 1e-4 });
+            let start = plant(&finer);
+            assert_eq!(real(&start[n::MAX_SUBSTEP]), 1e-4, "{file}");
+            assert!(!start.contains_key(n::INTEGRATOR), "{file}");
+
+            let mut dopri = exp.clone();
+            dopri.actual.set_integrator(Integrator::Dopri5 {
+                rtol: 1e-8,
+                atol: 1e-10,
+                max_step: 1e-3,
+            });
+            let e = system_file(&dopri, "tsm", &opts()).expect_err("Dopri5 accepted");
+            assert!(matches!(e, SystemFileError::Integrator { .. }), "{e}");
+            assert!(e.to_string().contains("Dopri5"), "{e}");
+        }
     }
 
     #[test]

@@ -2,8 +2,10 @@
 //! against the monolithic run of the same experiment (nsa-experiment), measured in the same
 //! process, one after the other.
 //!
-//! `cargo bench -p nsa-master --bench coupled [-- FMU_DIR]` (FMU_DIR defaults to target/fmu,
-//! written by `cargo run --release -- fmu`). For each models/*.system.toml: wall time of the
+//! `cargo bench -p nsa-master --bench coupled [-- [--rk4-events] FMU_DIR]` (FMU_DIR defaults
+//! to target/fmu, written by `cargo run --release -- fmu`). With `--rk4-events` both sides
+//! integrate the plant with the event-locating RK4 (`plant.integrator = 1` in the system, the
+//! plant file's integrator `Integrator::RK4_EVENTS` in the monolithic loop). For each models/*.system.toml: wall time of the
 //! co-simulation and of the monolithic loop (neither records anything; fastest of 11 runs each,
 //! interleaved), steps per second, real-time factor, ratio co-sim / monolithic, and the largest
 //! deviation of the co-simulated link positions (recorded run) from the monolithic ones.
@@ -34,6 +36,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .into());
         }
     }
+    let events = std::env::args().any(|a| a == "--rk4-events");
+    println!(
+        "plant integrator: {}",
+        if events {
+            "rk4-events (plant.integrator = 1)"
+        } else {
+            "rk4, 4 substeps (the default)"
+        }
+    );
     println!("system                    steps  co-sim [s]  mono [s]  ratio  steps/s   x real time  max|dq| [rad]");
     for (system, experiment, label) in [
         ("single-joint-tsm", "single-joint-sine", "tsm"),
@@ -49,12 +60,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let name = inst.fmu.file_name().ok_or("fmu path")?.to_owned();
             inst.fmu = fmu_dir.join(name);
         }
+        if events {
+            spec.instances
+                .get_mut("plant")
+                .ok_or("no instance 'plant'")?
+                .start
+                .insert("integrator".into(), nsa_master::system::StartValue::Int(1));
+        }
         let sys = nsa_master::check::check(&spec)?;
         // Timing without recording (the monolithic loop records nothing either).
         let mut bare = spec.clone();
         bare.simulation.record = Some(Vec::new());
         let bare = nsa_master::check::check(&bare)?;
-        let exp = Experiment::load(&root.join(format!("models/{experiment}.toml")))?;
+        let mut exp = Experiment::load(&root.join(format!("models/{experiment}.toml")))?;
+        if events {
+            exp.actual
+                .set_integrator(nsa_plant::integrate::Integrator::RK4_EVENTS);
+        }
         let law = exp.law(label)?;
         let opts = nsa_master::RunOptions {
             keep_traces: true,

@@ -2,7 +2,7 @@
 //! `NsaRobot` (fmu/plant), in one place that exports no FMI symbol: the compiled-in model
 //! files and their parsed defaults ([`default_params`]), the FMU variable names ([`names`]),
 //! the integer codes of the enumeration parameters ([`Configuration`], [`Law`], [`Reaching`],
-//! [`Reference`], each with `TryFrom<i32>` naming the FMU variable and the bad value), and
+//! [`Reference`], [`PlantIntegrator`], each with `TryFrom<i32>` naming the FMU variable and the bad value), and
 //! (feature `table`) the plant-parameter declaration both FMUs share (`plant_params`).
 //!
 //! The FMUs declare their variables with these names and decode their Integer parameters with
@@ -10,6 +10,7 @@
 //! connections with the same names and codes, so a rename or a renumbering is one edit here
 //! and the compiler finds every user.
 
+use nsa_plant::integrate::Integrator;
 use nsa_plant::{PlantParams, RobotParams, SingleJointParams};
 
 pub mod names;
@@ -155,6 +156,39 @@ codes! {
     }
 }
 
+codes! {
+    /// `integrator` of the plant FMU: how the plant integrates each step.
+    PlantIntegrator, names::INTEGRATOR,
+    "0 = rk4 (RK4, n = ceil(h / max_substep) equal substeps; the default), 1 = rk4-events (RK4 restarted at the friction and hysteresis switching instants, one step per 1 ms between events; max_substep unused)" {
+        /// `Integrator::Rk4` with the `max_substep` parameter.
+        Rk4 = 0,
+        /// `Integrator::RK4_EVENTS` (the event-locating RK4 with its shipped settings).
+        Rk4Events = 1,
+    }
+}
+
+impl PlantIntegrator {
+    /// The plant integrator this code selects: RK4 with `max_substep`, or
+    /// [`Integrator::RK4_EVENTS`].
+    pub fn integrator(self, max_substep: f64) -> Integrator {
+        match self {
+            PlantIntegrator::Rk4 => Integrator::Rk4 { max_substep },
+            PlantIntegrator::Rk4Events => Integrator::RK4_EVENTS,
+        }
+    }
+    /// The code of an integrator, if the FMU can express it: RK4 with any `max_substep`
+    /// (which goes to the FMU's `max_substep`), and the event-locating RK4 with exactly the
+    /// settings of [`Integrator::RK4_EVENTS`]; `None` for any other (Dopri5, other event
+    /// settings).
+    pub fn of(i: &Integrator) -> Option<Self> {
+        match i {
+            Integrator::Rk4 { .. } => Some(PlantIntegrator::Rk4),
+            _ if *i == Integrator::RK4_EVENTS => Some(PlantIntegrator::Rk4Events),
+            _ => None,
+        }
+    }
+}
+
 impl Configuration {
     /// Number of joints of the configuration.
     pub const fn n_joints(self) -> usize {
@@ -199,5 +233,41 @@ mod tests {
         let e = Reference::try_from(-1).unwrap_err();
         assert!(e.to_string().starts_with("reference = -1 "), "{e}");
         assert_eq!(Reaching::try_from(2).unwrap_err().variable, names::REACHING);
+        let e = PlantIntegrator::try_from(2).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("integrator = 2 is not one of 0 = rk4"),
+            "{e}"
+        );
+    }
+
+    /// The codes select the integrators they name, and only the expressible ones have a code.
+    #[test]
+    fn integrator_codes_select_the_plant_integrators() {
+        let rk4 = Integrator::Rk4 { max_substep: 1e-4 };
+        assert_eq!(PlantIntegrator::Rk4.integrator(1e-4), rk4);
+        assert_eq!(
+            PlantIntegrator::Rk4Events.integrator(1e-4),
+            Integrator::RK4_EVENTS
+        );
+        assert_eq!(PlantIntegrator::of(&rk4), Some(PlantIntegrator::Rk4));
+        assert_eq!(
+            PlantIntegrator::of(&Integrator::RK4_EVENTS),
+            Some(PlantIntegrator::Rk4Events)
+        );
+        let Integrator::Rk4Events { band, .. } = Integrator::RK4_EVENTS else {
+            unreachable!()
+        };
+        let mut other = Integrator::RK4_EVENTS;
+        if let Integrator::Rk4Events { band: b, .. } = &mut other {
+            *b = band * 2.0;
+        }
+        assert_eq!(PlantIntegrator::of(&other), None);
+        let dopri = Integrator::Dopri5 {
+            rtol: 1e-8,
+            atol: 1e-10,
+            max_step: 1e-3,
+        };
+        assert_eq!(PlantIntegrator::of(&dopri), None);
     }
 }

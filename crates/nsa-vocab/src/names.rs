@@ -108,8 +108,10 @@ pub const Q_EXP: &str = "q_exp";
 // ---- plant ----
 /// Initial rest position (array).
 pub const Q0: &str = "q0";
-/// Largest RK4 substep.
+/// Largest RK4 substep (of `integrator` = rk4).
 pub const MAX_SUBSTEP: &str = "max_substep";
+/// Integer: [`crate::PlantIntegrator`].
+pub const INTEGRATOR: &str = "integrator";
 /// External disturbance input (array).
 pub const TAU_EXT: &str = "tau_ext";
 /// Mismatch factors real/nominal (those of the experiments).

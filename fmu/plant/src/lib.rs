@@ -9,7 +9,9 @@
 //! from those files: the drive, spring, link-damping, mass, geometry and cable parameters of
 //! [`plant_params::declare`] (the same names as in the controller FMU), the plant-only
 //! friction, hysteresis and encoder parameters of [`plant_params::declare_plant_only`], the
-//! initial configuration, the RK4 substep and the mismatch factors (`mismatch_*`: the four of
+//! initial configuration, the integrator (`integrator`: 0 = RK4 with n = ⌈h / max_substep⌉
+//! substeps, the default; 1 = the event-locating RK4 `Integrator::RK4_EVENTS`), the RK4
+//! substep and the mismatch factors (`mismatch_*`: the four of
 //! the experiments and the plant-only friction, hysteresis, encoder-noise and payload factors
 //! of the robustness campaigns).
 //!
@@ -28,7 +30,9 @@ use nsa_fmi2::export::{
 };
 use nsa_vocab::names as n;
 pub use nsa_vocab::plant_params;
-pub use nsa_vocab::{default_params, Configuration, ROBOT_TOML, SINGLE_JOINT_TOML};
+pub use nsa_vocab::{
+    default_params, Configuration, PlantIntegrator, ROBOT_TOML, SINGLE_JOINT_TOML,
+};
 
 use nsa_plant::integrate::Integrator;
 use nsa_plant::mismatch::{apply_mismatch, Mismatch};
@@ -57,6 +61,8 @@ pub struct RobotFmu {
     rig: SingleJointParams,
     robot: RobotParams,
     q0: [f64; 3],
+    /// The `integrator` code ([`PlantIntegrator`]).
+    integrator: i32,
     max_substep: f64,
     mismatch: Mismatch,
     t0: f64,
@@ -132,6 +138,10 @@ impl Default for RobotFmu {
                 max_step
             }
         };
+        // RK4 unless the compiled-in file says otherwise (it says RK4).
+        let integrator = PlantIntegrator::of(&rig.integrator)
+            .unwrap_or(PlantIntegrator::Rk4)
+            .code();
         // With no start values the FMU is the real plant of the paper's first experiment
         // (models/single-joint-sine.toml: the rig with that file's mismatch factors).
         let (experiment, _) = nsa_experiment::system_file::fmu_default_experiment();
@@ -140,6 +150,7 @@ impl Default for RobotFmu {
             rig,
             robot,
             q0: [0.0, 0.0, 0.1],
+            integrator,
             max_substep,
             mismatch: experiment.mismatch,
             t0: 0.0,
@@ -160,9 +171,10 @@ impl RobotFmu {
 
     /// The plant parameters before the mismatch factors.
     pub fn nominal_params(&self) -> PlantParams {
-        let integrator = Integrator::Rk4 {
-            max_substep: self.max_substep,
-        };
+        // The setter admits only valid codes.
+        let integrator = PlantIntegrator::try_from(self.integrator)
+            .unwrap_or(PlantIntegrator::Rk4)
+            .integrator(self.max_substep);
         if self.configuration == CONFIG_SINGLE_JOINT {
             PlantParams::SingleJoint(SingleJointParams {
                 integrator,
@@ -278,7 +290,7 @@ fn declare_setup(t: &mut TableBuilder<RobotFmu>) {
     );
     t.real(
         n::MAX_SUBSTEP,
-        "Largest RK4 substep of the plant integrator",
+        "Largest RK4 substep of the plant integrator (integrator = 0, rk4)",
     )
     .parameter()
     .unit("s")
@@ -294,6 +306,23 @@ fn declare_setup(t: &mut TableBuilder<RobotFmu>) {
             m.touch()
         },
     );
+}
+
+/// The integrator ([`PlantIntegrator`]), declared last so that the value references of the
+/// variables declared before it stay those of the FMUs without it.
+fn declare_integrator(t: &mut TableBuilder<RobotFmu>) {
+    t.integer(n::INTEGRATOR, PlantIntegrator::ALLOWED)
+        .parameter()
+        .min(PlantIntegrator::MIN)
+        .max(PlantIntegrator::MAX)
+        .access(
+            |m| m.integrator,
+            |m, v| {
+                PlantIntegrator::try_from(v).map_err(|e| e.to_string())?;
+                m.integrator = v;
+                m.touch()
+            },
+        );
 }
 
 /// The real/nominal factors (`mismatch_*`) that make the real plant differ from the
@@ -497,6 +526,7 @@ impl CoSimModel for RobotFmu {
         declare_mismatch(t);
         declare_inputs(t);
         declare_outputs(t);
+        declare_integrator(t);
     }
 
     fn enter_initialization(&mut self, start_time: f64) -> Result<(), ModelError> {
@@ -521,13 +551,26 @@ impl CoSimModel for RobotFmu {
     }
 
     fn check_step(&self, _t: f64, h: f64) -> Result<(), String> {
-        // The substeps Plant::advance takes: ⌈snap(h) / max_substep⌉ (rk4_substeps).
-        let n = (nsa_plant::integrate::snap_time(h) / self.max_substep).ceil();
+        // The substeps (rk4) or segments (rk4-events, each of bounded work: at most
+        // `max_events` restarts and a fallback of fixed substeps) Plant::advance takes:
+        // ⌈snap(h) / max_substep⌉ or ⌈snap(h) / max_step⌉ (rk4_substeps).
+        let (step, what, remedy) = match self.nominal_params().integrator() {
+            Integrator::Rk4Events { max_step, .. } => (
+                max_step,
+                "segments of the event-locating RK4 (integrator = 1), each at most",
+                "",
+            ),
+            _ => (
+                self.max_substep,
+                "RK4 substeps of max_substep =",
+                " or a larger max_substep",
+            ),
+        };
+        let n = (nsa_plant::integrate::snap_time(h) / step).ceil();
         if n.is_nan() || n > MAX_SUBSTEPS_PER_STEP as f64 {
             return Err(format!(
-                "communicationStepSize {h:e} s needs {n:e} RK4 substeps of max_substep = {} s, more than the limit of {MAX_SUBSTEPS_PER_STEP} per fmi2DoStep: use communicationStepSize <= {:e} s or a larger max_substep",
-                self.max_substep,
-                MAX_SUBSTEPS_PER_STEP as f64 * self.max_substep
+                "communicationStepSize {h:e} s needs {n:e} {what} {step} s, more than the limit of {MAX_SUBSTEPS_PER_STEP} per fmi2DoStep: use communicationStepSize <= {:e} s{remedy}",
+                MAX_SUBSTEPS_PER_STEP as f64 * step
             ));
         }
         Ok(())

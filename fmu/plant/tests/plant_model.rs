@@ -106,9 +106,15 @@ fn constant_motor_torque_turns_the_link_its_way() {
 #[test]
 fn state_round_trip_continues_bitwise() {
     let t = table();
-    for configuration in [CONFIG_SINGLE_JOINT, CONFIG_ROBOT] {
+    for (configuration, integrator) in [
+        (CONFIG_SINGLE_JOINT, 0),
+        (CONFIG_ROBOT, 0),
+        (CONFIG_SINGLE_JOINT, 1),
+        (CONFIG_ROBOT, 1),
+    ] {
         let mut m = RobotFmu::default();
         set_integer(&t, &mut m, "configuration", configuration).unwrap();
+        set_integer(&t, &mut m, "integrator", integrator).unwrap();
         m.enter_initialization(0.0).unwrap();
         m.exit_initialization().unwrap();
         set_real(&t, &mut m, "tau_m[1]", 0.03).unwrap();
@@ -127,7 +133,7 @@ fn state_round_trip_continues_bitwise() {
             assert_eq!(
                 a.to_bits(),
                 b.to_bits(),
-                "configuration {configuration}: {name}"
+                "configuration {configuration}, integrator {integrator}: {name}"
             );
         }
 
@@ -170,6 +176,94 @@ fn invalid_parameters_are_errors_naming_the_variable() {
             assert!(e.contains("inertia"), "{e}");
         }
     }
+}
+
+/// `integrator` selects the plant's integrator: with 1 the FMU steps bitwise as a plant built
+/// directly with `Integrator::RK4_EVENTS` (the same parameters and mismatch factors), with 0
+/// (the default) bitwise as one with RK4 of `max_substep`; the two differ, so the parameter is
+/// not ignored (mutant: `nominal_params` always building RK4 fails the first comparison). A
+/// code outside {0, 1} is refused naming the variable and its codes, and the bounds are
+/// declared for the layer's `fmi2SetInteger`/`fmi3SetInt32` check.
+#[test]
+fn integrator_selects_rk4_or_the_event_locating_rk4_bitwise() {
+    use nsa_plant::integrate::Integrator;
+    use nsa_plant::{Plant, PlantInputs};
+    let t = table();
+    for configuration in [CONFIG_SINGLE_JOINT, CONFIG_ROBOT] {
+        let n = if configuration == CONFIG_ROBOT { 3 } else { 1 };
+        let mut q_end = Vec::new();
+        for (code, integrator) in [
+            (
+                None,
+                Integrator::Rk4 {
+                    max_substep: 2.5e-4,
+                },
+            ),
+            (
+                Some(0),
+                Integrator::Rk4 {
+                    max_substep: 2.5e-4,
+                },
+            ),
+            (Some(1), Integrator::RK4_EVENTS),
+        ] {
+            let mut m = RobotFmu::default();
+            set_integer(&t, &mut m, "configuration", configuration).unwrap();
+            if let Some(c) = code {
+                set_integer(&t, &mut m, "integrator", c).unwrap();
+            }
+            assert_eq!(m.nominal_params().integrator(), integrator, "code {code:?}");
+            let mut params = m.plant_params();
+            params.set_integrator(integrator);
+            let mut plant = Plant::new(&params).expect("plant");
+            let q0 = [0.0, 0.0, 0.1];
+            plant.set_rest_configuration(0.0, &q0[..n]).expect("rest");
+            m.enter_initialization(0.0).unwrap();
+            m.exit_initialization().unwrap();
+            for k in 0..400 {
+                // Reversing torques: the friction and the hysteresis switch in the run.
+                let tau = 0.04 * (k as f64 * 0.02).sin();
+                let mut inputs = PlantInputs::default();
+                for j in 0..n {
+                    set_real(&t, &mut m, &format!("tau_m[{}]", j + 1), tau).unwrap();
+                    inputs.motor_torque[j] = tau;
+                }
+                m.do_step(k as f64 * 1e-3, 1e-3).expect("do_step");
+                plant.advance(1e-3, &inputs).expect("advance");
+            }
+            let o = plant.outputs();
+            for j in 0..n {
+                for (name, want) in [
+                    ("q_l", o.joints[j].link_position),
+                    ("qd_m", o.joints[j].motor_velocity),
+                    ("enc_l", o.joints[j].link_encoder),
+                ] {
+                    let got = get_real(&t, &mut m, &format!("{name}[{}]", j + 1));
+                    assert_eq!(
+                        got.to_bits(),
+                        want.to_bits(),
+                        "configuration {configuration}, integrator {code:?}: {name}[{}]",
+                        j + 1
+                    );
+                }
+            }
+            q_end.push(get_real(&t, &mut m, "qd_m[1]"));
+        }
+        assert_eq!(q_end[0].to_bits(), q_end[1].to_bits(), "0 is the default");
+        assert_ne!(
+            q_end[1].to_bits(),
+            q_end[2].to_bits(),
+            "configuration {configuration}: rk4-events steps as RK4"
+        );
+    }
+    let mut m = RobotFmu::default();
+    let e = set_integer(&t, &mut m, "integrator", 2).unwrap_err();
+    assert!(
+        e.starts_with("integrator = 2 is not one of 0 = rk4") && e.contains("1 = rk4-events"),
+        "{e}"
+    );
+    let v = t.by_name("integrator").unwrap();
+    assert_eq!((v.min, v.max), (Some(0.0), Some(1.0)));
 }
 
 /// The book's page of the plant's variables is what the variable table renders (the same model
