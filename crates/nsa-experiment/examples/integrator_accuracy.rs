@@ -14,7 +14,7 @@
 //! robot study is repeated with parts of the model switched off (friction of the links or
 //! motors, hysteresis) to see which part limits the step. Prints numbers only.
 //!
-//! **The closed-loop criterion** (`--criterion [N]`, N seeds, default 16). Column (a) compares
+//! **The closed-loop criterion** (`--criterion [N]`, N seeds, default 16; 0: (c) alone). Column (a) compares
 //! two closed loops whose encoders turn any difference in the last bits into a whole count:
 //! from the first flipped count on, the runs differ by the loop's response to that flip, not
 //! by the integrators' errors, so (a) measures the loop's sensitivity as much as integration
@@ -101,15 +101,15 @@ fn reseeded(exp: &Experiment, draw: u64) -> Experiment {
     exp
 }
 
-/// The closed loop of `exp` with integrator `integ`: its link-position traces and metrics.
+/// The closed loop of `exp` with integrator `integ`: its traces and metrics.
 fn closed_loop(
     exp: &Experiment,
     integ: Integrator,
-) -> Result<(Vec<[f64; 3]>, nsa_experiment::RunMetrics), Box<dyn std::error::Error>> {
+) -> Result<(Traces, nsa_experiment::RunMetrics), Box<dyn std::error::Error>> {
     let mut exp = exp.clone();
     exp.actual.set_integrator(integ);
     let run = exp.run("tsm", exp.law("tsm")?, true)?;
-    Ok((run.traces.ok_or("traces")?.q, run.metrics))
+    Ok((run.traces.ok_or("traces")?, run.metrics))
 }
 
 /// max |a − b| per joint over the samples.
@@ -147,11 +147,20 @@ fn criterion(label: &str, exp: &Experiment, seeds: u64) -> Result<(), Box<dyn st
         fmt(&rm.max_abs_error),
         fmt(&rm.rms_error)
     );
-    for (name, integ) in candidates {
-        let (q, m) = closed_loop(&ideal, integ)?;
+    // Besides the two integrators, the event-locating RK4 with 2 and 4 steps per 1 ms
+    // between events and RK4 with 2 substeps: where the idealised loop's error comes from.
+    let more = [
+        ("rk4 n=2", rk4(2)),
+        ("rk4-events 2/ms", events(2, 1.0, 2)),
+        ("rk4-events 4/ms", events(4, 1.0, 2)),
+    ];
+    for (name, integ) in candidates.iter().chain(&more) {
+        let (tr, m) = closed_loop(&ideal, *integ)?;
+        let (_, cost) = open_loop(&ideal, &reference, *integ)?;
         println!(
-            "  (c) {name:12} max|dq| {}  max|e| {}  RMSE {}",
-            fmt(&max_diff(&q, &reference, n)[..n]),
+            "  (c) {name:16} max|dq| {}  rhs/step {:.2}  max|e| {}  RMSE {}",
+            fmt(&max_diff(&tr.q, &reference.q, n)[..n]),
+            cost[0],
             fmt(&m.max_abs_error),
             fmt(&m.rms_error)
         );
@@ -161,11 +170,12 @@ fn criterion(label: &str, exp: &Experiment, seeds: u64) -> Result<(), Box<dyn st
         let real = reseeded(exp, draw);
         let (reference, _) = closed_loop(&real, rk4(40))?;
         for (c, (_, integ)) in candidates.iter().enumerate() {
-            let (q, _) = closed_loop(&real, *integ)?;
-            per[c].push(max_diff(&q, &reference, n));
+            let (tr, _) = closed_loop(&real, *integ)?;
+            per[c].push(max_diff(&tr.q, &reference.q, n));
         }
     }
-    for (c, (name, _)) in candidates.iter().enumerate() {
+    // (d) with 0 seeds: not run.
+    for (c, (name, _)) in candidates.iter().enumerate().filter(|_| seeds > 0) {
         let (mut med, mut lo, mut hi) = ([0.0; 3], [0.0; 3], [0.0; 3]);
         for j in 0..n {
             let mut v: Vec<f64> = per[c].iter().map(|d| d[j]).collect();
@@ -328,9 +338,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .map_err(|e| format!("--criterion {s}: {e}"))?,
             None => 16,
         };
-        if seeds == 0 {
-            return Err("--criterion needs at least 1 seed".into());
-        }
         for file in ["models/single-joint-sine.toml", "models/robot-circle.toml"] {
             criterion(file, &Experiment::load(&root.join(file))?, seeds)?;
         }

@@ -49,6 +49,12 @@ pub const MIN_SUBSTEP: f64 = 1e-6;
 /// bounded work.
 pub const MAX_SUBSTEPS_PER_STEP: u64 = 1_000_000;
 
+/// The segment length of `Integrator::RK4_EVENTS` (`integrator = 1`) \[s\].
+const EVENTS_MAX_STEP: f64 = match Integrator::RK4_EVENTS {
+    Integrator::Rk4Events { max_step, .. } => max_step,
+    _ => 1e-3,
+};
+
 /// `configuration` value of the single-joint rig.
 pub const CONFIG_SINGLE_JOINT: i32 = Configuration::SingleJoint.code();
 /// `configuration` value of the 3-DOF robot.
@@ -554,9 +560,11 @@ impl CoSimModel for RobotFmu {
         // The substeps (rk4) or segments (rk4-events, each of bounded work: at most
         // `max_events` restarts and a fallback of fixed substeps) Plant::advance takes:
         // ⌈snap(h) / max_substep⌉ or ⌈snap(h) / max_step⌉ (rk4_substeps).
-        let (step, what, remedy) = match self.nominal_params().integrator() {
-            Integrator::Rk4Events { max_step, .. } => (
-                max_step,
+        // (From the code, not `nominal_params`, which copies every parameter: this runs
+        // every step.)
+        let (step, what, remedy) = match PlantIntegrator::try_from(self.integrator) {
+            Ok(PlantIntegrator::Rk4Events) => (
+                EVENTS_MAX_STEP,
                 "segments of the event-locating RK4 (integrator = 1), each at most",
                 "",
             ),

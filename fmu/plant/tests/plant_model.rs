@@ -264,6 +264,15 @@ fn integrator_selects_rk4_or_the_event_locating_rk4_bitwise() {
     );
     let v = t.by_name("integrator").unwrap();
     assert_eq!((v.min, v.max), (Some(0.0), Some(1.0)));
+
+    // The bound on one step's work counts the integrator's own units: RK4 substeps of
+    // max_substep, or 1 ms segments of the event-locating RK4.
+    let e = m.check_step(0.0, 300.0).unwrap_err();
+    assert!(e.contains("RK4 substeps of max_substep"), "{e}");
+    set_integer(&t, &mut m, "integrator", 1).unwrap();
+    assert!(m.check_step(0.0, 300.0).is_ok());
+    let e = m.check_step(0.0, 2000.0).unwrap_err();
+    assert!(e.contains("segments of the event-locating RK4"), "{e}");
 }
 
 /// The book's page of the plant's variables is what the variable table renders (the same model
