@@ -78,10 +78,11 @@ def find_omsimulator():
     prefix = omsimulator_cache() / "install"
     if (prefix / STAMP).is_file():
         exe = prefix / "bin" / "OMSimulator"
-        pkg = prefix / "lib"
-        return (exe if os.access(exe, os.X_OK) else None,
-                pkg if (pkg / "OMSimulator" / "__init__.py").is_file() else None,
-                f"the build in {prefix}")
+        # lib/, or the multiarch lib/x86_64-linux-gnu/ that OMSimulator's install uses
+        # whatever CMAKE_INSTALL_LIBDIR says (its capi.py finds libOMSimulator.so beside it).
+        pkgs = [prefix / "lib"] + sorted((prefix / "lib").glob("*-linux-gnu"))
+        pkg = next((d for d in pkgs if (d / "OMSimulator" / "__init__.py").is_file()), None)
+        return (exe if os.access(exe, os.X_OK) else None, pkg, f"the build in {prefix}")
     exe = shutil.which("OMSimulator")
     if exe:
         return Path(exe), None, "PATH"

@@ -11,7 +11,8 @@
 # CACHE     where to build and install (default: $NSA_OMSIMULATOR, else
 #           ${XDG_CACHE_HOME:-$HOME/.cache}/nsa-cosim/omsimulator): CACHE/build is CMake's build
 #           directory, CACHE/install the prefix (bin/OMSimulator, lib/OMSimulator/ the Python
-#           package). The stamp CACHE/install/.nsa-omsimulator (the checkout's commit) is written
+#           package, or lib/x86_64-linux-gnu/OMSimulator/: OMSimulator's install puts its
+#           libraries in the multiarch directory whatever CMAKE_INSTALL_LIBDIR says). The stamp CACHE/install/.nsa-omsimulator (the checkout's commit) is written
 #           last: an interrupted build leaves no stamp, and what has none is never used.
 # --configure-only  runs CMake's configure step only (a quick check of the flags).
 # Needs cmake (>= 3.14), a C++17 compiler and make. A full build takes about 25 minutes on two

@@ -92,11 +92,12 @@ def test_omsimulator_script_reads_our_ssp(fmu_dir, tmp_path):
     sysfile = tmp_path / "single-joint-tsm.system.toml"
     sysfile.write_text(src.read_text().replace("../target/fmu/", f"{fmu_dir}/"))
     ssp, nsa = tmp_path / "single_joint.ssp", tmp_path / "nsa.csv"
-    subprocess.run(
-        [CARGO, "run", "--release", "--", "cosim", str(sysfile), "--stop", "0.5",
-         "--export-ssp", str(ssp), "--out", str(nsa)],
-        cwd=ROOT, check=True, capture_output=True,
-    )
+    # `--export-ssp` exports and exits without simulating: the CSV is a run of its own.
+    for out_args in (["--export-ssp", str(ssp)], ["--out", str(nsa)]):
+        subprocess.run(
+            [CARGO, "run", "--release", "--", "cosim", str(sysfile), "--stop", "0.5", *out_args],
+            cwd=ROOT, check=True, capture_output=True,
+        )
     out = subprocess.run(
         [sys.executable, str(ROOT / "examples" / "omsimulator_ssp.py"), str(ssp),
          "--result", str(tmp_path / "oms.csv"), "--compare", str(nsa)],
