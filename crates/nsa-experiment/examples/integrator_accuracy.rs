@@ -127,7 +127,7 @@ fn max_diff(a: &[[f64; 3]], b: &[[f64; 3]], n: usize) -> [f64; 3] {
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let m = v.len() / 2;
-    if v.len() % 2 == 0 {
+    if v.len().is_multiple_of(2) {
         0.5 * (v[m - 1] + v[m])
     } else {
         v[m]
