@@ -14,7 +14,12 @@
 //!   know: `tsm-aware`'s RMSE below 2 mm where `tsm`'s is above 5 mm (fails with
 //!   `nsa_control::aware::INTEGRAL_RATIO` = 0: no integral action);
 //! * six sampled cases of the shipped robot campaign's ranges drawn with seed 11 (the
-//!   shipped campaign uses 2, the hold-out tuning 7): no limit cycle, no divergence.
+//!   shipped campaign uses 2, the hold-out tuning 7): no limit cycle, no divergence;
+//! * a light arm (link inertia 0.82, damping and friction 0.6) with the motor inertia at 1.2,
+//!   the hysteresis at 2 and five times the encoder noise, a point inside the campaign's
+//!   ranges where the integral used to wind up under the inner loop's clamp: joint 2's
+//!   residual oscillation below 15 mrad and no limit cycle (20 mrad and a limit cycle with
+//!   the position-term hold removed from `nsa_control::aware::integrate`).
 
 use std::path::{Path, PathBuf};
 
@@ -115,4 +120,20 @@ fn the_aware_law_holds_cases_it_was_neither_tuned_nor_judged_on() {
         let m = &x.metrics;
         assert!(!m.diverged && !m.limit_cycle, "case {}: {m:?}", x.case);
     }
+}
+
+#[test]
+fn the_integral_does_not_wind_up_under_the_inner_clamp_on_a_light_arm() {
+    let r = run(
+        "experiment = \"../robot-circle.toml\"\ncontrollers = [\"tsm-aware\"]\ncases = 1\n\
+         seed = 2\nthrough = \"monolithic\"\ncorners = false\n[factors]\n\
+         link_inertia = { values = [0.82] }\nlink_damping = { values = [0.6] }\n\
+         friction = { values = [0.6] }\nmotor_inertia = { values = [1.2] }\n\
+         hysteresis = { values = [2.0] }\nencoder_noise = { values = [5.0] }\n",
+    );
+    let m = &r[0].metrics;
+    assert!(
+        !m.diverged && !m.limit_cycle && m.limit_cycle_amplitude[1] < 15e-3,
+        "{m:?}"
+    );
 }

@@ -41,11 +41,17 @@
 //!    grows with the payload). The integral runs on the operating point of the scheduled
 //!    deflection ([`crate::inner::scheduled_deflection`]) too: the spring's tangent is taken
 //!    where the spring works under the true load.
-//! 3. **Anti-windup by conditional integration**: τ_I holds while the motor command is
-//!    beyond τ_max in the direction the integration pushes (τ_I, τ_k*, φ* and τ_m all grow
-//!    with s on the joint's own channel, since M̂ is diagonal and positive, k_s > 0 and
+//! 3. **Anti-windup by conditional integration**: τ_I holds while the motor command, or
+//!    the inner loop's position term K_p (θ_r* − θ̃_r) before its clamp to ±τ_max, is
+//!    beyond τ_max in the direction the integration pushes (τ_I, τ_k*, φ*, θ_r* and τ_m all
+//!    grow with s on the joint's own channel, since M̂ is diagonal and positive, k_s > 0 and
 //!    K_p/f > 0), and |τ_I| never exceeds τ_max/f, the static link torque the drive can
-//!    hold at its torque limit (Eq. (7) at rest: τ_k = R1R2 τ_m/ℓ).
+//!    hold at its torque limit (Eq. (7) at rest: τ_k = R1R2 τ_m/ℓ). The clamp of the
+//!    position term is the actuator's first saturation: on a light arm at raised encoder
+//!    noise it binds for most of the window while the motor command is beyond τ_max for a
+//!    small part of it, and an integral held by the motor's limit alone winds up under the
+//!    clamp and moves the scheduled deflection's operating point toward the soft end of the
+//!    spring (docs/src/paper/aware-law.md).
 
 use crate::inner::InnerGains;
 use crate::model::DriveModel;
@@ -83,17 +89,19 @@ pub fn second_stage(v2: f64, v: f64, lambda: f64) -> f64 {
 }
 
 /// The next τ_I (departures 2 and 3): τ_I + T_s κ_I m s, held when the command `tau_m`
-/// (before the limit) is beyond τ_max in the direction s pushes, and clipped to
-/// ±[`integral_limit`].
+/// (before the limit) is beyond τ_max in the direction s pushes, or when the inner loop's
+/// position term `pos_term` = K_p (θ_r* − θ̃_r) (before its clamp) is beyond its clamp
+/// τ_max in that direction, and clipped to ±[`integral_limit`].
 #[inline]
 pub fn integrate(
     p: &TsmParams,
     drive: &DriveModel,
     tau_i: f64,
     (s, inertia, ts): (f64, f64, f64),
-    tau_m: f64,
+    (tau_m, pos_term): (f64, f64),
 ) -> f64 {
-    if tau_m.abs() > drive.torque_limit && s * tau_m > 0.0 {
+    let beyond = |u: f64| u.abs() > drive.torque_limit && s * u > 0.0;
+    if beyond(tau_m) || beyond(pos_term) {
         return tau_i;
     }
     let limit = integral_limit(drive);

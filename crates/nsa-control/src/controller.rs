@@ -542,6 +542,8 @@ impl Controller {
                 d.tau_k_star[i] += self.state.integral_torque[i];
             }
         }
+        // The inner loop's position term before its clamp (`tsm-aware`'s anti-windup).
+        let mut pos_term = [0.0; 3];
         for i in 0..n {
             let dr = &self.model.drives[i];
             if !direct {
@@ -575,6 +577,7 @@ impl Controller {
                 );
                 d.phi_star[i] = phi_star;
                 d.tau_m_unsaturated[i] = io.tau_m;
+                pos_term[i] = io.position_term;
             }
             let u = d.tau_m_unsaturated[i];
             if !u.is_finite() {
@@ -592,7 +595,7 @@ impl Controller {
                     &self.model.drives[i],
                     self.state.integral_torque[i],
                     (d.s[i], m[i], ts),
-                    d.tau_m_unsaturated[i],
+                    (d.tau_m_unsaturated[i], pos_term[i]),
                 );
             }
         }

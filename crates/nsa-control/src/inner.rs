@@ -85,6 +85,8 @@ pub struct InnerOutput {
     pub phi_star: f64,
     /// Desired motor angle θ_r*.
     pub theta_r_star: f64,
+    /// The position term K_p (θ_r* − θ̃_r) before its clamp to ±τ_max.
+    pub position_term: f64,
 }
 
 /// Desired deflection φ* = τ_s⁻¹(τ_k*).
@@ -161,5 +163,6 @@ pub fn motor_torque(
         tau_m,
         phi_star,
         theta_r_star,
+        position_term: kp * (theta_r_star - y.theta_r),
     }
 }

@@ -217,3 +217,25 @@ fn toward_the_soft_end_the_aware_law_steps_linearly() {
     assert_eq!(phi, phi_ff + (tau - tau_ff) / k);
     assert!((phi - phi_ff).abs() < (dr.coupling.deflection_for_torque(tau) - phi_ff).abs());
 }
+
+/// τ_I integrates s unless a saturation downstream pushes the same way: the motor command
+/// or the inner loop's position term beyond τ_max in the direction of s holds it; either
+/// beyond τ_max against s, or within it, lets it integrate.
+#[test]
+fn the_integral_holds_while_the_motor_or_the_inner_clamp_saturates_with_s() {
+    let c = controller("tsm-aware");
+    let dr = c.model().drives[0];
+    let OuterLaw::Tsm { params, .. } = c.config().law else {
+        panic!("tsm-aware is a TSM");
+    };
+    let p = params[0];
+    let (tau_i, s) = (0.01, 0.02);
+    let step = |u: (f64, f64)| crate::aware::integrate(&p, &dr, tau_i, (s, 1e-3, 1e-3), u);
+    let lim = dr.torque_limit;
+    let free = step((0.0, 0.0));
+    assert!(free > tau_i, "{free}");
+    assert_eq!(step((1.5 * lim, 0.0)), tau_i);
+    assert_eq!(step((0.0, 1.5 * lim)), tau_i);
+    assert_eq!(step((-1.5 * lim, -1.5 * lim)), free);
+    assert_eq!(step((0.5 * lim, 0.99 * lim)), free);
+}

@@ -1240,6 +1240,13 @@ fn controller_outputs_compose_the_law_terms() {
             y.motor[0] = 0.05 * (k * k * k) as f64;
             c.sample(k as f64 * 1e-3, &y).expect("sample");
         }
+        // A τ_I to carry (the warm-up readings above hold tsm-aware's integral: its inner
+        // loop's position term is beyond its clamp in the direction of s).
+        if mode == nsa_control::TsmMode::ActuatorAware {
+            let mut st = *c.state();
+            st.integral_torque[0] = 0.02;
+            c.set_state(st);
+        }
         let t = 4e-3;
         y.link[0] = 0.017;
         y.motor[0] = 3.3;
@@ -1291,12 +1298,15 @@ fn controller_outputs_compose_the_law_terms() {
                 let (phi, tau) = nsa_control::inner::scheduled_deflection(&dr, tl, tau_ff);
                 assert!(near(d.phi_star[0], phi), "{} vs {phi}", d.phi_star[0]);
                 assert!(near(d.tau_k_star[0], tau), "{} vs {tau}", d.tau_k_star[0]);
+                let inner = c.config().inner;
+                let kp = dr.j_eq * inner.bandwidth * inner.bandwidth;
+                let pos = kp * ((0.017 + d.phi_star[0]) / dr.drive_factor - 3.3);
                 let want = nsa_control::aware::integrate(
                     &p,
                     &dr,
                     tau_i,
                     (d.s[0], m.inertia_diagonal(&[0.017, 0.0, 0.0])[0], 1e-3),
-                    d.tau_m_unsaturated[0],
+                    (d.tau_m_unsaturated[0], pos),
                 );
                 assert_eq!(next.integral_torque[0], want);
             }
