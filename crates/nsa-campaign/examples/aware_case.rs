@@ -44,6 +44,36 @@ fn hf_rms(x: &[f64]) -> f64 {
     (acc / (x.len() - 2 * h) as f64).sqrt()
 }
 
+/// Per joint: how often and first when each element binds, and each command term's mean and
+/// RMS above about 20 Hz.
+fn report(counts: &[[usize; 5]], first: &[[f64; 5]], terms: &[Vec<Vec<f64>>], window: usize) {
+    let names = [
+        "motor at limit",
+        "pos term clamped",
+        "tau_I held",
+        "tau_I at bound",
+        "|s|>delta",
+    ];
+    for i in 0..counts.len() {
+        println!("joint {}:", i + 1);
+        for b in 0..names.len() {
+            println!(
+                "  {:18} {:6.2} % of the window, first after 1 s at {:.3} s",
+                names[b],
+                100.0 * counts[i][b] as f64 / window.max(1) as f64,
+                first[i][b]
+            );
+        }
+        for (name, v) in TERMS.iter().zip(&terms[i]) {
+            let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+            println!(
+                "  term {name:10} mean {mean:+.4} HF rms {:.4} N m",
+                hf_rms(v)
+            );
+        }
+    }
+}
+
 fn main() -> anyhow::Result<()> {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
     let csv = match args.iter().position(|a| a == "--csv") {
@@ -171,31 +201,7 @@ fn main() -> anyhow::Result<()> {
             },
         )?;
     }
-    let names = [
-        "motor at limit",
-        "pos term clamped",
-        "tau_I held",
-        "tau_I at bound",
-        "|s|>delta",
-    ];
-    for i in 0..n {
-        println!("joint {}:", i + 1);
-        for b in 0..names.len() {
-            println!(
-                "  {:18} {:6.2} % of the window, first after 1 s at {:.3} s",
-                names[b],
-                100.0 * counts[i][b] as f64 / window.max(1) as f64,
-                first[i][b]
-            );
-        }
-        for (name, v) in TERMS.iter().zip(&terms[i]) {
-            let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-            println!(
-                "  term {name:10} mean {mean:+.4} HF rms {:.4} N m",
-                hf_rms(v)
-            );
-        }
-    }
+    report(&counts, &first, &terms, window);
     if let Some(f) = csv {
         std::fs::write(&f, out_csv).with_context(|| f.clone())?;
     }
