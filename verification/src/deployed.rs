@@ -16,7 +16,9 @@
 //! * [`robot_step`]: the 3-DOF robot's deployed step over [`robot_step::Trig`] (bitwise the
 //!   real loop at f64, tested); [`robot_proof`]: a counterexample of the full robot proved
 //!   with point enclosures and replayed through the real plant; [`robot_reach`]: the robot
-//!   step's box reachability from rest (where it stops).
+//!   step's box reachability from rest (where it stops); [`robot_layer`]: the law's boundary
+//!   layer checked on the deployed robot from rest (an exit proved with point enclosures and
+//!   replayed).
 //! * [`theory`]: the reduced-loop certificate's band for the row's gains checked on the
 //!   deployed single joint (an exit from it proved with point enclosures and replayed).
 //! * [`rows`]: the rows `deployed-single-joint-tsm` and `-tsm-optimised`: declared box,
@@ -48,7 +50,9 @@
 //! the cases, `tsm-optimised` in all 73, with the inner clamp active in 60.
 //!
 //! # What it shows for the robot's joints
-//! No band is certified (the reduced per-joint prediction has no fixed point for the shipped
+//! The three from-rest rows are refuted against the law's own promise ([`robot_layer`]: the
+//! boundary layer |s_i| ≤ δ_i, in which s_i starts at rest, is left by every joint at a point
+//! of the box with noise within the encoders' bound, proved and replayed). No band is certified (the reduced per-joint prediction has no fixed point for the shipped
 //! gains, and the robot step's reachability over the box, [`robot_reach`], stops in its first
 //! sample at the motor friction: the readings' set spans a count, the torque command the
 //! limit), so the certified region of attraction is empty. Joint 2's failure to recover from 20 mrad is
@@ -63,6 +67,7 @@ pub mod reach;
 pub mod reduce;
 pub mod refute;
 pub mod robot_joints;
+pub mod robot_layer;
 pub mod robot_proof;
 pub mod robot_reach;
 pub mod robot_step;
@@ -72,7 +77,8 @@ pub mod theory;
 pub mod wave;
 
 /// `f` over `items` on up to `threads` threads (each takes the next item; scoped threads, no
-/// pool), results in the items' order: the same whatever the thread count.
+/// pool), results in the items' order: the same whatever the thread count. The workers run
+/// under the caller's mutant ([`crate::mutation`]).
 pub fn parallel_map<T: Sync, R: Send, E: Send>(
     items: &[T],
     threads: usize,
@@ -81,11 +87,13 @@ pub fn parallel_map<T: Sync, R: Send, E: Send>(
     use std::sync::atomic::{AtomicUsize, Ordering};
     use std::sync::Mutex;
     let next = AtomicUsize::new(0);
+    let mutant = crate::mutation::current();
     let out: Mutex<Vec<Option<Result<R, E>>>> =
         Mutex::new((0..items.len()).map(|_| None).collect());
     std::thread::scope(|s| {
         for _ in 0..threads.clamp(1, items.len().max(1)) {
             s.spawn(|| loop {
+                crate::mutation::set(mutant);
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 if i >= items.len() {
                     break;

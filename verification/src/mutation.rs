@@ -44,6 +44,10 @@ pub enum Mutant {
     /// instead of the chosen noise sequence (`crate::deployed::theory`): the confirmation
     /// must then fail.
     DeployedTheoryReplayOwnNoise,
+    /// The f64 replay of a robot counterexample (`crate::deployed::robot_proof`, and so the
+    /// boundary-layer exits of `crate::deployed::robot_layer`) reading the plant's own noisy
+    /// encoders instead of the chosen noise sequence: the confirmation must then fail.
+    DeployedRobotReplayOwnNoise,
 }
 
 #[cfg(test)]

@@ -1,5 +1,6 @@
 //! The deployed robot loop of `nsa_verification::deployed::robot_step`: its f64 instantiation
-//! is the real robot loop bit for bit; the joint-2 counterexample is proved.
+//! is the real robot loop bit for bit; the joint-2 counterexample is proved, and so is joint 2's
+//! exit from its boundary layer from rest.
 
 use std::path::{Path, PathBuf};
 
@@ -96,4 +97,26 @@ fn joint_2_from_20_mrad_is_a_proved_counterexample() {
         "{p:?}"
     );
     assert!(p.real_window_max > 0.03, "{p:?}");
+}
+
+/// Joint 2 from rest leaves its boundary layer |s2| <= delta2 after being in it: at the box's
+/// corner (link masses x1.1, damping x0.5 on the experiment's mismatch) with mid-count readings
+/// and joint 2's link reading one count low, the point enclosures prove s2 in the layer at one
+/// sample and outside it at the next, and the real plant with the same sequence agrees.
+#[test]
+fn joint_2_leaves_its_boundary_layer_from_rest() {
+    use nsa_verification::deployed::robot_layer::{prove_exit, LayerCandidate, KEEP};
+    use nsa_verification::deployed::wave::Wave;
+    let exp = experiment();
+    let law = exp.law("tsm").unwrap();
+    let c = LayerCandidate {
+        mass_factor: 1.1,
+        damping_factor: 0.5,
+        link_bias: Wave::Constant { value: -1.0 },
+    };
+    let x = prove_exit(&exp, &law, 1, c, KEEP).unwrap();
+    assert!(x.proved && x.consistent, "{x:?}");
+    let (si, so) = (x.s_in.unwrap(), x.s.unwrap());
+    assert!(si.mag() <= 0.05 && (so.lo > 0.05 || so.hi < -0.05), "{x:?}");
+    assert!(x.max_noise <= x.noise_bound && x.t.unwrap() < 0.1, "{x:?}");
 }

@@ -11,7 +11,9 @@
 //! [4, 12] s.
 //!
 //! # What the analysis proves
-//! Nothing yet, and the rows say why: the reduced per-joint prediction of [`crate::robot`]
+//! Against the law's boundary layer, a refutation per joint ([`crate::deployed::robot_layer`]:
+//! from rest each joint leaves |s_i| ≤ δ_i at a point of the box, proved with point enclosures
+//! and replayed). No band, and the rows say why: the reduced per-joint prediction of [`crate::robot`]
 //! (coupling and gravity model error bounded over the workspace) has no fixed point for the
 //! shipped gains on any joint with the file's mismatch (its message is the reason), and no
 //! set-valued analysis of the 3-joint deployed step exists: the step is not transcribed over
@@ -32,6 +34,7 @@ use serde::Serialize;
 use nsa_experiment::Experiment;
 
 use crate::deployed::parallel_map;
+use crate::deployed::robot_layer::{layer_evidence, JointLayer};
 use crate::deployed::robot_proof::{prove_offset, RobotProof};
 use crate::deployed::robot_reach::{robot_reach, RobotReach};
 use crate::error::VerifyError;
@@ -112,6 +115,9 @@ pub struct RobotEvidence {
     /// encoders' noise bound, and with the quantisation alone.
     pub reach: RobotReach,
     pub reach_quantisation_only: RobotReach,
+    /// Per joint: the search for an exit from the law's boundary layer from rest over the box
+    /// ([`crate::deployed::robot_layer`]).
+    pub layer: Vec<JointLayer>,
 }
 
 struct Spec {
@@ -233,7 +239,9 @@ pub fn robot_evidence(
     })?;
     let reach = robot_reach(&exp, &law, INERTIA_REL, DAMPING_REL, 1.0)?;
     let reach_quantisation_only = robot_reach(&exp, &law, INERTIA_REL, DAMPING_REL, 0.0)?;
+    let layer = layer_evidence(&exp, &law, INERTIA_REL, DAMPING_REL, threads)?;
     Ok(RobotEvidence {
+        layer,
         reach,
         reach_quantisation_only,
         proofs,

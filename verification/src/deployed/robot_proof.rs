@@ -96,14 +96,14 @@ pub(crate) fn restore(f: &[Form], like: &RobotState<Affine>) -> RobotState<Affin
 }
 
 /// The real plant and controller in f64 with the noise sequence `w` (per sample, per joint
-/// \[link, motor\] counts) replayed: e_joint per sample.
-fn replay(
+/// \[link, motor\] counts) replayed: the plant's state (t, then 15 entries) at each sample
+/// before its step, and after the last step.
+pub(crate) fn replay_states(
     exp: &Experiment,
     law: &nsa_control::OuterLaw,
     lp: &RobotLoop,
     w: &[[[f64; 2]; 3]],
-    joint: usize,
-) -> Result<Vec<f64>, VerifyError> {
+) -> Result<Vec<Vec<f64>>, VerifyError> {
     let run = |m: String| VerifyError::Run {
         run: "robot replay".into(),
         detail: m,
@@ -112,7 +112,7 @@ fn replay(
     let mut ctrl = exp.controller(*law).map_err(|x| run(x.to_string()))?;
     let mut out = Vec::with_capacity(w.len());
     for (k, wk) in w.iter().enumerate() {
-        let (t, r) = lp.reference_at(k)?;
+        let (t, _) = lp.reference_at(k)?;
         let s = plant.state().to_vec();
         let mut y = EncoderReadings {
             n_joints: 3,
@@ -123,7 +123,11 @@ fn replay(
             y.link[i] = crate::deployed::plant::quantise(s[1 + 5 * i + 2], rl, wk[i][0]);
             y.motor[i] = crate::deployed::plant::quantise(s[1 + 5 * i], rm, wk[i][1]);
         }
-        out.push(r.q[joint] - s[1 + 5 * joint + 2]);
+        if crate::mutation::active(crate::mutation::Mutant::DeployedRobotReplayOwnNoise) {
+            // The plant's own readings (its seeded noise), not the chosen sequence.
+            y = plant.encoders();
+        }
+        out.push(s);
         let o = ctrl.sample(t, &y).map_err(|x| run(x.to_string()))?;
         let inputs = PlantInputs {
             motor_torque: o.motor_torque,
@@ -133,7 +137,24 @@ fn replay(
             .advance(exp.file.ts, &inputs)
             .map_err(|x| run(x.to_string()))?;
     }
+    out.push(plant.state().to_vec());
     Ok(out)
+}
+
+/// [`replay_states`] as e_joint per sample of `w`.
+fn replay(
+    exp: &Experiment,
+    law: &nsa_control::OuterLaw,
+    lp: &RobotLoop,
+    w: &[[[f64; 2]; 3]],
+    joint: usize,
+) -> Result<Vec<f64>, VerifyError> {
+    let states = replay_states(exp, law, lp, w)?;
+    states[..w.len()]
+        .iter()
+        .enumerate()
+        .map(|(k, s)| Ok(lp.reference_at(k)?.1.q[joint] - s[1 + 5 * joint + 2]))
+        .collect()
 }
 
 /// Prove that joint `joint` of the robot of `exp` (law `law`, the plant's own parameters) from

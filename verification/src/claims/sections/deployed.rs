@@ -15,6 +15,7 @@ use crate::claims::text::num;
 use crate::deployed::robot_joints::{
     robot_evidence, RobotEvidence, RobotRun, DAMPING_REL, INERTIA_REL, RECOVERY_BAND, SETTLE,
 };
+use crate::deployed::robot_layer::JointLayer;
 use crate::deployed::rows::{analyse, single_joint_rows, RowResult, Settings};
 use crate::error::VerifyError;
 
@@ -322,20 +323,97 @@ fn reach_text(ev: &RobotEvidence) -> String {
     )
 }
 
+/// The computed text of a robot row's boundary-layer search, and whether an exit is proved.
+fn layer_text(l: &JointLayer, u: &str) -> (bool, String) {
+    let iv = |i: Option<crate::certify::interval::Interval>| {
+        i.map_or("-".to_string(), |i| format!("[{:.6e}, {:.6e}]", i.lo, i.hi))
+    };
+    let search = format!(
+        "{} of {} candidates (the box's centre and corners x mid-count readings, the joint's \
+         link reading unbiased, +-1 count, +-1-count square waves) leave the layer in the f64 \
+         transcription (bitwise the real loop); max|s{j}|/delta{j} over [{}, {}] s: {} over \
+         the search (J x{}, b x{}, bias {:?}), {} for the experiment's plant with unbiased \
+         readings",
+        l.exits,
+        l.candidates,
+        l.window[0],
+        l.window[1],
+        num(l.max_ratio),
+        num(l.max_ratio_at.mass_factor),
+        num(l.max_ratio_at.damping_factor),
+        l.max_ratio_at.link_bias,
+        num(l.nominal_ratio),
+        j = l.joint + 1,
+    );
+    match &l.exit {
+        Some(x) if x.proved => {
+            let c = &x.candidate;
+            (
+                true,
+                format!(
+                    "refuted: the layer |s{j}| <= {} {u}/s is left at J x{}, b x{} (factors on \
+                     the experiment's mismatch), link-reading bias {:?} counts (noise |w| <= {} \
+                     counts, the bound {} counts): the point enclosure of s{j} at t = {} s is \
+                     {} (in the layer), at t = {} s it is {} (outside); the real plant and \
+                     controller with the same sequence: s{j} = {}, {}; {search}",
+                    num(l.delta),
+                    num(c.mass_factor),
+                    num(c.damping_factor),
+                    c.link_bias,
+                    num(x.max_noise),
+                    num(x.noise_bound),
+                    num(x.t_in.unwrap_or(f64::NAN)),
+                    iv(x.s_in),
+                    num(x.t.unwrap_or(f64::NAN)),
+                    iv(x.s),
+                    num(x.s_real_in.unwrap_or(f64::NAN)),
+                    num(x.s_real.unwrap_or(f64::NAN)),
+                    j = l.joint + 1,
+                ),
+            )
+        }
+        Some(x) => (
+            false,
+            format!(
+                "no exit from the layer |s{}| <= {} proved: the earliest candidates' point \
+                 enclosures {}; {search}",
+                l.joint + 1,
+                num(l.delta),
+                x.stopped
+                    .as_deref()
+                    .unwrap_or("were not confirmed by the real plant's replay")
+            ),
+        ),
+        None => (
+            false,
+            format!(
+                "no candidate leaves the layer |s{}| <= {}: no counterexample; {search}",
+                l.joint + 1,
+                num(l.delta)
+            ),
+        ),
+    }
+}
+
 fn robot_joint_row(ev: &RobotEvidence, joint: usize) -> Check {
     let u = units(joint);
+    let l = &ev.layer[joint];
     let claim = Claim::owned(
         format!("deployed-robot-joint{}", joint + 1),
         format!(
-            "Joint {} of the full 3-DOF robot as deployed, the shipped TSM gains on the circle: \
+            "Joint {j} of the full 3-DOF robot as deployed, the shipped TSM gains on the circle: \
              for the link-mass factor x(1 +- {INERTIA_REL}) and the damping factor x(1 +- \
-             {DAMPING_REL}) around the experiment's, its encoders, from rest on the reference, \
-             |e{}| stays in a certified band on the window [4, 12] s",
-            joint + 1,
-            joint + 1
+             {DAMPING_REL}) around the experiment's, every encoder-noise sequence within the \
+             encoders' bound, from rest on the reference, |e{j}| stays in a certified band on \
+             the window [4, 12] s; at the least, the joint keeps the promise of the law's \
+             Lyapunov argument with the saturated reaching law (V = s^2/2, sat(s/delta) of Eq. \
+             (16)): the boundary layer |s{j}| <= delta{j} = {} {u}/s of the true state (s{j} = 0 \
+             at rest on the reference), once in it, is never left",
+            num(l.delta),
+            j = joint + 1,
         ),
         "each joint of the 3-DOF robot tracks under the TSM law (§5.3, Figure 9), robust by \
-         Eq. (24)-(34)"
+         Eq. (24)-(34); finite-time reaching of the sliding surface (§4)"
             .into(),
     );
     let reduced = match &ev.reduced_band[joint] {
@@ -348,29 +426,32 @@ fn robot_joint_row(ev: &RobotEvidence, joint: usize) -> Check {
         .map(|r| r.max_error.get(joint).copied().unwrap_or(f64::NAN))
         .fold(0.0, f64::max);
     let failed: Vec<&RobotRun> = ev.corners.iter().filter(|r| r.failure.is_some()).collect();
-    let mut c = check(
-        claim,
-        format!(
-            "undecided: {reduced}; {}; the real robot over the box's corners \
-             and centre: worst max|e{}| = {} {u} in the window{}",
-            reach_text(ev),
-            joint + 1,
-            num(worst),
-            if failed.is_empty() {
-                ", no run fails: no counterexample".to_string()
-            } else {
-                format!(
-                    "; {} run(s) fail (not proved with point intervals: no transcription)",
-                    failed.len()
-                )
-            }
-        ),
-        Verdict::Undecided,
-        u,
+    let (refuted, layer) = layer_text(l, u);
+    let rest = format!(
+        "no band certified: {reduced}; {}; the real robot over the box's corners and centre: \
+         worst max|e{}| = {} {u} in the window{}",
+        reach_text(ev),
+        joint + 1,
+        num(worst),
+        if failed.is_empty() {
+            ", no run fails".to_string()
+        } else {
+            format!("; {} run(s) fail", failed.len())
+        }
     );
+    let (verdict, computed) = if refuted {
+        (Verdict::DoesNotHold, format!("{layer}; {rest}"))
+    } else {
+        (Verdict::Undecided, format!("undecided: {layer}; {rest}"))
+    };
+    let mut c = check(claim, computed, verdict, u);
+    // The row tests the shipped controller against the theory, not a prediction of ours.
+    c.own_prediction = false;
     c.measured = worst;
-    c.source = "nsa_experiment::Experiment::run (the deployed plant and controller, f64)".into();
-    c.detail = runs_text(&ev.corners, joint);
+    c.source = "the f64 transcription and nsa_plant::Plant + nsa_control::Controller (replay); \
+                nsa_experiment::Experiment::run over the box's corners"
+        .into();
+    c.detail = format!("{:?}; {}", l.exit, runs_text(&ev.corners, joint));
     c
 }
 
@@ -513,12 +594,18 @@ mod tests {
         std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models")
     }
 
-    /// The robot rows: undecided (never "no prediction") but joint 2's attraction, refuted with
-    /// the proved counterexample from 20 mrad; a claimed region containing 20 and 40 mrad (the
-    /// mutant) fails that row.
+    /// The robot rows: the from-rest rows refuted against the law's boundary layer (an exit
+    /// proved with point enclosures and replayed), the attraction rows undecided but joint
+    /// 2's, refuted with the proved counterexample from 20 mrad (never "no prediction"); a
+    /// claimed region containing 20 and 40 mrad (the mutant) fails that row.
     #[test]
-    fn the_robot_rows_are_undecided_and_a_claimed_region_is_checked() {
+    fn the_robot_rows_are_decided_where_proved_and_a_claimed_region_is_checked() {
+        let t = std::time::Instant::now();
         let rows = robot_rows(&robot_evidence(&models(), 2).unwrap());
+        eprintln!("robot evidence: {:.1} s", t.elapsed().as_secs_f64());
+        for r in &rows {
+            eprintln!("{}: {:?}: {}", r.id, r.verdict, r.computed);
+        }
         let ids: Vec<&str> = rows.iter().map(|r| r.id.as_str()).collect();
         assert_eq!(
             ids,
@@ -532,7 +619,7 @@ mod tests {
             ]
         );
         for (i, r) in rows.iter().enumerate() {
-            let want = if i == 4 {
+            let want = if i < 3 || i == 4 {
                 Verdict::DoesNotHold
             } else {
                 Verdict::Undecided
@@ -540,6 +627,13 @@ mod tests {
             assert_eq!(r.verdict, want, "{r:?}");
             assert!(!r.failed, "{r:?}");
             assert_eq!(r.basis, Basis::APriori);
+        }
+        for r in &rows[..3] {
+            assert!(
+                r.computed.starts_with("refuted: the layer |s"),
+                "{}",
+                r.computed
+            );
         }
         assert!(
             rows[4].computed.contains("not from 0.0200, 0.0400 rad")
