@@ -53,7 +53,7 @@
 //! The three from-rest rows are refuted against the law's own promise ([`robot_layer`]: the
 //! boundary layer |s_i| ≤ δ_i, in which s_i starts at rest, is left by every joint at a point
 //! of the box with noise within the encoders' bound, proved and replayed). No band is certified (the reduced per-joint prediction has no fixed point for the shipped
-//! gains, and the robot step's reachability over the box, [`robot_reach`], stops in its first
+//! gains on joints 2 and 3, and the robot step's reachability over the box, [`robot_reach`], stops in its first
 //! sample at the motor friction: the readings' set spans a count, the torque command the
 //! limit), so the certified region of attraction is empty. Joint 2's failure to recover from 20 mrad is
 //! proved on the full robot ([`robot_proof`]): |e₂(0.5 s)| ∈ [9.904, 9.907] mrad > 5 mrad for

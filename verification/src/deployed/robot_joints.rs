@@ -13,12 +13,12 @@
 //! # What the analysis proves
 //! Against the law's boundary layer, a refutation per joint ([`crate::deployed::robot_layer`]:
 //! from rest each joint leaves |s_i| ≤ δ_i at a point of the box, proved with point enclosures
-//! and replayed). No band, and the rows say why: the reduced per-joint prediction of [`crate::robot`]
-//! (coupling and gravity model error bounded over the workspace) has no fixed point for the
-//! shipped gains on any joint with the file's mismatch (its message is the reason), and no
-//! set-valued analysis of the 3-joint deployed step exists: the step is not transcribed over
-//! [`crate::certify::interval::Num`] (the single-joint transcription's enclosure already fails
-//! within 0.1 s, for the encoder count gain that the robot's joints share). The certified
+//! and replayed). No band, and the rows say why: the reduced per-joint prediction of
+//! [`crate::robot`] (coupling and gravity model error bounded over the workspace) has no fixed
+//! point for the shipped gains on joints 2 and 3 with the file's mismatch (its message is the
+//! reason; joint 1's band is about the reduced loop, not the deployed one), and the box
+//! reachability of the 3-joint deployed step ([`crate::deployed::robot_reach`]) stops in its
+//! first sample at the motor friction (the readings' set spans a count). The certified
 //! region of attraction is therefore empty; the offset runs are reported against it, and a run
 //! that fails to recover from inside a (non-empty) certified region would fail the row.
 //!

@@ -17,8 +17,9 @@
 //! law's layer as the band.
 //!
 //! The reduced per-joint band of [`crate::robot`] (the other candidate claim) is not used:
-//! for the shipped gains with the file's mismatch it has no fixed point on any joint, so it
-//! promises nothing the deployed joint could keep or break.
+//! for the shipped gains with the file's mismatch it exists for joint 1 only (its state
+//! bounds have no fixed point on joints 2 and 3), so it would not give the three joints the
+//! same claim.
 //!
 //! # The counterexample search
 //! Points chosen before the run: the experiment's plant (the box's centre) and the box's four
