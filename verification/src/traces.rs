@@ -798,6 +798,104 @@ pub fn declared_model_error_with(
     ))
 }
 
+/// The declared loop's self-sustained cycle for controller `law` (TSM gains `gains` as
+/// [`RunSpec::tsm`]): the harmonic balance of [`nsa_experiment::describing::predict`] with the
+/// hysteresis, computed from the model files alone. The loop is the full joint's sampled
+/// linear loop (motor and link with the real spring's tangent at zero deflection, the two
+/// velocity filters, the φ* rate filter, the inner loop's gains; the controller with its
+/// nominal model, the real plant the nominal one with the file's factors), linearised at rest
+/// at zero deflection (the single joint has no gravity; the forced motion's deflection stays
+/// within a few mrad, where the NSA curve is at its tangent k1), with four nonlinear elements by their
+/// describing functions: the inner loop's anti-windup clamp, the motor-torque limit, the
+/// controller's inverse of the nominal spring curve and the real spring's Bouc–Wen
+/// hysteresis (its declared k_h, A, β, γ times the file's factor, as an equivalent stiffness
+/// and damping). It omits the friction, the encoders (quantisation and noise) and the forced
+/// motion (the reference's slow swing of the deflection). Returns the largest cycle the
+/// balance finds stable in amplitude in 0.5–60 Hz (None: no stable cycle) and the small-signal
+/// spectral radius (the hysteresis at its initial slope k_h A).
+pub fn declared_cycle(
+    exp: &Experiment,
+    law: &str,
+    gains: Option<TsmParams>,
+) -> Result<(Option<nsa_experiment::describing::CycleSolution>, f64), VerifyError> {
+    let spec = RunSpec {
+        law: law.into(),
+        reaching: None,
+        offset: 0.0,
+        duration: exp.file.duration,
+        tsm: gains,
+    };
+    let (outer, _) = law_of(exp, &spec)?;
+    let opts = nsa_experiment::describing::DfOptions {
+        hysteresis: true,
+        ..Default::default()
+    };
+    let pred = nsa_experiment::describing::predict(exp, &outer, 0, [0.0; 3], &opts)
+        .map_err(|e| VerifyError::Setup(format!("harmonic balance of '{law}': {e}")))?;
+    let cycle = pred
+        .solutions
+        .iter()
+        .filter(|c| c.stable)
+        .max_by(|a, b| a.error_amplitude.total_cmp(&b.error_amplitude))
+        .copied();
+    Ok((cycle, pred.small_signal_spectral_radius))
+}
+
+/// The a-priori prediction of experiment 1's steady-state error for `law` (TSM gains `gains`):
+/// the larger of the declared model's forced error ([`declared_model_error_with`]) and the
+/// first-harmonic error amplitude of the declared loop's stable cycle ([`declared_cycle`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DeclaredPrediction {
+    /// max(forced, cycle) \[rad\].
+    pub predicted: f64,
+    /// The declared model's max |e| over the steady-state window \[rad\].
+    pub forced: f64,
+    /// The predicted cycle (None: the balance has no stable one).
+    pub cycle: Option<nsa_experiment::describing::CycleSolution>,
+    /// The small-signal spectral radius of the declared loop.
+    pub small_signal_radius: f64,
+    /// The forced model's description.
+    pub model_text: String,
+}
+
+impl DeclaredPrediction {
+    /// The cycle in words: "cycle e1 … rad at … Hz" or "no stable cycle".
+    pub fn cycle_text(&self) -> String {
+        match &self.cycle {
+            Some(c) => format!(
+                "cycle |e|1 {:.3e} rad at {:.1} Hz (deflection {:.2e} rad, hysteresis k {:.1} N·m/rad, motor torque DF gain {:.2})",
+                c.error_amplitude,
+                c.frequency_hz,
+                c.deflection_amplitude,
+                c.hysteresis_stiffness,
+                c.saturation_gain
+            ),
+            None => format!(
+                "no stable cycle (small-signal radius {:.4})",
+                self.small_signal_radius
+            ),
+        }
+    }
+}
+
+/// [`DeclaredPrediction`] for `law` with the TSM gains `gains` (as [`RunSpec::tsm`]).
+pub fn declared_prediction(
+    exp: &Experiment,
+    law: &str,
+    gains: Option<TsmParams>,
+) -> Result<DeclaredPrediction, VerifyError> {
+    let (forced, model_text) = declared_model_error_with(exp, law, gains)?;
+    let (cycle, small_signal_radius) = declared_cycle(exp, law, gains)?;
+    let amp = cycle.map_or(0.0, |c| c.error_amplitude);
+    Ok(DeclaredPrediction {
+        predicted: forced.max(amp),
+        forced,
+        cycle,
+        small_signal_radius,
+        model_text,
+    })
+}
+
 /// Evaluate a TSM trace of `exp` run with `spec` on [t0 + `from`, end].
 pub fn check_trace(
     exp: &Experiment,

@@ -37,6 +37,14 @@
 //! method. A cycle is stable in amplitude when the loop linearised with the gains of a 2 %
 //! larger cycle decays and with those of a 2 % smaller one grows.
 //!
+//! With [`DfOptions::hysteresis`] a fourth element enters: the real spring's Bouc–Wen
+//! hysteresis τ_h = k_h z, which acts inside the continuous plant on the deflection
+//! φ = f θ_r − θ_l. It is replaced by its first-harmonic equivalent at the cycle's deflection
+//! amplitude Φ and frequency ω ([`bouc_wen_df`]: a stiffness n_r(Φ) added to k and a damping
+//! n_q(Φ)/ω added to d, the plant discretised with them), and Φ is iterated with the χ gains
+//! until it is the cycle's own. The cascaded PD (`pd-cascade`, τ_k* = K_p e + K_d ė + ĝ) has
+//! the same loop with its outer law in place of the TSM's (no χ terms).
+//!
 //! What it leaves out, stated: the cycle's mean shift (the runs' cycle is lopsided: e swings
 //! about ~24 mrad, not about the static 2–3 mrad), the torque limit's small offset u0 = f·g
 //! in the balance (kept in [`reduced_run`]), the plant spring's stiffening over the cycle's
@@ -71,6 +79,10 @@ pub struct DfOptions {
     pub deflection_rate_cutoff_hz: Option<f64>,
     /// Lowest and highest frequency searched \[Hz\].
     pub band_hz: (f64, f64),
+    /// The real plant's Bouc–Wen hysteresis of the spring as its first-harmonic equivalent
+    /// (an added stiffness and damping at the cycle's deflection amplitude and frequency,
+    /// [`bouc_wen_df`]); else left out.
+    pub hysteresis: bool,
 }
 
 impl Default for DfOptions {
@@ -82,6 +94,7 @@ impl Default for DfOptions {
             link_cutoff_hz: None,
             deflection_rate_cutoff_hz: None,
             band_hz: (0.5, 60.0),
+            hysteresis: false,
         }
     }
 }
@@ -173,6 +186,13 @@ pub struct CycleSolution {
     pub spectral_radius_larger: f64,
     /// Spectral radius with the gains of the 2 % smaller cycle.
     pub spectral_radius_smaller: f64,
+    /// First-harmonic amplitude of the spring deflection φ = f θ_r − θ_l \[rad\].
+    pub deflection_amplitude: f64,
+    /// The hysteresis's equivalent stiffness and damping at this cycle (0 without it)
+    /// \[N·m/rad, N·m·s/rad\].
+    pub hysteresis_stiffness: f64,
+    /// Equivalent damping of the hysteresis.
+    pub hysteresis_damping: f64,
 }
 
 /// The prediction for one joint.
@@ -186,10 +206,35 @@ pub struct DfPrediction {
     pub solutions: Vec<CycleSolution>,
 }
 
-fn tsm_params(law: &OuterLaw, joint: usize) -> Result<TsmParams, String> {
+/// The outer law of the studied joint: the corrected TSM, or the cascaded PD
+/// τ_k* = K_p e + K_d ė + ĝ (the same inner loop).
+#[derive(Debug, Clone, Copy)]
+enum Outer {
+    Tsm(TsmParams),
+    Pd { kp: f64, kd: f64 },
+}
+
+impl Outer {
+    /// The TSM's β (the χ terms' equivalents start from it); 1 for the PD (unused).
+    fn beta(&self) -> f64 {
+        match self {
+            Outer::Tsm(p) => p.beta,
+            Outer::Pd { .. } => 1.0,
+        }
+    }
+}
+
+fn tsm_params(law: &OuterLaw, joint: usize) -> Result<Outer, String> {
     match law {
-        OuterLaw::Tsm { params, .. } => Ok(params[joint]),
-        _ => Err("the describing-function prediction is for the TSM".into()),
+        OuterLaw::Tsm { params, .. } => Ok(Outer::Tsm(params[joint])),
+        OuterLaw::Pd { gains } => Ok(Outer::Pd {
+            kp: gains[joint].kp,
+            kd: gains[joint].kd,
+        }),
+        _ => Err(
+            "the describing-function prediction is for the TSM and the cascaded PD (pd-cascade)"
+                .into(),
+        ),
     }
 }
 
@@ -262,6 +307,7 @@ pub fn linearise(
 /// The sampled linear loop: z_{k+1} = A z_k + B w_k, x_k = C z_k + D w_k, with
 /// x = (x1 = θ_r* − θ̃_r, x2 = the unsaturated command, x3 = τ_k*) and
 /// w = (clamp(x1), sat(x2), φ* − φ0).
+#[derive(Debug, Clone)]
 struct Loop {
     a: DMatrix<f64>,
     b: DMatrix<f64>,
@@ -338,7 +384,7 @@ fn filters(exp: &Experiment, opts: &DfOptions) -> Filters {
 fn build_loop(
     ts: f64,
     lin: &JointLinearisation,
-    p: &TsmParams,
+    p: &Outer,
     gains: (f64, f64),
     fl: Filters,
 ) -> Loop {
@@ -369,10 +415,16 @@ fn build_loop(
         let vl = c[1] + fl.lam_l * ((q - c[0]) / ts - c[1]);
         let wm = c[3] + fl.lam_m * ((th - c[2]) / ts - c[3]);
         let (err, edot) = (-q, -vl);
-        let s = p.alpha * err + beta_e * edot;
-        let acc = (p.alpha_t * s + p.alpha * edot) / beta_d;
-        let tks =
-            lin.inertia_model * acc + lin.link_damping_model * vl + lin.gravity_stiffness_model * q;
+        let tks = match p {
+            Outer::Tsm(p) => {
+                let s = p.alpha * err + beta_e * edot;
+                let acc = (p.alpha_t * s + p.alpha * edot) / beta_d;
+                lin.inertia_model * acc
+                    + lin.link_damping_model * vl
+                    + lin.gravity_stiffness_model * q
+            }
+            Outer::Pd { kp, kd } => kp * err + kd * edot + lin.gravity_stiffness_model * q,
+        };
         let phis = w[2];
         let rate = c[5] + fl.lam_phi * ((phis - c[4]) / ts - c[5]);
         let th_star = (q + phis) / f;
@@ -459,6 +511,100 @@ pub fn saturation_df(x: f64, limit: f64) -> f64 {
     }
     let r = limit / x;
     std::f64::consts::FRAC_2_PI * (r.asin() + r * (1.0 - r * r).sqrt())
+}
+
+/// Steps per period and periods of the Bouc–Wen describing function's integration.
+const BW_STEPS: usize = 1024;
+/// Periods integrated before the measured one (the loop is periodic after the first).
+const BW_PERIODS: usize = 4;
+
+/// Describing function of the Bouc–Wen hysteresis torque τ_h = k_h z (n = 1,
+/// ż = A φ̇ − β|φ̇|z − γ φ̇|z|, `nsa_plant::hysteresis`) for a deflection φ = Φ sin θ about its
+/// centre: the in-phase and quadrature gains (n_r, n_q) \[N·m/rad\] of its first harmonic,
+/// τ_h ≈ Φ (n_r sin θ + n_q cos θ), so that the element acts as a stiffness n_r and a
+/// damping n_q/ω at frequency ω. The model is rate-independent (ż is homogeneous of degree 1
+/// in φ̇), so z is integrated over θ (dz/dθ = ż(z, dφ/dθ), RK4, [`BW_STEPS`] per period) from
+/// z = 0 and the last of [`BW_PERIODS`] + 1 periods is analysed. For Φ → 0, n_r → k_h A and
+/// n_q → 0; for Φ ≫ A/(β+γ) the loop saturates and both fall like 1/Φ.
+pub fn bouc_wen_df(h: &nsa_plant::hysteresis::BoucWen, amp: f64) -> (f64, f64) {
+    if h.k_h == 0.0 || amp <= 0.0 {
+        return (h.k_h * h.a, 0.0);
+    }
+    let dth = std::f64::consts::TAU / BW_STEPS as f64;
+    let f = |th: f64, z: f64| h.rate(z, amp * th.cos());
+    let mut z = 0.0;
+    let (mut b1, mut a1) = (0.0, 0.0);
+    for k in 0..BW_STEPS * (BW_PERIODS + 1) {
+        let th = k as f64 * dth;
+        if k >= BW_STEPS * BW_PERIODS {
+            let y = h.torque(z);
+            b1 += y * th.sin();
+            a1 += y * th.cos();
+        }
+        let k1 = f(th, z);
+        let k2 = f(th + 0.5 * dth, z + 0.5 * dth * k1);
+        let k3 = f(th + 0.5 * dth, z + 0.5 * dth * k2);
+        let k4 = f(th + dth, z + dth * k3);
+        z += dth / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+    }
+    let scale = 2.0 / BW_STEPS as f64 / amp;
+    (b1 * scale, a1 * scale)
+}
+
+/// Deflection amplitudes of the hysteresis's describing-function table \[rad\].
+const HYSTERESIS_TABLE: (f64, f64, usize) = (1e-6, 1.0, 121);
+
+/// The real plant's spring hysteresis, tabulated: (ln Φ, n_r, n_q) of [`bouc_wen_df`].
+#[derive(Debug, Clone)]
+struct Hysteresis {
+    table: Vec<(f64, f64, f64)>,
+}
+
+impl Hysteresis {
+    fn new(h: &nsa_plant::hysteresis::BoucWen) -> Self {
+        let (lo, hi, n) = HYSTERESIS_TABLE;
+        let table = (0..n)
+            .map(|k| {
+                let la = lo.ln() + (hi.ln() - lo.ln()) * k as f64 / (n - 1) as f64;
+                let (nr, nq) = bouc_wen_df(h, la.exp());
+                (la, nr, nq)
+            })
+            .collect();
+        Hysteresis { table }
+    }
+
+    /// (n_r, n_q) at deflection amplitude `amp`, interpolated in ln Φ (the table's ends
+    /// beyond it: n_r, n_q fall like 1/Φ above it, are constant below it).
+    fn gains(&self, amp: f64) -> (f64, f64) {
+        let t = &self.table;
+        let la = amp.max(1e-300).ln();
+        if la <= t[0].0 {
+            return (t[0].1, t[0].2);
+        }
+        let last = t[t.len() - 1];
+        if la >= last.0 {
+            let r = (last.0 - la).exp();
+            return (last.1 * r, last.2 * r);
+        }
+        let step = t[1].0 - t[0].0;
+        let k = (((la - t[0].0) / step) as usize).min(t.len() - 2);
+        let u = (la - t[k].0) / step;
+        (
+            t[k].1 + u * (t[k + 1].1 - t[k].1),
+            t[k].2 + u * (t[k + 1].2 - t[k].2),
+        )
+    }
+
+    /// The plant of `lin` with the hysteresis as its equivalent stiffness and damping at
+    /// deflection amplitude `amp` and frequency `omega` \[rad/s\].
+    fn plant(&self, lin: &JointLinearisation, amp: f64, omega: f64) -> JointLinearisation {
+        let (nr, nq) = self.gains(amp);
+        JointLinearisation {
+            stiffness: lin.stiffness + nr,
+            spring_damping: lin.spring_damping + nq / omega,
+            ..*lin
+        }
+    }
 }
 
 /// The three nonlinear elements, each as a function of its input's deviation from the
@@ -647,11 +793,7 @@ fn elements(
 }
 
 /// The studied joint's TSM gains, or the experiment file's error naming the law.
-fn law_params(
-    exp: &Experiment,
-    law: &OuterLaw,
-    joint: usize,
-) -> Result<TsmParams, ExperimentError> {
+fn law_params(exp: &Experiment, law: &OuterLaw, joint: usize) -> Result<Outer, ExperimentError> {
     tsm_params(law, joint).map_err(|reason| ExperimentError::Invalid {
         path: exp.path.display().to_string(),
         name: "law".into(),
@@ -659,36 +801,62 @@ fn law_params(
     })
 }
 
-/// Solve the harmonic balance for `joint` of the experiment's controller `law` at `q0`.
-pub fn predict(
-    exp: &Experiment,
-    law: &OuterLaw,
-    joint: usize,
-    q0: [f64; 3],
-    opts: &DfOptions,
-) -> Result<DfPrediction, ExperimentError> {
-    let p = law_params(exp, law, joint)?;
-    let lin = linearise(exp, joint, q0)?;
-    let el = elements(&lin, exp, opts)?;
-    let ts = exp.file.ts;
-    let fl = filters(exp, opts);
-    let small = build_loop(ts, &lin, &p, (p.beta, p.beta), fl);
-    let rho = spectral_radius(&small, &[1.0, 1.0, el.tangent]);
-    let (f_lo, f_hi) = opts.band_hz;
-    let (nf, na) = (100, 60);
-    let (a_lo, a_hi) = (
-        (0.5 * lin.anti_windup_range).ln(),
-        (1e3 * lin.anti_windup_range).ln(),
-    );
-    let freq = |k: usize| f_lo * (f_hi / f_lo).powf(k as f64 / (nf - 1) as f64);
-    let amp = |k: usize| (a_lo + (a_hi - a_lo) * k as f64 / (na - 1) as f64).exp();
-    let solve_with = |gains: (f64, f64)| -> Vec<CycleSolution> {
-        let l = build_loop(ts, &lin, &p, gains, fl);
-        let resid = |omega: f64, x1: f64| balance(&response(&l, omega, ts).1, &el, x1).residual;
+/// Everything one harmonic-balance solve needs: the loop's data, its elements, the search grid.
+struct Solver<'a> {
+    ts: f64,
+    lin: &'a JointLinearisation,
+    p: Outer,
+    el: &'a Elements,
+    fl: Filters,
+    hysteresis: Option<Hysteresis>,
+    band_hz: (f64, f64),
+}
+
+impl Solver<'_> {
+    /// The sampled loop with the TSM gains `gains` at frequency `omega`, the hysteresis (if
+    /// any) as its equivalent at deflection amplitude `phi`.
+    fn loop_at(&self, gains: (f64, f64), phi: Option<f64>, omega: f64) -> Loop {
+        match (&self.hysteresis, phi) {
+            (Some(h), Some(phi)) => build_loop(
+                self.ts,
+                &h.plant(self.lin, phi, omega),
+                &self.p,
+                gains,
+                self.fl,
+            ),
+            _ => build_loop(self.ts, self.lin, &self.p, gains, self.fl),
+        }
+    }
+
+    /// The harmonic-balance solutions in the band for the TSM gains `gains` and the
+    /// hysteresis at deflection amplitude `phi`: zeros of the residual on a (ω, |X1|) grid,
+    /// refined by Newton's method.
+    fn solve(&self, gains: (f64, f64), phi: Option<f64>) -> Vec<CycleSolution> {
+        let (ts, lin, el) = (self.ts, self.lin, self.el);
+        let (f_lo, f_hi) = self.band_hz;
+        let (nf, na) = (100, 60);
+        let (a_lo, a_hi) = (
+            (0.5 * lin.anti_windup_range).ln(),
+            (1e3 * lin.anti_windup_range).ln(),
+        );
+        let freq = |k: usize| f_lo * (f_hi / f_lo).powf(k as f64 / (nf - 1) as f64);
+        let amp = |k: usize| (a_lo + (a_hi - a_lo) * k as f64 / (na - 1) as f64).exp();
+        // Without hysteresis the loop does not depend on ω: built once.
+        let fixed =
+            (self.hysteresis.is_none() || phi.is_none()).then(|| self.loop_at(gains, None, 0.0));
+        let at = |omega: f64| -> std::borrow::Cow<'_, Loop> {
+            match &fixed {
+                Some(l) => std::borrow::Cow::Borrowed(l),
+                None => std::borrow::Cow::Owned(self.loop_at(gains, phi, omega)),
+            }
+        };
+        let resid =
+            |omega: f64, x1: f64| balance(&response(&at(omega), omega, ts).1, el, x1).residual;
         let grid: Vec<Vec<Complex<f64>>> = (0..nf)
             .map(|i| {
-                let g = response(&l, std::f64::consts::TAU * freq(i), ts).1;
-                (0..na).map(|j| balance(&g, &el, amp(j)).residual).collect()
+                let omega = std::f64::consts::TAU * freq(i);
+                let g = response(&at(omega), omega, ts).1;
+                (0..na).map(|j| balance(&g, el, amp(j)).residual).collect()
             })
             .collect();
         let mut refined: Vec<(f64, f64)> = Vec::new();
@@ -740,89 +908,174 @@ pub fn predict(
         }
         refined
             .into_iter()
-            .map(|(w, la)| cycle(&l, &el, ts, w, la.exp()))
+            .map(|(w, la)| self.cycle(gains, phi, w, la.exp()))
             .collect()
-    };
-    let mut solutions: Vec<CycleSolution> = Vec::new();
-    if opts.chi_terms {
-        // The χ gains depend on the cycle's ė amplitude E: from several starting E, follow
-        // each cycle found to its self-consistent E (fixed point E = ė amplitude of the
-        // cycle the gains at E give); keep the converged ones.
-        for start in [0.1, 0.3, 1.0, 3.0] {
-            let mut target = start;
-            for _ in 0..30 {
-                let found = solve_with(tsm_gains(&p, target));
-                // The cycle whose ė amplitude is nearest the assumed one.
-                let Some(best) = found.iter().min_by(|a, b| {
-                    (a.error_rate_amplitude / target)
-                        .ln()
-                        .abs()
-                        .total_cmp(&(b.error_rate_amplitude / target).ln().abs())
-                }) else {
-                    break;
-                };
-                let next = best.error_rate_amplitude;
-                if ((next / target).ln()).abs() < 1e-4 {
-                    if !solutions.iter().any(|s| {
-                        (s.frequency_hz / best.frequency_hz - 1.0).abs() < 1e-3
-                            && (s.pos_err_amplitude / best.pos_err_amplitude - 1.0).abs() < 1e-3
-                    }) {
-                        solutions.push(*best);
-                    }
-                    break;
+    }
+
+    /// The cycle at ω = `omega`, |X1| = `x1` with its amplitudes, gains and stability.
+    fn cycle(&self, gains: (f64, f64), phi: Option<f64>, omega: f64, x1: f64) -> CycleSolution {
+        let (el, ts) = (self.el, self.ts);
+        let l = self.loop_at(gains, phi, omega);
+        let (zb, g) = response(&l, omega, ts);
+        let bal = balance(&g, el, x1);
+        let w: Vec<Complex<f64>> = (0..NW).map(|j| bal.xs[j] * bal.gains[j]).collect();
+        let zamp: Vec<Complex<f64>> = (0..NZ)
+            .map(|r| (0..NW).fold(Complex::new(0.0, 0.0), |a, j| a + zb[(r, j)] * w[j]))
+            .collect();
+        let dot = |row: &DVector<f64>| -> f64 {
+            (0..NZ)
+                .map(|r| zamp[r] * row[r])
+                .fold(Complex::new(0.0, 0.0), |a, b| a + b)
+                .norm()
+        };
+        // Stability in amplitude: the sampled loop linearised with the first-harmonic gains of
+        // a 2 % larger cycle decays, with those of a 2 % smaller one it grows (the hysteresis's
+        // equivalent at the scaled deflection too).
+        let scaled = |k: f64| -> f64 {
+            let mut n = [0.0; NW];
+            for j in 0..NW {
+                n[j] = el.gain(j, k * bal.xs[j].norm());
+            }
+            match phi {
+                Some(phi) if self.hysteresis.is_some() => {
+                    spectral_radius(&self.loop_at(gains, Some(k * phi), omega), &n)
                 }
-                target = (0.5 * (target.ln() + next.ln())).exp();
+                _ => spectral_radius(&l, &n),
+            }
+        };
+        let (up, down) = (scaled(1.02), scaled(0.98));
+        let deflection = (zamp[0] * self.lin.drive_factor - zamp[2]).norm();
+        let (h_k, h_d) = match (&self.hysteresis, phi) {
+            (Some(h), Some(phi)) => {
+                let (nr, nq) = h.gains(phi);
+                (nr, nq / omega)
+            }
+            _ => (0.0, 0.0),
+        };
+        CycleSolution {
+            frequency_hz: omega / std::f64::consts::TAU,
+            pos_err_amplitude: x1,
+            command_amplitude: bal.xs[1].norm(),
+            command_torque_amplitude: bal.xs[2].norm(),
+            clamp_gain: bal.gains[0],
+            saturation_gain: bal.gains[1],
+            inverse_gain_ratio: bal.gains[2] / el.tangent,
+            torque_amplitude: bal.gains[1] * bal.xs[1].norm(),
+            error_amplitude: dot(&l.e_row),
+            error_rate_amplitude: dot(&l.edot_row),
+            stable: up < 1.0 && down > 1.0,
+            spectral_radius_larger: up,
+            spectral_radius_smaller: down,
+            deflection_amplitude: deflection,
+            hysteresis_stiffness: h_k,
+            hysteresis_damping: h_d,
+        }
+    }
+
+    /// The cycles whose amplitude-dependent equivalents are their own: the χ gains at the
+    /// cycle's ė amplitude E ([`DfOptions::chi_terms`]) and the hysteresis's at its deflection
+    /// amplitude Φ. From several starting (E, Φ), follow the cycle found nearest the assumed
+    /// one to a fixed point (damped in the logarithms); keep the converged ones.
+    fn self_consistent(&self, chi: bool) -> Vec<CycleSolution> {
+        let hyst = self.hysteresis.is_some();
+        let e_starts: &[f64] = if chi { &[0.1, 0.3, 1.0, 3.0] } else { &[1.0] };
+        let phi_starts: &[f64] = if hyst { &[1e-3, 1e-2] } else { &[1.0] };
+        let mut solutions: Vec<CycleSolution> = Vec::new();
+        for &e_start in e_starts {
+            for &phi_start in phi_starts {
+                let (mut e, mut phi) = (e_start, phi_start);
+                for _ in 0..30 {
+                    let gains = match self.p {
+                        Outer::Tsm(p) if chi => tsm_gains(&p, e),
+                        _ => (self.p.beta(), self.p.beta()),
+                    };
+                    let found = self.solve(gains, hyst.then_some(phi));
+                    let dist = |c: &CycleSolution| -> f64 {
+                        let de = if chi {
+                            (c.error_rate_amplitude / e).ln().abs()
+                        } else {
+                            0.0
+                        };
+                        let dp = if hyst {
+                            (c.deflection_amplitude / phi).ln().abs()
+                        } else {
+                            0.0
+                        };
+                        de + dp
+                    };
+                    // The cycle nearest the assumed one.
+                    let Some(best) = found.iter().min_by(|a, b| dist(a).total_cmp(&dist(b))) else {
+                        break;
+                    };
+                    if dist(best) < 1e-4 {
+                        if !solutions.iter().any(|s| {
+                            (s.frequency_hz / best.frequency_hz - 1.0).abs() < 1e-3
+                                && (s.pos_err_amplitude / best.pos_err_amplitude - 1.0).abs() < 1e-3
+                        }) {
+                            solutions.push(*best);
+                        }
+                        break;
+                    }
+                    if chi {
+                        e = (0.5 * (e.ln() + best.error_rate_amplitude.ln())).exp();
+                    }
+                    if hyst {
+                        phi = (0.5 * (phi.ln() + best.deflection_amplitude.ln())).exp();
+                    }
+                }
             }
         }
-    } else {
-        solutions = solve_with((p.beta, p.beta));
+        solutions
     }
+}
+
+/// Solve the harmonic balance for `joint` of the experiment's controller `law` at `q0`.
+pub fn predict(
+    exp: &Experiment,
+    law: &OuterLaw,
+    joint: usize,
+    q0: [f64; 3],
+    opts: &DfOptions,
+) -> Result<DfPrediction, ExperimentError> {
+    let p = law_params(exp, law, joint)?;
+    let lin = linearise(exp, joint, q0)?;
+    let el = elements(&lin, exp, opts)?;
+    let hysteresis = if opts.hysteresis {
+        match ControlModel::from_params(&exp.actual)?.drives[joint].coupling {
+            nsa_plant::joint::Coupling::Spring { hysteresis, .. } if hysteresis.k_h != 0.0 => {
+                Some(Hysteresis::new(&hysteresis))
+            }
+            _ => None,
+        }
+    } else {
+        None
+    };
+    let solver = Solver {
+        ts: exp.file.ts,
+        lin: &lin,
+        p,
+        el: &el,
+        fl: filters(exp, opts),
+        hysteresis,
+        band_hz: opts.band_hz,
+    };
+    // The small-signal loop: the hysteresis at vanishing deflection (its initial slope k_h A,
+    // no loop area).
+    let small = solver.loop_at((p.beta(), p.beta()), Some(0.0), 1.0);
+    let rho = spectral_radius(&small, &[1.0, 1.0, el.tangent]);
+    // The χ terms exist for the TSM only.
+    let chi = opts.chi_terms && matches!(p, Outer::Tsm(_));
+    let mut solutions = if chi || solver.hysteresis.is_some() {
+        solver.self_consistent(chi)
+    } else {
+        solver.solve((p.beta(), p.beta()), None)
+    };
     solutions.sort_by(|a, b| a.pos_err_amplitude.total_cmp(&b.pos_err_amplitude));
     Ok(DfPrediction {
         linearisation: lin,
         small_signal_spectral_radius: rho,
         solutions,
     })
-}
-
-fn cycle(l: &Loop, el: &Elements, ts: f64, omega: f64, x1: f64) -> CycleSolution {
-    let (zb, g) = response(l, omega, ts);
-    let bal = balance(&g, el, x1);
-    let w: Vec<Complex<f64>> = (0..NW).map(|j| bal.xs[j] * bal.gains[j]).collect();
-    let zamp: Vec<Complex<f64>> = (0..NZ)
-        .map(|r| (0..NW).fold(Complex::new(0.0, 0.0), |a, j| a + zb[(r, j)] * w[j]))
-        .collect();
-    let dot = |row: &DVector<f64>| -> f64 {
-        (0..NZ)
-            .map(|r| zamp[r] * row[r])
-            .fold(Complex::new(0.0, 0.0), |a, b| a + b)
-            .norm()
-    };
-    // Stability in amplitude: the sampled loop linearised with the first-harmonic gains of a
-    // 2 % larger cycle decays, with those of a 2 % smaller one it grows.
-    let scaled = |k: f64| -> f64 {
-        let mut n = [0.0; NW];
-        for j in 0..NW {
-            n[j] = el.gain(j, k * bal.xs[j].norm());
-        }
-        spectral_radius(l, &n)
-    };
-    let (up, down) = (scaled(1.02), scaled(0.98));
-    CycleSolution {
-        frequency_hz: omega / std::f64::consts::TAU,
-        pos_err_amplitude: x1,
-        command_amplitude: bal.xs[1].norm(),
-        command_torque_amplitude: bal.xs[2].norm(),
-        clamp_gain: bal.gains[0],
-        saturation_gain: bal.gains[1],
-        inverse_gain_ratio: bal.gains[2] / el.tangent,
-        torque_amplitude: bal.gains[1] * bal.xs[1].norm(),
-        error_amplitude: dot(&l.e_row),
-        error_rate_amplitude: dot(&l.edot_row),
-        stable: up < 1.0 && down > 1.0,
-        spectral_radius_larger: up,
-        spectral_radius_smaller: down,
-    }
 }
 
 /// The reduced loop of the prediction (the 10-state linear model with the clamp, the torque
@@ -840,7 +1093,13 @@ pub fn reduced_run(
     let p = law_params(exp, law, joint)?;
     let lin = linearise(exp, joint, q0)?;
     let el = elements(&lin, exp, opts)?;
-    let l = build_loop(exp.file.ts, &lin, &p, (p.beta, p.beta), filters(exp, opts));
+    let l = build_loop(
+        exp.file.ts,
+        &lin,
+        &p,
+        (p.beta(), p.beta()),
+        filters(exp, opts),
+    );
     let mut z = DVector::<f64>::zeros(NZ);
     z[0] = offset / lin.drive_factor;
     z[2] = offset;
@@ -902,7 +1161,13 @@ pub fn modes(
 ) -> Result<Vec<Mode>, ExperimentError> {
     let p = law_params(exp, law, joint)?;
     let lin = linearise(exp, joint, q0)?;
-    let l = build_loop(exp.file.ts, &lin, &p, (p.beta, p.beta), filters(exp, opts));
+    let l = build_loop(
+        exp.file.ts,
+        &lin,
+        &p,
+        (p.beta(), p.beta()),
+        filters(exp, opts),
+    );
     Ok(gains
         .iter()
         .map(|g| {

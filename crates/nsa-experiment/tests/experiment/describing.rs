@@ -98,3 +98,29 @@ fn the_harmonic_balance_has_a_stable_and_an_unstable_cycle() {
         p.solutions
     );
 }
+
+/// The Bouc–Wen describing function at its two ends, by hand: for a small deflection the loop
+/// is its initial slope (n_r = k_h A, no area); for a deflection far above the loop's scale
+/// 1/(β + γ) the torque is a relay of height k_h A/(β + γ) switching with φ̇, whose first
+/// harmonic is in quadrature: n_q = 4 k_h A/((β + γ) π Φ), n_r → 0.
+#[test]
+fn bouc_wen_describing_function_matches_its_hand_limits() {
+    let h = nsa_plant::hysteresis::BoucWen {
+        k_h: 10.0,
+        a: 1.0,
+        beta: 60.0,
+        gamma: 40.0,
+    };
+    let (nr, nq) = describing::bouc_wen_df(&h, 1e-6);
+    assert!((nr / 10.0 - 1.0).abs() < 1e-3, "n_r {nr}");
+    assert!(nq.abs() < 1e-3 * nr, "n_q {nq}");
+    let big = 2.0;
+    let (nr, nq) = describing::bouc_wen_df(&h, big);
+    let relay = 4.0 * 10.0 * 1.0 / (100.0 * std::f64::consts::PI * big);
+    assert!((nq / relay - 1.0).abs() < 0.02, "n_q {nq} against {relay}");
+    assert!(nr.abs() < 0.1 * nq, "n_r {nr}");
+    // Dissipative at every amplitude: the torque leads the deflection (n_q > 0).
+    for amp in [1e-4, 1e-3, 1e-2, 1e-1] {
+        assert!(describing::bouc_wen_df(&h, amp).1 > 0.0, "{amp}");
+    }
+}

@@ -85,11 +85,12 @@ pub(crate) fn exp1_predicted_checks(
     let [a, b] = ctx.exp.file.steady_state_window;
     for (claim, law, e_meas, fail) in rows {
         let fail = &fail;
-        let (e_model, model_text) = crate::traces::declared_model_error(exp, law)?;
+        let pr = crate::traces::declared_prediction(exp, law, None)?;
+        let e_model = pr.predicted;
         let ratio = e_meas / e_model;
         checks.push(
             Check::new(claim,
-                format!("max |e| over [{a}, {b}] s of the declared model ({model_text}); stated factor: measured within [1/3, 3] x predicted"),
+                format!("max(max |e| over [{a}, {b}] s of the declared model ({}), the |e| amplitude of the declared loop's stable cycle (harmonic balance with the clamp, the motor-torque limit, the spring inverse and the Bouc–Wen hysteresis)); stated factor: measured within [1/3, 3] x predicted", pr.model_text),
                 e_model,
                 e_meas,
                 src,
@@ -100,7 +101,9 @@ pub(crate) fn exp1_predicted_checks(
                 },
                 Some(Verdict::Holds),
                 format!(
-                    "measured/predicted {ratio:.3}; the declared model omits hysteresis, encoder quantisation and the motor-torque limit (the law sees the velocity filter's estimate); failure: {}",
+                    "measured/predicted {ratio:.3}; forced {:.3e} rad, {}; the prediction omits the encoders (quantisation, noise) and, in the cycle, friction and the forced swing; failure: {}",
+                    pr.forced,
+                    pr.cycle_text(),
                     failure_text(fail)
                 ),
             )
@@ -130,6 +133,7 @@ pub(crate) fn exp1_variants_check(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<
     let mut variant_rows = Vec::new();
     let mut worst = 0.0f64;
     let mut all_in = true;
+    let mut ratios = Vec::new();
     for alpha in [20.0, 40.0, 75.0] {
         for (jf, bf, kf) in [
             (
@@ -141,7 +145,8 @@ pub(crate) fn exp1_variants_check(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<
         ] {
             let ev = with_mismatch(exp, jf, bf, kf);
             let g = nsa_control::tsm::TsmParams { alpha, ..p_file };
-            let (pred, _) = crate::traces::declared_model_error_with(&ev, "tsm", Some(g))?;
+            let pr = crate::traces::declared_prediction(&ev, "tsm", Some(g))?;
+            let pred = pr.predicted;
             let tv = runner.run(
                 &ev,
                 &RunSpec {
@@ -161,14 +166,17 @@ pub(crate) fn exp1_variants_check(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<
                 worst.max(q.max(1.0 / q))
             };
             all_in &= (1.0 / 3.0..=3.0).contains(&q);
+            ratios.push(q);
             variant_rows.push(format!(
-                "alpha {alpha}, J x{jf}, b x{bf}, spring x{kf}: measured {meas:.3e} rad / predicted {pred:.3e} rad = {q:.2}"
+                "alpha {alpha}, J x{jf}, b x{bf}, spring x{kf}: measured {meas:.3e} rad / predicted {pred:.3e} rad = {q:.2} (forced {:.3e}, {})",
+                pr.forced,
+                pr.cycle_text()
             ));
         }
     }
     checks.push(
         Check::new(catalogue::EXP1_VARIANTS_ERROR_PREDICTED,
-            "6 full-joint runs (TSM of the file with alpha in {20, 40, 75}, the file's mismatch and J x1.2, b x0.8, spring x1.05), each against the declared model's max |e| over the steady-state window; stated factor 3 either way".into(),
+            "6 full-joint runs (TSM of the file with alpha in {20, 40, 75}, the file's mismatch and J x1.2, b x0.8, spring x1.05), each against max(the declared model's max |e| over the steady-state window, the |e| amplitude of the declared loop's stable cycle); stated factor 3 either way on every case".into(),
             3.0,
             worst,
             src,
@@ -179,8 +187,9 @@ pub(crate) fn exp1_variants_check(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<
             },
             None,
             format!(
-                "informational (verify --strict fails on it when it does not hold): worst factor {}; {}",
+                "informational (verify --strict fails on it when it does not hold): worst factor {} (median ratio {}); {}",
                 num(worst),
+                num(median(&ratios)),
                 variant_rows.join("; ")
             ),
         )
@@ -188,6 +197,17 @@ pub(crate) fn exp1_variants_check(ctx: &Ctx, checks: &mut Vec<Check>) -> Result<
         .own(),
     );
     Ok(())
+}
+
+/// The median of `v` (NaN for none; NaNs sort last).
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    match s.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => s[n / 2],
+        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
+    }
 }
 
 /// Step 9c: the paper's numbers for experiment 1 (informational).
