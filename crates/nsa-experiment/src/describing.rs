@@ -523,8 +523,8 @@ const BW_PERIODS: usize = 4;
 /// centre: the in-phase and quadrature gains (n_r, n_q) \[N·m/rad\] of its first harmonic,
 /// τ_h ≈ Φ (n_r sin θ + n_q cos θ), so that the element acts as a stiffness n_r and a
 /// damping n_q/ω at frequency ω. The model is rate-independent (ż is homogeneous of degree 1
-/// in φ̇), so z is integrated over θ (dz/dθ = ż(z, dφ/dθ), RK4, [`BW_STEPS`] per period) from
-/// z = 0 and the last of [`BW_PERIODS`] + 1 periods is analysed. For Φ → 0, n_r → k_h A and
+/// in φ̇), so z is integrated over θ (dz/dθ = ż(z, dφ/dθ), RK4, 1024 steps per period) from
+/// z = 0 and the fifth period is analysed. For Φ → 0, n_r → k_h A and
 /// n_q → 0; for Φ ≫ A/(β+γ) the loop saturates and both fall like 1/Φ.
 pub fn bouc_wen_df(h: &nsa_plant::hysteresis::BoucWen, amp: f64) -> (f64, f64) {
     if h.k_h == 0.0 || amp <= 0.0 {
