@@ -63,15 +63,20 @@ fn claims_table_refutes_the_printed_law_and_eq23_and_keeps_the_corrected_claims(
             by(id)
         );
     }
-    // The full-joint rows fit no bound to the run they check; the a-priori
-    // analysis has no fixed point for the full joint, so they carry no prediction and no verdict.
+    // The full-joint rows fit no bound to the run they check; the a-priori perturbation bound
+    // has no fixed point for the full joint, so they are undecided, naming the deployed row.
     for id in [
         "eq24-34-trace-band",
         "eq24-34-trace-error",
         "eq24-34-trace-power",
         "eq24-34-trace-mapping",
     ] {
-        assert_eq!(by(id).verdict, Verdict::NoPrediction, "{id}: {:?}", by(id));
+        assert_eq!(by(id).verdict, Verdict::Undecided, "{id}: {:?}", by(id));
+        assert!(
+            by(id).detail.contains("deployed-single-joint-tsm"),
+            "{id}: {:?}",
+            by(id)
+        );
         assert!(by(id).predicted.is_nan() || by(id).predicted.is_infinite());
         assert_eq!(by(id).expected, None);
     }

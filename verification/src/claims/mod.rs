@@ -7,7 +7,8 @@
 //! whose expected verdict is holds / holds after correction ends as does not hold, or when a
 //! claim we expect to refute is not refuted. The experiment comparisons against the paper's
 //! numbers are informational (our plant parameters are assumptions, see models/*.toml): they
-//! never fail the run. *No prediction*: the a-priori analysis does not cover the case.
+//! never fail the run. *Undecided*: the analysis neither proves nor refutes the claim; the row
+//! says why, and names the `verify --certify` row that decides the deployed loop where one does.
 //!
 //! Every row has a basis ([`Basis`]: a-priori = our prediction from declared quantities only,
 //! or informational), a tightness (measured/predicted) and units; a row with a stated factor

@@ -17,9 +17,8 @@ pub enum Verdict {
     Holds,
     HoldsAfterCorrection,
     DoesNotHold,
-    /// No a-priori prediction exists for this case (the analysis does not cover it).
-    NoPrediction,
-    /// The analysis ran and neither proved nor refuted the claim (the row says why).
+    /// The analysis ran and neither proved nor refuted the claim (the row says why, and names
+    /// the row that decides the deployed loop where one does).
     Undecided,
 }
 
@@ -30,7 +29,6 @@ impl Verdict {
             Verdict::Holds => "holds",
             Verdict::HoldsAfterCorrection => "holds after correction",
             Verdict::DoesNotHold => "does not hold",
-            Verdict::NoPrediction => "no prediction",
             Verdict::Undecided => "undecided",
         }
     }

@@ -87,7 +87,7 @@ pub fn markdown(r: &ClaimsReport) -> String {
 
 /// JUnit XML: one testcase per check (classname = its basis). A check that failed its
 /// expectation is a `<failure>`; with `strict`, so is any own prediction that does not hold;
-/// a row without a prediction is `<skipped>`.
+/// an undecided row is `<skipped>`.
 pub fn junit(r: &ClaimsReport, strict: bool) -> String {
     use std::fmt::Write;
     let fails = |c: &Check| c.failed || (strict && r.strict_failures.contains(&c.id));
@@ -95,7 +95,7 @@ pub fn junit(r: &ClaimsReport, strict: bool) -> String {
     let skipped = r
         .checks
         .iter()
-        .filter(|c| !fails(c) && c.verdict == Verdict::NoPrediction)
+        .filter(|c| !fails(c) && c.verdict == Verdict::Undecided)
         .count();
     let mut o = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
     let _ = writeln!(
@@ -126,7 +126,7 @@ pub fn junit(r: &ClaimsReport, strict: bool) -> String {
                 escape_xml(&summary),
                 escape_xml(&c.detail)
             );
-        } else if c.verdict == Verdict::NoPrediction {
+        } else if c.verdict == Verdict::Undecided {
             let _ = write!(o, "<skipped message=\"{}\"/>", escape_xml(&summary));
         }
         let _ = writeln!(
@@ -225,13 +225,13 @@ mod tests {
     use crate::traces::TraceSource;
 
     /// JUnit: one testcase per check, escaped; `strict` turns an own prediction that does not
-    /// hold into a failure, and a row without a prediction is skipped.
+    /// hold into a failure, and an undecided row is skipped.
     #[test]
     fn junit_has_one_testcase_per_check_and_strict_fails_own_predictions() {
         let checks = vec![
             row("own-fails", Verdict::DoesNotHold, None, true),
             row("paper-number", Verdict::DoesNotHold, None, false),
-            row("not-predicted", Verdict::NoPrediction, None, true),
+            row("not-predicted", Verdict::Undecided, None, true),
             row("holds", Verdict::Holds, Some(Verdict::Holds), false).a_priori(0.5, "s", None),
         ];
         let strict_failures = vec!["own-fails".to_string()];

@@ -9,6 +9,10 @@ use crate::claims::text::{num, trace_model_text, violations_text};
 use crate::reduced::CheckKind;
 use crate::traces::{PredictionModel, TraceReport};
 
+/// The row of `verify --certify` that decides the shipped single-joint law on the full joint as
+/// deployed, named by the trace rows the perturbation bound leaves undecided.
+const DEPLOYED_ROW: &str = "deployed-single-joint-tsm";
+
 /// Step 8: the full-plant trace rows (a priori where the analysis covers the joint) and the
 /// perturbation mapping.
 pub(crate) fn full_plant_trace_checks(ctx: &Ctx, runs: &JointRuns, checks: &mut Vec<Check>) {
@@ -57,14 +61,14 @@ pub(crate) fn full_plant_trace_checks(ctx: &Ctx, runs: &JointRuns, checks: &mut 
             if covered {
                 verdict_of(rep, &[kind])
             } else {
-                Verdict::NoPrediction
+                Verdict::Undecided
             },
             covered.then_some(Verdict::HoldsAfterCorrection),
             if covered {
                 violations_text(rep)
             } else {
                 format!(
-                    "no a-priori prediction, nothing to violate; measured: {} {units}",
+                    "undecided a priori: the perturbation bound of the declared full plant has no fixed point, so nothing is proved or refuted here; the deployed loop's own verdict is row {DEPLOYED_ROW} (verify --certify); measured: {} {units}",
                     num(meas)
                 )
             },
@@ -87,7 +91,7 @@ pub(crate) fn full_plant_trace_checks(ctx: &Ctx, runs: &JointRuns, checks: &mut 
             match rep_sat.model {
                 PredictionModel::FullPlant if rep_sat.checks.d_measured_max <= rep_sat.formula_d_max => Verdict::Holds,
                 PredictionModel::FullPlant => Verdict::DoesNotHold,
-                PredictionModel::NotCovered { .. } => Verdict::NoPrediction,
+                PredictionModel::NotCovered { .. } => Verdict::Undecided,
             },
             matches!(rep_sat.model, PredictionModel::FullPlant).then_some(Verdict::Holds),
             format!(
@@ -104,7 +108,14 @@ pub(crate) fn full_plant_trace_checks(ctx: &Ctx, runs: &JointRuns, checks: &mut 
             let t = c.measured / c.predicted;
             c.a_priori(t, "rad/s^2", Some(TRACE_MIN_TIGHTNESS))
         }
-        PredictionModel::NotCovered { .. } => c.informational("rad/s^2").own(),
+        PredictionModel::NotCovered { .. } => {
+            let mut c = c.informational("rad/s^2").own();
+            c.detail = format!(
+                "undecided a priori (the bound has no fixed point); the deployed loop's own verdict is row {DEPLOYED_ROW} (verify --certify); {}",
+                c.detail
+            );
+            c
+        }
     });
     checks.extend(mapping);
 }

@@ -125,6 +125,17 @@ pub(crate) fn full_trace_rows(models: &Path) -> Result<Vec<Check>, VerifyError> 
         .collect())
 }
 
+/// The row of `verify --certify` that decides joint `joint` (0-based) of the deployed robot: from
+/// rest, or (with an initial offset) its region of attraction.
+fn deployed_row(joint: usize, offset: bool) -> String {
+    let n = joint + 1;
+    if offset {
+        format!("deployed-robot-joint{n}-attraction")
+    } else {
+        format!("deployed-robot-joint{n}")
+    }
+}
+
 fn full_trace_row(r: &FullRobotJoint) -> Check {
     let (joint, s_max, e_max, [w0, w1]) = (r.joint, r.s_max, r.e_max, r.window);
     let (su, eu) = if joint == 2 {
@@ -165,10 +176,11 @@ fn full_trace_row(r: &FullRobotJoint) -> Check {
             r.reduced_band.as_ref().map_or(f64::NAN, |b| *b),
             s_max,
             src,
-            Verdict::NoPrediction,
+            Verdict::Undecided,
             None,
             format!(
-                "informational: measured max |s| {s_max:.4e} {su}, max |e_true| {e_max:.4e} {eu} over [{w0}, {w1}] s; units {}",
+                "undecided a priori (the perturbation bound has no fixed point); the deployed loop's own verdict is row {} (verify --certify); informational: measured max |s| {s_max:.4e} {su}, max |e_true| {e_max:.4e} {eu} over [{w0}, {w1}] s; units {}",
+                deployed_row(joint, r.offset),
                 units(joint)
             ),
         )
@@ -197,7 +209,8 @@ mod tests {
         for c in &r {
             assert!(c.measured.is_finite() && c.measured > 0.0, "{c:?}");
             assert_eq!(c.basis, Basis::Informational, "{c:?}");
-            assert_eq!(c.verdict, Verdict::NoPrediction, "{c:?}");
+            assert_eq!(c.verdict, Verdict::Undecided, "{c:?}");
+            assert!(c.detail.contains("deployed-robot-joint"), "{c:?}");
             assert!(!c.failed);
         }
     }
