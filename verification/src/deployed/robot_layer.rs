@@ -48,11 +48,8 @@ use nsa_control::OuterLaw;
 use nsa_experiment::Experiment;
 
 use crate::certify::interval::{surface, Interval, Num};
-use crate::deployed::affine::{Affine, Limits, Scope};
 use crate::deployed::parallel_map;
-use crate::deployed::reach::failure_reason;
-use crate::deployed::reduce::{self, Basis};
-use crate::deployed::robot_proof::{centring, replay_states, restore, save};
+use crate::deployed::robot_proof::{centring, point_walk, replay_states};
 use crate::deployed::robot_step::{RobotLoop, RobotState};
 use crate::deployed::wave::Wave;
 use crate::error::VerifyError;
@@ -261,53 +258,25 @@ pub fn prove_exit(
         stopped: None,
         max_width: 0.0,
     };
-    let mut ws: Vec<[[f64; 2]; 3]> = Vec::new();
-    {
-        let scope = Scope::open(Limits::default()).map_err(VerifyError::Setup)?;
-        let st0 = lp
-            .initial_state::<Affine>(plant.state())
-            .ok_or_else(|| VerifyError::Setup("robot plant state of 16 entries expected".into()))?;
-        let mut forms = save(&st0);
-        let mut like = st0;
-        for k in 0..lp.n_samples {
-            let (t, r) = lp.reference_at(k)?;
-            scope.reset();
-            let st = restore(&forms, &like);
+    let walk = point_walk(
+        &lp,
+        plant.state(),
+        keep,
+        |k, t, r, st| {
             let s = true_surface(&p, joint, r.q[joint], r.qd[joint], &st.x).range();
             out.max_width = out.max_width.max(s.width());
             if s.lo >= -p.delta && s.hi <= p.delta {
                 (out.k_in, out.t_in, out.s_in) = (Some(k), Some(t), Some(s));
             } else if out.k_in.is_some() && (s.lo > p.delta || s.hi < -p.delta) {
                 (out.k, out.t, out.s) = (Some(k), Some(t), Some(s));
-                break;
+                return None;
             }
-            let x = st.x.map(|a| a.range());
-            let w = noise(&lp, joint, &c, k, &x);
-            for wi in w.iter().flatten() {
-                out.max_noise = out.max_noise.max(wi.abs());
-            }
-            ws.push(w);
-            let next = match lp.step(k, &r, &st, &w, false) {
-                Ok((n, _)) => n,
-                Err(f) => {
-                    out.stopped = Some(format!("at t = {t}: {}", failure_reason(&f, &scope)));
-                    break;
-                }
-            };
-            if let Some(why) = scope.failure() {
-                out.stopped = Some(format!("at t = {t}: {why}"));
-                break;
-            }
-            let mut f = save(&next);
-            // As in the robot's proof: the plant's forms reduced together, the controller's
-            // (from point readings) boxed one by one.
-            reduce::reduce(&mut f[..15], 0, keep, Basis::Pca, &scope)
-                .map_err(VerifyError::Setup)?;
-            reduce::reduce(&mut f[15..], 0, 0, Basis::Raw, &scope).map_err(VerifyError::Setup)?;
-            forms = f;
-            like = next;
-        }
-    }
+            Some(noise(&lp, joint, &c, k, &st.x.map(|a| a.range())))
+        },
+        |_, _, _| false,
+    )?;
+    let ws = walk.ws;
+    (out.max_noise, out.stopped) = (walk.max_noise, walk.stopped);
     if let (Some(k), Some(s)) = (out.k, out.s) {
         // The replay runs the chosen noise up to sample k; the state at k is what it reaches.
         let states = replay_states(&e, law, &lp, &ws)?;

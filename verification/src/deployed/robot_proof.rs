@@ -13,6 +13,7 @@
 
 use serde::Serialize;
 
+use nsa_control::RefSample;
 use nsa_experiment::Experiment;
 use nsa_plant::{EncoderReadings, PlantInputs};
 
@@ -21,7 +22,7 @@ use crate::deployed::affine::{Affine, Form, Limits, Scope};
 use crate::deployed::controller::Estimator;
 use crate::deployed::reach::failure_reason;
 use crate::deployed::reduce::{self, Basis};
-use crate::deployed::robot_step::{RobotLoop, RobotState};
+use crate::deployed::robot_step::{RobotLoop, RobotSample, RobotState};
 use crate::error::VerifyError;
 
 /// Non-persistent symbols kept by the reduction after each sample.
@@ -93,6 +94,73 @@ pub(crate) fn restore(f: &[Form], like: &RobotState<Affine>) -> RobotState<Affin
         st.phi_star_rate[i] = a[b + 7];
     }
     st
+}
+
+/// What [`point_walk`] fed and saw: the noise sequence (per sample, per joint \[link, motor\]
+/// counts), its largest |w|, and why the run stopped early, if it did.
+pub(crate) struct PointWalk {
+    pub ws: Vec<[[f64; 2]; 3]>,
+    pub max_noise: f64,
+    pub stopped: Option<String>,
+}
+
+/// The point-enclosure run of the robot loop `lp` from the plant state `plant_state`, as both
+/// robot proofs take it: at each sample, `readings(k, t, r, state)` chooses the noise of the
+/// sample's readings from the state before the step (None stops the run), the step runs, and
+/// `after(k, t, sample)` sees its outputs (true stops the run). After each step the plant's
+/// forms are reduced together to `keep` symbols (their correlations kept); the controller's are
+/// boxed one by one, each in a symbol of its own (their inputs are point readings: no
+/// correlation to keep, and a shared basis would lend them the plant's widths).
+pub(crate) fn point_walk(
+    lp: &RobotLoop,
+    plant_state: &[f64],
+    keep: usize,
+    mut readings: impl FnMut(usize, f64, &RefSample, &RobotState<Affine>) -> Option<[[f64; 2]; 3]>,
+    mut after: impl FnMut(usize, f64, &RobotSample<Affine>) -> bool,
+) -> Result<PointWalk, VerifyError> {
+    let mut walk = PointWalk {
+        ws: Vec::new(),
+        max_noise: 0.0,
+        stopped: None,
+    };
+    let scope = Scope::open(Limits::default()).map_err(VerifyError::Setup)?;
+    let st0 = lp
+        .initial_state::<Affine>(plant_state)
+        .ok_or_else(|| VerifyError::Setup("robot plant state of 16 entries expected".into()))?;
+    let mut forms = save(&st0);
+    let mut like = st0;
+    for k in 0..lp.n_samples {
+        let (t, r) = lp.reference_at(k)?;
+        scope.reset();
+        let st = restore(&forms, &like);
+        let Some(w) = readings(k, t, &r, &st) else {
+            break;
+        };
+        for wi in w.iter().flatten() {
+            walk.max_noise = walk.max_noise.max(wi.abs());
+        }
+        walk.ws.push(w);
+        let (next, s) = match lp.step(k, &r, &st, &w, false) {
+            Ok(x) => x,
+            Err(f) => {
+                walk.stopped = Some(format!("at t = {t}: {}", failure_reason(&f, &scope)));
+                break;
+            }
+        };
+        if let Some(why) = scope.failure() {
+            walk.stopped = Some(format!("at t = {t}: {why}"));
+            break;
+        }
+        if after(k, t, &s) {
+            break;
+        }
+        let mut f = save(&next);
+        reduce::reduce(&mut f[..15], 0, keep, Basis::Pca, &scope).map_err(VerifyError::Setup)?;
+        reduce::reduce(&mut f[15..], 0, 0, Basis::Raw, &scope).map_err(VerifyError::Setup)?;
+        forms = f;
+        like = next;
+    }
+    Ok(walk)
 }
 
 /// The real plant and controller in f64 with the noise sequence `w` (per sample, per joint
@@ -193,40 +261,20 @@ pub fn prove_offset(
         stopped: None,
         max_width: 0.0,
     };
-    let mut ws: Vec<[[f64; 2]; 3]> = Vec::new();
-    {
-        let scope = Scope::open(Limits::default()).map_err(VerifyError::Setup)?;
-        let st0 = lp
-            .initial_state::<Affine>(plant.state())
-            .ok_or_else(|| VerifyError::Setup("robot plant state of 16 entries expected".into()))?;
-        let mut forms = save(&st0);
-        let mut like = st0;
-        for k in 0..lp.n_samples {
-            let (t, r) = lp.reference_at(k)?;
-            scope.reset();
-            let st = restore(&forms, &like);
-            let w: [[f64; 2]; 3] = std::array::from_fn(|i| {
+    let walk = point_walk(
+        &lp,
+        plant.state(),
+        KEEP,
+        |_, _, _, st| {
+            Some(std::array::from_fn(|i| {
                 let (rl, rm) = lp.resolutions(i);
                 [
                     centring(st.x[5 * i + 2].range(), rl),
                     centring(st.x[5 * i].range(), rm),
                 ]
-            });
-            for wi in w.iter().flatten() {
-                out.max_noise = out.max_noise.max(wi.abs());
-            }
-            ws.push(w);
-            let (next, s) = match lp.step(k, &r, &st, &w, false) {
-                Ok(x) => x,
-                Err(f) => {
-                    out.stopped = Some(format!("at t = {t}: {}", failure_reason(&f, &scope)));
-                    break;
-                }
-            };
-            if let Some(why) = scope.failure() {
-                out.stopped = Some(format!("at t = {t}: {why}"));
-                break;
-            }
+            }))
+        },
+        |k, t, s| {
             let ej = s.e[joint].range();
             out.max_width = out.max_width.max(ej.hi - ej.lo);
             let in_window = t >= from_s - 1e-9;
@@ -234,19 +282,13 @@ pub fn prove_offset(
                 out.k = Some(k);
                 out.t = Some(t);
                 out.e = Some(ej);
-                break;
+                return true;
             }
-            let mut f = save(&next);
-            // The plant's forms reduced together (their correlations kept); the controller's
-            // boxed one by one, each in a symbol of its own (their inputs are point readings:
-            // no correlation to keep, and a shared basis would lend them the plant's widths).
-            reduce::reduce(&mut f[..15], 0, KEEP, Basis::Pca, &scope)
-                .map_err(VerifyError::Setup)?;
-            reduce::reduce(&mut f[15..], 0, 0, Basis::Raw, &scope).map_err(VerifyError::Setup)?;
-            forms = f;
-            like = next;
-        }
-    }
+            false
+        },
+    )?;
+    let ws = walk.ws;
+    (out.max_noise, out.stopped) = (walk.max_noise, walk.stopped);
     let real = replay(&e, law, &lp, &ws, joint)?;
     if let (Some(k), Some(ej)) = (out.k, out.e) {
         let v = real[k];
